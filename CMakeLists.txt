@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.25)
+project(rcvs VERSION 0.1.0 LANGUAGES CXX)
+
+# RCVS: robust controller synthesis for vision-based spacecraft guidance and control.
+# One library (rcvs::rcvs, made of one static library per stage, linked strictly forward along
+# the data flow of SPEC §2) and one CLI, `rcvs`.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(RCVS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RCVS_BUILD_TESTS "Build the test suite" ON)
+option(RCVS_BUILD_BENCH "Build the benchmarks" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+if(RCVS_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+
+# Stages in data-flow order (SPEC §2). A stage may link only to stages listed before it.
+set(RCVS_STAGES core dynamics guidance render perception errormodel sdp funnel verify report)
+
+add_subdirectory(src)
+add_subdirectory(app)
+
+if(RCVS_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()
+if(RCVS_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

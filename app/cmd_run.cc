@@ -1,0 +1,33 @@
+// rcvs run: every stage in order in one run directory, skipping the ones whose inputs are
+// unchanged; a per-stage time table at the end.
+#include <cstdio>
+
+#include "app/common.h"
+#include "core/log.h"
+
+namespace rcvs::app {
+
+void RegisterRunCommand(CLI::App& app, int* exit_code) {
+  auto* opt = new CommonOptions();
+  auto* from = new std::string();
+  auto* cmd = app.add_subcommand("run", "Run all stages on the scenario (default: the built-in one)");
+  AddCommonFlags(cmd, opt);
+  cmd->add_option("--from", *from, "Redo this stage and every later one");
+  cmd->callback([opt, from, exit_code] {
+    const RunContext ctx = MakeContext(*opt);
+    const StageRunner runner = MakeStageRunner();
+    Stopwatch clock;
+    const auto outcomes = runner.RunAll(ctx, *from);
+    int status = 0;
+    std::printf("\nstage         status    time\n");
+    for (const auto& o : outcomes) {
+      std::printf("%-12s  %-8s  %7.2f s\n", o.name.c_str(), o.skipped ? "cached" : (o.status == 0 ? "ok" : "FAILED"),
+                  o.seconds);
+      if (o.status != 0) status = o.status;
+    }
+    std::printf("total                   %7.2f s   (run directory %s)\n", clock.Seconds(), ctx.out_dir.c_str());
+    *exit_code = status;
+  });
+}
+
+}  // namespace rcvs::app

@@ -1,0 +1,45 @@
+#include "app/common.h"
+
+#include "core/error.h"
+#include "core/log.h"
+
+namespace rcvs::app {
+
+void AddCommonFlags(CLI::App* cmd, CommonOptions* opt) {
+  cmd->add_option("--scenario", opt->scenario_path, "Scenario file (TOML); default: the built-in scenario");
+  cmd->add_option("--out", opt->out_dir, "Run directory for all artifacts")->capture_default_str();
+  cmd->add_flag("--force", opt->force, "Re-run even if the stage's inputs are unchanged");
+  cmd->add_option("--threads", opt->threads, "Worker threads")->capture_default_str();
+  cmd->add_option("--seed", opt->seed, "Override the scenario's seeds.base");
+  cmd->add_flag("--quiet", opt->quiet, "Only warnings and errors");
+}
+
+RunContext MakeContext(const CommonOptions& opt) {
+  RunContext ctx;
+  ctx.scenario = opt.scenario_path.empty() ? DefaultScenario() : LoadScenario(opt.scenario_path);
+  if (opt.threads < 1 || opt.threads > 256) {
+    throw InputError("--threads: " + std::to_string(opt.threads) + " is not in 1..256");
+  }
+  if (opt.seed != -1) {
+    if (opt.seed < 0) throw InputError("--seed: must be >= 0, got " + std::to_string(opt.seed));
+    ctx.scenario.seeds.base = opt.seed;
+  }
+  if (opt.out_dir.empty()) throw InputError("--out: the run directory must not be empty");
+  ctx.out_dir = opt.out_dir;
+  ctx.threads = opt.threads;
+  ctx.force = opt.force;
+  ctx.quiet = opt.quiet;
+  return ctx;
+}
+
+StageRunner MakeStageRunner() {
+  StageRunner r;
+  r.Add({"nominal",
+         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "controller"},
+         {},
+         {"nominal.csv"},
+         RunNominalStage});
+  return r;
+}
+
+}  // namespace rcvs::app

@@ -1,0 +1,38 @@
+// Shared CLI plumbing: the common flags of SPEC §10 and the registry of stages.
+#pragma once
+
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "core/stage_runner.h"
+
+namespace rcvs::app {
+
+struct CommonOptions {
+  std::string scenario_path;  // empty: built-in default
+  std::string out_dir = "runs/default";
+  bool force = false;
+  int threads = 2;
+  long long seed = -1;  // -1: the scenario's seeds.base
+  bool quiet = false;
+};
+
+/// Adds --scenario, --out, --force, --threads, --seed, --quiet to a subcommand.
+void AddCommonFlags(CLI::App* cmd, CommonOptions* opt);
+
+/// Loads the scenario and applies the flags (InputError on bad input).
+RunContext MakeContext(const CommonOptions& opt);
+
+/// All stages in data-flow order.
+StageRunner MakeStageRunner();
+
+/// Subcommand registration (one file each).
+void RegisterScenarioCommand(CLI::App& app, int* exit_code);
+void RegisterNominalCommand(CLI::App& app, int* exit_code);
+void RegisterRunCommand(CLI::App& app, int* exit_code);
+
+/// Stage bodies (used by the runner and by the single-stage subcommands).
+int RunNominalStage(const RunContext& ctx);
+
+}  // namespace rcvs::app

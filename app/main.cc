@@ -1,0 +1,43 @@
+// rcvs: robust controller synthesis for vision-based spacecraft guidance and control.
+// Exit status: 0 when the stage's acceptance checks passed, 2 for bad input, 1 for a failed run.
+#include <cstdio>
+#include <exception>
+
+#include <CLI/CLI.hpp>
+
+#include "app/common.h"
+#include "core/error.h"
+#include "core/log.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"rcvs: certified robust vision-based attitude control (see README.md)"};
+  app.require_subcommand(1);
+  bool quiet_any = false;
+  for (int i = 1; i < argc; ++i)
+    if (std::string(argv[i]) == "--quiet") quiet_any = true;
+  rcvs::InitLogging(quiet_any);
+  int exit_code = 0;
+  rcvs::app::RegisterRunCommand(app, &exit_code);
+  rcvs::app::RegisterScenarioCommand(app, &exit_code);
+  rcvs::app::RegisterNominalCommand(app, &exit_code);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "rcvs: %s (see rcvs --help)\n", e.what());
+    return 2;
+  } catch (const rcvs::InputError& e) {
+    std::fprintf(stderr, "rcvs: error: %s\n", e.what());
+    return 2;
+  } catch (const rcvs::RunError& e) {
+    std::fprintf(stderr, "rcvs: failed: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "rcvs: internal error: %s\n", e.what());
+    return 1;
+  }
+  return exit_code;
+}

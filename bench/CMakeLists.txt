@@ -1,0 +1,6 @@
+file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
+foreach(src IN LISTS bench_srcs)
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE rcvs::rcvs benchmark::benchmark benchmark::benchmark_main)
+endforeach()

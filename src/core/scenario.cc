@@ -1,0 +1,550 @@
+#include "core/scenario.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <sstream>
+#include <variant>
+
+#include <toml++/toml.h>
+
+#include "core/error.h"
+
+namespace rcvs {
+
+double OrbitConfig::MeanMotion() const {
+  const double a = SemiMajorAxis();
+  return std::sqrt(mu_m3_s2 / (a * a * a));
+}
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+using DoubleRef = double& (*)(Scenario&);
+using IntRef = int& (*)(Scenario&);
+using Int64Ref = std::int64_t& (*)(Scenario&);
+using BoolRef = bool& (*)(Scenario&);
+using StringRef = std::string& (*)(Scenario&);
+using Vec3Ref = Vec3& (*)(Scenario&);
+using Mat3Ref = Mat3& (*)(Scenario&);
+using Ref = std::variant<DoubleRef, IntRef, Int64Ref, BoolRef, StringRef, Vec3Ref, Mat3Ref>;
+
+// One scenario field: where it lives, what it means, and its admissible range.
+struct Field {
+  std::string section;
+  std::string key;
+  Ref ref{DoubleRef{nullptr}};
+  std::string unit;  // "" for dimensionless
+  std::string doc;
+  double lo = -kInf;
+  double hi = kInf;
+  bool lo_open = false;  // lo < v instead of lo <= v
+  bool hi_open = false;
+  std::vector<std::string> choices;  // for strings
+  bool unit_vector = false;          // Vec3 fields that are directions (normalised on use)
+
+  std::string Name() const { return section + "." + key; }
+};
+
+struct FieldBuilder {
+  Field f;
+  FieldBuilder& range(double lo, double hi) {
+    f.lo = lo;
+    f.hi = hi;
+    return *this;
+  }
+  FieldBuilder& positive() {
+    f.lo = 0.0;
+    f.lo_open = true;
+    return *this;
+  }
+  FieldBuilder& nonnegative() {
+    f.lo = 0.0;
+    return *this;
+  }
+  FieldBuilder& open_lo() {
+    f.lo_open = true;
+    return *this;
+  }
+  FieldBuilder& open_hi() {
+    f.hi_open = true;
+    return *this;
+  }
+  FieldBuilder& choices(std::vector<std::string> c) {
+    f.choices = std::move(c);
+    return *this;
+  }
+  FieldBuilder& direction() {
+    f.unit_vector = true;
+    return *this;
+  }
+};
+
+FieldBuilder MakeField(std::string section, std::string key, Ref ref, std::string unit, std::string doc) {
+  FieldBuilder b;
+  b.f.section = std::move(section);
+  b.f.key = std::move(key);
+  b.f.ref = ref;
+  b.f.unit = std::move(unit);
+  b.f.doc = std::move(doc);
+  return b;
+}
+
+#define RCVS_FIELD(sec, member, key, unit, doc) \
+  MakeField(sec, key, Ref{[](Scenario& s) -> auto& { return s.member; }}, unit, doc)
+
+const std::vector<Field>& Fields() {
+  static const std::vector<Field> fields = [] {
+    std::vector<FieldBuilder> b = {
+        // [orbit]
+        RCVS_FIELD("orbit", orbit.mu_m3_s2, "mu_m3_s2", "m^3/s^2", "Earth's gravitational parameter").positive(),
+        RCVS_FIELD("orbit", orbit.earth_radius_m, "earth_radius_m", "m", "Earth's equatorial radius").positive(),
+        RCVS_FIELD("orbit", orbit.altitude_m, "altitude_m", "m", "altitude of the target's circular orbit").range(100e3, 100e6),
+        RCVS_FIELD("orbit", orbit.inclination_deg, "inclination_deg", "deg", "inclination of the target orbit").range(0, 180),
+        RCVS_FIELD("orbit", orbit.raan_deg, "raan_deg", "deg", "right ascension of the ascending node").range(-360, 360),
+        RCVS_FIELD("orbit", orbit.arg_latitude_deg, "arg_latitude_deg", "deg", "target's argument of latitude at t = 0").range(-360, 360),
+        RCVS_FIELD("orbit", orbit.truth_model, "truth_model", "", "truth dynamics for verification: \"hcw\" (closed-form HCW) or \"two-body\" (both spacecraft propagated inertially)").choices({"hcw", "two-body"}),
+        RCVS_FIELD("orbit", orbit.j2, "j2", "", "add the J2 perturbation to the two-body truth model"),
+        RCVS_FIELD("orbit", orbit.j2_coefficient, "j2_coefficient", "", "Earth's second zonal harmonic J2").range(0, 1e-2),
+        // [relative_orbit]
+        RCVS_FIELD("relative_orbit", relative_orbit.rho_x_m, "rho_x_m", "m", "radial amplitude rho_x of the passive HCW orbit: x = rho_x sin(nt + alpha_x)").range(-1e4, 1e4),
+        RCVS_FIELD("relative_orbit", relative_orbit.rho_y_m, "rho_y_m", "m", "along-track offset rho_y: y = rho_y + 2 rho_x cos(nt + alpha_x)").range(-1e4, 1e4),
+        RCVS_FIELD("relative_orbit", relative_orbit.rho_z_m, "rho_z_m", "m", "cross-track amplitude rho_z: z = rho_z sin(nt + alpha_z)").range(-1e4, 1e4),
+        RCVS_FIELD("relative_orbit", relative_orbit.alpha_x_deg, "alpha_x_deg", "deg", "in-plane phase alpha_x at t = 0").range(-360, 360),
+        RCVS_FIELD("relative_orbit", relative_orbit.alpha_z_deg, "alpha_z_deg", "deg", "cross-track phase alpha_z at t = 0").range(-360, 360),
+        // [target]
+        RCVS_FIELD("target", target.sigma_TH, "sigma_TH", "", "MRP of the target body frame relative to the Hill frame (held fixed; |sigma| <= 1)").range(-1, 1),
+        // [ego]
+        RCVS_FIELD("ego", ego.inertia_kg_m2, "inertia_kg_m2", "kg m^2", "ego inertia tensor J in body axes (symmetric positive definite, rows)"),
+        // [camera]
+        RCVS_FIELD("camera", camera.fov_deg, "fov_deg", "deg", "full field of view of the square pinhole camera on body +x").range(1, 120),
+        RCVS_FIELD("camera", camera.width_px, "width_px", "px", "image width").range(8, 4096),
+        RCVS_FIELD("camera", camera.height_px, "height_px", "px", "image height").range(8, 4096),
+        // [horizon]
+        RCVS_FIELD("horizon", horizon.duration_s, "duration_s", "s", "horizon T (t0 = 0, tf = T)").positive().range(0, 1e5).open_lo(),
+        RCVS_FIELD("horizon", horizon.nodes, "nodes", "", "number of funnel time nodes (first-order hold between nodes)").range(2, 2001),
+        RCVS_FIELD("horizon", horizon.output_step_s, "output_step_s", "s", "row spacing of nominal.csv").range(0, 10).open_lo(),
+        RCVS_FIELD("horizon", horizon.integration_step_s, "integration_step_s", "s", "fixed RK4 step of the nominal simulation").range(0, 1).open_lo(),
+        // [constraints]
+        RCVS_FIELD("constraints", constraints.u_max_Nm, "u_max_Nm", "N m", "torque limit per body axis, |u_i| <= u_max").range(0, 1e4).open_lo(),
+        RCVS_FIELD("constraints", constraints.omega_max_rad_s, "omega_max_rad_s", "rad/s", "body-rate limit per axis, |omega_BN_B_i| <= omega_max").range(0, 10).open_lo(),
+        RCVS_FIELD("constraints", constraints.fov_margin_deg, "fov_margin_deg", "deg", "the target is kept this far inside the half field of view").range(0, 60),
+        // [initial]
+        RCVS_FIELD("initial", initial.pointing_error_deg, "pointing_error_deg", "deg", "angle between the boresight and the target at t = 0").range(0, 90),
+        RCVS_FIELD("initial", initial.offset_direction_deg, "offset_direction_deg", "deg", "direction of the initial offset rotation axis in the y_P-z_P plane (0 = about +y_P)").range(-360, 360),
+        RCVS_FIELD("initial", initial.omega_BR_B_rad_s, "omega_BR_B_rad_s", "rad/s", "initial body rate relative to the guidance reference (zero: no relative rate)").range(-1, 1),
+        // [guidance]
+        RCVS_FIELD("guidance", guidance.slew_time_s, "slew_time_s", "s", "duration of the shaped quintic slew onto the target (0: track the target directly)").range(0, 1e5),
+        RCVS_FIELD("guidance", guidance.roll_reference_H, "roll_reference_H", "", "Hill-frame axis the body y axis is kept perpendicular to (body z as close to it as possible)").direction(),
+        RCVS_FIELD("guidance", guidance.settle_tolerance_deg, "settle_tolerance_deg", "deg", "acceptance of the nominal: final pointing error below this").range(0, 10).open_lo(),
+        // [controller]
+        RCVS_FIELD("controller", controller.K_Nm, "K_Nm", "N m", "MRP attitude gain K of the nominal tracking law").range(0, 1e6).open_lo(),
+        RCVS_FIELD("controller", controller.P_Nms, "P_Nms", "N m s", "rate gain P of the nominal tracking law").range(0, 1e7).open_lo(),
+        // [seeds]
+        RCVS_FIELD("seeds", seeds.base, "base", "", "base random seed; every stage derives its own stream from it").range(0, 9.007199254740992e15),
+    };
+    std::vector<Field> out;
+    out.reserve(b.size());
+    for (auto& x : b) out.push_back(std::move(x.f));
+    return out;
+  }();
+  return fields;
+}
+#undef RCVS_FIELD
+
+// ---- formatting --------------------------------------------------------------------------
+
+std::string FormatDouble(double v) {
+  if (std::isnan(v)) return "nan";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  char buf[64];
+  auto res = std::to_chars(buf, buf + sizeof(buf), v);  // shortest round-trip representation
+  std::string s(buf, res.ptr);
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // keep it a TOML float
+  return s;
+}
+
+std::string FormatValue(const Field& f, Scenario& s) {
+  return std::visit(
+      [&](auto ref) -> std::string {
+        auto& v = ref(s);
+        using T = std::decay_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, double>) {
+          return FormatDouble(v);
+        } else if constexpr (std::is_same_v<T, int> || std::is_same_v<T, std::int64_t>) {
+          return std::to_string(v);
+        } else if constexpr (std::is_same_v<T, bool>) {
+          return v ? "true" : "false";
+        } else if constexpr (std::is_same_v<T, std::string>) {
+          return "\"" + v + "\"";
+        } else if constexpr (std::is_same_v<T, Vec3>) {
+          return "[" + FormatDouble(v.x()) + ", " + FormatDouble(v.y()) + ", " + FormatDouble(v.z()) + "]";
+        } else {
+          std::string out = "[";
+          for (int r = 0; r < 3; ++r) {
+            out += r ? ", [" : "[";
+            for (int c = 0; c < 3; ++c) out += (c ? ", " : "") + FormatDouble(v(r, c));
+            out += "]";
+          }
+          return out + "]";
+        }
+      },
+      f.ref);
+}
+
+std::string TypeName(const Field& f) {
+  return std::visit(
+      [](auto ref) -> std::string {
+        Scenario dummy;
+        using T = std::decay_t<decltype(ref(dummy))>;
+        if constexpr (std::is_same_v<T, double>) return "number";
+        if constexpr (std::is_same_v<T, int> || std::is_same_v<T, std::int64_t>) return "integer";
+        if constexpr (std::is_same_v<T, bool>) return "boolean";
+        if constexpr (std::is_same_v<T, std::string>) return "string";
+        if constexpr (std::is_same_v<T, Vec3>) return "array of 3 numbers";
+        return "3x3 array of numbers";
+      },
+      f.ref);
+}
+
+std::string RangeText(const Field& f) {
+  if (!f.choices.empty()) {
+    std::string s = "one of ";
+    for (size_t i = 0; i < f.choices.size(); ++i) s += (i ? ", \"" : "\"") + f.choices[i] + "\"";
+    return s;
+  }
+  const bool has_lo = std::isfinite(f.lo), has_hi = std::isfinite(f.hi);
+  if (!has_lo && !has_hi) return "";
+  std::string s;
+  if (has_lo) s += FormatDouble(f.lo) + (f.lo_open ? " < " : " <= ");
+  s += "value";
+  if (has_hi) s += (f.hi_open ? " < " : " <= ") + FormatDouble(f.hi);
+  return s;
+}
+
+// ---- parsing -----------------------------------------------------------------------------
+
+size_t EditDistance(const std::string& a, const std::string& b) {
+  std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+    }
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+std::string Suggest(const std::string& word, const std::vector<std::string>& candidates) {
+  std::string best;
+  size_t best_d = std::numeric_limits<size_t>::max();
+  for (const auto& c : candidates) {
+    const size_t d = EditDistance(word, c);
+    if (d < best_d) {
+      best_d = d;
+      best = c;
+    }
+  }
+  if (best.empty() || best_d > std::max<size_t>(2, word.size() / 3)) return "";
+  return " (did you mean '" + best + "'?)";
+}
+
+class Parser {
+ public:
+  explicit Parser(std::string source) : source_(std::move(source)) {}
+
+  [[noreturn]] void Fail(const toml::node* where, const std::string& field, const std::string& what) const {
+    std::ostringstream os;
+    os << source_;
+    if (where && where->source().begin) os << ":" << where->source().begin.line << ":" << where->source().begin.column;
+    os << ": " << field << ": " << what;
+    throw InputError(os.str());
+  }
+
+  double Number(const toml::node& n, const Field& f, const std::string& name) const {
+    double v;
+    if (auto d = n.as_floating_point()) {
+      v = d->get();
+    } else if (auto i = n.as_integer()) {
+      v = static_cast<double>(i->get());
+    } else {
+      Fail(&n, name, "expected a number, got " + NodeKind(n));
+    }
+    if (!std::isfinite(v)) Fail(&n, name, "must be a finite number, got " + FormatDouble(v));
+    CheckRange(n, f, name, v);
+    return v;
+  }
+
+  void CheckRange(const toml::node& n, const Field& f, const std::string& name, double v) const {
+    const bool bad_lo = f.lo_open ? !(v > f.lo) : !(v >= f.lo);
+    const bool bad_hi = f.hi_open ? !(v < f.hi) : !(v <= f.hi);
+    if (bad_lo || bad_hi) Fail(&n, name, "out of range: " + FormatDouble(v) + " (must satisfy " + RangeText(f) + ")");
+  }
+
+  static std::string NodeKind(const toml::node& n) {
+    switch (n.type()) {
+      case toml::node_type::table: return "a table";
+      case toml::node_type::array: return "an array";
+      case toml::node_type::string: return "a string";
+      case toml::node_type::integer: return "an integer";
+      case toml::node_type::floating_point: return "a float";
+      case toml::node_type::boolean: return "a boolean";
+      case toml::node_type::date: return "a date";
+      case toml::node_type::time: return "a time";
+      case toml::node_type::date_time: return "a date-time";
+      default: return "nothing";
+    }
+  }
+
+  void Assign(const toml::node& n, const Field& f, Scenario& s) const {
+    const std::string name = f.Name();
+    std::visit(
+        [&](auto ref) {
+          auto& v = ref(s);
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (std::is_same_v<T, double>) {
+            v = Number(n, f, name);
+          } else if constexpr (std::is_same_v<T, int> || std::is_same_v<T, std::int64_t>) {
+            auto i = n.as_integer();
+            if (!i) Fail(&n, name, "expected an integer, got " + NodeKind(n));
+            CheckRange(n, f, name, static_cast<double>(i->get()));
+            v = static_cast<T>(i->get());
+          } else if constexpr (std::is_same_v<T, bool>) {
+            auto b = n.as_boolean();
+            if (!b) Fail(&n, name, "expected true or false, got " + NodeKind(n));
+            v = b->get();
+          } else if constexpr (std::is_same_v<T, std::string>) {
+            auto str = n.as_string();
+            if (!str) Fail(&n, name, "expected a string, got " + NodeKind(n));
+            const std::string val = str->get();
+            if (!f.choices.empty() && std::find(f.choices.begin(), f.choices.end(), val) == f.choices.end()) {
+              Fail(&n, name, "'" + val + "' is not " + RangeText(f) + Suggest(val, f.choices));
+            }
+            v = val;
+          } else if constexpr (std::is_same_v<T, Vec3>) {
+            auto arr = n.as_array();
+            if (!arr || arr->size() != 3) Fail(&n, name, "expected an array of 3 numbers, got " + Describe(n));
+            for (int k = 0; k < 3; ++k) v[k] = Number(*arr->get(k), f, name + "[" + std::to_string(k) + "]");
+            if (f.unit_vector) {
+              if (!(v.norm() > 1e-12)) Fail(&n, name, "must be a non-zero direction");
+              v.normalize();
+            }
+          } else {
+            auto arr = n.as_array();
+            if (!arr || arr->size() != 3) Fail(&n, name, "expected 3 rows of 3 numbers, got " + Describe(n));
+            for (int r = 0; r < 3; ++r) {
+              auto row = arr->get(r)->as_array();
+              if (!row || row->size() != 3) Fail(arr->get(r), name, "row " + std::to_string(r) + ": expected 3 numbers, got " + Describe(*arr->get(r)));
+              for (int c = 0; c < 3; ++c) v(r, c) = Number(*row->get(c), f, name + "[" + std::to_string(r) + "][" + std::to_string(c) + "]");
+            }
+          }
+        },
+        f.ref);
+  }
+
+  static std::string Describe(const toml::node& n) {
+    if (auto a = n.as_array()) return "an array of " + std::to_string(a->size());
+    return NodeKind(n);
+  }
+
+  Scenario Parse(const std::string& text, std::map<std::string, const toml::node*>* where) {
+    toml::table root;
+    try {
+      root = toml::parse(text, source_);
+    } catch (const toml::parse_error& e) {
+      std::ostringstream os;
+      os << source_ << ":" << e.source().begin.line << ":" << e.source().begin.column
+         << ": TOML syntax error: " << e.description();
+      throw InputError(os.str());
+    }
+    table_ = std::move(root);
+    Scenario s = DefaultScenario();
+    const auto sections = ScenarioSections();
+    for (auto&& [sec_key, sec_node] : table_) {
+      const std::string sec(sec_key.str());
+      if (std::find(sections.begin(), sections.end(), sec) == sections.end()) {
+        Fail(&sec_node, sec, "unknown section" + Suggest(sec, sections));
+      }
+      const auto* tbl = sec_node.as_table();
+      if (!tbl) Fail(&sec_node, sec, "expected a table [" + sec + "], got " + NodeKind(sec_node));
+      std::vector<std::string> keys;
+      for (const auto& f : Fields())
+        if (f.section == sec) keys.push_back(f.key);
+      for (auto&& [key, node] : *tbl) {
+        const std::string k(key.str());
+        const Field* field = nullptr;
+        for (const auto& f : Fields())
+          if (f.section == sec && f.key == k) field = &f;
+        if (!field) Fail(&node, sec + "." + k, "unknown key" + Suggest(k, keys));
+        Assign(node, *field, s);
+        if (where) (*where)[field->Name()] = &node;
+      }
+    }
+    return s;
+  }
+
+ private:
+  std::string source_;
+  toml::table table_;
+};
+
+}  // namespace
+
+std::vector<std::string> ScenarioSections() {
+  std::vector<std::string> out;
+  for (const auto& f : Fields())
+    if (std::find(out.begin(), out.end(), f.section) == out.end()) out.push_back(f.section);
+  return out;
+}
+
+Scenario DefaultScenario() { return Scenario{}; }
+
+std::optional<std::string> Scenario::Validate() const {
+  auto fmt = [](double v) { return FormatDouble(v); };
+  // Inertia: symmetric, positive definite, physically realisable (triangle inequality).
+  const Mat3& J = ego.inertia_kg_m2;
+  if ((J - J.transpose()).cwiseAbs().maxCoeff() > 1e-9 * J.cwiseAbs().maxCoeff()) {
+    return "ego.inertia_kg_m2: not symmetric (J[i][j] must equal J[j][i])";
+  }
+  Eigen::SelfAdjointEigenSolver<Mat3> eig(0.5 * (J + J.transpose()));
+  const Vec3 lam = eig.eigenvalues();
+  if (!(lam.minCoeff() > 0.0)) {
+    return "ego.inertia_kg_m2: not positive definite (eigenvalues " + fmt(lam[0]) + ", " + fmt(lam[1]) + ", " +
+           fmt(lam[2]) + " kg m^2)";
+  }
+  if (lam[0] + lam[1] < lam[2] * (1.0 - 1e-12)) {
+    return "ego.inertia_kg_m2: principal moments " + fmt(lam[0]) + ", " + fmt(lam[1]) + ", " + fmt(lam[2]) +
+           " violate the triangle inequality J1 + J2 >= J3 of a rigid body";
+  }
+  if (target.sigma_TH.norm() > 1.0) return "target.sigma_TH: |sigma| must be <= 1 (use the shadow set)";
+  if (camera.width_px != camera.height_px) {
+    return "camera.height_px: the camera is square; height_px (" + std::to_string(camera.height_px) +
+           ") must equal width_px (" + std::to_string(camera.width_px) + ")";
+  }
+  const double half_fov = 0.5 * camera.fov_deg;
+  if (constraints.fov_margin_deg >= half_fov) {
+    return "constraints.fov_margin_deg: " + fmt(constraints.fov_margin_deg) + " must be below half the field of view (" +
+           fmt(half_fov) + " deg)";
+  }
+  if (initial.pointing_error_deg >= half_fov - constraints.fov_margin_deg) {
+    return "initial.pointing_error_deg: " + fmt(initial.pointing_error_deg) +
+           " deg puts the target outside the usable field of view (half FOV " + fmt(half_fov) + " deg minus margin " +
+           fmt(constraints.fov_margin_deg) + " deg)";
+  }
+  if (horizon.integration_step_s > horizon.output_step_s * (1 + 1e-12)) {
+    return "horizon.integration_step_s: " + fmt(horizon.integration_step_s) + " must not exceed output_step_s (" +
+           fmt(horizon.output_step_s) + ")";
+  }
+  auto is_multiple = [](double big, double small) {
+    const double k = big / small;
+    return std::abs(k - std::round(k)) < 1e-9 * std::max(1.0, k);
+  };
+  if (!is_multiple(horizon.output_step_s, horizon.integration_step_s)) {
+    return "horizon.output_step_s: " + fmt(horizon.output_step_s) + " must be a whole multiple of integration_step_s (" +
+           fmt(horizon.integration_step_s) + ")";
+  }
+  if (!is_multiple(horizon.duration_s, horizon.output_step_s)) {
+    return "horizon.duration_s: " + fmt(horizon.duration_s) + " must be a whole multiple of output_step_s (" +
+           fmt(horizon.output_step_s) + ")";
+  }
+  if (guidance.slew_time_s > horizon.duration_s) {
+    return "guidance.slew_time_s: " + fmt(guidance.slew_time_s) + " s is longer than the horizon (" +
+           fmt(horizon.duration_s) + " s); the target would not be centred by tf";
+  }
+  const double range_min_sq = relative_orbit.rho_y_m * relative_orbit.rho_y_m;
+  if (std::abs(relative_orbit.rho_x_m) < 1e-3 && std::abs(relative_orbit.rho_z_m) < 1e-3 && range_min_sq < 1e-6) {
+    return "relative_orbit: rho_x_m, rho_y_m and rho_z_m are all zero; the ego would sit on the target";
+  }
+  if (orbit.j2 && orbit.truth_model != "two-body") {
+    return "orbit.j2: J2 is only modelled by truth_model = \"two-body\" (truth_model is \"" + orbit.truth_model + "\")";
+  }
+  return std::nullopt;
+}
+
+Scenario ParseScenario(const std::string& toml_text, const std::string& source) {
+  Parser parser(source);
+  std::map<std::string, const toml::node*> where;
+  Scenario s = parser.Parse(toml_text, &where);
+  if (auto err = s.Validate()) {
+    // Point at the line of the named field when the file set it.
+    const std::string field = err->substr(0, err->find(':'));
+    auto it = where.find(field);
+    std::ostringstream os;
+    os << source;
+    if (it != where.end() && it->second->source().begin) {
+      os << ":" << it->second->source().begin.line << ":" << it->second->source().begin.column;
+    }
+    os << ": " << *err;
+    throw InputError(os.str());
+  }
+  return s;
+}
+
+Scenario LoadScenario(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("--scenario: cannot open scenario file '" + path + "' (no such file or not readable)");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ParseScenario(ss.str(), path);
+}
+
+std::string ScenarioToToml(const Scenario& s_in, bool with_comments) {
+  Scenario s = s_in;
+  std::ostringstream os;
+  if (with_comments) {
+    os << "# RCVS scenario (TOML).  Every field is optional: a missing field takes the value shown.\n"
+       << "# Units are in the comment above each field; angles named *_deg are in degrees.\n";
+  }
+  std::string current;
+  for (const auto& f : Fields()) {
+    if (f.section != current) {
+      if (!current.empty() || with_comments) os << "\n";
+      os << "[" << f.section << "]\n";
+      current = f.section;
+    }
+    if (with_comments) {
+      os << "# " << f.doc;
+      if (!f.unit.empty()) os << " [" << f.unit << "]";
+      const std::string range = RangeText(f);
+      if (!range.empty()) os << "; " << range;
+      os << "\n";
+    }
+    os << f.key << " = " << FormatValue(f, s) << "\n";
+  }
+  return os.str();
+}
+
+std::string SectionToToml(const Scenario& s_in, const std::string& section) {
+  Scenario s = s_in;
+  std::ostringstream os;
+  os << "[" << section << "]\n";
+  bool found = false;
+  for (const auto& f : Fields()) {
+    if (f.section != section) continue;
+    found = true;
+    os << f.key << " = " << FormatValue(f, s) << "\n";
+  }
+  if (!found) throw std::invalid_argument("SectionToToml: no scenario section named '" + section + "'");
+  return os.str();
+}
+
+std::string ScenarioFieldsMarkdown() {
+  Scenario s = DefaultScenario();
+  std::ostringstream os;
+  os << "| field | type | unit | default | admissible | meaning |\n|---|---|---|---|---|---|\n";
+  for (const auto& f : Fields()) {
+    std::string range = RangeText(f);
+    if (f.unit_vector) range = "non-zero (normalised)";
+    os << "| `" << f.Name() << "` | " << TypeName(f) << " | " << (f.unit.empty() ? "-" : f.unit) << " | `"
+       << FormatValue(f, s) << "` | " << (range.empty() ? "-" : range) << " | " << f.doc << " |\n";
+  }
+  return os.str();
+}
+
+}  // namespace rcvs

@@ -1,0 +1,135 @@
+// The scenario: every physical and numerical setting of a run (SPEC §3), read from TOML.
+//
+// A scenario file only needs the fields it changes; every other field takes the built-in
+// default (DefaultScenario()).  ParseScenario validates as it reads: a wrong type, a value out
+// of range, NaN/inf, an unknown key (with a "did you mean" suggestion), a non-positive-definite
+// inertia or an inconsistent combination raises InputError with one line naming the field.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/types.h"
+
+namespace rcvs {
+
+struct OrbitConfig {
+  double mu_m3_s2 = 3.986004418e14;     ///< [m^3/s^2] Earth's gravitational parameter
+  double earth_radius_m = 6378137.0;    ///< [m] Earth's equatorial radius
+  double altitude_m = 500e3;            ///< [m] altitude of the target's circular orbit
+  double inclination_deg = 51.6;        ///< [deg] target orbit inclination
+  double raan_deg = 0.0;                ///< [deg] right ascension of the ascending node
+  double arg_latitude_deg = 0.0;        ///< [deg] target's argument of latitude at t = 0
+  std::string truth_model = "hcw";      ///< "hcw" or "two-body" (verification truth dynamics)
+  bool j2 = false;                      ///< add J2 to the two-body truth model
+  double j2_coefficient = 1.08262668e-3;  ///< [-] Earth's J2
+
+  double SemiMajorAxis() const { return earth_radius_m + altitude_m; }  ///< [m]
+  double MeanMotion() const;                                            ///< [rad/s] n = √(μ/a³)
+};
+
+/// Passive closed HCW relative orbit in phase–magnitude form (SPEC §4, corrected Eq. 58):
+/// x = ρx sin(nt+αx), y = ρy + 2ρx cos(nt+αx), z = ρz sin(nt+αz).
+struct RelativeOrbitConfig {
+  double rho_x_m = 15.0;     ///< [m] radial amplitude
+  double rho_y_m = 0.0;      ///< [m] along-track offset of the ellipse centre
+  double rho_z_m = 15.0;     ///< [m] cross-track amplitude
+  double alpha_x_deg = 0.0;  ///< [deg] in-plane phase at t = 0
+  double alpha_z_deg = 0.0;  ///< [deg] cross-track phase at t = 0
+};
+
+struct TargetConfig {
+  Vec3 sigma_TH = Vec3::Zero();  ///< [-] MRP of the target body relative to the Hill frame (fixed)
+};
+
+struct EgoConfig {
+  Mat3 inertia_kg_m2 = Mat3::Identity() * 900.0;  ///< [kg·m²] ego inertia J in body axes
+};
+
+struct CameraConfig {
+  double fov_deg = 40.0;  ///< [deg] full field of view (square sensor)
+  int width_px = 128;     ///< [px] image width
+  int height_px = 128;    ///< [px] image height
+};
+
+struct HorizonConfig {
+  double duration_s = 50.0;          ///< [s] horizon T = tf − t0 (t0 = 0)
+  int nodes = 26;                    ///< [-] funnel time nodes (first-order hold between them)
+  double output_step_s = 0.1;        ///< [s] row spacing of nominal.csv
+  double integration_step_s = 0.01;  ///< [s] RK4 step of the nominal simulation
+};
+
+struct ConstraintsConfig {
+  double u_max_Nm = 2.0;           ///< [N·m] torque limit per body axis |u_i| ≤ u_max
+  double omega_max_rad_s = 0.02;   ///< [rad/s] rate limit per body axis |ω_i| ≤ ω_max
+  double fov_margin_deg = 4.0;     ///< [deg] target kept this far inside the half field of view
+};
+
+struct InitialConfig {
+  double pointing_error_deg = 8.0;      ///< [deg] angle between boresight and target at t = 0
+  double offset_direction_deg = 30.0;   ///< [deg] direction of that offset (0 = +y_P, 90 = +z_P)
+  Vec3 omega_BR_B_rad_s = Vec3::Zero();  ///< [rad/s] initial rate relative to the reference
+};
+
+struct GuidanceConfig {
+  double slew_time_s = 25.0;  ///< [s] duration of the shaped (quintic) slew onto the target
+  Vec3 roll_reference_H = Vec3(0.0, 0.0, 1.0);  ///< [-] body y is kept ⟂ to this Hill axis
+  double settle_tolerance_deg = 0.05;  ///< [deg] acceptance: final pointing error below this
+};
+
+/// Nominal MRP tracking law (Schaub & Junkins [1] Eq. 8.xx):
+/// u = −K σ_BR − P ω_BR + J(ω̇_RN − ω_BN × ω_RN) + ω_BN × J ω_BN, clipped to ±u_max.
+struct ControllerConfig {
+  double K_Nm = 36.0;    ///< [N·m] attitude (MRP) gain
+  double P_Nms = 180.0;  ///< [N·m·s] rate gain
+};
+
+struct SeedsConfig {
+  std::int64_t base = 1;  ///< [-] base seed; every stage derives its own stream from it
+};
+
+struct Scenario {
+  OrbitConfig orbit;
+  RelativeOrbitConfig relative_orbit;
+  TargetConfig target;
+  EgoConfig ego;
+  CameraConfig camera;
+  HorizonConfig horizon;
+  ConstraintsConfig constraints;
+  InitialConfig initial;
+  GuidanceConfig guidance;
+  ControllerConfig controller;
+  SeedsConfig seeds;
+
+  /// Cross-field checks (the per-field ranges are checked while parsing).  Returns the one-line
+  /// message of the first violation, naming the field, or nullopt.
+  [[nodiscard]] std::optional<std::string> Validate() const;
+};
+
+/// The built-in default scenario.
+Scenario DefaultScenario();
+
+/// Parses TOML text; `source` names it in messages ("<file>:<line>:<col>: field: problem").
+/// Throws InputError.
+Scenario ParseScenario(const std::string& toml_text, const std::string& source = "scenario");
+
+/// Reads and parses a file; a missing or unreadable file is an InputError.
+Scenario LoadScenario(const std::string& path);
+
+/// The scenario as TOML.  With comments, each field gets "# meaning [unit], range".  The text
+/// parses back to an identical Scenario (full-precision numbers).
+std::string ScenarioToToml(const Scenario& s, bool with_comments = true);
+
+/// One section of the scenario as canonical TOML (no comments), for content hashing.
+std::string SectionToToml(const Scenario& s, const std::string& section);
+
+/// The list of fields, as Markdown (docs/scenario.md is this text).
+std::string ScenarioFieldsMarkdown();
+
+/// The names of all sections, in file order.
+std::vector<std::string> ScenarioSections();
+
+}  // namespace rcvs

@@ -1,0 +1,124 @@
+#include "core/stage_runner.h"
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+
+namespace rcvs {
+
+namespace fs = std::filesystem;
+
+std::string HashHex(const std::string& data) {
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : data) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+std::string HashFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return "missing";
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return HashHex(ss.str());
+}
+
+namespace {
+fs::path StampPath(const RunContext& ctx, const std::string& stage) {
+  return ctx.out_dir / ".rcvs" / (stage + ".stamp.json");
+}
+}  // namespace
+
+void StageRunner::Add(StageDef def) {
+  for (const auto& up : def.upstream) Find(up);  // upstream must already be registered
+  stages_.push_back(std::move(def));
+}
+
+const StageDef& StageRunner::Find(const std::string& name) const {
+  for (const auto& s : stages_)
+    if (s.name == name) return s;
+  std::string known;
+  for (const auto& s : stages_) known += (known.empty() ? "" : ", ") + s.name;
+  throw InputError("--from: unknown stage '" + name + "' (stages: " + known + ")");
+}
+
+std::string StageRunner::InputHash(const StageDef& def, const RunContext& ctx) const {
+  std::string data = std::string(kArtifactVersion) + "\nstage " + def.name + "\n";
+  for (const auto& sec : def.sections) data += SectionToToml(ctx.scenario, sec);
+  for (const auto& up : def.upstream) {
+    const StageDef& u = Find(up);
+    for (const auto& a : u.artifacts) data += up + "/" + a + " " + HashFile(ctx.out_dir / a) + "\n";
+  }
+  return HashHex(data);
+}
+
+bool StageRunner::IsCurrent(const StageDef& def, const RunContext& ctx) const {
+  std::ifstream in(StampPath(ctx, def.name));
+  if (!in) return false;
+  nlohmann::json stamp;
+  try {
+    in >> stamp;
+  } catch (...) {
+    return false;
+  }
+  if (stamp.value("input_hash", "") != InputHash(def, ctx)) return false;
+  if (stamp.value("status", -1) != 0) return false;
+  for (const auto& a : def.artifacts) {
+    if (!stamp.contains("artifacts") || stamp["artifacts"].value(a, "") != HashFile(ctx.out_dir / a)) return false;
+  }
+  return true;
+}
+
+StageOutcome StageRunner::Run(const std::string& name, const RunContext& ctx) const {
+  const StageDef& def = Find(name);
+  StageOutcome out{name};
+  if (!ctx.force && IsCurrent(def, ctx)) {
+    out.skipped = true;
+    out.status = 0;
+    spdlog::info("stage {}: up to date, skipped", name);
+    return out;
+  }
+  const std::string input_hash = InputHash(def, ctx);
+  fs::remove(StampPath(ctx, name));  // an interrupted re-run must not leave a stale stamp
+  spdlog::info("stage {}: running", name);
+  Stopwatch clock;
+  out.status = def.run(ctx);
+  out.seconds = clock.Seconds();
+  spdlog::info("stage {}: {} in {:.2f} s", name, out.status == 0 ? "done" : "FAILED", out.seconds);
+  nlohmann::json stamp;
+  stamp["stage"] = name;
+  stamp["input_hash"] = input_hash;
+  stamp["status"] = out.status;
+  stamp["seconds"] = out.seconds;
+  for (const auto& a : def.artifacts) stamp["artifacts"][a] = HashFile(ctx.out_dir / a);
+  if (out.status == 0) WriteFileAtomic(StampPath(ctx, name), stamp.dump(2) + "\n");
+  return out;
+}
+
+std::vector<StageOutcome> StageRunner::RunAll(const RunContext& ctx, const std::string& from) const {
+  std::vector<StageOutcome> outcomes;
+  bool started = from.empty();
+  if (!from.empty()) Find(from);
+  for (const auto& def : stages_) {
+    if (!started && def.name == from) started = true;
+    RunContext c = ctx;
+    // --from STAGE redoes STAGE and everything after it; the stages before it run only if stale.
+    if (!from.empty()) c.force = started;
+    StageOutcome o = Run(def.name, c);
+    outcomes.push_back(o);
+    if (o.status != 0) break;
+  }
+  return outcomes;
+}
+
+}  // namespace rcvs

@@ -1,0 +1,69 @@
+// The stage runner (SPEC §2): stages run in data-flow order in one run directory; a stage is
+// skipped when its inputs — its scenario sections and its upstream artifacts — hash to what its
+// stamp recorded and its artifacts are intact.  Stamps are written after the artifacts, each
+// atomically, so an interrupted stage is simply re-run.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/scenario.h"
+
+namespace rcvs {
+
+/// FNV-1a 64-bit content hash, as 16 hex digits.
+std::string HashHex(const std::string& data);
+std::string HashFile(const std::filesystem::path& path);
+
+struct RunContext {
+  Scenario scenario;
+  std::filesystem::path out_dir = "runs/default";
+  int threads = 2;
+  bool force = false;
+  bool quiet = false;
+};
+
+struct StageDef {
+  std::string name;
+  std::vector<std::string> sections;   ///< scenario sections the stage reads
+  std::vector<std::string> upstream;   ///< stages whose artifacts it reads
+  std::vector<std::string> artifacts;  ///< files it writes, relative to the run directory
+  /// Runs the stage; returns the exit status (0: acceptance checks passed).
+  std::function<int(const RunContext&)> run;
+};
+
+struct StageOutcome {
+  std::string name;
+  bool skipped = false;
+  int status = -1;
+  double seconds = 0.0;
+};
+
+class StageRunner {
+ public:
+  void Add(StageDef def);
+  const std::vector<StageDef>& stages() const { return stages_; }
+
+  /// Runs the named stage, or skips it when its stamp is current (unless ctx.force).
+  StageOutcome Run(const std::string& name, const RunContext& ctx) const;
+
+  /// Runs all stages in order starting at `from` (empty: the first); stages before `from` must
+  /// be current.  Stops at the first stage that returns non-zero.
+  std::vector<StageOutcome> RunAll(const RunContext& ctx, const std::string& from = "") const;
+
+  /// The hash of a stage's inputs as they are now.
+  std::string InputHash(const StageDef& def, const RunContext& ctx) const;
+  bool IsCurrent(const StageDef& def, const RunContext& ctx) const;
+
+ private:
+  const StageDef& Find(const std::string& name) const;
+  std::vector<StageDef> stages_;
+};
+
+/// Code version that enters every stage hash (bump when an artifact's meaning changes).
+inline constexpr const char* kArtifactVersion = "rcvs-0.1";
+
+}  // namespace rcvs

@@ -1,0 +1,33 @@
+// Nominal nonlinear MRP tracking law with feed-forward (Schaub & Junkins [1] Eq. 8.xx, the
+// "reference tracking" control of §8.4), clipped to the torque box:
+//   u = −K σ_BR − P ω_BR + J(ω̇_RN_B − ω_BN × ω_RN_B) + ω_BN × J ω_BN,   |u_i| ≤ u_max.
+// With it the closed loop is J ω̇_BR = −K σ_BR − P ω_BR (while unsaturated), so tracking errors
+// decay; started on the reference, the nominal *is* the reference.
+#pragma once
+
+#include "core/types.h"
+#include "guidance/pointing.h"
+
+namespace rcvs {
+
+struct TrackingLawOptions {
+  double K = 36.0;      ///< [N·m] MRP gain
+  double P = 180.0;     ///< [N·m·s] rate gain
+  double u_max = 2.0;   ///< [N·m] per-axis clip
+};
+
+class TrackingLaw {
+ public:
+  TrackingLaw(const Mat3& inertia, const TrackingLawOptions& opt);
+
+  /// Control torque u_B [N·m] for the state (σ_BN, ω_BN_B) and reference `ref`.
+  Vec3 Torque(const Vec3& sigma_BN, const Vec3& omega_BN_B, const ReferenceState& ref) const;
+  /// The same before the clip (for saturation reporting).
+  Vec3 UnclippedTorque(const Vec3& sigma_BN, const Vec3& omega_BN_B, const ReferenceState& ref) const;
+
+ private:
+  Mat3 J_;
+  TrackingLawOptions opt_;
+};
+
+}  // namespace rcvs

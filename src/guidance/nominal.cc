@@ -1,0 +1,188 @@
+#include "guidance/nominal.h"
+
+#include <cmath>
+
+#include "core/error.h"
+#include "dynamics/attitude.h"
+#include "dynamics/integrator.h"
+#include "dynamics/mrp.h"
+#include "guidance/controller.h"
+#include "guidance/pointing.h"
+
+namespace rcvs {
+
+namespace {
+const std::vector<std::string> kRequiredColumns = {
+    "t",          "r_H_x",      "r_H_y",      "r_H_z",        "v_H_x",        "v_H_y",
+    "v_H_z",      "sigma_BN_1", "sigma_BN_2", "sigma_BN_3",   "omega_BN_B_1", "omega_BN_B_2",
+    "omega_BN_B_3", "u_B_1",    "u_B_2",      "u_B_3"};
+const std::vector<std::string> kExtraColumns = {
+    "pointing_error_deg", "sigma_RN_1", "sigma_RN_2",   "sigma_RN_3", "omega_RN_R_1",
+    "omega_RN_R_2",       "omega_RN_R_3", "sigma_PN_1", "sigma_PN_2", "sigma_PN_3"};
+}  // namespace
+
+NominalTrajectory SimulateNominal(const Scenario& s) {
+  const PointingGuidance guidance(s);
+  const RigidBody body(s.ego.inertia_kg_m2);
+  const TrackingLaw law(s.ego.inertia_kg_m2, {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm});
+  const double T = s.horizon.duration_s, h = s.horizon.integration_step_s, dt_out = s.horizon.output_step_s;
+
+  // Geometry checks over the horizon: the line of sight must exist and not be along the roll axis.
+  double min_range = INFINITY, t_min_range = 0.0;
+  for (double t = 0.0; t <= T + 1e-9; t += 0.1 * dt_out) {
+    const double r = guidance.orbit().Position(t).norm();
+    if (r < min_range) {
+      min_range = r;
+      t_min_range = t;
+    }
+  }
+  if (min_range < 1.0) {
+    throw InputError("relative_orbit: the ego passes within " + FormatFull(min_range) + " m of the target at t = " +
+                     FormatFull(t_min_range) + " s; the line of sight is undefined (change rho_* or alpha_*)");
+  }
+  const double roll_angle = guidance.MinRollReferenceAngleDeg(T, 0.1 * dt_out);
+  if (roll_angle < 5.0) {
+    throw InputError("guidance.roll_reference_H: the line of sight comes within " + FormatFull(roll_angle) +
+                     " deg of the roll reference axis (need >= 5 deg); choose another axis");
+  }
+
+  // Continuous-time feedback: the law is evaluated at every RK4 stage.
+  auto f = [&](double t, const Vec6& x) {
+    const Vec3 u = law.Torque(x.head<3>(), x.tail<3>(), guidance.Reference(t));
+    return body.AttitudeRhs(x, u);
+  };
+  auto shadow = [](Vec6& x) { x.head<3>() = MrpToShortSet(x.head<3>()); };
+
+  Vec6 x;
+  x << guidance.InitialSigmaBN(), guidance.InitialOmegaBN_B();
+  const long n_out = std::lround(T / dt_out);
+  const long sub = std::lround(dt_out / h);
+  NominalTrajectory traj;
+  traj.samples.reserve(static_cast<size_t>(n_out + 1));
+  for (long k = 0; k <= n_out; ++k) {
+    const double t = static_cast<double>(k) * dt_out;
+    if (k > 0) {
+      const double t_prev = static_cast<double>(k - 1) * dt_out;
+      for (long j = 0; j < sub; ++j) {
+        const double tj = t_prev + static_cast<double>(j) * h;
+        x = Rk4Step(f, tj, x, h);
+        shadow(x);
+      }
+    }
+    const ReferenceState ref = guidance.Reference(t);
+    NominalSample smp;
+    smp.t = t;
+    smp.r_BT_H = guidance.orbit().Position(t);
+    smp.rPrime_BT_H = guidance.orbit().Velocity(t);
+    smp.sigma_BN = x.head<3>();
+    smp.omega_BN_B = x.tail<3>();
+    smp.u_B = law.Torque(smp.sigma_BN, smp.omega_BN_B, ref);
+    smp.pointing_error_deg = guidance.PointingErrorDeg(smp.sigma_BN, t);
+    smp.sigma_RN = ref.sigma_RN;
+    smp.omega_RN_R = ref.omega_RN_R;
+    smp.sigma_PN = guidance.OnTarget(t).sigma_RN;
+    traj.samples.push_back(smp);
+  }
+  return traj;
+}
+
+NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj) {
+  NominalSummary sum;
+  const PointingGuidance guidance(s);
+  const TrackingLaw law(s.ego.inertia_kg_m2, {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm});
+  double peak_u = 0.0, peak_w = 0.0, max_err = 0.0, min_range = INFINITY;
+  double last_above = -1.0;
+  bool saturated = false;
+  for (const auto& smp : traj.samples) {
+    peak_u = std::max(peak_u, smp.u_B.cwiseAbs().maxCoeff());
+    peak_w = std::max(peak_w, smp.omega_BN_B.cwiseAbs().maxCoeff());
+    max_err = std::max(max_err, smp.pointing_error_deg);
+    min_range = std::min(min_range, smp.r_BT_H.norm());
+    if (smp.pointing_error_deg >= 0.1) last_above = smp.t;
+    const Vec3 raw = law.UnclippedTorque(smp.sigma_BN, smp.omega_BN_B, guidance.Reference(smp.t));
+    if (raw.cwiseAbs().maxCoeff() > s.constraints.u_max_Nm) saturated = true;
+  }
+  sum.peak_torque_Nm = peak_u;
+  sum.peak_rate_rad_s = peak_w;
+  sum.max_pointing_error_deg = max_err;
+  sum.min_range_m = min_range;
+  sum.saturated = saturated;
+  sum.final_pointing_error_deg = traj.samples.back().pointing_error_deg;
+  const bool settles = traj.samples.back().pointing_error_deg < 0.1;
+  if (settles) {
+    sum.time_within_0p1deg_s = last_above < 0.0 ? 0.0 : last_above + s.horizon.output_step_s;
+  }
+  const double fov_limit = 0.5 * s.camera.fov_deg - s.constraints.fov_margin_deg;
+  std::string msg;
+  if (peak_u > s.constraints.u_max_Nm * (1 + 1e-12)) {
+    msg = "peak torque " + FormatFull(peak_u) + " N m exceeds constraints.u_max_Nm";
+  } else if (peak_w > s.constraints.omega_max_rad_s) {
+    msg = "peak body rate " + FormatFull(peak_w) + " rad/s exceeds constraints.omega_max_rad_s = " +
+          FormatFull(s.constraints.omega_max_rad_s) + " (lengthen guidance.slew_time_s or lower the gains)";
+  } else if (max_err > fov_limit) {
+    msg = "the target leaves the usable field of view (pointing error " + FormatFull(max_err) + " deg > " +
+          FormatFull(fov_limit) + " deg)";
+  } else if (!(sum.final_pointing_error_deg < s.guidance.settle_tolerance_deg)) {
+    msg = "final pointing error " + FormatFull(sum.final_pointing_error_deg) +
+          " deg is not below guidance.settle_tolerance_deg = " + FormatFull(s.guidance.settle_tolerance_deg);
+  }
+  sum.passed = msg.empty();
+  sum.message = msg.empty() ? "ok" : msg;
+  return sum;
+}
+
+CsvTable NominalToCsv(const NominalTrajectory& traj) {
+  CsvTable t;
+  t.header = kRequiredColumns;
+  t.header.insert(t.header.end(), kExtraColumns.begin(), kExtraColumns.end());
+  for (const auto& s : traj.samples) {
+    std::vector<double> row = {s.t};
+    auto push = [&](const Vec3& v) { row.insert(row.end(), {v.x(), v.y(), v.z()}); };
+    push(s.r_BT_H);
+    push(s.rPrime_BT_H);
+    push(s.sigma_BN);
+    push(s.omega_BN_B);
+    push(s.u_B);
+    row.push_back(s.pointing_error_deg);
+    push(s.sigma_RN);
+    push(s.omega_RN_R);
+    push(s.sigma_PN);
+    t.rows.push_back(std::move(row));
+  }
+  return t;
+}
+
+NominalTrajectory NominalFromCsv(const CsvTable& table, const std::string& source) {
+  std::vector<int> idx;
+  for (const auto& c : kRequiredColumns) idx.push_back(table.Column(c, source));
+  std::vector<int> extra;
+  for (const auto& c : kExtraColumns) {
+    int j = -1;
+    for (size_t i = 0; i < table.header.size(); ++i)
+      if (table.header[i] == c) j = static_cast<int>(i);
+    extra.push_back(j);
+  }
+  NominalTrajectory traj;
+  for (const auto& row : table.rows) {
+    auto v3 = [&](int a) { return Vec3(row[idx[a]], row[idx[a + 1]], row[idx[a + 2]]); };
+    auto e3 = [&](int a) {
+      return extra[a] < 0 ? Vec3(Vec3::Zero()) : Vec3(row[extra[a]], row[extra[a + 1]], row[extra[a + 2]]);
+    };
+    NominalSample s;
+    s.t = row[idx[0]];
+    s.r_BT_H = v3(1);
+    s.rPrime_BT_H = v3(4);
+    s.sigma_BN = v3(7);
+    s.omega_BN_B = v3(10);
+    s.u_B = v3(13);
+    s.pointing_error_deg = extra[0] < 0 ? 0.0 : row[extra[0]];
+    s.sigma_RN = e3(1);
+    s.omega_RN_R = e3(4);
+    s.sigma_PN = e3(7);
+    traj.samples.push_back(s);
+  }
+  if (traj.samples.size() < 2) throw InputError(source + ": needs at least 2 rows");
+  return traj;
+}
+
+}  // namespace rcvs

@@ -1,0 +1,62 @@
+// The nominal trajectory {x̄(t), ū(t)} (SPEC §2 stage "nominal"): the ego's attitude under the
+// tracking law, the relative orbit from the closed-form HCW solution, sampled every
+// horizon.output_step_s, and its nominal.csv form (SPEC §10).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/io.h"
+#include "core/scenario.h"
+#include "core/types.h"
+
+namespace rcvs {
+
+struct NominalSample {
+  double t = 0.0;                     ///< [s]
+  Vec3 r_BT_H = Vec3::Zero();         ///< [m] ego relative to target, Hill frame
+  Vec3 rPrime_BT_H = Vec3::Zero();    ///< [m/s]
+  Vec3 sigma_BN = Vec3::Zero();       ///< [-]
+  Vec3 omega_BN_B = Vec3::Zero();     ///< [rad/s]
+  Vec3 u_B = Vec3::Zero();            ///< [N·m]
+  double pointing_error_deg = 0.0;    ///< [deg] boresight to target
+  Vec3 sigma_RN = Vec3::Zero();       ///< [-] guidance reference
+  Vec3 omega_RN_R = Vec3::Zero();     ///< [rad/s]
+  Vec3 sigma_PN = Vec3::Zero();       ///< [-] on-target pointing frame
+
+  Vec6 AttitudeState() const {
+    Vec6 x;
+    x << sigma_BN, omega_BN_B;
+    return x;
+  }
+};
+
+struct NominalTrajectory {
+  std::vector<NominalSample> samples;
+};
+
+struct NominalSummary {
+  double time_within_0p1deg_s = -1.0;  ///< [s] from then on the error stays < 0.1° (−1: never)
+  double final_pointing_error_deg = -1.0;
+  double max_pointing_error_deg = -1.0;
+  double peak_torque_Nm = -1.0;        ///< max_i,t |u_i|
+  double peak_rate_rad_s = -1.0;       ///< max_i,t |ω_BN_B,i|
+  double min_range_m = -1.0;
+  bool saturated = false;              ///< the torque clip was active somewhere
+  bool passed = false;
+  std::string message;                 ///< why it failed, or "ok"
+};
+
+/// Simulates the nominal (RK4, horizon.integration_step_s; MRP shadow switching).  Throws
+/// InputError if the scenario's geometry is unusable (ego passes through the target, line of
+/// sight along the roll reference axis).
+NominalTrajectory SimulateNominal(const Scenario& s);
+
+NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj);
+
+/// nominal.csv (SPEC §10): the 16 required columns, then pointing_error_deg, sigma_RN_*,
+/// omega_RN_R_*, sigma_PN_*.
+CsvTable NominalToCsv(const NominalTrajectory& traj);
+NominalTrajectory NominalFromCsv(const CsvTable& table, const std::string& source);
+
+}  // namespace rcvs

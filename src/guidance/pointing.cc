@@ -1,0 +1,122 @@
+#include "guidance/pointing.h"
+
+#include <cmath>
+
+#include "dynamics/mrp.h"
+#include "dynamics/truth.h"
+
+namespace rcvs {
+
+namespace {
+Mat3 Value(const JetMat3& m) {
+  Mat3 v;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) v(r, c) = m[r][c].v;
+  return v;
+}
+Mat3 Deriv1(const JetMat3& m) {
+  Mat3 v;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) v(r, c) = m[r][c].d;
+  return v;
+}
+Mat3 Deriv2(const JetMat3& m) {
+  Mat3 v;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) v(r, c) = m[r][c].dd;
+  return v;
+}
+
+// Principal-rotation DCM [C] = cosθ I + (1 − cosθ) ââᵀ − sinθ [ã]   ([1] Eq. 3.72).
+JetMat3 PrvDcm(const Vec3& a, Jet theta) {
+  const Jet c = cos(theta), s = sin(theta);
+  const Jet one_c = Jet(1.0) - c;
+  const Mat3 at = Skew(a);
+  JetMat3 m{};
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) m[r][k] = (r == k ? c : Jet(0.0)) + one_c * (a[r] * a[k]) - s * at(r, k);
+  return m;
+}
+}  // namespace
+
+ReferenceState ReferenceFromDcmJet(const JetMat3& dcm) {
+  ReferenceState ref;
+  const Mat3 C = Value(dcm), Cd = Deriv1(dcm), Cdd = Deriv2(dcm);
+  ref.dcm_RN = C;
+  ref.sigma_RN = DcmToMrp(C);
+  ref.omega_RN_R = Unskew(-Cd * C.transpose());
+  ref.omegaDot_RN_R = Unskew(-Cdd * C.transpose() - Cd * Cd.transpose());
+  return ref;
+}
+
+PointingGuidance::PointingGuidance(const Scenario& s)
+    : s_(s), hcw_(MakeHcwOrbit(s)), k_H_(s.guidance.roll_reference_H.normalized()) {
+  const double phi = s.initial.offset_direction_deg * kDegToRad;
+  axis_P_ = Vec3(0.0, std::cos(phi), std::sin(phi));
+  theta0_ = s.initial.pointing_error_deg * kDegToRad;
+}
+
+JetMat3 PointingGuidance::OnTargetDcmJet(double t) const {
+  const JetVec3 r = hcw_.PositionJet(t);
+  const JetVec3 l = Normalized(JetVec3{-r[0], -r[1], -r[2]});  // target relative to ego, in H
+  const JetVec3 k{Jet(k_H_.x()), Jet(k_H_.y()), Jet(k_H_.z())};
+  const JetVec3 y = Normalized(Cross(k, l));
+  const JetVec3 z = Cross(l, y);
+  const JetMat3 dcm_PH{l, y, z};
+  return MatMul(dcm_PH, CircularHillDcmJet(s_.orbit, t));
+}
+
+Vec3 PointingGuidance::LineOfSightN(double t) const {
+  const Vec3 l_H = -hcw_.Position(t).normalized();
+  return CircularHillDcm(s_.orbit, t).transpose() * l_H;
+}
+
+ReferenceState PointingGuidance::OnTarget(double t) const { return ReferenceFromDcmJet(OnTargetDcmJet(t)); }
+
+ReferenceState PointingGuidance::Reference(double t) const {
+  const double Ts = s_.guidance.slew_time_s;
+  if (!(Ts > 0.0)) return OnTarget(t);
+  Jet tau(t / Ts, 1.0 / Ts, 0.0);
+  Jet shape;
+  if (tau.v <= 0.0) {
+    shape = Jet(0.0);
+  } else if (tau.v >= 1.0) {
+    shape = Jet(1.0);
+  } else {
+    const Jet t2 = tau * tau, t3 = t2 * tau;
+    shape = t3 * (Jet(10.0) - tau * 15.0 + t2 * 6.0);
+  }
+  const Jet theta = (Jet(1.0) - shape) * theta0_;
+  return ReferenceFromDcmJet(MatMul(PrvDcm(axis_P_, theta), OnTargetDcmJet(t)));
+}
+
+Vec3 PointingGuidance::InitialSigmaBN() const {
+  const Mat3 dcm_PN = Value(OnTargetDcmJet(0.0));
+  const Mat3 dcm_BP = Value(PrvDcm(axis_P_, Jet(theta0_)));
+  return DcmToMrp(dcm_BP * dcm_PN);
+}
+
+Vec3 PointingGuidance::InitialOmegaBN_B() const {
+  const ReferenceState ref = Reference(0.0);
+  const Mat3 dcm_BR = MrpToDcm(InitialSigmaBN()) * ref.dcm_RN.transpose();
+  return dcm_BR * ref.omega_RN_R + s_.initial.omega_BR_B_rad_s;
+}
+
+double PointingGuidance::PointingErrorDeg(const Vec3& sigma_BN, double t) const {
+  const Vec3 boresight_N = MrpToDcm(sigma_BN).transpose() * Vec3::UnitX();
+  const double c = std::clamp(boresight_N.dot(LineOfSightN(t)), -1.0, 1.0);
+  // atan2 of |cross| and dot keeps precision for small angles.
+  return std::atan2(boresight_N.cross(LineOfSightN(t)).norm(), c) * kRadToDeg;
+}
+
+double PointingGuidance::MinRollReferenceAngleDeg(double duration_s, double step_s) const {
+  double best = 180.0;
+  for (double t = 0.0; t <= duration_s + 1e-9; t += step_s) {
+    const Vec3 l_H = -hcw_.Position(t).normalized();
+    const double ang = std::acos(std::clamp(std::abs(l_H.dot(k_H_)), 0.0, 1.0)) * kRadToDeg;
+    best = std::min(best, ang);
+  }
+  return best;
+}
+
+}  // namespace rcvs

@@ -1,0 +1,21 @@
+# One test executable per stage, mirroring src/<stage>/; each TEST becomes one CTest test.
+function(rcvs_add_stage_tests stage)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*_test.cc)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(${stage}_tests ${srcs})
+  target_link_libraries(${stage}_tests PRIVATE rcvs::rcvs GTest::gtest GTest::gtest_main GTest::gmock)
+  target_include_directories(${stage}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${stage}_tests PRIVATE
+    RCVS_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/${stage}/data"
+    RCVS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    RCVS_BINARY_PATH="$<TARGET_FILE:rcvs>")
+  gtest_discover_tests(${stage}_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+foreach(stage IN LISTS RCVS_STAGES)
+  if(TARGET rcvs_${stage})
+    rcvs_add_stage_tests(${stage})
+  endif()
+endforeach()
