@@ -75,7 +75,7 @@ struct InitialConfig {
 };
 
 struct GuidanceConfig {
-  double slew_time_s = 25.0;  ///< [s] duration of the shaped (quintic) slew onto the target
+  double slew_time_s = 30.0;  ///< [s] duration of the shaped (septic) slew onto the target
   Vec3 roll_reference_H = Vec3(0.0, 0.0, 1.0);  ///< [-] body y is kept ⟂ to this Hill axis
   double settle_tolerance_deg = 0.05;  ///< [deg] acceptance: final pointing error below this
 };

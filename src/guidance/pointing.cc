@@ -83,8 +83,9 @@ ReferenceState PointingGuidance::Reference(double t) const {
   } else if (tau.v >= 1.0) {
     shape = Jet(1.0);
   } else {
-    const Jet t2 = tau * tau, t3 = t2 * tau;
-    shape = t3 * (Jet(10.0) - tau * 15.0 + t2 * 6.0);
+    // s(τ) = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷: rate, acceleration and jerk vanish at both ends.
+    const Jet t2 = tau * tau, t3 = t2 * tau, t4 = t2 * t2;
+    shape = t4 * (Jet(35.0) - tau * 84.0 + t2 * 70.0 - t3 * 20.0);
   }
   const Jet theta = (Jet(1.0) - shape) * theta0_;
   return ReferenceFromDcmJet(MatMul(PrvDcm(axis_P_, theta), OnTargetDcmJet(t)));

@@ -5,8 +5,9 @@
 //                         z_P = x_P × y_P, with k = guidance.roll_reference_H (Hill axis):
 //                         body z stays as close as possible to k, body y stays ⟂ k.
 //   R (tracked reference): dcm_RN(t) = Rot(â, θ(t)) dcm_PN(t), θ(t) = θ0 (1 − s(t/T_s)), with
-//                         the quintic s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (zero rate and acceleration at both
-//                         ends), θ0 = initial.pointing_error_deg and â = (0, cos φ, sin φ)_P,
+//                         the septic s(τ) = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷ (zero rate, acceleration and
+//                         jerk at both ends, so ū(t) is continuously differentiable),
+//                         θ0 = initial.pointing_error_deg and â = (0, cos φ, sin φ)_P,
 //                         φ = initial.offset_direction_deg.  T_s = 0: R = P.
 // ω_RN and ω̇_RN come exactly from the DCM's time derivatives (dynamics/jet.h):
 //   [ω̃_RN_R] = −Ċ Cᵀ,   [(ω̇_RN_R)~] = −C̈ Cᵀ − Ċ Ċᵀ     (C = dcm_RN; Poisson's equation Ċ = −[ω̃]C).
