@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -138,7 +140,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("initial", initial.offset_direction_deg, "offset_direction_deg", "deg", "direction of the initial offset rotation axis in the y_P-z_P plane (0 = about +y_P)").range(-360, 360),
         RCVS_FIELD("initial", initial.omega_BR_B_rad_s, "omega_BR_B_rad_s", "rad/s", "initial body rate relative to the guidance reference (zero: no relative rate)").range(-1, 1),
         // [guidance]
-        RCVS_FIELD("guidance", guidance.slew_time_s, "slew_time_s", "s", "duration of the shaped quintic slew onto the target (0: track the target directly)").range(0, 1e5),
+        RCVS_FIELD("guidance", guidance.slew_time_s, "slew_time_s", "s", "duration of the shaped (septic polynomial) slew onto the target (0: track the target directly)").range(0, 1e5),
         RCVS_FIELD("guidance", guidance.roll_reference_H, "roll_reference_H", "", "Hill-frame axis the body y axis is kept perpendicular to (body z as close to it as possible)").direction(),
         RCVS_FIELD("guidance", guidance.settle_tolerance_deg, "settle_tolerance_deg", "deg", "acceptance of the nominal: final pointing error below this").range(0, 10).open_lo(),
         // [controller]
@@ -211,6 +213,18 @@ std::string TypeName(const Field& f) {
       f.ref);
 }
 
+bool IsInteger(const Field& f) {
+  return std::holds_alternative<IntRef>(f.ref) || std::holds_alternative<Int64Ref>(f.ref);
+}
+
+// A bound or value of the field as text: integers without ".0" for integer fields.
+std::string FormatNumber(const Field& f, double v) {
+  if (IsInteger(f) && std::isfinite(v) && v == std::floor(v) && std::abs(v) < 1e18) {
+    return std::to_string(static_cast<long long>(v));
+  }
+  return FormatDouble(v);
+}
+
 std::string RangeText(const Field& f) {
   if (!f.choices.empty()) {
     std::string s = "one of ";
@@ -220,13 +234,37 @@ std::string RangeText(const Field& f) {
   const bool has_lo = std::isfinite(f.lo), has_hi = std::isfinite(f.hi);
   if (!has_lo && !has_hi) return "";
   std::string s;
-  if (has_lo) s += FormatDouble(f.lo) + (f.lo_open ? " < " : " <= ");
+  if (has_lo) s += FormatNumber(f, f.lo) + (f.lo_open ? " < " : " <= ");
   s += "value";
-  if (has_hi) s += (f.hi_open ? " < " : " <= ") + FormatDouble(f.hi);
+  if (has_hi) s += (f.hi_open ? " < " : " <= ") + FormatNumber(f, f.hi);
   return s;
 }
 
 // ---- parsing -----------------------------------------------------------------------------
+
+// Messages are one line: control characters that came from the file (a "\n" inside a string
+// value or a quoted key) or from the path are shown escaped.
+std::string OneLine(const std::string& msg) {
+  std::string out;
+  out.reserve(msg.size());
+  for (const char ch : msg) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '\n') {
+      out += "\\n";
+    } else if (c == '\r') {
+      out += "\\r";
+    } else if (c == '\t') {
+      out += "\\t";
+    } else if (c < 0x20 || c == 0x7f) {
+      char buf[8];
+      std::snprintf(buf, sizeof(buf), "\\x%02x", c);
+      out += buf;
+    } else {
+      out += ch;
+    }
+  }
+  return out;
+}
 
 size_t EditDistance(const std::string& a, const std::string& b) {
   std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
@@ -259,12 +297,15 @@ class Parser {
  public:
   explicit Parser(std::string source) : source_(std::move(source)) {}
 
-  [[noreturn]] void Fail(const toml::node* where, const std::string& field, const std::string& what) const {
+  [[noreturn]] void Fail(const toml::source_region* where, const std::string& field, const std::string& what) const {
     std::ostringstream os;
     os << source_;
-    if (where && where->source().begin) os << ":" << where->source().begin.line << ":" << where->source().begin.column;
+    if (where && where->begin) os << ":" << where->begin.line << ":" << where->begin.column;
     os << ": " << field << ": " << what;
-    throw InputError(os.str());
+    throw InputError(OneLine(os.str()));
+  }
+  [[noreturn]] void Fail(const toml::node* where, const std::string& field, const std::string& what) const {
+    Fail(where ? &where->source() : nullptr, field, what);
   }
 
   double Number(const toml::node& n, const Field& f, const std::string& name) const {
@@ -284,7 +325,7 @@ class Parser {
   void CheckRange(const toml::node& n, const Field& f, const std::string& name, double v) const {
     const bool bad_lo = f.lo_open ? !(v > f.lo) : !(v >= f.lo);
     const bool bad_hi = f.hi_open ? !(v < f.hi) : !(v <= f.hi);
-    if (bad_lo || bad_hi) Fail(&n, name, "out of range: " + FormatDouble(v) + " (must satisfy " + RangeText(f) + ")");
+    if (bad_lo || bad_hi) Fail(&n, name, "out of range: " + FormatNumber(f, v) + " (must satisfy " + RangeText(f) + ")");
   }
 
   static std::string NodeKind(const toml::node& n) {
@@ -361,7 +402,7 @@ class Parser {
       std::ostringstream os;
       os << source_ << ":" << e.source().begin.line << ":" << e.source().begin.column
          << ": TOML syntax error: " << e.description();
-      throw InputError(os.str());
+      throw InputError(OneLine(os.str()));
     }
     table_ = std::move(root);
     Scenario s = DefaultScenario();
@@ -369,7 +410,11 @@ class Parser {
     for (auto&& [sec_key, sec_node] : table_) {
       const std::string sec(sec_key.str());
       if (std::find(sections.begin(), sections.end(), sec) == sections.end()) {
-        Fail(&sec_node, sec, "unknown section" + Suggest(sec, sections));
+        if (!sec_node.is_table()) {  // a field written above its section header?
+          for (const auto& f : Fields())
+            if (f.key == sec) Fail(&sec_key.source(), sec, "key outside its section; it belongs under [" + f.section + "]");
+        }
+        Fail(&sec_key.source(), sec, "unknown section" + Suggest(sec, sections));
       }
       const auto* tbl = sec_node.as_table();
       if (!tbl) Fail(&sec_node, sec, "expected a table [" + sec + "], got " + NodeKind(sec_node));
@@ -381,7 +426,7 @@ class Parser {
         const Field* field = nullptr;
         for (const auto& f : Fields())
           if (f.section == sec && f.key == k) field = &f;
-        if (!field) Fail(&node, sec + "." + k, "unknown key" + Suggest(k, keys));
+        if (!field) Fail(&key.source(), sec + "." + k, "unknown key" + Suggest(k, keys));
         Assign(node, *field, s);
         if (where) (*where)[field->Name()] = &node;
       }
@@ -481,14 +526,20 @@ Scenario ParseScenario(const std::string& toml_text, const std::string& source) 
       os << ":" << it->second->source().begin.line << ":" << it->second->source().begin.column;
     }
     os << ": " << *err;
-    throw InputError(os.str());
+    throw InputError(OneLine(os.str()));
   }
   return s;
 }
 
 Scenario LoadScenario(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    // An ifstream opens a directory without error and reads nothing, which would pass for an
+    // empty (all-default) scenario.
+    throw InputError(OneLine("--scenario: '" + path + "' is a directory, not a scenario file"));
+  }
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError("--scenario: cannot open scenario file '" + path + "' (no such file or not readable)");
+  if (!in) throw InputError(OneLine("--scenario: cannot open scenario file '" + path + "' (no such file or not readable)"));
   std::ostringstream ss;
   ss << in.rdbuf();
   return ParseScenario(ss.str(), path);
@@ -535,6 +586,12 @@ std::string SectionToToml(const Scenario& s_in, const std::string& section) {
 }
 
 std::string ScenarioFieldsMarkdown() {
+  // A "|" inside a cell (as in "|u_i| <= u_max") would end the cell.
+  auto cell = [](const std::string& text) {
+    std::string out;
+    for (const char c : text) out += (c == '|') ? std::string("\\|") : std::string(1, c);
+    return out;
+  };
   Scenario s = DefaultScenario();
   std::ostringstream os;
   os << "| field | type | unit | default | admissible | meaning |\n|---|---|---|---|---|---|\n";
@@ -542,7 +599,7 @@ std::string ScenarioFieldsMarkdown() {
     std::string range = RangeText(f);
     if (f.unit_vector) range = "non-zero (normalised)";
     os << "| `" << f.Name() << "` | " << TypeName(f) << " | " << (f.unit.empty() ? "-" : f.unit) << " | `"
-       << FormatValue(f, s) << "` | " << (range.empty() ? "-" : range) << " | " << f.doc << " |\n";
+       << FormatValue(f, s) << "` | " << (range.empty() ? "-" : cell(range)) << " | " << cell(f.doc) << " |\n";
   }
   return os.str();
 }

@@ -1,0 +1,267 @@
+// Tests of src/core/scenario.cc: the corpus of bad scenario files (issue 2 item 3), the TOML
+// round trip, partial files, and docs/scenario.md staying in step with the schema.
+//
+// Corpus (tests/core/data/bad_scenarios/NN_name.toml).  Line 1 of every file is
+//   # expect: <message without the leading file name>
+// e.g. "# expect: :3:14: orbit.altitude_m: expected a number, got a string".  The test requires the
+// InputError's message to be exactly "<source>" followed by text that starts with <expect>, so the
+// line:col is asserted too (": field: ..." with no line:col when the file does not set the field
+// the message names).  Optional further lines "# not: <text>" must not appear in the message
+// (used to check that no "did you mean" is offered when nothing is close).
+#include "core/scenario.h"
+
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+
+namespace rcvs {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string ReadText(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  EXPECT_TRUE(in) << "cannot read " << path;
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+fs::path CorpusDir() { return fs::path(RCVS_TEST_DATA_DIR) / "bad_scenarios"; }
+
+std::vector<std::string> CorpusFiles() {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(CorpusDir())) {
+    if (e.path().extension() == ".toml") names.push_back(e.path().filename().string());
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+struct Expectation {
+  std::string expect;            // the message after the source name starts with this
+  std::vector<std::string> not_;  // none of these may appear
+};
+
+Expectation ReadExpectation(const std::string& text) {
+  Expectation e;
+  std::istringstream in(text);
+  std::string line;
+  bool first = true;
+  while (std::getline(in, line)) {
+    const std::string expect_tag = "# expect: ";
+    const std::string not_tag = "# not: ";
+    if (first) {
+      if (line.rfind(expect_tag, 0) == 0) e.expect = line.substr(expect_tag.size());
+      first = false;
+    } else if (line.rfind(not_tag, 0) == 0) {
+      e.not_.push_back(line.substr(not_tag.size()));
+    } else {
+      break;
+    }
+  }
+  return e;
+}
+
+// Runs `f`, which must throw InputError; returns its message ("" and a failure otherwise).
+template <typename F>
+std::string InputErrorMessage(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "threw something other than InputError: " << e.what();
+    return "";
+  }
+  ADD_FAILURE() << "did not throw";
+  return "";
+}
+
+void ExpectCorpusMessage(const std::string& message, const std::string& source, const Expectation& e) {
+  EXPECT_EQ(message.find('\n'), std::string::npos) << "not a single line: " << message;
+  EXPECT_EQ(message.find('\r'), std::string::npos) << "not a single line: " << message;
+  ASSERT_EQ(message.rfind(source, 0), 0u) << "does not start with the source '" << source << "': " << message;
+  const std::string rest = message.substr(source.size());
+  EXPECT_EQ(rest.rfind(e.expect, 0), 0u) << "expected <source>" << e.expect << "\n     got " << message;
+  for (const auto& n : e.not_) EXPECT_EQ(message.find(n), std::string::npos) << "must not contain '" << n << "': " << message;
+}
+
+TEST(ScenarioCorpus, HasAtLeastTwentyFilesEachWithAnExpectation) {
+  const auto files = CorpusFiles();
+  EXPECT_GE(files.size(), 20u);
+  for (const auto& name : files) {
+    const Expectation e = ReadExpectation(ReadText(CorpusDir() / name));
+    EXPECT_FALSE(e.expect.empty()) << name << ": line 1 must be '# expect: <message>'";
+    // The expectation names the problem, not just a location.
+    EXPECT_GT(e.expect.size(), 12u) << name;
+  }
+}
+
+class BadScenario : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(BadScenario, ParseScenarioThrowsOneLineInputErrorWithTheExpectedMessage) {
+  const std::string text = ReadText(CorpusDir() / GetParam());
+  const Expectation e = ReadExpectation(text);
+  ASSERT_FALSE(e.expect.empty());
+  const std::string msg = InputErrorMessage([&] { ParseScenario(text, GetParam()); });
+  ExpectCorpusMessage(msg, GetParam(), e);
+}
+
+TEST_P(BadScenario, LoadScenarioThrowsOneLineInputErrorNamingThePath) {
+  const std::string path = (CorpusDir() / GetParam()).string();
+  const Expectation e = ReadExpectation(ReadText(path));
+  ASSERT_FALSE(e.expect.empty());
+  const std::string msg = InputErrorMessage([&] { LoadScenario(path); });
+  ExpectCorpusMessage(msg, path, e);
+}
+
+INSTANTIATE_TEST_SUITE_P(Corpus, BadScenario, ::testing::ValuesIn(CorpusFiles()),
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           std::string n = fs::path(info.param).stem().string();
+                           for (char& c : n)
+                             if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+                           return "f" + n;
+                         });
+
+TEST(Scenario, DefaultPassesValidate) {
+  const auto err = DefaultScenario().Validate();
+  EXPECT_FALSE(err.has_value()) << *err;
+}
+
+TEST(Scenario, DefaultRoundTripsThroughToml) {
+  for (const bool comments : {true, false}) {
+    const std::string text = ScenarioToToml(DefaultScenario(), comments);
+    EXPECT_EQ(ScenarioToToml(ParseScenario(text, "default.toml"), comments), text) << "comments=" << comments;
+  }
+}
+
+TEST(Scenario, NonDefaultValuesRoundTripAtFullPrecision) {
+  Scenario s = DefaultScenario();
+  s.orbit.altitude_m = 512345.678901234567;
+  s.orbit.inclination_deg = 0.1 + 0.2;  // 0.30000000000000004
+  s.orbit.truth_model = "two-body";
+  s.orbit.j2 = true;
+  s.ego.inertia_kg_m2 << 900.0, 1.0 / 3.0, 0.0,  //
+      1.0 / 3.0, 800.0, -2.5,                    //
+      0.0, -2.5, 700.0;
+  s.target.sigma_TH = Vec3(0.1, -0.2, 1e-17);
+  s.initial.omega_BR_B_rad_s = Vec3(1e-4, 0.0, -3e-5);
+  s.seeds.base = 9007199254740991;  // 2^53 - 1
+  ASSERT_FALSE(s.Validate().has_value()) << *s.Validate();
+  const std::string text = ScenarioToToml(s);
+  const Scenario back = ParseScenario(text, "roundtrip.toml");
+  EXPECT_EQ(ScenarioToToml(back), text);
+  EXPECT_EQ(back.orbit.altitude_m, s.orbit.altitude_m);
+  EXPECT_EQ(back.orbit.inclination_deg, s.orbit.inclination_deg);
+  EXPECT_EQ(back.ego.inertia_kg_m2, s.ego.inertia_kg_m2);
+  EXPECT_EQ(back.target.sigma_TH, s.target.sigma_TH);
+  EXPECT_EQ(back.seeds.base, s.seeds.base);
+}
+
+TEST(Scenario, PartialFileOverridesOnlyTheFieldsItSets) {
+  const Scenario s = ParseScenario(
+      "[orbit]\n"
+      "altitude_m = 700e3\n"
+      "[camera]\n"
+      "width_px = 256\n"
+      "height_px = 256\n",
+      "partial.toml");
+  Scenario expected = DefaultScenario();
+  expected.orbit.altitude_m = 700e3;
+  expected.camera.width_px = 256;
+  expected.camera.height_px = 256;
+  EXPECT_EQ(ScenarioToToml(s, false), ScenarioToToml(expected, false));
+  EXPECT_EQ(s.orbit.altitude_m, 700e3);
+  EXPECT_EQ(s.orbit.inclination_deg, DefaultScenario().orbit.inclination_deg);
+}
+
+TEST(Scenario, EmptyFileIsTheDefault) {
+  EXPECT_EQ(ScenarioToToml(ParseScenario("", "empty.toml")), ScenarioToToml(DefaultScenario()));
+  EXPECT_EQ(ScenarioToToml(ParseScenario("# only a comment\n\n[orbit]\n", "c.toml")),
+            ScenarioToToml(DefaultScenario()));
+}
+
+TEST(Scenario, IntegersAreAcceptedForFloatFields) {
+  const Scenario s = ParseScenario(
+      "[orbit]\n"
+      "altitude_m = 600000\n"
+      "[ego]\n"
+      "inertia_kg_m2 = [[900, 0, 0], [0, 800, 0], [0, 0, 700]]\n"
+      "[target]\n"
+      "sigma_TH = [0, 0, 1]\n"
+      "[horizon]\n"
+      "duration_s = 40\n"
+      "output_step_s = 1\n"
+      "integration_step_s = 1\n",
+      "ints.toml");
+  EXPECT_EQ(s.orbit.altitude_m, 600000.0);
+  EXPECT_EQ(s.ego.inertia_kg_m2(1, 1), 800.0);
+  EXPECT_EQ(s.ego.inertia_kg_m2(2, 2), 700.0);
+  EXPECT_EQ(s.target.sigma_TH, Vec3(0.0, 0.0, 1.0));
+  EXPECT_EQ(s.horizon.duration_s, 40.0);
+  EXPECT_EQ(s.horizon.output_step_s, 1.0);
+}
+
+TEST(Scenario, MissingFileGivesInputErrorNamingThePath) {
+  const std::string path = (fs::temp_directory_path() / "rcvs_no_such_dir" / "no_such_scenario.toml").string();
+  const std::string msg = InputErrorMessage([&] { LoadScenario(path); });
+  EXPECT_NE(msg.find("'" + path + "'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("cannot open"), std::string::npos) << msg;
+  EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+}
+
+TEST(Scenario, DirectoryIsNotAcceptedAsAnEmptyScenario) {
+  const std::string path = CorpusDir().string();
+  const std::string msg = InputErrorMessage([&] { LoadScenario(path); });
+  EXPECT_NE(msg.find("'" + path + "' is a directory"), std::string::npos) << msg;
+}
+
+TEST(Scenario, ControlCharactersInTheSourceNameAreEscaped) {
+  const std::string msg = InputErrorMessage([] { ParseScenario("[orbit]\nj2 = 1\n", "a\nb.toml"); });
+  EXPECT_EQ(msg.rfind("a\\nb.toml:2:6: orbit.j2: ", 0), 0u) << msg;
+}
+
+TEST(Scenario, FieldsMarkdownEqualsTheTableInDocsScenarioMd) {
+  const std::string doc = ReadText(fs::path(RCVS_SOURCE_DIR) / "docs" / "scenario.md");
+  const std::string begin = "<!-- BEGIN FIELDS (generated by: rcvs scenario --print-docs) -->\n";
+  const std::string end = "<!-- END FIELDS -->";
+  const auto b = doc.find(begin);
+  ASSERT_NE(b, std::string::npos) << "docs/scenario.md lacks the line " << begin;
+  const auto e = doc.find(end, b);
+  ASSERT_NE(e, std::string::npos) << "docs/scenario.md lacks the line " << end;
+  const std::string table = doc.substr(b + begin.size(), e - b - begin.size());
+  EXPECT_EQ(table, ScenarioFieldsMarkdown())
+      << "docs/scenario.md is out of date: replace the table between the markers with the output of "
+         "`rcvs scenario --print-docs`";
+}
+
+TEST(Scenario, FieldsMarkdownListsEveryFieldOfTheDefaultToml) {
+  // Every "key = value" line of the default TOML appears as a row `section.key`.
+  const std::string md = ScenarioFieldsMarkdown();
+  std::istringstream in(ScenarioToToml(DefaultScenario(), false));
+  std::string line, section;
+  int rows = 0;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    if (line.front() == '[') {
+      section = line.substr(1, line.size() - 2);
+      continue;
+    }
+    const std::string key = line.substr(0, line.find(" = "));
+    EXPECT_NE(md.find("| `" + section + "." + key + "` |"), std::string::npos) << section << "." << key;
+    ++rows;
+  }
+  EXPECT_EQ(static_cast<long>(std::count(md.begin(), md.end(), '\n')), rows + 2);  // + header and rule
+}
+
+}  // namespace
+}  // namespace rcvs
