@@ -146,6 +146,34 @@ const std::vector<Field>& Fields() {
         // [controller]
         RCVS_FIELD("controller", controller.K_Nm, "K_Nm", "N m", "MRP attitude gain K of the nominal tracking law").range(0, 1e6).open_lo(),
         RCVS_FIELD("controller", controller.P_Nms, "P_Nms", "N m s", "rate gain P of the nominal tracking law").range(0, 1e7).open_lo(),
+        // [synthesis]
+        RCVS_FIELD("synthesis", synthesis.sigma_scale, "sigma_scale", "", "MRP deviation sigma_s that counts as 1 in the scaled norm (D = diag(1/sigma_s, 1/omega_s))").range(0, 1).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.omega_scale_rad_s, "omega_scale_rad_s", "rad/s", "rate deviation omega_s that counts as 1 in the scaled norm").range(0, 10).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.safe_set_radius, "safe_set_radius", "", "perception safe set |D eta| <= r (scaled)").range(0, 1e3).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.decay_rate_per_s, "decay_rate_per_s", "1/s", "lambda_V: the funnel certifies dV/dt <= -lambda_V V outside the mu-region").range(0, 10),
+        RCVS_FIELD("synthesis", synthesis.eps, "eps", "", "epsilon of |e|^2 <= (1+eps) s^2 |eta|^2 + (1+1/eps) l^2").range(0, 1e3).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.mu, "mu", "", "ultimate-bound region |eta|^2 < mu (scaled), kept inside the funnel").range(0, 1e3).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.gain_bound, "gain_bound", "", "k_bar: bound on the scaled feedback gain |K|, used as gamma_e").range(0, 1e3).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.kappa_tol, "kappa_tol", "", "fill-ratio tolerance of the gamma-iteration (Algorithm 1)").range(0, 1).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.contraction, "contraction", "", "zeta: Q_max <- zeta Q_max when the iteration has not converged").range(0, 1).open_lo().open_hi(),
+        RCVS_FIELD("synthesis", synthesis.max_iterations, "max_iterations", "", "gamma-iteration limit").range(1, 100),
+        RCVS_FIELD("synthesis", synthesis.samples_per_interval, "samples_per_interval", "", "M-problem samples (time and state) per interval").range(10, 10000000),
+        RCVS_FIELD("synthesis", synthesis.q_lo_fraction, "q_lo_fraction", "", "Q >= q_lo I with q_lo = fraction * lambda_min of the current bound").range(0, 1).open_lo().open_hi(),
+        RCVS_FIELD("synthesis", synthesis.multiplier_max, "multiplier_max", "", "upper bound on the inverse multipliers tau~, tau_e~, alpha~, lambda~").range(0, 1e6).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.solver, "solver", "", "SDP backend").choices({"sdpa", "dsdp"}),
+        RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model: learned error_model.json if present (auto), or the synthetic profile").choices({"auto", "synthetic", "learned"}),
+        // [synthetic_error]
+        RCVS_FIELD("synthetic_error", synthetic_error.s0, "s0", "", "synthetic slope bound s at the reference range").range(0, 10),
+        RCVS_FIELD("synthetic_error", synthetic_error.l0, "l0", "", "synthetic offset bound l at the reference range (scaled units)").range(0, 10),
+        RCVS_FIELD("synthetic_error", synthetic_error.range_ref_m, "range_ref_m", "m", "reference range rho_ref of the synthetic profile").range(0, 1e6).open_lo(),
+        RCVS_FIELD("synthetic_error", synthetic_error.range_exponent, "range_exponent", "", "p: s and l scale as (range/rho_ref)^p").range(0, 4),
+        // [verify]
+        RCVS_FIELD("verify", verify.dense_points_per_interval, "dense_points_per_interval", "", "time points per interval of the a-posteriori certificate check").range(2, 10000),
+        RCVS_FIELD("verify", verify.gamma_sample_factor, "gamma_sample_factor", "", "gamma is re-estimated with this many times the M-problem samples").range(1, 1000),
+        RCVS_FIELD("verify", verify.mc_runs, "mc_runs", "", "closed-loop Monte Carlo runs with errors from the error model").range(0, 1000000),
+        RCVS_FIELD("verify", verify.boundary_fraction, "boundary_fraction", "", "fraction of Monte Carlo runs started on the boundary of E_Q(t0)").range(0, 1),
+        RCVS_FIELD("verify", verify.control_rate_hz, "control_rate_hz", "Hz", "zero-order-hold control rate of the verified closed loop").range(0, 1e4).open_lo(),
+        RCVS_FIELD("verify", verify.worst_case_fraction, "worst_case_fraction", "", "fraction of Monte Carlo runs with worst-case (not random) error directions").range(0, 1),
         // [seeds]
         RCVS_FIELD("seeds", seeds.base, "base", "", "base random seed; every stage derives its own stream from it").range(0, 9.007199254740992e15),
     };

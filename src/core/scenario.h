@@ -87,6 +87,45 @@ struct ControllerConfig {
   double P_Nms = 180.0;  ///< [N·m·s] rate gain
 };
 
+/// Funnel synthesis (SPEC §8): scaling, constants of the corrected LMIs, the γ-iteration.
+/// All norms of η and e are taken in the scaled coordinates η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
+struct SynthesisConfig {
+  double sigma_scale = 0.01;            ///< [-] σ_s: MRP deviation that counts as 1 in the scaled norm
+  double omega_scale_rad_s = 0.01;      ///< [rad/s] ω_s
+  double safe_set_radius = 1.0;         ///< [-] r: perception safe set ‖D η‖ ≤ r (Theorem 6)
+  double decay_rate_per_s = 0.02;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (item 6)
+  double eps = 0.2;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (item 1)
+  double mu = 0.1;                      ///< [-] μ: ultimate-bound region ‖η̃‖² < μ (item 3)
+  double gain_bound = 2.0;              ///< [-] k̄: ‖K̃‖ ≤ k̄ in scaled coordinates, γ_e = k̄ (item 8)
+  double kappa_tol = 0.5;               ///< [-] fill-ratio tolerance of Algorithm 1
+  double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (item 5)
+  int max_iterations = 10;              ///< [-] γ-iteration limit
+  int samples_per_interval = 2000;      ///< [-] N_s: M-problem samples per interval
+  double q_lo_fraction = 0.8;           ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (item 2)
+  double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (SPEC §8.1)
+  std::string solver = "sdpa";          ///< "sdpa" or "dsdp"
+  std::string error_model = "auto";     ///< "auto" (learned if error_model.json exists), "synthetic", "learned"
+};
+
+/// The synthetic perception-error profile used until a learned error model exists:
+/// s(t) = s0 (ρ(t)/ρ_ref)^p, l(t) = l0 (ρ(t)/ρ_ref)^p, with ρ the range to the target.
+struct SyntheticErrorConfig {
+  double s0 = 0.1;           ///< [-] slope bound at the reference range
+  double l0 = 0.02;          ///< [-] offset bound at the reference range (scaled units)
+  double range_ref_m = 30.0; ///< [m] ρ_ref
+  double range_exponent = 1.0;  ///< [-] p: errors grow with range
+};
+
+/// Verification (SPEC §8.2).
+struct VerifyConfig {
+  int dense_points_per_interval = 20;  ///< [-] grid for the a-posteriori LMI check
+  int gamma_sample_factor = 10;        ///< [-] γ re-estimated with this many times N_s
+  int mc_runs = 1000;                  ///< [-] Monte Carlo runs with errors from the error model
+  double boundary_fraction = 0.5;      ///< [-] fraction of runs started on ∂E_Q(t0)
+  double control_rate_hz = 50.0;       ///< [Hz] zero-order-hold control rate of the closed loop
+  double worst_case_fraction = 0.5;    ///< [-] fraction of runs with worst-case error directions
+};
+
 struct SeedsConfig {
   std::int64_t base = 1;  ///< [-] base seed; every stage derives its own stream from it
 };
@@ -102,6 +141,9 @@ struct Scenario {
   InitialConfig initial;
   GuidanceConfig guidance;
   ControllerConfig controller;
+  SynthesisConfig synthesis;
+  SyntheticErrorConfig synthetic_error;
+  VerifyConfig verify;
   SeedsConfig seeds;
 
   /// Cross-field checks (the per-field ranges are checked while parsing).  Returns the one-line
