@@ -101,7 +101,7 @@ struct SynthesisConfig {
   double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (item 5)
   int max_iterations = 10;              ///< [-] γ-iteration limit
   int samples_per_interval = 2000;      ///< [-] N_s: M-problem samples per interval
-  double q_lo_fraction = 0.8;           ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (item 2)
+  double q_lo_fraction = 0.15;          ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (item 2)
   double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (SPEC §8.1)
   std::string solver = "sdpa";          ///< "sdpa" or "dsdp"
   std::string error_model = "auto";     ///< "auto" (learned if error_model.json exists), "synthetic", "learned"

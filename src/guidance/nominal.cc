@@ -1,6 +1,8 @@
 #include "guidance/nominal.h"
 
+#include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "dynamics/attitude.h"
@@ -129,6 +131,49 @@ NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj
   sum.passed = msg.empty();
   sum.message = msg.empty() ? "ok" : msg;
   return sum;
+}
+
+NominalInterpolator::NominalInterpolator(const NominalTrajectory& traj, const Mat3& inertia) {
+  const RigidBody body(inertia);
+  for (size_t k = 0; k < traj.samples.size(); ++k) {
+    const auto& smp = traj.samples[k];
+    if (k > 0 && !(smp.t > t_.back())) throw InputError("nominal: time column is not increasing at row " + std::to_string(k + 2));
+    if (k > 0 && (smp.sigma_BN - x_.back().head<3>()).norm() > 0.5) {
+      throw InputError("nominal: the MRP switches to its shadow set at t = " + FormatFull(smp.t) +
+                       " s; the funnel needs a nominal that stays in one MRP set (change orbit.raan_deg or the initial attitude)");
+    }
+    t_.push_back(smp.t);
+    x_.push_back(smp.AttitudeState());
+    xdot_.push_back(body.AttitudeRhs(smp.AttitudeState(), smp.u_B));
+    u_.push_back(smp.u_B);
+  }
+  if (t_.size() < 2) throw InputError("nominal: needs at least 2 rows");
+}
+
+size_t NominalInterpolator::Segment(double t, double* tau) const {
+  if (t < t_.front() - 1e-9 || t > t_.back() + 1e-9) {
+    throw std::invalid_argument("NominalInterpolator: t = " + FormatFull(t) + " is outside [" + FormatFull(t_.front()) +
+                                ", " + FormatFull(t_.back()) + "]");
+  }
+  size_t k = static_cast<size_t>(std::upper_bound(t_.begin(), t_.end(), t) - t_.begin());
+  k = std::clamp<size_t>(k, 1, t_.size() - 1) - 1;
+  *tau = std::clamp((t - t_[k]) / (t_[k + 1] - t_[k]), 0.0, 1.0);
+  return k;
+}
+
+Vec6 NominalInterpolator::State(double t) const {
+  double s;
+  const size_t k = Segment(t, &s);
+  const double h = t_[k + 1] - t_[k];
+  const double s2 = s * s, s3 = s2 * s;
+  const double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s, h01 = -2 * s3 + 3 * s2, h11 = s3 - s2;
+  return h00 * x_[k] + h10 * h * xdot_[k] + h01 * x_[k + 1] + h11 * h * xdot_[k + 1];
+}
+
+Vec3 NominalInterpolator::Torque(double t) const {
+  double s;
+  const size_t k = Segment(t, &s);
+  return (1 - s) * u_[k] + s * u_[k + 1];
 }
 
 CsvTable NominalToCsv(const NominalTrajectory& traj) {

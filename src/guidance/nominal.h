@@ -47,6 +47,23 @@ struct NominalSummary {
   std::string message;                 ///< why it failed, or "ok"
 };
 
+/// x̄(t), ū(t) at any t in [t0, tf] from the rows of a nominal trajectory: σ, ω by cubic Hermite
+/// interpolation using ẋ = f(x̄, ū) (Eq. 57) at each row (error O(h⁴)); u linearly.
+class NominalInterpolator {
+ public:
+  NominalInterpolator(const NominalTrajectory& traj, const Mat3& inertia);
+  Vec6 State(double t) const;   ///< [σ_BN; ω_BN_B]
+  Vec3 Torque(double t) const;  ///< ū_B [N·m]
+  double t0() const { return t_.front(); }
+  double tf() const { return t_.back(); }
+
+ private:
+  size_t Segment(double t, double* tau) const;
+  std::vector<double> t_;
+  std::vector<Vec6> x_, xdot_;
+  std::vector<Vec3> u_;
+};
+
 /// Simulates the nominal (RK4, horizon.integration_step_s; MRP shadow switching).  Throws
 /// InputError if the scenario's geometry is unusable (ego passes through the target, line of
 /// sight along the roll reference axis).
