@@ -1,0 +1,233 @@
+// SDPA 7.3 backend.  The ONLY file that includes sdpa_call.h: it pulls in `using namespace
+// std;` and bare macros (rError, rMessage, TimeStart, …), so it stays inside this TU.
+//
+// SDPA's primal is exactly our standard form (sdpa_format.h): min cᵀz s.t. Σ Fᵢzᵢ − F₀ ⪰ 0.
+// Its rError() prints and calls exit(), so SdpaProblemData::Validate() runs before any input
+// call (STYLE.md; Drake had to do the same for CSDP).
+#include <sdpa_call.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <streambuf>
+#include <string>
+
+#include "core/error.h"
+#include "sdp/internal/sdpa_format.h"
+#include "sdp/internal/solve_common.h"
+#include "sdp/internal/status_mapping.h"
+#include "sdp/solver.h"
+
+namespace rcvs::sdp {
+namespace {
+
+using internal::SdpaPhase;
+
+// The mirror enum in status_mapping.h must keep SDPA's numbering.
+static_assert(static_cast<int>(SDPA::noINFO) == static_cast<int>(SdpaPhase::kNoInfo));
+static_assert(static_cast<int>(SDPA::pFEAS) == static_cast<int>(SdpaPhase::kPFeas));
+static_assert(static_cast<int>(SDPA::dFEAS) == static_cast<int>(SdpaPhase::kDFeas));
+static_assert(static_cast<int>(SDPA::pdFEAS) == static_cast<int>(SdpaPhase::kPdFeas));
+static_assert(static_cast<int>(SDPA::pdINF) == static_cast<int>(SdpaPhase::kPdInf));
+static_assert(static_cast<int>(SDPA::pFEAS_dINF) == static_cast<int>(SdpaPhase::kPFeasDInf));
+static_assert(static_cast<int>(SDPA::pINF_dFEAS) == static_cast<int>(SdpaPhase::kPInfDFeas));
+static_assert(static_cast<int>(SDPA::pdOPT) == static_cast<int>(SdpaPhase::kPdOpt));
+static_assert(static_cast<int>(SDPA::pUNBD) == static_cast<int>(SdpaPhase::kPUnbd));
+static_assert(static_cast<int>(SDPA::dUNBD) == static_cast<int>(SdpaPhase::kDUnbd));
+
+// The phase in SDPA's manual naming (see status_mapping.h: getPhaseValue() is in SDPA's
+// internal, primal-dual-reversed naming; getPhaseString() is not).  The value is used as a
+// cross-check and, should the string ever be unreadable, as the fallback.
+SdpaPhase ManualPhase(SDPA& sdpa) {
+  char buf[64] = {0};
+  sdpa.getPhaseString(buf);
+  const SdpaPhase from_string = internal::PhaseFromSdpaString(buf);
+  const SdpaPhase from_value =
+      internal::SwapPrimalDual(static_cast<SdpaPhase>(static_cast<int>(sdpa.getPhaseValue())));
+  return from_string == SdpaPhase::kNoInfo ? from_value : from_string;
+}
+
+// SDPA writes diagnostics ("pINF_dFEAS criteria :: line 1211 …", "Strange behavior : primal <
+// dual") to std::cout whatever setDisplay says.  Unless verbose, std::cout is pointed at a
+// null buffer while SDPA runs (reference-counted, so concurrent solves are fine; output that
+// other threads send to std::cout meanwhile is dropped — rcvs logs through spdlog, not cout).
+class NullBuffer : public std::streambuf {
+ protected:
+  int overflow(int c) override { return traits_type::not_eof(c); }
+};
+
+class ScopedCoutSilencer {
+ public:
+  explicit ScopedCoutSilencer(bool active) : active_(active) {
+    if (!active_) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (depth_++ == 0) saved_ = std::cout.rdbuf(&null_);
+  }
+  ~ScopedCoutSilencer() {
+    if (!active_) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (--depth_ == 0) std::cout.rdbuf(saved_);
+  }
+  ScopedCoutSilencer(const ScopedCoutSilencer&) = delete;
+  ScopedCoutSilencer& operator=(const ScopedCoutSilencer&) = delete;
+
+ private:
+  bool active_;
+  static inline std::mutex mutex_;
+  static inline int depth_ = 0;
+  static inline std::streambuf* saved_ = nullptr;
+  static inline NullBuffer null_;
+};
+
+// SDPA 7.3 is not reentrant: two SDPA objects solving in different threads crash (measured:
+// 4 threads × 20 solves of a 6×6 log-det problem segfault).  Every SDPA object lives and dies
+// under this lock, so concurrent Solve calls are safe but run one after the other.
+std::mutex& SdpaMutex() {
+  static std::mutex m;
+  return m;
+}
+
+void Configure(SDPA& sdpa, const SolverOptions& o) {
+  sdpa.setParameterType(SDPA::PARAMETER_DEFAULT);
+  sdpa.setParameterMaxIteration(o.max_iterations);
+  sdpa.setParameterEpsilonStar(o.gap_tolerance);
+  sdpa.setParameterEpsilonDash(o.feasibility_tolerance);
+  sdpa.setParameterLowerBound(o.objective_lower_bound);
+  sdpa.setParameterUpperBound(o.objective_upper_bound);
+  sdpa.setNumThreads(o.threads);
+  sdpa.setDisplay(o.verbose ? stdout : nullptr);
+  sdpa.setResultFile(nullptr);
+}
+
+struct SdpaRun {
+  SdpaPhase phase = SdpaPhase::kNoInfo;
+  double seconds = 0.0;
+};
+
+SdpaRun RunSdpa(SDPA& sdpa, const SolverOptions& o) {
+  ScopedCoutSilencer silence(!o.verbose);
+  const auto t0 = std::chrono::steady_clock::now();
+  sdpa.initializeSolve();
+  sdpa.solve();
+  SdpaRun run;
+  run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  run.phase = ManualPhase(sdpa);
+  return run;
+}
+
+class SdpaBackend final : public SolverBackend {
+ public:
+  std::string name() const override { return "sdpa"; }
+
+  SolveResult Solve(const Program& program, const SolverOptions& options) const override {
+    internal::RequireValid(options);
+    const internal::SdpaProblemData data(program);
+    if (data.presolved) return internal::PresolvedResult(program, data);
+    const internal::Scaling scaling = internal::ComputeScaling(data, options.scale_problem);
+    const internal::SdpaProblemData scaled = internal::ApplyScaling(data, scaling);
+    internal::RawOutcome raw;
+    if (auto why = scaled.Validate()) {
+      raw.status = SolveStatus::kNumericalError;
+      raw.phase = "not started";
+      raw.detail = "internal error: the SDPA data failed validation (" + *why + ")";
+      return internal::FinishResult(program, data, scaling, raw, options, name());
+    }
+    std::lock_guard<std::mutex> lock(SdpaMutex());
+    internal::SetBlasThreads(options.blas_threads);
+
+    auto sdpa = std::make_unique<SDPA>();
+    Configure(*sdpa, options);
+    const int m = scaled.m;
+    const int nb = static_cast<int>(scaled.blocks.size());
+    sdpa->inputConstraintNumber(m);
+    sdpa->inputBlockNumber(nb);
+    for (int b = 0; b < nb; ++b) {
+      const bool lp = scaled.blocks[b].kind == internal::SdpaBlockKind::kLp;
+      sdpa->inputBlockSize(b + 1, lp ? -scaled.blocks[b].size : scaled.blocks[b].size);
+      sdpa->inputBlockType(b + 1, lp ? SDPA::LP : SDPA::SDP);
+    }
+    sdpa->initializeUpperTriangleSpace();
+    for (int i = 0; i < m; ++i) sdpa->inputCVec(i + 1, scaled.c[i]);
+    for (int i = 0; i <= m; ++i) {
+      for (const internal::SdpaEntry& e : scaled.F[i]) {
+        sdpa->inputElement(i, e.block + 1, e.row + 1, e.col + 1, e.value);
+      }
+    }
+    sdpa->initializeUpperTriangle();
+    const SdpaRun run = RunSdpa(*sdpa, options);
+
+    raw.phase = std::string(internal::to_string(run.phase));
+    raw.iterations = sdpa->getIteration();
+    raw.solve_time_s = run.seconds;
+    raw.iteration_limit_reached = raw.iterations >= options.max_iterations;
+    raw.primal_objective = sdpa->getPrimalObj();
+    raw.dual_objective = sdpa->getDualObj();
+    const double* xvec = sdpa->getResultXVec();
+    raw.z = Eigen::Map<const VecX>(xvec, m);
+    for (int b = 0; b < nb; ++b) {
+      const int n = scaled.blocks[b].size;
+      const double* Y = sdpa->getResultYMat(b + 1);
+      if (scaled.blocks[b].kind == internal::SdpaBlockKind::kLp) {
+        raw.block_duals.push_back(Eigen::Map<const MatX>(Y, n, 1));
+      } else {
+        raw.block_duals.push_back(Eigen::Map<const MatX>(Y, n, n));  // column-major n×n
+      }
+    }
+    const double p = raw.primal_objective / scaling.cost + data.objective_constant;
+    const double d = raw.dual_objective / scaling.cost + data.objective_constant;
+    raw.status = internal::MapSdpaPhase(run.phase, internal::RelativeGap(p, d),
+                                        raw.iteration_limit_reached, options.inaccurate_gap_tolerance);
+    sdpa->terminate();
+    sdpa.reset();
+    return internal::FinishResult(program, data, scaling, raw, options, name());
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<SolverBackend> MakeSdpaBackend() { return std::make_unique<SdpaBackend>(); }
+
+SolveResult SolveSdpaFile(const std::string& path, const SolverOptions& options) {
+  internal::RequireValid(options);
+  // Our parser first: SDPA's reader calls exit() on malformed input.
+  const internal::SdpaProblemData data = internal::ReadSdpaFile(path);
+  SolveResult r;
+  r.backend = "sdpa";
+  if (auto why = data.Validate()) {
+    throw InputError("SolveSdpaFile: " + path + ": " + *why + ".");
+  }
+  std::lock_guard<std::mutex> lock(SdpaMutex());
+  internal::SetBlasThreads(options.blas_threads);
+  auto sdpa = std::make_unique<SDPA>();
+  Configure(*sdpa, options);
+  {
+    ScopedCoutSilencer silence(!options.verbose);
+    // SDPA's reader echoes the file's comment lines to this FILE* without a null check.
+    std::FILE* echo = options.verbose ? stdout : std::fopen("/dev/null", "w");
+    if (echo == nullptr) echo = std::tmpfile();
+    if (echo == nullptr) throw RunError("SolveSdpaFile: cannot open a sink for SDPA's reader.");
+    std::string name = path;  // SDPA's API takes a mutable char*
+    sdpa->readInput(name.data(), echo, SDPA::SPARSE);
+    if (echo != stdout) std::fclose(echo);
+  }
+  const SdpaRun run = RunSdpa(*sdpa, options);
+  r.backend_phase = std::string(internal::to_string(run.phase));
+  r.iterations = sdpa->getIteration();
+  r.solve_time_s = run.seconds;
+  r.primal_objective = sdpa->getPrimalObj();
+  r.dual_objective = sdpa->getDualObj();
+  r.gap = internal::RelativeGap(r.primal_objective, r.dual_objective);
+  r.x = Eigen::Map<const VecX>(sdpa->getResultXVec(), sdpa->getConstraintNumber());
+  r.status = internal::MapSdpaPhase(run.phase, r.gap,
+                                    r.iterations >= options.max_iterations,
+                                    options.inaccurate_gap_tolerance);
+  r.message = "SDPA on '" + path + "' ended with phase " + r.backend_phase + " after " +
+              std::to_string(r.iterations) + " iterations (status " +
+              std::string(to_string(r.status)) + ").";
+  sdpa->terminate();
+  return r;
+}
+
+}  // namespace rcvs::sdp
