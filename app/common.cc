@@ -39,6 +39,18 @@ StageRunner MakeStageRunner() {
          {},
          {"nominal.csv"},
          RunNominalStage});
+  r.Add({"synthesize",
+         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "synthesis",
+          "synthetic_error", "seeds"},
+         {"nominal"},
+         {"funnel.json", "funnel_uniform.json"},
+         RunSynthesizeStage});
+  r.Add({"verify",
+         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "synthesis",
+          "synthetic_error", "verify", "seeds"},
+         {"nominal", "synthesize"},
+         {"verify.json"},
+         RunVerifyStage});
   return r;
 }
 

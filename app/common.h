@@ -31,8 +31,12 @@ StageRunner MakeStageRunner();
 void RegisterScenarioCommand(CLI::App& app, int* exit_code);
 void RegisterNominalCommand(CLI::App& app, int* exit_code);
 void RegisterRunCommand(CLI::App& app, int* exit_code);
+void RegisterSynthesizeCommand(CLI::App& app, int* exit_code);
+void RegisterVerifyCommand(CLI::App& app, int* exit_code);
 
 /// Stage bodies (used by the runner and by the single-stage subcommands).
 int RunNominalStage(const RunContext& ctx);
+int RunSynthesizeStage(const RunContext& ctx);
+int RunVerifyStage(const RunContext& ctx);
 
 }  // namespace rcvs::app

@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
   rcvs::app::RegisterRunCommand(app, &exit_code);
   rcvs::app::RegisterScenarioCommand(app, &exit_code);
   rcvs::app::RegisterNominalCommand(app, &exit_code);
+  rcvs::app::RegisterSynthesizeCommand(app, &exit_code);
+  rcvs::app::RegisterVerifyCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -158,6 +158,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("synthesis", synthesis.contraction, "contraction", "", "zeta: Q_max <- zeta Q_max when the iteration has not converged").range(0, 1).open_lo().open_hi(),
         RCVS_FIELD("synthesis", synthesis.max_iterations, "max_iterations", "", "gamma-iteration limit").range(1, 100),
         RCVS_FIELD("synthesis", synthesis.samples_per_interval, "samples_per_interval", "", "M-problem samples (time and state) per interval").range(10, 10000000),
+        RCVS_FIELD("synthesis", synthesis.gamma_safety_factor, "gamma_safety_factor", "", "gamma used = factor * the sampled maximum of the M-problem (sampling under-estimates a supremum)").range(1, 100),
         RCVS_FIELD("synthesis", synthesis.q_lo_fraction, "q_lo_fraction", "", "Q >= q_lo I with q_lo = fraction * lambda_min of the current bound").range(0, 1).open_lo().open_hi(),
         RCVS_FIELD("synthesis", synthesis.multiplier_max, "multiplier_max", "", "upper bound on the inverse multipliers tau~, tau_e~, alpha~, lambda~").range(0, 1e6).open_lo(),
         RCVS_FIELD("synthesis", synthesis.solver, "solver", "", "SDP backend").choices({"sdpa", "dsdp"}),

@@ -1,0 +1,133 @@
+// rcvs synthesize: Q_max/R_max, the γ-iteration (Q- and M-problems) → funnel.json, and the
+// uniform-error baseline → funnel_uniform.json (SPEC §8, §10).
+#include <cstdio>
+#include <filesystem>
+
+#include "app/common.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "funnel/certificate.h"
+#include "sdp/solver.h"
+
+namespace rcvs::app {
+
+namespace fs = std::filesystem;
+
+NominalTrajectory LoadNominal(const RunContext& ctx) {
+  const fs::path path = ctx.out_dir / "nominal.csv";
+  if (!fs::exists(path)) throw InputError("nominal.csv: not found in " + ctx.out_dir.string() + " (run `rcvs nominal` first)");
+  return NominalFromCsv(ParseCsv(ReadFile(path, "nominal.csv"), path.string()), path.string());
+}
+
+ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& nominal) {
+  const std::string mode = ctx.scenario.synthesis.error_model;
+  const fs::path learned = ctx.out_dir / "error_model.json";
+  if (mode == "learned" || (mode == "auto" && fs::exists(learned))) {
+    throw InputError("synthesis.error_model: a learned error model (error_model.json) is not available in this "
+                     "version; use \"synthetic\"");
+  }
+  return SyntheticErrorProfile(ctx.scenario, nominal);
+}
+
+namespace {
+sdp::SolverOptions SolverOptionsFor(const RunContext&) {
+  sdp::SolverOptions o;
+  o.max_iterations = 200;
+  return o;
+}
+
+double EntryVolume(const FunnelProblem& p, const FunnelSynthesis& s) {
+  return std::pow(QToPhysical(p, s.solution.Q[0]).determinant(), 1.0 / 6.0);
+}
+}  // namespace
+
+struct SynthesizeFlags {
+  std::string export_dir;
+  std::string error_model;  // overrides synthesis.error_model
+};
+
+int RunSynthesizeStageWith(const RunContext& ctx, const SynthesizeFlags& flags) {
+  Stopwatch clock;
+  const NominalTrajectory nominal = LoadNominal(ctx);
+  const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
+  const FunnelProblem problem(ctx.scenario, nominal, errors);
+  const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
+  GammaIterationOptions opt;
+  opt.threads = ctx.threads;
+  opt.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base);
+  opt.solver = SolverOptionsFor(ctx);
+  if (!flags.export_dir.empty()) {
+    // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format.
+    const auto bounds = ComputeNodeBounds(problem, *backend, opt.solver);
+    QProblemInput in;
+    for (const auto& b : bounds) {
+      in.bound.push_back(b.Q_max);
+      in.R_max.push_back(b.R_max);
+    }
+    in.gamma.assign(problem.num_nodes() - 1, 0.0);
+    sdp::Program prog;
+    std::vector<sdp::SymmetricVariable> Q;
+    std::vector<sdp::MatrixVariable> Y;
+    std::vector<std::array<sdp::Variable, 4>> m;
+    BuildQProblem(problem, in, ComputeQProblemConstants(problem, in), &prog, &Q, &Y, &m);
+    fs::create_directories(flags.export_dir);
+    const std::string path = (fs::path(flags.export_dir) / "qproblem_iteration0.dat-s").string();
+    sdp::WriteSdpaFile(prog, path);
+    spdlog::info("synthesize: exported the first Q-problem ({} variables, {} LMIs) to {}", prog.num_variables(),
+                 prog.lmis().size(), path);
+  }
+  const FunnelSynthesis syn = RunGammaIteration(problem, *backend, opt);
+  if (!syn.converged || !syn.solution.ok()) {
+    spdlog::error("synthesize: {}", syn.message);
+    std::printf("synthesis failed: %s\n", syn.message.c_str());
+    return 1;
+  }
+  WriteFileAtomic(ctx.out_dir / "funnel.json", FunnelToJson(problem, syn, nominal).dump(1) + "\n");
+
+  // Uniform baseline: one s and one l for the whole horizon.
+  const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform());
+  const FunnelSynthesis uni = RunGammaIteration(uniform_problem, *backend, opt);
+  double ratio = NAN;
+  if (uni.converged && uni.solution.ok()) {
+    WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", FunnelToJson(uniform_problem, uni, nominal).dump(1) + "\n");
+    ratio = EntryVolume(problem, syn) / EntryVolume(uniform_problem, uni);
+  } else {
+    spdlog::warn("synthesize: the uniform baseline did not converge: {}", uni.message);
+  }
+  if (!ctx.quiet) {
+    std::printf("funnel synthesis (%s error model, %s)\n", errors.source.c_str(), backend->name().c_str());
+    std::printf("  %s\n", syn.message.c_str());
+    for (const auto& r : syn.history) {
+      std::printf("  iteration %d: gamma_max %.3e  kappa %.3f (vs Q_max %.3f)  log det Q0~ %.3f  %s  %.2f s\n", r.iteration,
+                  r.gamma_max, r.kappa, r.kappa_original, r.log_det_Q0, r.status.c_str(), r.qproblem_seconds);
+    }
+    std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (uniform baseline %.4e, ratio %.3f)\n", EntryVolume(problem, syn),
+                uni.converged ? EntryVolume(uniform_problem, uni) : NAN, ratio);
+    std::printf("  time %.1f s (gamma-iteration %.1f s)\n", clock.Seconds(), syn.seconds);
+  }
+  return 0;
+}
+
+int RunSynthesizeStage(const RunContext& ctx) { return RunSynthesizeStageWith(ctx, {}); }
+
+void RegisterSynthesizeCommand(CLI::App& app, int* exit_code) {
+  auto* opt = new CommonOptions();
+  auto* flags = new SynthesizeFlags();
+  auto* cmd = app.add_subcommand("synthesize", "Synthesize the robust funnel (gamma-iteration) and write funnel.json");
+  AddCommonFlags(cmd, opt);
+  cmd->add_option("--export-sdpa", flags->export_dir, "Also write the first Q-problem in SDPA sparse format (.dat-s) to DIR");
+  cmd->add_option("--error-model", flags->error_model, "Perception error model: auto, synthetic or learned (overrides synthesis.error_model)")
+      ->check(CLI::IsMember({"auto", "synthetic", "learned"}));
+  cmd->callback([opt, flags, exit_code] {
+    RunContext ctx = MakeContext(*opt);
+    if (!flags->error_model.empty()) ctx.scenario.synthesis.error_model = flags->error_model;
+    if (!flags->export_dir.empty()) {
+      *exit_code = RunSynthesizeStageWith(ctx, *flags);
+      return;
+    }
+    *exit_code = MakeStageRunner().Run("synthesize", ctx).status;
+  });
+}
+
+}  // namespace rcvs::app

@@ -1,0 +1,176 @@
+#include "funnel/certificate.h"
+
+#include "core/error.h"
+
+namespace rcvs {
+
+using nlohmann::json;
+
+namespace {
+json Mat(const MatX& m) {
+  json rows = json::array();
+  for (int i = 0; i < m.rows(); ++i) {
+    json r = json::array();
+    for (int j = 0; j < m.cols(); ++j) r.push_back(m(i, j));
+    rows.push_back(r);
+  }
+  return rows;
+}
+json Vec(const VecX& v) {
+  json a = json::array();
+  for (int i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  return a;
+}
+MatX ReadMat(const json& j, int rows, int cols, const std::string& what) {
+  if (!j.is_array() || static_cast<int>(j.size()) != rows) throw InputError(what + ": expected " + std::to_string(rows) + " rows");
+  MatX m(rows, cols);
+  for (int i = 0; i < rows; ++i) {
+    if (!j[i].is_array() || static_cast<int>(j[i].size()) != cols) throw InputError(what + ": row " + std::to_string(i) + " must have " + std::to_string(cols) + " numbers");
+    for (int c = 0; c < cols; ++c) m(i, c) = j[i][c].get<double>();
+  }
+  return m;
+}
+}  // namespace
+
+Mat6 QToPhysical(const FunnelProblem& p, const Mat6& Q) {
+  const Mat6 Di = p.D().inverse();
+  return Di * Q * Di;
+}
+MatX YToPhysical(const FunnelProblem& p, const MatX& Y) { return p.Du().inverse() * Y * p.D().inverse(); }
+Mat3 RToPhysical(const FunnelProblem& p, const Mat3& R) {
+  const Mat3 Dui = p.Du().inverse();
+  return Dui * R * Dui;
+}
+
+json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const NominalTrajectory& nominal) {
+  const auto& sol = fs.solution;
+  const auto& c = sol.constants;
+  json j;
+  j["format"] = "rcvs.funnel/1";
+  j["coordinates"] =
+      "Q, Y, K, Q_max, Q_bound, R_max, A, B, sigma/omega/u_nom and the nominal table are physical (MRP, rad/s, N m). "
+      "E, F, G, G_tilde, gamma, gamma_e, s, l, mu, C_mu, q_lo, nu, beta and the multipliers refer to the scaled "
+      "coordinates eta~ = diag(scaling) eta, xi~ = diag(control_scaling) xi. Between nodes Q, Y, A are first-order "
+      "hold and K(t) = Y(t) Q(t)^-1; the nominal between nodes is the cubic Hermite interpolation of the 'nominal' table.";
+  j["inertia"] = Mat(p.scenario().ego.inertia_kg_m2);
+  j["scaling"] = Vec(p.D().diagonal());
+  j["control_scaling"] = Vec(p.Du().diagonal());
+  j["mu"] = c.mu;
+  j["C_mu"] = Mat(Mat6::Identity());
+  j["E"] = Mat(p.E());
+  j["F"] = Mat(p.F());
+  j["G"] = Mat(p.G());
+  j["G_tilde"] = Mat(p.G_tilde());
+  j["lambda_V"] = c.lambda_V;
+  j["eps"] = c.eps;
+  j["k_bar"] = c.k_bar;
+  j["converged"] = fs.converged;
+  j["message"] = fs.message;
+  j["error_model"] = p.errors().source;
+  j["safe_set_radius"] = p.scenario().synthesis.safe_set_radius;
+  json hist = json::array();
+  for (const auto& r : fs.history) {
+    hist.push_back({{"iteration", r.iteration}, {"kappa", r.kappa}, {"kappa_original", r.kappa_original},
+                    {"gamma_max", r.gamma_max}, {"gamma", r.gamma}, {"log_det_Q0_scaled", r.log_det_Q0},
+                    {"status", r.status}, {"qproblem_seconds", r.qproblem_seconds},
+                    {"mproblem_seconds", r.mproblem_seconds}, {"solver_iterations", r.solver_iterations},
+                    {"note", r.note}});
+  }
+  j["kappa_history"] = hist;
+  j["solver"] = {{"name", fs.backend},
+                 {"status", std::string(to_string(sol.result.status))},
+                 {"phase", sol.result.backend_phase},
+                 {"iterations", sol.result.iterations},
+                 {"solve_time_s", sol.result.solve_time_s},
+                 {"gap", sol.result.gap},
+                 {"max_violation", sol.result.max_violation},
+                 {"total_seconds", fs.seconds}};
+  // Fine nominal table (every nominal.csv row): exact x̄(t), ū(t) between nodes.
+  json nom = {{"t", json::array()}, {"sigma_BN", json::array()}, {"omega_BN_B", json::array()}, {"u_B", json::array()}};
+  for (const auto& row : nominal.samples) {
+    nom["t"].push_back(row.t);
+    nom["sigma_BN"].push_back(Vec(row.sigma_BN));
+    nom["omega_BN_B"].push_back(Vec(row.omega_BN_B));
+    nom["u_B"].push_back(Vec(row.u_B));
+  }
+  j["nominal"] = nom;
+  json nodes = json::array();
+  const int n = p.num_nodes();
+  for (int k = 0; k < n; ++k) {
+    const auto& node = p.nodes()[k];
+    const int jv = std::min(k, n - 2);  // interval starting at k (the last node repeats the last interval)
+    json o;
+    o["t"] = node.t;
+    o["sigma_nom"] = Vec(node.sigma_nom);
+    o["omega_nom"] = Vec(node.omega_nom);
+    o["u_nom"] = Vec(node.u_nom);
+    o["A"] = Mat(node.A_phys);
+    o["B"] = Mat(p.B_phys());
+    o["Q"] = Mat(QToPhysical(p, sol.Q[k]));
+    o["Y"] = Mat(YToPhysical(p, sol.Y[k]));
+    o["K"] = Mat(YToPhysical(p, sol.Y[k]) * QToPhysical(p, sol.Q[k]).inverse());
+    o["Q_max"] = Mat(QToPhysical(p, fs.original[k].Q_max));
+    o["Q_bound"] = Mat(QToPhysical(p, fs.bound[k]));
+    o["R_max"] = Mat(RToPhysical(p, fs.original[k].R_max));
+    o["gamma"] = sol.gamma[jv];
+    o["gamma_e"] = c.k_bar;
+    o["s"] = p.intervals()[jv].s;
+    o["l"] = p.intervals()[jv].l;
+    o["tau"] = sol.multipliers[jv].tau;
+    o["tau_e"] = sol.multipliers[jv].tau_e;
+    o["alpha"] = sol.multipliers[jv].alpha;
+    o["lambda"] = sol.multipliers[jv].lambda;
+    o["eps"] = c.eps;
+    o["beta"] = c.beta[k];
+    o["beta_interval"] = c.beta_interval[jv];
+    o["q_lo"] = c.q_lo[k];
+    o["nu"] = c.nu[k];
+    o["s_q"] = c.s_q[jv];
+    o["R"] = c.R[jv];
+    nodes.push_back(o);
+  }
+  j["nodes"] = nodes;
+  return j;
+}
+
+QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, const std::string& src) {
+  if (j.value("format", "") != "rcvs.funnel/1") throw InputError(src + ": format is not \"rcvs.funnel/1\"");
+  const auto& nodes = j.at("nodes");
+  const int n = p.num_nodes();
+  if (static_cast<int>(nodes.size()) != n) {
+    throw InputError(src + ": has " + std::to_string(nodes.size()) + " nodes, the scenario has " + std::to_string(n));
+  }
+  QProblemSolution sol;
+  const Mat6 D = p.D();
+  const Mat3 Du = p.Du();
+  sol.constants.lambda_V = j.at("lambda_V").get<double>();
+  sol.constants.eps = j.at("eps").get<double>();
+  sol.constants.mu = j.at("mu").get<double>();
+  sol.constants.k_bar = j.at("k_bar").get<double>();
+  for (int k = 0; k < n; ++k) {
+    const auto& o = nodes[k];
+    const std::string w = src + ": nodes[" + std::to_string(k) + "]";
+    const Mat6 Q = ReadMat(o.at("Q"), 6, 6, w + ".Q");
+    const MatX Y = ReadMat(o.at("Y"), 3, 6, w + ".Y");
+    sol.Q.push_back(D * Q * D);
+    sol.Y.push_back(Du * Y * D);
+    sol.K.push_back(sol.Y.back() * sol.Q.back().inverse());
+    sol.constants.q_lo.push_back(o.at("q_lo").get<double>());
+    sol.constants.nu.push_back(o.at("nu").get<double>());
+    sol.constants.beta.push_back(o.at("beta").get<double>());
+    if (k + 1 < n) {
+      sol.gamma.push_back(o.at("gamma").get<double>());
+      sol.multipliers.push_back({o.at("tau").get<double>(), o.at("tau_e").get<double>(), o.at("alpha").get<double>(),
+                                 o.at("lambda").get<double>()});
+      sol.constants.s_q.push_back(o.at("s_q").get<double>());
+      sol.constants.R.push_back(o.at("R").get<double>());
+      sol.constants.beta_interval.push_back(o.at("beta_interval").get<double>());
+    }
+  }
+  sol.log_det_Q0 = std::log(sol.Q[0].determinant());
+  sol.result.status = sdp::SolveStatus::kSolved;
+  sol.message = "read from " + src;
+  return sol;
+}
+
+}  // namespace rcvs

@@ -1,0 +1,29 @@
+// funnel.json (format "rcvs.funnel/1", SPEC §10): a self-contained certificate that a program
+// without this code can re-check.  Physical units for Q, Y, K, Q_max, R_max, A, B, the nominal;
+// the structured-nonlinearity data, γ, γ_e, s, l, μ and the multipliers refer to the scaled
+// coordinates η̃ = D η, ξ̃ = D_u ξ given by `scaling` and `control_scaling` (docs/funnel.md).
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "funnel/gamma_iteration.h"
+
+namespace rcvs {
+
+/// The certificate as JSON (also carries the fine nominal table so that x̄(t), ū(t) between
+/// nodes are exact, and the iteration history).
+nlohmann::json FunnelToJson(const FunnelProblem& problem, const FunnelSynthesis& synthesis,
+                            const NominalTrajectory& nominal);
+
+/// Reads back what verification needs (scaled Q, Y, multipliers, γ, constants) into a
+/// QProblemSolution for `problem`; InputError if the file does not match the problem.
+QProblemSolution FunnelSolutionFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);
+
+/// Physical ↔ scaled conversions.
+Mat6 QToPhysical(const FunnelProblem& p, const Mat6& Q_scaled);
+MatX YToPhysical(const FunnelProblem& p, const MatX& Y_scaled);
+Mat3 RToPhysical(const FunnelProblem& p, const Mat3& R_scaled);
+
+}  // namespace rcvs

@@ -1,0 +1,53 @@
+// The γ-iteration (paper Algorithm 1 with SPEC §8 items 4, 5): alternate the M-problem (γ on the
+// current state bound) and the Q-problem (funnel inside that bound), contracting the bound by ζ
+// until the fill ratio κ = min_i √(Q_ii / bound_ii) at t0 reaches κ_tol.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "funnel/mproblem.h"
+#include "funnel/qmax.h"
+#include "funnel/qproblem.h"
+
+namespace rcvs {
+
+struct IterationRecord {
+  int iteration = 0;
+  double gamma_max = 0.0;          ///< max over intervals
+  std::vector<double> gamma;       ///< per interval
+  double kappa = 0.0;              ///< fill ratio at t0 against the bound used (Algorithm 1)
+  double kappa_original = 0.0;     ///< fill ratio at t0 against the original Q_max of Eq. 38
+  double log_det_Q0 = 0.0;
+  std::string status;              ///< solver status
+  double qproblem_seconds = 0.0;
+  double mproblem_seconds = 0.0;
+  int solver_iterations = 0;
+  std::string note;
+};
+
+struct FunnelSynthesis {
+  bool converged = false;
+  std::string message = "RunGammaIteration was not called.";
+  std::vector<NodeBounds> original;   ///< Q_max, R_max of Eq. 38
+  std::vector<Mat6> bound;            ///< the bound of the final Q-problem (γ is valid on it)
+  QProblemSolution solution;          ///< the certificate candidate
+  MProblemResult mproblem;            ///< the final γ estimate
+  std::vector<IterationRecord> history;
+  double seconds = 0.0;
+  std::string backend;
+};
+
+struct GammaIterationOptions {
+  int threads = 1;
+  std::uint64_t seed = 1;
+  sdp::SolverOptions solver;
+};
+
+/// Fill ratio κ = min_i √(Q_ii / bound_ii).
+double FillRatio(const Mat6& Q, const Mat6& bound);
+
+FunnelSynthesis RunGammaIteration(const FunnelProblem& problem, const sdp::SolverBackend& backend,
+                                  const GammaIterationOptions& options);
+
+}  // namespace rcvs

@@ -1,0 +1,81 @@
+// The data of the funnel synthesis (SPEC §8, §8.1), in scaled coordinates:
+//   η̃ = D η,  D = diag(1/σ_s I₃, 1/ω_s I₃);   ξ̃ = D_u ξ,  D_u = I₃/u_max.
+// The linearised error dynamics η̇ = A(t)η + Bξ + g become η̃̇ = Ã η̃ + B̃ ξ̃ + g̃ with
+// Ã = D A D⁻¹, B̃ = D B D_u⁻¹, g̃ = D g.  A(t) is first-order hold between the nodes (the
+// certified model, SPEC §10); the remainder g is taken against that A, so the M-problem's γ
+// also covers the difference between the FOH and the exact Jacobian.
+//
+// Structured nonlinearity (paper §IV, n_h = 4 channels of size 3):
+//   F = [I 0; I I; I I; I I] (12×6),  G = 0 (12×3),  E = [I 0 0 0; 0 I I I] (6×12),
+//   G̃ = 0 (12×6): g depends on the true η only (f is affine in u and G = 0), so the
+//   perception error enters only through the exact channel B K e (SPEC §8 item 8).
+#pragma once
+
+#include <vector>
+
+#include "core/scenario.h"
+#include "core/types.h"
+#include "dynamics/attitude.h"
+#include "errormodel/error_profile.h"
+#include "guidance/nominal.h"
+
+namespace rcvs {
+
+struct FunnelNode {
+  double t = 0.0;                   ///< [s]
+  Vec3 sigma_nom = Vec3::Zero();    ///< σ̄_BN
+  Vec3 omega_nom = Vec3::Zero();    ///< ω̄_BN_B [rad/s]
+  Vec3 u_nom = Vec3::Zero();        ///< ū_B [N·m]
+  Mat6 A_phys = Mat6::Zero();       ///< exact ∂f/∂x at the node, physical units
+  Mat6 A = Mat6::Zero();            ///< scaled D A D⁻¹
+};
+
+/// Per-interval constants (interval j spans nodes j and j+1).
+struct FunnelInterval {
+  double s = 0.0;  ///< max slope bound on the interval
+  double l = 0.0;  ///< max offset bound on the interval
+};
+
+class FunnelProblem {
+ public:
+  FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors);
+
+  const Scenario& scenario() const { return scenario_; }
+  const std::vector<FunnelNode>& nodes() const { return nodes_; }
+  const std::vector<FunnelInterval>& intervals() const { return intervals_; }
+  int num_nodes() const { return static_cast<int>(nodes_.size()); }
+  const ErrorProfile& errors() const { return errors_; }
+  const NominalInterpolator& nominal() const { return nominal_; }
+  const RigidBody& body() const { return body_; }
+
+  const Mat6& D() const { return D_; }          ///< state scaling (diagonal)
+  const Mat3& Du() const { return Du_; }        ///< control scaling (diagonal)
+  const Mat63& B() const { return B_; }         ///< scaled input matrix (constant)
+  const Mat63& B_phys() const { return B_phys_; }
+  const MatX& E() const { return E_; }
+  const MatX& F() const { return F_; }
+  const MatX& G() const { return G_; }
+  const MatX& G_tilde() const { return G_tilde_; }
+
+  /// Scaled FOH Ã(t).
+  Mat6 A_at(double t) const;
+  /// Index j of the interval containing t and the FOH weight σ ∈ [0, 1].
+  int IntervalAt(double t, double* sigma) const;
+
+  /// Scaled remainder g̃(η̃, t) = D [f(x̄ + η, ū) − f(x̄, ū) − A_FOH(t) η] (independent of ξ).
+  Vec6 Remainder(const Vec6& eta_scaled, double t) const;
+
+ private:
+  Scenario scenario_;
+  ErrorProfile errors_;
+  NominalInterpolator nominal_;
+  RigidBody body_;
+  std::vector<FunnelNode> nodes_;
+  std::vector<FunnelInterval> intervals_;
+  Mat6 D_, Dinv_;
+  Mat3 Du_;
+  Mat63 B_, B_phys_;
+  MatX E_, F_, G_, G_tilde_;
+};
+
+}  // namespace rcvs

@@ -1,0 +1,55 @@
+// Q_max and R_max (paper Eq. 38, SPEC §8.1): per node, the maximum-volume ellipsoid inside the
+// linearised state polytope intersected with the perception safe-set ball, and the
+// maximum-volume ellipsoid inside the torque box shifted by ū(t).  Scaled coordinates.
+//
+// State polytope {η̃ : aᵢᵀη̃ ≤ bᵢ}:
+//   * rate limits |ω̄ᵢ + δωᵢ| ≤ ω_max (6 half-spaces, exact);
+//   * field of view: the target's image-plane (gnomonic) coordinates u = (t_y/t_x, t_z/t_x),
+//     t_B = dcm_BN(σ̄ + δσ) l̂_N, must stay in the square |u_y|, |u_z| ≤ tan(fov/2 − margin).
+//     The set of admissible σ is not convex, so u is linearised at the nominal and each facet
+//     is then pulled in until sampled points of ∂E_Qmax satisfy the true nonlinear constraint
+//     (a project-and-linearise with a correction step, see docs/theory.md).
+// E_Q ⊂ {aᵀη̃ ≤ b} ⟺ aᵀQa ≤ b² (b > 0), and E_Q ⊂ {‖η̃‖ ≤ r} ⟺ Q ⪯ r²I, so
+//   Q_max = argmax log det Q  s.t.  aᵢᵀQaᵢ ≤ bᵢ², Q ⪯ r²I.
+// R_max has a closed form: the box is axis-aligned, so the optimum is diagonal (Hadamard):
+//   R̃_max = diag((1 − |ūᵢ|/u_max)²).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "funnel/problem.h"
+#include "sdp/solver.h"
+
+namespace rcvs {
+
+struct Halfspace {
+  Vec6 a = Vec6::Zero();  ///< scaled normal
+  double b = 0.0;         ///< aᵀη̃ ≤ b
+  std::string name;
+};
+
+struct NodeBounds {
+  Mat6 Q_max = Mat6::Zero();  ///< scaled
+  Mat3 R_max = Mat3::Zero();  ///< scaled
+  std::vector<Halfspace> halfspaces;
+  double fov_worst = 0.0;     ///< max over samples of the true FOV constraint (≤ 0 holds)
+};
+
+/// The linearised half-spaces at node k (before any tightening).
+std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& problem, int k);
+
+/// True field-of-view constraint value at attitude σ_BN and time t (≤ 0 inside, with margin):
+/// max(|u_y|, |u_z|) − tan(fov/2 − margin).
+double FovConstraint(const Scenario& s, const Vec3& sigma_BN, double t);
+
+/// Computes Q_max, R_max at every node.  Throws RunError (naming the node and constraint) if the
+/// nominal violates a constraint or the SDP fails.
+std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& problem, const sdp::SolverBackend& backend,
+                                          const sdp::SolverOptions& options);
+
+/// max det Q s.t. aᵢᵀQaᵢ ≤ bᵢ², Q ⪯ r²I (exposed for tests).
+Mat6 MaxVolumeEllipsoid(const std::vector<Halfspace>& hs, double r, const sdp::SolverBackend& backend,
+                        const sdp::SolverOptions& options, const std::string& what);
+
+}  // namespace rcvs

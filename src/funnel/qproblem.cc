@@ -1,0 +1,260 @@
+#include "funnel/qproblem.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "core/error.h"
+#include "core/io.h"
+
+namespace rcvs {
+
+using sdp::AffineExpr;
+using sdp::AffineMatrix;
+
+namespace {
+
+double LambdaMin(const Mat6& Q) { return Eigen::SelfAdjointEigenSolver<Mat6>(Q).eigenvalues().minCoeff(); }
+double LambdaMax(const Mat6& Q) { return Eigen::SelfAdjointEigenSolver<Mat6>(Q).eigenvalues().maxCoeff(); }
+
+// M(A, Q, Y) of the header, as an affine matrix in (Q, Y, multipliers).
+AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix& Q, const AffineMatrix& Y,
+                       const AffineMatrix& Qdot, const std::array<sdp::Variable, 4>& m, double gamma, double s_q,
+                       double lambda_V) {
+  const bool nonlinear = gamma > 0.0;
+  const int n = 6 + (nonlinear ? 24 : 0) + 3 + 6 + 6;
+  AffineMatrix M(n, n);
+  const MatX B = p.B();
+  const AffineMatrix BY = B * Y;
+  M.SetBlock(0, 0, Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + lambda_V * Q);
+  int c = 6;
+  auto put = [&](const AffineMatrix& col, const AffineMatrix& diag) {
+    M.SetBlock(0, c, col);
+    M.SetBlock(c, 0, col.transpose());
+    M.SetBlock(c, c, diag);
+    c += col.cols();
+  };
+  const auto [tau, tau_e, alpha, lambda] = m;
+  if (nonlinear) put(tau * p.E(), -AffineMatrix::Identity(12, tau));
+  put(tau_e * B, -AffineMatrix::Identity(3, tau_e));
+  if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(12, tau));
+  put(Q, -AffineMatrix::Identity(6, alpha));  // Q C_μᵀ with C_μ = I
+  put(std::sqrt(s_q) * Q, -AffineMatrix::Identity(6, lambda));
+  return M;
+}
+
+// The same matrix, numerically (an independent implementation used by verification).
+MatX DmiNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
+                const IntervalMultipliers& m, double gamma, double s_q, double lambda_V) {
+  const bool nonlinear = gamma > 0.0;
+  const int n = 6 + (nonlinear ? 24 : 0) + 3 + 6 + 6;
+  MatX M = MatX::Zero(n, n);
+  const MatX BY = p.B() * Y;
+  M.topLeftCorner(6, 6) = Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + lambda_V * Q;
+  int c = 6;
+  auto put = [&](const MatX& col, double diag) {
+    M.block(0, c, 6, col.cols()) = col;
+    M.block(c, 0, col.cols(), 6) = col.transpose();
+    M.block(c, c, col.cols(), col.cols()) = -diag * MatX::Identity(col.cols(), col.cols());
+    c += static_cast<int>(col.cols());
+  };
+  if (nonlinear) put(m.tau * p.E(), m.tau);
+  put(m.tau_e * MatX(p.B()), m.tau_e);
+  if (nonlinear) put(gamma * Q * p.F().transpose(), m.tau);
+  put(Q, m.alpha);
+  put(std::sqrt(s_q) * Q, m.lambda);
+  return M;
+}
+
+// Which scenario setting to relax for each constraint family (by description prefix).
+std::string Advice(const std::string& family) {
+  static const std::map<std::string, std::string> advice = {
+      {"decrease condition", "the decrease condition dV/dt <= -lambda_V V cannot hold: lower synthesis.decay_rate_per_s, "
+                             "reduce the perception error (s, l), or raise synthesis.gain_bound"},
+      {"state bound", "the funnel does not fit the feasible set Q_max: relax the rate/field-of-view constraints or "
+                      "raise synthesis.safe_set_radius"},
+      {"lower bound", "Q >= max(q_lo, mu) I cannot hold: lower synthesis.mu or synthesis.q_lo_fraction"},
+      {"control bound", "the control ellipsoid does not fit E_Rmax: raise constraints.u_max_Nm, lower the nominal "
+                        "torque (guidance.slew_time_s) or reduce the perception error l"},
+      {"gain bound", "the gain bound |K| <= k_bar is too tight: raise synthesis.gain_bound"},
+      {"error offset", "the ultimate-bound region cannot absorb the error offset (R alpha <= mu lambda): raise "
+                       "synthesis.mu, or reduce l or raise synthesis.eps"},
+      {"error gain", "tau_e >= k_bar^2 lambda cannot hold: raise synthesis.multiplier_max or lower synthesis.gain_bound"},
+      {"multiplier <=", "the multipliers hit synthesis.multiplier_max: raise it"},
+  };
+  for (const auto& [prefix, text] : advice)
+    if (family.rfind(prefix, 0) == 0) return text;
+  return "relax: " + family;
+}
+
+}  // namespace
+
+Mat6 QAt(const FunnelProblem& p, const std::vector<Mat6>& Q, double t) {
+  double sg;
+  const int j = p.IntervalAt(t, &sg);
+  return (1 - sg) * Q[j] + sg * Q[j + 1];
+}
+
+MatX YAt(const FunnelProblem& p, const std::vector<MatX>& Y, double t) {
+  double sg;
+  const int j = p.IntervalAt(t, &sg);
+  return (1 - sg) * Y[j] + sg * Y[j + 1];
+}
+
+QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProblemInput& in) {
+  const auto& syn = p.scenario().synthesis;
+  const int n = p.num_nodes();
+  QProblemConstants c;
+  c.lambda_V = syn.decay_rate_per_s;
+  c.eps = syn.eps;
+  c.mu = syn.mu;
+  c.k_bar = syn.gain_bound;
+  std::vector<double> lmax(n);
+  double nu = INFINITY;
+  for (int k = 0; k < n; ++k) {
+    c.q_lo.push_back(syn.q_lo_fraction * LambdaMin(in.bound[k]));
+    lmax[k] = LambdaMax(in.bound[k]);
+    // ν ≤ 2 q_lo keeps 2νQ − ν²I ⪰ 0 on Q ⪰ q_lo I; √(q_lo λmax) is the typical eigenvalue.
+    nu = std::min(nu, std::min(2.0 * c.q_lo[k], std::sqrt(c.q_lo[k] * lmax[k])));
+  }
+  // One ν for all nodes: with ν constant the gain LMI is linear along each interval, so
+  // 2νQ(t) − ν²I ⪯ Q(t)² gives ‖Y(t)Q(t)⁻¹‖ ≤ k̄ on the whole interval, not only at nodes.
+  c.nu.assign(n, nu);
+  for (int j = 0; j + 1 < n; ++j) {
+    const auto& iv = p.intervals()[j];
+    c.s_q.push_back((1.0 + c.eps) * iv.s * iv.s);
+    c.R.push_back((1.0 + 1.0 / c.eps) * iv.l * iv.l);
+    // ‖e‖ ≤ s‖η‖ + l ≤ s √λmax(Q) + l = ρ_e on E_Q; the ball of radius ρ_e lies in E_{β²Q} for
+    // β = ρ_e/√λmin(Q), with λmax, λmin bounded over the interval (SPEC §8 item 2).
+    const double lam_max = std::max(lmax[j], lmax[j + 1]);
+    const double lam_min = std::min(c.q_lo[j], c.q_lo[j + 1]);
+    c.beta_interval.push_back((iv.s * std::sqrt(lam_max) + iv.l) / std::sqrt(lam_min));
+  }
+  for (int k = 0; k < n; ++k) {
+    double b = 0.0;
+    if (k > 0) b = std::max(b, c.beta_interval[k - 1]);
+    if (k + 1 < n) b = std::max(b, c.beta_interval[k]);
+    c.beta.push_back(b);
+  }
+  return c;
+}
+
+void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c, sdp::Program* prog,
+                   std::vector<sdp::SymmetricVariable>* Qv, std::vector<sdp::MatrixVariable>* Yv,
+                   std::vector<std::array<sdp::Variable, 4>>* mult) {
+  const auto& syn = p.scenario().synthesis;
+  const int n = p.num_nodes();
+  Qv->clear();
+  Yv->clear();
+  mult->clear();
+  for (int k = 0; k < n; ++k) {
+    Qv->push_back(prog->NewSymmetricVariable(6, "Q" + std::to_string(k)));
+    Yv->push_back(prog->NewMatrixVariable(3, 6, "Y" + std::to_string(k)));
+  }
+  const Mat6 I6 = Mat6::Identity();
+  for (int k = 0; k < n; ++k) {
+    const std::string at = " (node " + std::to_string(k) + ", t = " + FormatFull(p.nodes()[k].t) + " s)";
+    const AffineMatrix Q((*Qv)[k]), Y((*Yv)[k]);
+    prog->AddLmi(AffineMatrix(in.bound[k]) - Q, "state bound Q <= Q_max" + at);
+    const double lo = std::max(c.q_lo[k], c.mu);
+    prog->AddLmi(Q - AffineMatrix(Mat6(lo * I6)), "lower bound Q >= max(q_lo, mu) I" + at);
+    AffineMatrix ctrl(9, 9);
+    ctrl.SetBlock(0, 0, (1.0 / ((1.0 + c.beta[k]) * (1.0 + c.beta[k]))) * Q);
+    ctrl.SetBlock(0, 6, Y.transpose());
+    ctrl.SetBlock(6, 0, Y);
+    ctrl.SetBlock(6, 6, AffineMatrix(in.R_max[k]));
+    prog->AddLmi(ctrl, "control bound K Q_y K^T <= R_max" + at);
+    AffineMatrix gain(9, 9);
+    gain.SetBlock(0, 0, AffineMatrix(Mat3(c.k_bar * c.k_bar * Mat3::Identity())));
+    gain.SetBlock(0, 3, Y);
+    gain.SetBlock(3, 0, Y.transpose());
+    gain.SetBlock(3, 3, 2.0 * c.nu[k] * Q - AffineMatrix(Mat6(c.nu[k] * c.nu[k] * I6)));
+    prog->AddLmi(gain, "gain bound |K| <= k_bar" + at);
+  }
+  for (int j = 0; j + 1 < n; ++j) {
+    const std::string at = " (interval " + std::to_string(j) + ")";
+    std::array<sdp::Variable, 4> m = {prog->NewScalarVariable("tau" + std::to_string(j)),
+                                      prog->NewScalarVariable("tau_e" + std::to_string(j)),
+                                      prog->NewScalarVariable("alpha" + std::to_string(j)),
+                                      prog->NewScalarVariable("lambda" + std::to_string(j))};
+    mult->push_back(m);
+    for (const auto& v : m) {
+      prog->AddLinearInequality(AffineExpr(v), "multiplier >= 0" + at);
+      prog->AddLinearInequality(syn.multiplier_max - AffineExpr(v), "multiplier <= multiplier_max" + at);
+    }
+    prog->AddLinearInequality(AffineExpr(m[1]) - c.k_bar * c.k_bar * AffineExpr(m[3]),
+                              "error gain tau_e >= k_bar^2 lambda" + at);
+    prog->AddLinearInequality(c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]), "error offset R alpha <= mu lambda" + at);
+    const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
+    const AffineMatrix Q0((*Qv)[j]), Q1((*Qv)[j + 1]), Y0((*Yv)[j]), Y1((*Yv)[j + 1]);
+    const AffineMatrix Qdot = (1.0 / dt) * (Q1 - Q0);
+    const double g = in.gamma[j], sq = c.s_q[j], lv = c.lambda_V;
+    const Mat6& A0 = p.nodes()[j].A;
+    const Mat6& A1 = p.nodes()[j + 1].A;
+    prog->AddLmi(-DmiMatrix(p, A0, Q0, Y0, Qdot, m, g, sq, lv), "decrease condition at the start" + at);
+    prog->AddLmi(-DmiMatrix(p, A1, Q1, Y1, Qdot, m, g, sq, lv), "decrease condition at the end" + at);
+    prog->AddLmi(-0.5 * (DmiMatrix(p, A0, Q1, Y1, Qdot, m, g, sq, lv) + DmiMatrix(p, A1, Q0, Y0, Qdot, m, g, sq, lv)),
+                 "decrease condition cross term" + at);
+  }
+  prog->AddMaximizeLogDet(AffineMatrix((*Qv)[0]), "logdet_Q0");
+}
+
+QProblemSolution SolveQProblem(const FunnelProblem& p, const QProblemInput& in, const sdp::SolverBackend& backend,
+                               const sdp::SolverOptions& options) {
+  QProblemSolution sol;
+  sol.constants = ComputeQProblemConstants(p, in);
+  sol.gamma = in.gamma;
+  sdp::Program prog;
+  std::vector<sdp::SymmetricVariable> Qv;
+  std::vector<sdp::MatrixVariable> Yv;
+  std::vector<std::array<sdp::Variable, 4>> mv;
+  BuildQProblem(p, in, sol.constants, &prog, &Qv, &Yv, &mv);
+  sol.result = backend.Solve(prog, options);
+  if (!sol.result.HasSolution()) {
+    std::string msg = "Q-problem " + std::string(to_string(sol.result.status)) + " (" + sol.result.backend_phase + ")";
+    if (sol.result.status == sdp::SolveStatus::kInfeasible) {
+      std::set<std::string> families;
+      for (const auto& name : sol.result.InfeasibleConstraintNames(prog)) {
+        // The objective's auxiliary constraints and sign rows cannot be relaxed by a user.
+        if (name.rfind("logdet", 0) == 0 || name.rfind("multiplier >=", 0) == 0) continue;
+        families.insert(Advice(name));
+      }
+      for (const auto& f : families) msg += "; " + f;
+    }
+    sol.message = msg;
+    return sol;
+  }
+  for (size_t k = 0; k < Qv.size(); ++k) {
+    Mat6 Q = sol.result.GetSolution(Qv[k]);
+    Q = 0.5 * (Q + Q.transpose());
+    sol.Q.push_back(Q);
+    sol.Y.push_back(sol.result.GetSolution(Yv[k]));
+    sol.K.push_back(sol.Y.back() * Q.inverse());
+  }
+  for (const auto& m : mv) {
+    sol.multipliers.push_back({sol.result.GetSolution(m[0]), sol.result.GetSolution(m[1]), sol.result.GetSolution(m[2]),
+                               sol.result.GetSolution(m[3])});
+  }
+  sol.log_det_Q0 = std::log(sol.Q[0].determinant());
+  sol.message = "ok";
+  return sol;
+}
+
+MatX DmiMatrixNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
+                      const IntervalMultipliers& m, double gamma, double s_q, double lambda_V) {
+  return DmiNumeric(p, A, Q, Y, Qdot, m, gamma, s_q, lambda_V);
+}
+
+MatX DecreaseConditionMatrix(const FunnelProblem& p, const QProblemSolution& sol, double t) {
+  double sg;
+  const int j = p.IntervalAt(t, &sg);
+  const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
+  const Mat6 Q = (1 - sg) * sol.Q[j] + sg * sol.Q[j + 1];
+  const MatX Y = (1 - sg) * sol.Y[j] + sg * sol.Y[j + 1];
+  const Mat6 Qdot = (sol.Q[j + 1] - sol.Q[j]) / dt;
+  const Mat6 A = (1 - sg) * p.nodes()[j].A + sg * p.nodes()[j + 1].A;
+  return DmiNumeric(p, A, Q, Y, Qdot, sol.multipliers[j], sol.gamma[j], sol.constants.s_q[j], sol.constants.lambda_V);
+}
+
+}  // namespace rcvs

@@ -1,0 +1,88 @@
+// The Q-problem (paper Problem 2, Eq. 54) with the corrections of SPEC §8 items 1–3, 6–8, in
+// scaled coordinates.  Decision variables: Q_k (6×6), Y_k (3×6) at every node, first-order hold
+// between nodes; τ̃, τ̃_e, α̃, λ̃ constant on each interval.  With A(σ), Q(σ), Y(σ) the FOH on an
+// interval and
+//   M(A, Q, Y) = [ QAᵀ + AQ + BY + YᵀBᵀ − Q̇ + λ_V Q    T₃ ]
+//                [ T₃ᵀ                                   T₄ ],
+//   T₃ = [τ̃E, τ̃_e B, γ QFᵀ, Q C_μᵀ, √s_q Q],  T₄ = diag(−τ̃I, −τ̃_e I, −τ̃I, −α̃I, −λ̃I),
+// the DMI M(A(σ), Q(σ), Y(σ)) ⪯ 0 on [0, 1] is implied by the 3 LMIs of the temporal
+// decomposition (n_M = 2): M(A_k, Q_k, Y_k) ⪯ 0, M(A_{k+1}, Q_{k+1}, Y_{k+1}) ⪯ 0 and
+// ½[M(A_k, Q_{k+1}, Y_{k+1}) + M(A_{k+1}, Q_k, Y_k)] ⪯ 0, because M(σ) is their combination
+// with the non-negative weights (1−σ)², 2σ(1−σ), σ².  Further:
+//   τ̃_e ≥ k̄² λ̃ (γ_e = k̄),  R α̃ ≤ μ λ̃ (R = (1 + 1/ε) l²),  s_q = (1 + ε) s²      (items 1, 8)
+//   Q_k ⪯ bound_k,  Q_k ⪰ max(q_lo,k, μ) I                                            (items 2, 3)
+//   [(1+β)⁻² Q_k, Y_kᵀ; Y_k, R_max,k] ⪰ 0,  β = (s √λmax(bound) + l)/√q_lo             (item 2)
+//   [k̄² I, Y_k; Y_kᵀ, 2ν Q_k − ν² I] ⪰ 0  ⟹  ‖Y_k Q_k⁻¹‖ ≤ k̄                         (item 8)
+//   maximise (det Q_0)^{1/6} (same maximiser as log det Q(t0))                          (item 7)
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "funnel/problem.h"
+#include "sdp/solver.h"
+
+namespace rcvs {
+
+struct QProblemInput {
+  std::vector<Mat6> bound;     ///< Q_k ⪯ bound_k (scaled), per node
+  std::vector<Mat3> R_max;     ///< scaled, per node
+  std::vector<double> gamma;   ///< per interval (0: no nonlinearity channel)
+};
+
+struct IntervalMultipliers {
+  double tau = 0.0;     ///< τ̃
+  double tau_e = 0.0;   ///< τ̃_e
+  double alpha = 0.0;   ///< α̃
+  double lambda = 0.0;  ///< λ̃
+};
+
+/// Constants derived from the input and the scenario (recorded in funnel.json).
+struct QProblemConstants {
+  std::vector<double> q_lo;   ///< per node
+  std::vector<double> nu;     ///< per node
+  std::vector<double> beta;   ///< per node (max over the adjacent intervals)
+  std::vector<double> beta_interval;
+  std::vector<double> s_q;    ///< per interval, (1+ε)s²
+  std::vector<double> R;      ///< per interval, (1+1/ε)l²
+  double lambda_V = 0.0, eps = 0.0, mu = 0.0, k_bar = 0.0;
+};
+
+struct QProblemSolution {
+  sdp::SolveResult result;
+  QProblemConstants constants;
+  std::vector<Mat6> Q;
+  std::vector<MatX> Y;  ///< 3×6
+  std::vector<MatX> K;  ///< Y Q⁻¹ at the nodes (informative; K(t) = Y(t)Q(t)⁻¹)
+  std::vector<IntervalMultipliers> multipliers;
+  std::vector<double> gamma;
+  double log_det_Q0 = 0.0;
+  std::string message;  ///< on failure: which constraint family to relax
+  bool ok() const { return result.HasSolution(); }
+};
+
+QProblemConstants ComputeQProblemConstants(const FunnelProblem& problem, const QProblemInput& input);
+
+/// Builds the Q-problem (also used for --export-sdpa).
+void BuildQProblem(const FunnelProblem& problem, const QProblemInput& input, const QProblemConstants& c,
+                   sdp::Program* prog, std::vector<sdp::SymmetricVariable>* Q, std::vector<sdp::MatrixVariable>* Y,
+                   std::vector<std::array<sdp::Variable, 4>>* mult);
+
+QProblemSolution SolveQProblem(const FunnelProblem& problem, const QProblemInput& input,
+                               const sdp::SolverBackend& backend, const sdp::SolverOptions& options);
+
+/// The decrease-condition matrix M(t) evaluated numerically (independently of the Program
+/// builder) with FOH Q, Y, A on the interval containing t and the interval's multipliers; the
+/// certificate requires λmax(M(t)) ≤ 0.
+MatX DecreaseConditionMatrix(const FunnelProblem& problem, const QProblemSolution& sol, double t);
+
+/// M(A, Q, Y) of the header evaluated numerically (Q̇ given), for tests and verification.
+MatX DmiMatrixNumeric(const FunnelProblem& problem, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
+                      const IntervalMultipliers& m, double gamma, double s_q, double lambda_V);
+
+/// Q(t), Y(t) by first-order hold.
+Mat6 QAt(const FunnelProblem& problem, const std::vector<Mat6>& Q, double t);
+MatX YAt(const FunnelProblem& problem, const std::vector<MatX>& Y, double t);
+
+}  // namespace rcvs

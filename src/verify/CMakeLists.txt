@@ -1,0 +1,3 @@
+rcvs_add_stage(verify
+  SOURCES verify.cc
+  DEPS rcvs_funnel)

@@ -1,0 +1,82 @@
+// Verification of a funnel certificate (SPEC §8.2): every matrix inequality on a dense time grid,
+// γ and γ_e re-estimated by far denser sampling, and closed-loop Monte Carlo on the nonlinear
+// attitude dynamics with perception errors drawn from the error model (random and worst-case
+// directions) at a zero-order-hold control rate.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "funnel/gamma_iteration.h"
+
+namespace rcvs {
+
+struct ConditionCheck {
+  std::string name;
+  double worst = 0.0;    ///< worst value of the condition's margin (≥ −tol holds), see below
+  double t_worst = 0.0;  ///< [s]
+  double tolerance = 0.0;
+  bool holds = false;
+};
+
+struct DenseCheckResult {
+  std::vector<ConditionCheck> conditions;
+  int points = 0;
+  bool holds = false;
+};
+
+/// Evaluates, at `points_per_interval` points of every interval: −λmax of the decrease matrix
+/// M(t) (relative to its norm), λmin(Q_bound − Q), λmin(Q − max(q_lo, μ)I), λmin of the control
+/// LMI, λmin of the gain LMI, and min of the LP rows.
+DenseCheckResult DenseCertificateCheck(const FunnelProblem& problem, const QProblemSolution& sol,
+                                       const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
+                                       int points_per_interval);
+
+struct GammaCheckResult {
+  std::vector<double> gamma_used;
+  std::vector<double> gamma_dense;  ///< re-estimated on E_Q(t) with factor× the samples
+  double min_margin = 0.0;          ///< min_j (γ_used − γ_dense)/max(γ_used, tiny)
+  double k_bar = 0.0;               ///< γ_e used
+  double max_gain_scaled = 0.0;     ///< max_t ‖K̃(t)‖ on the dense grid
+  bool holds = false;
+  double seconds = 0.0;
+};
+
+GammaCheckResult RecheckGamma(const FunnelProblem& problem, const QProblemSolution& sol, int samples_per_interval,
+                              int threads, std::uint64_t seed, int dense_points);
+
+struct MonteCarloOptions {
+  int runs = 1000;
+  double boundary_fraction = 0.5;
+  double worst_case_fraction = 0.5;
+  double control_rate_hz = 50.0;
+  int threads = 1;
+  std::uint64_t seed = 1;
+};
+
+struct MonteCarloResult {
+  std::string campaign = "model";
+  int runs = 0;
+  double fraction_in_funnel = 0.0;
+  double fraction_control_in_Rmax = 0.0;
+  double worst_max_V = 0.0;          ///< max over runs of max_t V(η(t)) (≤ 1 inside)
+  double worst_max_control = 0.0;    ///< max over runs of max_t ξᵀ R_max⁻¹ ξ
+  double max_torque_Nm = 0.0;        ///< max over runs and axes of |u_i| (the torque limit)
+  double terminal_error_median_deg = 0.0;
+  double terminal_error_p95_deg = 0.0;
+  double terminal_error_max_deg = 0.0;
+  double seconds = 0.0;
+  std::vector<std::string> failures;  ///< first few failing runs, described
+};
+
+/// Closed loop u = ū(t) + K(t)(η + e) on Eq. 57, errors ‖D e‖ = s(t)‖D η‖ + l(t) (on the bound)
+/// in random or worst-case (maximising V̇) directions, resampled every control step.
+MonteCarloResult RunModelMonteCarlo(const FunnelProblem& problem, const QProblemSolution& sol,
+                                    const std::vector<Mat3>& R_max, const MonteCarloOptions& opt);
+
+nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResult& gamma,
+                            const std::vector<MonteCarloResult>& campaigns, bool certified);
+
+}  // namespace rcvs

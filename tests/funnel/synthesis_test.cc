@@ -1,0 +1,242 @@
+// The funnel synthesis end to end on the default scenario with the synthetic error model, and
+// its pieces against independent computations.
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "funnel/certificate.h"
+#include "funnel/gamma_iteration.h"
+#include "verify/verify.h"
+
+namespace rcvs {
+namespace {
+
+MatX ReadJsonMatrixForTest(const nlohmann::json& j) {
+  MatX m(j.size(), j[0].size());
+  for (int i = 0; i < m.rows(); ++i)
+    for (int c = 0; c < m.cols(); ++c) m(i, c) = j[i][c].get<double>();
+  return m;
+}
+
+struct Fixture {
+  Scenario s = DefaultScenario();
+  NominalTrajectory nom = SimulateNominal(s);
+  FunnelProblem p{s, nom, SyntheticErrorProfile(s, nom)};
+  std::unique_ptr<sdp::SolverBackend> sdpa = sdp::MakeSdpaBackend();
+};
+
+const FunnelSynthesis& DefaultSynthesis(const Fixture& f) {
+  static const FunnelSynthesis syn = [&] {
+    GammaIterationOptions o;
+    o.threads = 2;
+    return RunGammaIteration(f.p, *f.sdpa, o);
+  }();
+  return syn;
+}
+
+Fixture& F() {
+  static Fixture f;
+  return f;
+}
+
+TEST(GammaIteration, DefaultScenarioConvergesAndTheCertificateVerifies) {
+  const auto& syn = DefaultSynthesis(F());
+  ASSERT_TRUE(syn.converged) << syn.message;
+  EXPECT_GE(syn.history.back().kappa, F().s.synthesis.kappa_tol);
+  std::vector<Mat3> R;
+  for (const auto& b : syn.original) R.push_back(b.R_max);
+  const DenseCheckResult dense = DenseCertificateCheck(F().p, syn.solution, syn.bound, R, 20);
+  for (const auto& c : dense.conditions) EXPECT_TRUE(c.holds) << c.name << " worst " << c.worst << " at " << c.t_worst;
+  const GammaCheckResult g = RecheckGamma(F().p, syn.solution, 10 * F().s.synthesis.samples_per_interval, 2, 5, 20);
+  EXPECT_TRUE(g.holds) << "margin " << g.min_margin << " gain " << g.max_gain_scaled;
+  MonteCarloOptions mo;
+  mo.runs = 200;
+  mo.threads = 2;
+  const MonteCarloResult mc = RunModelMonteCarlo(F().p, syn.solution, R, mo);
+  EXPECT_EQ(mc.fraction_in_funnel, 1.0);
+  EXPECT_EQ(mc.fraction_control_in_Rmax, 1.0);
+  EXPECT_LE(mc.max_torque_Nm, F().s.constraints.u_max_Nm);
+}
+
+TEST(GammaIteration, CertificateRoundTripsThroughFunnelJson) {
+  const auto& syn = DefaultSynthesis(F());
+  ASSERT_TRUE(syn.converged);
+  const auto j = nlohmann::json::parse(FunnelToJson(F().p, syn, F().nom).dump());
+  EXPECT_EQ(j["format"], "rcvs.funnel/1");
+  EXPECT_EQ(j["nodes"].size(), 26u);
+  const QProblemSolution back = FunnelSolutionFromJson(F().p, j, "test");
+  for (size_t k = 0; k < back.Q.size(); ++k) {
+    EXPECT_LT((back.Q[k] - syn.solution.Q[k]).norm(), 1e-12 * syn.solution.Q[k].norm());
+    EXPECT_LT((back.Y[k] - syn.solution.Y[k]).norm(), 1e-12 * (1 + syn.solution.Y[k].norm()));
+  }
+  // Physical K = Y Q⁻¹ in the file equals D_u⁻¹ K̃ D.
+  const MatX K0 = ReadJsonMatrixForTest(j["nodes"][0]["K"]);
+  EXPECT_LT((K0 - F().p.Du().inverse() * syn.solution.K[0] * F().p.D()).norm(), 1e-9 * K0.norm());
+}
+
+TEST(QProblem, DecreaseLmiOfTheBuilderEqualsTheNumericMatrix) {
+  // Pins the affine builder (signs, blocks, Schur layout) against the independent numeric form.
+  const auto& f = F();
+  QProblemInput in;
+  for (int k = 0; k < f.p.num_nodes(); ++k) {
+    in.bound.push_back(Mat6::Identity());
+    in.R_max.push_back(Mat3::Identity() * 0.5);
+  }
+  in.gamma.assign(f.p.num_nodes() - 1, 0.01);
+  const QProblemConstants c = ComputeQProblemConstants(f.p, in);
+  sdp::Program prog;
+  std::vector<sdp::SymmetricVariable> Q;
+  std::vector<sdp::MatrixVariable> Y;
+  std::vector<std::array<sdp::Variable, 4>> m;
+  BuildQProblem(f.p, in, c, &prog, &Q, &Y, &m);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  VecX x(prog.num_variables());
+  for (int i = 0; i < x.size(); ++i) x[i] = u(rng);
+  sdp::SolveResult fake;
+  fake.status = sdp::SolveStatus::kSolved;
+  fake.x = x;
+  const Mat6 Q0 = fake.GetSolution(Q[0]), Q1 = fake.GetSolution(Q[1]);
+  const MatX Y0 = fake.GetSolution(Y[0]);
+  const IntervalMultipliers mult{fake.GetSolution(m[0][0]), fake.GetSolution(m[0][1]), fake.GetSolution(m[0][2]),
+                                 fake.GetSolution(m[0][3])};
+  const double dt = f.p.nodes()[1].t - f.p.nodes()[0].t;
+  const MatX expected = -DmiMatrixNumeric(f.p, f.p.nodes()[0].A, Q0, Y0, (Q1 - Q0) / dt, mult, 0.01, c.s_q[0], c.lambda_V);
+  bool found = false;
+  for (int i = 0; i < static_cast<int>(prog.lmis().size()); ++i) {
+    if (prog.lmis()[i].description != "decrease condition at the start (interval 0)") continue;
+    found = true;
+    EXPECT_LT((prog.EvaluateLmi(sdp::LmiId{i}, x) - expected).norm(), 1e-12 * expected.norm());
+  }
+  EXPECT_TRUE(found);
+}
+
+TEST(QProblem, SdpaAndDsdpAgreeOnTheFunnelProblem) {
+  const auto& f = F();
+  const auto bounds = ComputeNodeBounds(f.p, *f.sdpa, {});
+  QProblemInput in;
+  for (const auto& b : bounds) {
+    in.bound.push_back(b.Q_max);
+    in.R_max.push_back(b.R_max);
+  }
+  in.gamma.assign(f.p.num_nodes() - 1, 0.0);
+  sdp::SolverOptions o;
+  o.max_iterations = 200;
+  const QProblemSolution a = SolveQProblem(f.p, in, *f.sdpa, o);
+  const QProblemSolution b = SolveQProblem(f.p, in, *sdp::MakeDsdpBackend(), o);
+  ASSERT_TRUE(a.ok()) << a.message;
+  ASSERT_TRUE(b.ok()) << b.message;
+  // The objective (det Q0)^(1/6) agrees to 1e-6 relative.
+  const double ga = std::exp(a.log_det_Q0 / 6), gb = std::exp(b.log_det_Q0 / 6);
+  EXPECT_NEAR(ga, gb, 1e-6 * ga);
+}
+
+TEST(QMax, EllipsoidSatisfiesTheLinearisedAndTheTrueConstraints) {
+  const auto& f = F();
+  const auto bounds = ComputeNodeBounds(f.p, *f.sdpa, {});
+  std::mt19937_64 rng(9);
+  for (int k : {0, 5, 12, 25}) {
+    const auto& nb = bounds[k];
+    // The extreme point of E_Qmax along every half-space normal satisfies every half-space.
+    for (const auto& h : nb.halfspaces) {
+      const Vec6 v = nb.Q_max * h.a / std::sqrt(h.a.dot(nb.Q_max * h.a));
+      for (const auto& h2 : nb.halfspaces) EXPECT_LE(h2.a.dot(v), h2.b * (1 + 1e-6)) << h.name << " / " << h2.name;
+    }
+    // The true (nonlinear) field-of-view constraint on sampled points of E_Qmax.
+    const Mat6 L = Eigen::LLT<Mat6>(nb.Q_max).matrixL();
+    for (int i = 0; i < 300; ++i) {
+      const Vec6 eta = L * SampleUnitBall6(rng, i % 2 == 0);
+      const Vec3 sigma = f.p.nodes()[k].sigma_nom + f.s.synthesis.sigma_scale * eta.head<3>();
+      EXPECT_LE(FovConstraint(f.s, sigma, f.p.nodes()[k].t), 0.0);
+      const Vec3 w = f.p.nodes()[k].omega_nom + f.s.synthesis.omega_scale_rad_s * eta.tail<3>();
+      EXPECT_LE(w.cwiseAbs().maxCoeff(), f.s.constraints.omega_max_rad_s * (1 + 1e-9));
+    }
+    EXPECT_LE(Eigen::SelfAdjointEigenSolver<Mat6>(nb.Q_max).eigenvalues().maxCoeff(),
+              f.s.synthesis.safe_set_radius * f.s.synthesis.safe_set_radius * (1 + 1e-6));
+    // R_max: the box |ū_i + ξ_i| ≤ u_max in scaled units, diagonal closed form.
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(std::sqrt(nb.R_max(i, i)), 1.0 - std::abs(f.p.nodes()[k].u_nom[i]) / f.s.constraints.u_max_Nm, 1e-12);
+    }
+  }
+}
+
+TEST(QMax, TightFieldOfViewBindsAndStillHoldsOnTheTrueGeometry) {
+  Scenario s = DefaultScenario();
+  s.synthesis.safe_set_radius = 5.0;  // let the FOV and rate limits bind (FOV room ~4.3 scaled at t0)
+  const NominalTrajectory nom = SimulateNominal(s);
+  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
+  const auto bounds = ComputeNodeBounds(p, *F().sdpa, {});
+  std::mt19937_64 rng(11);
+  const Mat6 L = Eigen::LLT<Mat6>(bounds[0].Q_max).matrixL();
+  double worst = -1e9;
+  for (int i = 0; i < 2000; ++i) {
+    const Vec6 eta = L * SampleUnitBall6(rng, true);
+    worst = std::max(worst, FovConstraint(s, p.nodes()[0].sigma_nom + s.synthesis.sigma_scale * eta.head<3>(), 0.0));
+  }
+  EXPECT_LE(worst, 0.0);
+  EXPECT_GT(worst, -0.05);  // the constraint is active: the ellipsoid reaches the FOV edge
+}
+
+TEST(MProblem, InnerClosedFormMatchesABruteForceSdp) {
+  // min t s.t. [tI Δ; Δᵀ tI] ⪰ 0, E Δ a = g (the unreduced problem), by SDPA.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int trial = 0; trial < 4; ++trial) {
+    const int nw = 4, nh = 3, nx = 2;
+    MatX E(nx, nw);
+    VecX g(nx), a(nh);
+    for (int i = 0; i < E.size(); ++i) E.data()[i] = u(rng);
+    for (int i = 0; i < nx; ++i) g[i] = u(rng);
+    for (int i = 0; i < nh; ++i) a[i] = u(rng);
+    const MatX Ep = E.transpose() * (E * E.transpose()).inverse();
+    sdp::Program prog;
+    const auto D = prog.NewMatrixVariable(nw, nh, "Delta");
+    const auto t = prog.NewScalarVariable("t");
+    sdp::AffineMatrix M(nw + nh, nw + nh);
+    M.SetBlock(0, 0, sdp::AffineMatrix::Identity(nw, t));
+    M.SetBlock(nw, nw, sdp::AffineMatrix::Identity(nh, t));
+    M.SetBlock(0, nw, sdp::AffineMatrix(D));
+    M.SetBlock(nw, 0, sdp::AffineMatrix(D).transpose());
+    prog.AddLmi(M, "spectral norm");
+    const sdp::AffineMatrix EDa = E * (sdp::AffineMatrix(D) * MatX(a));
+    for (int i = 0; i < nx; ++i) prog.AddLinearEquality(EDa(i, 0), g[i], "E Delta a = g");
+    prog.AddLinearCost(t);
+    sdp::SolverOptions o;
+    o.gap_tolerance = 1e-12;
+    o.feasibility_tolerance = 1e-12;
+    const auto r = F().sdpa->Solve(prog, o);
+    ASSERT_TRUE(r.HasSolution()) << r.message;
+    const double closed = InnerGamma(Ep, g, a);
+    // SDPA's interior point stops ~5e-7 relative above the optimum; the closed form is exact
+    // (Lemma.InnerProblemClosedFormIsFeasibleAndMinimal checks minimality to 1e-12).
+    EXPECT_NEAR(r.GetSolution(t), closed, 2e-6 * closed) << "trial " << trial;
+    EXPECT_GE(r.GetSolution(t), closed * (1 - 1e-9));
+  }
+}
+
+TEST(MProblem, SamplingIsDeterministicAndIndependentOfThreads) {
+  const auto& f = F();
+  std::vector<Mat6> bound(f.p.num_nodes(), Mat6::Identity());
+  MProblemOptions o;
+  o.samples_per_interval = 200;
+  o.threads = 1;
+  const auto a = SolveMProblem(f.p, bound, o);
+  o.threads = 2;
+  const auto b = SolveMProblem(f.p, bound, o);
+  EXPECT_EQ(a.gamma, b.gamma);
+  EXPECT_GT(*std::max_element(a.gamma.begin(), a.gamma.end()), 0.0);
+}
+
+TEST(GammaIteration, ImpossibleDecayRateIsReportedAsInfeasibleWithAdvice) {
+  Scenario s = DefaultScenario();
+  s.synthesis.decay_rate_per_s = 1.0;
+  const NominalTrajectory nom = SimulateNominal(s);
+  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
+  const FunnelSynthesis syn = RunGammaIteration(p, *F().sdpa, {});
+  EXPECT_FALSE(syn.converged);
+  EXPECT_NE(syn.message.find("infeasible"), std::string::npos) << syn.message;
+  EXPECT_NE(syn.message.find("decrease condition"), std::string::npos) << syn.message;
+}
+
+}  // namespace
+}  // namespace rcvs
