@@ -38,7 +38,8 @@ int RunNominalStage(const RunContext& ctx) {
 }
 
 void RegisterNominalCommand(CLI::App& app, int* exit_code) {
-  auto* opt = new CommonOptions();  // lives as long as the process
+  static CommonOptions opt_storage;  // flag storage: lives as long as the process
+  auto* opt = &opt_storage;
   auto* cmd = app.add_subcommand("nominal", "Simulate the nominal pointing trajectory and write nominal.csv");
   AddCommonFlags(cmd, opt);
   cmd->callback([opt, exit_code] {

@@ -8,8 +8,10 @@
 namespace rcvs::app {
 
 void RegisterRunCommand(CLI::App& app, int* exit_code) {
-  auto* opt = new CommonOptions();
-  auto* from = new std::string();
+  static CommonOptions opt_storage;  // flag storage: lives as long as the process
+  auto* opt = &opt_storage;
+  static std::string from_storage;
+  auto* from = &from_storage;
   auto* cmd = app.add_subcommand("run", "Run all stages on the scenario (default: the built-in one)");
   AddCommonFlags(cmd, opt);
   cmd->add_option("--from", *from, "Redo this stage and every later one");

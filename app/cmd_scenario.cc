@@ -14,7 +14,8 @@ void RegisterScenarioCommand(CLI::App& app, int* exit_code) {
     bool print_docs = false;
     std::string check;
   };
-  auto* o = new Opts();
+  static Opts o_storage;  // flag storage: lives as long as the process
+  auto* o = &o_storage;
   auto* cmd = app.add_subcommand("scenario", "Print the default scenario, the field reference, or check a file");
   cmd->add_flag("--print-default", o->print_default, "Print the built-in default scenario (TOML, commented)");
   cmd->add_flag("--print-docs", o->print_docs, "Print the field reference as Markdown (docs/scenario.md)");

@@ -112,8 +112,10 @@ int RunSynthesizeStageWith(const RunContext& ctx, const SynthesizeFlags& flags) 
 int RunSynthesizeStage(const RunContext& ctx) { return RunSynthesizeStageWith(ctx, {}); }
 
 void RegisterSynthesizeCommand(CLI::App& app, int* exit_code) {
-  auto* opt = new CommonOptions();
-  auto* flags = new SynthesizeFlags();
+  static CommonOptions opt_storage;  // flag storage: lives as long as the process
+  auto* opt = &opt_storage;
+  static SynthesizeFlags flags_storage;  // flag storage: lives as long as the process
+  auto* flags = &flags_storage;
   auto* cmd = app.add_subcommand("synthesize", "Synthesize the robust funnel (gamma-iteration) and write funnel.json");
   AddCommonFlags(cmd, opt);
   cmd->add_option("--export-sdpa", flags->export_dir, "Also write the first Q-problem in SDPA sparse format (.dat-s) to DIR");

@@ -85,7 +85,8 @@ int RunVerifyStage(const RunContext& ctx) {
 }
 
 void RegisterVerifyCommand(CLI::App& app, int* exit_code) {
-  auto* opt = new CommonOptions();
+  static CommonOptions opt_storage;  // flag storage: lives as long as the process
+  auto* opt = &opt_storage;
   auto* cmd = app.add_subcommand("verify", "Re-check funnel.json: dense LMI check, gamma margins, closed-loop Monte Carlo");
   AddCommonFlags(cmd, opt);
   cmd->callback([opt, exit_code] {
