@@ -94,8 +94,9 @@ struct SynthesisConfig {
   double omega_scale_rad_s = 0.01;      ///< [rad/s] ω_s
   double safe_set_radius = 1.0;         ///< [-] r: perception safe set ‖D η‖ ≤ r (Theorem 6)
   double decay_rate_per_s = 0.02;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (item 6)
-  double eps = 0.2;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (item 1)
+  double eps = 0.0;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (item 1); 0: per interval
   double mu = 0.1;                      ///< [-] μ: ultimate-bound region ‖η̃‖² < μ (item 3)
+  bool mu_search = true;                ///< search μ·2^k, k = −3..3, keep the largest funnel
   double gain_bound = 2.0;              ///< [-] k̄: ‖K̃‖ ≤ k̄ in scaled coordinates, γ_e = k̄ (item 8)
   double kappa_tol = 0.5;               ///< [-] fill-ratio tolerance of Algorithm 1
   double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (item 5)

@@ -62,7 +62,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   j["G"] = Mat(p.G());
   j["G_tilde"] = Mat(p.G_tilde());
   j["lambda_V"] = c.lambda_V;
-  j["eps"] = c.eps;
+  j["eps_setting"] = c.eps_setting;
   j["k_bar"] = c.k_bar;
   j["converged"] = fs.converged;
   j["message"] = fs.message;
@@ -77,6 +77,9 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
                     {"note", r.note}});
   }
   j["kappa_history"] = hist;
+  json mus = json::array();
+  for (const auto& m : fs.mu_search) mus.push_back({{"mu", m.mu}, {"status", m.status}, {"log_det_Q0_scaled", m.log_det_Q0}});
+  j["mu_search"] = mus;
   j["solver"] = {{"name", fs.backend},
                  {"status", std::string(to_string(sol.result.status))},
                  {"phase", sol.result.backend_phase},
@@ -120,7 +123,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
     o["tau_e"] = sol.multipliers[jv].tau_e;
     o["alpha"] = sol.multipliers[jv].alpha;
     o["lambda"] = sol.multipliers[jv].lambda;
-    o["eps"] = c.eps;
+    o["eps"] = c.eps[jv];
     o["beta"] = c.beta[k];
     o["beta_interval"] = c.beta_interval[jv];
     o["q_lo"] = c.q_lo[k];
@@ -144,7 +147,7 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
   const Mat6 D = p.D();
   const Mat3 Du = p.Du();
   sol.constants.lambda_V = j.at("lambda_V").get<double>();
-  sol.constants.eps = j.at("eps").get<double>();
+  sol.constants.eps_setting = j.at("eps_setting").get<double>();
   sol.constants.mu = j.at("mu").get<double>();
   sol.constants.k_bar = j.at("k_bar").get<double>();
   for (int k = 0; k < n; ++k) {
@@ -164,6 +167,7 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
                                  o.at("lambda").get<double>()});
       sol.constants.s_q.push_back(o.at("s_q").get<double>());
       sol.constants.R.push_back(o.at("R").get<double>());
+      sol.constants.eps.push_back(o.at("eps").get<double>());
       sol.constants.beta_interval.push_back(o.at("beta_interval").get<double>());
     }
   }

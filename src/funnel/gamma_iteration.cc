@@ -51,45 +51,101 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
                  it, r.gamma_max, r.status, r.kappa, r.kappa_original, r.log_det_Q0, qs, r.solver_iterations);
   };
 
-  // Steps 2–4: γ = 0, solve, and take the result as the first bound.
+  // Steps 2–4: γ = 0, solve, and take the result as the first bound.  SPEC §8 item 3: μ has a
+  // two-sided window (large enough for Rα̃ ≤ μλ̃, small enough for μI ⪯ Q_max), so μ is searched
+  // over μ·2^k and the candidate with the largest funnel is kept.
+  double lam_min_qmax = INFINITY;
+  for (const auto& nb : out.original)
+    lam_min_qmax = std::min(lam_min_qmax, Eigen::SelfAdjointEigenSolver<Mat6>(nb.Q_max).eigenvalues().minCoeff());
+  std::vector<double> mus = {syn.mu};
+  if (syn.mu_search) {
+    mus.clear();
+    for (int k = -3; k <= 3; ++k) {
+      const double mu = syn.mu * std::pow(2.0, k);
+      if (mu < lam_min_qmax) mus.push_back(mu);
+    }
+    if (mus.empty()) {
+      out.message = "no mu works: every candidate mu * 2^k (k = -3..3, mu = " + std::to_string(syn.mu) +
+                    ") is above lambda_min(Q_max) = " + std::to_string(lam_min_qmax) + "; lower synthesis.mu";
+      out.seconds = clock.Seconds();
+      return out;
+    }
+  }
   Stopwatch qc;
-  QProblemSolution sol = SolveQProblem(p, in, backend, opt.solver);
-  record(0, sol, nullptr, qc.Seconds());
-  if (!sol.ok()) {
-    out.message = "infeasible even without model nonlinearity (gamma = 0): " + sol.message;
+  std::vector<QProblemSolution> starts;
+  QProblemSolution last_fail;
+  for (double mu : mus) {
+    in.mu = mu;
+    QProblemSolution cand = SolveQProblem(p, in, backend, opt.solver);
+    out.mu_search.push_back({mu, std::string(to_string(cand.result.status)), cand.ok() ? cand.log_det_Q0 : 0.0});
+    spdlog::info("synthesize: mu = {:.4g}: {}{}", mu, to_string(cand.result.status),
+                 cand.ok() ? fmt::format(", log det Q0 {:.3f}", cand.log_det_Q0) : "");
+    if (cand.ok()) {
+      starts.push_back(std::move(cand));
+    } else {
+      last_fail = std::move(cand);
+    }
+  }
+  if (starts.empty()) {
+    record(0, last_fail, nullptr, qc.Seconds());
+    out.message = "infeasible even without model nonlinearity (gamma = 0)" +
+                  std::string(syn.mu_search ? " for every mu tried" : "") + ": " + last_fail.message;
     out.seconds = clock.Seconds();
     return out;
   }
-  in.bound = sol.Q;
-  Progress progress("synthesize", syn.max_iterations);
-  for (int it = 1; it <= syn.max_iterations; ++it) {
-    MProblemOptions mo;
-    mo.samples_per_interval = syn.samples_per_interval;
-    mo.threads = opt.threads;
-    mo.seed = opt.seed + static_cast<std::uint64_t>(it);
-    out.mproblem = SolveMProblem(p, in.bound, mo);
-    in.gamma = out.mproblem.gamma;
-    for (double& g : in.gamma) g *= syn.gamma_safety_factor;
-    Stopwatch qk;
-    sol = SolveQProblem(p, in, backend, opt.solver);
-    record(it, sol, &out.mproblem, qk.Seconds());
-    progress.Update(it);
-    if (sol.ok() && out.history.back().kappa >= syn.kappa_tol) {
-      out.converged = true;
-      out.solution = sol;
-      out.bound = in.bound;
-      out.message = "converged in " + std::to_string(it) + " iterations (kappa " +
-                    std::to_string(out.history.back().kappa) + " >= " + std::to_string(syn.kappa_tol) + ")";
-      break;
-    }
-    // Contract the bound (item 5: Q_max only; Y_max is not defined anywhere).
-    for (auto& B : in.bound) B *= syn.contraction;
-    if (it == syn.max_iterations) {
-      out.message = "did not converge within synthesis.max_iterations = " + std::to_string(syn.max_iterations) +
-                    " (last: " + (sol.ok() ? "kappa " + std::to_string(out.history.back().kappa) : sol.message) +
-                    "); raise max_iterations, lower kappa_tol, or reduce the perception error";
+  // Largest first funnel first; a μ whose iteration cannot converge (the contracted bound falls
+  // below μI) hands over to the next candidate.
+  std::sort(starts.begin(), starts.end(),
+            [](const QProblemSolution& a, const QProblemSolution& b) { return a.log_det_Q0 > b.log_det_Q0; });
+  const double q0_seconds = qc.Seconds();
+  const std::vector<double> gamma0 = in.gamma;
+  for (size_t c = 0; c < starts.size() && !out.converged; ++c) {
+    QProblemSolution sol = starts[c];
+    in.mu = sol.constants.mu;
+    in.gamma = gamma0;
+    out.mu = in.mu;
+    for (size_t k = 0; k < in.bound.size(); ++k) in.bound[k] = out.original[k].Q_max;
+    record(0, sol, nullptr, c == 0 ? q0_seconds : 0.0);
+    out.history.back().note = "mu = " + std::to_string(in.mu);
+    in.bound = sol.Q;
+    for (int it = 1; it <= syn.max_iterations; ++it) {
+      MProblemOptions mo;
+      mo.samples_per_interval = syn.samples_per_interval;
+      mo.threads = opt.threads;
+      mo.seed = opt.seed + static_cast<std::uint64_t>(it);
+      out.mproblem = SolveMProblem(p, in.bound, mo);
+      in.gamma = out.mproblem.gamma;
+      for (double& g : in.gamma) g *= syn.gamma_safety_factor;
+      Stopwatch qk;
+      sol = SolveQProblem(p, in, backend, opt.solver);
+      record(it, sol, &out.mproblem, qk.Seconds());
+      if (sol.ok() && out.history.back().kappa >= syn.kappa_tol) {
+        out.converged = true;
+        out.solution = sol;
+        out.bound = in.bound;
+        out.message = "converged in " + std::to_string(it) + " iterations with mu = " + std::to_string(in.mu) +
+                      " (kappa " + std::to_string(out.history.back().kappa) + " >= " + std::to_string(syn.kappa_tol) + ")";
+        break;
+      }
+      // Contract the bound (item 5: Q_max only; Y_max is not defined anywhere).
+      for (auto& B : in.bound) B *= syn.contraction;
+      double lam_min_bound = INFINITY;
+      for (const auto& B : in.bound)
+        lam_min_bound = std::min(lam_min_bound, Eigen::SelfAdjointEigenSolver<Mat6>(B).eigenvalues().minCoeff());
+      if (lam_min_bound < in.mu) {
+        out.message = "with mu = " + std::to_string(in.mu) + " the contracted bound falls below mu I after " +
+                      std::to_string(it) + " iterations (last: " + (sol.ok() ? "kappa " + std::to_string(out.history.back().kappa) : sol.message) + ")";
+        spdlog::info("synthesize: {}", out.message);
+        break;
+      }
+      if (it == syn.max_iterations) {
+        out.message = "did not converge within synthesis.max_iterations = " + std::to_string(syn.max_iterations) +
+                      " (last: " + (sol.ok() ? "kappa " + std::to_string(out.history.back().kappa) : sol.message) +
+                      "); raise max_iterations, lower kappa_tol, or reduce the perception error";
+      }
     }
   }
+  if (!out.converged) out.message = "not converged for any mu tried; " + out.message;
   out.seconds = clock.Seconds();
   return out;
 }

@@ -26,6 +26,12 @@ struct IterationRecord {
   std::string note;
 };
 
+struct MuCandidate {
+  double mu = 0.0;
+  std::string status;
+  double log_det_Q0 = 0.0;  ///< scaled; meaningful when status is solved
+};
+
 struct FunnelSynthesis {
   bool converged = false;
   std::string message = "RunGammaIteration was not called.";
@@ -34,6 +40,8 @@ struct FunnelSynthesis {
   QProblemSolution solution;          ///< the certificate candidate
   MProblemResult mproblem;            ///< the final γ estimate
   std::vector<IterationRecord> history;
+  std::vector<MuCandidate> mu_search;  ///< the μ values tried at the first Q-problem
+  double mu = 0.0;                     ///< the μ used
   double seconds = 0.0;
   std::string backend;
 };

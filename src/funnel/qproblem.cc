@@ -107,8 +107,8 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
   const int n = p.num_nodes();
   QProblemConstants c;
   c.lambda_V = syn.decay_rate_per_s;
-  c.eps = syn.eps;
-  c.mu = syn.mu;
+  c.eps_setting = syn.eps;
+  c.mu = in.mu > 0.0 ? in.mu : syn.mu;
   c.k_bar = syn.gain_bound;
   std::vector<double> lmax(n);
   double nu = INFINITY;
@@ -123,11 +123,17 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
   c.nu.assign(n, nu);
   for (int j = 0; j + 1 < n; ++j) {
     const auto& iv = p.intervals()[j];
-    c.s_q.push_back((1.0 + c.eps) * iv.s * iv.s);
-    c.R.push_back((1.0 + 1.0 / c.eps) * iv.l * iv.l);
     // ‖e‖ ≤ s‖η‖ + l ≤ s √λmax(Q) + l = ρ_e on E_Q; the ball of radius ρ_e lies in E_{β²Q} for
     // β = ρ_e/√λmin(Q), with λmax, λmin bounded over the interval (SPEC §8 item 2).
     const double lam_max = std::max(lmax[j], lmax[j + 1]);
+    // Item 1: ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l².  ε = l/(s‖η‖) minimises the right-hand side at
+    // ‖η‖ (where it equals (s‖η‖ + l)²); with ‖η‖ = √λmax(bound) it is exact on the funnel's
+    // outermost points, where the decrease condition is hardest (1-D search solved in closed form).
+    double eps = syn.eps;
+    if (!(eps > 0.0)) eps = std::clamp(iv.l / std::max(iv.s * std::sqrt(lam_max), 1e-300), 1e-12, 1e12);
+    c.eps.push_back(eps);
+    c.s_q.push_back((1.0 + eps) * iv.s * iv.s);
+    c.R.push_back((1.0 + 1.0 / eps) * iv.l * iv.l);
     const double lam_min = std::min(c.q_lo[j], c.q_lo[j + 1]);
     c.beta_interval.push_back((iv.s * std::sqrt(lam_max) + iv.l) / std::sqrt(lam_min));
   }

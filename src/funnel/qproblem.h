@@ -29,6 +29,7 @@ struct QProblemInput {
   std::vector<Mat6> bound;     ///< Q_k ⪯ bound_k (scaled), per node
   std::vector<Mat3> R_max;     ///< scaled, per node
   std::vector<double> gamma;   ///< per interval (0: no nonlinearity channel)
+  double mu = -1.0;            ///< μ of the μ-region; < 0: synthesis.mu
 };
 
 struct IntervalMultipliers {
@@ -44,9 +45,11 @@ struct QProblemConstants {
   std::vector<double> nu;     ///< per node
   std::vector<double> beta;   ///< per node (max over the adjacent intervals)
   std::vector<double> beta_interval;
+  std::vector<double> eps;    ///< per interval, ε of item 1
   std::vector<double> s_q;    ///< per interval, (1+ε)s²
   std::vector<double> R;      ///< per interval, (1+1/ε)l²
-  double lambda_V = 0.0, eps = 0.0, mu = 0.0, k_bar = 0.0;
+  double lambda_V = 0.0, mu = 0.0, k_bar = 0.0;
+  double eps_setting = 0.0;  ///< synthesis.eps (0: per-interval choice)
 };
 
 struct QProblemSolution {

@@ -240,3 +240,44 @@ TEST(GammaIteration, ImpossibleDecayRateIsReportedAsInfeasibleWithAdvice) {
 
 }  // namespace
 }  // namespace rcvs
+
+namespace rcvs {
+namespace {
+
+TEST(QProblem, EpsIsTheMinimiserOfTheQuadraticBoundAtTheFunnelBoundary) {
+  const auto& f = F();
+  QProblemInput in;
+  for (int k = 0; k < f.p.num_nodes(); ++k) {
+    in.bound.push_back(2.0 * Mat6::Identity());
+    in.R_max.push_back(Mat3::Identity());
+  }
+  in.gamma.assign(f.p.num_nodes() - 1, 0.0);
+  const QProblemConstants c = ComputeQProblemConstants(f.p, in);
+  for (size_t j = 0; j < c.eps.size(); ++j) {
+    const double s = f.p.intervals()[j].s, l = f.p.intervals()[j].l, r = std::sqrt(2.0);
+    EXPECT_NEAR(c.eps[j], l / (s * r), 1e-12);
+    // At ‖η‖ = r the quadratic bound equals (s r + l)²: no slack where the funnel is widest …
+    EXPECT_NEAR(c.s_q[j] * r * r + c.R[j], (s * r + l) * (s * r + l), 1e-12);
+    // … and every other ε gives a larger bound there.
+    for (double e : {0.5 * c.eps[j], 2.0 * c.eps[j]}) EXPECT_GT((1 + e) * s * s * r * r + (1 + 1 / e) * l * l, c.s_q[j] * r * r + c.R[j]);
+  }
+}
+
+TEST(GammaIteration, MuSearchFindsAWorkingMuWhenTheConfiguredOneFails) {
+  Scenario s = DefaultScenario();
+  s.synthesis.mu = 0.4;  // alone infeasible on the default scenario; 0.4/4 = 0.1 works
+  const NominalTrajectory nom = SimulateNominal(s);
+  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
+  const FunnelSynthesis found = RunGammaIteration(p, *F().sdpa, {});
+  EXPECT_TRUE(found.converged) << found.message;
+  EXPECT_LT(found.mu, 0.4);
+  EXPECT_GE(found.mu_search.size(), 3u);
+  s.synthesis.mu_search = false;
+  const FunnelProblem q(s, nom, SyntheticErrorProfile(s, nom));
+  const FunnelSynthesis fixed = RunGammaIteration(q, *F().sdpa, {});
+  EXPECT_FALSE(fixed.converged);
+  EXPECT_NE(fixed.message.find("infeasible"), std::string::npos) << fixed.message;
+}
+
+}  // namespace
+}  // namespace rcvs
