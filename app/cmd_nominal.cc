@@ -38,14 +38,7 @@ int RunNominalStage(const RunContext& ctx) {
 }
 
 void RegisterNominalCommand(CLI::App& app, int* exit_code) {
-  static CommonOptions opt_storage;  // flag storage: lives as long as the process
-  auto* opt = &opt_storage;
-  auto* cmd = app.add_subcommand("nominal", "Simulate the nominal pointing trajectory and write nominal.csv");
-  AddCommonFlags(cmd, opt);
-  cmd->callback([opt, exit_code] {
-    const RunContext ctx = MakeContext(*opt);
-    *exit_code = MakeStageRunner().Run("nominal", ctx).status;
-  });
+  RegisterStageCommand(app, exit_code, "nominal", "Simulate the nominal pointing trajectory and write nominal.csv");
 }
 
 }  // namespace rcvs::app

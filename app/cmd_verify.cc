@@ -85,14 +85,7 @@ int RunVerifyStage(const RunContext& ctx) {
 }
 
 void RegisterVerifyCommand(CLI::App& app, int* exit_code) {
-  static CommonOptions opt_storage;  // flag storage: lives as long as the process
-  auto* opt = &opt_storage;
-  auto* cmd = app.add_subcommand("verify", "Re-check funnel.json: dense LMI check, gamma margins, closed-loop Monte Carlo");
-  AddCommonFlags(cmd, opt);
-  cmd->callback([opt, exit_code] {
-    const RunContext ctx = MakeContext(*opt);
-    *exit_code = MakeStageRunner().Run("verify", ctx).status;
-  });
+  RegisterStageCommand(app, exit_code, "verify", "Re-check funnel.json: dense LMI check, gamma margins, closed-loop Monte Carlo");
 }
 
 }  // namespace rcvs::app

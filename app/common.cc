@@ -1,5 +1,7 @@
 #include "app/common.h"
 
+#include <deque>
+
 #include "core/error.h"
 #include "core/log.h"
 
@@ -12,6 +14,18 @@ void AddCommonFlags(CLI::App* cmd, CommonOptions* opt) {
   cmd->add_option("--threads", opt->threads, "Worker threads")->capture_default_str();
   cmd->add_option("--seed", opt->seed, "Override the scenario's seeds.base");
   cmd->add_flag("--quiet", opt->quiet, "Only warnings and errors");
+}
+
+CLI::App* RegisterStageCommand(CLI::App& app, int* exit_code, const std::string& stage, const std::string& description) {
+  static std::deque<CommonOptions> storage;  // flag storage: stable addresses, lives as long as the process
+  auto* opt = &storage.emplace_back();
+  auto* cmd = app.add_subcommand(stage, description);
+  AddCommonFlags(cmd, opt);
+  cmd->callback([opt, exit_code, stage] {
+    const RunContext ctx = MakeContext(*opt);
+    *exit_code = MakeStageRunner().Run(stage, ctx).status;
+  });
+  return cmd;
 }
 
 RunContext MakeContext(const CommonOptions& opt) {

@@ -21,6 +21,10 @@ struct CommonOptions {
 /// Adds --scenario, --out, --force, --threads, --seed, --quiet to a subcommand.
 void AddCommonFlags(CLI::App* cmd, CommonOptions* opt);
 
+/// Registers a subcommand that runs one stage through the runner (cached unless --force) with
+/// the common flags; returns the subcommand so that a caller can add flags of its own.
+CLI::App* RegisterStageCommand(CLI::App& app, int* exit_code, const std::string& stage, const std::string& description);
+
 /// Loads the scenario and applies the flags (InputError on bad input).
 RunContext MakeContext(const CommonOptions& opt);
 
