@@ -1,11 +1,59 @@
 // rcvs run: every stage in order in one run directory, skipping the ones whose inputs are
 // unchanged; a per-stage time table at the end.
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
 
 #include "app/common.h"
 #include "core/log.h"
 
 namespace rcvs::app {
+
+namespace {
+// The headline numbers of the run, read back from the artifacts (so a cached stage reports too).
+void PrintSummary(const std::filesystem::path& dir) {
+  auto read = [&](const char* name) -> nlohmann::json {
+    std::ifstream in(dir / name);
+    if (!in) return nullptr;
+    try {
+      return nlohmann::json::parse(in);
+    } catch (...) {
+      return nullptr;
+    }
+  };
+  const auto funnel = read("funnel.json");
+  const auto uniform = read("funnel_uniform.json");
+  const auto verify = read("verify.json");
+  std::printf("\nsummary\n");
+  if (funnel.is_object()) {
+    std::printf("  funnel: %s (%s)\n", funnel.value("converged", false) ? "converged" : "NOT converged",
+                funnel.value("message", "").c_str());
+    auto entry = [](const nlohmann::json& f) {
+      // (det Q(t0))^(1/6) of the physical Q at the first node.
+      Eigen::Matrix<double, 6, 6> Q;
+      for (int i = 0; i < 6; ++i)
+        for (int j = 0; j < 6; ++j) Q(i, j) = f["nodes"][0]["Q"][i][j].get<double>();
+      return std::pow(Q.determinant(), 1.0 / 6.0);
+    };
+    if (uniform.is_object()) {
+      std::printf("  entry volume (det Q(t0))^(1/6): %.4e, uniform-error baseline %.4e (ratio %.3f)\n", entry(funnel),
+                  entry(uniform), entry(funnel) / entry(uniform));
+    }
+  }
+  if (verify.is_object()) {
+    std::printf("  certificate: %s\n", verify.value("certified", false) ? "HOLDS (verify exit 0)" : "DOES NOT HOLD");
+    for (const auto& [name, mc] : verify["monte_carlo"].items()) {
+      std::printf("  Monte Carlo (%s): %d runs, %.1f %% stayed in the funnel, %.1f %% control in E_Rmax\n", name.c_str(),
+                  mc.value("runs", 0), 100.0 * mc.value("fraction_in_funnel", 0.0),
+                  100.0 * mc.value("fraction_control_in_Rmax", 0.0));
+    }
+  }
+  std::printf("  artifacts in %s\n", dir.c_str());
+}
+}  // namespace
 
 void RegisterRunCommand(CLI::App& app, int* exit_code) {
   static CommonOptions opt_storage;  // flag storage: lives as long as the process
@@ -28,6 +76,7 @@ void RegisterRunCommand(CLI::App& app, int* exit_code) {
       if (o.status != 0) status = o.status;
     }
     std::printf("total                   %7.2f s   (run directory %s)\n", clock.Seconds(), ctx.out_dir.c_str());
+    if (!ctx.quiet) PrintSummary(ctx.out_dir);
     *exit_code = status;
   });
 }
