@@ -11,7 +11,6 @@
 
 namespace rcvs {
 
-namespace {
 // Image-plane coordinates of the target and their Jacobian with respect to σ.
 Eigen::Vector2d ImagePlane(const Vec3& sigma_BN, const Vec3& l_N) {
   const Vec3 t = MrpToDcm(sigma_BN) * l_N;
@@ -27,7 +26,6 @@ Eigen::Matrix<double, 2, 3> ImagePlaneJacobian(const Vec3& sigma, const Vec3& l_
   J.row(1) = (dt.row(2) * t.x() - t.z() * dt.row(0)) / (t.x() * t.x());
   return J;
 }
-}  // namespace
 
 double FovConstraint(const Scenario& s, const Vec3& sigma_BN, double t) {
   const PointingGuidance g(s);

@@ -36,6 +36,11 @@ struct NodeBounds {
   double fov_worst = 0.0;     ///< max over samples of the true FOV constraint (≤ 0 holds)
 };
 
+/// Gnomonic image-plane coordinates (t_y/t_x, t_z/t_x) of the unit line of sight l_N seen from
+/// attitude σ_BN, and their exact Jacobian with respect to σ_BN.
+Eigen::Vector2d ImagePlane(const Vec3& sigma_BN, const Vec3& l_N);
+Eigen::Matrix<double, 2, 3> ImagePlaneJacobian(const Vec3& sigma_BN, const Vec3& l_N);
+
 /// The linearised half-spaces at node k (before any tightening).
 std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& problem, int k);
 

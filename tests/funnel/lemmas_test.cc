@@ -6,6 +6,7 @@
 
 #include "funnel/mproblem.h"
 #include "funnel/qproblem.h"
+#include "dynamics/mrp.h"
 #include "guidance/nominal.h"
 
 namespace rcvs {
@@ -168,6 +169,32 @@ TEST(Lemma, TemporalDecompositionIsExactAndSufficient) {
     for (double sg = 0.0; sg <= 1.0; sg += 0.1) {
       const MatX M = (1 - sg) * (1 - sg) * X + 2 * sg * (1 - sg) * W + sg * sg * Z;
       EXPECT_LE(Eigen::SelfAdjointEigenSolver<MatX>(M).eigenvalues().maxCoeff(), 0.0);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace rcvs
+
+#include "funnel/qmax.h"
+
+namespace rcvs {
+namespace {
+
+TEST(FieldOfView, ImagePlaneJacobianMatchesCentralDifferences) {
+  std::mt19937_64 rng(77);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int trial = 0; trial < 100; ++trial) {
+    const Vec3 sigma(0.5 * u(rng), 0.5 * u(rng), 0.5 * u(rng));
+    // A line of sight near the boresight of that attitude (inside a 30° cone).
+    const Vec3 l_N = (MrpToDcm(sigma).transpose() * Vec3(1.0, 0.3 * u(rng), 0.3 * u(rng))).normalized();
+    const Eigen::Matrix<double, 2, 3> J = ImagePlaneJacobian(sigma, l_N);
+    for (int j = 0; j < 3; ++j) {
+      Vec3 sp = sigma, sm = sigma;
+      sp[j] += 1e-6;
+      sm[j] -= 1e-6;
+      const Eigen::Vector2d fd = (ImagePlane(sp, l_N) - ImagePlane(sm, l_N)) / 2e-6;
+      EXPECT_LT((fd - J.col(j)).norm(), 1e-7 * (1 + fd.norm())) << trial << " " << j;
     }
   }
 }
