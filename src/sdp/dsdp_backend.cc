@@ -13,6 +13,9 @@
 #include <cstdlib>
 #include <cstring>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 extern "C" {
 #include <dsdp/dsdp5.h>
 }
@@ -29,6 +32,38 @@ extern "C" {
 #include "sdp/internal/solve_common.h"
 #include "sdp/internal/status_mapping.h"
 #include "sdp/solver.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cstdio>
+
+namespace {
+// Points file descriptor 1 at /dev/null for its lifetime (C stdio output of a library we cannot
+// configure).  Solves are serialised by the backend's lock, so this never overlaps another solve.
+class StdoutSilencer {
+ public:
+  explicit StdoutSilencer(bool active) {
+    if (!active) return;
+    std::fflush(stdout);
+    saved_ = ::dup(1);
+    const int devnull = ::open("/dev/null", O_WRONLY);
+    if (saved_ >= 0 && devnull >= 0) ::dup2(devnull, 1);
+    if (devnull >= 0) ::close(devnull);
+  }
+  ~StdoutSilencer() {
+    if (saved_ < 0) return;
+    std::fflush(stdout);
+    ::dup2(saved_, 1);
+    ::close(saved_);
+  }
+  StdoutSilencer(const StdoutSilencer&) = delete;
+  StdoutSilencer& operator=(const StdoutSilencer&) = delete;
+
+ private:
+  int saved_ = -1;
+};
+}  // namespace
 
 namespace rcvs::sdp {
 namespace {
@@ -203,7 +238,11 @@ class DsdpBackend final : public SolverBackend {
     Check(DSDPSetGapTolerance(dsdp.get(), o.gap_tolerance), "DSDPSetGapTolerance");
     Check(DSDPSetStandardMonitor(dsdp.get(), o.verbose ? 1 : 0), "DSDPSetStandardMonitor");
     raw.phase = "setup";
-    Check(DSDPSetup(dsdp.get()), "DSDPSetup");
+    {
+      // DSDPSetup printf()s "Trying Sparse M: …" unconditionally; keep stdout clean unless verbose.
+      StdoutSilencer quiet(!o.verbose);
+      Check(DSDPSetup(dsdp.get()), "DSDPSetup");
+    }
     const auto t0 = std::chrono::steady_clock::now();
     raw.phase = "solve";
     Check(DSDPSolve(dsdp.get()), "DSDPSolve");
