@@ -48,3 +48,8 @@ if(RCVS_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+
+# The exported controller's evaluator needs nothing but the standard library: the example is
+# built without any of the project's libraries to prove it.
+add_executable(gain_schedule_example examples/gain_schedule_example.cc)
+target_include_directories(gain_schedule_example PRIVATE ${PROJECT_SOURCE_DIR}/include)

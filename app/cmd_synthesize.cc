@@ -84,6 +84,8 @@ int RunSynthesizeStageWith(const RunContext& ctx, const SynthesizeFlags& flags) 
     return 1;
   }
   WriteFileAtomic(ctx.out_dir / "funnel.json", FunnelToJson(problem, syn, nominal).dump(1) + "\n");
+  WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { WriteGainsCsv(os, problem, syn.solution); });
+  WriteFileAtomic(ctx.out_dir / "gains.json", GainsToJson(problem, syn.solution).dump(1) + "\n");
 
   // Uniform baseline: one s and one l for the whole horizon.
   const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform());

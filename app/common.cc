@@ -57,7 +57,7 @@ StageRunner MakeStageRunner() {
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "synthesis",
           "synthetic_error", "seeds"},
          {"nominal"},
-         {"funnel.json", "funnel_uniform.json"},
+         {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
          RunSynthesizeStage});
   r.Add({"verify",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "synthesis",

@@ -1,6 +1,7 @@
 #include "funnel/certificate.h"
 
 #include "core/error.h"
+#include "core/io.h"
 
 namespace rcvs {
 
@@ -131,6 +132,45 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
     o["s_q"] = c.s_q[jv];
     o["R"] = c.R[jv];
     nodes.push_back(o);
+  }
+  j["nodes"] = nodes;
+  return j;
+}
+
+void WriteGainsCsv(std::ostream& os, const FunnelProblem& p, const QProblemSolution& sol) {
+  os << "t";
+  for (int i = 1; i <= 6; ++i)
+    for (int j = 1; j <= 6; ++j) os << ",Q_" << i << j;
+  for (int i = 1; i <= 3; ++i)
+    for (int j = 1; j <= 6; ++j) os << ",Y_" << i << j;
+  os << "\n";
+  for (int k = 0; k < p.num_nodes(); ++k) {
+    const Mat6 Q = QToPhysical(p, sol.Q[k]);
+    const MatX Y = YToPhysical(p, sol.Y[k]);
+    os << FormatFull(p.nodes()[k].t);
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) os << "," << FormatFull(Q(i, j));
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 6; ++j) os << "," << FormatFull(Y(i, j));
+    os << "\n";
+  }
+}
+
+json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
+  json j;
+  j["format"] = "rcvs.gains/1";
+  j["law"] = "u(t, y) = u_nom(t) + K(t) y, K(t) = Y(t) Q(t)^-1 with Q, Y first-order hold between nodes; "
+             "u_nom(t) linear between the rows of nominal.csv; y = [sigma_hat - sigma_nom; omega_hat - omega_nom]";
+  j["scaling"] = Vec(p.D().diagonal());
+  j["control_scaling"] = Vec(p.Du().diagonal());
+  json nodes = json::array();
+  for (int k = 0; k < p.num_nodes(); ++k) {
+    const auto& n = p.nodes()[k];
+    const Mat6 Q = QToPhysical(p, sol.Q[k]);
+    const MatX Y = YToPhysical(p, sol.Y[k]);
+    Vec6 x;
+    x << n.sigma_nom, n.omega_nom;
+    nodes.push_back({{"t", n.t}, {"x_nom", Vec(x)}, {"u_nom", Vec(n.u_nom)}, {"K", Mat(Y * Q.inverse())}, {"Q", Mat(Q)}, {"Y", Mat(Y)}});
   }
   j["nodes"] = nodes;
   return j;

@@ -21,6 +21,12 @@ nlohmann::json FunnelToJson(const FunnelProblem& problem, const FunnelSynthesis&
 /// QProblemSolution for `problem`; InputError if the file does not match the problem.
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);
 
+/// The controller export (docs/export.md): gains.csv — one row per node with t, Q (36, row-major)
+/// and Y (18, row-major), physical — read by include/rcvs/gain_schedule.h together with
+/// nominal.csv; gains.json carries the same plus x̄, ū, K at the nodes and the scaling.
+void WriteGainsCsv(std::ostream& os, const FunnelProblem& problem, const QProblemSolution& solution);
+nlohmann::json GainsToJson(const FunnelProblem& problem, const QProblemSolution& solution);
+
 /// Physical ↔ scaled conversions.
 Mat6 QToPhysical(const FunnelProblem& p, const Mat6& Q_scaled);
 MatX YToPhysical(const FunnelProblem& p, const MatX& Y_scaled);

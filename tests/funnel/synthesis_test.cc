@@ -5,6 +5,13 @@
 #include <gtest/gtest.h>
 
 #include "funnel/certificate.h"
+
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include "core/io.h"
+#include "rcvs/gain_schedule.h"
 #include "funnel/gamma_iteration.h"
 #include "verify/verify.h"
 
@@ -277,6 +284,40 @@ TEST(GammaIteration, MuSearchFindsAWorkingMuWhenTheConfiguredOneFails) {
   const FunnelSynthesis fixed = RunGammaIteration(q, *F().sdpa, {});
   EXPECT_FALSE(fixed.converged);
   EXPECT_NE(fixed.message.find("infeasible"), std::string::npos) << fixed.message;
+}
+
+}  // namespace
+}  // namespace rcvs
+
+namespace rcvs {
+namespace {
+
+// The dependency-free evaluator reproduces the control law the verification simulates.
+TEST(GainSchedule, HeaderOnlyEvaluatorReproducesTheSimulatorsControl) {
+  const auto& syn = DefaultSynthesis(F());
+  ASSERT_TRUE(syn.converged);
+  const auto dir = std::filesystem::temp_directory_path() / ("rcvs_gains_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  WriteFileAtomic(dir / "gains.csv", [&](std::ostream& os) { WriteGainsCsv(os, F().p, syn.solution); });
+  WriteFileAtomic(dir / "nominal.csv", [&](std::ostream& os) { WriteCsv(os, NominalToCsv(F().nom)); });
+  const GainSchedule g = GainSchedule::Load((dir / "gains.csv").string(), (dir / "nominal.csv").string());
+  std::mt19937_64 rng(123);
+  std::uniform_real_distribution<double> u01(0, 1), u(-1, 1);
+  const Mat6 D = F().p.D();
+  const Mat3 Dui = F().p.Du().inverse();
+  double worst = 0.0;
+  for (int i = 0; i < 2000; ++i) {
+    const double t = (i == 0) ? 0.0 : (i == 1 ? 50.0 : 50.0 * u01(rng));
+    Vec6 y;
+    y << 0.002 * u(rng), 0.002 * u(rng), 0.002 * u(rng), 0.001 * u(rng), 0.001 * u(rng), 0.001 * u(rng);
+    const Mat6 Q = QAt(F().p, syn.solution.Q, t);
+    const MatX Y = YAt(F().p, syn.solution.Y, t);
+    const Vec3 u_sim = F().p.nominal().Torque(t) + Dui * (Y * Q.inverse()) * (D * y);
+    const auto u_ev = g.Control(t, {y[0], y[1], y[2], y[3], y[4], y[5]});
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(u_ev[k] - u_sim[k]) / (1.0 + std::abs(u_sim[k])));
+  }
+  EXPECT_LT(worst, 1e-12);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

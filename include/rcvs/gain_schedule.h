@@ -1,0 +1,173 @@
+// Dependency-free runtime evaluator of an RCVS gain schedule (standard library only, header-only):
+//   u(t, y) = ū(t) + K(t) y,   K(t) = Y(t) Q(t)⁻¹,
+// with Q(t), Y(t) first-order hold between the nodes of gains.csv (what the funnel certifies) and
+// ū(t) linear between the rows of nominal.csv.  y = [σ̂_BN − σ̄_BN; ω̂_BN_B − ω̄_BN_B] (6), u in N·m.
+// Files (docs/export.md): gains.csv has a header row and one row per node with
+//   t, Q_11 … Q_66 (row-major, 36), Y_11 … Y_36 (row-major, 18)
+// nominal.csv is the stage output of SPEC §10 (columns t, …, u_B_1, u_B_2, u_B_3 are used).
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace rcvs {
+
+class GainSchedule {
+ public:
+  /// Loads both files; throws std::runtime_error naming the file and line on bad input.
+  static GainSchedule Load(const std::string& gains_csv, const std::string& nominal_csv) {
+    GainSchedule g;
+    const auto gains = ReadCsv(gains_csv);
+    if (gains.header.size() != 55) throw std::runtime_error(gains_csv + ": expected 55 columns (t, 36 Q, 18 Y)");
+    for (const auto& r : gains.rows) {
+      g.t_.push_back(r[0]);
+      std::array<double, 36> q{};
+      std::array<double, 18> y{};
+      for (int i = 0; i < 36; ++i) q[i] = r[1 + i];
+      for (int i = 0; i < 18; ++i) y[i] = r[37 + i];
+      g.Q_.push_back(q);
+      g.Y_.push_back(y);
+    }
+    const auto nom = ReadCsv(nominal_csv);
+    const int ct = nom.Column("t", nominal_csv), cu = nom.Column("u_B_1", nominal_csv);
+    for (const auto& r : nom.rows) {
+      g.tn_.push_back(r[ct]);
+      g.u_.push_back({r[cu], r[cu + 1], r[cu + 2]});
+    }
+    if (g.t_.size() < 2 || g.tn_.size() < 2) throw std::runtime_error("gain schedule: needs at least 2 nodes and 2 nominal rows");
+    return g;
+  }
+
+  double t0() const { return t_.front(); }
+  double tf() const { return t_.back(); }
+
+  /// ū(t) [N·m], linear between nominal rows (clamped to the horizon).
+  std::array<double, 3> NominalTorque(double t) const {
+    double s;
+    const size_t k = Find(tn_, t, &s);
+    std::array<double, 3> u{};
+    for (int i = 0; i < 3; ++i) u[i] = (1 - s) * u_[k][i] + s * u_[k + 1][i];
+    return u;
+  }
+
+  /// K(t) = Y(t) Q(t)⁻¹ (3×6, row-major).
+  std::array<double, 18> Gain(double t) const {
+    double s;
+    const size_t k = Find(t_, t, &s);
+    double Q[6][6], Y[3][6];
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) Q[i][j] = (1 - s) * Q_[k][6 * i + j] + s * Q_[k + 1][6 * i + j];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 6; ++j) Y[i][j] = (1 - s) * Y_[k][6 * i + j] + s * Y_[k + 1][6 * i + j];
+    // Cholesky Q = L Lᵀ, then K = Y Q⁻¹ row by row: solve Q kᵢ = yᵢ (Q symmetric).
+    double L[6][6] = {};
+    for (int j = 0; j < 6; ++j) {
+      double d = Q[j][j];
+      for (int p = 0; p < j; ++p) d -= L[j][p] * L[j][p];
+      if (!(d > 0)) throw std::runtime_error("gain schedule: Q(t) is not positive definite");
+      L[j][j] = std::sqrt(d);
+      for (int i = j + 1; i < 6; ++i) {
+        double v = Q[i][j];
+        for (int p = 0; p < j; ++p) v -= L[i][p] * L[j][p];
+        L[i][j] = v / L[j][j];
+      }
+    }
+    std::array<double, 18> K{};
+    for (int r = 0; r < 3; ++r) {
+      double z[6];
+      for (int i = 0; i < 6; ++i) {
+        double v = Y[r][i];
+        for (int p = 0; p < i; ++p) v -= L[i][p] * z[p];
+        z[i] = v / L[i][i];
+      }
+      for (int i = 5; i >= 0; --i) {
+        double v = z[i];
+        for (int p = i + 1; p < 6; ++p) v -= L[p][i] * K[6 * r + p];
+        K[6 * r + i] = v / L[i][i];
+      }
+    }
+    return K;
+  }
+
+  /// u = ū(t) + K(t) y [N·m].
+  std::array<double, 3> Control(double t, const std::array<double, 6>& y) const {
+    const auto K = Gain(t);
+    auto u = NominalTorque(t);
+    for (int r = 0; r < 3; ++r)
+      for (int i = 0; i < 6; ++i) u[r] += K[6 * r + i] * y[i];
+    return u;
+  }
+
+ private:
+  struct Csv {
+    std::vector<std::string> header;
+    std::vector<std::vector<double>> rows;
+    int Column(const std::string& name, const std::string& file) const {
+      for (size_t i = 0; i < header.size(); ++i)
+        if (header[i] == name) return static_cast<int>(i);
+      throw std::runtime_error(file + ": missing column '" + name + "'");
+    }
+  };
+  static Csv ReadCsv(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) throw std::runtime_error(path + ": cannot open");
+    Csv c;
+    std::string line;
+    int n = 0;
+    while (std::getline(in, line)) {
+      ++n;
+      if (line.empty()) continue;
+      std::vector<std::string> cells;
+      std::stringstream ls(line);
+      std::string cell;
+      while (std::getline(ls, cell, ',')) cells.push_back(cell);
+      if (c.header.empty()) {
+        c.header = cells;
+        continue;
+      }
+      if (cells.size() != c.header.size()) throw std::runtime_error(path + ":" + std::to_string(n) + ": wrong number of columns");
+      std::vector<double> row;
+      for (const auto& s : cells) {
+        size_t used = 0;
+        double v = 0;
+        try {
+          v = std::stod(s, &used);
+        } catch (...) {
+          used = std::string::npos;
+        }
+        if (used != s.size()) throw std::runtime_error(path + ":" + std::to_string(n) + ": '" + s + "' is not a number");
+        row.push_back(v);
+      }
+      c.rows.push_back(std::move(row));
+    }
+    return c;
+  }
+  static size_t Find(const std::vector<double>& t, double x, double* s) {
+    if (x <= t.front()) {
+      *s = 0;
+      return 0;
+    }
+    if (x >= t.back()) {
+      *s = 1;
+      return t.size() - 2;
+    }
+    size_t lo = 0, hi = t.size() - 1;
+    while (hi - lo > 1) {
+      const size_t mid = (lo + hi) / 2;
+      (t[mid] <= x ? lo : hi) = mid;
+    }
+    *s = (x - t[lo]) / (t[lo + 1] - t[lo]);
+    return lo;
+  }
+  std::vector<double> t_, tn_;
+  std::vector<std::array<double, 36>> Q_;
+  std::vector<std::array<double, 18>> Y_;
+  std::vector<std::array<double, 3>> u_;
+};
+
+}  // namespace rcvs
