@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <mutex>
 #include <cmath>
 #include <random>
 #include <thread>
@@ -142,6 +143,7 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
   std::vector<RunOut> runs(opt.runs);
   const int n_boundary = static_cast<int>(std::lround(opt.boundary_fraction * opt.runs));
   Progress progress("verify: Monte Carlo", opt.runs);
+  std::mutex progress_mutex;  // Progress is not thread-safe
   std::atomic<int> done{0};
   ParallelFor(opt.runs, opt.threads, [&](int r) {
     std::mt19937_64 rng(opt.seed * 2654435761ull + static_cast<std::uint64_t>(r));
@@ -201,7 +203,10 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
     ro.terminal_deg = guidance.PointingErrorDeg(x.head<3>(), T);
     runs[r] = ro;
     const int d = ++done;
-    if (opt.threads <= 1 || r % 16 == 0) progress.Update(d);
+    if (r % 16 == 0) {
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      progress.Update(d);
+    }
   });
   progress.Finish();
   int in_f = 0, in_c = 0;
