@@ -7,6 +7,7 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
+#include "errormodel/error_model.h"
 #include "funnel/certificate.h"
 #include "sdp/solver.h"
 
@@ -24,8 +25,19 @@ ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& no
   const std::string mode = ctx.scenario.synthesis.error_model;
   const fs::path learned = ctx.out_dir / "error_model.json";
   if (mode == "learned" || (mode == "auto" && fs::exists(learned))) {
-    throw InputError("synthesis.error_model: a learned error model (error_model.json) is not available in this "
-                     "version; use \"synthetic\"");
+    if (!fs::exists(learned)) {
+      throw InputError("synthesis.error_model: \"learned\" needs " + learned.string() + " (run `rcvs errmodel`)");
+    }
+    try {
+      ErrorProfile p = ErrorModelFromJson(nlohmann::json::parse(ReadFile(learned, "error_model.json")), learned.string());
+      if (std::abs(p.r - ctx.scenario.synthesis.safe_set_radius) > 1e-12 * std::max(1.0, p.r)) {
+        throw InputError(learned.string() + ": r = " + FormatFull(p.r) + " differs from synthesis.safe_set_radius = " +
+                         FormatFull(ctx.scenario.synthesis.safe_set_radius) + " (the error model and the LMIs must use the same safe set)");
+      }
+      return p;
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError(learned.string() + ": not valid JSON (" + e.what() + ")");
+    }
   }
   return SyntheticErrorProfile(ctx.scenario, nominal);
 }

@@ -42,6 +42,7 @@ std::optional<std::string> ErrorProfile::Validate() const {
     if (i > 0 && !(t[i] > t[i - 1])) return "error model: t[" + std::to_string(i) + "] is not increasing";
     if (!(std::isfinite(s[i]) && s[i] >= 0)) return "error model: s[" + std::to_string(i) + "] must be finite and >= 0";
     if (!(std::isfinite(l[i]) && l[i] >= 0)) return "error model: l[" + std::to_string(i) + "] must be finite and >= 0";
+    if (!(std::isfinite(gamma[i]) && gamma[i] >= 0)) return "error model: gamma[" + std::to_string(i) + "] must be finite and >= 0";
   }
   if (!(r > 0)) return std::string("error model: r must be > 0");
   return std::nullopt;

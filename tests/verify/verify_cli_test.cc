@@ -104,6 +104,28 @@ TEST(VerifyCli, InfeasibleScenarioFailsWithAMessageAndNoFunnel) {
   fs::remove_all(d);
 }
 
+TEST(VerifyCli, SynthesisUsesALearnedErrorModelFile) {
+  const fs::path d = TempDir("learned");
+  const std::string out = "--out " + d.string();
+  ASSERT_EQ(Rcvs("nominal " + out).status, 0);
+  // Without the file, "learned" is bad input.
+  EXPECT_EQ(Rcvs("synthesize " + out + " --error-model learned").status, 2);
+  nlohmann::json em = {{"format", "rcvs.error_model/1"}, {"r", 1.0}, {"stamps", nlohmann::json::array()}};
+  for (int k = 0; k <= 25; ++k) {
+    const double t = 2.0 * k, s = 0.01, gamma = 0.005 + 0.01 * t / 50.0;  // training error growing with time
+    em["stamps"].push_back({{"t", t}, {"s", s}, {"gamma", gamma}, {"l", 1.0 * s + gamma}});
+  }
+  {
+    std::ofstream o(d / "error_model.json");
+    o << em.dump();
+  }
+  const CmdResult syn = Rcvs("synthesize " + out + " --error-model learned");
+  ASSERT_EQ(syn.status, 0) << syn.out;
+  EXPECT_EQ(ReadJson(d / "funnel.json")["error_model"], "learned");
+  EXPECT_EQ(ReadJson(d / "funnel_uniform.json")["error_model"], "learned+uniform");
+  fs::remove_all(d);
+}
+
 TEST(VerifyCli, ExportSdpaWritesTheFirstQProblem) {
   const fs::path d = TempDir("export");
   const std::string out = "--out " + d.string();

@@ -1,0 +1,92 @@
+#include "errormodel/error_model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "core/error.h"
+
+namespace rcvs {
+
+ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vector<ErrorSample>& nominal,
+                             const std::vector<ErrorSample>& slope, const ErrorModelOptions& opt) {
+  const size_t n = stamps.size();
+  if (nominal.size() != n) throw std::invalid_argument("BuildErrorModel: one nominal (S0) sample per stamp is required");
+  ErrorProfile p;
+  p.source = "learned";
+  p.r = opt.r;
+  p.t = stamps;
+  p.gamma.assign(n, 0.0);
+  p.s.assign(n, 0.0);
+  for (size_t k = 0; k < n; ++k) {
+    if (nominal[k].stamp != static_cast<int>(k)) throw std::invalid_argument("BuildErrorModel: nominal samples must be in stamp order");
+    p.gamma[k] = nominal[k].e.norm();
+  }
+  std::vector<double> max_slope(n, 0.0);
+  for (const auto& smp : slope) {
+    if (smp.stamp < 0 || smp.stamp >= static_cast<int>(n)) throw std::invalid_argument("BuildErrorModel: stamp out of range");
+    const ErrorSample& d = nominal[smp.stamp];
+    const double dx = (smp.eta - d.eta).norm();
+    if (dx <= 0.0) continue;
+    max_slope[smp.stamp] = std::max(max_slope[smp.stamp], (smp.e - d.e).norm() / dx);
+  }
+  p.l.assign(n, 0.0);
+  for (size_t k = 0; k < n; ++k) {
+    p.s[k] = opt.slope_safety * max_slope[k];
+    p.l[k] = opt.r * p.s[k] + p.gamma[k];
+  }
+  return p;
+}
+
+CoverageReport Coverage(const ErrorProfile& p, const std::vector<ErrorSample>& held) {
+  CoverageReport c;
+  for (const auto& smp : held) {
+    const double bound = p.s.at(smp.stamp) * smp.eta.norm() + p.l.at(smp.stamp);
+    const double err = smp.e.norm();
+    ++c.samples;
+    if (err <= bound) {
+      ++c.covered;
+    } else {
+      c.violations.push_back("stamp " + std::to_string(smp.stamp) + " (t = " + std::to_string(p.t[smp.stamp]) +
+                             " s): |e| = " + std::to_string(err) + " > s|eta| + l = " + std::to_string(bound));
+    }
+  }
+  c.fraction = c.samples ? static_cast<double>(c.covered) / c.samples : 0.0;
+  return c;
+}
+
+nlohmann::json ErrorModelToJson(const ErrorProfile& p, const CoverageReport& c, double slope_safety) {
+  nlohmann::json j;
+  j["format"] = "rcvs.error_model/1";
+  j["coordinates"] = "scaled: norms are |D v| with D = diag(1/sigma_s I, 1/omega_s I) of the synthesis";
+  j["r"] = p.r;
+  j["slope_safety"] = slope_safety;
+  nlohmann::json st = nlohmann::json::array();
+  for (size_t k = 0; k < p.t.size(); ++k) st.push_back({{"t", p.t[k]}, {"s", p.s[k]}, {"gamma", p.gamma[k]}, {"l", p.l[k]}});
+  j["stamps"] = st;
+  const ErrorProfile u = p.Uniform();
+  j["uniform"] = {{"s", u.s.empty() ? 0.0 : u.s[0]}, {"l", u.l.empty() ? 0.0 : u.l[0]}};
+  j["coverage"] = {{"samples", c.samples}, {"covered", c.covered}, {"fraction", c.fraction}, {"violations", c.violations}};
+  return j;
+}
+
+ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& src) {
+  if (j.value("format", "") != "rcvs.error_model/1") throw InputError(src + ": format is not \"rcvs.error_model/1\"");
+  ErrorProfile p;
+  p.source = "learned";
+  try {
+    p.r = j.at("r").get<double>();
+    for (const auto& s : j.at("stamps")) {
+      p.t.push_back(s.at("t").get<double>());
+      p.s.push_back(s.at("s").get<double>());
+      p.gamma.push_back(s.at("gamma").get<double>());
+      p.l.push_back(s.at("l").get<double>());
+    }
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(src + ": " + e.what());
+  }
+  if (auto err = p.Validate()) throw InputError(src + ": " + *err);
+  return p;
+}
+
+}  // namespace rcvs

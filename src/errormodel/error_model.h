@@ -1,0 +1,51 @@
+// The state-dependent perception error model of paper §II.B / SPEC §7, computed from samples of
+// the composed perception map.  Everything is in the scaled coordinates of the synthesis
+// (η̃ = Dη, ẽ = De): e(x) = p(Q(x)) − Cx.
+//   γ(t) = ‖e(x̄(t))‖                                   (S0 point on the nominal at stamp t)
+//   s(t) = safety · max_{x ∈ S1(t)} ‖e(x) − e(x̄(t))‖ / ‖x − x̄(t)‖   (slope samples near x̄(t))
+//   l(t) = r s(t) + γ(t)
+// Coverage on held-out S2: the fraction with ‖e‖ ≤ s(t)‖η‖ + l(t), every violation listed.
+// The perception map itself (CNN, issue 5) produces the samples; this file only needs (t, η, e).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/types.h"
+#include "errormodel/error_profile.h"
+
+namespace rcvs {
+
+struct ErrorSample {
+  int stamp = 0;                  ///< index of the time stamp
+  Vec6 eta = Vec6::Zero();        ///< scaled deviation from the nominal, D(x − x̄(t))
+  Vec6 e = Vec6::Zero();          ///< scaled perception error D(p(z) − Cx)
+};
+
+struct ErrorModelOptions {
+  double r = 1.0;               ///< safe-set radius (scaled)
+  double slope_safety = 1.2;    ///< factor on the largest observed slope
+};
+
+struct CoverageReport {
+  int samples = 0;
+  int covered = 0;
+  double fraction = 0.0;
+  std::vector<std::string> violations;  ///< every violating sample, described
+};
+
+/// stamps: the time of each stamp; nominal: one S0 sample per stamp with η = 0 (index = stamp);
+/// slope: the S1 samples.  Throws std::invalid_argument on inconsistent input.
+ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vector<ErrorSample>& nominal,
+                             const std::vector<ErrorSample>& slope, const ErrorModelOptions& options);
+
+/// Coverage of held-out samples by the bound ‖e‖ ≤ s‖η‖ + l at their stamp.
+CoverageReport Coverage(const ErrorProfile& profile, const std::vector<ErrorSample>& held_out);
+
+/// error_model.json (format "rcvs.error_model/1") and back.
+nlohmann::json ErrorModelToJson(const ErrorProfile& profile, const CoverageReport& coverage, double slope_safety);
+ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& source);
+
+}  // namespace rcvs

@@ -1,0 +1,111 @@
+// The error-model computation on a synthetic perception map with a known slope and offset:
+// e(η, t) = A_t η + c_t with ‖A_t‖₂ = slope(t), ‖c_t‖ = offset(t).
+#include "errormodel/error_model.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+
+namespace rcvs {
+namespace {
+
+struct SyntheticMap {
+  std::vector<Mat6> A;
+  std::vector<Vec6> c;
+  std::vector<double> slope, offset;
+  SyntheticMap(int n, std::mt19937_64& rng) {
+    std::uniform_real_distribution<double> u(0.05, 0.5);
+    for (int k = 0; k < n; ++k) {
+      const Mat6 R = Eigen::HouseholderQR<Mat6>(Mat6::Random()).householderQ();
+      Vec6 sv = Vec6::Random().cwiseAbs();
+      sv /= sv.maxCoeff();
+      const double sl = u(rng), of = 0.1 * u(rng);
+      A.push_back(sl * R * sv.asDiagonal() * R.transpose());
+      c.push_back(of * Vec6::Random().normalized());
+      slope.push_back(sl);
+      offset.push_back(of);
+    }
+  }
+  ErrorSample At(int k, const Vec6& eta) const { return {k, eta, A[k] * eta + c[k]}; }
+};
+
+Vec6 InBall(std::mt19937_64& rng, double r) {
+  std::normal_distribution<double> n(0, 1);
+  Vec6 v;
+  for (int i = 0; i < 6; ++i) v[i] = n(rng);
+  return v.normalized() * r * std::pow(std::uniform_real_distribution<double>(0, 1)(rng), 1.0 / 6);
+}
+
+TEST(ErrorModel, RecoversTheKnownSlopeAndOffsetAndCoversHeldOutSamples) {
+  std::mt19937_64 rng(42);
+  const int n = 20;
+  const SyntheticMap map(n, rng);
+  std::vector<double> stamps;
+  std::vector<ErrorSample> s0, s1, s2;
+  for (int k = 0; k < n; ++k) {
+    stamps.push_back(2.5 * k);
+    s0.push_back(map.At(k, Vec6::Zero()));
+    for (int i = 0; i < 100; ++i) s1.push_back(map.At(k, InBall(rng, 1.0)));
+    for (int i = 0; i < 200; ++i) s2.push_back(map.At(k, InBall(rng, 1.0)));
+  }
+  ErrorModelOptions opt;
+  opt.r = 1.0;
+  opt.slope_safety = 1.2;
+  const ErrorProfile p = BuildErrorModel(stamps, s0, s1, opt);
+  for (int k = 0; k < n; ++k) {
+    EXPECT_NEAR(p.gamma[k], map.offset[k], 1e-12);
+    // Sampled slopes never exceed the true slope; 100 samples reach most of it.
+    EXPECT_LE(p.s[k], 1.2 * map.slope[k] * (1 + 1e-12));
+    EXPECT_GE(p.s[k], 1.2 * 0.5 * map.slope[k]);
+    EXPECT_NEAR(p.l[k], p.s[k] + p.gamma[k], 1e-15);
+  }
+  const CoverageReport c = Coverage(p, s2);
+  EXPECT_EQ(c.samples, n * 200);
+  EXPECT_GE(c.fraction, 0.99);
+  EXPECT_EQ(static_cast<int>(c.violations.size()), c.samples - c.covered);
+  // With the true slope (safety 1 would under-estimate it) and offset the bound is exact: 100 %.
+  ErrorProfile exact = p;
+  for (int k = 0; k < n; ++k) {
+    exact.s[k] = map.slope[k];
+    exact.l[k] = map.slope[k] + map.offset[k];
+  }
+  EXPECT_EQ(Coverage(exact, s2).fraction, 1.0);
+}
+
+TEST(ErrorModel, CoverageListsEveryViolation) {
+  ErrorProfile p;
+  p.r = 1.0;
+  p.t = {0.0, 1.0};
+  p.s = {0.1, 0.1};
+  p.gamma = {0.0, 0.0};
+  p.l = {0.1, 0.1};
+  std::vector<ErrorSample> held = {{0, Vec6::Zero(), Vec6::Constant(1.0)}, {1, Vec6::Zero(), Vec6::Zero()}};
+  const CoverageReport c = Coverage(p, held);
+  EXPECT_EQ(c.covered, 1);
+  ASSERT_EQ(c.violations.size(), 1u);
+  EXPECT_NE(c.violations[0].find("stamp 0"), std::string::npos);
+}
+
+TEST(ErrorModel, JsonRoundTrip) {
+  ErrorProfile p;
+  p.r = 0.7;
+  p.t = {0.0, 2.0, 4.0};
+  p.s = {0.1, 0.2, 0.15};
+  p.gamma = {0.01, 0.02, 0.03};
+  p.l = {0.08, 0.16, 0.135};
+  const auto j = nlohmann::json::parse(ErrorModelToJson(p, {}, 1.2).dump());
+  const ErrorProfile q = ErrorModelFromJson(j, "test");
+  EXPECT_EQ(q.t, p.t);
+  EXPECT_EQ(q.s, p.s);
+  EXPECT_EQ(q.l, p.l);
+  EXPECT_EQ(q.r, p.r);
+  EXPECT_DOUBLE_EQ(j["uniform"]["s"].get<double>(), 0.2);
+  nlohmann::json bad = j;
+  bad["format"] = "x";
+  EXPECT_THROW(ErrorModelFromJson(bad, "test"), InputError);
+}
+
+}  // namespace
+}  // namespace rcvs
