@@ -37,6 +37,7 @@ void RegisterNominalCommand(CLI::App& app, int* exit_code);
 void RegisterRunCommand(CLI::App& app, int* exit_code);
 void RegisterSynthesizeCommand(CLI::App& app, int* exit_code);
 void RegisterVerifyCommand(CLI::App& app, int* exit_code);
+void RegisterRenderCommand(CLI::App& app, int* exit_code);
 
 /// Stage bodies (used by the runner and by the single-stage subcommands).
 int RunNominalStage(const RunContext& ctx);

@@ -12,6 +12,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # SDP solvers (funnel synthesis) and the exact oracle used by the tests
   libsdpa-dev libdsdp-dev liblapack-dev libblas-dev python3-cvxopt python3-numpy
+  # rendering (issue 4): ray tracer, Earth texture, PNG/JPEG I/O
+  libembree-dev xplanet-images libstb-dev
 )
 
 SUDO=""

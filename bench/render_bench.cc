@@ -1,0 +1,42 @@
+// Renderer throughput (issue 4): images/s at 64², 128², 256² pixels, 1 and 4 samples per pixel,
+// 1 and 2 threads.  Scene: the satellite at 12 m, sunlit, Earth below the horizon, sensor noise.
+// Run: build/<preset>/bench/render_bench --benchmark_filter=Render
+#include <benchmark/benchmark.h>
+
+#include "core/scenario.h"
+#include "dynamics/mrp.h"
+#include "dynamics/truth.h"
+#include "render/renderer.h"
+
+namespace {
+
+using rcvs::Mat3;
+using rcvs::Vec3;
+
+void BM_Render(benchmark::State& state) {
+  rcvs::Scenario s = rcvs::DefaultScenario();
+  s.camera.width_px = s.camera.height_px = static_cast<int>(state.range(0));
+  rcvs::render::RenderOptions o;
+  o.samples_per_pixel = static_cast<int>(state.range(1));
+  o.threads = static_cast<int>(state.range(2));
+  const Mat3 dcm_HN = rcvs::CircularHillDcm(s.orbit, 0.0);
+  o.sunHat_N = dcm_HN.transpose() * Vec3(0.5, -1.0, 0.3).normalized();
+  const rcvs::render::Renderer r(s, o);
+  const Vec3 r_BT_H(0.0, -12.0, 1.0);
+  const Vec3 x = (-r_BT_H).normalized(), y = Vec3(0, 0, 1).cross(x).normalized(), z = x.cross(y);
+  Mat3 dcm_BH;
+  dcm_BH << x.transpose(), y.transpose(), z.transpose();
+  const rcvs::render::RenderPose pose{0.0, rcvs::DcmToMrp(dcm_BH * dcm_HN), r_BT_H};
+  for (auto _ : state) {
+    auto img = r.Render(pose);
+    benchmark::DoNotOptimize(img.data.data());
+  }
+  state.counters["images_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_Render)
+    ->ArgNames({"px", "spp", "threads"})
+    ->ArgsProduct({{64, 128, 256}, {1, 4}, {1, 2}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+}  // namespace

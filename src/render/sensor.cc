@@ -1,0 +1,66 @@
+#include "render/sensor.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace rcvs::render {
+
+std::optional<std::string> SensorModel::Validate() const {
+  if (!(exposure >= 0.0 && std::isfinite(exposure)))
+    return "SensorModel::exposure = " + std::to_string(exposure) + ". Violated: exposure >= 0";
+  if (!(full_well_e >= 1.0 && std::isfinite(full_well_e)))
+    return "SensorModel::full_well_e = " + std::to_string(full_well_e) + ". Violated: full_well_e >= 1";
+  if (!(read_noise_e >= 0.0 && std::isfinite(read_noise_e)))
+    return "SensorModel::read_noise_e = " + std::to_string(read_noise_e) + ". Violated: read_noise_e >= 0";
+  return std::nullopt;
+}
+
+namespace {
+std::uint64_t SplitMix(std::uint64_t z) {
+  z += 0x9E3779B97F4A7C15ull;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+double StandardNormal(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw) {
+  // Box–Muller on two hashed uniforms.
+  const double u1 = HashUniform(seed, counter, draw);
+  const double u2 = HashUniform(seed, counter, draw + 1);
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
+}
+
+double Poisson(double mean, std::uint64_t seed, std::uint64_t counter) {
+  if (mean <= 0.0) return 0.0;
+  if (mean > 40.0) {  // normal approximation (error in the 8-bit output far below one DN)
+    return std::max(0.0, std::round(mean + std::sqrt(mean) * StandardNormal(seed, counter, 2)));
+  }
+  // Knuth's multiplication method with hashed uniforms (at most a few hundred draws here).
+  const double limit = std::exp(-mean);
+  double p = 1.0;
+  int k = 0;
+  for (std::uint64_t d = 8;; ++d) {
+    p *= HashUniform(seed, counter, d);
+    if (p <= limit) return k;
+    ++k;
+  }
+}
+}  // namespace
+
+std::uint64_t HashCounter(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw) {
+  return SplitMix(SplitMix(SplitMix(seed) ^ counter) ^ (draw * 0xD1B54A32D192ED03ull));
+}
+
+double HashUniform(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw) {
+  return (static_cast<double>(HashCounter(seed, counter, draw) >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+}
+
+std::uint8_t SensorResponse(const SensorModel& s, double radiance, std::uint64_t seed, std::uint64_t counter) {
+  const double mean_e = s.exposure * std::max(0.0, radiance) * s.full_well_e;
+  double e = mean_e;
+  if (s.noise) e = Poisson(mean_e, seed, counter) + s.read_noise_e * StandardNormal(seed, counter, 0);
+  const double dn = std::round(255.0 * e / s.full_well_e);
+  return static_cast<std::uint8_t>(std::clamp(dn, 0.0, 255.0));
+}
+
+}  // namespace rcvs::render

@@ -1,0 +1,35 @@
+// Sensor model (SPEC §5): exposure, Poisson shot noise, Gaussian read noise, 8-bit quantisation.
+// Every random draw comes from a counter-based hash of (seed, pixel·channel, draw), so an image
+// depends only on the seed, never on the thread count or the order in which pixels are done.
+//
+//   μ_e = exposure · L · full_well_e                                   (S1) mean signal [e⁻]
+//   n_e ~ Poisson(μ_e) + N(0, read_noise_e²)                           (S2)
+//   DN  = clamp(round(255 · n_e / full_well_e), 0, 255)                (S3)
+// With noise off, n_e = μ_e.  L is the linear scene radiance (1 = a white Lambertian surface
+// facing the sun); the response is linear (no gamma).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+namespace rcvs::render {
+
+struct SensorModel {
+  double exposure = 1.0;          ///< [-] scale of (S1); 1: white Lambertian at normal incidence → full scale
+  double full_well_e = 20000.0;   ///< [e⁻] electrons at full scale (DN 255)
+  double read_noise_e = 20.0;     ///< [e⁻] standard deviation of the Gaussian read noise
+  bool noise = true;              ///< false: noiseless (S3) of the mean signal
+
+  [[nodiscard]] std::optional<std::string> Validate() const;
+};
+
+/// 64-bit counter-based hash (SplitMix64 finaliser over a mix of the three words).
+std::uint64_t HashCounter(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw);
+/// Uniform in (0, 1) from HashCounter.
+double HashUniform(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw);
+
+/// (S1)–(S3) for one pixel channel of linear radiance L; `counter` identifies the pixel channel.
+std::uint8_t SensorResponse(const SensorModel& sensor, double radiance, std::uint64_t seed, std::uint64_t counter);
+
+}  // namespace rcvs::render

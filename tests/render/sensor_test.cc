@@ -1,0 +1,65 @@
+#include "render/sensor.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace rcvs::render {
+namespace {
+
+TEST(SensorModel, DefaultsAreValid) { EXPECT_FALSE(SensorModel{}.Validate().has_value()); }
+
+TEST(SensorModel, NoiselessResponseIsLinearAndSaturates) {
+  SensorModel s;
+  s.noise = false;
+  EXPECT_EQ(SensorResponse(s, 0.0, 1, 0), 0);
+  EXPECT_EQ(SensorResponse(s, 0.5, 1, 0), 128);  // round(127.5)
+  EXPECT_EQ(SensorResponse(s, 1.0, 1, 0), 255);
+  EXPECT_EQ(SensorResponse(s, 7.0, 1, 0), 255);
+  s.exposure = 0.5;
+  EXPECT_EQ(SensorResponse(s, 1.0, 1, 0), 128);
+}
+
+TEST(SensorModel, NoiseDependsOnlyOnSeedAndCounter) {
+  const SensorModel s;
+  for (std::uint64_t c = 0; c < 100; ++c) EXPECT_EQ(SensorResponse(s, 0.3, 7, c), SensorResponse(s, 0.3, 7, c));
+  int differ = 0;
+  for (std::uint64_t c = 0; c < 100; ++c) differ += SensorResponse(s, 0.3, 7, c) != SensorResponse(s, 0.3, 8, c);
+  EXPECT_GT(differ, 30);
+}
+
+// Shot + read noise: at L = 0.5 the electron count has mean 10000 and variance 10000 + 20²,
+// i.e. 127.5 ± 1.30 DN (plus quantisation, 1/12 DN²).  10⁴ samples: mean within 0.1 DN (≫ 5σ).
+TEST(SensorModel, NoiseHasTheShotPlusReadVariance) {
+  const SensorModel s;
+  double sum = 0.0, sum2 = 0.0;
+  const int n = 10000;
+  for (int c = 0; c < n; ++c) {
+    const double dn = SensorResponse(s, 0.5, 3, static_cast<std::uint64_t>(c));
+    sum += dn;
+    sum2 += dn * dn;
+  }
+  const double mean = sum / n, var = sum2 / n - mean * mean;
+  EXPECT_NEAR(mean, 127.5, 0.1);
+  const double expected = std::pow(255.0 / 20000.0, 2) * (10000.0 + 400.0) + 1.0 / 12.0;
+  EXPECT_NEAR(var, expected, 0.15 * expected);
+}
+
+TEST(SensorModel, LowSignalPoissonHasTheRightMean) {
+  SensorModel s;
+  s.read_noise_e = 0.0;
+  s.full_well_e = 255.0;  // one electron per DN
+  double sum = 0.0;
+  const int n = 20000;
+  for (int c = 0; c < n; ++c) sum += SensorResponse(s, 3.0 / 255.0, 5, static_cast<std::uint64_t>(c));
+  EXPECT_NEAR(sum / n, 3.0, 0.06);  // σ_mean = √3/√n = 0.012
+}
+
+TEST(SensorModel, RejectsNegativeReadNoise) {
+  SensorModel s;
+  s.read_noise_e = -1.0;
+  EXPECT_EQ(s.Validate().value_or(""), "SensorModel::read_noise_e = -1.000000. Violated: read_noise_e >= 0");
+}
+
+}  // namespace
+}  // namespace rcvs::render
