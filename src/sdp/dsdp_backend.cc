@@ -122,17 +122,17 @@ class DsdpBackend final : public SolverBackend {
   std::string name() const override { return "dsdp"; }
 
   SolveResult Solve(const Program& program, const SolverOptions& options) const override {
-    internal::RequireValid(options);
-    const internal::SdpaProblemData data(program);
-    if (data.presolved) return internal::PresolvedResult(program, data);
-    const internal::Scaling scaling = internal::ComputeScaling(data, options.scale_problem);
-    const internal::SdpaProblemData scaled = internal::ApplyScaling(data, scaling);
-    internal::RawOutcome raw;
-    if (auto why = scaled.Validate()) {
-      raw.phase = "not started";
-      raw.detail = "internal error: the SDP data failed validation (" + *why + ")";
-      return internal::FinishResult(program, data, scaling, raw, options, name());
-    }
+    return internal::SolveScaledProgram(program, options, name(), [&](const internal::SdpaProblemData& scaled,
+                                                                       const internal::SdpaProblemData& data,
+                                                                       const internal::Scaling& scaling,
+                                                                       internal::RawOutcome& raw) {
+      SolveScaled(scaled, data, scaling, options, raw);
+    });
+  }
+
+ private:
+  static void SolveScaled(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
+                          const internal::Scaling& scaling, const SolverOptions& options, internal::RawOutcome& raw) {
     std::lock_guard<std::mutex> lock(DsdpMutex());
     internal::SetBlasThreads(options.blas_threads);
     DsdpStopReason reason = DsdpStopReason::kContinueIterating;
@@ -152,10 +152,8 @@ class DsdpBackend final : public SolverBackend {
       raw.status = internal::MapDsdpOutcome(reason, type, internal::RelativeGap(p, d),
                                             options.inaccurate_gap_tolerance);
     }
-    return internal::FinishResult(program, data, scaling, raw, options, name());
   }
 
- private:
   static void Run(const internal::SdpaProblemData& d, const SolverOptions& o,
                   internal::RawOutcome& raw, DsdpStopReason& reason_out,
                   DsdpSolutionType& type_out) {

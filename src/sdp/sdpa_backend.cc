@@ -122,18 +122,17 @@ class SdpaBackend final : public SolverBackend {
   std::string name() const override { return "sdpa"; }
 
   SolveResult Solve(const Program& program, const SolverOptions& options) const override {
-    internal::RequireValid(options);
-    const internal::SdpaProblemData data(program);
-    if (data.presolved) return internal::PresolvedResult(program, data);
-    const internal::Scaling scaling = internal::ComputeScaling(data, options.scale_problem);
-    const internal::SdpaProblemData scaled = internal::ApplyScaling(data, scaling);
-    internal::RawOutcome raw;
-    if (auto why = scaled.Validate()) {
-      raw.status = SolveStatus::kNumericalError;
-      raw.phase = "not started";
-      raw.detail = "internal error: the SDPA data failed validation (" + *why + ")";
-      return internal::FinishResult(program, data, scaling, raw, options, name());
-    }
+    return internal::SolveScaledProgram(program, options, name(), [&](const internal::SdpaProblemData& scaled,
+                                                                       const internal::SdpaProblemData& data,
+                                                                       const internal::Scaling& scaling,
+                                                                       internal::RawOutcome& raw) {
+      SolveScaled(scaled, data, scaling, options, raw);
+    });
+  }
+
+ private:
+  static void SolveScaled(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
+                          const internal::Scaling& scaling, const SolverOptions& options, internal::RawOutcome& raw) {
     std::lock_guard<std::mutex> lock(SdpaMutex());
     internal::SetBlasThreads(options.blas_threads);
 
@@ -181,7 +180,6 @@ class SdpaBackend final : public SolverBackend {
                                         raw.iteration_limit_reached, options.inaccurate_gap_tolerance);
     sdpa->terminate();
     sdpa.reset();
-    return internal::FinishResult(program, data, scaling, raw, options, name());
   }
 };
 

@@ -339,4 +339,23 @@ SolveResult PresolvedResult(const Program& program, const SdpaProblemData& data)
   return r;
 }
 
+SolveResult SolveScaledProgram(
+    const Program& program, const SolverOptions& options, const std::string& backend_name,
+    const std::function<void(const SdpaProblemData&, const SdpaProblemData&, const Scaling&, RawOutcome&)>& solve_scaled) {
+  RequireValid(options);
+  const SdpaProblemData data(program);
+  if (data.presolved) return PresolvedResult(program, data);
+  const Scaling scaling = ComputeScaling(data, options.scale_problem);
+  const SdpaProblemData scaled = ApplyScaling(data, scaling);
+  RawOutcome raw;
+  if (auto why = scaled.Validate()) {
+    raw.status = SolveStatus::kNumericalError;
+    raw.phase = "not started";
+    raw.detail = "internal error: the SDP data failed validation (" + *why + ")";
+    return FinishResult(program, data, scaling, raw, options, backend_name);
+  }
+  solve_scaled(scaled, data, scaling, raw);
+  return FinishResult(program, data, scaling, raw, options, backend_name);
+}
+
 }  // namespace rcvs::sdp::internal

@@ -3,6 +3,8 @@
 // point, infeasibility names, messages).
 #pragma once
 
+#include <functional>
+
 #include <string>
 #include <vector>
 
@@ -54,6 +56,15 @@ std::vector<double> CertificateWeights(const Program& program, const std::vector
 
 /// Throws std::invalid_argument with the message of options.Validate() if it fails.
 void RequireValid(const SolverOptions& options);
+
+/// The frame every backend shares: validate the options, convert the program to SDPA form,
+/// return presolved problems directly, scale, validate the scaled data (a failure is reported as
+/// kNumericalError without calling the solver), call `solve_scaled` to fill the raw outcome, and
+/// map it back (FinishResult).  `solve_scaled(scaled, data, scaling, raw)` is the backend.
+SolveResult SolveScaledProgram(
+    const Program& program, const SolverOptions& options, const std::string& backend_name,
+    const std::function<void(const SdpaProblemData& scaled, const SdpaProblemData& data, const Scaling& scaling,
+                             RawOutcome& raw)>& solve_scaled);
 
 /// openblas_set_num_threads(n) when OpenBLAS is the loaded BLAS and n > 0 (found with dlsym,
 /// so a reference BLAS works too).
