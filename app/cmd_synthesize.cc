@@ -30,9 +30,9 @@ ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& no
     }
     try {
       ErrorProfile p = ErrorModelFromJson(nlohmann::json::parse(ReadFile(learned, "error_model.json")), learned.string());
-      if (std::abs(p.r - ctx.scenario.synthesis.safe_set_radius) > 1e-12 * std::max(1.0, p.r)) {
-        throw InputError(learned.string() + ": r = " + FormatFull(p.r) + " differs from synthesis.safe_set_radius = " +
-                         FormatFull(ctx.scenario.synthesis.safe_set_radius) + " (the error model and the LMIs must use the same safe set)");
+      if (std::abs(p.r - ctx.scenario.scaling.safe_set_radius) > 1e-12 * std::max(1.0, p.r)) {
+        throw InputError(learned.string() + ": r = " + FormatFull(p.r) + " differs from scaling.safe_set_radius = " +
+                         FormatFull(ctx.scenario.scaling.safe_set_radius) + " (the error model and the LMIs must use the same safe set)");
       }
       return p;
     } catch (const nlohmann::json::exception& e) {

@@ -53,14 +53,20 @@ StageRunner MakeStageRunner() {
          {},
          {"nominal.csv"},
          RunNominalStage});
+  r.Add({"dataset",
+         {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "initial", "guidance",
+          "controller", "render", "dataset", "scaling", "seeds"},
+         {"nominal"},
+         {"dataset/S0/labels.csv", "dataset/S1/labels.csv", "dataset/S2/labels.csv"},
+         RunDatasetStage});
   r.Add({"synthesize",
-         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "synthesis",
+         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
           "synthetic_error", "seeds"},
          {"nominal"},
          {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
          RunSynthesizeStage});
   r.Add({"verify",
-         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "synthesis",
+         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
           "synthetic_error", "verify", "seeds"},
          {"nominal", "synthesize"},
          {"verify.json"},

@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include "core/stage_runner.h"
+#include "guidance/nominal.h"
 
 namespace rcvs::app {
 
@@ -38,9 +39,14 @@ void RegisterRunCommand(CLI::App& app, int* exit_code);
 void RegisterSynthesizeCommand(CLI::App& app, int* exit_code);
 void RegisterVerifyCommand(CLI::App& app, int* exit_code);
 void RegisterRenderCommand(CLI::App& app, int* exit_code);
+void RegisterDatasetCommand(CLI::App& app, int* exit_code);
+
+/// nominal.csv of the run directory (InputError if absent or malformed).
+NominalTrajectory LoadNominal(const RunContext& ctx);
 
 /// Stage bodies (used by the runner and by the single-stage subcommands).
 int RunNominalStage(const RunContext& ctx);
+int RunDatasetStage(const RunContext& ctx);
 int RunSynthesizeStage(const RunContext& ctx);
 int RunVerifyStage(const RunContext& ctx);
 

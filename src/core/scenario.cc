@@ -146,10 +146,30 @@ const std::vector<Field>& Fields() {
         // [controller]
         RCVS_FIELD("controller", controller.K_Nm, "K_Nm", "N m", "MRP attitude gain K of the nominal tracking law").range(0, 1e6).open_lo(),
         RCVS_FIELD("controller", controller.P_Nms, "P_Nms", "N m s", "rate gain P of the nominal tracking law").range(0, 1e7).open_lo(),
+        // [render]
+        RCVS_FIELD("render", render.sun_direction_N, "sun_direction_N", "", "direction towards the sun in the inertial frame N (non-zero; normalised on use)").range(-1e3, 1e3),
+        RCVS_FIELD("render", render.samples_per_pixel, "samples_per_pixel", "", "stratified anti-aliasing samples per pixel (a square: 1, 4, 9, 16, ...)").range(1, 256),
+        RCVS_FIELD("render", render.exposure, "exposure", "", "sensor exposure: 1 puts a white Lambertian surface facing the sun at full scale").range(0, 1e3).open_lo(),
+        RCVS_FIELD("render", render.full_well_e, "full_well_e", "e-", "electrons at full scale (sets the shot noise)").range(1, 1e9),
+        RCVS_FIELD("render", render.read_noise_e, "read_noise_e", "e-", "standard deviation of the Gaussian read noise").range(0, 1e6),
+        RCVS_FIELD("render", render.noise, "noise", "", "sensor noise (Poisson shot noise + Gaussian read noise) on"),
+        RCVS_FIELD("render", render.earth, "earth", "", "draw the textured Earth (and let it eclipse the sun)"),
+        RCVS_FIELD("render", render.earth_albedo_scale, "earth_albedo_scale", "", "Earth reflectance = texture value * scale").range(0, 10),
+        RCVS_FIELD("render", render.foil_albedo, "foil_albedo", "", "RGB diffuse reflectance of the bus's gold foil").range(0, 1),
+        RCVS_FIELD("render", render.cell_specular, "cell_specular", "", "Blinn-Phong specular coefficient of the solar cells").range(0, 10),
+        RCVS_FIELD("render", render.cell_shininess, "cell_shininess", "", "Blinn-Phong exponent of the solar cells").range(1, 10000),
+        // [dataset]
+        RCVS_FIELD("dataset", dataset.s0_stamps, "s0_stamps", "", "S0 (training) time stamps, evenly over [0, T]").range(1, 100000),
+        RCVS_FIELD("dataset", dataset.s0_per_stamp, "s0_per_stamp", "", "S0 images per stamp: one on the nominal, the rest perturbed uniformly in |eta~| <= s0_radius_factor * r").range(1, 100000),
+        RCVS_FIELD("dataset", dataset.s0_radius_factor, "s0_radius_factor", "", "S0 perturbations fill the scaled ball of radius factor * scaling.safe_set_radius").range(0, 100),
+        RCVS_FIELD("dataset", dataset.stamps, "stamps", "", "error-model time stamps of S1 and S2, evenly over [0, T]").range(2, 100000),
+        RCVS_FIELD("dataset", dataset.s1_per_stamp, "s1_per_stamp", "", "S1 attitude deviations per stamp for the slope bound (plus one image on the nominal)").range(1, 100000),
+        RCVS_FIELD("dataset", dataset.s2_per_stamp, "s2_per_stamp", "", "S2 held-out samples per stamp, uniform in the scaled ball B_r (all six states)").range(1, 100000),
+        // [scaling]
+        RCVS_FIELD("scaling", scaling.sigma_scale, "sigma_scale", "", "MRP deviation sigma_s that counts as 1 in the scaled norm (D = diag(1/sigma_s, 1/omega_s))").range(0, 1).open_lo(),
+        RCVS_FIELD("scaling", scaling.omega_scale_rad_s, "omega_scale_rad_s", "rad/s", "rate deviation omega_s that counts as 1 in the scaled norm").range(0, 10).open_lo(),
+        RCVS_FIELD("scaling", scaling.safe_set_radius, "safe_set_radius", "", "perception safe set |D eta| <= r (scaled)").range(0, 1e3).open_lo(),
         // [synthesis]
-        RCVS_FIELD("synthesis", synthesis.sigma_scale, "sigma_scale", "", "MRP deviation sigma_s that counts as 1 in the scaled norm (D = diag(1/sigma_s, 1/omega_s))").range(0, 1).open_lo(),
-        RCVS_FIELD("synthesis", synthesis.omega_scale_rad_s, "omega_scale_rad_s", "rad/s", "rate deviation omega_s that counts as 1 in the scaled norm").range(0, 10).open_lo(),
-        RCVS_FIELD("synthesis", synthesis.safe_set_radius, "safe_set_radius", "", "perception safe set |D eta| <= r (scaled)").range(0, 1e3).open_lo(),
         RCVS_FIELD("synthesis", synthesis.decay_rate_per_s, "decay_rate_per_s", "1/s", "lambda_V: the funnel certifies dV/dt <= -lambda_V V outside the mu-region").range(0, 10),
         RCVS_FIELD("synthesis", synthesis.eps, "eps", "", "epsilon of |e|^2 <= (1+eps) s^2 |eta|^2 + (1+1/eps) l^2; 0: per interval eps = l/(s sqrt(lambda_max(bound)))").range(0, 1e3),
         RCVS_FIELD("synthesis", synthesis.mu_search, "mu_search", "", "search mu over mu * 2^k, k = -3..3, at the first Q-problem and keep the largest funnel"),
@@ -535,6 +555,14 @@ std::optional<std::string> Scenario::Validate() const {
   const double range_min_sq = relative_orbit.rho_y_m * relative_orbit.rho_y_m;
   if (std::abs(relative_orbit.rho_x_m) < 1e-3 && std::abs(relative_orbit.rho_z_m) < 1e-3 && range_min_sq < 1e-6) {
     return "relative_orbit: rho_x_m, rho_y_m and rho_z_m are all zero; the ego would sit on the target";
+  }
+  if (!(render.sun_direction_N.norm() > 1e-9)) return "render.sun_direction_N: must be a non-zero direction";
+  {
+    const int n = static_cast<int>(std::lround(std::sqrt(static_cast<double>(render.samples_per_pixel))));
+    if (n * n != render.samples_per_pixel) {
+      return "render.samples_per_pixel: " + std::to_string(render.samples_per_pixel) +
+             " is not a square (stratified N x N samples: 1, 4, 9, 16, ...)";
+    }
   }
   if (orbit.j2 && orbit.truth_model != "two-body") {
     return "orbit.j2: J2 is only modelled by truth_model = \"two-body\" (truth_model is \"" + orbit.truth_model + "\")";

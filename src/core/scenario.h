@@ -87,12 +87,46 @@ struct ControllerConfig {
   double P_Nms = 180.0;  ///< [N·m·s] rate gain
 };
 
-/// Funnel synthesis (SPEC §8): scaling, constants of the corrected LMIs, the γ-iteration.
-/// All norms of η and e are taken in the scaled coordinates η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
-struct SynthesisConfig {
+/// The camera simulator (SPEC §5): sun, samples per pixel, sensor and materials.  Used by the
+/// dataset, the report and vision in the loop.
+struct RenderConfig {
+  /// [-] direction towards the sun, N components (normalised on use).  Default: 32° from the line
+  /// of sight behind the ego at t = 0 of the default orbit, so the camera sees the lit side.
+  Vec3 sun_direction_N = Vec3(0.3491, 0.2140, 0.9123);
+  int samples_per_pixel = 4;        ///< [-] stratified anti-aliasing samples (a square: 1, 4, 9, ...)
+  double exposure = 1.0;            ///< [-] 1: a white Lambertian surface facing the sun reaches full scale
+  double full_well_e = 20000.0;     ///< [e⁻] electrons at full scale (shot noise)
+  double read_noise_e = 20.0;       ///< [e⁻] Gaussian read noise
+  bool noise = true;                ///< sensor noise on
+  bool earth = true;                ///< draw the Earth (and its eclipse)
+  double earth_albedo_scale = 1.0;  ///< [-] Earth texture value × scale = reflectance
+  Vec3 foil_albedo = Vec3(0.75, 0.55, 0.20);  ///< [-] RGB diffuse reflectance of the bus foil
+  double cell_specular = 0.6;       ///< [-] Blinn–Phong k_s of the solar cells
+  double cell_shininess = 80.0;     ///< [-] Blinn–Phong exponent of the solar cells
+};
+
+/// Image sets of SPEC §6 (perturbations are uniform in balls of the scaled η̃ = Dη).
+struct DatasetConfig {
+  int s0_stamps = 201;            ///< [-] S0 (training) time stamps, evenly over [0, T]
+  int s0_per_stamp = 20;          ///< [-] S0 images per stamp: one on the nominal, the rest perturbed
+  double s0_radius_factor = 1.25; ///< [-] S0 perturbations fill ‖η̃‖ ≤ factor · r (train a little beyond B_r)
+  int stamps = 51;                ///< [-] error-model time stamps of S1 and S2, evenly over [0, T]
+  int s1_per_stamp = 100;         ///< [-] S1 attitude deviations per stamp (plus one image on the nominal)
+  int s2_per_stamp = 20;          ///< [-] S2 held-out samples per stamp, uniform in B_r (full 6-D η̃)
+};
+
+/// The documented diagonal scaling of η (SPEC §3): every norm of η and e — in the dataset's
+/// perturbations, the error model and the LMIs — is taken in η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
+/// Its own section so that the dataset and error model do not depend on synthesis settings.
+struct ScalingConfig {
   double sigma_scale = 0.01;            ///< [-] σ_s: MRP deviation that counts as 1 in the scaled norm
   double omega_scale_rad_s = 0.01;      ///< [rad/s] ω_s
   double safe_set_radius = 1.0;         ///< [-] r: perception safe set ‖D η‖ ≤ r (Theorem 6)
+};
+
+/// Funnel synthesis (SPEC §8): constants of the corrected LMIs, the γ-iteration.
+/// All norms of η and e are taken in the scaled coordinates η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
+struct SynthesisConfig {
   double decay_rate_per_s = 0.02;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (item 6)
   double eps = 0.0;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (item 1); 0: per interval
   double mu = 0.1;                      ///< [-] μ: ultimate-bound region ‖η̃‖² < μ (item 3)
@@ -143,6 +177,9 @@ struct Scenario {
   InitialConfig initial;
   GuidanceConfig guidance;
   ControllerConfig controller;
+  RenderConfig render;
+  DatasetConfig dataset;
+  ScalingConfig scaling;
   SynthesisConfig synthesis;
   SyntheticErrorConfig synthetic_error;
   VerifyConfig verify;

@@ -51,7 +51,7 @@ std::optional<std::string> ErrorProfile::Validate() const {
 ErrorProfile SyntheticErrorProfile(const Scenario& sc, const NominalTrajectory& nominal) {
   ErrorProfile p;
   p.source = "synthetic";
-  p.r = sc.synthesis.safe_set_radius;
+  p.r = sc.scaling.safe_set_radius;
   const auto& cfg = sc.synthetic_error;
   for (const auto& row : nominal.samples) {
     const double k = std::pow(row.r_BT_H.norm() / cfg.range_ref_m, cfg.range_exponent);

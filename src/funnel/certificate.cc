@@ -68,7 +68,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   j["converged"] = fs.converged;
   j["message"] = fs.message;
   j["error_model"] = p.errors().source;
-  j["safe_set_radius"] = p.scenario().synthesis.safe_set_radius;
+  j["safe_set_radius"] = p.scenario().scaling.safe_set_radius;
   json hist = json::array();
   for (const auto& r : fs.history) {
     hist.push_back({{"iteration", r.iteration}, {"kappa", r.kappa}, {"kappa_original", r.kappa_original},

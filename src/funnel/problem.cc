@@ -10,9 +10,9 @@ namespace rcvs {
 FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors)
     : scenario_(s), errors_(errors), nominal_(nominal, s.ego.inertia_kg_m2), body_(s.ego.inertia_kg_m2) {
   if (auto err = errors.Validate()) throw InputError(*err);
-  const auto& syn = s.synthesis;
+  const auto& scl = s.scaling;
   D_ = Mat6::Zero();
-  D_.diagonal() << Vec3::Constant(1.0 / syn.sigma_scale), Vec3::Constant(1.0 / syn.omega_scale_rad_s);
+  D_.diagonal() << Vec3::Constant(1.0 / scl.sigma_scale), Vec3::Constant(1.0 / scl.omega_scale_rad_s);
   Dinv_ = D_.inverse();
   Du_ = Mat3::Identity() / s.constraints.u_max_Nm;
   B_phys_ = body_.InputJacobian();

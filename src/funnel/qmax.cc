@@ -40,7 +40,7 @@ std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& prob, int
   const Scenario& s = prob.scenario();
   const FunnelNode& node = prob.nodes()[k];
   std::vector<Halfspace> hs;
-  const double ws = s.synthesis.omega_scale_rad_s, wmax = s.constraints.omega_max_rad_s;
+  const double ws = s.scaling.omega_scale_rad_s, wmax = s.constraints.omega_max_rad_s;
   for (int i = 0; i < 3; ++i) {
     Halfspace up, lo;
     up.a[3 + i] = ws;  // ω̄ᵢ + ω_s δω̃ᵢ ≤ ω_max
@@ -55,7 +55,7 @@ std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& prob, int
   const PointingGuidance g(s);
   const Vec3 l_N = g.LineOfSightN(node.t);
   const Eigen::Vector2d u = ImagePlane(node.sigma_nom, l_N);
-  const Eigen::Matrix<double, 2, 3> J = ImagePlaneJacobian(node.sigma_nom, l_N) * s.synthesis.sigma_scale;
+  const Eigen::Matrix<double, 2, 3> J = ImagePlaneJacobian(node.sigma_nom, l_N) * s.scaling.sigma_scale;
   const double lim = std::tan((0.5 * s.camera.fov_deg - s.constraints.fov_margin_deg) * kDegToRad);
   const char* names[2] = {"y", "z"};
   for (int i = 0; i < 2; ++i) {
@@ -96,7 +96,7 @@ Mat6 MaxVolumeEllipsoid(const std::vector<Halfspace>& hs, double r, const sdp::S
 std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& prob, const sdp::SolverBackend& backend,
                                           const sdp::SolverOptions& options) {
   const Scenario& s = prob.scenario();
-  const double r = s.synthesis.safe_set_radius;
+  const double r = s.scaling.safe_set_radius;
   std::vector<NodeBounds> out;
   std::mt19937_64 rng(s.seeds.base * 7919ull + 17);
   for (int k = 0; k < prob.num_nodes(); ++k) {
@@ -112,14 +112,14 @@ std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& prob, const sdp::
       double worst = -1e9;
       for (int i = 0; i < 400; ++i) {
         const Vec6 eta = L * SampleUnitBall6(rng, true);
-        const Vec3 sigma = node.sigma_nom + s.synthesis.sigma_scale * eta.head<3>();
+        const Vec3 sigma = node.sigma_nom + s.scaling.sigma_scale * eta.head<3>();
         worst = std::max(worst, FovConstraint(s, sigma, node.t));
       }
       // Also the linear extreme point of each FOV facet.
       for (auto& h : nb.halfspaces) {
         if (h.name.rfind("field of view", 0) != 0) continue;
         const Vec6 eta = nb.Q_max * h.a / std::sqrt(h.a.dot(nb.Q_max * h.a));
-        worst = std::max(worst, FovConstraint(s, node.sigma_nom + s.synthesis.sigma_scale * eta.head<3>(), node.t));
+        worst = std::max(worst, FovConstraint(s, node.sigma_nom + s.scaling.sigma_scale * eta.head<3>(), node.t));
       }
       nb.fov_worst = worst;
       if (worst <= 0.0) break;

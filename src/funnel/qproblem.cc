@@ -73,7 +73,7 @@ std::string Advice(const std::string& family) {
       {"decrease condition", "the decrease condition dV/dt <= -lambda_V V cannot hold: lower synthesis.decay_rate_per_s, "
                              "reduce the perception error (s, l), or raise synthesis.gain_bound"},
       {"state bound", "the funnel does not fit the feasible set Q_max: relax the rate/field-of-view constraints or "
-                      "raise synthesis.safe_set_radius"},
+                      "raise scaling.safe_set_radius"},
       {"lower bound", "Q >= max(q_lo, mu) I cannot hold: lower synthesis.mu or synthesis.q_lo_fraction"},
       {"control bound", "the control ellipsoid does not fit E_Rmax: raise constraints.u_max_Nm, lower the nominal "
                         "torque (guidance.slew_time_s) or reduce the perception error l"},

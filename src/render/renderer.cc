@@ -46,6 +46,25 @@ std::optional<std::string> RenderOptions::Validate() const {
   return sensor.Validate();
 }
 
+RenderOptions RenderOptions::FromScenario(const Scenario& scenario, int threads) {
+  const RenderConfig& rc = scenario.render;
+  RenderOptions o;
+  o.sunHat_N = rc.sun_direction_N.normalized();
+  o.samples_per_pixel = rc.samples_per_pixel;
+  o.seed = static_cast<std::uint64_t>(scenario.seeds.base);
+  o.threads = threads;
+  o.draw_earth = rc.earth;
+  o.earth_albedo_scale = rc.earth_albedo_scale;
+  o.sensor.exposure = rc.exposure;
+  o.sensor.full_well_e = rc.full_well_e;
+  o.sensor.read_noise_e = rc.read_noise_e;
+  o.sensor.noise = rc.noise;
+  o.materials.foil_albedo = rc.foil_albedo.cast<float>();
+  o.materials.cell_specular = static_cast<float>(rc.cell_specular);
+  o.materials.cell_shininess = static_cast<float>(rc.cell_shininess);
+  return o;
+}
+
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -93,7 +112,7 @@ struct Renderer::Impl {
     if (!scene) Fail("rtcNewScene");
     const Eigen::Matrix3f dcm_HT = MrpToDcm(scenario.target.sigma_TH).transpose().cast<float>();
     if (opt.target == TargetModel::kSatellite) {
-      for (const TriangleMesh& m : BuildSatellite()) {
+      for (const TriangleMesh& m : BuildSatellite(opt.materials)) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
         auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                               3 * sizeof(float), m.vertices_T.size()));
@@ -144,6 +163,7 @@ struct Renderer::Impl {
     Vec3 sHat_H;     // towards the sun
     Vec3 c_H;        // Earth centre
     Mat3 dcm_EH;     // Hill → Earth-fixed (texture lookup)
+    std::uint64_t seed;  // sensor-noise seed of this image
   };
 
   /// Nearest target hit along o + t d (t > 0), t = +inf if none; n = unit normal facing the ray.
@@ -245,7 +265,7 @@ struct Renderer::Impl {
         }
         L *= inv;
         const std::uint64_t pix = static_cast<std::uint64_t>(v) * W + u;
-        for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = SensorResponse(opt.sensor, L[c], opt.seed, 3 * pix + c);
+        for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = SensorResponse(opt.sensor, L[c], f.seed, 3 * pix + c);
       }
     }
   }
@@ -277,6 +297,7 @@ Image Renderer::Render(const RenderPose& pose) const {
   const Mat3 dcm_BN = MrpToDcm(pose.sigma_BN);
   f.dcm_HB = dcm_HN * dcm_BN.transpose();
   f.o_H = pose.r_BT_H;
+  f.seed = pose.noise_seed != 0 ? pose.noise_seed : im.opt.seed;
   f.sHat_H = dcm_HN * im.opt.sunHat_N;
   f.c_H = Vec3(-im.a, 0.0, 0.0);
   // Earth-fixed frame E: z_E = z_N, x_E through Greenwich, angle θ(t) = θ0 + ω_E t from x_N.

@@ -18,6 +18,7 @@
 #include "core/types.h"
 #include "render/camera.h"
 #include "render/image.h"
+#include "render/satellite.h"
 #include "render/sensor.h"
 
 namespace rcvs::render {
@@ -42,6 +43,11 @@ struct RenderOptions {
   double earth_albedo_scale = 1.0;  ///< [-] texture value × scale = reflectance
   std::string earth_texture_path = "/usr/share/xplanet/images/earth.jpg";  ///< equirectangular image
   SensorModel sensor;
+  SatelliteMaterials materials;     ///< for kSatellite
+
+  /// The scenario's [render] section (sun, samples per pixel, sensor, materials, Earth) and
+  /// seeds.base; threads as given.
+  static RenderOptions FromScenario(const Scenario& scenario, int threads);
 
   [[nodiscard]] std::optional<std::string> Validate() const;
 };
@@ -51,6 +57,7 @@ struct RenderPose {
   double t = 0.0;                ///< [s] time (orientation of H in N, Earth rotation)
   Vec3 sigma_BN = Vec3::Zero();  ///< [-] ego attitude (camera frame C = B)
   Vec3 r_BT_H = Vec3::Zero();    ///< [m] ego relative to the target, Hill frame
+  std::uint64_t noise_seed = 0;  ///< [-] sensor-noise seed of this image; 0: RenderOptions::seed
 };
 
 class Renderer {

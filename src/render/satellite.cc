@@ -62,17 +62,18 @@ Material Diffuse(float r, float g, float b) {
 }
 }  // namespace
 
-std::vector<TriangleMesh> BuildSatellite() {
+std::vector<TriangleMesh> BuildSatellite(const SatelliteMaterials& materials) {
   std::vector<TriangleMesh> parts;
 
-  TriangleMesh bus{"bus", {}, {}, Diffuse(0.75f, 0.55f, 0.20f)};  // gold MLI foil
+  TriangleMesh bus{"bus", {}, {}, Diffuse(0.0f, 0.0f, 0.0f)};  // gold MLI foil
+  bus.material.albedo = materials.foil_albedo;
   AddBox(&bus, V(-0.75f, -0.5f, -0.5f), V(0.75f, 0.5f, 0.5f));
   parts.push_back(std::move(bus));
 
   // Wings along ±z_T (the orbit normal when sigma_TH = 0), cells facing ±y_T (two-sided).
   TriangleMesh cells{"solar_cells", {}, {}, Diffuse(0.04f, 0.06f, 0.18f)};
-  cells.material.specular = 0.6f;
-  cells.material.shininess = 80.0f;
+  cells.material.specular = materials.cell_specular;
+  cells.material.shininess = materials.cell_shininess;
   const float w = 0.8f, l = 0.6f, gap = 0.05f, t = 0.03f, z0 = 0.75f;
   for (int side : {+1, -1}) {
     const int panels = side > 0 ? 3 : 2;

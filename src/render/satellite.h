@@ -33,8 +33,15 @@ struct TriangleMesh {
   Material material;
 };
 
+/// The materials a scenario may change (SPEC §5: reflections change what the CNN sees).
+struct SatelliteMaterials {
+  Eigen::Vector3f foil_albedo{0.75f, 0.55f, 0.20f};  ///< [-] diffuse RGB reflectance of the gold MLI foil (bus)
+  float cell_specular = 0.6f;                         ///< [-] Blinn–Phong k_s of the solar cells
+  float cell_shininess = 80.0f;                       ///< [-] Blinn–Phong exponent of the solar cells
+};
+
 /// The satellite above: one mesh per material part.
-std::vector<TriangleMesh> BuildSatellite();
+std::vector<TriangleMesh> BuildSatellite(const SatelliteMaterials& materials = {});
 
 /// Bounding radius of BuildSatellite() about the origin [m].
 double SatelliteBoundingRadius();

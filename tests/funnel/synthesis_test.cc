@@ -153,13 +153,13 @@ TEST(QMax, EllipsoidSatisfiesTheLinearisedAndTheTrueConstraints) {
     const Mat6 L = Eigen::LLT<Mat6>(nb.Q_max).matrixL();
     for (int i = 0; i < 300; ++i) {
       const Vec6 eta = L * SampleUnitBall6(rng, i % 2 == 0);
-      const Vec3 sigma = f.p.nodes()[k].sigma_nom + f.s.synthesis.sigma_scale * eta.head<3>();
+      const Vec3 sigma = f.p.nodes()[k].sigma_nom + f.s.scaling.sigma_scale * eta.head<3>();
       EXPECT_LE(FovConstraint(f.s, sigma, f.p.nodes()[k].t), 0.0);
-      const Vec3 w = f.p.nodes()[k].omega_nom + f.s.synthesis.omega_scale_rad_s * eta.tail<3>();
+      const Vec3 w = f.p.nodes()[k].omega_nom + f.s.scaling.omega_scale_rad_s * eta.tail<3>();
       EXPECT_LE(w.cwiseAbs().maxCoeff(), f.s.constraints.omega_max_rad_s * (1 + 1e-9));
     }
     EXPECT_LE(Eigen::SelfAdjointEigenSolver<Mat6>(nb.Q_max).eigenvalues().maxCoeff(),
-              f.s.synthesis.safe_set_radius * f.s.synthesis.safe_set_radius * (1 + 1e-6));
+              f.s.scaling.safe_set_radius * f.s.scaling.safe_set_radius * (1 + 1e-6));
     // R_max: the box |ū_i + ξ_i| ≤ u_max in scaled units, diagonal closed form.
     for (int i = 0; i < 3; ++i) {
       EXPECT_NEAR(std::sqrt(nb.R_max(i, i)), 1.0 - std::abs(f.p.nodes()[k].u_nom[i]) / f.s.constraints.u_max_Nm, 1e-12);
@@ -169,7 +169,7 @@ TEST(QMax, EllipsoidSatisfiesTheLinearisedAndTheTrueConstraints) {
 
 TEST(QMax, TightFieldOfViewBindsAndStillHoldsOnTheTrueGeometry) {
   Scenario s = DefaultScenario();
-  s.synthesis.safe_set_radius = 5.0;  // let the FOV and rate limits bind (FOV room ~4.3 scaled at t0)
+  s.scaling.safe_set_radius = 5.0;  // let the FOV and rate limits bind (FOV room ~4.3 scaled at t0)
   const NominalTrajectory nom = SimulateNominal(s);
   const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
   const auto bounds = ComputeNodeBounds(p, *F().sdpa, {});
@@ -178,7 +178,7 @@ TEST(QMax, TightFieldOfViewBindsAndStillHoldsOnTheTrueGeometry) {
   double worst = -1e9;
   for (int i = 0; i < 2000; ++i) {
     const Vec6 eta = L * SampleUnitBall6(rng, true);
-    worst = std::max(worst, FovConstraint(s, p.nodes()[0].sigma_nom + s.synthesis.sigma_scale * eta.head<3>(), 0.0));
+    worst = std::max(worst, FovConstraint(s, p.nodes()[0].sigma_nom + s.scaling.sigma_scale * eta.head<3>(), 0.0));
   }
   EXPECT_LE(worst, 0.0);
   EXPECT_GT(worst, -0.05);  // the constraint is active: the ellipsoid reaches the FOV edge
