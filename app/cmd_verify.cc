@@ -65,6 +65,7 @@ int RunVerifyStage(const RunContext& ctx) {
   MonteCarloResult mc = RunModelMonteCarlo(problem, sol, R_max, mo);
   const bool certified = dense.holds && gamma.holds && mc.fraction_in_funnel == 1.0 &&
                          mc.fraction_control_in_Rmax == 1.0 && mc.max_torque_Nm <= ctx.scenario.constraints.u_max_Nm;
+  WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", McTrajectoriesToCsv({mc}));
   WriteFileAtomic(ctx.out_dir / "verify.json", VerifyToJson(dense, gamma, {mc}, certified).dump(2) + "\n");
   if (!ctx.quiet) {
     std::printf("verification of %s\n", path.c_str());

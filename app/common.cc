@@ -63,7 +63,7 @@ StageRunner MakeStageRunner() {
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "synthesis",
           "synthetic_error", "verify", "seeds"},
          {"nominal", "synthesize"},
-         {"verify.json"},
+         {"verify.json", "mc_trajectories.csv"},
          RunVerifyStage});
   return r;
 }

@@ -7,6 +7,7 @@
 #include <random>
 #include <thread>
 
+#include "core/io.h"
 #include "core/log.h"
 #include "dynamics/integrator.h"
 #include "dynamics/mrp.h"
@@ -139,7 +140,12 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
     bool in_funnel = true, in_control = true;
     double max_V = 0, max_c = 0, terminal_deg = 0, max_torque = 0;
     std::string why;
+    std::vector<McTrajectorySample> kept;
   };
+  // Kept trajectories: every `stride`-th run (at most record_runs), every `every`-th control step.
+  const int n_keep = std::clamp(opt.record_runs, 0, opt.runs);
+  const int stride = n_keep > 0 ? opt.runs / n_keep : 0;
+  const long every = std::max(1L, std::lround(opt.control_rate_hz / std::max(opt.record_rate_hz, 1e-9)));
   std::vector<RunOut> runs(opt.runs);
   const int n_boundary = static_cast<int>(std::lround(opt.boundary_fraction * opt.runs));
   Progress progress("verify: Monte Carlo", opt.runs);
@@ -157,6 +163,8 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
     const Vec6 eta0_s = L0 * SampleUnitBall6(rng, r < n_boundary) * (r < n_boundary ? (1.0 - 1e-9) : 1.0);
     Vec6 x = p.nominal().State(0.0) + Dinv * eta0_s;
     std::normal_distribution<double> n01(0.0, 1.0);
+    const bool keep = stride > 0 && r % stride == 0 && r / stride < n_keep;
+    Vec3 u_held = p.nominal().Torque(0.0);
     for (long k = 0; k <= steps; ++k) {
       const double t = std::min(k * dt, T);
       const Vec6 xbar = p.nominal().State(t);
@@ -171,7 +179,11 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
         ro.in_funnel = false;
         ro.why = "run " + std::to_string(r) + " left the funnel at t = " + std::to_string(t) + " s (V = " + std::to_string(V) + ")";
       }
-      if (k == steps) break;
+      const bool keep_step = keep && (k % every == 0 || k == steps);
+      if (k == steps) {
+        if (keep_step) ro.kept.push_back({r, t, Dinv * eta_s, u_held, V});  // the last command is held to T
+        break;
+      }
       // Perception error on the bound ‖ẽ‖ = s‖η̃‖ + l.
       double sg;
       const int j = p.IntervalAt(t, &sg);
@@ -195,13 +207,15 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
       // Zero-order hold of the whole command over one control period.
       const Vec3 u = p.nominal().Torque(t) + Duinv * xi_s;
       ro.max_torque = std::max(ro.max_torque, u.cwiseAbs().maxCoeff());
+      u_held = u;
+      if (keep_step) ro.kept.push_back({r, t, Dinv * eta_s, u, V});
       auto f = [&](double, const Vec6& xx) { return p.body().AttitudeRhs(xx, u); };
       const double h = std::min(dt, T - t);
       x = Rk4Step(f, t, x, 0.5 * h);
       x = Rk4Step(f, t + 0.5 * h, x, 0.5 * h);
     }
     ro.terminal_deg = guidance.PointingErrorDeg(x.head<3>(), T);
-    runs[r] = ro;
+    runs[r] = std::move(ro);
     const int d = ++done;
     if (r % 16 == 0) {
       std::lock_guard<std::mutex> lock(progress_mutex);
@@ -218,6 +232,7 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
     out.worst_max_control = std::max(out.worst_max_control, ro.max_c);
     out.max_torque_Nm = std::max(out.max_torque_Nm, ro.max_torque);
     term.push_back(ro.terminal_deg);
+    out.trajectories.insert(out.trajectories.end(), ro.kept.begin(), ro.kept.end());
     if (!ro.why.empty() && out.failures.size() < 10) out.failures.push_back(ro.why);
   }
   std::sort(term.begin(), term.end());
@@ -229,6 +244,19 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
   out.fraction_in_funnel = opt.runs ? static_cast<double>(in_f) / opt.runs : 0.0;
   out.fraction_control_in_Rmax = opt.runs ? static_cast<double>(in_c) / opt.runs : 0.0;
   out.seconds = clock.Seconds();
+  return out;
+}
+
+std::string McTrajectoriesToCsv(const std::vector<MonteCarloResult>& campaigns) {
+  std::string out = "campaign,run,t,eta_1,eta_2,eta_3,eta_4,eta_5,eta_6,u_B_1,u_B_2,u_B_3,V\n";
+  for (const auto& c : campaigns) {
+    for (const auto& s : c.trajectories) {
+      out += c.campaign + "," + std::to_string(s.run) + "," + FormatFull(s.t);
+      for (int i = 0; i < 6; ++i) out += "," + FormatFull(s.eta[i]);
+      for (int i = 0; i < 3; ++i) out += "," + FormatFull(s.u_B[i]);
+      out += "," + FormatFull(s.V) + "\n";
+    }
+  }
   return out;
 }
 

@@ -54,6 +54,18 @@ struct MonteCarloOptions {
   double control_rate_hz = 50.0;
   int threads = 1;
   std::uint64_t seed = 1;
+  int record_runs = 20;          ///< [-] runs whose trajectory is kept (evenly spaced over the run index, so
+                                 ///<     boundary and interior starts are both represented); 0: none
+  double record_rate_hz = 5.0;   ///< [Hz] sample rate of the kept trajectories (decimated control steps)
+};
+
+/// One sample of a kept Monte Carlo trajectory (mc_trajectories.csv).
+struct McTrajectorySample {
+  int run = 0;                  ///< [-] run index
+  double t = 0.0;               ///< [s]
+  Vec6 eta = Vec6::Zero();      ///< [-, rad/s] η = x − x̄(t) = [δσ_BN; δω_BN_B], physical units
+  Vec3 u_B = Vec3::Zero();      ///< [N·m] torque command held over the control period containing t
+  double V = 0.0;               ///< [-] η̃ᵀ Q̃(t)⁻¹ η̃ (≤ 1 inside the funnel)
 };
 
 struct MonteCarloResult {
@@ -69,12 +81,17 @@ struct MonteCarloResult {
   double terminal_error_max_deg = 0.0;
   double seconds = 0.0;
   std::vector<std::string> failures;  ///< first few failing runs, described
+  std::vector<McTrajectorySample> trajectories;  ///< the kept runs (MonteCarloOptions::record_runs), by run then t
 };
 
 /// Closed loop u = ū(t) + K(t)(η + e) on Eq. 57, errors ‖D e‖ = s(t)‖D η‖ + l(t) (on the bound)
 /// in random or worst-case (maximising V̇) directions, resampled every control step.
 MonteCarloResult RunModelMonteCarlo(const FunnelProblem& problem, const QProblemSolution& sol,
                                     const std::vector<Mat3>& R_max, const MonteCarloOptions& opt);
+
+/// mc_trajectories.csv (docs/verify.md): header `campaign,run,t,eta_1..eta_6,u_B_1..u_B_3,V`, then one
+/// row per kept sample of every campaign; numbers full precision.
+std::string McTrajectoriesToCsv(const std::vector<MonteCarloResult>& campaigns);
 
 nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResult& gamma,
                             const std::vector<MonteCarloResult>& campaigns, bool certified);
