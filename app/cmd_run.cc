@@ -51,6 +51,9 @@ void PrintSummary(const std::filesystem::path& dir) {
                   100.0 * mc.value("fraction_control_in_Rmax", 0.0));
     }
   }
+  if (std::filesystem::exists(dir / "report" / "report.html")) {
+    std::printf("  report: %s\n", (dir / "report" / "report.html").c_str());
+  }
   std::printf("  artifacts in %s\n", dir.c_str());
 }
 }  // namespace

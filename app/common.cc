@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "report/report.h"
 
 namespace rcvs::app {
 
@@ -65,6 +66,12 @@ StageRunner MakeStageRunner() {
          {"nominal", "synthesize"},
          {"verify.json", "mc_trajectories.csv"},
          RunVerifyStage});
+  r.Add({"report",
+         {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "synthesis", "synthetic_error",
+          "seeds"},
+         {"nominal", "synthesize", "verify"},
+         report::ReportArtifacts(),
+         RunReportStage});
   return r;
 }
 

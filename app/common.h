@@ -38,10 +38,12 @@ void RegisterRunCommand(CLI::App& app, int* exit_code);
 void RegisterSynthesizeCommand(CLI::App& app, int* exit_code);
 void RegisterVerifyCommand(CLI::App& app, int* exit_code);
 void RegisterRenderCommand(CLI::App& app, int* exit_code);
+void RegisterReportCommand(CLI::App& app, int* exit_code);
 
 /// Stage bodies (used by the runner and by the single-stage subcommands).
 int RunNominalStage(const RunContext& ctx);
 int RunSynthesizeStage(const RunContext& ctx);
 int RunVerifyStage(const RunContext& ctx);
+int RunReportStage(const RunContext& ctx);
 
 }  // namespace rcvs::app

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   rcvs::app::RegisterSynthesizeCommand(app, &exit_code);
   rcvs::app::RegisterVerifyCommand(app, &exit_code);
   rcvs::app::RegisterRenderCommand(app, &exit_code);
+  rcvs::app::RegisterReportCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

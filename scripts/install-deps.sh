@@ -16,6 +16,8 @@ PACKAGES=(
   libembree-dev xplanet-images libstb-dev
   # perception (issue 5): CNN training and inference
   libtorch-dev
+  # report (issue 6): figures (gnuplot pngcairo/svg terminals) and the headless-browser page check
+  gnuplot-nox chromium
 )
 
 SUDO=""

@@ -1,0 +1,256 @@
+// The report stage through the real binary on a small scenario (few nodes, few Monte Carlo runs,
+// so the whole pipeline takes seconds): every figure exists as PNG and SVG and is non-trivial,
+// report.html renders in headless Chromium with every figure decoded (the page's own check
+// writes "figures-loaded N/N"), the screenshot is not blank; missing optional artifacts give a
+// note and a second trajectory set is overlaid; a missing required artifact is exit 2 and one line.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <sstream>
+#include <string>
+#include <fcntl.h>
+#include <sys/file.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "core/io.h"
+#include "render/image.h"
+#include "report/report.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CmdResult {
+  int status = -1;
+  std::string out;
+};
+
+CmdResult Shell(const std::string& cmd) {
+  CmdResult r;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+CmdResult Rcvs(const std::string& args) { return Shell(std::string(RCVS_BINARY_PATH) + " " + args + " --quiet"); }
+
+std::string Slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// A small but real scenario: the default geometry with 6 nodes, fewer M-problem samples and
+// 40 Monte Carlo runs.
+const char* kSmallScenario = R"(
+[horizon]
+nodes = 11
+[synthesis]
+samples_per_interval = 200
+mu_search = false
+[verify]
+mc_runs = 40
+dense_points_per_interval = 4
+gamma_sample_factor = 2
+)";
+
+// ctest runs every TEST in its own process, so the small run is shared between them: one
+// directory per build of the binary (its path, size and mtime name it), filled once under a file
+// lock; later processes find every stage current and `rcvs run` skips them all.
+class ReportTest : public ::testing::Test {
+ protected:
+  static fs::path shared_;   // the shared run (scenario + run/)
+  static fs::path scratch_;  // this process's copies
+  static CmdResult run_;
+
+  static void SetUpTestSuite() {
+    const fs::path bin(RCVS_BINARY_PATH);
+    const std::string who = std::to_string(std::hash<std::string>{}(bin.string()) % 1000000007);
+    const std::string build = std::to_string(fs::file_size(bin)) + "_" +
+                              std::to_string(fs::last_write_time(bin).time_since_epoch().count());
+    const std::string prefix = "rcvs_report_test_" + who + "_";
+    shared_ = fs::temp_directory_path() / (prefix + std::to_string(std::hash<std::string>{}(build) % 1000000007));
+    scratch_ = fs::temp_directory_path() / ("rcvs_report_scratch_" + std::to_string(::getpid()));
+    fs::remove_all(scratch_);
+    fs::create_directories(scratch_);
+    const fs::path lock_path = fs::temp_directory_path() / (prefix + "lock");
+    const int lock = ::open(lock_path.c_str(), O_CREAT | O_RDWR, 0644);
+    ASSERT_GE(lock, 0) << lock_path;
+    ::flock(lock, LOCK_EX);
+    for (const auto& e : fs::directory_iterator(fs::temp_directory_path())) {  // older builds' runs
+      const std::string name = e.path().filename().string();
+      if (name.rfind(prefix, 0) == 0 && e.path() != shared_ && e.path() != lock_path) fs::remove_all(e.path());
+    }
+    fs::create_directories(shared_);
+    std::ofstream(shared_ / "small.toml") << kSmallScenario;
+    run_ = Rcvs("run --scenario " + (shared_ / "small.toml").string() + " --out " + Run().string() + " --threads 2");
+    ::flock(lock, LOCK_UN);
+    ::close(lock);
+  }
+  static void TearDownTestSuite() { fs::remove_all(scratch_); }
+
+  static fs::path Run() { return shared_ / "run"; }
+
+  /// A private copy of the run directory (without the report) to tamper with.
+  static fs::path CopyRun(const std::string& name) {
+    const fs::path d = scratch_ / name;
+    fs::remove_all(d);
+    fs::create_directories(d);
+    for (const auto& e : fs::directory_iterator(Run())) {
+      if (e.is_regular_file()) fs::copy_file(e.path(), d / e.path().filename());
+    }
+    return d;
+  }
+
+  static std::string Scenario() { return " --scenario " + (shared_ / "small.toml").string(); }
+};
+fs::path ReportTest::shared_;
+fs::path ReportTest::scratch_;
+CmdResult ReportTest::run_;
+
+double PixelVariance(const rcvs::render::Image& img) {
+  double sum = 0, sum2 = 0;
+  const double n = static_cast<double>(img.width) * img.height;
+  for (int v = 0; v < img.height; ++v)
+    for (int u = 0; u < img.width; ++u) {
+      const double g = img.Gray(u, v);
+      sum += g;
+      sum2 += g * g;
+    }
+  return sum2 / n - (sum / n) * (sum / n);
+}
+
+TEST_F(ReportTest, RunWritesEveryFigureAsPngAndSvg) {
+  ASSERT_EQ(run_.status, 0) << run_.out;
+  const fs::path rep = Run() / "report";
+  for (const auto& stem : rcvs::report::FigureStems()) {
+    const fs::path png = rep / (stem + ".png"), svg = rep / (stem + ".svg");
+    ASSERT_TRUE(fs::exists(png)) << png;
+    ASSERT_TRUE(fs::exists(svg)) << svg;
+    const rcvs::render::Image img = rcvs::render::DecodeImage(Slurp(png), png.string());
+    EXPECT_GE(img.width, 800) << stem;
+    EXPECT_GE(img.height, 300) << stem;
+    EXPECT_GT(PixelVariance(img), 50.0) << stem << " looks blank";
+    const std::string s = Slurp(svg);
+    EXPECT_GT(s.size(), 10000u) << stem;
+    EXPECT_NE(s.find("<svg"), std::string::npos) << stem;
+    EXPECT_NE(s.find("</svg>"), std::string::npos) << stem;
+  }
+  EXPECT_TRUE(fs::exists(Run() / "mc_trajectories.csv"));
+  // The page embeds every figure and lists the headline numbers.
+  const std::string html = Slurp(rep / "report.html");
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);
+  size_t figures = 0;
+  for (size_t p = 0; (p = html.find("data:image/svg+xml;base64,", p)) != std::string::npos; ++p) ++figures;
+  EXPECT_EQ(figures, rcvs::report::FigureStems().size());
+  for (const char* s : {"funnel converged", "certified", "entry volume ratio", "peak torque",
+                        "Monte Carlo 'model': runs in the funnel", "error_model.json is absent"}) {
+    EXPECT_NE(html.find(s), std::string::npos) << s;
+  }
+  // The stage is cached like every other: a second run skips it.
+  const CmdResult again = Rcvs("report" + Scenario() + " --out " + Run().string());
+  EXPECT_EQ(again.status, 0) << again.out;
+}
+
+TEST_F(ReportTest, PageRendersInHeadlessChromiumWithEveryFigureLoaded) {
+  ASSERT_EQ(run_.status, 0) << run_.out;
+  const fs::path html = Run() / "report" / "report.html";
+  const fs::path shot = scratch_ / "screenshot.png";
+  const std::string chromium = "/usr/bin/chromium --headless --no-sandbox --disable-gpu --hide-scrollbars "
+                               "--user-data-dir=" + (scratch_ / "chromium-profile").string();
+  const CmdResult dom =
+      Shell(chromium + " --virtual-time-budget=5000 --dump-dom 'file://" + html.string() + "'");
+  // The page's load handler replaces "figure check pending" by "figures-loaded ok/total[ failed: ...]".
+  const std::string n = std::to_string(rcvs::report::FigureStems().size());
+  ASSERT_NE(dom.out.find("<p id=\"figure-check\">figures-loaded " + n + "/" + n + "</p>"), std::string::npos)
+      << dom.out.substr(dom.out.size() > 2000 ? dom.out.size() - 2000 : 0);
+  const CmdResult sc = Shell(chromium + " --window-size=1200,4000 --screenshot=" + shot.string() + " 'file://" +
+                             html.string() + "'");
+  ASSERT_TRUE(fs::exists(shot)) << sc.out;
+  const rcvs::render::Image img = rcvs::render::DecodeImage(Slurp(shot), shot.string());
+  EXPECT_EQ(img.width, 1200);
+  EXPECT_EQ(img.height, 4000);
+  EXPECT_GT(PixelVariance(img), 100.0) << "the screenshot looks blank";
+}
+
+TEST_F(ReportTest, MissingOptionalArtifactsGiveNotesAndASecondCampaignIsOverlaid) {
+  ASSERT_EQ(run_.status, 0) << run_.out;
+  // No mc_trajectories.csv: the report still works and says why the trajectories are missing.
+  const fs::path a = CopyRun("no_trajectories");
+  fs::remove(a / "mc_trajectories.csv");
+  const CmdResult ra = Rcvs("report --force" + Scenario() + " --out " + a.string());
+  ASSERT_EQ(ra.status, 0) << ra.out;
+  EXPECT_NE(Slurp(a / "report" / "report.html").find("mc_trajectories.csv is absent"), std::string::npos);
+
+  // A second campaign ('vision'): the model rows again, renamed and perturbed.
+  const fs::path b = CopyRun("vision");
+  std::istringstream in(Slurp(b / "mc_trajectories.csv"));
+  std::string line, extra;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    if (line.rfind("model,", 0) == 0) extra += "vision," + line.substr(6) + "\n";
+  }
+  ASSERT_FALSE(extra.empty());
+  std::ofstream(b / "mc_trajectories.csv", std::ios::app) << extra;
+  const CmdResult rb = Rcvs("report --force" + Scenario() + " --out " + b.string());
+  ASSERT_EQ(rb.status, 0) << rb.out;
+  EXPECT_NE(Slurp(b / "report" / "fig7a_funnel_states.svg").find("Monte Carlo: vision"), std::string::npos);
+  EXPECT_NE(Slurp(b / "report" / "fig7b_control.svg").find("Monte Carlo: vision"), std::string::npos);
+
+  // A malformed trajectory file is bad input naming the file and the line.
+  std::ofstream(b / "mc_trajectories.csv", std::ios::app) << "vision,1,2,3\n";
+  const CmdResult rc = Rcvs("report --force" + Scenario() + " --out " + b.string());
+  EXPECT_EQ(rc.status, 2) << rc.out;
+  EXPECT_NE(rc.out.find("mc_trajectories.csv:"), std::string::npos) << rc.out;
+  EXPECT_NE(rc.out.find("expected 13 fields"), std::string::npos) << rc.out;
+}
+
+TEST_F(ReportTest, MissingFunnelJsonIsExitTwoWithOneLineNamingTheFile) {
+  ASSERT_EQ(run_.status, 0) << run_.out;
+  const fs::path d = CopyRun("no_funnel");
+  fs::remove(d / "funnel.json");
+  const CmdResult r = Rcvs("report --force" + Scenario() + " --out " + d.string());
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_EQ(r.out, "rcvs: error: " + (d / "funnel.json").string() +
+                       ": missing (written by `rcvs synthesize`; run it first)\n");
+  EXPECT_FALSE(fs::exists(d / "report" / "report.html"));
+}
+
+TEST_F(ReportTest, MalformedFieldNamesTheFieldAndWritesNoPage) {
+  ASSERT_EQ(run_.status, 0) << run_.out;
+  const fs::path d = CopyRun("bad_field");
+  std::string f = Slurp(d / "funnel_uniform.json");
+  const size_t p = f.find("\"converged\"");
+  ASSERT_NE(p, std::string::npos);
+  const size_t colon = f.find(':', p);
+  const size_t end = f.find_first_of(",}", colon);
+  f.replace(colon + 1, end - colon - 1, " \"maybe\"");
+  std::ofstream(d / "funnel_uniform.json") << f;
+  const CmdResult r = Rcvs("report --force" + Scenario() + " --out " + d.string());
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_EQ(r.out, "rcvs: error: funnel_uniform.json.converged: not true/false\n");
+  EXPECT_FALSE(fs::exists(d / "report" / "report.html"));
+}
+
+TEST(Base64, EncodesTheRfc4648Vectors) {
+  EXPECT_EQ(rcvs::report::Base64(""), "");
+  EXPECT_EQ(rcvs::report::Base64("f"), "Zg==");
+  EXPECT_EQ(rcvs::report::Base64("fo"), "Zm8=");
+  EXPECT_EQ(rcvs::report::Base64("foo"), "Zm9v");
+  EXPECT_EQ(rcvs::report::Base64("foob"), "Zm9vYg==");
+  EXPECT_EQ(rcvs::report::Base64("fooba"), "Zm9vYmE=");
+  EXPECT_EQ(rcvs::report::Base64("foobar"), "Zm9vYmFy");
+}
+
+}  // namespace
