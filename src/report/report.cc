@@ -297,6 +297,10 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     } catch (const json::exception& e) {
       throw InputError(em_path.string() + ": not valid JSON (" + std::string(e.what()) + ")");
     }
+    if (funnel.error_model != "learned") {
+      page.notes.push_back("error_model.json is present but funnel.json was synthesized with the " + funnel.error_model +
+                           " profile (synthesis.error_model): Fig. 6 shows the learned model, the funnels do not use it.");
+    }
   } else {
     page.notes.push_back("error_model.json is absent (no learned perception error model yet): Fig. 6 shows the synthetic "
                          "profile of [synthetic_error] that the synthesis used (funnel.json error_model = \"" +
@@ -305,6 +309,8 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
 
   const fs::path out_dir = run_dir / "report";
   fs::create_directories(out_dir);
+  // A page from an earlier run must not survive a failed redraw looking current.
+  fs::remove(out_dir / "report.html");
   GnuplotSession gp(options.gnuplot);
   Progress progress("report: figures", static_cast<std::int64_t>(FigureStems().size()));
   int done = 0;
@@ -370,8 +376,11 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
       const double gain = std::clamp(peak > 0 ? 255.0 / peak : 1.0, 1.0, 64.0);
       const std::string g = FormatFull(gain);
       auto ch = [&](int col) {
-        const std::string c = "$" + std::to_string(col);
-        return "(" + c + "*" + g + " > 255 ? 255 : " + c + "*" + g + ")";
+        std::string c = "$";
+        c += std::to_string(col);
+        std::string e = "(";
+        e += c + "*" + g + " > 255 ? 255 : " + c + "*" + g + ")";
+        return e;
       };
       bottom += "set title " + GnuplotQuote(Fmt("target, zoom %.0fx", 0.5 * cam.width_px / half) + Fmt(", brightness x%.1f", gain)) +
                 "\nset xrange [" + FormatFull(cu - half - 0.5) + ":" + FormatFull(cu + half - 0.5) + "]\nset yrange [" +
@@ -473,9 +482,9 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
       const std::string col = std::to_string(c + 2);
       body += "set title " + GnuplotQuote(titles[c]) + "\nset ylabel " + GnuplotQuote(names[c]) + "\nset yrange [0:" +
               FormatFull(ymax[c] > 0 ? 1.3 * ymax[c] : 1.0) + "]\n";
-      body += "plot " + fpf + " using 1:" + col + " with lines lw 2 lc rgb '#4a6fa5' title 'profile', " + fst + " using 1:" +
-              col + " with lines lw 1 lc rgb '#1b2f4f' dt 2 title 'per interval (LMIs)', " + fus + " using 1:" + col +
-              " with lines lw 2 lc rgb '#e07b00' title 'uniform baseline'\n";
+      body += "plot " + fus + " using 1:" + col + " with lines lw 3 lc rgb '#e07b00' title 'uniform baseline', " + fpf +
+              " using 1:" + col + " with lines lw 2 lc rgb '#4a6fa5' title 'profile', " + fst + " using 1:" + col +
+              " with lines lw 1 lc rgb '#1b2f4f' dt 2 title 'per interval (LMIs)'\n";
     }
     body += "unset multiplot\n";
     add_figure("fig6_error_profile", "Fig. 6 — perception error profile",
@@ -599,7 +608,9 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     add_figure("fig7b_control", "Fig. 7b — control ellipsoid projections",
                "Band: ū_i(t) ± sqrt((K Q Kᵀ)_ii(t)) = ± sqrt((Y Q⁻¹ Yᵀ)_ii) with first-order-hold Q, Y (the "
                "certified feedback range, physical N·m); dashed: ū_i ± sqrt(R_max,ii) (Eq. 38, the torque-box "
-               "ellipsoid; torque limit ±" + Fmt("%g N m", u_max) + "). Thin lines: Monte Carlo torque commands.",
+               "ellipsoid; torque limit ±" + Fmt("%g N m", u_max) + "; R_max is known at the nodes and drawn first-order "
+                   "hold around the fine nominal, so between nodes it can poke past the limit). Thin lines: Monte Carlo "
+                   "torque commands.",
                body, 1200, 450);
   }
 

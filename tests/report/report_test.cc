@@ -17,7 +17,9 @@
 
 #include <gtest/gtest.h>
 
+#include "core/error.h"
 #include "core/io.h"
+#include "core/scenario.h"
 #include "render/image.h"
 #include "report/report.h"
 
@@ -208,6 +210,21 @@ TEST_F(ReportTest, MissingOptionalArtifactsGiveNotesAndASecondCampaignIsOverlaid
   EXPECT_NE(Slurp(b / "report" / "fig7a_funnel_states.svg").find("Monte Carlo: vision"), std::string::npos);
   EXPECT_NE(Slurp(b / "report" / "fig7b_control.svg").find("Monte Carlo: vision"), std::string::npos);
 
+  // A learned error model: Fig. 6 draws it, and the page says the funnel did not use it.
+  std::ofstream(b / "error_model.json")
+      << R"({"format": "rcvs.error_model/1", "r": 1.0, "slope_safety": 1.2,
+            "stamps": [{"t": 0.0, "s": 0.12, "gamma": 0.01, "l": 0.13}, {"t": 25.0, "s": 0.08, "gamma": 0.005, "l": 0.085},
+                       {"t": 50.0, "s": 0.05, "gamma": 0.004, "l": 0.054}],
+            "uniform": {"s": 0.12, "l": 0.13},
+            "coverage": {"samples": 10, "covered": 10, "fraction": 1.0, "violations": []}})";
+  const CmdResult rl = Rcvs("report --force" + Scenario() + " --out " + b.string());
+  ASSERT_EQ(rl.status, 0) << rl.out;
+  const std::string html = Slurp(b / "report" / "report.html");
+  EXPECT_NE(html.find("Source: learned (error_model.json)"), std::string::npos);
+  EXPECT_NE(html.find("error_model.json is present but funnel.json was synthesized with the synthetic profile"),
+            std::string::npos);
+  fs::remove(b / "error_model.json");
+
   // A malformed trajectory file is bad input naming the file and the line.
   std::ofstream(b / "mc_trajectories.csv", std::ios::app) << "vision,1,2,3\n";
   const CmdResult rc = Rcvs("report --force" + Scenario() + " --out " + b.string());
@@ -241,6 +258,48 @@ TEST_F(ReportTest, MalformedFieldNamesTheFieldAndWritesNoPage) {
   EXPECT_EQ(r.status, 2) << r.out;
   EXPECT_EQ(r.out, "rcvs: error: funnel_uniform.json.converged: not true/false\n");
   EXPECT_FALSE(fs::exists(d / "report" / "report.html"));
+}
+
+// gnuplot that exits 0 without drawing (a failing script can), and gnuplot that draws but reports
+// an error: both are a one-line RunError naming the figure, and no page is written.
+TEST_F(ReportTest, AFigureGnuplotDidNotDrawIsAnErrorNamingTheFigure) {
+  ASSERT_EQ(run_.status, 0) << run_.out;
+  const rcvs::Scenario scenario = rcvs::LoadScenario((shared_ / "small.toml").string());
+  struct Case {
+    std::string script, expected;
+  };
+  const Case cases[] = {
+      {"[ \"$1\" = --version ] && exec gnuplot --version\nexit 0\n",
+       "report: figure fig3_sample_images: gnuplot wrote no png (exit 0; script "},
+      {"[ \"$1\" = --version ] && exec gnuplot --version\ngnuplot \"$@\"\necho '\"x.gp\" line 3: undefined variable: foo' >&2\n"
+       "exit 0\n",
+       "report: figure fig3_sample_images: gnuplot failed on the png (exit 0: \"x.gp\" line 3: undefined variable: foo; script "},
+  };
+  int i = 0;
+  for (const auto& c : cases) {
+    const fs::path d = CopyRun("fake_gnuplot_" + std::to_string(i));
+    const fs::path fake = scratch_ / ("fake_gnuplot_" + std::to_string(i++) + ".sh");
+    std::ofstream(fake) << "#!/bin/sh\n" << c.script;
+    fs::permissions(fake, fs::perms::owner_all);
+    rcvs::report::ReportOptions opt;
+    opt.gnuplot = fake.string();
+    try {
+      rcvs::report::WriteReport(scenario, d, opt);
+      ADD_FAILURE() << "no error with " << c.script;
+    } catch (const rcvs::RunError& e) {
+      const std::string msg = e.what();
+      EXPECT_EQ(msg.rfind(c.expected, 0), 0u) << msg;
+      EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+      // The scripts are kept for inspection; clean them up here.
+      const size_t p = msg.rfind("script ");
+      ASSERT_NE(p, std::string::npos);
+      const fs::path script = msg.substr(p + 7, msg.size() - p - 8);
+      EXPECT_TRUE(fs::exists(script)) << script;
+      fs::remove_all(script.parent_path());
+    }
+    EXPECT_FALSE(fs::exists(d / "report" / "report.html"));
+    EXPECT_FALSE(fs::exists(d / "report" / "fig3_sample_images.png"));
+  }
 }
 
 TEST(Base64, EncodesTheRfc4648Vectors) {
