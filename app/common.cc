@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "report/report.h"
 
 namespace rcvs::app {
 
@@ -69,8 +70,14 @@ StageRunner MakeStageRunner() {
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
           "synthetic_error", "verify", "seeds"},
          {"nominal", "synthesize"},
-         {"verify.json"},
+         {"verify.json", "mc_trajectories.csv"},
          RunVerifyStage});
+  r.Add({"report",
+         {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render", "scaling",
+          "synthesis", "synthetic_error", "seeds"},
+         {"nominal", "synthesize", "verify"},
+         report::ReportArtifacts(),
+         RunReportStage});
   return r;
 }
 

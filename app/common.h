@@ -40,6 +40,7 @@ void RegisterSynthesizeCommand(CLI::App& app, int* exit_code);
 void RegisterVerifyCommand(CLI::App& app, int* exit_code);
 void RegisterRenderCommand(CLI::App& app, int* exit_code);
 void RegisterDatasetCommand(CLI::App& app, int* exit_code);
+void RegisterReportCommand(CLI::App& app, int* exit_code);
 
 /// nominal.csv of the run directory (InputError if absent or malformed).
 NominalTrajectory LoadNominal(const RunContext& ctx);
@@ -49,5 +50,6 @@ int RunNominalStage(const RunContext& ctx);
 int RunDatasetStage(const RunContext& ctx);
 int RunSynthesizeStage(const RunContext& ctx);
 int RunVerifyStage(const RunContext& ctx);
+int RunReportStage(const RunContext& ctx);
 
 }  // namespace rcvs::app
