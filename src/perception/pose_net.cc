@@ -1,0 +1,598 @@
+// The only file of RCVS that includes LibTorch headers (STYLE: third-party headers stay in .cc
+// files): the network, its training loop, inference and the model file.  docs/perception.md is
+// the reference for every equation tagged (P·) below.
+#include "perception/pose_net.h"
+
+#include <dlfcn.h>
+#include <malloc.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+#include "core/error.h"
+#include "core/io.h"
+
+namespace rcvs::perception {
+
+namespace {
+
+using Vec6d = Eigen::Matrix<double, 6, 1>;
+
+constexpr int kOutputs = 9;          // 3 standardised position targets (P1) + 6-D rotation (P3)
+constexpr int kInferenceChunk = 64;  // images per forward pass in Predict (bounded memory)
+constexpr char kMagic[8] = {'R', 'C', 'V', 'S', 'P', 'N', 'E', 'T'};
+
+// Process-wide runtime settings measured to matter for LibTorch 1.13 on this machine (brief):
+// glibc returns every large tensor buffer to the OS via mmap/munmap, which makes training ~3x
+// slower, and OpenBLAS's own thread pool fights torch's OpenMP threads.  Once per process.
+void ConfigureRuntimeOnce() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    using SetThreads = void (*)(int);
+    if (auto* set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(1);
+  });
+}
+
+void SetTorchThreads(int threads) {
+  ConfigureRuntimeOnce();
+  if (torch::get_num_threads() != threads) torch::set_num_threads(threads);
+}
+
+// Number of stride-2 stages that take input_px down to the 4×4 map of the head.
+int StageCount(int input_px) {
+  int n = 0;
+  for (int s = input_px; s > 4; s /= 2) ++n;
+  return n;
+}
+
+// conv3×3 (no bias: BatchNorm has its own) → BatchNorm → ReLU, appended to a flat Sequential
+// (LibTorch's Sequential cannot nest another Sequential).
+void AddConvBlock(torch::nn::Sequential& seq, int in_ch, int out_ch, int stride) {
+  seq->push_back(torch::nn::Conv2d(torch::nn::Conv2dOptions(in_ch, out_ch, 3).stride(stride).padding(1).bias(false)));
+  seq->push_back(torch::nn::BatchNorm2d(out_ch));
+  seq->push_back(torch::nn::ReLU());
+}
+
+// The network (docs/perception.md "Architecture"): per stage k a stride-2 block to
+// c·2^min(k,3) channels and a stride-1 block, until the map is 4×4; then the flattened map
+// (which keeps where things are, unlike global pooling) → FC(hidden) → ReLU → FC(9).
+struct NetImpl : torch::nn::Module {
+  explicit NetImpl(const PoseNetOptions& o) {
+    torch::nn::Sequential f;
+    int ch = 1;
+    const int stages = StageCount(o.input_px);
+    for (int k = 0; k < stages; ++k) {
+      const int out = o.base_channels << std::min(k, 3);
+      AddConvBlock(f, ch, out, 2);
+      AddConvBlock(f, out, out, 1);
+      ch = out;
+    }
+    features = register_module("features", f);
+    torch::nn::Sequential h;
+    h->push_back(torch::nn::Flatten());
+    h->push_back(torch::nn::Linear(ch * 16, o.hidden_units));
+    h->push_back(torch::nn::ReLU());
+    h->push_back(torch::nn::Linear(o.hidden_units, kOutputs));
+    head = register_module("head", h);
+  }
+  torch::Tensor forward(const torch::Tensor& x) { return head->forward(features->forward(x)); }
+
+  torch::nn::Sequential features{nullptr};
+  torch::nn::Sequential head{nullptr};
+};
+TORCH_MODULE(Net);
+
+// (P3) batched Gram–Schmidt of the 6-D representation: [B, 6] → [B, 3, 3] with columns b1 b2 b3.
+torch::Tensor GramSchmidt(const torch::Tensor& a) {
+  const auto a1 = a.slice(1, 0, 3), a2 = a.slice(1, 3, 6);
+  const auto b1 = a1 / a1.norm(2, 1, true).clamp_min(1e-8);
+  auto b2 = a2 - (b1 * a2).sum(1, true) * b1;
+  b2 = b2 / b2.norm(2, 1, true).clamp_min(1e-8);
+  const auto b3 = torch::cross(b1, b2, 1);
+  return torch::stack({b1, b2, b3}, 2);
+}
+
+// The identity's 6-D representation [e1; e2], which the network's rotation output is added to.
+torch::Tensor IdentitySixD() { return torch::tensor({1.f, 0.f, 0.f, 0.f, 1.f, 0.f}).view({1, 6}); }
+
+std::uint64_t Fnv1a64(const std::string& bytes) {
+  std::uint64_t h = 1469598103934665603ULL;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ULL;
+  }
+  return h;
+}
+
+// Fixed little-endian binary header fields (x86-64 only, as the rest of the toolchain).
+template <typename T>
+void Put(std::string& out, const T& v) {
+  out.append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+template <typename T>
+bool Get(const std::string& in, size_t* pos, T* v) {
+  if (*pos + sizeof(T) > in.size()) return false;
+  std::memcpy(v, in.data() + *pos, sizeof(T));
+  *pos += sizeof(T);
+  return true;
+}
+
+void ShuffleInPlace(std::vector<std::int64_t>& v, std::mt19937_64& rng) {
+  // Own Fisher–Yates: std::shuffle's draw sequence is implementation-defined, and the same seed
+  // must give the same split and batches with any standard library.
+  for (size_t i = v.size(); i > 1; --i) {
+    const size_t j = static_cast<size_t>(rng() % i);
+    std::swap(v[i - 1], v[j]);
+  }
+}
+
+}  // namespace
+
+std::optional<std::string> PoseNetOptions::Validate() const {
+  if (input_px < 8 || input_px > 512 || (input_px & (input_px - 1)) != 0)
+    return "PoseNetOptions::input_px = " + std::to_string(input_px) + ". Violated: input_px is a power of 2 in 8..512";
+  if (base_channels < 1 || base_channels > 256)
+    return "PoseNetOptions::base_channels = " + std::to_string(base_channels) + ". Violated: 1 <= base_channels <= 256";
+  if (hidden_units < 1 || hidden_units > 8192)
+    return "PoseNetOptions::hidden_units = " + std::to_string(hidden_units) + ". Violated: 1 <= hidden_units <= 8192";
+  return std::nullopt;
+}
+
+std::optional<std::string> TrainOptions::Validate() const {
+  auto bad = [](const std::string& field, double v, const std::string& rule) {
+    std::ostringstream s;
+    s << "TrainOptions::" << field << " = " << v << ". Violated: " << rule;
+    return s.str();
+  };
+  if (epochs < 1) return bad("epochs", epochs, "epochs >= 1");
+  if (batch < 2) return bad("batch", batch, "batch >= 2 (BatchNorm needs two images)");
+  if (!(learning_rate > 0.0 && learning_rate < 1.0)) return bad("learning_rate", learning_rate, "0 < learning_rate < 1");
+  if (!(final_learning_rate_fraction >= 0.0 && final_learning_rate_fraction <= 1.0))
+    return bad("final_learning_rate_fraction", final_learning_rate_fraction, "0 <= final_learning_rate_fraction <= 1");
+  if (!(weight_decay >= 0.0 && weight_decay < 1.0)) return bad("weight_decay", weight_decay, "0 <= weight_decay < 1");
+  if (!(rotation_weight > 0.0 && std::isfinite(rotation_weight)))
+    return bad("rotation_weight", rotation_weight, "rotation_weight > 0");
+  if (!(val_fraction > 0.0 && val_fraction < 0.9)) return bad("val_fraction", val_fraction, "0 < val_fraction < 0.9");
+  if (patience < 1) return bad("patience", patience, "patience >= 1");
+  if (threads < 1 || threads > 256) return bad("threads", threads, "1 <= threads <= 256");
+  if (!(gain_jitter >= 0.0 && gain_jitter < 1.0)) return bad("gain_jitter", gain_jitter, "0 <= gain_jitter < 1");
+  if (!(extra_noise_fraction >= 0.0 && extra_noise_fraction <= 10.0))
+    return bad("extra_noise_fraction", extra_noise_fraction, "0 <= extra_noise_fraction <= 10");
+  if (!(max_seconds >= 0.0)) return bad("max_seconds", max_seconds, "max_seconds >= 0");
+  if (auto e = sensor.Validate()) return "TrainOptions::sensor: " + *e;
+  return std::nullopt;
+}
+
+Mat3 RotationFromSixD(const Vec6d& a) {
+  const Vec3 a1 = a.head<3>(), a2 = a.tail<3>();
+  const double n1 = a1.norm();
+  if (!(n1 > 1e-12)) throw std::invalid_argument("RotationFromSixD: the first column has zero norm");
+  const Vec3 b1 = a1 / n1;
+  const Vec3 c2 = a2 - b1.dot(a2) * b1;
+  if (!(c2.norm() > 1e-9 * std::max(1.0, a2.norm())))
+    throw std::invalid_argument("RotationFromSixD: the two columns are parallel");
+  const Vec3 b2 = c2.normalized();
+  Mat3 r;
+  r.col(0) = b1;
+  r.col(1) = b2;
+  r.col(2) = b1.cross(b2);
+  return r;
+}
+
+Vec6d SixDFromRotation(const Mat3& dcm) {
+  Vec6d a;
+  a << dcm.col(0), dcm.col(1);
+  return a;
+}
+
+double RotationAngleBetween(const Mat3& dcm_a, const Mat3& dcm_b) {
+  const double c = std::clamp(0.5 * ((dcm_a.transpose() * dcm_b).trace() - 1.0), -1.0, 1.0);
+  // acos loses precision near 0; use the antisymmetric part there (sin θ = |Unskew(R)|).
+  const Mat3 r = dcm_a.transpose() * dcm_b;
+  const double s = Unskew(r).norm();
+  return std::atan2(s, c);
+}
+
+// Everything a trained network is: the module and the normalisation (P1)–(P3) it was trained with.
+struct PoseNet::Impl {
+  PoseNetOptions opt;
+  int width_px = 0, height_px = 0;   // image size the model accepts
+  double pixel_mean = 0.0, pixel_std = 1.0;       // (P0) input standardisation [DN]
+  std::array<double, 3> target_mean{}, target_std{1.0, 1.0, 1.0};  // (P1)
+  double rotation_scale = 1.0;       // (P3) s_R [-]
+  Mat3 dcm_ref = Mat3::Identity();   // (P2) R_ref: the training set's mean dcm_CT projected on SO(3)
+  int inference_threads = 1;
+  Net net{nullptr};
+
+  // (P0) gray = mean of R, G, B, area-averaged over kx × ky blocks → [N, 1, S, S] in DN.
+  torch::Tensor Downscale(const std::vector<const render::Image*>& images, size_t begin, size_t end) const {
+    const int s = opt.input_px, kx = width_px / s, ky = height_px / s;
+    const float inv = 1.0f / static_cast<float>(3 * kx * ky);
+    auto out = torch::empty({static_cast<std::int64_t>(end - begin), 1, s, s}, torch::kFloat32);
+    float* dst = out.data_ptr<float>();
+    std::vector<float> row(static_cast<size_t>(s));
+    for (size_t n = begin; n < end; ++n) {
+      const render::Image& img = *images[n];
+      if (img.width != width_px || img.height != height_px ||
+          img.data.size() != static_cast<size_t>(3) * width_px * height_px)
+        throw InputError("PoseNet: image " + std::to_string(n) + " is " + std::to_string(img.width) + "x" +
+                         std::to_string(img.height) + " px, the model takes " + std::to_string(width_px) + "x" +
+                         std::to_string(height_px) + " px");
+      for (int j = 0; j < s; ++j) {
+        std::fill(row.begin(), row.end(), 0.0f);
+        for (int dv = 0; dv < ky; ++dv) {
+          const std::uint8_t* src = img.data.data() + 3 * static_cast<size_t>(j * ky + dv) * width_px;
+          for (int i = 0; i < s; ++i) {
+            unsigned acc = 0;
+            for (int du = 0; du < 3 * kx; ++du) acc += src[3 * i * kx + du];
+            row[i] += static_cast<float>(acc);
+          }
+        }
+        for (int i = 0; i < s; ++i) *dst++ = row[i] * inv;
+      }
+    }
+    return out;
+  }
+
+  torch::Tensor Standardise(const torch::Tensor& dn) const {
+    return (dn - static_cast<float>(pixel_mean)) * static_cast<float>(1.0 / pixel_std);
+  }
+
+  // (P1) inverse + (P2): one row of network output → the pose.
+  RelativePose Decode(const float* o) const {
+    RelativePose p;
+    double t[3];
+    for (int k = 0; k < 3; ++k) t[k] = target_mean[k] + target_std[k] * o[k];
+    const Vec3 dir = Vec3(1.0, t[0], t[1]).normalized();
+    p.r_TB_C = std::exp(t[2]) * dir;
+    Vec6d a;
+    for (int k = 0; k < 6; ++k) a[k] = (k == 0 || k == 4 ? 1.0 : 0.0) + rotation_scale * o[3 + k];
+    p.dcm_CT = dcm_ref * RotationFromSixD(a);
+    return p;
+  }
+
+  // The network's rotation output → R_rel = GS([e1; e2] + s_R · out)   (P3).
+  torch::Tensor RelativeRotation(const torch::Tensor& out) const {
+    return GramSchmidt(IdentitySixD() + static_cast<float>(rotation_scale) * out.slice(1, 3, 9));
+  }
+
+  std::string Header(std::uint64_t payload_size, std::uint64_t checksum) const {
+    std::string h(kMagic, sizeof(kMagic));
+    Put(h, PoseNet::kFormatVersion);
+    for (std::int32_t v : {width_px, height_px, opt.input_px, opt.base_channels, opt.hidden_units}) Put(h, v);
+    Put(h, pixel_mean);
+    Put(h, pixel_std);
+    for (double v : target_mean) Put(h, v);
+    for (double v : target_std) Put(h, v);
+    Put(h, rotation_scale);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) Put(h, dcm_ref(r, c));
+    Put(h, payload_size);
+    Put(h, checksum);
+    return h;
+  }
+};
+
+PoseNet::PoseNet(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+PoseNet::PoseNet(PoseNet&&) noexcept = default;
+PoseNet& PoseNet::operator=(PoseNet&&) noexcept = default;
+PoseNet::~PoseNet() = default;
+
+const PoseNetOptions& PoseNet::options() const { return impl_->opt; }
+int PoseNet::image_width_px() const { return impl_->width_px; }
+int PoseNet::image_height_px() const { return impl_->height_px; }
+void PoseNet::set_inference_threads(int threads) {
+  if (threads < 1 || threads > 256)
+    throw std::invalid_argument("PoseNet::set_inference_threads(" + std::to_string(threads) +
+                                "). Violated: 1 <= threads <= 256");
+  impl_->inference_threads = threads;
+}
+
+PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const std::vector<RelativePose>& labels,
+                       const PoseNetOptions& net_options, const TrainOptions& o, std::vector<EpochStats>* curve) {
+  if (auto e = net_options.Validate()) throw std::invalid_argument(*e);
+  if (auto e = o.Validate()) throw std::invalid_argument(*e);
+  if (images.size() != labels.size())
+    throw InputError("PoseNet::Train: " + std::to_string(images.size()) + " images but " +
+                     std::to_string(labels.size()) + " labels");
+  if (images.empty() || images[0] == nullptr) throw InputError("PoseNet::Train: no images");
+  const int n_all = static_cast<int>(images.size());
+  const int n_val = static_cast<int>(std::lround(o.val_fraction * n_all));
+  const int n_train = n_all - n_val;
+  if (n_val < 2 || n_train < 2)
+    throw InputError("PoseNet::Train: " + std::to_string(n_all) + " images give " + std::to_string(n_train) +
+                     " training and " + std::to_string(n_val) +
+                     " validation images; need at least 2 of each (more images or another val_fraction)");
+
+  auto impl = std::make_unique<Impl>();
+  impl->opt = net_options;
+  impl->width_px = images[0]->width;
+  impl->height_px = images[0]->height;
+  const int s = net_options.input_px;
+  if (impl->width_px < s || impl->height_px < s || impl->width_px % s != 0 || impl->height_px % s != 0)
+    throw InputError("PoseNet::Train: images of " + std::to_string(impl->width_px) + "x" +
+                     std::to_string(impl->height_px) + " px are not integer multiples of PoseNetOptions::input_px = " +
+                     std::to_string(s));
+  for (size_t i = 0; i < images.size(); ++i) {
+    if (images[i] == nullptr) throw InputError("PoseNet::Train: images[" + std::to_string(i) + "] is null");
+    const RelativePose& l = labels[i];
+    if (!(l.r_TB_C.x() > 0.0) || !l.r_TB_C.allFinite())
+      throw InputError("PoseNet::Train: labels[" + std::to_string(i) + "].r_TB_C has x_C = " +
+                       std::to_string(l.r_TB_C.x()) + " m; the target must be in front of the camera (x_C > 0)");
+    const double orth = (l.dcm_CT.transpose() * l.dcm_CT - Mat3::Identity()).norm();
+    if (!(orth < 1e-6) || !(l.dcm_CT.determinant() > 0.0))
+      throw InputError("PoseNet::Train: labels[" + std::to_string(i) + "].dcm_CT is not a proper rotation (|R^T R - I| = " +
+                       std::to_string(orth) + ")");
+  }
+
+  SetTorchThreads(o.threads);
+  torch::manual_seed(o.seed);  // initial weights and augmentation noise
+  std::mt19937_64 rng(o.seed);
+
+  // Split: one seeded permutation, the first n_val images validate.
+  std::vector<std::int64_t> order(n_all);
+  for (int i = 0; i < n_all; ++i) order[i] = i;
+  ShuffleInPlace(order, rng);
+  std::vector<std::int64_t> train_idx(order.begin() + n_val, order.end());
+  std::vector<std::int64_t> val_idx(order.begin(), order.begin() + n_val);
+
+  // (P1), (P2) normalisation from the training split only.
+  std::vector<std::array<double, 3>> targets(n_all);
+  for (int i = 0; i < n_all; ++i) {
+    const Vec3& r = labels[i].r_TB_C;
+    targets[i] = {r.y() / r.x(), r.z() / r.x(), std::log(r.norm())};
+  }
+  Mat3 dcm_sum = Mat3::Zero();
+  for (int k = 0; k < 3; ++k) {
+    double m = 0.0, m2 = 0.0;
+    for (auto i : train_idx) m += targets[i][k];
+    m /= n_train;
+    for (auto i : train_idx) m2 += (targets[i][k] - m) * (targets[i][k] - m);
+    impl->target_mean[k] = m;
+    // The floor keeps a (nearly) constant target from dividing by zero; it then costs nothing.
+    impl->target_std[k] = std::max(std::sqrt(m2 / n_train), 1e-4);
+  }
+  for (auto i : train_idx) dcm_sum += labels[i].dcm_CT;
+  {
+    Eigen::JacobiSVD<Mat3> svd(dcm_sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Mat3 d = Mat3::Identity();
+    d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() > 0 ? 1.0 : -1.0;
+    impl->dcm_ref = svd.matrixU() * d * svd.matrixV().transpose();
+  }
+  double angle2 = 0.0;
+  for (auto i : train_idx) {
+    const double a = RotationAngleBetween(impl->dcm_ref, labels[i].dcm_CT);
+    angle2 += a * a;
+  }
+  impl->rotation_scale = std::max(std::sqrt(angle2 / n_train), 1e-3);
+  const double rot_norm = 1.0 / (2.0 * impl->rotation_scale * impl->rotation_scale);
+
+  // Inputs in DN (augmentation acts on DN), labels as tensors.
+  auto dn_all = impl->Downscale(images, 0, images.size());
+  {
+    auto tr = dn_all.index_select(0, torch::tensor(train_idx, torch::kInt64));
+    impl->pixel_mean = tr.mean().item<double>();
+    impl->pixel_std = std::max(tr.std().item<double>(), 1e-3);
+  }
+  auto target_t = torch::empty({n_all, 3}, torch::kFloat32);
+  auto rrel_t = torch::empty({n_all, 3, 3}, torch::kFloat32);
+  {
+    auto ta = target_t.accessor<float, 2>();
+    auto ra = rrel_t.accessor<float, 3>();
+    for (int i = 0; i < n_all; ++i) {
+      for (int k = 0; k < 3; ++k) ta[i][k] = static_cast<float>((targets[i][k] - impl->target_mean[k]) / impl->target_std[k]);
+      const Mat3 rrel = impl->dcm_ref.transpose() * labels[i].dcm_CT;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) ra[i][r][c] = static_cast<float>(rrel(r, c));
+    }
+  }
+  const auto val_sel = torch::tensor(val_idx, torch::kInt64);
+  const auto x_val = impl->Standardise(dn_all.index_select(0, val_sel));
+  const auto t_val = target_t.index_select(0, val_sel), r_val = rrel_t.index_select(0, val_sel);
+
+  impl->net = Net(net_options);
+  Net& net = impl->net;
+  torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(o.learning_rate).weight_decay(o.weight_decay));
+
+  // (L) loss per image: |t̂ − t|²/3 + w_R |R̂_rel − R_rel|_F² / (2 s_R²)
+  auto loss_terms = [&](const torch::Tensor& out, const torch::Tensor& t, const torch::Tensor& r) {
+    const auto pos = (out.slice(1, 0, 3) - t).pow(2).sum(1) / 3.0;
+    const auto rot = (impl->RelativeRotation(out) - r).pow(2).sum({1, 2}) * rot_norm;
+    return pos + o.rotation_weight * rot;
+  };
+
+  // Sensor-model augmentation on the area-averaged gray DN (docs/perception.md "Augmentation"):
+  // one exposure gain per image, then extra zero-mean noise whose variance is a fraction of the
+  // sensor's own Poisson + read variance at that level, divided by the 3·kx·ky independent
+  // channel samples averaged into one input pixel.
+  const double dn_per_e = 255.0 / o.sensor.full_well_e;
+  const double samples = 3.0 * (impl->width_px / s) * (impl->height_px / s);
+  auto augment = [&](torch::Tensor dn) {
+    const auto b = dn.size(0);
+    const double lj = std::log1p(o.gain_jitter);
+    const auto gain = torch::exp((torch::rand({b, 1, 1, 1}) * 2.0 - 1.0) * lj);
+    dn = dn * gain;
+    if (o.extra_noise_fraction > 0.0) {
+      const auto var = (dn.clamp_min(0.0) * dn_per_e + dn_per_e * dn_per_e * o.sensor.read_noise_e * o.sensor.read_noise_e) *
+                       (o.extra_noise_fraction / samples);
+      dn = dn + torch::randn_like(dn) * var.sqrt();
+    }
+    return dn.clamp(0.0, 255.0);
+  };
+
+  const int batch = std::min(o.batch, n_train);
+  const int steps_per_epoch = n_train / batch;  // the last partial batch is dropped (BatchNorm)
+  const std::int64_t total_steps = static_cast<std::int64_t>(steps_per_epoch) * o.epochs;
+  std::int64_t step = 0;
+  double best_val = std::numeric_limits<double>::infinity();
+  std::vector<torch::Tensor> best_state;
+  auto snapshot = [&] {
+    best_state.clear();
+    for (const auto& p : net->parameters()) best_state.push_back(p.detach().clone());
+    for (const auto& b : net->buffers()) best_state.push_back(b.detach().clone());
+  };
+  int since_best = 0;
+  const auto t_start = std::chrono::steady_clock::now();
+
+  for (int epoch = 1; epoch <= o.epochs; ++epoch) {
+    const auto t0 = std::chrono::steady_clock::now();
+    net->train();
+    ShuffleInPlace(train_idx, rng);
+    double loss_sum = 0.0;
+    double lr_epoch = 0.0;
+    for (int bi = 0; bi < steps_per_epoch; ++bi, ++step) {
+      // Cosine decay per step from learning_rate to final_learning_rate_fraction·learning_rate.
+      const double progress = total_steps > 1 ? static_cast<double>(step) / (total_steps - 1) : 1.0;
+      const double lr = o.learning_rate * (o.final_learning_rate_fraction +
+                                           (1.0 - o.final_learning_rate_fraction) * 0.5 * (1.0 + std::cos(kPi * progress)));
+      if (bi == 0) lr_epoch = lr;
+      for (auto& g : optimizer.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
+      const std::vector<std::int64_t> ids(train_idx.begin() + bi * batch, train_idx.begin() + (bi + 1) * batch);
+      const auto sel = torch::tensor(ids, torch::kInt64);
+      auto dn = dn_all.index_select(0, sel);
+      if (o.augment) dn = augment(dn);
+      const auto out = net->forward(impl->Standardise(dn));
+      const auto loss = loss_terms(out, target_t.index_select(0, sel), rrel_t.index_select(0, sel)).mean();
+      optimizer.zero_grad();
+      loss.backward();
+      optimizer.step();
+      loss_sum += loss.item<double>();
+    }
+    net->eval();
+    double val_sum = 0.0;
+    {
+      torch::NoGradGuard no_grad;
+      for (int b0 = 0; b0 < n_val; b0 += 256) {
+        const int b1 = std::min(n_val, b0 + 256);
+        const auto out = net->forward(x_val.slice(0, b0, b1));
+        val_sum += loss_terms(out, t_val.slice(0, b0, b1), r_val.slice(0, b0, b1)).sum().item<double>();
+      }
+    }
+    EpochStats st;
+    st.epoch = epoch;
+    st.train_loss = loss_sum / steps_per_epoch;
+    st.val_loss = val_sum / n_val;
+    st.learning_rate = lr_epoch;
+    st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!std::isfinite(st.train_loss))
+      throw RunError("PoseNet::Train: the training loss became " + std::to_string(st.train_loss) + " in epoch " +
+                     std::to_string(epoch) + " (lower TrainOptions::learning_rate)");
+    if (st.val_loss < best_val) {
+      best_val = st.val_loss;
+      st.best = true;
+      since_best = 0;
+      snapshot();
+    } else {
+      ++since_best;
+    }
+    if (curve) curve->push_back(st);
+    if (o.on_epoch) o.on_epoch(st);
+    if (since_best >= o.patience) break;
+    if (o.max_seconds > 0.0 &&
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count() > o.max_seconds)
+      break;
+  }
+  // Early stopping keeps the best validation weights (and BatchNorm statistics).
+  {
+    torch::NoGradGuard no_grad;
+    size_t k = 0;
+    for (auto& p : net->parameters()) p.copy_(best_state[k++]);
+    for (auto& b : net->buffers()) b.copy_(best_state[k++]);
+  }
+  net->eval();
+  return PoseNet(std::move(impl));
+}
+
+std::vector<RelativePose> PoseNet::Predict(const std::vector<const render::Image*>& images) const {
+  SetTorchThreads(impl_->inference_threads);
+  c10::InferenceMode guard;
+  std::vector<RelativePose> poses;
+  poses.reserve(images.size());
+  for (size_t b0 = 0; b0 < images.size(); b0 += kInferenceChunk) {
+    const size_t b1 = std::min(images.size(), b0 + kInferenceChunk);
+    for (size_t i = b0; i < b1; ++i)
+      if (images[i] == nullptr) throw InputError("PoseNet::Predict: images[" + std::to_string(i) + "] is null");
+    const auto out = impl_->net->forward(impl_->Standardise(impl_->Downscale(images, b0, b1))).contiguous();
+    const float* o = out.data_ptr<float>();
+    for (size_t i = b0; i < b1; ++i) poses.push_back(impl_->Decode(o + kOutputs * (i - b0)));
+  }
+  return poses;
+}
+
+RelativePose PoseNet::Predict(const render::Image& image) const { return Predict({&image}).front(); }
+
+void PoseNet::Save(const std::filesystem::path& path) const {
+  std::ostringstream weights;
+  torch::serialize::OutputArchive archive;
+  impl_->net->save(archive);
+  archive.save_to(weights);
+  const std::string payload = weights.str();
+  WriteFileAtomic(path, impl_->Header(payload.size(), Fnv1a64(payload)) + payload);
+}
+
+PoseNet PoseNet::Load(const std::filesystem::path& path, int expected_width_px, int expected_height_px) {
+  const std::string bytes = ReadFile(path, "model file");
+  const std::string where = "model file '" + path.string() + "'";
+  if (bytes.size() < sizeof(kMagic) || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0)
+    throw InputError(where + " is not an RCVS pose-network file (bad magic)");
+  size_t pos = sizeof(kMagic);
+  auto truncated = [&] { return InputError(where + " is truncated (header incomplete)"); };
+  std::uint32_t version = 0;
+  if (!Get(bytes, &pos, &version)) throw truncated();
+  if (version != kFormatVersion)
+    throw InputError(where + " has format version " + std::to_string(version) + "; this build reads version " +
+                     std::to_string(kFormatVersion));
+  auto impl = std::make_unique<Impl>();
+  std::int32_t w = 0, h = 0, in_px = 0, base = 0, hidden = 0;
+  bool ok = Get(bytes, &pos, &w) && Get(bytes, &pos, &h) && Get(bytes, &pos, &in_px) && Get(bytes, &pos, &base) &&
+            Get(bytes, &pos, &hidden) && Get(bytes, &pos, &impl->pixel_mean) && Get(bytes, &pos, &impl->pixel_std);
+  for (auto& v : impl->target_mean) ok = ok && Get(bytes, &pos, &v);
+  for (auto& v : impl->target_std) ok = ok && Get(bytes, &pos, &v);
+  ok = ok && Get(bytes, &pos, &impl->rotation_scale);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) ok = ok && Get(bytes, &pos, &impl->dcm_ref(r, c));
+  std::uint64_t payload_size = 0, checksum = 0;
+  ok = ok && Get(bytes, &pos, &payload_size) && Get(bytes, &pos, &checksum);
+  if (!ok) throw truncated();
+  if (w != expected_width_px || h != expected_height_px)
+    throw InputError(where + " takes " + std::to_string(w) + "x" + std::to_string(h) + " px images, expected " +
+                     std::to_string(expected_width_px) + "x" + std::to_string(expected_height_px) +
+                     " px (camera.width_px x camera.height_px)");
+  impl->width_px = w;
+  impl->height_px = h;
+  impl->opt.input_px = in_px;
+  impl->opt.base_channels = base;
+  impl->opt.hidden_units = hidden;
+  if (auto e = impl->opt.Validate()) throw InputError(where + " has an invalid architecture: " + *e);
+  if (w % in_px != 0 || h % in_px != 0) throw InputError(where + " has an image size that is not a multiple of input_px");
+  if (bytes.size() - pos != payload_size)
+    throw InputError(where + " is truncated or has trailing bytes: the header announces " + std::to_string(payload_size) +
+                     " weight bytes, the file holds " + std::to_string(bytes.size() - pos));
+  const std::string payload = bytes.substr(pos);
+  if (Fnv1a64(payload) != checksum) throw InputError(where + " is corrupt (weights checksum mismatch)");
+  ConfigureRuntimeOnce();
+  impl->net = Net(impl->opt);
+  try {
+    torch::serialize::InputArchive archive;
+    archive.load_from(payload.data(), payload.size());
+    impl->net->load(archive);
+  } catch (const c10::Error& e) {
+    std::string msg = e.what_without_backtrace();
+    msg = msg.substr(0, msg.find('\n'));
+    throw InputError(where + " has unreadable weights: " + msg);
+  }
+  impl->net->eval();
+  return PoseNet(std::move(impl));
+}
+
+}  // namespace rcvs::perception
