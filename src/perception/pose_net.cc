@@ -28,6 +28,7 @@ using Vec6d = Eigen::Matrix<double, 6, 1>;
 
 constexpr int kOutputs = 9;          // 3 standardised position targets (P1) + 6-D rotation (P3)
 constexpr int kInferenceChunk = 64;  // images per forward pass in Predict (bounded memory)
+constexpr double kCropThresholdDn = 16.0;  // [DN] gray level that counts for the window centroid
 constexpr char kMagic[8] = {'R', 'C', 'V', 'S', 'P', 'N', 'E', 'T'};
 
 // Process-wide runtime settings measured to matter for LibTorch 1.13 on this machine (brief):
@@ -84,11 +85,18 @@ struct NetImpl : torch::nn::Module {
     h->push_back(torch::nn::ReLU());
     h->push_back(torch::nn::Linear(o.hidden_units, kOutputs));
     head = register_module("head", h);
+    window = register_module("window", torch::nn::Linear(2, kOutputs));
   }
-  torch::Tensor forward(const torch::Tensor& x) { return head->forward(features->forward(x)); }
+  // The window centre enters the output through its own linear map: the pinhole projection makes
+  // the target direction an (almost) linear function of where the window sits, which a ReLU
+  // layer would only approximate.
+  torch::Tensor forward(const torch::Tensor& pixels, const torch::Tensor& window_centre) {
+    return head->forward(features->forward(pixels)) + window->forward(window_centre);
+  }
 
   torch::nn::Sequential features{nullptr};
   torch::nn::Sequential head{nullptr};
+  torch::nn::Linear window{nullptr};
 };
 TORCH_MODULE(Net);
 
@@ -143,6 +151,8 @@ std::optional<std::string> PoseNetOptions::Validate() const {
     return "PoseNetOptions::input_px = " + std::to_string(input_px) + ". Violated: input_px is a power of 2 in 8..512";
   if (base_channels < 1 || base_channels > 256)
     return "PoseNetOptions::base_channels = " + std::to_string(base_channels) + ". Violated: 1 <= base_channels <= 256";
+  if (crop_px != 0 && (crop_px < input_px || crop_px > 4096))
+    return "PoseNetOptions::crop_px = " + std::to_string(crop_px) + ". Violated: crop_px = 0 or input_px <= crop_px <= 4096";
   if (hidden_units < 1 || hidden_units > 8192)
     return "PoseNetOptions::hidden_units = " + std::to_string(hidden_units) + ". Violated: 1 <= hidden_units <= 8192";
   return std::nullopt;
@@ -195,6 +205,17 @@ Vec6d SixDFromRotation(const Mat3& dcm) {
   return a;
 }
 
+Mat3 LineOfSightDcm(const Vec3& r_TB_C) {
+  const double n = r_TB_C.norm();
+  if (!(n > 0.0) || !(r_TB_C.x() > -0.999 * n))
+    throw std::invalid_argument("LineOfSightDcm: r_TB_C must be non-zero and not opposite to the boresight +x_C");
+  // Rotation taking x_C onto d = r/|r| about the axis x_C × d: R = I + [v×] + [v×]²/(1 + c), v = x_C × d, c = x_C·d.
+  const Vec3 d = r_TB_C / n;
+  const Vec3 v = Vec3::UnitX().cross(d);
+  const Mat3 k = Skew(v);
+  return Mat3::Identity() + k + k * k / (1.0 + d.x());
+}
+
 double RotationAngleBetween(const Mat3& dcm_a, const Mat3& dcm_b) {
   const double c = std::clamp(0.5 * ((dcm_a.transpose() * dcm_b).trace() - 1.0), -1.0, 1.0);
   // acos loses precision near 0; use the antisymmetric part there (sin θ = |Unskew(R)|).
@@ -210,16 +231,28 @@ struct PoseNet::Impl {
   double pixel_mean = 0.0, pixel_std = 1.0;       // (P0) input standardisation [DN]
   std::array<double, 3> target_mean{}, target_std{1.0, 1.0, 1.0};  // (P1)
   double rotation_scale = 1.0;       // (P3) s_R [-]
-  Mat3 dcm_ref = Mat3::Identity();   // (P2) R_ref: the training set's mean dcm_CT projected on SO(3)
+  Mat3 dcm_ref = Mat3::Identity();   // (P2) R_ref: the training set's mean dcm_LT projected on SO(3)
   int inference_threads = 1;
   Net net{nullptr};
 
-  // (P0) gray = mean of R, G, B, area-averaged over kx × ky blocks → [N, 1, S, S] in DN.
-  torch::Tensor Downscale(const std::vector<const render::Image*>& images, size_t begin, size_t end) const {
-    const int s = opt.input_px, kx = width_px / s, ky = height_px / s;
+  // Side of the window the network looks at (full-resolution pixels), per axis.
+  int WindowWidth() const { return opt.crop_px > 0 ? opt.crop_px : width_px; }
+  int WindowHeight() const { return opt.crop_px > 0 ? opt.crop_px : height_px; }
+
+  // (P0) the network input of images[begin, end): the window (the crop_px × crop_px square centred
+  // on the target's intensity centroid, or the whole image), gray = mean of R, G, B, area-averaged
+  // over kx × ky blocks → pixels [N, 1, S, S] in DN; and the window centre in the image,
+  // normalised to [−1, 1] by the image half-size → [N, 2] (the head's direct input).
+  struct Inputs {
+    torch::Tensor pixels, window_centre;
+  };
+  Inputs Prepare(const std::vector<const render::Image*>& images, size_t begin, size_t end) const {
+    const int s = opt.input_px, ww = WindowWidth(), wh = WindowHeight(), kx = ww / s, ky = wh / s;
     const float inv = 1.0f / static_cast<float>(3 * kx * ky);
-    auto out = torch::empty({static_cast<std::int64_t>(end - begin), 1, s, s}, torch::kFloat32);
-    float* dst = out.data_ptr<float>();
+    const auto n_img = static_cast<std::int64_t>(end - begin);
+    Inputs in{torch::empty({n_img, 1, s, s}, torch::kFloat32), torch::zeros({n_img, 2}, torch::kFloat32)};
+    float* dst = in.pixels.data_ptr<float>();
+    float* centre = in.window_centre.data_ptr<float>();
     std::vector<float> row(static_cast<size_t>(s));
     for (size_t n = begin; n < end; ++n) {
       const render::Image& img = *images[n];
@@ -228,10 +261,30 @@ struct PoseNet::Impl {
         throw InputError("PoseNet: image " + std::to_string(n) + " is " + std::to_string(img.width) + "x" +
                          std::to_string(img.height) + " px, the model takes " + std::to_string(width_px) + "x" +
                          std::to_string(height_px) + " px");
+      int u0 = 0, v0 = 0;
+      if (opt.crop_px > 0) {
+        // Centroid of the gray level above kCropThresholdDn (pixel centres at i + 1/2); an empty
+        // image keeps the window at the image centre.
+        double sw = 0.0, su = 0.0, sv = 0.0;
+        for (int v = 0; v < height_px; ++v) {
+          const std::uint8_t* p = img.data.data() + 3 * static_cast<size_t>(v) * width_px;
+          for (int u = 0; u < width_px; ++u, p += 3) {
+            const double w = std::max(0.0, (p[0] + p[1] + p[2]) / 3.0 - kCropThresholdDn);
+            sw += w;
+            su += w * (u + 0.5);
+            sv += w * (v + 0.5);
+          }
+        }
+        const double uc = sw > 0.0 ? su / sw : 0.5 * width_px, vc = sw > 0.0 ? sv / sw : 0.5 * height_px;
+        u0 = std::clamp(static_cast<int>(std::lround(uc - 0.5 * ww)), 0, width_px - ww);
+        v0 = std::clamp(static_cast<int>(std::lround(vc - 0.5 * wh)), 0, height_px - wh);
+      }
+      *centre++ = static_cast<float>((u0 + 0.5 * ww - 0.5 * width_px) / (0.5 * width_px));
+      *centre++ = static_cast<float>((v0 + 0.5 * wh - 0.5 * height_px) / (0.5 * height_px));
       for (int j = 0; j < s; ++j) {
         std::fill(row.begin(), row.end(), 0.0f);
         for (int dv = 0; dv < ky; ++dv) {
-          const std::uint8_t* src = img.data.data() + 3 * static_cast<size_t>(j * ky + dv) * width_px;
+          const std::uint8_t* src = img.data.data() + 3 * (static_cast<size_t>(v0 + j * ky + dv) * width_px + u0);
           for (int i = 0; i < s; ++i) {
             unsigned acc = 0;
             for (int du = 0; du < 3 * kx; ++du) acc += src[3 * i * kx + du];
@@ -241,7 +294,19 @@ struct PoseNet::Impl {
         for (int i = 0; i < s; ++i) *dst++ = row[i] * inv;
       }
     }
-    return out;
+    return in;
+  }
+
+  // The window must fit the image and be an integer multiple of the network input.
+  std::optional<std::string> CheckImageSize() const {
+    const std::string size = std::to_string(width_px) + "x" + std::to_string(height_px) + " px";
+    if (opt.crop_px > 0 && (opt.crop_px > width_px || opt.crop_px > height_px))
+      return "PoseNetOptions::crop_px = " + std::to_string(opt.crop_px) + " exceeds the images' " + size;
+    if (WindowWidth() % opt.input_px != 0 || WindowHeight() % opt.input_px != 0)
+      return "the window of " + std::to_string(WindowWidth()) + "x" + std::to_string(WindowHeight()) +
+             " px (images " + size + ") is not an integer multiple of PoseNetOptions::input_px = " +
+             std::to_string(opt.input_px);
+    return std::nullopt;
   }
 
   torch::Tensor Standardise(const torch::Tensor& dn) const {
@@ -257,7 +322,7 @@ struct PoseNet::Impl {
     p.r_TB_C = std::exp(t[2]) * dir;
     Vec6d a;
     for (int k = 0; k < 6; ++k) a[k] = (k == 0 || k == 4 ? 1.0 : 0.0) + rotation_scale * o[3 + k];
-    p.dcm_CT = dcm_ref * RotationFromSixD(a);
+    p.dcm_CT = LineOfSightDcm(p.r_TB_C) * dcm_ref * RotationFromSixD(a);  // (P2)
     return p;
   }
 
@@ -269,7 +334,8 @@ struct PoseNet::Impl {
   std::string Header(std::uint64_t payload_size, std::uint64_t checksum) const {
     std::string h(kMagic, sizeof(kMagic));
     Put(h, PoseNet::kFormatVersion);
-    for (std::int32_t v : {width_px, height_px, opt.input_px, opt.base_channels, opt.hidden_units}) Put(h, v);
+    for (std::int32_t v : {width_px, height_px, opt.input_px, opt.crop_px, opt.base_channels, opt.hidden_units})
+      Put(h, v);
     Put(h, pixel_mean);
     Put(h, pixel_std);
     for (double v : target_mean) Put(h, v);
@@ -319,10 +385,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   impl->width_px = images[0]->width;
   impl->height_px = images[0]->height;
   const int s = net_options.input_px;
-  if (impl->width_px < s || impl->height_px < s || impl->width_px % s != 0 || impl->height_px % s != 0)
-    throw InputError("PoseNet::Train: images of " + std::to_string(impl->width_px) + "x" +
-                     std::to_string(impl->height_px) + " px are not integer multiples of PoseNetOptions::input_px = " +
-                     std::to_string(s));
+  if (auto e = impl->CheckImageSize()) throw InputError("PoseNet::Train: " + *e);
   for (size_t i = 0; i < images.size(); ++i) {
     if (images[i] == nullptr) throw InputError("PoseNet::Train: images[" + std::to_string(i) + "] is null");
     const RelativePose& l = labels[i];
@@ -362,7 +425,10 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
     // The floor keeps a (nearly) constant target from dividing by zero; it then costs nothing.
     impl->target_std[k] = std::max(std::sqrt(m2 / n_train), 1e-4);
   }
-  for (auto i : train_idx) dcm_sum += labels[i].dcm_CT;
+  // (P2) the attitude is learnt relative to the line of sight (what the target's appearance shows).
+  std::vector<Mat3> dcm_LT(n_all);
+  for (int i = 0; i < n_all; ++i) dcm_LT[i] = LineOfSightDcm(labels[i].r_TB_C).transpose() * labels[i].dcm_CT;
+  for (auto i : train_idx) dcm_sum += dcm_LT[i];
   {
     Eigen::JacobiSVD<Mat3> svd(dcm_sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
     Mat3 d = Mat3::Identity();
@@ -371,14 +437,16 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   }
   double angle2 = 0.0;
   for (auto i : train_idx) {
-    const double a = RotationAngleBetween(impl->dcm_ref, labels[i].dcm_CT);
+    const double a = RotationAngleBetween(impl->dcm_ref, dcm_LT[i]);
     angle2 += a * a;
   }
   impl->rotation_scale = std::max(std::sqrt(angle2 / n_train), 1e-3);
   const double rot_norm = 1.0 / (2.0 * impl->rotation_scale * impl->rotation_scale);
 
   // Inputs in DN (augmentation acts on DN), labels as tensors.
-  auto dn_all = impl->Downscale(images, 0, images.size());
+  const auto inputs = impl->Prepare(images, 0, images.size());
+  const auto& dn_all = inputs.pixels;
+  const auto& centre_all = inputs.window_centre;
   {
     auto tr = dn_all.index_select(0, torch::tensor(train_idx, torch::kInt64));
     impl->pixel_mean = tr.mean().item<double>();
@@ -391,13 +459,14 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
     auto ra = rrel_t.accessor<float, 3>();
     for (int i = 0; i < n_all; ++i) {
       for (int k = 0; k < 3; ++k) ta[i][k] = static_cast<float>((targets[i][k] - impl->target_mean[k]) / impl->target_std[k]);
-      const Mat3 rrel = impl->dcm_ref.transpose() * labels[i].dcm_CT;
+      const Mat3 rrel = impl->dcm_ref.transpose() * dcm_LT[i];
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) ra[i][r][c] = static_cast<float>(rrel(r, c));
     }
   }
   const auto val_sel = torch::tensor(val_idx, torch::kInt64);
   const auto x_val = impl->Standardise(dn_all.index_select(0, val_sel));
+  const auto c_val = centre_all.index_select(0, val_sel);
   const auto t_val = target_t.index_select(0, val_sel), r_val = rrel_t.index_select(0, val_sel);
 
   impl->net = Net(net_options);
@@ -405,10 +474,14 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(o.learning_rate).weight_decay(o.weight_decay));
 
   // (L) loss per image: |t̂ − t|²/3 + w_R |R̂_rel − R_rel|_F² / (2 s_R²)
+  auto position_term = [&](const torch::Tensor& out, const torch::Tensor& t) {
+    return (out.slice(1, 0, 3) - t).pow(2).sum(1) / 3.0;
+  };
+  auto rotation_term = [&](const torch::Tensor& out, const torch::Tensor& r) {
+    return (impl->RelativeRotation(out) - r).pow(2).sum({1, 2}) * rot_norm;
+  };
   auto loss_terms = [&](const torch::Tensor& out, const torch::Tensor& t, const torch::Tensor& r) {
-    const auto pos = (out.slice(1, 0, 3) - t).pow(2).sum(1) / 3.0;
-    const auto rot = (impl->RelativeRotation(out) - r).pow(2).sum({1, 2}) * rot_norm;
-    return pos + o.rotation_weight * rot;
+    return position_term(out, t) + o.rotation_weight * rotation_term(out, r);
   };
 
   // Sensor-model augmentation on the area-averaged gray DN (docs/perception.md "Augmentation"):
@@ -416,7 +489,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   // sensor's own Poisson + read variance at that level, divided by the 3·kx·ky independent
   // channel samples averaged into one input pixel.
   const double dn_per_e = 255.0 / o.sensor.full_well_e;
-  const double samples = 3.0 * (impl->width_px / s) * (impl->height_px / s);
+  const double samples = 3.0 * (impl->WindowWidth() / s) * (impl->WindowHeight() / s);
   auto augment = [&](torch::Tensor dn) {
     const auto b = dn.size(0);
     const double lj = std::log1p(o.gain_jitter);
@@ -461,7 +534,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
       const auto sel = torch::tensor(ids, torch::kInt64);
       auto dn = dn_all.index_select(0, sel);
       if (o.augment) dn = augment(dn);
-      const auto out = net->forward(impl->Standardise(dn));
+      const auto out = net->forward(impl->Standardise(dn), centre_all.index_select(0, sel));
       const auto loss = loss_terms(out, target_t.index_select(0, sel), rrel_t.index_select(0, sel)).mean();
       optimizer.zero_grad();
       loss.backward();
@@ -469,19 +542,22 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
       loss_sum += loss.item<double>();
     }
     net->eval();
-    double val_sum = 0.0;
+    double val_pos = 0.0, val_rot = 0.0;
     {
       torch::NoGradGuard no_grad;
       for (int b0 = 0; b0 < n_val; b0 += 256) {
         const int b1 = std::min(n_val, b0 + 256);
-        const auto out = net->forward(x_val.slice(0, b0, b1));
-        val_sum += loss_terms(out, t_val.slice(0, b0, b1), r_val.slice(0, b0, b1)).sum().item<double>();
+        const auto out = net->forward(x_val.slice(0, b0, b1), c_val.slice(0, b0, b1));
+        val_pos += position_term(out, t_val.slice(0, b0, b1)).sum().item<double>();
+        val_rot += rotation_term(out, r_val.slice(0, b0, b1)).sum().item<double>();
       }
     }
     EpochStats st;
     st.epoch = epoch;
     st.train_loss = loss_sum / steps_per_epoch;
-    st.val_loss = val_sum / n_val;
+    st.val_position_loss = val_pos / n_val;
+    st.val_rotation_loss = val_rot / n_val;
+    st.val_loss = st.val_position_loss + o.rotation_weight * st.val_rotation_loss;
     st.learning_rate = lr_epoch;
     st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!std::isfinite(st.train_loss))
@@ -522,7 +598,8 @@ std::vector<RelativePose> PoseNet::Predict(const std::vector<const render::Image
     const size_t b1 = std::min(images.size(), b0 + kInferenceChunk);
     for (size_t i = b0; i < b1; ++i)
       if (images[i] == nullptr) throw InputError("PoseNet::Predict: images[" + std::to_string(i) + "] is null");
-    const auto out = impl_->net->forward(impl_->Standardise(impl_->Downscale(images, b0, b1))).contiguous();
+    const auto in = impl_->Prepare(images, b0, b1);
+    const auto out = impl_->net->forward(impl_->Standardise(in.pixels), in.window_centre).contiguous();
     const float* o = out.data_ptr<float>();
     for (size_t i = b0; i < b1; ++i) poses.push_back(impl_->Decode(o + kOutputs * (i - b0)));
   }
@@ -553,8 +630,9 @@ PoseNet PoseNet::Load(const std::filesystem::path& path, int expected_width_px, 
     throw InputError(where + " has format version " + std::to_string(version) + "; this build reads version " +
                      std::to_string(kFormatVersion));
   auto impl = std::make_unique<Impl>();
-  std::int32_t w = 0, h = 0, in_px = 0, base = 0, hidden = 0;
-  bool ok = Get(bytes, &pos, &w) && Get(bytes, &pos, &h) && Get(bytes, &pos, &in_px) && Get(bytes, &pos, &base) &&
+  std::int32_t w = 0, h = 0, in_px = 0, crop = 0, base = 0, hidden = 0;
+  bool ok = Get(bytes, &pos, &w) && Get(bytes, &pos, &h) && Get(bytes, &pos, &in_px) && Get(bytes, &pos, &crop) &&
+            Get(bytes, &pos, &base) &&
             Get(bytes, &pos, &hidden) && Get(bytes, &pos, &impl->pixel_mean) && Get(bytes, &pos, &impl->pixel_std);
   for (auto& v : impl->target_mean) ok = ok && Get(bytes, &pos, &v);
   for (auto& v : impl->target_std) ok = ok && Get(bytes, &pos, &v);
@@ -571,10 +649,11 @@ PoseNet PoseNet::Load(const std::filesystem::path& path, int expected_width_px, 
   impl->width_px = w;
   impl->height_px = h;
   impl->opt.input_px = in_px;
+  impl->opt.crop_px = crop;
   impl->opt.base_channels = base;
   impl->opt.hidden_units = hidden;
   if (auto e = impl->opt.Validate()) throw InputError(where + " has an invalid architecture: " + *e);
-  if (w % in_px != 0 || h % in_px != 0) throw InputError(where + " has an image size that is not a multiple of input_px");
+  if (auto e = impl->CheckImageSize()) throw InputError(where + ": " + *e);
   if (bytes.size() - pos != payload_size)
     throw InputError(where + " is truncated or has trailing bytes: the header announces " + std::to_string(payload_size) +
                      " weight bytes, the file holds " + std::to_string(bytes.size() - pos));

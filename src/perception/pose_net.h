@@ -30,8 +30,10 @@ struct RelativePose {
 
 /// Network shape; stored in the model file, so a loaded model rebuilds the same network.
 struct PoseNetOptions {
-  int input_px = 64;       ///< [px] side of the grayscale network input; the image is area-averaged to it
-                           ///<      (image width and height must be integer multiples of it)
+  int input_px = 64;       ///< [px] side of the grayscale network input; the window is area-averaged to it
+  int crop_px = 64;        ///< [px] side of the full-resolution window centred on the target's intensity
+                           ///<      centroid that the network sees (0: the whole image); crop_px/input_px
+                           ///<      must be an integer
   int base_channels = 16;  ///< [-] channels of the first conv block; doubled at every stride-2 block
   int hidden_units = 256;  ///< [-] width of the fully connected layer of the head
 
@@ -43,6 +45,8 @@ struct EpochStats {
   int epoch = 0;               ///< [-] 1-based
   double train_loss = 0.0;     ///< [-] mean loss (docs/perception.md Eq. L) over the epoch's batches
   double val_loss = 0.0;       ///< [-] the same loss on the validation split, no augmentation
+  double val_position_loss = 0.0;  ///< [-] its position term (P1)
+  double val_rotation_loss = 0.0;  ///< [-] its attitude term (P3), before rotation_weight
   double learning_rate = 0.0;  ///< [-] Adam step size used in this epoch
   double seconds = 0.0;        ///< [s] wall time of the epoch (training + validation)
   bool best = false;           ///< this epoch's weights are the best so far (kept by early stopping)
@@ -75,6 +79,14 @@ struct TrainOptions {
 Mat3 RotationFromSixD(const Eigen::Matrix<double, 6, 1>& a);
 /// The inverse on rotations: the first two columns, stacked.
 Eigen::Matrix<double, 6, 1> SixDFromRotation(const Mat3& dcm);
+
+/// dcm_CL of the line-of-sight frame L of a target at r_TB_C: the smallest rotation taking the
+/// boresight x_C onto r_TB_C/|r_TB_C| (x_L is the line of sight).  The network learns the
+/// allocentric attitude dcm_LT = dcm_CL^T dcm_CT, which is what the target's appearance shows:
+/// turning the camera about its centre moves the target in the image but leaves dcm_LT unchanged
+/// (to first order), while it changes dcm_CT by the same rotation.  Throws std::invalid_argument
+/// for r_TB_C = 0 or (nearly) opposite to +x_C.
+Mat3 LineOfSightDcm(const Vec3& r_TB_C);
 
 /// Angle [rad] of the rotation dcm_a^T dcm_b (the attitude error between two DCMs).
 double RotationAngleBetween(const Mat3& dcm_a, const Mat3& dcm_b);

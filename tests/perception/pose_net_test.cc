@@ -1,7 +1,7 @@
 // Tests of the pose CNN (src/perception/pose_net.h).  The images are synthesised directly (no
 // renderer, so the whole file runs in seconds): a bright disc whose centre is the pinhole
 // projection of r_TB_C and whose radius is inversely proportional to the range, plus a small
-// dot on a circle around it at the roll angle of dcm_CT about the boresight.  Training on 32×32
+// dot on a circle around it at the roll angle of dcm_CT about the boresight.  Training on 48×48
 // images with a 16 px network input keeps each run to about a second.
 // 256 images (192 train, 64 validation), so that the validation loss is meaningful.
 #include "perception/pose_net.h"
@@ -25,7 +25,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr int kSide = 32;             // [px] image width = height
+constexpr int kSide = 48;             // [px] image width = height
 constexpr double kFocalPx = 40.0;     // [px] pinhole focal length of the synthetic camera
 
 struct Sample {
@@ -86,6 +86,7 @@ std::vector<RelativePose> Labels(const std::vector<Sample>& d) {
 PoseNetOptions TinyNet() {
   PoseNetOptions o;
   o.input_px = 16;
+  o.crop_px = 32;  // exercises the centroid window: 32×32 of the 48×48 image, area-averaged 2×2
   o.base_channels = 8;
   o.hidden_units = 32;
   return o;
@@ -211,6 +212,7 @@ TEST(PoseNet, SaveLoadRoundTripGivesBitwiseIdenticalOutputs) {
   const PoseNet loaded = PoseNet::Load(path, kSide, kSide);
   EXPECT_EQ(loaded.options().input_px, 16);
   EXPECT_EQ(loaded.options().base_channels, 8);
+  EXPECT_EQ(loaded.options().crop_px, 32);
   const auto a = net.Predict(Images(Dataset())), b = loaded.Predict(Images(Dataset()));
   ASSERT_EQ(a.size(), b.size());
   for (size_t i = 0; i < a.size(); ++i) {
@@ -235,7 +237,7 @@ TEST(PoseNet, LoadNamesTheProblemOfABadFile) {
   };
   const std::string where = "model file '" + bad.string() + "'";
   EXPECT_EQ(message(bytes, 128, 128),
-            where + " takes 32x32 px images, expected 128x128 px (camera.width_px x camera.height_px)");
+            where + " takes 48x48 px images, expected 128x128 px (camera.width_px x camera.height_px)");
   std::string v2 = bytes;
   v2[8] = 2;  // the little-endian u32 format version follows the 8-byte magic
   EXPECT_EQ(message(v2, kSide, kSide), where + " has format version 2; this build reads version 1");
@@ -285,7 +287,7 @@ TEST(PoseNet, RejectsMismatchedLabelsAndImageSizes) {
     (void)TrainedOnce().net.Predict(small);
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_STREQ(e.what(), "PoseNet: image 0 is 16x16 px, the model takes 32x32 px");
+    EXPECT_STREQ(e.what(), "PoseNet: image 0 is 16x16 px, the model takes 48x48 px");
   }
 }
 
