@@ -28,6 +28,8 @@ using Vec6d = Eigen::Matrix<double, 6, 1>;
 
 constexpr int kOutputs = 9;          // 3 standardised position targets (P1) + 6-D rotation (P3)
 constexpr int kInferenceChunk = 64;  // images per forward pass in Predict (bounded memory)
+// Floors of the standardisation (P1) of y/x, z/x [-] (0.06°) and ln|r| [-] (1 % of the range).
+constexpr std::array<double, 3> kTargetStdFloor = {1e-3, 1e-3, 1e-2};
 constexpr double kCropThresholdDn = 16.0;  // [DN] gray level that counts for the window centroid
 constexpr char kMagic[8] = {'R', 'C', 'V', 'S', 'P', 'N', 'E', 'T'};
 
@@ -56,11 +58,14 @@ int StageCount(int input_px) {
   return n;
 }
 
-// conv3×3 (no bias: BatchNorm has its own) → BatchNorm → ReLU, appended to a flat Sequential
-// (LibTorch's Sequential cannot nest another Sequential).
+// conv3×3 (no bias: the normalisation has its own) → GroupNorm → ReLU, appended to a flat
+// Sequential (LibTorch's Sequential cannot nest another Sequential).  GroupNorm, not BatchNorm:
+// the inputs are mostly black windows, and BatchNorm's running statistics made the validation
+// loss jump by 3x between epochs (measured); GroupNorm also makes an image's output independent
+// of the batch it is in.
 void AddConvBlock(torch::nn::Sequential& seq, int in_ch, int out_ch, int stride) {
   seq->push_back(torch::nn::Conv2d(torch::nn::Conv2dOptions(in_ch, out_ch, 3).stride(stride).padding(1).bias(false)));
-  seq->push_back(torch::nn::BatchNorm2d(out_ch));
+  seq->push_back(torch::nn::GroupNorm(torch::nn::GroupNormOptions(std::max(1, out_ch / 8), out_ch)));
   seq->push_back(torch::nn::ReLU());
 }
 
@@ -85,18 +90,11 @@ struct NetImpl : torch::nn::Module {
     h->push_back(torch::nn::ReLU());
     h->push_back(torch::nn::Linear(o.hidden_units, kOutputs));
     head = register_module("head", h);
-    window = register_module("window", torch::nn::Linear(2, kOutputs));
   }
-  // The window centre enters the output through its own linear map: the pinhole projection makes
-  // the target direction an (almost) linear function of where the window sits, which a ReLU
-  // layer would only approximate.
-  torch::Tensor forward(const torch::Tensor& pixels, const torch::Tensor& window_centre) {
-    return head->forward(features->forward(pixels)) + window->forward(window_centre);
-  }
+  torch::Tensor forward(const torch::Tensor& x) { return head->forward(features->forward(x)); }
 
   torch::nn::Sequential features{nullptr};
   torch::nn::Sequential head{nullptr};
-  torch::nn::Linear window{nullptr};
 };
 TORCH_MODULE(Net);
 
@@ -165,7 +163,7 @@ std::optional<std::string> TrainOptions::Validate() const {
     return s.str();
   };
   if (epochs < 1) return bad("epochs", epochs, "epochs >= 1");
-  if (batch < 2) return bad("batch", batch, "batch >= 2 (BatchNorm needs two images)");
+  if (batch < 2) return bad("batch", batch, "batch >= 2");
   if (!(learning_rate > 0.0 && learning_rate < 1.0)) return bad("learning_rate", learning_rate, "0 < learning_rate < 1");
   if (!(final_learning_rate_fraction >= 0.0 && final_learning_rate_fraction <= 1.0))
     return bad("final_learning_rate_fraction", final_learning_rate_fraction, "0 <= final_learning_rate_fraction <= 1");
@@ -229,7 +227,13 @@ struct PoseNet::Impl {
   PoseNetOptions opt;
   int width_px = 0, height_px = 0;   // image size the model accepts
   double pixel_mean = 0.0, pixel_std = 1.0;       // (P0) input standardisation [DN]
-  std::array<double, 3> target_mean{}, target_std{1.0, 1.0, 1.0};  // (P1)
+  // (P1) the window prior: targets ≈ window_prior · [c_u, c_v, 1]ᵀ (an affine fit on the training
+  // split: the pinhole projection makes the direction nearly linear in where the window sits);
+  // the network regresses the residual divided by target_std.  A learnt linear input would need
+  // weights of ~10 that Adam reaches only after thousands of steps (measured: direction stalled).
+  Mat3 window_prior = Mat3::Zero();
+  std::array<double, 3> target_std{1.0, 1.0, 1.0};
+  Vec3 WindowPrior(double cu, double cv) const { return window_prior * Vec3(cu, cv, 1.0); }
   double rotation_scale = 1.0;       // (P3) s_R [-]
   Mat3 dcm_ref = Mat3::Identity();   // (P2) R_ref: the training set's mean dcm_LT projected on SO(3)
   int inference_threads = 1;
@@ -314,10 +318,10 @@ struct PoseNet::Impl {
   }
 
   // (P1) inverse + (P2): one row of network output → the pose.
-  RelativePose Decode(const float* o) const {
+  RelativePose Decode(const float* o, const float* window_centre) const {
     RelativePose p;
-    double t[3];
-    for (int k = 0; k < 3; ++k) t[k] = target_mean[k] + target_std[k] * o[k];
+    Vec3 t = WindowPrior(window_centre[0], window_centre[1]);
+    for (int k = 0; k < 3; ++k) t[k] += target_std[k] * o[k];
     const Vec3 dir = Vec3(1.0, t[0], t[1]).normalized();
     p.r_TB_C = std::exp(t[2]) * dir;
     Vec6d a;
@@ -338,7 +342,8 @@ struct PoseNet::Impl {
       Put(h, v);
     Put(h, pixel_mean);
     Put(h, pixel_std);
-    for (double v : target_mean) Put(h, v);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) Put(h, window_prior(r, c));
     for (double v : target_std) Put(h, v);
     Put(h, rotation_scale);
     for (int r = 0; r < 3; ++r)
@@ -409,22 +414,39 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   std::vector<std::int64_t> train_idx(order.begin() + n_val, order.end());
   std::vector<std::int64_t> val_idx(order.begin(), order.begin() + n_val);
 
-  // (P1), (P2) normalisation from the training split only.
-  std::vector<std::array<double, 3>> targets(n_all);
+  // Inputs in DN (augmentation acts on DN) and the window centres.
+  const auto inputs = impl->Prepare(images, 0, images.size());
+  const auto& dn_all = inputs.pixels;
+  const auto centre = inputs.window_centre.accessor<float, 2>();
+
+  // (P1) targets, the window prior fitted on the training split only, and the residuals'
+  // standardisation.  Least squares with the minimum-norm solution, so that a constant window
+  // centre (crop_px = 0) reduces the prior to the training mean.
+  std::vector<Vec3> targets(n_all);
   for (int i = 0; i < n_all; ++i) {
     const Vec3& r = labels[i].r_TB_C;
-    targets[i] = {r.y() / r.x(), r.z() / r.x(), std::log(r.norm())};
+    targets[i] = Vec3(r.y() / r.x(), r.z() / r.x(), std::log(r.norm()));
+  }
+  {
+    Eigen::MatrixXd x(n_train, 3), y(n_train, 3);
+    for (int k = 0; k < n_train; ++k) {
+      const auto i = train_idx[k];
+      x.row(k) << centre[i][0], centre[i][1], 1.0;
+      y.row(k) = targets[i].transpose();
+    }
+    impl->window_prior = x.completeOrthogonalDecomposition().solve(y).transpose();
+  }
+  std::vector<Vec3> residuals(n_all);
+  for (int i = 0; i < n_all; ++i) residuals[i] = targets[i] - impl->WindowPrior(centre[i][0], centre[i][1]);
+  for (int k = 0; k < 3; ++k) {
+    double m2 = 0.0;
+    for (auto i : train_idx) m2 += residuals[i][k] * residuals[i][k];
+    // The floor is the resolution worth learning (kTargetStdFloor): a target that is (nearly)
+    // constant in the data set must not be blown up to unit variance, where its unlearnable
+    // jitter (the range varies by centimetres along the nominal) would dominate the loss.
+    impl->target_std[k] = std::max(std::sqrt(m2 / n_train), kTargetStdFloor[k]);
   }
   Mat3 dcm_sum = Mat3::Zero();
-  for (int k = 0; k < 3; ++k) {
-    double m = 0.0, m2 = 0.0;
-    for (auto i : train_idx) m += targets[i][k];
-    m /= n_train;
-    for (auto i : train_idx) m2 += (targets[i][k] - m) * (targets[i][k] - m);
-    impl->target_mean[k] = m;
-    // The floor keeps a (nearly) constant target from dividing by zero; it then costs nothing.
-    impl->target_std[k] = std::max(std::sqrt(m2 / n_train), 1e-4);
-  }
   // (P2) the attitude is learnt relative to the line of sight (what the target's appearance shows).
   std::vector<Mat3> dcm_LT(n_all);
   for (int i = 0; i < n_all; ++i) dcm_LT[i] = LineOfSightDcm(labels[i].r_TB_C).transpose() * labels[i].dcm_CT;
@@ -443,10 +465,6 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   impl->rotation_scale = std::max(std::sqrt(angle2 / n_train), 1e-3);
   const double rot_norm = 1.0 / (2.0 * impl->rotation_scale * impl->rotation_scale);
 
-  // Inputs in DN (augmentation acts on DN), labels as tensors.
-  const auto inputs = impl->Prepare(images, 0, images.size());
-  const auto& dn_all = inputs.pixels;
-  const auto& centre_all = inputs.window_centre;
   {
     auto tr = dn_all.index_select(0, torch::tensor(train_idx, torch::kInt64));
     impl->pixel_mean = tr.mean().item<double>();
@@ -458,7 +476,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
     auto ta = target_t.accessor<float, 2>();
     auto ra = rrel_t.accessor<float, 3>();
     for (int i = 0; i < n_all; ++i) {
-      for (int k = 0; k < 3; ++k) ta[i][k] = static_cast<float>((targets[i][k] - impl->target_mean[k]) / impl->target_std[k]);
+      for (int k = 0; k < 3; ++k) ta[i][k] = static_cast<float>(residuals[i][k] / impl->target_std[k]);
       const Mat3 rrel = impl->dcm_ref.transpose() * dcm_LT[i];
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) ra[i][r][c] = static_cast<float>(rrel(r, c));
@@ -466,7 +484,6 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   }
   const auto val_sel = torch::tensor(val_idx, torch::kInt64);
   const auto x_val = impl->Standardise(dn_all.index_select(0, val_sel));
-  const auto c_val = centre_all.index_select(0, val_sel);
   const auto t_val = target_t.index_select(0, val_sel), r_val = rrel_t.index_select(0, val_sel);
 
   impl->net = Net(net_options);
@@ -504,7 +521,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   };
 
   const int batch = std::min(o.batch, n_train);
-  const int steps_per_epoch = n_train / batch;  // the last partial batch is dropped (BatchNorm)
+  const int steps_per_epoch = n_train / batch;  // the last partial batch is dropped: every step averages `batch` images
   const std::int64_t total_steps = static_cast<std::int64_t>(steps_per_epoch) * o.epochs;
   std::int64_t step = 0;
   double best_val = std::numeric_limits<double>::infinity();
@@ -534,7 +551,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
       const auto sel = torch::tensor(ids, torch::kInt64);
       auto dn = dn_all.index_select(0, sel);
       if (o.augment) dn = augment(dn);
-      const auto out = net->forward(impl->Standardise(dn), centre_all.index_select(0, sel));
+      const auto out = net->forward(impl->Standardise(dn));
       const auto loss = loss_terms(out, target_t.index_select(0, sel), rrel_t.index_select(0, sel)).mean();
       optimizer.zero_grad();
       loss.backward();
@@ -547,7 +564,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
       torch::NoGradGuard no_grad;
       for (int b0 = 0; b0 < n_val; b0 += 256) {
         const int b1 = std::min(n_val, b0 + 256);
-        const auto out = net->forward(x_val.slice(0, b0, b1), c_val.slice(0, b0, b1));
+        const auto out = net->forward(x_val.slice(0, b0, b1));
         val_pos += position_term(out, t_val.slice(0, b0, b1)).sum().item<double>();
         val_rot += rotation_term(out, r_val.slice(0, b0, b1)).sum().item<double>();
       }
@@ -578,7 +595,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count() > o.max_seconds)
       break;
   }
-  // Early stopping keeps the best validation weights (and BatchNorm statistics).
+  // Early stopping keeps the best validation weights (and buffers, if any).
   {
     torch::NoGradGuard no_grad;
     size_t k = 0;
@@ -599,9 +616,10 @@ std::vector<RelativePose> PoseNet::Predict(const std::vector<const render::Image
     for (size_t i = b0; i < b1; ++i)
       if (images[i] == nullptr) throw InputError("PoseNet::Predict: images[" + std::to_string(i) + "] is null");
     const auto in = impl_->Prepare(images, b0, b1);
-    const auto out = impl_->net->forward(impl_->Standardise(in.pixels), in.window_centre).contiguous();
+    const auto out = impl_->net->forward(impl_->Standardise(in.pixels)).contiguous();
     const float* o = out.data_ptr<float>();
-    for (size_t i = b0; i < b1; ++i) poses.push_back(impl_->Decode(o + kOutputs * (i - b0)));
+    const float* c = in.window_centre.data_ptr<float>();
+    for (size_t i = b0; i < b1; ++i) poses.push_back(impl_->Decode(o + kOutputs * (i - b0), c + 2 * (i - b0)));
   }
   return poses;
 }
@@ -634,7 +652,8 @@ PoseNet PoseNet::Load(const std::filesystem::path& path, int expected_width_px, 
   bool ok = Get(bytes, &pos, &w) && Get(bytes, &pos, &h) && Get(bytes, &pos, &in_px) && Get(bytes, &pos, &crop) &&
             Get(bytes, &pos, &base) &&
             Get(bytes, &pos, &hidden) && Get(bytes, &pos, &impl->pixel_mean) && Get(bytes, &pos, &impl->pixel_std);
-  for (auto& v : impl->target_mean) ok = ok && Get(bytes, &pos, &v);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) ok = ok && Get(bytes, &pos, &impl->window_prior(r, c));
   for (auto& v : impl->target_std) ok = ok && Get(bytes, &pos, &v);
   ok = ok && Get(bytes, &pos, &impl->rotation_scale);
   for (int r = 0; r < 3; ++r)
