@@ -53,7 +53,7 @@ struct EpochStats {
 };
 
 struct TrainOptions {
-  int epochs = 40;                 ///< [-] maximum number of epochs
+  int epochs = 30;                 ///< [-] maximum number of epochs (≈ 4.5 min on 4000 images, docs/perception.md)
   int batch = 32;                  ///< [-] images per optimiser step
   double learning_rate = 2e-3;     ///< [-] Adam step size at the start of the cosine schedule
   double final_learning_rate_fraction = 0.02;  ///< [-] the cosine decays to this fraction of learning_rate at `epochs`
@@ -62,7 +62,8 @@ struct TrainOptions {
   double val_fraction = 0.1;       ///< [-] fraction of the images held out for validation / early stopping
   int patience = 8;                ///< [-] stop after this many epochs without a better validation loss
   std::uint64_t seed = 1;          ///< [-] initial weights, split, shuffling and augmentation
-  int threads = 2;                 ///< [-] torch intra-op threads (same seed + same threads → same weights)
+  int threads = 1;                 ///< [-] torch intra-op threads (same seed + same threads → same weights; see
+                                   ///<     docs/perception.md: 2 threads were slower on a shared 2-core machine)
   bool augment = true;             ///< sensor-model augmentation (exposure jitter + extra shot/read noise)
   double gain_jitter = 0.15;       ///< [-] exposure gain drawn log-uniformly in [1/(1+j), 1+j]
   double extra_noise_fraction = 0.5;  ///< [-] extra noise variance as a fraction of the sensor's own (Poisson + read)

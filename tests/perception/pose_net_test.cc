@@ -179,6 +179,18 @@ TEST(SixDRotation, AngleBetweenMatchesAKnownRotation) {
   EXPECT_NEAR(RotationAngleBetween(Mat3::Identity(), RollAboutBoresight(1e-6)), 1e-6, 1e-15);
 }
 
+TEST(LineOfSightDcm, TakesTheBoresightOntoTheLineOfSight) {
+  const Vec3 r_TB_C(25.0, -3.0, 2.0);
+  const Mat3 dcm_CL = LineOfSightDcm(r_TB_C);
+  EXPECT_LT((dcm_CL * Vec3::UnitX() - r_TB_C.normalized()).norm(), 1e-15);
+  EXPECT_LT((dcm_CL.transpose() * dcm_CL - Mat3::Identity()).norm(), 1e-15);
+  EXPECT_NEAR(dcm_CL.determinant(), 1.0, 1e-15);
+  // The smallest such rotation: its axis is perpendicular to the boresight.
+  EXPECT_NEAR(RotationAngleBetween(Mat3::Identity(), dcm_CL), std::acos(r_TB_C.normalized().x()), 1e-12);
+  EXPECT_LT((LineOfSightDcm(Vec3(7.0, 0.0, 0.0)) - Mat3::Identity()).norm(), 1e-15);
+  EXPECT_THROW(LineOfSightDcm(Vec3(-1.0, 0.0, 0.0)), std::invalid_argument);
+}
+
 TEST(PoseNet, TrainingOnATinyDatasetReducesTheLoss) {
   const auto& curve = TrainedOnce().curve;
   ASSERT_EQ(curve.size(), 25u);
