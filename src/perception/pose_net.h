@@ -3,7 +3,7 @@
 // this header, and everything that includes it, compiles without torch.
 //
 // Frames (docs/frames.md): C is the camera frame, equal to the ego body frame B, boresight +x_C,
-// image u along +y_C and v along +z_C (docs/rendering.md); T is the target body frame.
+// image right along −y_C and image down along −z_C (docs/rendering.md); T is the target body frame.
 // docs/perception.md states the architecture, the regression targets and their normalisation,
 // the loss, the training schedule, the augmentation and the model-file format.
 #pragma once
@@ -96,7 +96,8 @@ class PoseNet {
  public:
   /// Trains a network on images (all of one size) and their labels; see docs/perception.md.
   /// Throws std::invalid_argument for invalid options, InputError for unusable data (sizes,
-  /// count mismatch, fewer than 2 validation images).  `curve` (optional) receives every epoch.
+  /// count mismatch, fewer than 2 validation images, a label behind the camera or not a rotation),
+  /// RunError if the loss becomes NaN/inf.  `curve` (optional) receives every epoch.
   static PoseNet Train(const std::vector<const render::Image*>& images, const std::vector<RelativePose>& labels,
                        const PoseNetOptions& net_options, const TrainOptions& train_options,
                        std::vector<EpochStats>* curve = nullptr);

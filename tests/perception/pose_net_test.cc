@@ -47,7 +47,8 @@ Sample MakeSample(std::mt19937_64& rng) {
   const double y_over_x = ang(rng), z_over_x = ang(rng), range_m = range(rng), roll_rad = roll(rng);
   s.label.r_TB_C = range_m * Vec3(1.0, y_over_x, z_over_x).normalized();
   s.label.dcm_CT = RollAboutBoresight(roll_rad);
-  const double uc = 0.5 * kSide + kFocalPx * y_over_x, vc = 0.5 * kSide + kFocalPx * z_over_x;
+  // Image right is −y_C, down is −z_C (docs/rendering.md).
+  const double uc = 0.5 * kSide - kFocalPx * y_over_x, vc = 0.5 * kSide - kFocalPx * z_over_x;
   const double radius = 100.0 / range_m;  // [px] 3.3 .. 5
   const double ud = uc + 1.6 * radius * std::cos(roll_rad), vd = vc + 1.6 * radius * std::sin(roll_rad);
   s.image.width = s.image.height = kSide;
