@@ -1,6 +1,12 @@
-# Perception (SPEC §6, issues 4-5): the image sets S0/S1/S2 (dataset.cc, rendering through the
-# render stage) and the CNN (pose_net.cc, the only file that includes torch headers).
+# Perception (SPEC §6, issues 4-5): the image sets S0/S1/S2 (dataset.cc, rendered through the
+# render stage), the pose CNN (pose_net.cc: the only file of RCVS that includes LibTorch
+# headers; every header of this stage compiles without torch) and the composed perception map.
+find_package(Torch REQUIRED)
+find_package(Threads REQUIRED)
 rcvs_add_stage(perception
-  SOURCES dataset.cc
+  SOURCES
+    dataset.cc
+    pose_net.cc
+    perception_map.cc
   DEPS rcvs_render rcvs_guidance
-  PRIVATE_DEPS Threads::Threads)
+  PRIVATE_DEPS ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS} Threads::Threads)
