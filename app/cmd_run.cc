@@ -68,7 +68,7 @@ void RegisterRunCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--from", *from, "Redo this stage and every later one");
   cmd->callback([opt, from, exit_code] {
     const RunContext ctx = MakeContext(*opt);
-    const StageRunner runner = MakeStageRunner();
+    const StageRunner runner = MakeRunStageRunner(ctx.scenario);
     Stopwatch clock;
     const auto outcomes = runner.RunAll(ctx, *from);
     int status = 0;

@@ -1,5 +1,6 @@
 #include "app/common.h"
 
+#include <algorithm>
 #include <deque>
 
 #include "core/error.h"
@@ -60,24 +61,45 @@ StageRunner MakeStageRunner() {
          {"nominal"},
          {"dataset/S0/labels.csv", "dataset/S1/labels.csv", "dataset/S2/labels.csv"},
          RunDatasetStage});
+  r.Add({"train", {"camera", "render", "train", "seeds"}, {"dataset"}, {"model.rcvsnet", "training_curve.csv"},
+         RunTrainStage});
+  r.Add({"errmodel",
+         {"orbit", "relative_orbit", "target", "ego", "camera", "gyro", "errmodel", "scaling", "seeds"},
+         {"nominal", "dataset", "train"},
+         {"error_model.json"},
+         RunErrmodelStage});
   r.Add({"synthesize",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
           "synthetic_error", "seeds"},
-         {"nominal"},
+         {"nominal", "errmodel"},
          {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
          RunSynthesizeStage});
   r.Add({"verify",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
           "synthetic_error", "verify", "seeds"},
-         {"nominal", "synthesize"},
+         {"nominal", "errmodel", "synthesize"},
          {"verify.json", "mc_trajectories.csv"},
          RunVerifyStage});
   r.Add({"report",
          {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render", "scaling",
           "synthesis", "synthetic_error", "seeds"},
-         {"nominal", "synthesize", "verify"},
+         {"nominal", "errmodel", "synthesize", "verify"},
          report::ReportArtifacts(),
          RunReportStage});
+  return r;
+}
+
+StageRunner MakeRunStageRunner(const Scenario& scenario) {
+  StageRunner all = MakeStageRunner();
+  if (scenario.synthesis.error_model != "synthetic") return all;
+  const std::vector<std::string> perception = {"dataset", "train", "errmodel"};
+  auto dropped = [&](const std::string& n) { return std::find(perception.begin(), perception.end(), n) != perception.end(); };
+  StageRunner r;
+  for (StageDef def : all.stages()) {
+    if (dropped(def.name)) continue;
+    def.upstream.erase(std::remove_if(def.upstream.begin(), def.upstream.end(), dropped), def.upstream.end());
+    r.Add(std::move(def));
+  }
   return r;
 }
 

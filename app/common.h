@@ -31,6 +31,9 @@ RunContext MakeContext(const CommonOptions& opt);
 
 /// All stages in data-flow order.
 StageRunner MakeStageRunner();
+/// The stages `rcvs run` runs for this scenario: with synthesis.error_model = "synthetic" the
+/// perception stages (dataset, train, errmodel) are left out — nothing downstream reads them.
+StageRunner MakeRunStageRunner(const Scenario& scenario);
 
 /// Subcommand registration (one file each).
 void RegisterScenarioCommand(CLI::App& app, int* exit_code);
@@ -41,6 +44,8 @@ void RegisterVerifyCommand(CLI::App& app, int* exit_code);
 void RegisterRenderCommand(CLI::App& app, int* exit_code);
 void RegisterDatasetCommand(CLI::App& app, int* exit_code);
 void RegisterReportCommand(CLI::App& app, int* exit_code);
+void RegisterTrainCommand(CLI::App& app, int* exit_code);
+void RegisterErrmodelCommand(CLI::App& app, int* exit_code);
 
 /// nominal.csv of the run directory (InputError if absent or malformed).
 NominalTrajectory LoadNominal(const RunContext& ctx);
@@ -48,6 +53,8 @@ NominalTrajectory LoadNominal(const RunContext& ctx);
 /// Stage bodies (used by the runner and by the single-stage subcommands).
 int RunNominalStage(const RunContext& ctx);
 int RunDatasetStage(const RunContext& ctx);
+int RunTrainStage(const RunContext& ctx);
+int RunErrmodelStage(const RunContext& ctx);
 int RunSynthesizeStage(const RunContext& ctx);
 int RunVerifyStage(const RunContext& ctx);
 int RunReportStage(const RunContext& ctx);

@@ -24,6 +24,8 @@ int main(int argc, char** argv) {
   rcvs::app::RegisterVerifyCommand(app, &exit_code);
   rcvs::app::RegisterRenderCommand(app, &exit_code);
   rcvs::app::RegisterDatasetCommand(app, &exit_code);
+  rcvs::app::RegisterTrainCommand(app, &exit_code);
+  rcvs::app::RegisterErrmodelCommand(app, &exit_code);
   rcvs::app::RegisterReportCommand(app, &exit_code);
   try {
     app.parse(argc, argv);

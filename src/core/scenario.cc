@@ -165,6 +165,20 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("dataset", dataset.stamps, "stamps", "", "error-model time stamps of S1 and S2, evenly over [0, T]").range(2, 100000),
         RCVS_FIELD("dataset", dataset.s1_per_stamp, "s1_per_stamp", "", "S1 attitude deviations per stamp for the slope bound (plus one image on the nominal)").range(1, 100000),
         RCVS_FIELD("dataset", dataset.s2_per_stamp, "s2_per_stamp", "", "S2 held-out samples per stamp, uniform in the scaled ball B_r (all six states)").range(1, 100000),
+        // [train]
+        RCVS_FIELD("train", train.epochs, "epochs", "", "maximum CNN training epochs (cosine learning-rate schedule over them)").range(1, 10000),
+        RCVS_FIELD("train", train.batch, "batch", "", "images per optimiser step").range(1, 4096),
+        RCVS_FIELD("train", train.learning_rate, "learning_rate", "", "initial Adam step size").range(0, 1).open_lo(),
+        RCVS_FIELD("train", train.val_fraction, "val_fraction", "", "fraction of S0 held out for validation and early stopping").range(0, 0.9).open_lo(),
+        RCVS_FIELD("train", train.patience, "patience", "", "early stopping: epochs without a better validation loss").range(1, 10000),
+        RCVS_FIELD("train", train.threads, "threads", "", "torch threads for training (1 is fastest when the other core is busy)").range(1, 256),
+        RCVS_FIELD("train", train.max_minutes, "max_minutes", "min", "stop training after the epoch that crosses this wall time").range(0, 1e5).open_lo(),
+        // [gyro]
+        RCVS_FIELD("gyro", gyro.bias_max_rad_s, "bias_max_rad_s", "rad/s", "gyro bias bound per axis (bias uniform in [-b, b])").range(0, 1),
+        RCVS_FIELD("gyro", gyro.noise_sigma_rad_s, "noise_sigma_rad_s", "rad/s", "gyro white-noise standard deviation (truncated at 3 sigma)").range(0, 1),
+        // [errmodel]
+        RCVS_FIELD("errmodel", errmodel.slope_safety, "slope_safety", "", "s(t) = factor * the largest slope observed on S1").range(1, 100),
+        RCVS_FIELD("errmodel", errmodel.min_coverage, "min_coverage", "", "acceptance: fraction of held-out S2 samples the bound must cover").range(0, 1),
         // [scaling]
         RCVS_FIELD("scaling", scaling.sigma_scale, "sigma_scale", "", "MRP deviation sigma_s that counts as 1 in the scaled norm (D = diag(1/sigma_s, 1/omega_s))").range(0, 1).open_lo(),
         RCVS_FIELD("scaling", scaling.omega_scale_rad_s, "omega_scale_rad_s", "rad/s", "rate deviation omega_s that counts as 1 in the scaled norm").range(0, 10).open_lo(),

@@ -115,6 +115,29 @@ struct DatasetConfig {
   int s2_per_stamp = 20;          ///< [-] S2 held-out samples per stamp, uniform in B_r (full 6-D η̃)
 };
 
+/// CNN training (stage train, docs/perception.md).
+struct TrainConfig {
+  int epochs = 30;                ///< [-] maximum epochs (cosine learning-rate schedule over them)
+  int batch = 32;                 ///< [-] images per optimiser step
+  double learning_rate = 2e-3;    ///< [-] initial Adam step size
+  double val_fraction = 0.1;      ///< [-] fraction of S0 held out for validation / early stopping
+  int patience = 8;               ///< [-] early stopping: epochs without a better validation loss
+  int threads = 1;                ///< [-] torch threads (1 is fastest when the other core is busy)
+  double max_minutes = 9.0;       ///< [min] stop after the epoch that crosses this wall time
+};
+
+/// The rate gyro of the composed perception map (docs/perception.md): ω̂ = ω + b + n.
+struct GyroConfig {
+  double bias_max_rad_s = 2e-5;     ///< [rad/s] |b_i| ≤ bias_max (b uniform per measurement set)
+  double noise_sigma_rad_s = 1e-5;  ///< [rad/s] σ_g of the white noise, truncated at 3 σ_g
+};
+
+/// The learned error model (stage errmodel, SPEC §7).
+struct ErrmodelConfig {
+  double slope_safety = 1.2;     ///< [-] s(t) = factor × the largest observed slope
+  double min_coverage = 0.99;    ///< [-] acceptance: fraction of S2 covered by ‖e‖ ≤ s‖η‖ + l
+};
+
 /// The documented diagonal scaling of η (SPEC §3): every norm of η and e — in the dataset's
 /// perturbations, the error model and the LMIs — is taken in η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
 /// Its own section so that the dataset and error model do not depend on synthesis settings.
@@ -179,6 +202,9 @@ struct Scenario {
   ControllerConfig controller;
   RenderConfig render;
   DatasetConfig dataset;
+  TrainConfig train;
+  GyroConfig gyro;
+  ErrmodelConfig errmodel;
   ScalingConfig scaling;
   SynthesisConfig synthesis;
   SyntheticErrorConfig synthetic_error;

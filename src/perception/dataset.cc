@@ -132,7 +132,11 @@ Dataset PlanDataset(const Scenario& s, const NominalTrajectory& nominal, Split s
       } else if (j > 0 && split == Split::kS0) {
         eta = UniformInBall<6>(&rng, dc.s0_radius_factor * r);
       } else if (j > 0 && split == Split::kS1) {
-        eta.head<3>() = UniformInBall<3>(&rng, r);
+        // Uniform in the shell r/2 ≤ ‖δσ̃‖ ≤ r (docs/dataset.md: a tiny deviation measures the
+        // CNN's noise, not its slope; l = r s + γ already covers the noise near x_d).
+        const Vec3 u = UniformInBall<3>(&rng, 1.0);
+        const double rho = std::cbrt(0.125 + 0.875 * rng.Uniform());  // uniform in volume on [1/2, 1]
+        eta.head<3>() = u.normalized() * (r * rho);
       }
       smp.on_nominal = eta.isZero(0.0);
       smp.eta_scaled = eta;

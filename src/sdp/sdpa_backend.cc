@@ -6,8 +6,12 @@
 // call (STYLE.md; Drake had to do the same for CSDP).
 #include <sdpa_call.h>
 
+#include <unistd.h>
+
+#include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 #include <mutex>
@@ -106,8 +110,33 @@ struct SdpaRun {
   double seconds = 0.0;
 };
 
+// SDPA reports some internal failures (e.g. a failed Cholesky factorisation in a degenerate
+// problem) by printing to stdout — silenced here — and calling exit(0), which would end rcvs with
+// status 0 and no artifact.  While a solve runs, an atexit handler turns such an exit into a clear
+// message and status 1.
+std::atomic<bool> g_in_sdpa_solve{false};
+
+void ExitDuringSdpaSolve() {
+  if (!g_in_sdpa_solve.load()) return;
+  static const char msg[] =
+      "rcvs: failed: the SDPA library ended the process inside a solve (SDPA exits on internal numerical errors); "
+      "try synthesis.solver = \"dsdp\", or lower synthesis.multiplier_max\n";
+  [[maybe_unused]] const auto n = ::write(2, msg, sizeof(msg) - 1);
+  ::_exit(1);
+}
+
+struct SdpaExitGuard {
+  SdpaExitGuard() {
+    static std::once_flag once;
+    std::call_once(once, [] { std::atexit(ExitDuringSdpaSolve); });
+    g_in_sdpa_solve.store(true);
+  }
+  ~SdpaExitGuard() { g_in_sdpa_solve.store(false); }
+};
+
 SdpaRun RunSdpa(SDPA& sdpa, const SolverOptions& o) {
   ScopedCoutSilencer silence(!o.verbose);
+  const SdpaExitGuard guard;
   const auto t0 = std::chrono::steady_clock::now();
   sdpa.initializeSolve();
   sdpa.solve();

@@ -62,6 +62,7 @@ TEST(DatasetPlan, PerturbationsLieWhereTheSpecSays) {
     const auto& smp = s1.samples[i];
     EXPECT_EQ(smp.on_nominal, i % (f.s.dataset.s1_per_stamp + 1) == 0) << i;
     EXPECT_EQ(smp.eta_scaled.tail<3>().norm(), 0.0) << "S1 deviations are attitude-only";
+    if (!smp.on_nominal) EXPECT_GE(smp.eta_scaled.norm(), 0.5 * r * (1 - 1e-12)) << "S1 samples the shell [r/2, r]";
     max1 = std::max(max1, smp.eta_scaled.norm());
   }
   for (const auto& smp : s2.samples) max2 = std::max(max2, smp.eta_scaled.norm());

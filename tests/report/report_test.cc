@@ -61,6 +61,7 @@ nodes = 11
 [synthesis]
 samples_per_interval = 200
 mu_search = false
+error_model = "synthetic"
 [verify]
 mc_runs = 40
 dense_points_per_interval = 4
