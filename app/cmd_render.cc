@@ -18,7 +18,7 @@ namespace {
 struct RenderFlags {
   double t = 0.0;
   std::string out_png;
-  int spp = 4;
+  int spp = 0;  // 0: render.samples_per_pixel
   std::vector<double> sun_N;
   bool no_noise = false;
 };
@@ -49,11 +49,9 @@ int RunRender(const RunContext& ctx, const RenderFlags& flags) {
   const auto& b = traj.samples[k + 1];
   const double w = (b.t > a.t) ? std::clamp((flags.t - a.t) / (b.t - a.t), 0.0, 1.0) : 0.0;
 
-  render::RenderOptions opt;
-  opt.samples_per_pixel = flags.spp;
-  opt.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base);
-  opt.threads = ctx.threads;
-  opt.sensor.noise = !flags.no_noise;
+  render::RenderOptions opt = render::RenderOptions::FromScenario(ctx.scenario, ctx.threads);
+  if (flags.spp != 0) opt.samples_per_pixel = flags.spp;
+  if (flags.no_noise) opt.sensor.noise = false;
   if (!flags.sun_N.empty()) {
     const Vec3 s(flags.sun_N[0], flags.sun_N[1], flags.sun_N[2]);
     if (!(s.norm() > 0.0)) throw InputError("--sun: the sun direction must not be zero");
@@ -73,7 +71,7 @@ int RunRender(const RunContext& ctx, const RenderFlags& flags) {
                source, png.string(), clock.Seconds());
   if (!ctx.quiet) {
     std::printf("rendered t = %.3f s (%dx%d, %d samples/pixel, seed %lld) -> %s\n", flags.t, img.width, img.height,
-                flags.spp, static_cast<long long>(ctx.scenario.seeds.base), png.c_str());
+                opt.samples_per_pixel, static_cast<long long>(ctx.scenario.seeds.base), png.c_str());
     std::printf("  r_BT_H = (%.3f, %.3f, %.3f) m, range %.3f m, mean gray %.2f DN\n", pose.r_BT_H.x(), pose.r_BT_H.y(),
                 pose.r_BT_H.z(), pose.r_BT_H.norm(), img.MeanGray());
   }
@@ -90,8 +88,8 @@ void RegisterRenderCommand(CLI::App& app, int* exit_code) {
   AddCommonFlags(cmd, opt);
   cmd->add_option("--t", flags->t, "Time on the nominal trajectory [s]")->required();
   cmd->add_option("--out-png", flags->out_png, "PNG file to write (default: <out>/render.png)");
-  cmd->add_option("--spp", flags->spp, "Samples per pixel (a square: 1, 4, 9, 16, ...)")->capture_default_str();
-  cmd->add_option("--sun", flags->sun_N, "Sun direction in N (three numbers; default: RenderOptions::sunHat_N)")
+  cmd->add_option("--spp", flags->spp, "Samples per pixel (a square: 1, 4, 9, 16, ...; default render.samples_per_pixel)");
+  cmd->add_option("--sun", flags->sun_N, "Sun direction in N (three numbers; default: render.sun_direction_N)")
       ->expected(3);
   cmd->add_flag("--no-noise", flags->no_noise, "Noiseless sensor (mean signal only)");
   cmd->callback([opt, flags, exit_code] { *exit_code = RunRender(MakeContext(*opt), *flags); });

@@ -1,5 +1,6 @@
 // rcvs run: every stage in order in one run directory, skipping the ones whose inputs are
 // unchanged; a per-stage time table at the end.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -27,10 +28,23 @@ void PrintSummary(const std::filesystem::path& dir) {
   const auto funnel = read("funnel.json");
   const auto uniform = read("funnel_uniform.json");
   const auto verify = read("verify.json");
+  const auto errmodel = read("error_model.json");
   std::printf("\nsummary\n");
+  if (errmodel.is_object()) {
+    double s_max = 0.0, l_max = 0.0;
+    for (const auto& st : errmodel["stamps"]) {
+      s_max = std::max(s_max, st.value("s", 0.0));
+      l_max = std::max(l_max, st.value("l", 0.0));
+    }
+    const auto& pe = errmodel["perception"];
+    std::printf("  perception: attitude error on S2 median %.3f deg, p95 %.3f deg; learned error model s max %.3g, "
+                "l max %.3g (scaled), S2 coverage %.2f %%\n",
+                pe["attitude_error_deg"].value("median", 0.0), pe["attitude_error_deg"].value("p95", 0.0), s_max, l_max,
+                100.0 * errmodel["coverage"].value("fraction", 0.0));
+  }
   if (funnel.is_object()) {
-    std::printf("  funnel: %s (%s)\n", funnel.value("converged", false) ? "converged" : "NOT converged",
-                funnel.value("message", "").c_str());
+    std::printf("  funnel: %s (%s), error model: %s\n", funnel.value("converged", false) ? "converged" : "NOT converged",
+                funnel.value("message", "").c_str(), funnel.value("error_model", std::string("?")).c_str());
     auto entry = [](const nlohmann::json& f) {
       // (det Q(t0))^(1/6) of the physical Q at the first node.
       Eigen::Matrix<double, 6, 6> Q;
@@ -68,7 +82,7 @@ void RegisterRunCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--from", *from, "Redo this stage and every later one");
   cmd->callback([opt, from, exit_code] {
     const RunContext ctx = MakeContext(*opt);
-    const StageRunner runner = MakeRunStageRunner(ctx.scenario);
+    const StageRunner runner = MakeStageRunner();
     Stopwatch clock;
     const auto outcomes = runner.RunAll(ctx, *from);
     int status = 0;

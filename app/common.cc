@@ -1,6 +1,5 @@
 #include "app/common.h"
 
-#include <algorithm>
 #include <deque>
 
 #include "core/error.h"
@@ -86,20 +85,6 @@ StageRunner MakeStageRunner() {
          {"nominal", "errmodel", "synthesize", "verify"},
          report::ReportArtifacts(),
          RunReportStage});
-  return r;
-}
-
-StageRunner MakeRunStageRunner(const Scenario& scenario) {
-  StageRunner all = MakeStageRunner();
-  if (scenario.synthesis.error_model != "synthetic") return all;
-  const std::vector<std::string> perception = {"dataset", "train", "errmodel"};
-  auto dropped = [&](const std::string& n) { return std::find(perception.begin(), perception.end(), n) != perception.end(); };
-  StageRunner r;
-  for (StageDef def : all.stages()) {
-    if (dropped(def.name)) continue;
-    def.upstream.erase(std::remove_if(def.upstream.begin(), def.upstream.end(), dropped), def.upstream.end());
-    r.Add(std::move(def));
-  }
   return r;
 }
 

@@ -31,9 +31,6 @@ RunContext MakeContext(const CommonOptions& opt);
 
 /// All stages in data-flow order.
 StageRunner MakeStageRunner();
-/// The stages `rcvs run` runs for this scenario: with synthesis.error_model = "synthetic" the
-/// perception stages (dataset, train, errmodel) are left out — nothing downstream reads them.
-StageRunner MakeRunStageRunner(const Scenario& scenario);
 
 /// Subcommand registration (one file each).
 void RegisterScenarioCommand(CLI::App& app, int* exit_code);

@@ -197,7 +197,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("synthesis", synthesis.q_lo_fraction, "q_lo_fraction", "", "Q >= q_lo I with q_lo = fraction * lambda_min of the current bound").range(0, 1).open_lo().open_hi(),
         RCVS_FIELD("synthesis", synthesis.multiplier_max, "multiplier_max", "", "upper bound on the inverse multipliers tau~, tau_e~, alpha~, lambda~").range(0, 1e6).open_lo(),
         RCVS_FIELD("synthesis", synthesis.solver, "solver", "", "SDP backend").choices({"sdpa", "dsdp"}),
-        RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model: learned error_model.json if present (auto), or the synthetic profile").choices({"auto", "synthetic", "learned"}),
+        RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model of the funnel: the synthetic profile (default; the learned model is computed and reported but not yet certifiable, docs/perception.md), the learned error_model.json, or auto (learned if present)").choices({"auto", "synthetic", "learned"}),
         // [synthetic_error]
         RCVS_FIELD("synthetic_error", synthetic_error.s0, "s0", "", "synthetic slope bound s at the reference range").range(0, 10),
         RCVS_FIELD("synthetic_error", synthetic_error.l0, "l0", "", "synthetic offset bound l at the reference range (scaled units)").range(0, 10),

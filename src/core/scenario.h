@@ -163,7 +163,7 @@ struct SynthesisConfig {
   double q_lo_fraction = 0.15;          ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (item 2)
   double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (SPEC §8.1)
   std::string solver = "sdpa";          ///< "sdpa" or "dsdp"
-  std::string error_model = "auto";     ///< "auto" (learned if error_model.json exists), "synthetic", "learned"
+  std::string error_model = "synthetic";  ///< "synthetic" (default, see docs/perception.md), "learned" (error_model.json), "auto"
 };
 
 /// The synthetic perception-error profile used until a learned error model exists:

@@ -62,6 +62,21 @@ nodes = 11
 samples_per_interval = 200
 mu_search = false
 error_model = "synthetic"
+[camera]
+width_px = 64
+height_px = 64
+[render]
+samples_per_pixel = 1
+[dataset]
+s0_stamps = 10
+s0_per_stamp = 4
+stamps = 3
+s1_per_stamp = 4
+s2_per_stamp = 2
+[train]
+epochs = 2
+[errmodel]
+min_coverage = 0.0
 [verify]
 mc_runs = 40
 dense_points_per_interval = 4
@@ -158,7 +173,7 @@ TEST_F(ReportTest, RunWritesEveryFigureAsPngAndSvg) {
   for (size_t p = 0; (p = html.find("data:image/svg+xml;base64,", p)) != std::string::npos; ++p) ++figures;
   EXPECT_EQ(figures, rcvs::report::FigureStems().size());
   for (const char* s : {"funnel converged", "certified", "entry volume ratio", "peak torque",
-                        "Monte Carlo 'model': runs in the funnel", "error_model.json is absent"}) {
+                        "Monte Carlo 'model': runs in the funnel", "the funnels do not use it"}) {
     EXPECT_NE(html.find(s), std::string::npos) << s;
   }
   // The stage is cached like every other: a second run skips it.
@@ -172,12 +187,18 @@ TEST_F(ReportTest, PageRendersInHeadlessChromiumWithEveryFigureLoaded) {
   const fs::path shot = scratch_ / "screenshot.png";
   const std::string chromium = "/usr/bin/chromium --headless --no-sandbox --disable-gpu --hide-scrollbars "
                                "--user-data-dir=" + (scratch_ / "chromium-profile").string();
-  const CmdResult dom =
-      Shell(chromium + " --virtual-time-budget=5000 --dump-dom 'file://" + html.string() + "'");
   // The page's load handler replaces "figure check pending" by "figures-loaded ok/total[ failed: ...]".
+  // Headless Chromium on a loaded 2-core machine has been seen to dump the DOM before the handler
+  // ran, so a pending check (never a failed one) is retried with a longer budget.
   const std::string n = std::to_string(rcvs::report::FigureStems().size());
-  ASSERT_NE(dom.out.find("<p id=\"figure-check\">figures-loaded " + n + "/" + n + "</p>"), std::string::npos)
-      << dom.out.substr(dom.out.size() > 2000 ? dom.out.size() - 2000 : 0);
+  const std::string loaded = "<p id=\"figure-check\">figures-loaded " + n + "/" + n + "</p>";
+  CmdResult dom;
+  for (int budget_ms : {5000, 20000, 60000}) {
+    dom = Shell(chromium + " --virtual-time-budget=" + std::to_string(budget_ms) + " --dump-dom 'file://" +
+                html.string() + "'");
+    if (dom.out.find(loaded) != std::string::npos || dom.out.find("figures-loaded") != std::string::npos) break;
+  }
+  ASSERT_NE(dom.out.find(loaded), std::string::npos) << dom.out.substr(dom.out.size() > 2000 ? dom.out.size() - 2000 : 0);
   const CmdResult sc = Shell(chromium + " --window-size=1200,4000 --screenshot=" + shot.string() + " 'file://" +
                              html.string() + "'");
   ASSERT_TRUE(fs::exists(shot)) << sc.out;
