@@ -30,8 +30,8 @@ using nlohmann::json;
 std::optional<std::string> ReportOptions::Validate() const {
   if (threads < 1 || threads > 256) return "ReportOptions::threads = " + std::to_string(threads) + ". Violated: 1 <= threads <= 256";
   const int n = static_cast<int>(std::lround(std::sqrt(static_cast<double>(render_spp))));
-  if (render_spp < 1 || n * n != render_spp) {
-    return "ReportOptions::render_spp = " + std::to_string(render_spp) + ". Violated: a perfect square >= 1";
+  if (render_spp != 0 && (render_spp < 1 || n * n != render_spp)) {
+    return "ReportOptions::render_spp = " + std::to_string(render_spp) + ". Violated: 0 or a perfect square >= 1";
   }
   return std::nullopt;
 }
@@ -332,7 +332,7 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
   {
     Stopwatch rc;
     render::RenderOptions ro = render::RenderOptions::FromScenario(scenario, options.threads);
-    ro.samples_per_pixel = options.render_spp;
+    if (options.render_spp != 0) ro.samples_per_pixel = options.render_spp;
     const render::Renderer renderer(scenario, ro);
     std::string top, bottom;
     const std::string axes = "set xrange [-0.5:" + std::to_string(cam.width_px) + "-0.5]\nset yrange [" +
@@ -390,11 +390,11 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
                                   "set xlabel 'u [px]'\nset ylabel 'v [px]'\n" + top + bottom;
     body += "unset multiplot\n";
     spdlog::info("report: rendered 3 sample images ({}x{}, {} spp) in {:.2f} s", cam.width_px, cam.height_px,
-                 options.render_spp, rc.Seconds());
+                 ro.samples_per_pixel, rc.Seconds());
     add_figure("fig3_sample_images", "Fig. 3 — sample rendered images",
                "The ray-traced camera image (Embree, textured Earth, sun and shadows, sensor noise) at t0, T/2 and T on the "
                "nominal attitude and relative position (render::Renderer, " +
-                   std::to_string(options.render_spp) + " samples per pixel, seed seeds.base, the sun, sensor and "
+                   std::to_string(ro.samples_per_pixel) + " samples per pixel, seed seeds.base, the sun, sensor and "
                    "materials of the scenario's [render] section). Bottom row: the same pixels zoomed on the target's projected centre, brightness "
                    "scaled so the brightest pixel there is white (the figure is for the eye; the CNN sees the top row).",
                body, 1200, 820);

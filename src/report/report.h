@@ -15,7 +15,7 @@ namespace rcvs::report {
 
 struct ReportOptions {
   int threads = 1;               ///< [-] threads for the sample renders
-  int render_spp = 4;            ///< [-] samples per pixel of the sample renders (a square)
+  int render_spp = 0;            ///< [-] samples per pixel of the sample renders (a square; 0: render.samples_per_pixel)
   std::string gnuplot;           ///< gnuplot executable; empty: the one found at build time
   [[nodiscard]] std::optional<std::string> Validate() const;
 };
