@@ -111,12 +111,27 @@ int RunErrmodelStage(const RunContext& ctx) {
     }
   }
   ErrorModelOptions opt;
+  opt.method = ErrorModelMethodFromName(ctx.scenario.errmodel.method);
   opt.r = ctx.scenario.scaling.safe_set_radius;
   opt.slope_safety = ctx.scenario.errmodel.slope_safety;
+  opt.envelope_weight = ctx.scenario.errmodel.envelope_weight;
   const ErrorProfile profile = BuildErrorModel(s1.stamp_times, anchors, slope, opt);
   const CoverageReport coverage = Coverage(profile, e2.samples);
+  // The other construction on the same samples, for comparison in the file and the log only.
+  ErrorModelOptions alt_opt = opt;
+  alt_opt.method = opt.method == ErrorModelMethod::kEnvelope ? ErrorModelMethod::kLipschitz : ErrorModelMethod::kEnvelope;
+  const ErrorProfile alt = BuildErrorModel(s1.stamp_times, anchors, slope, alt_opt);
+  const CoverageReport alt_coverage = Coverage(alt, e2.samples);
 
-  nlohmann::json j = ErrorModelToJson(profile, coverage, opt.slope_safety);
+  nlohmann::json j = ErrorModelToJson(profile, coverage, opt);
+  {
+    const ErrorProfile au = alt.Uniform();
+    j["alternative"] = {{"method", ErrorModelMethodName(alt_opt.method)},
+                        {"s_max", au.s.empty() ? 0.0 : au.s[0]},
+                        {"l_max", au.l.empty() ? 0.0 : au.l[0]},
+                        {"coverage_fraction", alt_coverage.fraction},
+                        {"note", "computed on the same samples for comparison; not used by the synthesis"}};
+  }
   j["perception"] = {
       {"map", "CNN relative pose (docs/perception.md) + TRIAD on the known line of sight and target attitude; "
               "rate from the modelled gyro"},
@@ -130,6 +145,19 @@ int RunErrmodelStage(const RunContext& ctx) {
                {"noise_sigma_rad_s", ctx.scenario.gyro.noise_sigma_rad_s},
                {"noise_truncation_sigma", 3.0}};
   j["min_coverage"] = ctx.scenario.errmodel.min_coverage;
+  // Every sample's (‖Dη‖, ‖De‖) and its bound, for the report's Fig. 6 scatter (docs/errormodel.md).
+  WriteFileAtomic(ctx.out_dir / "error_samples.csv", [&](std::ostream& os) {
+    os << "split,stamp,t,eta_norm,e_norm,bound\n";
+    os.precision(9);
+    auto rows = [&](int split, const std::vector<ErrorSample>& v) {
+      for (const auto& smp : v) {
+        os << split << ',' << smp.stamp << ',' << profile.t[smp.stamp] << ',' << smp.eta.norm() << ',' << smp.e.norm()
+           << ',' << profile.s[smp.stamp] * smp.eta.norm() + profile.l[smp.stamp] << '\n';
+      }
+    };
+    rows(1, e1.samples);  // split: 1 = S1, 2 = S2 (numeric, so the file is a plain numeric CSV)
+    rows(2, e2.samples);
+  });
   WriteFileAtomic(ctx.out_dir / "error_model.json", j.dump(2) + "\n");
 
   const ErrorProfile u = profile.Uniform();
@@ -146,8 +174,18 @@ int RunErrmodelStage(const RunContext& ctx) {
     std::printf("  S2 line-of-sight error (CNN)      median %.4f deg, p95 %.4f deg\n", dir.median, dir.p95);
     std::printf("  S2 range error (CNN)              median %.3f m (%.2f%%), p95 %.3f m (%.2f%%)\n", rng.median,
                 rngp.median, rng.p95, rngp.p95);
-    std::printf("  s(t) max %.4g, gamma(t) max %.4g (scaled), uniform s %.4g, l %.4g\n", smax, gmax,
-                u.s.empty() ? 0.0 : u.s[0], u.l.empty() ? 0.0 : u.l[0]);
+    const double smed = [&] {
+      std::vector<double> v = profile.s;
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      return v[v.size() / 2];
+    }();
+    std::printf("  %s fit: s(t) median %.4g, max %.4g, gamma(t) max %.4g (scaled), uniform s %.4g, l %.4g\n",
+                ErrorModelMethodName(opt.method).c_str(), smed, smax, gmax, u.s.empty() ? 0.0 : u.s[0],
+                u.l.empty() ? 0.0 : u.l[0]);
+    const ErrorProfile au = alt.Uniform();
+    std::printf("  (%s fit on the same samples: s max %.4g, l max %.4g, S2 coverage %.2f%%; not used)\n",
+                ErrorModelMethodName(alt_opt.method).c_str(), au.s.empty() ? 0.0 : au.s[0], au.l.empty() ? 0.0 : au.l[0],
+                100.0 * alt_coverage.fraction);
     std::printf("  S2 coverage %d/%d = %.2f%% (required %.2f%%)\n", coverage.covered, coverage.samples,
                 100.0 * coverage.fraction, 100.0 * ctx.scenario.errmodel.min_coverage);
     for (const auto& v : coverage.violations) std::printf("    violation: %s\n", v.c_str());

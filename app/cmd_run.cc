@@ -52,9 +52,13 @@ void PrintSummary(const std::filesystem::path& dir) {
         for (int j = 0; j < 6; ++j) Q(i, j) = f["nodes"][0]["Q"][i][j].get<double>();
       return std::pow(Q.determinant(), 1.0 / 6.0);
     };
-    if (uniform.is_object()) {
+    if (uniform.is_object() && uniform.value("converged", false) && uniform["nodes"].size() > 0) {
       std::printf("  entry volume (det Q(t0))^(1/6): %.4e, uniform-error baseline %.4e (ratio %.3f)\n", entry(funnel),
                   entry(uniform), entry(funnel) / entry(uniform));
+    } else if (uniform.is_object()) {
+      std::printf("  entry volume (det Q(t0))^(1/6): %.4e; the uniform-error baseline (s = %.3g, l = %.3g for the whole "
+                  "horizon) is infeasible\n",
+                  entry(funnel), uniform.value("uniform_s", 0.0), uniform.value("uniform_l", 0.0));
     }
   }
   if (verify.is_object()) {

@@ -1,5 +1,6 @@
 // rcvs synthesize: Q_max/R_max, the γ-iteration (Q- and M-problems) → funnel.json, and the
 // uniform-error baseline → funnel_uniform.json (SPEC §8, §10).
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -107,17 +108,35 @@ int RunSynthesizeStageWith(const RunContext& ctx, const SynthesizeFlags& flags) 
     WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", FunnelToJson(uniform_problem, uni, nominal).dump(1) + "\n");
     ratio = EntryVolume(problem, syn) / EntryVolume(uniform_problem, uni);
   } else {
+    // Still written, so that a baseline from an earlier run cannot be mistaken for this one's:
+    // converged = false, no nodes (docs/synthesis.md § funnel_uniform.json).
     spdlog::warn("synthesize: the uniform baseline did not converge: {}", uni.message);
+    const ErrorProfile u = errors.Uniform();
+    nlohmann::json fail = {{"format", "rcvs.funnel/1"},
+                           {"converged", false},
+                           {"message", uni.message},
+                           {"error_model", uniform_problem.errors().source},
+                           {"uniform_s", u.s.empty() ? 0.0 : u.s[0]},
+                           {"uniform_l", u.l.empty() ? 0.0 : u.l[0]},
+                           {"nodes", nlohmann::json::array()}};
+    WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", fail.dump(1) + "\n");
   }
   if (!ctx.quiet) {
     std::printf("funnel synthesis (%s error model, %s)\n", errors.source.c_str(), backend->name().c_str());
     std::printf("  %s\n", syn.message.c_str());
     for (const auto& r : syn.history) {
+      // A μ candidate's history starts with an iteration 0 whose note names the μ (mu search).
+      if (!r.note.empty()) std::printf("  %s:\n", r.note.c_str());
       std::printf("  iteration %d: gamma_max %.3e  kappa %.3f (vs Q_max %.3f)  log det Q0~ %.3f  %s  %.2f s\n", r.iteration,
                   r.gamma_max, r.kappa, r.kappa_original, r.log_det_Q0, r.status.c_str(), r.qproblem_seconds);
     }
-    std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (uniform baseline %.4e, ratio %.3f)\n", EntryVolume(problem, syn),
-                uni.converged ? EntryVolume(uniform_problem, uni) : NAN, ratio);
+    if (std::isfinite(ratio)) {
+      std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (uniform baseline %.4e, ratio %.3f)\n", EntryVolume(problem, syn),
+                  EntryVolume(uniform_problem, uni), ratio);
+    } else {
+      std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (the uniform baseline is infeasible: no funnel with one s, l)\n",
+                  EntryVolume(problem, syn));
+    }
     std::printf("  time %.1f s (gamma-iteration %.1f s)\n", clock.Seconds(), syn.seconds);
   }
   return 0;

@@ -65,7 +65,7 @@ StageRunner MakeStageRunner() {
   r.Add({"errmodel",
          {"orbit", "relative_orbit", "target", "ego", "camera", "gyro", "errmodel", "scaling", "seeds"},
          {"nominal", "dataset", "train"},
-         {"error_model.json"},
+         {"error_model.json", "error_samples.csv"},
          RunErrmodelStage});
   r.Add({"synthesize",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",

@@ -177,7 +177,9 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("gyro", gyro.bias_max_rad_s, "bias_max_rad_s", "rad/s", "gyro bias bound per axis (bias uniform in [-b, b])").range(0, 1),
         RCVS_FIELD("gyro", gyro.noise_sigma_rad_s, "noise_sigma_rad_s", "rad/s", "gyro white-noise standard deviation (truncated at 3 sigma)").range(0, 1),
         // [errmodel]
-        RCVS_FIELD("errmodel", errmodel.slope_safety, "slope_safety", "", "s(t) = factor * the largest slope observed on S1").range(1, 100),
+        RCVS_FIELD("errmodel", errmodel.method, "method", "", "how s(t), l(t) are fitted to the S1 errors: \"envelope\" (the tightest bound |e| <= s|eta| + l over the stamp's S1 samples, docs/errormodel.md) or \"lipschitz\" (SPEC 7: s = largest slope, l = r s + gamma)").choices({"envelope", "lipschitz"}),
+        RCVS_FIELD("errmodel", errmodel.slope_safety, "slope_safety", "", "safety factor: s(t) (lipschitz) or both s(t) and l(t) (envelope) = factor * the fitted value").range(1, 100),
+        RCVS_FIELD("errmodel", errmodel.envelope_weight, "envelope_weight", "", "envelope: (s, l) minimise the bound s*w*r + l at |eta| = w*r").range(0, 1),
         RCVS_FIELD("errmodel", errmodel.min_coverage, "min_coverage", "", "acceptance: fraction of held-out S2 samples the bound must cover").range(0, 1),
         // [scaling]
         RCVS_FIELD("scaling", scaling.sigma_scale, "sigma_scale", "", "MRP deviation sigma_s that counts as 1 in the scaled norm (D = diag(1/sigma_s, 1/omega_s))").range(0, 1).open_lo(),
@@ -197,7 +199,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("synthesis", synthesis.q_lo_fraction, "q_lo_fraction", "", "Q >= q_lo I with q_lo = fraction * lambda_min of the current bound").range(0, 1).open_lo().open_hi(),
         RCVS_FIELD("synthesis", synthesis.multiplier_max, "multiplier_max", "", "upper bound on the inverse multipliers tau~, tau_e~, alpha~, lambda~").range(0, 1e6).open_lo(),
         RCVS_FIELD("synthesis", synthesis.solver, "solver", "", "SDP backend").choices({"sdpa", "dsdp"}),
-        RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model of the funnel: the synthetic profile (default; the learned model is computed and reported but not yet certifiable, docs/perception.md), the learned error_model.json, or auto (learned if present)").choices({"auto", "synthetic", "learned"}),
+        RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model of the funnel: auto (default: the learned error_model.json of the run directory when it exists, else the synthetic profile), learned (error_model.json, required) or synthetic ([synthetic_error])").choices({"auto", "synthetic", "learned"}),
         // [synthetic_error]
         RCVS_FIELD("synthetic_error", synthetic_error.s0, "s0", "", "synthetic slope bound s at the reference range").range(0, 10),
         RCVS_FIELD("synthetic_error", synthetic_error.l0, "l0", "", "synthetic offset bound l at the reference range (scaled units)").range(0, 10),

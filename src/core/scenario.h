@@ -135,7 +135,9 @@ struct GyroConfig {
 
 /// The learned error model (stage errmodel, SPEC §7).
 struct ErrmodelConfig {
-  double slope_safety = 1.2;     ///< [-] s(t) = factor × the largest observed slope
+  std::string method = "envelope";  ///< "envelope" (tightest affine bound on S1) or "lipschitz" (SPEC §7 slopes)
+  double slope_safety = 1.2;     ///< [-] safety factor on s(t) (and on l(t) for "envelope")
+  double envelope_weight = 0.5;  ///< [-] "envelope": minimise s·w·r + l, the bound at ‖η̃‖ = w·r
   double min_coverage = 0.99;    ///< [-] acceptance: fraction of S2 covered by ‖e‖ ≤ s‖η‖ + l
 };
 
@@ -143,19 +145,19 @@ struct ErrmodelConfig {
 /// perturbations, the error model and the LMIs — is taken in η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
 /// Its own section so that the dataset and error model do not depend on synthesis settings.
 struct ScalingConfig {
-  double sigma_scale = 0.01;            ///< [-] σ_s: MRP deviation that counts as 1 in the scaled norm
+  double sigma_scale = 0.05;            ///< [-] σ_s: MRP deviation that counts as 1 in the scaled norm (≈ 11.5°)
   double omega_scale_rad_s = 0.01;      ///< [rad/s] ω_s
-  double safe_set_radius = 1.0;         ///< [-] r: perception safe set ‖D η‖ ≤ r (Theorem 6)
+  double safe_set_radius = 0.8;         ///< [-] r: perception safe set ‖D η‖ ≤ r (Theorem 6)
 };
 
 /// Funnel synthesis (SPEC §8): constants of the corrected LMIs, the γ-iteration.
 /// All norms of η and e are taken in the scaled coordinates η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
 struct SynthesisConfig {
-  double decay_rate_per_s = 0.02;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (item 6)
+  double decay_rate_per_s = 0.01;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (item 6)
   double eps = 0.0;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (item 1); 0: per interval
   double mu = 0.1;                      ///< [-] μ: ultimate-bound region ‖η̃‖² < μ (item 3)
   bool mu_search = true;                ///< search μ·2^k, k = −3..3, keep the largest funnel
-  double gain_bound = 2.0;              ///< [-] k̄: ‖K̃‖ ≤ k̄ in scaled coordinates, γ_e = k̄ (item 8)
+  double gain_bound = 0.5;              ///< [-] k̄: ‖K̃‖ ≤ k̄ in scaled coordinates, γ_e = k̄ (item 8)
   double kappa_tol = 0.5;               ///< [-] fill-ratio tolerance of Algorithm 1
   double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (item 5)
   int max_iterations = 10;              ///< [-] γ-iteration limit
@@ -164,7 +166,7 @@ struct SynthesisConfig {
   double q_lo_fraction = 0.15;          ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (item 2)
   double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (SPEC §8.1)
   std::string solver = "sdpa";          ///< "sdpa" or "dsdp"
-  std::string error_model = "synthetic";  ///< "synthetic" (default, see docs/perception.md), "learned" (error_model.json), "auto"
+  std::string error_model = "auto";     ///< "auto" (learned if error_model.json exists), "learned", "synthetic"
 };
 
 /// The synthetic perception-error profile used until a learned error model exists:

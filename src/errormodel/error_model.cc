@@ -8,6 +8,46 @@
 
 namespace rcvs {
 
+ErrorModelMethod ErrorModelMethodFromName(const std::string& name) {
+  if (name == "envelope") return ErrorModelMethod::kEnvelope;
+  if (name == "lipschitz") return ErrorModelMethod::kLipschitz;
+  throw std::invalid_argument("error model method must be \"envelope\" or \"lipschitz\", not \"" + name + "\"");
+}
+
+std::string ErrorModelMethodName(ErrorModelMethod m) {
+  return m == ErrorModelMethod::kEnvelope ? "envelope" : "lipschitz";
+}
+
+AffineBound TightestAffineBound(const std::vector<double>& a, const std::vector<double>& b, double rho_ref) {
+  if (a.size() != b.size()) throw std::invalid_argument("TightestAffineBound: a and b differ in length");
+  if (a.empty()) return {};
+  // f(s) = s·ρ_ref + max(0, max_i (b_i − s a_i)) is convex and piecewise linear in s, so its
+  // minimum over s ≥ 0 is at s = 0, where two of the lines b_i − s a_i cross, or where one
+  // crosses zero: try every such s.
+  auto offset = [&](double s) {
+    double l = 0.0;
+    for (size_t i = 0; i < a.size(); ++i) l = std::max(l, b[i] - s * a[i]);
+    return l;
+  };
+  AffineBound best{0.0, offset(0.0)};
+  double best_f = best.l;
+  auto consider = [&](double s) {
+    if (!(s > 0.0) || !std::isfinite(s)) return;
+    const double l = offset(s), f = s * rho_ref + l;
+    if (f < best_f) {
+      best_f = f;
+      best = {s, l};
+    }
+  };
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (a[i] > 0.0) consider(b[i] / a[i]);
+    for (size_t j = i + 1; j < a.size(); ++j) {
+      if (a[i] != a[j]) consider((b[i] - b[j]) / (a[i] - a[j]));
+    }
+  }
+  return best;
+}
+
 ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vector<ErrorSample>& nominal,
                              const std::vector<ErrorSample>& slope, const ErrorModelOptions& opt) {
   const size_t n = stamps.size();
@@ -31,9 +71,26 @@ ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vecto
     max_slope[smp.stamp] = std::max(max_slope[smp.stamp], (smp.e - d.e).norm() / dx);
   }
   p.l.assign(n, 0.0);
+  if (opt.method == ErrorModelMethod::kLipschitz) {
+    for (size_t k = 0; k < n; ++k) {
+      p.s[k] = opt.slope_safety * max_slope[k];
+      p.l[k] = opt.r * p.s[k] + p.gamma[k];
+    }
+    return p;
+  }
+  std::vector<std::vector<double>> a(n), b(n);
   for (size_t k = 0; k < n; ++k) {
-    p.s[k] = opt.slope_safety * max_slope[k];
-    p.l[k] = opt.r * p.s[k] + p.gamma[k];
+    a[k].push_back(nominal[k].eta.norm());
+    b[k].push_back(nominal[k].e.norm());
+  }
+  for (const auto& smp : slope) {
+    a[smp.stamp].push_back(smp.eta.norm());
+    b[smp.stamp].push_back(smp.e.norm());
+  }
+  for (size_t k = 0; k < n; ++k) {
+    const AffineBound fit = TightestAffineBound(a[k], b[k], opt.envelope_weight * opt.r);
+    p.s[k] = opt.slope_safety * fit.s;
+    p.l[k] = opt.slope_safety * fit.l;
   }
   return p;
 }
@@ -55,12 +112,14 @@ CoverageReport Coverage(const ErrorProfile& p, const std::vector<ErrorSample>& h
   return c;
 }
 
-nlohmann::json ErrorModelToJson(const ErrorProfile& p, const CoverageReport& c, double slope_safety) {
+nlohmann::json ErrorModelToJson(const ErrorProfile& p, const CoverageReport& c, const ErrorModelOptions& opt) {
   nlohmann::json j;
   j["format"] = "rcvs.error_model/1";
   j["coordinates"] = "scaled: norms are |D v| with D = diag(1/sigma_s I, 1/omega_s I) of the synthesis";
+  j["method"] = ErrorModelMethodName(opt.method);
   j["r"] = p.r;
-  j["slope_safety"] = slope_safety;
+  j["slope_safety"] = opt.slope_safety;
+  if (opt.method == ErrorModelMethod::kEnvelope) j["envelope_weight"] = opt.envelope_weight;
   nlohmann::json st = nlohmann::json::array();
   for (size_t k = 0; k < p.t.size(); ++k) st.push_back({{"t", p.t[k]}, {"s", p.s[k]}, {"gamma", p.gamma[k]}, {"l", p.l[k]}});
   j["stamps"] = st;

@@ -4,6 +4,9 @@
 //   γ(t) = ‖e(x̄(t))‖                                   (S0 point on the nominal at stamp t)
 //   s(t) = safety · max_{x ∈ S1(t)} ‖e(x) − e(x̄(t))‖ / ‖x − x̄(t)‖   (slope samples near x̄(t))
 //   l(t) = r s(t) + γ(t)
+// ("lipschitz", the paper's construction), or — "envelope" — the tightest affine bound on the
+// same samples: (s, l) = safety · argmin_{s ≥ 0} { s·w·r + l(s) },  l(s) = max_i (‖e_i‖ − s‖η_i‖)
+// over the stamp's S1 samples and its nominal sample (docs/errormodel.md § Envelope).
 // Coverage on held-out S2: the fraction with ‖e‖ ≤ s(t)‖η‖ + l(t), every violation listed.
 // The perception map itself (CNN, issue 5) produces the samples; this file only needs (t, η, e).
 #pragma once
@@ -24,10 +27,26 @@ struct ErrorSample {
   Vec6 e = Vec6::Zero();          ///< scaled perception error D(p(z) − Cx)
 };
 
+enum class ErrorModelMethod { kLipschitz, kEnvelope };
+
 struct ErrorModelOptions {
+  ErrorModelMethod method = ErrorModelMethod::kLipschitz;
   double r = 1.0;               ///< safe-set radius (scaled)
-  double slope_safety = 1.2;    ///< factor on the largest observed slope
+  double slope_safety = 1.2;    ///< factor on the largest observed slope (and on l for kEnvelope)
+  double envelope_weight = 0.5; ///< kEnvelope: the fitted bound is tightest at ‖η̃‖ = w·r
 };
+
+/// "envelope" / "lipschitz" ↔ the enum; throws std::invalid_argument for another name.
+ErrorModelMethod ErrorModelMethodFromName(const std::string& name);
+std::string ErrorModelMethodName(ErrorModelMethod m);
+
+/// The envelope fit of one stamp: (s, l) ≥ 0 minimising s·rho_ref + l subject to
+/// b_i ≤ s a_i + l for every point (a_i, b_i) = (‖η̃_i‖, ‖ẽ_i‖), no safety factor.
+struct AffineBound {
+  double s = 0.0;
+  double l = 0.0;
+};
+AffineBound TightestAffineBound(const std::vector<double>& a, const std::vector<double>& b, double rho_ref);
 
 struct CoverageReport {
   int samples = 0;
@@ -45,7 +64,8 @@ ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vecto
 CoverageReport Coverage(const ErrorProfile& profile, const std::vector<ErrorSample>& held_out);
 
 /// error_model.json (format "rcvs.error_model/1") and back.
-nlohmann::json ErrorModelToJson(const ErrorProfile& profile, const CoverageReport& coverage, double slope_safety);
+nlohmann::json ErrorModelToJson(const ErrorProfile& profile, const CoverageReport& coverage,
+                                const ErrorModelOptions& options);
 ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& source);
 
 }  // namespace rcvs

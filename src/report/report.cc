@@ -138,10 +138,13 @@ struct Funnel {
     const int j = Interval(tt, &w);
     return (1 - w) * R_max[j] + w * R_max[j + 1];
   }
+  bool HasNodes() const { return !t.empty(); }
   double EntryVolume() const { return std::pow(std::max(Q[0].determinant(), 0.0), 1.0 / 6.0); }
 };
 
-Funnel LoadFunnel(const fs::path& p) {
+/// allow_infeasible: the uniform baseline's file may record a failed synthesis (converged = false,
+/// no nodes, uniform_s / uniform_l); the result then has no nodes.
+Funnel LoadFunnel(const fs::path& p, bool allow_infeasible = false) {
   const json j = LoadJson(p, "synthesize");
   const std::string f = p.filename().string();
   Funnel fu;
@@ -150,6 +153,9 @@ Funnel LoadFunnel(const fs::path& p) {
   fu.converged = Bool(j, "converged", f);
   fu.message = Field(j, "message", f).is_string() ? j["message"].get<std::string>() : "";
   fu.error_model = Field(j, "error_model", f).is_string() ? j["error_model"].get<std::string>() : "?";
+  if (allow_infeasible && !fu.converged && j.contains("nodes") && j["nodes"].is_array() && j["nodes"].empty()) {
+    return fu;
+  }
   fu.r = Num(j, "safe_set_radius", f);
   fu.mu = Num(j, "mu", f);
   fu.lambda_V = Num(j, "lambda_V", f);
@@ -268,7 +274,7 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
       NominalFromCsv(ParseCsv(ReadFile(nominal_csv, "nominal.csv"), nominal_csv.string()), nominal_csv.string());
   if (nominal.samples.size() < 2) throw InputError(nominal_csv.string() + ": fewer than two rows");
   const Funnel funnel = LoadFunnel(run_dir / "funnel.json");
-  const Funnel uniform = LoadFunnel(run_dir / "funnel_uniform.json");
+  const Funnel uniform = LoadFunnel(run_dir / "funnel_uniform.json", /*allow_infeasible=*/true);
   const fs::path verify_path = run_dir / "verify.json";
   const json verify = LoadJson(verify_path, "verify");
   const json gains = LoadJson(run_dir / "gains.json", "synthesize");
@@ -291,9 +297,12 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
   }
   const fs::path em_path = run_dir / "error_model.json";
   std::optional<ErrorProfile> learned;
+  std::string method;  // error_model.json "method" (absent in files before the envelope fit: lipschitz)
   if (fs::exists(em_path)) {
     try {
-      learned = ErrorModelFromJson(json::parse(ReadFile(em_path, "error_model.json")), em_path.string());
+      const json em = json::parse(ReadFile(em_path, "error_model.json"));
+      learned = ErrorModelFromJson(em, em_path.string());
+      method = em.value("method", std::string("lipschitz"));
     } catch (const json::exception& e) {
       throw InputError(em_path.string() + ": not valid JSON (" + std::string(e.what()) + ")");
     }
@@ -464,33 +473,88 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
       }
     };
     stair(funnel, &steps);
-    stair(uniform, &ustep);
+    {
+      // The uniform baseline's one s and one l (ErrorProfile::Uniform, as synthesize used them).
+      const ErrorProfile u = fine.Uniform();
+      ustep.push_back({T0, u.s[0], u.gamma[0], u.l[0]});
+      ustep.push_back({T, u.s[0], u.gamma[0], u.l[0]});
+    }
     const std::string fpf = gp.Data("profile.dat", pf), fst = gp.Data("steps.dat", steps), fus = gp.Data("usteps.dat", ustep);
-    std::string body = Common() + "set multiplot layout 1,3 title " +
-                       GnuplotQuote("Perception error bound |De| <= s(t)|Dη| + l(t), l = r s + γ  (" +
-                                    Literal(profile_source) + ")") +
+    // Per-sample errors of the learned model (error_samples.csv of rcvs errmodel), when present.
+    std::vector<std::vector<double>> s1_pts, s2_in, s2_out;
+    const fs::path samples_csv = run_dir / "error_samples.csv";
+    if (learned && fs::exists(samples_csv)) {
+      const CsvTable tab = ParseCsv(ReadFile(samples_csv, "error_samples.csv"), samples_csv.string());
+      const int cs = tab.Column("split", "error_samples.csv"), ct = tab.Column("t", "error_samples.csv"),
+                ce = tab.Column("eta_norm", "error_samples.csv"), cn = tab.Column("e_norm", "error_samples.csv"),
+                cb = tab.Column("bound", "error_samples.csv");
+      for (const auto& r : tab.rows) {
+        const std::vector<double> row = {r[ct], r[ce], r[cn], r[cb] > 0 ? r[cn] / r[cb] : 0.0};
+        if (r[cs] == 1) {
+          s1_pts.push_back(row);
+        } else {
+          (r[cn] <= r[cb] ? s2_in : s2_out).push_back(row);
+        }
+      }
+    }
+    const bool scatter = !s1_pts.empty() && !s2_in.empty();
+    const bool lipschitz = method == "lipschitz" || !learned;
+    std::string body = Common() + "set multiplot layout " + (scatter ? "2" : "1") + ",3 title " +
+                       GnuplotQuote("Perception error bound |De| <= s(t)|Dη| + l(t)  (" + Literal(profile_source) + ")") +
                        "\nset xlabel 't [s]'\nset xrange [" + FormatFull(T0) + ":" + FormatFull(T) + "]\n";
     double ymax[3] = {0, 0, 0};
     for (const auto* rows : {&pf, &steps, &ustep})
       for (const auto& r : *rows)
         for (int c = 0; c < 3; ++c) ymax[c] = std::max(ymax[c], r[c + 1]);
     const char* names[3] = {"slope s(t) [-]", "γ(t) [-] (scaled)", "offset l(t) [-] (scaled)"};
-    const char* titles[3] = {"s(t)", "γ(t)", "l(t)"};
+    const char* titles[3] = {"s(t)", "γ(t) = |De| on the nominal", "l(t)"};
     for (int c = 0; c < 3; ++c) {
       const std::string col = std::to_string(c + 2);
       body += "set title " + GnuplotQuote(titles[c]) + "\nset ylabel " + GnuplotQuote(names[c]) + "\nset yrange [0:" +
               FormatFull(ymax[c] > 0 ? 1.3 * ymax[c] : 1.0) + "]\n";
-      body += "plot " + fus + " using 1:" + col + " with lines lw 3 lc rgb '#e07b00' title 'uniform baseline', " + fpf +
-              " using 1:" + col + " with lines lw 2 lc rgb '#4a6fa5' title 'profile', " + fst + " using 1:" + col +
-              " with lines lw 1 lc rgb '#1b2f4f' dt 2 title 'per interval (LMIs)'\n";
+      // γ(t) is the error on the nominal; the uniform baseline has no γ of its own (one s, one l).
+      body += "plot " + (c == 1 ? std::string() : fus + " using 1:" + col + " with lines lw 3 lc rgb '#e07b00' title 'uniform baseline', ") + fpf +
+              " using 1:" + col + " with lines lw 2 lc rgb '#4a6fa5' title 'profile'" +
+              (c == 1 ? std::string("\n")
+                      : ", " + fst + " using 1:" + col + " with lines lw 1 lc rgb '#1b2f4f' dt 2 title 'per interval (LMIs)'\n");
+    }
+    if (scatter) {
+      const std::string f1 = gp.Data("err_s1.dat", s1_pts), f2 = gp.Data("err_s2.dat", s2_in);
+      const std::string f3 = s2_out.empty() ? std::string() : gp.Data("err_s2_out.dat", s2_out);
+      auto outliers = [&](const std::string& cols) {
+        return f3.empty() ? std::string() : ", " + f3 + " using " + cols + " with points pt 2 ps 0.9 lc rgb '#c03030' title 'S2 not covered'";
+      };
+      body += "set title 'errors around the nominal (paper Fig. 6)'\nset xlabel '|Dη| [-]'\nset ylabel '|De| [-]'\n"
+              "set autoscale x\nset xrange [0:*]\nset autoscale y\nset yrange [0:*]\nset key top left\n";
+      body += "plot " + f1 + " using 2:3 with points pt 7 ps 0.25 lc rgb '#9aa5b1' title 'S1 (fit)', " + f2 +
+              " using 2:3 with points pt 7 ps 0.35 lc rgb '#4a6fa5' title 'S2 (held out)'" + outliers("2:3") + "\n";
+      body += "set title '|De| over time'\nset xlabel 't [s]'\nset xrange [" + FormatFull(T0) + ":" + FormatFull(T) +
+              "]\nset ylabel '|De| [-]'\n";
+      body += "plot " + f1 + " using 1:3 with points pt 7 ps 0.25 lc rgb '#9aa5b1' title 'S1', " + f2 +
+              " using 1:3 with points pt 7 ps 0.35 lc rgb '#4a6fa5' title 'S2'" + outliers("1:3") + ", " + fpf +
+              " using 1:($2*" + FormatFull(funnel.r) + "+$4) with lines lw 2 lc rgb '#1b2f4f' title 's(t) r + l(t)'\n";
+      body += "set title 'S2 coverage: |De| / (s|Dη| + l) (<= 1 covered)'\nset ylabel 'ratio [-]'\nset yrange [0:*]\n";
+      body += "plot " + f2 + " using 1:4 with points pt 7 ps 0.35 lc rgb '#4a6fa5' title 'S2'" + outliers("1:4") +
+              ", 1 with lines dt 2 lc rgb '#c03030' title 'bound'\n";
     }
     body += "unset multiplot\n";
+    const std::string construction =
+        !learned ? "the synthetic profile of [synthetic_error] (gamma = max(0, l - r s))"
+        : lipschitz
+            ? "SPEC §7 (lipschitz): s(t) = safety × the largest slope |e(x) - e(x_d)|/|x - x_d| over the stamp's S1 "
+              "samples, l(t) = r s(t) + gamma(t)"
+            : "the envelope fit (docs/errormodel.md): (s, l) = safety × the tightest affine bound |De| <= s|Dη| + l over "
+              "the stamp's S1 samples, tightest at |Dη| = w r";
     add_figure("fig6_error_profile", "Fig. 6 — perception error profile",
-               "The error bound of paper Sect. II.B in the scaled norm of the synthesis: slope s(t), training error "
-               "bound gamma(t) and offset l(t) = r s(t) + gamma(t) (r = " + Fmt("%g", funnel.r) + "). Source: " +
-                   profile_source + ". Dashed: the per-interval maxima the state-dependent funnel's LMIs use "
-                   "(funnel.json nodes[].s, l); orange: the uniform baseline (funnel_uniform.json).",
-               body, 1200, 430);
+               "The error bound of paper Sect. II.B in the scaled norm of the synthesis (r = " + Fmt("%g", funnel.r) +
+                   "), from " + construction + ". Source: " + profile_source +
+                   ". Dashed: the per-interval maxima the state-dependent funnel's LMIs use (funnel.json nodes[].s, l); "
+                   "orange: the uniform baseline (one s, one l for the whole horizon)." +
+                   (scatter ? " Bottom: every S1 and S2 sample of the composed map (error_samples.csv): the error against "
+                              "the deviation, over time with the bound at |Dη| = r, and the held-out S2 samples' ratio to "
+                              "their bound."
+                            : ""),
+               body, 1200, scatter ? 800 : 430);
   }
 
   // ---- Fig. 7a: funnel on each state with Monte Carlo trajectories -------------------------
@@ -669,11 +733,19 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
   }
 
   // ---- State-dependent vs uniform funnels ---------------------------------------------------------
-  const double volume_ratio = funnel.EntryVolume() / uniform.EntryVolume();
+  // The uniform baseline may be infeasible (funnel_uniform.json converged = false, no nodes): the
+  // state-dependent model then certifies where one s, one l for the whole horizon does not.
+  const bool uniform_ok = uniform.converged && uniform.HasNodes();
+  const double volume_ratio = uniform_ok ? funnel.EntryVolume() / uniform.EntryVolume() : NAN;
+  const std::string ratio_text = uniform_ok ? Fmt("%.4f", volume_ratio)
+                                 : uniform.HasNodes() ? Fmt("%.4f", funnel.EntryVolume() / uniform.EntryVolume()) +
+                                                            " (baseline not converged)"
+                                                      : std::string("uniform baseline infeasible");
   {
     std::vector<std::vector<double>> rows;
     for (double t : tf) {
-      const Mat6 Q = funnel.QAt(t), U = uniform.QAt(t);
+      const Mat6 Q = funnel.QAt(t);
+      const Mat6 U = uniform.HasNodes() ? uniform.QAt(t) : Mat6::Zero();
       std::vector<double> row = {t};
       for (int i = 0; i < 6; ++i) row.push_back(std::sqrt(Q(i, i)));
       for (int i = 0; i < 6; ++i) row.push_back(std::sqrt(U(i, i)));
@@ -684,24 +756,28 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     const std::string ff = gp.Data("compare.dat", rows);
     std::string body = Common() + "set multiplot layout 2,3 title " +
                        GnuplotQuote("State-dependent vs uniform error model: funnel half-widths ±(Q_{ii}(t))^{1/2} "
-                                    "(entry volume ratio " + Fmt("%.3f", volume_ratio) + ")") +
+                                    "(entry volume ratio: " + ratio_text + ")") +
                        "\nset xlabel 't [s]'\nset xrange [" + FormatFull(T0) + ":" + FormatFull(T) + "]\n";
     for (int i = 0; i < 6; ++i) {
       const std::string a = std::to_string(i + 2), b = std::to_string(i + 8), na = std::to_string(i + 14),
                         nb = std::to_string(i + 20);
       body += "set title " + GnuplotQuote(std::string("deviation of ") + kStateName[i]) + " noenhanced\nset ylabel " +
               GnuplotQuote(std::string("δ") + kStateLabel[i]) + "\n";
-      body += std::string(i == 0 ? "set key top right\n" : "unset key\n");
-      body += "plot " + ff + " using 1:" + na + ":" + a + " with filledcurves fc rgb '#c6d8ef' fs solid 0.8 title 'state-dependent', " +
-              ff + " using 1:" + b + " with lines lw 2 lc rgb '#e07b00' title 'uniform', " + ff + " using 1:" + nb +
-              " with lines lw 2 lc rgb '#e07b00' notitle\n";
+      body += std::string(i == 0 ? "set key bottom right opaque\n" : "unset key\n");
+      body += "plot " + ff + " using 1:" + na + ":" + a + " with filledcurves fc rgb '#c6d8ef' fs solid 0.8 title 'state-dependent'" +
+              (uniform.HasNodes() ? ", " + ff + " using 1:" + b + " with lines lw 2 lc rgb '#e07b00' title 'uniform', " + ff +
+                                        " using 1:" + nb + " with lines lw 2 lc rgb '#e07b00' notitle\n"
+                                  : std::string("\n"));
     }
     body += "unset multiplot\n";
     add_figure("fig_funnel_vs_uniform", "State-dependent vs uniform funnel",
                "The funnel's half-width sqrt(Q_ii(t)) around the nominal for the state-dependent error model (funnel.json, "
-               "band) and the uniform baseline with one s and one l for the whole horizon (funnel_uniform.json, lines). "
-               "Entry volume ratio (det Q_sd(t0) / det Q_uniform(t0))^(1/6) = " + Fmt("%.4f", volume_ratio) +
-                   (uniform.converged ? "" : "; the uniform baseline did NOT converge") + ".",
+               "band) and the uniform baseline with one s and one l for the whole horizon (funnel_uniform.json, lines). " +
+                   (uniform.HasNodes()
+                        ? "Entry volume ratio (det Q_sd(t0) / det Q_uniform(t0))^(1/6) = " + ratio_text + "."
+                        : std::string("The uniform baseline is infeasible: no funnel exists with its one s and one l "
+                                      "(funnel_uniform.json: converged = false, its message names the binding constraint "
+                                      "families), so only the state-dependent funnel is drawn.")),
                body, 1200, 720);
   }
   progress.Finish();
@@ -763,7 +839,7 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     mc_peak = std::max(mc_peak, Num(c, "max_torque_Nm", w));
     H.push_back({"Monte Carlo '" + name + "': wall time", Fmt("%.2f s", Num(c, "wall_time_s", w)), w + ".wall_time_s"});
   }
-  H.push_back({"entry volume ratio vs uniform baseline", Fmt("%.4f", volume_ratio) + (uniform.converged ? "" : " (baseline not converged)"),
+  H.push_back({"entry volume ratio vs uniform baseline", ratio_text,
                "(det Q(t0))^(1/6), funnel.json / funnel_uniform.json"});
   double nominal_peak = 0.0;
   for (const auto& s : nominal.samples) nominal_peak = std::max(nominal_peak, s.u_B.cwiseAbs().maxCoeff());

@@ -38,18 +38,28 @@ Vec6 InBall(std::mt19937_64& rng, double r) {
   return v.normalized() * r * std::pow(std::uniform_real_distribution<double>(0, 1)(rng), 1.0 / 6);
 }
 
+/// Stamps 2.5 s apart; per stamp the nominal sample, 100 S1 and 200 S2 samples in the unit ball.
+struct Samples {
+  std::vector<double> stamps;
+  std::vector<ErrorSample> s0, s1, s2;
+};
+Samples DrawSamples(const SyntheticMap& map, int n, std::mt19937_64& rng) {
+  Samples out;
+  for (int k = 0; k < n; ++k) {
+    out.stamps.push_back(2.5 * k);
+    out.s0.push_back(map.At(k, Vec6::Zero()));
+    for (int i = 0; i < 100; ++i) out.s1.push_back(map.At(k, InBall(rng, 1.0)));
+    for (int i = 0; i < 200; ++i) out.s2.push_back(map.At(k, InBall(rng, 1.0)));
+  }
+  return out;
+}
+
 TEST(ErrorModel, RecoversTheKnownSlopeAndOffsetAndCoversHeldOutSamples) {
   std::mt19937_64 rng(42);
   const int n = 20;
   const SyntheticMap map(n, rng);
-  std::vector<double> stamps;
-  std::vector<ErrorSample> s0, s1, s2;
-  for (int k = 0; k < n; ++k) {
-    stamps.push_back(2.5 * k);
-    s0.push_back(map.At(k, Vec6::Zero()));
-    for (int i = 0; i < 100; ++i) s1.push_back(map.At(k, InBall(rng, 1.0)));
-    for (int i = 0; i < 200; ++i) s2.push_back(map.At(k, InBall(rng, 1.0)));
-  }
+  const Samples smp = DrawSamples(map, n, rng);
+  const auto& [stamps, s0, s1, s2] = smp;
   ErrorModelOptions opt;
   opt.r = 1.0;
   opt.slope_safety = 1.2;
@@ -95,7 +105,7 @@ TEST(ErrorModel, JsonRoundTrip) {
   p.s = {0.1, 0.2, 0.15};
   p.gamma = {0.01, 0.02, 0.03};
   p.l = {0.08, 0.16, 0.135};
-  const auto j = nlohmann::json::parse(ErrorModelToJson(p, {}, 1.2).dump());
+  const auto j = nlohmann::json::parse(ErrorModelToJson(p, {}, ErrorModelOptions{}).dump());
   const ErrorProfile q = ErrorModelFromJson(j, "test");
   EXPECT_EQ(q.t, p.t);
   EXPECT_EQ(q.s, p.s);
@@ -105,6 +115,93 @@ TEST(ErrorModel, JsonRoundTrip) {
   nlohmann::json bad = j;
   bad["format"] = "x";
   EXPECT_THROW(ErrorModelFromJson(bad, "test"), InputError);
+}
+
+// Closed-form optimum: points on the line b = s* a + l* over a ∈ [0, 1] (plus points below it)
+// are covered by (s, l) only if l ≥ l* and s + l ≥ s* + l*, so s·ρ + l with 0 < ρ < 1 is
+// minimised exactly at (s*, l*).
+TEST(ErrorModelEnvelope, RecoversALineExactly) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<double> a = {0.0, 1.0}, b = {0.1, 0.4};
+  for (int i = 0; i < 200; ++i) {
+    const double ai = u(rng);
+    a.push_back(ai);
+    b.push_back((0.3 * ai + 0.1) * (i % 2 ? 1.0 : u(rng)));
+  }
+  const AffineBound f = TightestAffineBound(a, b, 0.5);
+  EXPECT_NEAR(f.s, 0.3, 1e-12);
+  EXPECT_NEAR(f.l, 0.1, 1e-12);
+}
+
+TEST(ErrorModelEnvelope, ConstantErrorGivesZeroSlope) {
+  // A state-independent error magnitude, with the nominal sample at η = 0 (as BuildErrorModel has).
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<double> a = {0.0}, b = {0.05};
+  for (int i = 0; i < 100; ++i) {
+    a.push_back(0.5 + 0.5 * u(rng));
+    b.push_back(0.05);
+  }
+  const AffineBound f = TightestAffineBound(a, b, 0.5);
+  EXPECT_EQ(f.s, 0.0);
+  EXPECT_EQ(f.l, 0.05);
+}
+
+// Random point clouds: the fit covers every point, and no s on a fine grid (with its smallest
+// covering l) has a smaller objective.
+TEST(ErrorModelEnvelope, IsFeasibleAndOptimalOnRandomClouds) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int trial = 0; trial < 50; ++trial) {
+    const int n = 5 + trial;
+    std::vector<double> a(n), b(n);
+    const double slope = 0.5 * u(rng);
+    for (int i = 0; i < n; ++i) {
+      a[i] = u(rng);
+      b[i] = slope * a[i] + 0.1 * u(rng) * u(rng);
+    }
+    const double rho = u(rng);
+    const AffineBound f = TightestAffineBound(a, b, rho);
+    ASSERT_GE(f.s, 0.0);
+    for (int i = 0; i < n; ++i) EXPECT_LE(b[i], f.s * a[i] + f.l + 1e-12);
+    const double best = f.s * rho + f.l;
+    for (int g = 0; g <= 2000; ++g) {
+      const double s = g * 1e-3;
+      double l = 0;
+      for (int i = 0; i < n; ++i) l = std::max(l, b[i] - s * a[i]);
+      EXPECT_GE(s * rho + l, best - 1e-12) << "trial " << trial << " s " << s;
+    }
+  }
+}
+
+// On the synthetic map: the envelope covers its own samples (safety ≥ 1) and S2, and at the
+// reference radius it is never looser than the Lipschitz construction (which is one of the
+// affine bounds it chooses from).
+TEST(ErrorModelEnvelope, CoversHeldOutSamplesAndIsTighterThanLipschitz) {
+  std::mt19937_64 rng(42);
+  const int n = 10;
+  const SyntheticMap map(n, rng);
+  const Samples smp = DrawSamples(map, n, rng);
+  const auto& [stamps, s0, s1, s2] = smp;
+  ErrorModelOptions env;
+  env.method = ErrorModelMethod::kEnvelope;
+  env.r = 1.0;
+  env.slope_safety = 1.0;
+  env.envelope_weight = 0.5;
+  ErrorModelOptions lip = env;
+  lip.method = ErrorModelMethod::kLipschitz;
+  const ErrorProfile pe = BuildErrorModel(stamps, s0, s1, env);
+  const ErrorProfile pl = BuildErrorModel(stamps, s0, s1, lip);
+  EXPECT_EQ(Coverage(pe, s1).fraction, 1.0);
+  for (int k = 0; k < n; ++k) {
+    EXPECT_NEAR(pe.gamma[k], map.offset[k], 1e-12);
+    EXPECT_LE(pe.s[k] * 0.5 + pe.l[k], pl.s[k] * 0.5 + pl.l[k] + 1e-12) << "stamp " << k;
+  }
+  env.slope_safety = 1.2;
+  EXPECT_GE(Coverage(BuildErrorModel(stamps, s0, s1, env), s2).fraction, 0.99);
+  EXPECT_EQ(ErrorModelMethodFromName("envelope"), ErrorModelMethod::kEnvelope);
+  EXPECT_THROW(ErrorModelMethodFromName("max"), std::invalid_argument);
 }
 
 }  // namespace

@@ -272,7 +272,7 @@ TEST(QProblem, EpsIsTheMinimiserOfTheQuadraticBoundAtTheFunnelBoundary) {
 
 TEST(GammaIteration, MuSearchFindsAWorkingMuWhenTheConfiguredOneFails) {
   Scenario s = DefaultScenario();
-  s.synthesis.mu = 0.4;  // alone infeasible on the default scenario; 0.4/4 = 0.1 works
+  s.synthesis.mu = 0.4;  // alone it does not converge on the default scenario; 0.4/4 = 0.1 does
   const NominalTrajectory nom = SimulateNominal(s);
   const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
   const FunnelSynthesis found = RunGammaIteration(p, *F().sdpa, {});
@@ -283,7 +283,8 @@ TEST(GammaIteration, MuSearchFindsAWorkingMuWhenTheConfiguredOneFails) {
   const FunnelProblem q(s, nom, SyntheticErrorProfile(s, nom));
   const FunnelSynthesis fixed = RunGammaIteration(q, *F().sdpa, {});
   EXPECT_FALSE(fixed.converged);
-  EXPECT_NE(fixed.message.find("infeasible"), std::string::npos) << fixed.message;
+  EXPECT_NE(fixed.message.find("not converged"), std::string::npos) << fixed.message;
+  EXPECT_NE(fixed.message.find("mu = 0.4"), std::string::npos) << fixed.message;
 }
 
 }  // namespace

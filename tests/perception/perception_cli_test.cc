@@ -1,5 +1,6 @@
 // nominal → dataset → train → errmodel through the real binary on a tiny scenario: the artifacts,
-// the stage cache, and clear errors for a model of the wrong size.
+// the stage cache, clear errors for a model of the wrong size, and the composed map recovering
+// known states from freshly rendered images within the error model it produced.
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +12,11 @@
 #include <nlohmann/json.hpp>
 
 #include "core/io.h"
+#include "core/scenario.h"
+#include "guidance/nominal.h"
+#include "perception/perception_map.h"
+#include "perception/pose_net.h"
+#include "render/renderer.h"
 
 namespace {
 
@@ -81,8 +87,70 @@ TEST(PerceptionCli, DatasetTrainErrmodelWriteTheirArtifactsAndCache) {
   EXPECT_EQ(j["coverage"]["samples"].get<int>(), 12);
   EXPECT_EQ(j["perception"]["s2_samples"].get<int>(), 12);
   EXPECT_GT(j["perception"]["attitude_error_deg"]["max"].get<double>(), 0.0);
-  for (const auto& s : j["stamps"]) {
-    EXPECT_NEAR(s["l"].get<double>(), j["r"].get<double>() * s["s"].get<double>() + s["gamma"].get<double>(), 1e-12);
+  EXPECT_EQ(j["method"], "envelope");
+  EXPECT_EQ(j["alternative"]["method"], "lipschitz");
+  // Every sample with its bound; the envelope (safety >= 1) covers every S1 sample it was fitted to.
+  const rcvs::CsvTable es = rcvs::ParseCsv(rcvs::ReadFile(d / "run" / "error_samples.csv", "es"), "es");
+  ASSERT_EQ(es.rows.size(), 3u * 7u + 12u);
+  const int split = es.Column("split"), en = es.Column("e_norm"), bd = es.Column("bound");
+  for (const auto& r : es.rows) {
+    if (r[split] == 1) EXPECT_LE(r[en], r[bd] * (1 + 1e-12));
+  }
+
+  // The composed map on images it has never seen: states x = x̄(t) + D⁻¹η̃ at the stamps, η̃ in the
+  // safe set, rendered here (in memory, not through the dataset's PNGs) and measured with
+  // PerceptionMap::Measure (single image) and MeasureBatch; the error must be within the bound the
+  // errmodel stage derived for that stamp (measured: error / bound 0.52–0.73 for these six; the
+  // tiny model's errors are large, so a frame or sign error would exceed the bound many times).
+  {
+    const rcvs::Scenario sc = rcvs::LoadScenario((d / "tiny.toml").string());
+    const rcvs::NominalTrajectory nom = rcvs::NominalFromCsv(
+        rcvs::ParseCsv(rcvs::ReadFile(d / "run" / "nominal.csv", "nominal"), "nominal"), "nominal");
+    const rcvs::NominalInterpolator interp(nom, sc.ego.inertia_kg_m2);
+    const rcvs::perception::PerceptionMap map(
+        sc, rcvs::perception::PoseNet::Load(d / "run" / "model.rcvsnet", sc.camera.width_px, sc.camera.height_px));
+    const rcvs::render::Renderer renderer(sc, rcvs::render::RenderOptions::FromScenario(sc, 1));
+    rcvs::Vec6 Dinv;
+    Dinv << rcvs::Vec3::Constant(sc.scaling.sigma_scale), rcvs::Vec3::Constant(sc.scaling.omega_scale_rad_s);
+    const double r = sc.scaling.safe_set_radius;
+    std::vector<rcvs::render::Image> images;
+    std::vector<rcvs::Vec6> truth, single;
+    std::vector<double> times;
+    std::vector<rcvs::Vec3> omega_meas, sigma_ref;
+    int k = 0;
+    for (const auto& st : j["stamps"]) {
+      const double t = st["t"].get<double>();
+      for (int i = 0; i < 2; ++i, ++k) {
+        rcvs::Vec6 eta = rcvs::Vec6::Zero();
+        eta[k % 3] = (i == 0 ? 0.3 : -0.7) * r;  // attitude deviations of two sizes, alternating axes
+        eta[3 + (k + 1) % 3] = 0.2 * r;
+        const rcvs::Vec6 x = interp.State(t) + Dinv.cwiseProduct(eta);
+        const auto row = std::min_element(nom.samples.begin(), nom.samples.end(),
+                                          [&](const auto& a, const auto& b) { return std::abs(a.t - t) < std::abs(b.t - t); });
+        rcvs::render::RenderPose pose;
+        pose.t = t;
+        pose.sigma_BN = x.head<3>();
+        pose.r_BT_H = row->r_BT_H;
+        pose.noise_seed = 1000 + k;
+        images.push_back(renderer.Render(pose));
+        const rcvs::Vec3 w = rcvs::perception::GyroMeasurement(sc.gyro, x.tail<3>(), 77, k);
+        const rcvs::Vec6 x_hat = map.Measure(images.back(), t, w, interp.State(t).head<3>());
+        const double err = (x_hat - x).cwiseQuotient(Dinv).norm();
+        const double bound = st["s"].get<double>() * eta.norm() + st["l"].get<double>();
+        EXPECT_LE(err, bound) << "t = " << t << ", eta~ = " << eta.transpose();
+        truth.push_back(x);
+        single.push_back(x_hat);
+        times.push_back(t);
+        omega_meas.push_back(w);
+        sigma_ref.push_back(interp.State(t).head<3>());
+      }
+    }
+    std::vector<const rcvs::render::Image*> ptrs;
+    for (const auto& im : images) ptrs.push_back(&im);
+    const std::vector<rcvs::Vec6> batch = map.MeasureBatch(ptrs, times, omega_meas, sigma_ref);
+    ASSERT_EQ(batch.size(), single.size());
+    // The CNN runs in float32: a batch of 6 and a batch of 1 take different kernel paths.
+    for (size_t i = 0; i < batch.size(); ++i) EXPECT_LT((batch[i] - single[i]).norm(), 1e-6) << "batched = single";
   }
 
   // Nothing changed: every stage is skipped.

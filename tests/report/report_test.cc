@@ -282,6 +282,27 @@ TEST_F(ReportTest, MalformedFieldNamesTheFieldAndWritesNoPage) {
   EXPECT_FALSE(fs::exists(d / "report" / "report.html"));
 }
 
+// synthesize writes a failure record when the uniform baseline is infeasible (docs/funnel.md): the
+// page is still built, with the state-dependent funnel alone and the table saying so.
+TEST_F(ReportTest, InfeasibleUniformBaselineIsReportedAndThePageBuilt) {
+  ASSERT_EQ(run_.status, 0) << run_.out;
+  const fs::path d = CopyRun("uniform_infeasible");
+  std::ofstream(d / "funnel_uniform.json")
+      << R"({"format": "rcvs.funnel/1", "converged": false, "message": "infeasible even without model nonlinearity",
+             "error_model": "synthetic+uniform", "uniform_s": 0.7, "uniform_l": 0.05, "nodes": []})";
+  const CmdResult r = Rcvs("report --force" + Scenario() + " --out " + d.string());
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::string html = Slurp(d / "report" / "report.html");
+  EXPECT_NE(html.find("uniform baseline infeasible"), std::string::npos);
+  EXPECT_NE(html.find("The uniform baseline is infeasible"), std::string::npos);
+  EXPECT_TRUE(fs::exists(d / "report" / "fig_funnel_vs_uniform.png"));
+  // A uniform file that claims convergence but has no nodes is still malformed.
+  std::ofstream(d / "funnel_uniform.json")
+      << R"({"format": "rcvs.funnel/1", "converged": true, "message": "", "error_model": "x", "nodes": []})";
+  const CmdResult bad = Rcvs("report --force" + Scenario() + " --out " + d.string());
+  EXPECT_EQ(bad.status, 2) << bad.out;
+}
+
 // gnuplot that exits 0 without drawing (a failing script can), and gnuplot that draws but reports
 // an error: both are a one-line RunError naming the figure, and no page is written.
 TEST_F(ReportTest, AFigureGnuplotDidNotDrawIsAnErrorNamingTheFigure) {

@@ -110,10 +110,10 @@ TEST(VerifyCli, SynthesisUsesALearnedErrorModelFile) {
   ASSERT_EQ(Rcvs("nominal " + out).status, 0);
   // Without the file, "learned" is bad input.
   EXPECT_EQ(Rcvs("synthesize " + out + " --error-model learned").status, 2);
-  nlohmann::json em = {{"format", "rcvs.error_model/1"}, {"r", 1.0}, {"stamps", nlohmann::json::array()}};
+  nlohmann::json em = {{"format", "rcvs.error_model/1"}, {"r", 0.8}, {"stamps", nlohmann::json::array()}};
   for (int k = 0; k <= 25; ++k) {
     const double t = 2.0 * k, s = 0.01, gamma = 0.005 + 0.01 * t / 50.0;  // training error growing with time
-    em["stamps"].push_back({{"t", t}, {"s", s}, {"gamma", gamma}, {"l", 1.0 * s + gamma}});
+    em["stamps"].push_back({{"t", t}, {"s", s}, {"gamma", gamma}, {"l", 0.8 * s + gamma}});
   }
   {
     std::ofstream o(d / "error_model.json");
