@@ -184,6 +184,8 @@ struct VerifyConfig {
   double boundary_fraction = 0.5;      ///< [-] fraction of runs started on ∂E_Q(t0)
   double control_rate_hz = 50.0;       ///< [Hz] zero-order-hold control rate of the closed loop
   double worst_case_fraction = 0.5;    ///< [-] fraction of runs with worst-case error directions
+  int vision_runs = 50;                ///< [-] vision-in-the-loop runs (rendered image → CNN → u); 0: none
+  double vision_rate_hz = 5.0;         ///< [Hz] camera = control rate of the vision runs (zero-order hold)
 };
 
 struct SeedsConfig {

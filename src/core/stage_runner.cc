@@ -41,6 +41,8 @@ fs::path StampPath(const RunContext& ctx, const std::string& stage) {
 
 void StageRunner::Add(StageDef def) {
   for (const auto& up : def.upstream) Find(up);  // upstream must already be registered
+  for (const auto& c : def.conditional)
+    for (const auto& up : c.upstream) Find(up);
   stages_.push_back(std::move(def));
 }
 
@@ -54,8 +56,14 @@ const StageDef& StageRunner::Find(const std::string& name) const {
 
 std::string StageRunner::InputHash(const StageDef& def, const RunContext& ctx) const {
   std::string data = std::string(kArtifactVersion) + "\nstage " + def.name + "\n";
-  for (const auto& sec : def.sections) data += SectionToToml(ctx.scenario, sec);
-  for (const auto& up : def.upstream) {
+  std::vector<std::string> sections = def.sections, upstream = def.upstream;
+  for (const auto& c : def.conditional) {
+    if (!c.when(ctx.scenario)) continue;
+    sections.insert(sections.end(), c.sections.begin(), c.sections.end());
+    upstream.insert(upstream.end(), c.upstream.begin(), c.upstream.end());
+  }
+  for (const auto& sec : sections) data += SectionToToml(ctx.scenario, sec);
+  for (const auto& up : upstream) {
     const StageDef& u = Find(up);
     for (const auto& a : u.artifacts) data += up + "/" + a + " " + HashFile(ctx.out_dir / a) + "\n";
   }

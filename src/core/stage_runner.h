@@ -33,6 +33,14 @@ struct StageDef {
   std::vector<std::string> artifacts;  ///< files it writes, relative to the run directory
   /// Runs the stage; returns the exit status (0: acceptance checks passed).
   std::function<int(const RunContext&)> run;
+  /// Inputs read only for some scenarios (verify reads model.rcvsnet, [render] and [gyro] only
+  /// when verify.vision_runs > 0): they enter the input hash when `when(scenario)` holds.
+  struct Conditional {
+    std::function<bool(const Scenario&)> when;
+    std::vector<std::string> sections;
+    std::vector<std::string> upstream;
+  };
+  std::vector<Conditional> conditional;
 };
 
 struct StageOutcome {
