@@ -13,6 +13,7 @@
 #include "dynamics/mrp.h"
 #include "funnel/mproblem.h"
 #include "guidance/pointing.h"
+#include "verify/internal/closed_loop.h"
 
 namespace rcvs {
 
@@ -20,17 +21,6 @@ namespace {
 double MinEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().minCoeff(); }
 double MaxEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff(); }
 
-template <class F>
-void ParallelFor(int n, int threads, F&& f) {
-  std::atomic<int> next{0};
-  std::vector<std::thread> pool;
-  for (int w = 0; w < std::max(1, threads); ++w) {
-    pool.emplace_back([&] {
-      for (int i = next++; i < n; i = next++) f(i);
-    });
-  }
-  for (auto& t : pool) t.join();
-}
 }  // namespace
 
 DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat6>& bound,
@@ -126,95 +116,35 @@ GammaCheckResult RecheckGamma(const FunnelProblem& p, const QProblemSolution& so
 MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat3>& R_max,
                                     const MonteCarloOptions& opt) {
   Stopwatch clock;
-  MonteCarloResult out;
-  out.runs = opt.runs;
-  const Scenario& s = p.scenario();
-  const PointingGuidance guidance(s);
-  const double T = p.nodes().back().t;
-  const double dt = 1.0 / opt.control_rate_hz;
-  const long steps = std::lround(T / dt);
-  const Mat6 D = p.D(), Dinv = D.inverse();
-  const Mat3 Du = p.Du(), Duinv = Du.inverse();
+  const internal::ClosedLoop loop(p, sol, R_max, opt);
   const Mat63 Bs = p.B();
-  struct RunOut {
-    bool in_funnel = true, in_control = true;
-    double max_V = 0, max_c = 0, terminal_deg = 0, max_torque = 0;
-    std::string why;
-    std::vector<McTrajectorySample> kept;
-  };
-  // Kept trajectories: every `stride`-th run (at most record_runs), every `every`-th control step.
-  const int n_keep = std::clamp(opt.record_runs, 0, opt.runs);
-  const int stride = n_keep > 0 ? opt.runs / n_keep : 0;
-  const long every = std::max(1L, std::lround(opt.control_rate_hz / std::max(opt.record_rate_hz, 1e-9)));
-  std::vector<RunOut> runs(opt.runs);
-  const int n_boundary = static_cast<int>(std::lround(opt.boundary_fraction * opt.runs));
+  std::vector<internal::LoopRun> runs(opt.runs);
   Progress progress("verify: Monte Carlo", opt.runs);
   std::mutex progress_mutex;  // Progress is not thread-safe
   std::atomic<int> done{0};
-  ParallelFor(opt.runs, opt.threads, [&](int r) {
-    std::mt19937_64 rng(opt.seed * 2654435761ull + static_cast<std::uint64_t>(r));
+  internal::ParallelFor(opt.runs, opt.threads, [&](int r) {
+    std::mt19937_64 rng = loop.RunRng(r);
     // Low-discrepancy split (golden ratio) of the runs into worst-case and random error
     // directions, independent of the boundary/interior split.
     const double frac = std::fmod(0.6180339887498949 * (r + 1), 1.0);
     const bool worst_case = frac < opt.worst_case_fraction;
-    RunOut ro;
-    const Mat6 Q0 = sol.Q[0];
-    const Mat6 L0 = Eigen::LLT<Mat6>(Q0).matrixL();
-    const Vec6 eta0_s = L0 * SampleUnitBall6(rng, r < n_boundary) * (r < n_boundary ? (1.0 - 1e-9) : 1.0);
-    Vec6 x = p.nominal().State(0.0) + Dinv * eta0_s;
+    internal::LoopRun ro = loop.Start(r, rng);
     std::normal_distribution<double> n01(0.0, 1.0);
-    const bool keep = stride > 0 && r % stride == 0 && r / stride < n_keep;
-    Vec3 u_held = p.nominal().Torque(0.0);
-    for (long k = 0; k <= steps; ++k) {
-      const double t = std::min(k * dt, T);
-      const Vec6 xbar = p.nominal().State(t);
-      const Vec6 eta_s = D * (x - xbar);
-      const Mat6 Q = QAt(p, sol.Q, t);
-      const MatX Y = YAt(p, sol.Y, t);
-      const Mat6 Qinv = Q.inverse();
-      const MatX K = Y * Qinv;  // scaled
-      const double V = eta_s.dot(Qinv * eta_s);
-      ro.max_V = std::max(ro.max_V, V);
-      if (V > 1.0 + 1e-6 && ro.in_funnel) {
-        ro.in_funnel = false;
-        ro.why = "run " + std::to_string(r) + " left the funnel at t = " + std::to_string(t) + " s (V = " + std::to_string(V) + ")";
-      }
-      const bool keep_step = keep && (k % every == 0 || k == steps);
-      if (k == steps) {
-        if (keep_step) ro.kept.push_back({r, t, Dinv * eta_s, u_held, V});  // the last command is held to T
-        break;
-      }
+    for (long k = 0;; ++k) {
+      const internal::LoopStep st = loop.Observe(&ro, k);
+      if (st.last) break;
       // Perception error on the bound ‖ẽ‖ = s‖η̃‖ + l.
-      double sg;
-      const int j = p.IntervalAt(t, &sg);
-      const double bound = p.intervals()[j].s * eta_s.norm() + p.intervals()[j].l;
+      const double bound = p.intervals()[st.interval].s * st.eta_s.norm() + p.intervals()[st.interval].l;
       Vec6 dir;
       if (worst_case) {
-        dir = (Bs * K).transpose() * (Qinv * eta_s);  // maximises 2 η̃ᵀQ⁻¹B̃K̃ẽ
+        dir = (Bs * st.K).transpose() * (st.Qinv * st.eta_s);  // maximises 2 η̃ᵀQ⁻¹B̃K̃ẽ
         if (dir.norm() < 1e-300) dir = Vec6::UnitX();
       } else {
         for (int i = 0; i < 6; ++i) dir[i] = n01(rng);
       }
-      const Vec6 e_s = bound * dir.normalized();
-      const Vec3 xi_s = K * (eta_s + e_s);
-      const Mat3 R = (1 - sg) * R_max[j] + sg * R_max[j + 1];
-      const double cval = xi_s.dot(R.inverse() * xi_s);
-      ro.max_c = std::max(ro.max_c, cval);
-      if (cval > 1.0 + 1e-6 && ro.in_control) {
-        ro.in_control = false;
-        if (ro.why.empty()) ro.why = "run " + std::to_string(r) + ": control left E_Rmax at t = " + std::to_string(t) + " s";
-      }
-      // Zero-order hold of the whole command over one control period.
-      const Vec3 u = p.nominal().Torque(t) + Duinv * xi_s;
-      ro.max_torque = std::max(ro.max_torque, u.cwiseAbs().maxCoeff());
-      u_held = u;
-      if (keep_step) ro.kept.push_back({r, t, Dinv * eta_s, u, V});
-      auto f = [&](double, const Vec6& xx) { return p.body().AttitudeRhs(xx, u); };
-      const double h = std::min(dt, T - t);
-      x = Rk4Step(f, t, x, 0.5 * h);
-      x = Rk4Step(f, t + 0.5 * h, x, 0.5 * h);
+      loop.Apply(&ro, st, st.eta_s + bound * dir.normalized());
     }
-    ro.terminal_deg = guidance.PointingErrorDeg(x.head<3>(), T);
+    loop.Finish(&ro);
     runs[r] = std::move(ro);
     const int d = ++done;
     if (r % 16 == 0) {
@@ -223,26 +153,7 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
     }
   });
   progress.Finish();
-  int in_f = 0, in_c = 0;
-  std::vector<double> term;
-  for (const auto& ro : runs) {
-    in_f += ro.in_funnel;
-    in_c += ro.in_control;
-    out.worst_max_V = std::max(out.worst_max_V, ro.max_V);
-    out.worst_max_control = std::max(out.worst_max_control, ro.max_c);
-    out.max_torque_Nm = std::max(out.max_torque_Nm, ro.max_torque);
-    term.push_back(ro.terminal_deg);
-    out.trajectories.insert(out.trajectories.end(), ro.kept.begin(), ro.kept.end());
-    if (!ro.why.empty() && out.failures.size() < 10) out.failures.push_back(ro.why);
-  }
-  std::sort(term.begin(), term.end());
-  if (!term.empty()) {
-    out.terminal_error_median_deg = term[term.size() / 2];
-    out.terminal_error_p95_deg = term[std::min(term.size() - 1, static_cast<size_t>(0.95 * term.size()))];
-    out.terminal_error_max_deg = term.back();
-  }
-  out.fraction_in_funnel = opt.runs ? static_cast<double>(in_f) / opt.runs : 0.0;
-  out.fraction_control_in_Rmax = opt.runs ? static_cast<double>(in_c) / opt.runs : 0.0;
+  MonteCarloResult out = loop.Summarize("model", &runs);
   out.seconds = clock.Seconds();
   return out;
 }
@@ -285,8 +196,23 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
                       {"terminal_pointing_error_deg", {{"median", c.terminal_error_median_deg},
                                                        {"p95", c.terminal_error_p95_deg},
                                                        {"max", c.terminal_error_max_deg}}},
+                      {"control_rate_hz", c.control_rate_hz},
                       {"wall_time_s", c.seconds},
                       {"failures", c.failures}};
+    if (c.perception.measurements > 0) {
+      const auto& e = c.perception;
+      mc[c.campaign]["perception_error"] = {
+          {"measurements", e.measurements},
+          {"max_error_scaled", e.max_error_scaled},
+          {"max_error_over_bound", e.max_error_over_bound},
+          {"t_max_over_bound", e.t_max_over_bound},
+          {"run_max_over_bound", e.run_max_over_bound},
+          {"fraction_within_bound", e.fraction_within_bound},
+          {"attitude_error_deg", {{"median", e.attitude_error_median_deg}, {"p95", e.attitude_error_p95_deg},
+                                  {"max", e.attitude_error_max_deg}}},
+          {"rate_error_max_rad_s", e.rate_error_max_rad_s},
+          {"seconds", e.seconds}};
+    }
   }
   j["monte_carlo"] = mc;
   return j;

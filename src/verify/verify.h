@@ -68,9 +68,26 @@ struct McTrajectorySample {
   double V = 0.0;               ///< [-] η̃ᵀ Q̃(t)⁻¹ η̃ (≤ 1 inside the funnel)
 };
 
+/// The perception errors measured along the vision runs (the model campaign has none): ẽ = D (x̂ − x)
+/// against the bound of the error model the funnel was synthesised with, ‖ẽ‖ ≤ s(t)‖η̃‖ + l(t).
+struct PerceptionErrorStats {
+  long measurements = 0;              ///< [-] images (one per run and control step)
+  double max_error_scaled = 0.0;      ///< [-] max ‖D e‖
+  double max_error_over_bound = 0.0;  ///< [-] max ‖D e‖ / (s(t)‖D η‖ + l(t)) (≤ 1: within the error model)
+  double t_max_over_bound = 0.0;      ///< [s] where that maximum was
+  int run_max_over_bound = -1;        ///< [-] and in which run
+  double fraction_within_bound = 0.0; ///< [-] measurements with ‖D e‖ ≤ s‖D η‖ + l
+  double attitude_error_median_deg = 0.0;  ///< [deg] angle of dcm(σ̂) dcm(σ)ᵀ
+  double attitude_error_p95_deg = 0.0;
+  double attitude_error_max_deg = 0.0;
+  double rate_error_max_rad_s = 0.0;  ///< [rad/s] max ‖ω̂ − ω‖
+  double seconds = 0.0;               ///< [s] wall time spent in the measurement (rendering + CNN)
+};
+
 struct MonteCarloResult {
   std::string campaign = "model";
   int runs = 0;
+  double control_rate_hz = 0.0;      ///< [Hz] zero-order-hold rate of the campaign
   double fraction_in_funnel = 0.0;
   double fraction_control_in_Rmax = 0.0;
   double worst_max_V = 0.0;          ///< max over runs of max_t V(η(t)) (≤ 1 inside)
@@ -82,6 +99,7 @@ struct MonteCarloResult {
   double seconds = 0.0;
   std::vector<std::string> failures;  ///< first few failing runs, described
   std::vector<McTrajectorySample> trajectories;  ///< the kept runs (MonteCarloOptions::record_runs), by run then t
+  PerceptionErrorStats perception;   ///< vision campaign only (measurements = 0 otherwise)
 };
 
 /// Closed loop u = ū(t) + K(t)(η + e) on Eq. 57, errors ‖D e‖ = s(t)‖D η‖ + l(t) (on the bound)

@@ -1,0 +1,121 @@
+#include "verify/internal/closed_loop.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "dynamics/integrator.h"
+#include "funnel/mproblem.h"
+
+namespace rcvs::internal {
+
+ClosedLoop::ClosedLoop(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat3>& R_max,
+                       const MonteCarloOptions& opt)
+    : p_(p), sol_(sol), R_max_(R_max), opt_(opt), guidance_(p.scenario()) {
+  T_ = p.nodes().back().t;
+  dt_ = 1.0 / opt.control_rate_hz;
+  steps_ = std::lround(T_ / dt_);
+  substeps_ = std::max(2, static_cast<int>(std::ceil(dt_ / p.scenario().horizon.integration_step_s - 1e-9)));
+  // Kept trajectories: every `stride`-th run (at most record_runs), every `every`-th control step.
+  n_keep_ = std::clamp(opt.record_runs, 0, opt.runs);
+  stride_ = n_keep_ > 0 ? opt.runs / n_keep_ : 0;
+  every_ = std::max(1L, std::lround(opt.control_rate_hz / std::max(opt.record_rate_hz, 1e-9)));
+  n_boundary_ = static_cast<int>(std::lround(opt.boundary_fraction * opt.runs));
+  D_ = p.D();
+  Dinv_ = D_.inverse();
+  Duinv_ = p.Du().inverse();
+  L0_ = Eigen::LLT<Mat6>(sol.Q[0]).matrixL();
+}
+
+std::mt19937_64 ClosedLoop::RunRng(int r) const {
+  return std::mt19937_64(opt_.seed * 2654435761ull + static_cast<std::uint64_t>(r));
+}
+
+LoopRun ClosedLoop::Start(int r, std::mt19937_64& rng) const {
+  LoopRun run;
+  run.index = r;
+  const bool boundary = r < n_boundary_;
+  const Vec6 eta0_s = L0_ * SampleUnitBall6(rng, boundary) * (boundary ? (1.0 - 1e-9) : 1.0);
+  run.x = p_.nominal().State(0.0) + Dinv_ * eta0_s;
+  run.u_held = p_.nominal().Torque(0.0);
+  run.keep = stride_ > 0 && r % stride_ == 0 && r / stride_ < n_keep_;
+  return run;
+}
+
+LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
+  LoopStep st;
+  st.k = k;
+  st.t = std::min(k * dt_, T_);
+  st.last = k >= steps_;
+  st.xbar = p_.nominal().State(st.t);
+  st.eta_s = D_ * (run->x - st.xbar);
+  const Mat6 Q = QAt(p_, sol_.Q, st.t);
+  st.Qinv = Q.inverse();
+  st.K = YAt(p_, sol_.Y, st.t) * st.Qinv;
+  st.interval = p_.IntervalAt(st.t, &st.sg);
+  st.V = st.eta_s.dot(st.Qinv * st.eta_s);
+  run->max_V = std::max(run->max_V, st.V);
+  if (!(st.V <= 1.0 + 1e-6) && run->in_funnel) {  // NaN counts as outside
+    run->in_funnel = false;
+    run->why = "run " + std::to_string(run->index) + " left the funnel at t = " + std::to_string(st.t) +
+               " s (V = " + std::to_string(st.V) + ")";
+  }
+  if (st.last && run->keep) run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, run->u_held, st.V});  // held to T
+  return st;
+}
+
+void ClosedLoop::Apply(LoopRun* run, const LoopStep& st, const Vec6& y_s) const {
+  const Vec3 xi_s = st.K * y_s;
+  const Mat3 R = (1 - st.sg) * R_max_[st.interval] + st.sg * R_max_[st.interval + 1];
+  const double cval = xi_s.dot(R.inverse() * xi_s);
+  run->max_c = std::max(run->max_c, cval);
+  if (!(cval <= 1.0 + 1e-6) && run->in_control) {
+    run->in_control = false;
+    if (run->why.empty()) {
+      run->why = "run " + std::to_string(run->index) + ": control left E_Rmax at t = " + std::to_string(st.t) + " s";
+    }
+  }
+  // Zero-order hold of the whole command over one control period.
+  const Vec3 u = p_.nominal().Torque(st.t) + Duinv_ * xi_s;
+  run->max_torque = std::max(run->max_torque, u.cwiseAbs().maxCoeff());
+  run->u_held = u;
+  if (run->keep && st.k % every_ == 0) run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, u, st.V});
+  auto f = [&](double, const Vec6& xx) { return p_.body().AttitudeRhs(xx, u); };
+  const double h = std::min(dt_, T_ - st.t) / substeps_;
+  for (int i = 0; i < substeps_; ++i) run->x = Rk4Step(f, st.t + i * h, run->x, h);
+}
+
+void ClosedLoop::Finish(LoopRun* run) const {
+  const double deg = guidance_.PointingErrorDeg(run->x.head<3>(), T_);
+  run->terminal_deg = std::isfinite(deg) ? deg : INFINITY;  // a diverged run sorts last
+}
+
+MonteCarloResult ClosedLoop::Summarize(const std::string& campaign, std::vector<LoopRun>* runs) const {
+  MonteCarloResult out;
+  out.campaign = campaign;
+  out.runs = static_cast<int>(runs->size());
+  out.control_rate_hz = opt_.control_rate_hz;
+  int in_f = 0, in_c = 0;
+  std::vector<double> term;
+  for (auto& ro : *runs) {
+    in_f += ro.in_funnel;
+    in_c += ro.in_control;
+    out.worst_max_V = std::max(out.worst_max_V, ro.max_V);
+    out.worst_max_control = std::max(out.worst_max_control, ro.max_c);
+    out.max_torque_Nm = std::max(out.max_torque_Nm, ro.max_torque);
+    term.push_back(ro.terminal_deg);
+    out.trajectories.insert(out.trajectories.end(), ro.kept.begin(), ro.kept.end());
+    ro.kept.clear();
+    if (!ro.why.empty() && out.failures.size() < 10) out.failures.push_back(ro.why);
+  }
+  std::sort(term.begin(), term.end());
+  if (!term.empty()) {
+    out.terminal_error_median_deg = term[term.size() / 2];
+    out.terminal_error_p95_deg = term[std::min(term.size() - 1, static_cast<size_t>(0.95 * term.size()))];
+    out.terminal_error_max_deg = term.back();
+  }
+  out.fraction_in_funnel = out.runs ? static_cast<double>(in_f) / out.runs : 0.0;
+  out.fraction_control_in_Rmax = out.runs ? static_cast<double>(in_c) / out.runs : 0.0;
+  return out;
+}
+
+}  // namespace rcvs::internal

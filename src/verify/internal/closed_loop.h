@@ -1,0 +1,101 @@
+// The closed loop shared by the model-error and the vision Monte Carlo campaigns (verify.h):
+// u = ū(t) + D_u⁻¹ K̃(t) ỹ held over one control period (zero-order hold) on the nonlinear
+// attitude dynamics of Eq. 57, with the funnel (V = η̃ᵀ Q̃(t)⁻¹ η̃ ≤ 1) and control-ellipsoid
+// (ξ̃ᵀ R̃_max(t)⁻¹ ξ̃ ≤ 1) bookkeeping of every run.  A campaign only decides where the scaled
+// measurement ỹ = D (x̂ − x̄(t)) = η̃ + ẽ of each step comes from.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "funnel/qproblem.h"
+#include "guidance/pointing.h"
+#include "verify/verify.h"
+
+namespace rcvs::internal {
+
+/// f(i) for i in [0, n) on `threads` workers (dynamic assignment).
+template <class F>
+void ParallelFor(int n, int threads, F&& f) {
+  std::atomic<int> next{0};
+  std::vector<std::thread> pool;
+  for (int w = 0; w < std::max(1, std::min(threads, n)); ++w) {
+    pool.emplace_back([&] {
+      for (int i = next++; i < n; i = next++) f(i);
+    });
+  }
+  for (auto& t : pool) t.join();
+}
+
+/// What one run of a campaign records.
+struct LoopRun {
+  int index = 0;                       ///< [-] run index
+  Vec6 x = Vec6::Zero();               ///< [-, rad/s] true state [σ_BN; ω_BN_B] at the current step
+  Vec3 u_held = Vec3::Zero();          ///< [N·m] command of the last control period
+  bool keep = false;                   ///< the run's trajectory is kept (mc_trajectories.csv)
+  bool in_funnel = true, in_control = true;
+  double max_V = 0.0, max_c = 0.0, terminal_deg = 0.0, max_torque = 0.0;
+  std::string why;                     ///< the first failure, described
+  std::vector<McTrajectorySample> kept;
+};
+
+/// One control step of a run, as Observe() found it.
+struct LoopStep {
+  long k = 0;                  ///< [-] step index
+  double t = 0.0;              ///< [s]
+  Vec6 xbar = Vec6::Zero();    ///< x̄(t)
+  Vec6 eta_s = Vec6::Zero();   ///< η̃ = D (x − x̄(t))
+  Mat6 Qinv = Mat6::Identity();  ///< Q̃(t)⁻¹
+  MatX K;                      ///< K̃(t) = Ỹ(t) Q̃(t)⁻¹ (3×6, scaled)
+  int interval = 0;            ///< j with t in [t_j, t_j+1]
+  double sg = 0.0;             ///< FOH weight on the interval
+  bool last = false;           ///< t = T: nothing to apply
+  double V = 0.0;              ///< η̃ᵀ Q̃⁻¹ η̃
+};
+
+class ClosedLoop {
+ public:
+  /// opt.control_rate_hz, runs, boundary_fraction, record_runs and record_rate_hz are used.
+  ClosedLoop(const FunnelProblem& problem, const QProblemSolution& sol, const std::vector<Mat3>& R_max,
+             const MonteCarloOptions& opt);
+
+  long steps() const { return steps_; }    ///< control periods; steps are k = 0..steps()
+  double dt() const { return dt_; }        ///< [s]
+  const FunnelProblem& problem() const { return p_; }
+
+  /// The per-run stream: seeds the initial deviation (and, for the model campaign, the errors).
+  std::mt19937_64 RunRng(int r) const;
+  /// Run r starting at x̄(0) + D⁻¹ L₀ v with Q̃(0) = L₀L₀ᵀ and v uniform in the unit ball, or on
+  /// its boundary for the first round(boundary_fraction · runs) runs.
+  LoopRun Start(int r, std::mt19937_64& rng) const;
+
+  /// V at the run's current state and step k (funnel check; at t = T also the last kept sample).
+  LoopStep Observe(LoopRun* run, long k) const;
+  /// ξ̃ = K̃ ỹ (control-ellipsoid check), u = ū(t) + D_u⁻¹ ξ̃ held over [t, t + dt) and Eq. 57
+  /// integrated over it with RK4 at ≤ horizon.integration_step_s (at least 2 sub-steps).
+  void Apply(LoopRun* run, const LoopStep& step, const Vec6& y_s) const;
+  /// Terminal pointing error.
+  void Finish(LoopRun* run) const;
+
+  /// The campaign's statistics (runs in index order; kept trajectories moved out).
+  MonteCarloResult Summarize(const std::string& campaign, std::vector<LoopRun>* runs) const;
+
+ private:
+  const FunnelProblem& p_;
+  const QProblemSolution& sol_;
+  const std::vector<Mat3>& R_max_;
+  MonteCarloOptions opt_;
+  PointingGuidance guidance_;
+  double T_ = 0.0, dt_ = 0.0;
+  long steps_ = 0, every_ = 1;
+  int substeps_ = 2, n_keep_ = 0, stride_ = 0, n_boundary_ = 0;
+  Mat6 D_, Dinv_;
+  Mat3 Duinv_;
+  Mat6 L0_;
+};
+
+}  // namespace rcvs::internal

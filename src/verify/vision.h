@@ -1,0 +1,65 @@
+// Vision in the loop (SPEC §8.2, issue 6 item 2): closed-loop runs in which every control step
+// takes a measurement of the TRUE state — by default the image rendered at that state through
+// the CNN and the composed perception map (perception_map.h, with the modelled gyro) — forms
+// y = x̂ − x̄(t) and applies u = ū(t) + K(t) y, held over one camera period, on the same nonlinear
+// attitude dynamics and with the same funnel bookkeeping as the model-error Monte Carlo
+// (RunModelMonteCarlo).  All runs advance in lock-step, so the images of one control step are
+// rendered in parallel and go through the CNN as one batch.  docs/verify.md § Vision in the loop.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "core/scenario.h"
+#include "verify/verify.h"
+
+namespace rcvs {
+
+namespace perception {
+class PerceptionMap;
+}
+
+/// What a measurement is taken of: one run at one control step.
+struct VisionFrame {
+  int run = 0;                    ///< [-] run index
+  long step = 0;                  ///< [-] control step k (t = k / rate)
+  double t = 0.0;                 ///< [s]
+  Vec6 x = Vec6::Zero();          ///< [-, rad/s] true state [σ_BN; ω_BN_B]
+  Vec3 sigma_ref = Vec3::Zero();  ///< [-] σ̄_BN(t): the estimate is returned in the MRP set nearest it
+};
+
+/// The measurement of the vision loop: x̂ = [σ̂_BN; ω̂_BN_B] for every frame of one control step
+/// (one frame per run, all at the same t).  The default is MakeCameraMeasurement; a test can put
+/// the exact state (e = 0) in its place.  Must return frames.size() estimates.
+using VisionMeasurement = std::function<std::vector<Vec6>(const std::vector<VisionFrame>& frames)>;
+
+/// The camera: the image rendered at the frame's true state (Embree, the scenario's [render]
+/// and [camera], the HCW relative position at t, a sensor-noise seed per run and step), the
+/// gyro's ω̂ (GyroMeasurement, seed per run, counter = step), and `map` (CNN in one batch per
+/// call, then TRIAD).  `threads` render workers.  `map` (and `times`, if given) must outlive the
+/// returned function.
+/// Throws InputError for an invalid [render] section or an unreadable Earth texture.
+/// Where the camera measurement's time goes (accumulated over its calls).
+struct CameraMeasurementTimes {
+  long images = 0;
+  double render_s = 0.0;  ///< [s] wall time rendering (parallel over the frames)
+  double cnn_s = 0.0;     ///< [s] wall time in the CNN and TRIAD (one batch per call)
+};
+
+VisionMeasurement MakeCameraMeasurement(const Scenario& scenario, const perception::PerceptionMap& map, int threads,
+                                        std::uint64_t seed, CameraMeasurementTimes* times = nullptr);
+
+/// The sensor-noise seed of run r's image at step k (< 2^53, odd).
+std::uint64_t VisionNoiseSeed(std::uint64_t seed, int run, long step);
+
+/// `opt.runs` closed-loop runs at `opt.control_rate_hz` (the camera rate); initial deviations as
+/// in RunModelMonteCarlo (the first boundary_fraction on ∂E_Q(t0), the rest inside; same seed →
+/// same starts).  opt.worst_case_fraction and opt.threads are not used (the measurement does
+/// its own threading).  Returns campaign "vision" with the perception error statistics.
+/// Throws RunError if the measurement returns the wrong number of estimates.
+MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& problem, const QProblemSolution& sol,
+                                     const std::vector<Mat3>& R_max, const MonteCarloOptions& opt,
+                                     const VisionMeasurement& measure);
+
+}  // namespace rcvs

@@ -1,0 +1,190 @@
+// Vision in the loop without the camera: the measurement hook of RunVisionMonteCarlo replaced by
+// the exact state (e = 0) must reproduce the error-free closed loop of the model campaign — same
+// starts, same ZOH, same dynamics — to 1e-12, and the frames must carry the true state of the
+// trajectory.  A sign or frame slip in y = x̂ − x̄(t) (or a measurement of the nominal instead of
+// the true state) changes the trajectories and fails here.  A known injected error checks the
+// perception statistics against the error model's bound.
+#include <cmath>
+#include <map>
+#include <utility>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "dynamics/mrp.h"
+#include "errormodel/error_profile.h"
+#include "funnel/problem.h"
+#include "funnel/qproblem.h"
+#include "verify/verify.h"
+#include "verify/vision.h"
+
+namespace rcvs {
+namespace {
+
+// A small scaled funnel by hand (no SDP): Q̃ = q I at every node and a PD gain K̃ (physical
+// u = −4 J ω_n² δσ − 2 ζ J ω_n δω, σ ≈ θ/4), so the closed loop does something non-trivial.
+struct Fixture {
+  Scenario s;
+  NominalTrajectory nominal;
+  std::unique_ptr<FunnelProblem> p;
+  QProblemSolution sol;
+  std::vector<Mat3> R_max;
+
+  explicit Fixture(double s0, double l0) {
+    s = DefaultScenario();
+    s.horizon.nodes = 6;
+    s.synthetic_error.s0 = s0;
+    s.synthetic_error.l0 = l0;
+    nominal = SimulateNominal(s);
+    p = std::make_unique<FunnelProblem>(s, nominal, SyntheticErrorProfile(s, nominal));
+    const Mat3 J = s.ego.inertia_kg_m2;
+    const double wn = 0.3, zeta = 0.8;
+    MatX K_phys(3, 6);
+    K_phys << -4.0 * wn * wn * J, -2.0 * zeta * wn * J;
+    const MatX K_s = p->Du() * K_phys * p->D().inverse();
+    for (int j = 0; j < p->num_nodes(); ++j) {
+      const Mat6 Q = 2.0 * Mat6::Identity();
+      sol.Q.push_back(Q);
+      sol.Y.push_back(K_s * Q);
+      if (j + 1 < p->num_nodes()) R_max.push_back(1e6 * Mat3::Identity());
+    }
+    R_max.push_back(1e6 * Mat3::Identity());
+  }
+};
+
+MonteCarloOptions SmallCampaign() {
+  MonteCarloOptions o;
+  o.runs = 6;
+  o.boundary_fraction = 0.5;
+  o.control_rate_hz = 5.0;
+  o.record_runs = 6;       // every run ...
+  o.record_rate_hz = 5.0;  // ... at every step
+  o.seed = 7;
+  o.threads = 1;
+  return o;
+}
+
+TEST(VisionMonteCarlo, ExactMeasurementReproducesTheErrorFreeModelClosedLoop) {
+  const Fixture f(0.0, 0.0);  // the model campaign's errors are s‖η̃‖ + l = 0
+  const MonteCarloOptions o = SmallCampaign();
+  const MonteCarloResult model = RunModelMonteCarlo(*f.p, f.sol, f.R_max, o);
+
+  std::map<std::pair<int, long>, Vec6> seen;  // (run, step) → the frame's state
+  const VisionMeasurement exact = [&](const std::vector<VisionFrame>& frames) {
+    std::vector<Vec6> x_hat;
+    for (const auto& fr : frames) {
+      EXPECT_NEAR(fr.t, fr.step / o.control_rate_hz, 1e-12);
+      EXPECT_EQ((fr.sigma_ref - f.p->nominal().State(fr.t).head<3>()).norm(), 0.0);
+      seen[{fr.run, fr.step}] = fr.x;
+      x_hat.push_back(fr.x);
+    }
+    return x_hat;
+  };
+  const MonteCarloResult vision = RunVisionMonteCarlo(*f.p, f.sol, f.R_max, o, exact);
+
+  EXPECT_EQ(vision.campaign, "vision");
+  EXPECT_EQ(vision.runs, 6);
+  EXPECT_EQ(vision.control_rate_hz, 5.0);
+  const long steps = std::lround(f.s.horizon.duration_s * o.control_rate_hz);
+  EXPECT_EQ(static_cast<long>(seen.size()), 6 * steps);
+  ASSERT_EQ(vision.trajectories.size(), model.trajectories.size());
+  ASSERT_EQ(vision.trajectories.size(), static_cast<size_t>(6 * (steps + 1)));
+  double max_eta = 0.0, max_du = 0.0;
+  for (size_t i = 0; i < model.trajectories.size(); ++i) {
+    const McTrajectorySample& a = model.trajectories[i];
+    const McTrajectorySample& b = vision.trajectories[i];
+    ASSERT_EQ(a.run, b.run);
+    ASSERT_EQ(a.t, b.t);
+    EXPECT_LE((a.eta - b.eta).norm(), 1e-12 * (1.0 + a.eta.norm())) << "run " << a.run << " t " << a.t;
+    EXPECT_LE((a.u_B - b.u_B).norm(), 1e-12 * (1.0 + a.u_B.norm())) << "run " << a.run << " t " << a.t;
+    EXPECT_NEAR(a.V, b.V, 1e-12 * (1.0 + a.V));
+    max_eta = std::max(max_eta, a.eta.norm());
+    max_du = std::max(max_du, (a.u_B - f.p->nominal().Torque(a.t)).norm());
+    // The measurement was taken of the trajectory's own (true) state.
+    const long k = std::lround(b.t * o.control_rate_hz);
+    if (k < steps) {
+      const Vec6 eta_frame = seen.at({b.run, k}) - f.p->nominal().State(b.t);
+      EXPECT_LE((eta_frame - b.eta).norm(), 1e-12 * (1.0 + b.eta.norm()));
+    }
+  }
+  EXPECT_GT(max_eta, 1e-4) << "the runs start off the nominal";
+  EXPECT_GT(max_du, 1e-3) << "the feedback acts";
+  EXPECT_EQ(vision.fraction_in_funnel, model.fraction_in_funnel);
+  EXPECT_EQ(vision.worst_max_V, model.worst_max_V);
+  EXPECT_EQ(vision.terminal_error_max_deg, model.terminal_error_max_deg);
+  EXPECT_EQ(vision.perception.measurements, 6 * steps);
+  EXPECT_EQ(vision.perception.max_error_scaled, 0.0);
+  EXPECT_EQ(vision.perception.fraction_within_bound, 1.0);
+
+  // The wrong sign of the feedback (y = x̄ − x̂, i.e. x̂ = 2x̄ − x) must not pass for the same loop.
+  const VisionMeasurement flipped = [&](const std::vector<VisionFrame>& frames) {
+    std::vector<Vec6> x_hat;
+    for (const auto& fr : frames) x_hat.push_back(2.0 * f.p->nominal().State(fr.t) - fr.x);
+    return x_hat;
+  };
+  const MonteCarloResult wrong = RunVisionMonteCarlo(*f.p, f.sol, f.R_max, o, flipped);
+  double diff = 0.0;
+  for (size_t i = 0; i < model.trajectories.size(); ++i)
+    diff = std::max(diff, (model.trajectories[i].eta - wrong.trajectories[i].eta).norm());
+  EXPECT_GT(diff, 1e-3);
+}
+
+TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
+  const Fixture f(0.05, 0.2);
+  MonteCarloOptions o = SmallCampaign();
+  o.runs = 3;
+  // A constant rate error of 0.1 in scaled units (ω_s · 0.1 rad/s on axis 2): ‖ẽ‖ = 0.1 < l(t).
+  const double omega_s = f.s.scaling.omega_scale_rad_s;
+  const VisionMeasurement biased = [&](const std::vector<VisionFrame>& frames) {
+    std::vector<Vec6> x_hat;
+    for (const auto& fr : frames) x_hat.push_back(fr.x + 0.1 * omega_s * Vec6::Unit(4));
+    return x_hat;
+  };
+  const MonteCarloResult r = RunVisionMonteCarlo(*f.p, f.sol, f.R_max, o, biased);
+  EXPECT_NEAR(r.perception.max_error_scaled, 0.1, 1e-9);
+  EXPECT_NEAR(r.perception.rate_error_max_rad_s, 0.1 * omega_s, 1e-12);
+  EXPECT_EQ(r.perception.attitude_error_max_deg, 0.0);
+  double l_min = INFINITY;
+  for (const auto& iv : f.p->intervals()) l_min = std::min(l_min, iv.l);
+  ASSERT_GT(l_min, 0.1);
+  EXPECT_EQ(r.perception.fraction_within_bound, 1.0);
+  EXPECT_LT(r.perception.max_error_over_bound, 0.1 / l_min + 1e-12);
+  EXPECT_GT(r.perception.max_error_over_bound, 0.0);
+
+  // 10× that: above the bound wherever l(t) + s(t)‖η̃‖ < 1, and the ratio says by how much.
+  const VisionMeasurement big = [&](const std::vector<VisionFrame>& frames) {
+    std::vector<Vec6> x_hat;
+    for (const auto& fr : frames) x_hat.push_back(fr.x + 1.0 * omega_s * Vec6::Unit(4));
+    return x_hat;
+  };
+  const MonteCarloResult rb = RunVisionMonteCarlo(*f.p, f.sol, f.R_max, o, big);
+  EXPECT_LT(rb.perception.fraction_within_bound, 1.0);
+  EXPECT_GT(rb.perception.max_error_over_bound, 1.0);
+}
+
+TEST(VisionMonteCarlo, AMeasurementOfTheWrongLengthIsARunError) {
+  const Fixture f(0.0, 0.0);
+  MonteCarloOptions o = SmallCampaign();
+  o.runs = 2;
+  const VisionMeasurement short_by_one = [](const std::vector<VisionFrame>& frames) {
+    return std::vector<Vec6>(frames.size() - 1, Vec6::Zero());
+  };
+  try {
+    (void)RunVisionMonteCarlo(*f.p, f.sol, f.R_max, o, short_by_one);
+    FAIL() << "expected RunError";
+  } catch (const RunError& e) {
+    EXPECT_STREQ(e.what(), "verify: vision: the measurement returned 1 estimates for 2 frames");
+  }
+}
+
+TEST(VisionNoiseSeed, DiffersPerRunAndStepAndIsExactInADouble) {
+  EXPECT_NE(VisionNoiseSeed(3, 0, 1), VisionNoiseSeed(3, 1, 0));
+  EXPECT_NE(VisionNoiseSeed(3, 0, 1), VisionNoiseSeed(4, 0, 1));
+  EXPECT_EQ(VisionNoiseSeed(3, 5, 7), VisionNoiseSeed(3, 5, 7));
+  const std::uint64_t s = VisionNoiseSeed(3, 5, 7);
+  EXPECT_LT(s, std::uint64_t{1} << 53);
+  EXPECT_EQ(s & 1u, 1u);
+}
+
+}  // namespace
+}  // namespace rcvs
