@@ -58,11 +58,20 @@ void PrintSummary(const std::filesystem::path& dir) {
     }
   }
   if (verify.is_object()) {
-    std::printf("  certificate: %s\n", verify.value("certified", false) ? "HOLDS (verify exit 0)" : "DOES NOT HOLD");
+    const bool certified = verify.value("certified", false);
+    std::printf("  certificate: %s; verify %s\n", certified ? "HOLDS" : "DOES NOT HOLD",
+                verify.value("passed", certified) ? "passed (exit 0)" : "FAILED (exit 1)");
     for (const auto& [name, mc] : verify["monte_carlo"].items()) {
-      std::printf("  Monte Carlo (%s): %d runs, %.1f %% stayed in the funnel, %.1f %% control in E_Rmax\n", name.c_str(),
+      std::printf("  Monte Carlo (%s): %d runs, %.1f %% stayed in the funnel, %.1f %% control in E_Rmax", name.c_str(),
                   mc.value("runs", 0), 100.0 * mc.value("fraction_in_funnel", 0.0),
                   100.0 * mc.value("fraction_control_in_Rmax", 0.0));
+      if (mc.contains("perception_error")) {
+        const auto& pe = mc["perception_error"];
+        std::printf("; CNN attitude error along the runs median %.3f deg, max %.3f deg, %.1f %% within the error model",
+                    pe["attitude_error_deg"].value("median", 0.0), pe["attitude_error_deg"].value("max", 0.0),
+                    100.0 * pe.value("fraction_within_bound", 0.0));
+      }
+      std::printf("\n");
     }
   }
   if (std::filesystem::exists(dir / "report" / "report.html")) {

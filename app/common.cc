@@ -78,7 +78,9 @@ StageRunner MakeStageRunner() {
           "synthetic_error", "verify", "seeds"},
          {"nominal", "errmodel", "synthesize"},
          {"verify.json", "mc_trajectories.csv"},
-         RunVerifyStage});
+         RunVerifyStage,
+         // Vision in the loop renders images and runs the CNN of the train stage.
+         {{[](const Scenario& s) { return s.verify.vision_runs > 0; }, {"target", "render", "gyro"}, {"train"}}}});
   r.Add({"report",
          {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render", "scaling",
           "synthesis", "synthetic_error", "seeds"},

@@ -286,8 +286,8 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
                          "Figs. 7a/7b show the funnel without Monte Carlo trajectories. Re-run `rcvs verify --force`.");
   }
   if (!mc_all.contains("vision")) {
-    page.notes.push_back("verify.json has no 'vision' campaign (vision in the loop not run yet): only the model-error "
-                         "Monte Carlo is shown.");
+    page.notes.push_back("verify.json has no 'vision' campaign (verify ran with verify.vision_runs = 0): only the "
+                         "model-error Monte Carlo is shown.");
   }
   const fs::path em_path = run_dir / "error_model.json";
   std::optional<ErrorProfile> learned;

@@ -81,6 +81,7 @@ min_coverage = 0.0
 mc_runs = 40
 dense_points_per_interval = 4
 gamma_sample_factor = 2
+vision_runs = 0  # a 2-epoch CNN leaves the funnel: verify would exit 1 and stop the run
 )";
 
 // ctest runs every TEST in its own process, so the small run is shared between them: one

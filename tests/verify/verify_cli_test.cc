@@ -1,5 +1,7 @@
 // The synthesize → verify pipeline through the real binary: a certified default, a tampered
-// certificate that verification must reject, an infeasible scenario with a clear message.
+// certificate that verification must reject, an infeasible scenario with a clear message, and
+// vision in the loop end to end on a tiny scenario (rendered images through a tiny CNN).
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -46,9 +48,12 @@ nlohmann::json ReadJson(const fs::path& p) {
 
 TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   const fs::path d = TempDir("default");
-  const std::string out = "--out " + d.string() + " --threads 2";
-  ASSERT_EQ(Rcvs("nominal " + out).status, 0);
-  const CmdResult syn = Rcvs("synthesize " + out);
+  // No CNN here: the default scenario's vision runs are switched off.
+  const std::string out = "--out " + d.string() + " --threads 2 --vision-runs 0";
+  ASSERT_EQ(Rcvs("nominal " + out).status, 2) << "--vision-runs belongs to verify only";
+  const std::string common = "--out " + d.string() + " --threads 2";
+  ASSERT_EQ(Rcvs("nominal " + common).status, 0);
+  const CmdResult syn = Rcvs("synthesize " + common);
   ASSERT_EQ(syn.status, 0) << syn.out;
   ASSERT_TRUE(fs::exists(d / "funnel.json"));
   ASSERT_TRUE(fs::exists(d / "funnel_uniform.json"));
@@ -62,6 +67,8 @@ TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   EXPECT_TRUE(v["certified"].get<bool>());
   EXPECT_EQ(v["monte_carlo"]["model"]["fraction_in_funnel"].get<double>(), 1.0);
   EXPECT_GE(v["monte_carlo"]["model"]["runs"].get<int>(), 1000);
+  EXPECT_FALSE(v["monte_carlo"].contains("vision"));
+  EXPECT_TRUE(v["passed"].get<bool>());
 
   // Inflate Q at every node by 4: the bound Q ⪯ Q_bound and the decrease LMI no longer hold,
   // and verification must say so (exit 1).
@@ -85,6 +92,95 @@ TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   const CmdResult garbage = Rcvs("verify " + out);
   EXPECT_EQ(garbage.status, 2) << garbage.out;
   EXPECT_NE(garbage.out.find("funnel.json"), std::string::npos);
+  fs::remove_all(d);
+}
+
+// A tiny scenario: 64x64 images at 1 spp, a CNN trained for 2 epochs on 80 images, an 11-node
+// funnel; 4 vision runs at 2 Hz (400 images).
+const char* kTinyVision = R"([camera]
+width_px = 64
+height_px = 64
+[render]
+samples_per_pixel = 1
+[dataset]
+s0_stamps = 10
+s0_per_stamp = 8
+stamps = 3
+s1_per_stamp = 2
+s2_per_stamp = 2
+[train]
+epochs = 2
+batch = 16
+[horizon]
+nodes = 11
+[verify]
+mc_runs = 20
+dense_points_per_interval = 4
+gamma_sample_factor = 2
+vision_runs = 4
+vision_rate_hz = 2.0
+[synthesis]
+samples_per_interval = 200
+mu_search = false
+error_model = "synthetic"
+)";
+
+TEST(VerifyCli, VisionInTheLoopRunsEndToEndAndFillsVerifyJson) {
+  const fs::path d = TempDir("vision");
+  std::ofstream(d / "tiny.toml") << kTinyVision;
+  const std::string args = " --scenario " + (d / "tiny.toml").string() + " --out " + (d / "run").string() + " --threads 2";
+  for (const char* stage : {"nominal", "dataset", "train", "synthesize"}) {
+    const CmdResult r = Rcvs(std::string(stage) + args);
+    ASSERT_EQ(r.status, 0) << stage << ": " << r.out;
+  }
+  const CmdResult ver = Rcvs("verify" + args);
+  ASSERT_TRUE(ver.status == 0 || ver.status == 1) << ver.out;
+  const auto v = ReadJson(d / "run" / "verify.json");
+  ASSERT_TRUE(v["monte_carlo"].contains("vision")) << v.dump(2);
+  const auto& vis = v["monte_carlo"]["vision"];
+  EXPECT_EQ(vis["runs"].get<int>(), 4);
+  EXPECT_EQ(vis["control_rate_hz"].get<double>(), 2.0);
+  for (const char* key : {"fraction_in_funnel", "fraction_control_in_Rmax", "worst_max_V", "worst_max_control",
+                          "max_torque_Nm", "wall_time_s"}) {
+    EXPECT_TRUE(vis[key].is_number()) << key;
+  }
+  EXPECT_TRUE(vis["terminal_pointing_error_deg"]["max"].is_number());
+  const auto& pe = vis["perception_error"];
+  EXPECT_EQ(pe["measurements"].get<long>(), 4 * 100);  // 50 s at 2 Hz
+  EXPECT_GT(pe["max_error_scaled"].get<double>(), 0.0);
+  EXPECT_GT(pe["attitude_error_deg"]["max"].get<double>(), 0.0);
+  EXPECT_TRUE(pe["fraction_within_bound"].is_number());
+  // The gyro is wired to the true rate: |ω̂ − ω| ≤ √3 (bias_max + 3 σ_g) of the default [gyro].
+  EXPECT_LE(pe["rate_error_max_rad_s"].get<double>(), std::sqrt(3.0) * (2e-5 + 3e-5) + 1e-12);
+  // Exit status and "passed": the certificate and, as vision runs were asked for, every vision run.
+  const bool contained = vis["fraction_in_funnel"].get<double>() == 1.0 &&
+                         vis["fraction_control_in_Rmax"].get<double>() == 1.0;
+  EXPECT_EQ(v["passed"].get<bool>(), v["certified"].get<bool>() && contained);
+  EXPECT_EQ(ver.status, v["passed"].get<bool>() ? 0 : 1) << ver.out;
+  EXPECT_EQ(vis["failures"].empty(), contained);
+  // Kept vision trajectories beside the model ones.
+  std::ifstream csv(d / "run" / "mc_trajectories.csv");
+  std::string line;
+  int vision_rows = 0, model_rows = 0;
+  while (std::getline(csv, line)) {
+    vision_rows += line.rfind("vision,", 0) == 0;
+    model_rows += line.rfind("model,", 0) == 0;
+  }
+  EXPECT_EQ(vision_rows, 4 * 101);  // every run kept, at 2 Hz plus t = T
+  EXPECT_GT(model_rows, 0);
+
+  // Without vision runs there is no vision campaign, and the CNN is not needed.
+  fs::rename(d / "run" / "model.rcvsnet", d / "model.rcvsnet");
+  const CmdResult none = Rcvs("verify --vision-runs 0" + args);
+  EXPECT_EQ(none.status, ReadJson(d / "run" / "verify.json")["certified"].get<bool>() ? 0 : 1) << none.out;
+  EXPECT_FALSE(ReadJson(d / "run" / "verify.json")["monte_carlo"].contains("vision"));
+  // Vision runs without model.rcvsnet: bad input, one line naming the file and the way out.
+  const CmdResult missing = Rcvs("verify --vision-runs 2" + args);
+  EXPECT_EQ(missing.status, 2) << missing.out;
+  EXPECT_EQ(missing.out, "rcvs: error: " + (d / "run" / "model.rcvsnet").string() +
+                             ": missing (written by `rcvs train`); verify.vision_runs = 2 needs it: run `rcvs train` "
+                             "first or pass --vision-runs 0\n");
+  EXPECT_EQ(Rcvs("verify --vision-runs -1" + args).status, 2);
   fs::remove_all(d);
 }
 
