@@ -115,6 +115,7 @@ int RunErrmodelStage(const RunContext& ctx) {
   opt.r = ctx.scenario.scaling.safe_set_radius;
   opt.slope_safety = ctx.scenario.errmodel.slope_safety;
   opt.envelope_weight = ctx.scenario.errmodel.envelope_weight;
+  opt.slope_min_radius = 0.5;  // the Lipschitz slopes from the S1 shell [r/2, r] (docs/dataset.md)
   const ErrorProfile profile = BuildErrorModel(s1.stamp_times, anchors, slope, opt);
   const CoverageReport coverage = Coverage(profile, e2.samples);
   // The other construction on the same samples, for comparison in the file and the log only.

@@ -125,10 +125,13 @@ int RunSynthesizeStageWith(const RunContext& ctx, const SynthesizeFlags& flags) 
     std::printf("funnel synthesis (%s error model, %s)\n", errors.source.c_str(), backend->name().c_str());
     std::printf("  %s\n", syn.message.c_str());
     for (const auto& r : syn.history) {
-      // A μ candidate's history starts with an iteration 0 whose note names the μ (mu search).
-      if (!r.note.empty()) std::printf("  %s:\n", r.note.c_str());
+      // A μ candidate's history starts with an iteration 0 whose note names the μ (mu search);
+      // a failed Q-problem's note is its message.
+      const bool mu_header = r.note.rfind("mu = ", 0) == 0;
+      if (mu_header) std::printf("  %s:\n", r.note.c_str());
       std::printf("  iteration %d: gamma_max %.3e  kappa %.3f (vs Q_max %.3f)  log det Q0~ %.3f  %s  %.2f s\n", r.iteration,
                   r.gamma_max, r.kappa, r.kappa_original, r.log_det_Q0, r.status.c_str(), r.qproblem_seconds);
+      if (!mu_header && !r.note.empty()) std::printf("      %s\n", r.note.c_str());
     }
     if (std::isfinite(ratio)) {
       std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (uniform baseline %.4e, ratio %.3f)\n", EntryVolume(problem, syn),

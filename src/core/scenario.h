@@ -105,8 +105,8 @@ struct RenderConfig {
   double cell_shininess = 80.0;     ///< [-] Blinn–Phong exponent of the solar cells
 };
 
-/// Image sets of SPEC §6 (perturbations uniform in balls — S1: a shell — of the scaled η̃ = Dη;
-/// docs/dataset.md).
+/// Image sets of SPEC §6 (perturbations of the scaled η̃ = Dη: S0 uniform in a ball, S1 and S2
+/// with radii uniform on [0, r]; docs/dataset.md).
 struct DatasetConfig {
   int s0_stamps = 201;            ///< [-] S0 (training) time stamps, evenly over [0, T]
   int s0_per_stamp = 20;          ///< [-] S0 images per stamp: one on the nominal, the rest perturbed

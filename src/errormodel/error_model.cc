@@ -67,7 +67,8 @@ ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vecto
     if (smp.stamp < 0 || smp.stamp >= static_cast<int>(n)) throw std::invalid_argument("BuildErrorModel: stamp out of range");
     const ErrorSample& d = nominal[smp.stamp];
     const double dx = (smp.eta - d.eta).norm();
-    if (dx <= 0.0) continue;
+    // Slopes only from the shell: a tiny deviation measures noise / ‖δx‖, not a slope.
+    if (dx <= 0.0 || dx < opt.slope_min_radius * opt.r) continue;
     max_slope[smp.stamp] = std::max(max_slope[smp.stamp], (smp.e - d.e).norm() / dx);
   }
   p.l.assign(n, 0.0);

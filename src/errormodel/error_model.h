@@ -2,7 +2,7 @@
 // the composed perception map.  Everything is in the scaled coordinates of the synthesis
 // (η̃ = Dη, ẽ = De): e(x) = p(Q(x)) − Cx.
 //   γ(t) = ‖e(x̄(t))‖                                   (S0 point on the nominal at stamp t)
-//   s(t) = safety · max_{x ∈ S1(t)} ‖e(x) − e(x̄(t))‖ / ‖x − x̄(t)‖   (slope samples near x̄(t))
+//   s(t) = safety · max_{x ∈ S1(t)} ‖e(x) − e(x̄(t))‖ / ‖x − x̄(t)‖   (S1 samples with ‖η̃‖ ≥ r/2)
 //   l(t) = r s(t) + γ(t)
 // ("lipschitz", the paper's construction), or — "envelope" — the tightest affine bound on the
 // same samples: (s, l) = safety · argmin_{s ≥ 0} { s·w·r + l(s) },  l(s) = max_i (‖e_i‖ − s‖η_i‖)
@@ -34,6 +34,7 @@ struct ErrorModelOptions {
   double r = 1.0;               ///< safe-set radius (scaled)
   double slope_safety = 1.2;    ///< factor on the largest observed slope (and on l for kEnvelope)
   double envelope_weight = 0.5; ///< kEnvelope: the fitted bound is tightest at ‖η̃‖ = w·r
+  double slope_min_radius = 0.0; ///< kLipschitz: slopes only from samples with ‖η̃ − η̃_d‖ ≥ this × r
 };
 
 /// "envelope" / "lipschitz" ↔ the enum; throws std::invalid_argument for another name.

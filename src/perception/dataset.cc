@@ -128,15 +128,15 @@ Dataset PlanDataset(const Scenario& s, const NominalTrajectory& nominal, Split s
       Stream rng{split_seed, static_cast<std::uint64_t>(smp.index)};
       Vec6 eta = Vec6::Zero();
       if (split == Split::kS2) {
-        eta = UniformInBall<6>(&rng, r);
+        // Uniform direction, radius uniform on [0, r] (docs/dataset.md: volume-uniform sampling of
+        // the 6-D ball puts 98 % of the samples beyond r/2; closed-loop states live near the nominal).
+        eta = UniformInBall<6>(&rng, 1.0).normalized() * (r * rng.Uniform());
       } else if (j > 0 && split == Split::kS0) {
         eta = UniformInBall<6>(&rng, dc.s0_radius_factor * r);
       } else if (j > 0 && split == Split::kS1) {
-        // Uniform in the shell r/2 ≤ ‖δσ̃‖ ≤ r (docs/dataset.md: a tiny deviation measures the
-        // CNN's noise, not its slope; l = r s + γ already covers the noise near x_d).
-        const Vec3 u = UniformInBall<3>(&rng, 1.0);
-        const double rho = std::cbrt(0.125 + 0.875 * rng.Uniform());  // uniform in volume on [1/2, 1]
-        eta.head<3>() = u.normalized() * (r * rho);
+        // Attitude-only, uniform direction, ‖δσ̃‖ uniform on [0, r]: the envelope fit needs every
+        // radius; the Lipschitz construction uses only the shell [r/2, r] (docs/dataset.md).
+        eta.head<3>() = UniformInBall<3>(&rng, 1.0).normalized() * (r * rng.Uniform());
       }
       smp.on_nominal = eta.isZero(0.0);
       smp.eta_scaled = eta;

@@ -7,9 +7,9 @@
 // D = diag(1/σ_s I, 1/ω_s I) (scenario [scaling]), so "inside B_r" means ‖η̃‖ ≤ r:
 //   S0: per stamp one image on the nominal, the rest uniform in the 6-D ball ‖η̃‖ ≤ factor · r;
 //   S1: per stamp one image on the nominal (the anchor x_d of γ and s), then attitude-only
-//       deviations uniform in the 3-D shell r/2 ≤ ‖δσ̃‖ ≤ r, δω̃ = 0 (the image depends on σ only, so
-//       the slope in σ bounds the slope in η: ‖e(x) − e(x_d)‖ ≤ s ‖δσ̃‖ ≤ s ‖η̃‖);
-//   S2: uniform in the 6-D ball ‖η̃‖ ≤ r, from an independent random stream.
+//       deviations, uniform direction, ‖δσ̃‖ uniform on [0, r], δω̃ = 0 (the image depends on σ
+//       only, so a bound in ‖δσ̃‖ is a bound in ‖η̃‖ ≥ ‖δσ̃‖);
+//   S2: uniform direction in 6-D, ‖η̃‖ uniform on [0, r], from an independent random stream.
 #pragma once
 
 #include <cstdint>

@@ -52,7 +52,7 @@ TEST(DatasetPlan, PerturbationsLieWhereTheSpecSays) {
   const Dataset s0 = PlanDataset(f.s, f.nominal, Split::kS0);
   const Dataset s1 = PlanDataset(f.s, f.nominal, Split::kS1);
   const Dataset s2 = PlanDataset(f.s, f.nominal, Split::kS2);
-  double max0 = 0, max1 = 0, max2 = 0;
+  double max0 = 0, max1 = 0, max2 = 0, mean1 = 0;
   for (size_t i = 0; i < s0.samples.size(); ++i) {
     const auto& smp = s0.samples[i];
     EXPECT_EQ(smp.on_nominal, i % f.s.dataset.s0_per_stamp == 0) << i;
@@ -62,8 +62,8 @@ TEST(DatasetPlan, PerturbationsLieWhereTheSpecSays) {
     const auto& smp = s1.samples[i];
     EXPECT_EQ(smp.on_nominal, i % (f.s.dataset.s1_per_stamp + 1) == 0) << i;
     EXPECT_EQ(smp.eta_scaled.tail<3>().norm(), 0.0) << "S1 deviations are attitude-only";
-    if (!smp.on_nominal) EXPECT_GE(smp.eta_scaled.norm(), 0.5 * r * (1 - 1e-12)) << "S1 samples the shell [r/2, r]";
     max1 = std::max(max1, smp.eta_scaled.norm());
+    if (!smp.on_nominal) mean1 += smp.eta_scaled.norm() / (s1.samples.size() - s1.stamp_times.size());
   }
   for (const auto& smp : s2.samples) max2 = std::max(max2, smp.eta_scaled.norm());
   EXPECT_LE(max0, f.s.dataset.s0_radius_factor * r);
@@ -72,11 +72,16 @@ TEST(DatasetPlan, PerturbationsLieWhereTheSpecSays) {
   EXPECT_GT(max1, 0.95 * r);
   EXPECT_LE(max2, r);
   EXPECT_GT(max2, 0.95 * r);
-  // Uniform in the 6-D ball: E‖η̃‖ = 6/7 r.
-  double mean2 = 0;
-  for (const auto& smp : s2.samples) mean2 += smp.eta_scaled.norm();
-  mean2 /= s2.samples.size();
-  EXPECT_NEAR(mean2, 6.0 / 7.0 * r, 0.02 * r);
+  // S1 and S2 radii uniform on [0, r]: E‖η̃‖ = r/2, and a quarter of the samples within r/4
+  // (volume-uniform in 6-D would give 6/7 r and 0.02 %).
+  double mean2 = 0, inner2 = 0;
+  for (const auto& smp : s2.samples) {
+    mean2 += smp.eta_scaled.norm() / s2.samples.size();
+    inner2 += (smp.eta_scaled.norm() < 0.25 * r ? 1.0 : 0.0) / s2.samples.size();
+  }
+  EXPECT_NEAR(mean2, 0.5 * r, 0.03 * r);
+  EXPECT_NEAR(mean1, 0.5 * r, 0.02 * r);
+  EXPECT_NEAR(inner2, 0.25, 0.04);
 }
 
 TEST(DatasetPlan, StatesAndLabelsAreConsistent) {

@@ -48,7 +48,7 @@ samples_per_pixel = 1
 s0_stamps = 20
 s0_per_stamp = 8
 stamps = 3
-s1_per_stamp = 6
+s1_per_stamp = 40
 s2_per_stamp = 4
 [train]
 epochs = 4
@@ -66,7 +66,7 @@ TEST(PerceptionCli, DatasetTrainErrmodelWriteTheirArtifactsAndCache) {
   ASSERT_EQ(Rcvs("nominal" + args).status, 0);
   const CmdResult ds = Rcvs("dataset" + args);
   ASSERT_EQ(ds.status, 0) << ds.out;
-  EXPECT_NE(ds.out.find(" 21 images at 3 stamps"), std::string::npos) << ds.out;
+  EXPECT_NE(ds.out.find(" 123 images at 3 stamps"), std::string::npos) << ds.out;
   for (const char* split : {"S0", "S1", "S2"}) EXPECT_TRUE(fs::exists(d / "run" / "dataset" / split / "labels.csv"));
   EXPECT_TRUE(fs::exists(d / "run" / "dataset" / "S0" / "000159.png"));
 
@@ -91,7 +91,7 @@ TEST(PerceptionCli, DatasetTrainErrmodelWriteTheirArtifactsAndCache) {
   EXPECT_EQ(j["alternative"]["method"], "lipschitz");
   // Every sample with its bound; the envelope (safety >= 1) covers every S1 sample it was fitted to.
   const rcvs::CsvTable es = rcvs::ParseCsv(rcvs::ReadFile(d / "run" / "error_samples.csv", "es"), "es");
-  ASSERT_EQ(es.rows.size(), 3u * 7u + 12u);
+  ASSERT_EQ(es.rows.size(), 3u * 41u + 12u);
   const int split = es.Column("split"), en = es.Column("e_norm"), bd = es.Column("bound");
   for (const auto& r : es.rows) {
     if (r[split] == 1) EXPECT_LE(r[en], r[bd] * (1 + 1e-12));
@@ -100,8 +100,9 @@ TEST(PerceptionCli, DatasetTrainErrmodelWriteTheirArtifactsAndCache) {
   // The composed map on images it has never seen: states x = x̄(t) + D⁻¹η̃ at the stamps, η̃ in the
   // safe set, rendered here (in memory, not through the dataset's PNGs) and measured with
   // PerceptionMap::Measure (single image) and MeasureBatch; the error must be within the bound the
-  // errmodel stage derived for that stamp (measured: error / bound 0.52–0.73 for these six; the
-  // tiny model's errors are large, so a frame or sign error would exceed the bound many times).
+  // errmodel stage derived for that stamp from its 41 S1 samples (measured: error / bound 0.44–0.49
+  // for these six; the tiny model's errors are large, so a frame or sign error would exceed the
+  // bound many times).
   {
     const rcvs::Scenario sc = rcvs::LoadScenario((d / "tiny.toml").string());
     const rcvs::NominalTrajectory nom = rcvs::NominalFromCsv(

@@ -1,0 +1,45 @@
+// The example scenarios of scenarios/ (issue 6: a non-isotropic inertia, another relative orbit,
+// another field of view) work without code changes: each parses, its nominal reaches the target,
+// and the funnel synthesis converges and passes the dense certificate check.  With the synthetic
+// error profile and a coarser grid, so the test stays fast; the full pipelines with the learned
+// error model are measured in docs/scenarios.md.
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "core/scenario.h"
+#include "funnel/gamma_iteration.h"
+#include "sdp/solver.h"
+#include "verify/verify.h"
+
+namespace rcvs {
+namespace {
+
+namespace fs = std::filesystem;
+
+class ScenarioFile : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
+  const fs::path path = fs::path(RCVS_SOURCE_DIR) / "scenarios" / (GetParam() + ".toml");
+  Scenario s = LoadScenario(path.string());
+  s.horizon.nodes = 11;
+  s.synthesis.samples_per_interval = 300;
+  const NominalTrajectory nom = SimulateNominal(s);
+  EXPECT_LT(nom.samples.back().pointing_error_deg, 1e-6) << "the nominal reaches the target";
+  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
+  const auto sdpa = sdp::MakeSdpaBackend();
+  GammaIterationOptions o;
+  o.threads = 2;
+  const FunnelSynthesis syn = RunGammaIteration(p, *sdpa, o);
+  ASSERT_TRUE(syn.converged) << syn.message;
+  std::vector<Mat3> R;
+  for (const auto& b : syn.original) R.push_back(b.R_max);
+  const DenseCheckResult dense = DenseCertificateCheck(p, syn.solution, syn.bound, R, 8);
+  for (const auto& c : dense.conditions) EXPECT_TRUE(c.holds) << c.name << " worst " << c.worst << " at " << c.t_worst;
+}
+
+INSTANTIATE_TEST_SUITE_P(Examples, ScenarioFile,
+                         ::testing::Values("nonisotropic_inertia", "other_orbit", "narrow_fov"));
+
+}  // namespace
+}  // namespace rcvs
