@@ -836,6 +836,19 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
                        ", max " + Fmt("%.4f deg", Num(te, "max", w)),
                    w + ".terminal_pointing_error_deg"});
     }
+    if (c.contains("perception_error")) {  // the vision campaign: the CNN's errors along the runs
+      const std::string wp = w + ".perception_error";
+      const json& pe = c["perception_error"];
+      const json& ad = Field(pe, "attitude_error_deg", wp);
+      H.push_back({"Monte Carlo '" + name + "': perception error along the runs",
+                   "attitude median " + Fmt("%.3f deg", Num(ad, "median", wp)) + ", p95 " +
+                       Fmt("%.3f deg", Num(ad, "p95", wp)) + ", max " + Fmt("%.3f deg", Num(ad, "max", wp)) + "; " +
+                       Pct(Num(pe, "fraction_within_bound", wp)) + " of " +
+                       std::to_string(static_cast<int>(Num(pe, "measurements", wp))) +
+                       " measurements within the error model (worst " + Fmt("%.2f", Num(pe, "max_error_over_bound", wp)) +
+                       "× the bound)",
+                   wp});
+    }
     mc_peak = std::max(mc_peak, Num(c, "max_torque_Nm", w));
     H.push_back({"Monte Carlo '" + name + "': wall time", Fmt("%.2f s", Num(c, "wall_time_s", w)), w + ".wall_time_s"});
   }

@@ -1,16 +1,15 @@
 // nominal → dataset → train → errmodel through the real binary on a tiny scenario: the artifacts,
 // the stage cache, clear errors for a model of the wrong size, and the composed map recovering
 // known states from freshly rendered images within the error model it produced.
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "cli_util.h"
 #include "core/io.h"
 #include "core/scenario.h"
 #include "guidance/nominal.h"
@@ -22,22 +21,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct CmdResult {
-  int status = -1;
-  std::string out;
-};
-
-CmdResult Rcvs(const std::string& args) {
-  const std::string cmd = std::string(RCVS_BINARY_PATH) + " " + args + " 2>&1";
-  CmdResult r;
-  FILE* p = popen(cmd.c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+using rcvs::testing::CmdResult;
+using rcvs::testing::Rcvs;
 
 const char* kTiny = R"([camera]
 width_px = 64

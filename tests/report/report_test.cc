@@ -12,11 +12,11 @@
 #include <string>
 #include <fcntl.h>
 #include <sys/file.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
 
+#include "cli_util.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/scenario.h"
@@ -27,24 +27,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct CmdResult {
-  int status = -1;
-  std::string out;
-};
+using rcvs::testing::CmdResult;
+using rcvs::testing::Shell;
 
-CmdResult Shell(const std::string& cmd) {
-  CmdResult r;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
-
-CmdResult Rcvs(const std::string& args) { return Shell(std::string(RCVS_BINARY_PATH) + " " + args + " --quiet"); }
+CmdResult Rcvs(const std::string& args) { return rcvs::testing::Rcvs(args + " --quiet"); }
 
 std::string Slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

@@ -2,37 +2,24 @@
 // certificate that verification must reject, an infeasible scenario with a clear message, and
 // vision in the loop end to end on a tiny scenario (rendered images through a tiny CNN).
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "cli_util.h"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-struct CmdResult {
-  int status = -1;
-  std::string out;
-};
+using rcvs::testing::CmdResult;
 
-CmdResult Rcvs(const std::string& args) {
-  const std::string cmd = std::string(RCVS_BINARY_PATH) + " " + args + " --quiet 2>&1";
-  CmdResult r;
-  FILE* p = popen(cmd.c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+CmdResult Rcvs(const std::string& args) { return rcvs::testing::Rcvs(args + " --quiet"); }
 
 fs::path TempDir(const std::string& name) {
   const fs::path d = fs::temp_directory_path() / ("rcvs_verify_cli_" + name + "_" + std::to_string(::getpid()));
