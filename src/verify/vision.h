@@ -34,12 +34,6 @@ struct VisionFrame {
 /// the exact state (e = 0) in its place.  Must return frames.size() estimates.
 using VisionMeasurement = std::function<std::vector<Vec6>(const std::vector<VisionFrame>& frames)>;
 
-/// The camera: the image rendered at the frame's true state (Embree, the scenario's [render]
-/// and [camera], the HCW relative position at t, a sensor-noise seed per run and step), the
-/// gyro's ω̂ (GyroMeasurement, seed per run, counter = step), and `map` (CNN in one batch per
-/// call, then TRIAD).  `threads` render workers.  `map` (and `times`, if given) must outlive the
-/// returned function.
-/// Throws InputError for an invalid [render] section or an unreadable Earth texture.
 /// Where the camera measurement's time goes (accumulated over its calls).
 struct CameraMeasurementTimes {
   long images = 0;
@@ -47,6 +41,12 @@ struct CameraMeasurementTimes {
   double cnn_s = 0.0;     ///< [s] wall time in the CNN and TRIAD (one batch per call)
 };
 
+/// The camera: the image rendered at the frame's true state (Embree, the scenario's [render]
+/// and [camera], the HCW relative position at t, a sensor-noise seed per run and step), the
+/// gyro's ω̂ (GyroMeasurement, seed per run, counter = step), and `map` (CNN in one batch per
+/// call, then TRIAD).  `threads` render workers.  `map` (and `times`, if given) must outlive the
+/// returned function.
+/// Throws InputError for an invalid [render] section or an unreadable Earth texture.
 VisionMeasurement MakeCameraMeasurement(const Scenario& scenario, const perception::PerceptionMap& map, int threads,
                                         std::uint64_t seed, CameraMeasurementTimes* times = nullptr);
 
