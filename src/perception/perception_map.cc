@@ -42,7 +42,10 @@ Vec3 GyroMeasurement(const GyroConfig& g, const Vec3& omega_BN_B, std::uint64_t 
   Vec3 out = omega_BN_B;
   for (int i = 0; i < 3; ++i) {
     const std::uint64_t c = 3 * counter + static_cast<std::uint64_t>(i);
-    const double bias = g.bias_max_rad_s * (2.0 * render::HashUniform(seed, c, 0) - 1.0);
+    // The bias is the sensor's: one draw per seed and axis, the same for every measurement
+    // (counter) of that seed.  Stream (seed, axis, 0); the noise uses draws >= 1, so they never
+    // collide (and at counter 0, as in the datasets, the values are those of the per-draw model).
+    const double bias = g.bias_max_rad_s * (2.0 * render::HashUniform(seed, static_cast<std::uint64_t>(i), 0) - 1.0);
     // Box–Muller, truncated at 3σ (resampled: the bound of the error model must hold).
     double n = 0.0;
     for (std::uint64_t draw = 1;; draw += 2) {

@@ -12,8 +12,9 @@
 // keeps it exactly and takes only the roll about it from dcm_CT^.
 //
 // Rate.  A modelled rate gyro (spacecraft carry one): ω̂ = ω + b + n, the bias b uniform in
-// [−b_max, b_max] per axis and the noise n Gaussian with standard deviation σ_g truncated at
-// 3σ_g — both bounded, as the error model requires.  Draws are counter-based (seed, counter).
+// [−b_max, b_max] per axis and constant for one sensor (seed), the noise n Gaussian with
+// standard deviation σ_g truncated at 3σ_g and new at every measurement (counter) — both bounded,
+// as the error model requires.  Draws are counter-based (seed, counter).
 #pragma once
 
 #include <cstdint>

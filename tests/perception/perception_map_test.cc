@@ -65,23 +65,36 @@ TEST(TriadAttitude, RejectsAZeroLineOfSight) {
   EXPECT_THROW(TriadAttitude(pose, Mat3::Identity(), Vec3(1, 0, 0)), std::invalid_argument);
 }
 
-TEST(GyroMeasurement, IsBoundedDeterministicAndUnbiasedInTheMean) {
+TEST(GyroMeasurement, IsBoundedDeterministicWithAConstantBiasPerSensor) {
   GyroConfig g;
   g.bias_max_rad_s = 2e-5;
   g.noise_sigma_rad_s = 1e-5;
   const Vec3 w(0.01, -0.002, 0.004);
+  // One sensor (seed), many measurements: the mean error is its bias (noise averages out),
+  // within ±bias_max, and the same bias at every counter.
   Vec3 mean = Vec3::Zero();
-  double max_abs = 0.0;
   const int n = 20000;
   for (int k = 0; k < n; ++k) {
     const Vec3 m = GyroMeasurement(g, w, 17, k);
     EXPECT_EQ(m, GyroMeasurement(g, w, 17, k));
     mean += (m - w) / n;
-    max_abs = std::max(max_abs, (m - w).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LE(mean.cwiseAbs().maxCoeff(), g.bias_max_rad_s + 1e-6);
+  EXPECT_GT(mean.cwiseAbs().maxCoeff(), 1e-6) << "a non-zero bias (uniform on ±2e-5: |b| > 1e-6 on some axis)";
+  GyroConfig no_noise = g;
+  no_noise.noise_sigma_rad_s = 0.0;
+  EXPECT_EQ(GyroMeasurement(no_noise, w, 17, 3), GyroMeasurement(no_noise, w, 17, 4000)) << "constant bias";
+  // Many sensors: bounded, the bound approached, zero mean over sensors.
+  Vec3 mean_over_sensors = Vec3::Zero();
+  double max_abs = 0.0;
+  for (int seed = 1; seed <= n; ++seed) {
+    const Vec3 e = GyroMeasurement(g, w, seed, 0) - w;
+    mean_over_sensors += e / n;
+    max_abs = std::max(max_abs, e.cwiseAbs().maxCoeff());
   }
   EXPECT_LE(max_abs, g.bias_max_rad_s + 3.0 * g.noise_sigma_rad_s);
   EXPECT_GT(max_abs, 0.8 * (g.bias_max_rad_s + 3.0 * g.noise_sigma_rad_s));  // the bound is approached
-  EXPECT_LT(mean.cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT(mean_over_sensors.cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_NE(GyroMeasurement(g, w, 17, 1), GyroMeasurement(g, w, 18, 1));
   GyroConfig perfect;
   perfect.bias_max_rad_s = perfect.noise_sigma_rad_s = 0.0;
