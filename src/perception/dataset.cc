@@ -1,18 +1,15 @@
 #include "perception/dataset.h"
 
 #include <algorithm>
-#include <atomic>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <mutex>
 #include <sstream>
-#include <thread>
 
 #include <spdlog/spdlog.h>
 
 #include "core/error.h"
 #include "core/log.h"
+#include "core/parallel.h"
 #include "core/stage_runner.h"
 #include "dynamics/hcw.h"
 #include "dynamics/mrp.h"
@@ -269,45 +266,28 @@ DatasetRenderStats RenderDatasets(const Scenario& s, const std::vector<Dataset>&
     }
   }
 
-  std::atomic<size_t> next{0};
-  std::atomic<int> done{0};
-  std::atomic<bool> failed{false};
-  std::mutex error_mutex;
-  std::string error;
-  auto worker = [&] {
-    for (;;) {
-      const size_t j = next.fetch_add(1);
-      if (j >= jobs.size()) return;
-      const DatasetSample& smp = jobs[j].ds->samples[jobs[j].index];
-      try {
-        render::RenderPose pose;
-        pose.t = smp.t;
-        pose.sigma_BN = smp.sigma_BN;
-        pose.r_BT_H = smp.r_BT_H;
-        pose.noise_seed = smp.noise_seed;
-        WriteFileAtomic(root / SampleImagePath(jobs[j].ds->split, smp.index), render::EncodePng(renderer.Render(pose)));
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (error.empty()) error = e.what();
-        failed.store(true);
-        next.store(jobs.size());
-      }
-      done.fetch_add(1);
-    }
-  };
-  const int nt = std::max(1, std::min<int>(threads, static_cast<int>(jobs.size())));
-  std::vector<std::thread> pool;
-  for (int k = 0; k < nt; ++k) pool.emplace_back(worker);
   {
     Progress progress("dataset", static_cast<std::int64_t>(jobs.size()));
-    while (done.load() < static_cast<int>(jobs.size()) && !failed.load()) {
-      if (!quiet) progress.Update(done.load());
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    try {
+      ParallelFor(
+          static_cast<int>(jobs.size()), threads,
+          [&](int j) {
+            const DatasetSample& smp = jobs[j].ds->samples[jobs[j].index];
+            render::RenderPose pose;
+            pose.t = smp.t;
+            pose.sigma_BN = smp.sigma_BN;
+            pose.r_BT_H = smp.r_BT_H;
+            pose.noise_seed = smp.noise_seed;
+            WriteFileAtomic(root / SampleImagePath(jobs[j].ds->split, smp.index), render::EncodePng(renderer.Render(pose)));
+          },
+          [&](int done) {
+            if (!quiet) progress.Update(done);
+          });
+    } catch (const std::exception& e) {
+      throw RunError(std::string("dataset: rendering failed: ") + e.what());
     }
-    for (auto& th : pool) th.join();
-    if (!quiet && !failed.load()) progress.Finish();
+    if (!quiet) progress.Finish();
   }
-  if (!error.empty()) throw RunError("dataset: rendering failed: " + error);
   // labels.csv last: its presence (with the stage stamp) marks a complete split.
   for (const Dataset& ds : datasets) {
     const fs::path dir = root / std::string(SplitName(ds.split));
@@ -327,32 +307,16 @@ Dataset LoadDataset(const fs::path& root, Split split) {
 std::vector<render::Image> LoadDatasetImages(const fs::path& root, const Dataset& ds, const CameraConfig& camera,
                                              int threads) {
   std::vector<render::Image> images(ds.samples.size());
-  std::atomic<size_t> next{0};
-  std::mutex error_mutex;
-  std::string error;
-  auto worker = [&] {
-    for (;;) {
-      const size_t i = next.fetch_add(1);
-      if (i >= images.size()) return;
-      const fs::path path = root / SampleImagePath(ds.split, ds.samples[i].index);
-      try {
-        images[i] = render::DecodeImage(ReadFile(path, "dataset image"), path.string());
-        if (images[i].width != camera.width_px || images[i].height != camera.height_px) {
-          throw InputError(path.string() + ": image is " + std::to_string(images[i].width) + "x" +
-                           std::to_string(images[i].height) + ", the scenario's camera is " +
-                           std::to_string(camera.width_px) + "x" + std::to_string(camera.height_px));
-        }
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (error.empty()) error = e.what();
-        next.store(images.size());
-      }
+  // An unreadable or wrongly sized image is bad input: the first one's InputError is rethrown.
+  ParallelFor(static_cast<int>(images.size()), threads, [&](int i) {
+    const fs::path path = root / SampleImagePath(ds.split, ds.samples[i].index);
+    images[i] = render::DecodeImage(ReadFile(path, "dataset image"), path.string());
+    if (images[i].width != camera.width_px || images[i].height != camera.height_px) {
+      throw InputError(path.string() + ": image is " + std::to_string(images[i].width) + "x" +
+                       std::to_string(images[i].height) + ", the scenario's camera is " +
+                       std::to_string(camera.width_px) + "x" + std::to_string(camera.height_px));
     }
-  };
-  std::vector<std::thread> pool;
-  for (int k = 0; k < std::max(1, threads); ++k) pool.emplace_back(worker);
-  for (auto& th : pool) th.join();
-  if (!error.empty()) throw InputError(error);
+  });
   return images;
 }
 

@@ -5,7 +5,6 @@
 #include <mutex>
 #include <cmath>
 #include <random>
-#include <thread>
 
 #include "core/io.h"
 #include "core/log.h"
@@ -122,7 +121,7 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
   Progress progress("verify: Monte Carlo", opt.runs);
   std::mutex progress_mutex;  // Progress is not thread-safe
   std::atomic<int> done{0};
-  internal::ParallelFor(opt.runs, opt.threads, [&](int r) {
+  ParallelFor(opt.runs, opt.threads, [&](int r) {
     std::mt19937_64 rng = loop.RunRng(r);
     // Low-discrepancy split (golden ratio) of the runs into worst-case and random error
     // directions, independent of the boundary/interior split.

@@ -42,7 +42,7 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
     std::vector<double> t(n);
     std::vector<Vec3> omega_meas(n), sigma_ref(n);
     std::vector<std::string> errors(n);
-    internal::ParallelFor(n, threads, [&](int i) {
+    ParallelFor(n, threads, [&](int i) {
       const VisionFrame& f = frames[i];
       try {
         render::RenderPose pose;

@@ -5,31 +5,17 @@
 // measurement ỹ = D (x̂ − x̄(t)) = η̃ + ẽ of each step comes from.
 #pragma once
 
-#include <atomic>
 #include <cstdint>
 #include <random>
 #include <string>
-#include <thread>
 #include <vector>
 
+#include "core/parallel.h"
 #include "funnel/qproblem.h"
 #include "guidance/pointing.h"
 #include "verify/verify.h"
 
 namespace rcvs::internal {
-
-/// f(i) for i in [0, n) on `threads` workers (dynamic assignment).
-template <class F>
-void ParallelFor(int n, int threads, F&& f) {
-  std::atomic<int> next{0};
-  std::vector<std::thread> pool;
-  for (int w = 0; w < std::max(1, std::min(threads, n)); ++w) {
-    pool.emplace_back([&] {
-      for (int i = next++; i < n; i = next++) f(i);
-    });
-  }
-  for (auto& t : pool) t.join();
-}
 
 /// What one run of a campaign records.
 struct LoopRun {
