@@ -72,6 +72,8 @@ class StageRunner {
 };
 
 /// Code version that enters every stage hash (bump when an artifact's meaning changes).
-inline constexpr const char* kArtifactVersion = "rcvs-0.1";
+/// 0.2: S1/S2 radii uniform on [0, r], the envelope error model, funnel_uniform.json's failure
+/// record, verify's vision campaign.
+inline constexpr const char* kArtifactVersion = "rcvs-0.2";
 
 }  // namespace rcvs

@@ -84,6 +84,27 @@ TEST(ErrorModel, RecoversTheKnownSlopeAndOffsetAndCoversHeldOutSamples) {
   EXPECT_EQ(Coverage(exact, s2).fraction, 1.0);
 }
 
+// The Lipschitz slopes come only from samples at ‖η̃‖ ≥ slope_min_radius · r: a tiny deviation
+// with a noise-sized error difference would otherwise set s.
+TEST(ErrorModel, LipschitzSlopesIgnoreSamplesInsideTheMinimumRadius) {
+  const std::vector<double> stamps = {0.0};
+  const std::vector<ErrorSample> s0 = {{0, Vec6::Zero(), Vec6::Zero()}};
+  Vec6 near = Vec6::Zero(), far = Vec6::Zero(), e_near = Vec6::Zero(), e_far = Vec6::Zero();
+  near[0] = 0.1;    // at 0.1 r: slope 0.05 / 0.1 = 0.5
+  e_near[0] = 0.05;
+  far[1] = 0.8;     // at 0.8 r: slope 0.08 / 0.8 = 0.1
+  e_far[1] = 0.08;
+  const std::vector<ErrorSample> s1 = {{0, near, e_near}, {0, far, e_far}};
+  ErrorModelOptions opt;
+  opt.r = 1.0;
+  opt.slope_safety = 1.0;
+  EXPECT_NEAR(BuildErrorModel(stamps, s0, s1, opt).s[0], 0.5, 1e-15);
+  opt.slope_min_radius = 0.5;
+  EXPECT_NEAR(BuildErrorModel(stamps, s0, s1, opt).s[0], 0.1, 1e-15);
+  opt.slope_min_radius = 0.8;  // the boundary itself counts
+  EXPECT_NEAR(BuildErrorModel(stamps, s0, s1, opt).s[0], 0.1, 1e-15);
+}
+
 TEST(ErrorModel, CoverageListsEveryViolation) {
   ErrorProfile p;
   p.r = 1.0;
