@@ -14,6 +14,13 @@ option(RCVS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer
 option(RCVS_BUILD_TESTS "Build the test suite" ON)
 option(RCVS_BUILD_BENCH "Build the benchmarks" ON)
 
+# ccache, when the machine has it, makes rebuilds in a second work tree (or after a clean) cheap.
+option(RCVS_USE_CCACHE "Compile through ccache when it is installed" ON)
+find_program(RCVS_CCACHE ccache)
+if(RCVS_USE_CCACHE AND RCVS_CCACHE)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${RCVS_CCACHE})
+endif()
+
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()
