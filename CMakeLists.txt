@@ -40,7 +40,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 
 # Stages in data-flow order (SPEC §2). A stage may link only to stages listed before it.
-set(RCVS_STAGES core dynamics guidance render perception errormodel sdp funnel verify report)
+set(RCVS_STAGES core dynamics guidance render perception errormodel sdp funnel verify report pipeline)
 
 add_subdirectory(src)
 add_subdirectory(app)

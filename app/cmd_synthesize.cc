@@ -1,170 +1,31 @@
-// rcvs synthesize: Q_max/R_max, the γ-iteration (Q- and M-problems) → funnel.json, and the
-// uniform-error baseline → funnel_uniform.json (SPEC §8, §10).
-#include <cmath>
-#include <cstdio>
-#include <filesystem>
-
+// rcvs synthesize: the flags of the synthesize stage (src/pipeline/synthesize_stage.cc holds the stage).
 #include "app/common.h"
-#include "core/error.h"
-#include "core/io.h"
-#include "core/log.h"
-#include "errormodel/error_model.h"
-#include "funnel/certificate.h"
-#include "sdp/solver.h"
+#include "pipeline/pipeline.h"
 
 namespace rcvs::app {
-
-namespace fs = std::filesystem;
-
-NominalTrajectory LoadNominal(const RunContext& ctx) {
-  const fs::path path = ctx.out_dir / "nominal.csv";
-  if (!fs::exists(path)) throw InputError("nominal.csv: not found in " + ctx.out_dir.string() + " (run `rcvs nominal` first)");
-  return NominalFromCsv(ParseCsv(ReadFile(path, "nominal.csv"), path.string()), path.string());
-}
-
-ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& nominal) {
-  const std::string mode = ctx.scenario.synthesis.error_model;
-  const fs::path learned = ctx.out_dir / "error_model.json";
-  if (mode == "learned" || (mode == "auto" && fs::exists(learned))) {
-    if (!fs::exists(learned)) {
-      throw InputError("synthesis.error_model: \"learned\" needs " + learned.string() + " (run `rcvs errmodel`)");
-    }
-    try {
-      ErrorProfile p = ErrorModelFromJson(nlohmann::json::parse(ReadFile(learned, "error_model.json")), learned.string());
-      if (std::abs(p.r - ctx.scenario.scaling.safe_set_radius) > 1e-12 * std::max(1.0, p.r)) {
-        throw InputError(learned.string() + ": r = " + FormatFull(p.r) + " differs from scaling.safe_set_radius = " +
-                         FormatFull(ctx.scenario.scaling.safe_set_radius) + " (the error model and the LMIs must use the same safe set)");
-      }
-      return p;
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(learned.string() + ": not valid JSON (" + e.what() + ")");
-    }
-  }
-  return SyntheticErrorProfile(ctx.scenario, nominal);
-}
-
-namespace {
-sdp::SolverOptions SolverOptionsFor(const RunContext&) {
-  sdp::SolverOptions o;
-  o.max_iterations = 200;
-  return o;
-}
-
-double EntryVolume(const FunnelProblem& p, const FunnelSynthesis& s) {
-  return std::pow(QToPhysical(p, s.solution.Q[0]).determinant(), 1.0 / 6.0);
-}
-}  // namespace
-
-struct SynthesizeFlags {
-  std::string export_dir;
-  std::string error_model;  // overrides synthesis.error_model
-};
-
-int RunSynthesizeStageWith(const RunContext& ctx, const SynthesizeFlags& flags) {
-  Stopwatch clock;
-  const NominalTrajectory nominal = LoadNominal(ctx);
-  const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
-  const FunnelProblem problem(ctx.scenario, nominal, errors);
-  const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
-  GammaIterationOptions opt;
-  opt.threads = ctx.threads;
-  opt.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base);
-  opt.solver = SolverOptionsFor(ctx);
-  if (!flags.export_dir.empty()) {
-    // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format.
-    const auto bounds = ComputeNodeBounds(problem, *backend, opt.solver);
-    QProblemInput in;
-    for (const auto& b : bounds) {
-      in.bound.push_back(b.Q_max);
-      in.R_max.push_back(b.R_max);
-    }
-    in.gamma.assign(problem.num_nodes() - 1, 0.0);
-    sdp::Program prog;
-    std::vector<sdp::SymmetricVariable> Q;
-    std::vector<sdp::MatrixVariable> Y;
-    std::vector<std::array<sdp::Variable, 4>> m;
-    BuildQProblem(problem, in, ComputeQProblemConstants(problem, in), &prog, &Q, &Y, &m);
-    fs::create_directories(flags.export_dir);
-    const std::string path = (fs::path(flags.export_dir) / "qproblem_iteration0.dat-s").string();
-    sdp::WriteSdpaFile(prog, path);
-    spdlog::info("synthesize: exported the first Q-problem ({} variables, {} LMIs) to {}", prog.num_variables(),
-                 prog.lmis().size(), path);
-  }
-  const FunnelSynthesis syn = RunGammaIteration(problem, *backend, opt);
-  if (!syn.converged || !syn.solution.ok()) {
-    spdlog::error("synthesize: {}", syn.message);
-    std::printf("synthesis failed: %s\n", syn.message.c_str());
-    return 1;
-  }
-  WriteFileAtomic(ctx.out_dir / "funnel.json", FunnelToJson(problem, syn, nominal).dump(1) + "\n");
-  WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { WriteGainsCsv(os, problem, syn.solution); });
-  WriteFileAtomic(ctx.out_dir / "gains.json", GainsToJson(problem, syn.solution).dump(1) + "\n");
-
-  // Uniform baseline: one s and one l for the whole horizon.
-  const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform());
-  const FunnelSynthesis uni = RunGammaIteration(uniform_problem, *backend, opt);
-  double ratio = NAN;
-  if (uni.converged && uni.solution.ok()) {
-    WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", FunnelToJson(uniform_problem, uni, nominal).dump(1) + "\n");
-    ratio = EntryVolume(problem, syn) / EntryVolume(uniform_problem, uni);
-  } else {
-    // Still written, so that a baseline from an earlier run cannot be mistaken for this one's:
-    // converged = false, no nodes (docs/synthesis.md § funnel_uniform.json).
-    spdlog::warn("synthesize: the uniform baseline did not converge: {}", uni.message);
-    const ErrorProfile u = errors.Uniform();
-    nlohmann::json fail = {{"format", "rcvs.funnel/1"},
-                           {"converged", false},
-                           {"message", uni.message},
-                           {"error_model", uniform_problem.errors().source},
-                           {"uniform_s", u.s.empty() ? 0.0 : u.s[0]},
-                           {"uniform_l", u.l.empty() ? 0.0 : u.l[0]},
-                           {"nodes", nlohmann::json::array()}};
-    WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", fail.dump(1) + "\n");
-  }
-  if (!ctx.quiet) {
-    std::printf("funnel synthesis (%s error model, %s)\n", errors.source.c_str(), backend->name().c_str());
-    std::printf("  %s\n", syn.message.c_str());
-    for (const auto& r : syn.history) {
-      // A μ candidate's history starts with an iteration 0 whose note names the μ (mu search);
-      // a failed Q-problem's note is its message.
-      const bool mu_header = r.note.rfind("mu = ", 0) == 0;
-      if (mu_header) std::printf("  %s:\n", r.note.c_str());
-      std::printf("  iteration %d: gamma_max %.3e  kappa %.3f (vs Q_max %.3f)  log det Q0~ %.3f  %s  %.2f s\n", r.iteration,
-                  r.gamma_max, r.kappa, r.kappa_original, r.log_det_Q0, r.status.c_str(), r.qproblem_seconds);
-      if (!mu_header && !r.note.empty()) std::printf("      %s\n", r.note.c_str());
-    }
-    if (std::isfinite(ratio)) {
-      std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (uniform baseline %.4e, ratio %.3f)\n", EntryVolume(problem, syn),
-                  EntryVolume(uniform_problem, uni), ratio);
-    } else {
-      std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (the uniform baseline is infeasible: no funnel with one s, l)\n",
-                  EntryVolume(problem, syn));
-    }
-    std::printf("  time %.1f s (gamma-iteration %.1f s)\n", clock.Seconds(), syn.seconds);
-  }
-  return 0;
-}
-
-int RunSynthesizeStage(const RunContext& ctx) { return RunSynthesizeStageWith(ctx, {}); }
 
 void RegisterSynthesizeCommand(CLI::App& app, int* exit_code) {
   static CommonOptions opt_storage;  // flag storage: lives as long as the process
   auto* opt = &opt_storage;
-  static SynthesizeFlags flags_storage;  // flag storage: lives as long as the process
+  struct Flags {
+    pipeline::SynthesizeOptions options;
+    std::string error_model;  // overrides synthesis.error_model
+  };
+  static Flags flags_storage;  // flag storage: lives as long as the process
   auto* flags = &flags_storage;
   auto* cmd = app.add_subcommand("synthesize", "Synthesize the robust funnel (gamma-iteration) and write funnel.json");
   AddCommonFlags(cmd, opt);
-  cmd->add_option("--export-sdpa", flags->export_dir, "Also write the first Q-problem in SDPA sparse format (.dat-s) to DIR");
+  cmd->add_option("--export-sdpa", flags->options.export_sdpa_dir, "Also write the first Q-problem in SDPA sparse format (.dat-s) to DIR");
   cmd->add_option("--error-model", flags->error_model, "Perception error model: auto, synthetic or learned (overrides synthesis.error_model)")
       ->check(CLI::IsMember({"auto", "synthetic", "learned"}));
   cmd->callback([opt, flags, exit_code] {
     RunContext ctx = MakeContext(*opt);
     if (!flags->error_model.empty()) ctx.scenario.synthesis.error_model = flags->error_model;
-    if (!flags->export_dir.empty()) {
-      *exit_code = RunSynthesizeStageWith(ctx, *flags);
+    if (!flags->options.export_sdpa_dir.empty()) {
+      *exit_code = pipeline::RunSynthesizeStage(ctx, flags->options);
       return;
     }
-    *exit_code = MakeStageRunner().Run("synthesize", ctx).status;
+    *exit_code = pipeline::MakeStageRunner().Run("synthesize", ctx).status;
   });
 }
 

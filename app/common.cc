@@ -4,7 +4,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
-#include "report/report.h"
+#include "pipeline/pipeline.h"
 
 namespace rcvs::app {
 
@@ -24,7 +24,7 @@ CLI::App* RegisterStageCommand(CLI::App& app, int* exit_code, const std::string&
   AddCommonFlags(cmd, opt);
   cmd->callback([opt, exit_code, stage] {
     const RunContext ctx = MakeContext(*opt);
-    *exit_code = MakeStageRunner().Run(stage, ctx).status;
+    *exit_code = pipeline::MakeStageRunner().Run(stage, ctx).status;
   });
   return cmd;
 }
@@ -47,47 +47,5 @@ RunContext MakeContext(const CommonOptions& opt) {
   return ctx;
 }
 
-StageRunner MakeStageRunner() {
-  StageRunner r;
-  r.Add({"nominal",
-         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "controller"},
-         {},
-         {"nominal.csv"},
-         RunNominalStage});
-  r.Add({"dataset",
-         {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "initial", "guidance",
-          "controller", "render", "dataset", "scaling", "seeds"},
-         {"nominal"},
-         {"dataset/S0/labels.csv", "dataset/S1/labels.csv", "dataset/S2/labels.csv"},
-         RunDatasetStage});
-  r.Add({"train", {"camera", "render", "train", "seeds"}, {"dataset"}, {"model.rcvsnet", "training_curve.csv"},
-         RunTrainStage});
-  r.Add({"errmodel",
-         {"orbit", "relative_orbit", "target", "ego", "camera", "gyro", "errmodel", "scaling", "seeds"},
-         {"nominal", "dataset", "train"},
-         {"error_model.json", "error_samples.csv"},
-         RunErrmodelStage});
-  r.Add({"synthesize",
-         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
-          "synthetic_error", "seeds"},
-         {"nominal", "errmodel"},
-         {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
-         RunSynthesizeStage});
-  r.Add({"verify",
-         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
-          "synthetic_error", "verify", "seeds"},
-         {"nominal", "errmodel", "synthesize"},
-         {"verify.json", "mc_trajectories.csv"},
-         RunVerifyStage,
-         // Vision in the loop renders images and runs the CNN of the train stage.
-         {{[](const Scenario& s) { return s.verify.vision_runs > 0; }, {"target", "render", "gyro"}, {"train"}}}});
-  r.Add({"report",
-         {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render", "scaling",
-          "synthesis", "synthetic_error", "seeds"},
-         {"nominal", "errmodel", "synthesize", "verify"},
-         report::ReportArtifacts(),
-         RunReportStage});
-  return r;
-}
 
 }  // namespace rcvs::app

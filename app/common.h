@@ -1,4 +1,5 @@
-// Shared CLI plumbing: the common flags of SPEC §10 and the registry of stages.
+// Shared CLI plumbing: the common flags and the registration of the subcommands (the stages
+// themselves are in src/pipeline/).
 #pragma once
 
 #include <string>
@@ -6,7 +7,6 @@
 #include <CLI/CLI.hpp>
 
 #include "core/stage_runner.h"
-#include "guidance/nominal.h"
 
 namespace rcvs::app {
 
@@ -29,9 +29,6 @@ CLI::App* RegisterStageCommand(CLI::App& app, int* exit_code, const std::string&
 /// Loads the scenario and applies the flags (InputError on bad input).
 RunContext MakeContext(const CommonOptions& opt);
 
-/// All stages in data-flow order.
-StageRunner MakeStageRunner();
-
 /// Subcommand registration (one file each).
 void RegisterScenarioCommand(CLI::App& app, int* exit_code);
 void RegisterNominalCommand(CLI::App& app, int* exit_code);
@@ -43,17 +40,5 @@ void RegisterDatasetCommand(CLI::App& app, int* exit_code);
 void RegisterReportCommand(CLI::App& app, int* exit_code);
 void RegisterTrainCommand(CLI::App& app, int* exit_code);
 void RegisterErrmodelCommand(CLI::App& app, int* exit_code);
-
-/// nominal.csv of the run directory (InputError if absent or malformed).
-NominalTrajectory LoadNominal(const RunContext& ctx);
-
-/// Stage bodies (used by the runner and by the single-stage subcommands).
-int RunNominalStage(const RunContext& ctx);
-int RunDatasetStage(const RunContext& ctx);
-int RunTrainStage(const RunContext& ctx);
-int RunErrmodelStage(const RunContext& ctx);
-int RunSynthesizeStage(const RunContext& ctx);
-int RunVerifyStage(const RunContext& ctx);
-int RunReportStage(const RunContext& ctx);
 
 }  // namespace rcvs::app

@@ -462,7 +462,8 @@ class Parser {
     return NodeKind(n);
   }
 
-  Scenario Parse(const std::string& text, std::map<std::string, const toml::node*>* where) {
+  Scenario Parse(const std::string& text, std::map<std::string, const toml::node*>* where,
+                 const Scenario& base = Scenario{}) {
     toml::table root;
     try {
       root = toml::parse(text, source_);
@@ -473,7 +474,7 @@ class Parser {
       throw InputError(OneLine(os.str()));
     }
     table_ = std::move(root);
-    Scenario s = DefaultScenario();
+    Scenario s = base;
     const auto sections = ScenarioSections();
     for (auto&& [sec_key, sec_node] : table_) {
       const std::string sec(sec_key.str());
@@ -589,9 +590,13 @@ std::optional<std::string> Scenario::Validate() const {
 }
 
 Scenario ParseScenario(const std::string& toml_text, const std::string& source) {
+  return ParseScenarioOver(DefaultScenario(), toml_text, source);
+}
+
+Scenario ParseScenarioOver(const Scenario& base, const std::string& toml_text, const std::string& source) {
   Parser parser(source);
   std::map<std::string, const toml::node*> where;
-  Scenario s = parser.Parse(toml_text, &where);
+  Scenario s = parser.Parse(toml_text, &where, base);
   if (auto err = s.Validate()) {
     // Point at the line of the named field when the file set it.
     const std::string field = err->substr(0, err->find(':'));
@@ -603,6 +608,22 @@ Scenario ParseScenario(const std::string& toml_text, const std::string& source) 
     }
     os << ": " << *err;
     throw InputError(OneLine(os.str()));
+  }
+  return s;
+}
+
+Scenario WithOverrides(const Scenario& base, const std::vector<std::pair<std::string, std::string>>& overrides,
+                       const std::string& source) {
+  // Each override is parsed on its own, in order: TOML forbids re-opening a table, and two
+  // overrides may name the same section.
+  Scenario s = base;
+  for (const auto& [dotted, value] : overrides) {
+    const auto dot = dotted.find('.');
+    if (dot == std::string::npos || dot == 0 || dot + 1 == dotted.size() || dotted.find('.', dot + 1) != std::string::npos) {
+      throw InputError(OneLine(source + ": " + dotted + ": an override names one field as section.key"));
+    }
+    s = ParseScenarioOver(s, "[" + dotted.substr(0, dot) + "]\n" + dotted.substr(dot + 1) + " = " + value + "\n",
+                          source + " (" + dotted + ")");
   }
   return s;
 }

@@ -10,6 +10,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/types.h"
@@ -227,6 +228,15 @@ Scenario DefaultScenario();
 /// Parses TOML text; `source` names it in messages ("<file>:<line>:<col>: field: problem").
 /// Throws InputError.
 Scenario ParseScenario(const std::string& toml_text, const std::string& source = "scenario");
+
+/// As ParseScenario, but the fields the text does not set keep their values in `base`.
+Scenario ParseScenarioOver(const Scenario& base, const std::string& toml_text, const std::string& source);
+
+/// `base` with fields replaced: each override is ("section.key", TOML value text), e.g.
+/// {"camera.fov_deg", "30"} or {"synthesis.solver", "\"dsdp\""}; validated as a file would be
+/// (InputError naming `source` and the field).  Used by `rcvs sweep` and the Python module.
+Scenario WithOverrides(const Scenario& base, const std::vector<std::pair<std::string, std::string>>& overrides,
+                       const std::string& source = "override");
 
 /// Reads and parses a file; a missing or unreadable file is an InputError.
 Scenario LoadScenario(const std::string& path);

@@ -184,6 +184,29 @@ TEST(Scenario, PartialFileOverridesOnlyTheFieldsItSets) {
   EXPECT_EQ(s.orbit.inclination_deg, DefaultScenario().orbit.inclination_deg);
 }
 
+TEST(Scenario, WithOverridesChangesOnlyTheNamedFieldsOnTopOfTheBase) {
+  Scenario base = DefaultScenario();
+  base.orbit.altitude_m = 650e3;  // not the default: the base must survive the overrides
+  const Scenario s = WithOverrides(base, {{"camera.fov_deg", "30"}, {"synthesis.solver", "\"dsdp\""},
+                                          {"camera.fov_deg", "32.5"}});
+  Scenario expected = base;
+  expected.camera.fov_deg = 32.5;  // applied in order
+  expected.synthesis.solver = "dsdp";
+  EXPECT_EQ(ScenarioToToml(s, false), ScenarioToToml(expected, false));
+}
+
+TEST(Scenario, WithOverridesRejectsUnknownFieldsBadValuesAndBadKeysInOneLine) {
+  const Scenario base = DefaultScenario();
+  std::string msg = InputErrorMessage([&] { WithOverrides(base, {{"camera.fov_dg", "30"}}, "case a"); });
+  EXPECT_NE(msg.find("case a"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("camera.fov_dg: unknown key"), std::string::npos) << msg;
+  msg = InputErrorMessage([&] { WithOverrides(base, {{"camera.fov_deg", "-5"}}, "case b"); });
+  EXPECT_NE(msg.find("camera.fov_deg"), std::string::npos) << msg;
+  msg = InputErrorMessage([&] { WithOverrides(base, {{"fov_deg", "30"}}, "case c"); });
+  EXPECT_NE(msg.find("section.key"), std::string::npos) << msg;
+  EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+}
+
 TEST(Scenario, EmptyFileIsTheDefault) {
   EXPECT_EQ(ScenarioToToml(ParseScenario("", "empty.toml")), ScenarioToToml(DefaultScenario()));
   EXPECT_EQ(ScenarioToToml(ParseScenario("# only a comment\n\n[orbit]\n", "c.toml")),

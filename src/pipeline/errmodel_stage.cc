@@ -1,0 +1,202 @@
+// rcvs errmodel: the learned perception error model (SPEC §7) from the composed map on S1 (γ, s)
+// and its coverage on the held-out S2 → error_model.json.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "pipeline/pipeline.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "dynamics/mrp.h"
+#include "errormodel/error_model.h"
+#include "perception/dataset.h"
+#include "perception/perception_map.h"
+
+namespace rcvs::pipeline {
+
+namespace fs = std::filesystem;
+
+namespace {
+struct Percentiles {
+  double median = 0, p95 = 0, max = 0;
+};
+Percentiles Summarize(std::vector<double> v) {
+  Percentiles p;
+  if (v.empty()) return p;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<size_t>(std::floor(q * (v.size() - 1) + 0.5)))]; };
+  p.median = at(0.5);
+  p.p95 = at(0.95);
+  p.max = v.back();
+  return p;
+}
+nlohmann::json ToJson(const Percentiles& p) { return {{"median", p.median}, {"p95", p.p95}, {"max", p.max}}; }
+
+struct Evaluated {
+  std::vector<ErrorSample> samples;
+  std::vector<double> attitude_err_deg, cnn_attitude_err_deg, direction_err_deg, range_err_m, range_err_pct;
+};
+
+Evaluated Evaluate(const RunContext& ctx, const perception::PerceptionMap& map, const perception::Dataset& ds,
+                   const NominalInterpolator& nominal) {
+  const fs::path root = ctx.out_dir / "dataset";
+  const auto images = perception::LoadDatasetImages(root, ds, ctx.scenario.camera, ctx.threads);
+  std::vector<const render::Image*> ptrs;
+  std::vector<double> t;
+  std::vector<Vec3> omega_meas, sigma_ref;
+  for (size_t i = 0; i < images.size(); ++i) {
+    const auto& smp = ds.samples[i];
+    ptrs.push_back(&images[i]);
+    t.push_back(smp.t);
+    omega_meas.push_back(perception::GyroMeasurement(ctx.scenario.gyro, smp.omega_BN_B, smp.noise_seed, 0));
+    sigma_ref.push_back(nominal.State(smp.t).head<3>());
+  }
+  const std::vector<perception::RelativePose> poses = map.net().Predict(ptrs);
+  Vec6 D;
+  D << Vec3::Constant(1.0 / ctx.scenario.scaling.sigma_scale), Vec3::Constant(1.0 / ctx.scenario.scaling.omega_scale_rad_s);
+  Evaluated ev;
+  for (size_t i = 0; i < images.size(); ++i) {
+    const auto& smp = ds.samples[i];
+    const Mat3 dcm_BN_hat = map.AttitudeFromPose(poses[i], smp.t);
+    Vec6 x_hat, x;
+    x_hat << perception::MrpNearest(dcm_BN_hat, sigma_ref[i]), omega_meas[i];
+    x << smp.sigma_BN, smp.omega_BN_B;
+    ErrorSample es;
+    es.stamp = smp.stamp;
+    es.eta = smp.eta_scaled;
+    es.e = D.cwiseProduct(x_hat - x);
+    ev.samples.push_back(es);
+    const Mat3 dcm_BN = MrpToDcm(smp.sigma_BN);
+    ev.attitude_err_deg.push_back(perception::RotationAngleBetween(dcm_BN_hat, dcm_BN) * 180.0 / M_PI);
+    ev.cnn_attitude_err_deg.push_back(perception::RotationAngleBetween(poses[i].dcm_CT, MrpToDcm(smp.sigma_CT)) * 180.0 /
+                                      M_PI);
+    const double cosang = std::clamp(poses[i].r_TB_C.normalized().dot(smp.r_TB_C.normalized()), -1.0, 1.0);
+    ev.direction_err_deg.push_back(std::acos(cosang) * 180.0 / M_PI);
+    const double dr = std::abs(poses[i].r_TB_C.norm() - smp.r_TB_C.norm());
+    ev.range_err_m.push_back(dr);
+    ev.range_err_pct.push_back(100.0 * dr / smp.r_TB_C.norm());
+  }
+  return ev;
+}
+}  // namespace
+
+int RunErrmodelStage(const RunContext& ctx) {
+  Stopwatch clock;
+  const NominalTrajectory nominal_traj = LoadNominal(ctx);
+  const NominalInterpolator nominal(nominal_traj, ctx.scenario.ego.inertia_kg_m2);
+  const fs::path model = ctx.out_dir / "model.rcvsnet";
+  perception::PoseNet net = perception::PoseNet::Load(model, ctx.scenario.camera.width_px, ctx.scenario.camera.height_px);
+  const perception::PerceptionMap map(ctx.scenario, std::move(net));
+  const fs::path root = ctx.out_dir / "dataset";
+  const perception::Dataset s1 = perception::LoadDataset(root, perception::Split::kS1);
+  const perception::Dataset s2 = perception::LoadDataset(root, perception::Split::kS2);
+  if (s1.stamp_times != s2.stamp_times) {
+    throw InputError(root.string() + ": S1 and S2 have different time stamps (re-run `rcvs dataset`)");
+  }
+  const Evaluated e1 = Evaluate(ctx, map, s1, nominal);
+  const Evaluated e2 = Evaluate(ctx, map, s2, nominal);
+  spdlog::info("errmodel: composed map on {} S1 + {} S2 images in {:.2f} s", e1.samples.size(), e2.samples.size(),
+               clock.Seconds());
+
+  std::vector<ErrorSample> anchors(s1.stamp_times.size()), slope;
+  for (size_t i = 0; i < e1.samples.size(); ++i) {
+    if (s1.samples[i].on_nominal) {
+      anchors[e1.samples[i].stamp] = e1.samples[i];
+    } else {
+      slope.push_back(e1.samples[i]);
+    }
+  }
+  ErrorModelOptions opt;
+  opt.method = ErrorModelMethodFromName(ctx.scenario.errmodel.method);
+  opt.r = ctx.scenario.scaling.safe_set_radius;
+  opt.slope_safety = ctx.scenario.errmodel.slope_safety;
+  opt.envelope_weight = ctx.scenario.errmodel.envelope_weight;
+  opt.slope_min_radius = 0.5;  // the Lipschitz slopes from the S1 shell [r/2, r] (docs/dataset.md)
+  const ErrorProfile profile = BuildErrorModel(s1.stamp_times, anchors, slope, opt);
+  const CoverageReport coverage = Coverage(profile, e2.samples);
+  // The other construction on the same samples, for comparison in the file and the log only.
+  ErrorModelOptions alt_opt = opt;
+  alt_opt.method = opt.method == ErrorModelMethod::kEnvelope ? ErrorModelMethod::kLipschitz : ErrorModelMethod::kEnvelope;
+  const ErrorProfile alt = BuildErrorModel(s1.stamp_times, anchors, slope, alt_opt);
+  const CoverageReport alt_coverage = Coverage(alt, e2.samples);
+
+  nlohmann::json j = ErrorModelToJson(profile, coverage, opt);
+  {
+    const ErrorProfile au = alt.Uniform();
+    j["alternative"] = {{"method", ErrorModelMethodName(alt_opt.method)},
+                        {"s_max", au.s.empty() ? 0.0 : au.s[0]},
+                        {"l_max", au.l.empty() ? 0.0 : au.l[0]},
+                        {"coverage_fraction", alt_coverage.fraction},
+                        {"note", "computed on the same samples for comparison; not used by the synthesis"}};
+  }
+  j["perception"] = {
+      {"map", "CNN relative pose (docs/perception.md) + TRIAD on the known line of sight and target attitude; "
+              "rate from the modelled gyro"},
+      {"s2_samples", e2.samples.size()},
+      {"attitude_error_deg", ToJson(Summarize(e2.attitude_err_deg))},
+      {"cnn_attitude_error_deg", ToJson(Summarize(e2.cnn_attitude_err_deg))},
+      {"direction_error_deg", ToJson(Summarize(e2.direction_err_deg))},
+      {"range_error_m", ToJson(Summarize(e2.range_err_m))},
+      {"range_error_percent", ToJson(Summarize(e2.range_err_pct))}};
+  j["gyro"] = {{"bias_max_rad_s", ctx.scenario.gyro.bias_max_rad_s},
+               {"noise_sigma_rad_s", ctx.scenario.gyro.noise_sigma_rad_s},
+               {"noise_truncation_sigma", 3.0}};
+  j["min_coverage"] = ctx.scenario.errmodel.min_coverage;
+  // Every sample's (‖Dη‖, ‖De‖) and its bound, for the report's Fig. 6 scatter (docs/errormodel.md).
+  WriteFileAtomic(ctx.out_dir / "error_samples.csv", [&](std::ostream& os) {
+    os << "split,stamp,t,eta_norm,e_norm,bound\n";
+    os.precision(9);
+    auto rows = [&](int split, const std::vector<ErrorSample>& v) {
+      for (const auto& smp : v) {
+        os << split << ',' << smp.stamp << ',' << profile.t[smp.stamp] << ',' << smp.eta.norm() << ',' << smp.e.norm()
+           << ',' << profile.s[smp.stamp] * smp.eta.norm() + profile.l[smp.stamp] << '\n';
+      }
+    };
+    rows(1, e1.samples);  // split: 1 = S1, 2 = S2 (numeric, so the file is a plain numeric CSV)
+    rows(2, e2.samples);
+  });
+  WriteFileAtomic(ctx.out_dir / "error_model.json", j.dump(2) + "\n");
+
+  const ErrorProfile u = profile.Uniform();
+  const auto att = Summarize(e2.attitude_err_deg), dir = Summarize(e2.direction_err_deg);
+  const auto rng = Summarize(e2.range_err_m), rngp = Summarize(e2.range_err_pct);
+  const double smax = *std::max_element(profile.s.begin(), profile.s.end());
+  const double gmax = *std::max_element(profile.gamma.begin(), profile.gamma.end());
+  spdlog::info("errmodel: s max {:.4g}, gamma max {:.4g}, uniform l {:.4g}; S2 coverage {}/{} = {:.4f}; {:.2f} s", smax,
+               gmax, u.l.empty() ? 0.0 : u.l[0], coverage.covered, coverage.samples, coverage.fraction, clock.Seconds());
+  if (!ctx.quiet) {
+    std::printf("error model (%s)\n", (ctx.out_dir / "error_model.json").c_str());
+    std::printf("  S2 attitude error (composed map)  median %.3f deg, p95 %.3f deg, max %.3f deg\n", att.median, att.p95,
+                att.max);
+    std::printf("  S2 line-of-sight error (CNN)      median %.4f deg, p95 %.4f deg\n", dir.median, dir.p95);
+    std::printf("  S2 range error (CNN)              median %.3f m (%.2f%%), p95 %.3f m (%.2f%%)\n", rng.median,
+                rngp.median, rng.p95, rngp.p95);
+    const double smed = [&] {
+      std::vector<double> v = profile.s;
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      return v[v.size() / 2];
+    }();
+    std::printf("  %s fit: s(t) median %.4g, max %.4g, gamma(t) max %.4g (scaled), uniform s %.4g, l %.4g\n",
+                ErrorModelMethodName(opt.method).c_str(), smed, smax, gmax, u.s.empty() ? 0.0 : u.s[0],
+                u.l.empty() ? 0.0 : u.l[0]);
+    const ErrorProfile au = alt.Uniform();
+    std::printf("  (%s fit on the same samples: s max %.4g, l max %.4g, S2 coverage %.2f%%; not used)\n",
+                ErrorModelMethodName(alt_opt.method).c_str(), au.s.empty() ? 0.0 : au.s[0], au.l.empty() ? 0.0 : au.l[0],
+                100.0 * alt_coverage.fraction);
+    std::printf("  S2 coverage %d/%d = %.2f%% (required %.2f%%)\n", coverage.covered, coverage.samples,
+                100.0 * coverage.fraction, 100.0 * ctx.scenario.errmodel.min_coverage);
+    for (const auto& v : coverage.violations) std::printf("    violation: %s\n", v.c_str());
+  }
+  if (coverage.fraction < ctx.scenario.errmodel.min_coverage) {
+    spdlog::error("errmodel: S2 coverage {:.4f} is below errmodel.min_coverage = {:.4f}", coverage.fraction,
+                  ctx.scenario.errmodel.min_coverage);
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace rcvs::pipeline

@@ -1,0 +1,54 @@
+// The pipeline: one function per stage (its inputs, outputs, acceptance policy and printed
+// summary), the stage registry the runner uses, and the headline numbers of a run directory.
+// The CLI (`app/`), the Python module and `rcvs sweep` call these; none of them holds stage logic.
+//
+// Data flow (one way): nominal → dataset → train → errmodel → synthesize → verify → report.
+// Every stage reads its scenario sections and the artifacts of the stages before it from
+// RunContext::out_dir and writes its own artifacts there atomically (temporary name, rename).
+// Status: 0 when the stage's acceptance checks passed, 1 for a failed run; bad input throws
+// InputError (the CLI's exit status 2).
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "core/stage_runner.h"
+#include "errormodel/error_profile.h"
+#include "guidance/nominal.h"
+
+namespace rcvs::pipeline {
+
+/// nominal.csv of the run directory (InputError if absent or malformed).
+NominalTrajectory LoadNominal(const RunContext& ctx);
+
+/// The perception error profile the synthesis and verification use: the learned
+/// error_model.json (synthesis.error_model = "learned", or "auto" when the file exists) or the
+/// synthetic profile of [synthetic_error].  InputError naming the file when it is unusable.
+ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& nominal);
+
+struct SynthesizeOptions {
+  std::string export_sdpa_dir;  ///< non-empty: also write the first Q-problem (SDPA sparse format) there
+};
+
+int RunNominalStage(const RunContext& ctx);
+int RunDatasetStage(const RunContext& ctx);
+int RunTrainStage(const RunContext& ctx);
+int RunErrmodelStage(const RunContext& ctx);
+int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& options);
+inline int RunSynthesizeStage(const RunContext& ctx) { return RunSynthesizeStage(ctx, SynthesizeOptions{}); }
+int RunVerifyStage(const RunContext& ctx);
+int RunReportStage(const RunContext& ctx);
+
+/// All stages in data-flow order, with the scenario sections and upstream stages each reads.
+StageRunner MakeStageRunner();
+
+/// The headline numbers of a run directory, read back from its artifacts (so a cached stage
+/// reports too): perception, funnel, certificate and campaigns.  Keys absent when the artifact is.
+nlohmann::json RunSummary(const std::filesystem::path& run_dir);
+
+/// RunSummary as the few lines `rcvs run` prints after its time table.
+void PrintRunSummary(const std::filesystem::path& run_dir);
+
+}  // namespace rcvs::pipeline

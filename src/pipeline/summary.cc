@@ -1,0 +1,136 @@
+// The headline numbers of a run directory, read back from its artifacts so that a cached stage
+// reports too (`rcvs run`'s summary, the Python module, `rcvs sweep`).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <Eigen/Dense>
+
+#include "pipeline/pipeline.h"
+
+namespace rcvs::pipeline {
+
+namespace fs = std::filesystem;
+
+namespace {
+nlohmann::json ReadJsonOrNull(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) return nullptr;
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception&) {
+    return nullptr;
+  }
+}
+
+// (det Q(t0))^(1/6) of the physical Q at the first node of a funnel.json.
+double EntryVolume(const nlohmann::json& f) {
+  Eigen::Matrix<double, 6, 6> Q;
+  for (int i = 0; i < 6; ++i)
+    for (int j = 0; j < 6; ++j) Q(i, j) = f["nodes"][0]["Q"][i][j].get<double>();
+  return std::pow(Q.determinant(), 1.0 / 6.0);
+}
+}  // namespace
+
+nlohmann::json RunSummary(const fs::path& dir) {
+  nlohmann::json out = nlohmann::json::object();
+  out["run_dir"] = dir.string();
+  const auto errmodel = ReadJsonOrNull(dir / "error_model.json");
+  const auto funnel = ReadJsonOrNull(dir / "funnel.json");
+  const auto uniform = ReadJsonOrNull(dir / "funnel_uniform.json");
+  const auto verify = ReadJsonOrNull(dir / "verify.json");
+  if (errmodel.is_object()) {
+    double s_max = 0.0, l_max = 0.0;
+    for (const auto& st : errmodel["stamps"]) {
+      s_max = std::max(s_max, st.value("s", 0.0));
+      l_max = std::max(l_max, st.value("l", 0.0));
+    }
+    const auto& pe = errmodel["perception"];
+    out["perception"] = {{"attitude_error_median_deg", pe["attitude_error_deg"].value("median", 0.0)},
+                         {"attitude_error_p95_deg", pe["attitude_error_deg"].value("p95", 0.0)},
+                         {"s_max", s_max},
+                         {"l_max", l_max},
+                         {"s2_coverage", errmodel["coverage"].value("fraction", 0.0)}};
+  }
+  if (funnel.is_object()) {
+    nlohmann::json f = {{"converged", funnel.value("converged", false)},
+                        {"message", funnel.value("message", "")},
+                        {"error_model", funnel.value("error_model", std::string("unknown"))}};
+    if (funnel.contains("nodes") && !funnel["nodes"].empty()) f["entry_volume"] = EntryVolume(funnel);
+    if (funnel.contains("kappa_history") && !funnel["kappa_history"].empty())
+      f["kappa"] = funnel["kappa_history"].back().value("kappa", 0.0);
+    if (funnel.contains("mu")) f["mu"] = funnel["mu"];
+    out["funnel"] = f;
+  }
+  if (uniform.is_object()) {
+    nlohmann::json u = {{"converged", uniform.value("converged", false)},
+                        {"uniform_s", uniform.value("uniform_s", 0.0)},
+                        {"uniform_l", uniform.value("uniform_l", 0.0)}};
+    if (u["converged"].get<bool>() && uniform.contains("nodes") && !uniform["nodes"].empty())
+      u["entry_volume"] = EntryVolume(uniform);
+    out["uniform_baseline"] = u;
+  }
+  if (verify.is_object()) {
+    const bool certified = verify.value("certified", false);
+    nlohmann::json v = {{"certified", certified}, {"passed", verify.value("passed", certified)}};
+    nlohmann::json campaigns = nlohmann::json::object();
+    for (const auto& [name, mc] : verify["monte_carlo"].items()) campaigns[name] = mc;
+    v["monte_carlo"] = campaigns;
+    out["verify"] = v;
+  }
+  out["report"] = fs::exists(dir / "report" / "report.html") ? (dir / "report" / "report.html").string() : "";
+  return out;
+}
+
+void PrintRunSummary(const fs::path& dir) {
+  const nlohmann::json s = RunSummary(dir);
+  std::printf("\nsummary\n");
+  if (s.contains("perception")) {
+    const auto& p = s["perception"];
+    std::printf("  perception: attitude error on S2 median %.3f deg, p95 %.3f deg; learned error model s max %.3g, "
+                "l max %.3g (scaled), S2 coverage %.2f %%\n",
+                p["attitude_error_median_deg"].get<double>(), p["attitude_error_p95_deg"].get<double>(),
+                p["s_max"].get<double>(), p["l_max"].get<double>(), 100.0 * p["s2_coverage"].get<double>());
+  }
+  if (s.contains("funnel")) {
+    const auto& f = s["funnel"];
+    std::printf("  funnel: %s (%s), error model: %s\n", f["converged"].get<bool>() ? "converged" : "NOT converged",
+                f["message"].get<std::string>().c_str(), f["error_model"].get<std::string>().c_str());
+    if (f.contains("entry_volume") && s.contains("uniform_baseline")) {
+      const auto& u = s["uniform_baseline"];
+      const double entry = f["entry_volume"].get<double>();
+      if (u.contains("entry_volume")) {
+        const double ue = u["entry_volume"].get<double>();
+        std::printf("  entry volume (det Q(t0))^(1/6): %.4e, uniform-error baseline %.4e (ratio %.3f)\n", entry, ue,
+                    entry / ue);
+      } else {
+        std::printf("  entry volume (det Q(t0))^(1/6): %.4e; the uniform-error baseline (s = %.3g, l = %.3g for the "
+                    "whole horizon) is infeasible\n",
+                    entry, u["uniform_s"].get<double>(), u["uniform_l"].get<double>());
+      }
+    }
+  }
+  if (s.contains("verify")) {
+    const auto& v = s["verify"];
+    std::printf("  certificate: %s; verify %s\n", v["certified"].get<bool>() ? "HOLDS" : "DOES NOT HOLD",
+                v["passed"].get<bool>() ? "passed (exit 0)" : "FAILED (exit 1)");
+    for (const auto& [name, mc] : v["monte_carlo"].items()) {
+      std::printf("  Monte Carlo (%s): %d runs, %.1f %% stayed in the funnel, %.1f %% control in E_Rmax", name.c_str(),
+                  mc.value("runs", 0), 100.0 * mc.value("fraction_in_funnel", 0.0),
+                  100.0 * mc.value("fraction_control_in_Rmax", 0.0));
+      if (mc.contains("perception_error")) {
+        const auto& pe = mc["perception_error"];
+        std::printf("; CNN attitude error along the runs median %.3f deg, max %.3f deg, %.1f %% within the error model",
+                    pe["attitude_error_deg"].value("median", 0.0), pe["attitude_error_deg"].value("max", 0.0),
+                    100.0 * pe.value("fraction_within_bound", 0.0));
+      }
+      std::printf("\n");
+    }
+  }
+  if (!s["report"].get<std::string>().empty()) std::printf("  report: %s\n", s["report"].get<std::string>().c_str());
+  std::printf("  artifacts in %s\n", dir.c_str());
+}
+
+}  // namespace rcvs::pipeline

@@ -1,0 +1,116 @@
+// rcvs synthesize: Q_max/R_max, the γ-iteration (Q- and M-problems) → funnel.json, and the
+// uniform-error baseline → funnel_uniform.json (SPEC §8, §10).
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "pipeline/pipeline.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "errormodel/error_model.h"
+#include "funnel/certificate.h"
+#include "sdp/solver.h"
+
+namespace rcvs::pipeline {
+
+namespace fs = std::filesystem;
+
+namespace {
+sdp::SolverOptions SolverOptionsFor(const RunContext&) {
+  sdp::SolverOptions o;
+  o.max_iterations = 200;
+  return o;
+}
+
+double EntryVolume(const FunnelProblem& p, const FunnelSynthesis& s) {
+  return std::pow(QToPhysical(p, s.solution.Q[0]).determinant(), 1.0 / 6.0);
+}
+}  // namespace
+
+int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
+  Stopwatch clock;
+  const NominalTrajectory nominal = LoadNominal(ctx);
+  const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
+  const FunnelProblem problem(ctx.scenario, nominal, errors);
+  const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
+  GammaIterationOptions opt;
+  opt.threads = ctx.threads;
+  opt.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base);
+  opt.solver = SolverOptionsFor(ctx);
+  if (!flags.export_sdpa_dir.empty()) {
+    // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format.
+    const auto bounds = ComputeNodeBounds(problem, *backend, opt.solver);
+    QProblemInput in;
+    for (const auto& b : bounds) {
+      in.bound.push_back(b.Q_max);
+      in.R_max.push_back(b.R_max);
+    }
+    in.gamma.assign(problem.num_nodes() - 1, 0.0);
+    sdp::Program prog;
+    std::vector<sdp::SymmetricVariable> Q;
+    std::vector<sdp::MatrixVariable> Y;
+    std::vector<std::array<sdp::Variable, 4>> m;
+    BuildQProblem(problem, in, ComputeQProblemConstants(problem, in), &prog, &Q, &Y, &m);
+    fs::create_directories(flags.export_sdpa_dir);
+    const std::string path = (fs::path(flags.export_sdpa_dir) / "qproblem_iteration0.dat-s").string();
+    sdp::WriteSdpaFile(prog, path);
+    spdlog::info("synthesize: exported the first Q-problem ({} variables, {} LMIs) to {}", prog.num_variables(),
+                 prog.lmis().size(), path);
+  }
+  const FunnelSynthesis syn = RunGammaIteration(problem, *backend, opt);
+  if (!syn.converged || !syn.solution.ok()) {
+    spdlog::error("synthesize: {}", syn.message);
+    std::printf("synthesis failed: %s\n", syn.message.c_str());
+    return 1;
+  }
+  WriteFileAtomic(ctx.out_dir / "funnel.json", FunnelToJson(problem, syn, nominal).dump(1) + "\n");
+  WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { WriteGainsCsv(os, problem, syn.solution); });
+  WriteFileAtomic(ctx.out_dir / "gains.json", GainsToJson(problem, syn.solution).dump(1) + "\n");
+
+  // Uniform baseline: one s and one l for the whole horizon.
+  const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform());
+  const FunnelSynthesis uni = RunGammaIteration(uniform_problem, *backend, opt);
+  double ratio = NAN;
+  if (uni.converged && uni.solution.ok()) {
+    WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", FunnelToJson(uniform_problem, uni, nominal).dump(1) + "\n");
+    ratio = EntryVolume(problem, syn) / EntryVolume(uniform_problem, uni);
+  } else {
+    // Still written, so that a baseline from an earlier run cannot be mistaken for this one's:
+    // converged = false, no nodes (docs/synthesis.md § funnel_uniform.json).
+    spdlog::warn("synthesize: the uniform baseline did not converge: {}", uni.message);
+    const ErrorProfile u = errors.Uniform();
+    nlohmann::json fail = {{"format", "rcvs.funnel/1"},
+                           {"converged", false},
+                           {"message", uni.message},
+                           {"error_model", uniform_problem.errors().source},
+                           {"uniform_s", u.s.empty() ? 0.0 : u.s[0]},
+                           {"uniform_l", u.l.empty() ? 0.0 : u.l[0]},
+                           {"nodes", nlohmann::json::array()}};
+    WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", fail.dump(1) + "\n");
+  }
+  if (!ctx.quiet) {
+    std::printf("funnel synthesis (%s error model, %s)\n", errors.source.c_str(), backend->name().c_str());
+    std::printf("  %s\n", syn.message.c_str());
+    for (const auto& r : syn.history) {
+      // A μ candidate's history starts with an iteration 0 whose note names the μ (mu search);
+      // a failed Q-problem's note is its message.
+      const bool mu_header = r.note.rfind("mu = ", 0) == 0;
+      if (mu_header) std::printf("  %s:\n", r.note.c_str());
+      std::printf("  iteration %d: gamma_max %.3e  kappa %.3f (vs Q_max %.3f)  log det Q0~ %.3f  %s  %.2f s\n", r.iteration,
+                  r.gamma_max, r.kappa, r.kappa_original, r.log_det_Q0, r.status.c_str(), r.qproblem_seconds);
+      if (!mu_header && !r.note.empty()) std::printf("      %s\n", r.note.c_str());
+    }
+    if (std::isfinite(ratio)) {
+      std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (uniform baseline %.4e, ratio %.3f)\n", EntryVolume(problem, syn),
+                  EntryVolume(uniform_problem, uni), ratio);
+    } else {
+      std::printf("  entry volume (det Q(t0))^(1/6): %.4e  (the uniform baseline is infeasible: no funnel with one s, l)\n",
+                  EntryVolume(problem, syn));
+    }
+    std::printf("  time %.1f s (gamma-iteration %.1f s)\n", clock.Seconds(), syn.seconds);
+  }
+  return 0;
+}
+
+}  // namespace rcvs::pipeline

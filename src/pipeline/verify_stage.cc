@@ -1,0 +1,156 @@
+// rcvs verify: re-check the certificate in funnel.json (SPEC §8.2) → verify.json.  Exit 0 only
+// if every condition held, 100 % of the model-error Monte Carlo runs stayed in the funnel and, when
+// vision runs were asked for (verify.vision_runs > 0, --vision-runs), 100 % of the vision runs did.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <optional>
+#include <filesystem>
+
+#include "pipeline/pipeline.h"
+#include "core/error.h"
+#include "core/io.h"
+#include "core/log.h"
+#include "funnel/certificate.h"
+#include "funnel/qmax.h"
+#include "perception/perception_map.h"
+#include "sdp/solver.h"
+#include "verify/verify.h"
+#include "verify/vision.h"
+
+namespace rcvs::pipeline {
+
+namespace fs = std::filesystem;
+
+namespace {
+/// The CNN of the train stage for the vision runs; InputError naming the file when it is missing.
+perception::PoseNet LoadVisionModel(const RunContext& ctx) {
+  const fs::path model = ctx.out_dir / "model.rcvsnet";
+  if (!fs::exists(model)) {
+    throw InputError(model.string() + ": missing (written by `rcvs train`); verify.vision_runs = " +
+                     std::to_string(ctx.scenario.verify.vision_runs) +
+                     " needs it: run `rcvs train` first or pass --vision-runs 0");
+  }
+  // Torch keeps its default of 1 intra-op thread: measured on the shared 2-core machine, 2 threads
+  // made the per-step batches 25x slower (56.6 s against 2.2 s for 2500 images); the renderer
+  // uses the --threads workers instead.
+  return perception::PoseNet::Load(model, ctx.scenario.camera.width_px, ctx.scenario.camera.height_px);
+}
+
+void PrintCampaign(const MonteCarloResult& mc) {
+  std::printf("  Monte Carlo '%s' (%d runs, %g Hz ZOH): %.1f %% in the funnel, %.1f %% control in E_Rmax, worst max V %.4f, "
+              "terminal pointing error median %.4f deg, p95 %.4f deg, max %.4f deg, peak torque %.4f N m, %.1f s\n",
+              mc.campaign.c_str(), mc.runs, mc.control_rate_hz, 100 * mc.fraction_in_funnel,
+              100 * mc.fraction_control_in_Rmax, mc.worst_max_V, mc.terminal_error_median_deg, mc.terminal_error_p95_deg,
+              mc.terminal_error_max_deg, mc.max_torque_Nm, mc.seconds);
+  const auto& e = mc.perception;
+  if (e.measurements > 0) {
+    std::printf("    perception along the runs (%ld images, %.1f s): attitude error median %.3f deg, p95 %.3f deg, max %.3f "
+                "deg; max |D e| %.3g; max |D e| / (s|D eta| + l) %.3g (run %d, t = %.1f s); %.1f %% within the error model\n",
+                e.measurements, e.seconds, e.attitude_error_median_deg, e.attitude_error_p95_deg, e.attitude_error_max_deg,
+                e.max_error_scaled, e.max_error_over_bound, e.run_max_over_bound, e.t_max_over_bound,
+                100 * e.fraction_within_bound);
+  }
+  for (const auto& f : mc.failures) std::printf("    %s\n", f.c_str());
+}
+
+bool Contained(const MonteCarloResult& mc, double u_max) {
+  return mc.fraction_in_funnel == 1.0 && mc.fraction_control_in_Rmax == 1.0 && mc.max_torque_Nm <= u_max;
+}
+}  // namespace
+
+int RunVerifyStage(const RunContext& ctx) {
+  Stopwatch clock;
+  const auto& vc = ctx.scenario.verify;
+  // Fail fast (before minutes of checks) when the vision runs cannot be done.
+  std::optional<perception::PerceptionMap> map;
+  if (vc.vision_runs > 0) map.emplace(ctx.scenario, LoadVisionModel(ctx));
+  const NominalTrajectory nominal = LoadNominal(ctx);
+  const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
+  const FunnelProblem problem(ctx.scenario, nominal, errors);
+  const fs::path path = ctx.out_dir / "funnel.json";
+  const nlohmann::json fj = [&] {
+    try {
+      return nlohmann::json::parse(ReadFile(path, "funnel.json"));
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError(path.string() + ": not valid JSON (" + e.what() + ")");
+    }
+  }();
+  const QProblemSolution sol = FunnelSolutionFromJson(problem, fj, path.string());
+  std::vector<Mat6> bound;
+  std::vector<Mat3> R_max;
+  const Mat6 D = problem.D();
+  const Mat3 Du = problem.Du();
+  for (const auto& node : fj.at("nodes")) {
+    Mat6 Qb;
+    Mat3 R;
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) Qb(i, j) = node.at("Q_bound")[i][j].get<double>();
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) R(i, j) = node.at("R_max")[i][j].get<double>();
+    bound.push_back(D * Qb * D);
+    R_max.push_back(Du * R * Du);
+  }
+  const DenseCheckResult dense = DenseCertificateCheck(problem, sol, bound, R_max, vc.dense_points_per_interval);
+  spdlog::info("verify: dense check on {} points: {}", dense.points, dense.holds ? "holds" : "VIOLATED");
+  const GammaCheckResult gamma =
+      RecheckGamma(problem, sol, vc.gamma_sample_factor * ctx.scenario.synthesis.samples_per_interval, ctx.threads,
+                   static_cast<std::uint64_t>(ctx.scenario.seeds.base), vc.dense_points_per_interval);
+  spdlog::info("verify: gamma re-estimated with {}x samples: min margin {:.3f}, max |K~| {:.3f} <= k_bar {:.3f}",
+               vc.gamma_sample_factor, gamma.min_margin, gamma.max_gain_scaled, gamma.k_bar);
+  MonteCarloOptions mo;
+  mo.runs = vc.mc_runs;
+  mo.boundary_fraction = vc.boundary_fraction;
+  mo.worst_case_fraction = vc.worst_case_fraction;
+  mo.control_rate_hz = vc.control_rate_hz;
+  mo.threads = ctx.threads;
+  mo.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base) + 101;
+  MonteCarloResult mc = RunModelMonteCarlo(problem, sol, R_max, mo);
+  const double u_max = ctx.scenario.constraints.u_max_Nm;
+  const bool certified = dense.holds && gamma.holds && Contained(mc, u_max);
+  std::vector<MonteCarloResult> campaigns = {mc};
+  bool passed = certified;
+  if (map) {
+    MonteCarloOptions vo = mo;
+    vo.runs = vc.vision_runs;
+    vo.control_rate_hz = vc.vision_rate_hz;
+    vo.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base) + 202;
+    vo.record_rate_hz = std::min(mo.record_rate_hz, vc.vision_rate_hz);
+    CameraMeasurementTimes times;
+    const MonteCarloResult vis = RunVisionMonteCarlo(problem, sol, R_max, vo,
+                                                     MakeCameraMeasurement(ctx.scenario, *map, ctx.threads, vo.seed, &times));
+    spdlog::info("verify: vision in the loop: {} images, rendering {:.1f} s, CNN + TRIAD {:.1f} s", times.images,
+                 times.render_s, times.cnn_s);
+    spdlog::info("verify: vision in the loop: {} runs at {} Hz, {}/{} in the funnel, {:.1f} s", vis.runs,
+                 vc.vision_rate_hz, static_cast<int>(std::lround(vis.fraction_in_funnel * vis.runs)), vis.runs, vis.seconds);
+    passed = passed && Contained(vis, u_max);
+    campaigns.push_back(vis);
+  }
+  WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", McTrajectoriesToCsv(campaigns));
+  nlohmann::json vj = VerifyToJson(dense, gamma, campaigns, certified);
+  vj["passed"] = passed;
+  WriteFileAtomic(ctx.out_dir / "verify.json", vj.dump(2) + "\n");
+  if (!ctx.quiet) {
+    std::printf("verification of %s\n", path.c_str());
+    for (const auto& c : dense.conditions) {
+      std::printf("  %-62s worst %+.3e at t = %6.2f s  %s\n", c.name.c_str(), c.worst, c.t_worst, c.holds ? "ok" : "VIOLATED");
+    }
+    std::printf("  gamma re-estimated (%dx samples): min relative margin %.3f; max |K~(t)| %.4f vs gamma_e %.4f  %s\n",
+                vc.gamma_sample_factor, gamma.min_margin, gamma.max_gain_scaled, gamma.k_bar, gamma.holds ? "ok" : "VIOLATED");
+    for (const auto& c : campaigns) PrintCampaign(c);
+    std::printf("  torque limit %.4f N m\n", u_max);
+    std::printf("  certificate %s", certified ? "HOLDS" : "DOES NOT HOLD");
+    if (map) std::printf("; vision in the loop %s", Contained(campaigns.back(), u_max) ? "contained" : "NOT contained");
+    std::printf(" (%.1f s)\n", clock.Seconds());
+  }
+  if (certified && !passed) {
+    const MonteCarloResult& vis = campaigns.back();
+    spdlog::error("verify: vision in the loop: {:.1f} % of {} runs stayed in the funnel, {:.1f} % control in E_Rmax, peak "
+                  "torque {:.3f} N m (the certificate itself holds); first failure: {}",
+                  100 * vis.fraction_in_funnel, vis.runs, 100 * vis.fraction_control_in_Rmax, vis.max_torque_Nm,
+                  vis.failures.empty() ? "torque limit" : vis.failures.front());
+  }
+  return passed ? 0 : 1;
+}
+
+}  // namespace rcvs::pipeline
