@@ -200,6 +200,8 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("synthesis", synthesis.multiplier_max, "multiplier_max", "", "upper bound on the inverse multipliers tau~, tau_e~, alpha~, lambda~").range(0, 1e6).open_lo(),
         RCVS_FIELD("synthesis", synthesis.solver, "solver", "", "SDP backend").choices({"sdpa", "dsdp"}),
         RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model of the funnel: auto (default: the learned error_model.json of the run directory when it exists, else the synthetic profile), learned (error_model.json, required) or synthetic ([synthetic_error])").choices({"auto", "synthetic", "learned"}),
+        RCVS_FIELD("synthesis", synthesis.terminal_pointing_deg, "terminal_pointing_deg", "deg", "exit constraint: every state of the funnel at tf points within this angle of the target (certified bound); 0: none").range(0, 90),
+        RCVS_FIELD("synthesis", synthesis.nonlinearity_channel, "nonlinearity_channel", "", "channel of the model nonlinearity in the S-procedure: paper (structured E, F of the paper), direct (E = F = I: |g| <= gamma |eta|) or auto (both, the larger certified funnel is kept)").choices({"auto", "paper", "direct"}),
         // [synthetic_error]
         RCVS_FIELD("synthetic_error", synthetic_error.s0, "s0", "", "synthetic slope bound s at the reference range").range(0, 10),
         RCVS_FIELD("synthetic_error", synthetic_error.l0, "l0", "", "synthetic offset bound l at the reference range (scaled units)").range(0, 10),

@@ -168,6 +168,13 @@ struct SynthesisConfig {
   double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (SPEC §8.1)
   std::string solver = "sdpa";          ///< "sdpa" or "dsdp"
   std::string error_model = "auto";     ///< "auto" (learned if error_model.json exists), "learned", "synthetic"
+  /// Channel of the model nonlinearity g̃ in the S-procedure (docs/theory.md § Nonlinearity
+  /// channels): "paper" (the structured E 6×12, F 12×6 of the paper's §IV), "direct"
+  /// (E = F = I₆: ‖g̃‖ ≤ γ‖η̃‖), or "auto" (both; the larger certified funnel is kept).
+  std::string nonlinearity_channel = "auto";
+  /// [deg] exit constraint: every state of E_Q(tf) points within this angle of the target (the
+  /// certified bound of docs/theory.md § Certified terminal pointing bound); 0: no constraint.
+  double terminal_pointing_deg = 0.0;
 };
 
 /// The synthetic perception-error profile used until a learned error model exists:

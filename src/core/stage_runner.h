@@ -74,6 +74,6 @@ class StageRunner {
 /// Code version that enters every stage hash (bump when an artifact's meaning changes).
 /// 0.2: S1/S2 radii uniform on [0, r], the envelope error model, funnel_uniform.json's failure
 /// record, verify's vision campaign.
-inline constexpr const char* kArtifactVersion = "rcvs-0.2";
+inline constexpr const char* kArtifactVersion = "rcvs-0.3";
 
 }  // namespace rcvs

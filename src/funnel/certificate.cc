@@ -58,6 +58,8 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   j["control_scaling"] = Vec(p.Du().diagonal());
   j["mu"] = c.mu;
   j["C_mu"] = Mat(Mat6::Identity());
+  j["nonlinearity_channel"] = std::string(to_string(p.channel()));
+  j["terminal_pointing_deg"] = p.scenario().synthesis.terminal_pointing_deg;
   j["E"] = Mat(p.E());
   j["F"] = Mat(p.F());
   j["G"] = Mat(p.G());
@@ -81,6 +83,12 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   json mus = json::array();
   for (const auto& m : fs.mu_search) mus.push_back({{"mu", m.mu}, {"status", m.status}, {"log_det_Q0_scaled", m.log_det_Q0}});
   j["mu_search"] = mus;
+  json channels = json::array();
+  for (const auto& c : fs.channel_search) {
+    channels.push_back({{"channel", std::string(to_string(c.channel))}, {"converged", c.converged},
+                        {"log_det_Q0_scaled", c.log_det_Q0}, {"message", c.message}, {"seconds", c.seconds}});
+  }
+  j["channel_search"] = channels;
   j["solver"] = {{"name", fs.backend},
                  {"status", std::string(to_string(sol.result.status))},
                  {"phase", sol.result.backend_phase},
@@ -176,8 +184,19 @@ json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
   return j;
 }
 
+NonlinearityChannel FunnelChannelFromJson(const json& j, const std::string& src) {
+  if (!j.is_object() || !j.contains("nonlinearity_channel") || !j["nonlinearity_channel"].is_string()) {
+    throw InputError(src + ": nonlinearity_channel: missing (a funnel.json of an older version: run `rcvs synthesize`)");
+  }
+  return NonlinearityChannelFromName(j["nonlinearity_channel"].get<std::string>(), src + ": nonlinearity_channel");
+}
+
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, const std::string& src) {
   if (j.value("format", "") != "rcvs.funnel/1") throw InputError(src + ": format is not \"rcvs.funnel/1\"");
+  if (FunnelChannelFromJson(j, src) != p.channel()) {
+    throw InputError(src + ": nonlinearity_channel is \"" + j["nonlinearity_channel"].get<std::string>() +
+                     "\", the problem reading it uses \"" + std::string(to_string(p.channel())) + "\"");
+  }
   const auto& nodes = j.at("nodes");
   const int n = p.num_nodes();
   if (static_cast<int>(nodes.size()) != n) {

@@ -17,6 +17,10 @@ namespace rcvs {
 nlohmann::json FunnelToJson(const FunnelProblem& problem, const FunnelSynthesis& synthesis,
                             const NominalTrajectory& nominal);
 
+/// The nonlinearity channel a funnel.json was synthesised with (InputError naming the key when
+/// it is missing or unknown): the FunnelProblem that reads it back must use the same E, F.
+NonlinearityChannel FunnelChannelFromJson(const nlohmann::json& j, const std::string& source);
+
 /// Reads back what verification needs (scaled Q, Y, multipliers, γ, constants) into a
 /// QProblemSolution for `problem`; InputError if the file does not match the problem.
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);

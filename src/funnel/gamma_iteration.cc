@@ -150,4 +150,37 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   return out;
 }
 
+FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
+                                       const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
+                                       std::optional<FunnelProblem>* problem) {
+  const std::string& name = s.synthesis.nonlinearity_channel;
+  std::vector<NonlinearityChannel> channels;
+  if (name == "auto") {
+    channels = {NonlinearityChannel::kPaper, NonlinearityChannel::kDirect};
+  } else {
+    channels = {NonlinearityChannelFromName(name, "synthesis.nonlinearity_channel")};
+  }
+  std::vector<ChannelCandidate> tried;
+  std::optional<FunnelSynthesis> best;
+  for (const NonlinearityChannel ch : channels) {
+    FunnelProblem p(s, nominal, errors, ch);
+    spdlog::info("synthesize: nonlinearity channel \"{}\"", to_string(ch));
+    FunnelSynthesis syn = RunGammaIteration(p, backend, opt);
+    const bool ok = syn.converged && syn.solution.ok();
+    tried.push_back({ch, ok, ok ? syn.solution.log_det_Q0 : 0.0, syn.message, syn.seconds});
+    // The first candidate is kept even when it fails, so that a failure reports its message.
+    if (!best || (ok && (!best->converged || syn.solution.log_det_Q0 > best->solution.log_det_Q0))) {
+      best = std::move(syn);
+      problem->emplace(std::move(p));
+    }
+  }
+  best->channel_search = tried;
+  if (!best->converged && tried.size() > 1) {
+    std::string msg;
+    for (const auto& c : tried) msg += (msg.empty() ? "" : "; ") + std::string(to_string(c.channel)) + " channel: " + c.message;
+    best->message = msg;
+  }
+  return *best;
+}
+
 }  // namespace rcvs

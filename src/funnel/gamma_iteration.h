@@ -3,6 +3,7 @@
 // until the fill ratio κ = min_i √(Q_ii / bound_ii) at t0 reaches κ_tol.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,15 @@ struct MuCandidate {
   double log_det_Q0 = 0.0;  ///< scaled; meaningful when status is solved
 };
 
+/// One nonlinearity channel tried by SynthesizeOverChannels.
+struct ChannelCandidate {
+  NonlinearityChannel channel = NonlinearityChannel::kPaper;
+  bool converged = false;
+  double log_det_Q0 = 0.0;  ///< scaled; meaningful when converged
+  std::string message;
+  double seconds = 0.0;
+};
+
 struct FunnelSynthesis {
   bool converged = false;
   std::string message = "RunGammaIteration was not called.";
@@ -42,6 +52,7 @@ struct FunnelSynthesis {
   std::vector<IterationRecord> history;
   std::vector<MuCandidate> mu_search;  ///< the μ values tried at the first Q-problem
   double mu = 0.0;                     ///< the μ used
+  std::vector<ChannelCandidate> channel_search;  ///< the channels tried (synthesis.nonlinearity_channel)
   double seconds = 0.0;
   std::string backend;
 };
@@ -57,5 +68,13 @@ double FillRatio(const Mat6& Q, const Mat6& bound);
 
 FunnelSynthesis RunGammaIteration(const FunnelProblem& problem, const sdp::SolverBackend& backend,
                                   const GammaIterationOptions& options);
+
+/// The γ-iteration for the channel(s) synthesis.nonlinearity_channel names: "paper", "direct",
+/// or "auto" (both; the converged one with the larger log det Q̃(t0) is kept — the same D scales
+/// both, so the volumes compare).  `problem` receives the problem of the returned synthesis;
+/// every candidate is recorded in FunnelSynthesis::channel_search.
+FunnelSynthesis SynthesizeOverChannels(const Scenario& scenario, const NominalTrajectory& nominal,
+                                       const ErrorProfile& errors, const sdp::SolverBackend& backend,
+                                       const GammaIterationOptions& options, std::optional<FunnelProblem>* problem);
 
 }  // namespace rcvs

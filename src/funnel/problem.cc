@@ -7,8 +7,26 @@
 
 namespace rcvs {
 
-FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors)
-    : scenario_(s), errors_(errors), nominal_(nominal, s.ego.inertia_kg_m2), body_(s.ego.inertia_kg_m2) {
+std::string_view to_string(NonlinearityChannel c) {
+  switch (c) {
+    case NonlinearityChannel::kPaper:
+      return "paper";
+    case NonlinearityChannel::kDirect:
+      return "direct";
+  }
+  return "?";
+}
+
+NonlinearityChannel NonlinearityChannelFromName(const std::string& name, const std::string& field) {
+  if (name == "paper") return NonlinearityChannel::kPaper;
+  if (name == "direct") return NonlinearityChannel::kDirect;
+  throw InputError(field + ": \"" + name + "\" is not a nonlinearity channel (paper or direct)");
+}
+
+FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
+                             NonlinearityChannel channel)
+    : scenario_(s), errors_(errors), nominal_(nominal, s.ego.inertia_kg_m2), body_(s.ego.inertia_kg_m2),
+      channel_(channel) {
   if (auto err = errors.Validate()) throw InputError(*err);
   const auto& scl = s.scaling;
   D_ = Mat6::Zero();
@@ -39,18 +57,23 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
     intervals_.push_back(iv);
   }
 
-  const Mat3 I = Mat3::Identity();
-  F_ = MatX::Zero(12, 6);
-  F_.block<3, 3>(0, 0) = I;
-  for (int c = 1; c < 4; ++c) {
-    F_.block<3, 3>(3 * c, 0) = I;
-    F_.block<3, 3>(3 * c, 3) = I;
+  if (channel_ == NonlinearityChannel::kPaper) {
+    const Mat3 I = Mat3::Identity();
+    F_ = MatX::Zero(12, 6);
+    F_.block<3, 3>(0, 0) = I;
+    for (int c = 1; c < 4; ++c) {
+      F_.block<3, 3>(3 * c, 0) = I;
+      F_.block<3, 3>(3 * c, 3) = I;
+    }
+    E_ = MatX::Zero(6, 12);
+    E_.block<3, 3>(0, 0) = I;
+    for (int c = 1; c < 4; ++c) E_.block<3, 3>(3, 3 * c) = I;
+  } else {
+    E_ = MatX::Identity(6, 6);
+    F_ = MatX::Identity(6, 6);
   }
-  E_ = MatX::Zero(6, 12);
-  E_.block<3, 3>(0, 0) = I;
-  for (int c = 1; c < 4; ++c) E_.block<3, 3>(3, 3 * c) = I;
-  G_ = MatX::Zero(12, 3);
-  G_tilde_ = MatX::Zero(12, 6);
+  G_ = MatX::Zero(F_.rows(), 3);
+  G_tilde_ = MatX::Zero(F_.rows(), 6);
 }
 
 int FunnelProblem::IntervalAt(double t, double* sigma) const {

@@ -5,12 +5,16 @@
 // certified model, SPEC §10); the remainder g is taken against that A, so the M-problem's γ
 // also covers the difference between the FOH and the exact Jacobian.
 //
-// Structured nonlinearity (paper §IV, n_h = 4 channels of size 3):
-//   F = [I 0; I I; I I; I I] (12×6),  G = 0 (12×3),  E = [I 0 0 0; 0 I I I] (6×12),
-//   G̃ = 0 (12×6): g depends on the true η only (f is affine in u and G = 0), so the
-//   perception error enters only through the exact channel B K e (SPEC §8 item 8).
+// Nonlinearity channel g̃ = E w, w = Δ F η̃, ‖Δ‖₂ ≤ γ (docs/theory.md § Nonlinearity channels):
+//   kPaper  (paper §IV, n_h = 4 channels of size 3): F = [I 0; I I; I I; I I] (12×6),
+//           E = [I 0 0 0; 0 I I I] (6×12);
+//   kDirect E = F = I₆, so γ bounds ‖g̃‖/‖η̃‖ itself.
+// G = 0, G̃ = 0 in both: g depends on the true η only (f is affine in u and B is constant), so
+// the perception error enters only through the exact channel B K e.
 #pragma once
 
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/scenario.h"
@@ -30,6 +34,11 @@ struct FunnelNode {
   Mat6 A = Mat6::Zero();            ///< scaled D A D⁻¹
 };
 
+enum class NonlinearityChannel { kPaper, kDirect };
+std::string_view to_string(NonlinearityChannel c);
+/// "paper" or "direct"; InputError naming `field` otherwise.
+NonlinearityChannel NonlinearityChannelFromName(const std::string& name, const std::string& field);
+
 /// Per-interval constants (interval j spans nodes j and j+1).
 struct FunnelInterval {
   double s = 0.0;  ///< max slope bound on the interval
@@ -38,7 +47,10 @@ struct FunnelInterval {
 
 class FunnelProblem {
  public:
-  FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors);
+  /// `channel`: the nonlinearity channel (synthesis.nonlinearity_channel resolved; "auto" is
+  /// the caller's choice between the two).
+  FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
+                NonlinearityChannel channel = NonlinearityChannel::kPaper);
 
   const Scenario& scenario() const { return scenario_; }
   const std::vector<FunnelNode>& nodes() const { return nodes_; }
@@ -52,6 +64,7 @@ class FunnelProblem {
   const Mat3& Du() const { return Du_; }        ///< control scaling (diagonal)
   const Mat63& B() const { return B_; }         ///< scaled input matrix (constant)
   const Mat63& B_phys() const { return B_phys_; }
+  NonlinearityChannel channel() const { return channel_; }
   const MatX& E() const { return E_; }
   const MatX& F() const { return F_; }
   const MatX& G() const { return G_; }
@@ -75,6 +88,7 @@ class FunnelProblem {
   Mat6 D_, Dinv_;
   Mat3 Du_;
   Mat63 B_, B_phys_;
+  NonlinearityChannel channel_;
   MatX E_, F_, G_, G_tilde_;
 };
 

@@ -7,6 +7,8 @@
 
 #include "core/error.h"
 #include "core/io.h"
+#include "dynamics/mrp.h"
+#include "guidance/pointing.h"
 
 namespace rcvs {
 
@@ -23,7 +25,8 @@ AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix
                        const AffineMatrix& Qdot, const std::array<sdp::Variable, 4>& m, double gamma, double s_q,
                        double lambda_V) {
   const bool nonlinear = gamma > 0.0;
-  const int n = 6 + (nonlinear ? 24 : 0) + 3 + 6 + 6;
+  const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 3 + 6 + 6;
   AffineMatrix M(n, n);
   const MatX B = p.B();
   const AffineMatrix BY = B * Y;
@@ -36,9 +39,9 @@ AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix
     c += col.cols();
   };
   const auto [tau, tau_e, alpha, lambda] = m;
-  if (nonlinear) put(tau * p.E(), -AffineMatrix::Identity(12, tau));
+  if (nonlinear) put(tau * p.E(), -AffineMatrix::Identity(nw, tau));
   put(tau_e * B, -AffineMatrix::Identity(3, tau_e));
-  if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(12, tau));
+  if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(nh, tau));
   put(Q, -AffineMatrix::Identity(6, alpha));  // Q C_μᵀ with C_μ = I
   put(std::sqrt(s_q) * Q, -AffineMatrix::Identity(6, lambda));
   return M;
@@ -48,7 +51,7 @@ AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix
 MatX DmiNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
                 const IntervalMultipliers& m, double gamma, double s_q, double lambda_V) {
   const bool nonlinear = gamma > 0.0;
-  const int n = 6 + (nonlinear ? 24 : 0) + 3 + 6 + 6;
+  const int n = 6 + (nonlinear ? static_cast<int>(p.E().cols() + p.F().rows()) : 0) + 3 + 6 + 6;
   MatX M = MatX::Zero(n, n);
   const MatX BY = p.B() * Y;
   M.topLeftCorner(6, 6) = Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + lambda_V * Q;
@@ -82,6 +85,9 @@ std::string Advice(const std::string& family) {
                        "synthesis.mu, or reduce l or raise synthesis.eps"},
       {"error gain", "tau_e >= k_bar^2 lambda cannot hold: raise synthesis.multiplier_max or lower synthesis.gain_bound"},
       {"multiplier <=", "the multipliers hit synthesis.multiplier_max: raise it"},
+      {"exit constraint", "the funnel cannot shrink to synthesis.terminal_pointing_deg at tf: raise it, or raise "
+                          "synthesis.decay_rate_per_s / synthesis.gain_bound, or lower synthesis.mu (the mu-ball stays "
+                          "inside the funnel)"},
   };
   for (const auto& [prefix, text] : advice)
     if (family.rfind(prefix, 0) == 0) return text;
@@ -100,6 +106,23 @@ MatX YAt(const FunnelProblem& p, const std::vector<MatX>& Y, double t) {
   double sg;
   const int j = p.IntervalAt(t, &sg);
   return (1 - sg) * Y[j] + sg * Y[j + 1];
+}
+
+ExitConstraint MakeExitConstraint(const FunnelProblem& p, const Mat6& bound_tf, double deg) {
+  ExitConstraint out;
+  const FunnelNode& last = p.nodes().back();
+  const Vec3& sb = last.sigma_nom;
+  const double sigma_s = p.scenario().scaling.sigma_scale;
+  const Mat3 Bt = MrpBMatrix(sb).transpose();
+  out.W = MatX::Zero(2, 6);
+  out.W.leftCols(3) = sigma_s * Bt.bottomRows(2);
+  // Higher-order terms of the bound on the largest funnel the bound allows: ρ_b = σ_s √λmax.
+  const double rho = sigma_s * std::sqrt(LambdaMax(bound_tf));
+  const double m = std::max(0.0, sb.norm() - rho);
+  const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
+  const double nominal = PointingGuidance(p.scenario()).PointingErrorDeg(sb, last.t) * M_PI / 180.0;
+  out.c = (deg * M_PI / 180.0 - nominal) / g - rho * rho * rho - 2.0 * rho * rho * sb.tail<2>().norm();
+  return out;
 }
 
 QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProblemInput& in) {
@@ -202,6 +225,16 @@ void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProbl
     prog->AddLmi(-DmiMatrix(p, A1, Q1, Y1, Qdot, m, g, sq, lv), "decrease condition at the end" + at);
     prog->AddLmi(-0.5 * (DmiMatrix(p, A0, Q1, Y1, Qdot, m, g, sq, lv) + DmiMatrix(p, A1, Q0, Y0, Qdot, m, g, sq, lv)),
                  "decrease condition cross term" + at);
+  }
+  if (syn.terminal_pointing_deg > 0.0) {
+    const ExitConstraint ex = MakeExitConstraint(p, in.bound.back(), syn.terminal_pointing_deg);
+    if (!(ex.c > 0.0)) {
+      throw RunError("synthesis.terminal_pointing_deg: " + FormatFull(syn.terminal_pointing_deg) +
+                     " deg is below the nominal's own pointing error at tf plus the bound's curvature terms");
+    }
+    const AffineMatrix Qf((*Qv)[n - 1]);
+    prog->AddLmi(AffineMatrix(Eigen::Matrix2d(ex.c * ex.c * Eigen::Matrix2d::Identity())) - ex.W * Qf * MatX(ex.W.transpose()),
+                 "exit constraint: pointing over E_Q(tf) <= synthesis.terminal_pointing_deg");
   }
   prog->AddMaximizeLogDet(AffineMatrix((*Qv)[0]), "logdet_Q0");
 }

@@ -65,6 +65,17 @@ struct QProblemSolution {
   bool ok() const { return result.HasSolution(); }
 };
 
+/// The exit constraint of synthesis.terminal_pointing_deg on the last node (docs/theory.md
+/// § Certified terminal pointing bound): W Q̃_tf Wᵀ ⪯ c² I₂ with W (2×6) = σ_s [rows y, z of
+/// B(σ̄(tf))ᵀ, 0], and c the budget left for the first-order term once the nominal's own error
+/// and the bound's higher-order terms (evaluated on `bound_tf`) are paid.  c ≤ 0: no funnel can
+/// meet the angle (the caller reports it).
+struct ExitConstraint {
+  MatX W;          ///< 2×6, scaled coordinates
+  double c = 0.0;  ///< [rad]
+};
+ExitConstraint MakeExitConstraint(const FunnelProblem& problem, const Mat6& bound_tf, double terminal_pointing_deg);
+
 QProblemConstants ComputeQProblemConstants(const FunnelProblem& problem, const QProblemInput& input);
 
 /// Builds the Q-problem (also used for --export-sdpa).

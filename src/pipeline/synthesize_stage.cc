@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 
 #include "pipeline/pipeline.h"
 #include "core/error.h"
@@ -32,14 +33,15 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   Stopwatch clock;
   const NominalTrajectory nominal = LoadNominal(ctx);
   const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
-  const FunnelProblem problem(ctx.scenario, nominal, errors);
   const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
   GammaIterationOptions opt;
   opt.threads = ctx.threads;
   opt.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base);
   opt.solver = SolverOptionsFor(ctx);
   if (!flags.export_sdpa_dir.empty()) {
-    // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format.
+    // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format (at γ = 0 the
+    // channel does not enter).
+    const FunnelProblem problem(ctx.scenario, nominal, errors);
     const auto bounds = ComputeNodeBounds(problem, *backend, opt.solver);
     QProblemInput in;
     for (const auto& b : bounds) {
@@ -58,7 +60,9 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     spdlog::info("synthesize: exported the first Q-problem ({} variables, {} LMIs) to {}", prog.num_variables(),
                  prog.lmis().size(), path);
   }
-  const FunnelSynthesis syn = RunGammaIteration(problem, *backend, opt);
+  std::optional<FunnelProblem> chosen;
+  const FunnelSynthesis syn = SynthesizeOverChannels(ctx.scenario, nominal, errors, *backend, opt, &chosen);
+  const FunnelProblem& problem = *chosen;
   if (!syn.converged || !syn.solution.ok()) {
     spdlog::error("synthesize: {}", syn.message);
     std::printf("synthesis failed: %s\n", syn.message.c_str());
@@ -69,7 +73,7 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   WriteFileAtomic(ctx.out_dir / "gains.json", GainsToJson(problem, syn.solution).dump(1) + "\n");
 
   // Uniform baseline: one s and one l for the whole horizon.
-  const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform());
+  const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform(), problem.channel());
   const FunnelSynthesis uni = RunGammaIteration(uniform_problem, *backend, opt);
   double ratio = NAN;
   if (uni.converged && uni.solution.ok()) {
@@ -90,7 +94,13 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", fail.dump(1) + "\n");
   }
   if (!ctx.quiet) {
-    std::printf("funnel synthesis (%s error model, %s)\n", errors.source.c_str(), backend->name().c_str());
+    std::printf("funnel synthesis (%s error model, %s, %s nonlinearity channel)\n", errors.source.c_str(),
+                backend->name().c_str(), std::string(to_string(problem.channel())).c_str());
+    for (const auto& c : syn.channel_search) {
+      std::printf("  channel %-6s: %s%s, %.1f s\n", std::string(to_string(c.channel)).c_str(),
+                  c.converged ? "converged" : "not converged", c.converged ? fmt::format(", log det Q0~ {:.3f}", c.log_det_Q0).c_str() : "",
+                  c.seconds);
+    }
     std::printf("  %s\n", syn.message.c_str());
     for (const auto& r : syn.history) {
       // A μ candidate's history starts with an iteration 0 whose note names the μ (mu search);

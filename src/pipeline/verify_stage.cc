@@ -13,6 +13,7 @@
 #include "core/log.h"
 #include "funnel/certificate.h"
 #include "funnel/qmax.h"
+#include "guidance/pointing.h"
 #include "perception/perception_map.h"
 #include "sdp/solver.h"
 #include "verify/verify.h"
@@ -67,7 +68,6 @@ int RunVerifyStage(const RunContext& ctx) {
   if (vc.vision_runs > 0) map.emplace(ctx.scenario, LoadVisionModel(ctx));
   const NominalTrajectory nominal = LoadNominal(ctx);
   const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
-  const FunnelProblem problem(ctx.scenario, nominal, errors);
   const fs::path path = ctx.out_dir / "funnel.json";
   const nlohmann::json fj = [&] {
     try {
@@ -76,6 +76,7 @@ int RunVerifyStage(const RunContext& ctx) {
       throw InputError(path.string() + ": not valid JSON (" + e.what() + ")");
     }
   }();
+  const FunnelProblem problem(ctx.scenario, nominal, errors, FunnelChannelFromJson(fj, path.string()));
   const QProblemSolution sol = FunnelSolutionFromJson(problem, fj, path.string());
   std::vector<Mat6> bound;
   std::vector<Mat3> R_max;
@@ -127,7 +128,13 @@ int RunVerifyStage(const RunContext& ctx) {
     campaigns.push_back(vis);
   }
   WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", McTrajectoriesToCsv(campaigns));
+  const FunnelNode& last = problem.nodes().back();
+  const TerminalPointingBound terminal = ComputeTerminalPointingBound(
+      QToPhysical(problem, sol.Q.back()), last.sigma_nom,
+      PointingGuidance(ctx.scenario).PointingErrorDeg(last.sigma_nom, last.t));
   nlohmann::json vj = VerifyToJson(dense, gamma, campaigns, certified);
+  vj["terminal_pointing"] = TerminalPointingToJson(terminal);
+  vj["nonlinearity_channel"] = std::string(to_string(problem.channel()));
   vj["passed"] = passed;
   WriteFileAtomic(ctx.out_dir / "verify.json", vj.dump(2) + "\n");
   if (!ctx.quiet) {
@@ -137,6 +144,9 @@ int RunVerifyStage(const RunContext& ctx) {
     }
     std::printf("  gamma re-estimated (%dx samples): min relative margin %.3f; max |K~(t)| %.4f vs gamma_e %.4f  %s\n",
                 vc.gamma_sample_factor, gamma.min_margin, gamma.max_gain_scaled, gamma.k_bar, gamma.holds ? "ok" : "VIOLATED");
+    std::printf("  certified terminal pointing bound %.4f deg over E_Q(tf) (first order %.4f deg, nominal %.2e deg); "
+                "certified terminal rate error %.2e rad/s\n",
+                terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);
     for (const auto& c : campaigns) PrintCampaign(c);
     std::printf("  torque limit %.4f N m\n", u_max);
     std::printf("  certificate %s", certified ? "HOLDS" : "DOES NOT HOLD");
