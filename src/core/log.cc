@@ -13,8 +13,12 @@ bool g_quiet = false;
 
 void InitLogging(bool quiet) {
   g_quiet = quiet;
-  auto logger = spdlog::stderr_color_mt("rcvs");
-  logger->set_pattern("[%H:%M:%S.%e] %^%l%$ %v");
+  // Callable again (the Python module switches quiet per call): the logger is made once.
+  auto logger = spdlog::get("rcvs");
+  if (!logger) {
+    logger = spdlog::stderr_color_mt("rcvs");
+    logger->set_pattern("[%H:%M:%S.%e] %^%l%$ %v");
+  }
   logger->set_level(quiet ? spdlog::level::warn : spdlog::level::info);
   spdlog::set_default_logger(logger);
 }

@@ -9,7 +9,8 @@
 
 namespace rcvs {
 
-/// Sets up the process-wide logger on stderr.  quiet: warnings and errors only.
+/// Sets up the process-wide logger on stderr.  quiet: warnings and errors only, no progress bars.
+/// May be called again to change quiet.
 void InitLogging(bool quiet);
 bool LoggingQuiet();
 

@@ -48,6 +48,13 @@ StageRunner MakeStageRunner();
 /// reports too): perception, funnel, certificate and campaigns.  Keys absent when the artifact is.
 nlohmann::json RunSummary(const std::filesystem::path& run_dir);
 
+/// The headline numbers of one stage, read back from its artifacts in ctx.out_dir (so a cached
+/// stage reports too): nominal — SummarizeNominal of nominal.csv; dataset — images and stamps per
+/// split; train — epochs and best validation loss; errmodel, synthesize, verify — their parts of
+/// RunSummary; report — the page.  The Python module returns it from each stage function.
+/// InputError for an unknown stage or a missing or malformed artifact.
+nlohmann::json StageSummary(const std::string& stage, const RunContext& ctx);
+
 /// RunSummary as the few lines `rcvs run` prints after its time table.
 void PrintRunSummary(const std::filesystem::path& run_dir);
 

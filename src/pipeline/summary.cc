@@ -8,6 +8,9 @@
 
 #include <Eigen/Dense>
 
+#include "core/error.h"
+#include "core/io.h"
+#include "perception/dataset.h"
 #include "pipeline/pipeline.h"
 
 namespace rcvs::pipeline {
@@ -82,6 +85,64 @@ nlohmann::json RunSummary(const fs::path& dir) {
   }
   out["report"] = fs::exists(dir / "report" / "report.html") ? (dir / "report" / "report.html").string() : "";
   return out;
+}
+
+nlohmann::json StageSummary(const std::string& stage, const RunContext& ctx) {
+  const fs::path& dir = ctx.out_dir;
+  if (stage == "nominal") {
+    const NominalTrajectory traj = LoadNominal(ctx);
+    const NominalSummary s = SummarizeNominal(ctx.scenario, traj);
+    return {{"rows", traj.samples.size()},
+            {"time_within_0p1deg_s", s.time_within_0p1deg_s},
+            {"final_pointing_error_deg", s.final_pointing_error_deg},
+            {"max_pointing_error_deg", s.max_pointing_error_deg},
+            {"peak_torque_Nm", s.peak_torque_Nm},
+            {"peak_rate_rad_s", s.peak_rate_rad_s},
+            {"min_range_m", s.min_range_m},
+            {"saturated", s.saturated},
+            {"acceptance", s.passed ? "passed" : s.message}};
+  }
+  if (stage == "dataset") {
+    nlohmann::json out = nlohmann::json::object();
+    for (auto split : {perception::Split::kS0, perception::Split::kS1, perception::Split::kS2}) {
+      const perception::Dataset ds = perception::LoadDataset(dir / "dataset", split);
+      long in_view = 0;
+      for (const auto& smp : ds.samples) in_view += smp.in_view ? 1 : 0;
+      out[std::string(perception::SplitName(split))] = {
+          {"images", ds.samples.size()}, {"stamps", ds.stamp_times.size()}, {"in_view", in_view}};
+    }
+    return out;
+  }
+  if (stage == "train") {
+    const fs::path curve_path = dir / "training_curve.csv";
+    if (!fs::exists(curve_path)) throw InputError(curve_path.string() + ": not found (run `rcvs train` first)");
+    const CsvTable curve = ParseCsv(ReadFile(curve_path, "training_curve.csv"), curve_path.string());
+    const int val = curve.Column("val_loss", curve_path.string()), best = curve.Column("best", curve_path.string());
+    double best_val = NAN;
+    for (const auto& row : curve.rows)
+      if (row[best] != 0.0) best_val = row[val];  // the weights early stopping kept: the last "best" epoch
+    return {{"epochs", curve.rows.size()}, {"best_val_loss", best_val}, {"model", (dir / "model.rcvsnet").string()}};
+  }
+  const nlohmann::json run = RunSummary(dir);
+  auto part = [&](const char* key, const char* artifact) -> nlohmann::json {
+    if (!run.contains(key)) throw InputError((dir / artifact).string() + ": missing or not valid JSON");
+    return run[key];
+  };
+  if (stage == "errmodel") return part("perception", "error_model.json");
+  if (stage == "synthesize") {
+    nlohmann::json out = {{"funnel", part("funnel", "funnel.json")}};
+    if (run.contains("uniform_baseline")) out["uniform_baseline"] = run["uniform_baseline"];
+    return out;
+  }
+  if (stage == "verify") return part("verify", "verify.json");
+  if (stage == "report") {
+    if (run["report"].get<std::string>().empty()) throw InputError((dir / "report" / "report.html").string() + ": not found");
+    return {{"html", run["report"]}};
+  }
+  std::string known;
+  const StageRunner runner = MakeStageRunner();  // a named object: stages() refers into it
+  for (const auto& def : runner.stages()) known += (known.empty() ? "" : ", ") + def.name;
+  throw InputError("stage: unknown stage '" + stage + "' (stages: " + known + ")");
 }
 
 void PrintRunSummary(const fs::path& dir) {
