@@ -42,8 +42,31 @@ pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
 # Stages in data-flow order (SPEC §2). A stage may link only to stages listed before it.
 set(RCVS_STAGES core dynamics guidance render perception errormodel sdp funnel verify report pipeline)
 
+# The Python module `rcvs` (python/, docs/python.md), built for Debian's /usr/bin/python3: another
+# interpreter earlier on PATH may lack numpy, so the interpreter is pinned unless given.
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python 3.9 COMPONENTS Interpreter Development.Module)
+if(Python_FOUND)
+  find_package(pybind11 2.10 CONFIG QUIET)
+endif()
+if(Python_FOUND AND pybind11_FOUND)
+  set(rcvs_python_default ON)
+else()
+  set(rcvs_python_default OFF)
+endif()
+option(RCVS_WITH_PYTHON "Build the Python module rcvs (pybind11; ON when pybind11 and Python are found)"
+       ${rcvs_python_default})
+
 add_subdirectory(src)
 add_subdirectory(app)
+if(RCVS_WITH_PYTHON)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "RCVS_WITH_PYTHON is ON but pybind11 (Debian pybind11-dev) or Python was not found")
+  endif()
+  add_subdirectory(python)
+endif()
 
 if(RCVS_BUILD_TESTS)
   enable_testing()

@@ -18,6 +18,8 @@ PACKAGES=(
   libtorch-dev
   # report (issue 6): figures (gnuplot pngcairo/svg terminals) and the headless-browser page check
   gnuplot-nox chromium
+  # the Python module rcvs (pybind11, for /usr/bin/python3) and its example's plots
+  pybind11-dev python3-dev python3-matplotlib   # (python3-numpy: above)
 )
 
 SUDO=""
