@@ -26,14 +26,23 @@ def cli(*args):
     return p.returncode, p.stdout, p.stderr
 
 
-def cli_error_message(*args):
-    """The one-line message the CLI prints for bad input (exit status 2), without "rcvs: error: "."""
+def cli_message(status_wanted, prefix, *args):
+    """The one-line message the CLI prints last on stderr, without its prefix."""
     status, _, err = cli(*args)
-    assert status == 2, f"rcvs {' '.join(args)}: exit {status}, stderr {err!r}"
+    assert status == status_wanted, f"rcvs {' '.join(args)}: exit {status}, stderr {err!r}"
     line = err.strip().splitlines()[-1]
-    prefix = "rcvs: error: "
     assert line.startswith(prefix), line
     return line[len(prefix):]
+
+
+def cli_error_message(*args):
+    """The message of bad input (exit status 2, "rcvs: error: ...")."""
+    return cli_message(2, "rcvs: error: ", *args)
+
+
+def cli_failure_message(*args):
+    """The message of a failed run (exit status 1, "rcvs: failed: ...")."""
+    return cli_message(1, "rcvs: failed: ", *args)
 
 
 def require_run():

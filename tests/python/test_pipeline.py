@@ -13,7 +13,7 @@ import shutil
 import unittest
 
 import rcvs
-from rcvs_test_util import RUN_DIR, SCENARIO_PATH, cli, cli_error_message, scratch_dir
+from rcvs_test_util import RUN_DIR, SCENARIO_PATH, cli, cli_error_message, cli_failure_message, scratch_dir
 
 STAGES = ["nominal", "dataset", "train", "errmodel", "synthesize", "verify", "report"]
 
@@ -106,6 +106,31 @@ class StageFunctions(unittest.TestCase):
         # InputError is a ValueError, RunError a RuntimeError.
         self.assertTrue(issubclass(rcvs.InputError, ValueError))
         self.assertTrue(issubclass(rcvs.RunError, RuntimeError))
+
+    def test_a_failed_stage_returns_status_1_and_a_failed_run_raises_run_error(self):
+        # A torque limit the default slew needs more than: the nominal saturates and misses its
+        # settle tolerance (status 1, as the CLI's exit status), and the synthesis cannot build
+        # R_max around a nominal torque at the limit (RunError, the CLI's "rcvs: failed: ...").
+        d = scratch_dir("saturated")
+        path = os.path.join(d, "saturated.toml")
+        with open(path, "w") as f:
+            f.write("[horizon]\nnodes = 11\n[constraints]\nu_max_Nm = 0.6\n"
+                    "[synthesis]\nerror_model = \"synthetic\"\nmu_search = false\n")
+        s = rcvs.Scenario.load(path)
+        r = rcvs.nominal(s, os.path.join(d, "py"), quiet=True)
+        self.assertEqual((r["status"], r["passed"], r["skipped"]), (1, False, False))
+        self.assertIn("settle_tolerance_deg", r["summary"]["acceptance"])
+        self.assertTrue(r["summary"]["saturated"])
+        with self.assertRaises(rcvs.RunError) as e:
+            rcvs.synthesize(s, os.path.join(d, "py"), quiet=True)
+        cli("nominal", "--scenario", path, "--out", os.path.join(d, "cli"), "--quiet")
+        self.assertEqual(str(e.exception),
+                         cli_failure_message("synthesize", "--scenario", path, "--out", os.path.join(d, "cli"), "--quiet"))
+        self.assertIn("R_max at node", str(e.exception))
+        # run stops at the failed stage.
+        whole = rcvs.run(s, os.path.join(d, "run"), quiet=True)
+        self.assertEqual(whole["status"], 1)
+        self.assertEqual([st["stage"] for st in whole["stages"]], ["nominal"])
 
     def test_quiet_is_restored_after_a_call(self):
         rcvs.set_quiet(False)
