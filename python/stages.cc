@@ -83,7 +83,8 @@ const char* kStageDoc = R"( stage: runs it in the run directory `out` through th
 
 Returns {"stage", "status" (0: the stage's acceptance checks passed; 1: they did not — the CLI's
 exit status), "passed", "skipped", "seconds", "summary" (the stage's headline numbers read back
-from its artifacts)}.  quiet=None uses rcvs.set_quiet's setting.  rcvs.InputError for bad input
+from its artifacts)}.  `scenario` is an rcvs.Scenario, a scenario file path or None (the built-in
+default); quiet=None uses rcvs.set_quiet's setting.  rcvs.InputError for bad input
 or missing upstream artifacts (the CLI's message), rcvs.RunError when the run fails.)";
 
 }  // namespace
@@ -150,7 +151,7 @@ Stops at the first stage whose status is not 0.
 
 Returns {"status" (the first non-zero stage status, else 0), "passed", "stages" (one dict per stage
 run: stage, status, passed, skipped, seconds), "summary" (the run's headline numbers, as `rcvs run`
-prints them)}.  scenario=None is the default scenario.)");
+prints them)}.  `scenario` is an rcvs.Scenario, a scenario file path or None (the built-in default).)");
   m.def(
       "stages", [] {
         std::vector<std::string> names;

@@ -41,6 +41,7 @@ class RenderTest(unittest.TestCase):
         s = self.s
         one = rcvs.render(s, 10.0)
         np.testing.assert_array_equal(one, rcvs.render(s, 10.0))
+        np.testing.assert_array_equal(one, rcvs.render(SCENARIO_PATH, 10.0))  # a path is a scenario too
         two = rcvs.render(s, np.array([5.0, 10.0]), threads=2)
         self.assertEqual(two.shape, (2, 64, 64, 3))
         np.testing.assert_array_equal(two[1], one)
@@ -66,6 +67,9 @@ class RenderTest(unittest.TestCase):
             rcvs.render(self.s, 1.0, state=np.zeros(3))
         with self.assertRaisesRegex(rcvs.InputError, r"^threads: 0 is not in 1\.\.256$"):
             rcvs.render(self.s, 1.0, threads=0)
+        with self.assertRaisesRegex(rcvs.InputError,
+                                    r"^scenario: expected an rcvs\.Scenario, a scenario file path or None, got int$"):
+            rcvs.render(42, 1.0)
 
 
 class PoseNetTest(unittest.TestCase):
