@@ -42,7 +42,8 @@ class Funnel {
     }
     // The run's nominal and error profile, as verification builds the problem.
     const NominalTrajectory nominal = pipeline::LoadNominal(ctx);
-    problem_ = std::make_shared<FunnelProblem>(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal));
+    problem_ = std::make_shared<FunnelProblem>(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal),
+                                               FunnelChannelFromJson(json_, path));
     try {
       sol_ = FunnelSolutionFromJson(*problem_, json_, path);
       // Node times come from the scenario's [horizon]: a funnel loaded with another scenario
