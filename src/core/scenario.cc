@@ -215,6 +215,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("verify", verify.control_rate_hz, "control_rate_hz", "Hz", "zero-order-hold control rate of the verified closed loop").range(0, 1e4).open_lo(),
         RCVS_FIELD("verify", verify.worst_case_fraction, "worst_case_fraction", "", "fraction of Monte Carlo runs with worst-case (not random) error directions").range(0, 1),
         RCVS_FIELD("verify", verify.vision_runs, "vision_runs", "", "vision-in-the-loop runs: every control step renders the image at the true state and runs the CNN and the composed map (needs model.rcvsnet); 0: none").range(0, 100000),
+        RCVS_FIELD("verify", verify.vision_baseline, "vision_baseline", "", "beside the certified law, fly the nominal tracking law of [controller] fed by the same CNN + gyro estimate (uncertified baseline, same starts and noise seeds) and report it as campaign vision_baseline"),
         RCVS_FIELD("verify", verify.vision_rate_hz, "vision_rate_hz", "Hz", "camera and zero-order-hold control rate of the vision runs (one image per run per step; docs/verify.md)").range(0, 1e3).open_lo(),
         // [seeds]
         RCVS_FIELD("seeds", seeds.base, "base", "", "base random seed; every stage derives its own stream from it").range(0, 9.007199254740992e15),

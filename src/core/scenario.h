@@ -196,6 +196,7 @@ struct VerifyConfig {
   double worst_case_fraction = 0.5;    ///< [-] fraction of runs with worst-case error directions
   int vision_runs = 50;                ///< [-] vision-in-the-loop runs (rendered image → CNN → u); 0: none
   double vision_rate_hz = 5.0;         ///< [Hz] camera = control rate of the vision runs (zero-order hold)
+  bool vision_baseline = true;         ///< also fly the uncertified nominal tracking law on the CNN + gyro estimate
 };
 
 struct SeedsConfig {

@@ -111,6 +111,7 @@ int RunVerifyStage(const RunContext& ctx) {
   const bool certified = dense.holds && gamma.holds && Contained(mc, u_max);
   std::vector<MonteCarloResult> campaigns = {mc};
   bool passed = certified;
+  bool vision_contained = true;
   if (map) {
     MonteCarloOptions vo = mo;
     vo.runs = vc.vision_runs;
@@ -118,14 +119,18 @@ int RunVerifyStage(const RunContext& ctx) {
     vo.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base) + 202;
     vo.record_rate_hz = std::min(mo.record_rate_hz, vc.vision_rate_hz);
     CameraMeasurementTimes times;
-    const MonteCarloResult vis = RunVisionMonteCarlo(problem, sol, R_max, vo,
-                                                     MakeCameraMeasurement(ctx.scenario, *map, ctx.threads, vo.seed, &times));
+    MonteCarloResult base;
+    const MonteCarloResult vis =
+        RunVisionMonteCarlo(problem, sol, R_max, vo, MakeCameraMeasurement(ctx.scenario, *map, ctx.threads, vo.seed, &times),
+                            vc.vision_baseline ? &base : nullptr);
     spdlog::info("verify: vision in the loop: {} images, rendering {:.1f} s, CNN + TRIAD {:.1f} s", times.images,
                  times.render_s, times.cnn_s);
     spdlog::info("verify: vision in the loop: {} runs at {} Hz, {}/{} in the funnel, {:.1f} s", vis.runs,
                  vc.vision_rate_hz, static_cast<int>(std::lround(vis.fraction_in_funnel * vis.runs)), vis.runs, vis.seconds);
     passed = passed && Contained(vis, u_max);
     campaigns.push_back(vis);
+    vision_contained = Contained(vis, u_max);
+    if (vc.vision_baseline) campaigns.push_back(base);  // reported beside it, never part of the verdict
   }
   WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", McTrajectoriesToCsv(campaigns));
   const FunnelNode& last = problem.nodes().back();
@@ -150,11 +155,11 @@ int RunVerifyStage(const RunContext& ctx) {
     for (const auto& c : campaigns) PrintCampaign(c);
     std::printf("  torque limit %.4f N m\n", u_max);
     std::printf("  certificate %s", certified ? "HOLDS" : "DOES NOT HOLD");
-    if (map) std::printf("; vision in the loop %s", Contained(campaigns.back(), u_max) ? "contained" : "NOT contained");
+    if (map) std::printf("; vision in the loop %s", vision_contained ? "contained" : "NOT contained");
     std::printf(" (%.1f s)\n", clock.Seconds());
   }
   if (certified && !passed) {
-    const MonteCarloResult& vis = campaigns.back();
+    const MonteCarloResult& vis = campaigns[1];
     spdlog::error("verify: vision in the loop: {:.1f} % of {} runs stayed in the funnel, {:.1f} % control in E_Rmax, peak "
                   "torque {:.3f} N m (the certificate itself holds); first failure: {}",
                   100 * vis.fraction_in_funnel, vis.runs, 100 * vis.fraction_control_in_Rmax, vis.max_torque_Nm,

@@ -852,6 +852,13 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     mc_peak = std::max(mc_peak, Num(c, "max_torque_Nm", w));
     H.push_back({"Monte Carlo '" + name + "': wall time", Fmt("%.2f s", Num(c, "wall_time_s", w)), w + ".wall_time_s"});
   }
+  if (verify.contains("terminal_pointing")) {
+    const json& tp = verify["terminal_pointing"];
+    H.push_back({"certified terminal pointing bound over E_Q(tf)",
+                 Fmt("%.4f deg", Num(tp, "certified_bound_deg", "verify.json.terminal_pointing")) + " (first order " +
+                     Fmt("%.4f deg", Num(tp, "first_order_deg", "verify.json.terminal_pointing")) + ")",
+                 "verify.json.terminal_pointing"});
+  }
   H.push_back({"entry volume ratio vs uniform baseline", ratio_text,
                "(det Q(t0))^(1/6), funnel.json / funnel_uniform.json"});
   double nominal_peak = 0.0;

@@ -24,6 +24,7 @@ ClosedLoop::ClosedLoop(const FunnelProblem& p, const QProblemSolution& sol, cons
   Dinv_ = D_.inverse();
   Duinv_ = p.Du().inverse();
   L0_ = Eigen::LLT<Mat6>(sol.Q[0]).matrixL();
+  fov_limit_deg_ = 0.5 * p.scenario().camera.fov_deg - p.scenario().constraints.fov_margin_deg;
 }
 
 std::mt19937_64 ClosedLoop::RunRng(int r) const {
@@ -54,6 +55,10 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
   st.interval = p_.IntervalAt(st.t, &st.sg);
   st.V = st.eta_s.dot(st.Qinv * st.eta_s);
   run->max_V = std::max(run->max_V, st.V);
+  run->max_rate = std::max(run->max_rate, run->x.tail<3>().cwiseAbs().maxCoeff());
+  const double off = guidance_.PointingErrorDeg(run->x.head<3>(), st.t);
+  run->max_off_boresight_deg = std::max(run->max_off_boresight_deg, std::isfinite(off) ? off : INFINITY);
+  if (!st.last && !(off <= fov_limit_deg_)) run->outside_fov_s += std::min(dt_, T_ - st.t);
   if (!(st.V <= 1.0 + 1e-6) && run->in_funnel) {  // NaN counts as outside
     run->in_funnel = false;
     run->why = "run " + std::to_string(run->index) + " left the funnel at t = " + std::to_string(st.t) +
@@ -74,8 +79,11 @@ void ClosedLoop::Apply(LoopRun* run, const LoopStep& st, const Vec6& y_s) const 
       run->why = "run " + std::to_string(run->index) + ": control left E_Rmax at t = " + std::to_string(st.t) + " s";
     }
   }
+  ApplyTorque(run, st, p_.nominal().Torque(st.t) + Duinv_ * xi_s);
+}
+
+void ClosedLoop::ApplyTorque(LoopRun* run, const LoopStep& st, const Vec3& u) const {
   // Zero-order hold of the whole command over one control period.
-  const Vec3 u = p_.nominal().Torque(st.t) + Duinv_ * xi_s;
   run->max_torque = std::max(run->max_torque, u.cwiseAbs().maxCoeff());
   run->u_held = u;
   if (run->keep && st.k % every_ == 0) run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, u, st.V});
@@ -102,6 +110,10 @@ MonteCarloResult ClosedLoop::Summarize(const std::string& campaign, std::vector<
     out.worst_max_V = std::max(out.worst_max_V, ro.max_V);
     out.worst_max_control = std::max(out.worst_max_control, ro.max_c);
     out.max_torque_Nm = std::max(out.max_torque_Nm, ro.max_torque);
+    out.max_rate_rad_s = std::max(out.max_rate_rad_s, ro.max_rate);
+    out.max_off_boresight_deg = std::max(out.max_off_boresight_deg, ro.max_off_boresight_deg);
+    out.max_outside_fov_s = std::max(out.max_outside_fov_s, ro.outside_fov_s);
+    out.runs_outside_fov += ro.outside_fov_s > 0.0;
     term.push_back(ro.terminal_deg);
     out.trajectories.insert(out.trajectories.end(), ro.kept.begin(), ro.kept.end());
     ro.kept.clear();

@@ -112,6 +112,11 @@ struct MonteCarloResult {
   double worst_max_V = 0.0;          ///< max over runs of max_t V(η(t)) (≤ 1 inside)
   double worst_max_control = 0.0;    ///< max over runs of max_t ξᵀ R_max⁻¹ ξ
   double max_torque_Nm = 0.0;        ///< max over runs and axes of |u_i| (the torque limit)
+  double max_rate_rad_s = 0.0;       ///< max over runs, steps and axes of |ω_i| (constraints.omega_max_rad_s)
+  double max_off_boresight_deg = 0.0;  ///< max over runs and steps of the target's angle off the boresight
+  double max_outside_fov_s = 0.0;    ///< [s] max over runs of the time beyond half FOV − fov_margin_deg
+  int runs_outside_fov = 0;          ///< runs that spent any time there
+  bool certified_law = true;         ///< false for the uncertified baseline (vision_baseline)
   double terminal_error_median_deg = 0.0;
   double terminal_error_p95_deg = 0.0;
   double terminal_error_max_deg = 0.0;

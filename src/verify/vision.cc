@@ -10,6 +10,8 @@
 #include "dynamics/hcw.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
+#include "guidance/controller.h"
+#include "guidance/pointing.h"
 #include "perception/perception_map.h"
 #include "render/renderer.h"
 #include "render/sensor.h"
@@ -76,89 +78,130 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
   };
 }
 
+namespace {
+// The perception-error bookkeeping of one campaign: ẽ = D (x̂ − x) against s(t)‖η̃‖ + l(t).
+class ErrorTally {
+ public:
+  ErrorTally(const FunnelProblem& p, int runs) : p_(p), D_(p.D()), above_(runs, 0), max_ratio_(runs, 0.0) {}
+
+  void Add(int r, const internal::LoopStep& st, const Vec6& x, const Vec6& x_hat) {
+    const Vec6 e_s = D_ * (x_hat - x);
+    const double bound = p_.intervals()[st.interval].s * st.eta_s.norm() + p_.intervals()[st.interval].l;
+    const double err = e_s.norm();
+    const double ratio = bound > 0.0 ? err / bound : (err > 0.0 ? INFINITY : 0.0);
+    ++pe_.measurements;
+    pe_.max_error_scaled = std::max(pe_.max_error_scaled, err);
+    if (!(ratio <= pe_.max_error_over_bound)) {
+      pe_.max_error_over_bound = ratio;
+      pe_.t_max_over_bound = st.t;
+      pe_.run_max_over_bound = r;
+    }
+    if (err <= bound) {
+      ++within_;
+    } else {
+      ++above_[r];
+    }
+    max_ratio_[r] = std::max(max_ratio_[r], ratio);
+    const double att_deg = perception::RotationAngleBetween(MrpToDcm(x_hat.head<3>()), MrpToDcm(x.head<3>())) * 180.0 / M_PI;
+    attitude_deg_.push_back(std::isfinite(att_deg) ? att_deg : INFINITY);  // a NaN estimate sorts last
+    pe_.rate_error_max_rad_s = std::max(pe_.rate_error_max_rad_s, (x_hat.tail<3>() - x.tail<3>()).norm());
+  }
+
+  // Appends the run's perception record to its failure message and summarises the campaign.
+  MonteCarloResult Finish(const internal::ClosedLoop& loop, const std::string& campaign, std::vector<internal::LoopRun>* runs,
+                          double measure_seconds) {
+    for (auto& run : *runs) {
+      loop.Finish(&run);
+      if (!run.why.empty()) {
+        run.why += "; perception error above the error model's bound at " + std::to_string(above_[run.index]) + " of " +
+                   std::to_string(loop.steps()) + " steps (max |De| / (s|D eta| + l) = " +
+                   std::to_string(max_ratio_[run.index]) + ")";
+      }
+    }
+    MonteCarloResult out = loop.Summarize(campaign, runs);
+    if (pe_.measurements > 0) {
+      pe_.fraction_within_bound = static_cast<double>(within_) / static_cast<double>(pe_.measurements);
+      std::sort(attitude_deg_.begin(), attitude_deg_.end());
+      const size_t n = attitude_deg_.size();
+      pe_.attitude_error_median_deg = attitude_deg_[n / 2];
+      pe_.attitude_error_p95_deg = attitude_deg_[std::min(n - 1, static_cast<size_t>(0.95 * n))];
+      pe_.attitude_error_max_deg = attitude_deg_.back();
+    }
+    pe_.seconds = measure_seconds;
+    out.perception = pe_;
+    return out;
+  }
+
+ private:
+  const FunnelProblem& p_;
+  Mat6 D_;
+  PerceptionErrorStats pe_;
+  std::vector<double> attitude_deg_;
+  std::vector<long> above_;
+  std::vector<double> max_ratio_;
+  long within_ = 0;
+};
+}  // namespace
+
 MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat3>& R_max,
-                                     const MonteCarloOptions& opt, const VisionMeasurement& measure) {
+                                     const MonteCarloOptions& opt, const VisionMeasurement& measure,
+                                     MonteCarloResult* baseline) {
   Stopwatch clock;
   const internal::ClosedLoop loop(p, sol, R_max, opt);
   const Mat6 D = p.D();
-  std::vector<internal::LoopRun> runs;
-  for (int r = 0; r < opt.runs; ++r) {
+  const int n = opt.runs;
+  const int sets = baseline ? 2 : 1;  // set 0: the certified law; set 1: the baseline
+  std::vector<std::vector<internal::LoopRun>> runs(sets);
+  for (int r = 0; r < n; ++r) {
     std::mt19937_64 rng = loop.RunRng(r);
-    runs.push_back(loop.Start(r, rng));
+    runs[0].push_back(loop.Start(r, rng));
   }
-  struct RunErrors {
-    long above = 0;  // measurements with ‖ẽ‖ above the bound
-    double max_ratio = 0.0;
-  };
-  std::vector<RunErrors> run_errors(opt.runs);
-  PerceptionErrorStats pe;
-  std::vector<double> attitude_deg;
-  long within = 0;
-  Progress progress("verify: vision in the loop", loop.steps() * static_cast<std::int64_t>(opt.runs));
-  std::vector<internal::LoopStep> steps(opt.runs);
-  std::vector<VisionFrame> frames(opt.runs);
+  if (baseline) runs[1] = runs[0];  // the same starts
+  std::vector<ErrorTally> tallies(sets, ErrorTally(p, n));
+  const Scenario& sc = p.scenario();
+  const PointingGuidance guidance(sc);
+  const TrackingLaw law(sc.ego.inertia_kg_m2, {sc.controller.K_Nm, sc.controller.P_Nms, sc.constraints.u_max_Nm});
+  double measure_seconds = 0.0;
+  Progress progress("verify: vision in the loop", loop.steps() * static_cast<std::int64_t>(n * sets));
+  std::vector<internal::LoopStep> steps(n * sets);
+  std::vector<VisionFrame> frames(n * sets);
   for (long k = 0;; ++k) {
-    for (int r = 0; r < opt.runs; ++r) {
-      steps[r] = loop.Observe(&runs[r], k);
-      frames[r] = {r, k, steps[r].t, runs[r].x, steps[r].xbar.head<3>()};
+    for (int c = 0; c < sets; ++c) {
+      for (int r = 0; r < n; ++r) {
+        steps[c * n + r] = loop.Observe(&runs[c][r], k);
+        frames[c * n + r] = {r, k, steps[c * n + r].t, runs[c][r].x, steps[c * n + r].xbar.head<3>()};
+      }
     }
-    if (opt.runs == 0 || steps[0].last) break;
+    if (n == 0 || steps[0].last) break;
     Stopwatch measure_clock;
     const std::vector<Vec6> x_hat = measure(frames);
-    pe.seconds += measure_clock.Seconds();
+    measure_seconds += measure_clock.Seconds();
     if (x_hat.size() != frames.size()) {
       throw RunError("verify: vision: the measurement returned " + std::to_string(x_hat.size()) + " estimates for " +
                      std::to_string(frames.size()) + " frames");
     }
-    for (int r = 0; r < opt.runs; ++r) {
-      const internal::LoopStep& st = steps[r];
-      const Vec6 y_s = D * (x_hat[r] - st.xbar);  // ỹ = D (x̂ − x̄(t)) = η̃ + ẽ
-      // The measured perception error against the funnel's error model.
-      const Vec6 e_s = D * (x_hat[r] - runs[r].x);
-      const double bound = p.intervals()[st.interval].s * st.eta_s.norm() + p.intervals()[st.interval].l;
-      const double err = e_s.norm();
-      const double ratio = bound > 0.0 ? err / bound : (err > 0.0 ? INFINITY : 0.0);
-      ++pe.measurements;
-      pe.max_error_scaled = std::max(pe.max_error_scaled, err);
-      if (!(ratio <= pe.max_error_over_bound)) {
-        pe.max_error_over_bound = ratio;
-        pe.t_max_over_bound = st.t;
-        pe.run_max_over_bound = r;
+    for (int c = 0; c < sets; ++c) {
+      for (int r = 0; r < n; ++r) {
+        const internal::LoopStep& st = steps[c * n + r];
+        const Vec6& xh = x_hat[c * n + r];
+        tallies[c].Add(r, st, runs[c][r].x, xh);
+        if (c == 0) {
+          loop.Apply(&runs[c][r], st, D * (xh - st.xbar));  // ỹ = D (x̂ − x̄(t)) = η̃ + ẽ
+        } else {
+          loop.ApplyTorque(&runs[c][r], st, law.Torque(xh.head<3>(), xh.tail<3>(), guidance.Reference(st.t)));
+        }
       }
-      if (err <= bound) {
-        ++within;
-      } else {
-        ++run_errors[r].above;
-      }
-      run_errors[r].max_ratio = std::max(run_errors[r].max_ratio, ratio);
-      const double att_deg =
-          perception::RotationAngleBetween(MrpToDcm(x_hat[r].head<3>()), MrpToDcm(runs[r].x.head<3>())) * 180.0 / M_PI;
-      attitude_deg.push_back(std::isfinite(att_deg) ? att_deg : INFINITY);  // a NaN estimate sorts last
-      pe.rate_error_max_rad_s = std::max(pe.rate_error_max_rad_s, (x_hat[r].tail<3>() - runs[r].x.tail<3>()).norm());
-      loop.Apply(&runs[r], st, y_s);
     }
-    progress.Update((k + 1) * static_cast<std::int64_t>(opt.runs));
+    progress.Update((k + 1) * static_cast<std::int64_t>(n * sets));
   }
   progress.Finish();
-  for (auto& run : runs) {
-    loop.Finish(&run);
-    const RunErrors& re = run_errors[run.index];
-    if (!run.why.empty()) {
-      run.why += "; perception error above the error model's bound at " + std::to_string(re.above) + " of " +
-                 std::to_string(loop.steps()) + " steps (max |De| / (s|D eta| + l) = " + std::to_string(re.max_ratio) + ")";
-    }
-  }
-  MonteCarloResult out = loop.Summarize("vision", &runs);
-  if (pe.measurements > 0) {
-    pe.fraction_within_bound = static_cast<double>(within) / static_cast<double>(pe.measurements);
-    std::sort(attitude_deg.begin(), attitude_deg.end());
-    const size_t n = attitude_deg.size();
-    pe.attitude_error_median_deg = attitude_deg[n / 2];
-    pe.attitude_error_p95_deg = attitude_deg[std::min(n - 1, static_cast<size_t>(0.95 * n))];
-    pe.attitude_error_max_deg = attitude_deg.back();
-  }
-  out.perception = pe;
+  MonteCarloResult out = tallies[0].Finish(loop, "vision", &runs[0], measure_seconds);
   out.seconds = clock.Seconds();
+  if (baseline) {
+    *baseline = tallies[1].Finish(loop, "vision_baseline", &runs[1], measure_seconds);
+    baseline->certified_law = false;
+    baseline->seconds = out.seconds;
+  }
   return out;
 }
 

@@ -58,8 +58,14 @@ std::uint64_t VisionNoiseSeed(std::uint64_t seed, int run, long step);
 /// same starts).  opt.worst_case_fraction and opt.threads are not used (the measurement does
 /// its own threading).  Returns campaign "vision" with the perception error statistics.
 /// Throws RunError if the measurement returns the wrong number of estimates.
+/// With `baseline` non-null, a second set of opt.runs runs flies in lock-step from the same
+/// starts with the nominal tracking law of [controller] (guidance/controller.h) fed by the same
+/// measurement, x̂ → u = law(σ̂, ω̂, reference(t)) — the uncertified law a user would try first;
+/// its frames carry the same run index (so the same sensor-noise and gyro seeds) and go through
+/// the CNN in the same batch.  *baseline receives campaign "vision_baseline" (certified_law =
+/// false); the funnel and torque bookkeeping are the same, the perception statistics its own.
 MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& problem, const QProblemSolution& sol,
                                      const std::vector<Mat3>& R_max, const MonteCarloOptions& opt,
-                                     const VisionMeasurement& measure);
+                                     const VisionMeasurement& measure, MonteCarloResult* baseline = nullptr);
 
 }  // namespace rcvs

@@ -11,7 +11,11 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "dynamics/attitude.h"
+#include "dynamics/integrator.h"
 #include "dynamics/mrp.h"
+#include "guidance/controller.h"
+#include "guidance/pointing.h"
 #include "errormodel/error_profile.h"
 #include "funnel/problem.h"
 #include "funnel/qproblem.h"
@@ -184,6 +188,80 @@ TEST(VisionNoiseSeed, DiffersPerRunAndStepAndIsExactInADouble) {
   const std::uint64_t s = VisionNoiseSeed(3, 5, 7);
   EXPECT_LT(s, std::uint64_t{1} << 53);
   EXPECT_EQ(s & 1u, 1u);
+}
+
+}  // namespace
+}  // namespace rcvs
+
+namespace rcvs {
+namespace {
+
+// The uncertified baseline: the same starts, the same frames (one batch, the same run indices),
+// and the nominal tracking law on the estimate.  With the exact state as the measurement its
+// runs must be the tracking law's own ZOH closed loop, simulated here independently.
+TEST(VisionMonteCarlo, BaselineFliesTheTrackingLawFromTheSameStartsInTheSameBatches) {
+  const Fixture f(0.0, 0.0);
+  MonteCarloOptions o = SmallCampaign();
+  o.runs = 3;
+  o.record_runs = 3;
+  std::vector<size_t> batch_sizes;
+  std::map<std::pair<int, long>, int> frames_per_run_step;
+  const VisionMeasurement exact = [&](const std::vector<VisionFrame>& frames) {
+    batch_sizes.push_back(frames.size());
+    std::vector<Vec6> x_hat;
+    for (const auto& fr : frames) {
+      ++frames_per_run_step[{fr.run, fr.step}];
+      x_hat.push_back(fr.x);
+    }
+    return x_hat;
+  };
+  MonteCarloResult base;
+  const MonteCarloResult vision = RunVisionMonteCarlo(*f.p, f.sol, f.R_max, o, exact, &base);
+  EXPECT_EQ(base.campaign, "vision_baseline");
+  EXPECT_FALSE(base.certified_law);
+  EXPECT_TRUE(vision.certified_law);
+  EXPECT_EQ(base.runs, 3);
+  for (size_t b : batch_sizes) EXPECT_EQ(b, 6u);                      // both laws in one CNN batch
+  for (const auto& [key, count] : frames_per_run_step) EXPECT_EQ(count, 2);  // same run index → same seeds
+  ASSERT_EQ(base.trajectories.size(), vision.trajectories.size());
+
+  // Independent simulation of u = law(σ, ω, reference(t)) held over each camera period.
+  const Scenario& s = f.s;
+  const RigidBody body(s.ego.inertia_kg_m2);
+  const PointingGuidance guidance(s);
+  const TrackingLaw law(s.ego.inertia_kg_m2, {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm});
+  const double dt = 1.0 / o.control_rate_hz;
+  const int sub = std::max(2, static_cast<int>(std::ceil(dt / s.horizon.integration_step_s - 1e-9)));
+  double max_dev = 0.0;
+  for (int r = 0; r < 3; ++r) {
+    // Run r's start, from its first kept sample (t = 0): x(0) = x̄(0) + η(0), the certified runs' too.
+    const McTrajectorySample* first = nullptr;
+    for (const auto& smp : base.trajectories)
+      if (smp.run == r && smp.t == 0.0) first = &smp;
+    ASSERT_NE(first, nullptr);
+    for (const auto& smp : vision.trajectories)
+      if (smp.run == r && smp.t == 0.0) EXPECT_EQ((smp.eta - first->eta).norm(), 0.0);
+    Vec6 x = f.p->nominal().State(0.0) + first->eta;
+    const long steps = std::lround(s.horizon.duration_s * o.control_rate_hz);
+    for (long k = 0; k < steps; ++k) {
+      const double t = k * dt;
+      for (const auto& smp : base.trajectories) {
+        if (smp.run == r && std::abs(smp.t - t) < 1e-12) {
+          max_dev = std::max(max_dev, (x - f.p->nominal().State(t) - smp.eta).norm());
+        }
+      }
+      const Vec3 u = law.Torque(x.head<3>(), x.tail<3>(), guidance.Reference(t));
+      auto rhs = [&](double, const Vec6& xx) { return body.AttitudeRhs(xx, u); };
+      const double h = dt / sub;
+      for (int i = 0; i < sub; ++i) x = Rk4Step(rhs, t + i * h, x, h);
+    }
+  }
+  EXPECT_LT(max_dev, 1e-12);
+  // The tracking law is not the certified K(t): the two campaigns' trajectories differ.
+  double diff = 0.0;
+  for (size_t i = 0; i < base.trajectories.size(); ++i)
+    diff = std::max(diff, (base.trajectories[i].eta - vision.trajectories[i].eta).norm());
+  EXPECT_GT(diff, 1e-4);
 }
 
 }  // namespace

@@ -25,6 +25,9 @@ struct LoopRun {
   bool keep = false;                   ///< the run's trajectory is kept (mc_trajectories.csv)
   bool in_funnel = true, in_control = true;
   double max_V = 0.0, max_c = 0.0, terminal_deg = 0.0, max_torque = 0.0;
+  double max_rate = 0.0;               ///< [rad/s] max_t max_i |ω_i|
+  double max_off_boresight_deg = 0.0;  ///< [deg] max_t angle of the target off the boresight
+  double outside_fov_s = 0.0;          ///< [s] time with the target beyond half FOV − constraints.fov_margin_deg
   std::string why;                     ///< the first failure, described
   std::vector<McTrajectorySample> kept;
 };
@@ -64,6 +67,9 @@ class ClosedLoop {
   /// ξ̃ = K̃ ỹ (control-ellipsoid check), u = ū(t) + D_u⁻¹ ξ̃ held over [t, t + dt) and Eq. 57
   /// integrated over it with RK4 at ≤ horizon.integration_step_s (at least 2 sub-steps).
   void Apply(LoopRun* run, const LoopStep& step, const Vec6& y_s) const;
+  /// Holds the torque u_B over [t, t + dt) and integrates (the uncertified baseline's law; no
+  /// control-ellipsoid check, the torque and funnel bookkeeping as Apply).
+  void ApplyTorque(LoopRun* run, const LoopStep& step, const Vec3& u_B) const;
   /// Terminal pointing error.
   void Finish(LoopRun* run) const;
 
@@ -76,7 +82,7 @@ class ClosedLoop {
   const std::vector<Mat3>& R_max_;
   MonteCarloOptions opt_;
   PointingGuidance guidance_;
-  double T_ = 0.0, dt_ = 0.0;
+  double T_ = 0.0, dt_ = 0.0, fov_limit_deg_ = 0.0;
   long steps_ = 0, every_ = 1;
   int substeps_ = 2, n_keep_ = 0, stride_ = 0, n_boundary_ = 0;
   Mat6 D_, Dinv_;
