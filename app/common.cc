@@ -1,6 +1,7 @@
 #include "app/common.h"
 
 #include <deque>
+#include <filesystem>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -40,6 +41,10 @@ RunContext MakeContext(const CommonOptions& opt) {
     ctx.scenario.seeds.base = opt.seed;
   }
   if (opt.out_dir.empty()) throw InputError("--out: the run directory must not be empty");
+  std::error_code ec;
+  if (std::filesystem::exists(opt.out_dir, ec) && !std::filesystem::is_directory(opt.out_dir, ec)) {
+    throw InputError("--out: '" + opt.out_dir + "' exists and is not a directory");
+  }
   ctx.out_dir = opt.out_dir;
   ctx.threads = opt.threads;
   ctx.force = opt.force;

@@ -2,6 +2,7 @@
 // Exit status: 0 when the stage's acceptance checks passed, 2 for bad input, 1 for a failed run.
 #include <cstdio>
 #include <exception>
+#include <string>
 
 #include <CLI/CLI.hpp>
 
@@ -27,6 +28,20 @@ int main(int argc, char** argv) {
   rcvs::app::RegisterTrainCommand(app, &exit_code);
   rcvs::app::RegisterErrmodelCommand(app, &exit_code);
   rcvs::app::RegisterReportCommand(app, &exit_code);
+  // A first word that is neither a flag nor a subcommand: name it and list the commands (CLI11
+  // would only say that a subcommand is required).
+  if (argc > 1 && argv[1][0] != '-') {
+    bool known = false;
+    std::string names;
+    for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+      known = known || sub->get_name() == argv[1];
+      names += (names.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (!known) {
+      std::fprintf(stderr, "rcvs: unknown command '%s'; the commands are: %s (see rcvs --help)\n", argv[1], names.c_str());
+      return 2;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

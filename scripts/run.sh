@@ -6,5 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 cmake --preset release
-cmake --build --preset release -j 2
+# Only what the run needs (the CLI and the Python module); scripts/test.sh builds the rest into
+# the same tree, reusing these objects.
+targets=(rcvs)
+if grep -q '^RCVS_WITH_PYTHON:BOOL=ON' build/release/CMakeCache.txt 2>/dev/null; then targets+=(rcvs_python); fi
+cmake --build --preset release -j 2 --target "${targets[@]}"
 ./build/release/rcvs run "$@"

@@ -867,10 +867,11 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
                Fmt("%.3f", nominal_peak) + " / " + Fmt("%.3f", bound_peak) + " / " + Fmt("%.3f", mc_peak) + " N m (" +
                    Fmt("%g N m", u_max) + ")",
                "nominal.csv; max |ū_i| + sqrt((KQKᵀ)_ii); verify.json max_torque_Nm"});
+  // An infeasible uniform baseline records no solver (docs/funnel.md): say so, not "?".
   auto solver_time = [](const Funnel& f) {
     return f.solver.is_object() && f.solver.contains("total_seconds") && f.solver["total_seconds"].is_number()
                ? Fmt("%.1f s", f.solver["total_seconds"].get<double>())
-               : std::string("?");
+               : std::string("infeasible");
   };
   H.push_back({"synthesis time (state-dependent / uniform)", solver_time(funnel) + " / " + solver_time(uniform),
                "funnel*.json solver.total_seconds"});

@@ -70,6 +70,14 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
 
 void ClosedLoop::Apply(LoopRun* run, const LoopStep& st, const Vec6& y_s) const {
   const Vec3 xi_s = st.K * y_s;
+  ApplyWithDeviation(run, st, xi_s, p_.nominal().Torque(st.t) + Duinv_ * xi_s);
+}
+
+void ClosedLoop::ApplyTorque(LoopRun* run, const LoopStep& st, const Vec3& u) const {
+  ApplyWithDeviation(run, st, p_.Du() * (u - p_.nominal().Torque(st.t)), u);
+}
+
+void ClosedLoop::ApplyWithDeviation(LoopRun* run, const LoopStep& st, const Vec3& xi_s, const Vec3& u) const {
   const Mat3 R = (1 - st.sg) * R_max_[st.interval] + st.sg * R_max_[st.interval + 1];
   const double cval = xi_s.dot(R.inverse() * xi_s);
   run->max_c = std::max(run->max_c, cval);
@@ -79,10 +87,6 @@ void ClosedLoop::Apply(LoopRun* run, const LoopStep& st, const Vec6& y_s) const 
       run->why = "run " + std::to_string(run->index) + ": control left E_Rmax at t = " + std::to_string(st.t) + " s";
     }
   }
-  ApplyTorque(run, st, p_.nominal().Torque(st.t) + Duinv_ * xi_s);
-}
-
-void ClosedLoop::ApplyTorque(LoopRun* run, const LoopStep& st, const Vec3& u) const {
   // Zero-order hold of the whole command over one control period.
   run->max_torque = std::max(run->max_torque, u.cwiseAbs().maxCoeff());
   run->u_held = u;

@@ -175,6 +175,25 @@ TEST_F(CliTest, UnknownFlagExitsTwo) {
   }
 }
 
+TEST_F(CliTest, UnknownCommandIsNamedWithTheListOfCommands) {
+  const RunResult r = Run("frobnicate");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find("unknown command 'frobnicate'"), std::string::npos) << r.err;
+  for (const char* cmd : {"run", "nominal", "synthesize", "verify", "report"})
+    EXPECT_NE(r.err.find(cmd), std::string::npos) << cmd << " not listed: " << r.err;
+}
+
+TEST_F(CliTest, OutputDirectoryThatIsAFileExitsTwoAndLeavesItAlone) {
+  const fs::path file = dir_ / "not_a_dir.txt";
+  std::ofstream(file) << "keep me\n";
+  const RunResult r = Run("nominal --out " + Quote(file.string()));
+  EXPECT_EQ(r.status, 2);
+  ExpectOneErrorLine(r);
+  EXPECT_NE(r.err.find("--out: '" + file.string() + "' exists and is not a directory"), std::string::npos) << r.err;
+  EXPECT_EQ(ReadText(file), "keep me\n");
+}
+
 TEST_F(CliTest, ScenarioWithoutAnActionExitsTwo) {
   const RunResult r = Run("scenario");
   EXPECT_EQ(r.status, 2);

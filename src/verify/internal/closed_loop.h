@@ -67,8 +67,8 @@ class ClosedLoop {
   /// ξ̃ = K̃ ỹ (control-ellipsoid check), u = ū(t) + D_u⁻¹ ξ̃ held over [t, t + dt) and Eq. 57
   /// integrated over it with RK4 at ≤ horizon.integration_step_s (at least 2 sub-steps).
   void Apply(LoopRun* run, const LoopStep& step, const Vec6& y_s) const;
-  /// Holds the torque u_B over [t, t + dt) and integrates (the uncertified baseline's law; no
-  /// control-ellipsoid check, the torque and funnel bookkeeping as Apply).
+  /// Holds the torque u_B over [t, t + dt) and integrates (the uncertified baseline's law), with
+  /// the same bookkeeping as Apply: ξ̃ = D_u (u − ū(t)) against E_Rmax, the torque, the funnel.
   void ApplyTorque(LoopRun* run, const LoopStep& step, const Vec3& u_B) const;
   /// Terminal pointing error.
   void Finish(LoopRun* run) const;
@@ -82,6 +82,8 @@ class ClosedLoop {
   const std::vector<Mat3>& R_max_;
   MonteCarloOptions opt_;
   PointingGuidance guidance_;
+  void ApplyWithDeviation(LoopRun* run, const LoopStep& step, const Vec3& xi_s, const Vec3& u_B) const;
+
   double T_ = 0.0, dt_ = 0.0, fov_limit_deg_ = 0.0;
   long steps_ = 0, every_ = 1;
   int substeps_ = 2, n_keep_ = 0, stride_ = 0, n_boundary_ = 0;
