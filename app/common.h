@@ -39,6 +39,7 @@ void RegisterRunCommand(CLI::App& app, int* exit_code);
 void RegisterSynthesizeCommand(CLI::App& app, int* exit_code);
 void RegisterVerifyCommand(CLI::App& app, int* exit_code);
 void RegisterRenderCommand(CLI::App& app, int* exit_code);
+void RegisterTargetCommand(CLI::App& app, int* exit_code);
 void RegisterDatasetCommand(CLI::App& app, int* exit_code);
 void RegisterReportCommand(CLI::App& app, int* exit_code);
 void RegisterTrainCommand(CLI::App& app, int* exit_code);

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   rcvs::app::RegisterSynthesizeCommand(app, &exit_code);
   rcvs::app::RegisterVerifyCommand(app, &exit_code);
   rcvs::app::RegisterRenderCommand(app, &exit_code);
+  rcvs::app::RegisterTargetCommand(app, &exit_code);
   rcvs::app::RegisterDatasetCommand(app, &exit_code);
   rcvs::app::RegisterTrainCommand(app, &exit_code);
   rcvs::app::RegisterErrmodelCommand(app, &exit_code);

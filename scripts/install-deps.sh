@@ -14,6 +14,8 @@ PACKAGES=(
   libsdpa-dev libdsdp-dev liblapack-dev libblas-dev python3-cvxopt python3-numpy
   # rendering (issue 4): ray tracer, Earth texture, PNG/JPEG I/O
   libembree-dev xplanet-images libstb-dev
+  # target meshes (OBJ, glTF 2.0, STL, PLY): read only by src/render/mesh_file.cc
+  libassimp-dev
   # perception (issue 5): CNN training and inference
   libtorch-dev
   # report (issue 6): figures (gnuplot pngcairo/svg terminals) and the headless-browser page check

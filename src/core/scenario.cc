@@ -17,6 +17,21 @@
 
 namespace rcvs {
 
+double CameraConfig::Fx() const {
+  // The fov_deg pinhole: f = (W/2) / tan(fov/2), docs/rendering.md (P1).
+  return HasIntrinsics() ? fx_px : 0.5 * width_px / std::tan(0.5 * fov_deg * M_PI / 180.0);
+}
+double CameraConfig::Fy() const { return HasIntrinsics() ? fy_px : Fx(); }
+double CameraConfig::Cx() const { return HasIntrinsics() ? cx_px : 0.5 * width_px; }
+double CameraConfig::Cy() const { return HasIntrinsics() ? cy_px : 0.5 * height_px; }
+
+double CameraConfig::MinHalfFovDeg() const {
+  if (!HasIntrinsics() && width_px == height_px) return 0.5 * fov_deg;
+  const double to_deg = 180.0 / M_PI;
+  return to_deg * std::min({std::atan(Cx() / Fx()), std::atan((width_px - Cx()) / Fx()), std::atan(Cy() / Fy()),
+                            std::atan((height_px - Cy()) / Fy())});
+}
+
 double OrbitConfig::MeanMotion() const {
   const double a = SemiMajorAxis();
   return std::sqrt(mu_m3_s2 / (a * a * a));
@@ -120,12 +135,25 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("relative_orbit", relative_orbit.alpha_z_deg, "alpha_z_deg", "deg", "cross-track phase alpha_z at t = 0").range(-360, 360),
         // [target]
         RCVS_FIELD("target", target.sigma_TH, "sigma_TH", "", "MRP of the target body frame relative to the Hill frame (held fixed; |sigma| <= 1)").range(-1, 1),
+        RCVS_FIELD("target", target.mesh, "mesh", "", "mesh file of the target (OBJ, glTF 2.0 .gltf/.glb, STL, PLY), relative to the scenario file; \"\": the procedural satellite"),
+        RCVS_FIELD("target", target.mesh_scale_m, "mesh_scale_m", "m", "metres per mesh-file unit").range(0, 1e6).open_lo(),
+        RCVS_FIELD("target", target.mesh_sigma_TM, "mesh_sigma_TM", "", "MRP of the target body frame T relative to the mesh frame M: p_T = dcm_TM scale p_M + r_MT_T").range(-1, 1),
+        RCVS_FIELD("target", target.mesh_r_MT_T_m, "mesh_r_MT_T_m", "m", "origin of the mesh frame M relative to the target body frame T, T components").range(-1e3, 1e3),
         // [ego]
         RCVS_FIELD("ego", ego.inertia_kg_m2, "inertia_kg_m2", "kg m^2", "ego inertia tensor J in body axes (symmetric positive definite, rows)"),
         // [camera]
         RCVS_FIELD("camera", camera.fov_deg, "fov_deg", "deg", "full field of view of the square pinhole camera on body +x").range(1, 120),
         RCVS_FIELD("camera", camera.width_px, "width_px", "px", "image width").range(8, 4096),
         RCVS_FIELD("camera", camera.height_px, "height_px", "px", "image height").range(8, 4096),
+        RCVS_FIELD("camera", camera.fx_px, "fx_px", "px", "focal length along the image columns; 0: from fov_deg (square pixels, principal point at the image centre)").range(0, 1e6),
+        RCVS_FIELD("camera", camera.fy_px, "fy_px", "px", "focal length along the image rows (set together with fx_px, cx_px, cy_px)").range(0, 1e6),
+        RCVS_FIELD("camera", camera.cx_px, "cx_px", "px", "principal point column (continuous pixel coordinates, pixel centres at i + 0.5)").range(0, 1e5),
+        RCVS_FIELD("camera", camera.cy_px, "cy_px", "px", "principal point row").range(0, 1e5),
+        RCVS_FIELD("camera", camera.k1, "k1", "", "Brown-Conrady radial distortion coefficient of r^2").range(-10, 10),
+        RCVS_FIELD("camera", camera.k2, "k2", "", "Brown-Conrady radial distortion coefficient of r^4").range(-100, 100),
+        RCVS_FIELD("camera", camera.k3, "k3", "", "Brown-Conrady radial distortion coefficient of r^6").range(-1000, 1000),
+        RCVS_FIELD("camera", camera.p1, "p1", "", "Brown-Conrady tangential distortion coefficient p1").range(-1, 1),
+        RCVS_FIELD("camera", camera.p2, "p2", "", "Brown-Conrady tangential distortion coefficient p2").range(-1, 1),
         // [horizon]
         RCVS_FIELD("horizon", horizon.duration_s, "duration_s", "s", "horizon T (t0 = 0, tf = T)").positive().range(0, 1e5).open_lo(),
         RCVS_FIELD("horizon", horizon.nodes, "nodes", "", "number of funnel time nodes (first-order hold between nodes)").range(2, 2001),
@@ -158,6 +186,11 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("render", render.foil_albedo, "foil_albedo", "", "RGB diffuse reflectance of the bus's gold foil").range(0, 1),
         RCVS_FIELD("render", render.cell_specular, "cell_specular", "", "Blinn-Phong specular coefficient of the solar cells").range(0, 10),
         RCVS_FIELD("render", render.cell_shininess, "cell_shininess", "", "Blinn-Phong exponent of the solar cells").range(1, 10000),
+        RCVS_FIELD("render", render.exposure_time_s, "exposure_time_s", "s", "motion blur: the camera turns with the body rate over this exposure (0: off)").range(0, 1),
+        RCVS_FIELD("render", render.stars, "stars", "", "draw the star background (a generated bright-star list, docs/rendering.md)"),
+        RCVS_FIELD("render", render.star_magnitude_limit, "star_magnitude_limit", "mag", "faintest visual magnitude of the stars drawn").range(-2, 8),
+        RCVS_FIELD("render", render.star_gain, "star_gain", "", "star flux multiplier (1: the physical flux relative to the sun's)").range(0, 1e12),
+        RCVS_FIELD("render", render.earth_limb_glow, "earth_limb_glow", "", "add the Earth's atmospheric limb glow"),
         // [dataset]
         RCVS_FIELD("dataset", dataset.s0_stamps, "s0_stamps", "", "S0 (training) time stamps, evenly over [0, T]").range(1, 100000),
         RCVS_FIELD("dataset", dataset.s0_per_stamp, "s0_per_stamp", "", "S0 images per stamp: one on the nominal, the rest perturbed uniformly in |eta~| <= s0_radius_factor * r").range(1, 100000),
@@ -518,6 +551,42 @@ std::vector<std::string> ScenarioSections() {
 
 Scenario DefaultScenario() { return Scenario{}; }
 
+namespace {
+// Intrinsics all or none, the principal point inside the image, and a lens model that maps the
+// whole image one-to-one: the radial factor ρ(r) = r (1 + k1 r² + k2 r⁴ + k3 r⁶) must increase
+// up to the image corners (a folding lens would show one direction at two pixels).
+std::optional<std::string> ValidateCamera(const CameraConfig& c) {
+  const bool any = c.fx_px > 0 || c.fy_px > 0 || c.cx_px > 0 || c.cy_px > 0;
+  if (any && !(c.fx_px > 0 && c.fy_px > 0 && c.cx_px > 0 && c.cy_px > 0)) {
+    return "camera.fx_px: set all four intrinsics fx_px, fy_px, cx_px, cy_px (> 0) or none";
+  }
+  if (c.HasIntrinsics() && !(c.cx_px < c.width_px && c.cy_px < c.height_px)) {
+    return "camera.cx_px: the principal point (" + FormatDouble(c.cx_px) + ", " + FormatDouble(c.cy_px) +
+           ") px must lie inside the " + std::to_string(c.width_px) + "x" + std::to_string(c.height_px) + " image";
+  }
+  // Largest distorted radius in the image (normalised coordinates): the farthest corner.
+  double rho_corner = 0.0;
+  for (const double u : {0.0, static_cast<double>(c.width_px)})
+    for (const double v : {0.0, static_cast<double>(c.height_px)})
+      rho_corner = std::max(rho_corner, std::hypot((u - c.Cx()) / c.Fx(), (v - c.Cy()) / c.Fy()));
+  // Tangential terms shift the radius by at most ~3 (|p1| + |p2|) r²; allow for them.
+  const double rho_needed = rho_corner * (1.0 + 3.0 * (std::abs(c.p1) + std::abs(c.p2)) * rho_corner) * 1.02;
+  for (double r = 0.0;; r += 1e-3) {
+    const double r2 = r * r;
+    const double drho = 1.0 + r2 * (3.0 * c.k1 + r2 * (5.0 * c.k2 + r2 * 7.0 * c.k3));
+    if (!(drho > 0.0)) {
+      char buf[96];
+      std::snprintf(buf, sizeof(buf), "%.3g, inside the image (corner radius %.3g)", r, rho_corner);
+      return std::string("camera.k1: the lens distortion (k1, k2, k3) folds back at normalised radius ") + buf +
+             "; the lens model must be one-to-one";
+    }
+    if (r * (1.0 + r2 * (c.k1 + r2 * (c.k2 + r2 * c.k3))) >= rho_needed) break;
+    if (r > 100.0) return "camera.k1: the lens distortion never reaches the image corners";
+  }
+  return std::nullopt;
+}
+}  // namespace
+
 std::optional<std::string> Scenario::Validate() const {
   auto fmt = [](double v) { return FormatDouble(v); };
   // Inertia: symmetric, positive definite, physically realisable (triangle inequality).
@@ -536,11 +605,8 @@ std::optional<std::string> Scenario::Validate() const {
            " violate the triangle inequality J1 + J2 >= J3 of a rigid body";
   }
   if (target.sigma_TH.norm() > 1.0) return "target.sigma_TH: |sigma| must be <= 1 (use the shadow set)";
-  if (camera.width_px != camera.height_px) {
-    return "camera.height_px: the camera is square; height_px (" + std::to_string(camera.height_px) +
-           ") must equal width_px (" + std::to_string(camera.width_px) + ")";
-  }
-  const double half_fov = 0.5 * camera.fov_deg;
+  if (auto err = ValidateCamera(camera)) return err;
+  const double half_fov = camera.MinHalfFovDeg();
   if (constraints.fov_margin_deg >= half_fov) {
     return "constraints.fov_margin_deg: " + fmt(constraints.fov_margin_deg) + " must be below half the field of view (" +
            fmt(half_fov) + " deg)";
@@ -618,7 +684,13 @@ Scenario LoadScenario(const std::string& path) {
   if (!in) throw InputError(OneLine("--scenario: cannot open scenario file '" + path + "' (no such file or not readable)"));
   std::ostringstream ss;
   ss << in.rdbuf();
-  return ParseScenario(ss.str(), path);
+  Scenario s = ParseScenario(ss.str(), path);
+  // The mesh is named relative to the scenario file, so that a scenario and its mesh move together.
+  namespace fs = std::filesystem;
+  if (!s.target.mesh.empty() && fs::path(s.target.mesh).is_relative()) {
+    s.target.mesh = fs::absolute(fs::path(path).parent_path() / s.target.mesh).lexically_normal().string();
+  }
+  return s;
 }
 
 std::string ScenarioToToml(const Scenario& s_in, bool with_comments) {

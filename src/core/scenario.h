@@ -43,16 +43,39 @@ struct RelativeOrbitConfig {
 
 struct TargetConfig {
   Vec3 sigma_TH = Vec3::Zero();  ///< [-] MRP of the target body relative to the Hill frame (fixed)
+  /// Mesh file of the target (OBJ, glTF 2.0, STL, PLY; docs/rendering.md); "" = the procedural
+  /// satellite.  LoadScenario makes a relative path relative to the scenario file's directory.
+  std::string mesh;
+  double mesh_scale_m = 1.0;          ///< [m] metres per mesh-file unit
+  Vec3 mesh_sigma_TM = Vec3::Zero();  ///< [-] MRP of the target body frame T relative to the mesh frame M
+  Vec3 mesh_r_MT_T_m = Vec3::Zero();  ///< [m] mesh-frame origin M relative to T, T components
 };
 
 struct EgoConfig {
   Mat3 inertia_kg_m2 = Mat3::Identity() * 900.0;  ///< [kg·m²] ego inertia J in body axes
 };
 
+/// Pinhole camera with optional intrinsics and Brown–Conrady distortion (docs/rendering.md (P1)–(P3)).
 struct CameraConfig {
-  double fov_deg = 40.0;  ///< [deg] full field of view (square sensor)
+  double fov_deg = 40.0;  ///< [deg] full horizontal field of view (used when fx_px = 0)
   int width_px = 128;     ///< [px] image width
   int height_px = 128;    ///< [px] image height
+  double fx_px = 0.0;     ///< [px] focal length along columns; 0: fx = fy = (W/2)/tan(fov/2), (cx, cy) = (W/2, H/2)
+  double fy_px = 0.0;     ///< [px] focal length along rows (set with fx_px)
+  double cx_px = 0.0;     ///< [px] principal point column (set with fx_px)
+  double cy_px = 0.0;     ///< [px] principal point row (set with fx_px)
+  double k1 = 0.0, k2 = 0.0, k3 = 0.0;  ///< [-] radial distortion coefficients
+  double p1 = 0.0, p2 = 0.0;            ///< [-] tangential distortion coefficients
+
+  bool HasIntrinsics() const { return fx_px > 0.0; }
+  /// [px] the intrinsics in use: the fields when set, else those of the fov_deg pinhole.
+  double Fx() const;
+  double Fy() const;
+  double Cx() const;
+  double Cy() const;
+  /// [deg] smallest angle from the boresight to the image border along the image axes of the
+  /// undistorted pinhole; exactly fov_deg / 2 for the square fov_deg camera.
+  double MinHalfFovDeg() const;
 };
 
 struct HorizonConfig {
@@ -103,6 +126,11 @@ struct RenderConfig {
   Vec3 foil_albedo = Vec3(0.75, 0.55, 0.20);  ///< [-] RGB diffuse reflectance of the bus foil
   double cell_specular = 0.6;       ///< [-] Blinn–Phong k_s of the solar cells
   double cell_shininess = 80.0;     ///< [-] Blinn–Phong exponent of the solar cells
+  double exposure_time_s = 0.0;     ///< [s] motion blur from the body rate over this exposure; 0: off
+  bool stars = false;               ///< draw the star background (generated bright-star list)
+  double star_magnitude_limit = 6.0;  ///< [mag] faintest star drawn
+  double star_gain = 1.0;           ///< [-] star flux × gain (1: physical flux relative to the sun)
+  bool earth_limb_glow = false;     ///< add the Earth's atmospheric limb glow
 };
 
 /// Image sets of SPEC §6 (perturbations of the scaled η̃ = Dη: S0 uniform in a ball, S1 and S2

@@ -1,5 +1,6 @@
 #include "core/stage_runner.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -63,6 +64,9 @@ std::string StageRunner::InputHash(const StageDef& def, const RunContext& ctx) c
     upstream.insert(upstream.end(), c.upstream.begin(), c.upstream.end());
   }
   for (const auto& sec : sections) data += SectionToToml(ctx.scenario, sec);
+  // A mesh target is a file: its bytes, not only its name, decide the images.
+  const bool uses_target = std::find(sections.begin(), sections.end(), "target") != sections.end();
+  if (uses_target && !ctx.scenario.target.mesh.empty()) data += "mesh " + HashFile(ctx.scenario.target.mesh) + "\n";
   for (const auto& up : upstream) {
     const StageDef& u = Find(up);
     for (const auto& a : u.artifacts) data += up + "/" + a + " " + HashFile(ctx.out_dir / a) + "\n";

@@ -5,7 +5,9 @@
 // State polytope {η̃ : aᵢᵀη̃ ≤ bᵢ}:
 //   * rate limits |ω̄ᵢ + δωᵢ| ≤ ω_max (6 half-spaces, exact);
 //   * field of view: the target's image-plane (gnomonic) coordinates u = (t_y/t_x, t_z/t_x),
-//     t_B = dcm_BN(σ̄ + δσ) l̂_N, must stay in the square |u_y|, |u_z| ≤ tan(fov/2 − margin).
+//     t_B = dcm_BN(σ̄ + δσ) l̂_N, must stay in the square |u_y|, |u_z| ≤ tan(fov/2 − margin)
+//     (square fov_deg pinhole; with intrinsics or lens distortion: per-side limits and the
+//     true, distorted image border).
 //     The set of admissible σ is not convex, so u is linearised at the nominal and each facet
 //     is then pulled in until sampled points of ∂E_Qmax satisfy the true nonlinear constraint
 //     (a project-and-linearise with a correction step, see docs/theory.md).
@@ -45,7 +47,9 @@ Eigen::Matrix<double, 2, 3> ImagePlaneJacobian(const Vec3& sigma_BN, const Vec3&
 std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& problem, int k);
 
 /// True field-of-view constraint value at attitude σ_BN and time t (≤ 0 inside, with margin):
-/// max(|u_y|, |u_z|) − tan(fov/2 − margin).
+/// max(|u_y|, |u_z|) − tan(fov/2 − margin) for the square fov_deg pinhole; otherwise the
+/// distance outside the image (pixels / f) of the worst corner of the margin box around the
+/// line of sight, projected through the camera's intrinsics and distortion.
 double FovConstraint(const Scenario& s, const Vec3& sigma_BN, double t);
 
 /// Computes Q_max, R_max at every node.  Throws RunError (naming the node and constraint) if the

@@ -114,7 +114,7 @@ NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj
   if (settles) {
     sum.time_within_0p1deg_s = last_above < 0.0 ? 0.0 : last_above + s.horizon.output_step_s;
   }
-  const double fov_limit = 0.5 * s.camera.fov_deg - s.constraints.fov_margin_deg;
+  const double fov_limit = s.camera.MinHalfFovDeg() - s.constraints.fov_margin_deg;
   std::string msg;
   if (peak_u > s.constraints.u_max_Nm * (1 + 1e-12)) {
     msg = "peak torque " + FormatFull(peak_u) + " N m exceeds constraints.u_max_Nm";

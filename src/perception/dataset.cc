@@ -147,7 +147,7 @@ Dataset PlanDataset(const Scenario& s, const NominalTrajectory& nominal, Split s
       if (auto uv = camera.Project(smp.r_TB_C)) {
         smp.u_px = uv->x();
         smp.v_px = uv->y();
-        smp.in_view = smp.u_px >= 0 && smp.u_px <= camera.width_px && smp.v_px >= 0 && smp.v_px <= camera.height_px;
+        smp.in_view = camera.InImage(*uv);
       } else {
         smp.u_px = smp.v_px = std::nan("");
       }
@@ -249,6 +249,7 @@ DatasetRenderStats RenderDatasets(const Scenario& s, const std::vector<Dataset>&
     WriteCsv(plan, DatasetToCsv(ds));
     plan << SectionToToml(s, "render") << SectionToToml(s, "camera") << SectionToToml(s, "target")
          << SectionToToml(s, "orbit");
+    if (!s.target.mesh.empty()) plan << "mesh " << HashFile(s.target.mesh) << "\n";
     const std::string hash = HashHex(plan.str());
     const fs::path hash_file = dir / "plan.hash";
     std::error_code ec;
@@ -278,6 +279,7 @@ DatasetRenderStats RenderDatasets(const Scenario& s, const std::vector<Dataset>&
             pose.sigma_BN = smp.sigma_BN;
             pose.r_BT_H = smp.r_BT_H;
             pose.noise_seed = smp.noise_seed;
+            pose.omega_BN_B = smp.omega_BN_B;  // motion blur (render.exposure_time_s)
             WriteFileAtomic(root / SampleImagePath(jobs[j].ds->split, smp.index), render::EncodePng(renderer.Render(pose)));
           },
           [&](int done) {

@@ -40,7 +40,7 @@ struct DatasetSample {
   Vec3 r_BT_H = Vec3::Zero();    ///< [m] ego relative to the target, Hill frame
   Vec3 r_TB_C = Vec3::Zero();    ///< [m] target relative to the camera, camera frame C = B
   Vec3 sigma_CT = Vec3::Zero();  ///< [-] MRP of the camera frame relative to the target body frame
-  double u_px = 0.0;             ///< [px] image column of the target's centre (pinhole (P1))
+  double u_px = 0.0;             ///< [px] image column of the target's centre (camera (P1)–(P2), with distortion)
   double v_px = 0.0;             ///< [px] image row of the target's centre
   bool in_view = false;          ///< the target's centre projects inside the image
   std::uint64_t noise_seed = 1;  ///< [-] sensor-noise seed of the image (< 2^53, exact in CSV)

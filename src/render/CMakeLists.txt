@@ -1,7 +1,9 @@
-# Renderer (SPEC §5, issue 4): the only stage that includes Embree headers (renderer.cc).
+# Renderer (SPEC §5): the only stage that includes Embree headers (renderer.cc) and assimp
+# headers (mesh_file.cc).
 find_package(embree 3.13 REQUIRED)
+find_package(assimp 5.2 REQUIRED)
 find_package(Threads REQUIRED)
 rcvs_add_stage(render
-  SOURCES camera.cc image.cc sensor.cc satellite.cc renderer.cc
+  SOURCES camera.cc image.cc sensor.cc satellite.cc stars.cc mesh_file.cc renderer.cc
   DEPS rcvs_guidance
-  PRIVATE_DEPS embree stb Threads::Threads)
+  PRIVATE_DEPS embree assimp::assimp stb Threads::Threads)

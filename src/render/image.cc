@@ -54,12 +54,15 @@ std::shared_ptr<const EarthTexture> EarthTexture::Load(const std::string& path) 
   std::lock_guard<std::mutex> lock(mutex);
   auto it = cache.find(path);
   if (it != cache.end()) return it->second;
-  const Image img = DecodeImage(ReadFile(path, "Earth texture"), path);
-  std::vector<float> rgb(img.data.size());
-  for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = img.data[i] / 255.0f;
-  auto tex = std::make_shared<const EarthTexture>(img.width, img.height, std::move(rgb));
+  auto tex = FromImage(DecodeImage(ReadFile(path, "texture"), path));
   cache.emplace(path, tex);
   return tex;
+}
+
+std::shared_ptr<const EarthTexture> EarthTexture::FromImage(const Image& img) {
+  std::vector<float> rgb(img.data.size());
+  for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = img.data[i] / 255.0f;
+  return std::make_shared<const EarthTexture>(img.width, img.height, std::move(rgb));
 }
 
 EarthTexture::EarthTexture(int width, int height, std::vector<float> rgb)
@@ -71,11 +74,23 @@ void EarthTexture::Sample(double lon_rad, double lat_rad, float out[3]) const {
   // Texel centres at x = (lon + π)/(2π) W − ½, y = (π/2 − lat)/π H − ½.
   const double x = (lon_rad + M_PI) / (2.0 * M_PI) * width_ - 0.5;
   const double y = std::clamp((0.5 * M_PI - lat_rad) / M_PI * height_ - 0.5, 0.0, height_ - 1.0);
+  Bilinear(x, y, false, out);
+}
+
+void EarthTexture::SampleUv(double s, double t, float out[3]) const {
+  Bilinear(s * width_ - 0.5, (1.0 - t) * height_ - 0.5, true, out);
+}
+
+void EarthTexture::Bilinear(double x, double y, bool wrap_y, float out[3]) const {
   const double xf = std::floor(x), yf = std::floor(y);
   const double ax = x - xf, ay = y - yf;
-  auto wrap = [&](long i) { return static_cast<int>(((i % width_) + width_) % width_); };
-  const int x0 = wrap(static_cast<long>(xf)), x1 = wrap(static_cast<long>(xf) + 1);
-  const int y0 = static_cast<int>(yf), y1 = std::min(y0 + 1, height_ - 1);
+  auto wrap = [](long i, int n) { return static_cast<int>(((i % n) + n) % n); };
+  const int x0 = wrap(static_cast<long>(xf), width_), x1 = wrap(static_cast<long>(xf) + 1, width_);
+  int y0 = static_cast<int>(yf), y1 = std::min(y0 + 1, height_ - 1);
+  if (wrap_y) {
+    y0 = wrap(static_cast<long>(yf), height_);
+    y1 = wrap(static_cast<long>(yf) + 1, height_);
+  }
   for (int c = 0; c < 3; ++c) {
     auto t = [&](int xx, int yy) { return rgb_[3 * (static_cast<size_t>(yy) * width_ + xx) + c]; };
     out[c] = static_cast<float>((1 - ay) * ((1 - ax) * t(x0, y0) + ax * t(x1, y0)) +

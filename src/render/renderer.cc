@@ -12,9 +12,12 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/io.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
+#include "dynamics/hcw.h"
 #include "render/satellite.h"
+#include "render/stars.h"
 
 namespace rcvs::render {
 
@@ -26,6 +29,8 @@ std::string_view to_string(TargetModel m) {
       return "sphere";
     case TargetModel::kMarker:
       return "marker";
+    case TargetModel::kMesh:
+      return "mesh";
   }
   return "?";
 }
@@ -43,6 +48,14 @@ std::optional<std::string> RenderOptions::Validate() const {
     return "RenderOptions::sphere_radius_m = " + std::to_string(sphere_radius_m) + ". Violated: 0 < sphere_radius_m < 100";
   if (!(earth_albedo_scale >= 0.0))
     return "RenderOptions::earth_albedo_scale = " + std::to_string(earth_albedo_scale) + ". Violated: >= 0";
+  if (target == TargetModel::kMesh && mesh_path.empty()) return "RenderOptions::mesh_path is empty. Violated: set for kMesh";
+  if (!(mesh_placement.scale_m > 0.0))
+    return "RenderOptions::mesh_placement.scale_m = " + std::to_string(mesh_placement.scale_m) + ". Violated: > 0";
+  if (!(exposure_time_s >= 0.0 && exposure_time_s <= 1.0))
+    return "RenderOptions::exposure_time_s = " + std::to_string(exposure_time_s) + ". Violated: 0 <= exposure_time_s <= 1";
+  if (!(star_magnitude_limit <= 8.0))
+    return "RenderOptions::star_magnitude_limit = " + std::to_string(star_magnitude_limit) + ". Violated: <= 8";
+  if (!(star_gain >= 0.0)) return "RenderOptions::star_gain = " + std::to_string(star_gain) + ". Violated: >= 0";
   return sensor.Validate();
 }
 
@@ -62,6 +75,16 @@ RenderOptions RenderOptions::FromScenario(const Scenario& scenario, int threads)
   o.materials.foil_albedo = rc.foil_albedo.cast<float>();
   o.materials.cell_specular = static_cast<float>(rc.cell_specular);
   o.materials.cell_shininess = static_cast<float>(rc.cell_shininess);
+  if (!scenario.target.mesh.empty()) {
+    o.target = TargetModel::kMesh;
+    o.mesh_path = scenario.target.mesh;
+    o.mesh_placement = MeshPlacement::FromConfig(scenario.target);
+  }
+  o.exposure_time_s = rc.exposure_time_s;
+  o.stars = rc.stars;
+  o.star_magnitude_limit = rc.star_magnitude_limit;
+  o.star_gain = rc.star_gain;
+  o.earth_limb_glow = rc.earth_limb_glow;
   return o;
 }
 
@@ -82,6 +105,21 @@ double IntersectSphere(const Vec3& o, const Vec3& d, const Vec3& c, double R) {
   const double t1 = -b + sq;
   return (cterm < 0.0 && t1 > 0.0) ? t1 : kInf;
 }
+
+/// exp([θ×]) for θ = ω τ (Rodrigues); exactly the identity for θ = 0, so that a camera at rest
+/// renders the same bits with and without motion blur.
+Mat3 RotationExp(const Vec3& theta) {
+  const double a = theta.norm();
+  if (a == 0.0) return Mat3::Identity();
+  const Mat3 K = Skew(theta / a);
+  return Mat3::Identity() + std::sin(a) * K + (1.0 - std::cos(a)) * K * K;
+}
+
+// Limb glow (docs/rendering.md (L4)): peak radiance, colour and scale height of the emission
+// above the limb, for rays that pass the Earth at tangent altitude h.
+constexpr double kGlowRadiance = 0.25;      // [-] at h = 0 on the day side
+constexpr double kGlowScaleHeight_m = 25e3;  // [m]
+const Eigen::Vector3d kGlowColour(0.35, 0.55, 1.0);
 }  // namespace
 
 struct Renderer::Impl {
@@ -92,6 +130,8 @@ struct Renderer::Impl {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   std::vector<Material> materials;  // by geomID
+  std::vector<TriangleMesh> textured;  // by geomID: the triangles and uv of textured parts (else empty)
+  std::vector<Star> stars;          // opt.stars: the list above star_magnitude_limit
   std::shared_ptr<const EarthTexture> earth;
   double a = 0.0, R = 0.0;  // [m] orbit radius, Earth radius
 
@@ -111,8 +151,12 @@ struct Renderer::Impl {
     scene = rtcNewScene(device);
     if (!scene) Fail("rtcNewScene");
     const Eigen::Matrix3f dcm_HT = MrpToDcm(scenario.target.sigma_TH).transpose().cast<float>();
-    if (opt.target == TargetModel::kSatellite) {
-      for (const TriangleMesh& m : BuildSatellite(opt.materials)) {
+    if (opt.target == TargetModel::kSatellite || opt.target == TargetModel::kMesh) {
+      const std::vector<TriangleMesh> parts = opt.target == TargetModel::kSatellite
+                                                  ? BuildSatellite(opt.materials)
+                                                  : LoadMeshFile(opt.mesh_path, opt.mesh_placement);
+      if (opt.target == TargetModel::kMesh) CheckMeshFitsTheRange(parts);
+      for (const TriangleMesh& m : parts) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
         auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                               3 * sizeof(float), m.vertices_T.size()));
@@ -125,9 +169,21 @@ struct Renderer::Impl {
           v[3 * i + 1] = p_H.y();
           v[3 * i + 2] = p_H.z();
         }
-        for (size_t i = 0; i < m.triangles.size(); ++i)
-          for (int k = 0; k < 3; ++k) idx[3 * i + k] = m.triangles[i][k];
-        Attach(g, m.material);
+        for (size_t i = 0; i < m.triangles.size(); ++i) {
+          for (int k = 0; k < 3; ++k) {
+            if (m.triangles[i][k] >= m.vertices_T.size()) {
+              throw InputError(opt.mesh_path + ": triangle " + std::to_string(i) + " of mesh '" + m.name +
+                               "' names vertex " + std::to_string(m.triangles[i][k]) + " of " +
+                               std::to_string(m.vertices_T.size()));
+            }
+            idx[3 * i + k] = m.triangles[i][k];
+          }
+        }
+        const unsigned id = Attach(g, m.material);
+        if (m.material.texture) {
+          if (textured.size() <= id) textured.resize(id + 1);
+          textured[id] = m;
+        }
       }
     } else {
       RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
@@ -149,25 +205,47 @@ struct Renderer::Impl {
     if (rtcGetDeviceError(device) != RTC_ERROR_NONE) Fail("scene build");
   }
 
-  void Attach(RTCGeometry g, const Material& mat) {
+  unsigned Attach(RTCGeometry g, const Material& mat) {
     rtcCommitGeometry(g);
     const unsigned id = rtcAttachGeometry(scene, g);
     rtcReleaseGeometry(g);
     if (materials.size() <= id) materials.resize(id + 1);
     materials[id] = mat;
+    return id;
+  }
+
+  /// A mesh in the wrong units (mm read as m) would put the camera inside the target: the
+  /// bounding sphere must stay clear of the closest point of the passive relative orbit.
+  void CheckMeshFitsTheRange(const std::vector<TriangleMesh>& parts) const {
+    const HcwPassiveOrbit orbit = MakeHcwOrbit(scenario);
+    const double period = 2.0 * M_PI / scenario.orbit.MeanMotion();
+    double range_min = kInf;
+    for (int i = 0; i < 2000; ++i) range_min = std::min(range_min, orbit.Position(period * i / 2000.0).norm());
+    const double radius = BoundingRadius(parts);
+    if (!(radius < range_min)) {
+      throw InputError(opt.mesh_path + ": the mesh's bounding radius " + FormatFull(radius) +
+                       " m (target.mesh_scale_m = " + FormatFull(opt.mesh_placement.scale_m) +
+                       ") is not smaller than the closest range " + FormatFull(range_min) +
+                       " m of the relative orbit; check the mesh units");
+    }
   }
 
   struct Frame {
     Mat3 dcm_HB;     // camera ray directions C = B → H
+    std::vector<Mat3> dcm_HB_sample;  // motion blur: dcm_HB at the exposure time of sample k (N² strata)
+    std::vector<float> star_L;        // stars: radiance per pixel (empty: none)
     Vec3 o_H;        // camera position (= r_BT_H)
+    Mat3 dcm_HN;     // inertial → Hill (stars)
     Vec3 sHat_H;     // towards the sun
     Vec3 c_H;        // Earth centre
     Mat3 dcm_EH;     // Hill → Earth-fixed (texture lookup)
     std::uint64_t seed;  // sensor-noise seed of this image
   };
 
-  /// Nearest target hit along o + t d (t > 0), t = +inf if none; n = unit normal facing the ray.
-  double TraceTarget(const Vec3& o, const Vec3& d, Vec3* n, unsigned* geom) const {
+  /// Nearest target hit along o + t d (t > 0), t = +inf if none; n = unit normal facing the ray;
+  /// prim and bary (if given): the triangle and Embree's barycentric (u, v) of the hit.
+  double TraceTarget(const Vec3& o, const Vec3& d, Vec3* n, unsigned* geom, unsigned* prim = nullptr,
+                     Eigen::Vector2f* bary = nullptr) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     RTCRayHit rh;
@@ -192,6 +270,8 @@ struct Renderer::Impl {
     if (ng.dot(d) > 0.0) ng = -ng;  // two-sided surfaces
     *n = ng;
     *geom = rh.hit.geomID;
+    if (prim) *prim = rh.hit.primID;
+    if (bary) *bary = Eigen::Vector2f(rh.hit.u, rh.hit.v);
     return rh.ray.tfar;
   }
 
@@ -215,11 +295,36 @@ struct Renderer::Impl {
     return r.tfar < 0.0f;  // Embree sets tfar = −inf on a hit
   }
 
-  /// Linear RGB radiance along one camera ray.   (L1)–(L3) of docs/rendering.md
+  /// Diffuse texture value at Embree's barycentric (b1, b2) of a triangle: uv interpolated as
+  /// (1 − b1 − b2) uv0 + b1 uv1 + b2 uv2.
+  Eigen::Vector3f TextureAlbedo(unsigned geom, unsigned prim, const Eigen::Vector2f& bary) const {
+    const TriangleMesh& m = textured[geom];
+    const auto& tri = m.triangles[prim];
+    const Eigen::Vector2f uv = (1.0f - bary.x() - bary.y()) * m.uv[tri[0]] + bary.x() * m.uv[tri[1]] + bary.y() * m.uv[tri[2]];
+    float rgb[3];
+    m.material.texture->SampleUv(uv.x(), uv.y(), rgb);
+    return Eigen::Vector3f(rgb[0], rgb[1], rgb[2]);
+  }
+
+  /// (L4): a ray that misses the Earth passes its centre at tangent altitude h; the glow is
+  /// kGlowRadiance exp(−h / H) on the day side, faded across the terminator by the sun's
+  /// elevation at the tangent point.
+  Eigen::Vector3d LimbGlow(const Frame& f, const Vec3& d) const {
+    const double b = (f.c_H - f.o_H).dot(d);
+    if (b <= 0.0) return Eigen::Vector3d::Zero();  // looking away from the Earth
+    const Vec3 q_H = f.o_H + b * d - f.c_H;        // tangent point relative to the Earth's centre
+    const double h = q_H.norm() - R;
+    if (h < 0.0 || h > 10.0 * kGlowScaleHeight_m) return Eigen::Vector3d::Zero();
+    const double day = std::clamp(0.5 + 2.0 * q_H.normalized().dot(f.sHat_H), 0.0, 1.0);
+    return kGlowRadiance * day * std::exp(-h / kGlowScaleHeight_m) * kGlowColour;
+  }
+
+  /// Linear RGB radiance along one camera ray.   (L1)–(L4) of docs/rendering.md
   Eigen::Vector3d Shade(const Frame& f, const Vec3& d) const {
     Vec3 n = Vec3::Zero();
-    unsigned geom = 0;
-    const double t_target = TraceTarget(f.o_H, d, &n, &geom);
+    unsigned geom = 0, prim = 0;
+    Eigen::Vector2f bary = Eigen::Vector2f::Zero();
+    const double t_target = TraceTarget(f.o_H, d, &n, &geom, &prim, &bary);
     const double t_earth = opt.draw_earth ? IntersectSphere(f.o_H, d, f.c_H, R) : kInf;
     const Vec3& s = f.sHat_H;
     if (t_earth < t_target) {
@@ -232,7 +337,7 @@ struct Renderer::Impl {
       earth->Sample(std::atan2(q_E.y(), q_E.x()), std::asin(std::clamp(q_E.z() / q_E.norm(), -1.0, 1.0)), rgb);
       return opt.earth_albedo_scale * cosi * Eigen::Vector3d(rgb[0], rgb[1], rgb[2]);
     }
-    if (!std::isfinite(t_target)) return Eigen::Vector3d::Zero();  // black space
+    if (!std::isfinite(t_target)) return opt.earth_limb_glow && opt.draw_earth ? LimbGlow(f, d) : Eigen::Vector3d::Zero();
     const Material& m = materials[geom];
     Eigen::Vector3d L = Eigen::Vector3d::Constant(m.emission);
     const double cosi = n.dot(s);
@@ -241,10 +346,45 @@ struct Renderer::Impl {
     const Vec3 p_off = p + 1e-4 * n;
     if (opt.draw_earth && std::isfinite(IntersectSphere(p_off, s, f.c_H, R))) return L;  // eclipse
     if (TargetOccludes(p_off, s)) return L;                                              // self-shadow
-    L += cosi * m.albedo.cast<double>();
+    L += cosi * (m.texture ? TextureAlbedo(geom, prim, bary) : m.albedo).cast<double>();
     if (m.specular > 0.0f) {
       const Vec3 h = (s - d).normalized();  // Blinn–Phong half vector (view direction −d)
       L += Eigen::Vector3d::Constant(m.specular * std::pow(std::max(0.0, n.dot(h)), static_cast<double>(m.shininess)));
+    }
+    return L;
+  }
+
+  /// Stars as point sources at infinity, hidden behind the target and the Earth, spread
+  /// bilinearly over the four pixels around their image point; with motion blur one image point
+  /// per exposure stratum, each with 1/N² of the flux (a streak).   (ST2)
+  std::vector<float> StarRadiance(const Frame& f) const {
+    const int W = camera.width_px, H = camera.height_px;
+    std::vector<float> L(static_cast<size_t>(W) * H, 0.0f);
+    const std::vector<Mat3> one{f.dcm_HB};
+    const std::vector<Mat3>& dcms = f.dcm_HB_sample.empty() ? one : f.dcm_HB_sample;
+    const double fx = camera.Fx(), fy = camera.Fy();
+    for (const Star& star : stars) {
+      const Vec3 d_H = f.dcm_HN * star.uHat_N;
+      if (opt.draw_earth && std::isfinite(IntersectSphere(f.o_H, d_H, f.c_H, R))) continue;
+      Vec3 n;
+      unsigned geom;
+      if (std::isfinite(TraceTarget(f.o_H, d_H, &n, &geom))) continue;
+      const double flux = opt.star_gain * StarPixelRadiance(star.magnitude, fx, fy) / static_cast<double>(dcms.size());
+      for (const Mat3& dcm_HB : dcms) {
+        const auto uv = camera.Project(dcm_HB.transpose() * d_H);
+        if (!uv) continue;
+        // Bilinear between the pixel centres (i + ½, j + ½) around the image point.
+        const double x = uv->x() - 0.5, y = uv->y() - 0.5;
+        const int i0 = static_cast<int>(std::floor(x)), j0 = static_cast<int>(std::floor(y));
+        const double ax = x - i0, ay = y - j0;
+        for (int dj = 0; dj < 2; ++dj)
+          for (int di = 0; di < 2; ++di) {
+            const int i = i0 + di, j = j0 + dj;
+            if (i < 0 || j < 0 || i >= W || j >= H) continue;
+            const double w = (di ? ax : 1.0 - ax) * (dj ? ay : 1.0 - ay);
+            L[static_cast<size_t>(j) * W + i] += static_cast<float>(w * flux);
+          }
+      }
     }
     return L;
   }
@@ -257,14 +397,19 @@ struct Renderer::Impl {
       if (v >= H) return;
       for (int u = 0; u < W; ++u) {
         Eigen::Vector3d L = Eigen::Vector3d::Zero();
+        // Motion blur: sample k of the pixel is taken at exposure stratum (k + shift) mod N², the
+        // shift varying over the image so that the time pattern is not the same in every pixel.
+        const int shift = (u + 3 * v) % (N * N);
         for (int sy = 0; sy < N; ++sy) {
           for (int sx = 0; sx < N; ++sx) {
             const Vec3 d_C = camera.RayDirection(u + (sx + 0.5) / N, v + (sy + 0.5) / N);
-            L += Shade(f, f.dcm_HB * d_C);
+            const Mat3& dcm_HB = f.dcm_HB_sample.empty() ? f.dcm_HB : f.dcm_HB_sample[(sy * N + sx + shift) % (N * N)];
+            L += Shade(f, dcm_HB * d_C);
           }
         }
         L *= inv;
         const std::uint64_t pix = static_cast<std::uint64_t>(v) * W + u;
+        if (!f.star_L.empty()) L += Eigen::Vector3d::Constant(f.star_L[pix]);
         for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = SensorResponse(opt.sensor, L[c], f.seed, 3 * pix + c);
       }
     }
@@ -282,6 +427,7 @@ Renderer::Renderer(const Scenario& scenario, const RenderOptions& options) : imp
   impl_->a = scenario.orbit.SemiMajorAxis();
   impl_->R = scenario.orbit.earth_radius_m;
   if (options.draw_earth) impl_->earth = EarthTexture::Load(options.earth_texture_path);
+  if (options.stars) impl_->stars = BrightStars(options.star_magnitude_limit);
   impl_->Build();
 }
 
@@ -298,6 +444,7 @@ Image Renderer::Render(const RenderPose& pose) const {
   f.dcm_HB = dcm_HN * dcm_BN.transpose();
   f.o_H = pose.r_BT_H;
   f.seed = pose.noise_seed != 0 ? pose.noise_seed : im.opt.seed;
+  f.dcm_HN = dcm_HN;
   f.sHat_H = dcm_HN * im.opt.sunHat_N;
   f.c_H = Vec3(-im.a, 0.0, 0.0);
   // Earth-fixed frame E: z_E = z_N, x_E through Greenwich, angle θ(t) = θ0 + ω_E t from x_N.
@@ -305,6 +452,16 @@ Image Renderer::Render(const RenderPose& pose) const {
   Mat3 dcm_EN;
   dcm_EN << std::cos(th), std::sin(th), 0.0, -std::sin(th), std::cos(th), 0.0, 0.0, 0.0, 1.0;
   f.dcm_EH = dcm_EN * dcm_HN.transpose();
+  if (im.opt.exposure_time_s > 0.0) {
+    // Mid-exposure at t: stratum k at τ_k = ((k + ½)/N² − ½) T; the body turns as
+    // dcm_BN(t + τ) = exp(−[ω τ×]) dcm_BN(t), so dcm_HB(t + τ) = dcm_HB(t) exp([ω τ×]).   (B1)
+    const int NN = im.n_axis * im.n_axis;
+    for (int k = 0; k < NN; ++k) {
+      const double tau = ((k + 0.5) / NN - 0.5) * im.opt.exposure_time_s;
+      f.dcm_HB_sample.push_back(f.dcm_HB * RotationExp(pose.omega_BN_B * tau));
+    }
+  }
+  if (im.opt.stars) f.star_L = im.StarRadiance(f);
 
   Image img;
   img.width = im.camera.width_px;

@@ -65,13 +65,13 @@ Material Diffuse(float r, float g, float b) {
 std::vector<TriangleMesh> BuildSatellite(const SatelliteMaterials& materials) {
   std::vector<TriangleMesh> parts;
 
-  TriangleMesh bus{"bus", {}, {}, Diffuse(0.0f, 0.0f, 0.0f)};  // gold MLI foil
+  TriangleMesh bus{"bus", {}, {}, Diffuse(0.0f, 0.0f, 0.0f), {}};  // gold MLI foil
   bus.material.albedo = materials.foil_albedo;
   AddBox(&bus, V(-0.75f, -0.5f, -0.5f), V(0.75f, 0.5f, 0.5f));
   parts.push_back(std::move(bus));
 
   // Wings along ±z_T (the orbit normal when sigma_TH = 0), cells facing ±y_T (two-sided).
-  TriangleMesh cells{"solar_cells", {}, {}, Diffuse(0.04f, 0.06f, 0.18f)};
+  TriangleMesh cells{"solar_cells", {}, {}, Diffuse(0.04f, 0.06f, 0.18f), {}};
   cells.material.specular = materials.cell_specular;
   cells.material.shininess = materials.cell_shininess;
   const float w = 0.8f, l = 0.6f, gap = 0.05f, t = 0.03f, z0 = 0.75f;
@@ -85,25 +85,25 @@ std::vector<TriangleMesh> BuildSatellite(const SatelliteMaterials& materials) {
   }
   parts.push_back(std::move(cells));
 
-  TriangleMesh booms{"booms", {}, {}, Diffuse(0.5f, 0.5f, 0.5f)};
+  TriangleMesh booms{"booms", {}, {}, Diffuse(0.5f, 0.5f, 0.5f), {}};
   AddBox(&booms, V(-0.03f, -0.03f, 0.5f), V(0.03f, 0.03f, z0));
   AddBox(&booms, V(-0.03f, -0.03f, -z0), V(0.03f, 0.03f, -0.5f));
   AddBox(&booms, V(-1.0f, 0.22f, -0.03f), V(-0.75f, 0.28f, 0.03f));  // dish mast on the −x face
   parts.push_back(std::move(booms));
 
   // Dish built opening towards +z, then turned to open towards −x_T (nadir): (x, y, z) → (−z, y, x).
-  TriangleMesh dish{"dish", {}, {}, Diffuse(0.85f, 0.85f, 0.85f)};
+  TriangleMesh dish{"dish", {}, {}, Diffuse(0.85f, 0.85f, 0.85f), {}};
   AddDish(&dish, 0.0f, 0.25f, 1.0f, 0.45f, 0.15f, 6, 24);
   for (auto& v : dish.vertices_T) v = V(-v.z(), v.y(), v.x());
   for (auto& tri : dish.triangles) std::swap(tri[1], tri[2]);
   parts.push_back(std::move(dish));
 
-  TriangleMesh features{"features", {}, {}, Diffuse(0.3f, 0.3f, 0.32f)};
+  TriangleMesh features{"features", {}, {}, Diffuse(0.3f, 0.3f, 0.32f), {}};
   AddBox(&features, V(0.4f, 0.5f, 0.2f), V(0.7f, 0.75f, 0.45f));   // star tracker, +y face, (+x, +z) corner
   AddNozzle(&features, 0.75f, -0.25f, -0.2f, 0.15f, -0.3f, 16);     // thruster, +x face, offset (−y, −z)
   parts.push_back(std::move(features));
 
-  TriangleMesh payload{"payload", {}, {}, Diffuse(0.9f, 0.9f, 0.9f)};
+  TriangleMesh payload{"payload", {}, {}, Diffuse(0.9f, 0.9f, 0.9f), {}};
   AddBox(&payload, V(0.75f, 0.05f, 0.1f), V(0.95f, 0.4f, 0.4f));    // +x face, (+y, +z) quadrant
   parts.push_back(std::move(payload));
   return parts;

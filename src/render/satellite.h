@@ -12,10 +12,13 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <Eigen/Core>
+
+#include "render/image.h"
 
 namespace rcvs::render {
 
@@ -24,6 +27,9 @@ struct Material {
   float specular = 0.0f;    ///< [-] Blinn–Phong specular coefficient k_s
   float shininess = 1.0f;   ///< [-] Blinn–Phong exponent
   float emission = 0.0f;    ///< [-] self-emitted radiance (markers; independent of the sun)
+  /// Diffuse texture (mesh files): when set, the albedo at a hit is the texture's value at the
+  /// hit's texture coordinates instead of `albedo`.
+  std::shared_ptr<const EarthTexture> texture;
 };
 
 struct TriangleMesh {
@@ -31,6 +37,7 @@ struct TriangleMesh {
   std::vector<Eigen::Vector3f> vertices_T;                 ///< [m] in the target body frame
   std::vector<std::array<std::uint32_t, 3>> triangles;     ///< counter-clockwise seen from outside
   Material material;
+  std::vector<Eigen::Vector2f> uv;  ///< [-] texture coordinates per vertex (empty: none)
 };
 
 /// The materials a scenario may change (SPEC §5: reflections change what the CNN sees).

@@ -50,6 +50,7 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
         pose.sigma_BN = f.x.head<3>();  // the camera looks from the TRUE attitude (C = B)
         pose.r_BT_H = orbit.Position(f.t);
         pose.noise_seed = VisionNoiseSeed(seed, f.run, f.step);
+        pose.omega_BN_B = f.x.tail<3>();  // motion blur at the true rate (render.exposure_time_s)
         images[i] = renderer->Render(pose);
       } catch (const std::exception& e) {
         errors[i] = e.what();
