@@ -11,6 +11,7 @@
 #include "core/scenario.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cctype>
 #include <filesystem>
 #include <fstream>
@@ -131,6 +132,34 @@ INSTANTIATE_TEST_SUITE_P(Corpus, BadScenario, ::testing::ValuesIn(CorpusFiles())
                              if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
                            return "f" + n;
                          });
+
+TEST(Scenario, MeshPathIsRelativeToTheScenarioFile) {
+  const fs::path dir = fs::temp_directory_path() / "rcvs_scenario_mesh_path";
+  fs::create_directories(dir / "sub");
+  {
+    std::ofstream out(dir / "sub" / "s.toml");
+    out << "[target]\nmesh = \"meshes/sat.obj\"\n";
+  }
+  const Scenario s = LoadScenario((dir / "sub" / "s.toml").string());
+  EXPECT_EQ(s.target.mesh, fs::absolute(dir / "sub" / "meshes" / "sat.obj").lexically_normal().string());
+  EXPECT_EQ(ParseScenario("[target]\nmesh = \"/abs/sat.obj\"\n").target.mesh, "/abs/sat.obj");
+}
+
+TEST(CameraConfig, DefaultHalfFieldOfViewIsExactlyHalfTheFov) {
+  EXPECT_EQ(CameraConfig{}.MinHalfFovDeg(), 20.0);
+  EXPECT_EQ(CameraConfig{}.Cx(), 64.0);
+  EXPECT_EQ(CameraConfig{}.Fx(), CameraConfig{}.Fy());
+}
+
+TEST(CameraConfig, NonSquareCalibratedCameraIsAcceptedWithItsSmallestHalfAngle) {
+  const Scenario s = ParseScenario(
+      "[camera]\nwidth_px = 160\nheight_px = 120\nfx_px = 180.0\nfy_px = 176.0\ncx_px = 78.5\ncy_px = 58.0\nk1 = -0.08\n");
+  EXPECT_NEAR(s.camera.MinHalfFovDeg(), std::atan(58.0 / 176.0) * 180.0 / M_PI, 1e-12);
+  // The fov_deg camera with a non-square sensor: the vertical half-angle is the smaller.
+  const Scenario wide = ParseScenario("[camera]\nwidth_px = 160\nheight_px = 96\n");
+  EXPECT_NEAR(wide.camera.MinHalfFovDeg(), std::atan(48.0 / wide.camera.Fy()) * 180.0 / M_PI, 1e-12);
+  EXPECT_LT(wide.camera.MinHalfFovDeg(), 20.0);
+}
 
 TEST(Scenario, DefaultPassesValidate) {
   const auto err = DefaultScenario().Validate();

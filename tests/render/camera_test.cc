@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 namespace rcvs::render {
 namespace {
 
@@ -44,6 +46,108 @@ TEST(PinholeCamera, PointsBehindTheCameraDoNotProject) {
 TEST(PinholeCamera, RejectsZeroFieldOfView) {
   const PinholeCamera cam{0.0, 128, 128};
   EXPECT_EQ(cam.Validate().value_or(""), "PinholeCamera::fov_deg = 0.000000. Violated: 0 < fov_deg < 179");
+}
+
+// The fov_deg camera must keep the projection of every earlier version bit for bit: the dataset
+// labels, images and funnel of the default scenario depend on it.
+TEST(PinholeCamera, DefaultCameraKeepsTheOriginalFormulasBitForBit) {
+  const PinholeCamera cam = PinholeCamera::FromConfig(CameraConfig{});
+  const double f = 0.5 * 128 / std::tan(0.5 * 40.0 * M_PI / 180.0);
+  EXPECT_EQ(cam.FocalPx(), f);
+  for (const Vec3& p : {Vec3(30.0, 0.7, -1.3), Vec3(12.0, -2.5, 0.01), Vec3(1.0, 0.3, 0.2)}) {
+    const auto uv = cam.Project(p);
+    ASSERT_TRUE(uv.has_value());
+    EXPECT_EQ(uv->x(), 0.5 * 128 + f * (-p.y() / p.x()));
+    EXPECT_EQ(uv->y(), 0.5 * 128 + f * (-p.z() / p.x()));
+  }
+  for (const double u : {0.125, 63.5, 127.875})
+    for (const double v : {0.375, 64.0, 100.625}) {
+      const Vec3 d = cam.RayDirection(u, v);
+      const Vec3 d_orig = Vec3(f, -(u - 0.5 * 128), -(v - 0.5 * 128)).normalized();
+      EXPECT_EQ(d, d_orig);
+    }
+}
+
+CameraConfig CalibratedCamera() {
+  CameraConfig c;
+  c.width_px = 160;
+  c.height_px = 120;
+  c.fx_px = 190.0;
+  c.fy_px = 186.5;
+  c.cx_px = 83.25;
+  c.cy_px = 57.5;
+  c.k1 = -0.12;
+  c.k2 = 0.03;
+  c.k3 = -0.004;
+  c.p1 = 1.5e-3;
+  c.p2 = -8e-4;
+  return c;
+}
+
+TEST(PinholeCamera, BoresightLandsAtThePrincipalPoint) {
+  const PinholeCamera cam = PinholeCamera::FromConfig(CalibratedCamera());
+  const auto uv = cam.Project(Vec3(7.0, 0.0, 0.0));
+  ASSERT_TRUE(uv.has_value());
+  EXPECT_EQ(uv->x(), 83.25);
+  EXPECT_EQ(uv->y(), 57.5);
+  EXPECT_EQ(cam.RayDirection(83.25, 57.5), Vec3(1.0, 0.0, 0.0));
+}
+
+TEST(LensDistortion, UndistortInvertsDistortToANanopixel) {
+  const PinholeCamera cam = PinholeCamera::FromConfig(CalibratedCamera());
+  double worst_px = 0.0;
+  for (double u = 0.0; u <= 160.0; u += 4.0) {
+    for (double v = 0.0; v <= 120.0; v += 4.0) {
+      const Eigen::Vector2d xy((u - cam.Cx()) / cam.Fx(), (v - cam.Cy()) / cam.Fy());  // as undistorted point
+      const auto back = cam.distortion.Undistort(cam.distortion.Distort(xy));
+      ASSERT_TRUE(back.has_value()) << u << ", " << v;
+      worst_px = std::max({worst_px, cam.Fx() * std::abs(back->x() - xy.x()), cam.Fy() * std::abs(back->y() - xy.y())});
+    }
+  }
+  EXPECT_LT(worst_px, 1e-9);
+}
+
+TEST(PinholeCamera, RayDirectionInvertsTheDistortedProjection) {
+  const PinholeCamera cam = PinholeCamera::FromConfig(CalibratedCamera());
+  ASSERT_FALSE(cam.Validate().has_value());
+  for (double u : {0.0, 12.5, 83.25, 159.9})
+    for (double v : {0.0, 40.0, 119.5}) {
+      const auto uv = cam.Project(cam.RayDirection(u, v));
+      ASSERT_TRUE(uv.has_value());
+      EXPECT_NEAR(uv->x(), u, 1e-9);
+      EXPECT_NEAR(uv->y(), v, 1e-9);
+    }
+}
+
+TEST(LensDistortion, JacobianMatchesFiniteDifferences) {
+  const LensDistortion d{-0.12, 0.03, -0.004, 1.5e-3, -8e-4};
+  const Eigen::Vector2d xy(0.31, -0.22);
+  const double h = 1e-6;
+  for (int j = 0; j < 2; ++j) {
+    Eigen::Vector2d e = Eigen::Vector2d::Zero();
+    e[j] = h;
+    const Eigen::Vector2d fd = (d.Distort(xy + e) - d.Distort(xy - e)) / (2 * h);
+    EXPECT_NEAR((d.Jacobian(xy).col(j) - fd).norm(), 0.0, 1e-8);
+  }
+}
+
+TEST(PinholeCamera, RejectsALensThatFoldsBackInsideTheImage) {
+  CameraConfig c = CalibratedCamera();
+  c.k1 = -0.9;  // ρ(r) = r − 0.9 r³ peaks at r = 0.61, inside the corner radius 0.65
+  c.k2 = c.k3 = 0.0;
+  const PinholeCamera cam = PinholeCamera::FromConfig(c);
+  EXPECT_EQ(cam.Validate().value_or(""),
+            "PinholeCamera::distortion: the image corner (0.000000, 0.000000) px has no undistorted direction. "
+            "Violated: the lens model is one-to-one over the image");
+  EXPECT_NEAR(cam.distortion.MonotonicRadius(), std::sqrt(1.0 / 2.7), 1e-12);
+}
+
+TEST(PinholeCamera, PointsBeyondTheMonotonicRadiusDoNotProject) {
+  const PinholeCamera cam = PinholeCamera::FromConfig(CalibratedCamera());
+  const double r = cam.distortion.MonotonicRadius();
+  ASSERT_TRUE(std::isfinite(r));
+  EXPECT_TRUE(cam.Project(Vec3(1.0, -0.99 * r, 0.0)).has_value());
+  EXPECT_FALSE(cam.Project(Vec3(1.0, -1.01 * r, 0.0)).has_value());
 }
 
 }  // namespace
