@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -183,6 +184,7 @@ TEST(MeshFile, ExportedSatelliteRendersTheProceduralSilhouette) {
   mesh.mesh_path = (dir / "satellite.obj").string();
   for (const Vec3& r_BT_H : {Vec3(3.0, -12.0, 2.0), Vec3(-8.0, 4.0, 6.0), Vec3(1.0, 2.0, -10.0)}) {
     const double iou = IoU(Silhouette(s, RenderOptions{}, r_BT_H), Silhouette(s, mesh, r_BT_H));
+    std::printf("satellite OBJ vs procedural from (%g, %g, %g) m: IoU %.5f\n", r_BT_H.x(), r_BT_H.y(), r_BT_H.z(), iou);
     EXPECT_GE(iou, 0.99) << r_BT_H.transpose();
   }
 }
@@ -209,7 +211,9 @@ TEST(MeshFile, IcosphereFilesRenderTheAnalyticSphereSilhouette) {
     const auto parts = LoadMeshFile(mesh.mesh_path, mesh.mesh_placement);
     EXPECT_EQ(Triangles(parts), 5120u) << file;
     EXPECT_NEAR(BoundingRadius(parts), 1.5, 1e-6) << file;
-    EXPECT_GE(IoU(reference, Silhouette(s, mesh, r_BT_H)), 0.99) << file;
+    const double iou = IoU(reference, Silhouette(s, mesh, r_BT_H));
+    std::printf("%s (5120 triangles) vs analytic sphere: IoU %.5f\n", file, iou);
+    EXPECT_GE(iou, 0.99) << file;
   }
 }
 

@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 
+#include "cli_util.h"
+#include "core/io.h"
 #include "render/renderer.h"
 #include "render/stars.h"
 #include "render_test_util.h"
@@ -95,7 +98,7 @@ TEST(Stars, PhysicalStarsAreFarBelowOneDnAndAmplifiedOnesAppear) {
   // Looking away from the target, at the sky only.
   const RenderPose pose{0.0, LookAt(s, 0.0, kR_BT_H, Vec3(0, 0, 1)), kR_BT_H};
   o.stars = true;
-  EXPECT_EQ(testing::MaxValue(Renderer(s, o).Render(pose)), 0);  // Sirius: 2e-6 of full scale
+  EXPECT_EQ(testing::MaxValue(Renderer(s, o).Render(pose)), 0);  // the brightest, m = −1.77: 1e-5 of full scale
   o.star_gain = 1e7;
   const Image sky = Renderer(s, o).Render(pose);
   int lit = 0;
@@ -187,6 +190,18 @@ TEST(RenderGeometry, MarkerCentroidMatchesTheDistortedProjection) {
     EXPECT_NEAR(u, uv->x(), 0.3) << aim_H.transpose();
     EXPECT_NEAR(v, uv->y(), 0.3) << aim_H.transpose();
   }
+}
+
+// The default scenario's image must not change with the new camera, mesh and realism options:
+// tests/render/data/default_scenario_t25.png was written by `rcvs render --t 25` before they
+// existed (the commit before "Camera intrinsics and Brown-Conrady distortion ...").
+TEST(DefaultScenario, RendersTheSameBytesAsBeforeTheCameraAndMeshOptions) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "rcvs_default_png";
+  std::filesystem::remove_all(dir);
+  const auto r = rcvs::testing::Rcvs("render --quiet --t 25 --out " + dir.string() + " --out-png " + (dir / "t25.png").string());
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(ReadFile(dir / "t25.png", "render") ==
+              ReadFile(std::filesystem::path(RCVS_TEST_DATA_DIR) / "default_scenario_t25.png", "reference"));
 }
 
 }  // namespace
