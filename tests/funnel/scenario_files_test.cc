@@ -1,5 +1,5 @@
 // The example scenarios of scenarios/ (issue 6: a non-isotropic inertia, another relative orbit,
-// another field of view) work without code changes: each parses, its nominal reaches the target,
+// another field of view, a mesh target with a calibrated distorted camera) work without code changes: each parses, its nominal reaches the target,
 // and the funnel synthesis converges and passes the dense certificate check.  With the synthetic
 // error profile and a coarser grid, so the test stays fast; the full pipelines with the learned
 // error model are measured in docs/scenarios.md.
@@ -39,7 +39,7 @@ TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Examples, ScenarioFile,
-                         ::testing::Values("nonisotropic_inertia", "other_orbit", "narrow_fov"));
+                         ::testing::Values("nonisotropic_inertia", "other_orbit", "narrow_fov", "mesh_target"));
 
 }  // namespace
 }  // namespace rcvs

@@ -1,0 +1,70 @@
+// The field-of-view constraint of the synthesis for a camera with intrinsics and distortion
+// (funnel/qmax.cc, docs/rendering.md § Field of view in the synthesis).
+#include <cmath>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "core/scenario.h"
+#include "dynamics/mrp.h"
+#include "funnel/qmax.h"
+#include "guidance/pointing.h"
+#include "render/camera.h"
+
+namespace rcvs {
+namespace {
+
+// The attitude at t = 0 that puts the target's line of sight along d_C.
+Vec3 AttitudeSeeing(const Scenario& s, const Vec3& d_C) {
+  const Vec3 l_N = PointingGuidance(s).LineOfSightN(0.0);
+  const Mat3 dcm_BN = Eigen::Quaterniond::FromTwoVectors(l_N, d_C.normalized()).toRotationMatrix();
+  return DcmToMrp(dcm_BN);
+}
+
+// The default pinhole written as explicit intrinsics takes the general code path; it must give
+// the square constraint's verdict on both sides of the margin box along both axes.
+TEST(FovConstraint, IntrinsicsOfTheDefaultPinholeGiveTheSquareVerdict) {
+  const Scenario square = DefaultScenario();
+  Scenario explicit_camera = square;
+  explicit_camera.camera.fx_px = explicit_camera.camera.fy_px = square.camera.Fx();
+  explicit_camera.camera.cx_px = explicit_camera.camera.cy_px = 64.0;
+  const double limit_deg = 0.5 * square.camera.fov_deg - square.constraints.fov_margin_deg;  // 16°
+  for (const double angle_deg : {limit_deg - 0.05, limit_deg + 0.05}) {
+    const double a = std::tan(angle_deg * kDegToRad);
+    for (const Vec3& d_C : {Vec3(1, a, 0), Vec3(1, -a, 0), Vec3(1, 0, a), Vec3(1, 0.3 * a, -a)}) {
+      const Vec3 sigma = AttitudeSeeing(square, d_C);
+      const double g_square = FovConstraint(square, sigma, 0.0);
+      const double g_explicit = FovConstraint(explicit_camera, sigma, 0.0);
+      EXPECT_EQ(g_square > 0.0, g_explicit > 0.0) << angle_deg << " deg, d_C " << d_C.transpose();
+      EXPECT_EQ(g_square > 0.0, angle_deg > limit_deg);
+    }
+  }
+}
+
+// With zero margin, a line of sight that projects (with distortion) onto the image border has a
+// constraint value of zero; just inside it is negative, just outside positive.
+TEST(FovConstraint, IsTheDistortedImageBorderAtZeroMargin) {
+  Scenario s = DefaultScenario();
+  s.camera.width_px = 160;
+  s.camera.height_px = 120;
+  s.camera.fx_px = 180.0;
+  s.camera.fy_px = 176.0;
+  s.camera.cx_px = 78.5;
+  s.camera.cy_px = 58.0;
+  s.camera.k1 = -0.08;
+  s.camera.k2 = 0.01;
+  s.camera.p1 = 5e-4;
+  s.constraints.fov_margin_deg = 0.0;
+  const render::PinholeCamera cam = render::PinholeCamera::FromConfig(s.camera);
+  for (const Eigen::Vector2d& border : {Eigen::Vector2d(0.0, 58.0), Eigen::Vector2d(160.0, 30.0),
+                                        Eigen::Vector2d(100.0, 0.0), Eigen::Vector2d(40.0, 120.0)}) {
+    const Eigen::Vector2d inward = (Eigen::Vector2d(80.0, 60.0) - border).normalized();
+    auto value_at = [&](const Eigen::Vector2d& uv) { return FovConstraint(s, AttitudeSeeing(s, cam.RayDirection(uv.x(), uv.y())), 0.0); };
+    EXPECT_NEAR(value_at(border), 0.0, 1e-9) << border.transpose();
+    EXPECT_LT(value_at(border + 0.5 * inward), 0.0) << border.transpose();
+    EXPECT_GT(value_at(border - 0.5 * inward), 0.0) << border.transpose();
+  }
+}
+
+}  // namespace
+}  // namespace rcvs
