@@ -1,6 +1,7 @@
 // The field-of-view constraint of the synthesis for a camera with intrinsics and distortion
 // (funnel/qmax.cc, docs/rendering.md § Field of view in the synthesis).
 #include <cmath>
+#include <string>
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
@@ -44,16 +45,10 @@ TEST(FovConstraint, IntrinsicsOfTheDefaultPinholeGiveTheSquareVerdict) {
 // With zero margin, a line of sight that projects (with distortion) onto the image border has a
 // constraint value of zero; just inside it is negative, just outside positive.
 TEST(FovConstraint, IsTheDistortedImageBorderAtZeroMargin) {
+  // The calibrated 160 x 120 camera with distortion of the example scenario.
   Scenario s = DefaultScenario();
-  s.camera.width_px = 160;
-  s.camera.height_px = 120;
-  s.camera.fx_px = 180.0;
-  s.camera.fy_px = 176.0;
-  s.camera.cx_px = 78.5;
-  s.camera.cy_px = 58.0;
-  s.camera.k1 = -0.08;
-  s.camera.k2 = 0.01;
-  s.camera.p1 = 5e-4;
+  s.camera = LoadScenario(std::string(RCVS_SOURCE_DIR) + "/scenarios/mesh_target.toml").camera;
+  ASSERT_NE(s.camera.k1, 0.0);
   s.constraints.fov_margin_deg = 0.0;
   const render::PinholeCamera cam = render::PinholeCamera::FromConfig(s.camera);
   for (const Eigen::Vector2d& border : {Eigen::Vector2d(0.0, 58.0), Eigen::Vector2d(160.0, 30.0),

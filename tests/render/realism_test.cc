@@ -164,16 +164,9 @@ TEST(LimbGlow, LightsTheSkyAboveTheDaySideLimb) {
 
 // A calibrated, distorted, non-square camera: a marker's centroid lands where Project puts it.
 TEST(RenderGeometry, MarkerCentroidMatchesTheDistortedProjection) {
+  // The calibrated camera of the example scenario (no mesh: a marker is the target here).
   Scenario s = DefaultScenario();
-  s.camera.width_px = 160;
-  s.camera.height_px = 120;
-  s.camera.fx_px = 190.0;
-  s.camera.fy_px = 186.5;
-  s.camera.cx_px = 83.25;
-  s.camera.cy_px = 57.5;
-  s.camera.k1 = -0.12;
-  s.camera.k2 = 0.03;
-  s.camera.p1 = 1.5e-3;
+  s.camera = LoadScenario(std::string(RCVS_SOURCE_DIR) + "/scenarios/mesh_target.toml").camera;
   RenderOptions o = MarkerOptions(0.08);
   const Renderer r(s, o);
   ASSERT_EQ(r.camera().width_px, 160);
