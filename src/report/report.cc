@@ -419,9 +419,11 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     }
     if (track.empty()) throw RunError("report: figure fig5_camera_frame: the target is behind the camera on the whole nominal");
     const std::string ftrack = gp.Data("track.dat", track), fperr = gp.Data("perr.dat", perr);
-    const double W = cam.width_px, H = cam.height_px, f = cam.FocalPx();
-    const double half = 0.5 * scenario.camera.fov_deg - scenario.constraints.fov_margin_deg;
-    const double d = f * std::tan(half * M_PI / 180.0);
+    // The margin box about the principal point (pinhole half-angles; a distorted camera's true
+    // border is curved, docs/rendering.md); for the square fov_deg camera it is centred in the image.
+    const double W = cam.width_px, H = cam.height_px, cu = cam.Cx(), cv = cam.Cy();
+    const double half = scenario.camera.MinHalfFovDeg() - scenario.constraints.fov_margin_deg;
+    const double du = cam.Fx() * std::tan(half * M_PI / 180.0), dv = cam.Fy() * std::tan(half * M_PI / 180.0);
     std::string body = Common() + "set multiplot layout 1,2 title 'Nominal trajectory as seen in the camera frame'\n";
     body += "set title 'target image-plane track (colour: t [s])'\nset size ratio -1\n";
     body += "set xrange [-0.05*" + FormatFull(W) + ":1.05*" + FormatFull(W) + "]\nset yrange [1.05*" + FormatFull(H) +
@@ -429,12 +431,12 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     body += "set xlabel 'u [px]'\nset ylabel 'v [px]'\nset palette rgb 33,13,10\nset cbrange [" + FormatFull(T0) + ":" +
             FormatFull(T) + "]\nset colorbox\n";
     body += "set object 1 rect from 0,0 to " + FormatFull(W) + "," + FormatFull(H) + " fs empty border lc rgb 'black' lw 1.5\n";
-    body += "set object 2 rect from " + FormatFull(0.5 * W - d) + "," + FormatFull(0.5 * H - d) + " to " +
-            FormatFull(0.5 * W + d) + "," + FormatFull(0.5 * H + d) + " fs empty border lc rgb '#c03030' dt 2\n";
+    body += "set object 2 rect from " + FormatFull(cu - du) + "," + FormatFull(cv - dv) + " to " + FormatFull(cu + du) +
+            "," + FormatFull(cv + dv) + " fs empty border lc rgb '#c03030' dt 2\n";
     body += "set label 1 'field of view' at " + FormatFull(0.02 * W) + "," + FormatFull(0.04 * H) + " font ',8'\n";
-    body += "set label 2 'FOV margin' at " + FormatFull(0.5 * W - d + 1) + "," + FormatFull(0.5 * H - d - 1.5) +
+    body += "set label 2 'FOV margin' at " + FormatFull(cu - du + 1) + "," + FormatFull(cv - dv - 1.5) +
             " tc rgb '#c03030' font ',8'\n";
-    body += "set label 3 '' at " + FormatFull(0.5 * W) + "," + FormatFull(0.5 * H) + " point pt 1 ps 2 lc rgb 'black'\n";
+    body += "set label 3 '' at " + FormatFull(cu) + "," + FormatFull(cv) + " point pt 1 ps 2 lc rgb 'black'\n";
     body += "plot " + ftrack + " using 1:2:3 with lines lw 2.5 lc palette title 'target (+: boresight)', " + ftrack +
             " every ::0::0 using 1:2 with points pt 7 ps 1.2 lc rgb 'black' title 'start'\n";
     body += "unset object 1\nunset object 2\nunset label 1\nunset label 2\nunset label 3\nunset colorbox\nset size noratio\n";
