@@ -13,6 +13,9 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(RCVS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(RCVS_BUILD_TESTS "Build the test suite" ON)
 option(RCVS_BUILD_BENCH "Build the benchmarks" ON)
+# MPI (Open MPI on Debian) distributes `rcvs sweep` cases and `rcvs verify` runs over ranks
+# (docs/sweep.md); OFF builds and runs everything else as one process.
+option(RCVS_WITH_MPI "Distribute sweeps and verification over MPI ranks" ON)
 
 # ccache, when the machine has it, makes rebuilds in a second work tree (or after a clean) cheap.
 option(RCVS_USE_CCACHE "Compile through ccache when it is installed" ON)
@@ -38,9 +41,14 @@ find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+if(RCVS_WITH_MPI)
+  set(MPI_CXX_SKIP_MPICXX ON)  # the C API only (the C++ bindings are deprecated)
+  find_package(MPI REQUIRED COMPONENTS CXX)
+  find_program(RCVS_MPIEXEC NAMES mpirun mpiexec REQUIRED)
+endif()
 
 # Stages in data-flow order (SPEC §2). A stage may link only to stages listed before it.
-set(RCVS_STAGES core dynamics guidance render perception errormodel sdp funnel verify report pipeline)
+set(RCVS_STAGES core dynamics guidance render perception errormodel sdp funnel verify report pipeline sweep)
 
 add_subdirectory(src)
 add_subdirectory(app)

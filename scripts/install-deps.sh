@@ -18,6 +18,8 @@ PACKAGES=(
   libtorch-dev
   # report (issue 6): figures (gnuplot pngcairo/svg terminals) and the headless-browser page check
   gnuplot-nox chromium
+  # sweeps and split verification over MPI ranks (docs/sweep.md)
+  libopenmpi-dev openmpi-bin
 )
 
 SUDO=""

@@ -10,7 +10,8 @@ function(rcvs_add_stage_tests stage)
   target_compile_definitions(${stage}_tests PRIVATE
     RCVS_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/${stage}/data"
     RCVS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    RCVS_BINARY_PATH="$<TARGET_FILE:rcvs>")
+    RCVS_BINARY_PATH="$<TARGET_FILE:rcvs>"
+    RCVS_MPIEXEC="${RCVS_MPIEXEC}")
   gtest_discover_tests(${stage}_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endfunction()
 

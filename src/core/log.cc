@@ -9,7 +9,10 @@ namespace rcvs {
 
 namespace {
 bool g_quiet = false;
+thread_local bool t_progress_quiet = false;
 }
+
+void SetThreadProgressQuiet(bool quiet) { t_progress_quiet = quiet; }
 
 void InitLogging(bool quiet) {
   g_quiet = quiet;
@@ -34,14 +37,15 @@ std::string FormatDuration(double s) {
 }
 
 Progress::Progress(std::string label, std::int64_t total)
-    : label_(std::move(label)), total_(total > 0 ? total : 1), tty_(::isatty(2) != 0) {}
+    : label_(std::move(label)), total_(total > 0 ? total : 1), tty_(::isatty(2) != 0),
+      quiet_(g_quiet || t_progress_quiet) {}
 
 Progress::~Progress() {
-  if (!finished_ && last_done_ >= 0 && tty_ && !g_quiet) std::fprintf(stderr, "\n");
+  if (!finished_ && last_done_ >= 0 && tty_ && !quiet_) std::fprintf(stderr, "\n");
 }
 
 void Progress::Update(std::int64_t done) {
-  if (g_quiet || done == last_done_) return;
+  if (quiet_ || done == last_done_) return;
   last_done_ = done;
   const double frac = static_cast<double>(done) / static_cast<double>(total_);
   const double elapsed = clock_.Seconds();
@@ -69,7 +73,7 @@ void Progress::Finish() {
   if (finished_) return;
   Update(total_);
   finished_ = true;
-  if (tty_ && !g_quiet) std::fprintf(stderr, "\n");
+  if (tty_ && !quiet_) std::fprintf(stderr, "\n");
 }
 
 }  // namespace rcvs

@@ -25,6 +25,10 @@ class Stopwatch {
   std::chrono::steady_clock::time_point start_;
 };
 
+/// Silences the progress bars created on this thread from now on (`rcvs sweep` runs many cases
+/// at once: their bars would interleave; the sweep draws one bar over the cases instead).
+void SetThreadProgressQuiet(bool quiet);
+
 /// A progress bar on stderr: "label [#####.....] 42% 420/1000 ETA 0:12".  On a terminal it
 /// redraws one line; otherwise it prints a line at each 10 % step.  Silent when quiet.
 class Progress {
@@ -41,6 +45,7 @@ class Progress {
   int last_decile_ = -1;
   bool tty_;
   bool finished_ = false;
+  bool quiet_ = false;
   Stopwatch clock_;
   double last_draw_s_ = -1.0;
 };

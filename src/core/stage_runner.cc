@@ -103,14 +103,19 @@ StageOutcome StageRunner::Run(const std::string& name, const RunContext& ctx) co
   out.status = def.run(ctx);
   out.seconds = clock.Seconds();
   spdlog::info("stage {}: {} in {:.2f} s", name, out.status == 0 ? "done" : "FAILED", out.seconds);
-  nlohmann::json stamp;
-  stamp["stage"] = name;
-  stamp["input_hash"] = input_hash;
-  stamp["status"] = out.status;
-  stamp["seconds"] = out.seconds;
-  for (const auto& a : def.artifacts) stamp["artifacts"][a] = HashFile(ctx.out_dir / a);
-  if (out.status == 0) WriteFileAtomic(StampPath(ctx, name), stamp.dump(2) + "\n");
+  if (out.status == 0) WriteStamp(def, ctx, input_hash, out.seconds);
   return out;
+}
+
+void StageRunner::WriteStamp(const StageDef& def, const RunContext& ctx, const std::string& input_hash,
+                             double seconds) const {
+  nlohmann::json stamp;
+  stamp["stage"] = def.name;
+  stamp["input_hash"] = input_hash;
+  stamp["status"] = 0;
+  stamp["seconds"] = seconds;
+  for (const auto& a : def.artifacts) stamp["artifacts"][a] = HashFile(ctx.out_dir / a);
+  WriteFileAtomic(StampPath(ctx, def.name), stamp.dump(2) + "\n");
 }
 
 std::vector<StageOutcome> StageRunner::RunAll(const RunContext& ctx, const std::string& from) const {

@@ -14,6 +14,8 @@
 
 namespace rcvs {
 
+class Cluster;
+
 /// FNV-1a 64-bit content hash, as 16 hex digits.
 std::string HashHex(const std::string& data);
 std::string HashFile(const std::filesystem::path& path);
@@ -24,6 +26,9 @@ struct RunContext {
   int threads = 2;
   bool force = false;
   bool quiet = false;
+  /// Non-null: the job whose ranks share this stage's work (`rcvs verify` under mpirun splits
+  /// its Monte Carlo runs); rank 0 alone writes the artifacts.  Null: this process does it all.
+  const Cluster* job = nullptr;
 };
 
 struct StageDef {
@@ -65,9 +70,13 @@ class StageRunner {
   /// The hash of a stage's inputs as they are now.
   std::string InputHash(const StageDef& def, const RunContext& ctx) const;
   bool IsCurrent(const StageDef& def, const RunContext& ctx) const;
+  /// Records a successful stage whose artifacts are in place (Run does this after the stage;
+  /// `rcvs sweep` after linking the artifacts another case computed from the same inputs).
+  void WriteStamp(const StageDef& def, const RunContext& ctx, const std::string& input_hash, double seconds) const;
+  /// The stage named `name` (InputError listing the stages when there is none).
+  const StageDef& Find(const std::string& name) const;
 
  private:
-  const StageDef& Find(const std::string& name) const;
   std::vector<StageDef> stages_;
 };
 
