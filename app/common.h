@@ -40,5 +40,6 @@ void RegisterDatasetCommand(CLI::App& app, int* exit_code);
 void RegisterReportCommand(CLI::App& app, int* exit_code);
 void RegisterTrainCommand(CLI::App& app, int* exit_code);
 void RegisterErrmodelCommand(CLI::App& app, int* exit_code);
+void RegisterSweepCommand(CLI::App& app, int* exit_code);
 
 }  // namespace rcvs::app

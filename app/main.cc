@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   rcvs::app::RegisterTrainCommand(app, &exit_code);
   rcvs::app::RegisterErrmodelCommand(app, &exit_code);
   rcvs::app::RegisterReportCommand(app, &exit_code);
+  rcvs::app::RegisterSweepCommand(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -3,8 +3,13 @@
 #pragma once
 
 #include <cstdio>
+#include <filesystem>
+#include <functional>
 #include <string>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 namespace rcvs::testing {
 
@@ -28,5 +33,39 @@ inline CmdResult Shell(const std::string& cmd) {
 
 /// `rcvs ARGS` (the binary of this build).
 inline CmdResult Rcvs(const std::string& args) { return Shell(std::string(RCVS_BINARY_PATH) + " " + args); }
+
+/// ctest runs every TEST in its own process; a run several of them read is made once per build
+/// of the binary: the directory `<tmp>/<prefix><build id>` (the binary's path, size and mtime
+/// name it), where `fill(dir)` runs under a file lock (so it is called by one process at a time
+/// and should skip what an earlier process made).  Directories of older builds are removed.
+inline std::filesystem::path SharedRunDir(const std::string& prefix,
+                                          const std::function<void(const std::filesystem::path&)>& fill) {
+  namespace fs = std::filesystem;
+  const fs::path bin(RCVS_BINARY_PATH);
+  const std::string who = std::to_string(std::hash<std::string>{}(bin.string()) % 1000000007);
+  const std::string build =
+      std::to_string(fs::file_size(bin)) + "_" + std::to_string(fs::last_write_time(bin).time_since_epoch().count());
+  const std::string stem = prefix + who + "_";
+  const fs::path dir = fs::temp_directory_path() / (stem + std::to_string(std::hash<std::string>{}(build) % 1000000007));
+  const fs::path lock_path = fs::temp_directory_path() / (stem + "lock");
+  const int lock = ::open(lock_path.c_str(), O_CREAT | O_RDWR, 0644);
+  if (lock < 0) throw std::runtime_error("cannot open " + lock_path.string());
+  ::flock(lock, LOCK_EX);
+  for (const auto& e : fs::directory_iterator(fs::temp_directory_path())) {  // older builds' runs
+    const std::string name = e.path().filename().string();
+    if (name.rfind(stem, 0) == 0 && e.path() != dir && e.path() != lock_path) fs::remove_all(e.path());
+  }
+  fs::create_directories(dir);
+  try {
+    fill(dir);
+  } catch (...) {
+    ::flock(lock, LOCK_UN);
+    ::close(lock);
+    throw;
+  }
+  ::flock(lock, LOCK_UN);
+  ::close(lock);
+  return dir;
+}
 
 }  // namespace rcvs::testing

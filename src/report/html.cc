@@ -32,8 +32,6 @@ std::string Base64(const std::string& bytes) {
   return out;
 }
 
-namespace internal {
-
 std::string HtmlEscape(const std::string& s) {
   std::string out;
   out.reserve(s.size());
@@ -48,6 +46,10 @@ std::string HtmlEscape(const std::string& s) {
   }
   return out;
 }
+
+namespace internal {
+
+std::string HtmlEscape(const std::string& s) { return report::HtmlEscape(s); }
 
 std::string BuildHtml(const HtmlPage& page) {
   std::string h;

@@ -41,5 +41,7 @@ ReportResult WriteReport(const Scenario& scenario, const std::filesystem::path& 
 
 /// RFC 4648 base64 (used to embed the figures).
 std::string Base64(const std::string& bytes);
+/// Escapes &, <, >, " for HTML text and attributes (the report's page and `rcvs sweep`'s).
+std::string HtmlEscape(const std::string& s);
 
 }  // namespace rcvs::report

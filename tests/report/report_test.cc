@@ -10,8 +10,6 @@
 #include <functional>
 #include <sstream>
 #include <string>
-#include <fcntl.h>
-#include <sys/file.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
@@ -80,28 +78,13 @@ class ReportTest : public ::testing::Test {
   static CmdResult run_;
 
   static void SetUpTestSuite() {
-    const fs::path bin(RCVS_BINARY_PATH);
-    const std::string who = std::to_string(std::hash<std::string>{}(bin.string()) % 1000000007);
-    const std::string build = std::to_string(fs::file_size(bin)) + "_" +
-                              std::to_string(fs::last_write_time(bin).time_since_epoch().count());
-    const std::string prefix = "rcvs_report_test_" + who + "_";
-    shared_ = fs::temp_directory_path() / (prefix + std::to_string(std::hash<std::string>{}(build) % 1000000007));
     scratch_ = fs::temp_directory_path() / ("rcvs_report_scratch_" + std::to_string(::getpid()));
     fs::remove_all(scratch_);
     fs::create_directories(scratch_);
-    const fs::path lock_path = fs::temp_directory_path() / (prefix + "lock");
-    const int lock = ::open(lock_path.c_str(), O_CREAT | O_RDWR, 0644);
-    ASSERT_GE(lock, 0) << lock_path;
-    ::flock(lock, LOCK_EX);
-    for (const auto& e : fs::directory_iterator(fs::temp_directory_path())) {  // older builds' runs
-      const std::string name = e.path().filename().string();
-      if (name.rfind(prefix, 0) == 0 && e.path() != shared_ && e.path() != lock_path) fs::remove_all(e.path());
-    }
-    fs::create_directories(shared_);
-    std::ofstream(shared_ / "small.toml") << kSmallScenario;
-    run_ = Rcvs("run --scenario " + (shared_ / "small.toml").string() + " --out " + Run().string() + " --threads 2");
-    ::flock(lock, LOCK_UN);
-    ::close(lock);
+    shared_ = rcvs::testing::SharedRunDir("rcvs_report_test_", [](const fs::path& dir) {
+      std::ofstream(dir / "small.toml") << kSmallScenario;
+      run_ = Rcvs("run --scenario " + (dir / "small.toml").string() + " --out " + (dir / "run").string() + " --threads 2");
+    });
   }
   static void TearDownTestSuite() { fs::remove_all(scratch_); }
 
