@@ -1,5 +1,6 @@
 // rcvs verify: the flags of the verify stage (src/pipeline/verify_stage.cc holds the stage).
 #include "app/common.h"
+#include "core/cluster.h"
 #include "core/error.h"
 #include "pipeline/pipeline.h"
 
@@ -23,7 +24,9 @@ void RegisterVerifyCommand(CLI::App& app, int* exit_code) {
       }
       ctx.scenario.verify.vision_runs = *vision_runs;
     }
-    *exit_code = pipeline::MakeStageRunner().Run("verify", ctx).status;
+    // Under mpirun the Monte Carlo runs are split over the ranks (docs/sweep.md).
+    if (Cluster::Job().size() > 1) ctx.job = &Cluster::Job();
+    *exit_code = pipeline::RunStageOnJob(pipeline::MakeStageRunner(), "verify", ctx).status;
   });
 }
 

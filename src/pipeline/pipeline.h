@@ -41,6 +41,11 @@ inline int RunSynthesizeStage(const RunContext& ctx) { return RunSynthesizeStage
 int RunVerifyStage(const RunContext& ctx);
 int RunReportStage(const RunContext& ctx);
 
+/// Runner.Run(name, ctx) on every rank of ctx.job (null or one rank: Run alone).  Rank 0 decides
+/// whether the stage is current and tells the others; if it is not, every rank runs the stage
+/// body (which shares its work over the ranks) and rank 0 alone writes the artifacts and the stamp.
+StageOutcome RunStageOnJob(const StageRunner& runner, const std::string& name, const RunContext& ctx);
+
 /// All stages in data-flow order, with the scenario sections and upstream stages each reads.
 StageRunner MakeStageRunner();
 

@@ -74,7 +74,9 @@ nlohmann::json RunSummary(const fs::path& dir) {
   }
   if (verify.is_object()) {
     const bool certified = verify.value("certified", false);
-    nlohmann::json v = {{"certified", certified}, {"passed", verify.value("passed", certified)}};
+    nlohmann::json v = {{"certified", certified},
+                        {"passed", verify.value("passed", certified)},
+                        {"ranks", verify.value("ranks", 1)}};
     nlohmann::json campaigns = nlohmann::json::object();
     for (const auto& [name, mc] : verify["monte_carlo"].items()) campaigns[name] = mc;
     v["monte_carlo"] = campaigns;

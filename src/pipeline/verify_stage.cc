@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "pipeline/pipeline.h"
+#include "core/cluster.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
@@ -105,7 +106,10 @@ int RunVerifyStage(const RunContext& ctx) {
   mo.control_rate_hz = vc.control_rate_hz;
   mo.threads = ctx.threads;
   mo.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base) + 101;
+  mo.job = ctx.job;
   MonteCarloResult mc = RunModelMonteCarlo(problem, sol, R_max, mo);
+  const int ranks = ctx.job ? ctx.job->size() : 1;
+  if (ctx.job && !ctx.job->is_root()) return 0;  // rank 0 has every run's record and writes (docs/sweep.md)
   const double u_max = ctx.scenario.constraints.u_max_Nm;
   const bool certified = dense.holds && gamma.holds && Contained(mc, u_max);
   std::vector<MonteCarloResult> campaigns = {mc};
@@ -129,6 +133,7 @@ int RunVerifyStage(const RunContext& ctx) {
   WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", McTrajectoriesToCsv(campaigns));
   nlohmann::json vj = VerifyToJson(dense, gamma, campaigns, certified);
   vj["passed"] = passed;
+  vj["ranks"] = ranks;
   WriteFileAtomic(ctx.out_dir / "verify.json", vj.dump(2) + "\n");
   if (!ctx.quiet) {
     std::printf("verification of %s\n", path.c_str());

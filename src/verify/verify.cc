@@ -13,6 +13,7 @@
 #include "funnel/mproblem.h"
 #include "guidance/pointing.h"
 #include "verify/internal/closed_loop.h"
+#include "verify/internal/run_share.h"
 
 namespace rcvs {
 
@@ -118,10 +119,12 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
   const internal::ClosedLoop loop(p, sol, R_max, opt);
   const Mat63 Bs = p.B();
   std::vector<internal::LoopRun> runs(opt.runs);
-  Progress progress("verify: Monte Carlo", opt.runs);
+  const internal::RunShare share(opt);  // this rank's runs (all of them in one process)
+  Progress progress("verify: Monte Carlo", share.count());
   std::mutex progress_mutex;  // Progress is not thread-safe
   std::atomic<int> done{0};
-  ParallelFor(opt.runs, opt.threads, [&](int r) {
+  ParallelFor(share.count(), opt.threads, [&](int i) {
+    const int r = share.run(i);
     std::mt19937_64 rng = loop.RunRng(r);
     // Low-discrepancy split (golden ratio) of the runs into worst-case and random error
     // directions, independent of the boundary/interior split.
@@ -146,12 +149,13 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
     loop.Finish(&ro);
     runs[r] = std::move(ro);
     const int d = ++done;
-    if (r % 16 == 0) {
+    if (i % 16 == 0) {
       std::lock_guard<std::mutex> lock(progress_mutex);
       progress.Update(d);
     }
   });
   progress.Finish();
+  share.Gather(&runs);
   MonteCarloResult out = loop.Summarize("model", &runs);
   out.seconds = clock.Seconds();
   return out;

@@ -13,6 +13,8 @@
 
 namespace rcvs {
 
+class Cluster;
+
 struct ConditionCheck {
   std::string name;
   double worst = 0.0;    ///< worst value of the condition's margin (≥ −tol holds), see below
@@ -57,6 +59,10 @@ struct MonteCarloOptions {
   int record_runs = 20;          ///< [-] runs whose trajectory is kept (evenly spaced over the run index, so
                                  ///<     boundary and interior starts are both represented); 0: none
   double record_rate_hz = 5.0;   ///< [Hz] sample rate of the kept trajectories (decimated control steps)
+  /// Non-null with several ranks: RunModelMonteCarlo splits the runs over them (run r on rank
+  /// r mod N, the same seeds) and gathers every run's record on rank 0, whose result is bitwise
+  /// the one-process result (verify/internal/run_share.h); the other ranks' results are partial.
+  const Cluster* job = nullptr;
 };
 
 /// One sample of a kept Monte Carlo trajectory (mc_trajectories.csv).

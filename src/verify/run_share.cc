@@ -1,0 +1,135 @@
+#include "verify/internal/run_share.h"
+
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+#include "core/cluster.h"
+#include "core/error.h"
+
+namespace rcvs::internal {
+
+namespace {
+// Raw bytes: the gathered doubles are the computed ones, bit for bit.
+template <class T>
+void Put(std::string* s, const T& v) {
+  s->append(reinterpret_cast<const char*>(&v), sizeof v);
+}
+void PutString(std::string* s, const std::string& v) {
+  Put(s, v.size());
+  s->append(v);
+}
+template <class M>
+void PutMatrix(std::string* s, const M& m) {
+  for (int i = 0; i < m.size(); ++i) Put(s, m.data()[i]);
+}
+
+class Reader {
+ public:
+  explicit Reader(const std::string& s) : s_(s) {}
+  template <class T>
+  T Get() {
+    T v;
+    Need(sizeof v);
+    std::memcpy(&v, s_.data() + at_, sizeof v);
+    at_ += sizeof v;
+    return v;
+  }
+  std::string GetString() {
+    const size_t n = Get<size_t>();
+    Need(n);
+    std::string v = s_.substr(at_, n);
+    at_ += n;
+    return v;
+  }
+  template <class M>
+  void GetMatrix(M* m) {
+    for (int i = 0; i < m->size(); ++i) m->data()[i] = Get<double>();
+  }
+  bool done() const { return at_ == s_.size(); }
+
+ private:
+  void Need(size_t n) const {
+    if (at_ + n > s_.size()) throw RunError("verify: a gathered Monte Carlo record is truncated");
+  }
+  const std::string& s_;
+  size_t at_ = 0;
+};
+
+void PutRun(std::string* s, const LoopRun& r) {
+  Put(s, r.index);
+  PutMatrix(s, r.x);
+  PutMatrix(s, r.u_held);
+  Put(s, r.keep);
+  Put(s, r.in_funnel);
+  Put(s, r.in_control);
+  Put(s, r.max_V);
+  Put(s, r.max_c);
+  Put(s, r.terminal_deg);
+  Put(s, r.max_torque);
+  PutString(s, r.why);
+  Put(s, r.kept.size());
+  for (const auto& k : r.kept) {
+    Put(s, k.run);
+    Put(s, k.t);
+    PutMatrix(s, k.eta);
+    PutMatrix(s, k.u_B);
+    Put(s, k.V);
+  }
+}
+
+LoopRun GetRun(Reader* in) {
+  LoopRun r;
+  r.index = in->Get<int>();
+  in->GetMatrix(&r.x);
+  in->GetMatrix(&r.u_held);
+  r.keep = in->Get<bool>();
+  r.in_funnel = in->Get<bool>();
+  r.in_control = in->Get<bool>();
+  r.max_V = in->Get<double>();
+  r.max_c = in->Get<double>();
+  r.terminal_deg = in->Get<double>();
+  r.max_torque = in->Get<double>();
+  r.why = in->GetString();
+  r.kept.resize(in->Get<size_t>());
+  for (auto& k : r.kept) {
+    k.run = in->Get<int>();
+    k.t = in->Get<double>();
+    in->GetMatrix(&k.eta);
+    in->GetMatrix(&k.u_B);
+    k.V = in->Get<double>();
+  }
+  return r;
+}
+}  // namespace
+
+RunShare::RunShare(const MonteCarloOptions& opt) : job_(opt.job), runs_(opt.runs) {
+  if (job_ != nullptr && job_->size() > 1) {
+    rank_ = job_->rank();
+    ranks_ = job_->size();
+  }
+}
+
+int RunShare::count() const { return rank_ < runs_ ? (runs_ - rank_ + ranks_ - 1) / ranks_ : 0; }
+
+int RunShare::run(int i) const { return rank_ + i * ranks_; }
+
+void RunShare::Gather(std::vector<LoopRun>* runs) const {
+  if (ranks_ == 1) return;
+  std::string mine;
+  for (int i = 0; i < count(); ++i) PutRun(&mine, (*runs)[static_cast<size_t>(run(i))]);
+  const std::vector<std::string> all = job_->Gather(mine);
+  for (size_t q = 1; q < all.size(); ++q) {
+    Reader in(all[q]);
+    while (!in.done()) {
+      LoopRun r = GetRun(&in);
+      if (r.index < 0 || r.index >= runs_ || r.index % ranks_ != static_cast<int>(q)) {
+        throw RunError("verify: rank " + std::to_string(q) + " sent the record of run " + std::to_string(r.index) +
+                       ", which is not one of its runs");
+      }
+      (*runs)[static_cast<size_t>(r.index)] = std::move(r);
+    }
+  }
+}
+
+}  // namespace rcvs::internal
