@@ -26,6 +26,8 @@ class Cluster {
   bool is_root() const { return rank_ == 0; }
   /// Ranks of this job on this machine (this one included): the share of the cores.
   int ranks_on_node() const { return ranks_on_node_; }
+  /// Launched by mpirun/srun (MPI initialised), even with one rank.
+  bool launched() const { return mpi_; }
   /// "MPI (Open MPI 4.1.4)" or "single process".
   const std::string& backend() const { return backend_; }
 

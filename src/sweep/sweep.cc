@@ -315,8 +315,9 @@ SweepOutcome RunSweep(const SweepSpec& spec, const SweepOptions& opt) {
   const StageRunner runner = pipeline::MakeStageRunner();
   const ArtifactStore store(opt.out_dir / "store");
   InstallCaseLogging();
-  // The share of this machine's threads: one case at a time per rank under MPI, `jobs` cases
-  // at once in one process.
+  // The share of this machine's threads: one case at a time per rank under MPI (one rank
+  // included: `mpirun -n 1` is the baseline of the speed-up), `jobs` cases at once in one
+  // process started without MPI.
   const int ranks_here = std::max(1, job.ranks_on_node());
   auto run_case = [&](int c, int threads) { RunCase(spec, c, opt, threads, job.rank(), store, runner); };
 
@@ -340,8 +341,8 @@ SweepOutcome RunSweep(const SweepSpec& spec, const SweepOptions& opt) {
     }
     CaseQueue queue(keys, todo);
     const int local_workers =
-        job.size() > 1 ? 1 : std::max(1, std::min(opt.jobs > 0 ? opt.jobs : opt.threads, std::max(1, n_todo)));
-    const int threads_per_case = std::max(1, opt.threads / (job.size() > 1 ? ranks_here : local_workers));
+        job.launched() ? 1 : std::max(1, std::min(opt.jobs > 0 ? opt.jobs : opt.threads, std::max(1, n_todo)));
+    const int threads_per_case = std::max(1, opt.threads / (job.launched() ? ranks_here : local_workers));
     std::atomic<int> local_running{local_workers};
     std::vector<std::thread> workers;
     for (int w = 0; w < local_workers; ++w) {
