@@ -238,7 +238,11 @@ std::optional<std::string> SweepOptions::Validate() const {
 
 int SweepExitStatus(const SweepOutcome& o) { return o.failed == 0 ? 0 : 10 + std::min(o.failed, 99); }
 
-std::string ScenarioHash(const Scenario& s) { return HashHex(ScenarioToToml(s, false)); }
+// The code version enters too: a record of an older binary is not kept (its artifacts may mean
+// something else, core/stage_runner.h kArtifactVersion).
+std::string ScenarioHash(const Scenario& s) {
+  return HashHex(std::string(kArtifactVersion) + "\n" + ScenarioToToml(s, false));
+}
 
 std::string UpstreamKey(const Scenario& s) {
   const StageRunner runner = pipeline::MakeStageRunner();

@@ -49,7 +49,8 @@ nlohmann::json ReadCaseRecord(const std::filesystem::path& case_dir);
 /// the cases' records.  `ranks` and `seconds` describe the invocation.
 void WriteSummary(const SweepSpec& spec, const SweepOptions& options, int ranks, double seconds);
 
-/// The hash of a case's resolved scenario (its record is current when the hashes agree).
+/// The hash of a case's resolved scenario and the code version (its record is current when the
+/// hashes agree).
 std::string ScenarioHash(const Scenario& s);
 
 /// Case indices in the order the scheduler gives them out: the next case whose upstream
