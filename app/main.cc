@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   rcvs::app::RegisterTrainCommand(app, &exit_code);
   rcvs::app::RegisterErrmodelCommand(app, &exit_code);
   rcvs::app::RegisterReportCommand(app, &exit_code);
+  rcvs::app::RegisterSweepCommand(app, &exit_code);
   // A first word that is neither a flag nor a subcommand: name it and list the commands (CLI11
   // would only say that a subcommand is required).
   if (argc > 1 && argv[1][0] != '-') {

@@ -22,6 +22,8 @@ PACKAGES=(
   gnuplot-nox chromium
   # the Python module rcvs (pybind11, for /usr/bin/python3) and its example's plots
   pybind11-dev python3-dev python3-matplotlib   # (python3-numpy: above)
+  # sweeps and split verification over MPI ranks (docs/sweep.md)
+  libopenmpi-dev openmpi-bin
 )
 
 SUDO=""
