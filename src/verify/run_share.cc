@@ -67,6 +67,9 @@ void PutRun(std::string* s, const LoopRun& r) {
   Put(s, r.max_c);
   Put(s, r.terminal_deg);
   Put(s, r.max_torque);
+  Put(s, r.max_rate);
+  Put(s, r.max_off_boresight_deg);
+  Put(s, r.outside_fov_s);
   PutString(s, r.why);
   Put(s, r.kept.size());
   for (const auto& k : r.kept) {
@@ -90,6 +93,9 @@ LoopRun GetRun(Reader* in) {
   r.max_c = in->Get<double>();
   r.terminal_deg = in->Get<double>();
   r.max_torque = in->Get<double>();
+  r.max_rate = in->Get<double>();
+  r.max_off_boresight_deg = in->Get<double>();
+  r.outside_fov_s = in->Get<double>();
   r.why = in->GetString();
   r.kept.resize(in->Get<size_t>());
   for (auto& k : r.kept) {
