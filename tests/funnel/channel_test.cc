@@ -9,7 +9,9 @@
 #include "funnel/certificate.h"
 #include "funnel/gamma_iteration.h"
 #include "funnel/mproblem.h"
+#include "guidance/pointing.h"
 #include "sdp/solver.h"
+#include "verify/verify.h"
 
 namespace rcvs {
 namespace {
@@ -157,6 +159,42 @@ TEST(NonlinearityChannel, AutoKeepsTheLargerConvergedFunnelAndRecordsBothAndTheF
     ADD_FAILURE() << "no error for a missing channel";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("f.json: nonlinearity_channel: missing"), std::string::npos) << e.what();
+  }
+}
+
+// The exit constraint: asked for 90 % of the unconstrained funnel's certified terminal bound, the
+// synthesis must meet it (the rigorous bound of verify, not the LMI's own linearisation), and an
+// angle below the nominal's own error must be refused with the setting named.
+TEST(ExitConstraint, TheCertifiedTerminalBoundOfTheFunnelMeetsTheRequestedAngle) {
+  Scenario s = S().s;
+  s.synthesis.nonlinearity_channel = "direct";
+  const auto backend = sdp::MakeSdpaBackend();
+  GammaIterationOptions o;
+  o.threads = 2;
+  auto certified_bound = [&](const Scenario& sc, FunnelSynthesis* out) {
+    std::optional<FunnelProblem> p;
+    *out = SynthesizeOverChannels(sc, S().nom, SyntheticErrorProfile(sc, S().nom), *backend, o, &p);
+    if (!out->converged) return INFINITY;
+    const FunnelNode& last = p->nodes().back();
+    return ComputeTerminalPointingBound(QToPhysical(*p, out->solution.Q.back()), last.sigma_nom,
+                                        PointingGuidance(sc).PointingErrorDeg(last.sigma_nom, last.t))
+        .bound_deg;
+  };
+  FunnelSynthesis free_syn, exit_syn;
+  const double free_bound = certified_bound(s, &free_syn);
+  ASSERT_TRUE(free_syn.converged) << free_syn.message;
+  s.synthesis.terminal_pointing_deg = 0.9 * free_bound;
+  const double exit_bound = certified_bound(s, &exit_syn);
+  ASSERT_TRUE(exit_syn.converged) << exit_syn.message;
+  EXPECT_LE(exit_bound, s.synthesis.terminal_pointing_deg * (1 + 1e-6));
+  EXPECT_LT(exit_bound, free_bound);
+  s.synthesis.terminal_pointing_deg = 1e-9;
+  FunnelSynthesis refused;
+  try {
+    certified_bound(s, &refused);
+    ADD_FAILURE() << "an exit angle below the nominal's own error was accepted";
+  } catch (const RunError& e) {
+    EXPECT_NE(std::string(e.what()).find("synthesis.terminal_pointing_deg"), std::string::npos) << e.what();
   }
 }
 
