@@ -1,6 +1,7 @@
 // The sweep's summary (docs/sweep.md § Summary): summary.json, summary.csv and sweep.html (one
 // self-contained page: the case table and the figure of the headline numbers against the varied
 // parameter, embedded as base64 SVG and checked by the page's own load handler).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -91,14 +92,19 @@ std::string DrawFigure(const SweepSpec& spec, const nlohmann::json& cases, const
       "set encoding utf8\nset grid lc rgb '#dddddd'\nset border lc rgb '#444444'\nset key top right font ',8' samplen 2\n"
       "set multiplot layout 2,2 title " +
       report::GnuplotQuote(spec.title + ": " + std::to_string(cases.size()) + " cases") + "\n";
+  // Names keep their underscores (noenhanced); the range takes in the failed cases' marks.
   if (numeric) {
-    body += "set xlabel " + report::GnuplotQuote(spec.varied[0]) + "\n";
+    double lo = xs.empty() ? 0.0 : *std::min_element(xs.begin(), xs.end());
+    double hi = xs.empty() ? 1.0 : *std::max_element(xs.begin(), xs.end());
+    const double pad = hi > lo ? 0.05 * (hi - lo) : 0.5 * std::max(1.0, std::abs(lo));
+    body += "set xlabel " + report::GnuplotQuote(spec.varied[0]) + " noenhanced\nset xrange [" + FormatFull(lo - pad) +
+            ":" + FormatFull(hi + pad) + "]\n";
   } else {
     std::string tics;
     for (size_t i = 0; i < cases.size(); ++i) {
       tics += (i ? ", " : "") + report::GnuplotQuote(cases[i]["name"].get<std::string>()) + " " + std::to_string(i + 1);
     }
-    body += "set xtics (" + tics + ") rotate by -25 font ',7'\nset xrange [0.5:" + std::to_string(cases.size() + 0.5) +
+    body += "set xtics (" + tics + ") rotate by -25 font ',7' noenhanced\nset xrange [0.5:" + std::to_string(cases.size() + 0.5) +
             "]\nunset xlabel\n";
   }
   int p = 0;
@@ -111,14 +117,14 @@ std::string DrawFigure(const SweepSpec& spec, const nlohmann::json& cases, const
         (c.value("certified", false) ? ok : bad).push_back({xs[i], c[panel.key].get<double>()});
       } else if (c.value("status", "") != "passed") {
         labels += "set label " + report::GnuplotQuote("failed: " + c.value("failed_stage", std::string("?"))) +
-                  " at first " + FormatFull(xs[i]) + ", graph 0.5 center rotate by 90 tc rgb '#c03030' font ',8'\n";
+                  " at first " + FormatFull(xs[i]) + ", graph 0.5 center rotate by 90 tc rgb '#c03030' font ',8' noenhanced\n";
       }
     }
     if (ok.empty() && bad.empty()) ok.push_back({xs.empty() ? 0.0 : xs[0], NAN});
     const std::string fok = gp.Data(std::string(panel.key) + "_ok.dat", ok);
     const std::string fbad = gp.Data(std::string(panel.key) + "_bad.dat", bad);
     body += "unset label\n" + labels + "set title " + report::GnuplotQuote(panel.title) + " font ',10'\n";
-    body += std::string(p == 0 ? "set key top right\n" : "unset key\n");
+    body += std::string(p == 0 ? "set key below\n" : "unset key\n");
     body += "plot " + fok + " using 1:2 with points pt 7 ps 1.2 lc rgb '#2a7a2a' title 'certified'";
     if (!bad.empty()) body += ", " + fbad + " using 1:2 with points pt 2 ps 1.4 lc rgb '#c03030' title 'not certified'";
     body += "\n";
