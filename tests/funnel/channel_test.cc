@@ -171,7 +171,7 @@ TEST(ExitConstraint, TheCertifiedTerminalBoundOfTheFunnelMeetsTheRequestedAngle)
   const auto backend = sdp::MakeSdpaBackend();
   GammaIterationOptions o;
   o.threads = 2;
-  auto certified_bound = [&](const Scenario& sc, FunnelSynthesis* out) {
+  auto certified_bound = [&](const Scenario& sc, FunnelSynthesis* out) -> double {
     std::optional<FunnelProblem> p;
     *out = SynthesizeOverChannels(sc, S().nom, SyntheticErrorProfile(sc, S().nom), *backend, o, &p);
     if (!out->converged) return INFINITY;
