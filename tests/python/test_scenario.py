@@ -35,7 +35,11 @@ class ScenarioTest(unittest.TestCase):
         self.assertEqual(s["synthesis.solver"], "sdpa")
         self.assertIs(s["render.noise"], True)
         self.assertEqual(s["ego.inertia_kg_m2"], [[900.0, 0.0, 0.0], [0.0, 900.0, 0.0], [0.0, 0.0, 900.0]])
-        self.assertEqual(s["camera"], {"fov_deg": 40.0, "width_px": 128, "height_px": 128})
+        camera = s["camera"]  # a section reads as a dict of its fields
+        self.assertEqual({k: camera[k] for k in ("fov_deg", "width_px", "height_px")},
+                         {"fov_deg": 40.0, "width_px": 128, "height_px": 128})
+        self.assertEqual(set(camera), {line.split(" = ")[0] for line in s.to_toml().split("[camera]\n")[1]
+                                       .split("\n[")[0].splitlines() if " = " in line})
         self.assertEqual(list(s.to_dict().keys()), rcvs.Scenario.sections())
         s.validate()
 
