@@ -1,4 +1,4 @@
-// rcvs dataset: the image sets S0 (training), S1 (slope samples) and S2 (held out) of SPEC §6,
+// rcvs dataset: the image sets S0 (training), S1 (slope samples) and S2 (held out) (docs/dataset.md),
 // rendered from the nominal trajectory into <run>/dataset/<split>/ with labels.csv.
 #include <cstdio>
 #include <filesystem>

@@ -1,4 +1,4 @@
-// rcvs errmodel: the learned perception error model (SPEC §7) from the composed map on S1 (γ, s)
+// rcvs errmodel: the learned perception error model (docs/errormodel.md) from the composed map on S1 (γ, s)
 // and its coverage on the held-out S2 → error_model.json.
 #include <algorithm>
 #include <cmath>

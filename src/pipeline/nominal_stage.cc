@@ -1,4 +1,4 @@
-// rcvs nominal: the nominal trajectory {x̄(t), ū(t)} → nominal.csv (SPEC §10).
+// rcvs nominal: the nominal trajectory {x̄(t), ū(t)} → nominal.csv (docs/nominal.md).
 #include <cstdio>
 
 #include "pipeline/pipeline.h"

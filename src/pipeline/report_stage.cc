@@ -1,5 +1,5 @@
 // rcvs report: the figures (paper Figs. 3, 5–8) and the self-contained report/report.html of a
-// run directory (SPEC §1 item 8, issue 6 item 3; docs/report.md).
+// run directory (docs/report.md).
 #include <cstdio>
 
 #include "pipeline/pipeline.h"

@@ -1,5 +1,5 @@
 // rcvs synthesize: Q_max/R_max, the γ-iteration (Q- and M-problems) → funnel.json, and the
-// uniform-error baseline → funnel_uniform.json (SPEC §8, §10).
+// uniform-error baseline → funnel_uniform.json (docs/funnel.md, docs/theory.md).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>

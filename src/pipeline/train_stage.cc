@@ -1,4 +1,4 @@
-// rcvs train: the pose CNN on S0 (SPEC §6) → model.rcvsnet + training_curve.csv.
+// rcvs train: the pose CNN on S0 (docs/perception.md) → model.rcvsnet + training_curve.csv.
 #include <cstdio>
 #include <filesystem>
 

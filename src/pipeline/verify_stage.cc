@@ -1,4 +1,4 @@
-// rcvs verify: re-check the certificate in funnel.json (SPEC §8.2) → verify.json.  Exit 0 only
+// rcvs verify: re-check the certificate in funnel.json (docs/verify.md) → verify.json.  Exit 0 only
 // if every condition held, 100 % of the model-error Monte Carlo runs stayed in the funnel and, when
 // vision runs were asked for (verify.vision_runs > 0, --vision-runs), 100 % of the vision runs did.
 #include <algorithm>

@@ -1,4 +1,4 @@
-# Renderer (SPEC §5): the only stage that includes Embree headers (renderer.cc) and assimp
+# Renderer: the only stage that includes Embree headers (renderer.cc) and assimp
 # headers (mesh_file.cc).
 find_package(embree 3.13 REQUIRED)
 find_package(assimp 5.2 REQUIRED)

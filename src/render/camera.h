@@ -1,4 +1,4 @@
-// Pinhole camera of the ego (SPEC §5) with intrinsics and Brown–Conrady lens distortion:
+// Pinhole camera of the ego with intrinsics and Brown–Conrady lens distortion:
 // boresight +x_C, camera frame C = body frame B.
 //
 // Image axes (docs/rendering.md): column u grows to the right along −y_C, row v grows downward

@@ -1,4 +1,4 @@
-// Deterministic ray tracer of the target scene (SPEC §5): the procedural satellite, a mesh file
+// Deterministic ray tracer of the target scene: the procedural satellite, a mesh file
 // (mesh_file.h) or a test sphere / marker on Intel Embree, the textured Earth intersected
 // analytically in double precision, a directional sun with shadow rays, black space, the camera
 // of camera.h on +x_B and the sensor model of sensor.h; optionally motion blur, stars (stars.h)

@@ -851,7 +851,8 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
                        "× the bound)",
                    wp});
     }
-    mc_peak = std::max(mc_peak, Num(c, "max_torque_Nm", w));
+    // The peak torque of the certified law: the uncertified baseline is listed, not counted.
+    if (c.value("certified_law", true)) mc_peak = std::max(mc_peak, Num(c, "max_torque_Nm", w));
     H.push_back({"Monte Carlo '" + name + "': wall time", Fmt("%.2f s", Num(c, "wall_time_s", w)), w + ".wall_time_s"});
   }
   if (verify.contains("terminal_pointing")) {

@@ -115,11 +115,15 @@ nlohmann::json Headline(const fs::path& dir, bool synthesized, bool verified) {
                           {"fraction_in_funnel", mc.value("fraction_in_funnel", 0.0)},
                           {"fraction_control_in_Rmax", mc.value("fraction_control_in_Rmax", 0.0)},
                           {"max_torque_Nm", mc.value("max_torque_Nm", 0.0)}};
-      if (mc.contains("terminal_pointing_error_deg")) {
-        c["terminal_pointing_error_deg"] = mc["terminal_pointing_error_deg"];
-        terminal_max = std::max(terminal_max, mc["terminal_pointing_error_deg"].value("max", 0.0));
+      c["certified_law"] = mc.value("certified_law", true);
+      if (mc.contains("terminal_pointing_error_deg")) c["terminal_pointing_error_deg"] = mc["terminal_pointing_error_deg"];
+      // The case's headline numbers are the certified law's; the uncertified baseline
+      // (verify.vision_baseline) is kept in its campaign entry only.
+      if (c["certified_law"].get<bool>()) {
+        if (mc.contains("terminal_pointing_error_deg"))
+          terminal_max = std::max(terminal_max, mc["terminal_pointing_error_deg"].value("max", 0.0));
+        torque = std::max(torque, mc.value("max_torque_Nm", 0.0));
       }
-      torque = std::max(torque, mc.value("max_torque_Nm", 0.0));
       campaigns[name] = c;
     }
     h["monte_carlo"] = campaigns;

@@ -232,6 +232,7 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
                       {"max_off_boresight_deg", c.max_off_boresight_deg},
                       {"max_time_outside_fov_margin_s", c.max_outside_fov_s},
                       {"runs_outside_fov_margin", c.runs_outside_fov},
+                      {"certified_law", c.certified_law},
                       {"law", c.certified_law ? "certified u = u_nom + K(t) y" : "uncertified nominal tracking law on the estimate"},
                       {"terminal_pointing_error_deg", {{"median", c.terminal_error_median_deg},
                                                        {"p95", c.terminal_error_p95_deg},

@@ -262,6 +262,27 @@ TEST(VisionMonteCarlo, BaselineFliesTheTrackingLawFromTheSameStartsInTheSameBatc
   for (size_t i = 0; i < base.trajectories.size(); ++i)
     diff = std::max(diff, (base.trajectories[i].eta - vision.trajectories[i].eta).norm());
   EXPECT_GT(diff, 1e-4);
+
+  // The constraint records, recomputed from the kept samples (every step, t = T included).
+  const double limit = 0.5 * s.camera.fov_deg - s.constraints.fov_margin_deg;
+  for (const MonteCarloResult* c : std::initializer_list<const MonteCarloResult*>{&vision, &base}) {
+    double max_rate = 0.0, max_off = 0.0;
+    std::map<int, double> outside;  // run → time beyond the FOV margin
+    for (const auto& smp : c->trajectories) {
+      const Vec6 x = f.p->nominal().State(smp.t) + smp.eta;
+      const double off = guidance.PointingErrorDeg(x.head<3>(), smp.t);
+      max_rate = std::max(max_rate, x.tail<3>().cwiseAbs().maxCoeff());
+      max_off = std::max(max_off, off);
+      if (off > limit && smp.t < s.horizon.duration_s - 1e-9) outside[smp.run] += dt;
+    }
+    double max_outside = 0.0;
+    for (const auto& [run, sec] : outside) max_outside = std::max(max_outside, sec);
+    EXPECT_NEAR(c->max_rate_rad_s, max_rate, 1e-15) << c->campaign;
+    EXPECT_NEAR(c->max_off_boresight_deg, max_off, 1e-12) << c->campaign;
+    EXPECT_NEAR(c->max_outside_fov_s, max_outside, 1e-12) << c->campaign;
+    EXPECT_EQ(c->runs_outside_fov, static_cast<int>(outside.size())) << c->campaign;
+    EXPECT_GT(max_off, 1.0) << "the runs start off the boresight";
+  }
 }
 
 }  // namespace
