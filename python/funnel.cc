@@ -43,7 +43,8 @@ class Funnel {
     // The run's nominal and error profile, as verification builds the problem.
     const NominalTrajectory nominal = pipeline::LoadNominal(ctx);
     problem_ = std::make_shared<FunnelProblem>(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal),
-                                               FunnelChannelFromJson(json_, path));
+                                               FunnelChannelFromJson(json_, path),
+                                               FunnelGainFromJson(json_, path));
     try {
       sol_ = FunnelSolutionFromJson(*problem_, json_, path);
       // Node times come from the scenario's [horizon]: a funnel loaded with another scenario
@@ -85,9 +86,10 @@ class Funnel {
 
   /// Q(t) physical: D⁻¹ Q̃(t) D⁻¹ with Q̃ the first-order hold of the nodes.
   Mat6 Q(double t) const { return QToPhysical(*problem_, QAt(*problem_, sol_.Q, t)); }
-  /// K(t) = Y(t) Q(t)⁻¹ physical = D_u⁻¹ K̃(t) D, K̃ = Ỹ(t) Q̃(t)⁻¹ as in verification's loop.
+  /// K(t) physical = D_u⁻¹ K̃(t) D, K̃ = GainAt (Ỹ(t) Q̃(t)⁻¹, or the fixed gain's FOH) as in
+  /// verification's loop.
   MatX K(double t) const {
-    const MatX K_scaled = YAt(*problem_, sol_.Y, t) * QAt(*problem_, sol_.Q, t).inverse();
+    const MatX K_scaled = GainAt(*problem_, sol_, t);
     return problem_->Du().inverse() * K_scaled * problem_->D();
   }
   Vec6 NominalState(double t) const { return problem_->nominal().State(t); }

@@ -4,6 +4,8 @@
 // ū(t) linear between the rows of nominal.csv.  y = [σ̂_BN − σ̄_BN; ω̂_BN_B − ω̄_BN_B] (6), u in N·m.
 // Files (docs/export.md): gains.csv has a header row and one row per node with
 //   t, Q_11 … Q_66 (row-major, 36), Y_11 … Y_36 (row-major, 18)
+// and, for a fixed-gain funnel (synthesis.gain_schedule = "tracking"), K_11 … K_36 (18 more):
+// then K(t) is the first-order hold of those K (what that funnel certifies), not Y(t) Q(t)⁻¹.
 // nominal.csv is the stage output of SPEC §10 (columns t, …, u_B_1, u_B_2, u_B_3 are used).
 #pragma once
 
@@ -23,15 +25,21 @@ class GainSchedule {
   static GainSchedule Load(const std::string& gains_csv, const std::string& nominal_csv) {
     GainSchedule g;
     const auto gains = ReadCsv(gains_csv);
-    if (gains.header.size() != 55) throw std::runtime_error(gains_csv + ": expected 55 columns (t, 36 Q, 18 Y)");
+    if (gains.header.size() != 55 && gains.header.size() != 73) {
+      throw std::runtime_error(gains_csv + ": expected 55 columns (t, 36 Q, 18 Y) or 73 (and 18 K)");
+    }
     for (const auto& r : gains.rows) {
       g.t_.push_back(r[0]);
       std::array<double, 36> q{};
-      std::array<double, 18> y{};
+      std::array<double, 18> y{}, k{};
       for (int i = 0; i < 36; ++i) q[i] = r[1 + i];
       for (int i = 0; i < 18; ++i) y[i] = r[37 + i];
       g.Q_.push_back(q);
       g.Y_.push_back(y);
+      if (gains.header.size() == 73) {
+        for (int i = 0; i < 18; ++i) k[i] = r[55 + i];
+        g.K_.push_back(k);
+      }
     }
     const auto nom = ReadCsv(nominal_csv);
     const int ct = nom.Column("t", nominal_csv), cu = nom.Column("u_B_1", nominal_csv);
@@ -55,10 +63,15 @@ class GainSchedule {
     return u;
   }
 
-  /// K(t) = Y(t) Q(t)⁻¹ (3×6, row-major).
+  /// K(t) = Y(t) Q(t)⁻¹, or the FOH of the fixed gain (3×6, row-major).
   std::array<double, 18> Gain(double t) const {
     double s;
     const size_t k = Find(t_, t, &s);
+    if (!K_.empty()) {
+      std::array<double, 18> K{};
+      for (int i = 0; i < 18; ++i) K[i] = (1 - s) * K_[k][i] + s * K_[k + 1][i];
+      return K;
+    }
     double Q[6][6], Y[3][6];
     for (int i = 0; i < 6; ++i)
       for (int j = 0; j < 6; ++j) Q[i][j] = (1 - s) * Q_[k][6 * i + j] + s * Q_[k + 1][6 * i + j];
@@ -167,6 +180,7 @@ class GainSchedule {
   std::vector<double> t_, tn_;
   std::vector<std::array<double, 36>> Q_;
   std::vector<std::array<double, 18>> Y_;
+  std::vector<std::array<double, 18>> K_;  // fixed-gain funnels only
   std::vector<std::array<double, 3>> u_;
 };
 

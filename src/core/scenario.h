@@ -203,6 +203,20 @@ struct SynthesisConfig {
   /// [deg] exit constraint: every state of E_Q(tf) points within this angle of the target (the
   /// certified bound of docs/theory.md § Certified terminal pointing bound); 0: no constraint.
   double terminal_pointing_deg = 0.0;
+  /// Where the feedback gain comes from (docs/theory.md § Fixed-gain funnel): "lmi" (K = Y Q⁻¹
+  /// synthesised with the funnel, ‖K̃‖ ≤ k̄, scalar error bound), "tracking" (K(t) = the
+  /// linearisation of the nominal tracking law of [controller] at the nominal, first-order hold
+  /// between nodes, certified with the per-channel error bound), or "auto" (both; the converged
+  /// one with the smaller certified terminal pointing bound is kept).
+  std::string gain_schedule = "auto";
+  /// The fixed gain's law: the MRP tracking law of [controller]'s form with K = 4 ω_n² J̄ and
+  /// P = 2 ζ ω_n J̄, J̄ = trace(J)/3, so that the bandwidth, not the gains, carries over between
+  /// spacecraft (docs/theory.md § Fixed-gain funnel).
+  double tracking_bandwidth_rad_s = 0.12;
+  /// The roll about the boresight (+x_B torque row) has its own bandwidth: the CNN's roll error is
+  /// ~10× its line-of-sight error, and a softer roll loop lets the pointing axes be stiffer.
+  double tracking_roll_bandwidth_rad_s = 0.04;
+  double tracking_damping = 1.0;
 };
 
 /// The synthetic perception-error profile used until a learned error model exists:

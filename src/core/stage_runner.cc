@@ -57,6 +57,7 @@ const StageDef& StageRunner::Find(const std::string& name) const {
 
 std::string StageRunner::InputHash(const StageDef& def, const RunContext& ctx) const {
   std::string data = std::string(kArtifactVersion) + "\nstage " + def.name + "\n";
+  if (!def.code_version.empty()) data += "code " + def.code_version + "\n";
   std::vector<std::string> sections = def.sections, upstream = def.upstream;
   for (const auto& c : def.conditional) {
     if (!c.when(ctx.scenario)) continue;

@@ -46,6 +46,10 @@ struct StageDef {
     std::vector<std::string> upstream;
   };
   std::vector<Conditional> conditional;
+  /// The stage's own code version ("" for none): enters its input hash, so a change of what the
+  /// stage computes from the same inputs re-runs it (and, through the artifacts' bytes, every
+  /// stage downstream) without invalidating the stages upstream.
+  std::string code_version;
 };
 
 struct StageOutcome {
@@ -84,5 +88,8 @@ class StageRunner {
 /// 0.2: S1/S2 radii uniform on [0, r], the envelope error model, funnel_uniform.json's failure
 /// record, verify's vision campaign.
 inline constexpr const char* kArtifactVersion = "rcvs-0.3";
+/// Every StageDef::code_version of the pipeline (the sweep's case records include it).
+/// errmodel 2: the per-channel bounds (docs/theory.md § Per-channel error model).
+inline constexpr const char* kStageCodeVersions = "errmodel-2";
 
 }  // namespace rcvs

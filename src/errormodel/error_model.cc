@@ -48,8 +48,53 @@ AffineBound TightestAffineBound(const std::vector<double>& a, const std::vector<
   return best;
 }
 
+namespace {
+// The channel fits: the scalar construction of BuildErrorModel applied to ‖P_c ẽ‖.
+void FitChannels(ErrorProfile* p, const std::vector<ErrorSample>& nominal, const std::vector<ErrorSample>& slope,
+                 const ErrorModelOptions& opt) {
+  const size_t n = p->t.size();
+  p->channels.assign(kNumErrorChannels, ChannelProfile{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)});
+  for (int c = 0; c < kNumErrorChannels; ++c) {
+    const int r0 = ErrorChannelFirstRow(c), nc = ErrorChannelSize(c);
+    auto proj = [&](const Vec6& e, int stamp) -> double {
+      return (ErrorChannelBasis(p->sigma_nom[stamp]) * e).segment(r0, nc).norm();
+    };
+    auto& ch = p->channels[c];
+    if (opt.method == ErrorModelMethod::kLipschitz) {
+      std::vector<double> max_slope(n, 0.0);
+      for (const auto& smp : slope) {
+        const ErrorSample& d = nominal[smp.stamp];
+        const double dx = (smp.eta - d.eta).norm();
+        if (dx <= 0.0 || dx < opt.slope_min_radius * opt.r) continue;
+        max_slope[smp.stamp] = std::max(max_slope[smp.stamp], proj(smp.e - d.e, smp.stamp) / dx);
+      }
+      for (size_t k = 0; k < n; ++k) {
+        ch.s[k] = opt.slope_safety * max_slope[k];
+        ch.l[k] = opt.r * ch.s[k] + proj(nominal[k].e, static_cast<int>(k));
+      }
+      continue;
+    }
+    std::vector<std::vector<double>> a(n), b(n);
+    for (size_t k = 0; k < n; ++k) {
+      a[k].push_back(nominal[k].eta.norm());
+      b[k].push_back(proj(nominal[k].e, static_cast<int>(k)));
+    }
+    for (const auto& smp : slope) {
+      a[smp.stamp].push_back(smp.eta.norm());
+      b[smp.stamp].push_back(proj(smp.e, smp.stamp));
+    }
+    for (size_t k = 0; k < n; ++k) {
+      const AffineBound fit = TightestAffineBound(a[k], b[k], opt.envelope_weight * opt.r);
+      ch.s[k] = opt.slope_safety * fit.s;
+      ch.l[k] = opt.slope_safety * fit.l;
+    }
+  }
+}
+}  // namespace
+
 ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vector<ErrorSample>& nominal,
-                             const std::vector<ErrorSample>& slope, const ErrorModelOptions& opt) {
+                             const std::vector<ErrorSample>& slope, const ErrorModelOptions& opt,
+                             const std::vector<Vec3>& sigma_nom) {
   const size_t n = stamps.size();
   if (nominal.size() != n) throw std::invalid_argument("BuildErrorModel: one nominal (S0) sample per stamp is required");
   ErrorProfile p;
@@ -72,6 +117,11 @@ ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vecto
     max_slope[smp.stamp] = std::max(max_slope[smp.stamp], (smp.e - d.e).norm() / dx);
   }
   p.l.assign(n, 0.0);
+  if (!sigma_nom.empty()) {
+    if (sigma_nom.size() != n) throw std::invalid_argument("BuildErrorModel: one sigma_nom per stamp is required");
+    p.sigma_nom = sigma_nom;
+    FitChannels(&p, nominal, slope, opt);
+  }
   if (opt.method == ErrorModelMethod::kLipschitz) {
     for (size_t k = 0; k < n; ++k) {
       p.s[k] = opt.slope_safety * max_slope[k];
@@ -98,7 +148,13 @@ ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vecto
 
 CoverageReport Coverage(const ErrorProfile& p, const std::vector<ErrorSample>& held) {
   CoverageReport c;
+  if (!p.channels.empty()) c.channel_covered.assign(kNumErrorChannels, 0);
   for (const auto& smp : held) {
+    for (size_t ch = 0; ch < c.channel_covered.size(); ++ch) {
+      const int r0 = ErrorChannelFirstRow(static_cast<int>(ch)), nc = ErrorChannelSize(static_cast<int>(ch));
+      const double ec = (ErrorChannelBasis(p.sigma_nom.at(smp.stamp)) * smp.e).segment(r0, nc).norm();
+      c.channel_covered[ch] += ec <= p.channels[ch].s.at(smp.stamp) * smp.eta.norm() + p.channels[ch].l.at(smp.stamp);
+    }
     const double bound = p.s.at(smp.stamp) * smp.eta.norm() + p.l.at(smp.stamp);
     const double err = smp.e.norm();
     ++c.samples;
@@ -127,6 +183,23 @@ nlohmann::json ErrorModelToJson(const ErrorProfile& p, const CoverageReport& c, 
   const ErrorProfile u = p.Uniform();
   j["uniform"] = {{"s", u.s.empty() ? 0.0 : u.s[0]}, {"l", u.l.empty() ? 0.0 : u.l[0]}};
   j["coverage"] = {{"samples", c.samples}, {"covered", c.covered}, {"fraction", c.fraction}, {"violations", c.violations}};
+  if (!p.channels.empty()) {
+    nlohmann::json chs = nlohmann::json::object();
+    for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+      const auto& cp = p.channels[ch];
+      const double cov = c.samples ? static_cast<double>(c.channel_covered.at(ch)) / c.samples : 0.0;
+      chs[ErrorChannelName(ch)] = {{"rows", {ErrorChannelFirstRow(ch), ErrorChannelFirstRow(ch) + ErrorChannelSize(ch)}},
+                                   {"s", cp.s}, {"l", cp.l},
+                                   {"s_max", *std::max_element(cp.s.begin(), cp.s.end())},
+                                   {"l_max", *std::max_element(cp.l.begin(), cp.l.end())},
+                                   {"coverage_fraction", cov}};
+    }
+    nlohmann::json sig = nlohmann::json::array();
+    for (const auto& v : p.sigma_nom) sig.push_back({v[0], v[1], v[2]});
+    j["channels"] = {{"basis", "rows of T(sigma_nom) = [B(sigma_nom)^T / (1 + |sigma_nom|^2), 0; 0, I]: roll about +x_B (row 0), "
+                               "line of sight (rows 1-2), rate (rows 3-5) (docs/theory.md, Per-channel error model)"},
+                     {"sigma_nom", sig}, {"bounds", chs}};
+  }
   return j;
 }
 
@@ -141,6 +214,14 @@ ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& src)
       p.s.push_back(s.at("s").get<double>());
       p.gamma.push_back(s.at("gamma").get<double>());
       p.l.push_back(s.at("l").get<double>());
+    }
+    if (j.contains("channels")) {
+      const auto& cj = j.at("channels");
+      for (const auto& v : cj.at("sigma_nom")) p.sigma_nom.push_back(Vec3(v.at(0).get<double>(), v.at(1).get<double>(), v.at(2).get<double>()));
+      for (int c = 0; c < kNumErrorChannels; ++c) {
+        const auto& b = cj.at("bounds").at(ErrorChannelName(c));
+        p.channels.push_back({b.at("s").get<std::vector<double>>(), b.at("l").get<std::vector<double>>()});
+      }
     }
   } catch (const nlohmann::json::exception& e) {
     throw InputError(src + ": " + e.what());

@@ -54,12 +54,17 @@ struct CoverageReport {
   int covered = 0;
   double fraction = 0.0;
   std::vector<std::string> violations;  ///< every violating sample, described
+  /// Per channel (when the profile has channels): samples within ‖P_c ẽ‖ ≤ s_c‖η̃‖ + l_c.
+  std::vector<int> channel_covered;
 };
 
 /// stamps: the time of each stamp; nominal: one S0 sample per stamp with η = 0 (index = stamp);
-/// slope: the S1 samples.  Throws std::invalid_argument on inconsistent input.
+/// slope: the S1 samples.  With `sigma_nom` (σ̄ at each stamp) the per-channel bounds are fitted
+/// as well, each channel c on (‖η̃‖, ‖P_c ẽ‖) the same way as the scalar bound (docs/theory.md
+/// § Per-channel error model).  Throws std::invalid_argument on inconsistent input.
 ErrorProfile BuildErrorModel(const std::vector<double>& stamps, const std::vector<ErrorSample>& nominal,
-                             const std::vector<ErrorSample>& slope, const ErrorModelOptions& options);
+                             const std::vector<ErrorSample>& slope, const ErrorModelOptions& options,
+                             const std::vector<Vec3>& sigma_nom = {});
 
 /// Coverage of held-out samples by the bound ‖e‖ ≤ s‖η‖ + l at their stamp.
 CoverageReport Coverage(const ErrorProfile& profile, const std::vector<ErrorSample>& held_out);

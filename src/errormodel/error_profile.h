@@ -10,9 +10,29 @@
 #include <vector>
 
 #include "core/scenario.h"
+#include "core/types.h"
 #include "guidance/nominal.h"
 
 namespace rcvs {
+
+/// The channels of the direction-aware bound (docs/theory.md § Per-channel error model): the
+/// rows of the orthogonal basis T(σ̄) of ErrorChannelBasis grouped as roll about the boresight
+/// (+x_B, row 0), line of sight (rows 1–2) and rate (rows 3–5).
+inline constexpr int kNumErrorChannels = 3;
+enum class ErrorChannel { kRoll = 0, kLineOfSight = 1, kRate = 2 };
+const char* ErrorChannelName(int c);
+int ErrorChannelFirstRow(int c);
+int ErrorChannelSize(int c);
+/// T(σ̄) (6×6, orthogonal): rows 0–2 = B(σ̄)ᵀ/(1 + |σ̄|²) on the MRP part (a small rotation δθ_B
+/// of the body gives δσ = ¼B(σ̄)δθ_B and BᵀB = (1 + |σ̄|²)²I, so these rows read
+/// (1 + |σ̄|²)δθ_B/4 in body axes), rows 3–5 = I on the rate part.  The scaling D is uniform on each part, so T applies to scaled vectors as well.
+Mat6 ErrorChannelBasis(const Vec3& sigma_nom);
+
+/// One channel's bound ‖P_c ẽ‖ ≤ s_c‖η̃‖ + l_c per stamp (P_c: its rows of T(σ̄(t))).
+struct ChannelProfile {
+  std::vector<double> s;
+  std::vector<double> l;
+};
 
 struct ErrorProfile {
   std::string source = "none";  ///< "synthetic" or "learned"
@@ -21,11 +41,20 @@ struct ErrorProfile {
   std::vector<double> s;        ///< [-] slope bound per stamp
   std::vector<double> gamma;    ///< [-] training error bound per stamp
   std::vector<double> l;        ///< [-] offset l = r s + γ per stamp
+  /// Direction-aware bounds, kNumErrorChannels entries (or none: then every channel is bounded
+  /// by the scalar bound, which is valid because ‖P_c ẽ‖ ≤ ‖ẽ‖).
+  std::vector<ChannelProfile> channels;
+  std::vector<Vec3> sigma_nom;  ///< per stamp with channels: σ̄(t) of the basis T(σ̄) the channels use
+
+  /// The channels, filled with the scalar bound when the profile has none.
+  std::vector<ChannelProfile> ChannelsOrScalar() const;
 
   /// Conservative bounds on [t0, t1]: the maximum over every stamp in the closed interval and
   /// the stamps just outside it (the bound is only known at the stamps).
   double MaxSlope(double t0, double t1) const;
   double MaxOffset(double t0, double t1) const;
+  double MaxChannelSlope(int c, double t0, double t1) const;
+  double MaxChannelOffset(int c, double t0, double t1) const;
   /// The uniform baseline: one s and one l for the whole horizon (their maxima).
   ErrorProfile Uniform() const;
   /// One-line message if the profile is unusable (sizes, negative or non-finite values).

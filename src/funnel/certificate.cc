@@ -57,8 +57,9 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   j["scaling"] = Vec(p.D().diagonal());
   j["control_scaling"] = Vec(p.Du().diagonal());
   j["mu"] = c.mu;
-  j["C_mu"] = Mat(Mat6::Identity());
+  j["C_mu"] = Mat(c.C_mu);
   j["nonlinearity_channel"] = std::string(to_string(p.channel()));
+  j["gain_schedule"] = std::string(to_string(p.gain_schedule()));
   j["terminal_pointing_deg"] = p.scenario().synthesis.terminal_pointing_deg;
   j["E"] = Mat(p.E());
   j["F"] = Mat(p.F());
@@ -85,7 +86,8 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   j["mu_search"] = mus;
   json channels = json::array();
   for (const auto& c : fs.channel_search) {
-    channels.push_back({{"channel", std::string(to_string(c.channel))}, {"converged", c.converged},
+    channels.push_back({{"channel", std::string(to_string(c.channel))}, {"gain_schedule", std::string(to_string(c.gain))},
+                        {"terminal_pointing_bound_deg", c.terminal_bound_deg}, {"converged", c.converged},
                         {"log_det_Q0_scaled", c.log_det_Q0}, {"message", c.message}, {"seconds", c.seconds}});
   }
   j["channel_search"] = channels;
@@ -120,7 +122,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
     o["B"] = Mat(p.B_phys());
     o["Q"] = Mat(QToPhysical(p, sol.Q[k]));
     o["Y"] = Mat(YToPhysical(p, sol.Y[k]));
-    o["K"] = Mat(YToPhysical(p, sol.Y[k]) * QToPhysical(p, sol.Q[k]).inverse());
+    o["K"] = Mat(p.fixed_gain() ? node.K_fixed_phys : MatX(YToPhysical(p, sol.Y[k]) * QToPhysical(p, sol.Q[k]).inverse()));
     o["Q_max"] = Mat(QToPhysical(p, fs.original[k].Q_max));
     o["Q_bound"] = Mat(QToPhysical(p, fs.bound[k]));
     o["R_max"] = Mat(RToPhysical(p, fs.original[k].R_max));
@@ -139,6 +141,20 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
     o["nu"] = c.nu[k];
     o["s_q"] = c.s_q[jv];
     o["R"] = c.R[jv];
+    if (p.fixed_gain()) {
+      // Per error channel (roll, line_of_sight, rate) of the interval starting at this node.
+      const auto& iv = p.intervals()[jv];
+      const auto& mu = sol.multipliers[jv];
+      json ch = json::object();
+      for (int e = 0; e < kNumErrorChannels; ++e) {
+        ch[ErrorChannelName(e)] = {{"s", iv.s_c[e]}, {"l", iv.l_c[e]}, {"eps", c.eps_c[jv][e]}, {"s_q", c.s_qc[jv][e]},
+                                   {"R", c.R_c[jv][e]}, {"lambda", mu.lambda_c[e]}, {"alpha", mu.alpha_c[e]}};
+      }
+      o["error_channels"] = ch;
+      o["channel_basis"] = Mat(iv.basis);
+      o["basis_rotation"] = iv.basis_rotation;
+      o["ctrl_shrink"] = c.ctrl_shrink[jv];
+    }
     nodes.push_back(o);
   }
   j["nodes"] = nodes;
@@ -151,6 +167,10 @@ void WriteGainsCsv(std::ostream& os, const FunnelProblem& p, const QProblemSolut
     for (int j = 1; j <= 6; ++j) os << ",Q_" << i << j;
   for (int i = 1; i <= 3; ++i)
     for (int j = 1; j <= 6; ++j) os << ",Y_" << i << j;
+  if (p.fixed_gain()) {  // the certified law interpolates K itself (include/rcvs/gain_schedule.h)
+    for (int i = 1; i <= 3; ++i)
+      for (int j = 1; j <= 6; ++j) os << ",K_" << i << j;
+  }
   os << "\n";
   for (int k = 0; k < p.num_nodes(); ++k) {
     const Mat6 Q = QToPhysical(p, sol.Q[k]);
@@ -160,6 +180,11 @@ void WriteGainsCsv(std::ostream& os, const FunnelProblem& p, const QProblemSolut
       for (int j = 0; j < 6; ++j) os << "," << FormatFull(Q(i, j));
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 6; ++j) os << "," << FormatFull(Y(i, j));
+    if (p.fixed_gain()) {
+      const MatX& K = p.nodes()[k].K_fixed_phys;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 6; ++j) os << "," << FormatFull(K(i, j));
+    }
     os << "\n";
   }
 }
@@ -167,8 +192,13 @@ void WriteGainsCsv(std::ostream& os, const FunnelProblem& p, const QProblemSolut
 json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
   json j;
   j["format"] = "rcvs.gains/1";
-  j["law"] = "u(t, y) = u_nom(t) + K(t) y, K(t) = Y(t) Q(t)^-1 with Q, Y first-order hold between nodes; "
-             "u_nom(t) linear between the rows of nominal.csv; y = [sigma_hat - sigma_nom; omega_hat - omega_nom]";
+  j["law"] = p.fixed_gain()
+                 ? "u(t, y) = u_nom(t) + K(t) y, K(t) first-order hold of the nodes' K (fixed gain: the nominal tracking "
+                   "law linearised at the nominal); u_nom(t) linear between the rows of nominal.csv; "
+                   "y = [sigma_hat - sigma_nom; omega_hat - omega_nom]"
+                 : "u(t, y) = u_nom(t) + K(t) y, K(t) = Y(t) Q(t)^-1 with Q, Y first-order hold between nodes; "
+                   "u_nom(t) linear between the rows of nominal.csv; y = [sigma_hat - sigma_nom; omega_hat - omega_nom]";
+  j["gain_schedule"] = std::string(to_string(p.gain_schedule()));
   j["scaling"] = Vec(p.D().diagonal());
   j["control_scaling"] = Vec(p.Du().diagonal());
   json nodes = json::array();
@@ -178,7 +208,8 @@ json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
     const MatX Y = YToPhysical(p, sol.Y[k]);
     Vec6 x;
     x << n.sigma_nom, n.omega_nom;
-    nodes.push_back({{"t", n.t}, {"x_nom", Vec(x)}, {"u_nom", Vec(n.u_nom)}, {"K", Mat(Y * Q.inverse())}, {"Q", Mat(Q)}, {"Y", Mat(Y)}});
+    const MatX K = p.fixed_gain() ? n.K_fixed_phys : MatX(Y * Q.inverse());
+    nodes.push_back({{"t", n.t}, {"x_nom", Vec(x)}, {"u_nom", Vec(n.u_nom)}, {"K", Mat(K)}, {"Q", Mat(Q)}, {"Y", Mat(Y)}});
   }
   j["nodes"] = nodes;
   return j;
@@ -191,11 +222,22 @@ NonlinearityChannel FunnelChannelFromJson(const json& j, const std::string& src)
   return NonlinearityChannelFromName(j["nonlinearity_channel"].get<std::string>(), src + ": nonlinearity_channel");
 }
 
+GainSource FunnelGainFromJson(const json& j, const std::string& src) {
+  if (j.is_object() && j.contains("gain_schedule") && !j["gain_schedule"].is_string()) {
+    throw InputError(src + ": gain_schedule: must be a string");
+  }
+  return GainSourceFromName(j.value("gain_schedule", "lmi"), src + ": gain_schedule");
+}
+
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, const std::string& src) {
   if (j.value("format", "") != "rcvs.funnel/1") throw InputError(src + ": format is not \"rcvs.funnel/1\"");
   if (FunnelChannelFromJson(j, src) != p.channel()) {
     throw InputError(src + ": nonlinearity_channel is \"" + j["nonlinearity_channel"].get<std::string>() +
                      "\", the problem reading it uses \"" + std::string(to_string(p.channel())) + "\"");
+  }
+  if (FunnelGainFromJson(j, src) != p.gain_schedule()) {
+    throw InputError(src + ": gain_schedule is \"" + j.value("gain_schedule", "lmi") + "\", the problem reading it uses \"" +
+                     std::string(to_string(p.gain_schedule())) + "\"");
   }
   const auto& nodes = j.at("nodes");
   const int n = p.num_nodes();
@@ -209,6 +251,7 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
   sol.constants.eps_setting = j.at("eps_setting").get<double>();
   sol.constants.mu = j.at("mu").get<double>();
   sol.constants.k_bar = j.at("k_bar").get<double>();
+  sol.constants.C_mu = ReadMat(j.at("C_mu"), 6, 6, src + ": C_mu");
   for (int k = 0; k < n; ++k) {
     const auto& o = nodes[k];
     const std::string w = src + ": nodes[" + std::to_string(k) + "]";
@@ -228,6 +271,21 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
       sol.constants.R.push_back(o.at("R").get<double>());
       sol.constants.eps.push_back(o.at("eps").get<double>());
       sol.constants.beta_interval.push_back(o.at("beta_interval").get<double>());
+      if (p.fixed_gain()) {
+        std::array<double, 3> ec{}, sq{}, rc{};
+        for (int e = 0; e < kNumErrorChannels; ++e) {
+          const auto& ch = o.at("error_channels").at(ErrorChannelName(e));
+          ec[e] = ch.at("eps").get<double>();
+          sq[e] = ch.at("s_q").get<double>();
+          rc[e] = ch.at("R").get<double>();
+          sol.multipliers.back().lambda_c[e] = ch.at("lambda").get<double>();
+          sol.multipliers.back().alpha_c[e] = ch.at("alpha").get<double>();
+        }
+        sol.constants.ctrl_shrink.push_back(o.at("ctrl_shrink").get<double>());
+        sol.constants.eps_c.push_back(ec);
+        sol.constants.s_qc.push_back(sq);
+        sol.constants.R_c.push_back(rc);
+      }
     }
   }
   sol.log_det_Q0 = std::log(sol.Q[0].determinant());

@@ -21,6 +21,10 @@ nlohmann::json FunnelToJson(const FunnelProblem& problem, const FunnelSynthesis&
 /// it is missing or unknown): the FunnelProblem that reads it back must use the same E, F.
 NonlinearityChannel FunnelChannelFromJson(const nlohmann::json& j, const std::string& source);
 
+/// The gain schedule of a funnel.json ("lmi" when the key is absent: files written before fixed
+/// gains existed); InputError naming the key when it is unknown.
+GainSource FunnelGainFromJson(const nlohmann::json& j, const std::string& source);
+
 /// Reads back what verification needs (scaled Q, Y, multipliers, γ, constants) into a
 /// QProblemSolution for `problem`; InputError if the file does not match the problem.
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);

@@ -4,6 +4,9 @@
 #include <cmath>
 
 #include "core/log.h"
+#include "funnel/certificate.h"
+#include "funnel/terminal_bound.h"
+#include "guidance/pointing.h"
 
 namespace rcvs {
 
@@ -160,24 +163,58 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
   } else {
     channels = {NonlinearityChannelFromName(name, "synthesis.nonlinearity_channel")};
   }
+  std::vector<GainSource> gains;
+  if (s.synthesis.gain_schedule == "auto") {
+    gains = {GainSource::kLmi, GainSource::kTracking};
+  } else {
+    gains = {GainSourceFromName(s.synthesis.gain_schedule, "synthesis.gain_schedule")};
+  }
+  const PointingGuidance guidance(s);
   std::vector<ChannelCandidate> tried;
   std::optional<FunnelSynthesis> best;
-  for (const NonlinearityChannel ch : channels) {
-    FunnelProblem p(s, nominal, errors, ch);
-    spdlog::info("synthesize: nonlinearity channel \"{}\"", to_string(ch));
-    FunnelSynthesis syn = RunGammaIteration(p, backend, opt);
-    const bool ok = syn.converged && syn.solution.ok();
-    tried.push_back({ch, ok, ok ? syn.solution.log_det_Q0 : 0.0, syn.message, syn.seconds});
+  double best_bound = INFINITY;
+  for (const GainSource gain : gains) {
+    // Within a gain schedule: the larger funnel (channels); across: the smaller terminal bound.
+    std::optional<FunnelSynthesis> best_gain;
+    std::optional<FunnelProblem> best_gain_problem;
+    double best_gain_bound = INFINITY;
+    for (const NonlinearityChannel ch : channels) {
+      FunnelProblem p(s, nominal, errors, ch, gain);
+      spdlog::info("synthesize: gain schedule \"{}\", nonlinearity channel \"{}\"", to_string(gain), to_string(ch));
+      FunnelSynthesis syn = RunGammaIteration(p, backend, opt);
+      const bool ok = syn.converged && syn.solution.ok();
+      ChannelCandidate cand{ch, gain, 0.0, ok, ok ? syn.solution.log_det_Q0 : 0.0, syn.message, syn.seconds};
+      if (ok) {
+        const FunnelNode& last = p.nodes().back();
+        cand.terminal_bound_deg = ComputeTerminalPointingBound(QToPhysical(p, syn.solution.Q.back()), last.sigma_nom,
+                                                               guidance.PointingErrorDeg(last.sigma_nom, last.t))
+                                      .bound_deg;
+        spdlog::info("synthesize: {} / {}: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg", to_string(gain),
+                     to_string(ch), cand.log_det_Q0, cand.terminal_bound_deg);
+      }
+      tried.push_back(cand);
+      if (!best_gain || (ok && (!best_gain->converged || syn.solution.log_det_Q0 > best_gain->solution.log_det_Q0))) {
+        best_gain = std::move(syn);
+        best_gain_problem.emplace(std::move(p));
+        best_gain_bound = ok ? cand.terminal_bound_deg : INFINITY;
+      }
+    }
+    const bool ok = best_gain->converged && best_gain->solution.ok();
+    const double bound = best_gain_bound;
     // The first candidate is kept even when it fails, so that a failure reports its message.
-    if (!best || (ok && (!best->converged || syn.solution.log_det_Q0 > best->solution.log_det_Q0))) {
-      best = std::move(syn);
-      problem->emplace(std::move(p));
+    if (!best || (ok && (!best->converged || bound < best_bound))) {
+      best = std::move(best_gain);
+      best_bound = bound;
+      problem->emplace(std::move(*best_gain_problem));
     }
   }
   best->channel_search = tried;
   if (!best->converged && tried.size() > 1) {
     std::string msg;
-    for (const auto& c : tried) msg += (msg.empty() ? "" : "; ") + std::string(to_string(c.channel)) + " channel: " + c.message;
+    for (const auto& c : tried) {
+      msg += (msg.empty() ? "" : "; ") + std::string(to_string(c.gain)) + " gain, " + std::string(to_string(c.channel)) +
+             " channel: " + c.message;
+    }
     best->message = msg;
   }
   return *best;

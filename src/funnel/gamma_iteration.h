@@ -36,6 +36,8 @@ struct MuCandidate {
 /// One nonlinearity channel tried by SynthesizeOverChannels.
 struct ChannelCandidate {
   NonlinearityChannel channel = NonlinearityChannel::kPaper;
+  GainSource gain = GainSource::kLmi;
+  double terminal_bound_deg = 0.0;  ///< certified terminal pointing bound; meaningful when converged
   bool converged = false;
   double log_det_Q0 = 0.0;  ///< scaled; meaningful when converged
   std::string message;
@@ -71,8 +73,10 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& problem, const sdp::Solve
 
 /// The γ-iteration for the channel(s) synthesis.nonlinearity_channel names: "paper", "direct",
 /// or "auto" (both; the converged one with the larger log det Q̃(t0) is kept — the same D scales
-/// both, so the volumes compare).  `problem` receives the problem of the returned synthesis;
-/// every candidate is recorded in FunnelSynthesis::channel_search.
+/// both, so the volumes compare), for each gain schedule synthesis.gain_schedule names ("lmi",
+/// "tracking", or "auto": both; across gain schedules the converged funnel with the smaller
+/// certified terminal pointing bound is kept).  `problem` receives the problem of the returned
+/// synthesis; every candidate is recorded in FunnelSynthesis::channel_search.
 FunnelSynthesis SynthesizeOverChannels(const Scenario& scenario, const NominalTrajectory& nominal,
                                        const ErrorProfile& errors, const sdp::SolverBackend& backend,
                                        const GammaIterationOptions& options, std::optional<FunnelProblem>* problem);

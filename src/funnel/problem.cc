@@ -4,6 +4,8 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "guidance/controller.h"
+#include "guidance/pointing.h"
 
 namespace rcvs {
 
@@ -23,10 +25,42 @@ NonlinearityChannel NonlinearityChannelFromName(const std::string& name, const s
   throw InputError(field + ": \"" + name + "\" is not a nonlinearity channel (paper or direct)");
 }
 
+std::string_view to_string(GainSource g) { return g == GainSource::kLmi ? "lmi" : "tracking"; }
+
+GainSource GainSourceFromName(const std::string& name, const std::string& field) {
+  if (name == "lmi") return GainSource::kLmi;
+  if (name == "tracking") return GainSource::kTracking;
+  throw InputError(field + ": \"" + name + "\" is not a gain schedule (lmi or tracking)");
+}
+
+namespace {
+// ∂u/∂x of the tracking law at the nominal (central differences; the law is smooth there, and
+// the certificate does not depend on how K was obtained: K is data of the funnel).
+MatX TrackingGain(const TrackingLaw& law, const PointingGuidance& guidance, const Vec6& x, double t) {
+  const ReferenceState ref = guidance.Reference(t);
+  MatX K(3, 6);
+  for (int i = 0; i < 6; ++i) {
+    const double h = i < 3 ? 1e-6 : 1e-7;
+    Vec6 xp = x, xm = x;
+    xp[i] += h;
+    xm[i] -= h;
+    K.col(i) = (law.UnclippedTorque(xp.head<3>(), xp.tail<3>(), ref) - law.UnclippedTorque(xm.head<3>(), xm.tail<3>(), ref)) /
+               (2.0 * h);
+  }
+  return K;
+}
+}  // namespace
+
+MatX FunnelProblem::FixedGainAt(double t) const {
+  double sg;
+  const int j = IntervalAt(t, &sg);
+  return (1 - sg) * nodes_[j].K_fixed + sg * nodes_[j + 1].K_fixed;
+}
+
 FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
-                             NonlinearityChannel channel)
+                             NonlinearityChannel channel, GainSource gain)
     : scenario_(s), errors_(errors), nominal_(nominal, s.ego.inertia_kg_m2), body_(s.ego.inertia_kg_m2),
-      channel_(channel) {
+      channel_(channel), gain_(gain) {
   if (auto err = errors.Validate()) throw InputError(*err);
   const auto& scl = s.scaling;
   D_ = Mat6::Zero();
@@ -39,6 +73,15 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
   const int n = s.horizon.nodes;
   const double T = s.horizon.duration_s;
   if (nominal_.tf() < T - 1e-9) throw InputError("nominal.csv: ends at t = " + std::to_string(nominal_.tf()) + " s before the horizon");
+  // The fixed gain's law (synthesis.tracking_*): the tracking law's form at a bandwidth that
+  // scales with the spacecraft.
+  const double J_mean = s.ego.inertia_kg_m2.trace() / 3.0, zeta = s.synthesis.tracking_damping;
+  auto law_at = [&](double wn) {
+    return TrackingLaw(s.ego.inertia_kg_m2, {4.0 * wn * wn * J_mean, 2.0 * zeta * wn * J_mean, s.constraints.u_max_Nm});
+  };
+  const TrackingLaw law = law_at(s.synthesis.tracking_bandwidth_rad_s);
+  const TrackingLaw roll_law = law_at(s.synthesis.tracking_roll_bandwidth_rad_s);
+  const PointingGuidance guidance(s);
   for (int k = 0; k < n; ++k) {
     FunnelNode node;
     node.t = T * k / (n - 1);
@@ -48,12 +91,53 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
     node.u_nom = nominal_.Torque(node.t);
     node.A_phys = body_.StateJacobian(x);
     node.A = D_ * node.A_phys * Dinv_;
+    if (gain_ == GainSource::kTracking) {
+      // Rows y, z (the pointing torques) of the pointing law, row x (roll about the boresight)
+      // of the roll law: the diagonal-gain law u = −diag(K_r, K_p, K_p)σ_BR − diag(P_r, P_p, P_p)ω_BR + ….
+      node.K_fixed_phys = TrackingGain(law, guidance, x, node.t);
+      node.K_fixed_phys.row(0) = TrackingGain(roll_law, guidance, x, node.t).row(0);
+      node.K_fixed = Du_ * node.K_fixed_phys * Dinv_;
+    }
     nodes_.push_back(node);
   }
   for (int j = 0; j + 1 < n; ++j) {
     FunnelInterval iv;
-    iv.s = errors.MaxSlope(nodes_[j].t, nodes_[j + 1].t);
-    iv.l = errors.MaxOffset(nodes_[j].t, nodes_[j + 1].t);
+    const double t0 = nodes_[j].t, t1 = nodes_[j + 1].t;
+    iv.s = errors.MaxSlope(t0, t1);
+    iv.l = errors.MaxOffset(t0, t1);
+    // Per-channel bounds in one basis for the interval: T = T(σ̄(t_mid)).  A stamp's bound is in
+    // its own basis T_i; ‖P_c ẽ‖ ≤ ‖P_c,i ẽ‖ + ‖(T − T_i)ẽ‖ ≤ s_c,i‖η̃‖ + l_c,i + δ Σ_c'(s_c'‖η̃‖ + l_c')
+    // with ‖ẽ‖ ≤ Σ_c' ‖P_c',i ẽ‖.  δ is the largest basis change over the interval's stamps and the
+    // nominal rows in it (the nominal rotates slowly: δ ~ 1e-3 per 2 s interval).
+    iv.basis = ErrorChannelBasis(nominal_.State(0.5 * (t0 + t1)).head<3>());
+    double delta = 0.0;
+    auto widen = [&](double t) {
+      const Mat6 dT = ErrorChannelBasis(nominal_.State(std::clamp(t, 0.0, nominal_.tf())).head<3>()) - iv.basis;
+      delta = std::max(delta, Eigen::JacobiSVD<Mat6>(dT).singularValues()(0));
+    };
+    // The stamps whose bounds MaxChannelSlope/MaxChannelOffset take: inside [t0, t1] and the
+    // neighbours just outside it.
+    const auto& ts = errors.t;
+    for (size_t i = 0; i < ts.size(); ++i) {
+      const bool inside = ts[i] >= t0 && ts[i] <= t1;
+      const bool left = i + 1 < ts.size() && ts[i] < t0 && ts[i + 1] > t0;
+      const bool right = i > 0 && ts[i] > t1 && ts[i - 1] < t1;
+      if (inside || left || right) widen(ts[i]);
+    }
+    for (const auto& row : nominal.samples)
+      if (row.t >= t0 && row.t <= t1) widen(row.t);
+    iv.basis_rotation = delta;
+    double ssum = 0.0, lsum = 0.0;
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      iv.s_c[c] = errors.MaxChannelSlope(c, t0, t1);
+      iv.l_c[c] = errors.MaxChannelOffset(c, t0, t1);
+      ssum += iv.s_c[c];
+      lsum += iv.l_c[c];
+    }
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      iv.s_c[c] += delta * ssum;
+      iv.l_c[c] += delta * lsum;
+    }
     intervals_.push_back(iv);
   }
 

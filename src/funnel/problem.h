@@ -13,6 +13,7 @@
 // the perception error enters only through the exact channel B K e.
 #pragma once
 
+#include <array>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -32,7 +33,17 @@ struct FunnelNode {
   Vec3 u_nom = Vec3::Zero();        ///< ū_B [N·m]
   Mat6 A_phys = Mat6::Zero();       ///< exact ∂f/∂x at the node, physical units
   Mat6 A = Mat6::Zero();            ///< scaled D A D⁻¹
+  /// GainSource::kTracking: the fixed gain ∂u/∂x of the nominal tracking law at the node,
+  /// physical (N·m per unit of x) and scaled K̃ = D_u K D⁻¹ (3×6).  Empty for kLmi.
+  MatX K_fixed_phys;
+  MatX K_fixed;
 };
+
+/// Where the feedback gain of the funnel comes from (synthesis.gain_schedule).
+enum class GainSource { kLmi, kTracking };
+std::string_view to_string(GainSource g);
+/// "lmi" or "tracking"; InputError naming `field` otherwise.
+GainSource GainSourceFromName(const std::string& name, const std::string& field);
 
 enum class NonlinearityChannel { kPaper, kDirect };
 std::string_view to_string(NonlinearityChannel c);
@@ -43,6 +54,13 @@ NonlinearityChannel NonlinearityChannelFromName(const std::string& name, const s
 struct FunnelInterval {
   double s = 0.0;  ///< max slope bound on the interval
   double l = 0.0;  ///< max offset bound on the interval
+  /// Per-channel bounds ‖P_c ẽ‖ ≤ s_c‖η̃‖ + l_c on the whole interval, with P_c the rows of the
+  /// interval's constant basis T = T(σ̄(t_mid)): the stamps' bounds (in their own bases T(σ̄(t_i)))
+  /// plus the basis rotation δ_c·(Σ s, Σ l) (docs/theory.md § Per-channel error model).
+  std::array<double, 3> s_c{};
+  std::array<double, 3> l_c{};
+  double basis_rotation = 0.0;  ///< δ = max ‖T(σ̄(t)) − T‖₂ over the interval's stamps and nominal rows
+  Mat6 basis = Mat6::Identity();
 };
 
 class FunnelProblem {
@@ -50,7 +68,7 @@ class FunnelProblem {
   /// `channel`: the nonlinearity channel (synthesis.nonlinearity_channel resolved; "auto" is
   /// the caller's choice between the two).
   FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
-                NonlinearityChannel channel = NonlinearityChannel::kPaper);
+                NonlinearityChannel channel = NonlinearityChannel::kPaper, GainSource gain = GainSource::kLmi);
 
   const Scenario& scenario() const { return scenario_; }
   const std::vector<FunnelNode>& nodes() const { return nodes_; }
@@ -65,6 +83,10 @@ class FunnelProblem {
   const Mat63& B() const { return B_; }         ///< scaled input matrix (constant)
   const Mat63& B_phys() const { return B_phys_; }
   NonlinearityChannel channel() const { return channel_; }
+  GainSource gain_schedule() const { return gain_; }
+  bool fixed_gain() const { return gain_ == GainSource::kTracking; }
+  /// Fixed gain K̃(t) (scaled, first-order hold between the nodes); only when fixed_gain().
+  MatX FixedGainAt(double t) const;
   const MatX& E() const { return E_; }
   const MatX& F() const { return F_; }
   const MatX& G() const { return G_; }
@@ -89,6 +111,7 @@ class FunnelProblem {
   Mat3 Du_;
   Mat63 B_, B_phys_;
   NonlinearityChannel channel_;
+  GainSource gain_;
   MatX E_, F_, G_, G_tilde_;
 };
 

@@ -37,6 +37,11 @@ struct IntervalMultipliers {
   double tau_e = 0.0;   ///< τ̃_e
   double alpha = 0.0;   ///< α̃
   double lambda = 0.0;  ///< λ̃
+  /// Fixed-gain funnels (docs/theory.md § Fixed-gain funnel): per error channel c, λ̃_c (the
+  /// error's inverse multiplier) and α̃_c (the μ-region's inverse multiplier of the channel's
+  /// share of the offset).
+  std::array<double, 3> lambda_c{};
+  std::array<double, 3> alpha_c{};
 };
 
 /// Constants derived from the input and the scenario (recorded in funnel.json).
@@ -48,6 +53,15 @@ struct QProblemConstants {
   std::vector<double> eps;    ///< per interval, ε of item 1
   std::vector<double> s_q;    ///< per interval, (1+ε)s²
   std::vector<double> R;      ///< per interval, (1+1/ε)l²
+  /// Fixed gain, per interval and channel: ε_c, s_q,c = (1+ε_c)s_c², R_c = (1+1/ε_c)l_c².
+  std::vector<std::array<double, 3>> eps_c, s_qc, R_c;
+  /// Fixed gain, per interval: the torque room left for K̃η̃ once the error's share is paid,
+  /// (1 − c)² with c = Σ_c ‖K̃P_cᵀ‖(s_c√λmax(bound) + l_c)/√λmin(R_max) (docs/theory.md
+  /// § Fixed-gain funnel); the control LMI is K̃(t)Q(t)K̃(t)ᵀ ⪯ (1 − c)² R_max(t).
+  std::vector<double> ctrl_shrink;
+  /// The μ-region {‖C_μ η̃‖² < μ} (scaled); C_μ = I (docs/theory.md § Fixed-gain funnel records
+  /// why a channel-shaped region was not kept).
+  Mat6 C_mu = Mat6::Identity();
   double lambda_V = 0.0, mu = 0.0, k_bar = 0.0;
   double eps_setting = 0.0;  ///< synthesis.eps (0: per-interval choice)
 };
@@ -78,6 +92,9 @@ ExitConstraint MakeExitConstraint(const FunnelProblem& problem, const Mat6& boun
 
 QProblemConstants ComputeQProblemConstants(const FunnelProblem& problem, const QProblemInput& input);
 
+/// μ (C_μᵀC_μ)⁻¹: the μ-region is E of this matrix, and the funnel must contain it.
+Mat6 MuRegionShape(const QProblemConstants& c);
+
 /// Builds the Q-problem (also used for --export-sdpa).
 void BuildQProblem(const FunnelProblem& problem, const QProblemInput& input, const QProblemConstants& c,
                    sdp::Program* prog, std::vector<sdp::SymmetricVariable>* Q, std::vector<sdp::MatrixVariable>* Y,
@@ -94,6 +111,18 @@ MatX DecreaseConditionMatrix(const FunnelProblem& problem, const QProblemSolutio
 /// M(A, Q, Y) of the header evaluated numerically (Q̇ given), for tests and verification.
 MatX DmiMatrixNumeric(const FunnelProblem& problem, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
                       const IntervalMultipliers& m, double gamma, double s_q, double lambda_V);
+
+/// The fixed-gain decrease matrix (docs/theory.md § Fixed-gain funnel), numerically:
+///   [QA_clᵀ + A_cl Q − Q̇ + λ_V Q | τ̃E, γQFᵀ | λ̃_c B̃K̃P_cᵀ | √s_q,c Q | QC_μᵀ ]
+///   [ ...                        | −τ̃I      | −λ̃_c I     | −λ̃_c I   | −α̃_c I],  A_cl = Ã + B̃K̃,
+/// the last three column groups once per channel c.
+MatX FixedGainDmiNumeric(const FunnelProblem& problem, const Mat6& A, const MatX& K, const Mat6& Q, const Mat6& Qdot,
+                         const Mat6& basis, const Mat6& C_mu, const std::array<double, 3>& s_qc,
+                         const IntervalMultipliers& m, double gamma, double lambda_V);
+
+/// The certified feedback gain K̃(t) (scaled): Y(t)Q(t)⁻¹ (FOH Q, Y) for an LMI gain, the FOH
+/// of the fixed gain at the nodes for a fixed-gain funnel.
+MatX GainAt(const FunnelProblem& problem, const QProblemSolution& sol, double t);
 
 /// Q(t), Y(t) by first-order hold.
 Mat6 QAt(const FunnelProblem& problem, const std::vector<Mat6>& Q, double t);

@@ -116,7 +116,9 @@ int RunErrmodelStage(const RunContext& ctx) {
   opt.slope_safety = ctx.scenario.errmodel.slope_safety;
   opt.envelope_weight = ctx.scenario.errmodel.envelope_weight;
   opt.slope_min_radius = 0.5;  // the Lipschitz slopes from the S1 shell [r/2, r] (docs/dataset.md)
-  const ErrorProfile profile = BuildErrorModel(s1.stamp_times, anchors, slope, opt);
+  std::vector<Vec3> sigma_stamp;  // the channel basis T(σ̄(t)) of each stamp
+  for (double ts : s1.stamp_times) sigma_stamp.push_back(nominal.State(ts).head<3>());
+  const ErrorProfile profile = BuildErrorModel(s1.stamp_times, anchors, slope, opt, sigma_stamp);
   const CoverageReport coverage = Coverage(profile, e2.samples);
   // The other construction on the same samples, for comparison in the file and the log only.
   ErrorModelOptions alt_opt = opt;
@@ -189,6 +191,12 @@ int RunErrmodelStage(const RunContext& ctx) {
                 100.0 * alt_coverage.fraction);
     std::printf("  S2 coverage %d/%d = %.2f%% (required %.2f%%)\n", coverage.covered, coverage.samples,
                 100.0 * coverage.fraction, 100.0 * ctx.scenario.errmodel.min_coverage);
+    for (int c = 0; c < kNumErrorChannels && !profile.channels.empty(); ++c) {
+      const auto& ch = profile.channels[c];
+      std::printf("  channel %-13s s max %.4g, l max %.4g, S2 coverage %.2f%%\n", ErrorChannelName(c),
+                  *std::max_element(ch.s.begin(), ch.s.end()), *std::max_element(ch.l.begin(), ch.l.end()),
+                  100.0 * coverage.channel_covered[c] / std::max(1, coverage.samples));
+    }
     for (const auto& v : coverage.violations) std::printf("    violation: %s\n", v.c_str());
   }
   if (coverage.fraction < ctx.scenario.errmodel.min_coverage) {

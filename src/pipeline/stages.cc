@@ -57,11 +57,13 @@ StageRunner MakeStageRunner() {
          RunDatasetStage});
   r.Add({"train", {"camera", "render", "train", "seeds"}, {"dataset"}, {"model.rcvsnet", "training_curve.csv"},
          RunTrainStage});
-  r.Add({"errmodel",
-         {"orbit", "relative_orbit", "target", "ego", "camera", "gyro", "errmodel", "scaling", "seeds"},
-         {"nominal", "dataset", "train"},
-         {"error_model.json", "error_samples.csv"},
-         RunErrmodelStage});
+  StageDef errmodel{"errmodel",
+                    {"orbit", "relative_orbit", "target", "ego", "camera", "gyro", "errmodel", "scaling", "seeds"},
+                    {"nominal", "dataset", "train"},
+                    {"error_model.json", "error_samples.csv"},
+                    RunErrmodelStage};
+  errmodel.code_version = "2";  // kStageCodeVersions
+  r.Add(errmodel);
   r.Add({"synthesize",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
           "synthetic_error", "seeds"},

@@ -73,7 +73,7 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   WriteFileAtomic(ctx.out_dir / "gains.json", GainsToJson(problem, syn.solution).dump(1) + "\n");
 
   // Uniform baseline: one s and one l for the whole horizon.
-  const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform(), problem.channel());
+  const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
   const FunnelSynthesis uni = RunGammaIteration(uniform_problem, *backend, opt);
   double ratio = NAN;
   if (uni.converged && uni.solution.ok()) {
@@ -94,11 +94,15 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", fail.dump(1) + "\n");
   }
   if (!ctx.quiet) {
-    std::printf("funnel synthesis (%s error model, %s, %s nonlinearity channel)\n", errors.source.c_str(),
-                backend->name().c_str(), std::string(to_string(problem.channel())).c_str());
+    std::printf("funnel synthesis (%s error model, %s, %s gain schedule, %s nonlinearity channel)\n", errors.source.c_str(),
+                backend->name().c_str(), std::string(to_string(problem.gain_schedule())).c_str(),
+                std::string(to_string(problem.channel())).c_str());
     for (const auto& c : syn.channel_search) {
-      std::printf("  channel %-6s: %s%s, %.1f s\n", std::string(to_string(c.channel)).c_str(),
-                  c.converged ? "converged" : "not converged", c.converged ? fmt::format(", log det Q0~ {:.3f}", c.log_det_Q0).c_str() : "",
+      std::printf("  gain %-8s channel %-6s: %s%s, %.1f s\n", std::string(to_string(c.gain)).c_str(),
+                  std::string(to_string(c.channel)).c_str(), c.converged ? "converged" : "not converged",
+                  c.converged ? fmt::format(", log det Q0~ {:.3f}, terminal pointing bound {:.3f} deg", c.log_det_Q0,
+                                            c.terminal_bound_deg).c_str()
+                              : "",
                   c.seconds);
     }
     std::printf("  %s\n", syn.message.c_str());

@@ -77,7 +77,8 @@ int RunVerifyStage(const RunContext& ctx) {
       throw InputError(path.string() + ": not valid JSON (" + e.what() + ")");
     }
   }();
-  const FunnelProblem problem(ctx.scenario, nominal, errors, FunnelChannelFromJson(fj, path.string()));
+  const FunnelProblem problem(ctx.scenario, nominal, errors, FunnelChannelFromJson(fj, path.string()),
+                              FunnelGainFromJson(fj, path.string()));
   const QProblemSolution sol = FunnelSolutionFromJson(problem, fj, path.string());
   std::vector<Mat6> bound;
   std::vector<Mat3> R_max;

@@ -245,7 +245,7 @@ int SweepExitStatus(const SweepOutcome& o) { return o.failed == 0 ? 0 : 10 + std
 // The code version enters too: a record of an older binary is not kept (its artifacts may mean
 // something else, core/stage_runner.h kArtifactVersion).
 std::string ScenarioHash(const Scenario& s) {
-  return HashHex(std::string(kArtifactVersion) + "\n" + ScenarioToToml(s, false));
+  return HashHex(std::string(kArtifactVersion) + "\n" + kStageCodeVersions + "\n" + ScenarioToToml(s, false));
 }
 
 std::string UpstreamKey(const Scenario& s) {

@@ -51,7 +51,7 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
   st.eta_s = D_ * (run->x - st.xbar);
   const Mat6 Q = QAt(p_, sol_.Q, st.t);
   st.Qinv = Q.inverse();
-  st.K = YAt(p_, sol_.Y, st.t) * st.Qinv;
+  st.K = GainAt(p_, sol_, st.t);
   st.interval = p_.IntervalAt(st.t, &st.sg);
   st.V = st.eta_s.dot(st.Qinv * st.eta_s);
   run->max_V = std::max(run->max_V, st.V);

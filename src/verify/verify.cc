@@ -33,6 +33,12 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
                                        {"control bound lambda_min([(1+beta)^-2 Q, Y'; Y, R_max])"},
                                        {"gain bound lambda_min([k^2 I, Y; Y', 2 nu Q - nu^2 I])"},
                                        {"multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)"}};
+  if (p.fixed_gain()) {  // docs/theory.md § Fixed-gain funnel
+    conds[2].name = "lower bound lambda_min(Q - mu (C_mu' C_mu)^-1)";
+    conds[3].name = "control bound lambda_min([Q, Q K'; K Q, (1-c)^2 R_max])";
+    conds[4].name = "gain (fixed schedule: data of the certificate, not bounded)";
+    conds[5].name = "multiplier rows min_c(mu lambda_c - R_c alpha_c)";
+  }
   for (auto& cd : conds) {
     cd.worst = INFINITY;
     cd.tolerance = 1e-6;
@@ -47,7 +53,11 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
   for (int j = 0; j < m; ++j) {
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
     const auto& mu = sol.multipliers[j];
-    upd(5, std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, c.mu * mu.lambda - c.R[j] * mu.alpha), t0);
+    if (p.fixed_gain()) {
+      for (int ch = 0; ch < kNumErrorChannels; ++ch) upd(5, c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch], t0);
+    } else {
+      upd(5, std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, c.mu * mu.lambda - c.R[j] * mu.alpha), t0);
+    }
     for (int i = 0; i <= ppi; ++i) {
       const double sg = static_cast<double>(i) / ppi;
       const double t = t0 + sg * (t1 - t0);
@@ -58,6 +68,18 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
       const Mat6 Bd = (1 - sg) * bound[j] + sg * bound[j + 1];
       const Mat3 R = (1 - sg) * R_max[j] + sg * R_max[j + 1];
       upd(1, MinEig(Bd - Q), t);
+      if (p.fixed_gain()) {
+        // docs/theory.md § Fixed-gain funnel: the μ-region is E_{μ(C_μᵀC_μ)⁻¹}, the control
+        // condition K̃QK̃ᵀ ⪯ (1 − c)²R_max, and the gain is data (no gain bound).
+        upd(2, MinEig(Q - MuRegionShape(c)), t);
+        const MatX K = p.FixedGainAt(std::min(t, t1 - 1e-12 * (t1 - t0)));
+        MatX ctrl(9, 9);
+        ctrl << Q, Q * K.transpose(), K * Q, c.ctrl_shrink[j] * R;
+        upd(3, MinEig(ctrl), t);
+        upd(4, 0.0, t);
+        out.points++;
+        continue;
+      }
       upd(2, MinEig(Q - std::max(std::min(c.q_lo[j], c.q_lo[j + 1]), c.mu) * Mat6::Identity()), t);
       // The interval's β: the node LMIs used max(adjacent intervals) ≥ this, which implies it.
       const double beta = c.beta_interval[j];
@@ -78,28 +100,6 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
     out.holds = out.holds && cd.holds;
   }
   out.conditions = conds;
-  return out;
-}
-
-TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3& sigma_nom, double nominal_error_deg) {
-  TerminalPointingBound out;
-  const Mat3 Qss = 0.5 * (Q_tf.topLeftCorner<3, 3>() + Q_tf.topLeftCorner<3, 3>().transpose());
-  const Mat3 Qww = 0.5 * (Q_tf.bottomRightCorner<3, 3>() + Q_tf.bottomRightCorner<3, 3>().transpose());
-  const double rho = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(Qss).eigenvalues().maxCoeff()));
-  Mat3 P = Mat3::Zero();
-  P(1, 1) = P(2, 2) = 1.0;  // off-boresight components (boresight +x_B)
-  const Mat3 W = P * MrpBMatrix(sigma_nom).transpose();
-  const Mat3 WQW = W * Qss * W.transpose();
-  const double c1 = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (WQW + WQW.transpose())).eigenvalues().maxCoeff()));
-  const double m = std::max(0.0, sigma_nom.norm() - rho);
-  const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
-  const double deg = 180.0 / M_PI;
-  const double sn2 = (1.0 + sigma_nom.squaredNorm()) * (1.0 + sigma_nom.squaredNorm());
-  out.first_order_deg = 4.0 * c1 / sn2 * deg;
-  out.nominal_error_deg = nominal_error_deg;
-  out.max_sigma_dev = rho;
-  out.bound_deg = nominal_error_deg + g * (c1 + rho * rho * rho + 2.0 * rho * rho * (P * sigma_nom).norm()) * deg;
-  out.max_rate_dev_rad_s = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(Qww).eigenvalues().maxCoeff()));
   return out;
 }
 
@@ -136,11 +136,12 @@ GammaCheckResult RecheckGamma(const FunnelProblem& p, const QProblemSolution& so
       const double sg = static_cast<double>(i) / dense_points;
       const Mat6 Q = (1 - sg) * sol.Q[j] + sg * sol.Q[j + 1];
       const MatX Y = (1 - sg) * sol.Y[j] + sg * sol.Y[j + 1];
-      const MatX K = Y * Q.inverse();
+      const MatX K = p.fixed_gain() ? p.FixedGainAt(p.nodes()[j].t + sg * (p.nodes()[j + 1].t - p.nodes()[j].t)) : MatX(Y * Q.inverse());
       out.max_gain_scaled = std::max(out.max_gain_scaled, Eigen::JacobiSVD<MatX>(K).singularValues()(0));
     }
   }
-  out.holds = out.min_margin >= 0.0 && out.max_gain_scaled <= out.k_bar * (1 + 1e-6);
+  // A fixed gain is data of the certificate, not bounded by k̄ (docs/theory.md § Fixed-gain funnel).
+  out.holds = out.min_margin >= 0.0 && (p.fixed_gain() || out.max_gain_scaled <= out.k_bar * (1 + 1e-6));
   out.seconds = clock.Seconds();
   return out;
 }
@@ -167,16 +168,31 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
     for (long k = 0;; ++k) {
       const internal::LoopStep st = loop.Observe(&ro, k);
       if (st.last) break;
-      // Perception error on the bound ‖ẽ‖ = s‖η̃‖ + l.
-      const double bound = p.intervals()[st.interval].s * st.eta_s.norm() + p.intervals()[st.interval].l;
-      Vec6 dir;
-      if (worst_case) {
-        dir = (Bs * st.K).transpose() * (st.Qinv * st.eta_s);  // maximises 2 η̃ᵀQ⁻¹B̃K̃ẽ
-        if (dir.norm() < 1e-300) dir = Vec6::UnitX();
+      const FunnelInterval& iv = p.intervals()[st.interval];
+      // The direction that maximises 2 η̃ᵀQ⁻¹B̃K̃ẽ, the growth of V.
+      const Vec6 worst = (Bs * st.K).transpose() * (st.Qinv * st.eta_s);
+      Vec6 e_s = Vec6::Zero();
+      if (p.fixed_gain()) {
+        // Every channel on its own bound ‖P_c ẽ‖ = s_c‖η̃‖ + l_c (docs/theory.md § Per-channel error model).
+        for (int c = 0; c < kNumErrorChannels; ++c) {
+          const MatX Pc = iv.basis.middleRows(ErrorChannelFirstRow(c), ErrorChannelSize(c));
+          VecX d = worst_case ? VecX(Pc * worst) : VecX(Pc.rows());
+          if (!worst_case)
+            for (int i = 0; i < d.size(); ++i) d[i] = n01(rng);
+          if (d.norm() < 1e-300) d = VecX::Unit(Pc.rows(), 0);
+          e_s += Pc.transpose() * ((iv.s_c[c] * st.eta_s.norm() + iv.l_c[c]) * d.normalized());
+        }
       } else {
-        for (int i = 0; i < 6; ++i) dir[i] = n01(rng);
+        // Perception error on the bound ‖ẽ‖ = s‖η̃‖ + l.
+        Vec6 dir = worst;
+        if (worst_case) {
+          if (dir.norm() < 1e-300) dir = Vec6::UnitX();
+        } else {
+          for (int i = 0; i < 6; ++i) dir[i] = n01(rng);
+        }
+        e_s = (iv.s * st.eta_s.norm() + iv.l) * dir.normalized();
       }
-      loop.Apply(&ro, st, st.eta_s + bound * dir.normalized());
+      loop.Apply(&ro, st, st.eta_s + e_s);
     }
     loop.Finish(&ro);
     runs[r] = std::move(ro);

@@ -1,0 +1,34 @@
+#include "funnel/terminal_bound.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+
+#include "dynamics/mrp.h"
+
+namespace rcvs {
+
+TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3& sigma_nom, double nominal_error_deg) {
+  TerminalPointingBound out;
+  const Mat3 Qss = 0.5 * (Q_tf.topLeftCorner<3, 3>() + Q_tf.topLeftCorner<3, 3>().transpose());
+  const Mat3 Qww = 0.5 * (Q_tf.bottomRightCorner<3, 3>() + Q_tf.bottomRightCorner<3, 3>().transpose());
+  const double rho = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(Qss).eigenvalues().maxCoeff()));
+  Mat3 P = Mat3::Zero();
+  P(1, 1) = P(2, 2) = 1.0;  // off-boresight components (boresight +x_B)
+  const Mat3 W = P * MrpBMatrix(sigma_nom).transpose();
+  const Mat3 WQW = W * Qss * W.transpose();
+  const double c1 = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (WQW + WQW.transpose())).eigenvalues().maxCoeff()));
+  const double m = std::max(0.0, sigma_nom.norm() - rho);
+  const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
+  const double deg = 180.0 / M_PI;
+  const double sn2 = (1.0 + sigma_nom.squaredNorm()) * (1.0 + sigma_nom.squaredNorm());
+  out.first_order_deg = 4.0 * c1 / sn2 * deg;
+  out.nominal_error_deg = nominal_error_deg;
+  out.max_sigma_dev = rho;
+  out.bound_deg = nominal_error_deg + g * (c1 + rho * rho * rho + 2.0 * rho * rho * (P * sigma_nom).norm()) * deg;
+  out.max_rate_dev_rad_s = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(Qww).eigenvalues().maxCoeff()));
+  return out;
+}
+
+}  // namespace rcvs

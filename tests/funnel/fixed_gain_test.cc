@@ -1,0 +1,273 @@
+// The fixed-gain funnel with the per-channel error bound (docs/theory.md § Fixed-gain funnel,
+// § Per-channel error model): the channel basis, the per-channel fit, the interval bounds with
+// the basis rotation, and — on a real SDPA certificate of a small horizon — the decrease
+// condition's temporal decomposition, the S-procedure against sampled V̇ with every channel on
+// its own bound, the control condition against sampled torques, and the funnel.json round trip.
+#include <cmath>
+#include <memory>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "dynamics/mrp.h"
+#include "errormodel/error_model.h"
+#include "funnel/certificate.h"
+#include "funnel/gamma_iteration.h"
+#include "sdp/solver.h"
+#include "verify/verify.h"
+
+namespace rcvs {
+namespace {
+
+double MaxEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff(); }
+
+TEST(ErrorChannelBasis, IsOrthogonalAndRowZeroReadsTheRollAboutTheBoresight) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-0.25, 0.25);  // |σ| < 1: DcmToMrp returns the same set
+  for (int trial = 0; trial < 20; ++trial) {
+    const Vec3 sigma(u(rng), u(rng), u(rng));
+    const Mat6 T = ErrorChannelBasis(sigma);
+    EXPECT_LT((T * T.transpose() - Mat6::Identity()).norm(), 1e-12);
+    // A small rotation δθ about body axis i: dcm_BN ← (I − [δθ×]) dcm_BN.  Its MRP change, read
+    // by T, is (1 + |σ|²)δθ/4 along row i alone (rows 0, 1, 2 = body x, y, z).
+    for (int i = 0; i < 3; ++i) {
+      const double h = 1e-6;
+      Vec3 dtheta = Vec3::Zero();
+      dtheta[i] = h;
+      const Mat3 dcm = (Mat3::Identity() - Skew(dtheta)) * MrpToDcm(sigma);
+      Vec6 d = Vec6::Zero();
+      d.head<3>() = DcmToMrp(dcm) - sigma;
+      const Vec6 read = T * d;
+      const double expect = (1.0 + sigma.squaredNorm()) * h / 4.0;
+      for (int r = 0; r < 3; ++r) EXPECT_NEAR(read[r], r == i ? expect : 0.0, 1e-11) << "axis " << i << " row " << r;
+    }
+  }
+  EXPECT_EQ(ErrorChannelSize(0) + ErrorChannelSize(1) + ErrorChannelSize(2), 6);
+  EXPECT_EQ(ErrorChannelFirstRow(2), 3);
+}
+
+// Samples whose channel norms are known: the fit of each channel is the tightest affine bound
+// of its projected norms times the safety factor, at r = 0.8.
+TEST(ChannelFit, IsTheScalarConstructionOnEachChannelsProjection) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const std::vector<double> stamps = {0.0, 1.0, 2.0};
+  const std::vector<Vec3> sigma = {Vec3(0.1, -0.2, 0.05), Vec3(0.12, -0.19, 0.06), Vec3(0.14, -0.18, 0.07)};
+  std::vector<ErrorSample> nominal(3), slope;
+  for (int k = 0; k < 3; ++k) {
+    nominal[k].stamp = k;
+    nominal[k].e = ErrorChannelBasis(sigma[k]).transpose() * (Vec6() << 0.05, 0.004, 0.003, 0.001, 0.0, 0.0).finished();
+  }
+  for (int i = 0; i < 60; ++i) {
+    ErrorSample smp;
+    smp.stamp = i % 3;
+    for (int j = 0; j < 6; ++j) smp.eta[j] = 0.8 * (u(rng) - 0.5);
+    const double a = smp.eta.norm();
+    // roll grows with |η̃| (slope 0.5), the line of sight barely (0.05), the rate not at all.
+    const Vec6 chan = (Vec6() << 0.05 + 0.5 * a * u(rng), 0.004 + 0.05 * a * u(rng), 0.0, 0.001 * u(rng), 0.0, 0.0).finished();
+    smp.e = ErrorChannelBasis(sigma[smp.stamp]).transpose() * chan;
+    slope.push_back(smp);
+  }
+  ErrorModelOptions opt;
+  opt.method = ErrorModelMethod::kEnvelope;
+  opt.r = 0.8;
+  opt.slope_safety = 1.2;
+  opt.envelope_weight = 0.5;
+  const ErrorProfile p = BuildErrorModel(stamps, nominal, slope, opt, sigma);
+  ASSERT_EQ(p.channels.size(), 3u);
+  EXPECT_FALSE(p.Validate().has_value());
+  for (int c = 0; c < 3; ++c) {
+    for (int k = 0; k < 3; ++k) {
+      std::vector<double> a = {0.0}, b = {(ErrorChannelBasis(sigma[k]) * nominal[k].e).segment(ErrorChannelFirstRow(c), ErrorChannelSize(c)).norm()};
+      for (const auto& smp : slope) {
+        if (smp.stamp != k) continue;
+        a.push_back(smp.eta.norm());
+        b.push_back((ErrorChannelBasis(sigma[k]) * smp.e).segment(ErrorChannelFirstRow(c), ErrorChannelSize(c)).norm());
+      }
+      const AffineBound fit = TightestAffineBound(a, b, 0.4);
+      EXPECT_NEAR(p.channels[c].s[k], 1.2 * fit.s, 1e-14) << c << " " << k;
+      EXPECT_NEAR(p.channels[c].l[k], 1.2 * fit.l, 1e-14) << c << " " << k;
+    }
+  }
+  // The channels are tighter than the scalar bound where the error has no component.
+  EXPECT_LT(p.channels[1].s[0], 0.3 * p.s[0]);
+  EXPECT_LT(p.channels[2].l[0], 0.1 * p.l[0]);
+  // Every fitted sample is covered, per channel, and the JSON round trip keeps the channels.
+  const CoverageReport cov = Coverage(p, slope);
+  ASSERT_EQ(cov.channel_covered.size(), 3u);
+  for (int c = 0; c < 3; ++c) EXPECT_EQ(cov.channel_covered[c], cov.samples);
+  const ErrorProfile back = ErrorModelFromJson(ErrorModelToJson(p, cov, opt), "test");
+  ASSERT_EQ(back.channels.size(), 3u);
+  EXPECT_EQ(back.channels[0].s, p.channels[0].s);
+  EXPECT_EQ(back.sigma_nom[2], p.sigma_nom[2]);
+}
+
+// A small fixed-gain certificate: 6 nodes, the synthetic scalar profile plus per-channel bounds
+// (roll ≫ line of sight), the direct channel, SDPA.
+struct FixedGainCertificate {
+  Scenario s;
+  NominalTrajectory nominal;
+  ErrorProfile errors;
+  std::unique_ptr<FunnelProblem> p;
+  FunnelSynthesis syn;
+};
+
+const FixedGainCertificate& Small() {
+  static const FixedGainCertificate* c = [] {
+    auto* out = new FixedGainCertificate;
+    out->s = DefaultScenario();
+    out->s.horizon.nodes = 6;
+    out->s.synthesis.samples_per_interval = 500;
+    out->s.synthesis.mu_search = false;
+    out->s.synthesis.mu = 0.05;
+    out->s.synthetic_error.range_exponent = 0.0;
+    out->nominal = SimulateNominal(out->s);
+    out->errors = SyntheticErrorProfile(out->s, out->nominal);
+    const size_t n = out->errors.t.size();
+    const double sc[3] = {0.1, 0.02, 0.005}, lc[3] = {0.02, 0.004, 0.002};
+    for (int c = 0; c < 3; ++c) out->errors.channels.push_back({std::vector<double>(n, sc[c]), std::vector<double>(n, lc[c])});
+    const NominalInterpolator interp(out->nominal, out->s.ego.inertia_kg_m2);
+    for (double t : out->errors.t) out->errors.sigma_nom.push_back(interp.State(t).head<3>());
+    out->p = std::make_unique<FunnelProblem>(out->s, out->nominal, out->errors, NonlinearityChannel::kDirect,
+                                             GainSource::kTracking);
+    GammaIterationOptions o;
+    o.threads = 2;
+    out->syn = RunGammaIteration(*out->p, *sdp::MakeSdpaBackend(), o);
+    return out;
+  }();
+  return *c;
+}
+
+TEST(FixedGainFunnel, ConvergesWithTheTrackingGainAndTheIntervalBoundsCoverTheStamps) {
+  const auto& c = Small();
+  ASSERT_TRUE(c.syn.converged) << c.syn.message;
+  const auto& p = *c.p;
+  for (int k = 0; k < p.num_nodes(); ++k) {
+    // K̃ is the tracking law's linearisation: a stabilising PD on the pointing axes.
+    const MatX& K = p.nodes()[k].K_fixed;
+    ASSERT_EQ(K.rows(), 3);
+    EXPECT_LT((c.syn.solution.K[k] - K).norm(), 1e-12);
+    EXPECT_LT((c.syn.solution.Y[k] - K * c.syn.solution.Q[k]).norm(), 1e-9);
+    const Eigen::EigenSolver<Mat6> es(p.nodes()[k].A + p.B() * K);
+    EXPECT_LT(es.eigenvalues().real().maxCoeff(), 0.0) << "node " << k;
+  }
+  for (const auto& iv : p.intervals()) {
+    EXPECT_GE(iv.basis_rotation, 0.0);
+    EXPECT_LT(iv.basis_rotation, 0.1);  // 10 s intervals through the slew
+    EXPECT_GE(iv.s_c[0], 0.1);
+    EXPECT_GE(iv.l_c[1], 0.004);
+    EXPECT_LE(iv.l_c[1], 0.004 + iv.basis_rotation * (0.02 + 0.004 + 0.002) + 1e-15);
+  }
+}
+
+// M(σ) of the interval (FOH Ã, K̃, Q) is the Bernstein combination of the three vertex matrices
+// the builder imposes, so the three LMIs imply the DMI on the whole interval.
+TEST(FixedGainFunnel, DecreaseMatrixIsTheBernsteinCombinationOfTheThreeVertices) {
+  const auto& c = Small();
+  ASSERT_TRUE(c.syn.converged);
+  const auto& p = *c.p;
+  const auto& sol = c.syn.solution;
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
+    const Mat6 Qdot = (sol.Q[j + 1] - sol.Q[j]) / (t1 - t0);
+    auto M = [&](int a, int b) {
+      return FixedGainDmiNumeric(p, p.nodes()[j + a].A, p.nodes()[j + a].K_fixed, sol.Q[j + b], Qdot, p.intervals()[j].basis,
+                                 sol.constants.C_mu, sol.constants.s_qc[j], sol.multipliers[j], sol.gamma[j],
+                                 sol.constants.lambda_V);
+    };
+    const MatX M00 = M(0, 0), M11 = M(1, 1), M01 = 0.5 * (M(0, 1) + M(1, 0));
+    EXPECT_LE(MaxEig(M00), 1e-6 * M00.norm());
+    EXPECT_LE(MaxEig(M11), 1e-6 * M11.norm());
+    EXPECT_LE(MaxEig(M01), 1e-6 * M01.norm());
+    for (double sg : {0.0, 0.3, 0.77}) {
+      const MatX direct = DecreaseConditionMatrix(p, sol, t0 + sg * (t1 - t0));
+      const MatX bern = (1 - sg) * (1 - sg) * M00 + 2 * sg * (1 - sg) * M01 + sg * sg * M11;
+      EXPECT_LT((direct - bern).norm(), 1e-9 * std::max(1.0, direct.norm())) << "interval " << j << " sigma " << sg;
+    }
+  }
+}
+
+// The S-procedure, sampled: on ∂E_Q(t) outside the μ-region, with every channel's error on its
+// own bound (random directions and the direction that maximises V̇) and the true remainder, V̇ ≤ −λ_V V;
+// and the torque K̃(η̃ + ẽ) stays in E_Rmax.
+TEST(FixedGainFunnel, SampledVdotAndTorqueRespectTheCertificateWithEveryChannelOnItsBound) {
+  const auto& c = Small();
+  ASSERT_TRUE(c.syn.converged);
+  const auto& p = *c.p;
+  const auto& sol = c.syn.solution;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> n01;
+  std::uniform_real_distribution<double> u01;
+  const double T = p.nodes().back().t;
+  int checked = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const double t = T * u01(rng) * 0.999;
+    double sg;
+    const int j = p.IntervalAt(t, &sg);
+    const Mat6 Q = QAt(p, sol.Q, t), Qi = Q.inverse();
+    const Mat6 Qdot = (sol.Q[j + 1] - sol.Q[j]) / (p.nodes()[j + 1].t - p.nodes()[j].t);
+    Vec6 z;
+    for (int i = 0; i < 6; ++i) z[i] = n01(rng);
+    const Vec6 eta = Eigen::LLT<Mat6>(Q).matrixL() * z.normalized();  // V = 1
+    if (eta.squaredNorm() < sol.constants.mu) continue;
+    const MatX K = p.FixedGainAt(t);
+    const FunnelInterval& iv = p.intervals()[j];
+    const Vec6 worst = (p.B() * K).transpose() * (Qi * eta);
+    Vec6 e = Vec6::Zero();
+    for (int ch = 0; ch < 3; ++ch) {
+      const MatX Pc = iv.basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch));
+      VecX d = Pc * worst;
+      if (trial % 2) {
+        for (int i = 0; i < d.size(); ++i) d[i] = n01(rng);
+      }
+      e += Pc.transpose() * ((iv.s_c[ch] * eta.norm() + iv.l_c[ch]) * d.normalized());
+    }
+    const Vec6 etadot = (p.A_at(t) + p.B() * K) * eta + p.B() * K * e + p.Remainder(eta, t);
+    const double V = eta.dot(Qi * eta);
+    const double Vdot = 2.0 * eta.dot(Qi * etadot) - eta.dot(Qi * Qdot * Qi * eta);
+    EXPECT_LE(Vdot, -sol.constants.lambda_V * V + 1e-7) << "t = " << t;
+    const Vec3 xi = K * (eta + e);
+    const Mat3 R = (1 - sg) * c.syn.original[j].R_max + sg * c.syn.original[j + 1].R_max;
+    EXPECT_LE(xi.dot(R.inverse() * xi), 1.0 + 1e-7) << "t = " << t;
+    ++checked;
+  }
+  EXPECT_GT(checked, 1000);
+}
+
+TEST(FixedGainFunnel, VerifiesAndTheCertificateFileRoundTrips) {
+  const auto& c = Small();
+  ASSERT_TRUE(c.syn.converged);
+  const auto& p = *c.p;
+  std::vector<Mat3> R_max;
+  for (const auto& nb : c.syn.original) R_max.push_back(nb.R_max);
+  const DenseCheckResult dense = DenseCertificateCheck(p, c.syn.solution, c.syn.bound, R_max, 10);
+  EXPECT_TRUE(dense.holds);
+  const nlohmann::json j = FunnelToJson(p, c.syn, c.nominal);
+  EXPECT_EQ(j.at("gain_schedule"), "tracking");
+  EXPECT_EQ(FunnelGainFromJson(j, "f"), GainSource::kTracking);
+  const QProblemSolution back = FunnelSolutionFromJson(p, j, "f");
+  for (size_t k = 0; k < back.multipliers.size(); ++k) {
+    for (int ch = 0; ch < 3; ++ch) {
+      EXPECT_DOUBLE_EQ(back.multipliers[k].lambda_c[ch], c.syn.solution.multipliers[k].lambda_c[ch]);
+      EXPECT_DOUBLE_EQ(back.multipliers[k].alpha_c[ch], c.syn.solution.multipliers[k].alpha_c[ch]);
+      EXPECT_DOUBLE_EQ(back.constants.s_qc[k][ch], c.syn.solution.constants.s_qc[k][ch]);
+    }
+    EXPECT_DOUBLE_EQ(back.constants.ctrl_shrink[k], c.syn.solution.constants.ctrl_shrink[k]);
+  }
+  EXPECT_TRUE(DenseCertificateCheck(p, back, c.syn.bound, R_max, 10).holds);
+  // The law the certificate states is the FOH of K between nodes, also after the round trip.
+  const double t = 0.37 * p.nodes()[1].t + 0.63 * p.nodes()[2].t;
+  EXPECT_LT((GainAt(p, back, t) - p.FixedGainAt(t)).norm(), 1e-12);
+  // A file of the other gain schedule is refused by name.
+  const FunnelProblem lmi(c.s, c.nominal, c.errors, NonlinearityChannel::kDirect, GainSource::kLmi);
+  try {
+    FunnelSolutionFromJson(lmi, j, "f.json");
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("gain_schedule"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace rcvs
