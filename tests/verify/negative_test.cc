@@ -1,0 +1,430 @@
+// The verifier must be able to say no (docs/verify.md § How the verifier itself is tested).
+// Each dense condition of docs/theory.md § Verification is violated alone on a real certificate
+// (a small horizon synthesised by SDPA) and must be the one condition rejected, at the interval
+// or node that was broken; the γ re-check must refuse a γ below the remainder and a gain above
+// k̄; the Monte Carlo must see a run leave a shrunken funnel and a control leave a shrunken
+// E_Rmax at the step an independent evaluation of V and ξ̃ᵀR̃⁻¹ξ̃ on the recorded trajectory
+// says, start half its runs on ∂E_Q(t0) (V(0) ≈ 1), and draw worst-case errors of magnitude
+// s‖η̃‖ + l in the direction that maximises V̇ — the applied torque is recomputed from the
+// recorded state.  Along the certified runs V̇ + λ_V V ≤ 0 is evaluated on the true dynamics.
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "funnel/gamma_iteration.h"
+#include "sdp/solver.h"
+#include "verify/verify.h"
+
+namespace rcvs {
+namespace {
+
+// A real certificate on a 6-node horizon (intervals of 10 s), the direct channel: the γ-iteration
+// with SDPA, as `rcvs synthesize` runs it, on a problem small enough for a unit test (~1 s).
+struct Certified {
+  Scenario s;
+  NominalTrajectory nominal;
+  std::unique_ptr<FunnelProblem> p;
+  FunnelSynthesis syn;
+  std::vector<Mat3> R_max;  ///< scaled, per node (E_Rmax of the synthesis)
+};
+
+const Certified& Small() {
+  static const Certified* c = [] {
+    auto* out = new Certified;
+    out->s = DefaultScenario();
+    out->s.horizon.nodes = 6;
+    out->s.synthesis.samples_per_interval = 500;
+    out->s.synthetic_error.range_exponent = 0.0;  // s = s0, l = l0 exactly on every interval
+    out->nominal = SimulateNominal(out->s);
+    out->p = std::make_unique<FunnelProblem>(out->s, out->nominal, SyntheticErrorProfile(out->s, out->nominal),
+                                             NonlinearityChannel::kDirect);
+    GammaIterationOptions o;
+    o.threads = 2;
+    out->syn = RunGammaIteration(*out->p, *sdp::MakeSdpaBackend(), o);
+    for (const auto& nb : out->syn.original) out->R_max.push_back(nb.R_max);
+    return out;
+  }();
+  return *c;
+}
+
+double LambdaMin(const Mat6& M) { return Eigen::SelfAdjointEigenSolver<Mat6>(M).eigenvalues().minCoeff(); }
+double LambdaMax(const Mat6& M) { return Eigen::SelfAdjointEigenSolver<Mat6>(M).eigenvalues().maxCoeff(); }
+
+const char* const kDecrease = "decrease condition -lambda_max(M(t))/|M(t)|";
+const char* const kStateBound = "state bound lambda_min(Q_bound - Q)";
+const char* const kLowerBound = "lower bound lambda_min(Q - max(q_lo, mu) I)";
+const char* const kControl = "control bound lambda_min([(1+beta)^-2 Q, Y'; Y, R_max])";
+const char* const kGain = "gain bound lambda_min([k^2 I, Y; Y', 2 nu Q - nu^2 I])";
+const char* const kRows = "multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)";
+
+// The dense check of a (perturbed) certificate; only `broken` may fail, and it must fail at a
+// time in [t_lo, t_hi].
+void ExpectOnlyThisConditionFails(const DenseCheckResult& r, const std::string& broken, double t_lo, double t_hi) {
+  ASSERT_EQ(r.conditions.size(), 6u);
+  EXPECT_FALSE(r.holds) << broken;
+  bool seen = false;
+  for (const auto& c : r.conditions) {
+    if (c.name == broken) {
+      seen = true;
+      EXPECT_FALSE(c.holds) << c.name << " worst " << c.worst;
+      EXPECT_LT(c.worst, -c.tolerance);
+      EXPECT_GE(c.t_worst, t_lo - 1e-9) << c.name;
+      EXPECT_LE(c.t_worst, t_hi + 1e-9) << c.name;
+    } else {
+      EXPECT_TRUE(c.holds) << c.name << " failed (worst " << c.worst << ") when only " << broken << " was broken";
+    }
+  }
+  EXPECT_TRUE(seen) << "no condition named " << broken;
+}
+
+DenseCheckResult Dense(const QProblemSolution& sol, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max) {
+  return DenseCertificateCheck(*Small().p, sol, bound, R_max, 10);
+}
+
+// The unperturbed certificate holds every condition: the negative tests below break one each.
+// It also holds its own decay rate: a builder that imposed a smaller λ_V than the constants it
+// records (e.g. λ_V/2) leaves a decrease matrix with λmax > 0 at λ_V (the decrease LMI binds).
+TEST(NegativeDenseCheck, TheSynthesisedCertificateHoldsEveryConditionAtItsOwnDecayRate) {
+  const Certified& c = Small();
+  ASSERT_TRUE(c.syn.converged) << c.syn.message;
+  const DenseCheckResult r = Dense(c.syn.solution, c.syn.bound, c.R_max);
+  ASSERT_EQ(r.conditions.size(), 6u);
+  EXPECT_EQ(r.points, 5 * 11);
+  for (const auto& cd : r.conditions) EXPECT_TRUE(cd.holds) << cd.name << " worst " << cd.worst << " at " << cd.t_worst;
+  EXPECT_TRUE(r.holds);
+  EXPECT_EQ(c.syn.solution.constants.lambda_V, c.s.synthesis.decay_rate_per_s);
+}
+
+const double kT2 = 20.0, kT3 = 30.0;  // interval 2 = [t_2, t_3] of the 6-node horizon
+
+TEST(NegativeDenseCheck, ADecreaseMatrixWithPositiveEigenvalueOnOneIntervalIsRejectedThere) {
+  QProblemSolution sol = Small().syn.solution;
+  sol.constants.s_q[2] *= 1e4;  // the error slope term √s_q Q of interval 2 only
+  ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kDecrease, kT2, kT3);
+}
+
+TEST(NegativeDenseCheck, ADecayRateAboveTheCertifiedOneIsRejectedAsADecreaseFailure) {
+  QProblemSolution sol = Small().syn.solution;
+  sol.constants.lambda_V *= 20.0;
+  ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kDecrease, 0.0, 50.0);
+}
+
+TEST(NegativeDenseCheck, AFunnelOutsideTheStateBoundAtOneNodeIsRejectedAtThatNode) {
+  std::vector<Mat6> bound = Small().syn.bound;
+  bound[3] = 0.5 * Small().syn.solution.Q[3];  // Q_3 ⋠ bound_3; λmin(bound − Q) is concave along the FOH
+  ExpectOnlyThisConditionFails(Dense(Small().syn.solution, bound, Small().R_max), kStateBound, kT3, kT3);
+}
+
+TEST(NegativeDenseCheck, AFunnelBelowItsLowerBoundIsRejected) {
+  QProblemSolution sol = Small().syn.solution;
+  // The interval uses min(q_lo_j, q_lo_j+1): both nodes of interval 2 are raised above λmin(Q).
+  const double q = 1.5 * std::max(LambdaMin(sol.Q[2]), LambdaMin(sol.Q[3]));
+  sol.constants.q_lo[2] = sol.constants.q_lo[3] = q;
+  ASSERT_GT(q, sol.constants.mu);
+  ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kLowerBound, kT2, kT3);
+}
+
+TEST(NegativeDenseCheck, AnInflationFactorBetaTheGainCannotAbsorbIsRejectedAsAControlFailure) {
+  QProblemSolution sol = Small().syn.solution;
+  sol.constants.beta_interval[2] = 100.0;  // K Q_y Kᵀ ⪯ R_max with Q_y = 101² Q on interval 2
+  ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kControl, kT2, kT3);
+}
+
+TEST(NegativeDenseCheck, AControlEllipsoidSmallerThanTheCommandIsRejectedAsAControlFailure) {
+  std::vector<Mat3> R = Small().R_max;
+  for (auto& Rk : R) Rk *= 1e-4;
+  ExpectOnlyThisConditionFails(Dense(Small().syn.solution, Small().syn.bound, R), kControl, 0.0, 50.0);
+}
+
+TEST(NegativeDenseCheck, ANuAboveTwiceLambdaMinOfQIsRejectedAsAGainFailure) {
+  QProblemSolution sol = Small().syn.solution;
+  // 2νQ − ν²I ≺ 0 once ν > 2λmax(Q): the gain LMI cannot hold whatever Y is (the −ν²I term).
+  sol.constants.nu[2] = 3.0 * std::max(LambdaMax(sol.Q[2]), LambdaMax(sol.Q[3]));
+  ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kGain, kT2, kT3);
+}
+
+TEST(NegativeDenseCheck, AnErrorOffsetTheMuRegionCannotAbsorbIsRejectedAsAMultiplierRowFailure) {
+  QProblemSolution sol = Small().syn.solution;
+  const IntervalMultipliers& m = sol.multipliers[2];
+  ASSERT_GT(m.alpha, 0.0);
+  sol.constants.R[2] = 2.0 * sol.constants.mu * m.lambda / m.alpha + 1.0;  // R α̃ > μ λ̃
+  ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kRows, kT2, kT2);
+}
+
+// The γ re-check: γ_used below what E_Q(t) needs, and a gain above k̄, must each be refused.
+TEST(NegativeGammaCheck, AGammaBelowTheRemainderAndAGainAboveKBarAreRefused) {
+  const Certified& c = Small();
+  const GammaCheckResult good = RecheckGamma(*c.p, c.syn.solution, 2000, 2, 5, 10);
+  EXPECT_TRUE(good.holds) << good.min_margin;
+  EXPECT_GE(good.min_margin, 0.0);
+  // max_t ‖K̃(t)‖ on the same grid, evaluated here.
+  double max_gain = 0.0;
+  for (int j = 0; j + 1 < c.p->num_nodes(); ++j) {
+    for (int i = 0; i <= 10; ++i) {
+      const double sg = i / 10.0;
+      const Mat6 Q = (1 - sg) * c.syn.solution.Q[j] + sg * c.syn.solution.Q[j + 1];
+      const MatX Y = (1 - sg) * c.syn.solution.Y[j] + sg * c.syn.solution.Y[j + 1];
+      max_gain = std::max(max_gain, Eigen::JacobiSVD<MatX>(Y * Q.inverse()).singularValues()(0));
+    }
+  }
+  EXPECT_NEAR(good.max_gain_scaled, max_gain, 1e-12 * max_gain);
+  EXPECT_LE(max_gain, c.s.synthesis.gain_bound * (1 + 1e-6));
+
+  QProblemSolution low_gamma = c.syn.solution;
+  for (double& g : low_gamma.gamma) g *= 0.5;
+  const GammaCheckResult bad = RecheckGamma(*c.p, low_gamma, 2000, 2, 5, 10);
+  EXPECT_FALSE(bad.holds);
+  EXPECT_LT(bad.min_margin, 0.0);
+  EXPECT_EQ(bad.gamma_dense, good.gamma_dense);  // γ is re-estimated on E_Q(t), not taken from the file
+
+  QProblemSolution low_k = c.syn.solution;
+  low_k.constants.k_bar = 0.9 * max_gain;
+  const GammaCheckResult gain = RecheckGamma(*c.p, low_k, 2000, 2, 5, 10);
+  EXPECT_FALSE(gain.holds);
+  EXPECT_GE(gain.min_margin, 0.0);  // only the gain bound broke
+}
+
+// ----- The Monte Carlo -----
+
+MonteCarloOptions Recorded(int runs) {
+  MonteCarloOptions o;
+  o.runs = runs;
+  o.record_runs = runs;       // every run ...
+  o.record_rate_hz = o.control_rate_hz;  // ... at every control step
+  o.threads = 2;
+  o.seed = 11;
+  return o;
+}
+
+// Q̃(t), Ỹ(t), R̃(t) by first-order hold, written here (not funnel's QAt/YAt).
+template <class M>
+M Foh(const std::vector<M>& nodes, double t, double T) {
+  const int n = static_cast<int>(nodes.size());
+  const double x = std::clamp(t / T, 0.0, 1.0) * (n - 1);
+  const int j = std::min(static_cast<int>(x), n - 2);
+  const double sg = x - j;
+  return (1 - sg) * nodes[j] + sg * nodes[j + 1];
+}
+
+Mat6 ScaleD(const Scenario& s) {
+  Mat6 D = Mat6::Zero();
+  D.diagonal() << Vec3::Constant(1.0 / s.scaling.sigma_scale), Vec3::Constant(1.0 / s.scaling.omega_scale_rad_s);
+  return D;
+}
+
+// "run r left the funnel at t = X s (V = ...)" / "run r: control left E_Rmax at t = X s" → X.
+double FailureTime(const std::string& why) {
+  const size_t at = why.find("at t = ");
+  return at == std::string::npos ? NAN : std::stod(why.substr(at + 7));
+}
+
+int FailureRun(const std::string& why) { return std::stoi(why.substr(4)); }
+
+// Boundary starts are on ∂E_Q(t0) (V(0) = 1 − 2e-9, evaluated here from the recorded state),
+// interior ones strictly inside: the first round(½·runs) runs.
+TEST(NegativeMonteCarlo, BoundaryStartsHaveVOfOneAndInteriorStartsAreInside) {
+  const Certified& c = Small();
+  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, Recorded(8));
+  const Mat6 D = ScaleD(c.s);
+  const Mat6 Q0inv = c.syn.solution.Q[0].inverse();
+  int boundary = 0, interior = 0;
+  for (const auto& smp : mc.trajectories) {
+    if (smp.t != 0.0) continue;
+    const Vec6 eta_s = D * smp.eta;
+    const double V0 = eta_s.dot(Q0inv * eta_s);
+    EXPECT_NEAR(smp.V, V0, 1e-12);
+    if (smp.run < 4) {
+      EXPECT_NEAR(V0, 1.0, 1e-8) << "run " << smp.run;
+      ++boundary;
+    } else {
+      EXPECT_LT(V0, 1.0 - 1e-6) << "run " << smp.run;
+      ++interior;
+    }
+  }
+  EXPECT_EQ(boundary, 4);
+  EXPECT_EQ(interior, 4);
+  EXPECT_EQ(mc.fraction_in_funnel, 1.0);
+  EXPECT_EQ(mc.fraction_control_in_Rmax, 1.0);
+  EXPECT_NEAR(mc.worst_max_V, 1.0, 1e-6);
+}
+
+// Worst-case errors: ẽ = (s‖η̃‖ + l)·d/‖d‖, d = (B̃K̃)ᵀQ̃⁻¹η̃ (the direction maximising
+// V̇ = 2η̃ᵀQ̃⁻¹(… + B̃K̃ẽ)), so the torque of every step follows from the recorded state:
+// u = ū(t) + u_max K̃(η̃ + ẽ).  A negated direction, a dropped l, or V taken with Q̃ for Q̃⁻¹
+// changes u.
+TEST(NegativeMonteCarlo, WorstCaseErrorsHaveTheBoundsMagnitudeInTheDirectionThatMaximisesVdot) {
+  const Certified& c = Small();
+  MonteCarloOptions o = Recorded(4);
+  o.worst_case_fraction = 1.0;
+  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o);
+  const Mat6 D = ScaleD(c.s);
+  const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm;
+  Mat63 B = Mat63::Zero();  // B̃ = D [0; J⁻¹] u_max
+  B.bottomRows<3>() = c.s.ego.inertia_kg_m2.inverse() * u_max / c.s.scaling.omega_scale_rad_s;
+  const double s0 = c.s.synthetic_error.s0, l0 = c.s.synthetic_error.l0;
+  ASSERT_GT(l0, 0.0);
+  double worst = 0.0, max_harm = 0.0;
+  long checked = 0;
+  for (const auto& smp : mc.trajectories) {
+    if (smp.t >= T) continue;  // the last sample holds the previous command
+    const Vec6 eta_s = D * smp.eta;
+    const Mat6 Qinv = Foh(c.syn.solution.Q, smp.t, T).inverse();
+    const MatX K = Foh(c.syn.solution.Y, smp.t, T) * Qinv;
+    const Vec6 d = (B * K).transpose() * (Qinv * eta_s);
+    const Vec6 e_s = (s0 * eta_s.norm() + l0) * d.normalized();
+    const Vec3 u = c.p->nominal().Torque(smp.t) + u_max * (K * (eta_s + e_s));
+    worst = std::max(worst, (u - smp.u_B).norm() / (1.0 + u.norm()));
+    max_harm = std::max(max_harm, (Qinv * eta_s).dot(B * (K * e_s)));  // the error's share of V̇/2
+    ++checked;
+  }
+  EXPECT_EQ(checked, 4 * 2500);
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_GT(max_harm, 0.0);
+}
+
+// A funnel shrunk to 30 % after t = 20 s: the boundary runs of the certificate must leave it,
+// and each is reported at the first control step where V, evaluated here from the recorded state
+// and the shrunken Q̃(t), exceeds 1 + 1e-6 — not before, not later.  The shrink is gradual
+// (V grows by ~10 %/s at the crossing), so a looser threshold would report a later step.
+TEST(NegativeMonteCarlo, ARunLeavingAShrunkenFunnelIsReportedAtTheStepItLeaves) {
+  const Certified& c = Small();
+  QProblemSolution shrunk = c.syn.solution;
+  for (int k = 3; k < c.p->num_nodes(); ++k) {
+    shrunk.Q[k] *= 0.3;
+    shrunk.Y[k] *= 0.3;  // the same gain at the nodes
+  }
+  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, shrunk, c.R_max, Recorded(8));
+  const Mat6 D = ScaleD(c.s);
+  const double T = c.s.horizon.duration_s;
+  std::map<int, double> first_exit;  // run → t of the first step with V > 1 + 1e-6
+  std::map<int, double> v_at_exit;
+  for (const auto& smp : mc.trajectories) {
+    const Vec6 eta_s = D * smp.eta;
+    const double V = eta_s.dot(Foh(shrunk.Q, smp.t, T).inverse() * eta_s);
+    EXPECT_NEAR(smp.V, V, 1e-9 * (1 + V));
+    if (V > 1.0 + 1e-6 && !first_exit.count(smp.run)) {
+      first_exit[smp.run] = smp.t;
+      v_at_exit[smp.run] = V;
+    }
+  }
+  ASSERT_FALSE(first_exit.empty()) << "no run left the shrunken funnel";
+  EXPECT_EQ(mc.failures.size(), first_exit.size());
+  EXPECT_NEAR(mc.fraction_in_funnel, 1.0 - first_exit.size() / 8.0, 1e-12);
+  for (const auto& why : mc.failures) {
+    const int r = FailureRun(why);
+    ASSERT_TRUE(first_exit.count(r)) << why;
+    EXPECT_NEAR(FailureTime(why), first_exit[r], 1e-6) << why;
+    EXPECT_GT(first_exit[r], kT2) << why;  // inside the certified part it stayed in
+    EXPECT_LT(v_at_exit[r], 1.1) << why;   // caught as it crossed, not after
+    EXPECT_NE(why.find("left the funnel"), std::string::npos) << why;
+  }
+}
+
+// E_Rmax shrunk after t = 20 s (to half the certified runs' largest ξ̃ᵀR̃⁻¹ξ̃ there): the
+// control check reports each run at the first step where ξ̃ᵀR̃(t)⁻¹ξ̃ > 1 + 1e-6 with
+// ξ̃ = D_u(u − ū(t)) from the recorded torque.  A command with |uᵢ| > u_max (a gain ×30 from
+// t = 20 s) is outside E_Rmax and its peak is the one recorded.
+TEST(NegativeMonteCarlo, AControlLeavingAShrunkenEllipsoidAndATorqueAboveTheLimitAreReported) {
+  const Certified& c = Small();
+  const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm;
+  MonteCarloOptions o = Recorded(8);
+  o.worst_case_fraction = 1.0;  // smooth commands: the crossing is resolved step by step
+  auto control_value = [&](const McTrajectorySample& smp, const std::vector<Mat3>& R) {
+    const Vec3 xi_s = (smp.u_B - c.p->nominal().Torque(smp.t)) / u_max;
+    return xi_s.dot(Foh(R, smp.t, T).inverse() * xi_s);
+  };
+  double all_max = 0.0, late_max = 0.0;
+  for (const auto& smp : RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o).trajectories) {
+    if (smp.t >= T) continue;
+    all_max = std::max(all_max, control_value(smp, c.R_max));
+    if (smp.t > kT3) late_max = std::max(late_max, control_value(smp, c.R_max));
+  }
+  ASSERT_GT(late_max, 0.0);
+  // Room 2× the largest command up to t_2, then down to half the late commands at t_3: the
+  // ellipsoid closes on the commands over a whole interval, not within one step.
+  std::vector<Mat3> R = c.R_max;
+  for (int k = 0; k < c.p->num_nodes(); ++k) R[k] *= k <= 2 ? 2.0 * all_max : 0.5 * late_max;
+  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, R, o);
+  std::map<int, double> first_exit, c_at_exit;
+  for (const auto& smp : mc.trajectories) {
+    if (smp.t >= T) continue;
+    const double cval = control_value(smp, R);
+    if (cval > 1.0 + 1e-6 && !first_exit.count(smp.run)) {
+      first_exit[smp.run] = smp.t;
+      c_at_exit[smp.run] = cval;
+    }
+  }
+  ASSERT_FALSE(first_exit.empty()) << "no control left the shrunken ellipsoid";
+  EXPECT_NEAR(mc.fraction_control_in_Rmax, 1.0 - first_exit.size() / 8.0, 1e-12);
+  EXPECT_EQ(mc.fraction_in_funnel, 1.0);
+  EXPECT_EQ(mc.failures.size(), first_exit.size());
+  for (const auto& why : mc.failures) {
+    const int r = FailureRun(why);
+    ASSERT_TRUE(first_exit.count(r)) << why;
+    EXPECT_NE(why.find("control left E_Rmax"), std::string::npos) << why;
+    EXPECT_NEAR(FailureTime(why), first_exit[r], 1e-6) << why;
+    EXPECT_GT(first_exit[r], kT2) << why;
+    EXPECT_LT(c_at_exit[r], 1.1) << why;
+  }
+
+  QProblemSolution hard = c.syn.solution;
+  for (int k = 2; k < c.p->num_nodes(); ++k) hard.Y[k] *= 30.0;
+  const MonteCarloResult big = RunModelMonteCarlo(*c.p, hard, c.R_max, Recorded(4));
+  double peak = 0.0;
+  for (const auto& smp : big.trajectories) peak = std::max(peak, smp.u_B.cwiseAbs().maxCoeff());
+  // The torque limit itself is checked on max_torque_Nm (`verify` requires ≤ u_max): E_Rmax is
+  // the FOH of its nodes and does not follow ū(t) between them (docs/theory.md § Feasibility),
+  // so a command can leave the box while its ξ̃ is still inside the interpolated ellipsoid.
+  EXPECT_GT(peak, u_max);
+  EXPECT_EQ(big.max_torque_Nm, peak);
+}
+
+// V̇ + λ_V V ≤ 0 along the certified runs (docs/theory.md § Invariance), evaluated at every
+// recorded state with the true nonlinear dynamics: V = η̃ᵀQ̃⁻¹η̃, V̇ = 2η̃ᵀQ̃⁻¹η̃̇ − η̃ᵀQ̃⁻¹Q̃̇Q̃⁻¹η̃,
+// η̃̇ = D[f(x, ū + u_max K̃(η̃ + ẽ)) − f(x̄, ū)], ẽ the worst error on the bound — the statement the
+// certificate makes wherever ‖η̃‖² ≥ μ.  Also at the same directions pushed out to ∂E_Q(t).
+TEST(NegativeMonteCarlo, TheCertifiedRunsDecreaseVAtLeastAtTheDecayRate) {
+  const Certified& c = Small();
+  MonteCarloOptions o = Recorded(4);
+  o.worst_case_fraction = 1.0;
+  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o);
+  const Mat6 D = ScaleD(c.s);
+  const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm, dt_node = T / (c.p->num_nodes() - 1);
+  const double lambda_V = c.s.synthesis.decay_rate_per_s, mu = c.syn.solution.constants.mu;
+  Mat63 B = Mat63::Zero();
+  B.bottomRows<3>() = c.s.ego.inertia_kg_m2.inverse() * u_max / c.s.scaling.omega_scale_rad_s;
+  const double s0 = c.s.synthetic_error.s0, l0 = c.s.synthetic_error.l0;
+  auto vdot_plus_decay = [&](double t, const Vec6& eta_s) {
+    const Mat6 Q = Foh(c.syn.solution.Q, t, T), Qinv = Q.inverse();
+    const int j = std::min(static_cast<int>(t / dt_node), c.p->num_nodes() - 2);
+    const Mat6 Qdot = (c.syn.solution.Q[j + 1] - c.syn.solution.Q[j]) / dt_node;
+    const MatX K = Foh(c.syn.solution.Y, t, T) * Qinv;
+    const Vec6 e_s = (s0 * eta_s.norm() + l0) * ((B * K).transpose() * (Qinv * eta_s)).normalized();
+    const Vec6 xbar = c.p->nominal().State(t);
+    const Vec3 ubar = c.p->nominal().Torque(t);
+    const Vec6 x = xbar + D.inverse() * eta_s;
+    const Vec6 eta_dot = D * (c.p->body().AttitudeRhs(x, ubar + u_max * (K * (eta_s + e_s))) - c.p->body().AttitudeRhs(xbar, ubar));
+    const Vec6 P_eta = Qinv * eta_s;
+    return (2.0 * P_eta.dot(eta_dot) - P_eta.dot(Qdot * P_eta) + lambda_V * eta_s.dot(P_eta)) / eta_s.dot(P_eta);
+  };
+  double worst_run = -INFINITY, worst_boundary = -INFINITY;
+  int evaluated = 0;
+  for (const auto& smp : mc.trajectories) {
+    if (smp.t >= T || smp.run >= 2) continue;  // the boundary starts
+    const Vec6 eta_s = D * smp.eta;
+    if (eta_s.squaredNorm() < mu) continue;
+    worst_run = std::max(worst_run, vdot_plus_decay(smp.t, eta_s));
+    worst_boundary = std::max(worst_boundary, vdot_plus_decay(smp.t, eta_s / std::sqrt(smp.V)));
+    ++evaluated;
+  }
+  EXPECT_GT(evaluated, 1000);
+  EXPECT_LE(worst_run, 0.0);
+  EXPECT_LE(worst_boundary, 0.0);
+}
+
+}  // namespace
+}  // namespace rcvs
