@@ -12,8 +12,19 @@ function(rcvs_add_stage_tests stage)
     RCVS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     RCVS_BINARY_PATH="$<TARGET_FILE:rcvs>"
     RCVS_MPIEXEC="${RCVS_MPIEXEC}")
-  gtest_discover_tests(${stage}_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # The tests of the certificate path (negative tests, independent oracles, the lemmas and the
+  # error model; docs/verify.md § How the verifier itself is tested) also carry the label
+  # `certificate`: the set scripts/mutate.sh runs against each mutation.  All of them stay in
+  # the default run.
+  gtest_discover_tests(${stage}_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${RCVS_CERTIFICATE_TESTS}"
+                       PROPERTIES TIMEOUT 600 LABELS certificate)
+  gtest_discover_tests(${stage}_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${RCVS_CERTIFICATE_TESTS}"
+                       PROPERTIES TIMEOUT 600)
 endfunction()
+
+# gtest filter of the `certificate` label (suite patterns, ':'-separated).
+set(RCVS_CERTIFICATE_TESTS
+    "Negative*:*Oracle.*:ErrorModel*:ErrorProfileMaxima.*:Lemma.*:VisionMonteCarlo.*:VisionCamera*:NonlinearityChannel.Direct*")
 
 foreach(stage IN LISTS RCVS_STAGES)
   if(TARGET rcvs_${stage})

@@ -363,6 +363,7 @@ TEST(FillRatioOracle, TheRecordedKappaIsTheDiagonalFillOfTheCertificate) {
   Scenario s = DefaultScenario();
   s.horizon.nodes = 6;
   s.synthesis.samples_per_interval = 300;
+  s.synthesis.mu_search = false;  // synthesis.mu converges on this horizon
   const NominalTrajectory nom = SimulateNominal(s);
   const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect);
   const FunnelSynthesis syn = RunGammaIteration(p, *sdp::MakeSdpaBackend(), {});

@@ -38,6 +38,7 @@ const Certified& Small() {
     out->s = DefaultScenario();
     out->s.horizon.nodes = 6;
     out->s.synthesis.samples_per_interval = 500;
+    out->s.synthesis.mu_search = false;  // synthesis.mu converges here: one first Q-problem, not seven
     out->s.synthetic_error.range_exponent = 0.0;  // s = s0, l = l0 exactly on every interval
     out->nominal = SimulateNominal(out->s);
     out->p = std::make_unique<FunnelProblem>(out->s, out->nominal, SyntheticErrorProfile(out->s, out->nominal),
@@ -216,6 +217,20 @@ Mat6 ScaleD(const Scenario& s) {
   return D;
 }
 
+// Runs of the certificate with every error worst-case (deterministic, smooth commands).
+MonteCarloResult WorstCaseRuns(const Certified& c, int runs) {
+  MonteCarloOptions o = Recorded(runs);
+  o.worst_case_fraction = 1.0;
+  return RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o);
+}
+
+// B̃ = D [0; J⁻¹] u_max, written here (not FunnelProblem::B).
+Mat63 ScaledInputMatrix(const Scenario& s) {
+  Mat63 B = Mat63::Zero();
+  B.bottomRows<3>() = s.ego.inertia_kg_m2.inverse() * s.constraints.u_max_Nm / s.scaling.omega_scale_rad_s;
+  return B;
+}
+
 // "run r left the funnel at t = X s (V = ...)" / "run r: control left E_Rmax at t = X s" → X.
 double FailureTime(const std::string& why) {
   const size_t at = why.find("at t = ");
@@ -258,13 +273,10 @@ TEST(NegativeMonteCarlo, BoundaryStartsHaveVOfOneAndInteriorStartsAreInside) {
 // changes u.
 TEST(NegativeMonteCarlo, WorstCaseErrorsHaveTheBoundsMagnitudeInTheDirectionThatMaximisesVdot) {
   const Certified& c = Small();
-  MonteCarloOptions o = Recorded(4);
-  o.worst_case_fraction = 1.0;
-  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o);
+  const MonteCarloResult mc = WorstCaseRuns(c, 4);
   const Mat6 D = ScaleD(c.s);
   const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm;
-  Mat63 B = Mat63::Zero();  // B̃ = D [0; J⁻¹] u_max
-  B.bottomRows<3>() = c.s.ego.inertia_kg_m2.inverse() * u_max / c.s.scaling.omega_scale_rad_s;
+  const Mat63 B = ScaledInputMatrix(c.s);
   const double s0 = c.s.synthetic_error.s0, l0 = c.s.synthetic_error.l0;
   ASSERT_GT(l0, 0.0);
   double worst = 0.0, max_harm = 0.0;
@@ -389,14 +401,11 @@ TEST(NegativeMonteCarlo, AControlLeavingAShrunkenEllipsoidAndATorqueAboveTheLimi
 // certificate makes wherever ‖η̃‖² ≥ μ.  Also at the same directions pushed out to ∂E_Q(t).
 TEST(NegativeMonteCarlo, TheCertifiedRunsDecreaseVAtLeastAtTheDecayRate) {
   const Certified& c = Small();
-  MonteCarloOptions o = Recorded(4);
-  o.worst_case_fraction = 1.0;
-  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o);
+  const MonteCarloResult mc = WorstCaseRuns(c, 4);
   const Mat6 D = ScaleD(c.s);
   const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm, dt_node = T / (c.p->num_nodes() - 1);
   const double lambda_V = c.s.synthesis.decay_rate_per_s, mu = c.syn.solution.constants.mu;
-  Mat63 B = Mat63::Zero();
-  B.bottomRows<3>() = c.s.ego.inertia_kg_m2.inverse() * u_max / c.s.scaling.omega_scale_rad_s;
+  const Mat63 B = ScaledInputMatrix(c.s);
   const double s0 = c.s.synthetic_error.s0, l0 = c.s.synthetic_error.l0;
   auto vdot_plus_decay = [&](double t, const Vec6& eta_s) {
     const Mat6 Q = Foh(c.syn.solution.Q, t, T), Qinv = Q.inverse();
