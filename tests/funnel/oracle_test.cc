@@ -36,6 +36,9 @@ struct Small {
   explicit Small(double q_lo_fraction = 0.15) {
     s = DefaultScenario();
     s.horizon.nodes = 6;
+    // A non-isotropic inertia: with J = 900 I the gyroscopic term ω × Jω vanishes, the rate rows
+    // of g̃ are zero, and E⁺ could not be told from Eᵀ.
+    s.ego.inertia_kg_m2 = Vec3(900.0, 700.0, 1100.0).asDiagonal();
     s.synthesis.q_lo_fraction = q_lo_fraction;
     nominal = SimulateNominal(s);
     errors.source = "synthetic";
