@@ -206,8 +206,8 @@ struct SynthesisConfig {
   /// Where the feedback gain comes from (docs/theory.md § Fixed-gain funnel): "lmi" (K = Y Q⁻¹
   /// synthesised with the funnel, ‖K̃‖ ≤ k̄, scalar error bound), "tracking" (K(t) = the
   /// linearisation of the nominal tracking law of [controller] at the nominal, first-order hold
-  /// between nodes, certified with the per-channel error bound), or "auto" (both; the converged
-  /// one with the smaller certified terminal pointing bound is kept).
+  /// between nodes, certified with the per-channel error bound), or "auto" ("tracking", and "lmi"
+  /// when "tracking" does not converge).
   std::string gain_schedule = "auto";
   /// The fixed gain's law: the MRP tracking law of [controller]'s form with K = 4 ω_n² J̄ and
   /// P = 2 ζ ω_n J̄, J̄ = trace(J)/3, so that the bandwidth, not the gains, carries over between

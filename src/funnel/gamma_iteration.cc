@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/error.h"
 #include "core/log.h"
 #include "funnel/certificate.h"
 #include "funnel/terminal_bound.h"
@@ -165,7 +166,9 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
   }
   std::vector<GainSource> gains;
   if (s.synthesis.gain_schedule == "auto") {
-    gains = {GainSource::kLmi, GainSource::kTracking};
+    // The fixed tracking gain first (it points ~10× better, docs/theory.md § Fixed-gain funnel);
+    // the LMI gain only when it does not certify.
+    gains = {GainSource::kTracking, GainSource::kLmi};
   } else {
     gains = {GainSourceFromName(s.synthesis.gain_schedule, "synthesis.gain_schedule")};
   }
@@ -181,7 +184,12 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
     for (const NonlinearityChannel ch : channels) {
       FunnelProblem p(s, nominal, errors, ch, gain);
       spdlog::info("synthesize: gain schedule \"{}\", nonlinearity channel \"{}\"", to_string(gain), to_string(ch));
-      FunnelSynthesis syn = RunGammaIteration(p, backend, opt);
+      FunnelSynthesis syn;
+      try {
+        syn = RunGammaIteration(p, backend, opt);
+      } catch (const RunError& e) {  // e.g. the error's torque alone exceeds the room (fixed gain)
+        syn.message = e.what();
+      }
       const bool ok = syn.converged && syn.solution.ok();
       ChannelCandidate cand{ch, gain, 0.0, ok, ok ? syn.solution.log_det_Q0 : 0.0, syn.message, syn.seconds};
       if (ok) {
@@ -207,6 +215,7 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
       best_bound = bound;
       problem->emplace(std::move(*best_gain_problem));
     }
+    if (best->converged) break;  // "auto": the first gain schedule that certifies
   }
   best->channel_search = tried;
   if (!best->converged && tried.size() > 1) {

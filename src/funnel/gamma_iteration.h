@@ -74,8 +74,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& problem, const sdp::Solve
 /// The γ-iteration for the channel(s) synthesis.nonlinearity_channel names: "paper", "direct",
 /// or "auto" (both; the converged one with the larger log det Q̃(t0) is kept — the same D scales
 /// both, so the volumes compare), for each gain schedule synthesis.gain_schedule names ("lmi",
-/// "tracking", or "auto": both; across gain schedules the converged funnel with the smaller
-/// certified terminal pointing bound is kept).  `problem` receives the problem of the returned
+/// "tracking", or "auto": "tracking", and "lmi" only when "tracking" does not converge).  `problem` receives the problem of the returned
 /// synthesis; every candidate is recorded in FunnelSynthesis::channel_search.
 FunnelSynthesis SynthesizeOverChannels(const Scenario& scenario, const NominalTrajectory& nominal,
                                        const ErrorProfile& errors, const sdp::SolverBackend& backend,

@@ -127,6 +127,7 @@ TEST(NonlinearityChannel, DirectChannelLmiIsSatisfiableExactlyWhenTheDecreaseHol
 TEST(NonlinearityChannel, AutoKeepsTheLargerConvergedFunnelAndRecordsBothAndTheFileNamesTheChannel) {
   Scenario s = S().s;
   s.synthesis.nonlinearity_channel = "auto";
+  s.synthesis.gain_schedule = "lmi";  // the channel choice alone (the gain choice: fixed_gain_test.cc)
   const auto backend = sdp::MakeSdpaBackend();
   GammaIterationOptions o;
   o.threads = 2;

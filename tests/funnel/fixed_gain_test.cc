@@ -14,6 +14,7 @@
 #include "errormodel/error_model.h"
 #include "funnel/certificate.h"
 #include "funnel/gamma_iteration.h"
+#include "guidance/pointing.h"
 #include "sdp/solver.h"
 #include "verify/verify.h"
 
@@ -267,6 +268,36 @@ TEST(FixedGainFunnel, VerifiesAndTheCertificateFileRoundTrips) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("gain_schedule"), std::string::npos) << e.what();
   }
+}
+
+// "auto": the tracking gain when it certifies; the LMI gain when it does not (here: a bandwidth
+// whose torque for the error alone exceeds the room).  Every candidate is recorded.
+TEST(FixedGainFunnel, AutoKeepsTheTrackingGainWhenItCertifiesAndFallsBackToTheLmiGain) {
+  const auto& c = Small();
+  Scenario s = c.s;
+  s.synthesis.gain_schedule = "auto";
+  s.synthesis.nonlinearity_channel = "direct";
+  GammaIterationOptions o;
+  o.threads = 2;
+  const auto backend = sdp::MakeSdpaBackend();
+  std::optional<FunnelProblem> chosen;
+  const FunnelSynthesis syn = SynthesizeOverChannels(s, c.nominal, c.errors, *backend, o, &chosen);
+  ASSERT_TRUE(syn.converged) << syn.message;
+  ASSERT_EQ(syn.channel_search.size(), 1u);
+  EXPECT_EQ(chosen->gain_schedule(), GainSource::kTracking);
+  const FunnelNode& last = chosen->nodes().back();
+  EXPECT_NEAR(ComputeTerminalPointingBound(QToPhysical(*chosen, syn.solution.Q.back()), last.sigma_nom,
+                                           PointingGuidance(s).PointingErrorDeg(last.sigma_nom, last.t))
+                  .bound_deg,
+              syn.channel_search[0].terminal_bound_deg, 1e-12);
+
+  s.synthesis.tracking_bandwidth_rad_s = 3.0;
+  const FunnelSynthesis fallback = SynthesizeOverChannels(s, c.nominal, c.errors, *backend, o, &chosen);
+  ASSERT_EQ(fallback.channel_search.size(), 2u);
+  EXPECT_FALSE(fallback.channel_search[0].converged);
+  EXPECT_NE(fallback.channel_search[0].message.find("torque"), std::string::npos) << fallback.channel_search[0].message;
+  EXPECT_TRUE(fallback.converged) << fallback.message;
+  EXPECT_EQ(chosen->gain_schedule(), GainSource::kLmi);
 }
 
 }  // namespace
