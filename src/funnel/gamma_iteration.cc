@@ -187,7 +187,10 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
       FunnelSynthesis syn;
       try {
         syn = RunGammaIteration(p, backend, opt);
-      } catch (const RunError& e) {  // e.g. the error's torque alone exceeds the room (fixed gain)
+      } catch (const RunError& e) {
+        // "auto": a fixed-gain candidate that cannot be posed (e.g. the error's torque alone
+        // exceeds the room) hands over to the LMI gain, which reports a setting's error itself.
+        if (gain != GainSource::kTracking || gains.size() == 1) throw;
         syn.message = e.what();
       }
       const bool ok = syn.converged && syn.solution.ok();

@@ -99,8 +99,10 @@ int RunVerifyStage(const RunContext& ctx) {
   const GammaCheckResult gamma =
       RecheckGamma(problem, sol, vc.gamma_sample_factor * ctx.scenario.synthesis.samples_per_interval, ctx.threads,
                    static_cast<std::uint64_t>(ctx.scenario.seeds.base), vc.dense_points_per_interval);
-  spdlog::info("verify: gamma re-estimated with {}x samples: min margin {:.3f}, max |K~| {:.3f} <= k_bar {:.3f}",
-               vc.gamma_sample_factor, gamma.min_margin, gamma.max_gain_scaled, gamma.k_bar);
+  const std::string gain_note = problem.fixed_gain() ? "(fixed gain: data, not bounded by k_bar)"
+                                                     : fmt::format("<= k_bar {:.3f}", gamma.k_bar);
+  spdlog::info("verify: gamma re-estimated with {}x samples: min margin {:.3f}, max |K~| {:.3f} {}", vc.gamma_sample_factor,
+               gamma.min_margin, gamma.max_gain_scaled, gain_note);
   MonteCarloOptions mo;
   mo.runs = vc.mc_runs;
   mo.boundary_fraction = vc.boundary_fraction;
@@ -153,8 +155,9 @@ int RunVerifyStage(const RunContext& ctx) {
     for (const auto& c : dense.conditions) {
       std::printf("  %-62s worst %+.3e at t = %6.2f s  %s\n", c.name.c_str(), c.worst, c.t_worst, c.holds ? "ok" : "VIOLATED");
     }
-    std::printf("  gamma re-estimated (%dx samples): min relative margin %.3f; max |K~(t)| %.4f vs gamma_e %.4f  %s\n",
-                vc.gamma_sample_factor, gamma.min_margin, gamma.max_gain_scaled, gamma.k_bar, gamma.holds ? "ok" : "VIOLATED");
+    std::printf("  gamma re-estimated (%dx samples): min relative margin %.3f; max |K~(t)| %.4f %s  %s\n",
+                vc.gamma_sample_factor, gamma.min_margin, gamma.max_gain_scaled, gain_note.c_str(),
+                gamma.holds ? "ok" : "VIOLATED");
     std::printf("  certified terminal pointing bound %.4f deg over E_Q(tf) (first order %.4f deg, nominal %.2e deg); "
                 "certified terminal rate error %.2e rad/s\n",
                 terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);

@@ -4,6 +4,7 @@
 // error profile and a coarser grid, so the test stays fast; the full pipelines with the learned
 // error model are measured in docs/scenarios.md.
 #include <filesystem>
+#include <optional>
 
 #include <gtest/gtest.h>
 
@@ -40,6 +41,37 @@ TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
 
 INSTANTIATE_TEST_SUITE_P(Examples, ScenarioFile,
                          ::testing::Values("nonisotropic_inertia", "other_orbit", "narrow_fov", "mesh_target"));
+
+// The family of scenarios/family/ (docs/scenarios.md § The family) with the default synthesis
+// settings — synthesis.gain_schedule "auto", as `rcvs synthesize` runs it; only the direct
+// nonlinearity channel, for time — on the synthetic profile and a coarser grid.  The learned-model pipelines of the family are the sweep
+// sweeps/family.toml (bench/family.sh).
+class FamilyFile : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(FamilyFile, ParsesReachesTheTargetAndCertifiesWithTheDefaultSynthesis) {
+  const fs::path path = fs::path(RCVS_SOURCE_DIR) / "scenarios" / "family" / (GetParam() + ".toml");
+  Scenario s = LoadScenario(path.string());
+  s.horizon.nodes = 11;
+  s.synthesis.samples_per_interval = 300;
+  s.synthesis.nonlinearity_channel = "direct";  // one channel per gain schedule keeps the suite fast
+  const NominalTrajectory nom = SimulateNominal(s);
+  EXPECT_LT(nom.samples.back().pointing_error_deg, 1e-6) << "the nominal reaches the target";
+  const auto sdpa = sdp::MakeSdpaBackend();
+  GammaIterationOptions o;
+  o.threads = 2;
+  std::optional<FunnelProblem> p;
+  const FunnelSynthesis syn = SynthesizeOverChannels(s, nom, SyntheticErrorProfile(s, nom), *sdpa, o, &p);
+  ASSERT_TRUE(syn.converged) << syn.message;
+  std::vector<Mat3> R;
+  for (const auto& b : syn.original) R.push_back(b.R_max);
+  const DenseCheckResult dense = DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
+  for (const auto& c : dense.conditions) EXPECT_TRUE(c.holds) << c.name << " worst " << c.worst << " at " << c.t_worst;
+}
+
+INSTANTIATE_TEST_SUITE_P(Family, FamilyFile,
+                         ::testing::Values("f01_inertia_2to1", "f02_inertia_products", "f03_offset_2deg", "f04_offset_10deg",
+                                           "f05_orbit_close", "f06_orbit_high", "f07_small_sat", "f08_large_sat",
+                                           "f09_inertia_offset", "f10_orbit_inertia"));
 
 }  // namespace
 }  // namespace rcvs
