@@ -189,7 +189,8 @@ void RegisterFunnel(py::module_& m) {
 
 The funnel is E(t) = {x : V(t, x) ≤ 1}, V = η̃ᵀ Q̃(t)⁻¹ η̃, η̃ = D (x − x̄(t)) — equivalently
 ηᵀ Q(t)⁻¹ η with the physical Q — around the nominal x̄(t); Q, Y are first-order hold between
-the nodes and the controller is u = ū(t) + K(t) y, K(t) = Y(t) Q(t)⁻¹.  States are
+the nodes and the controller is u = ū(t) + K(t) y, K(t) = Y(t) Q(t)⁻¹ (for a fixed-gain funnel,
+gain_schedule "tracking": the first-order hold of the nodes' K).  States are
 x = [σ_BN (MRP, 3); ω_BN_B (rad/s, 3)], torques u_B in N·m, physical units throughout.
 
 Every method taking t accepts a number or a 1-D array of times (results gain a leading axis);
@@ -224,7 +225,8 @@ interpolation as `rcvs verify`, so contains() is verification's membership test.
           py::arg("t"), "Q(t), physical (6×6; (N, 6, 6) for N times): the funnel's shape matrix.")
       .def(
           "K", [](const Funnel& f, const py::object& t) { return MatricesAt(f, t, 3, 6, [&](double ti) { return f.K(ti); }); },
-          py::arg("t"), "K(t) = Y(t) Q(t)⁻¹ [N·m per unit of y] (3×6; (N, 3, 6) for N times).")
+          py::arg("t"), "The certified gain K(t) [N·m per unit of y]: Y(t) Q(t)⁻¹, or the FOH of the nodes' K of a "
+                         "fixed-gain funnel (3×6; (N, 3, 6) for N times).")
       .def(
           "nominal",
           [](const Funnel& f, const py::object& t) {
@@ -316,7 +318,7 @@ interpolation as `rcvs verify`, so contains() is verification's membership test.
 
   py::class_<GainSchedule>(m, "GainSchedule", R"(The exported controller (docs/export.md) evaluated by include/rcvs/gain_schedule.h:
 u(t, y) = ū(t) + K(t) y, K(t) = Y(t) Q(t)⁻¹ with Q, Y first-order hold between the rows of
-gains.csv and ū(t) linear between the rows of nominal.csv; y = [σ̂_BN − σ̄_BN; ω̂_BN_B − ω̄_BN_B],
+gains.csv (the FOH of its K columns when it has them: a fixed-gain funnel) and ū(t) linear between the rows of nominal.csv; y = [σ̂_BN − σ̄_BN; ω̂_BN_B − ω̄_BN_B],
 u_B in N·m.  Times outside the schedule are clamped to its ends, as the header does.)")
       .def_static(
           "load",

@@ -38,7 +38,7 @@ struct LinearMapSamples {
   }
 };
 
-// Lipschitz (SPEC §7): s = safety · max ‖e_i − e(x̄)‖/‖η_i‖ over the stamp's S1 samples at
+// Lipschitz (docs/errormodel.md, the paper's construction): s = safety · max ‖e_i − e(x̄)‖/‖η_i‖ over the stamp's S1 samples at
 // ‖η_i‖ ≥ slope_min_radius · r, l = r s + γ, γ = ‖e(x̄)‖ — to rounding, not within a band.
 TEST(ErrorModelAtRadius, LipschitzSlopeAndOffsetAreTheExactFitWithTheSafetyFactorAndR) {
   const LinearMapSamples smp(7);
