@@ -1,6 +1,7 @@
 #include "core/io.h"
 
 #include <charconv>
+#include <cstdio>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -54,6 +55,12 @@ std::string FormatFull(double v) {
   char buf[64];
   auto res = std::to_chars(buf, buf + sizeof(buf), v);
   return std::string(buf, res.ptr);
+}
+
+std::string FormatShort(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.*g", digits, v);
+  return buf;
 }
 
 int CsvTable::Column(const std::string& name, const std::string& source) const {

@@ -23,6 +23,9 @@ std::string ReadFile(const std::filesystem::path& path, const std::string& what)
 /// Full-precision (round-trip) decimal text of a double.
 std::string FormatFull(double v);
 
+/// Short text of a double for messages: `digits` significant digits ("%.3g").
+std::string FormatShort(double v, int digits = 3);
+
 /// A simple numeric CSV table: header + rows of doubles.
 struct CsvTable {
   std::vector<std::string> header;

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/io.h"
 #include "core/log.h"
 #include "funnel/certificate.h"
 #include "funnel/terminal_bound.h"
@@ -94,6 +95,16 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
     record(0, last_fail, nullptr, qc.Seconds());
     out.message = "infeasible even without model nonlinearity (gamma = 0)" +
                   std::string(syn.mu_search ? " for every mu tried" : "") + ": " + last_fail.message;
+    if (last_fail.result.status == sdp::SolveStatus::kInfeasible) {
+      in.mu = syn.mu;
+      out.diagnosis = DiagnoseQProblem(p, in, backend, opt.solver,
+                                       opt.diagnose_every_mu ? mus : std::vector<double>{});
+      out.message = "infeasible even without model nonlinearity (gamma = 0)" +
+                    std::string(syn.mu_search ? " for every mu tried" : "") + "; at mu = " +
+                    FormatShort(out.diagnosis->solved ? out.diagnosis->mu : syn.mu) +
+                    (mus.size() > 1 && opt.diagnose_every_mu ? " (the closest to feasible)" : "") + ", " +
+                    out.diagnosis->Summary();
+    }
     out.seconds = clock.Seconds();
     return out;
   }
@@ -102,6 +113,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   std::sort(starts.begin(), starts.end(),
             [](const QProblemSolution& a, const QProblemSolution& b) { return a.log_det_Q0 > b.log_det_Q0; });
   const double q0_seconds = qc.Seconds();
+  std::optional<QProblemInput> last_infeasible;  // of the γ > 0 iterations, for the diagnosis
   const std::vector<double> gamma0 = in.gamma;
   for (size_t c = 0; c < starts.size() && !out.converged; ++c) {
     QProblemSolution sol = starts[c];
@@ -123,6 +135,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       Stopwatch qk;
       sol = SolveQProblem(p, in, backend, opt.solver);
       record(it, sol, &out.mproblem, qk.Seconds());
+      if (sol.result.status == sdp::SolveStatus::kInfeasible) last_infeasible = in;
       if (sol.ok() && out.history.back().kappa >= syn.kappa_tol) {
         out.converged = true;
         out.solution = sol;
@@ -149,7 +162,14 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       }
     }
   }
-  if (!out.converged) out.message = "not converged for any mu tried; " + out.message;
+  if (!out.converged) {
+    out.message = "not converged for any mu tried; " + out.message;
+    if (last_infeasible) {
+      out.diagnosis = DiagnoseQProblem(p, *last_infeasible, backend, opt.solver);
+      out.message += "; the last infeasible Q-problem (mu = " + FormatShort(last_infeasible->mu) +
+                     "): " + out.diagnosis->Summary();
+    }
+  }
   out.seconds = clock.Seconds();
   return out;
 }
@@ -186,7 +206,9 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
       spdlog::info("synthesize: gain schedule \"{}\", nonlinearity channel \"{}\"", to_string(gain), to_string(ch));
       FunnelSynthesis syn;
       try {
-        syn = RunGammaIteration(p, backend, opt);
+        GammaIterationOptions o = opt;
+        o.diagnose_every_mu = tried.empty();  // the others' messages name their binding family only
+        syn = RunGammaIteration(p, backend, o);
       } catch (const RunError& e) {
         // "auto": a fixed-gain candidate that cannot be posed (e.g. the error's torque alone
         // exceeds the room) hands over to the LMI gain, which reports a setting's error itself.
@@ -194,7 +216,9 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
         syn.message = e.what();
       }
       const bool ok = syn.converged && syn.solution.ok();
-      ChannelCandidate cand{ch, gain, 0.0, ok, ok ? syn.solution.log_det_Q0 : 0.0, syn.message, syn.seconds};
+      ChannelCandidate cand{ch, gain, 0.0, ok, ok ? syn.solution.log_det_Q0 : 0.0, syn.message, "", syn.seconds};
+      if (!ok && syn.diagnosis && !syn.diagnosis->needed.empty())
+        cand.binding = to_string(syn.diagnosis->needed.front().family);
       if (ok) {
         const FunnelNode& last = p.nodes().back();
         cand.terminal_bound_deg = ComputeTerminalPointingBound(QToPhysical(p, syn.solution.Q.back()), last.sigma_nom,
@@ -222,10 +246,15 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
   }
   best->channel_search = tried;
   if (!best->converged && tried.size() > 1) {
-    std::string msg;
-    for (const auto& c : tried) {
-      msg += (msg.empty() ? "" : "; ") + std::string(to_string(c.gain)) + " gain, " + std::string(to_string(c.channel)) +
-             " channel: " + c.message;
+    // The first candidate (the default's) in full, the others by their binding family.
+    const auto label = [](const ChannelCandidate& c) {
+      return std::string(to_string(c.gain)) + " gain, " + std::string(to_string(c.channel)) + " channel";
+    };
+    std::string msg = label(tried.front()) + ": " + tried.front().message + ". Also tried: ";
+    for (size_t i = 1; i < tried.size(); ++i) {
+      const auto& c = tried[i];
+      msg += (i > 1 ? "; " : "") + label(c) + ": " +
+             (c.binding.empty() ? c.message : "binding constraint " + c.binding);
     }
     best->message = msg;
   }

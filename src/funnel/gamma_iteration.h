@@ -41,6 +41,8 @@ struct ChannelCandidate {
   bool converged = false;
   double log_det_Q0 = 0.0;  ///< scaled; meaningful when converged
   std::string message;
+  /// Not converged because a Q-problem was infeasible: the binding family of its diagnosis.
+  std::string binding;
   double seconds = 0.0;
 };
 
@@ -55,11 +57,17 @@ struct FunnelSynthesis {
   std::vector<MuCandidate> mu_search;  ///< the μ values tried at the first Q-problem
   double mu = 0.0;                     ///< the μ used
   std::vector<ChannelCandidate> channel_search;  ///< the channels tried (synthesis.nonlinearity_channel)
+  /// When not converged because a Q-problem was infeasible: the elastic re-solve of the last
+  /// infeasible one (at synthesis.mu when no μ was feasible at γ = 0).
+  std::optional<QProblemDiagnosis> diagnosis;
   double seconds = 0.0;
   std::string backend;
 };
 
 struct GammaIterationOptions {
+  /// On failure, diagnose at every μ candidate (the closest to feasible is kept) rather than at
+  /// synthesis.mu alone; SynthesizeOverChannels keeps it for its first candidate only.
+  bool diagnose_every_mu = true;
   int threads = 1;
   std::uint64_t seed = 1;
   sdp::SolverOptions solver;

@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
-#include <set>
+#include <memory>
 
 #include "core/error.h"
 #include "core/io.h"
+#include "core/log.h"
 #include "dynamics/mrp.h"
 #include "guidance/pointing.h"
 
@@ -110,30 +110,6 @@ AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, 
   return M;
 }
 
-// Which scenario setting to relax for each constraint family (by description prefix).
-std::string Advice(const std::string& family) {
-  static const std::map<std::string, std::string> advice = {
-      {"decrease condition", "the decrease condition dV/dt <= -lambda_V V cannot hold: lower synthesis.decay_rate_per_s, "
-                             "reduce the perception error (s, l), or raise synthesis.gain_bound"},
-      {"state bound", "the funnel does not fit the feasible set Q_max: relax the rate/field-of-view constraints or "
-                      "raise scaling.safe_set_radius"},
-      {"lower bound", "Q >= max(q_lo, mu) I cannot hold: lower synthesis.mu or synthesis.q_lo_fraction"},
-      {"control bound", "the control ellipsoid does not fit E_Rmax: raise constraints.u_max_Nm, lower the nominal "
-                        "torque (guidance.slew_time_s) or reduce the perception error l"},
-      {"gain bound", "the gain bound |K| <= k_bar is too tight: raise synthesis.gain_bound"},
-      {"error offset", "the ultimate-bound region cannot absorb the error offset (R alpha <= mu lambda): raise "
-                       "synthesis.mu, or reduce l or raise synthesis.eps"},
-      {"error gain", "tau_e >= k_bar^2 lambda cannot hold: raise synthesis.multiplier_max or lower synthesis.gain_bound"},
-      {"multiplier <=", "the multipliers hit synthesis.multiplier_max: raise it"},
-      {"exit constraint", "the funnel cannot shrink to synthesis.terminal_pointing_deg at tf: raise it, or raise "
-                          "synthesis.decay_rate_per_s / synthesis.gain_bound, or lower synthesis.mu (the mu-ball stays "
-                          "inside the funnel)"},
-  };
-  for (const auto& [prefix, text] : advice)
-    if (family.rfind(prefix, 0) == 0) return text;
-  return "relax: " + family;
-}
-
 }  // namespace
 
 Mat6 QAt(const FunnelProblem& p, const std::vector<Mat6>& Q, double t) {
@@ -169,7 +145,7 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
   const auto& syn = p.scenario().synthesis;
   const int n = p.num_nodes();
   QProblemConstants c;
-  c.lambda_V = syn.decay_rate_per_s;
+  c.lambda_V = in.decay_rate >= 0.0 ? in.decay_rate : syn.decay_rate_per_s;
   c.eps_setting = syn.eps;
   c.mu = in.mu > 0.0 ? in.mu : syn.mu;
   c.k_bar = syn.gain_bound;
@@ -247,8 +223,82 @@ Mat6 MuRegionShape(const QProblemConstants& c) {
 }
 
 namespace {
+// Where the Q-problem's constraints go.  Normally straight into the Program.  For the
+// infeasibility diagnosis (DiagnoseQProblem) every constraint of a relaxable family f becomes
+// M + s_f ρ N ⪰ 0 (an LP row e + s_f ρ ≥ 0): s_f ≥ 0 is one dimensionless slack per family, ρ
+// the constraint's own scale and N the identity on the block the family's setting moves; the
+// cost is Σ_f s_f and the objective log det is left out.
+class ConstraintSink {
+ public:
+  struct Row {
+    QConstraintFamily family;
+    bool lmi = true;
+    int index = -1;   // LmiId or LinearConstraintId
+    double rho = 1.0;
+    std::string description;
+    int where = 0;    // node k (node constraints) or interval j (interval constraints)
+    int tag = -1;     // decrease rows: 0 start, 1 end, 2 cross term; error offset rows: λ̃'s index
+  };
+  /// `relax`: bit f set ⟺ family f gets a slack (0: the Q-problem as posed).
+  ConstraintSink(sdp::Program* prog, unsigned relax) : prog_(prog), relax_(relax) {}
+  sdp::Program* prog() const { return prog_; }
+  bool elastic() const { return relax_ != 0; }
+
+  void Lmi(QConstraintFamily f, const AffineMatrix& M, const std::string& desc, double rho, int where, int first = 0,
+           int size = -1, int tag = -1) {
+    if (!Relaxed(f)) {
+      prog_->AddLmi(M, desc);
+      return;
+    }
+    if (size < 0) size = M.rows() - first;
+    MatX N = MatX::Zero(M.rows(), M.rows());
+    N.block(first, first, size, size).setIdentity();
+    const sdp::LmiId id = prog_->AddLmi(M + sdp::ScaleConstant(AffineExpr(Slack(f)), rho * N), desc);
+    rows_.push_back({f, true, id.index, rho, desc, where, tag});
+  }
+  void Linear(QConstraintFamily f, const AffineExpr& e, const std::string& desc, double rho, int where, int tag = -1) {
+    if (!Relaxed(f)) {
+      prog_->AddLinearInequality(e, desc);
+      return;
+    }
+    const sdp::LinearConstraintId id = prog_->AddLinearInequality(e + rho * AffineExpr(Slack(f)), desc);
+    rows_.push_back({f, false, id.index, rho, desc, where, tag});
+  }
+  void HardLmi(const AffineMatrix& M, const std::string& desc) { prog_->AddLmi(M, desc); }
+  void HardLinear(const AffineExpr& e, const std::string& desc) { prog_->AddLinearInequality(e, desc); }
+
+  const std::vector<Row>& rows() const { return rows_; }
+  /// The slack variable of family f (index −1 if the family has no constraint).
+  sdp::Variable slack(QConstraintFamily f) const { return slack_[static_cast<int>(f)]; }
+
+ private:
+  sdp::Variable Slack(QConstraintFamily f) {
+    sdp::Variable& v = slack_[static_cast<int>(f)];
+    if (v.index < 0) {
+      v = prog_->NewScalarVariable(std::string("slack of ") + to_string(f));
+      prog_->AddLinearInequality(AffineExpr(v), "slack >= 0");
+      prog_->AddLinearCost(AffineExpr(v));
+    }
+    return v;
+  }
+  bool Relaxed(QConstraintFamily f) const { return (relax_ >> static_cast<int>(f)) & 1u; }
+  sdp::Program* prog_;
+  unsigned relax_;
+  std::vector<Row> rows_;
+  std::array<sdp::Variable, kNumQConstraintFamilies> slack_{};
+};
+
+double MaxEig(const Mat6& A, const Mat6& B) { return std::max(LambdaMax(A), LambdaMax(B)); }
+
+// The rate that sets the decrease slack's unit: λ_V, or one over the horizon when λ_V is smaller
+// (a funnel with λ_V = 0 still needs a scale).
+double DecreaseScaleRate(const FunnelProblem& p) {
+  const double horizon = p.nodes().back().t - p.nodes().front().t;
+  return std::max(p.scenario().synthesis.decay_rate_per_s, 1.0 / horizon);
+}
+
 // The constraints every funnel shares: the exit constraint and the objective.
-void AddExitAndObjective(const FunnelProblem& p, const QProblemInput& in, sdp::Program* prog,
+void AddExitAndObjective(const FunnelProblem& p, const QProblemInput& in, ConstraintSink& sink,
                          const std::vector<sdp::SymmetricVariable>& Qv) {
   const auto& syn = p.scenario().synthesis;
   const int n = p.num_nodes();
@@ -259,26 +309,31 @@ void AddExitAndObjective(const FunnelProblem& p, const QProblemInput& in, sdp::P
                      " deg is below the nominal's own pointing error at tf plus the bound's curvature terms");
     }
     const AffineMatrix Qf(Qv[n - 1]);
-    prog->AddLmi(AffineMatrix(Eigen::Matrix2d(ex.c * ex.c * Eigen::Matrix2d::Identity())) - ex.W * Qf * MatX(ex.W.transpose()),
-                 "exit constraint: pointing over E_Q(tf) <= synthesis.terminal_pointing_deg");
+    sink.Lmi(QConstraintFamily::kExit,
+             AffineMatrix(Eigen::Matrix2d(ex.c * ex.c * Eigen::Matrix2d::Identity())) - ex.W * Qf * MatX(ex.W.transpose()),
+             "exit constraint: pointing over E_Q(tf) <= synthesis.terminal_pointing_deg",
+             std::max(ex.c * ex.c, (ex.W * in.bound.back() * ex.W.transpose()).trace() / 2.0), n - 1);
   }
-  prog->AddMaximizeLogDet(AffineMatrix(Qv[0]), "logdet_Q0");
+  if (!sink.elastic()) sink.prog()->AddMaximizeLogDet(AffineMatrix(Qv[0]), "logdet_Q0");
 }
 
 // The fixed-gain funnel (docs/theory.md § Fixed-gain funnel): Q_k only (Y_k = K_k Q_k), the
 // per-channel error S-procedure, the control bound on the whole interval by its Bernstein
 // coefficients (K(t)Q(t) is quadratic in t), no gain bound.
 void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
-                           sdp::Program* prog, std::vector<sdp::SymmetricVariable>* Qv,
+                           ConstraintSink& sink, std::vector<sdp::SymmetricVariable>* Qv,
                            std::vector<std::array<sdp::Variable, 7>>* mult) {
+  sdp::Program* prog = sink.prog();
   const auto& syn = p.scenario().synthesis;
+  const double lambda_ref = DecreaseScaleRate(p);
   const int n = p.num_nodes();
   for (int k = 0; k < n; ++k) Qv->push_back(prog->NewSymmetricVariable(6, "Q" + std::to_string(k)));
   for (int k = 0; k < n; ++k) {
     const std::string at = " (node " + std::to_string(k) + ", t = " + FormatFull(p.nodes()[k].t) + " s)";
     const AffineMatrix Q((*Qv)[k]);
-    prog->AddLmi(AffineMatrix(in.bound[k]) - Q, "state bound Q <= Q_max" + at);
-    prog->AddLmi(Q - AffineMatrix(MuRegionShape(c)), "lower bound Q >= mu (C_mu^T C_mu)^-1" + at);
+    sink.Lmi(QConstraintFamily::kStateBound, AffineMatrix(in.bound[k]) - Q, "state bound Q <= Q_max" + at,
+             LambdaMax(in.bound[k]), k);
+    sink.HardLmi(Q - AffineMatrix(MuRegionShape(c)), "lower bound Q >= mu (C_mu^T C_mu)^-1" + at);
   }
   // [Q, QKᵀ; KQ, (1 − c)²R] ⪰ 0 ⟺ KQKᵀ ⪯ (1 − c)²R: the torque of K̃η̃ over E_Q(t) leaves the
   // error's share c of the room (ComputeQProblemConstants).
@@ -300,13 +355,15 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
     }
     mult->push_back(m);
     for (const auto& v : m) {
-      prog->AddLinearInequality(AffineExpr(v), "multiplier >= 0" + at);
-      prog->AddLinearInequality(syn.multiplier_max - AffineExpr(v), "multiplier <= multiplier_max" + at);
+      sink.HardLinear(AffineExpr(v), "multiplier >= 0" + at);
+      sink.Linear(QConstraintFamily::kMultiplierMax, syn.multiplier_max - AffineExpr(v),
+                  "multiplier <= multiplier_max" + at, syn.multiplier_max, j);
     }
     for (int ch = 0; ch < kNumErrorChannels; ++ch) {
       // λ_c R_c ≤ α_c μ: the channel's offset is absorbed outside the μ-region.
-      prog->AddLinearInequality(c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]),
-                                std::string("error offset (") + ErrorChannelName(ch) + " channel) R alpha <= mu lambda" + at);
+      sink.Linear(QConstraintFamily::kErrorOffset, c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]),
+                  std::string("error offset (") + ErrorChannelName(ch) + " channel) R alpha <= mu lambda" + at, c.mu, j,
+                  m[1 + ch].index);
     }
     const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
     const AffineMatrix Q0((*Qv)[j]), Q1((*Qv)[j + 1]);
@@ -319,39 +376,42 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
     const Mat6& T = p.intervals()[j].basis;
     const Mat6& C = c.C_mu;
     const auto& sq = c.s_qc[j];
-    prog->AddLmi(-FixedGainDmi(p, A0, K0, Q0, Qdot, T, C, sq, m, g, lv), "decrease condition at the start" + at);
-    prog->AddLmi(-FixedGainDmi(p, A1, K1, Q1, Qdot, T, C, sq, m, g, lv), "decrease condition at the end" + at);
-    prog->AddLmi(-0.5 * (FixedGainDmi(p, A0, K0, Q1, Qdot, T, C, sq, m, g, lv) +
-                         FixedGainDmi(p, A1, K1, Q0, Qdot, T, C, sq, m, g, lv)),
-                 "decrease condition cross term" + at);
+    // Decrease slack on the 6×6 corner, in units of λ_ref λmax(bound): s = 1 is about the
+    // decay rate λ_ref withdrawn on the largest admissible funnel.
+    const double rho_dec = lambda_ref * MaxEig(in.bound[j], in.bound[j + 1]);
+    const auto dec = QConstraintFamily::kDecrease;
+    sink.Lmi(dec, -FixedGainDmi(p, A0, K0, Q0, Qdot, T, C, sq, m, g, lv), "decrease condition at the start" + at, rho_dec,
+             j, 0, 6, 0);
+    sink.Lmi(dec, -FixedGainDmi(p, A1, K1, Q1, Qdot, T, C, sq, m, g, lv), "decrease condition at the end" + at, rho_dec,
+             j, 0, 6, 1);
+    sink.Lmi(dec,
+             -0.5 * (FixedGainDmi(p, A0, K0, Q1, Qdot, T, C, sq, m, g, lv) +
+                     FixedGainDmi(p, A1, K1, Q0, Qdot, T, C, sq, m, g, lv)),
+             "decrease condition cross term" + at, rho_dec, j, 0, 6, 2);
     const double shrink = c.ctrl_shrink[j];
     if (!(shrink > 0.0)) {
       throw RunError("synthesis: interval " + std::to_string(j) + ": the perception error's torque K e alone exceeds the "
-                     "torque room R_max (fixed gain): raise constraints.u_max_Nm or lower the [controller] gains");
+                     "torque room R_max (fixed gain): raise constraints.u_max_Nm or lower synthesis.tracking_bandwidth_rad_s");
     }
     const Mat3& R0 = in.R_max[j];
     const Mat3& R1 = in.R_max[j + 1];
-    prog->AddLmi(ctrl(Q0, K0 * Q0, R0, shrink), "control bound K Q_y K^T <= R_max at the start" + at);
-    prog->AddLmi(ctrl(Q1, K1 * Q1, R1, shrink), "control bound K Q_y K^T <= R_max at the end" + at);
-    prog->AddLmi(ctrl(0.5 * (Q0 + Q1), 0.5 * (K0 * Q1 + K1 * Q0), Mat3(0.5 * (R0 + R1)), shrink),
-                 "control bound K Q_y K^T <= R_max cross term" + at);
+    // Control slack on the torque block, in units of the room (1 − c)² λmax(R_max).
+    const double rho_u = shrink * std::max(R0.maxCoeff(), R1.maxCoeff());
+    const auto ctl = QConstraintFamily::kControl;
+    sink.Lmi(ctl, ctrl(Q0, K0 * Q0, R0, shrink), "control bound K Q_y K^T <= R_max at the start" + at, rho_u, j, 6, 3);
+    sink.Lmi(ctl, ctrl(Q1, K1 * Q1, R1, shrink), "control bound K Q_y K^T <= R_max at the end" + at, rho_u, j, 6, 3);
+    sink.Lmi(ctl, ctrl(0.5 * (Q0 + Q1), 0.5 * (K0 * Q1 + K1 * Q0), Mat3(0.5 * (R0 + R1)), shrink),
+             "control bound K Q_y K^T <= R_max cross term" + at, rho_u, j, 6, 3);
   }
-  AddExitAndObjective(p, in, prog, *Qv);
+  AddExitAndObjective(p, in, sink, *Qv);
 }
-}  // namespace
 
-void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c, sdp::Program* prog,
-                   std::vector<sdp::SymmetricVariable>* Qv, std::vector<sdp::MatrixVariable>* Yv,
-                   std::vector<std::array<sdp::Variable, 4>>* mult) {
-  Qv->clear();
-  Yv->clear();
-  mult->clear();
-  if (p.fixed_gain()) {
-    std::vector<std::array<sdp::Variable, 7>> fixed;
-    BuildFixedGainProblem(p, in, c, prog, Qv, &fixed);
-    return;
-  }
+void BuildLmiGainProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
+                         ConstraintSink& sink, std::vector<sdp::SymmetricVariable>* Qv,
+                         std::vector<sdp::MatrixVariable>* Yv, std::vector<std::array<sdp::Variable, 4>>* mult) {
+  sdp::Program* prog = sink.prog();
   const auto& syn = p.scenario().synthesis;
+  const double lambda_ref = DecreaseScaleRate(p);
   const int n = p.num_nodes();
   for (int k = 0; k < n; ++k) {
     Qv->push_back(prog->NewSymmetricVariable(6, "Q" + std::to_string(k)));
@@ -361,21 +421,23 @@ void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProbl
   for (int k = 0; k < n; ++k) {
     const std::string at = " (node " + std::to_string(k) + ", t = " + FormatFull(p.nodes()[k].t) + " s)";
     const AffineMatrix Q((*Qv)[k]), Y((*Yv)[k]);
-    prog->AddLmi(AffineMatrix(in.bound[k]) - Q, "state bound Q <= Q_max" + at);
+    sink.Lmi(QConstraintFamily::kStateBound, AffineMatrix(in.bound[k]) - Q, "state bound Q <= Q_max" + at,
+             LambdaMax(in.bound[k]), k);
     const double lo = std::max(c.q_lo[k], c.mu);
-    prog->AddLmi(Q - AffineMatrix(Mat6(lo * I6)), "lower bound Q >= max(q_lo, mu) I" + at);
+    sink.HardLmi(Q - AffineMatrix(Mat6(lo * I6)), "lower bound Q >= max(q_lo, mu) I" + at);
     AffineMatrix ctrl(9, 9);
     ctrl.SetBlock(0, 0, (1.0 / ((1.0 + c.beta[k]) * (1.0 + c.beta[k]))) * Q);
     ctrl.SetBlock(0, 6, Y.transpose());
     ctrl.SetBlock(6, 0, Y);
     ctrl.SetBlock(6, 6, AffineMatrix(in.R_max[k]));
-    prog->AddLmi(ctrl, "control bound K Q_y K^T <= R_max" + at);
+    sink.Lmi(QConstraintFamily::kControl, ctrl, "control bound K Q_y K^T <= R_max" + at, in.R_max[k].maxCoeff(), k, 6,
+             3);
     AffineMatrix gain(9, 9);
     gain.SetBlock(0, 0, AffineMatrix(Mat3(c.k_bar * c.k_bar * Mat3::Identity())));
     gain.SetBlock(0, 3, Y);
     gain.SetBlock(3, 0, Y.transpose());
     gain.SetBlock(3, 3, 2.0 * c.nu[k] * Q - AffineMatrix(Mat6(c.nu[k] * c.nu[k] * I6)));
-    prog->AddLmi(gain, "gain bound |K| <= k_bar" + at);
+    sink.Lmi(QConstraintFamily::kGainBound, gain, "gain bound |K| <= k_bar" + at, c.k_bar * c.k_bar, k, 0, 3);
   }
   for (int j = 0; j + 1 < n; ++j) {
     const std::string at = " (interval " + std::to_string(j) + ")";
@@ -385,24 +447,54 @@ void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProbl
                                       prog->NewScalarVariable("lambda" + std::to_string(j))};
     mult->push_back(m);
     for (const auto& v : m) {
-      prog->AddLinearInequality(AffineExpr(v), "multiplier >= 0" + at);
-      prog->AddLinearInequality(syn.multiplier_max - AffineExpr(v), "multiplier <= multiplier_max" + at);
+      sink.HardLinear(AffineExpr(v), "multiplier >= 0" + at);
+      sink.Linear(QConstraintFamily::kMultiplierMax, syn.multiplier_max - AffineExpr(v),
+                  "multiplier <= multiplier_max" + at, syn.multiplier_max, j);
     }
-    prog->AddLinearInequality(AffineExpr(m[1]) - c.k_bar * c.k_bar * AffineExpr(m[3]),
-                              "error gain tau_e >= k_bar^2 lambda" + at);
-    prog->AddLinearInequality(c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]), "error offset R alpha <= mu lambda" + at);
+    sink.Linear(QConstraintFamily::kErrorGain, AffineExpr(m[1]) - c.k_bar * c.k_bar * AffineExpr(m[3]),
+                "error gain tau_e >= k_bar^2 lambda" + at, c.k_bar * c.k_bar, j);
+    sink.Linear(QConstraintFamily::kErrorOffset, c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]),
+                "error offset R alpha <= mu lambda" + at, c.mu, j, m[3].index);
     const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
     const AffineMatrix Q0((*Qv)[j]), Q1((*Qv)[j + 1]), Y0((*Yv)[j]), Y1((*Yv)[j + 1]);
     const AffineMatrix Qdot = (1.0 / dt) * (Q1 - Q0);
     const double g = in.gamma[j], sq = c.s_q[j], lv = c.lambda_V;
     const Mat6& A0 = p.nodes()[j].A;
     const Mat6& A1 = p.nodes()[j + 1].A;
-    prog->AddLmi(-DmiMatrix(p, A0, Q0, Y0, Qdot, m, g, sq, lv), "decrease condition at the start" + at);
-    prog->AddLmi(-DmiMatrix(p, A1, Q1, Y1, Qdot, m, g, sq, lv), "decrease condition at the end" + at);
-    prog->AddLmi(-0.5 * (DmiMatrix(p, A0, Q1, Y1, Qdot, m, g, sq, lv) + DmiMatrix(p, A1, Q0, Y0, Qdot, m, g, sq, lv)),
-                 "decrease condition cross term" + at);
+    const double rho_dec = lambda_ref * MaxEig(in.bound[j], in.bound[j + 1]);
+    const auto dec = QConstraintFamily::kDecrease;
+    sink.Lmi(dec, -DmiMatrix(p, A0, Q0, Y0, Qdot, m, g, sq, lv), "decrease condition at the start" + at, rho_dec, j, 0, 6, 0);
+    sink.Lmi(dec, -DmiMatrix(p, A1, Q1, Y1, Qdot, m, g, sq, lv), "decrease condition at the end" + at, rho_dec, j, 0, 6, 1);
+    sink.Lmi(dec,
+             -0.5 * (DmiMatrix(p, A0, Q1, Y1, Qdot, m, g, sq, lv) + DmiMatrix(p, A1, Q0, Y0, Qdot, m, g, sq, lv)),
+             "decrease condition cross term" + at, rho_dec, j, 0, 6, 2);
   }
-  AddExitAndObjective(p, in, prog, *Qv);
+  AddExitAndObjective(p, in, sink, *Qv);
+}
+
+// Either builder, into `sink`.
+void BuildInto(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c, ConstraintSink& sink,
+               std::vector<sdp::SymmetricVariable>* Qv, std::vector<sdp::MatrixVariable>* Yv,
+               std::vector<std::array<sdp::Variable, 4>>* mult,
+               std::vector<std::array<sdp::Variable, 7>>* fixed_mult) {
+  Qv->clear();
+  Yv->clear();
+  mult->clear();
+  fixed_mult->clear();
+  if (p.fixed_gain()) {
+    BuildFixedGainProblem(p, in, c, sink, Qv, fixed_mult);
+  } else {
+    BuildLmiGainProblem(p, in, c, sink, Qv, Yv, mult);
+  }
+}
+}  // namespace
+
+void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c, sdp::Program* prog,
+                   std::vector<sdp::SymmetricVariable>* Qv, std::vector<sdp::MatrixVariable>* Yv,
+                   std::vector<std::array<sdp::Variable, 4>>* mult) {
+  ConstraintSink sink(prog, 0u);
+  std::vector<std::array<sdp::Variable, 7>> fixed;
+  BuildInto(p, in, c, sink, Qv, Yv, mult, &fixed);
 }
 
 QProblemSolution SolveQProblem(const FunnelProblem& p, const QProblemInput& in, const sdp::SolverBackend& backend,
@@ -415,23 +507,13 @@ QProblemSolution SolveQProblem(const FunnelProblem& p, const QProblemInput& in, 
   std::vector<sdp::MatrixVariable> Yv;
   std::vector<std::array<sdp::Variable, 4>> mv;
   std::vector<std::array<sdp::Variable, 7>> fixed_mv;
-  if (p.fixed_gain()) {
-    BuildFixedGainProblem(p, in, sol.constants, &prog, &Qv, &fixed_mv);
-  } else {
-    BuildQProblem(p, in, sol.constants, &prog, &Qv, &Yv, &mv);
-  }
+  ConstraintSink sink(&prog, 0u);
+  BuildInto(p, in, sol.constants, sink, &Qv, &Yv, &mv, &fixed_mv);
   sol.result = backend.Solve(prog, options);
   if (!sol.result.HasSolution()) {
+    // Which constraint binds is DiagnoseQProblem's job (an elastic re-solve): the Farkas
+    // certificate of an interior-point method weights nearly every family.
     std::string msg = "Q-problem " + std::string(to_string(sol.result.status)) + " (" + sol.result.backend_phase + ")";
-    if (sol.result.status == sdp::SolveStatus::kInfeasible) {
-      std::set<std::string> families;
-      for (const auto& name : sol.result.InfeasibleConstraintNames(prog)) {
-        // The objective's auxiliary constraints and sign rows cannot be relaxed by a user.
-        if (name.rfind("logdet", 0) == 0 || name.rfind("multiplier >=", 0) == 0) continue;
-        families.insert(Advice(name));
-      }
-      for (const auto& f : families) msg += "; " + f;
-    }
     sol.message = msg;
     return sol;
   }
@@ -512,6 +594,330 @@ MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, c
 MatX GainAt(const FunnelProblem& p, const QProblemSolution& sol, double t) {
   if (p.fixed_gain()) return p.FixedGainAt(t);
   return YAt(p, sol.Y, t) * QAt(p, sol.Q, t).inverse();
+}
+
+const char* to_string(QConstraintFamily f) {
+  switch (f) {
+    case QConstraintFamily::kDecrease: return "decrease condition";
+    case QConstraintFamily::kStateBound: return "state bound";
+    case QConstraintFamily::kControl: return "control bound";
+    case QConstraintFamily::kGainBound: return "gain bound";
+    case QConstraintFamily::kErrorGain: return "error gain";
+    case QConstraintFamily::kErrorOffset: return "error offset";
+    case QConstraintFamily::kMultiplierMax: return "multiplier bound";
+    case QConstraintFamily::kExit: return "exit constraint";
+  }
+  return "?";
+}
+
+std::string QProblemDiagnosis::Summary() const {
+  if (!solved) return "the elastic re-solve that names the binding constraint failed (" + status + ")";
+  if (needed.empty()) return "the elastic re-solve needs no slack (the Q-problem is feasible to its tolerance)";
+  const FamilyRelaxation& b = needed.front();
+  std::string out;
+  if (b.alone) {
+    out = "binding constraint: " + std::string(to_string(b.family)) + " (relaxed alone, slack " + FormatShort(b.slack) +
+          ", worst: " + b.worst_constraint + "): " + b.advice;
+    std::string others;
+    for (size_t i = 1; i < needed.size(); ++i)
+      if (needed[i].alone) others += (others.empty() ? "" : ", ") + std::string(to_string(needed[i].family));
+    if (!others.empty()) out += "; relaxing " + others + " alone would also do";
+  } else {
+    out = "no single constraint family restores feasibility; relaxed together:";
+    for (size_t i = 0; i < needed.size(); ++i)
+      out += (i ? ", " : " ") + std::string(to_string(needed[i].family)) + " (slack " + FormatShort(needed[i].slack) + ")";
+    out += "; the largest, " + std::string(to_string(b.family)) + " (worst: " + b.worst_constraint + "): " + b.advice;
+  }
+  return out;
+}
+
+namespace {
+
+// One elastic re-solve: the Q-problem with the families of `relax` relaxed, min Σ s_f.
+struct ElasticSolve {
+  sdp::Program prog;
+  std::unique_ptr<ConstraintSink> sink;
+  std::vector<sdp::SymmetricVariable> Qv;
+  sdp::SolveResult result;
+  VecX x0;  // the optimum with the slacks zeroed: each constraint's own value
+};
+
+std::unique_ptr<ElasticSolve> SolveElastic(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
+                                           unsigned relax, const sdp::SolverBackend& backend,
+                                           const sdp::SolverOptions& options) {
+  auto e = std::make_unique<ElasticSolve>();
+  e->sink = std::make_unique<ConstraintSink>(&e->prog, relax);
+  std::vector<sdp::MatrixVariable> Yv;
+  std::vector<std::array<sdp::Variable, 4>> mv;
+  std::vector<std::array<sdp::Variable, 7>> fixed_mv;
+  BuildInto(p, in, c, *e->sink, &e->Qv, &Yv, &mv, &fixed_mv);
+  e->result = backend.Solve(e->prog, options);
+  if (!e->result.HasSolution() && e->result.status != sdp::SolveStatus::kInfeasible) {
+    // The elastic problem can be badly scaled where the original is far from feasible: the
+    // other interior-point method gets a second try.
+    const std::string other = backend.name() == "sdpa" ? "dsdp" : "sdpa";
+    spdlog::info("synthesize: elastic re-solve {} with {}; trying {}", to_string(e->result.status), backend.name(), other);
+    e->result = sdp::MakeBackend(other)->Solve(e->prog, options);
+  }
+  if (e->result.HasSolution()) {
+    e->x0 = e->result.x;
+    for (int f = 0; f < kNumQConstraintFamilies; ++f) {
+      const sdp::Variable v = e->sink->slack(static_cast<QConstraintFamily>(f));
+      if (v.index >= 0) e->x0(v.index) = 0.0;
+    }
+  }
+  return e;
+}
+
+// The family's share of an elastic optimum: where it binds and what its setting would need.
+FamilyRelaxation Relaxation(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
+                            const ElasticSolve& e, QConstraintFamily fam, const sdp::SolverBackend& backend,
+                            const sdp::SolverOptions& options) {
+  const Scenario& s = p.scenario();
+  const auto& syn = s.synthesis;
+  const sdp::Program& prog = e.prog;
+  const ConstraintSink& sink = *e.sink;
+  const VecX& x0 = e.x0;
+  const sdp::SolveResult& r = e.result;
+  auto Qnode = [&](int k) {
+    Mat6 Q = r.GetSolution(e.Qv[k]);
+    return Mat6(0.5 * (Q + Q.transpose()));
+  };
+  const double slack = r.GetSolution(sink.slack(fam));
+  // The family's constraint that is furthest from holding without its slack.
+  const ConstraintSink::Row* worst = nullptr;
+  double worst_violation = -INFINITY;
+  for (const auto& row : sink.rows()) {
+    if (row.family != fam) continue;
+    double value;
+    if (row.lmi) {
+      const MatX M = prog.EvaluateLmi(sdp::LmiId{row.index}, x0);
+      value = Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().minCoeff();
+    } else {
+      value = prog.linear_constraints()[row.index].expr.Evaluate(x0);
+    }
+    const double violation = -value / row.rho;
+    if (violation > worst_violation) {
+      worst_violation = violation;
+      worst = &row;
+    }
+  }
+  FamilyRelaxation fr;
+  fr.family = fam;
+  fr.slack = slack;
+  fr.worst_constraint = worst->description;
+  const int w = worst->where;
+  const int nn = p.num_nodes();
+  // Each row's needed room s ρ; the suggestions take the largest requirement over the rows.
+  std::vector<const ConstraintSink::Row*> rows;
+  for (const auto& row : sink.rows())
+    if (row.family == fam) rows.push_back(&row);
+  switch (fam) {
+    case QConstraintFamily::kDecrease: {
+      // With λ' = λ_V − δ the row is N + δ[D 0; 0 0] ⪰ 0 at the elastic optimum, N the row
+      // without slack and D its Q (Q_j, Q_{j+1} or their mean for the cross term).  N₂₂ is
+      // the diagonal of multipliers, so by the Schur complement the least δ is
+      // λmax(−D^{-1/2}(N₁₁ − N₁₂N₂₂⁻¹N₂₁)D^{-1/2}).
+      double delta = 0.0;
+      for (const auto* row : rows) {
+        const MatX N = prog.EvaluateLmi(sdp::LmiId{row->index}, x0);
+        const int m2 = static_cast<int>(N.rows()) - 6;
+        const MatX N22 = N.bottomRightCorner(m2, m2) + 1e-12 * MatX::Identity(m2, m2);
+        const Mat6 S = N.topLeftCorner(6, 6) - N.topRightCorner(6, m2) * N22.ldlt().solve(N.bottomLeftCorner(m2, 6));
+        const Mat6 D = row->tag == 0 ? Qnode(row->where)
+                       : row->tag == 1 ? Qnode(row->where + 1)
+                                       : Mat6(0.5 * (Qnode(row->where) + Qnode(row->where + 1)));
+        const Eigen::GeneralizedSelfAdjointEigenSolver<Mat6> ges(Mat6(-0.5 * (S + S.transpose())), D);
+        delta = std::max(delta, ges.eigenvalues().maxCoeff());
+      }
+      // δ holds at the elastic optimum's Q and multipliers, which were not chosen for λ': the
+      // value is confirmed (or found, by bisection on [0, λ_V]) with re-solves of the Q-problem.
+      const double lv0 = c.lambda_V;
+      auto feasible_at = [&](double lv) {
+        QProblemInput q = in;
+        q.decay_rate = lv;
+        return SolveQProblem(p, q, backend, options).ok();
+      };
+      double lv = lv0 - delta;
+      if (!(lv > 0.0) || !feasible_at(lv)) {
+        // Decay rates span decades: bisect the exponent of λ_V 2^e on [−10, 0] (4 steps, a
+        // factor ≤ 1.6), once λ_V 2^−10 is known to work; else 0, if that works.
+        lv = std::nan("");
+        if (feasible_at(lv0 * std::pow(2.0, -10.0))) {
+          double lo = -10.0, hi = 0.0;
+          for (int it = 0; it < 4; ++it) {
+            const double mid = 0.5 * (lo + hi);
+            (feasible_at(lv0 * std::pow(2.0, mid)) ? lo : hi) = mid;
+          }
+          lv = lv0 * std::pow(2.0, lo);
+        } else if (feasible_at(0.0)) {
+          lv = 0.0;
+        }
+      }
+      fr.setting = "synthesis.decay_rate_per_s";
+      if (std::isfinite(lv)) {
+        fr.suggested = lv;
+        fr.advice = "lower synthesis.decay_rate_per_s to about " + FormatShort(lv) + " 1/s (from " +
+                    FormatShort(lv0) + "; re-solved feasible there)";
+      } else {
+        fr.advice = "no decay rate helps (infeasible at 0 too): the feedback cannot absorb the perception error "
+                    "(s, l) with multipliers up to synthesis.multiplier_max; reduce the error (a CNN trained on more "
+                    "images or epochs), change the gain (synthesis.gain_schedule, "
+                    "synthesis.tracking_bandwidth_rad_s) or raise synthesis.multiplier_max";
+      }
+      break;
+    }
+    case QConstraintFamily::kStateBound: {
+      const double need = slack * worst->rho;
+      Eigen::SelfAdjointEigenSolver<Mat6> es(Mat6(in.bound[w] - Qnode(w)));
+      const Vec6 dir = es.eigenvectors().col(0);
+      const double axis2 = dir.dot(in.bound[w] * dir);
+      const double grow = std::sqrt((axis2 + need) / std::max(axis2, 1e-300));
+      if (dir.tail<3>().norm() > dir.head<3>().norm()) {
+        fr.setting = "constraints.omega_max_rad_s";
+        fr.suggested = grow * s.constraints.omega_max_rad_s;
+        fr.advice = "the rate limit binds: raise constraints.omega_max_rad_s to about " + FormatShort(fr.suggested) +
+                    " rad/s (from " + FormatShort(s.constraints.omega_max_rad_s) + ")";
+      } else {
+        fr.setting = "constraints.fov_margin_deg";
+        fr.advice = "the field of view binds: the funnel needs about " + FormatShort(grow) +
+                    "x the attitude room; lower constraints.fov_margin_deg (now " +
+                    FormatShort(s.constraints.fov_margin_deg) + ") or the perception error";
+      }
+      break;
+    }
+    case QConstraintFamily::kControl: {
+      // The slack adds sρ I to the torque block (1 − c)²R (c = 0 for the LMI gain): axis i needs
+      // (u_max' − |ū_i|)² ≥ u_max² (R_ii + sρ/(1 − c)²) at each node of the row; the physical
+      // feedback K = K̃ u_max does not change with u_max, and c only falls as the room grows.
+      double u_needed = 0.0;
+      for (const auto* row : rows) {
+        const double shrink = p.fixed_gain() ? c.ctrl_shrink[row->where] : 1.0;
+        const int last = p.fixed_gain() ? std::min(row->where + 1, nn - 1) : row->where;
+        for (int k = row->where; k <= last; ++k) {
+          for (int i = 0; i < 3; ++i) {
+            const double room = std::sqrt(in.R_max[k](i, i) + slack * row->rho / shrink);
+            u_needed = std::max(u_needed, std::abs(p.nodes()[k].u_nom[i]) + room * s.constraints.u_max_Nm);
+          }
+        }
+      }
+      fr.setting = "constraints.u_max_Nm";
+      fr.suggested = u_needed;
+      fr.advice = "raise constraints.u_max_Nm to about " + FormatShort(u_needed) + " N m (from " +
+                  FormatShort(s.constraints.u_max_Nm) + ")" +
+                  (p.fixed_gain() ? ", or lower synthesis.tracking_bandwidth_rad_s" : "");
+      break;
+    }
+    case QConstraintFamily::kGainBound:
+      fr.setting = "synthesis.gain_bound";
+      fr.suggested = c.k_bar * std::sqrt(1.0 + slack);
+      fr.advice = "raise synthesis.gain_bound to about " + FormatShort(fr.suggested) + " (from " + FormatShort(c.k_bar) + ")";
+      break;
+    case QConstraintFamily::kErrorGain:
+      fr.setting = "synthesis.multiplier_max";
+      fr.advice = "raise synthesis.multiplier_max or lower synthesis.gain_bound";
+      break;
+    case QConstraintFamily::kErrorOffset: {
+      // μλ − Rα + sμ ≥ 0: μ'λ ≥ Rα for μ' = μ(1 + s/λ), λ the row's multiplier.
+      const double lambda = x0(worst->tag);
+      fr.setting = "synthesis.mu";
+      if (lambda > 1e-9) fr.suggested = c.mu * (1.0 + slack / lambda);
+      fr.advice = lambda > 1e-9 ? "raise synthesis.mu to about " + FormatShort(fr.suggested) + " (from " +
+                                      FormatShort(c.mu) + "), or reduce the error offset l"
+                                : "raise synthesis.mu, or reduce the error offset l";
+      break;
+    }
+    case QConstraintFamily::kMultiplierMax:
+      fr.setting = "synthesis.multiplier_max";
+      fr.suggested = (1.0 + slack) * syn.multiplier_max;
+      fr.advice = "raise synthesis.multiplier_max to about " + FormatShort(fr.suggested) + " (from " +
+                  FormatShort(syn.multiplier_max) + ")";
+      break;
+    case QConstraintFamily::kExit: {
+      // c(deg) is affine in deg (MakeExitConstraint): the budget c' = √(c² + sρ) is met at
+      // deg' = deg + (c' − c)/(dc/ddeg).
+      const double d0 = syn.terminal_pointing_deg;
+      const double c0 = MakeExitConstraint(p, in.bound.back(), d0).c;
+      const double slope = MakeExitConstraint(p, in.bound.back(), d0 + 1.0).c - c0;
+      fr.setting = "synthesis.terminal_pointing_deg";
+      fr.suggested = d0 + (std::sqrt(c0 * c0 + slack * worst->rho) - c0) / slope;
+      fr.advice = "raise synthesis.terminal_pointing_deg to about " + FormatShort(fr.suggested) + " deg (from " +
+                  FormatShort(d0) + ")";
+      break;
+    }
+  }
+  return fr;
+}
+
+}  // namespace
+
+QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& p, const QProblemInput& input, const sdp::SolverBackend& backend,
+                                   const sdp::SolverOptions& options, const std::vector<double>& mu_candidates) {
+  QProblemDiagnosis out;
+  // 1. Every family relaxed at once (at each μ candidate; the least total slack is kept): which
+  // families the cheapest relaxation touches.
+  const unsigned all = (1u << kNumQConstraintFamilies) - 1u;
+  std::vector<double> mus = mu_candidates;
+  if (mus.empty()) mus.push_back(input.mu);
+  QProblemInput in = input;
+  QProblemConstants c;
+  std::unique_ptr<ElasticSolve> joint;
+  double best_total = INFINITY;
+  for (const double mu : mus) {
+    QProblemInput trial = input;
+    trial.mu = mu;
+    const QProblemConstants ct = ComputeQProblemConstants(p, trial);
+    auto e = SolveElastic(p, trial, ct, all, backend, options);
+    out.status = std::string(to_string(e->result.status));
+    if (!e->result.HasSolution()) continue;
+    double total = 0.0;
+    for (int f = 0; f < kNumQConstraintFamilies; ++f) {
+      const sdp::Variable v = e->sink->slack(static_cast<QConstraintFamily>(f));
+      if (v.index >= 0) total += e->result.GetSolution(v);
+    }
+    if (total < best_total) {
+      best_total = total;
+      joint = std::move(e);
+      in = trial;
+      c = ct;
+    }
+  }
+  if (!joint) return out;
+  out.status = std::string(to_string(joint->result.status));
+  out.solved = true;
+  out.mu = c.mu;
+  out.total_slack = best_total;
+  std::vector<QConstraintFamily> touched;
+  for (int f = 0; f < kNumQConstraintFamilies; ++f) {
+    const auto fam = static_cast<QConstraintFamily>(f);
+    const sdp::Variable v = joint->sink->slack(fam);
+    if (v.index >= 0 && joint->result.GetSolution(v) > 1e-5) touched.push_back(fam);
+  }
+  if (touched.empty()) return out;
+  // 2. Each of those families relaxed alone: the ones that restore feasibility by themselves
+  // are single causes, and their suggestions are those of docs/theory.md § Infeasibility
+  // diagnosis (exact where that section says so).  The least relaxation first.
+  if (touched.size() == 1) {
+    FamilyRelaxation fr = Relaxation(p, in, c, *joint, touched[0], backend, options);
+    fr.alone = true;
+    out.needed.push_back(fr);
+    return out;
+  }
+  for (const QConstraintFamily fam : touched) {
+    const auto one = SolveElastic(p, in, c, 1u << static_cast<int>(fam), backend, options);
+    if (!one->result.HasSolution()) continue;
+    FamilyRelaxation fr = Relaxation(p, in, c, *one, fam, backend, options);
+    fr.alone = true;
+    out.needed.push_back(fr);
+  }
+  std::sort(out.needed.begin(), out.needed.end(),
+            [](const FamilyRelaxation& a, const FamilyRelaxation& b) { return a.slack < b.slack; });
+  if (!out.needed.empty()) return out;
+  // 3. No single family: report the joint relaxation, largest slack first.
+  for (const QConstraintFamily fam : touched) out.needed.push_back(Relaxation(p, in, c, *joint, fam, backend, options));
+  std::sort(out.needed.begin(), out.needed.end(),
+            [](const FamilyRelaxation& a, const FamilyRelaxation& b) { return a.slack > b.slack; });
+  return out;
 }
 
 }  // namespace rcvs

@@ -242,7 +242,9 @@ TEST(GammaIteration, ImpossibleDecayRateIsReportedAsInfeasibleWithAdvice) {
   const FunnelSynthesis syn = RunGammaIteration(p, *F().sdpa, {});
   EXPECT_FALSE(syn.converged);
   EXPECT_NE(syn.message.find("infeasible"), std::string::npos) << syn.message;
-  EXPECT_NE(syn.message.find("decrease condition"), std::string::npos) << syn.message;
+  EXPECT_NE(syn.message.find("binding constraint: decrease condition"), std::string::npos) << syn.message;
+  ASSERT_TRUE(syn.diagnosis.has_value());
+  EXPECT_EQ(syn.diagnosis->needed.front().setting, "synthesis.decay_rate_per_s");
 }
 
 }  // namespace
