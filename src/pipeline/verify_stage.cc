@@ -52,6 +52,12 @@ void PrintCampaign(const MonteCarloResult& mc) {
                 e.measurements, e.seconds, e.attitude_error_median_deg, e.attitude_error_p95_deg, e.attitude_error_max_deg,
                 e.max_error_scaled, e.max_error_over_bound, e.run_max_over_bound, e.t_max_over_bound,
                 100 * e.fraction_within_bound);
+    std::printf("    per error channel, within its own bound s_c|D eta| + l_c (worst ratio):");
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      std::printf("%s %s %.2f %% (%.3g)", c ? "," : "", ErrorChannelName(c), 100 * e.channel_fraction_within_bound[c],
+                  e.channel_max_error_over_bound[c]);
+    }
+    std::printf("\n");
   }
   for (const auto& f : mc.failures) std::printf("    %s\n", f.c_str());
 }

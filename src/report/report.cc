@@ -39,7 +39,7 @@ std::optional<std::string> ReportOptions::Validate() const {
 const std::vector<std::string>& FigureStems() {
   static const std::vector<std::string> stems = {
       "fig3_sample_images", "fig5_camera_frame", "fig6_error_profile", "fig7a_funnel_states",
-      "fig7b_control",      "fig8_gamma_iteration", "fig_funnel_vs_uniform"};
+      "fig7b_control",      "fig8_gamma_iteration", "fig_funnel_vs_uniform", "fig9_pointing_error"};
   return stems;
 }
 
@@ -782,6 +782,63 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
                                       "families), so only the state-dependent funnel is drawn.")),
                body, 1200, 720);
   }
+  // ---- Fig. 9: pointing error vs time, the certified law and the uncertified baseline -------------
+  {
+    // The boresight–target angle of the true attitude σ̄(t) + δσ of every kept run; the log scale
+    // needs a floor (the nominal reaches ~1e-14 deg).
+    const double floor_deg = 1e-3;
+    auto angle = [&](double t, const Vec3& sigma) { return std::max(floor_deg, guidance.PointingErrorDeg(sigma, t)); };
+    std::vector<std::vector<double>> nom;
+    for (const auto& smp : nominal.samples) nom.push_back({smp.t, angle(smp.t, smp.AttitudeState().head<3>())});
+    std::string plots = "plot " + gp.Data("pointing_nominal.dat", nom) +
+                        " using 1:2 with lines lw 2.5 lc rgb '#222222' title 'nominal (exact state)'";
+    struct Style {
+      const char* campaign;
+      const char* color;
+      const char* title;
+    };
+    const Style styles[] = {{"model", "#bbbbbb", "certified law, model errors at the bound"},
+                            {"vision_baseline", "#e07b00", "uncertified tracking law on the CNN estimate"},
+                            {"vision", "#4a6fa5", "certified law, CNN in the loop"}};
+    std::string shown;
+    for (const auto& st : styles) {
+      const auto it = trajectories.find(st.campaign);
+      if (it == trajectories.end()) continue;
+      std::vector<std::vector<double>> rows;
+      for (const McRun& r : it->second) {
+        for (size_t i = 0; i < r.t.size(); ++i) {
+          const double t = std::clamp(r.t[i], T0, T);
+          rows.push_back({r.t[i], angle(t, Vec3(interp.State(t).head<3>() + r.eta[i].head<3>()))});
+        }
+        rows.push_back({});
+      }
+      plots += ", " + gp.Data(std::string("pointing_") + st.campaign + ".dat", rows) + " using 1:2 with lines lw 0.8 lc rgb '" +
+               st.color + "' title " + GnuplotQuote(std::string(st.title) + " (" + std::to_string(it->second.size()) + " runs)");
+      shown += std::string(shown.empty() ? "" : ", ") + st.campaign;
+    }
+    std::string bound_text = "verify.json has no certified terminal pointing bound";
+    if (verify.contains("terminal_pointing")) {
+      const double b = Num(verify["terminal_pointing"], "certified_bound_deg", "verify.json.terminal_pointing");
+      plots += ", " + gp.Data("pointing_bound.dat", {{T, b}}) +
+               " using 1:2 with points pt 9 ps 2 lc rgb '#c03030' title " +
+               GnuplotQuote("certified terminal bound over E_Q(t_f): " + Fmt("%.2f deg", b));
+      bound_text = "the triangle at t_f is the certified terminal pointing bound (verify.json terminal_pointing), the "
+                   "largest boresight–target angle over E_Q(t_f)";
+    }
+    const std::string body = Common() + "set title " + GnuplotQuote("Pointing error: angle between the boresight and the target") +
+                             "\nset xlabel 't [s]'\nset ylabel 'pointing error [deg]'\nset logscale y\nset yrange [" +
+                             FormatFull(floor_deg) + ":*]\nset xrange [" + FormatFull(T0) + ":" + FormatFull(T) +
+                             "]\nset key top right\n" + plots + "\n";
+    add_figure("fig9_pointing_error", "Fig. 9 — pointing error vs time, certified and uncertified law",
+               "The boresight–target angle of the true attitude along the kept runs of mc_trajectories.csv (" +
+                   (shown.empty() ? std::string("none: mc_trajectories.csv absent or empty") : shown) +
+                   "): the certified law u = u_nom + K(t) y with the CNN + gyro estimate in the loop (blue), the "
+                   "uncertified nominal tracking law on the same estimate, same starts and noise (orange, "
+                   "verify.vision_baseline), and the certified law with model errors on the error bound (grey); the "
+                   "black line is the nominal with the exact state; " + bound_text +
+                   ". Values below " + Fmt("%g", floor_deg) + " deg are drawn at that floor.",
+               body, 1200, 640);
+  }
   progress.Finish();
 
   // ---- headline numbers -----------------------------------------------------------------------
@@ -850,6 +907,16 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
                        " measurements within the error model (worst " + Fmt("%.2f", Num(pe, "max_error_over_bound", wp)) +
                        "× the bound)",
                    wp});
+      if (pe.contains("channels")) {  // each channel against its own bound s_c|Dη| + l_c
+        std::string text;
+        for (const auto& [ch, v] : pe["channels"].items()) {
+          const std::string wc = wp + ".channels." + ch;
+          text += (text.empty() ? "" : "; ") + ch + " " + Pct(Num(v, "fraction_within_bound", wc)) + " (worst " +
+                  Fmt("%.2f", Num(v, "max_error_over_bound", wc)) + "×)";
+        }
+        H.push_back({"Monte Carlo '" + name + "': perception error per channel, within its own bound", text,
+                     wp + ".channels"});
+      }
     }
     // The peak torque of the certified law: the uncertified baseline is listed, not counted.
     if (c.value("certified_law", true)) mc_peak = std::max(mc_peak, Num(c, "max_torque_Nm", w));

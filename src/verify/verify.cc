@@ -269,6 +269,12 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
                                   {"max", e.attitude_error_max_deg}}},
           {"rate_error_max_rad_s", e.rate_error_max_rad_s},
           {"seconds", e.seconds}};
+      nlohmann::json ch;
+      for (int k = 0; k < kNumErrorChannels; ++k) {
+        ch[ErrorChannelName(k)] = {{"fraction_within_bound", e.channel_fraction_within_bound[k]},
+                                   {"max_error_over_bound", e.channel_max_error_over_bound[k]}};
+      }
+      mc[c.campaign]["perception_error"]["channels"] = ch;
     }
   }
   j["monte_carlo"] = mc;

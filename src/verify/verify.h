@@ -4,6 +4,7 @@
 // directions) at a zero-order-hold control rate.
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -89,6 +90,10 @@ struct PerceptionErrorStats {
   double attitude_error_p95_deg = 0.0;
   double attitude_error_max_deg = 0.0;
   double rate_error_max_rad_s = 0.0;  ///< [rad/s] max ‖ω̂ − ω‖
+  /// Per error channel c (roll, line of sight, rate; docs/theory.md § Per-channel error model):
+  /// ‖P_c T ẽ‖ against the interval's s_c‖η̃‖ + l_c, T the interval's channel basis.
+  std::array<double, 3> channel_fraction_within_bound{};
+  std::array<double, 3> channel_max_error_over_bound{};
   double seconds = 0.0;               ///< [s] wall time spent in the measurement (rendering + CNN)
 };
 

@@ -103,6 +103,15 @@ class ErrorTally {
       ++above_[r];
     }
     max_ratio_[r] = std::max(max_ratio_[r], ratio);
+    const FunnelInterval& iv = p_.intervals()[st.interval];
+    const Vec6 e_c = iv.basis * e_s;
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      const double err_c = e_c.segment(ErrorChannelFirstRow(c), ErrorChannelSize(c)).norm();
+      const double bound_c = iv.s_c[c] * st.eta_s.norm() + iv.l_c[c];
+      if (err_c <= bound_c) ++channel_within_[c];
+      const double ratio_c = bound_c > 0.0 ? err_c / bound_c : (err_c > 0.0 ? INFINITY : 0.0);
+      pe_.channel_max_error_over_bound[c] = std::max(pe_.channel_max_error_over_bound[c], ratio_c);
+    }
     const double att_deg = perception::RotationAngleBetween(MrpToDcm(x_hat.head<3>()), MrpToDcm(x.head<3>())) * 180.0 / M_PI;
     attitude_deg_.push_back(std::isfinite(att_deg) ? att_deg : INFINITY);  // a NaN estimate sorts last
     pe_.rate_error_max_rad_s = std::max(pe_.rate_error_max_rad_s, (x_hat.tail<3>() - x.tail<3>()).norm());
@@ -122,6 +131,8 @@ class ErrorTally {
     MonteCarloResult out = loop.Summarize(campaign, runs);
     if (pe_.measurements > 0) {
       pe_.fraction_within_bound = static_cast<double>(within_) / static_cast<double>(pe_.measurements);
+      for (int c = 0; c < kNumErrorChannels; ++c)
+        pe_.channel_fraction_within_bound[c] = static_cast<double>(channel_within_[c]) / static_cast<double>(pe_.measurements);
       std::sort(attitude_deg_.begin(), attitude_deg_.end());
       const size_t n = attitude_deg_.size();
       pe_.attitude_error_median_deg = attitude_deg_[n / 2];
@@ -141,6 +152,7 @@ class ErrorTally {
   std::vector<long> above_;
   std::vector<double> max_ratio_;
   long within_ = 0;
+  std::array<long, 3> channel_within_{};
 };
 }  // namespace
 

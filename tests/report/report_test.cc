@@ -192,15 +192,25 @@ TEST_F(ReportTest, MissingOptionalArtifactsGiveNotesAndASecondCampaignIsOverlaid
   std::istringstream in(Slurp(b / "mc_trajectories.csv"));
   std::string line, extra;
   std::getline(in, line);
+  int model_runs = 0;
+  std::string baseline;
   while (std::getline(in, line)) {
-    if (line.rfind("model,", 0) == 0) extra += "vision," + line.substr(6) + "\n";
+    if (line.rfind("model,", 0) != 0) continue;
+    extra += "vision," + line.substr(6) + "\n";
+    if (line.rfind("model,0,", 0) == 0) baseline += "vision_baseline," + line.substr(6) + "\n";  // one run
+    if (line.find(",0,", line.find(',', 6)) == line.find(',', 6)) ++model_runs;  // rows at t = 0: one per run
   }
   ASSERT_FALSE(extra.empty());
-  std::ofstream(b / "mc_trajectories.csv", std::ios::app) << extra;
+  std::ofstream(b / "mc_trajectories.csv", std::ios::app) << extra << baseline;
   const CmdResult rb = Rcvs("report --force" + Scenario() + " --out " + b.string());
   ASSERT_EQ(rb.status, 0) << rb.out;
   EXPECT_NE(Slurp(b / "report" / "fig7a_funnel_states.svg").find("Monte Carlo: vision"), std::string::npos);
   EXPECT_NE(Slurp(b / "report" / "fig7b_control.svg").find("Monte Carlo: vision"), std::string::npos);
+  // Fig. 9 draws both laws of the vision campaign, each with its own count of runs.
+  const std::string fig9 = Slurp(b / "report" / "fig9_pointing_error.svg");
+  EXPECT_NE(fig9.find("certified law, CNN in the loop (" + std::to_string(model_runs) + " runs)"), std::string::npos);
+  EXPECT_NE(fig9.find("uncertified tracking law on the CNN estimate (1 runs)"), std::string::npos);
+  EXPECT_NE(fig9.find("nominal (exact state)"), std::string::npos);
 
   // A learned error model: Fig. 6 draws it, and the page says the funnel did not use it.
   std::ofstream(b / "error_model.json")

@@ -154,6 +154,17 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
   EXPECT_EQ(r.perception.fraction_within_bound, 1.0);
   EXPECT_LT(r.perception.max_error_over_bound, 0.1 / l_min + 1e-12);
   EXPECT_GT(r.perception.max_error_over_bound, 0.0);
+  // Per channel: a rate error is in the rate channel alone (the basis is the identity on the
+  // rates), measured against that channel's own bound.
+  double lc_rate_min = INFINITY;
+  for (const auto& iv : f.p->intervals()) lc_rate_min = std::min(lc_rate_min, iv.l_c[2]);
+  for (int c = 0; c < 2; ++c) {
+    EXPECT_EQ(r.perception.channel_fraction_within_bound[c], 1.0) << ErrorChannelName(c);
+    EXPECT_EQ(r.perception.channel_max_error_over_bound[c], 0.0) << ErrorChannelName(c);
+  }
+  EXPECT_EQ(r.perception.channel_fraction_within_bound[2], 1.0);
+  EXPECT_GT(r.perception.channel_max_error_over_bound[2], 0.0);
+  EXPECT_LE(r.perception.channel_max_error_over_bound[2], 0.1 / lc_rate_min + 1e-12);
 
   // 10× that: above the bound wherever l(t) + s(t)‖η̃‖ < 1, and the ratio says by how much.
   const VisionMeasurement big = [&](const std::vector<VisionFrame>& frames) {
@@ -164,6 +175,9 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
   const MonteCarloResult rb = RunVisionMonteCarlo(*f.p, f.sol, f.R_max, o, big);
   EXPECT_LT(rb.perception.fraction_within_bound, 1.0);
   EXPECT_GT(rb.perception.max_error_over_bound, 1.0);
+  EXPECT_LT(rb.perception.channel_fraction_within_bound[2], 1.0);
+  EXPECT_GT(rb.perception.channel_max_error_over_bound[2], 1.0);
+  EXPECT_EQ(rb.perception.channel_fraction_within_bound[0], 1.0);
 }
 
 TEST(VisionMonteCarlo, AMeasurementOfTheWrongLengthIsARunError) {
