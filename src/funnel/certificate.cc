@@ -27,11 +27,42 @@ MatX ReadMat(const json& j, int rows, int cols, const std::string& what) {
   MatX m(rows, cols);
   for (int i = 0; i < rows; ++i) {
     if (!j[i].is_array() || static_cast<int>(j[i].size()) != cols) throw InputError(what + ": row " + std::to_string(i) + " must have " + std::to_string(cols) + " numbers");
-    for (int c = 0; c < cols; ++c) m(i, c) = j[i][c].get<double>();
+    for (int c = 0; c < cols; ++c) {
+      if (!j[i][c].is_number()) throw InputError(what + ": row " + std::to_string(i) + " entry " + std::to_string(c) + ": not a number");
+      m(i, c) = j[i][c].get<double>();
+    }
   }
   return m;
 }
+
+// The member `key` of object `o` ("<where>.<key>: missing" otherwise).
+const json& Member(const json& o, const std::string& key, const std::string& where) {
+  if (!o.is_object() || !o.contains(key)) throw InputError(where + "." + key + ": missing");
+  return o[key];
+}
+double Number(const json& o, const std::string& key, const std::string& where) { return JsonNumber(o, key, where); }
+MatX MatMember(const json& o, const std::string& key, int rows, int cols, const std::string& where) {
+  return JsonMatrix(o, key, rows, cols, where);
+}
+const json& Nodes(const FunnelProblem& p, const json& j, const std::string& src) {
+  const json& nodes = Member(j, "nodes", src);
+  if (!nodes.is_array() || static_cast<int>(nodes.size()) != p.num_nodes()) {
+    throw InputError(src + ": has " + std::to_string(nodes.is_array() ? nodes.size() : 0) + " nodes, the scenario has " +
+                     std::to_string(p.num_nodes()));
+  }
+  return nodes;
+}
 }  // namespace
+
+double JsonNumber(const json& o, const std::string& key, const std::string& where) {
+  const json& v = Member(o, key, where);
+  if (!v.is_number()) throw InputError(where + "." + key + ": not a number");
+  return v.get<double>();
+}
+
+MatX JsonMatrix(const json& o, const std::string& key, int rows, int cols, const std::string& where) {
+  return ReadMat(Member(o, key, where), rows, cols, where + "." + key);
+}
 
 Mat6 QToPhysical(const FunnelProblem& p, const Mat6& Q) {
   const Mat6 Di = p.D().inverse();
@@ -239,49 +270,48 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
     throw InputError(src + ": gain_schedule is \"" + j.value("gain_schedule", "lmi") + "\", the problem reading it uses \"" +
                      std::string(to_string(p.gain_schedule())) + "\"");
   }
-  const auto& nodes = j.at("nodes");
+  const json& nodes = Nodes(p, j, src);
   const int n = p.num_nodes();
-  if (static_cast<int>(nodes.size()) != n) {
-    throw InputError(src + ": has " + std::to_string(nodes.size()) + " nodes, the scenario has " + std::to_string(n));
-  }
   QProblemSolution sol;
   const Mat6 D = p.D();
   const Mat3 Du = p.Du();
-  sol.constants.lambda_V = j.at("lambda_V").get<double>();
-  sol.constants.eps_setting = j.at("eps_setting").get<double>();
-  sol.constants.mu = j.at("mu").get<double>();
-  sol.constants.k_bar = j.at("k_bar").get<double>();
-  sol.constants.C_mu = ReadMat(j.at("C_mu"), 6, 6, src + ": C_mu");
+  sol.constants.lambda_V = Number(j, "lambda_V", src);
+  sol.constants.eps_setting = Number(j, "eps_setting", src);
+  sol.constants.mu = Number(j, "mu", src);
+  sol.constants.k_bar = Number(j, "k_bar", src);
+  sol.constants.C_mu = MatMember(j, "C_mu", 6, 6, src);
   for (int k = 0; k < n; ++k) {
     const auto& o = nodes[k];
     const std::string w = src + ": nodes[" + std::to_string(k) + "]";
-    const Mat6 Q = ReadMat(o.at("Q"), 6, 6, w + ".Q");
-    const MatX Y = ReadMat(o.at("Y"), 3, 6, w + ".Y");
+    const Mat6 Q = MatMember(o, "Q", 6, 6, w);
+    const MatX Y = MatMember(o, "Y", 3, 6, w);
     sol.Q.push_back(D * Q * D);
     sol.Y.push_back(Du * Y * D);
     sol.K.push_back(sol.Y.back() * sol.Q.back().inverse());
-    sol.constants.q_lo.push_back(o.at("q_lo").get<double>());
-    sol.constants.nu.push_back(o.at("nu").get<double>());
-    sol.constants.beta.push_back(o.at("beta").get<double>());
+    sol.constants.q_lo.push_back(Number(o, "q_lo", w));
+    sol.constants.nu.push_back(Number(o, "nu", w));
+    sol.constants.beta.push_back(Number(o, "beta", w));
     if (k + 1 < n) {
-      sol.gamma.push_back(o.at("gamma").get<double>());
-      sol.multipliers.push_back({o.at("tau").get<double>(), o.at("tau_e").get<double>(), o.at("alpha").get<double>(),
-                                 o.at("lambda").get<double>()});
-      sol.constants.s_q.push_back(o.at("s_q").get<double>());
-      sol.constants.R.push_back(o.at("R").get<double>());
-      sol.constants.eps.push_back(o.at("eps").get<double>());
-      sol.constants.beta_interval.push_back(o.at("beta_interval").get<double>());
+      sol.gamma.push_back(Number(o, "gamma", w));
+      sol.multipliers.push_back({Number(o, "tau", w), Number(o, "tau_e", w), Number(o, "alpha", w), Number(o, "lambda", w)});
+      sol.constants.s_q.push_back(Number(o, "s_q", w));
+      sol.constants.R.push_back(Number(o, "R", w));
+      sol.constants.eps.push_back(Number(o, "eps", w));
+      sol.constants.beta_interval.push_back(Number(o, "beta_interval", w));
       if (p.fixed_gain()) {
         std::array<double, 3> ec{}, sq{}, rc{};
+        const json& chans = Member(o, "error_channels", w);
         for (int e = 0; e < kNumErrorChannels; ++e) {
-          const auto& ch = o.at("error_channels").at(ErrorChannelName(e));
-          ec[e] = ch.at("eps").get<double>();
-          sq[e] = ch.at("s_q").get<double>();
-          rc[e] = ch.at("R").get<double>();
-          sol.multipliers.back().lambda_c[e] = ch.at("lambda").get<double>();
-          sol.multipliers.back().alpha_c[e] = ch.at("alpha").get<double>();
+          const std::string wc = w + ".error_channels";
+          const json& ch = Member(chans, ErrorChannelName(e), wc);
+          const std::string we = wc + "." + ErrorChannelName(e);
+          ec[e] = Number(ch, "eps", we);
+          sq[e] = Number(ch, "s_q", we);
+          rc[e] = Number(ch, "R", we);
+          sol.multipliers.back().lambda_c[e] = Number(ch, "lambda", we);
+          sol.multipliers.back().alpha_c[e] = Number(ch, "alpha", we);
         }
-        sol.constants.ctrl_shrink.push_back(o.at("ctrl_shrink").get<double>());
+        sol.constants.ctrl_shrink.push_back(Number(o, "ctrl_shrink", w));
         sol.constants.eps_c.push_back(ec);
         sol.constants.s_qc.push_back(sq);
         sol.constants.R_c.push_back(rc);
@@ -292,6 +322,20 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
   sol.result.status = sdp::SolveStatus::kSolved;
   sol.message = "read from " + src;
   return sol;
+}
+
+FunnelBounds FunnelBoundsFromJson(const FunnelProblem& p, const json& j, const std::string& src) {
+  const json& nodes = Nodes(p, j, src);
+  FunnelBounds b;
+  const Mat6 D = p.D();
+  const Mat3 Du = p.Du();
+  for (int k = 0; k < p.num_nodes(); ++k) {
+    const std::string w = src + ": nodes[" + std::to_string(k) + "]";
+    b.bound.push_back(D * MatMember(nodes[k], "Q_bound", 6, 6, w) * D);
+    b.Q_max.push_back(D * MatMember(nodes[k], "Q_max", 6, 6, w) * D);
+    b.R_max.push_back(Du * MatMember(nodes[k], "R_max", 3, 3, w) * Du);
+  }
+  return b;
 }
 
 }  // namespace rcvs

@@ -29,11 +29,25 @@ GainSource FunnelGainFromJson(const nlohmann::json& j, const std::string& source
 /// QProblemSolution for `problem`; InputError if the file does not match the problem.
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);
 
+/// The per-node bounds a funnel.json records, in scaled coordinates: the bound of the final
+/// Q-problem (Q ⪯ Q_bound, γ is valid on it), the feasible set Q_max of Eq. 38 and R_max.
+struct FunnelBounds {
+  std::vector<Mat6> bound, Q_max;
+  std::vector<Mat3> R_max;
+};
+/// InputError naming the field ("<source>: nodes[5].Q_bound: missing") on a malformed file.
+FunnelBounds FunnelBoundsFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);
+
 /// The controller export (docs/export.md): gains.csv — one row per node with t, Q (36, row-major)
 /// and Y (18, row-major), physical — read by include/rcvs/gain_schedule.h together with
 /// nominal.csv; gains.json carries the same plus x̄, ū, K at the nodes and the scaling.
 void WriteGainsCsv(std::ostream& os, const FunnelProblem& problem, const QProblemSolution& solution);
 nlohmann::json GainsToJson(const FunnelProblem& problem, const QProblemSolution& solution);
+
+/// Typed field access for funnel.json readers: InputError "<where>.<key>: missing" (or "not a
+/// number", or the matrix's shape) instead of a JSON library exception.
+double JsonNumber(const nlohmann::json& o, const std::string& key, const std::string& where);
+MatX JsonMatrix(const nlohmann::json& o, const std::string& key, int rows, int cols, const std::string& where);
 
 /// Physical ↔ scaled conversions.
 Mat6 QToPhysical(const FunnelProblem& p, const Mat6& Q_scaled);

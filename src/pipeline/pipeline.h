@@ -17,6 +17,7 @@
 #include "core/stage_runner.h"
 #include "errormodel/error_profile.h"
 #include "guidance/nominal.h"
+#include "sdp/solver.h"
 
 namespace rcvs::pipeline {
 
@@ -27,6 +28,9 @@ NominalTrajectory LoadNominal(const RunContext& ctx);
 /// error_model.json (synthesis.error_model = "learned", or "auto" when the file exists) or the
 /// synthetic profile of [synthetic_error].  InputError naming the file when it is unusable.
 ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& nominal);
+
+/// The SDP solver options of the synthesis; verification re-solves Q_max with the same.
+sdp::SolverOptions SolverOptionsFor(const RunContext& ctx);
 
 struct SynthesizeOptions {
   std::string export_sdpa_dir;  ///< non-empty: also write the first Q-problem (SDPA sparse format) there

@@ -17,13 +17,13 @@ namespace rcvs::pipeline {
 
 namespace fs = std::filesystem;
 
-namespace {
 sdp::SolverOptions SolverOptionsFor(const RunContext&) {
   sdp::SolverOptions o;
   o.max_iterations = 200;
   return o;
 }
 
+namespace {
 double EntryVolume(const FunnelProblem& p, const FunnelSynthesis& s) {
   return std::pow(QToPhysical(p, s.solution.Q[0]).determinant(), 1.0 / 6.0);
 }

@@ -17,6 +17,7 @@
 #include "guidance/pointing.h"
 #include "perception/perception_map.h"
 #include "sdp/solver.h"
+#include "verify/provenance.h"
 #include "verify/verify.h"
 #include "verify/vision.h"
 
@@ -86,22 +87,26 @@ int RunVerifyStage(const RunContext& ctx) {
   const FunnelProblem problem(ctx.scenario, nominal, errors, FunnelChannelFromJson(fj, path.string()),
                               FunnelGainFromJson(fj, path.string()));
   const QProblemSolution sol = FunnelSolutionFromJson(problem, fj, path.string());
-  std::vector<Mat6> bound;
-  std::vector<Mat3> R_max;
-  const Mat6 D = problem.D();
-  const Mat3 Du = problem.Du();
-  for (const auto& node : fj.at("nodes")) {
-    Mat6 Qb;
-    Mat3 R;
-    for (int i = 0; i < 6; ++i)
-      for (int j = 0; j < 6; ++j) Qb(i, j) = node.at("Q_bound")[i][j].get<double>();
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) R(i, j) = node.at("R_max")[i][j].get<double>();
-    bound.push_back(D * Qb * D);
-    R_max.push_back(Du * R * Du);
-  }
+  const FunnelBounds bounds = FunnelBoundsFromJson(problem, fj, path.string());
+  const std::vector<Mat6>& bound = bounds.bound;
+  const std::vector<Mat3>& R_max = bounds.R_max;
   const DenseCheckResult dense = DenseCertificateCheck(problem, sol, bound, R_max, vc.dense_points_per_interval);
   spdlog::info("verify: dense check on {} points: {}", dense.points, dense.holds ? "holds" : "VIOLATED");
+  const ProvenanceCheck provenance = CheckFunnelProvenance(problem, sol, bounds, fj,
+                                                           *sdp::MakeBackend(ctx.scenario.synthesis.solver),
+                                                           SolverOptionsFor(ctx));
+  spdlog::info("verify: {} constants of funnel.json recomputed in {:.2f} s: {}", provenance.compared, provenance.seconds,
+               provenance.holds ? "all agree" : "MISMATCH");
+  if (!provenance.mismatches.empty()) {
+    spdlog::error("verify: {}: disagrees with the scenario and the upstream artifacts: {}{}", path.string(),
+                  provenance.mismatches.front(),
+                  provenance.mismatches.size() > 1
+                      ? fmt::format(" (and {} more, verify.json provenance)", provenance.mismatches.size() - 1)
+                      : "");
+  } else if (!provenance.holds) {
+    spdlog::error("verify: {}: Q_bound is outside Q_max re-solved from the scenario (by {:.2e} relative)", path.string(),
+                  provenance.bound_outside_qmax);
+  }
   const GammaCheckResult gamma =
       RecheckGamma(problem, sol, vc.gamma_sample_factor * ctx.scenario.synthesis.samples_per_interval, ctx.threads,
                    static_cast<std::uint64_t>(ctx.scenario.seeds.base), vc.dense_points_per_interval);
@@ -121,7 +126,7 @@ int RunVerifyStage(const RunContext& ctx) {
   const int ranks = ctx.job ? ctx.job->size() : 1;
   if (ctx.job && !ctx.job->is_root()) return 0;  // rank 0 has every run's record and writes (docs/sweep.md)
   const double u_max = ctx.scenario.constraints.u_max_Nm;
-  const bool certified = dense.holds && gamma.holds && Contained(mc, u_max);
+  const bool certified = dense.holds && provenance.holds && gamma.holds && Contained(mc, u_max);
   std::vector<MonteCarloResult> campaigns = {mc};
   bool passed = certified;
   bool vision_contained = true;
@@ -152,6 +157,7 @@ int RunVerifyStage(const RunContext& ctx) {
       PointingGuidance(ctx.scenario).PointingErrorDeg(last.sigma_nom, last.t));
   nlohmann::json vj = VerifyToJson(dense, gamma, campaigns, certified);
   vj["terminal_pointing"] = TerminalPointingToJson(terminal);
+  vj["provenance"] = ProvenanceToJson(provenance);
   vj["nonlinearity_channel"] = std::string(to_string(problem.channel()));
   vj["passed"] = passed;
   vj["ranks"] = ranks;
@@ -161,6 +167,12 @@ int RunVerifyStage(const RunContext& ctx) {
     for (const auto& c : dense.conditions) {
       std::printf("  %-62s worst %+.3e at t = %6.2f s  %s\n", c.name.c_str(), c.worst, c.t_worst, c.holds ? "ok" : "VIOLATED");
     }
+    std::printf("  %-62s %d numbers, max relative deviation %.1e, Q_bound - Q_max <= %.1e  %s\n",
+                "constants recomputed from the scenario and upstream artifacts", provenance.compared,
+                provenance.max_relative_deviation, provenance.bound_outside_qmax, provenance.holds ? "ok" : "VIOLATED");
+    for (size_t i = 0; i < std::min<size_t>(provenance.mismatches.size(), 5); ++i)
+      std::printf("    disagrees: %s\n", provenance.mismatches[i].c_str());
+    if (provenance.mismatches.size() > 5) std::printf("    … and %zu more (verify.json provenance)\n", provenance.mismatches.size() - 5);
     std::printf("  gamma re-estimated (%dx samples): min relative margin %.3f; max |K~(t)| %.4f %s  %s\n",
                 vc.gamma_sample_factor, gamma.min_margin, gamma.max_gain_scaled, gain_note.c_str(),
                 gamma.holds ? "ok" : "VIOLATED");

@@ -71,6 +71,31 @@ TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   EXPECT_EQ(rej.status, 1) << rej.out;
   EXPECT_FALSE(ReadJson(d / "verify.json")["certified"].get<bool>());
 
+  // An edited constant: the dense check and the γ re-check use the file's numbers and may pass,
+  // the recomputation from the scenario and the upstream artifacts names it (exit 1).
+  auto edited = f;
+  edited["nodes"][4]["s_q"] = 0.5 * edited["nodes"][4]["s_q"].get<double>();
+  {
+    std::ofstream o(d / "funnel.json");
+    o << edited.dump();
+  }
+  const CmdResult ed = Rcvs("verify " + out);
+  EXPECT_EQ(ed.status, 1) << ed.out;
+  EXPECT_NE(ed.out.find("disagrees with the scenario and the upstream artifacts: nodes[4].s_q"), std::string::npos)
+      << ed.out;
+  EXPECT_FALSE(ReadJson(d / "verify.json")["provenance"]["holds"].get<bool>());
+
+  // A missing key: bad input naming it, exit 2, one line.
+  auto missing = f;
+  missing["nodes"][5].erase("Y");
+  {
+    std::ofstream o(d / "funnel.json");
+    o << missing.dump();
+  }
+  const CmdResult mk = Rcvs("verify " + out);
+  EXPECT_EQ(mk.status, 2) << mk.out;
+  EXPECT_NE(mk.out.find("funnel.json: nodes[5].Y: missing"), std::string::npos) << mk.out;
+
   // Not JSON at all: bad input, exit 2.
   {
     std::ofstream o(d / "funnel.json");

@@ -1,0 +1,132 @@
+#include "verify/provenance.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/io.h"
+#include "core/log.h"
+#include "funnel/qmax.h"
+
+namespace rcvs {
+
+namespace {
+
+// Compares what funnel.json records with what the scenario and the upstream artifacts give.
+class Comparer {
+ public:
+  explicit Comparer(ProvenanceCheck* out) : out_(out) {}
+
+  void Scalar(const std::string& name, double file, double recomputed, double tol = 1e-9) {
+    const double scale = std::max({std::abs(file), std::abs(recomputed), 1e-300});
+    Record(name, file == recomputed ? 0.0 : std::abs(file - recomputed) / scale, tol,
+           "funnel.json " + FormatShort(file, 8) + ", recomputed " + FormatShort(recomputed, 8));
+  }
+  void Matrix(const std::string& name, const MatX& file, const MatX& recomputed, double tol = 1e-9) {
+    const double scale = std::max({file.norm(), recomputed.norm(), 1e-300});
+    const double dev = (file - recomputed).norm() / scale;
+    Record(name, dev, tol, "relative difference " + FormatShort(dev) + " (Frobenius)");
+  }
+
+ private:
+  void Record(const std::string& name, double dev, double tol, const std::string& what) {
+    ++out_->compared;
+    out_->max_relative_deviation = std::max(out_->max_relative_deviation, dev);
+    if (!(dev <= tol)) out_->mismatches.push_back(name + ": " + what);
+  }
+  ProvenanceCheck* out_;
+};
+
+}  // namespace
+
+ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolution& sol, const FunnelBounds& bounds,
+                                      const nlohmann::json& funnel, const sdp::SolverBackend& backend,
+                                      const sdp::SolverOptions& options) {
+  Stopwatch clock;
+  ProvenanceCheck out;
+  Comparer cmp(&out);
+  const auto& syn = p.scenario().synthesis;
+  const QProblemConstants& fc = sol.constants;
+  const int n = p.num_nodes();
+
+  // The settings the synthesis read from the scenario.
+  cmp.Scalar("lambda_V (synthesis.decay_rate_per_s)", fc.lambda_V, syn.decay_rate_per_s);
+  cmp.Scalar("k_bar (synthesis.gain_bound)", fc.k_bar, syn.gain_bound);
+  cmp.Scalar("eps_setting (synthesis.eps)", fc.eps_setting, syn.eps);
+  cmp.Matrix("C_mu", fc.C_mu, Mat6::Identity());
+  // μ is one of the μ search's candidates synthesis.mu·2^k, k = −3…3 (k = 0 without the search).
+  double mu_rec = syn.mu;
+  if (syn.mu_search) {
+    const double k = std::clamp(std::round(std::log2(fc.mu / syn.mu)), -3.0, 3.0);
+    mu_rec = syn.mu * std::pow(2.0, k);
+  }
+  cmp.Scalar("mu (a candidate of synthesis.mu)", fc.mu, mu_rec);
+
+  // Q_max, R_max of Eq. 38 re-solved; the final bound must lie inside Q_max.
+  const std::vector<NodeBounds> nb = ComputeNodeBounds(p, backend, options);
+  for (int k = 0; k < n; ++k) {
+    const std::string w = "nodes[" + std::to_string(k) + "].";
+    cmp.Matrix(w + "R_max", bounds.R_max[k], nb[k].R_max);
+    cmp.Matrix(w + "Q_max", bounds.Q_max[k], nb[k].Q_max, 1e-6);  // an SDP optimum, to the solver's accuracy
+    const double lmax = Eigen::SelfAdjointEigenSolver<Mat6>(nb[k].Q_max).eigenvalues().maxCoeff();
+    const double out_k = Eigen::SelfAdjointEigenSolver<Mat6>(Mat6(bounds.bound[k] - nb[k].Q_max)).eigenvalues().maxCoeff() / lmax;
+    out.bound_outside_qmax = std::max(out.bound_outside_qmax, out_k);
+  }
+
+  // The Q-problem's constants from the bound the file records, with the error profile and the
+  // nominal that verification loaded (ComputeQProblemConstants: the synthesis's own function).
+  QProblemInput in;
+  in.bound = bounds.bound;
+  in.R_max = bounds.R_max;
+  in.gamma = sol.gamma;
+  in.mu = fc.mu;
+  const QProblemConstants rc = ComputeQProblemConstants(p, in);
+  const auto& nodes = funnel.at("nodes");
+  for (int k = 0; k < n; ++k) {
+    const std::string w = "nodes[" + std::to_string(k) + "].";
+    const std::string src = "funnel.json: nodes[" + std::to_string(k) + "]";
+    const auto& o = nodes[k];
+    const FunnelNode& node = p.nodes()[k];
+    cmp.Scalar(w + "q_lo", fc.q_lo[k], rc.q_lo[k]);
+    cmp.Scalar(w + "nu", fc.nu[k], rc.nu[k]);
+    cmp.Scalar(w + "beta", fc.beta[k], rc.beta[k]);
+    cmp.Matrix(w + "A", JsonMatrix(o, "A", 6, 6, src), node.A_phys);
+    if (p.fixed_gain()) cmp.Matrix(w + "K", JsonMatrix(o, "K", 3, 6, src), node.K_fixed_phys);
+    if (k + 1 >= n) continue;
+    const FunnelInterval& iv = p.intervals()[k];
+    cmp.Scalar(w + "s (error profile)", JsonNumber(o, "s", src), iv.s);
+    cmp.Scalar(w + "l (error profile)", JsonNumber(o, "l", src), iv.l);
+    cmp.Scalar(w + "eps", fc.eps[k], rc.eps[k]);
+    cmp.Scalar(w + "s_q", fc.s_q[k], rc.s_q[k]);
+    cmp.Scalar(w + "R", fc.R[k], rc.R[k]);
+    cmp.Scalar(w + "beta_interval", fc.beta_interval[k], rc.beta_interval[k]);
+    if (!p.fixed_gain()) continue;
+    cmp.Scalar(w + "ctrl_shrink", fc.ctrl_shrink[k], rc.ctrl_shrink[k]);
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      const std::string wc = w + "error_channels." + ErrorChannelName(c) + ".";
+      const auto& ch = o.at("error_channels").at(ErrorChannelName(c));
+      cmp.Scalar(wc + "s (error profile)", JsonNumber(ch, "s", src), iv.s_c[c]);
+      cmp.Scalar(wc + "l (error profile)", JsonNumber(ch, "l", src), iv.l_c[c]);
+      cmp.Scalar(wc + "eps", fc.eps_c[k][c], rc.eps_c[k][c]);
+      cmp.Scalar(wc + "s_q", fc.s_qc[k][c], rc.s_qc[k][c]);
+      cmp.Scalar(wc + "R", fc.R_c[k][c], rc.R_c[k][c]);
+    }
+  }
+  out.holds = out.mismatches.empty() && out.bound_outside_qmax <= 1e-6;
+  out.seconds = clock.Seconds();
+  return out;
+}
+
+nlohmann::json ProvenanceToJson(const ProvenanceCheck& c) {
+  return {{"holds", c.holds},
+          {"compared", c.compared},
+          {"max_relative_deviation", c.max_relative_deviation},
+          {"mismatches", c.mismatches},
+          {"bound_outside_qmax", c.bound_outside_qmax},
+          {"statement", "every constant funnel.json records (settings, Q_max, R_max, the error profile's s and l per "
+                        "interval and channel, eps, s_q, R, beta, q_lo, nu, ctrl_shrink, A, the fixed gain K) equals the "
+                        "value recomputed from the scenario, nominal.csv and the error profile (relative 1e-9; Q_max, an "
+                        "SDP optimum, 1e-6), and Q_bound <= Q_max"},
+          {"seconds", c.seconds}};
+}
+
+}  // namespace rcvs

@@ -1,0 +1,35 @@
+// verify from first principles (docs/verify.md § Provenance): every constant funnel.json records
+// is recomputed from the upstream artifacts (nominal.csv, the error profile) and the scenario,
+// and the file must agree — a funnel synthesised with another error model, an edited number or
+// a stale file fails, naming what disagrees.  Also Q_bound ⪯ Q_max with Q_max re-solved.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "funnel/certificate.h"
+#include "sdp/solver.h"
+
+namespace rcvs {
+
+struct ProvenanceCheck {
+  bool holds = false;
+  int compared = 0;                     ///< numbers compared
+  double max_relative_deviation = 0.0;  ///< over the recomputed constants (tolerance 1e-9; Q_max 1e-6)
+  std::vector<std::string> mismatches;  ///< "nodes[3].s_q: funnel.json 0.0123, recomputed 0.0456" (all of them)
+  /// max_k λmax(Q_bound,k − Q_max,k)/λmax(Q_max,k), Q_max re-solved from the scenario (≤ 1e-6 holds).
+  double bound_outside_qmax = 0.0;
+  double seconds = 0.0;
+};
+
+/// `funnel` is the parsed funnel.json that `sol` and `bounds` were read from, `problem` the
+/// problem rebuilt from the scenario and the upstream artifacts.
+ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& problem, const QProblemSolution& sol,
+                                      const FunnelBounds& bounds, const nlohmann::json& funnel,
+                                      const sdp::SolverBackend& backend, const sdp::SolverOptions& options);
+
+nlohmann::json ProvenanceToJson(const ProvenanceCheck& check);
+
+}  // namespace rcvs

@@ -1,0 +1,173 @@
+// verify from first principles (docs/verify.md § Provenance): a funnel.json whose recorded
+// constants disagree with the scenario and the upstream artifacts is rejected, naming what
+// disagrees; a missing key is an InputError naming it.  A small fixed-gain certificate (6 nodes,
+// the synthetic profile plus per-channel bounds, the direct channel, SDPA).
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "funnel/certificate.h"
+#include "funnel/gamma_iteration.h"
+#include "guidance/nominal.h"
+#include "sdp/solver.h"
+#include "verify/provenance.h"
+
+namespace rcvs {
+namespace {
+
+Scenario SmallScenario() {
+  Scenario s = DefaultScenario();
+  s.horizon.nodes = 6;
+  s.synthesis.samples_per_interval = 500;
+  s.synthesis.mu_search = false;
+  s.synthesis.mu = 0.05;
+  s.synthetic_error.range_exponent = 0.0;
+  return s;
+}
+
+// The synthetic profile plus per-channel bounds; `los_offset_factor` scales the line of sight's l.
+ErrorProfile Errors(const Scenario& s, const NominalTrajectory& nominal, double los_offset_factor = 1.0) {
+  ErrorProfile errors = SyntheticErrorProfile(s, nominal);
+  const size_t n = errors.t.size();
+  const double sc[3] = {0.1, 0.02, 0.005}, lc[3] = {0.02, 0.004 * los_offset_factor, 0.002};
+  for (int c = 0; c < 3; ++c) errors.channels.push_back({std::vector<double>(n, sc[c]), std::vector<double>(n, lc[c])});
+  const NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
+  for (double t : errors.t) errors.sigma_nom.push_back(interp.State(t).head<3>());
+  return errors;
+}
+
+struct Certificate {
+  Scenario s;
+  NominalTrajectory nominal;
+  nlohmann::json funnel;  ///< as written to funnel.json and parsed back
+};
+
+const Certificate& Small() {
+  static const Certificate* c = [] {
+    auto* out = new Certificate;
+    out->s = SmallScenario();
+    out->nominal = SimulateNominal(out->s);
+    const FunnelProblem p(out->s, out->nominal, Errors(out->s, out->nominal), NonlinearityChannel::kDirect,
+                          GainSource::kTracking);
+    GammaIterationOptions o;
+    o.threads = 2;
+    const FunnelSynthesis syn = RunGammaIteration(p, *sdp::MakeSdpaBackend(), o);
+    EXPECT_TRUE(syn.converged) << syn.message;
+    out->funnel = nlohmann::json::parse(FunnelToJson(p, syn, out->nominal).dump());
+    return out;
+  }();
+  return *c;
+}
+
+// Reads `j` back for the problem of `s` and `errors` (what `rcvs verify` does) and checks it.
+ProvenanceCheck Check(const Scenario& s, const ErrorProfile& errors, const nlohmann::json& j) {
+  const FunnelProblem p(s, Small().nominal, errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  const QProblemSolution sol = FunnelSolutionFromJson(p, j, "funnel.json");
+  const FunnelBounds bounds = FunnelBoundsFromJson(p, j, "funnel.json");
+  return CheckFunnelProvenance(p, sol, bounds, j, *sdp::MakeSdpaBackend(), {});
+}
+
+bool Names(const ProvenanceCheck& c, const std::string& what) {
+  for (const auto& m : c.mismatches)
+    if (m.rfind(what, 0) == 0) return true;
+  return false;
+}
+
+std::string All(const ProvenanceCheck& c) {
+  std::string s;
+  for (const auto& m : c.mismatches) s += m + "\n";
+  return s;
+}
+
+TEST(Provenance, TheSynthesisedFileAgreesToRounding) {
+  const auto& c = Small();
+  const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), c.funnel);
+  EXPECT_TRUE(r.holds) << All(r);
+  EXPECT_GE(r.compared, 157);  // 6 nodes, 5 intervals, 3 channels, 5 settings
+  EXPECT_LT(r.max_relative_deviation, 1e-12);
+  EXPECT_LE(r.bound_outside_qmax, 1e-9);
+}
+
+TEST(Provenance, AnEditedConstantIsNamed) {
+  const auto& c = Small();
+  nlohmann::json j = c.funnel;
+  j["nodes"][3]["s_q"] = j["nodes"][3]["s_q"].get<double>() * 1.01;
+  j["nodes"][2]["error_channels"]["line_of_sight"]["R"] = j["nodes"][2]["error_channels"]["line_of_sight"]["R"].get<double>() * 1.001;
+  const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), j);
+  EXPECT_FALSE(r.holds);
+  EXPECT_TRUE(Names(r, "nodes[3].s_q")) << All(r);
+  EXPECT_TRUE(Names(r, "nodes[2].error_channels.line_of_sight.R")) << All(r);
+  EXPECT_EQ(r.mismatches.size(), 2u) << All(r);
+}
+
+// The funnel was synthesised with another error model than the one verification loads: the
+// profile's own numbers and everything derived from them disagree.
+TEST(Provenance, AStaleErrorModelIsNamed) {
+  const auto& c = Small();
+  const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal, 1.5), c.funnel);
+  EXPECT_FALSE(r.holds);
+  EXPECT_TRUE(Names(r, "nodes[0].error_channels.line_of_sight.l (error profile)")) << All(r);
+  EXPECT_TRUE(Names(r, "nodes[0].error_channels.line_of_sight.R")) << All(r);
+}
+
+TEST(Provenance, AChangedSettingIsNamed) {
+  const auto& c = Small();
+  Scenario s = c.s;
+  s.synthesis.decay_rate_per_s *= 2.0;
+  const ProvenanceCheck r = Check(s, Errors(s, c.nominal), c.funnel);
+  EXPECT_FALSE(r.holds);
+  EXPECT_TRUE(Names(r, "lambda_V (synthesis.decay_rate_per_s)")) << All(r);
+  Scenario u = c.s;
+  u.constraints.u_max_Nm = 2.5;  // R_max and the error's torque share follow
+  const ProvenanceCheck ru = Check(u, Errors(u, c.nominal), c.funnel);
+  EXPECT_TRUE(Names(ru, "nodes[0].R_max")) << All(ru);
+}
+
+// A bound outside the feasible set Q_max of Eq. 38 (re-solved) fails even if every constant is
+// made consistent with it.
+TEST(Provenance, ABoundOutsideQmaxFails) {
+  const auto& c = Small();
+  nlohmann::json j = c.funnel;
+  const auto& q = j["nodes"][2]["Q_max"];
+  nlohmann::json grown = q;
+  for (auto& row : grown)
+    for (auto& v : row) v = v.get<double>() * 1.05;
+  j["nodes"][2]["Q_bound"] = grown;
+  const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), j);
+  EXPECT_FALSE(r.holds);
+  EXPECT_GT(r.bound_outside_qmax, 0.04);
+  EXPECT_LT(r.bound_outside_qmax, 0.06);
+}
+
+TEST(Provenance, AMissingKeyIsAnInputErrorNamingIt) {
+  const auto& c = Small();
+  const FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), NonlinearityChannel::kDirect, GainSource::kTracking);
+  auto expect_named = [&](nlohmann::json j, const std::string& what, bool bounds) {
+    try {
+      if (bounds) {
+        FunnelBoundsFromJson(p, j, "f.json");
+      } else {
+        FunnelSolutionFromJson(p, j, "f.json");
+      }
+      ADD_FAILURE() << "no error for " << what;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  nlohmann::json j = c.funnel;
+  j["nodes"][5].erase("Y");
+  expect_named(j, "f.json: nodes[5].Y: missing", false);
+  j = c.funnel;
+  j["nodes"][1]["error_channels"].erase("rate");
+  expect_named(j, "f.json: nodes[1].error_channels.rate: missing", false);
+  j = c.funnel;
+  j["nodes"][4]["tau"] = "0.5";
+  expect_named(j, "f.json: nodes[4].tau: not a number", false);
+  j = c.funnel;
+  j["nodes"][1].erase("Q_bound");
+  expect_named(j, "f.json: nodes[1].Q_bound: missing", true);
+}
+
+}  // namespace
+}  // namespace rcvs
