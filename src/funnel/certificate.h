@@ -1,4 +1,4 @@
-// funnel.json (format "rcvs.funnel/1", SPEC §10): a self-contained certificate that a program
+// funnel.json (format "rcvs.funnel/1", docs/funnel.md): a self-contained certificate that a program
 // without this code can re-check.  Physical units for Q, Y, K, Q_max, R_max, A, B, the nominal;
 // the structured-nonlinearity data, γ, γ_e, s, l, μ and the multipliers refer to the scaled
 // coordinates η̃ = D η, ξ̃ = D_u ξ given by `scaling` and `control_scaling` (docs/funnel.md).

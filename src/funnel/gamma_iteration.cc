@@ -56,9 +56,9 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
                  it, r.gamma_max, r.status, r.kappa, r.kappa_original, r.log_det_Q0, qs, r.solver_iterations);
   };
 
-  // Steps 2–4: γ = 0, solve, and take the result as the first bound.  SPEC §8 item 3: μ has a
-  // two-sided window (large enough for Rα̃ ≤ μλ̃, small enough for μI ⪯ Q_max), so μ is searched
-  // over μ·2^k and the candidate with the largest funnel is kept.
+  // Steps 2–4: γ = 0, solve, and take the result as the first bound.  docs/theory.md item 3: μ
+  // has a two-sided window (large enough for Rα̃ ≤ μλ̃, small enough for μI ⪯ Q_max), so μ is
+  // searched over μ·2^k and the candidate with the largest funnel is kept.
   double lam_min_qmax = INFINITY;
   for (const auto& nb : out.original)
     lam_min_qmax = std::min(lam_min_qmax, Eigen::SelfAdjointEigenSolver<Mat6>(nb.Q_max).eigenvalues().minCoeff());
@@ -144,7 +144,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
                       " (kappa " + std::to_string(out.history.back().kappa) + " >= " + std::to_string(syn.kappa_tol) + ")";
         break;
       }
-      // Contract the bound (item 5: Q_max only; Y_max is not defined anywhere).
+      // Contract the bound (docs/theory.md item 5: Q_max only; Y_max is not defined anywhere).
       for (auto& B : in.bound) B *= syn.contraction;
       double lam_min_bound = INFINITY;
       for (const auto& B : in.bound)

@@ -1,6 +1,6 @@
-// The γ-iteration (paper Algorithm 1 with SPEC §8 items 4, 5): alternate the M-problem (γ on the
-// current state bound) and the Q-problem (funnel inside that bound), contracting the bound by ζ
-// until the fill ratio κ = min_i √(Q_ii / bound_ii) at t0 reaches κ_tol.
+// The γ-iteration (paper Algorithm 1 with docs/theory.md items 4, 5): alternate the M-problem
+// (γ on the current state bound) and the Q-problem (funnel inside that bound), contracting the
+// bound by ζ until the fill ratio κ = min_i √(Q_ii / bound_ii) at t0 reaches κ_tol.
 #pragma once
 
 #include <optional>

@@ -1,7 +1,8 @@
-// The M-problem (paper Eqs. 48–51 with SPEC §8 item 8 and §8.1): estimate the local Lipschitz
-// constant γ of the structured nonlinearity on each interval by sampling times and states in the
-// current state bound.  Item 8: Δ is fitted to the model remainder g(η) alone (it does not depend
-// on the perception error), and the error channel is treated exactly with γ_e = k̄.
+// The M-problem (paper Eqs. 48–51 with docs/theory.md item 8; docs/theory.md § M-problem):
+// estimate the local Lipschitz constant γ of the structured nonlinearity on each interval by
+// sampling times and states in the current state bound.  Item 8: Δ is fitted to the model
+// remainder g(η) alone (it does not depend on the perception error), and the error channel is
+// treated exactly with γ_e = k̄.
 //
 // Inner problem (48) for one sample: min ‖Δ‖₂ s.t. E Δ a = g, a = F η.  It depends on Δ only
 // through p = Δ a, and the least ‖Δ‖₂ with Δ a = p is ‖p‖/‖a‖ (Δ = p aᵀ/‖a‖², rank one), so

@@ -1,8 +1,9 @@
-// The data of the funnel synthesis (SPEC §8, §8.1), in scaled coordinates:
+// The data of the funnel synthesis (docs/theory.md § Coordinates and scaling, § Dynamics and
+// structured nonlinearity), in scaled coordinates:
 //   η̃ = D η,  D = diag(1/σ_s I₃, 1/ω_s I₃);   ξ̃ = D_u ξ,  D_u = I₃/u_max.
 // The linearised error dynamics η̇ = A(t)η + Bξ + g become η̃̇ = Ã η̃ + B̃ ξ̃ + g̃ with
 // Ã = D A D⁻¹, B̃ = D B D_u⁻¹, g̃ = D g.  A(t) is first-order hold between the nodes (the
-// certified model, SPEC §10); the remainder g is taken against that A, so the M-problem's γ
+// certified model, docs/funnel.md); the remainder g is taken against that A, so the M-problem's γ
 // also covers the difference between the FOH and the exact Jacobian.
 //
 // Nonlinearity channel g̃ = E w, w = Δ F η̃, ‖Δ‖₂ ≤ γ (docs/theory.md § Nonlinearity channels):

@@ -1,6 +1,6 @@
-// Q_max and R_max (paper Eq. 38, SPEC §8.1): per node, the maximum-volume ellipsoid inside the
-// linearised state polytope intersected with the perception safe-set ball, and the
-// maximum-volume ellipsoid inside the torque box shifted by ū(t).  Scaled coordinates.
+// Q_max and R_max (paper Eq. 38, docs/theory.md § Feasibility): per node, the maximum-volume
+// ellipsoid inside the linearised state polytope intersected with the perception safe-set ball,
+// and the maximum-volume ellipsoid inside the torque box shifted by ū(t).  Scaled coordinates.
 //
 // State polytope {η̃ : aᵢᵀη̃ ≤ bᵢ}:
 //   * rate limits |ω̄ᵢ + δωᵢ| ≤ ω_max (6 half-spaces, exact);

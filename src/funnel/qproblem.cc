@@ -163,7 +163,7 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
   for (int j = 0; j + 1 < n; ++j) {
     const auto& iv = p.intervals()[j];
     // ‖e‖ ≤ s‖η‖ + l ≤ s √λmax(Q) + l = ρ_e on E_Q; the ball of radius ρ_e lies in E_{β²Q} for
-    // β = ρ_e/√λmin(Q), with λmax, λmin bounded over the interval (SPEC §8 item 2).
+    // β = ρ_e/√λmin(Q), with λmax, λmin bounded over the interval (docs/theory.md item 2).
     const double lam_max = std::max(lmax[j], lmax[j + 1]);
     // Item 1: ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l².  ε = l/(s‖η‖) minimises the right-hand side at
     // ‖η‖ (where it equals (s‖η‖ + l)²); with ‖η‖ = √λmax(bound) it is exact on the funnel's

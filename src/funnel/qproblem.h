@@ -1,5 +1,5 @@
-// The Q-problem (paper Problem 2, Eq. 54) with the corrections of SPEC §8 items 1–3, 6–8, in
-// scaled coordinates.  Decision variables: Q_k (6×6), Y_k (3×6) at every node, first-order hold
+// The Q-problem (paper Problem 2, Eq. 54) with the corrections docs/theory.md items 1–3, 6–8,
+// in scaled coordinates.  Decision variables: Q_k (6×6), Y_k (3×6) at every node, first-order hold
 // between nodes; τ̃, τ̃_e, α̃, λ̃ constant on each interval.  With A(σ), Q(σ), Y(σ) the FOH on an
 // interval and
 //   M(A, Q, Y) = [ QAᵀ + AQ + BY + YᵀBᵀ − Q̇ + λ_V Q    T₃ ]

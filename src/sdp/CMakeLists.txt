@@ -1,4 +1,4 @@
-# SDP layer (SPEC §8.1 "Solver"): problem builder, SDPA and DSDP backends, SDPA-format export.
+# SDP layer (docs/sdp.md): problem builder, SDPA and DSDP backends, SDPA-format export.
 # Debian's libsdpa-dev (7.3.16) ships only a static libsdpa.a and no pkg-config file; it needs
 # the sequential MUMPS and LAPACK/BLAS after it.  libdsdp-dev ships libdsdp.so.
 find_library(RCVS_SDPA_LIB NAMES sdpa REQUIRED)

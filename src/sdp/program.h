@@ -1,7 +1,8 @@
 // A small semidefinite-program builder in the style of Drake's MathematicalProgram [1]:
 // scalar, symmetric-matrix and general matrix decision variables, affine scalar and matrix
 // expressions, LMI blocks, LP rows, linear equalities, a linear cost (minimised), and the
-// geometric-mean construction that maximises log det through PSD blocks only (SPEC §8 item 7).
+// geometric-mean construction that maximises log det through PSD blocks only (docs/theory.md
+// item 7).
 //
 // Sign convention (pinned by tests/sdp/program_test.cc and sdpa_format_test.cc):
 //   AddLmi(M, ...)                means  M(x) ⪰ 0   (M(x) = M₀ + Σⱼ xⱼ Mⱼ, symmetric),
@@ -11,7 +12,7 @@
 // The solver-side standard form (SDPA's X = Σ Fᵢ xᵢ − F₀ ⪰ 0) is an internal matter of
 // src/sdp/internal/sdpa_format.h; nothing in this header depends on a solver.
 //
-// No solver header is included here (STYLE.md: third-party headers stay in .cc files).
+// No solver header is included here (third-party headers stay in .cc files and internal/ headers).
 #pragma once
 
 #include <string>
@@ -242,7 +243,7 @@ class Program {
   /// Adds `cost` to the objective (minimised).
   void AddLinearCost(const AffineExpr& cost);
 
-  /// Adds the geometric-mean construction of SPEC §8 item 7 for the n×n symmetric affine
+  /// Adds the geometric-mean construction of docs/theory.md item 7 for the n×n symmetric affine
   /// matrix Q and returns a new scalar t with  0 ≤ t ≤ (det Q)^{1/n}  on the feasible set
   /// (and Q ⪰ 0).  It adds a lower-triangular n×n matrix variable L, the LMI
   /// [Q L; Lᵀ diag(L)] ⪰ 0 (so det Q ≥ Π Lᵢᵢ), and a binary tower of 2×2 LMIs

@@ -3,7 +3,7 @@
 //
 // SDPA's primal is exactly our standard form (sdpa_format.h): min cᵀz s.t. Σ Fᵢzᵢ − F₀ ⪰ 0.
 // Its rError() prints and calls exit(), so SdpaProblemData::Validate() runs before any input
-// call (STYLE.md; Drake had to do the same for CSDP).
+// call (Drake had to do the same for CSDP).
 #include <sdpa_call.h>
 
 #include <unistd.h>

@@ -1,5 +1,5 @@
 // One solver interface for Programs (program.h) with two real backends: SDPA 7.3 (main) and
-// DSDP 5.8 (second, for cross-checks).  SPEC §8.1 "Solver"; STYLE.md "SDP builder".
+// DSDP 5.8 (second, for cross-checks); docs/sdp.md.
 //
 //   Program prog;  auto Q = prog.NewSymmetricVariable(3, "Q");
 //   prog.AddLmi(Qmax - Q, "Q below Qmax");  prog.AddMaximizeLogDet(Q, "logdet");
@@ -45,7 +45,8 @@ struct SolverOptions {
   /// kSolvedInaccurate; above 1000× this the point is rejected as kNumericalError.
   double violation_tolerance = 1e-6;
   /// [-] SDPA lowerBound/upperBound on the objectives.  SDPA's defaults (±1e5) stopped it at
-  /// iteration 0 on the funnel problem (SPEC §8.1), so they are wide.
+  /// iteration 0 on the funnel problem, so they are wide (docs/sdp.md § Assumptions and
+  /// limitations).
   double objective_lower_bound = -1e12;
   double objective_upper_bound = 1e12;
   /// Equilibrate the data before solving (costs to max |c| = 1, each LMI block and LP row to

@@ -54,8 +54,9 @@ SolveStatus MapSdpaPhase(SdpaPhase phase, double relative_gap, bool iteration_li
     case SdpaPhase::kPdOpt:
       return SolveStatus::kSolved;
     case SdpaPhase::kPdFeas:
-      // Both feasible, gap above epsilonStar: SPEC §8.1 says SDPA usually ends here on the
-      // funnel problem with gap ~1e-6.  Usable, but never folded into kSolved (STYLE.md).
+      // Both feasible, gap above epsilonStar: SDPA usually ends here on the funnel problem, with
+      // relative gap 1e-7…7e-7 (docs/sdp.md § Assumptions and limitations).  Usable, but never
+      // folded into kSolved (docs/sdp.md § Status mapping).
       return relative_gap <= inaccurate_gap_tolerance ? SolveStatus::kSolvedInaccurate
                                                       : not_converged;
     case SdpaPhase::kPInfDFeas:

@@ -1,7 +1,7 @@
 // Backend outcomes → SolveStatus.  The backend enums are mirrored here so that the mapping is
-// one testable function per backend without any solver header (STYLE.md: the single
-// "ToFunnelStatus(SDPA::PhaseType)" switch).  sdpa_backend.cc / dsdp_backend.cc translate the
-// libraries' enums into these mirrors with static_asserts on the numeric values.
+// one testable function per backend without any solver header (one switch, in the manner of
+// Drake's mapping of a backend's status to one result enum).  sdpa_backend.cc / dsdp_backend.cc
+// translate the libraries' enums into these mirrors with static_asserts on the numeric values.
 #pragma once
 
 #include <string_view>
