@@ -1,4 +1,5 @@
-// rcvs render: one image of the target at time t on the nominal trajectory → PNG (SPEC §5, §10).
+// rcvs render: one image of the target at time t on the nominal trajectory → PNG
+// (docs/rendering.md).
 #include <cstdio>
 #include <filesystem>
 #include <vector>

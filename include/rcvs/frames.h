@@ -33,5 +33,6 @@
 //   [2] W. H. Clohessy, R. S. Wiltshire, Terminal guidance system for satellite rendezvous,
 //       J. Aerospace Sci. 27(9), 1960.
 //   [3] N. Rahimi et al., Robust Controller Synthesis for Vision-based Spacecraft Guidance and
-//       Control (the paper in shared/paper/), with the corrections of SPEC.md.
+//       Control, with the corrections listed in docs/theory.md § The paper's statements this
+//       implementation corrects.
 #pragma once

@@ -6,7 +6,8 @@
 //   t, Q_11 … Q_66 (row-major, 36), Y_11 … Y_36 (row-major, 18)
 // and, for a fixed-gain funnel (synthesis.gain_schedule = "tracking"), K_11 … K_36 (18 more):
 // then K(t) is the first-order hold of those K (what that funnel certifies), not Y(t) Q(t)⁻¹.
-// nominal.csv is the stage output of SPEC §10 (columns t, …, u_B_1, u_B_2, u_B_3 are used).
+// nominal.csv is the output of stage nominal (docs/nominal.md; columns t, …, u_B_1, u_B_2, u_B_3
+// are used).
 #pragma once
 
 #include <array>

@@ -210,7 +210,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("gyro", gyro.bias_max_rad_s, "bias_max_rad_s", "rad/s", "gyro bias bound per axis (bias uniform in [-b, b])").range(0, 1),
         RCVS_FIELD("gyro", gyro.noise_sigma_rad_s, "noise_sigma_rad_s", "rad/s", "gyro white-noise standard deviation (truncated at 3 sigma)").range(0, 1),
         // [errmodel]
-        RCVS_FIELD("errmodel", errmodel.method, "method", "", "how s(t), l(t) are fitted to the S1 errors: \"envelope\" (the tightest bound |e| <= s|eta| + l over the stamp's S1 samples, docs/errormodel.md) or \"lipschitz\" (SPEC 7: s = largest slope, l = r s + gamma)").choices({"envelope", "lipschitz"}),
+        RCVS_FIELD("errmodel", errmodel.method, "method", "", "how s(t), l(t) are fitted to the S1 errors: \"envelope\" (the tightest bound |e| <= s|eta| + l over the stamp's S1 samples, docs/errormodel.md) or \"lipschitz\" (paper Sect. II.B: s = largest slope, l = r s + gamma)").choices({"envelope", "lipschitz"}),
         RCVS_FIELD("errmodel", errmodel.slope_safety, "slope_safety", "", "safety factor: s(t) (lipschitz) or both s(t) and l(t) (envelope) = factor * the fitted value").range(1, 100),
         RCVS_FIELD("errmodel", errmodel.envelope_weight, "envelope_weight", "", "envelope: (s, l) minimise the bound s*w*r + l at |eta| = w*r").range(0, 1),
         RCVS_FIELD("errmodel", errmodel.min_coverage, "min_coverage", "", "acceptance: fraction of held-out S2 samples the bound must cover").range(0, 1),

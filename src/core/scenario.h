@@ -1,4 +1,4 @@
-// The scenario: every physical and numerical setting of a run (SPEC §3), read from TOML.
+// The scenario: every physical and numerical setting of a run (docs/scenario.md), read from TOML.
 //
 // A scenario file only needs the fields it changes; every other field takes the built-in
 // default (DefaultScenario()).  ParseScenario validates as it reads: a wrong type, a value out
@@ -32,7 +32,7 @@ struct OrbitConfig {
   double MeanMotion() const;                                            ///< [rad/s] n = √(μ/a³)
 };
 
-/// Passive closed HCW relative orbit in phase–magnitude form (SPEC §4, corrected Eq. 58):
+/// Passive closed HCW relative orbit in phase–magnitude form (docs/frames.md, corrected Eq. 58):
 /// x = ρx sin(nt+αx), y = ρy + 2ρx cos(nt+αx), z = ρz sin(nt+αz).
 struct RelativeOrbitConfig {
   double rho_x_m = 15.0;     ///< [m] radial amplitude
@@ -111,8 +111,8 @@ struct ControllerConfig {
   double P_Nms = 180.0;  ///< [N·m·s] rate gain
 };
 
-/// The camera simulator (SPEC §5): sun, samples per pixel, sensor and materials.  Used by the
-/// dataset, the report and vision in the loop.
+/// The camera simulator (docs/rendering.md): sun, samples per pixel, sensor and materials.  Used
+/// by the dataset, the report and vision in the loop.
 struct RenderConfig {
   /// [-] direction towards the sun, N components (normalised on use).  Default: 32° from the line
   /// of sight behind the ego at t = 0 of the default orbit, so the camera sees the lit side.
@@ -134,7 +134,7 @@ struct RenderConfig {
   bool earth_limb_glow = false;     ///< add the Earth's atmospheric limb glow
 };
 
-/// Image sets of SPEC §6 (perturbations of the scaled η̃ = Dη: S0 uniform in a ball, S1 and S2
+/// Image sets S0, S1, S2 (perturbations of the scaled η̃ = Dη: S0 uniform in a ball, S1 and S2
 /// with radii uniform on [0, r]; docs/dataset.md).
 struct DatasetConfig {
   int s0_stamps = 201;            ///< [-] S0 (training) time stamps, evenly over [0, T]
@@ -162,38 +162,39 @@ struct GyroConfig {
   double noise_sigma_rad_s = 1e-5;  ///< [rad/s] σ_g of the white noise, truncated at 3 σ_g
 };
 
-/// The learned error model (stage errmodel, SPEC §7).
+/// The learned error model (stage errmodel, docs/errormodel.md).
 struct ErrmodelConfig {
-  std::string method = "envelope";  ///< "envelope" (tightest affine bound on S1) or "lipschitz" (SPEC §7 slopes)
+  std::string method = "envelope";  ///< "envelope" (tightest affine bound on S1) or "lipschitz" (the paper's slopes, Sect. II.B)
   double slope_safety = 1.2;     ///< [-] safety factor on s(t) (and on l(t) for "envelope")
   double envelope_weight = 0.5;  ///< [-] "envelope": minimise s·w·r + l, the bound at ‖η̃‖ = w·r
   double min_coverage = 0.99;    ///< [-] acceptance: fraction of S2 covered by ‖e‖ ≤ s‖η‖ + l
 };
 
-/// The documented diagonal scaling of η (SPEC §3): every norm of η and e — in the dataset's
-/// perturbations, the error model and the LMIs — is taken in η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
-/// Its own section so that the dataset and error model do not depend on synthesis settings.
+/// The documented diagonal scaling of η (docs/theory.md § Coordinates and scaling): every norm of
+/// η and e — in the dataset's perturbations, the error model and the LMIs — is taken in η̃ = D η,
+/// D = diag(1/σ_s·I, 1/ω_s·I).  Its own section so that the dataset and error model do not depend
+/// on synthesis settings.
 struct ScalingConfig {
   double sigma_scale = 0.05;            ///< [-] σ_s: MRP deviation that counts as 1 in the scaled norm (≈ 11.5°)
   double omega_scale_rad_s = 0.01;      ///< [rad/s] ω_s
   double safe_set_radius = 0.8;         ///< [-] r: perception safe set ‖D η‖ ≤ r (Theorem 6)
 };
 
-/// Funnel synthesis (SPEC §8): constants of the corrected LMIs, the γ-iteration.
+/// Funnel synthesis (docs/theory.md): constants of the corrected LMIs, the γ-iteration.
 /// All norms of η and e are taken in the scaled coordinates η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
 struct SynthesisConfig {
-  double decay_rate_per_s = 0.01;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (item 6)
-  double eps = 0.0;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (item 1); 0: per interval
-  double mu = 0.1;                      ///< [-] μ: ultimate-bound region ‖η̃‖² < μ (item 3)
+  double decay_rate_per_s = 0.01;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (docs/theory.md item 6)
+  double eps = 0.0;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (docs/theory.md item 1); 0: per interval
+  double mu = 0.1;                      ///< [-] μ: ultimate-bound region ‖η̃‖² < μ (docs/theory.md item 3)
   bool mu_search = true;                ///< search μ·2^k, k = −3..3, keep the largest funnel
-  double gain_bound = 0.5;              ///< [-] k̄: ‖K̃‖ ≤ k̄ in scaled coordinates, γ_e = k̄ (item 8)
+  double gain_bound = 0.5;              ///< [-] k̄: ‖K̃‖ ≤ k̄ in scaled coordinates, γ_e = k̄ (docs/theory.md item 8)
   double kappa_tol = 0.5;               ///< [-] fill-ratio tolerance of Algorithm 1
-  double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (item 5)
+  double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (docs/theory.md item 5)
   int max_iterations = 10;              ///< [-] γ-iteration limit
   int samples_per_interval = 2000;      ///< [-] N_s: M-problem samples per interval
   double gamma_safety_factor = 1.25;    ///< [-] γ used = factor × the sampled maximum (sampling under-estimates)
-  double q_lo_fraction = 0.15;          ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (item 2)
-  double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (SPEC §8.1)
+  double q_lo_fraction = 0.15;          ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (docs/theory.md item 2)
+  double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (docs/theory.md § Invariance)
   std::string solver = "sdpa";          ///< "sdpa" or "dsdp"
   std::string error_model = "auto";     ///< "auto" (learned if error_model.json exists), "learned", "synthetic"
   /// Channel of the model nonlinearity g̃ in the S-procedure (docs/theory.md § Nonlinearity
@@ -228,7 +229,7 @@ struct SyntheticErrorConfig {
   double range_exponent = 1.0;  ///< [-] p: errors grow with range
 };
 
-/// Verification (SPEC §8.2).
+/// Verification (docs/verify.md).
 struct VerifyConfig {
   int dense_points_per_interval = 20;  ///< [-] grid for the a-posteriori LMI check
   int gamma_sample_factor = 10;        ///< [-] γ re-estimated with this many times N_s

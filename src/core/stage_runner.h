@@ -1,7 +1,7 @@
-// The stage runner (SPEC §2): stages run in data-flow order in one run directory; a stage is
-// skipped when its inputs — its scenario sections and its upstream artifacts — hash to what its
-// stamp recorded and its artifacts are intact.  Stamps are written after the artifacts, each
-// atomically, so an interrupted stage is simply re-run.
+// The stage runner (README.md § What is there today): stages run in data-flow order in one run
+// directory; a stage is skipped when its inputs — its scenario sections and its upstream artifacts
+// — hash to what its stamp recorded and its artifacts are intact.  Stamps are written after the
+// artifacts, each atomically, so an interrupted stage is simply re-run.
 #pragma once
 
 #include <cstdint>

@@ -1,4 +1,4 @@
-// Ego attitude dynamics in MRPs: the paper's Eq. 57 with q = σ_BN and ω = ω_BN_B (SPEC §4):
+// Ego attitude dynamics in MRPs: the paper's Eq. 57 with q = σ_BN and ω = ω_BN_B (docs/frames.md):
 //   σ̇ = ¼[B(σ)]ω,      J ω̇ = (Jω) × ω + u          (u: control torque in B [N·m])
 // and its exact Jacobians A = ∂f/∂x, B = ∂f/∂u for x = [σ_BN; ω_BN_B].
 #pragma once

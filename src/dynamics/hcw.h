@@ -8,8 +8,9 @@
 
 namespace rcvs {
 
-/// Passive closed relative orbit in phase–magnitude form (SPEC §4; the paper's Eq. 58 writes
-/// accelerations by mistake):  x = ρx sin(nt+αx),  y = ρy + 2ρx cos(nt+αx),  z = ρz sin(nt+αz).
+/// Passive closed relative orbit in phase–magnitude form (docs/frames.md § Relative orbit; the
+/// paper's Eq. 58 writes accelerations by mistake):
+///   x = ρx sin(nt+αx),  y = ρy + 2ρx cos(nt+αx),  z = ρz sin(nt+αz).
 struct HcwPassiveOrbit {
   double n = 0.0;        ///< [rad/s] mean motion of the target's circular orbit
   double rho_x = 0.0;    ///< [m]

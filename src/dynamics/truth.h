@@ -1,4 +1,5 @@
-// Relative translational motion models of the ego about the target (SPEC §4):
+// Relative translational motion models of the ego about the target (docs/frames.md § Relative
+// orbit):
 //   * the design model: the closed-form passive HCW orbit about a circular target orbit;
 //   * the truth model: both spacecraft propagated inertially (two-body, optionally J2) from the
 //     HCW initial condition, then expressed in the target's Hill frame.

@@ -1,6 +1,6 @@
-// The state-dependent perception error model of paper §II.B / SPEC §7, computed from samples of
-// the composed perception map.  Everything is in the scaled coordinates of the synthesis
-// (η̃ = Dη, ẽ = De): e(x) = p(Q(x)) − Cx.
+// The state-dependent perception error model of paper Sect. II.B (Eqs. 9–12; docs/errormodel.md),
+// computed from samples of the composed perception map.  Everything is in the scaled coordinates of
+// the synthesis (η̃ = Dη, ẽ = De): e(x) = p(Q(x)) − Cx.
 //   γ(t) = ‖e(x̄(t))‖                                   (S0 point on the nominal at stamp t)
 //   s(t) = safety · max_{x ∈ S1(t)} ‖e(x) − e(x̄(t))‖ / ‖x − x̄(t)‖   (S1 samples with ‖η̃‖ ≥ r/2)
 //   l(t) = r s(t) + γ(t)
@@ -8,7 +8,8 @@
 // same samples: (s, l) = safety · argmin_{s ≥ 0} { s·w·r + l(s) },  l(s) = max_i (‖e_i‖ − s‖η_i‖)
 // over the stamp's S1 samples and its nominal sample (docs/errormodel.md § Envelope).
 // Coverage on held-out S2: the fraction with ‖e‖ ≤ s(t)‖η‖ + l(t), every violation listed.
-// The perception map itself (CNN, issue 5) produces the samples; this file only needs (t, η, e).
+// The perception map itself (CNN, docs/perception.md) produces the samples; this file only needs
+// (t, η, e).
 #pragma once
 
 #include <string>

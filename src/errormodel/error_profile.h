@@ -1,4 +1,4 @@
-// The perception error bound used by the synthesis (paper §II.B, SPEC §7):
+// The perception error bound used by the synthesis (paper Sect. II.B, Eq. 12; docs/errormodel.md):
 //   ‖D e‖ ≤ s(t) ‖D η‖ + l(t),    l(t) = r s(t) + γ(t),
 // per time stamp, in the scaled norm of the synthesis (D = diag(1/σ_s I, 1/ω_s I)).  Until a
 // learned model exists (error_model.json, stage errmodel) the synthesis uses the documented

@@ -1,6 +1,6 @@
-// The nominal trajectory {x̄(t), ū(t)} (SPEC §2 stage "nominal"): the ego's attitude under the
-// tracking law, the relative orbit from the closed-form HCW solution, sampled every
-// horizon.output_step_s, and its nominal.csv form (SPEC §10).
+// The nominal trajectory {x̄(t), ū(t)} (stage "nominal", docs/nominal.md): the ego's attitude under
+// the tracking law, the relative orbit from the closed-form HCW solution, sampled every
+// horizon.output_step_s, and its nominal.csv form.
 #pragma once
 
 #include <string>
@@ -71,8 +71,8 @@ NominalTrajectory SimulateNominal(const Scenario& s);
 
 NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj);
 
-/// nominal.csv (SPEC §10): the 16 required columns, then pointing_error_deg, sigma_RN_*,
-/// omega_RN_R_*, sigma_PN_*.
+/// nominal.csv (docs/nominal.md § Inputs & outputs): the 16 required columns, then
+/// pointing_error_deg, sigma_RN_*, omega_RN_R_*, sigma_PN_*.
 CsvTable NominalToCsv(const NominalTrajectory& traj);
 NominalTrajectory NominalFromCsv(const CsvTable& table, const std::string& source);
 

@@ -1,5 +1,5 @@
-// Pointing guidance (SPEC §4): the reference attitude that puts the camera boresight (+x_B) on
-// the target, and a shaped slew onto it.
+// Pointing guidance (docs/frames.md § Pointing reference and roll choice): the reference attitude
+// that puts the camera boresight (+x_B) on the target, and a shaped slew onto it.
 //
 //   P (on-target frame):  x_P = l̂ (line of sight ego → target), y_P = (k × l̂)/|k × l̂|,
 //                         z_P = x_P × y_P, with k = guidance.roll_reference_H (Hill axis):

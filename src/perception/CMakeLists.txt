@@ -1,5 +1,5 @@
-# Perception (SPEC §6, issues 4-5): the image sets S0/S1/S2 (dataset.cc, rendered through the
-# render stage), the pose CNN (pose_net.cc: the only file of RCVS that includes LibTorch
+# Perception (docs/dataset.md, docs/perception.md): the image sets S0/S1/S2 (dataset.cc, rendered
+# through the render stage), the pose CNN (pose_net.cc: the only file of RCVS that includes LibTorch
 # headers; every header of this stage compiles without torch) and the composed perception map.
 find_package(Torch REQUIRED)
 find_package(Threads REQUIRED)

@@ -1,4 +1,4 @@
-// The image sets of SPEC §6 (issue 4 item 3, issue 5 item 1): S0 for training, S1 for the slope
+// The image sets of paper Sect. II.B (and its Fig. 6): S0 for training, S1 for the slope
 // bounds of the error model, S2 held out.  A dataset is planned deterministically from the
 // scenario (no rendering), then rendered into <root>/<split>/NNNNNN.png with labels.csv beside
 // the images.  docs/dataset.md describes the sampling and every labels.csv column.

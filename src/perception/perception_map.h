@@ -1,10 +1,11 @@
-// The composed perception map p (SPEC §6, issue 5 item 3): image (+ gyro) → state estimate
-// x̂ = [σ̂_BN; ω̂_BN_B], so that y = x̂ − x̄(t) = η + e.  docs/perception.md § Composed map.
+// The composed perception map p (paper Eqs. 4, 7): image (+ gyro) → state estimate
+// x̂ = [σ̂_BN; ω̂_BN_B], so that y = x̂ − x̄(t) = η + e.  docs/perception.md § Composed perception
+// map p.
 //
 // Attitude.  The CNN estimates the target's pose in the camera frame, r̂_TB_C and dcm_CT^.  With
 // the target's attitude dcm_TN(t) and the relative position r_TB_N(t) known (the target's
-// attitude is held in the Hill frame, the relative orbit is the passive HCW solution — SPEC §3),
-// the ego attitude follows by TRIAD:
+// attitude is held in the Hill frame, the relative orbit is the passive HCW solution;
+// docs/frames.md), the ego attitude follows by TRIAD:
 //   primary   b1 = r̂_TB_C / |r̂_TB_C|            ↔  n1 = r_TB_N / |r_TB_N|   (line of sight)
 //   secondary b2 = dcm_CT^ a                     ↔  n2 = dcm_TNᵀ a,
 // with a the target axis most perpendicular to the line of sight.  The line of sight is what the

@@ -1,4 +1,4 @@
-// The pose CNN (SPEC §6, issue 5 item 2): regresses the target's position and attitude relative
+// The pose CNN (docs/perception.md): regresses the target's position and attitude relative
 // to the camera from one image.  LibTorch is an implementation detail of pose_net.cc (pimpl):
 // this header, and everything that includes it, compiles without torch.
 //

@@ -1,4 +1,4 @@
-// The procedural target satellite (SPEC §5) as triangle meshes in the target body frame T.
+// The procedural target satellite as triangle meshes in the target body frame T.
 //
 // Dimensions [m] (docs/rendering.md):
 //   bus           box 1.5 (x_T) × 1.0 (y_T) × 1.0 (z_T), centred at the origin, gold foil;
@@ -40,7 +40,7 @@ struct TriangleMesh {
   std::vector<Eigen::Vector2f> uv;  ///< [-] texture coordinates per vertex (empty: none)
 };
 
-/// The materials a scenario may change (SPEC §5: reflections change what the CNN sees).
+/// The materials a scenario may change (paper Sect. II.B: reflections change what the CNN sees).
 struct SatelliteMaterials {
   Eigen::Vector3f foil_albedo{0.75f, 0.55f, 0.20f};  ///< [-] diffuse RGB reflectance of the gold MLI foil (bus)
   float cell_specular = 0.6f;                         ///< [-] Blinn–Phong k_s of the solar cells

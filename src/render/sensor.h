@@ -1,6 +1,7 @@
-// Sensor model (SPEC §5): exposure, Poisson shot noise, Gaussian read noise, 8-bit quantisation.
-// Every random draw comes from a counter-based hash of (seed, pixel·channel, draw), so an image
-// depends only on the seed, never on the thread count or the order in which pixels are done.
+// Sensor model (docs/rendering.md § Sensor model): exposure, Poisson shot noise, Gaussian read
+// noise, 8-bit quantisation.  Every random draw comes from a counter-based hash of (seed,
+// pixel·channel, draw), so an image depends only on the seed, never on the thread count or the
+// order in which pixels are done.
 //
 //   μ_e = exposure · L · full_well_e                                   (S1) mean signal [e⁻]
 //   n_e ~ Poisson(μ_e) + N(0, read_noise_e²)                           (S2)

@@ -1,4 +1,4 @@
-# Report (SPEC §1 item 8, issue 6): figures drawn by gnuplot (pngcairo + svg terminals) from
+# Report (docs/report.md): figures drawn by gnuplot (pngcairo + svg terminals) from
 # generated data and script files, and the self-contained report.html.
 find_program(RCVS_GNUPLOT gnuplot REQUIRED)
 rcvs_add_stage(report

@@ -543,8 +543,8 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     const std::string construction =
         !learned ? "the synthetic profile of [synthetic_error] (gamma = max(0, l - r s))"
         : lipschitz
-            ? "SPEC §7 (lipschitz): s(t) = safety × the largest slope |e(x) - e(x_d)|/|x - x_d| over the stamp's S1 "
-              "samples, l(t) = r s(t) + gamma(t)"
+            ? "the paper's construction (lipschitz, paper Sect. II.B): s(t) = safety × the largest slope "
+              "|e(x) - e(x_d)|/|x - x_d| over the stamp's S1 samples, l(t) = r s(t) + gamma(t)"
             : "the envelope fit (docs/errormodel.md): (s, l) = safety × the tightest affine bound |De| <= s|Dη| + l over "
               "the stamp's S1 samples, tightest at |Dη| = w r";
     add_figure("fig6_error_profile", "Fig. 6 — perception error profile",
@@ -729,8 +729,8 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
                "Every Q-problem of Algorithm 1 in order (funnel.json kappa_history; dotted lines separate the attempts of "
                "the μ search): the fill ratio kappa = min_i sqrt(Q_ii/Qbound_ii) against the contracted bound (the "
                "convergence test, tolerance synthesis.kappa_tol = " + Fmt("%g", kappa_tol) +
-                   ") and against the original Q_max (SPEC §8 item 4), and the largest M-problem gamma. Red crosses: "
-                   "Q-problems that did not solve (their kappa is recorded as 0).",
+                   ") and against the original Q_max of paper Eq. 38 (docs/theory.md item 4), and the largest "
+                   "M-problem gamma. Red crosses: Q-problems that did not solve (their kappa is recorded as 0).",
                body, 1200, 430);
   }
 

@@ -1,7 +1,7 @@
-// Stage `report` (SPEC §1 item 8, §2; issue 6 item 3): reads the run directory's artifacts and
-// writes report/report.html — one self-contained page (every figure embedded as a base64 SVG
-// <img>) — plus every figure as PNG and SVG in report/.  Figures (paper Figs. 3, 5–8) are drawn
-// by gnuplot (report/gnuplot.h).  docs/report.md describes the page and the files.
+// Stage `report`: reads the run directory's artifacts and writes report/report.html — one
+// self-contained page (every figure embedded as a base64 SVG <img>) — plus every figure as PNG and
+// SVG in report/.  Figures (paper Figs. 3, 5–8) are drawn by gnuplot (report/gnuplot.h).
+// docs/report.md describes the page and the files.
 #pragma once
 
 #include <filesystem>

@@ -1,4 +1,4 @@
-# Verification (SPEC §8.2): the dense certificate check, the γ re-check, the model-error Monte
+# Verification (docs/verify.md): the dense certificate check, the γ re-check, the model-error Monte
 # Carlo and vision in the loop (rendered images through the CNN: render and perception stages).
 rcvs_add_stage(verify
   SOURCES verify.cc closed_loop.cc vision.cc run_share.cc

@@ -1,4 +1,5 @@
-// Verification of a funnel certificate (SPEC §8.2): every matrix inequality on a dense time grid,
+// Verification of a funnel certificate (docs/theory.md § Verification, docs/verify.md): every
+// matrix inequality on a dense time grid,
 // γ and γ_e re-estimated by far denser sampling, and closed-loop Monte Carlo on the nonlinear
 // attitude dynamics with perception errors drawn from the error model (random and worst-case
 // directions) at a zero-order-hold control rate.

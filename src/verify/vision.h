@@ -1,4 +1,4 @@
-// Vision in the loop (SPEC §8.2, issue 6 item 2): closed-loop runs in which every control step
+// Vision in the loop: closed-loop runs in which every control step
 // takes a measurement of the TRUE state — by default the image rendered at that state through
 // the CNN and the composed perception map (perception_map.h, with the modelled gyro) — forms
 // y = x̂ − x̄(t) and applies u = ū(t) + K(t) y, held over one camera period, on the same nonlinear
