@@ -3,7 +3,7 @@ project(rcvs VERSION 0.1.0 LANGUAGES CXX)
 
 # RCVS: robust controller synthesis for vision-based spacecraft guidance and control.
 # One library (rcvs::rcvs, made of one static library per stage, linked strictly forward along
-# the data flow of SPEC §2) and one CLI, `rcvs`.
+# the data flow of the pipeline) and one CLI, `rcvs`.
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -47,7 +47,7 @@ if(RCVS_WITH_MPI)
   find_program(RCVS_MPIEXEC NAMES mpirun mpiexec REQUIRED)
 endif()
 
-# Stages in data-flow order (SPEC §2). A stage may link only to stages listed before it.
+# Stages in data-flow order. A stage may link only to stages listed before it.
 set(RCVS_STAGES core dynamics guidance render perception errormodel sdp funnel verify report pipeline sweep)
 
 # The Python module `rcvs` (python/, docs/python.md), built for Debian's /usr/bin/python3: another

@@ -1,6 +1,6 @@
-// Funnel synthesis timings (issue 3): one Q-problem (γ = 0 on Q_max) at 26, 51 and 101 nodes with
+// Funnel synthesis timings: one Q-problem (γ = 0 on Q_max) at 26, 51 and 101 nodes with
 // SDPA and with DSDP, the whole γ-iteration on the default scenario, and M-problem inner solves
-// per second (closed form of SPEC §8.1, 2 threads).
+// per second (closed form of docs/theory.md § M-problem, 2 threads).
 #include <benchmark/benchmark.h>
 
 #include "funnel/gamma_iteration.h"

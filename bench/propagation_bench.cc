@@ -1,4 +1,4 @@
-// Propagation throughput (issue 2): RK4 steps per second of the attitude model (Eq. 57, MRP with
+// Propagation throughput: RK4 steps per second of the attitude model (Eq. 57, MRP with
 // shadow switching) together with the closed-form HCW relative orbit, and of the 12-state
 // two-body truth model.  Reported as items/s = steps/s.
 #include <benchmark/benchmark.h>

@@ -1,4 +1,4 @@
-// Renderer throughput (issue 4): images/s at 64², 128², 256² pixels, 1 and 4 samples per pixel,
+// Renderer throughput: images/s at 64², 128², 256² pixels, 1 and 4 samples per pixel,
 // 1 and 2 threads.  Scene: the satellite at 12 m, sunlit, Earth below the horizon, sensor noise.
 // BM_MeshVsProcedural: the example mesh (scenarios/meshes/satellite.obj, read through assimp)
 // against the procedural satellite it was exported from, 128², 4 spp, 2 threads, alternating

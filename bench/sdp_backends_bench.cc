@@ -1,6 +1,6 @@
 // SDPA vs DSDP on a random log-det LMI problem of growing size: the maximum-volume centred
 // ellipsoid {η : ηᵀQ⁻¹η ≤ 1} in a random polytope |aᵢᵀη| ≤ 1 (4n faces) with Q ⪯ 4I — the
-// shape of the funnel's Q_max problem (SPEC §8.1, eq. (38)) — via the geometric-mean form.
+// shape of the funnel's Q_max problem (paper Eq. 38) — via the geometric-mean form.
 //   ./bench/sdp_backends_bench --benchmark_counters_tabular=true
 #include <benchmark/benchmark.h>
 

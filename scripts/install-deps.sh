@@ -12,13 +12,13 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # SDP solvers (funnel synthesis) and the exact oracle used by the tests
   libsdpa-dev libdsdp-dev liblapack-dev libblas-dev python3-cvxopt python3-numpy
-  # rendering (issue 4): ray tracer, Earth texture, PNG/JPEG I/O
+  # rendering: ray tracer, Earth texture, PNG/JPEG I/O
   libembree-dev xplanet-images libstb-dev
   # target meshes (OBJ, glTF 2.0, STL, PLY): read only by src/render/mesh_file.cc
   libassimp-dev
-  # perception (issue 5): CNN training and inference
+  # perception: CNN training and inference
   libtorch-dev
-  # report (issue 6): figures (gnuplot pngcairo/svg terminals) and the headless-browser page check
+  # report: figures (gnuplot pngcairo/svg terminals) and the headless-browser page check
   gnuplot-nox chromium
   # the Python module rcvs (pybind11, for /usr/bin/python3) and its example's plots
   pybind11-dev python3-dev python3-matplotlib   # (python3-numpy: above)

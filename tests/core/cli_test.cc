@@ -1,6 +1,6 @@
-// End-to-end tests of the rcvs binary's handling of bad input (issue 2 item 3): a bad scenario
-// gives exit status 2, exactly one line "rcvs: error: ..." on stderr, and no artifact (nor a
-// leftover temp file) in the run directory.  Runs the real binary (RCVS_BINARY_PATH) via a shell.
+// End-to-end tests of the rcvs binary's handling of bad input (docs/scenario.md § Errors): a bad
+// scenario gives exit status 2, exactly one line "rcvs: error: ..." on stderr, and no artifact (nor
+// a leftover temp file) in the run directory.  Runs the real binary (RCVS_BINARY_PATH) via a shell.
 #include <sys/wait.h>
 #include <unistd.h>
 

@@ -1,5 +1,5 @@
-// Tests of src/core/scenario.cc: the corpus of bad scenario files (issue 2 item 3), the TOML
-// round trip, partial files, and docs/scenario.md staying in step with the schema.
+// Tests of src/core/scenario.cc: the corpus of bad scenario files (docs/scenario.md § Errors), the
+// TOML round trip, partial files, and docs/scenario.md staying in step with the schema.
 //
 // Corpus (tests/core/data/bad_scenarios/NN_name.toml).  Line 1 of every file is
 //   # expect: <message without the leading file name>

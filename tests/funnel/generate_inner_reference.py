@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Independent reference for the M-problem's inner problem (SPEC §8.1).
+"""Independent reference for the M-problem's inner problem (docs/theory.md § M-problem).
 
 Solves the *unreduced* problem  min ||Delta||_2  s.t.  E Delta a = g  as an SDP with CVXOPT
 (min t s.t. [t I, Delta; Delta^T, t I] >= 0, E Delta a = g) on random instances, with tight

@@ -1,5 +1,5 @@
-// Randomised property tests of every lemma the funnel synthesis relies on (SPEC §8): each test
-// samples instances and would fail if the statement (or its implementation) were false.
+// Randomised property tests of every lemma the funnel synthesis relies on (docs/theory.md): each
+// test samples instances and would fail if the statement (or its implementation) were false.
 #include <random>
 
 #include <gtest/gtest.h>
@@ -30,7 +30,7 @@ Vec6 UnitVec() {
   return v.normalized();
 }
 
-// SPEC §8 item 1: ‖e‖ ≤ s‖η‖ + l ⇒ ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l².
+// docs/theory.md item 1: ‖e‖ ≤ s‖η‖ + l ⇒ ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l².
 TEST(Lemma, QuadraticFormOfTheErrorBound) {
   for (int i = 0; i < 100000; ++i) {
     const double s = U(0, 2), l = U(0, 1), eps = std::exp(U(-5, 5)), eta = U(0, 3);
@@ -39,7 +39,7 @@ TEST(Lemma, QuadraticFormOfTheErrorBound) {
   }
 }
 
-// SPEC §8 item 2 (corrected Theorem 4): η ∈ E_Q, ‖e‖ ≤ s‖η‖ + l ⇒ η + e ∈ E_{(1+β)²Q} with
+// docs/theory.md item 2 (corrected Theorem 4): η ∈ E_Q, ‖e‖ ≤ s‖η‖ + l ⇒ η + e ∈ E_{(1+β)²Q} with
 // β = (s√λmax(Q) + l)/√λmin(Q).  Errors are taken on the bound in the most harmful direction.
 TEST(Lemma, CorrectedTheorem4PutsTheOutputInTheInflatedEllipsoid) {
   for (int trial = 0; trial < 200; ++trial) {
@@ -62,7 +62,7 @@ TEST(Lemma, CorrectedTheorem4PutsTheOutputInTheInflatedEllipsoid) {
   }
 }
 
-// SPEC §8 item 2: the paper's Theorem 4 is false — ‖e‖ ≤ s‖η‖ with η ∈ E_Q does not put e in
+// docs/theory.md item 2: the paper's Theorem 4 is false — ‖e‖ ≤ s‖η‖ with η ∈ E_Q does not put e in
 // E_{s²Q} for a thin ellipsoid.  This test finds the counterexample.
 TEST(Lemma, PapersTheorem4FailsForAThinEllipsoid) {
   Mat6 Q = Mat6::Identity();

@@ -1,8 +1,9 @@
-// The example scenarios of scenarios/ (issue 6: a non-isotropic inertia, another relative orbit,
-// another field of view, a mesh target with a calibrated distorted camera) work without code changes: each parses, its nominal reaches the target,
-// and the funnel synthesis converges and passes the dense certificate check.  With the synthetic
-// error profile and a coarser grid, so the test stays fast; the full pipelines with the learned
-// error model are measured in docs/scenarios.md.
+// The example scenarios of scenarios/ (docs/scenarios.md: a non-isotropic inertia, another relative
+// orbit, another field of view, a mesh target with a calibrated distorted camera) work without code
+// changes: each parses, its nominal reaches the target, and the funnel synthesis converges and
+// passes the dense certificate check.  With the synthetic error profile and a coarser grid, so the
+// test stays fast; the full pipelines with the learned error model are measured in
+// docs/scenarios.md.
 #include <filesystem>
 #include <optional>
 

@@ -1,4 +1,4 @@
-// Dataset planning and rendering (issue 4 item 3, issue 5 item 1): sizes, where the perturbations
+// Dataset planning and rendering (docs/dataset.md): sizes, where the perturbations
 // lie, label geometry, CSV round trip, determinism across thread counts, resumption.
 #include "perception/dataset.h"
 

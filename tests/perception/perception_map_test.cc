@@ -1,5 +1,5 @@
-// The composed perception map's geometry (issue 5 item 3): TRIAD on the line of sight and the
-// target's attitude, the gyro model's bounds, the MRP set choice.
+// The composed perception map's geometry (docs/perception.md § Composed perception map p): TRIAD on
+// the line of sight and the target's attitude, the gyro model's bounds, the MRP set choice.
 #include "perception/perception_map.h"
 
 #include <gtest/gtest.h>

@@ -1,5 +1,5 @@
-// Renderer acceptance tests of issue 4 (geometry, lighting, determinism).  Scenes use the default
-// scenario at t = 0 with the world centred on the target (Hill frame H).
+// Renderer acceptance tests (docs/rendering.md § Tests: geometry, lighting, determinism).  Scenes
+// use the default scenario at t = 0 with the world centred on the target (Hill frame H).
 #include "render/renderer.h"
 
 #include <gtest/gtest.h>

@@ -9,10 +9,10 @@ tests/sdp/data/*.txt; the C++ test rebuilds the same problem through rcvs::sdp::
 it with every backend and compares.
 
 1. medium_logdet.txt: maximise log det Q over symmetric 5x5 Q subject to a_i' Q a_i <= 1 for
-   24 Gaussian a_i and Q <= 4 I (the shape of SPEC §8.1's Q_max problem).  CVXOPT's `cp`
-   minimises -log det Q directly (gradient -Q^-1, Hessian tr(Q^-1 E_k Q^-1 E_l)), so this also
-   checks the geometric-mean construction of SPEC §8 item 7 from outside: it has the same
-   maximiser.  Compared: (det Q*)^(1/5) (<= 1e-6 relative) and Q* (Frobenius error relative to
+   24 Gaussian a_i and Q <= 4 I (the shape of the funnel's Q_max problem, paper Eq. 38).
+   CVXOPT's `cp` minimises -log det Q directly (gradient -Q^-1, Hessian tr(Q^-1 E_k Q^-1 E_l)), so
+   this also checks the geometric-mean construction of docs/theory.md item 7 from outside: it has
+   the same maximiser.  Compared: (det Q*)^(1/5) (<= 1e-6 relative) and Q* (Frobenius error relative to
    max(1, |Q*|) <= 5e-5: SDPA ends pdFEAS with an absolute gap ~2e-7 on t ~ 0.18, which leaves
    Q good to ~3e-5; DSDP meets 1e-7).
 2. common_lyapunov.txt: minimise trace P over symmetric 4x4 P subject to

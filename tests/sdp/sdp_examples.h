@@ -265,8 +265,8 @@ inline void TestEquality(const SolverBackend& backend, double tol) {
 }
 
 /// The max-volume origin-centred ellipsoid {η : ηᵀQ⁻¹η ≤ 1} inside the polytope |aᵢᵀη| ≤ 1,
-/// i.e. max log det Q s.t. aᵢᵀQaᵢ ≤ 1 (LP rows), Q ⪯ q_hi I — the shape of SPEC §8.1's Q_max
-/// problem (38).  Random aᵢ, seeded.  Used to compare backends.
+/// i.e. max log det Q s.t. aᵢᵀQaᵢ ≤ 1 (LP rows), Q ⪯ q_hi I — the shape of the funnel's Q_max
+/// problem (paper Eq. 38).  Random aᵢ, seeded.  Used to compare backends.
 inline Program MediumLogDetProblem(int n, int rows, unsigned seed, SymmetricVariable* Q_out) {
   std::mt19937 gen(seed);
   std::normal_distribution<double> normal;
