@@ -104,7 +104,7 @@ struct GuidanceConfig {
   double settle_tolerance_deg = 0.05;  ///< [deg] acceptance: final pointing error below this
 };
 
-/// Nominal MRP tracking law (Schaub & Junkins [1] Eq. 8.xx):
+/// Nominal MRP tracking law (Schaub & Junkins, Analytical Mechanics of Space Systems, §8.4):
 /// u = −K σ_BR − P ω_BR + J(ω̇_RN − ω_BN × ω_RN) + ω_BN × J ω_BN, clipped to ±u_max.
 struct ControllerConfig {
   double K_Nm = 36.0;    ///< [N·m] attitude (MRP) gain

@@ -14,7 +14,8 @@ using Mat63 = Eigen::Matrix<double, 6, 3>;
 using VecX = Eigen::VectorXd;
 using MatX = Eigen::MatrixXd;
 
-/// Skew-symmetric cross-product matrix: Skew(a) * b == a.cross(b)  ([ã] in [1] Eq. 2.?).
+/// Skew-symmetric cross-product matrix: Skew(a) * b == a.cross(b)  (the tilde matrix [ã] of
+/// Schaub & Junkins, include/rcvs/frames.h ref. [1]).
 inline Mat3 Skew(const Vec3& a) {
   Mat3 s;
   s << 0.0, -a.z(), a.y(),  //

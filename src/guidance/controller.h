@@ -1,5 +1,6 @@
-// Nominal nonlinear MRP tracking law with feed-forward (Schaub & Junkins [1] Eq. 8.xx, the
-// "reference tracking" control of §8.4), clipped to the torque box:
+// Nominal nonlinear MRP tracking law with feed-forward (the "reference tracking" control of
+// Schaub & Junkins, Analytical Mechanics of Space Systems, §8.4; docs/nominal.md § Algorithm),
+// clipped to the torque box:
 //   u = −K σ_BR − P ω_BR + J(ω̇_RN_B − ω_BN × ω_RN_B) + ω_BN × J ω_BN,   |u_i| ≤ u_max.
 // With it the closed loop is J ω̇_BR = −K σ_BR − P ω_BR (while unsaturated), so tracking errors
 // decay; started on the reference, the nominal *is* the reference.

@@ -81,7 +81,7 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     ratio = EntryVolume(problem, syn) / EntryVolume(uniform_problem, uni);
   } else {
     // Still written, so that a baseline from an earlier run cannot be mistaken for this one's:
-    // converged = false, no nodes (docs/synthesis.md § funnel_uniform.json).
+    // converged = false, no nodes (docs/funnel.md § Summary).
     spdlog::warn("synthesize: the uniform baseline did not converge: {}", uni.message);
     const ErrorProfile u = errors.Uniform();
     nlohmann::json fail = {{"format", "rcvs.funnel/1"},
