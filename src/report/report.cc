@@ -543,7 +543,7 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
     const std::string construction =
         !learned ? "the synthetic profile of [synthetic_error] (gamma = max(0, l - r s))"
         : lipschitz
-            ? "the paper's construction (lipschitz, paper Sect. II.B): s(t) = safety × the largest slope "
+            ? "the paper's construction (lipschitz, Sect. II.B): s(t) = safety × the largest slope "
               "|e(x) - e(x_d)|/|x - x_d| over the stamp's S1 samples, l(t) = r s(t) + gamma(t)"
             : "the envelope fit (docs/errormodel.md): (s, l) = safety × the tightest affine bound |De| <= s|Dη| + l over "
               "the stamp's S1 samples, tightest at |Dη| = w r";
