@@ -193,7 +193,7 @@ class FunnelTest(unittest.TestCase):
         del broken["nodes"][3]["Y"]
         with open(os.path.join(d, "funnel.json"), "w") as fh:
             json.dump(broken, fh)
-        with self.assertRaisesRegex(rcvs.InputError, r"funnel\.json: .*'Y'"):
+        with self.assertRaisesRegex(rcvs.InputError, r"funnel\.json: nodes\[3\]\.Y: missing"):
             rcvs.Funnel.load(os.path.join(d, "funnel.json"), self.scenario)
         # Extra keys (fields added by later versions) are ignored.
         extra = dict(self.j)
