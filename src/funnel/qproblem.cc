@@ -567,6 +567,29 @@ MatX DecreaseConditionMatrix(const FunnelProblem& p, const QProblemSolution& sol
   return DmiNumeric(p, A, Q, Y, Qdot, sol.multipliers[j], sol.gamma[j], sol.constants.s_q[j], sol.constants.lambda_V);
 }
 
+std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& p, const QProblemSolution& sol, int j) {
+  const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
+  const Mat6& Q0 = sol.Q[j];
+  const Mat6& Q1 = sol.Q[j + 1];
+  const Mat6 Qdot = (Q1 - Q0) / dt;
+  const Mat6& A0 = p.nodes()[j].A;
+  const Mat6& A1 = p.nodes()[j + 1].A;
+  const auto& c = sol.constants;
+  const auto& m = sol.multipliers[j];
+  const double g = sol.gamma[j], lv = c.lambda_V;
+  if (p.fixed_gain()) {
+    const MatX& K0 = p.nodes()[j].K_fixed;
+    const MatX& K1 = p.nodes()[j + 1].K_fixed;
+    const Mat6& T = p.intervals()[j].basis;
+    auto M = [&](const Mat6& A, const MatX& K, const Mat6& Q) {
+      return FixedGainDmiNumeric(p, A, K, Q, Qdot, T, c.C_mu, c.s_qc[j], m, g, lv);
+    };
+    return {M(A0, K0, Q0), M(A1, K1, Q1), MatX(0.5 * (M(A0, K0, Q1) + M(A1, K1, Q0)))};
+  }
+  auto M = [&](const Mat6& A, const Mat6& Q, const MatX& Y) { return DmiNumeric(p, A, Q, Y, Qdot, m, g, c.s_q[j], lv); };
+  return {M(A0, Q0, sol.Y[j]), M(A1, Q1, sol.Y[j + 1]), MatX(0.5 * (M(A0, Q1, sol.Y[j + 1]) + M(A1, Q0, sol.Y[j])))};
+}
+
 MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, const Mat6& Q, const Mat6& Qdot,
                          const Mat6& basis, const Mat6& C_mu, const std::array<double, 3>& s_qc,
                          const IntervalMultipliers& m, double gamma, double lambda_V) {

@@ -166,6 +166,13 @@ QProblemSolution SolveQProblem(const FunnelProblem& problem, const QProblemInput
 /// certificate requires λmax(M(t)) ≤ 0.
 MatX DecreaseConditionMatrix(const FunnelProblem& problem, const QProblemSolution& sol, double t);
 
+/// The three vertex matrices of interval j's temporal decomposition, evaluated numerically:
+/// M(A_j, Q_j, ·), M(A_{j+1}, Q_{j+1}, ·) and ½[M(A_j, Q_{j+1}, ·) + M(A_{j+1}, Q_j, ·)] (the
+/// builder's three LMIs, with Y or the fixed gain K at the matching node).  M(σ) on the interval
+/// is their combination with weights (1−σ)², 2σ(1−σ), σ² ≥ 0, so all three ⪯ 0 proves the
+/// decrease condition at every t of the interval.
+std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& problem, const QProblemSolution& sol, int interval);
+
 /// M(A, Q, Y) of the header evaluated numerically (Q̇ given), for tests and verification.
 MatX DmiMatrixNumeric(const FunnelProblem& problem, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
                       const IntervalMultipliers& m, double gamma, double s_q, double lambda_V);

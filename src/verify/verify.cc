@@ -32,7 +32,8 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
                                        {"lower bound lambda_min(Q - max(q_lo, mu) I)"},
                                        {"control bound lambda_min([(1+beta)^-2 Q, Y'; Y, R_max])"},
                                        {"gain bound lambda_min([k^2 I, Y; Y', 2 nu Q - nu^2 I])"},
-                                       {"multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)"}};
+                                       {"multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)"},
+                                       {"decrease condition at the interval vertices (every t)"}};
   if (p.fixed_gain()) {  // docs/theory.md § Fixed-gain funnel
     conds[2].name = "lower bound lambda_min(Q - mu (C_mu' C_mu)^-1)";
     conds[3].name = "control bound lambda_min([Q, Q K'; K Q, (1-c)^2 R_max])";
@@ -43,6 +44,9 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
     cd.worst = INFINITY;
     cd.tolerance = 1e-6;
   }
+  // The vertex check is the proof for every t (docs/theory.md § Temporal decomposition), so its
+  // tolerance is strict: 1e-9 of max(1, ‖M‖), a few hundred times double rounding of M's entries.
+  conds[6].tolerance = 1e-9;
   auto upd = [&](int i, double v, double t) {
     if (v < conds[i].worst) {
       conds[i].worst = v;
@@ -58,6 +62,7 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
     } else {
       upd(5, std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, c.mu * mu.lambda - c.R[j] * mu.alpha), t0);
     }
+    for (const MatX& Mv : DecreaseVertexMatrices(p, sol, j)) upd(6, -MaxEig(Mv) / std::max(1.0, Mv.norm()), t0);
     for (int i = 0; i <= ppi; ++i) {
       const double sg = static_cast<double>(i) / ppi;
       const double t = t0 + sg * (t1 - t0);

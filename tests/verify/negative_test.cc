@@ -61,15 +61,17 @@ const char* const kLowerBound = "lower bound lambda_min(Q - max(q_lo, mu) I)";
 const char* const kControl = "control bound lambda_min([(1+beta)^-2 Q, Y'; Y, R_max])";
 const char* const kGain = "gain bound lambda_min([k^2 I, Y; Y', 2 nu Q - nu^2 I])";
 const char* const kRows = "multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)";
+const char* const kVertices = "decrease condition at the interval vertices (every t)";
 
 // The dense check of a (perturbed) certificate; only `broken` may fail, and it must fail at a
-// time in [t_lo, t_hi].
+// time in [t_lo, t_hi].  A broken decrease condition also breaks its vertex check (the samples
+// are convex combinations of the vertices), which must fail on the same interval.
 void ExpectOnlyThisConditionFails(const DenseCheckResult& r, const std::string& broken, double t_lo, double t_hi) {
-  ASSERT_EQ(r.conditions.size(), 6u);
+  ASSERT_EQ(r.conditions.size(), 7u);
   EXPECT_FALSE(r.holds) << broken;
   bool seen = false;
   for (const auto& c : r.conditions) {
-    if (c.name == broken) {
+    if (c.name == broken || (broken == kDecrease && c.name == kVertices)) {
       seen = true;
       EXPECT_FALSE(c.holds) << c.name << " worst " << c.worst;
       EXPECT_LT(c.worst, -c.tolerance);
@@ -93,7 +95,7 @@ TEST(NegativeDenseCheck, TheSynthesisedCertificateHoldsEveryConditionAtItsOwnDec
   const Certified& c = Small();
   ASSERT_TRUE(c.syn.converged) << c.syn.message;
   const DenseCheckResult r = Dense(c.syn.solution, c.syn.bound, c.R_max);
-  ASSERT_EQ(r.conditions.size(), 6u);
+  ASSERT_EQ(r.conditions.size(), 7u);
   EXPECT_EQ(r.points, 5 * 11);
   for (const auto& cd : r.conditions) EXPECT_TRUE(cd.holds) << cd.name << " worst " << cd.worst << " at " << cd.t_worst;
   EXPECT_TRUE(r.holds);
