@@ -74,7 +74,9 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
 
   // Uniform baseline: one s and one l for the whole horizon.
   const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
-  const FunnelSynthesis uni = RunGammaIteration(uniform_problem, *backend, opt);
+  GammaIterationOptions uni_opt = opt;
+  uni_opt.diagnose_every_mu = false;  // a comparison, not the user's funnel: a short diagnosis suffices
+  const FunnelSynthesis uni = RunGammaIteration(uniform_problem, *backend, uni_opt);
   double ratio = NAN;
   if (uni.converged && uni.solution.ok()) {
     WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", FunnelToJson(uniform_problem, uni, nominal).dump(1) + "\n");

@@ -171,13 +171,8 @@ TEST(FixedGainFunnel, DecreaseMatrixIsTheBernsteinCombinationOfTheThreeVertices)
   const auto& sol = c.syn.solution;
   for (int j = 0; j + 1 < p.num_nodes(); ++j) {
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
-    const Mat6 Qdot = (sol.Q[j + 1] - sol.Q[j]) / (t1 - t0);
-    auto M = [&](int a, int b) {
-      return FixedGainDmiNumeric(p, p.nodes()[j + a].A, p.nodes()[j + a].K_fixed, sol.Q[j + b], Qdot, p.intervals()[j].basis,
-                                 sol.constants.C_mu, sol.constants.s_qc[j], sol.multipliers[j], sol.gamma[j],
-                                 sol.constants.lambda_V);
-    };
-    const MatX M00 = M(0, 0), M11 = M(1, 1), M01 = 0.5 * (M(0, 1) + M(1, 0));
+    // The vertices verification checks (DecreaseVertexMatrices) against M(t) evaluated directly.
+    const auto [M00, M11, M01] = DecreaseVertexMatrices(p, sol, j);
     EXPECT_LE(MaxEig(M00), 1e-6 * M00.norm());
     EXPECT_LE(MaxEig(M11), 1e-6 * M11.norm());
     EXPECT_LE(MaxEig(M01), 1e-6 * M01.norm());

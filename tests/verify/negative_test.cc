@@ -99,6 +99,18 @@ TEST(NegativeDenseCheck, TheSynthesisedCertificateHoldsEveryConditionAtItsOwnDec
   EXPECT_EQ(r.points, 5 * 11);
   for (const auto& cd : r.conditions) EXPECT_TRUE(cd.holds) << cd.name << " worst " << cd.worst << " at " << cd.t_worst;
   EXPECT_TRUE(r.holds);
+  // The vertex check's matrices (LMI gain) combine to M(t) evaluated directly: (1−σ)²M₀₀ +
+  // 2σ(1−σ)M₀₁ + σ²M₁₁ (docs/theory.md § Temporal decomposition).
+  const FunnelProblem& p = *c.p;
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    const auto [M00, M11, M01] = DecreaseVertexMatrices(p, c.syn.solution, j);
+    const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
+    for (double sg : {0.0, 0.4, 0.9}) {
+      const MatX direct = DecreaseConditionMatrix(p, c.syn.solution, t0 + sg * (t1 - t0));
+      const MatX bern = (1 - sg) * (1 - sg) * M00 + 2 * sg * (1 - sg) * M01 + sg * sg * M11;
+      EXPECT_LT((direct - bern).norm(), 1e-9 * std::max(1.0, direct.norm())) << "interval " << j << " sigma " << sg;
+    }
+  }
   EXPECT_EQ(c.syn.solution.constants.lambda_V, c.s.synthesis.decay_rate_per_s);
 }
 
