@@ -191,8 +191,7 @@ struct SynthesisConfig {
   double kappa_tol = 0.5;               ///< [-] fill-ratio tolerance of Algorithm 1
   double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (docs/theory.md item 5)
   int max_iterations = 10;              ///< [-] γ-iteration limit
-  int samples_per_interval = 2000;      ///< [-] N_s: M-problem samples per interval
-  double gamma_safety_factor = 1.25;    ///< [-] γ used = factor × the sampled maximum (sampling under-estimates)
+  int samples_per_interval = 2000;      ///< [-] N_s: M-problem samples per interval (a lower bound of γ, reported)
   double q_lo_fraction = 0.15;          ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (docs/theory.md item 2)
   double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (docs/theory.md § Invariance)
   std::string solver = "sdpa";          ///< "sdpa" or "dsdp"

@@ -90,6 +90,7 @@ class StageRunner {
 inline constexpr const char* kArtifactVersion = "rcvs-0.3";
 /// Every StageDef::code_version of the pipeline (the sweep's case records include it).
 /// errmodel 2: the per-channel bounds (docs/theory.md § Per-channel error model).
-inline constexpr const char* kStageCodeVersions = "errmodel-2";
+/// synthesize 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ).
+inline constexpr const char* kStageCodeVersions = "errmodel-2 synthesize-2";
 
 }  // namespace rcvs

@@ -106,7 +106,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   json hist = json::array();
   for (const auto& r : fs.history) {
     hist.push_back({{"iteration", r.iteration}, {"kappa", r.kappa}, {"kappa_original", r.kappa_original},
-                    {"gamma_max", r.gamma_max}, {"gamma", r.gamma}, {"log_det_Q0_scaled", r.log_det_Q0},
+                    {"gamma_max", r.gamma_max}, {"gamma", r.gamma}, {"gamma_sampled", r.gamma_sampled}, {"log_det_Q0_scaled", r.log_det_Q0},
                     {"status", r.status}, {"qproblem_seconds", r.qproblem_seconds},
                     {"mproblem_seconds", r.mproblem_seconds}, {"solver_iterations", r.solver_iterations},
                     {"note", r.note}});
@@ -157,7 +157,15 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
     o["Q_max"] = Mat(QToPhysical(p, fs.original[k].Q_max));
     o["Q_bound"] = Mat(QToPhysical(p, fs.bound[k]));
     o["R_max"] = Mat(RToPhysical(p, fs.original[k].R_max));
-    o["gamma"] = sol.gamma[jv];
+    o["gamma"] = sol.gamma[jv];  // the rigorous bound (docs/theory.md § Rigorous γ)
+    if (jv < static_cast<int>(fs.mproblem.gamma.size())) o["gamma_sampled"] = fs.mproblem.gamma[jv];
+    if (jv < static_cast<int>(fs.remainder.size())) {
+      const RemainderBound& rb = fs.remainder[jv];
+      o["gamma_terms"] = {{"linearisation", rb.linearisation}, {"higher_order", rb.higher_order},
+                          {"defect", rb.defect}, {"gamma_direct", rb.gamma_direct},
+                          {"sigma_nom_max", rb.sigma_nom_max}, {"omega_nom_max", rb.omega_nom_max},
+                          {"rho_sigma", rb.rho_sigma}, {"rho_omega", rb.rho_omega}};
+    }
     o["gamma_e"] = c.k_bar;
     o["s"] = p.intervals()[jv].s;
     o["l"] = p.intervals()[jv].l;

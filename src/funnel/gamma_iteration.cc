@@ -7,6 +7,7 @@
 #include "core/io.h"
 #include "core/log.h"
 #include "funnel/certificate.h"
+#include "funnel/remainder_bound.h"
 #include "funnel/terminal_bound.h"
 #include "guidance/pointing.h"
 
@@ -39,6 +40,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
     r.iteration = it;
     r.gamma = in.gamma;
     r.gamma_max = *std::max_element(in.gamma.begin(), in.gamma.end());
+    if (mp) r.gamma_sampled = mp->gamma;
     r.status = std::string(to_string(sol.result.status));
     r.qproblem_seconds = qs;
     r.mproblem_seconds = mp ? mp->seconds : 0.0;
@@ -129,9 +131,12 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       mo.samples_per_interval = syn.samples_per_interval;
       mo.threads = opt.threads;
       mo.seed = opt.seed + static_cast<std::uint64_t>(it);
+      // γ is the rigorous bound of docs/theory.md § Rigorous γ; the M-problem's sampled maximum
+      // is a lower bound of the same supremum, kept to report the bound's conservatism.
       out.mproblem = SolveMProblem(p, in.bound, mo);
-      in.gamma = out.mproblem.gamma;
-      for (double& g : in.gamma) g *= syn.gamma_safety_factor;
+      out.remainder = RigorousRemainderBound(p, in.bound, in.mu);
+      in.gamma.clear();
+      for (const RemainderBound& rb : out.remainder) in.gamma.push_back(rb.gamma);
       Stopwatch qk;
       sol = SolveQProblem(p, in, backend, opt.solver);
       record(it, sol, &out.mproblem, qk.Seconds());

@@ -10,13 +10,15 @@
 #include "funnel/mproblem.h"
 #include "funnel/qmax.h"
 #include "funnel/qproblem.h"
+#include "funnel/remainder_bound.h"
 
 namespace rcvs {
 
 struct IterationRecord {
   int iteration = 0;
   double gamma_max = 0.0;          ///< max over intervals
-  std::vector<double> gamma;       ///< per interval
+  std::vector<double> gamma;       ///< per interval: the rigorous bound used (docs/theory.md § Rigorous γ)
+  std::vector<double> gamma_sampled;  ///< per interval: the M-problem's sampled maximum, a lower bound
   double kappa = 0.0;              ///< fill ratio at t0 against the bound used (Algorithm 1)
   double kappa_original = 0.0;     ///< fill ratio at t0 against the original Q_max of Eq. 38
   double log_det_Q0 = 0.0;
@@ -52,7 +54,8 @@ struct FunnelSynthesis {
   std::vector<NodeBounds> original;   ///< Q_max, R_max of Eq. 38
   std::vector<Mat6> bound;            ///< the bound of the final Q-problem (γ is valid on it)
   QProblemSolution solution;          ///< the certificate candidate
-  MProblemResult mproblem;            ///< the final γ estimate
+  MProblemResult mproblem;            ///< the final sampled γ (a lower bound, for the conservatism)
+  std::vector<RemainderBound> remainder;  ///< the final rigorous γ and its parts, per interval
   std::vector<IterationRecord> history;
   std::vector<MuCandidate> mu_search;  ///< the μ values tried at the first Q-problem
   double mu = 0.0;                     ///< the μ used

@@ -170,6 +170,15 @@ Vec6 NominalInterpolator::State(double t) const {
   return h00 * x_[k] + h10 * h * xdot_[k] + h01 * x_[k + 1] + h11 * h * xdot_[k + 1];
 }
 
+Vec6 NominalInterpolator::StateRate(double t) const {
+  double s;
+  const size_t k = Segment(t, &s);
+  const double h = t_[k + 1] - t_[k];
+  const double s2 = s * s;
+  const double d00 = 6 * s2 - 6 * s, d10 = 3 * s2 - 4 * s + 1, d01 = -6 * s2 + 6 * s, d11 = 3 * s2 - 2 * s;
+  return (d00 * x_[k] + d01 * x_[k + 1]) / h + d10 * xdot_[k] + d11 * xdot_[k + 1];
+}
+
 Vec3 NominalInterpolator::Torque(double t) const {
   double s;
   const size_t k = Segment(t, &s);

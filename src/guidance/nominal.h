@@ -54,6 +54,11 @@ class NominalInterpolator {
   NominalInterpolator(const NominalTrajectory& traj, const Mat3& inertia);
   Vec6 State(double t) const;   ///< [σ_BN; ω_BN_B]
   Vec3 Torque(double t) const;  ///< ū_B [N·m]
+  /// d/dt of State(t): the derivative of the cubic Hermite, which is not f(x̄, ū) between the rows
+  /// (their difference is the interpolation defect the remainder bound accounts for).
+  Vec6 StateRate(double t) const;
+  /// The rows' times: State is one cubic and Torque one affine function of t between two of them.
+  const std::vector<double>& times() const { return t_; }
   double t0() const { return t_.front(); }
   double tf() const { return t_.back(); }
 

@@ -64,12 +64,14 @@ StageRunner MakeStageRunner() {
                     RunErrmodelStage};
   errmodel.code_version = "2";  // kStageCodeVersions
   r.Add(errmodel);
-  r.Add({"synthesize",
-         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
-          "synthetic_error", "seeds"},
-         {"nominal", "errmodel"},
-         {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
-         [](const RunContext& ctx) { return RunSynthesizeStage(ctx); }});
+  StageDef synthesize{"synthesize",
+                      {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
+                       "scaling", "synthesis", "synthetic_error", "seeds"},
+                      {"nominal", "errmodel"},
+                      {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
+                      [](const RunContext& ctx) { return RunSynthesizeStage(ctx); }};
+  synthesize.code_version = "2";  // γ is the rigorous remainder bound (docs/theory.md § Rigorous γ)
+  r.Add(synthesize);
   r.Add({"verify",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
           "synthetic_error", "verify", "seeds"},

@@ -112,8 +112,10 @@ int RunVerifyStage(const RunContext& ctx) {
                    static_cast<std::uint64_t>(ctx.scenario.seeds.base), vc.dense_points_per_interval);
   const std::string gain_note = problem.fixed_gain() ? "(fixed gain: data, not bounded by k_bar)"
                                                      : fmt::format("<= k_bar {:.3f}", gamma.k_bar);
-  spdlog::info("verify: gamma re-estimated with {}x samples: min margin {:.3f}, max |K~| {:.3f} {}", vc.gamma_sample_factor,
-               gamma.min_margin, gamma.max_gain_scaled, gain_note);
+  spdlog::info("verify: gamma sampled with {}x samples: below the rigorous bound by {:.3f} at least (bound/sample median "
+               "{:.2f}, max {:.2f}), max |K~| {:.3f} {}",
+               vc.gamma_sample_factor, gamma.min_margin, gamma.conservatism_median, gamma.conservatism_max,
+               gamma.max_gain_scaled, gain_note);
   MonteCarloOptions mo;
   mo.runs = vc.mc_runs;
   mo.boundary_fraction = vc.boundary_fraction;
@@ -173,9 +175,10 @@ int RunVerifyStage(const RunContext& ctx) {
     for (size_t i = 0; i < std::min<size_t>(provenance.mismatches.size(), 5); ++i)
       std::printf("    disagrees: %s\n", provenance.mismatches[i].c_str());
     if (provenance.mismatches.size() > 5) std::printf("    … and %zu more (verify.json provenance)\n", provenance.mismatches.size() - 5);
-    std::printf("  gamma re-estimated (%dx samples): min relative margin %.3f; max |K~(t)| %.4f %s  %s\n",
-                vc.gamma_sample_factor, gamma.min_margin, gamma.max_gain_scaled, gain_note.c_str(),
-                gamma.holds ? "ok" : "VIOLATED");
+    std::printf("  gamma: the rigorous remainder bound (recomputed above); sampled on E_Q(t) (%dx samples) below it by "
+                "%.3f at least, bound/sample median %.2f, max %.2f; max |K~(t)| %.4f %s  %s\n",
+                vc.gamma_sample_factor, gamma.min_margin, gamma.conservatism_median, gamma.conservatism_max,
+                gamma.max_gain_scaled, gain_note.c_str(), gamma.holds ? "ok" : "VIOLATED");
     std::printf("  certified terminal pointing bound %.4f deg over E_Q(tf) (first order %.4f deg, nominal %.2e deg); "
                 "certified terminal rate error %.2e rad/s\n",
                 terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);

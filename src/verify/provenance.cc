@@ -6,6 +6,7 @@
 #include "core/io.h"
 #include "core/log.h"
 #include "funnel/qmax.h"
+#include "funnel/remainder_bound.h"
 
 namespace rcvs {
 
@@ -80,6 +81,9 @@ ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolu
   in.gamma = sol.gamma;
   in.mu = fc.mu;
   const QProblemConstants rc = ComputeQProblemConstants(p, in);
+  // γ: the rigorous remainder bound on the recorded bound (docs/theory.md § Rigorous γ), recomputed
+  // from nominal.csv, the inertia and μ; the γ of the decrease condition must be exactly it.
+  const std::vector<double> gamma_rec = RigorousGamma(p, bounds.bound, fc.mu);
   const auto& nodes = funnel.at("nodes");
   for (int k = 0; k < n; ++k) {
     const std::string w = "nodes[" + std::to_string(k) + "].";
@@ -95,6 +99,7 @@ ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolu
     const FunnelInterval& iv = p.intervals()[k];
     cmp.Scalar(w + "s (error profile)", JsonNumber(o, "s", src), iv.s);
     cmp.Scalar(w + "l (error profile)", JsonNumber(o, "l", src), iv.l);
+    cmp.Scalar(w + "gamma (rigorous remainder bound)", sol.gamma[k], gamma_rec[k]);
     cmp.Scalar(w + "eps", fc.eps[k], rc.eps[k]);
     cmp.Scalar(w + "s_q", fc.s_q[k], rc.s_q[k]);
     cmp.Scalar(w + "R", fc.R[k], rc.R[k]);
@@ -123,7 +128,7 @@ nlohmann::json ProvenanceToJson(const ProvenanceCheck& c) {
           {"mismatches", c.mismatches},
           {"bound_outside_qmax", c.bound_outside_qmax},
           {"statement", "every constant funnel.json records (settings, Q_max, R_max, the error profile's s and l per "
-                        "interval and channel, eps, s_q, R, beta, q_lo, nu, ctrl_shrink, A, the fixed gain K) equals the "
+                        "interval and channel, the rigorous gamma, eps, s_q, R, beta, q_lo, nu, ctrl_shrink, A, the fixed gain K) equals the "
                         "value recomputed from the scenario, nominal.csv and the error profile (relative 1e-9; Q_max, an "
                         "SDP optimum, 1e-6), and Q_bound <= Q_max"},
           {"seconds", c.seconds}};

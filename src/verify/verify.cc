@@ -128,11 +128,18 @@ GammaCheckResult RecheckGamma(const FunnelProblem& p, const QProblemSolution& so
   mo.seed = seed * 31 + 7;
   const MProblemResult mp = SolveMProblem(p, sol.Q, mo);  // on the funnel E_Q(t) itself
   out.gamma_used = sol.gamma;
-  out.gamma_dense = mp.gamma;
+  out.gamma_sampled = mp.gamma;
   out.min_margin = INFINITY;
+  std::vector<double> ratio;
   for (size_t j = 0; j < sol.gamma.size(); ++j) {
     const double denom = std::max(sol.gamma[j], 1e-300);
     out.min_margin = std::min(out.min_margin, (sol.gamma[j] - mp.gamma[j]) / denom);
+    if (mp.gamma[j] > 0) ratio.push_back(sol.gamma[j] / mp.gamma[j]);
+  }
+  if (!ratio.empty()) {
+    std::sort(ratio.begin(), ratio.end());
+    out.conservatism_median = ratio[ratio.size() / 2];
+    out.conservatism_max = ratio.back();
   }
   out.k_bar = sol.constants.k_bar;
   const int m = p.num_nodes() - 1;
@@ -238,8 +245,13 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
     conds.push_back({{"name", c.name}, {"worst", c.worst}, {"t_worst", c.t_worst}, {"tolerance", c.tolerance}, {"holds", c.holds}});
   }
   j["dense_check"] = {{"points", dense.points}, {"holds", dense.holds}, {"conditions", conds}};
-  j["gamma_check"] = {{"gamma_used", gamma.gamma_used}, {"gamma_dense", gamma.gamma_dense},
-                      {"min_relative_margin", gamma.min_margin}, {"gamma_e_used", gamma.k_bar},
+  j["gamma_check"] = {{"gamma_used", gamma.gamma_used}, {"gamma_sampled", gamma.gamma_sampled},
+                      {"min_relative_margin", gamma.min_margin},
+                      {"conservatism_median", gamma.conservatism_median}, {"conservatism_max", gamma.conservatism_max},
+                      {"statement", "gamma_used is the rigorous remainder bound (docs/theory.md, Rigorous gamma), recomputed "
+                                    "by the provenance check; gamma_sampled, the maximum over random samples of E_Q(t), is a "
+                                    "lower bound of the same supremum and must not exceed it"},
+                      {"gamma_e_used", gamma.k_bar},
                       {"max_gain_scaled", gamma.max_gain_scaled}, {"holds", gamma.holds}, {"seconds", gamma.seconds}};
   json mc = json::object();
   for (const auto& c : campaigns) {

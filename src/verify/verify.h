@@ -41,9 +41,11 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& problem, const QProb
 
 
 struct GammaCheckResult {
-  std::vector<double> gamma_used;
-  std::vector<double> gamma_dense;  ///< re-estimated on E_Q(t) with factor× the samples
-  double min_margin = 0.0;          ///< min_j (γ_used − γ_dense)/max(γ_used, tiny)
+  std::vector<double> gamma_used;     ///< the rigorous bound the decrease condition uses (provenance: recomputed)
+  std::vector<double> gamma_sampled;  ///< sampled maximum on E_Q(t) with factor× the samples: a lower bound
+  double min_margin = 0.0;            ///< min_j (γ_used − γ_sampled)/max(γ_used, tiny): < 0 would refute the bound
+  double conservatism_median = 0.0;   ///< median_j γ_used/γ_sampled (≥ 1; how far the proof is from the samples)
+  double conservatism_max = 0.0;      ///< max_j γ_used/γ_sampled
   double k_bar = 0.0;               ///< γ_e used
   double max_gain_scaled = 0.0;     ///< max_t ‖K̃(t)‖ on the dense grid
   bool holds = false;

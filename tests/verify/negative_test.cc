@@ -194,7 +194,7 @@ TEST(NegativeGammaCheck, AGammaBelowTheRemainderAndAGainAboveKBarAreRefused) {
   const GammaCheckResult bad = RecheckGamma(*c.p, low_gamma, 2000, 2, 5, 10);
   EXPECT_FALSE(bad.holds);
   EXPECT_LT(bad.min_margin, 0.0);
-  EXPECT_EQ(bad.gamma_dense, good.gamma_dense);  // γ is re-estimated on E_Q(t), not taken from the file
+  EXPECT_EQ(bad.gamma_sampled, good.gamma_sampled);  // γ is re-estimated on E_Q(t), not taken from the file
 
   QProblemSolution low_k = c.syn.solution;
   low_k.constants.k_bar = 0.9 * max_gain;
