@@ -170,6 +170,37 @@ Vec6 NominalInterpolator::State(double t) const {
   return h00 * x_[k] + h10 * h * xdot_[k] + h01 * x_[k + 1] + h11 * h * xdot_[k + 1];
 }
 
+Eigen::Matrix<double, 6, 4> CubicHermiteBernstein(const Vec6& p0, const Vec6& v0, const Vec6& p1, const Vec6& v1,
+                                                   double h) {
+  // Hermite basis in Bernstein form: h00 = b0 + b1, h10 = b1/3, h01 = b2 + b3, h11 = −b2/3.
+  Eigen::Matrix<double, 6, 4> c;
+  c.col(0) = p0;
+  c.col(1) = p0 + h * v0 / 3.0;
+  c.col(2) = p1 - h * v1 / 3.0;
+  c.col(3) = p1;
+  return c;
+}
+
+void NominalInterpolator::StateBounds(double t_a, double t_b, Vec6* lo, Vec6* hi) const {
+  *lo = *hi = State(t_a);
+  const Vec6 xb = State(t_b);
+  *lo = lo->cwiseMin(xb);
+  *hi = hi->cwiseMax(xb);
+  for (size_t k = 0; k + 1 < t_.size(); ++k) {
+    if (t_[k + 1] <= t_a || t_[k] >= t_b) continue;  // no overlap of positive length
+    const auto c = CubicHermiteBernstein(x_[k], xdot_[k], x_[k + 1], xdot_[k + 1], t_[k + 1] - t_[k]);
+    *lo = lo->cwiseMin(c.rowwise().minCoeff());
+    *hi = hi->cwiseMax(c.rowwise().maxCoeff());
+  }
+}
+
+Vec3 NominalInterpolator::MaxAbsTorque(double t_a, double t_b) const {
+  Vec3 m = Torque(t_a).cwiseAbs().cwiseMax(Torque(t_b).cwiseAbs());
+  for (size_t k = 0; k < t_.size(); ++k)
+    if (t_[k] > t_a && t_[k] < t_b) m = m.cwiseMax(u_[k].cwiseAbs());
+  return m;
+}
+
 Vec3 NominalInterpolator::Torque(double t) const {
   double s;
   const size_t k = Segment(t, &s);

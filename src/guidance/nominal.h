@@ -56,6 +56,17 @@ class NominalInterpolator {
   Vec3 Torque(double t) const;  ///< ū_B [N·m]
   double t0() const { return t_.front(); }
   double tf() const { return t_.back(); }
+  /// The rows' times [s] (x̄ is one cubic per row segment, ū one line).
+  const std::vector<double>& row_times() const { return t_; }
+
+  /// Per component, bounds on x̄(t) over [t_a, t_b]: lo ≤ x̄_i(t) ≤ hi for every t there.  Each
+  /// row segment overlapping [t_a, t_b] contributes its cubic's four Bernstein control points
+  /// (CubicHermiteBernstein); a cubic lies in the convex hull of its control points.  Rigorous
+  /// for the interpolant, at most the whole segment wider than the interval (a superset of t).
+  void StateBounds(double t_a, double t_b, Vec6* lo, Vec6* hi) const;
+  /// max over t in [t_a, t_b] of |ū_i(t)| per axis, exactly: ū is linear between rows, so its
+  /// extremes are at the rows inside and at t_a, t_b.
+  Vec3 MaxAbsTorque(double t_a, double t_b) const;
 
  private:
   size_t Segment(double t, double* tau) const;
@@ -63,6 +74,12 @@ class NominalInterpolator {
   std::vector<Vec6> x_, xdot_;
   std::vector<Vec3> u_;
 };
+
+/// The Bernstein control points of the cubic Hermite on a segment of length h with end values
+/// p0, p1 and end derivatives v0, v1: (p0, p0 + h v0/3, p1 − h v1/3, p1) (column c: point c).
+/// The cubic is Σ_c b_c,3(τ) point_c, so it lies in their convex hull for τ ∈ [0, 1].
+Eigen::Matrix<double, 6, 4> CubicHermiteBernstein(const Vec6& p0, const Vec6& v0, const Vec6& p1, const Vec6& v1,
+                                                   double h);
 
 /// Simulates the nominal (RK4, horizon.integration_step_s; MRP shadow switching).  Throws
 /// InputError if the scenario's geometry is unusable (ego passes through the target, line of

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
@@ -117,6 +118,87 @@ TEST(Nominal, EgoThroughTheTargetIsABadScenario) {
   s.relative_orbit.rho_y_m = 0.0;
   s.relative_orbit.alpha_z_deg = 0.0;  // z = 15 sin(nt) passes through 0 at t = 0
   EXPECT_THROW(SimulateNominal(s), InputError);
+}
+
+// The cubic Hermite written out here (not NominalInterpolator::State):
+// h00 p0 + h10 h v0 + h01 p1 + h11 h v1.
+Vec6 HermiteAt(const Vec6& p0, const Vec6& v0, const Vec6& p1, const Vec6& v1, double h, double tau) {
+  const double t2 = tau * tau, t3 = t2 * tau;
+  return (2 * t3 - 3 * t2 + 1) * p0 + (t3 - 2 * t2 + tau) * h * v0 + (-2 * t3 + 3 * t2) * p1 + (t3 - t2) * h * v1;
+}
+
+// The Bernstein control points bound the cubic: never below (above) a dense sample of it, and,
+// when they are monotone (tangents of the chord's sign, h(v0 + v1)/3 within the chord), the
+// bound is the larger end value, which the cubic attains.
+TEST(CubicHermiteBernstein, BoundsEveryDenseSampleAndIsTheEndValueWhenMonotone) {
+  std::mt19937_64 rng(42);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  for (int trial = 0; trial < 200; ++trial) {
+    const double h = 0.05 + u01(rng);
+    Vec6 p0, v0, p1, v1;
+    for (int i = 0; i < 6; ++i) {
+      p0[i] = n01(rng), p1[i] = n01(rng), v0[i] = 3 * n01(rng), v1[i] = 3 * n01(rng);
+    }
+    const auto c = CubicHermiteBernstein(p0, v0, p1, v1, h);
+    const Vec6 lo = c.rowwise().minCoeff(), hi = c.rowwise().maxCoeff();
+    const Vec6 abs_bound = c.cwiseAbs().rowwise().maxCoeff();
+    for (int k = 0; k <= 400; ++k) {
+      const Vec6 x = HermiteAt(p0, v0, p1, v1, h, k / 400.0);
+      for (int i = 0; i < 6; ++i) {
+        EXPECT_LE(x[i], hi[i] + 1e-12) << trial;
+        EXPECT_GE(x[i], lo[i] - 1e-12) << trial;
+        EXPECT_LE(std::abs(x[i]), abs_bound[i] + 1e-12) << trial;
+      }
+    }
+    // Monotone data on the same ends: v = chord · w with w ≥ 0, w0 + w1 ≤ 3 (control points in order).
+    Vec6 m0, m1;
+    for (int i = 0; i < 6; ++i) {
+      const double chord = (p1[i] - p0[i]) / h, w0 = 1.5 * u01(rng), w1 = 1.5 * u01(rng);
+      m0[i] = w0 * chord;
+      m1[i] = w1 * chord;
+    }
+    const auto cm = CubicHermiteBernstein(p0, m0, p1, m1, h);
+    double sampled_max = 0.0;
+    for (int i = 0; i < 6; ++i) {
+      const double end_max = std::max(std::abs(p0[i]), std::abs(p1[i]));
+      EXPECT_NEAR(cm.row(i).cwiseAbs().maxCoeff(), end_max, 1e-12 * (1 + end_max)) << trial;
+      double prev = p0[i];
+      sampled_max = std::max(sampled_max, std::abs(prev));
+      for (int k = 1; k <= 200; ++k) {  // the cubic is monotone too (variation diminishing)
+        const double x = HermiteAt(p0, m0, p1, m1, h, k / 200.0)[i];
+        EXPECT_GE((x - prev) * (p1[i] - p0[i]), -1e-12) << trial;
+        prev = x;
+        sampled_max = std::max(sampled_max, std::abs(x));
+      }
+    }
+    EXPECT_NEAR(sampled_max, std::max(p0.cwiseAbs().maxCoeff(), p1.cwiseAbs().maxCoeff()), 1e-12);
+  }
+}
+
+// On the default nominal: StateBounds contains x̄(t) at 2000 random t of a window, and
+// MaxAbsTorque is the maximum of |ū(t)| (attained at a row or at an end).
+TEST(NominalInterpolator, StateBoundsContainTheInterpolantAndMaxAbsTorqueIsItsMaximum) {
+  const Scenario s = DefaultScenario();
+  const NominalTrajectory traj = SimulateNominal(s);
+  const NominalInterpolator interp(traj, s.ego.inertia_kg_m2);
+  std::mt19937_64 rng(7);
+  for (const auto& [ta, tb] : {std::pair{0.0, 4.0}, std::pair{6.05, 10.0}, std::pair{13.0, 17.0}}) {
+    Vec6 lo, hi;
+    interp.StateBounds(ta, tb, &lo, &hi);
+    std::uniform_real_distribution<double> t_of(ta, tb);
+    Vec3 sampled = Vec3::Zero();
+    for (int k = 0; k < 2000; ++k) {
+      const double t = t_of(rng);
+      const Vec6 x = interp.State(t);
+      EXPECT_TRUE((x.array() <= hi.array() + 1e-15).all() && (x.array() >= lo.array() - 1e-15).all()) << t;
+      sampled = sampled.cwiseMax(interp.Torque(t).cwiseAbs());
+    }
+    for (const double t : interp.row_times())
+      if (t >= ta && t <= tb) sampled = sampled.cwiseMax(interp.Torque(t).cwiseAbs());
+    sampled = sampled.cwiseMax(interp.Torque(ta).cwiseAbs()).cwiseMax(interp.Torque(tb).cwiseAbs());
+    EXPECT_LT((interp.MaxAbsTorque(ta, tb) - sampled).cwiseAbs().maxCoeff(), 1e-15);
+  }
 }
 
 }  // namespace
