@@ -2,22 +2,29 @@
 // ellipsoid inside the linearised state polytope intersected with the perception safe-set ball,
 // and the maximum-volume ellipsoid inside the torque box shifted by ū(t).  Scaled coordinates.
 //
+// Every node stands for the two intervals adjacent to it (its window): the certificate holds Q,
+// Q_max and R_max by first-order hold between nodes, and a node value that is valid for every t of
+// both intervals keeps the hold valid for every t too (docs/theory.md § Feasibility).
 // State polytope {η̃ : aᵢᵀη̃ ≤ bᵢ}:
-//   * rate limits |ω̄ᵢ + δωᵢ| ≤ ω_max (6 half-spaces, exact);
+//   * rate limits |ω̄ᵢ(t) + δωᵢ| ≤ ω_max for every t of the window (6 half-spaces), with
+//     ω̄ᵢ(t) bounded between nominal rows by the Bernstein control points of its cubic Hermite;
 //   * field of view: the target's image-plane (gnomonic) coordinates u = (t_y/t_x, t_z/t_x),
 //     t_B = dcm_BN(σ̄ + δσ) l̂_N, must stay in the square |u_y|, |u_z| ≤ tan(fov/2 − margin)
 //     (square fov_deg pinhole; with intrinsics or lens distortion: per-side limits and the
 //     true, distorted image border).
-//     The set of admissible σ is not convex, so u is linearised at the nominal and each facet
-//     is then pulled in until sampled points of ∂E_Qmax satisfy the true nonlinear constraint
+//     The set of admissible σ is not convex, so u is linearised at the nominal of every nominal
+//     row in the window (4 facets per row) and each row's facets are then pulled in until sampled
+//     points of ∂E_Qmax satisfy the true nonlinear constraint at that row's time
 //     (a project-and-linearise with a correction step, see docs/theory.md).
 // E_Q ⊂ {aᵀη̃ ≤ b} ⟺ aᵀQa ≤ b² (b > 0), and E_Q ⊂ {‖η̃‖ ≤ r} ⟺ Q ⪯ r²I, so
 //   Q_max = argmax log det Q  s.t.  aᵢᵀQaᵢ ≤ bᵢ², Q ⪯ r²I.
 // R_max has a closed form: the box is axis-aligned, so the optimum is diagonal (Hadamard):
-//   R̃_max = diag((1 − |ūᵢ|/u_max)²).
+//   R̃_max = diag((1 − Uᵢ/u_max)²), Uᵢ = max |ūᵢ(t)| over the window (PeakNominalTorque).
 #pragma once
 
+#include <cmath>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "funnel/problem.h"
@@ -29,6 +36,7 @@ struct Halfspace {
   Vec6 a = Vec6::Zero();  ///< scaled normal
   double b = 0.0;         ///< aᵀη̃ ≤ b
   std::string name;
+  double t = NAN;         ///< [s] nominal row the field-of-view facet is linearised at (NaN: rate limit)
 };
 
 struct NodeBounds {
@@ -43,7 +51,14 @@ struct NodeBounds {
 Eigen::Vector2d ImagePlane(const Vec3& sigma_BN, const Vec3& l_N);
 Eigen::Matrix<double, 2, 3> ImagePlaneJacobian(const Vec3& sigma_BN, const Vec3& l_N);
 
-/// The linearised half-spaces at node k (before any tightening).
+/// [t_a, t_b] of node k's window: the union of its adjacent intervals.
+std::pair<double, double> NodeWindow(const FunnelProblem& problem, int k);
+/// Uᵢ = max over node k's window of |ūᵢ(t)| [N·m], per axis (exact: ū is linear between rows).
+Vec3 PeakNominalTorque(const FunnelProblem& problem, int k);
+
+/// The linearised half-spaces at node k (before any tightening): the rate limits with the
+/// window's bounds on ω̄, and the field-of-view facets of every nominal row in the window (and
+/// of the node itself when it is not a row).
 std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& problem, int k);
 
 /// True field-of-view constraint value at attitude σ_BN and time t (≤ 0 inside, with margin):
@@ -51,6 +66,8 @@ std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& problem, 
 /// distance outside the image (pixels / f) of the worst corner of the margin box around the
 /// line of sight, projected through the camera's intrinsics and distortion.
 double FovConstraint(const Scenario& s, const Vec3& sigma_BN, double t);
+/// The same with the line of sight l_N (unit, N) given, e.g. PointingGuidance::LineOfSightN(t).
+double FovConstraintAlong(const Scenario& s, const Vec3& sigma_BN, const Vec3& l_N);
 
 /// Computes Q_max, R_max at every node.  Throws RunError (naming the node and constraint) if the
 /// nominal violates a constraint or the SDP fails.

@@ -8,6 +8,7 @@
 #include "core/io.h"
 #include "core/log.h"
 #include "dynamics/mrp.h"
+#include "funnel/qmax.h"
 #include "guidance/pointing.h"
 
 namespace rcvs {
@@ -818,9 +819,10 @@ FamilyRelaxation Relaxation(const FunnelProblem& p, const QProblemInput& in, con
         const double shrink = p.fixed_gain() ? c.ctrl_shrink[row->where] : 1.0;
         const int last = p.fixed_gain() ? std::min(row->where + 1, nn - 1) : row->where;
         for (int k = row->where; k <= last; ++k) {
+          const Vec3 u_peak = PeakNominalTorque(p, k);  // R_max's room is from the window's peak |ū_i|
           for (int i = 0; i < 3; ++i) {
             const double room = std::sqrt(in.R_max[k](i, i) + slack * row->rho / shrink);
-            u_needed = std::max(u_needed, std::abs(p.nodes()[k].u_nom[i]) + room * s.constraints.u_max_Nm);
+            u_needed = std::max(u_needed, u_peak[i] + room * s.constraints.u_max_Nm);
           }
         }
       }
