@@ -42,10 +42,14 @@ perception::PoseNet LoadVisionModel(const RunContext& ctx) {
 
 void PrintCampaign(const MonteCarloResult& mc) {
   std::printf("  Monte Carlo '%s' (%d runs, %g Hz ZOH): %.1f %% in the funnel, %.1f %% control in E_Rmax, worst max V %.4f, "
-              "terminal pointing error median %.4f deg, p95 %.4f deg, max %.4f deg, peak torque %.4f N m, %.1f s\n",
+              "terminal pointing error median %.4f deg, p95 %.4f deg, max %.4f deg, peak torque %.4f N m, %.1f s\n"
+              "    peak |omega_i| %.3e / %.3e / %.3e rad/s (%d runs above the rate limit); target at most %.3f deg off the "
+              "boresight, field-of-view constraint max %+.3e (%d runs left the field of view)\n",
               mc.campaign.c_str(), mc.runs, mc.control_rate_hz, 100 * mc.fraction_in_funnel,
               100 * mc.fraction_control_in_Rmax, mc.worst_max_V, mc.terminal_error_median_deg, mc.terminal_error_p95_deg,
-              mc.terminal_error_max_deg, mc.max_torque_Nm, mc.seconds);
+              mc.terminal_error_max_deg, mc.max_torque_Nm, mc.seconds, mc.max_rate_axis_rad_s[0], mc.max_rate_axis_rad_s[1],
+              mc.max_rate_axis_rad_s[2], mc.runs_above_rate_limit, mc.max_off_boresight_deg, mc.max_fov_constraint,
+              mc.runs_leaving_fov);
   const auto& e = mc.perception;
   if (e.measurements > 0) {
     std::printf("    perception along the runs (%ld images, %.1f s): attitude error median %.3f deg, p95 %.3f deg, max %.3f "
@@ -64,7 +68,8 @@ void PrintCampaign(const MonteCarloResult& mc) {
 }
 
 bool Contained(const MonteCarloResult& mc, double u_max) {
-  return mc.fraction_in_funnel == 1.0 && mc.fraction_control_in_Rmax == 1.0 && mc.max_torque_Nm <= u_max;
+  return mc.fraction_in_funnel == 1.0 && mc.fraction_control_in_Rmax == 1.0 && mc.max_torque_Nm <= u_max &&
+         mc.runs_above_rate_limit == 0 && mc.runs_leaving_fov == 0;
 }
 }  // namespace
 
@@ -92,6 +97,9 @@ int RunVerifyStage(const RunContext& ctx) {
   const std::vector<Mat3>& R_max = bounds.R_max;
   const DenseCheckResult dense = DenseCertificateCheck(problem, sol, bound, R_max, vc.dense_points_per_interval);
   spdlog::info("verify: dense check on {} points: {}", dense.points, dense.holds ? "holds" : "VIOLATED");
+  for (const auto& c : dense.conditions) {
+    if (!c.holds) spdlog::error("verify: {} violated: worst {:.3e} at t = {:.2f} s", c.name, c.worst, c.t_worst);
+  }
   const ProvenanceCheck provenance = CheckFunnelProvenance(problem, sol, bounds, fj,
                                                            *sdp::MakeBackend(ctx.scenario.synthesis.solver),
                                                            SolverOptionsFor(ctx));

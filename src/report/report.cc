@@ -196,12 +196,19 @@ std::map<std::string, std::vector<McRun>> LoadTrajectories(const fs::path& p) {
   std::istringstream in(ReadFile(p, "mc_trajectories.csv"));
   std::string line;
   int lineno = 0;
+  // The 13 columns the figures read; files from verify since the state-limit record carry 4 more
+  // (omega_BN_B_1..3, off_boresight_deg) after them.
   const std::string header = "campaign,run,t,eta_1,eta_2,eta_3,eta_4,eta_5,eta_6,u_B_1,u_B_2,u_B_3,V";
+  const std::string header_limits = header + ",omega_BN_B_1,omega_BN_B_2,omega_BN_B_3,off_boresight_deg";
+  size_t fields = 13;
   while (std::getline(in, line)) {
     ++lineno;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (lineno == 1) {
-      if (line != header) throw InputError(p.string() + ":1: expected the header '" + header + "'");
+      if (line != header && line != header_limits) {
+        throw InputError(p.string() + ":1: expected the header '" + header_limits + "' (or its first 13 columns)");
+      }
+      fields = line == header ? 13 : 17;
       continue;
     }
     if (line.empty()) continue;
@@ -209,8 +216,9 @@ std::map<std::string, std::vector<McRun>> LoadTrajectories(const fs::path& p) {
     std::stringstream ss(line);
     std::string c;
     while (std::getline(ss, c, ',')) cells.push_back(c);
-    if (cells.size() != 13) {
-      throw InputError(p.string() + ":" + std::to_string(lineno) + ": expected 13 fields, got " + std::to_string(cells.size()));
+    if (cells.size() != fields) {
+      throw InputError(p.string() + ":" + std::to_string(lineno) + ": expected " + std::to_string(fields) + " fields, got " +
+                       std::to_string(cells.size()));
     }
     double v[12];
     for (int i = 0; i < 12; ++i) {

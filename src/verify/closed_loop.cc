@@ -5,6 +5,7 @@
 
 #include "dynamics/integrator.h"
 #include "funnel/mproblem.h"
+#include "funnel/qmax.h"
 
 namespace rcvs::internal {
 
@@ -25,6 +26,7 @@ ClosedLoop::ClosedLoop(const FunnelProblem& p, const QProblemSolution& sol, cons
   Duinv_ = p.Du().inverse();
   L0_ = Eigen::LLT<Mat6>(sol.Q[0]).matrixL();
   fov_limit_deg_ = 0.5 * p.scenario().camera.fov_deg - p.scenario().constraints.fov_margin_deg;
+  omega_max_ = p.scenario().constraints.omega_max_rad_s;
 }
 
 std::mt19937_64 ClosedLoop::RunRng(int r) const {
@@ -55,16 +57,40 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
   st.interval = p_.IntervalAt(st.t, &st.sg);
   st.V = st.eta_s.dot(st.Qinv * st.eta_s);
   run->max_V = std::max(run->max_V, st.V);
-  run->max_rate = std::max(run->max_rate, run->x.tail<3>().cwiseAbs().maxCoeff());
+  const Vec3 rate = run->x.tail<3>().cwiseAbs();
+  run->max_rate = std::max(run->max_rate, rate.maxCoeff());
+  run->max_rate_axis = run->max_rate_axis.cwiseMax(rate);
   const double off = guidance_.PointingErrorDeg(run->x.head<3>(), st.t);
+  st.off_boresight_deg = off;
   run->max_off_boresight_deg = std::max(run->max_off_boresight_deg, std::isfinite(off) ? off : INFINITY);
   if (!st.last && !(off <= fov_limit_deg_)) run->outside_fov_s += std::min(dt_, T_ - st.t);
+  // The limits the certificate claims for every state of E_Q(t) (docs/theory.md § Feasibility):
+  // |ω_i| ≤ ω_max and the synthesis's field-of-view model; a run outside either fails, as a
+  // torque above u_max does.
+  const double fov = FovConstraintAlong(p_.scenario(), run->x.head<3>(), guidance_.LineOfSightN(st.t));
+  run->max_fov = std::max(run->max_fov, std::isfinite(fov) ? fov : INFINITY);
+  if (!(rate.maxCoeff() <= omega_max_) && run->within_rate_limit) {  // NaN counts as outside
+    run->within_rate_limit = false;
+    if (run->why.empty()) {
+      run->why = "run " + std::to_string(run->index) + ": body rate above constraints.omega_max_rad_s at t = " +
+                 std::to_string(st.t) + " s (|omega| = " + std::to_string(rate.maxCoeff()) + " rad/s)";
+    }
+  }
+  if (!(fov <= 0.0) && run->within_fov) {
+    run->within_fov = false;
+    if (run->why.empty()) {
+      run->why = "run " + std::to_string(run->index) + ": the target left the field of view at t = " + std::to_string(st.t) +
+                 " s (" + std::to_string(off) + " deg off the boresight)";
+    }
+  }
   if (!(st.V <= 1.0 + 1e-6) && run->in_funnel) {  // NaN counts as outside
     run->in_funnel = false;
     run->why = "run " + std::to_string(run->index) + " left the funnel at t = " + std::to_string(st.t) +
                " s (V = " + std::to_string(st.V) + ")";
   }
-  if (st.last && run->keep) run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, run->u_held, st.V});  // held to T
+  if (st.last && run->keep) {  // the command held to T
+    run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, run->u_held, st.V, run->x.tail<3>(), off});
+  }
   return st;
 }
 
@@ -90,7 +116,9 @@ void ClosedLoop::ApplyWithDeviation(LoopRun* run, const LoopStep& st, const Vec3
   // Zero-order hold of the whole command over one control period.
   run->max_torque = std::max(run->max_torque, u.cwiseAbs().maxCoeff());
   run->u_held = u;
-  if (run->keep && st.k % every_ == 0) run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, u, st.V});
+  if (run->keep && st.k % every_ == 0) {
+    run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, u, st.V, run->x.tail<3>(), st.off_boresight_deg});
+  }
   auto f = [&](double, const Vec6& xx) { return p_.body().AttitudeRhs(xx, u); };
   const double h = std::min(dt_, T_ - st.t) / substeps_;
   for (int i = 0; i < substeps_; ++i) run->x = Rk4Step(f, st.t + i * h, run->x, h);
@@ -118,6 +146,10 @@ MonteCarloResult ClosedLoop::Summarize(const std::string& campaign, std::vector<
     out.max_off_boresight_deg = std::max(out.max_off_boresight_deg, ro.max_off_boresight_deg);
     out.max_outside_fov_s = std::max(out.max_outside_fov_s, ro.outside_fov_s);
     out.runs_outside_fov += ro.outside_fov_s > 0.0;
+    out.max_rate_axis_rad_s = out.max_rate_axis_rad_s.cwiseMax(ro.max_rate_axis);
+    out.runs_above_rate_limit += !ro.within_rate_limit;
+    out.max_fov_constraint = std::max(out.max_fov_constraint, ro.max_fov);
+    out.runs_leaving_fov += !ro.within_fov;
     term.push_back(ro.terminal_deg);
     out.trajectories.insert(out.trajectories.end(), ro.kept.begin(), ro.kept.end());
     ro.kept.clear();

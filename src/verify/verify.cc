@@ -98,6 +98,7 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
       out.points++;
     }
   }
+  for (const ConditionCheck& cd : StateLimitChecks(p, sol, ppi)) conds.push_back(cd);
   out.holds = true;
   for (auto& cd : conds) {
     // LMIs hold to the solver's accuracy: worst ≥ −tol (relative for M, absolute for the rest).
@@ -215,13 +216,17 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
 }
 
 std::string McTrajectoriesToCsv(const std::vector<MonteCarloResult>& campaigns) {
-  std::string out = "campaign,run,t,eta_1,eta_2,eta_3,eta_4,eta_5,eta_6,u_B_1,u_B_2,u_B_3,V\n";
+  std::string out =
+      "campaign,run,t,eta_1,eta_2,eta_3,eta_4,eta_5,eta_6,u_B_1,u_B_2,u_B_3,V,omega_BN_B_1,omega_BN_B_2,omega_BN_B_3,"
+      "off_boresight_deg\n";
   for (const auto& c : campaigns) {
     for (const auto& s : c.trajectories) {
       out += c.campaign + "," + std::to_string(s.run) + "," + FormatFull(s.t);
       for (int i = 0; i < 6; ++i) out += "," + FormatFull(s.eta[i]);
       for (int i = 0; i < 3; ++i) out += "," + FormatFull(s.u_B[i]);
-      out += "," + FormatFull(s.V) + "\n";
+      out += "," + FormatFull(s.V);
+      for (int i = 0; i < 3; ++i) out += "," + FormatFull(s.omega_BN_B[i]);
+      out += "," + FormatFull(s.off_boresight_deg) + "\n";
     }
   }
   return out;
@@ -253,6 +258,10 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
                       {"max_off_boresight_deg", c.max_off_boresight_deg},
                       {"max_time_outside_fov_margin_s", c.max_outside_fov_s},
                       {"runs_outside_fov_margin", c.runs_outside_fov},
+                      {"max_rate_axis_rad_s", {c.max_rate_axis_rad_s[0], c.max_rate_axis_rad_s[1], c.max_rate_axis_rad_s[2]}},
+                      {"runs_above_rate_limit", c.runs_above_rate_limit},
+                      {"max_fov_constraint", c.max_fov_constraint},
+                      {"runs_leaving_fov", c.runs_leaving_fov},
                       {"certified_law", c.certified_law},
                       {"law", c.certified_law ? "certified u = u_nom + K(t) y" : "uncertified nominal tracking law on the estimate"},
                       {"terminal_pointing_error_deg", {{"median", c.terminal_error_median_deg},

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,20 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& problem, const QProb
                                        const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
                                        int points_per_interval);
 
+/// Names of the state-limit conditions in verify.json (docs/verify.md § State limits on E_Q(t)).
+inline constexpr const char* kRateLimitCondition =
+    "rate limit 1 - max_i(|omega_nom_i(t)| + sqrt(Q_ww_ii(t)))/omega_max on E_Q(t)";
+inline constexpr const char* kFieldOfViewCondition =
+    "field of view -max(FOV constraint) on boundary points of E_Q(t) (sampled)";
+
+/// The state limits on E_Q(t) at `points_per_interval` + 1 points of every interval, appended to
+/// the dense check's conditions: the rate limit in closed form, max over E_Q(t) of
+/// |ω̄ᵢ(t) + η_ω,i| = |ω̄ᵢ(t)| + √Q_ωω,ii(t) ≤ ω_max (margin relative to ω_max), and the true
+/// nonlinear field of view (FovConstraint, the synthesis's model with constraints.fov_margin_deg)
+/// on sampled boundary points of the attitude projection of E_Q(t) plus a local ascent from the
+/// worst (margin −max, in the constraint's image-plane units).
+std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& problem, const QProblemSolution& sol,
+                                             int points_per_interval);
 
 struct GammaCheckResult {
   std::vector<double> gamma_used;
@@ -76,6 +91,8 @@ struct McTrajectorySample {
   Vec6 eta = Vec6::Zero();      ///< [-, rad/s] η = x − x̄(t) = [δσ_BN; δω_BN_B], physical units
   Vec3 u_B = Vec3::Zero();      ///< [N·m] torque command held over the control period containing t
   double V = 0.0;               ///< [-] η̃ᵀ Q̃(t)⁻¹ η̃ (≤ 1 inside the funnel)
+  Vec3 omega_BN_B = Vec3::Zero();  ///< [rad/s] the true body rate ω̄(t) + δω
+  double off_boresight_deg = 0.0;  ///< [deg] the target's angle off the boresight +x_B
 };
 
 /// The perception errors measured along the vision runs (the model campaign has none): ẽ = D (x̂ − x)
@@ -111,6 +128,10 @@ struct MonteCarloResult {
   double max_off_boresight_deg = 0.0;  ///< max over runs and steps of the target's angle off the boresight
   double max_outside_fov_s = 0.0;    ///< [s] max over runs of the time beyond half FOV − fov_margin_deg
   int runs_outside_fov = 0;          ///< runs that spent any time there
+  Vec3 max_rate_axis_rad_s = Vec3::Zero();  ///< [rad/s] per body axis, max over runs and steps of |ω_i|
+  int runs_above_rate_limit = 0;     ///< runs with |ω_i| > constraints.omega_max_rad_s at some step (a failure)
+  double max_fov_constraint = -INFINITY;  ///< max over runs and steps of FovConstraint (≤ 0: in the field of view)
+  int runs_leaving_fov = 0;          ///< runs with FovConstraint > 0 at some step (the synthesis's model; a failure)
   bool certified_law = true;         ///< false for the uncertified baseline (vision_baseline)
   double terminal_error_median_deg = 0.0;
   double terminal_error_p95_deg = 0.0;
@@ -126,7 +147,8 @@ struct MonteCarloResult {
 MonteCarloResult RunModelMonteCarlo(const FunnelProblem& problem, const QProblemSolution& sol,
                                     const std::vector<Mat3>& R_max, const MonteCarloOptions& opt);
 
-/// mc_trajectories.csv (docs/verify.md): header `campaign,run,t,eta_1..eta_6,u_B_1..u_B_3,V`, then one
+/// mc_trajectories.csv (docs/verify.md): header
+/// `campaign,run,t,eta_1..eta_6,u_B_1..u_B_3,V,omega_BN_B_1..omega_BN_B_3,off_boresight_deg`, then one
 /// row per kept sample of every campaign; numbers full precision.
 std::string McTrajectoriesToCsv(const std::vector<MonteCarloResult>& campaigns);
 

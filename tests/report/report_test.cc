@@ -232,7 +232,7 @@ TEST_F(ReportTest, MissingOptionalArtifactsGiveNotesAndASecondCampaignIsOverlaid
   const CmdResult rc = Rcvs("report --force" + Scenario() + " --out " + b.string());
   EXPECT_EQ(rc.status, 2) << rc.out;
   EXPECT_NE(rc.out.find("mc_trajectories.csv:"), std::string::npos) << rc.out;
-  EXPECT_NE(rc.out.find("expected 13 fields"), std::string::npos) << rc.out;
+  EXPECT_NE(rc.out.find("expected 17 fields"), std::string::npos) << rc.out;
 }
 
 TEST_F(ReportTest, MissingFunnelJsonIsExitTwoWithOneLineNamingTheFile) {

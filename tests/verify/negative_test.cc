@@ -16,6 +16,8 @@
 #include <gtest/gtest.h>
 
 #include "funnel/gamma_iteration.h"
+#include "funnel/qmax.h"
+#include "guidance/pointing.h"
 #include "sdp/solver.h"
 #include "verify/verify.h"
 
@@ -67,7 +69,7 @@ const char* const kVertices = "decrease condition at the interval vertices (ever
 // time in [t_lo, t_hi].  A broken decrease condition also breaks its vertex check (the samples
 // are convex combinations of the vertices), which must fail on the same interval.
 void ExpectOnlyThisConditionFails(const DenseCheckResult& r, const std::string& broken, double t_lo, double t_hi) {
-  ASSERT_EQ(r.conditions.size(), 7u);
+  ASSERT_EQ(r.conditions.size(), 9u);
   EXPECT_FALSE(r.holds) << broken;
   bool seen = false;
   for (const auto& c : r.conditions) {
@@ -95,7 +97,7 @@ TEST(NegativeDenseCheck, TheSynthesisedCertificateHoldsEveryConditionAtItsOwnDec
   const Certified& c = Small();
   ASSERT_TRUE(c.syn.converged) << c.syn.message;
   const DenseCheckResult r = Dense(c.syn.solution, c.syn.bound, c.R_max);
-  ASSERT_EQ(r.conditions.size(), 7u);
+  ASSERT_EQ(r.conditions.size(), 9u);
   EXPECT_EQ(r.points, 5 * 11);
   for (const auto& cd : r.conditions) EXPECT_TRUE(cd.holds) << cd.name << " worst " << cd.worst << " at " << cd.t_worst;
   EXPECT_TRUE(r.holds);
@@ -447,6 +449,121 @@ TEST(NegativeMonteCarlo, TheCertifiedRunsDecreaseVAtLeastAtTheDecayRate) {
   EXPECT_GT(evaluated, 1000);
   EXPECT_LE(worst_run, 0.0);
   EXPECT_LE(worst_boundary, 0.0);
+}
+
+// ----- The state limits on E_Q(t) (docs/verify.md § State limits on E_Q(t)) -----
+
+const ConditionCheck& Condition(const DenseCheckResult& r, const std::string& name) {
+  for (const auto& c : r.conditions)
+    if (c.name == name) return c;
+  ADD_FAILURE() << "no condition named " << name;
+  return r.conditions.front();
+}
+
+// A rate block inflated at t_3 so that |ω̄₂(t_3)| + ω_s√Q̃_ωω,22(t_3) = 1.05 ω_max: the rate
+// limit is rejected there, by name, with the margin −0.05 computed here; the attitude block is
+// untouched, so the field of view still holds.
+TEST(NegativeStateLimits, ARateBlockAboveTheRateLimitAtOneNodeIsRejectedThere) {
+  const Certified& c = Small();
+  const double w_max = c.s.constraints.omega_max_rad_s, ws = c.s.scaling.omega_scale_rad_s;
+  const DenseCheckResult good = Dense(c.syn.solution, c.syn.bound, c.R_max);
+  EXPECT_TRUE(Condition(good, kRateLimitCondition).holds) << Condition(good, kRateLimitCondition).worst;
+  EXPECT_TRUE(Condition(good, kFieldOfViewCondition).holds) << Condition(good, kFieldOfViewCondition).worst;
+  QProblemSolution sol = c.syn.solution;
+  const double w_nom = std::abs(c.p->nominal().State(kT3)[4]);
+  sol.Q[3](4, 4) = std::pow((1.05 * w_max - w_nom) / ws, 2);  // a larger diagonal entry keeps Q ≻ 0
+  const DenseCheckResult r = Dense(sol, c.syn.bound, c.R_max);
+  const ConditionCheck& rate = Condition(r, kRateLimitCondition);
+  EXPECT_FALSE(rate.holds);
+  EXPECT_FALSE(r.holds);
+  EXPECT_NEAR(rate.worst, -0.05, 1e-9);
+  EXPECT_NEAR(rate.t_worst, kT3, 1e-9);
+  EXPECT_TRUE(Condition(r, kFieldOfViewCondition).holds);
+}
+
+// The attitude block widened 3× (by congruence, so Q stays ≻ 0) at every node: 27° of attitude
+// deviation, beyond the 16° the camera allows (20° half field of view minus the 4° margin).  The
+// sampled field-of-view check rejects it, by name; the rate limit still holds.
+TEST(NegativeStateLimits, AnAttitudeBlockTooWideForTheCameraIsRejectedAsAFieldOfViewFailure) {
+  const Certified& c = Small();
+  QProblemSolution sol = c.syn.solution;
+  Mat6 S = Mat6::Identity();
+  S.topLeftCorner<3, 3>() *= 3.0;
+  for (auto& Q : sol.Q) Q = S * Q * S;
+  const DenseCheckResult r = Dense(sol, c.syn.bound, c.R_max);
+  const ConditionCheck& fov = Condition(r, kFieldOfViewCondition);
+  EXPECT_FALSE(fov.holds);
+  EXPECT_LT(fov.worst, 0.0);
+  EXPECT_TRUE(Condition(r, kRateLimitCondition).holds);
+  // The worst sampled point is really outside: some boundary point at t_worst violates the
+  // constraint at least as much (a brute-force scan written here).
+  const double t = fov.t_worst;
+  const Mat6 Q = Foh(sol.Q, t, c.s.horizon.duration_s);
+  const Mat3 L = Eigen::LLT<Mat3>(Mat3(Q.topLeftCorner<3, 3>())).matrixL();
+  const Vec3 sigma_nom = c.p->nominal().State(t).head<3>();
+  double scan = -INFINITY;
+  for (int a = 0; a < 200; ++a)
+    for (int b = 0; b <= 100; ++b) {
+      const double th = M_PI * b / 100, ph = 2 * M_PI * a / 200;
+      const Vec3 v(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+      scan = std::max(scan, FovConstraint(c.s, sigma_nom + c.s.scaling.sigma_scale * (L * v), t));
+    }
+  EXPECT_GT(scan, 0.0);
+  EXPECT_GE(-fov.worst, scan * (1 - 1e-3));  // the local ascent reaches the scan's maximum (to its grid)
+}
+
+// The Monte Carlo records each run's peak |ω_i| and the target's largest angle off the
+// boresight: equal to an evaluation of the recorded states (every step kept) here.  With the
+// rate limit lowered below the peak, or the field of view closed onto the target's largest
+// offset, the runs that cross are counted and named as failures.
+TEST(NegativeStateLimits, TheMonteCarloRecordsTheRatePeakAndCountsRunsBeyondTheLimits) {
+  const Certified& c = Small();
+  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, Recorded(4));
+  const PointingGuidance guidance(c.s);
+  Vec3 peak = Vec3::Zero();
+  double off = 0.0;
+  std::vector<double> run_peak(4, 0.0), run_off(4, 0.0);
+  for (const auto& smp : mc.trajectories) {
+    const Vec6 x = c.p->nominal().State(smp.t) + smp.eta;
+    const Vec3 w = x.tail<3>().cwiseAbs();
+    EXPECT_LT((smp.omega_BN_B - x.tail<3>()).norm(), 1e-15);
+    peak = peak.cwiseMax(w);
+    run_peak[smp.run] = std::max(run_peak[smp.run], w.maxCoeff());
+    const double deg = guidance.PointingErrorDeg(x.head<3>(), smp.t);
+    EXPECT_NEAR(smp.off_boresight_deg, deg, 1e-9);
+    off = std::max(off, deg);
+    run_off[smp.run] = std::max(run_off[smp.run], deg);
+  }
+  EXPECT_LT((mc.max_rate_axis_rad_s - peak).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_NEAR(mc.max_rate_rad_s, peak.maxCoeff(), 1e-15);
+  EXPECT_NEAR(mc.max_off_boresight_deg, off, 1e-9);
+  EXPECT_EQ(mc.runs_above_rate_limit, 0);
+  EXPECT_EQ(mc.runs_leaving_fov, 0);
+  EXPECT_LT(mc.max_fov_constraint, 0.0);
+
+  // The same certificate flown with ω_max between the runs' peaks.
+  std::vector<double> sorted = run_peak;
+  std::sort(sorted.begin(), sorted.end());
+  Scenario slow = c.s;
+  slow.constraints.omega_max_rad_s = 0.5 * (sorted[1] + sorted[2]);
+  const FunnelProblem p_slow(slow, c.nominal, SyntheticErrorProfile(slow, c.nominal), NonlinearityChannel::kDirect);
+  const MonteCarloResult r = RunModelMonteCarlo(p_slow, c.syn.solution, c.R_max, Recorded(4));
+  EXPECT_EQ(r.runs_above_rate_limit, 2);
+  int named = 0;
+  for (const auto& why : r.failures) named += why.find("body rate above constraints.omega_max_rad_s") != std::string::npos;
+  EXPECT_EQ(named, 2);
+
+  // The field of view's margin raised until the square limit tan(half fov − margin) is below the
+  // target's largest offset (its angle off the boresight bounds both image-plane coordinates).
+  Scenario narrow = c.s;
+  narrow.constraints.fov_margin_deg = 0.5 * narrow.camera.fov_deg - 0.5 * off;
+  const FunnelProblem p_narrow(narrow, c.nominal, SyntheticErrorProfile(narrow, c.nominal), NonlinearityChannel::kDirect);
+  const MonteCarloResult f = RunModelMonteCarlo(p_narrow, c.syn.solution, c.R_max, Recorded(4));
+  EXPECT_GE(f.runs_leaving_fov, 1);
+  EXPECT_GT(f.max_fov_constraint, 0.0);
+  bool fov_named = false;
+  for (const auto& why : f.failures) fov_named = fov_named || why.find("left the field of view") != std::string::npos;
+  EXPECT_TRUE(fov_named);
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 #include "guidance/pointing.h"
 #include "errormodel/error_profile.h"
 #include "funnel/problem.h"
+#include "funnel/qmax.h"
 #include "funnel/qproblem.h"
 #include "verify/verify.h"
 #include "verify/vision.h"
@@ -280,18 +281,25 @@ TEST(VisionMonteCarlo, BaselineFliesTheTrackingLawFromTheSameStartsInTheSameBatc
   // The constraint records, recomputed from the kept samples (every step, t = T included).
   const double limit = 0.5 * s.camera.fov_deg - s.constraints.fov_margin_deg;
   for (const MonteCarloResult* c : std::initializer_list<const MonteCarloResult*>{&vision, &base}) {
-    double max_rate = 0.0, max_off = 0.0;
+    double max_rate = 0.0, max_off = 0.0, max_fov = -INFINITY;
+    Vec3 rate_axis = Vec3::Zero();
     std::map<int, double> outside;  // run → time beyond the FOV margin
     for (const auto& smp : c->trajectories) {
       const Vec6 x = f.p->nominal().State(smp.t) + smp.eta;
       const double off = guidance.PointingErrorDeg(x.head<3>(), smp.t);
       max_rate = std::max(max_rate, x.tail<3>().cwiseAbs().maxCoeff());
+      rate_axis = rate_axis.cwiseMax(x.tail<3>().cwiseAbs());
+      max_fov = std::max(max_fov, FovConstraint(s, x.head<3>(), smp.t));
       max_off = std::max(max_off, off);
       if (off > limit && smp.t < s.horizon.duration_s - 1e-9) outside[smp.run] += dt;
     }
     double max_outside = 0.0;
     for (const auto& [run, sec] : outside) max_outside = std::max(max_outside, sec);
     EXPECT_NEAR(c->max_rate_rad_s, max_rate, 1e-15) << c->campaign;
+    EXPECT_LT((c->max_rate_axis_rad_s - rate_axis).cwiseAbs().maxCoeff(), 1e-15) << c->campaign;
+    EXPECT_NEAR(c->max_fov_constraint, max_fov, 1e-12) << c->campaign;
+    EXPECT_EQ(c->runs_leaving_fov == 0, !(max_fov > 0.0)) << c->campaign;
+    EXPECT_EQ(c->runs_above_rate_limit == 0, !(max_rate > s.constraints.omega_max_rad_s)) << c->campaign;
     EXPECT_NEAR(c->max_off_boresight_deg, max_off, 1e-12) << c->campaign;
     EXPECT_NEAR(c->max_outside_fov_s, max_outside, 1e-12) << c->campaign;
     EXPECT_EQ(c->runs_outside_fov, static_cast<int>(outside.size())) << c->campaign;

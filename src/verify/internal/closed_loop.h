@@ -5,6 +5,7 @@
 // measurement ỹ = D (x̂ − x̄(t)) = η̃ + ẽ of each step comes from.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <random>
 #include <string>
@@ -28,6 +29,9 @@ struct LoopRun {
   double max_rate = 0.0;               ///< [rad/s] max_t max_i |ω_i|
   double max_off_boresight_deg = 0.0;  ///< [deg] max_t angle of the target off the boresight
   double outside_fov_s = 0.0;          ///< [s] time with the target beyond half FOV − constraints.fov_margin_deg
+  Vec3 max_rate_axis = Vec3::Zero();   ///< [rad/s] max_t |ω_i| per body axis
+  double max_fov = -INFINITY;          ///< [-] max_t FovConstraint (the synthesis's field-of-view model; ≤ 0 inside)
+  bool within_rate_limit = true, within_fov = true;
   std::string why;                     ///< the first failure, described
   std::vector<McTrajectorySample> kept;
 };
@@ -44,6 +48,7 @@ struct LoopStep {
   double sg = 0.0;             ///< FOH weight on the interval
   bool last = false;           ///< t = T: nothing to apply
   double V = 0.0;              ///< η̃ᵀ Q̃⁻¹ η̃
+  double off_boresight_deg = 0.0;  ///< [deg] the target's angle off +x_B at the run's state
 };
 
 class ClosedLoop {
@@ -84,7 +89,7 @@ class ClosedLoop {
   PointingGuidance guidance_;
   void ApplyWithDeviation(LoopRun* run, const LoopStep& step, const Vec3& xi_s, const Vec3& u_B) const;
 
-  double T_ = 0.0, dt_ = 0.0, fov_limit_deg_ = 0.0;
+  double T_ = 0.0, dt_ = 0.0, fov_limit_deg_ = 0.0, omega_max_ = 0.0;
   long steps_ = 0, every_ = 1;
   int substeps_ = 2, n_keep_ = 0, stride_ = 0, n_boundary_ = 0;
   Mat6 D_, Dinv_;
