@@ -70,6 +70,10 @@ void PutRun(std::string* s, const LoopRun& r) {
   Put(s, r.max_rate);
   Put(s, r.max_off_boresight_deg);
   Put(s, r.outside_fov_s);
+  PutMatrix(s, r.max_rate_axis);
+  Put(s, r.max_fov);
+  Put(s, r.within_rate_limit);
+  Put(s, r.within_fov);
   PutString(s, r.why);
   Put(s, r.kept.size());
   for (const auto& k : r.kept) {
@@ -78,6 +82,8 @@ void PutRun(std::string* s, const LoopRun& r) {
     PutMatrix(s, k.eta);
     PutMatrix(s, k.u_B);
     Put(s, k.V);
+    PutMatrix(s, k.omega_BN_B);
+    Put(s, k.off_boresight_deg);
   }
 }
 
@@ -96,6 +102,10 @@ LoopRun GetRun(Reader* in) {
   r.max_rate = in->Get<double>();
   r.max_off_boresight_deg = in->Get<double>();
   r.outside_fov_s = in->Get<double>();
+  in->GetMatrix(&r.max_rate_axis);
+  r.max_fov = in->Get<double>();
+  r.within_rate_limit = in->Get<bool>();
+  r.within_fov = in->Get<bool>();
   r.why = in->GetString();
   r.kept.resize(in->Get<size_t>());
   for (auto& k : r.kept) {
@@ -104,6 +114,8 @@ LoopRun GetRun(Reader* in) {
     in->GetMatrix(&k.eta);
     in->GetMatrix(&k.u_B);
     k.V = in->Get<double>();
+    in->GetMatrix(&k.omega_BN_B);
+    k.off_boresight_deg = in->Get<double>();
   }
   return r;
 }

@@ -88,7 +88,9 @@ TEST(QProblemDiagnosis, NamesTheControlBoundAndItsTorqueLimitMakesTheQProblemFea
   EXPECT_EQ(b->setting, "constraints.u_max_Nm");
   EXPECT_NE(b->worst_constraint.find("control bound"), std::string::npos);
   ASSERT_GT(b->suggested, 1.2);
-  EXPECT_LT(b->suggested, 2.0);  // the default's 2 N m certifies: the suggestion is not a blanket "raise it"
+  // Not a blanket "raise it": measured 2.005 N m, a sufficient value (the elastic optimum is feasible
+  // there), not the least; 1.81 before R_max took the largest |u_nom| of each node's two intervals.
+  EXPECT_LT(b->suggested, 2.2);
   const double u = b->suggested * 1.01;
   EXPECT_TRUE(Try(With([u](Scenario& s) { s.constraints.u_max_Nm = u; })).sol.ok());
 }

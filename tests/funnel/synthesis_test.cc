@@ -1,5 +1,6 @@
 // The funnel synthesis end to end on the default scenario with the synthetic error model, and
 // its pieces against independent computations.
+#include <algorithm>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -160,9 +161,15 @@ TEST(QMax, EllipsoidSatisfiesTheLinearisedAndTheTrueConstraints) {
     }
     EXPECT_LE(Eigen::SelfAdjointEigenSolver<Mat6>(nb.Q_max).eigenvalues().maxCoeff(),
               f.s.scaling.safe_set_radius * f.s.scaling.safe_set_radius * (1 + 1e-6));
-    // R_max: the box |ū_i + ξ_i| ≤ u_max in scaled units, diagonal closed form.
+    // R_max: the box |ū_i(t) + ξ_i| ≤ u_max in scaled units, diagonal closed form, with the
+    // largest |ū_i| over the node's two adjacent intervals: ū is linear between the nominal rows,
+    // so the rows inside them and the intervals' ends (here the nodes, which are rows) give it.
+    const double ta = f.p.nodes()[std::max(k - 1, 0)].t, tb = f.p.nodes()[std::min(k + 1, f.p.num_nodes() - 1)].t;
+    Vec3 u_peak = Vec3::Zero();
+    for (const auto& row : f.nom.samples)
+      if (row.t >= ta - 1e-9 && row.t <= tb + 1e-9) u_peak = u_peak.cwiseMax(row.u_B.cwiseAbs());
     for (int i = 0; i < 3; ++i) {
-      EXPECT_NEAR(std::sqrt(nb.R_max(i, i)), 1.0 - std::abs(f.p.nodes()[k].u_nom[i]) / f.s.constraints.u_max_Nm, 1e-12);
+      EXPECT_NEAR(std::sqrt(nb.R_max(i, i)), 1.0 - u_peak[i] / f.s.constraints.u_max_Nm, 1e-12);
     }
   }
 }
