@@ -40,7 +40,7 @@ std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& p, const
   const Eigen::VectorXd sv_E = Eigen::JacobiSVD<MatX>(p.E()).singularValues();
   const Eigen::VectorXd sv_F = Eigen::JacobiSVD<MatX>(p.F()).singularValues();
   const double channel_factor = (1.0 / sv_E.minCoeff()) / sv_F.minCoeff();
-  const std::vector<double>& rows = nom.times();
+  const std::vector<double>& rows = nom.row_times();
 
   const int m = p.num_nodes() - 1;
   std::vector<RemainderBound> out(m);
