@@ -213,7 +213,9 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("errmodel", errmodel.method, "method", "", "how s(t), l(t) are fitted to the S1 errors: \"envelope\" (the tightest bound |e| <= s|eta| + l over the stamp's S1 samples, docs/errormodel.md) or \"lipschitz\" (paper Sect. II.B: s = largest slope, l = r s + gamma)").choices({"envelope", "lipschitz"}),
         RCVS_FIELD("errmodel", errmodel.slope_safety, "slope_safety", "", "safety factor: s(t) (lipschitz) or both s(t) and l(t) (envelope) = factor * the fitted value").range(1, 100),
         RCVS_FIELD("errmodel", errmodel.envelope_weight, "envelope_weight", "", "envelope: (s, l) minimise the bound s*w*r + l at |eta| = w*r").range(0, 1),
-        RCVS_FIELD("errmodel", errmodel.min_coverage, "min_coverage", "", "acceptance: fraction of held-out S2 samples the bound must cover").range(0, 1),
+        RCVS_FIELD("errmodel", errmodel.min_coverage, "min_coverage", "", "acceptance: fraction of held-out S2 samples the fitted bound must cover (before the calibration factor)").range(0, 1),
+        RCVS_FIELD("errmodel", errmodel.alpha, "alpha", "", "calibration on S2: every s, l is scaled so that a fresh measurement drawn like S2 exceeds the bound with probability <= alpha (docs/theory.md, Calibrated error bound); needs (1 - alpha)^n <= delta for the n S2 samples").range(0, 1).open_lo().open_hi(),
+        RCVS_FIELD("errmodel", errmodel.delta, "delta", "", "calibration: the probability statement holds with confidence 1 - delta over the draw of S2").range(0, 1).open_lo().open_hi(),
         // [scaling]
         RCVS_FIELD("scaling", scaling.sigma_scale, "sigma_scale", "", "MRP deviation sigma_s that counts as 1 in the scaled norm (D = diag(1/sigma_s, 1/omega_s))").range(0, 1).open_lo(),
         RCVS_FIELD("scaling", scaling.omega_scale_rad_s, "omega_scale_rad_s", "rad/s", "rate deviation omega_s that counts as 1 in the scaled norm").range(0, 10).open_lo(),

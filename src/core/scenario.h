@@ -167,7 +167,9 @@ struct ErrmodelConfig {
   std::string method = "envelope";  ///< "envelope" (tightest affine bound on S1) or "lipschitz" (the paper's slopes, Sect. II.B)
   double slope_safety = 1.2;     ///< [-] safety factor on s(t) (and on l(t) for "envelope")
   double envelope_weight = 0.5;  ///< [-] "envelope": minimise s·w·r + l, the bound at ‖η̃‖ = w·r
-  double min_coverage = 0.99;    ///< [-] acceptance: fraction of S2 covered by ‖e‖ ≤ s‖η‖ + l
+  double min_coverage = 0.99;    ///< [-] acceptance: fraction of S2 covered by ‖e‖ ≤ s‖η‖ + l (before calibration)
+  double alpha = 0.01;           ///< [-] calibration: per-measurement exceedance probability α (docs/theory.md § Calibrated error bound)
+  double delta = 0.01;           ///< [-] calibration: the statement holds with probability ≥ 1 − δ over the S2 draw
 };
 
 /// The documented diagonal scaling of η (docs/theory.md § Coordinates and scaling): every norm of

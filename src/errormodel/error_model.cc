@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "core/error.h"
+#include "errormodel/calibration.h"
 
 namespace rcvs {
 
@@ -200,6 +201,7 @@ nlohmann::json ErrorModelToJson(const ErrorProfile& p, const CoverageReport& c, 
                                "line of sight (rows 1-2), rate (rows 3-5) (docs/theory.md, Per-channel error model)"},
                      {"sigma_nom", sig}, {"bounds", chs}};
   }
+  if (p.calibration) j["calibration"] = ErrorCalibrationToJson(*p.calibration);
   return j;
 }
 
@@ -223,6 +225,8 @@ ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& src)
         p.channels.push_back({b.at("s").get<std::vector<double>>(), b.at("l").get<std::vector<double>>()});
       }
     }
+    // Files written before the calibration existed have none: their s, l are the fit as it was.
+    if (j.contains("calibration")) p.calibration = ErrorCalibrationFromJson(j.at("calibration"));
   } catch (const nlohmann::json::exception& e) {
     throw InputError(src + ": " + e.what());
   }

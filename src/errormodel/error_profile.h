@@ -34,6 +34,21 @@ struct ChannelProfile {
   std::vector<double> l;
 };
 
+/// The split-conformal calibration of a learned bound on the held-out S2 samples (docs/theory.md
+/// § Calibrated error bound): with probability ≥ 1 − δ over the S2 draw, a fresh measurement
+/// drawn like S2 exceeds the (scaled) bound with probability ≤ α.
+struct ErrorCalibration {
+  double alpha = 0.0;            ///< [-] per-measurement exceedance probability α
+  double delta = 0.0;            ///< [-] 1 − δ: confidence over the calibration draw
+  int n = 0;                     ///< [-] calibration samples (S2)
+  int allowed_exceedances = 0;   ///< [-] j: the largest with P(Bin(n, α) ≤ j) ≤ δ
+  double factor = 1.0;           ///< [-] c_cal = max(1, r_(n−j)), applied to every s and l
+  int exceedances_before = 0;    ///< [-] S2 samples with score > 1 before the factor
+  int measurements_per_run = 0;  ///< [-] N: measurements of one vision run (horizon × verify.vision_rate_hz)
+  double vision_rate_hz = 0.0;   ///< [Hz] the rate N was counted at
+  double per_run_bound = 0.0;    ///< [-] min(1, N α): the union bound on one run's exceedance probability
+};
+
 struct ErrorProfile {
   std::string source = "none";  ///< "synthetic" or "learned"
   double r = 0.0;               ///< [-] safe-set radius (scaled)
@@ -45,6 +60,9 @@ struct ErrorProfile {
   /// by the scalar bound, which is valid because ‖P_c ẽ‖ ≤ ‖ẽ‖).
   std::vector<ChannelProfile> channels;
   std::vector<Vec3> sigma_nom;  ///< per stamp with channels: σ̄(t) of the basis T(σ̄) the channels use
+  /// Set when s, l (and the channels') carry the calibration factor; absent in synthetic
+  /// profiles and in files written before the calibration existed.
+  std::optional<ErrorCalibration> calibration;
 
   /// The channels, filled with the scalar bound when the profile has none.
   std::vector<ChannelProfile> ChannelsOrScalar() const;
