@@ -89,7 +89,8 @@ class StageRunner {
 /// record, verify's vision campaign.
 inline constexpr const char* kArtifactVersion = "rcvs-0.3";
 /// Every StageDef::code_version of the pipeline (the sweep's case records include it).
-/// errmodel 2: the per-channel bounds (docs/theory.md § Per-channel error model).
-inline constexpr const char* kStageCodeVersions = "errmodel-2";
+/// errmodel 2: the per-channel bounds (docs/theory.md § Per-channel error model); 3: the
+/// calibration factor on every s, l (docs/theory.md § Calibrated error bound).
+inline constexpr const char* kStageCodeVersions = "errmodel-3";
 
 }  // namespace rcvs

@@ -12,6 +12,7 @@
 #include "core/io.h"
 #include "core/log.h"
 #include "dynamics/mrp.h"
+#include "errormodel/calibration.h"
 #include "errormodel/error_model.h"
 #include "perception/dataset.h"
 #include "perception/perception_map.h"
@@ -118,7 +119,18 @@ int RunErrmodelStage(const RunContext& ctx) {
   opt.slope_min_radius = 0.5;  // the Lipschitz slopes from the S1 shell [r/2, r] (docs/dataset.md)
   std::vector<Vec3> sigma_stamp;  // the channel basis T(σ̄(t)) of each stamp
   for (double ts : s1.stamp_times) sigma_stamp.push_back(nominal.State(ts).head<3>());
-  const ErrorProfile profile = BuildErrorModel(s1.stamp_times, anchors, slope, opt, sigma_stamp);
+  ErrorProfile profile = BuildErrorModel(s1.stamp_times, anchors, slope, opt, sigma_stamp);
+  // The S1 fit's held-out coverage (the acceptance), then the split-conformal factor from the
+  // same S2 samples (docs/theory.md § Calibrated error bound): from here on S2 is the
+  // calibration set, so the coverage of the published bound is in-sample.
+  const CoverageReport fit_coverage = Coverage(profile, e2.samples);
+  const auto& ec = ctx.scenario.errmodel;
+  ErrorCalibration cal = CalibrateErrorModel(&profile, e2.samples, ec.alpha, ec.delta);
+  // N as the vision loop counts it: one measurement per control step k = 0 … T·rate − 1.
+  cal.vision_rate_hz = ctx.scenario.verify.vision_rate_hz;
+  cal.measurements_per_run = static_cast<int>(std::lround(ctx.scenario.horizon.duration_s * cal.vision_rate_hz));
+  cal.per_run_bound = PerRunExceedanceBound(cal.measurements_per_run, cal.alpha);
+  profile.calibration = cal;
   const CoverageReport coverage = Coverage(profile, e2.samples);
   // The other construction on the same samples, for comparison in the file and the log only.
   ErrorModelOptions alt_opt = opt;
@@ -127,6 +139,8 @@ int RunErrmodelStage(const RunContext& ctx) {
   const CoverageReport alt_coverage = Coverage(alt, e2.samples);
 
   nlohmann::json j = ErrorModelToJson(profile, coverage, opt);
+  j["calibration"]["fit_coverage"] = {{"covered", fit_coverage.covered}, {"fraction", fit_coverage.fraction},
+                                      {"note", "the scalar bound before the factor, on S2 (held out from the fit)"}};
   {
     const ErrorProfile au = alt.Uniform();
     j["alternative"] = {{"method", ErrorModelMethodName(alt_opt.method)},
@@ -168,8 +182,10 @@ int RunErrmodelStage(const RunContext& ctx) {
   const auto rng = Summarize(e2.range_err_m), rngp = Summarize(e2.range_err_pct);
   const double smax = *std::max_element(profile.s.begin(), profile.s.end());
   const double gmax = *std::max_element(profile.gamma.begin(), profile.gamma.end());
-  spdlog::info("errmodel: s max {:.4g}, gamma max {:.4g}, uniform l {:.4g}; S2 coverage {}/{} = {:.4f}; {:.2f} s", smax,
-               gmax, u.l.empty() ? 0.0 : u.l[0], coverage.covered, coverage.samples, coverage.fraction, clock.Seconds());
+  spdlog::info("errmodel: s max {:.4g}, gamma max {:.4g}, uniform l {:.4g}; S2 coverage of the fit {}/{} = {:.4f}; "
+               "calibration factor {:.4g} (alpha {}, delta {}, n {}, j {}); {:.2f} s",
+               smax, gmax, u.l.empty() ? 0.0 : u.l[0], fit_coverage.covered, fit_coverage.samples, fit_coverage.fraction,
+               cal.factor, cal.alpha, cal.delta, cal.n, cal.allowed_exceedances, clock.Seconds());
   if (!ctx.quiet) {
     std::printf("error model (%s)\n", (ctx.out_dir / "error_model.json").c_str());
     std::printf("  S2 attitude error (composed map)  median %.3f deg, p95 %.3f deg, max %.3f deg\n", att.median, att.p95,
@@ -189,18 +205,24 @@ int RunErrmodelStage(const RunContext& ctx) {
     std::printf("  (%s fit on the same samples: s max %.4g, l max %.4g, S2 coverage %.2f%%; not used)\n",
                 ErrorModelMethodName(alt_opt.method).c_str(), au.s.empty() ? 0.0 : au.s[0], au.l.empty() ? 0.0 : au.l[0],
                 100.0 * alt_coverage.fraction);
-    std::printf("  S2 coverage %d/%d = %.2f%% (required %.2f%%)\n", coverage.covered, coverage.samples,
-                100.0 * coverage.fraction, 100.0 * ctx.scenario.errmodel.min_coverage);
+    std::printf("  S2 coverage of the fit %d/%d = %.2f%% (required %.2f%%); %d of %d S2 samples above a bound (scalar or "
+                "channel)\n",
+                fit_coverage.covered, fit_coverage.samples, 100.0 * fit_coverage.fraction,
+                100.0 * ctx.scenario.errmodel.min_coverage, cal.exceedances_before, cal.n);
+    std::printf("  calibrated bound: factor %.4g on every s and l (%d exceedances allowed of n = %d): P(exceed) <= alpha = "
+                "%g per measurement at confidence 1 - delta = %g; a vision run's %d measurements: <= %.3g (union bound)\n",
+                cal.factor, cal.allowed_exceedances, cal.n, cal.alpha, 1.0 - cal.delta, cal.measurements_per_run,
+                cal.per_run_bound);
     for (int c = 0; c < kNumErrorChannels && !profile.channels.empty(); ++c) {
       const auto& ch = profile.channels[c];
-      std::printf("  channel %-13s s max %.4g, l max %.4g, S2 coverage %.2f%%\n", ErrorChannelName(c),
+      std::printf("  channel %-13s s max %.4g, l max %.4g, S2 coverage %.2f%% (calibrated)\n", ErrorChannelName(c),
                   *std::max_element(ch.s.begin(), ch.s.end()), *std::max_element(ch.l.begin(), ch.l.end()),
                   100.0 * coverage.channel_covered[c] / std::max(1, coverage.samples));
     }
-    for (const auto& v : coverage.violations) std::printf("    violation: %s\n", v.c_str());
+    for (const auto& v : coverage.violations) std::printf("    above the calibrated scalar bound: %s\n", v.c_str());
   }
-  if (coverage.fraction < ctx.scenario.errmodel.min_coverage) {
-    spdlog::error("errmodel: S2 coverage {:.4f} is below errmodel.min_coverage = {:.4f}", coverage.fraction,
+  if (fit_coverage.fraction < ctx.scenario.errmodel.min_coverage) {
+    spdlog::error("errmodel: S2 coverage of the fit {:.4f} is below errmodel.min_coverage = {:.4f}", fit_coverage.fraction,
                   ctx.scenario.errmodel.min_coverage);
     return 1;
   }

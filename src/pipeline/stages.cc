@@ -62,7 +62,7 @@ StageRunner MakeStageRunner() {
                     {"nominal", "dataset", "train"},
                     {"error_model.json", "error_samples.csv"},
                     RunErrmodelStage};
-  errmodel.code_version = "2";  // kStageCodeVersions
+  errmodel.code_version = "3";  // kStageCodeVersions
   r.Add(errmodel);
   r.Add({"synthesize",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",

@@ -40,6 +40,8 @@ epochs = 4
 batch = 16
 [errmodel]
 min_coverage = 0.0
+# a handful of S2 samples: the calibration needs (1 - alpha)^n <= delta (docs/errormodel.md § Calibration)
+alpha = 0.9
 )";
 
 TEST(PerceptionCli, DatasetTrainErrmodelWriteTheirArtifactsAndCache) {

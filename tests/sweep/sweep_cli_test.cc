@@ -54,6 +54,8 @@ s2_per_stamp = 2
 epochs = 1
 [errmodel]
 min_coverage = 0.0
+# a handful of S2 samples: the calibration needs (1 - alpha)^n <= delta (docs/errormodel.md § Calibration)
+alpha = 0.9
 [verify]
 mc_runs = 20
 dense_points_per_interval = 3
