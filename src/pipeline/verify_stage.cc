@@ -156,6 +156,12 @@ int RunVerifyStage(const RunContext& ctx) {
       QToPhysical(problem, sol.Q.back()), last.sigma_nom,
       PointingGuidance(ctx.scenario).PointingErrorDeg(last.sigma_nom, last.t));
   nlohmann::json vj = VerifyToJson(dense, gamma, campaigns, certified);
+  // The error model's calibrated statement beside what vision in the loop measured (never part
+  // of the verdict).
+  const bool calibration_compared = map && errors.calibration;
+  if (calibration_compared) {
+    vj["monte_carlo"]["vision"]["perception_error"]["calibration"] = CalibrationInLoopToJson(*errors.calibration, campaigns[1]);
+  }
   vj["terminal_pointing"] = TerminalPointingToJson(terminal);
   vj["provenance"] = ProvenanceToJson(provenance);
   vj["nonlinearity_channel"] = std::string(to_string(problem.channel()));
@@ -180,6 +186,7 @@ int RunVerifyStage(const RunContext& ctx) {
                 "certified terminal rate error %.2e rad/s\n",
                 terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);
     for (const auto& c : campaigns) PrintCampaign(c);
+    if (calibration_compared) std::printf("  %s\n", CalibrationInLoopLine(*errors.calibration, campaigns[1]).c_str());
     std::printf("  torque limit %.4f N m\n", u_max);
     std::printf("  certificate %s", certified ? "HOLDS" : "DOES NOT HOLD");
     if (map) std::printf("; vision in the loop %s", vision_contained ? "contained" : "NOT contained");

@@ -10,6 +10,7 @@
 #include "core/log.h"
 #include "dynamics/integrator.h"
 #include "dynamics/mrp.h"
+#include "errormodel/calibration.h"
 #include "funnel/mproblem.h"
 #include "guidance/pointing.h"
 #include "verify/internal/closed_loop.h"
@@ -270,6 +271,7 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
           {"t_max_over_bound", e.t_max_over_bound},
           {"run_max_over_bound", e.run_max_over_bound},
           {"fraction_within_bound", e.fraction_within_bound},
+          {"within_every_bound", e.within_every_bound},
           {"attitude_error_deg", {{"median", e.attitude_error_median_deg}, {"p95", e.attitude_error_p95_deg},
                                   {"max", e.attitude_error_max_deg}}},
           {"rate_error_max_rad_s", e.rate_error_max_rad_s},
@@ -284,6 +286,50 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
   }
   j["monte_carlo"] = mc;
   return j;
+}
+
+namespace {
+struct InLoopExceedance {
+  long k = 0;            // measurements above a bound
+  long N = 0;            // measurements
+  int per_run = 0;       // measurements of one run
+  double upper = 1.0;    // Clopper–Pearson (1 − δ) upper bound on k/N
+};
+InLoopExceedance CountInLoop(const ErrorCalibration& cal, const MonteCarloResult& vision) {
+  InLoopExceedance x;
+  x.N = vision.perception.measurements;
+  x.k = x.N - vision.perception.within_every_bound;
+  x.per_run = vision.runs > 0 ? static_cast<int>(x.N / vision.runs) : 0;
+  x.upper = x.N > 0 ? ClopperPearsonUpper(x.k, x.N, cal.delta) : 1.0;
+  return x;
+}
+}  // namespace
+
+nlohmann::json CalibrationInLoopToJson(const ErrorCalibration& cal, const MonteCarloResult& vision) {
+  const InLoopExceedance x = CountInLoop(cal, vision);
+  return {{"alpha", cal.alpha},
+          {"delta", cal.delta},
+          {"n", cal.n},
+          {"allowed_exceedances", cal.allowed_exceedances},
+          {"factor", cal.factor},
+          {"measurements_per_run", x.per_run},
+          {"per_run_bound", PerRunExceedanceBound(x.per_run, cal.alpha)},
+          {"measured_exceedances", x.k},
+          {"measurements", x.N},
+          {"measured_fraction", x.N > 0 ? static_cast<double>(x.k) / x.N : 0.0},
+          {"clopper_pearson_upper", x.upper},
+          {"note", "the calibration holds for measurements drawn like S2 (docs/dataset.md), not for the closed loop's "
+                   "states, and the in-loop measurements of one run are not independent: compared, not implied; "
+                   "not a certificate condition"}};
+}
+
+std::string CalibrationInLoopLine(const ErrorCalibration& cal, const MonteCarloResult& vision) {
+  const InLoopExceedance x = CountInLoop(cal, vision);
+  return fmt::format("calibrated bound: P(exceed) <= alpha = {:g} per measurement at confidence 1 - delta = {:g} "
+                     "(n = {}); vision in the loop measured {:.3g} ({}/{}, upper {:.3g} at 1 - delta); "
+                     "a run's {} measurements: <= {:.3g} (union bound)",
+                     cal.alpha, 1.0 - cal.delta, cal.n, x.N > 0 ? static_cast<double>(x.k) / x.N : 0.0, x.k, x.N,
+                     x.upper, x.per_run, PerRunExceedanceBound(x.per_run, cal.alpha));
 }
 
 }  // namespace rcvs

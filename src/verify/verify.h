@@ -87,6 +87,9 @@ struct PerceptionErrorStats {
   double t_max_over_bound = 0.0;      ///< [s] where that maximum was
   int run_max_over_bound = -1;        ///< [-] and in which run
   double fraction_within_bound = 0.0; ///< [-] measurements with ‖D e‖ ≤ s‖D η‖ + l
+  /// [-] measurements within the scalar bound and every channel's: the event whose probability
+  /// the error model's calibration bounds (docs/theory.md § Calibrated error bound).
+  long within_every_bound = 0;
   double attitude_error_median_deg = 0.0;  ///< [deg] angle of dcm(σ̂) dcm(σ)ᵀ
   double attitude_error_p95_deg = 0.0;
   double attitude_error_max_deg = 0.0;
@@ -132,6 +135,14 @@ std::string McTrajectoriesToCsv(const std::vector<MonteCarloResult>& campaigns);
 
 nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResult& gamma,
                             const std::vector<MonteCarloResult>& campaigns, bool certified);
+
+/// verify.json → monte_carlo.vision.perception_error.calibration: the error model's calibrated
+/// statement (α, δ, n, N α) beside the vision campaign's measured exceedance k/N (a measurement
+/// above the scalar bound or any channel's) and its one-sided Clopper–Pearson (1 − δ) upper
+/// bound.  A statement, not a certificate condition (docs/verify.md).
+nlohmann::json CalibrationInLoopToJson(const ErrorCalibration& cal, const MonteCarloResult& vision);
+/// The one line `rcvs verify` prints for it.
+std::string CalibrationInLoopLine(const ErrorCalibration& cal, const MonteCarloResult& vision);
 
 /// The "terminal_pointing" object of verify.json.
 nlohmann::json TerminalPointingToJson(const TerminalPointingBound& b);

@@ -105,13 +105,16 @@ class ErrorTally {
     max_ratio_[r] = std::max(max_ratio_[r], ratio);
     const FunnelInterval& iv = p_.intervals()[st.interval];
     const Vec6 e_c = iv.basis * e_s;
+    bool within_every = err <= bound;
     for (int c = 0; c < kNumErrorChannels; ++c) {
       const double err_c = e_c.segment(ErrorChannelFirstRow(c), ErrorChannelSize(c)).norm();
       const double bound_c = iv.s_c[c] * st.eta_s.norm() + iv.l_c[c];
       if (err_c <= bound_c) ++channel_within_[c];
+      within_every = within_every && err_c <= bound_c;
       const double ratio_c = bound_c > 0.0 ? err_c / bound_c : (err_c > 0.0 ? INFINITY : 0.0);
       pe_.channel_max_error_over_bound[c] = std::max(pe_.channel_max_error_over_bound[c], ratio_c);
     }
+    pe_.within_every_bound += within_every;
     const double att_deg = perception::RotationAngleBetween(MrpToDcm(x_hat.head<3>()), MrpToDcm(x.head<3>())) * 180.0 / M_PI;
     attitude_deg_.push_back(std::isfinite(att_deg) ? att_deg : INFINITY);  // a NaN estimate sorts last
     pe_.rate_error_max_rad_s = std::max(pe_.rate_error_max_rad_s, (x_hat.tail<3>() - x.tail<3>()).norm());
