@@ -94,20 +94,25 @@ double CalibrationFactor(std::vector<double> scores, int j) {
   return std::max(1.0, scores[n - j - 1]);
 }
 
+int RequireAttainable(int n, double alpha, double delta) {
+  const int j = AllowedExceedances(n, alpha, delta);
+  if (j < 0) {
+    throw InputError("errmodel.alpha = " + FormatFull(alpha) + ", errmodel.delta = " + FormatFull(delta) +
+                     ": not attainable with n = " + std::to_string(n) +
+                     " calibration (S2) samples; the least alpha at this delta is " +
+                     FormatShort(n > 0 ? LeastAttainableAlpha(n, delta) : 1.0, 4) +
+                     " ((1 - alpha)^n <= delta), or add S2 samples (dataset.s2_per_stamp)");
+  }
+  return j;
+}
+
 ErrorCalibration CalibrateErrorModel(ErrorProfile* p, const std::vector<ErrorSample>& held_out, double alpha,
                                      double delta) {
   ErrorCalibration cal;
   cal.alpha = alpha;
   cal.delta = delta;
   cal.n = static_cast<int>(held_out.size());
-  cal.allowed_exceedances = AllowedExceedances(cal.n, alpha, delta);
-  if (cal.allowed_exceedances < 0) {
-    throw InputError("errmodel.alpha = " + FormatFull(alpha) + ", errmodel.delta = " + FormatFull(delta) +
-                     ": not attainable with n = " + std::to_string(cal.n) +
-                     " calibration (S2) samples; the least alpha at this delta is " +
-                     FormatShort(cal.n > 0 ? LeastAttainableAlpha(cal.n, delta) : 1.0, 4) +
-                     " ((1 - alpha)^n <= delta), or add S2 samples (dataset.s2_per_stamp)");
-  }
+  cal.allowed_exceedances = RequireAttainable(cal.n, alpha, delta);
   const std::vector<double> scores = CalibrationScores(*p, held_out);
   cal.exceedances_before = static_cast<int>(std::count_if(scores.begin(), scores.end(), [](double r) { return r > 1.0; }));
   cal.factor = CalibrationFactor(scores, cal.allowed_exceedances);

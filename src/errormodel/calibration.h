@@ -42,6 +42,11 @@ std::vector<double> CalibrationScores(const ErrorProfile& profile, const std::ve
 /// Throws std::invalid_argument unless 0 ≤ j < scores.size().
 double CalibrationFactor(std::vector<double> scores, int j);
 
+/// AllowedExceedances(n, α, δ), or an InputError naming errmodel.alpha and errmodel.delta and the
+/// least α that n allows when it is −1 (checked before the composed map runs, and by
+/// CalibrateErrorModel).
+int RequireAttainable(int n, double alpha, double delta);
+
 /// Calibrates `profile` on `held_out` (S2: never the samples the bound was fitted on) and
 /// multiplies every s and l by the factor; sets profile->calibration and returns it
 /// (measurements_per_run, vision_rate_hz and per_run_bound are left for the caller).

@@ -98,6 +98,8 @@ int RunErrmodelStage(const RunContext& ctx) {
   if (s1.stamp_times != s2.stamp_times) {
     throw InputError(root.string() + ": S1 and S2 have different time stamps (re-run `rcvs dataset`)");
   }
+  // Before the composed map runs on every image: can S2's size give the requested (α, δ) at all?
+  RequireAttainable(static_cast<int>(s2.samples.size()), ctx.scenario.errmodel.alpha, ctx.scenario.errmodel.delta);
   const Evaluated e1 = Evaluate(ctx, map, s1, nominal);
   const Evaluated e2 = Evaluate(ctx, map, s2, nominal);
   spdlog::info("errmodel: composed map on {} S1 + {} S2 images in {:.2f} s", e1.samples.size(), e2.samples.size(),

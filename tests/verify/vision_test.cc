@@ -165,6 +165,7 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
   EXPECT_EQ(r.perception.channel_fraction_within_bound[2], 1.0);
   EXPECT_GT(r.perception.channel_max_error_over_bound[2], 0.0);
   EXPECT_LE(r.perception.channel_max_error_over_bound[2], 0.1 / lc_rate_min + 1e-12);
+  EXPECT_EQ(r.perception.within_every_bound, r.perception.measurements);  // the calibration's event
 
   // 10× that: above the bound wherever l(t) + s(t)‖η̃‖ < 1, and the ratio says by how much.
   const VisionMeasurement big = [&](const std::vector<VisionFrame>& frames) {
@@ -178,6 +179,11 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
   EXPECT_LT(rb.perception.channel_fraction_within_bound[2], 1.0);
   EXPECT_GT(rb.perception.channel_max_error_over_bound[2], 1.0);
   EXPECT_EQ(rb.perception.channel_fraction_within_bound[0], 1.0);
+  // Within every bound: at most as many as within the scalar bound and within the rate channel's.
+  const double n_meas = static_cast<double>(rb.perception.measurements);
+  EXPECT_LE(rb.perception.within_every_bound, std::lround(rb.perception.fraction_within_bound * n_meas));
+  EXPECT_LE(rb.perception.within_every_bound, std::lround(rb.perception.channel_fraction_within_bound[2] * n_meas));
+  EXPECT_LT(rb.perception.within_every_bound, rb.perception.measurements);
 }
 
 TEST(VisionMonteCarlo, AMeasurementOfTheWrongLengthIsARunError) {
