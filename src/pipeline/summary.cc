@@ -56,6 +56,15 @@ nlohmann::json RunSummary(const fs::path& dir) {
                          {"s_max", s_max},
                          {"l_max", l_max},
                          {"s2_coverage", errmodel["coverage"].value("fraction", 0.0)}};
+    // The calibrated bound's coverage of S2 is in-sample (S2 chose the factor); the held-out figure
+    // is the fit's before the factor (docs/errormodel.md § Calibration).
+    if (errmodel.contains("calibration") && errmodel["calibration"].is_object()) {
+      const auto& cal = errmodel["calibration"];
+      out["perception"]["calibration_factor"] = cal.value("factor", 1.0);
+      out["perception"]["alpha"] = cal.value("alpha", 0.0);
+      out["perception"]["delta"] = cal.value("delta", 0.0);
+      if (cal.contains("fit_coverage")) out["perception"]["s2_coverage_of_fit"] = cal["fit_coverage"].value("fraction", 0.0);
+    }
   }
   if (funnel.is_object()) {
     nlohmann::json f = {{"converged", funnel.value("converged", false)},
@@ -153,9 +162,16 @@ void PrintRunSummary(const fs::path& dir) {
   if (s.contains("perception")) {
     const auto& p = s["perception"];
     std::printf("  perception: attitude error on S2 median %.3f deg, p95 %.3f deg; learned error model s max %.3g, "
-                "l max %.3g (scaled), S2 coverage %.2f %%\n",
+                "l max %.3g (scaled), ",
                 p["attitude_error_median_deg"].get<double>(), p["attitude_error_p95_deg"].get<double>(),
-                p["s_max"].get<double>(), p["l_max"].get<double>(), 100.0 * p["s2_coverage"].get<double>());
+                p["s_max"].get<double>(), p["l_max"].get<double>());
+    if (p.contains("calibration_factor")) {
+      std::printf("calibrated (factor %.3f, alpha %.3g at 1 - delta = %.3g); S2 coverage of the fit %.2f %%\n",
+                  p["calibration_factor"].get<double>(), p["alpha"].get<double>(), 1.0 - p["delta"].get<double>(),
+                  100.0 * p.value("s2_coverage_of_fit", p["s2_coverage"].get<double>()));
+    } else {
+      std::printf("S2 coverage %.2f %%\n", 100.0 * p["s2_coverage"].get<double>());
+    }
   }
   if (s.contains("funnel")) {
     const auto& f = s["funnel"];

@@ -192,6 +192,7 @@ TEST(RemainderBound, EachTimeTermBoundsItsDenseSamples) {
   const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   const auto bound = FunnelLikeBound(p.num_nodes(), 1.0);
   const std::vector<RemainderBound> rb = RigorousRemainderBound(p, bound, 0.05);
+  const std::vector<RemainderBound> tiny = RigorousRemainderBound(p, bound, 1e-12);
   const NominalInterpolator& nom = p.nominal();
   const Mat6 D = p.D(), Dinv = D.inverse();
   for (int j = 0; j + 1 < p.num_nodes(); ++j) {
@@ -213,8 +214,12 @@ TEST(RemainderBound, EachTimeTermBoundsItsDenseSamples) {
     EXPECT_LT(rb[j].sigma_nom_max, S * 1.01 + 1e-12);
     EXPECT_GE(rb[j].omega_nom_max, W);
     EXPECT_LT(rb[j].omega_nom_max, W * 1.05 + 1e-12);
-    // γ = (Λ + Taylor) + defect/√μ: the defect enters only outside the μ-region.
+    // γ = (Λ + Taylor) + defect/√μ: the defect enters only outside the μ-region, so a tiny μ
+    // makes it dominate (and nothing else depends on μ).
     EXPECT_GE(rb[j].gamma_direct, rb[j].linearisation + rb[j].defect / std::sqrt(0.05));
+    EXPECT_GE(tiny[j].gamma_direct, rb[j].defect / 1e-6);
+    EXPECT_NEAR(tiny[j].gamma_direct - rb[j].gamma_direct, rb[j].defect * (1e6 - 1 / std::sqrt(0.05)),
+                1e-6 * tiny[j].gamma_direct);
   }
   // StateRate is the derivative of State (central differences).
   for (double t : {0.37, 11.05, 33.3}) {

@@ -101,6 +101,17 @@ TEST(Provenance, AnEditedConstantIsNamed) {
   EXPECT_EQ(r.mismatches.size(), 2u) << All(r);
 }
 
+// γ is recomputed (docs/theory.md § Rigorous γ), not read: a lowered γ is named, and alone.
+TEST(Provenance, AnEditedGammaIsNamed) {
+  const auto& c = Small();
+  nlohmann::json j = c.funnel;
+  j["nodes"][1]["gamma"] = j["nodes"][1]["gamma"].get<double>() * 0.9;
+  const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), j);
+  EXPECT_FALSE(r.holds);
+  EXPECT_TRUE(Names(r, "nodes[1].gamma (rigorous remainder bound)")) << All(r);
+  EXPECT_EQ(r.mismatches.size(), 1u) << All(r);
+}
+
 // The funnel was synthesised with another error model than the one verification loads: the
 // profile's own numbers and everything derived from them disagree.
 TEST(Provenance, AStaleErrorModelIsNamed) {
