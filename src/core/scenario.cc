@@ -11,6 +11,7 @@
 #include <sstream>
 #include <variant>
 
+#include <spdlog/spdlog.h>
 #include <toml++/toml.h>
 
 #include "core/error.h"
@@ -503,6 +504,15 @@ class Parser {
     return NodeKind(n);
   }
 
+  // Settings that were removed: a file written by an older version (a sweep case's scenario.toml
+  // lists every field) still parses, and the key is ignored with a warning saying why.
+  static const char* RemovedKeyReason(const std::string& name) {
+    if (name == "synthesis.gamma_safety_factor")
+      return "gamma is a proved bound of the model remainder now, not a factor times a sampled maximum "
+             "(docs/theory.md, Rigorous gamma)";
+    return nullptr;
+  }
+
   Scenario Parse(const std::string& text, std::map<std::string, const toml::node*>* where,
                  const Scenario& base = Scenario{}) {
     toml::table root;
@@ -536,7 +546,13 @@ class Parser {
         const Field* field = nullptr;
         for (const auto& f : Fields())
           if (f.section == sec && f.key == k) field = &f;
-        if (!field) Fail(&key.source(), sec + "." + k, "unknown key" + Suggest(k, keys));
+        if (!field) {
+          if (const char* why = RemovedKeyReason(sec + "." + k)) {
+            spdlog::warn("{}: {} is no longer used and is ignored: {}", source_, sec + "." + k, why);
+            continue;
+          }
+          Fail(&key.source(), sec + "." + k, "unknown key" + Suggest(k, keys));
+        }
         Assign(node, *field, s);
         if (where) (*where)[field->Name()] = &node;
       }

@@ -161,6 +161,15 @@ TEST(CameraConfig, NonSquareCalibratedCameraIsAcceptedWithItsSmallestHalfAngle) 
   EXPECT_LT(wide.camera.MinHalfFovDeg(), 20.0);
 }
 
+// A removed setting in a file of an older version is ignored (with a warning), not an error; an
+// unknown key still is.
+TEST(Scenario, ARemovedKeyIsIgnoredAndAnUnknownOneIsNot) {
+  const Scenario s = ParseScenario("[synthesis]\ngamma_safety_factor = 1.25\nmu = 0.2\n", "old.toml");
+  EXPECT_EQ(s.synthesis.mu, 0.2);
+  EXPECT_EQ(ScenarioToToml(s, false), ScenarioToToml(ParseScenario("[synthesis]\nmu = 0.2\n"), false));
+  EXPECT_THROW(ParseScenario("[synthesis]\ngamma_safety_fact = 1.25\n", "typo.toml"), InputError);
+}
+
 TEST(Scenario, DefaultPassesValidate) {
   const auto err = DefaultScenario().Validate();
   EXPECT_FALSE(err.has_value()) << *err;
