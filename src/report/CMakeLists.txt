@@ -2,6 +2,6 @@
 # generated data and script files, and the self-contained report.html.
 find_program(RCVS_GNUPLOT gnuplot REQUIRED)
 rcvs_add_stage(report
-  SOURCES gnuplot.cc report.cc html.cc
+  SOURCES gnuplot.cc report.cc html.cc artifacts.cc figures.cc headline.cc
   DEPS rcvs_render rcvs_errormodel rcvs_guidance)
 target_compile_definitions(rcvs_report PRIVATE RCVS_GNUPLOT_PATH="${RCVS_GNUPLOT}")

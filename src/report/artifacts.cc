@@ -1,0 +1,263 @@
+#include "report/internal/artifacts.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+
+#include <Eigen/Dense>
+
+#include "core/error.h"
+#include "core/io.h"
+#include "errormodel/error_model.h"
+#include "report/internal/format.h"
+
+namespace rcvs::report::internal {
+
+namespace fs = std::filesystem;
+
+// ---- JSON fields (every failure names the file and the field) ----------------------------------
+
+json LoadJson(const fs::path& p, const std::string& writer) {
+  if (!fs::exists(p)) throw InputError(p.string() + ": missing (written by `rcvs " + writer + "`; run it first)");
+  try {
+    return json::parse(ReadFile(p, p.filename().string()));
+  } catch (const json::exception& e) {
+    throw InputError(p.string() + ": not valid JSON (" + std::string(e.what()) + ")");
+  }
+}
+
+const json& Field(const json& j, const std::string& key, const std::string& where) {
+  if (!j.is_object() || !j.contains(key)) throw InputError(where + ": missing field '" + key + "'");
+  return j.at(key);
+}
+
+double Num(const json& j, const std::string& key, const std::string& where) {
+  const json& v = Field(j, key, where);
+  if (!v.is_number() || !std::isfinite(v.get<double>())) throw InputError(where + "." + key + ": not a finite number");
+  return v.get<double>();
+}
+
+bool Bool(const json& j, const std::string& key, const std::string& where) {
+  const json& v = Field(j, key, where);
+  if (!v.is_boolean()) throw InputError(where + "." + key + ": not true/false");
+  return v.get<bool>();
+}
+
+namespace {
+
+MatX Matrix(const json& j, const std::string& key, int rows, int cols, const std::string& where) {
+  const json& v = Field(j, key, where);
+  const std::string name = where + "." + key;
+  if (!v.is_array() || static_cast<int>(v.size()) != rows) {
+    throw InputError(name + ": expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix");
+  }
+  MatX m(rows, cols);
+  for (int i = 0; i < rows; ++i) {
+    if (!v[i].is_array() || static_cast<int>(v[i].size()) != cols) {
+      throw InputError(name + ": expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix");
+    }
+    for (int k = 0; k < cols; ++k) {
+      if (!v[i][k].is_number() || !std::isfinite(v[i][k].get<double>())) {
+        throw InputError(name + "[" + std::to_string(i) + "][" + std::to_string(k) + "]: not a finite number");
+      }
+      m(i, k) = v[i][k].get<double>();
+    }
+  }
+  return m;
+}
+
+}  // namespace
+
+// ---- funnel.json, funnel_uniform.json --------------------------------------------------------------
+
+int Funnel::Interval(double tt, double* w) const {
+  const int n = static_cast<int>(t.size());
+  int j = static_cast<int>(std::upper_bound(t.begin(), t.end(), tt) - t.begin()) - 1;
+  j = std::clamp(j, 0, n - 2);
+  *w = std::clamp((tt - t[j]) / (t[j + 1] - t[j]), 0.0, 1.0);
+  return j;
+}
+
+Mat6 Funnel::QAt(double tt) const {
+  double w;
+  const int j = Interval(tt, &w);
+  return (1 - w) * Q[j] + w * Q[j + 1];
+}
+
+MatX Funnel::YAt(double tt) const {
+  double w;
+  const int j = Interval(tt, &w);
+  return (1 - w) * Y[j] + w * Y[j + 1];
+}
+
+Mat3 Funnel::RAt(double tt) const {
+  double w;
+  const int j = Interval(tt, &w);
+  return (1 - w) * R_max[j] + w * R_max[j + 1];
+}
+
+Mat3 Funnel::FeedbackRangeAt(double tt) const {
+  const Mat6 Qt = QAt(tt);
+  const MatX Yt = YAt(tt);
+  return Yt * Qt.ldlt().solve(Yt.transpose());
+}
+
+double Funnel::EntryVolume() const { return std::pow(std::max(Q[0].determinant(), 0.0), 1.0 / 6.0); }
+
+Funnel LoadFunnel(const fs::path& p, bool allow_infeasible) {
+  const json j = LoadJson(p, "synthesize");
+  const std::string f = p.filename().string();
+  Funnel fu;
+  fu.path = p.string();
+  if (Field(j, "format", f) != "rcvs.funnel/1") throw InputError(f + ".format: expected \"rcvs.funnel/1\"");
+  fu.converged = Bool(j, "converged", f);
+  fu.message = Field(j, "message", f).is_string() ? j["message"].get<std::string>() : "";
+  fu.error_model = Field(j, "error_model", f).is_string() ? j["error_model"].get<std::string>() : "?";
+  if (allow_infeasible && !fu.converged && j.contains("nodes") && j["nodes"].is_array() && j["nodes"].empty()) {
+    return fu;
+  }
+  fu.r = Num(j, "safe_set_radius", f);
+  fu.mu = Num(j, "mu", f);
+  fu.lambda_V = Num(j, "lambda_V", f);
+  fu.k_bar = Num(j, "k_bar", f);
+  fu.kappa_history = Field(j, "kappa_history", f);
+  if (!fu.kappa_history.is_array()) throw InputError(f + ".kappa_history: not an array");
+  fu.solver = Field(j, "solver", f);
+  const json& nodes = Field(j, "nodes", f);
+  if (!nodes.is_array() || nodes.size() < 2) throw InputError(f + ".nodes: expected at least two nodes");
+  for (size_t k = 0; k < nodes.size(); ++k) {
+    const std::string w = f + ".nodes[" + std::to_string(k) + "]";
+    const json& n = nodes[k];
+    fu.t.push_back(Num(n, "t", w));
+    if (k > 0 && !(fu.t[k] > fu.t[k - 1])) throw InputError(w + ".t: node times must increase");
+    fu.Q.push_back(Matrix(n, "Q", 6, 6, w));
+    fu.Q_max.push_back(Matrix(n, "Q_max", 6, 6, w));
+    fu.Y.push_back(Matrix(n, "Y", 3, 6, w));
+    fu.R_max.push_back(Matrix(n, "R_max", 3, 3, w));
+    fu.s.push_back(Num(n, "s", w));
+    fu.l.push_back(Num(n, "l", w));
+    fu.gamma.push_back(Num(n, "gamma", w));
+    if (Eigen::LLT<Mat6>(fu.Q.back()).info() != Eigen::Success) throw InputError(w + ".Q: not positive definite");
+  }
+  return fu;
+}
+
+std::string EntryVolumeRatioText(const Funnel& funnel, const Funnel& uniform) {
+  // The uniform baseline may be infeasible (funnel_uniform.json converged = false, no nodes): the
+  // state-dependent model then certifies where one s, one l for the whole horizon does not.
+  if (uniform.converged && uniform.HasNodes()) return Fmt("%.4f", funnel.EntryVolume() / uniform.EntryVolume());
+  if (uniform.HasNodes()) return Fmt("%.4f", funnel.EntryVolume() / uniform.EntryVolume()) + " (baseline not converged)";
+  return "uniform baseline infeasible";
+}
+
+// ---- mc_trajectories.csv ---------------------------------------------------------------------------
+
+/// campaign → runs, in file order.  Throws InputError "<file>:<line>: ..." on a malformed row.
+Trajectories LoadTrajectories(const fs::path& p) {
+  Trajectories out;
+  std::istringstream in(ReadFile(p, "mc_trajectories.csv"));
+  std::string line;
+  int lineno = 0;
+  // The 13 columns the figures read; files from verify since the state-limit record carry 4 more
+  // (omega_BN_B_1..3, off_boresight_deg) after them.
+  const std::string header = "campaign,run,t,eta_1,eta_2,eta_3,eta_4,eta_5,eta_6,u_B_1,u_B_2,u_B_3,V";
+  const std::string header_limits = header + ",omega_BN_B_1,omega_BN_B_2,omega_BN_B_3,off_boresight_deg";
+  size_t fields = 13;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (lineno == 1) {
+      if (line != header && line != header_limits) {
+        throw InputError(p.string() + ":1: expected the header '" + header_limits + "' (or its first 13 columns)");
+      }
+      fields = line == header ? 13 : 17;
+      continue;
+    }
+    if (line.empty()) continue;
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) cells.push_back(c);
+    if (cells.size() != fields) {
+      throw InputError(p.string() + ":" + std::to_string(lineno) + ": expected " + std::to_string(fields) + " fields, got " +
+                       std::to_string(cells.size()));
+    }
+    double v[12];
+    for (int i = 0; i < 12; ++i) {
+      char* end = nullptr;
+      v[i] = std::strtod(cells[i + 1].c_str(), &end);
+      if (end == cells[i + 1].c_str() || *end != '\0' || !std::isfinite(v[i])) {
+        throw InputError(p.string() + ":" + std::to_string(lineno) + ": field " + std::to_string(i + 2) + " ('" +
+                         cells[i + 1] + "') is not a finite number");
+      }
+    }
+    auto& runs = out[cells[0]];
+    const int id = static_cast<int>(v[0]);
+    if (runs.empty() || runs.back().run != id) runs.push_back(McRun{id, {}, {}, {}});
+    runs.back().t.push_back(v[1]);
+    runs.back().eta.push_back((Vec6() << v[2], v[3], v[4], v[5], v[6], v[7]).finished());
+    runs.back().u.push_back(Vec3(v[8], v[9], v[10]));
+  }
+  return out;
+}
+
+// ---- all of them -------------------------------------------------------------------------------
+
+ReportInputs LoadReportInputs(const fs::path& run_dir) {
+  ReportInputs in;
+  // Required.
+  const fs::path nominal_csv = run_dir / "nominal.csv";
+  if (!fs::exists(nominal_csv)) throw InputError(nominal_csv.string() + ": missing (written by `rcvs nominal`; run it first)");
+  in.nominal = NominalFromCsv(ParseCsv(ReadFile(nominal_csv, "nominal.csv"), nominal_csv.string()), nominal_csv.string());
+  if (in.nominal.samples.size() < 2) throw InputError(nominal_csv.string() + ": fewer than two rows");
+  in.funnel = LoadFunnel(run_dir / "funnel.json");
+  in.uniform = LoadFunnel(run_dir / "funnel_uniform.json", /*allow_infeasible=*/true);
+  in.verify = LoadJson(run_dir / "verify.json", "verify");
+  in.gains = LoadJson(run_dir / "gains.json", "synthesize");
+  in.certified = Bool(in.verify, "certified", "verify.json");
+  if (!Field(in.verify, "monte_carlo", "verify.json").is_object()) throw InputError("verify.json.monte_carlo: not an object");
+
+  // Optional.
+  const fs::path traj_path = run_dir / "mc_trajectories.csv";
+  if (fs::exists(traj_path)) {
+    in.trajectories = LoadTrajectories(traj_path);
+  } else {
+    in.notes.push_back("mc_trajectories.csv is absent (written by `rcvs verify` since the report stage exists): "
+                       "Figs. 7a/7b show the funnel without Monte Carlo trajectories. Re-run `rcvs verify --force`.");
+  }
+  if (!in.monte_carlo().contains("vision")) {
+    in.notes.push_back("verify.json has no 'vision' campaign (verify ran with verify.vision_runs = 0): only the "
+                       "model-error Monte Carlo is shown.");
+  }
+  const fs::path em_path = run_dir / "error_model.json";
+  if (fs::exists(em_path)) {
+    try {
+      const json em = json::parse(ReadFile(em_path, "error_model.json"));
+      in.learned = ErrorModelFromJson(em, em_path.string());
+      in.method = em.value("method", std::string("lipschitz"));  // absent in files before the envelope fit
+    } catch (const json::exception& e) {
+      throw InputError(em_path.string() + ": not valid JSON (" + std::string(e.what()) + ")");
+    }
+    if (in.funnel.error_model != "learned") {
+      in.notes.push_back("error_model.json is present but funnel.json was synthesized with the " + in.funnel.error_model +
+                         " profile (synthesis.error_model): Fig. 6 shows the learned model, the funnels do not use it.");
+    }
+  } else {
+    in.notes.push_back("error_model.json is absent (no learned perception error model yet): Fig. 6 shows the synthetic "
+                       "profile of [synthetic_error] that the synthesis used (funnel.json error_model = \"" +
+                       in.funnel.error_model + "\").");
+  }
+  // Per-sample errors of the learned model (error_samples.csv of rcvs errmodel), when present.
+  const fs::path samples_csv = run_dir / "error_samples.csv";
+  if (in.learned && fs::exists(samples_csv)) {
+    const CsvTable tab = ParseCsv(ReadFile(samples_csv, "error_samples.csv"), samples_csv.string());
+    const int cs = tab.Column("split", "error_samples.csv"), ct = tab.Column("t", "error_samples.csv"),
+              ce = tab.Column("eta_norm", "error_samples.csv"), cn = tab.Column("e_norm", "error_samples.csv"),
+              cb = tab.Column("bound", "error_samples.csv");
+    for (const auto& r : tab.rows) in.error_samples.push_back({r[cs] == 1, r[ct], r[ce], r[cn], r[cb]});
+  }
+  return in;
+}
+
+}  // namespace rcvs::report::internal

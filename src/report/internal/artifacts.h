@@ -1,0 +1,107 @@
+// The run directory's artifacts as the report reads them.  LoadReportInputs reads every one the
+// report needs, up front; a failure is an InputError naming the file and the field.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/types.h"
+#include "errormodel/error_profile.h"
+#include "guidance/nominal.h"
+
+namespace rcvs::report::internal {
+
+using nlohmann::json;
+
+/// The JSON file `p`; InputError "<p>: missing (written by `rcvs <writer>`; ...)" or "not valid JSON".
+json LoadJson(const std::filesystem::path& p, const std::string& writer);
+/// j[key]; InputError "<where>: missing field '<key>'".
+const json& Field(const json& j, const std::string& key, const std::string& where);
+/// j[key] as a finite number; InputError "<where>.<key>: not a finite number".
+double Num(const json& j, const std::string& key, const std::string& where);
+/// j[key] as a boolean; InputError "<where>.<key>: not true/false".
+bool Bool(const json& j, const std::string& key, const std::string& where);
+
+/// The parts of funnel.json / funnel_uniform.json the report draws.
+struct Funnel {
+  std::string path;
+  bool converged = false;
+  std::string message;
+  std::string error_model;
+  double r = 0, mu = 0, lambda_V = 0, k_bar = 0;
+  std::vector<double> t, s, l, gamma;
+  std::vector<Mat6> Q, Q_max;
+  std::vector<MatX> Y;  // 3×6
+  std::vector<Mat3> R_max;
+  json kappa_history = json::array();
+  json solver = json::object();
+
+  /// First-order hold between the nodes (clamped to the horizon).
+  Mat6 QAt(double tt) const;
+  MatX YAt(double tt) const;
+  Mat3 RAt(double tt) const;
+  /// The certified feedback range K Q Kᵀ = Y Q⁻¹ Yᵀ at t (first-order-hold Q and Y).
+  Mat3 FeedbackRangeAt(double tt) const;
+  bool HasNodes() const { return !t.empty(); }
+  double EntryVolume() const;  ///< (det Q(t0))^(1/6)
+
+ private:
+  int Interval(double tt, double* w) const;
+};
+
+/// allow_infeasible: the uniform baseline's file may record a failed synthesis (converged = false,
+/// no nodes, uniform_s / uniform_l); the result then has no nodes.
+Funnel LoadFunnel(const std::filesystem::path& p, bool allow_infeasible = false);
+
+/// One kept Monte Carlo run (mc_trajectories.csv).
+struct McRun {
+  int run = 0;
+  std::vector<double> t;
+  std::vector<Vec6> eta;
+  std::vector<Vec3> u;
+};
+using Trajectories = std::map<std::string, std::vector<McRun>>;  ///< campaign → runs, in file order
+
+/// Throws InputError "<file>:<line>: ..." on a malformed row.
+Trajectories LoadTrajectories(const std::filesystem::path& p);
+
+/// One row of error_samples.csv (rcvs errmodel): a sample of the composed map.
+struct ErrorSample {
+  bool fit = false;      ///< split S1 (the fit); otherwise held out (S2)
+  double t = 0;          ///< [s]
+  double eta_norm = 0;   ///< [-] |Dη| (scaled)
+  double e_norm = 0;     ///< [-] |De| (scaled)
+  double bound = 0;      ///< [-] s|Dη| + l at the sample
+};
+
+/// Every artifact the report reads.  Required: nominal.csv, funnel.json, funnel_uniform.json,
+/// verify.json, gains.json.  Optional (a note when absent): mc_trajectories.csv, error_model.json;
+/// error_samples.csv is read only with a learned error model.
+struct ReportInputs {
+  NominalTrajectory nominal;
+  Funnel funnel;
+  Funnel uniform;                     ///< no nodes when the uniform baseline is infeasible
+  json verify;                        ///< verify.json
+  bool certified = false;             ///< verify.json certified
+  json gains;                         ///< gains.json
+  Trajectories trajectories;          ///< empty when mc_trajectories.csv is absent
+  std::optional<ErrorProfile> learned;  ///< error_model.json
+  std::string method;                 ///< error_model.json method ("" without the file)
+  std::vector<ErrorSample> error_samples;
+  std::vector<std::string> notes;     ///< absent optional artifacts and similar, for the page
+
+  const json& monte_carlo() const { return verify.at("monte_carlo"); }  ///< checked to be an object
+};
+
+ReportInputs LoadReportInputs(const std::filesystem::path& run_dir);
+
+/// The entry volume ratio of the state-dependent funnel to the uniform baseline, as the page
+/// prints it (or why there is none).
+std::string EntryVolumeRatioText(const Funnel& funnel, const Funnel& uniform);
+
+}  // namespace rcvs::report::internal
