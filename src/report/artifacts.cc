@@ -113,7 +113,7 @@ Funnel LoadFunnel(const fs::path& p, bool allow_infeasible) {
   if (Field(j, "format", f) != "rcvs.funnel/1") throw InputError(f + ".format: expected \"rcvs.funnel/1\"");
   fu.converged = Bool(j, "converged", f);
   fu.message = Field(j, "message", f).is_string() ? j["message"].get<std::string>() : "";
-  fu.error_model = Field(j, "error_model", f).is_string() ? j["error_model"].get<std::string>() : "?";
+  fu.error_model = Field(j, "error_model", f).is_string() ? j["error_model"].get<std::string>() : "";
   if (allow_infeasible && !fu.converged && j.contains("nodes") && j["nodes"].is_array() && j["nodes"].empty()) {
     return fu;
   }
@@ -240,13 +240,17 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
       throw InputError(em_path.string() + ": not valid JSON (" + std::string(e.what()) + ")");
     }
     if (in.funnel.error_model != "learned") {
-      in.notes.push_back("error_model.json is present but funnel.json was synthesized with the " + in.funnel.error_model +
-                         " profile (synthesis.error_model): Fig. 6 shows the learned model, the funnels do not use it.");
+      const std::string used = in.funnel.error_model.empty() ? std::string("a profile it does not record")
+                                                             : "the " + in.funnel.error_model + " profile";
+      in.notes.push_back("error_model.json is present but funnel.json was synthesized with " + used +
+                         " (synthesis.error_model): Fig. 6 shows the learned model, the funnels do not use it.");
     }
   } else {
     in.notes.push_back("error_model.json is absent (no learned perception error model yet): Fig. 6 shows the synthetic "
-                       "profile of [synthetic_error] that the synthesis used (funnel.json error_model = \"" +
-                       in.funnel.error_model + "\").");
+                       "profile of [synthetic_error] that the synthesis used (" +
+                       (in.funnel.error_model.empty() ? std::string("funnel.json records no error_model")
+                                                      : "funnel.json error_model = \"" + in.funnel.error_model + "\"") +
+                       ").");
   }
   // Per-sample errors of the learned model (error_samples.csv of rcvs errmodel), when present.
   const fs::path samples_csv = run_dir / "error_samples.csv";

@@ -10,6 +10,13 @@ namespace rcvs::report::internal {
 
 namespace {
 
+const char* kNotRecorded = "not recorded";
+
+/// j[key] when it is a string, else "<key> not recorded".
+std::string TextOr(const json& j, const std::string& key) {
+  return j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : key + " " + kNotRecorded;
+}
+
 /// max over the nominal rows and axes of |ū_i| + sqrt((K Q Kᵀ)_ii): the largest torque the funnel
 /// certifies [N·m].
 double FunnelTorqueBound(const NominalTrajectory& nominal, const Funnel& funnel) {
@@ -21,12 +28,13 @@ double FunnelTorqueBound(const NominalTrajectory& nominal, const Funnel& funnel)
   return peak;
 }
 
-/// The synthesis time of a funnel file.  An infeasible uniform baseline records no solver
-/// (docs/funnel.md): say so, not "?".
+/// The synthesis time of a funnel file.  A synthesis that found no funnel (the uniform baseline
+/// can be infeasible, docs/funnel.md) records no solver: "infeasible"; otherwise "not recorded".
 std::string SolverTime(const Funnel& f) {
-  return f.solver.is_object() && f.solver.contains("total_seconds") && f.solver["total_seconds"].is_number()
-             ? Fmt("%.1f s", f.solver["total_seconds"].get<double>())
-             : std::string("infeasible");
+  if (f.solver.is_object() && f.solver.contains("total_seconds") && f.solver["total_seconds"].is_number()) {
+    return Fmt("%.1f s", f.solver["total_seconds"].get<double>());
+  }
+  return !f.converged && !f.HasNodes() ? "infeasible" : kNotRecorded;
 }
 
 void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
@@ -34,14 +42,14 @@ void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
   const Funnel& funnel = in.funnel;
   const json& last = funnel.kappa_history.back();
   H.push_back({"funnel converged", funnel.converged ? "yes" : "no", "funnel.json converged"});
-  H.push_back({"synthesis message", funnel.message, "funnel.json message"});
+  H.push_back({"synthesis message", funnel.message.empty() ? kNotRecorded : funnel.message, "funnel.json message"});
   H.push_back({"γ-iterations", std::to_string(funnel.kappa_history.size()), "funnel.json kappa_history"});
   H.push_back({"κ (vs contracted bound / vs original Q_max)",
                Fmt("%.4f", Num(last, "kappa", "kappa_history")) + " / " + Fmt("%.4f", Num(last, "kappa_original", "kappa_history")),
                "funnel.json kappa_history[-1]"});
   H.push_back({"μ, λ_V, k̄", Fmt("%g", funnel.mu) + ", " + Fmt("%g 1/s", funnel.lambda_V) + ", " + Fmt("%g", funnel.k_bar),
                "funnel.json mu, lambda_V, k_bar"});
-  H.push_back({"error model", funnel.error_model + (in.learned ? " (error_model.json present)" : " (no error_model.json)"),
+  H.push_back({"error model", (funnel.error_model.empty() ? kNotRecorded : funnel.error_model) + (in.learned ? " (error_model.json present)" : " (no error_model.json)"),
                "funnel.json error_model"});
 }
 
@@ -49,15 +57,16 @@ void AddCheckRows(const json& verify, std::vector<HtmlRow>* rows) {
   if (verify.contains("dense_check") && verify["dense_check"].contains("conditions")) {
     const json& dc = verify["dense_check"];
     double worst = INFINITY;
-    std::string worst_name;
+    std::string worst_name = "no conditions recorded";
     for (const auto& c : dc["conditions"]) {
       const double w = Num(c, "worst", "verify.json.dense_check.conditions[]");
       if (w < worst) {
         worst = w;
-        worst_name = c.value("name", "?");
+        worst_name = TextOr(c, "name");
       }
     }
-    const std::string margin = "smallest margin " + Fmt("%.3g", worst) + " (" + worst_name + ")";
+    const std::string margin = std::isfinite(worst) ? "smallest margin " + Fmt("%.3g", worst) + " (" + worst_name + ")"
+                                                    : worst_name;
     rows->push_back({"dense certificate check",
                      std::string(Bool(dc, "holds", "verify.json.dense_check") ? "holds" : "VIOLATED") + " on " +
                          std::to_string(dc.value("points", 0)) + " points; " + margin,
@@ -149,7 +158,7 @@ std::vector<HtmlRow> HeadlineTable(const Scenario& scenario, const ReportInputs&
     H.push_back({"verify: γ re-check time", Fmt("%.2f s", Num(verify["gamma_check"], "seconds", "verify.json.gamma_check")),
                  "verify.json gamma_check.seconds"});
   }
-  H.push_back({"controller export", std::string(in.gains.value("format", "?")) + ", " +
+  H.push_back({"controller export", TextOr(in.gains, "format") + ", " +
                                         std::to_string(in.gains.contains("nodes") ? in.gains["nodes"].size() : 0) + " nodes",
                "gains.json"});
   H.push_back({"report: figures and renders", Fmt("%.1f s", stage_clock.Seconds()), "this stage, before writing the page"});

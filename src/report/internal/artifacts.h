@@ -31,8 +31,8 @@ bool Bool(const json& j, const std::string& key, const std::string& where);
 struct Funnel {
   std::string path;
   bool converged = false;
-  std::string message;
-  std::string error_model;
+  std::string message;      ///< "" when the file records none
+  std::string error_model;  ///< "" when the file records none (not a string)
   double r = 0, mu = 0, lambda_V = 0, k_bar = 0;
   std::vector<double> t, s, l, gamma;
   std::vector<Mat6> Q, Q_max;
