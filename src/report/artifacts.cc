@@ -217,6 +217,9 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   in.gains = LoadJson(run_dir / "gains.json", "synthesize");
   in.certified = Bool(in.verify, "certified", "verify.json");
   if (!Field(in.verify, "monte_carlo", "verify.json").is_object()) throw InputError("verify.json.monte_carlo: not an object");
+  if (in.funnel.kappa_history.empty()) {
+    throw InputError("funnel.json.kappa_history: empty (the gamma-iteration recorded no iteration)");
+  }
 
   // Optional.
   const fs::path traj_path = run_dir / "mc_trajectories.csv";

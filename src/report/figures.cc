@@ -426,7 +426,6 @@ FigureDraw GammaIteration(const ReportInputs& in, const FigureContext& ctx) {
       }
     }
   }
-  if (rows.empty()) throw InputError("funnel.json.kappa_history: empty (the gamma-iteration recorded no iteration)");
   const std::string fh = ctx.gp.Data("history.dat", rows);
   const std::string ffail = failed.empty() ? "" : ctx.gp.Data("history_failed.dat", failed);
   const double kappa_tol = ctx.scenario.synthesis.kappa_tol;
