@@ -18,8 +18,6 @@
 
 namespace rcvs::report::internal {
 
-namespace fs = std::filesystem;
-
 FigureContext::FigureContext(const Scenario& scenario_in, const ReportInputs& inputs, const ReportOptions& options_in,
                              GnuplotSession& session)
     : scenario(scenario_in),
@@ -56,7 +54,8 @@ std::string Common() {
 /// The start of a multiplot over the horizon: the common settings, the layout ("rows,cols"), the
 /// title, and the time axis [T0, T].
 std::string TimeMultiplot(const FigureContext& ctx, const std::string& layout, const std::string& title) {
-  return Common() + "set multiplot layout " + layout + " title " + GnuplotQuote(title) + "\nset xlabel 't [s]'\nset xrange [" + FormatFull(ctx.T0) + ":" + FormatFull(ctx.T) + "]\n";
+  return Common() + "set multiplot layout " + layout + " title " + GnuplotQuote(title) +
+         "\nset xlabel 't [s]'\nset xrange [" + FormatFull(ctx.T0) + ":" + FormatFull(ctx.T) + "]\n";
 }
 
 /// The nominal rows' times [s]: where the bands of Figs. 7a, 7b and the funnel comparison are drawn.
