@@ -241,6 +241,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("synthesis", synthesis.tracking_bandwidth_rad_s, "tracking_bandwidth_rad_s", "rad/s", "gain_schedule tracking: natural frequency omega_n of the linearised MRP tracking law, K = 4 omega_n^2 J_mean, P = 2 zeta omega_n J_mean (J_mean = trace(J)/3)").range(0, 10).open_lo(),
         RCVS_FIELD("synthesis", synthesis.tracking_roll_bandwidth_rad_s, "tracking_roll_bandwidth_rad_s", "rad/s", "gain_schedule tracking: natural frequency of the roll loop about the boresight (the +x_B torque row)").range(0, 10).open_lo(),
         RCVS_FIELD("synthesis", synthesis.tracking_damping, "tracking_damping", "", "gain_schedule tracking: damping ratio zeta of the linearised MRP tracking law").range(0, 10).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.control_period_s, "control_period_s", "s", "h: the longest time between two camera frames the certificate covers (frames at every node time; between frames the measurement is propagated with the certificate's linear closed loop, docs/theory.md Sampled-data feedback); 0: continuous-time feedback").range(0, 10),
         // [synthetic_error]
         RCVS_FIELD("synthetic_error", synthetic_error.s0, "s0", "", "synthetic slope bound s at the reference range").range(0, 10),
         RCVS_FIELD("synthetic_error", synthetic_error.l0, "l0", "", "synthetic offset bound l at the reference range (scaled units)").range(0, 10),
@@ -251,11 +252,11 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("verify", verify.gamma_sample_factor, "gamma_sample_factor", "", "gamma is re-estimated with this many times the M-problem samples").range(1, 1000),
         RCVS_FIELD("verify", verify.mc_runs, "mc_runs", "", "closed-loop Monte Carlo runs with errors from the error model").range(0, 1000000),
         RCVS_FIELD("verify", verify.boundary_fraction, "boundary_fraction", "", "fraction of Monte Carlo runs started on the boundary of E_Q(t0)").range(0, 1),
-        RCVS_FIELD("verify", verify.control_rate_hz, "control_rate_hz", "Hz", "zero-order-hold control rate of the verified closed loop").range(0, 1e4).open_lo(),
+        RCVS_FIELD("verify", verify.control_rate_hz, "control_rate_hz", "Hz", "frame rate of the model-error closed loop (each measurement propagated to the next frame by the certified law); at least 1/synthesis.control_period_s and a frame at every node").range(0, 1e4).open_lo(),
         RCVS_FIELD("verify", verify.worst_case_fraction, "worst_case_fraction", "", "fraction of Monte Carlo runs with worst-case (not random) error directions").range(0, 1),
         RCVS_FIELD("verify", verify.vision_runs, "vision_runs", "", "vision-in-the-loop runs: every control step renders the image at the true state and runs the CNN and the composed map (needs model.rcvsnet); 0: none").range(0, 100000),
         RCVS_FIELD("verify", verify.vision_baseline, "vision_baseline", "", "beside the certified law, fly the nominal tracking law of [controller] fed by the same CNN + gyro estimate (uncertified baseline, same starts and noise seeds) and report it as campaign vision_baseline"),
-        RCVS_FIELD("verify", verify.vision_rate_hz, "vision_rate_hz", "Hz", "camera and zero-order-hold control rate of the vision runs (one image per run per step; docs/verify.md)").range(0, 1e3).open_lo(),
+        RCVS_FIELD("verify", verify.vision_rate_hz, "vision_rate_hz", "Hz", "camera frame rate of the vision runs (one image per run per frame; docs/verify.md); at least 1/synthesis.control_period_s and a frame at every node").range(0, 1e3).open_lo(),
         // [seeds]
         RCVS_FIELD("seeds", seeds.base, "base", "", "base random seed; every stage derives its own stream from it").range(0, 9.007199254740992e15),
     };
@@ -671,6 +672,27 @@ std::optional<std::string> Scenario::Validate() const {
     if (n * n != render.samples_per_pixel) {
       return "render.samples_per_pixel: " + std::to_string(render.samples_per_pixel) +
              " is not a square (stratified N x N samples: 1, 4, 9, 16, ...)";
+    }
+  }
+  // The campaigns fly the loop the certificate covers (docs/theory.md § Sampled-data feedback):
+  // frames at every node time and at most h apart, so h is at most an interval and each
+  // campaign's period divides the interval and is at most h.
+  if (synthesis.control_period_s > 0.0) {
+    const double h = synthesis.control_period_s, dt_node = horizon.duration_s / (horizon.nodes - 1);
+    if (h > dt_node * (1 + 1e-12)) {
+      return "synthesis.control_period_s: " + fmt(h) + " s is longer than one interval of the funnel (" + fmt(dt_node) +
+             " s = horizon.duration_s / (horizon.nodes - 1))";
+    }
+    for (const auto& [name, rate] : {std::pair<const char*, double>{"verify.control_rate_hz", verify.control_rate_hz},
+                                     {"verify.vision_rate_hz", verify.vision_rate_hz}}) {
+      if (rate * h < 1.0 - 1e-9) {
+        return std::string(name) + ": " + fmt(rate) + " Hz takes frames further apart than the certified period " +
+               "synthesis.control_period_s = " + fmt(h) + " s (needs at least " + fmt(1.0 / h) + " Hz)";
+      }
+      if (!is_multiple(dt_node * rate, 1.0)) {
+        return std::string(name) + ": " + fmt(rate) + " Hz does not take a frame at every node (the interval " + fmt(dt_node) +
+               " s must be a whole number of periods; the certificate needs a frame at every node time)";
+      }
     }
   }
   if (orbit.j2 && orbit.truth_model != "two-body") {

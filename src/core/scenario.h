@@ -219,6 +219,11 @@ struct SynthesisConfig {
   /// ~10× its line-of-sight error, and a softer roll loop lets the pointing axes be stiffer.
   double tracking_roll_bandwidth_rad_s = 0.04;
   double tracking_damping = 1.0;
+  /// [s] h: the longest time between two camera frames the certificate covers (frames at every
+  /// node time).  The law is u(t) = ū(t) + K(t) ŷ(t) with ŷ the frame's measurement propagated
+  /// by the certificate's linear closed loop until the next frame (docs/theory.md § Sampled-data
+  /// feedback).  0: continuous-time feedback.  Default: the camera's 5 Hz.
+  double control_period_s = 0.2;
 };
 
 /// The synthetic perception-error profile used until a learned error model exists:
@@ -236,10 +241,10 @@ struct VerifyConfig {
   int gamma_sample_factor = 10;        ///< [-] γ re-estimated with this many times N_s
   int mc_runs = 1000;                  ///< [-] Monte Carlo runs with errors from the error model
   double boundary_fraction = 0.5;      ///< [-] fraction of runs started on ∂E_Q(t0)
-  double control_rate_hz = 50.0;       ///< [Hz] zero-order-hold control rate of the closed loop
+  double control_rate_hz = 5.0;        ///< [Hz] frame rate of the model-error closed loop (≥ 1/synthesis.control_period_s)
   double worst_case_fraction = 0.5;    ///< [-] fraction of runs with worst-case error directions
   int vision_runs = 50;                ///< [-] vision-in-the-loop runs (rendered image → CNN → u); 0: none
-  double vision_rate_hz = 5.0;         ///< [Hz] camera = control rate of the vision runs (zero-order hold)
+  double vision_rate_hz = 5.0;         ///< [Hz] camera frame rate of the vision runs (≥ 1/synthesis.control_period_s)
   bool vision_baseline = true;         ///< also fly the uncertified nominal tracking law on the CNN + gyro estimate
 };
 

@@ -92,6 +92,6 @@ inline constexpr const char* kArtifactVersion = "rcvs-0.3";
 /// errmodel 2: the per-channel bounds (docs/theory.md § Per-channel error model); 3: the
 /// calibration factor on every s, l (docs/theory.md § Calibrated error bound).
 /// synthesize 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ).
-inline constexpr const char* kStageCodeVersions = "errmodel-3 synthesize-2";
+inline constexpr const char* kStageCodeVersions = "errmodel-3 synthesize-3";
 
 }  // namespace rcvs

@@ -103,6 +103,9 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   j["message"] = fs.message;
   j["error_model"] = p.errors().source;
   j["safe_set_radius"] = p.scenario().scaling.safe_set_radius;
+  // The certified law holds each measurement for at most this long (docs/theory.md
+  // § Sampled-data feedback); 0: continuous-time feedback.
+  j["control_period_s"] = p.control_period();
   json hist = json::array();
   for (const auto& r : fs.history) {
     hist.push_back({{"iteration", r.iteration}, {"kappa", r.kappa}, {"kappa_original", r.kappa_original},
@@ -180,13 +183,22 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
     o["nu"] = c.nu[k];
     o["s_q"] = c.s_q[jv];
     o["R"] = c.R[jv];
+    {
+      // The hold's drift bound and the error bound it gives the feedback (s, l, per channel below).
+      const SampledDataBound& hb = c.held[jv];
+      o["hold"] = {{"h", hb.h}, {"a_sigma", hb.a_sigma}, {"a_omega", hb.a_omega}, {"g_sigma", hb.g_sigma},
+                   {"g_omega", hb.g_omega}, {"defect", hb.defect}, {"a_cl", hb.a_cl}, {"b", hb.b}, {"c0", hb.c0},
+                   {"phi", hb.phi}, {"c1", hb.c1}, {"p", hb.p}, {"q", hb.q}, {"p_sigma", hb.p_sigma},
+                   {"q_sigma", hb.q_sigma}, {"p_omega", hb.p_omega}, {"q_omega", hb.q_omega}, {"s", hb.s}, {"l", hb.l}};
+    }
     if (p.fixed_gain()) {
       // Per error channel (roll, line_of_sight, rate) of the interval starting at this node.
       const auto& iv = p.intervals()[jv];
       const auto& mu = sol.multipliers[jv];
       json ch = json::object();
       for (int e = 0; e < kNumErrorChannels; ++e) {
-        ch[ErrorChannelName(e)] = {{"s", iv.s_c[e]}, {"l", iv.l_c[e]}, {"eps", c.eps_c[jv][e]}, {"s_q", c.s_qc[jv][e]},
+        ch[ErrorChannelName(e)] = {{"s", iv.s_c[e]}, {"l", iv.l_c[e]}, {"s_held", c.held[jv].s_c[e]},
+                                   {"l_held", c.held[jv].l_c[e]}, {"eps", c.eps_c[jv][e]}, {"s_q", c.s_qc[jv][e]},
                                    {"R", c.R_c[jv][e]}, {"lambda", mu.lambda_c[e]}, {"alpha", mu.alpha_c[e]}};
       }
       o["error_channels"] = ch;
@@ -238,6 +250,12 @@ json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
                  : "u(t, y) = u_nom(t) + K(t) y, K(t) = Y(t) Q(t)^-1 with Q, Y first-order hold between nodes; "
                    "u_nom(t) linear between the rows of nominal.csv; y = [sigma_hat - sigma_nom; omega_hat - omega_nom]";
   j["gain_schedule"] = std::string(to_string(p.gain_schedule()));
+  // Between camera frames y is predicted, not held (docs/theory.md § Sampled-data feedback).
+  j["control_period_s"] = p.control_period();
+  j["between_frames"] =
+      "y(t_k) = the frame's measurement; for t_k <= t < t_k+1: dy/dt = (A(t) + B K(t)) y, A(t) first-order hold of the "
+      "nodes' A, B below; frames at every node time and at most control_period_s apart (0: continuous-time feedback)";
+  j["B"] = Mat(p.B_phys());
   j["scaling"] = Vec(p.D().diagonal());
   j["control_scaling"] = Vec(p.Du().diagonal());
   json nodes = json::array();
@@ -248,7 +266,8 @@ json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
     Vec6 x;
     x << n.sigma_nom, n.omega_nom;
     const MatX K = p.fixed_gain() ? n.K_fixed_phys : MatX(Y * Q.inverse());
-    nodes.push_back({{"t", n.t}, {"x_nom", Vec(x)}, {"u_nom", Vec(n.u_nom)}, {"K", Mat(K)}, {"Q", Mat(Q)}, {"Y", Mat(Y)}});
+    nodes.push_back({{"t", n.t}, {"x_nom", Vec(x)}, {"u_nom", Vec(n.u_nom)}, {"K", Mat(K)}, {"Q", Mat(Q)}, {"Y", Mat(Y)},
+                     {"A", Mat(n.A_phys)}});
   }
   j["nodes"] = nodes;
   return j;
@@ -306,6 +325,31 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
       sol.constants.R.push_back(Number(o, "R", w));
       sol.constants.eps.push_back(Number(o, "eps", w));
       sol.constants.beta_interval.push_back(Number(o, "beta_interval", w));
+      {
+        const json& ho = Member(o, "hold", w);
+        const std::string wh = w + ".hold";
+        SampledDataBound hb;
+        hb.h = Number(ho, "h", wh);
+        hb.a_sigma = Number(ho, "a_sigma", wh);
+        hb.a_omega = Number(ho, "a_omega", wh);
+        hb.g_sigma = Number(ho, "g_sigma", wh);
+        hb.g_omega = Number(ho, "g_omega", wh);
+        hb.a_cl = Number(ho, "a_cl", wh);
+        hb.p = Number(ho, "p", wh);
+        hb.q = Number(ho, "q", wh);
+        hb.b = Number(ho, "b", wh);
+        hb.c0 = Number(ho, "c0", wh);
+        hb.defect = Number(ho, "defect", wh);
+        hb.phi = Number(ho, "phi", wh);
+        hb.c1 = Number(ho, "c1", wh);
+        hb.p_sigma = Number(ho, "p_sigma", wh);
+        hb.q_sigma = Number(ho, "q_sigma", wh);
+        hb.p_omega = Number(ho, "p_omega", wh);
+        hb.q_omega = Number(ho, "q_omega", wh);
+        hb.s = Number(ho, "s", wh);
+        hb.l = Number(ho, "l", wh);
+        sol.constants.held.push_back(hb);
+      }
       if (p.fixed_gain()) {
         std::array<double, 3> ec{}, sq{}, rc{};
         const json& chans = Member(o, "error_channels", w);
@@ -313,6 +357,8 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
           const std::string wc = w + ".error_channels";
           const json& ch = Member(chans, ErrorChannelName(e), wc);
           const std::string we = wc + "." + ErrorChannelName(e);
+          sol.constants.held.back().s_c[e] = Number(ch, "s_held", we);
+          sol.constants.held.back().l_c[e] = Number(ch, "l_held", we);
           ec[e] = Number(ch, "eps", we);
           sq[e] = Number(ch, "s_q", we);
           rc[e] = Number(ch, "R", we);

@@ -95,6 +95,11 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   }
   if (starts.empty()) {
     record(0, last_fail, nullptr, qc.Seconds());
+    if (!last_fail.constants.hold_failure.empty()) {  // the control period, not the LMIs
+      out.message = last_fail.constants.hold_failure;
+      out.seconds = clock.Seconds();
+      return out;
+    }
     out.message = "infeasible even without model nonlinearity (gamma = 0)" +
                   std::string(syn.mu_search ? " for every mu tried" : "") + ": " + last_fail.message;
     if (last_fail.result.status == sdp::SolveStatus::kInfeasible) {
@@ -222,8 +227,11 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
       }
       const bool ok = syn.converged && syn.solution.ok();
       ChannelCandidate cand{ch, gain, 0.0, ok, ok ? syn.solution.log_det_Q0 : 0.0, syn.message, "", syn.seconds};
-      if (!ok && syn.diagnosis && !syn.diagnosis->needed.empty())
-        cand.binding = to_string(syn.diagnosis->needed.front().family);
+      if (!ok && syn.diagnosis && !syn.diagnosis->needed.empty()) {
+        // The family and its advice: another candidate's setting may be the one that helps.
+        const FamilyRelaxation& fr = syn.diagnosis->needed.front();
+        cand.binding = std::string(to_string(fr.family)) + (fr.advice.empty() ? "" : " (" + fr.advice + ")");
+      }
       if (ok) {
         const FunnelNode& last = p.nodes().back();
         cand.terminal_bound_deg = ComputeTerminalPointingBound(QToPhysical(p, syn.solution.Q.back()), last.sigma_nom,

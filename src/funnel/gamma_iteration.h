@@ -43,7 +43,7 @@ struct ChannelCandidate {
   bool converged = false;
   double log_det_Q0 = 0.0;  ///< scaled; meaningful when converged
   std::string message;
-  /// Not converged because a Q-problem was infeasible: the binding family of its diagnosis.
+  /// Not converged because a Q-problem was infeasible: the binding family of its diagnosis and its advice.
   std::string binding;
   double seconds = 0.0;
 };

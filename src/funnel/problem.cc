@@ -102,6 +102,8 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
   }
   for (int j = 0; j + 1 < n; ++j) {
     FunnelInterval iv;
+    // The frames include every node time (docs/theory.md § Sampled-data feedback), so the frame fed
+    // back at t ∈ [t_j, t_j+1) was taken in the same interval.
     const double t0 = nodes_[j].t, t1 = nodes_[j + 1].t;
     iv.s = errors.MaxSlope(t0, t1);
     iv.l = errors.MaxOffset(t0, t1);

@@ -86,6 +86,9 @@ class FunnelProblem {
   NonlinearityChannel channel() const { return channel_; }
   GainSource gain_schedule() const { return gain_; }
   bool fixed_gain() const { return gain_ == GainSource::kTracking; }
+  /// [s] h = synthesis.control_period_s: the longest time between two frames the funnel covers
+  /// (the frames include every node time).
+  double control_period() const { return scenario_.synthesis.control_period_s; }
   /// Fixed gain K̃(t) (scaled, first-order hold between the nodes); only when fixed_gain().
   MatX FixedGainAt(double t) const;
   const MatX& E() const { return E_; }

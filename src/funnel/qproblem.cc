@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <memory>
 
 #include "core/error.h"
@@ -161,8 +162,11 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
   // One ν for all nodes: with ν constant the gain LMI is linear along each interval, so
   // 2νQ(t) − ν²I ⪯ Q(t)² gives ‖Y(t)Q(t)⁻¹‖ ≤ k̄ on the whole interval, not only at nodes.
   c.nu.assign(n, nu);
+  c.held = SampledDataErrorBounds(p, in.bound, c.k_bar, in.error_scale);
+  c.hold_failure = SampledDataFailure(p, c.held);
   for (int j = 0; j + 1 < n; ++j) {
-    const auto& iv = p.intervals()[j];
+    // The error the feedback sees: the perception bound widened by the hold's drift.
+    const SampledDataBound& iv = c.held[j];
     // ‖e‖ ≤ s‖η‖ + l ≤ s √λmax(Q) + l = ρ_e on E_Q; the ball of radius ρ_e lies in E_{β²Q} for
     // β = ρ_e/√λmin(Q), with λmax, λmin bounded over the interval (docs/theory.md item 2).
     const double lam_max = std::max(lmax[j], lmax[j + 1]);
@@ -197,7 +201,7 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
       // along the FOH) and λmin(R(t)) ≥ min of the nodes' (λmin is concave).
       double share = 0.0;
       for (int ch = 0; ch < kNumErrorChannels; ++ch) {
-        const MatX Pt = iv.basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch)).transpose();
+        const MatX Pt = p.intervals()[j].basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch)).transpose();
         const double k0 = Eigen::JacobiSVD<MatX>(p.nodes()[j].K_fixed * Pt).singularValues()(0);
         const double k1 = Eigen::JacobiSVD<MatX>(p.nodes()[j + 1].K_fixed * Pt).singularValues()(0);
         share += std::max(k0, k1) * (iv.s_c[ch] * std::sqrt(lam_max) + iv.l_c[ch]);
@@ -291,6 +295,15 @@ class ConstraintSink {
 
 double MaxEig(const Mat6& A, const Mat6& B) { return std::max(LambdaMax(A), LambdaMax(B)); }
 
+// −M − margin·[I₆ 0; 0 0] ⪰ 0: the decrease condition with its 6×6 corner kept `margin` below
+// zero (QProblemInput::decrease_margin; 0: as posed).
+AffineMatrix WithMargin(const AffineMatrix& negM, double margin) {
+  if (!(margin > 0.0)) return negM;
+  MatX N = MatX::Zero(negM.rows(), negM.rows());
+  N.topLeftCorner(6, 6).setIdentity();
+  return negM - AffineMatrix(MatX(margin * N));
+}
+
 // The rate that sets the decrease slack's unit: λ_V, or one over the horizon when λ_V is smaller
 // (a funnel with λ_V = 0 still needs a scale).
 double DecreaseScaleRate(const FunnelProblem& p) {
@@ -381,13 +394,15 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
     // decay rate λ_ref withdrawn on the largest admissible funnel.
     const double rho_dec = lambda_ref * MaxEig(in.bound[j], in.bound[j + 1]);
     const auto dec = QConstraintFamily::kDecrease;
-    sink.Lmi(dec, -FixedGainDmi(p, A0, K0, Q0, Qdot, T, C, sq, m, g, lv), "decrease condition at the start" + at, rho_dec,
-             j, 0, 6, 0);
-    sink.Lmi(dec, -FixedGainDmi(p, A1, K1, Q1, Qdot, T, C, sq, m, g, lv), "decrease condition at the end" + at, rho_dec,
-             j, 0, 6, 1);
+    const double dm = in.decrease_margin;
+    sink.Lmi(dec, WithMargin(-FixedGainDmi(p, A0, K0, Q0, Qdot, T, C, sq, m, g, lv), dm),
+             "decrease condition at the start" + at, rho_dec, j, 0, 6, 0);
+    sink.Lmi(dec, WithMargin(-FixedGainDmi(p, A1, K1, Q1, Qdot, T, C, sq, m, g, lv), dm),
+             "decrease condition at the end" + at, rho_dec, j, 0, 6, 1);
     sink.Lmi(dec,
-             -0.5 * (FixedGainDmi(p, A0, K0, Q1, Qdot, T, C, sq, m, g, lv) +
-                     FixedGainDmi(p, A1, K1, Q0, Qdot, T, C, sq, m, g, lv)),
+             WithMargin(-0.5 * (FixedGainDmi(p, A0, K0, Q1, Qdot, T, C, sq, m, g, lv) +
+                                FixedGainDmi(p, A1, K1, Q0, Qdot, T, C, sq, m, g, lv)),
+                        dm),
              "decrease condition cross term" + at, rho_dec, j, 0, 6, 2);
     const double shrink = c.ctrl_shrink[j];
     if (!(shrink > 0.0)) {
@@ -464,10 +479,14 @@ void BuildLmiGainProblem(const FunnelProblem& p, const QProblemInput& in, const 
     const Mat6& A1 = p.nodes()[j + 1].A;
     const double rho_dec = lambda_ref * MaxEig(in.bound[j], in.bound[j + 1]);
     const auto dec = QConstraintFamily::kDecrease;
-    sink.Lmi(dec, -DmiMatrix(p, A0, Q0, Y0, Qdot, m, g, sq, lv), "decrease condition at the start" + at, rho_dec, j, 0, 6, 0);
-    sink.Lmi(dec, -DmiMatrix(p, A1, Q1, Y1, Qdot, m, g, sq, lv), "decrease condition at the end" + at, rho_dec, j, 0, 6, 1);
+    const double dm = in.decrease_margin;
+    sink.Lmi(dec, WithMargin(-DmiMatrix(p, A0, Q0, Y0, Qdot, m, g, sq, lv), dm), "decrease condition at the start" + at,
+             rho_dec, j, 0, 6, 0);
+    sink.Lmi(dec, WithMargin(-DmiMatrix(p, A1, Q1, Y1, Qdot, m, g, sq, lv), dm), "decrease condition at the end" + at,
+             rho_dec, j, 0, 6, 1);
     sink.Lmi(dec,
-             -0.5 * (DmiMatrix(p, A0, Q1, Y1, Qdot, m, g, sq, lv) + DmiMatrix(p, A1, Q0, Y0, Qdot, m, g, sq, lv)),
+             WithMargin(-0.5 * (DmiMatrix(p, A0, Q1, Y1, Qdot, m, g, sq, lv) + DmiMatrix(p, A1, Q0, Y0, Qdot, m, g, sq, lv)),
+                        dm),
              "decrease condition cross term" + at, rho_dec, j, 0, 6, 2);
   }
   AddExitAndObjective(p, in, sink, *Qv);
@@ -498,11 +517,16 @@ void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProbl
   BuildInto(p, in, c, sink, Qv, Yv, mult, &fixed);
 }
 
-QProblemSolution SolveQProblem(const FunnelProblem& p, const QProblemInput& in, const sdp::SolverBackend& backend,
-                               const sdp::SolverOptions& options) {
+namespace {
+QProblemSolution SolveQProblemOnce(const FunnelProblem& p, const QProblemInput& in, const sdp::SolverBackend& backend,
+                                   const sdp::SolverOptions& options) {
   QProblemSolution sol;
   sol.constants = ComputeQProblemConstants(p, in);
   sol.gamma = in.gamma;
+  if (!sol.constants.hold_failure.empty()) {  // no funnel covers this period (not run: kNotRun)
+    sol.message = sol.constants.hold_failure;
+    return sol;
+  }
   sdp::Program prog;
   std::vector<sdp::SymmetricVariable> Qv;
   std::vector<sdp::MatrixVariable> Yv;
@@ -545,6 +569,55 @@ QProblemSolution SolveQProblem(const FunnelProblem& p, const QProblemInput& in, 
   }
   sol.log_det_Q0 = std::log(sol.Q[0].determinant());
   sol.message = "ok";
+  return sol;
+}
+}  // namespace
+
+double WorstVertexViolation(const FunnelProblem& p, const QProblemSolution& sol, double* absolute) {
+  double worst = -INFINITY, worst_abs = 0.0;
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    for (const MatX& M : DecreaseVertexMatrices(p, sol, j)) {
+      const double lmax = Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff();
+      worst = std::max(worst, lmax / std::max(1.0, M.norm()));
+      worst_abs = std::max(worst_abs, lmax);
+    }
+  }
+  if (absolute) *absolute = worst_abs;
+  return worst;
+}
+
+QProblemSolution SolveQProblem(const FunnelProblem& p, const QProblemInput& in, const sdp::SolverBackend& backend,
+                               const sdp::SolverOptions& options) {
+  // An interior-point solution (often kSolvedInaccurate) is kept only when its decrease vertex
+  // matrices pass the exact check `verify` applies (λmax ≤ 1e-9 of ‖M‖); otherwise it is
+  // re-solved with the solver's gap and feasibility tolerances 100× tighter, and if that is not
+  // enough once more, also with the decrease condition kept below zero by twice the violation
+  // found (docs/theory.md § Verification).
+  QProblemInput q = in;
+  sdp::SolverOptions opt = options;
+  QProblemSolution sol = SolveQProblemOnce(p, q, backend, opt);
+  if (!in.polish) return sol;
+  for (int attempt = 0; sol.ok(); ++attempt) {
+    double abs_violation = 0.0;
+    const double rel = WorstVertexViolation(p, sol, &abs_violation);
+    sol.vertex_violation = rel;
+    sol.decrease_margin = q.decrease_margin;
+    sol.resolves = attempt;
+    if (rel <= kVertexTolerance) return sol;
+    if (attempt == 2) {
+      sol.result.status = sdp::SolveStatus::kNumericalError;
+      sol.message = "Q-problem solution fails the exact vertex check (lambda_max/|M| = " + FormatShort(rel) +
+                    ") after two re-solves with a decrease margin up to " + FormatShort(q.decrease_margin);
+      return sol;
+    }
+    if (attempt > 0) q.decrease_margin += 2.0 * abs_violation;  // the tighter solve alone did not do it
+    opt.gap_tolerance = std::max(1e-10, 0.01 * opt.gap_tolerance);
+    opt.feasibility_tolerance = std::max(1e-10, 0.01 * opt.feasibility_tolerance);
+    spdlog::info("synthesize: the Q-problem's vertex check fails by {:.2e}: re-solving with a decrease margin {:.2e} and "
+                 "tolerances {:.0e}",
+                 rel, q.decrease_margin, opt.feasibility_tolerance);
+    sol = SolveQProblemOnce(p, q, backend, opt);
+  }
   return sol;
 }
 
@@ -696,7 +769,7 @@ std::unique_ptr<ElasticSolve> SolveElastic(const FunnelProblem& p, const QProble
 // The family's share of an elastic optimum: where it binds and what its setting would need.
 FamilyRelaxation Relaxation(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
                             const ElasticSolve& e, QConstraintFamily fam, const sdp::SolverBackend& backend,
-                            const sdp::SolverOptions& options) {
+                            const sdp::SolverOptions& options, const std::vector<double>& other_mus) {
   const Scenario& s = p.scenario();
   const auto& syn = s.synthesis;
   const sdp::Program& prog = e.prog;
@@ -756,11 +829,24 @@ FamilyRelaxation Relaxation(const FunnelProblem& p, const QProblemInput& in, con
       }
       // δ holds at the elastic optimum's Q and multipliers, which were not chosen for λ': the
       // value is confirmed (or found, by bisection on [0, λ_V]) with re-solves of the Q-problem.
+      // The decay rate is one setting for every μ the search tries: a rate that is feasible at
+      // another candidate μ restores the synthesis too, so each is tried (the diagnosed μ first).
       const double lv0 = c.lambda_V;
+      double mu_found = in.mu;
       auto feasible_at = [&](double lv) {
-        QProblemInput q = in;
-        q.decay_rate = lv;
-        return SolveQProblem(p, q, backend, options).ok();
+        std::vector<double> mus = {in.mu};
+        for (double m : other_mus)
+          if (m != in.mu) mus.push_back(m);
+        for (double m : mus) {
+          QProblemInput q = in;
+          q.decay_rate = lv;
+          q.mu = m;
+          if (SolveQProblem(p, q, backend, options).ok()) {
+            mu_found = m;
+            return true;
+          }
+        }
+        return false;
       };
       double lv = lv0 - delta;
       if (!(lv > 0.0) || !feasible_at(lv)) {
@@ -782,7 +868,8 @@ FamilyRelaxation Relaxation(const FunnelProblem& p, const QProblemInput& in, con
       if (std::isfinite(lv)) {
         fr.suggested = lv;
         fr.advice = "lower synthesis.decay_rate_per_s to about " + FormatShort(lv) + " 1/s (from " +
-                    FormatShort(lv0) + "; re-solved feasible there)";
+                    FormatShort(lv0) + "; re-solved feasible there" +
+                    (mu_found != in.mu ? ", at mu = " + FormatShort(mu_found) : std::string()) + ")";
       } else {
         fr.advice = "no decay rate helps (infeasible at 0 too): the feedback cannot absorb the perception error "
                     "(s, l) with multipliers up to synthesis.multiplier_max; reduce the error (a CNN trained on more "
@@ -923,7 +1010,7 @@ QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& p, const QProblemInput& 
   // are single causes, and their suggestions are those of docs/theory.md § Infeasibility
   // diagnosis (exact where that section says so).  The least relaxation first.
   if (touched.size() == 1) {
-    FamilyRelaxation fr = Relaxation(p, in, c, *joint, touched[0], backend, options);
+    FamilyRelaxation fr = Relaxation(p, in, c, *joint, touched[0], backend, options, mus);
     fr.alone = true;
     out.needed.push_back(fr);
     return out;
@@ -931,7 +1018,7 @@ QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& p, const QProblemInput& 
   for (const QConstraintFamily fam : touched) {
     const auto one = SolveElastic(p, in, c, 1u << static_cast<int>(fam), backend, options);
     if (!one->result.HasSolution()) continue;
-    FamilyRelaxation fr = Relaxation(p, in, c, *one, fam, backend, options);
+    FamilyRelaxation fr = Relaxation(p, in, c, *one, fam, backend, options, mus);
     fr.alone = true;
     out.needed.push_back(fr);
   }
@@ -939,10 +1026,213 @@ QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& p, const QProblemInput& 
             [](const FamilyRelaxation& a, const FamilyRelaxation& b) { return a.slack < b.slack; });
   if (!out.needed.empty()) return out;
   // 3. No single family: report the joint relaxation, largest slack first.
-  for (const QConstraintFamily fam : touched) out.needed.push_back(Relaxation(p, in, c, *joint, fam, backend, options));
+  for (const QConstraintFamily fam : touched) out.needed.push_back(Relaxation(p, in, c, *joint, fam, backend, options, mus));
   std::sort(out.needed.begin(), out.needed.end(),
             [](const FamilyRelaxation& a, const FamilyRelaxation& b) { return a.slack > b.slack; });
   return out;
+}
+
+}  // namespace rcvs
+
+namespace rcvs {
+namespace {
+// The input of the Q-problem that produced `sol` (its state bound, R_max, γ, μ, λ_V) with the
+// perception bound scaled.
+QProblemInput FinalInput(const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                         double error_scale) {
+  QProblemInput in;
+  in.bound = bound;
+  in.R_max = R_max;
+  in.gamma = sol.gamma;
+  in.mu = sol.constants.mu;
+  in.decay_rate = sol.constants.lambda_V;
+  in.error_scale = error_scale;
+  return in;
+}
+}  // namespace
+
+bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
+                         const QProblemSolution& sol, double error_scale, const sdp::SolverBackend& backend,
+                         const sdp::SolverOptions& options, std::string* why) {
+  auto fail = [&](const std::string& w) {
+    if (why) *why = w;
+    return false;
+  };
+  const QProblemConstants c = ComputeQProblemConstants(p, FinalInput(bound, R_max, sol, error_scale));
+  if (!c.hold_failure.empty()) return fail(c.hold_failure);
+  const double mmax = p.scenario().synthesis.multiplier_max, lv = c.lambda_V, tol = 1e-9;
+  auto min_eig = [](const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().minCoeff(); };
+  auto max_eig = [](const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff(); };
+  const int n = p.num_nodes();
+  for (int j = 0; j + 1 < n; ++j) {
+    const std::string at = " on interval " + std::to_string(j);
+    const double dt = p.nodes()[j + 1].t - p.nodes()[j].t, g = sol.gamma[j];
+    // Symmetric to the last bit (a Q read back from funnel.json is symmetric only to rounding):
+    // the Program takes the LMIs with Q as data.
+    const Mat6 Q0 = 0.5 * (sol.Q[j] + sol.Q[j].transpose()), Q1 = 0.5 * (sol.Q[j + 1] + sol.Q[j + 1].transpose());
+    const Mat6 Qdot = (Q1 - Q0) / dt;
+    const Mat6 &A0 = p.nodes()[j].A, &A1 = p.nodes()[j + 1].A;
+    const Mat3 &R0 = R_max[j], &R1 = R_max[j + 1];
+    sdp::Program prog;
+    if (p.fixed_gain()) {
+      // The control condition has no multiplier: its three Bernstein coefficients, evaluated.
+      const double shrink = c.ctrl_shrink[j];
+      if (!(shrink > 0.0)) return fail("control bound" + at + ": the error's torque alone exceeds the room");
+      const MatX &K0 = p.nodes()[j].K_fixed, &K1 = p.nodes()[j + 1].K_fixed;
+      auto ctrl = [&](const Mat6& Q, const MatX& KQ, const Mat3& R) {
+        MatX M(9, 9);
+        M << Q, KQ.transpose(), KQ, shrink * R;
+        return min_eig(M);
+      };
+      if (std::min({ctrl(Q0, K0 * Q0, R0), ctrl(Q1, K1 * Q1, R1),
+                    ctrl(Mat6(0.5 * (Q0 + Q1)), MatX(0.5 * (K0 * Q1 + K1 * Q0)), Mat3(0.5 * (R0 + R1)))}) < -tol) {
+        return fail("control bound" + at);
+      }
+      std::array<sdp::Variable, 7> m;
+      for (int i = 0; i < 7; ++i) {
+        m[i] = prog.NewScalarVariable("m" + std::to_string(i));
+        prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
+        prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
+      }
+      for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+        prog.AddLinearInequality(c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]), "error offset");
+      }
+      const Mat6& T = p.intervals()[j].basis;
+      const AffineMatrix q0(Q0), q1(Q1), qd(Qdot);
+      prog.AddLmi(-FixedGainDmi(p, A0, K0, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv), "decrease at the start");
+      prog.AddLmi(-FixedGainDmi(p, A1, K1, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv), "decrease at the end");
+      prog.AddLmi(-0.5 * (FixedGainDmi(p, A0, K0, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv) +
+                          FixedGainDmi(p, A1, K1, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv)),
+                  "decrease cross term");
+      const sdp::SolveResult r = backend.Solve(prog, options);
+      if (!r.HasSolution()) return fail("decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")");
+      // Accepted only through the exact vertex check with the multipliers found.
+      IntervalMultipliers im;
+      im.tau = r.GetSolution(m[0]);
+      for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+        im.lambda_c[ch] = r.GetSolution(m[1 + ch]);
+        im.alpha_c[ch] = r.GetSolution(m[4 + ch]);
+        if (c.mu * im.lambda_c[ch] - c.R_c[j][ch] * im.alpha_c[ch] < -tol * std::max(1.0, c.mu * im.lambda_c[ch])) {
+          return fail("error offset" + at);
+        }
+      }
+      for (const MatX& M : {FixedGainDmiNumeric(p, A0, K0, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
+                            FixedGainDmiNumeric(p, A1, K1, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
+                            MatX(0.5 * (FixedGainDmiNumeric(p, A0, K0, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv) +
+                                        FixedGainDmiNumeric(p, A1, K1, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv)))}) {
+        if (max_eig(M) > tol * std::max(1.0, M.norm())) return fail("decrease condition" + at + " (vertex check)");
+      }
+    } else {
+      // The LMI gain: its control LMI at the nodes with the scaled β, evaluated.
+      for (const int k : {j, j + 1}) {
+        const double b = c.beta[k];  // the larger β of the node's intervals, as the builder imposes
+        MatX M(9, 9);
+        M << sol.Q[k] / ((1 + b) * (1 + b)), sol.Y[k].transpose(), sol.Y[k], R_max[k];
+        if (min_eig(M) < -tol) return fail("control bound at node " + std::to_string(k));
+      }
+      const MatX &Y0 = sol.Y[j], &Y1 = sol.Y[j + 1];
+      std::array<sdp::Variable, 4> m;
+      for (int i = 0; i < 4; ++i) {
+        m[i] = prog.NewScalarVariable("m" + std::to_string(i));
+        prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
+        prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
+      }
+      prog.AddLinearInequality(AffineExpr(m[1]) - c.k_bar * c.k_bar * AffineExpr(m[3]), "error gain");
+      prog.AddLinearInequality(c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]), "error offset");
+      const AffineMatrix q0(Q0), q1(Q1), y0(Y0), y1(Y1), qd(Qdot);
+      const double sq = c.s_q[j];
+      prog.AddLmi(-DmiMatrix(p, A0, q0, y0, qd, m, g, sq, lv), "decrease at the start");
+      prog.AddLmi(-DmiMatrix(p, A1, q1, y1, qd, m, g, sq, lv), "decrease at the end");
+      prog.AddLmi(-0.5 * (DmiMatrix(p, A0, q1, y1, qd, m, g, sq, lv) + DmiMatrix(p, A1, q0, y0, qd, m, g, sq, lv)),
+                  "decrease cross term");
+      const sdp::SolveResult r = backend.Solve(prog, options);
+      if (!r.HasSolution()) return fail("decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")");
+      const IntervalMultipliers im{r.GetSolution(m[0]), r.GetSolution(m[1]), r.GetSolution(m[2]), r.GetSolution(m[3])};
+      if (im.tau_e - c.k_bar * c.k_bar * im.lambda < -tol * std::max(1.0, im.tau_e) ||
+          c.mu * im.lambda - c.R[j] * im.alpha < -tol * std::max(1.0, c.mu * im.lambda)) {
+        return fail("error rows" + at);
+      }
+      for (const MatX& M : {DmiNumeric(p, A0, Q0, Y0, Qdot, im, g, sq, lv), DmiNumeric(p, A1, Q1, Y1, Qdot, im, g, sq, lv),
+                            MatX(0.5 * (DmiNumeric(p, A0, Q1, Y1, Qdot, im, g, sq, lv) +
+                                        DmiNumeric(p, A1, Q0, Y0, Qdot, im, g, sq, lv)))}) {
+        if (max_eig(M) > tol * std::max(1.0, M.norm())) return fail("decrease condition" + at + " (vertex check)");
+      }
+    }
+  }
+  return true;
+}
+
+namespace {
+// Doubling from 1 (at most c_max), then bisection to rel_tol, of a monotone predicate.
+RobustnessMargin Bisect(const std::function<bool(double, std::string*)>& holds_at, double c_max, double rel_tol) {
+  Stopwatch clock;
+  RobustnessMargin out;
+  auto holds = [&](double f) {
+    ++out.evaluations;
+    std::string w;
+    const bool ok = holds_at(f, &w);
+    if (!ok && (out.failing == 0.0 || f < out.failing)) {
+      out.failing = f;
+      out.limit = w;
+    }
+    return ok;
+  };
+  if (!holds(1.0)) {
+    out.seconds = clock.Seconds();
+    return out;
+  }
+  // Bracket by doubling, then bisect the bracket to the relative tolerance.
+  double lo = 1.0, hi = 2.0;
+  while (hi <= c_max && holds(hi)) {
+    lo = hi;
+    hi *= 2.0;
+  }
+  if (hi > c_max) {
+    out.factor = lo;
+    out.failing = INFINITY;
+    out.seconds = clock.Seconds();
+    return out;
+  }
+  while (hi - lo > rel_tol * lo) {
+    const double mid = 0.5 * (lo + hi);
+    (holds(mid) ? lo : hi) = mid;
+  }
+  out.factor = lo;
+  out.seconds = clock.Seconds();
+  return out;
+}
+}  // namespace
+
+RobustnessMargin ComputeRobustnessMargin(const FunnelProblem& p, const std::vector<Mat6>& bound,
+                                         const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                                         const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
+                                         double c_max, double rel_tol) {
+  return Bisect([&](double f, std::string* w) { return HoldsWithErrorScale(p, bound, R_max, sol, f, backend, options, w); },
+                c_max, rel_tol);
+}
+
+RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& p, const std::vector<Mat6>& bound,
+                                        const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                                        const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
+                                        double c_max, double rel_tol) {
+  auto feasible = [&](double f, std::string* w) {
+    const QProblemSolution r = SolveQProblem(p, FinalInput(bound, R_max, sol, f), backend, options);
+    if (!r.ok()) {
+      *w = r.message;
+      return false;
+    }
+    for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+      for (const MatX& M : DecreaseVertexMatrices(p, r, j)) {
+        const double lmax = Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff();
+        if (lmax > 1e-9 * std::max(1.0, M.norm())) {
+          *w = "decrease condition on interval " + std::to_string(j) + " (vertex check of the re-solved funnel)";
+          return false;
+        }
+      }
+    }
+    return true;
+  };
+  return Bisect(feasible, c_max, rel_tol);
 }
 
 }  // namespace rcvs

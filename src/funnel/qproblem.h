@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "funnel/problem.h"
+#include "funnel/sampled_data.h"
 #include "sdp/solver.h"
 
 namespace rcvs {
@@ -32,7 +33,18 @@ struct QProblemInput {
   std::vector<double> gamma;   ///< per interval (0: no nonlinearity channel)
   double mu = -1.0;            ///< μ of the μ-region; < 0: synthesis.mu
   double decay_rate = -1.0;    ///< λ_V [1/s]; < 0: synthesis.decay_rate_per_s
+  /// The perception bound (every s, l and channel s_c, l_c) scaled by this factor before the
+  /// hold and the constants (the robustness margin of docs/theory.md § Robustness margin).
+  double error_scale = 1.0;
+  /// The decrease condition's 6×6 corner kept this far below zero (absolute; SolveQProblem
+  /// sets it when it re-solves after a failed vertex check).
+  double decrease_margin = 0.0;
+  /// SolveQProblem re-solves a solution that fails the exact vertex check (false: one solve).
+  bool polish = true;
 };
+
+/// The tolerance of the exact vertex check: λmax(M) ≤ 1e-9·max(1, ‖M‖) (docs/theory.md § Verification).
+inline constexpr double kVertexTolerance = 1e-9;
 
 struct IntervalMultipliers {
   double tau = 0.0;     ///< τ̃
@@ -61,6 +73,11 @@ struct QProblemConstants {
   /// (1 − c)² with c = Σ_c ‖K̃P_cᵀ‖(s_c√λmax(bound) + l_c)/√λmin(R_max) (docs/theory.md
   /// § Fixed-gain funnel); the control LMI is K̃(t)Q(t)K̃(t)ᵀ ⪯ (1 − c)² R_max(t).
   std::vector<double> ctrl_shrink;
+  /// Per interval, the error bound of the sampled-data law (docs/theory.md § Sampled-data
+  /// feedback): every constant above uses its s, l, s_c, l_c, which equal the interval's
+  /// perception bound when synthesis.control_period_s = 0.
+  std::vector<SampledDataBound> held;
+  std::string hold_failure;  ///< non-empty: the hold bound does not close (h too long); says where
   /// The μ-region {‖C_μ η̃‖² < μ} (scaled); C_μ = I (docs/theory.md § Fixed-gain funnel records
   /// why a channel-shaped region was not kept).
   Mat6 C_mu = Mat6::Identity();
@@ -77,6 +94,9 @@ struct QProblemSolution {
   std::vector<IntervalMultipliers> multipliers;
   std::vector<double> gamma;
   double log_det_Q0 = 0.0;
+  double vertex_violation = -INFINITY;  ///< max over intervals of λmax/max(1, ‖M‖) of the vertex matrices
+  double decrease_margin = 0.0;         ///< the margin of the solve that was kept (0: none needed)
+  int resolves = 0;                     ///< re-solves after a failed vertex check (SolveQProblem)
   std::string message;  ///< on failure: which constraint family to relax
   bool ok() const { return result.HasSolution(); }
 };
@@ -160,6 +180,44 @@ QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& problem, const QProblemI
 
 QProblemSolution SolveQProblem(const FunnelProblem& problem, const QProblemInput& input,
                                const sdp::SolverBackend& backend, const sdp::SolverOptions& options);
+
+/// Does the funnel of `sol` (its Q, gain and γ fixed) still prove the certificate when every
+/// perception bound is `error_scale` × the recorded one?  Per interval, the multipliers are
+/// re-chosen by a small SDP in them alone (decrease vertex LMIs, error rows, multiplier bounds),
+/// the solution is accepted only when its vertex matrices pass the exact check (λmax ≤ 1e-9 of
+/// ‖M‖), and the control condition, which has no multiplier, is evaluated directly; the hold's
+/// bound must close (docs/theory.md § Robustness margin).  `why`: the first failing part.
+bool HoldsWithErrorScale(const FunnelProblem& problem, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
+                         const QProblemSolution& sol, double error_scale, const sdp::SolverBackend& backend,
+                         const sdp::SolverOptions& options, std::string* why = nullptr);
+
+/// The largest c (to a relative `rel_tol`, at most `c_max`) for which HoldsWithErrorScale holds:
+/// bisection on the proof, never on samples.  0 when it fails at c = 1.
+struct RobustnessMargin {
+  double factor = 0.0;     ///< [-] c
+  double failing = 0.0;    ///< [-] the smallest factor tried that fails (∞ when c_max holds)
+  std::string limit;       ///< what fails there
+  int evaluations = 0;
+  double seconds = 0.0;
+};
+RobustnessMargin ComputeRobustnessMargin(const FunnelProblem& problem, const std::vector<Mat6>& bound,
+                                         const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                                         const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
+                                         double c_max = 8.0, double rel_tol = 0.01);
+
+/// The design's margin: the largest c (to `rel_tol`, at most `c_max`) for which the final
+/// Q-problem of `sol` — its state bound, R_max, γ (valid on the bound), μ and λ_V — is still
+/// feasible with every perception bound × c and its solution passes the exact vertex check: a
+/// smaller funnel, but a certificate, exists for errors c× the bound (docs/theory.md
+/// § Robustness margin).  One Q-problem per step.
+RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& problem, const std::vector<Mat6>& bound,
+                                        const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                                        const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
+                                        double c_max = 8.0, double rel_tol = 0.05);
+
+/// max over the intervals of λmax/max(1, ‖M‖) of the three decrease vertex matrices (≤ 1e-9 is
+/// the exact check); `absolute`: the largest λmax itself.
+double WorstVertexViolation(const FunnelProblem& problem, const QProblemSolution& sol, double* absolute = nullptr);
 
 /// The decrease-condition matrix M(t) evaluated numerically (independently of the Program
 /// builder) with FOH Q, Y, A on the interval containing t and the interval's multipliers; the

@@ -103,9 +103,12 @@ std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& p, const
       // Taylor terms in scaled coordinates (docs/theory.md § Rigorous γ), ã = |η̃_σ|, b̃ = |η̃_ω|:
       //   ‖g̃_σ‖ ≤ ¼[W σ_s ã² + 2(1+S) ω_s ã b̃ + σ_s ω_s ã² b̃],  ‖g̃_ω‖ ≤ c_J ω_s b̃².
       const double S = pb.sigma_nom, W = pb.omega_nom;
-      const double higher =
-          0.25 * (W * sigma_s * rs + 2.0 * (1.0 + S) * omega_s * corner_ab + sigma_s * omega_s * corner_aab) +
-          c_J * omega_s * ro;
+      const double higher_sigma =
+          0.25 * (W * sigma_s * rs + 2.0 * (1.0 + S) * omega_s * corner_ab + sigma_s * omega_s * corner_aab);
+      const double higher_omega = c_J * omega_s * ro;
+      const double higher = higher_sigma + higher_omega;
+      rb.higher_order_sigma = std::max(rb.higher_order_sigma, higher_sigma);
+      rb.higher_order_omega = std::max(rb.higher_order_omega, higher_omega);
       rb.sigma_nom_max = std::max(rb.sigma_nom_max, S);
       rb.omega_nom_max = std::max(rb.omega_nom_max, W);
       rb.linearisation = std::max(rb.linearisation, pb.linearisation);

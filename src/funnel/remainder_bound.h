@@ -21,6 +21,8 @@ namespace rcvs {
 struct RemainderBound {
   double linearisation = 0.0;  ///< Λ = sup_t ‖D(A(x̄(t)) − A_FOH(t))D⁻¹‖₂ (the FOH's own error)
   double higher_order = 0.0;   ///< sup of the quadratic + cubic Taylor terms' ‖·‖/‖η̃‖ on E_bound
+  double higher_order_sigma = 0.0;  ///< the same for the σ rows alone (MRP kinematics)
+  double higher_order_omega = 0.0;  ///< the same for the ω rows alone (Euler's equation)
   double defect = 0.0;         ///< sup_t ‖d̃(t)‖ (absolute; enters as defect/√μ)
   double sigma_nom_max = 0.0;  ///< sup_t |σ̄(t)|
   double omega_nom_max = 0.0;  ///< sup_t |ω̄(t)| [rad/s]

@@ -70,7 +70,9 @@ StageRunner MakeStageRunner() {
                       {"nominal", "errmodel"},
                       {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
                       [](const RunContext& ctx) { return RunSynthesizeStage(ctx); }};
-  synthesize.code_version = "2";  // γ is the rigorous remainder bound (docs/theory.md § Rigorous γ)
+  // 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the funnel covers the
+  // sampled-data hold (§ Sampled-data feedback).
+  synthesize.code_version = "3";
   r.Add(synthesize);
   r.Add({"verify",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",

@@ -41,7 +41,7 @@ perception::PoseNet LoadVisionModel(const RunContext& ctx) {
 }
 
 void PrintCampaign(const MonteCarloResult& mc) {
-  std::printf("  Monte Carlo '%s' (%d runs, %g Hz ZOH): %.1f %% in the funnel, %.1f %% control in E_Rmax, worst max V %.4f, "
+  std::printf("  Monte Carlo '%s' (%d runs, frames at %g Hz): %.1f %% in the funnel, %.1f %% control in E_Rmax, worst max V %.4f, "
               "terminal pointing error median %.4f deg, p95 %.4f deg, max %.4f deg, peak torque %.4f N m, %.1f s\n"
               "    peak |omega_i| %.3e / %.3e / %.3e rad/s (%d runs above the rate limit); target at most %.3f deg off the "
               "boresight, field-of-view constraint max %+.3e (%d runs left the field of view)\n",
@@ -124,6 +124,18 @@ int RunVerifyStage(const RunContext& ctx) {
                "{:.2f}, max {:.2f}), max |K~| {:.3f} {}",
                vc.gamma_sample_factor, gamma.min_margin, gamma.conservatism_median, gamma.conservatism_max,
                gamma.max_gain_scaled, gain_note);
+  // The robustness margin (docs/theory.md § Robustness margin): the largest factor on every
+  // perception bound for which this funnel still proves the certificate (reported, not a verdict).
+  RobustnessMargin robust, design;
+  if (dense.holds && provenance.holds) {
+    const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
+    robust = ComputeRobustnessMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
+    spdlog::info("verify: robustness margin of this funnel {:.3f} ({} proofs, {:.1f} s){}", robust.factor,
+                 robust.evaluations, robust.seconds, robust.limit.empty() ? "" : "; beyond it: " + robust.limit);
+    design = ComputeSynthesisMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
+    spdlog::info("verify: robustness margin of the design {:.3f} ({} Q-problems, {:.1f} s){}", design.factor,
+                 design.evaluations, design.seconds, design.limit.empty() ? "" : "; beyond it: " + design.limit);
+  }
   MonteCarloOptions mo;
   mo.runs = vc.mc_runs;
   mo.boundary_fraction = vc.boundary_fraction;
@@ -175,6 +187,47 @@ int RunVerifyStage(const RunContext& ctx) {
   vj["terminal_pointing"] = TerminalPointingToJson(terminal);
   vj["provenance"] = ProvenanceToJson(provenance);
   vj["nonlinearity_channel"] = std::string(to_string(problem.channel()));
+  // The measurement period the proof covers (docs/theory.md § Sampled-data feedback) and the
+  // campaigns' measurement periods, which must not exceed it (Scenario::Validate).
+  double hold_c1 = 0.0;
+  std::array<double, 3> widen_s{}, widen_l{};
+  for (size_t j = 0; j < sol.constants.held.size(); ++j) {
+    const SampledDataBound& hb = sol.constants.held[j];
+    hold_c1 = std::max(hold_c1, hb.c1);
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      widen_s[c] = std::max(widen_s[c], hb.s_c[c] - problem.intervals()[j].s_c[c]);
+      widen_l[c] = std::max(widen_l[c], hb.l_c[c] - problem.intervals()[j].l_c[c]);
+    }
+  }
+  auto margin_json = [](const RobustnessMargin& m) {
+    return nlohmann::json{{"factor", m.factor},
+                          {"failing_factor", std::isfinite(m.failing) ? nlohmann::json(m.failing) : nlohmann::json("none up to 8")},
+                          {"limit", m.limit},
+                          {"evaluations", m.evaluations},
+                          {"seconds", m.seconds}};
+  };
+  vj["robustness"] = {
+      {"funnel", margin_json(robust)},
+      {"design", margin_json(design)},
+      {"statement", "funnel: the largest c (1 % bisection, at most 8) for which this funnel, its gain and gamma still prove "
+                    "the certificate with every perception bound (s, l per channel) multiplied by c, multipliers re-chosen "
+                    "per interval and accepted by the exact vertex check; design: the largest c (5 %) for which the final "
+                    "Q-problem (the same state bound, gamma, mu, decay rate) is still feasible and its funnel passes the "
+                    "vertex check (docs/theory.md § Robustness margin); 0: not computed (the certificate failed)"}};
+  vj["control_period_s"] = problem.control_period();
+  vj["sampled_data"] = {{"control_period_s", problem.control_period()},
+                        {"model_period_s", 1.0 / vc.control_rate_hz},
+                        {"vision_period_s", 1.0 / vc.vision_rate_hz},
+                        {"c1_max", hold_c1},
+                        {"statement", problem.control_period() > 0.0
+                                          ? "proved for measurements at most control_period_s apart, each held until the "
+                                            "next: u(t) = u_nom(t) + K(t) y_k (docs/theory.md § Sampled-data feedback)"
+                                          : "proved for continuous-time feedback; the campaigns' sampled loops are not covered"}};
+  if (problem.fixed_gain()) {
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      vj["sampled_data"]["widening"][ErrorChannelName(c)] = {{"s_max", widen_s[c]}, {"l_max", widen_l[c]}};
+    }
+  }
   vj["passed"] = passed;
   vj["ranks"] = ranks;
   WriteFileAtomic(ctx.out_dir / "verify.json", vj.dump(2) + "\n");
@@ -193,6 +246,23 @@ int RunVerifyStage(const RunContext& ctx) {
                 "%.3f at least, bound/sample median %.2f, max %.2f; max |K~(t)| %.4f %s  %s\n",
                 vc.gamma_sample_factor, gamma.min_margin, gamma.conservatism_median, gamma.conservatism_max,
                 gamma.max_gain_scaled, gain_note.c_str(), gamma.holds ? "ok" : "VIOLATED");
+    if (problem.control_period() > 0.0) {
+      std::printf("  sampled-data feedback: proved for frames at every node and at most h = %.3g s apart, each propagated by "
+                  "the certified linear closed loop (c1 <= %.3f < 1); the hold widens the error bound by at most",
+                  problem.control_period(), hold_c1);
+      for (int c = 0; c < kNumErrorChannels && problem.fixed_gain(); ++c)
+        std::printf("%s %s s +%.3g, l +%.3g", c ? "," : "", ErrorChannelName(c), widen_s[c], widen_l[c]);
+      std::printf("\n");
+    } else {
+      std::printf("  continuous-time feedback (synthesis.control_period_s = 0): the campaigns' sampled loops are not covered by the proof\n");
+    }
+    if (robust.evaluations > 0) {
+      std::printf("  robustness margin: this funnel still proves the certificate with every perception bound x %.3f "
+                  "(%d proofs, %.1f s; beyond it: %s); the design (the final Q-problem re-solved) certifies a smaller "
+                  "funnel up to x %.2f (%d Q-problems, %.1f s)\n",
+                  robust.factor, robust.evaluations, robust.seconds, robust.limit.empty() ? "-" : robust.limit.c_str(),
+                  design.factor, design.evaluations, design.seconds);
+    }
     std::printf("  certified terminal pointing bound %.4f deg over E_Q(tf) (first order %.4f deg, nominal %.2e deg); "
                 "certified terminal rate error %.2e rad/s\n",
                 terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);

@@ -95,33 +95,64 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
 }
 
 void ClosedLoop::Apply(LoopRun* run, const LoopStep& st, const Vec6& y_s) const {
-  const Vec3 xi_s = st.K * y_s;
-  ApplyWithDeviation(run, st, xi_s, p_.nominal().Torque(st.t) + Duinv_ * xi_s);
+  // The certified sampled-data law (docs/theory.md § Sampled-data feedback): the frame's
+  // measurement ỹ_k is propagated to t with the certificate's linear closed loop,
+  // dŷ/dt = (Ã(t) + B̃K̃(t))ŷ, and u(t) = ū(t) + D_u⁻¹K̃(t)ŷ(t).  The plant and the predictor are
+  // integrated together, so the command is the law's at every RK4 stage.
+  using X12 = Eigen::Matrix<double, 12, 1>;
+  auto u_of = [&](double t, const Vec6& y) -> Vec3 { return p_.nominal().Torque(t) + Duinv_ * (GainAt(p_, sol_, t) * y); };
+  auto f = [&](double t, const X12& z) -> X12 {
+    const MatX K = GainAt(p_, sol_, t);
+    const Vec6 y = z.tail<6>();
+    const Vec3 u = p_.nominal().Torque(t) + Duinv_ * (K * y);
+    X12 dz;
+    dz.head<6>() = p_.body().AttitudeRhs(z.head<6>(), u);
+    dz.tail<6>() = p_.A_at(t) * y + p_.B() * (K * y);
+    return dz;
+  };
+  const Vec3 u0 = u_of(st.t, y_s);
+  Record(run, st, u0);
+  X12 z;
+  z << run->x, y_s;
+  const double h = std::min(dt_, T_ - st.t) / substeps_;
+  for (int i = 0; i < substeps_; ++i) {
+    const double t = st.t + i * h;
+    if (i > 0) CheckControl(run, t, u_of(t, z.tail<6>()));
+    z = Rk4Step(f, t, z, h);
+  }
+  run->x = z.head<6>();
 }
 
 void ClosedLoop::ApplyTorque(LoopRun* run, const LoopStep& st, const Vec3& u) const {
-  ApplyWithDeviation(run, st, p_.Du() * (u - p_.nominal().Torque(st.t)), u);
+  // The uncertified baseline: its command is held over the period (zero-order hold).
+  Record(run, st, u);
+  auto f = [&](double, const Vec6& xx) { return p_.body().AttitudeRhs(xx, u); };
+  const double h = std::min(dt_, T_ - st.t) / substeps_;
+  for (int i = 0; i < substeps_; ++i) run->x = Rk4Step(f, st.t + i * h, run->x, h);
 }
 
-void ClosedLoop::ApplyWithDeviation(LoopRun* run, const LoopStep& st, const Vec3& xi_s, const Vec3& u) const {
-  const Mat3 R = (1 - st.sg) * R_max_[st.interval] + st.sg * R_max_[st.interval + 1];
+void ClosedLoop::CheckControl(LoopRun* run, double t, const Vec3& u) const {
+  double sg;
+  const int j = p_.IntervalAt(t, &sg);
+  const Mat3 R = (1 - sg) * R_max_[j] + sg * R_max_[j + 1];
+  const Vec3 xi_s = p_.Du() * (u - p_.nominal().Torque(t));
   const double cval = xi_s.dot(R.inverse() * xi_s);
   run->max_c = std::max(run->max_c, cval);
   if (!(cval <= 1.0 + 1e-6) && run->in_control) {
     run->in_control = false;
     if (run->why.empty()) {
-      run->why = "run " + std::to_string(run->index) + ": control left E_Rmax at t = " + std::to_string(st.t) + " s";
+      run->why = "run " + std::to_string(run->index) + ": control left E_Rmax at t = " + std::to_string(t) + " s";
     }
   }
-  // Zero-order hold of the whole command over one control period.
   run->max_torque = std::max(run->max_torque, u.cwiseAbs().maxCoeff());
-  run->u_held = u;
+}
+
+void ClosedLoop::Record(LoopRun* run, const LoopStep& st, const Vec3& u0) const {
+  CheckControl(run, st.t, u0);
+  run->u_held = u0;
   if (run->keep && st.k % every_ == 0) {
-    run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, u, st.V, run->x.tail<3>(), st.off_boresight_deg});
+    run->kept.push_back({run->index, st.t, Dinv_ * st.eta_s, u0, st.V, run->x.tail<3>(), st.off_boresight_deg});
   }
-  auto f = [&](double, const Vec6& xx) { return p_.body().AttitudeRhs(xx, u); };
-  const double h = std::min(dt_, T_ - st.t) / substeps_;
-  for (int i = 0; i < substeps_; ++i) run->x = Rk4Step(f, st.t + i * h, run->x, h);
 }
 
 void ClosedLoop::Finish(LoopRun* run) const {

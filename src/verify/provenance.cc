@@ -104,6 +104,15 @@ ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolu
     cmp.Scalar(w + "s_q", fc.s_q[k], rc.s_q[k]);
     cmp.Scalar(w + "R", fc.R[k], rc.R[k]);
     cmp.Scalar(w + "beta_interval", fc.beta_interval[k], rc.beta_interval[k]);
+    // The sampled-data hold (docs/theory.md § Sampled-data feedback): its period is the
+    // scenario's, and its drift constants and widened bound are recomputed.
+    const SampledDataBound &fh = fc.held[k], &rh = rc.held[k];
+    cmp.Scalar(w + "hold.h (synthesis.control_period_s)", fh.h, rh.h);
+    cmp.Scalar(w + "hold.c1", fh.c1, rh.c1);
+    cmp.Scalar(w + "hold.phi", fh.phi, rh.phi);
+    cmp.Scalar(w + "hold.c0", fh.c0, rh.c0);
+    cmp.Scalar(w + "hold.s", fh.s, rh.s);
+    cmp.Scalar(w + "hold.l", fh.l, rh.l);
     if (!p.fixed_gain()) continue;
     cmp.Scalar(w + "ctrl_shrink", fc.ctrl_shrink[k], rc.ctrl_shrink[k]);
     for (int c = 0; c < kNumErrorChannels; ++c) {
@@ -111,6 +120,8 @@ ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolu
       const auto& ch = o.at("error_channels").at(ErrorChannelName(c));
       cmp.Scalar(wc + "s (error profile)", JsonNumber(ch, "s", src), iv.s_c[c]);
       cmp.Scalar(wc + "l (error profile)", JsonNumber(ch, "l", src), iv.l_c[c]);
+      cmp.Scalar(wc + "s_held", fh.s_c[c], rh.s_c[c]);
+      cmp.Scalar(wc + "l_held", fh.l_c[c], rh.l_c[c]);
       cmp.Scalar(wc + "eps", fc.eps_c[k][c], rc.eps_c[k][c]);
       cmp.Scalar(wc + "s_q", fc.s_qc[k][c], rc.s_qc[k][c]);
       cmp.Scalar(wc + "R", fc.R_c[k][c], rc.R_c[k][c]);
@@ -128,7 +139,7 @@ nlohmann::json ProvenanceToJson(const ProvenanceCheck& c) {
           {"mismatches", c.mismatches},
           {"bound_outside_qmax", c.bound_outside_qmax},
           {"statement", "every constant funnel.json records (settings, Q_max, R_max, the error profile's s and l per "
-                        "interval and channel, the rigorous gamma, eps, s_q, R, beta, q_lo, nu, ctrl_shrink, A, the fixed gain K) equals the "
+                        "interval and channel, the sampled-data hold's constants and widened bound, the rigorous gamma, eps, s_q, R, beta, q_lo, nu, ctrl_shrink, A, the fixed gain K) equals the "
                         "value recomputed from the scenario, nominal.csv and the error profile (relative 1e-9; Q_max, an "
                         "SDP optimum, 1e-6), and Q_bound <= Q_max"},
           {"seconds", c.seconds}};

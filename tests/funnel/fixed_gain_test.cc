@@ -286,13 +286,21 @@ TEST(FixedGainFunnel, AutoKeepsTheTrackingGainWhenItCertifiesAndFallsBackToTheLm
                   .bound_deg,
               syn.channel_search[0].terminal_bound_deg, 1e-12);
 
+  // A gain far too stiff: with frames 0.2 s apart its prediction grows by e^(|A + BK| h) within a
+  // period and the hold's bound cannot close (docs/theory.md § Sampled-data feedback); in
+  // continuous time the error's torque share exceeds the room.  Either way "auto" falls back.
   s.synthesis.tracking_bandwidth_rad_s = 3.0;
-  const FunnelSynthesis fallback = SynthesizeOverChannels(s, c.nominal, c.errors, *backend, o, &chosen);
-  ASSERT_EQ(fallback.channel_search.size(), 2u);
-  EXPECT_FALSE(fallback.channel_search[0].converged);
-  EXPECT_NE(fallback.channel_search[0].message.find("torque"), std::string::npos) << fallback.channel_search[0].message;
-  EXPECT_TRUE(fallback.converged) << fallback.message;
-  EXPECT_EQ(chosen->gain_schedule(), GainSource::kLmi);
+  for (const double h : {0.2, 0.0}) {
+    s.synthesis.control_period_s = h;
+    const FunnelSynthesis fallback = SynthesizeOverChannels(s, c.nominal, c.errors, *backend, o, &chosen);
+    ASSERT_EQ(fallback.channel_search.size(), 2u);
+    EXPECT_FALSE(fallback.channel_search[0].converged);
+    EXPECT_NE(fallback.channel_search[0].message.find(h > 0 ? "synthesis.control_period_s: h = 0.2 s is too long" : "torque"),
+              std::string::npos)
+        << fallback.channel_search[0].message;
+    EXPECT_TRUE(fallback.converged) << fallback.message;
+    EXPECT_EQ(chosen->gain_schedule(), GainSource::kLmi);
+  }
 }
 
 }  // namespace

@@ -82,8 +82,19 @@ void ExpectConstantsMatchTheory(const FunnelProblem& p, const QProblemInput& in)
   for (int k = 0; k < n; ++k) EXPECT_NEAR(c.nu[k], nu, 1e-14) << "node " << k;
   std::vector<double> beta(n - 1);
   for (int j = 0; j + 1 < n; ++j) {
-    const double s = p.errors().MaxSlope(p.nodes()[j].t, p.nodes()[j + 1].t);
-    const double l = p.errors().MaxOffset(p.nodes()[j].t, p.nodes()[j + 1].t);
+    // The error bound the feedback sees: the profile's, widened by the camera-rate hold when
+    // synthesis.control_period_s > 0 (docs/theory.md § Sampled-data feedback, tested in
+    // tests/funnel/sampled_data_test.cc); equal to the profile's in continuous time.
+    const double s_prof = p.errors().MaxSlope(p.nodes()[j].t, p.nodes()[j + 1].t);
+    const double l_prof = p.errors().MaxOffset(p.nodes()[j].t, p.nodes()[j + 1].t);
+    const double s = c.held[j].s, l = c.held[j].l;
+    if (p.control_period() == 0.0) {
+      EXPECT_EQ(s, s_prof);
+      EXPECT_EQ(l, l_prof);
+    } else {
+      EXPECT_GT(s, s_prof);
+      EXPECT_GT(l, l_prof);
+    }
     const double big = std::max(LambdaMax(in.bound[j]), LambdaMax(in.bound[j + 1]));
     const double eps = syn.eps > 0.0 ? syn.eps : l / (s * std::sqrt(big));
     const double q_lo = syn.q_lo_fraction * std::min(LambdaMin(in.bound[j]), LambdaMin(in.bound[j + 1]));

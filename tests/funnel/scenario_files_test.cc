@@ -26,17 +26,19 @@ TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
   Scenario s = LoadScenario(path.string());
   s.horizon.nodes = 11;
   s.synthesis.samples_per_interval = 300;
+  s.synthesis.nonlinearity_channel = "direct";  // as the family below: one channel per gain schedule
   const NominalTrajectory nom = SimulateNominal(s);
   EXPECT_LT(nom.samples.back().pointing_error_deg, 1e-6) << "the nominal reaches the target";
-  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
   const auto sdpa = sdp::MakeSdpaBackend();
   GammaIterationOptions o;
   o.threads = 2;
-  const FunnelSynthesis syn = RunGammaIteration(p, *sdpa, o);
+  // The default synthesis (gain schedule "auto", the camera-rate hold of the scenario).
+  std::optional<FunnelProblem> p;
+  const FunnelSynthesis syn = SynthesizeOverChannels(s, nom, SyntheticErrorProfile(s, nom), *sdpa, o, &p);
   ASSERT_TRUE(syn.converged) << syn.message;
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
-  const DenseCheckResult dense = DenseCertificateCheck(p, syn.solution, syn.bound, R, 8);
+  const DenseCheckResult dense = DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
   for (const auto& c : dense.conditions) EXPECT_TRUE(c.holds) << c.name << " worst " << c.worst << " at " << c.t_worst;
 }
 

@@ -270,7 +270,9 @@ TEST(QProblem, EpsIsTheMinimiserOfTheQuadraticBoundAtTheFunnelBoundary) {
   in.gamma.assign(f.p.num_nodes() - 1, 0.0);
   const QProblemConstants c = ComputeQProblemConstants(f.p, in);
   for (size_t j = 0; j < c.eps.size(); ++j) {
-    const double s = f.p.intervals()[j].s, l = f.p.intervals()[j].l, r = std::sqrt(2.0);
+    // The bound after the camera-rate hold (docs/theory.md § Sampled-data feedback).
+    const double s = c.held[j].s, l = c.held[j].l, r = std::sqrt(2.0);
+    EXPECT_GE(s, f.p.intervals()[j].s);
     EXPECT_NEAR(c.eps[j], l / (s * r), 1e-12);
     // At ‖η‖ = r the quadratic bound equals (s r + l)²: no slack where the funnel is widest …
     EXPECT_NEAR(c.s_q[j] * r * r + c.R[j], (s * r + l) * (s * r + l), 1e-12);
@@ -328,6 +330,46 @@ TEST(GainSchedule, HeaderOnlyEvaluatorReproducesTheSimulatorsControl) {
   }
   EXPECT_LT(worst, 1e-12);
   std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace rcvs
+
+namespace rcvs {
+namespace {
+
+// A solution that fails the exact vertex check (a loose solver tolerance leaves the decrease
+// condition violated) is re-solved, with tighter tolerances and then a decrease margin, until it
+// passes; without the re-solve (polish = false) the same solve fails the check, so the re-solve
+// is what makes it pass.
+TEST(QProblem, ASolutionFailingTheVertexCheckIsReSolvedWithAMargin) {
+  const auto& f = F();
+  const auto& syn = DefaultSynthesis(f);
+  ASSERT_TRUE(syn.converged) << syn.message;
+  QProblemInput in;
+  in.bound = syn.bound;
+  for (const auto& b : syn.original) in.R_max.push_back(b.R_max);
+  in.gamma = syn.solution.gamma;
+  in.mu = syn.solution.constants.mu;
+  sdp::SolverOptions loose;
+  loose.gap_tolerance = 1e-3;
+  loose.feasibility_tolerance = 1e-3;
+  loose.inaccurate_gap_tolerance = 1e-1;
+  loose.violation_tolerance = 5e-3;
+  QProblemInput once = in;
+  once.polish = false;
+  const QProblemSolution raw = SolveQProblem(f.p, once, *f.sdpa, loose);
+  ASSERT_TRUE(raw.ok()) << raw.message;
+  const double raw_violation = WorstVertexViolation(f.p, raw);
+  EXPECT_GT(raw_violation, kVertexTolerance);
+  const QProblemSolution polished = SolveQProblem(f.p, in, *f.sdpa, loose);
+  ASSERT_TRUE(polished.ok()) << polished.message << " " << to_string(polished.result.status);
+  EXPECT_LE(WorstVertexViolation(f.p, polished), kVertexTolerance);
+  EXPECT_EQ(polished.vertex_violation, WorstVertexViolation(f.p, polished));
+  EXPECT_GE(polished.resolves, 1);
+  EXPECT_EQ(raw.resolves, 0);
+  std::printf("loose solve: vertex violation %.3e; %d re-solve(s), margin %.3e: %.3e\n", raw_violation,
+              polished.resolves, polished.decrease_margin, polished.vertex_violation);
 }
 
 }  // namespace

@@ -55,7 +55,7 @@ class ScenarioTest(unittest.TestCase):
         s = rcvs.Scenario.default()
         t = s.with_overrides({
             "camera.fov_deg": 30,  # an int for a float field, as in TOML
-            "horizon.nodes": 13,
+            "horizon.nodes": 11,
             "render.noise": False,
             "synthesis.solver": "dsdp",
             "render.sun_direction_N": [0.0, 0.0, 1.0],
@@ -64,7 +64,7 @@ class ScenarioTest(unittest.TestCase):
         })
         self.assertEqual(s.camera.fov_deg, 40.0)
         self.assertEqual(t.camera.fov_deg, 30.0)
-        self.assertEqual(t.horizon.nodes, 13)
+        self.assertEqual(t.horizon.nodes, 11)
         self.assertIs(t["render.noise"], False)
         self.assertEqual(t["synthesis.solver"], "dsdp")
         self.assertEqual(t["render.sun_direction_N"], [0.0, 0.0, 1.0])
@@ -75,10 +75,10 @@ class ScenarioTest(unittest.TestCase):
         self.assertEqual(pickle.loads(pickle.dumps(t)), t)
         # numpy values work like Python's.
         import numpy as np
-        u = s.with_overrides({"camera.fov_deg": np.float64(30.0), "horizon.nodes": np.int64(13),
+        u = s.with_overrides({"camera.fov_deg": np.float64(30.0), "horizon.nodes": np.int64(11),
                               "render.sun_direction_N": np.array([0.0, 0.0, 1.0])})
         self.assertEqual(u.camera.fov_deg, 30.0)
-        self.assertEqual(u.horizon.nodes, 13)
+        self.assertEqual(u.horizon.nodes, 11)
 
     def test_bad_fields_raise_input_error_with_the_clis_message(self):
         cases = {

@@ -15,6 +15,8 @@
 
 #include <gtest/gtest.h>
 
+#include "dynamics/integrator.h"
+
 #include "funnel/gamma_iteration.h"
 #include "funnel/qmax.h"
 #include "guidance/pointing.h"
@@ -449,6 +451,61 @@ TEST(NegativeMonteCarlo, TheCertifiedRunsDecreaseVAtLeastAtTheDecayRate) {
   EXPECT_GT(evaluated, 1000);
   EXPECT_LE(worst_run, 0.0);
   EXPECT_LE(worst_boundary, 0.0);
+}
+
+// The certified sampled-data law (docs/theory.md § Sampled-data feedback): between frames the
+// measurement ỹ_k is propagated by dŷ/dt = (Ã(t) + B̃K̃(t))ŷ and u(t) = ū(t) + u_max K̃(t)ŷ(t).
+// Each recorded frame's successor is re-integrated here from the recorded state and the
+// worst-case error (RK4 on plant and predictor, Ã the FOH of the nodes' A, K̃ = Ỹ Q̃⁻¹ by FOH,
+// written here) and must match the campaign; the same frame held without prediction ends
+// measurably elsewhere, so a loop that holds the measurement is caught.
+TEST(NegativeMonteCarlo, TheSampledDataLawPropagatesTheFrame) {
+  const Certified& c = Small();
+  MonteCarloOptions o = Recorded(2);
+  o.control_rate_hz = 5.0;
+  o.record_rate_hz = 5.0;
+  o.worst_case_fraction = 1.0;
+  const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o);
+  const Mat6 D = ScaleD(c.s), Dinv = D.inverse();
+  const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm, dt = 0.2;
+  const Mat63 B = ScaledInputMatrix(c.s);
+  const double s0 = c.s.synthetic_error.s0, l0 = c.s.synthetic_error.l0;
+  std::vector<Mat6> A_nodes;
+  for (const auto& n : c.p->nodes()) A_nodes.push_back(n.A);
+  auto K_at = [&](double t) { return MatX(Foh(c.syn.solution.Y, t, T) * Foh(c.syn.solution.Q, t, T).inverse()); };
+  const int sub = std::max(2, static_cast<int>(std::ceil(dt / c.s.horizon.integration_step_s - 1e-9)));
+  using X12 = Eigen::Matrix<double, 12, 1>;
+  double worst_predicted = 0.0, least_held = INFINITY;
+  int pairs = 0;
+  for (size_t i = 0; i + 1 < mc.trajectories.size(); ++i) {
+    const auto& a = mc.trajectories[i];
+    const auto& b = mc.trajectories[i + 1];
+    if (a.run != b.run || std::abs(b.t - a.t - dt) > 1e-9 || b.t >= T) continue;
+    const Vec6 eta_s = D * a.eta;
+    const Mat6 Qinv = Foh(c.syn.solution.Q, a.t, T).inverse();
+    const Vec6 e_s = (s0 * eta_s.norm() + l0) * ((B * K_at(a.t)).transpose() * (Qinv * eta_s)).normalized();
+    const Vec6 y_k = eta_s + e_s;
+    for (const bool predict : {true, false}) {
+      auto f = [&](double t, const X12& z) -> X12 {
+        const Vec6 y = z.tail<6>();
+        const Vec3 u = c.p->nominal().Torque(t) + u_max * (K_at(t) * y);
+        X12 dz;
+        dz.head<6>() = c.p->body().AttitudeRhs(z.head<6>(), u);
+        dz.tail<6>() = predict ? Vec6(Foh(A_nodes, t, T) * y + B * (K_at(t) * y)) : Vec6::Zero();
+        return dz;
+      };
+      X12 z;
+      z << c.p->nominal().State(a.t) + a.eta, y_k;
+      for (int k = 0; k < sub; ++k) z = Rk4Step(f, a.t + k * dt / sub, z, dt / sub);
+      const double dev = (D * (z.head<6>() - c.p->nominal().State(b.t)) - D * b.eta).norm() / (D * b.eta).norm();
+      if (predict) worst_predicted = std::max(worst_predicted, dev);
+      else least_held = std::min(least_held, dev);
+    }
+    ++pairs;
+  }
+  EXPECT_GT(pairs, 400);
+  EXPECT_LT(worst_predicted, 1e-8);
+  EXPECT_GT(least_held, 1e3 * std::max(worst_predicted, 1e-12));
 }
 
 // ----- The state limits on E_Q(t) (docs/verify.md § State limits on E_Q(t)) -----

@@ -2,6 +2,8 @@
 // constants disagree with the scenario and the upstream artifacts is rejected, naming what
 // disagrees; a missing key is an InputError naming it.  A small fixed-gain certificate (6 nodes,
 // the synthetic profile plus per-channel bounds, the direct channel, SDPA).
+#include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include <gtest/gtest.h>
@@ -112,6 +114,27 @@ TEST(Provenance, AnEditedGammaIsNamed) {
   EXPECT_EQ(r.mismatches.size(), 1u) << All(r);
 }
 
+// The sampled-data hold's widened bound (docs/theory.md § Sampled-data feedback) is recomputed,
+// not read: an edited scalar bound and an edited channel bound are each named, and alone.
+TEST(Provenance, AnEditedHoldBoundIsNamed) {
+  const auto& c = Small();
+  ASSERT_GT(c.funnel["control_period_s"].get<double>(), 0.0);
+  nlohmann::json j = c.funnel;
+  j["nodes"][2]["hold"]["s"] = j["nodes"][2]["hold"]["s"].get<double>() * 0.9;
+  j["nodes"][4]["error_channels"]["rate"]["l_held"] = j["nodes"][4]["error_channels"]["rate"]["l_held"].get<double>() * 0.9;
+  const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), j);
+  EXPECT_FALSE(r.holds);
+  EXPECT_TRUE(Names(r, "nodes[2].hold.s")) << All(r);
+  EXPECT_TRUE(Names(r, "nodes[4].error_channels.rate.l_held")) << All(r);
+  EXPECT_EQ(r.mismatches.size(), 2u) << All(r);
+  // A funnel synthesised for another period disagrees with the scenario's.
+  Scenario longer = c.s;
+  longer.synthesis.control_period_s = 0.4;
+  const ProvenanceCheck p = Check(longer, Errors(c.s, c.nominal), c.funnel);
+  EXPECT_FALSE(p.holds);
+  EXPECT_TRUE(Names(p, "nodes[0].hold.h (synthesis.control_period_s)")) << All(p);
+}
+
 // The funnel was synthesised with another error model than the one verification loads: the
 // profile's own numbers and everything derived from them disagree.
 TEST(Provenance, AStaleErrorModelIsNamed) {
@@ -178,6 +201,43 @@ TEST(Provenance, AMissingKeyIsAnInputErrorNamingIt) {
   j = c.funnel;
   j["nodes"][1].erase("Q_bound");
   expect_named(j, "f.json: nodes[1].Q_bound: missing", true);
+}
+
+}  // namespace
+}  // namespace rcvs
+
+namespace rcvs {
+namespace {
+
+// The robustness margin (docs/theory.md § Robustness margin): at the reported factor the funnel is
+// still a proof (multipliers re-chosen, exact vertex check), at the first failing factor it is
+// not, a funnel that is no proof at all has margin 0, and the design's margin (the final
+// Q-problem re-solved) is at least the funnel's up to its 5 % grid.
+TEST(Robustness, TheMarginIsAProofAtItsFactorAndNotAboveIt) {
+  const auto& c = Small();
+  const FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), NonlinearityChannel::kDirect, GainSource::kTracking);
+  const QProblemSolution sol = FunnelSolutionFromJson(p, c.funnel, "funnel.json");
+  const FunnelBounds b = FunnelBoundsFromJson(p, c.funnel, "funnel.json");
+  const auto sdpa = sdp::MakeSdpaBackend();
+  const RobustnessMargin m = ComputeRobustnessMargin(p, b.bound, b.R_max, sol, *sdpa, {});
+  EXPECT_GE(m.factor, 1.0);
+  EXPECT_TRUE(HoldsWithErrorScale(p, b.bound, b.R_max, sol, m.factor, *sdpa, {}));
+  ASSERT_TRUE(std::isfinite(m.failing)) << "the margin is below 8 on this funnel";
+  std::string why;
+  EXPECT_FALSE(HoldsWithErrorScale(p, b.bound, b.R_max, sol, m.failing, *sdpa, {}, &why));
+  EXPECT_EQ(why, m.limit);
+  EXPECT_LE(m.failing, m.factor * 1.0101);
+  std::printf("funnel margin %.4f (fails at %.4f: %s), %d proofs\n", m.factor, m.failing, m.limit.c_str(), m.evaluations);
+
+  QProblemSolution shrunk = sol;
+  shrunk.Q[2] *= 0.5;  // Q̇ jumps: the decrease condition of intervals 1 and 2 no longer holds
+  const RobustnessMargin none = ComputeRobustnessMargin(p, b.bound, b.R_max, shrunk, *sdpa, {});
+  EXPECT_EQ(none.factor, 0.0);
+  EXPECT_EQ(none.failing, 1.0);
+
+  const RobustnessMargin design = ComputeSynthesisMargin(p, b.bound, b.R_max, sol, *sdpa, {});
+  EXPECT_GE(design.factor, m.factor / 1.06);
+  std::printf("design margin %.4f (fails at %.4f: %s)\n", design.factor, design.failing, design.limit.c_str());
 }
 
 }  // namespace

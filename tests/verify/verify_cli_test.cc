@@ -131,7 +131,10 @@ dense_points_per_interval = 4
 gamma_sample_factor = 2
 vision_runs = 4
 vision_rate_hz = 2.0
+control_rate_hz = 2.0
 [synthesis]
+# frames every 0.5 s: the certificate must cover that period (docs/theory.md § Sampled-data feedback)
+control_period_s = 0.5
 samples_per_interval = 200
 mu_search = false
 error_model = "synthetic"
@@ -152,6 +155,9 @@ TEST(VerifyCli, VisionInTheLoopRunsEndToEndAndFillsVerifyJson) {
   const auto& vis = v["monte_carlo"]["vision"];
   EXPECT_EQ(vis["runs"].get<int>(), 4);
   EXPECT_EQ(vis["control_rate_hz"].get<double>(), 2.0);
+  EXPECT_EQ(v["control_period_s"].get<double>(), 0.5);
+  EXPECT_EQ(v["sampled_data"]["vision_period_s"].get<double>(), 0.5);
+  EXPECT_LT(v["sampled_data"]["c1_max"].get<double>(), 1.0);
   for (const char* key : {"fraction_in_funnel", "fraction_control_in_Rmax", "worst_max_V", "worst_max_control",
                           "max_torque_Nm", "wall_time_s"}) {
     EXPECT_TRUE(vis[key].is_number()) << key;

@@ -1,5 +1,5 @@
 // The closed loop shared by the model-error and the vision Monte Carlo campaigns (verify.h):
-// u = ū(t) + D_u⁻¹ K̃(t) ỹ held over one control period (zero-order hold) on the nonlinear
+// u = ū(t) + D_u⁻¹ K̃(t) ŷ(t), ŷ the frame's measurement ỹ_k propagated over one period, on the nonlinear
 // attitude dynamics of Eq. 57, with the funnel (V = η̃ᵀ Q̃(t)⁻¹ η̃ ≤ 1) and control-ellipsoid
 // (ξ̃ᵀ R̃_max(t)⁻¹ ξ̃ ≤ 1) bookkeeping of every run.  A campaign only decides where the scaled
 // measurement ỹ = D (x̂ − x̄(t)) = η̃ + ẽ of each step comes from.
@@ -69,8 +69,11 @@ class ClosedLoop {
 
   /// V at the run's current state and step k (funnel check; at t = T also the last kept sample).
   LoopStep Observe(LoopRun* run, long k) const;
-  /// ξ̃ = K̃ ỹ (control-ellipsoid check), u = ū(t) + D_u⁻¹ ξ̃ held over [t, t + dt) and Eq. 57
-  /// integrated over it with RK4 at ≤ horizon.integration_step_s (at least 2 sub-steps).
+  /// The certified sampled-data law (docs/theory.md § Sampled-data feedback): the measurement
+  /// ỹ of this step propagated over [t, t + dt) by dŷ/ds = (Ã(s) + B̃K̃(s))ŷ, the command
+  /// u(s) = ū(s) + D_u⁻¹ K̃(s) ŷ(s); Eq. 57 and the predictor integrated together with RK4 at
+  /// ≤ horizon.integration_step_s (at least 2 sub-steps); the control ellipsoid and the torque
+  /// are checked at every sub-step.
   void Apply(LoopRun* run, const LoopStep& step, const Vec6& y_s) const;
   /// Holds the torque u_B over [t, t + dt) and integrates (the uncertified baseline's law), with
   /// the same bookkeeping as Apply: ξ̃ = D_u (u − ū(t)) against E_Rmax, the torque, the funnel.
@@ -87,7 +90,10 @@ class ClosedLoop {
   const std::vector<Mat3>& R_max_;
   MonteCarloOptions opt_;
   PointingGuidance guidance_;
-  void ApplyWithDeviation(LoopRun* run, const LoopStep& step, const Vec3& xi_s, const Vec3& u_B) const;
+  /// ξ̃ = D_u(u − ū(t)) against E_Rmax(t) and the torque's peak.
+  void CheckControl(LoopRun* run, double t, const Vec3& u_B) const;
+  /// The period's first command: control check, held-command record, kept sample.
+  void Record(LoopRun* run, const LoopStep& step, const Vec3& u0_B) const;
 
   double T_ = 0.0, dt_ = 0.0, fov_limit_deg_ = 0.0, omega_max_ = 0.0;
   long steps_ = 0, every_ = 1;
