@@ -1088,6 +1088,23 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
                     ctrl(Mat6(0.5 * (Q0 + Q1)), MatX(0.5 * (K0 * Q1 + K1 * Q0)), Mat3(0.5 * (R0 + R1)))}) < -tol) {
         return fail("control bound" + at);
       }
+      const Mat6& T = p.intervals()[j].basis;
+      // Accepted only through the exact vertex check (and the error rows) with the multipliers.
+      auto passes = [&](const IntervalMultipliers& im) {
+        for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+          if (c.mu * im.lambda_c[ch] - c.R_c[j][ch] * im.alpha_c[ch] < -tol * std::max(1.0, c.mu * im.lambda_c[ch])) return false;
+        }
+        for (const MatX& M : {FixedGainDmiNumeric(p, A0, K0, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
+                              FixedGainDmiNumeric(p, A1, K1, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
+                              MatX(0.5 * (FixedGainDmiNumeric(p, A0, K0, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv) +
+                                          FixedGainDmiNumeric(p, A1, K1, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv)))}) {
+          if (max_eig(M) > tol * std::max(1.0, M.norm())) return false;
+        }
+        return true;
+      };
+      if (passes(sol.multipliers[j])) continue;  // the certificate's own multipliers still do
+      // Re-chosen by an SDP that maximises the decrease corner's margin t (−M ⪰ t[I₆ 0; 0 0]), so
+      // that a feasible choice is interior and passes the exact check.
       std::array<sdp::Variable, 7> m;
       for (int i = 0; i < 7; ++i) {
         m[i] = prog.NewScalarVariable("m" + std::to_string(i));
@@ -1097,31 +1114,29 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
       for (int ch = 0; ch < kNumErrorChannels; ++ch) {
         prog.AddLinearInequality(c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]), "error offset");
       }
-      const Mat6& T = p.intervals()[j].basis;
+      const sdp::Variable t = prog.NewScalarVariable("margin");
+      prog.AddLinearInequality(1.0 - AffineExpr(t), "margin <= 1");
+      prog.AddLinearCost(-1.0 * AffineExpr(t));
       const AffineMatrix q0(Q0), q1(Q1), qd(Qdot);
-      prog.AddLmi(-FixedGainDmi(p, A0, K0, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv), "decrease at the start");
-      prog.AddLmi(-FixedGainDmi(p, A1, K1, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv), "decrease at the end");
-      prog.AddLmi(-0.5 * (FixedGainDmi(p, A0, K0, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv) +
-                          FixedGainDmi(p, A1, K1, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv)),
+      auto corner = [&](const AffineMatrix& negM) {
+        MatX N = MatX::Zero(negM.rows(), negM.rows());
+        N.topLeftCorner(6, 6).setIdentity();
+        return negM - t * N;
+      };
+      prog.AddLmi(corner(-FixedGainDmi(p, A0, K0, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv)), "decrease at the start");
+      prog.AddLmi(corner(-FixedGainDmi(p, A1, K1, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv)), "decrease at the end");
+      prog.AddLmi(corner(-0.5 * (FixedGainDmi(p, A0, K0, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv) +
+                                 FixedGainDmi(p, A1, K1, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv))),
                   "decrease cross term");
       const sdp::SolveResult r = backend.Solve(prog, options);
       if (!r.HasSolution()) return fail("decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")");
-      // Accepted only through the exact vertex check with the multipliers found.
       IntervalMultipliers im;
       im.tau = r.GetSolution(m[0]);
       for (int ch = 0; ch < kNumErrorChannels; ++ch) {
         im.lambda_c[ch] = r.GetSolution(m[1 + ch]);
         im.alpha_c[ch] = r.GetSolution(m[4 + ch]);
-        if (c.mu * im.lambda_c[ch] - c.R_c[j][ch] * im.alpha_c[ch] < -tol * std::max(1.0, c.mu * im.lambda_c[ch])) {
-          return fail("error offset" + at);
-        }
       }
-      for (const MatX& M : {FixedGainDmiNumeric(p, A0, K0, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
-                            FixedGainDmiNumeric(p, A1, K1, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
-                            MatX(0.5 * (FixedGainDmiNumeric(p, A0, K0, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv) +
-                                        FixedGainDmiNumeric(p, A1, K1, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv)))}) {
-        if (max_eig(M) > tol * std::max(1.0, M.norm())) return fail("decrease condition" + at + " (vertex check)");
-      }
+      if (!passes(im)) return fail("decrease condition" + at + " (vertex check, margin " + FormatShort(r.GetSolution(t)) + ")");
     } else {
       // The LMI gain: its control LMI at the nodes with the scaled β, evaluated.
       for (const int k : {j, j + 1}) {
@@ -1131,6 +1146,20 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
         if (min_eig(M) < -tol) return fail("control bound at node " + std::to_string(k));
       }
       const MatX &Y0 = sol.Y[j], &Y1 = sol.Y[j + 1];
+      const double sq = c.s_q[j];
+      auto passes = [&](const IntervalMultipliers& im) {
+        if (im.tau_e - c.k_bar * c.k_bar * im.lambda < -tol * std::max(1.0, im.tau_e) ||
+            c.mu * im.lambda - c.R[j] * im.alpha < -tol * std::max(1.0, c.mu * im.lambda)) {
+          return false;
+        }
+        for (const MatX& M : {DmiNumeric(p, A0, Q0, Y0, Qdot, im, g, sq, lv), DmiNumeric(p, A1, Q1, Y1, Qdot, im, g, sq, lv),
+                              MatX(0.5 * (DmiNumeric(p, A0, Q1, Y1, Qdot, im, g, sq, lv) +
+                                          DmiNumeric(p, A1, Q0, Y0, Qdot, im, g, sq, lv)))}) {
+          if (max_eig(M) > tol * std::max(1.0, M.norm())) return false;
+        }
+        return true;
+      };
+      if (passes(sol.multipliers[j])) continue;
       std::array<sdp::Variable, 4> m;
       for (int i = 0; i < 4; ++i) {
         m[i] = prog.NewScalarVariable("m" + std::to_string(i));
@@ -1139,24 +1168,23 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
       }
       prog.AddLinearInequality(AffineExpr(m[1]) - c.k_bar * c.k_bar * AffineExpr(m[3]), "error gain");
       prog.AddLinearInequality(c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]), "error offset");
+      const sdp::Variable t = prog.NewScalarVariable("margin");
+      prog.AddLinearInequality(1.0 - AffineExpr(t), "margin <= 1");
+      prog.AddLinearCost(-1.0 * AffineExpr(t));
+      auto corner = [&](const AffineMatrix& negM) {
+        MatX N = MatX::Zero(negM.rows(), negM.rows());
+        N.topLeftCorner(6, 6).setIdentity();
+        return negM - t * N;
+      };
       const AffineMatrix q0(Q0), q1(Q1), y0(Y0), y1(Y1), qd(Qdot);
-      const double sq = c.s_q[j];
-      prog.AddLmi(-DmiMatrix(p, A0, q0, y0, qd, m, g, sq, lv), "decrease at the start");
-      prog.AddLmi(-DmiMatrix(p, A1, q1, y1, qd, m, g, sq, lv), "decrease at the end");
-      prog.AddLmi(-0.5 * (DmiMatrix(p, A0, q1, y1, qd, m, g, sq, lv) + DmiMatrix(p, A1, q0, y0, qd, m, g, sq, lv)),
+      prog.AddLmi(corner(-DmiMatrix(p, A0, q0, y0, qd, m, g, sq, lv)), "decrease at the start");
+      prog.AddLmi(corner(-DmiMatrix(p, A1, q1, y1, qd, m, g, sq, lv)), "decrease at the end");
+      prog.AddLmi(corner(-0.5 * (DmiMatrix(p, A0, q1, y1, qd, m, g, sq, lv) + DmiMatrix(p, A1, q0, y0, qd, m, g, sq, lv))),
                   "decrease cross term");
       const sdp::SolveResult r = backend.Solve(prog, options);
       if (!r.HasSolution()) return fail("decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")");
       const IntervalMultipliers im{r.GetSolution(m[0]), r.GetSolution(m[1]), r.GetSolution(m[2]), r.GetSolution(m[3])};
-      if (im.tau_e - c.k_bar * c.k_bar * im.lambda < -tol * std::max(1.0, im.tau_e) ||
-          c.mu * im.lambda - c.R[j] * im.alpha < -tol * std::max(1.0, c.mu * im.lambda)) {
-        return fail("error rows" + at);
-      }
-      for (const MatX& M : {DmiNumeric(p, A0, Q0, Y0, Qdot, im, g, sq, lv), DmiNumeric(p, A1, Q1, Y1, Qdot, im, g, sq, lv),
-                            MatX(0.5 * (DmiNumeric(p, A0, Q1, Y1, Qdot, im, g, sq, lv) +
-                                        DmiNumeric(p, A1, Q0, Y0, Qdot, im, g, sq, lv)))}) {
-        if (max_eig(M) > tol * std::max(1.0, M.norm())) return fail("decrease condition" + at + " (vertex check)");
-      }
+      if (!passes(im)) return fail("decrease condition" + at + " (vertex check, margin " + FormatShort(r.GetSolution(t)) + ")");
     }
   }
   return true;
