@@ -1060,7 +1060,7 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
   };
   const QProblemConstants c = ComputeQProblemConstants(p, FinalInput(bound, R_max, sol, error_scale));
   if (!c.hold_failure.empty()) return fail(c.hold_failure);
-  const double mmax = p.scenario().synthesis.multiplier_max, lv = c.lambda_V, tol = 1e-9;
+  const double mmax = p.scenario().synthesis.multiplier_max, lv = c.lambda_V, tol = kVertexTolerance;
   auto min_eig = [](const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().minCoeff(); };
   auto max_eig = [](const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff(); };
   const int n = p.num_nodes();
@@ -1249,14 +1249,11 @@ RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& p, const std::vecto
       *w = r.message;
       return false;
     }
-    for (int j = 0; j + 1 < p.num_nodes(); ++j) {
-      for (const MatX& M : DecreaseVertexMatrices(p, r, j)) {
-        const double lmax = Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff();
-        if (lmax > 1e-9 * std::max(1.0, M.norm())) {
-          *w = "decrease condition on interval " + std::to_string(j) + " (vertex check of the re-solved funnel)";
-          return false;
-        }
-      }
+    // SolveQProblem keeps only solutions that pass the exact vertex check; checked again here
+    // because a margin is a claim about the proof.
+    if (WorstVertexViolation(p, r) > kVertexTolerance) {
+      *w = "decrease condition (vertex check of the re-solved funnel)";
+      return false;
     }
     return true;
   };
