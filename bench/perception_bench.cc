@@ -1,5 +1,5 @@
 // Pose-CNN speed: inference latency at batch 1 (goal ≤ 2 ms/image) and per image at
-// batch 64, for 1 and 2 torch threads, and training throughput (images/s over one epoch) at the
+// batch 16 and 64, for 1 and 2 torch threads, and training throughput (images/s over one epoch) at the
 // default network options on 128×128 images.  Latency does not depend on the weights, so the
 // network is trained for one epoch on synthetic images (a bright disc on a noisy background).
 // ms per image = 1000 / images_per_s.  Run: build/release/bench/perception_bench
@@ -75,14 +75,24 @@ void BM_InferBatch1(benchmark::State& state) {
 }
 BENCHMARK(BM_InferBatch1)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-void BM_InferBatch64(benchmark::State& state) {
+// Per image at batch 16 (the vision campaign's fixed group, verify/vision.h) and 64 (Predict's chunk).
+void BM_InferBatch(benchmark::State& state) {
   PoseNet& net = SharedNet();
-  net.set_inference_threads(static_cast<int>(state.range(0)));
-  const std::vector<const rcvs::render::Image*> batch(SharedData().ptrs.begin(), SharedData().ptrs.begin() + 64);
+  net.set_inference_threads(static_cast<int>(state.range(1)));
+  const auto n = static_cast<std::ptrdiff_t>(state.range(0));
+  const std::vector<const rcvs::render::Image*> batch(SharedData().ptrs.begin(), SharedData().ptrs.begin() + n);
   for (auto _ : state) benchmark::DoNotOptimize(net.Predict(batch));
-  state.counters["images_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()) * 64.0, benchmark::Counter::kIsRate);
+  state.counters["images_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * static_cast<double>(n), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_InferBatch64)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_InferBatch)
+    ->ArgNames({"batch", "threads"})
+    ->Args({16, 1})
+    ->Args({64, 1})
+    ->Args({16, 2})
+    ->Args({64, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // One epoch over 256 images (230 train, 26 validation) at the default options.
 void BM_TrainEpoch(benchmark::State& state) {

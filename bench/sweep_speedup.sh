@@ -4,10 +4,13 @@
 # counts run in this one script, one after the other, on the same machine; the ratio is
 # time(1 rank) / time(2 ranks); the rank occupancy says how much of that time the ranks were busy
 # (on a machine other work also loads, the speed-up is bounded by the share of the cores this
-# job gets, whatever the scheduling).  Usage: bench/sweep_speedup.sh [build dir] (default build/release).
+# job gets, whatever the scheduling).  Each rank count runs `repeats` times (default 3) and the
+# fastest run counts, the usual guard against a moment of other load on the machine.
+# Usage: bench/sweep_speedup.sh [build dir] [repeats] (default build/release 3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${1:-build/release}
+repeats=${2:-3}
 rcvs="$(realpath "$build/rcvs")"
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 work=$(mktemp -d /tmp/rcvs_sweep_bench.XXXXXX)
@@ -18,13 +21,24 @@ for sweep in tiny_sweep tiny_independent; do
   declare -A seconds=()
   for ranks in 1 2; do
     out="$work/$sweep.$ranks"
-    start=$(date +%s.%N)
-    status=0
-    mpirun -n "$ranks" --oversubscribe --bind-to none "$rcvs" sweep --sweep "$work/$sweep.toml" --out "$out" \
-      --threads 2 --quiet || status=$?
-    end=$(date +%s.%N)
-    seconds[$ranks]=$(python3 -c "print($end - $start)")
-    printf '%-18s %d rank(s): %6.1f s (exit %d)\n' "$sweep" "$ranks" "${seconds[$ranks]}" "$status"
+    best=""
+    for ((r = 1; r <= repeats; ++r)); do
+      rm -rf "$out"
+      start=$(date +%s.%N)
+      status=0
+      mpirun -n "$ranks" --oversubscribe --bind-to none "$rcvs" sweep --sweep "$work/$sweep.toml" --out "$out" \
+        --threads 2 --quiet >"$work/log.txt" 2>&1 || status=$?
+      end=$(date +%s.%N)
+      t=$(python3 -c "print($end - $start)")
+      printf '%-18s %d rank(s), run %d: %6.1f s (exit %d)\n' "$sweep" "$ranks" "$r" "$t" "$status"
+      if [[ -z "$best" ]] || python3 -c "import sys; sys.exit(0 if $t < $best else 1)"; then
+        best=$t
+        rm -rf "$out.best" && cp -r "$out" "$out.best"
+      fi
+    done
+    rm -rf "$out" && mv "$out.best" "$out"
+    seconds[$ranks]=$best
+    printf '%-18s %d rank(s): fastest of %d %6.1f s\n' "$sweep" "$ranks" "$repeats" "${seconds[$ranks]}"
   done
   # The two summaries must agree but for wall times and ranks.
   if ! python3 - "$work/$sweep.1/summary.json" "$work/$sweep.2/summary.json" <<'PY'

@@ -146,7 +146,9 @@ int RunVerifyStage(const RunContext& ctx) {
   mo.job = ctx.job;
   MonteCarloResult mc = RunModelMonteCarlo(problem, sol, R_max, mo);
   const int ranks = ctx.job ? ctx.job->size() : 1;
-  if (ctx.job && !ctx.job->is_root()) return 0;  // rank 0 has every run's record and writes (docs/sweep.md)
+  // Rank 0 has every model run's record; the other ranks measure their share of the vision
+  // frames (RunVisionMonteCarlo), then rank 0 alone writes (docs/sweep.md).
+  const bool root = ctx.job == nullptr || ctx.job->is_root();
   const double u_max = ctx.scenario.constraints.u_max_Nm;
   const bool certified = dense.holds && provenance.holds && gamma.holds && Contained(mc, u_max);
   std::vector<MonteCarloResult> campaigns = {mc};
@@ -165,6 +167,7 @@ int RunVerifyStage(const RunContext& ctx) {
                             vc.vision_baseline ? &base : nullptr);
     spdlog::info("verify: vision in the loop: {} images, rendering {:.1f} s, CNN + TRIAD {:.1f} s", times.images,
                  times.render_s, times.cnn_s);
+    if (!root) return 0;
     spdlog::info("verify: vision in the loop: {} runs at {} Hz, {}/{} in the funnel, {:.1f} s", vis.runs,
                  vc.vision_rate_hz, static_cast<int>(std::lround(vis.fraction_in_funnel * vis.runs)), vis.runs, vis.seconds);
     passed = passed && Contained(vis, u_max);
@@ -172,6 +175,7 @@ int RunVerifyStage(const RunContext& ctx) {
     vision_contained = Contained(vis, u_max);
     if (vc.vision_baseline) campaigns.push_back(base);  // reported beside it, never part of the verdict
   }
+  if (!root) return 0;
   WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", McTrajectoriesToCsv(campaigns));
   const FunnelNode& last = problem.nodes().back();
   const TerminalPointingBound terminal = ComputeTerminalPointingBound(

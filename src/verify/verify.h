@@ -83,6 +83,8 @@ struct MonteCarloOptions {
   /// Non-null with several ranks: RunModelMonteCarlo splits the runs over them (run r on rank
   /// r mod N, the same seeds) and gathers every run's record on rank 0, whose result is bitwise
   /// the one-process result (verify/internal/run_share.h); the other ranks' results are partial.
+  /// RunVisionMonteCarlo splits each control step's frames over them in fixed groups and every
+  /// rank gets every estimate, so every rank's result is the one-process result bit for bit.
   const Cluster* job = nullptr;
 };
 

@@ -1,10 +1,12 @@
 #include "verify/vision.h"
 
 #include <algorithm>
+#include <cstring>
 #include <cmath>
 #include <memory>
 #include <string>
 
+#include "core/cluster.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "dynamics/hcw.h"
@@ -80,6 +82,91 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
 }
 
 namespace {
+// Frames of one control step are measured in fixed groups of kVisionGroup consecutive frames (run
+// order, the certified law's set first), group g on rank g mod N.  The CNN sees a group as one
+// batch whatever the number of ranks, so every estimate is the one-process estimate bit for bit
+// (a batch's result for one image may depend on the batch it is in: GEMM edge kernels); 16 keeps
+// 50 runs and their baseline (7 groups) balanced over 2 ranks within 8 %.
+constexpr int kVisionGroup = 16;
+
+void PutDouble(std::string* s, double v) { s->append(reinterpret_cast<const char*>(&v), sizeof v); }
+double GetDouble(const std::string& s, size_t at) {
+  double v;
+  std::memcpy(&v, s.data() + at, sizeof v);
+  return v;
+}
+
+// x̂ of every frame on every rank: each rank measures its groups, rank 0 gathers them and
+// broadcasts the whole step (the raw doubles), so all ranks fly the same runs.  A rank whose
+// measurement fails sends its message instead, and every rank throws it: none is left waiting.
+std::vector<Vec6> MeasureGroups(const VisionMeasurement& measure, const std::vector<VisionFrame>& frames,
+                                const Cluster* job) {
+  const int n = static_cast<int>(frames.size());
+  const int groups = (n + kVisionGroup - 1) / kVisionGroup;
+  const int ranks = job ? job->size() : 1;
+  const int rank = job ? job->rank() : 0;
+  std::vector<Vec6> x_hat(static_cast<size_t>(n), Vec6::Zero());
+  std::string error;
+  for (int g = rank; g < groups && error.empty(); g += ranks) {
+    const int b0 = g * kVisionGroup, b1 = std::min(n, b0 + kVisionGroup);
+    const std::vector<VisionFrame> group(frames.begin() + b0, frames.begin() + b1);
+    auto measure_group = [&] {
+      const std::vector<Vec6> est = measure(group);
+      if (est.size() != group.size()) {
+        throw RunError("verify: vision: the measurement returned " + std::to_string(est.size()) + " estimates for " +
+                       std::to_string(group.size()) + " frames");
+      }
+      std::copy(est.begin(), est.end(), x_hat.begin() + b0);
+    };
+    if (ranks == 1) {
+      measure_group();  // one process: the exception itself
+      continue;
+    }
+    try {
+      measure_group();
+    } catch (const std::exception& e) {
+      error = "rank " + std::to_string(rank) + ": " + e.what();
+    }
+  }
+  if (ranks == 1) return x_hat;
+  // Own groups as "V" + their doubles in frame order, or "E" + the error.
+  std::string mine = error.empty() ? "V" : "E" + error;
+  if (error.empty()) {
+    for (int g = rank; g < groups; g += ranks)
+      for (int i = g * kVisionGroup; i < std::min(n, (g + 1) * kVisionGroup); ++i)
+        for (int j = 0; j < 6; ++j) PutDouble(&mine, x_hat[static_cast<size_t>(i)](j));
+  }
+  std::string step(1, 'V');
+  const std::vector<std::string> all = job->Gather(mine);
+  if (job->is_root()) {
+    for (const auto& m : all) {
+      if (m.empty()) step = std::string("Ea rank sent nothing");
+      if (!m.empty() && m[0] != 'V') step = m;
+    }
+    if (step.size() == 1) {
+      std::vector<size_t> at(all.size(), 1);
+      for (int g = 0; g < groups; ++g) {
+        const size_t r = static_cast<size_t>(g % ranks);
+        for (int i = g * kVisionGroup; i < std::min(n, (g + 1) * kVisionGroup); ++i) {
+          if (at[r] + 6 * sizeof(double) > all[r].size()) {
+            step = "Erank " + std::to_string(r) + " sent too few estimates";
+            break;
+          }
+          step.append(all[r], at[r], 6 * sizeof(double));
+          at[r] += 6 * sizeof(double);
+        }
+      }
+    }
+  }
+  step = job->Broadcast(step);
+  if (step.empty() || step[0] != 'V') throw RunError("verify: vision: " + (step.empty() ? std::string("empty step") : step.substr(1)));
+  if (step.size() != 1 + static_cast<size_t>(n) * 6 * sizeof(double))
+    throw RunError("verify: vision: the gathered step has " + std::to_string(step.size()) + " bytes");
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < 6; ++j) x_hat[static_cast<size_t>(i)](j) = GetDouble(step, 1 + (6 * static_cast<size_t>(i) + j) * sizeof(double));
+  return x_hat;
+}
+
 // The perception-error bookkeeping of one campaign: ẽ = D (x̂ − x) against s(t)‖η̃‖ + l(t).
 class ErrorTally {
  public:
@@ -190,12 +277,8 @@ MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& p, const QProblemSolut
     }
     if (n == 0 || steps[0].last) break;
     Stopwatch measure_clock;
-    const std::vector<Vec6> x_hat = measure(frames);
+    const std::vector<Vec6> x_hat = MeasureGroups(measure, frames, opt.job);
     measure_seconds += measure_clock.Seconds();
-    if (x_hat.size() != frames.size()) {
-      throw RunError("verify: vision: the measurement returned " + std::to_string(x_hat.size()) + " estimates for " +
-                     std::to_string(frames.size()) + " frames");
-    }
     for (int c = 0; c < sets; ++c) {
       for (int r = 0; r < n; ++r) {
         const internal::LoopStep& st = steps[c * n + r];

@@ -4,7 +4,9 @@
 // y = x̂ − x̄(t) and applies u = ū(t) + K(t) y, held over one camera period, on the same nonlinear
 // attitude dynamics and with the same funnel bookkeeping as the model-error Monte Carlo
 // (RunModelMonteCarlo).  All runs advance in lock-step, so the images of one control step are
-// rendered in parallel and go through the CNN as one batch.  docs/verify.md § Vision in the loop.
+// rendered in parallel and go through the CNN in batches of 16 frames — fixed groups, so that
+// under MPI (MonteCarloOptions::job) the ranks share them and every estimate is the one-process
+// one bit for bit.  docs/verify.md § Vision in the loop.
 #pragma once
 
 #include <cstdint>
@@ -29,8 +31,8 @@ struct VisionFrame {
   Vec3 sigma_ref = Vec3::Zero();  ///< [-] σ̄_BN(t): the estimate is returned in the MRP set nearest it
 };
 
-/// The measurement of the vision loop: x̂ = [σ̂_BN; ω̂_BN_B] for every frame of one control step
-/// (one frame per run, all at the same t).  The default is MakeCameraMeasurement; a test can put
+/// The measurement of the vision loop: x̂ = [σ̂_BN; ω̂_BN_B] for every frame of one group of a
+/// control step (at most 16 frames, all at the same t).  The default is MakeCameraMeasurement; a test can put
 /// the exact state (e = 0) in its place.  Must return frames.size() estimates.
 using VisionMeasurement = std::function<std::vector<Vec6>(const std::vector<VisionFrame>& frames)>;
 
@@ -56,13 +58,15 @@ std::uint64_t VisionNoiseSeed(std::uint64_t seed, int run, long step);
 /// `opt.runs` closed-loop runs at `opt.control_rate_hz` (the camera rate); initial deviations as
 /// in RunModelMonteCarlo (the first boundary_fraction on ∂E_Q(t0), the rest inside; same seed →
 /// same starts).  opt.worst_case_fraction and opt.threads are not used (the measurement does
-/// its own threading).  Returns campaign "vision" with the perception error statistics.
-/// Throws RunError if the measurement returns the wrong number of estimates.
+/// its own threading); with opt.job of several ranks, each rank measures its groups and gets the
+/// others' (every rank returns the whole result).  Returns campaign "vision" with the perception
+/// error statistics.  Throws RunError if the measurement returns the wrong number of estimates
+/// or fails on any rank (on every rank, with the failing rank's message).
 /// With `baseline` non-null, a second set of opt.runs runs flies in lock-step from the same
 /// starts with the nominal tracking law of [controller] (guidance/controller.h) fed by the same
 /// measurement, x̂ → u = law(σ̂, ω̂, reference(t)) — the uncertified law a user would try first;
-/// its frames carry the same run index (so the same sensor-noise and gyro seeds) and go through
-/// the CNN in the same batch.  *baseline receives campaign "vision_baseline" (certified_law =
+/// its frames carry the same run index (so the same sensor-noise and gyro seeds) and are measured
+/// in the same control step, after the certified law's.  *baseline receives campaign "vision_baseline" (certified_law =
 /// false); the funnel and torque bookkeeping are the same, the perception statistics its own.
 MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& problem, const QProblemSolution& sol,
                                      const std::vector<Mat3>& R_max, const MonteCarloOptions& opt,

@@ -1,6 +1,7 @@
-// `mpirun -n 2 rcvs verify` splits the model-error Monte Carlo runs over the ranks with the
-// results of one process: verify.json equal but for wall times and "ranks", mc_trajectories.csv
-// byte for byte (the gathered records are the computed doubles, not a printed form).
+// `mpirun -n 2 rcvs verify` splits the model-error Monte Carlo runs and the vision frames over
+// the ranks with the results of one process: verify.json equal but for wall times and "ranks",
+// mc_trajectories.csv byte for byte (the gathered records are the computed doubles, not a
+// printed form).
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -73,6 +74,48 @@ TEST(VerifyMpi, TwoRanksGiveTheOneProcessResultsBitwise) {
       "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + std::string(RCVS_MPIEXEC) +
       " -n 2 --oversubscribe --bind-to none " + RCVS_BINARY_PATH + " verify" + common);
   EXPECT_EQ(again.status, 0) << again.out;
+  fs::remove_all(d);
+}
+
+// The vision campaign: 13 runs and their baseline are 26 frames a step, two groups of the CNN
+// (16 and 10), one per rank; a 30-s horizon, a tiny camera, dataset and one-epoch CNN (the
+// estimates need not be good, only the same).
+TEST(VerifyMpi, TwoRanksShareTheVisionFramesWithTheOneProcessResultsBitwise) {
+  if (!rcvs::BuiltWithMpi()) GTEST_SKIP() << "built with RCVS_WITH_MPI=OFF";
+  const fs::path d = fs::temp_directory_path() / ("rcvs_verify_mpi_vision_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  std::ofstream(d / "s.toml") << "[horizon]\nnodes = 6\nduration_s = 30\n[guidance]\nslew_time_s = 25\n[synthesis]\n"
+                                 "samples_per_interval = 100\nmu_search = false\nerror_model = \"synthetic\"\n[camera]\nwidth_px = 64\nheight_px = 64\n"
+                                 "[render]\nsamples_per_pixel = 1\n[dataset]\ns0_stamps = 5\ns0_per_stamp = 4\n"
+                                 "stamps = 2\ns1_per_stamp = 2\ns2_per_stamp = 2\n[train]\nepochs = 1\n"
+                                 "[verify]\nmc_runs = 5\ndense_points_per_interval = 3\ngamma_sample_factor = 2\n"
+                                 "vision_runs = 13\n";
+  const std::string common = " --scenario " + (d / "s.toml").string() + " --out " + d.string() + " --threads 1 --quiet";
+  for (const char* stage : {"nominal", "dataset", "train", "synthesize"}) {
+    const CmdResult r = rcvs::testing::Rcvs(stage + common);
+    ASSERT_EQ(r.status, 0) << stage << ": " << r.out;
+  }
+  const CmdResult one = rcvs::testing::Rcvs("verify" + common);
+  ASSERT_TRUE(one.status == 0 || one.status == 1) << one.out;  // 1: the one-epoch CNN may leave the funnel
+  const nlohmann::json v1 = nlohmann::json::parse(Slurp(d / "verify.json"));
+  const std::string csv1 = Slurp(d / "mc_trajectories.csv");
+  ASSERT_EQ(v1["monte_carlo"]["vision"]["runs"], 13);
+  EXPECT_EQ(v1["monte_carlo"]["vision"]["perception_error"]["measurements"],
+            v1["monte_carlo"]["vision_baseline"]["perception_error"]["measurements"]);
+
+  const CmdResult two = rcvs::testing::Shell(
+      "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + std::string(RCVS_MPIEXEC) +
+      " -n 2 --oversubscribe --bind-to none " + RCVS_BINARY_PATH + " verify --force" + common);
+  EXPECT_EQ(two.status, one.status) << two.out;
+  const nlohmann::json v2 = nlohmann::json::parse(Slurp(d / "verify.json"));
+  EXPECT_EQ(v2["ranks"], 2);
+  nlohmann::json a = WithoutTimes(v1), b = WithoutTimes(v2);
+  a.erase("ranks");
+  b.erase("ranks");
+  EXPECT_EQ(a["monte_carlo"]["vision"].dump(1), b["monte_carlo"]["vision"].dump(1));
+  EXPECT_EQ(a.dump(1), b.dump(1));
+  EXPECT_EQ(Slurp(d / "mc_trajectories.csv"), csv1) << "the kept trajectories differ";
   fs::remove_all(d);
 }
 
