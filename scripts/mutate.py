@@ -2,8 +2,9 @@
 """Mutation harness of the certificate path (docs/verify.md § How the verifier itself is tested).
 
 For each mutation of scripts/mutations.txt: apply it to its source file, rebuild the test
-binaries, run the tests of the ctest label `certificate` (grouped per binary, one process each,
-stopping at the first failure), restore the file, and report the mutation killed (a test
+binaries it can reach, run its `kills:` tests, then (if they all pass) the other tests of the
+ctest label `certificate` in those binaries (grouped per binary, one process each, stopping at
+the first failure), restore the file, and report the mutation killed (a test
 failed), survived (all passed) or invalid (it did not apply or did not build).  The original
 bytes of a mutated file are written back in a `finally`, on SIGINT/SIGTERM, and — if a run was
 killed hard — from the backup in the build directory at the next start, so the tree is never
@@ -48,9 +49,9 @@ def parse_mutations(path):
         elif line.startswith("kills: "):
             cur["kills"] = line[7:].strip()
         elif line.startswith("find: "):
-            cur["edits"].append([line[6:], None])
+            cur["edits"].append([line[6:].replace("\\n", "\n"), None])
         elif line.startswith("replace: "):
-            cur["edits"][-1][1] = line[9:]
+            cur["edits"][-1][1] = line[9:].replace("\\n", "\n")
         else:
             sys.exit(f"{path}:{n}: unexpected line: {line}")
     for m in muts:
@@ -117,12 +118,16 @@ def build(build_dir, jobs, log, targets=TARGETS):
 
 
 def affected(mutation, groups):
-    """The label's tests in the binaries a mutation can reach, the binary of its `kills:` test first."""
+    """The label's tests in the binaries a mutation can reach, as a list of {binary: tests} rounds:
+    first the mutation's `kills:` tests alone (most mutations die there, in seconds), then the
+    rest of the label in those binaries."""
     targets = next((t for d, t in AFFECTED.items() if mutation["file"].startswith(d)), TARGETS)
     chosen = {b: n for b, n in groups.items() if Path(b).name in targets}
-    first = mutation.get("kills", "").split(",")[0].strip()
-    order = sorted(chosen, key=lambda b: first not in chosen[b])
-    return targets, {b: chosen[b] for b in order}
+    kills = {k.strip() for k in mutation.get("kills", "").split(",") if k.strip()}
+    first = {b: [t for t in n if t in kills] for b, n in chosen.items()}
+    rest = {b: [t for t in n if t not in kills] for b, n in chosen.items()}
+    rounds = [{b: n for b, n in first.items() if n}, {b: n for b, n in rest.items() if n}]
+    return targets, [r for r in rounds if r]
 
 
 def main():
@@ -177,7 +182,9 @@ def main():
                     if not build(build_dir, args.jobs, log, targets):
                         status, detail = "invalid", f"does not build (see {log})"
                     else:
-                        failure = run_tests(tests, args.timeout)
+                        failure = None
+                        for tests_round in tests:
+                            failure = failure or run_tests(tests_round, args.timeout)
                         status, detail = ("killed", failure) if failure else ("survived", "every test passed")
                 finally:
                     restorer.restore()
