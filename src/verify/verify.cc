@@ -46,8 +46,9 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
     cd.tolerance = 1e-6;
   }
   // The vertex check is the proof for every t (docs/theory.md § Temporal decomposition), so its
-  // tolerance is strict: 1e-9 of max(1, ‖M‖), a few hundred times double rounding of M's entries.
-  conds[6].tolerance = 1e-9;
+  // tolerance is strict: 1e-9 of max(1, ‖M‖), a few hundred times double rounding of M's entries
+  // (the synthesis checks its solutions against the same constant).
+  conds[6].tolerance = kVertexTolerance;
   auto upd = [&](int i, double v, double t) {
     if (v < conds[i].worst) {
       conds[i].worst = v;

@@ -370,6 +370,32 @@ TEST(QProblem, ASolutionFailingTheVertexCheckIsReSolvedWithAMargin) {
   EXPECT_EQ(raw.resolves, 0);
   std::printf("loose solve: vertex violation %.3e; %d re-solve(s), margin %.3e: %.3e\n", raw_violation,
               polished.resolves, polished.decrease_margin, polished.vertex_violation);
+
+  // The second re-solve's decrease margin d (QProblemInput::decrease_margin): every vertex
+  // matrix's 6×6 corner then stays d below zero, M + d·[I₆ 0; 0 0] ⪯ 0 to the solver's accuracy,
+  // where the solution posed without it binds (the same expression > 0).
+  const double d = 1e-4;
+  auto worst_with_corner = [&](const QProblemSolution& sol) {
+    double worst = -INFINITY;
+    for (int j = 0; j + 1 < f.p.num_nodes(); ++j) {
+      for (MatX M : DecreaseVertexMatrices(f.p, sol, j)) {
+        M.topLeftCorner(6, 6) += d * Mat6::Identity();
+        worst = std::max(worst, Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff());
+      }
+    }
+    return worst;
+  };
+  const QProblemSolution plain = SolveQProblem(f.p, once, *f.sdpa, sdp::SolverOptions{});
+  ASSERT_TRUE(plain.ok()) << plain.message;
+  QProblemInput with_margin = once;
+  with_margin.decrease_margin = d;
+  const QProblemSolution kept = SolveQProblem(f.p, with_margin, *f.sdpa, sdp::SolverOptions{});
+  ASSERT_TRUE(kept.ok()) << kept.message;
+  std::printf("corner + %.0e: %.3e without the margin, %.3e with it; log det %.4f -> %.4f\n", d, worst_with_corner(plain),
+              worst_with_corner(kept), plain.log_det_Q0, kept.log_det_Q0);
+  EXPECT_GT(worst_with_corner(plain), 0.1 * d) << "the decrease condition binds without the margin";
+  EXPECT_LE(worst_with_corner(kept), 1e-3 * d);
+  EXPECT_LT(kept.log_det_Q0, plain.log_det_Q0) << "the margin costs volume";
 }
 
 }  // namespace
