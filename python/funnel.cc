@@ -360,7 +360,26 @@ u_B in N·m.  Times outside the schedule are clamped to its ends, as the header 
             }
             return out;
           },
-          py::arg("t"), "ū(t) [N·m] (3, or (N, 3)).");
+          py::arg("t"), "ū(t) [N·m] (3, or (N, 3)).")
+      .def(
+          "predict",
+          [](const GainSchedule& g, double t_k, const py::object& y_obj, const py::object& t_obj, double max_step_s) {
+            const Rows y = ToRows(y_obj, 6, "y_k");
+            if (!y.scalar) throw InputError("y_k: one frame's y (6 values) is expected");
+            const std::array<double, 6> yk = {y.rows[0][0], y.rows[0][1], y.rows[0][2], y.rows[0][3], y.rows[0][4], y.rows[0][5]};
+            const Times t = ToTimes(t_obj, "t");
+            py::array_t<double> out = NewArray({static_cast<py::ssize_t>(t.t.size()), 6}, t.scalar);
+            double* p = out.mutable_data();
+            for (double ti : t.t) {
+              const auto yt = Guard([&] { return g.Predict(t_k, yk, ti, max_step_s); });
+              p = std::copy(yt.begin(), yt.end(), p);
+            }
+            return out;
+          },
+          py::arg("t_k"), py::arg("y_k"), py::arg("t"), py::arg("max_step_s") = 0.01,
+          "y(t) between camera frames (docs/theory.md § Sampled-data feedback): the frame's y_k at t_k "
+          "propagated by dy/dt = (A(t) + B K(t)) y to t ≥ t_k (6, or (N, 6)); the certified law applies "
+          "control(t, predict(t_k, y_k, t)) until the next frame.");
 
   m.def(
       "propagate",

@@ -91,7 +91,8 @@ inline constexpr const char* kArtifactVersion = "rcvs-0.3";
 /// Every StageDef::code_version of the pipeline (the sweep's case records include it).
 /// errmodel 2: the per-channel bounds (docs/theory.md § Per-channel error model); 3: the
 /// calibration factor on every s, l (docs/theory.md § Calibrated error bound).
-/// synthesize 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ).
-inline constexpr const char* kStageCodeVersions = "errmodel-3 synthesize-3";
+/// synthesize 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the
+/// sampled-data hold (§ Sampled-data feedback); 4: A and B in gains.csv (docs/export.md).
+inline constexpr const char* kStageCodeVersions = "errmodel-3 synthesize-4";
 
 }  // namespace rcvs

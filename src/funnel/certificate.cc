@@ -222,6 +222,12 @@ void WriteGainsCsv(std::ostream& os, const FunnelProblem& p, const QProblemSolut
     for (int i = 1; i <= 3; ++i)
       for (int j = 1; j <= 6; ++j) os << ",K_" << i << j;
   }
+  // A at the node and the constant B: the prediction between camera frames (docs/theory.md
+  // § Sampled-data feedback; GainSchedule::Predict).
+  for (int i = 1; i <= 6; ++i)
+    for (int j = 1; j <= 6; ++j) os << ",A_" << i << j;
+  for (int i = 1; i <= 6; ++i)
+    for (int j = 1; j <= 3; ++j) os << ",B_" << i << j;
   os << "\n";
   for (int k = 0; k < p.num_nodes(); ++k) {
     const Mat6 Q = QToPhysical(p, sol.Q[k]);
@@ -236,6 +242,11 @@ void WriteGainsCsv(std::ostream& os, const FunnelProblem& p, const QProblemSolut
       for (int i = 0; i < 3; ++i)
         for (int j = 0; j < 6; ++j) os << "," << FormatFull(K(i, j));
     }
+    const Mat6& A = p.nodes()[k].A_phys;
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) os << "," << FormatFull(A(i, j));
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 3; ++j) os << "," << FormatFull(p.B_phys()(i, j));
     os << "\n";
   }
 }

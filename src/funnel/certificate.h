@@ -38,9 +38,10 @@ struct FunnelBounds {
 /// InputError naming the field ("<source>: nodes[5].Q_bound: missing") on a malformed file.
 FunnelBounds FunnelBoundsFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);
 
-/// The controller export (docs/export.md): gains.csv — one row per node with t, Q (36, row-major)
-/// and Y (18, row-major), physical — read by include/rcvs/gain_schedule.h together with
-/// nominal.csv; gains.json carries the same plus x̄, ū, K at the nodes and the scaling.
+/// The controller export (docs/export.md): gains.csv — one row per node with t, Q (36, row-major),
+/// Y (18), for a fixed gain K (18), A (36) and the constant B (18), physical — read by
+/// include/rcvs/gain_schedule.h together with nominal.csv; gains.json carries the same plus x̄, ū,
+/// K at the nodes and the scaling.
 void WriteGainsCsv(std::ostream& os, const FunnelProblem& problem, const QProblemSolution& solution);
 nlohmann::json GainsToJson(const FunnelProblem& problem, const QProblemSolution& solution);
 

@@ -71,8 +71,9 @@ StageRunner MakeStageRunner() {
                       {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
                       [](const RunContext& ctx) { return RunSynthesizeStage(ctx); }};
   // 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the funnel covers the
-  // sampled-data hold (§ Sampled-data feedback).
-  synthesize.code_version = "3";
+  // sampled-data hold (§ Sampled-data feedback); 4: gains.csv carries A and B for the prediction
+  // between frames (docs/export.md).
+  synthesize.code_version = "4";  // kStageCodeVersions
   r.Add(synthesize);
   r.Add({"verify",
          {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",

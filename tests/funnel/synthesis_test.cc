@@ -329,6 +329,40 @@ TEST(GainSchedule, HeaderOnlyEvaluatorReproducesTheSimulatorsControl) {
     for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(u_ev[k] - u_sim[k]) / (1.0 + std::abs(u_sim[k])));
   }
   EXPECT_LT(worst, 1e-12);
+
+  // Between frames: Predict against the library's own closed loop in scaled units,
+  // dỹ/dt = (Ã(t) + B̃K̃(t)) ỹ (FunnelProblem::A_at, GainAt), integrated with 1 ms RK4 steps;
+  // frames 0.2 s long inside an interval and across a node, and one over the whole horizon.
+  ASSERT_TRUE(g.can_predict());
+  auto reference = [&](double t_k, const Vec6& y_k, double t) {
+    Vec6 ys = D * y_k;
+    auto f = [&](double a, const Vec6& v) -> Vec6 { return (F().p.A_at(a) + F().p.B() * GainAt(F().p, syn.solution, a)) * v; };
+    const int n = std::max(1, static_cast<int>(std::ceil((t - t_k) / 1e-3)));
+    const double h = (t - t_k) / n;
+    for (int i = 0; i < n; ++i) {
+      const double a = t_k + i * h;
+      const Vec6 k1 = f(a, ys), k2 = f(a + h / 2, ys + h / 2 * k1), k3 = f(a + h / 2, ys + h / 2 * k2), k4 = f(a + h, ys + h * k3);
+      ys += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+    }
+    return Vec6(D.inverse() * ys);
+  };
+  const double node = F().p.nodes()[3].t;
+  double worst_predict = 0.0, moved = 0.0;
+  for (const auto& [t_k, t] : std::vector<std::pair<double, double>>{{5.05, 5.25}, {node - 0.1, node + 0.1}, {0.0, 50.0}}) {
+    Vec6 y;
+    y << 0.002 * u(rng), 0.002 * u(rng), 0.002 * u(rng), 0.001 * u(rng), 0.001 * u(rng), 0.001 * u(rng);
+    const auto p = g.Predict(t_k, {y[0], y[1], y[2], y[3], y[4], y[5]}, t);
+    const Vec6 ref = reference(t_k, y, t);
+    for (int k = 0; k < 6; ++k) worst_predict = std::max(worst_predict, std::abs(p[k] - ref[k]) / (ref.norm() + 1e-12));
+    moved = std::max(moved, (ref - y).norm() / y.norm());
+    const auto same = g.Predict(t_k, {y[0], y[1], y[2], y[3], y[4], y[5]}, t_k);
+    for (int k = 0; k < 6; ++k) EXPECT_EQ(same[k], y[k]);
+  }
+  std::printf("Predict against the scaled closed loop: worst relative difference %.2e (the frames moved y by up to %.2f)\n",
+              worst_predict, moved);
+  EXPECT_LT(worst_predict, 1e-9);
+  EXPECT_GT(moved, 1e-3) << "the frames must be long enough for the prediction to matter";
+  EXPECT_THROW(g.Predict(1.0, {0, 0, 0, 0, 0, 0}, 0.5), std::runtime_error);
   std::filesystem::remove_all(dir);
 }
 

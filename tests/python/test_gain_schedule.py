@@ -88,6 +88,36 @@ class GainScheduleTest(unittest.TestCase):
         self.assertEqual(self.g.t0, 0.0)
         self.assertEqual(self.g.tf, 50.0)
 
+    def test_predict_agrees_with_a_numpy_integration(self):
+        # y between frames: dy/dt = (A(t) + B K(t)) y, A the FOH of the A_ij columns, B the B_ij ones.
+        header, g = read_csv(self.gains)
+        a0, b0 = header.index("A_11"), header.index("B_11")
+        A = g[:, a0:a0 + 36].reshape(-1, 6, 6)
+        B = g[0, b0:b0 + 18].reshape(6, 3)
+
+        def rate(t, y):
+            return (self.ref.hold(self.ref.t, A, t) + B @ self.ref.gain(t)) @ y
+
+        y_k = np.array([2e-3, -1e-3, 5e-4, 3e-4, -2e-4, 1e-4])
+        t_k, h = 9.9, 1e-3
+        ts = t_k + np.array([0.0, 0.05, 0.2])
+        y, at, ref = y_k.copy(), t_k, []
+        for t in ts:
+            while at < t - 1e-12:
+                k1 = rate(at, y)
+                k2 = rate(at + h / 2, y + h / 2 * k1)
+                k3 = rate(at + h / 2, y + h / 2 * k2)
+                k4 = rate(at + h, y + h * k3)
+                y, at = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), at + h
+            ref.append(y.copy())
+        p = self.g.predict(t_k, y_k, ts)
+        self.assertEqual(p.shape, (3, 6))
+        np.testing.assert_allclose(p, ref, rtol=0, atol=1e-9 * np.abs(y_k).max())
+        self.assertGreater(np.abs(p[2] - y_k).max(), 1e-6)  # the prediction moved y
+        self.assertEqual(self.g.predict(t_k, y_k, t_k + 0.1).shape, (6,))
+        with self.assertRaisesRegex(rcvs.InputError, r"t >= t_k"):
+            self.g.predict(t_k, y_k, t_k - 1.0)
+
     def test_gain_agrees_with_the_funnel(self):
         f = rcvs.Funnel.load(os.path.join(RUN_DIR, "funnel.json"), rcvs.Scenario.load(SCENARIO_PATH))
         t = np.linspace(0.0, 50.0, 37)
