@@ -130,6 +130,46 @@ TEST(QProblemConstantsOracle, BetaEpsQloAndNuAreTheFormulasOfTheTheory) {
   ExpectConstantsMatchTheory(p, in);
 }
 
+// The fixed-gain funnel's constants (docs/theory.md § Fixed-gain funnel), per channel c of the
+// interval's held bound (s_c, l_c): ε_c = l_c/(s_c √Λ) (or synthesis.eps), s_q,c = (1+ε_c)s_c²,
+// R_c = (1+1/ε_c)l_c², β = √(Σ_c (s_c√Λ + l_c)²)/√q_lo, and the error's torque share
+// c = Σ_c max(‖K̃_j P_cᵀ‖, ‖K̃_j+1 P_cᵀ‖)(s_c √Λ + l_c)/√min(λmin R_max,j, λmin R_max,j+1), so that
+// the control condition's factor is (1 − c)².
+TEST(QProblemConstantsOracle, FixedGainChannelConstantsAndTheTorqueShareAreTheFormulasOfTheTheory) {
+  std::mt19937_64 rng(23);
+  const Small a;
+  const FunnelProblem p(a.s, a.nominal, a.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  QProblemInput in = RandomInput(p, rng);
+  for (int k = 0; k < p.num_nodes(); ++k) in.R_max[k] = (0.5 + 0.1 * k) * Mat3::Identity();
+  const QProblemConstants c = ComputeQProblemConstants(p, in);
+  const auto& syn = p.scenario().synthesis;
+  ASSERT_TRUE(p.fixed_gain());
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    const auto& h = c.held[j];
+    const double big = std::max(LambdaMax(in.bound[j]), LambdaMax(in.bound[j + 1]));
+    const double q_lo = syn.q_lo_fraction * std::min(LambdaMin(in.bound[j]), LambdaMin(in.bound[j + 1]));
+    const double r_min = std::min(in.R_max[j].eigenvalues().real().minCoeff(), in.R_max[j + 1].eigenvalues().real().minCoeff());
+    double rho2 = 0.0, share = 0.0;
+    for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+      const double sc = h.s_c[ch], lc = h.l_c[ch];
+      ASSERT_GT(lc, 0.0) << "interval " << j << " channel " << ch;
+      const double eps = syn.eps > 0.0 ? syn.eps : lc / (sc * std::sqrt(big));
+      EXPECT_NEAR(c.eps_c[j][ch], eps, 1e-12 * eps) << "interval " << j << " channel " << ch;
+      EXPECT_NEAR(c.s_qc[j][ch], (1 + eps) * sc * sc, 1e-14) << "interval " << j << " channel " << ch;
+      EXPECT_NEAR(c.R_c[j][ch], (1 + 1 / eps) * lc * lc, 1e-12 * c.R_c[j][ch]) << "interval " << j << " channel " << ch;
+      const double rho_c = sc * std::sqrt(big) + lc;
+      rho2 += rho_c * rho_c;
+      const MatX Pt = p.intervals()[j].basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch)).transpose();
+      auto norm2 = [](const MatX& M) { return Eigen::JacobiSVD<MatX>(M).singularValues()(0); };
+      share += std::max(norm2(p.nodes()[j].K_fixed * Pt), norm2(p.nodes()[j + 1].K_fixed * Pt)) * rho_c;
+    }
+    const double frac = share / std::sqrt(r_min);
+    ASSERT_LT(frac, 1.0) << "interval " << j << ": the torque share must leave room";
+    EXPECT_NEAR(c.ctrl_shrink[j], (1 - frac) * (1 - frac), 1e-12) << "interval " << j;
+    EXPECT_NEAR(c.beta_interval[j], std::sqrt(rho2) / std::sqrt(q_lo), 1e-12 * c.beta_interval[j]) << "interval " << j;
+  }
+}
+
 // ----- The decrease LMI against the S-procedure quadratic form -----
 
 // The quadratic form of docs/theory.md § Invariance in z = (η̃, w, w_e) once the e-row and the

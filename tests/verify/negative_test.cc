@@ -316,6 +316,48 @@ TEST(NegativeMonteCarlo, WorstCaseErrorsHaveTheBoundsMagnitudeInTheDirectionThat
   EXPECT_GT(max_harm, 0.0);
 }
 
+// The fixed-gain campaign (docs/theory.md § Fixed-gain funnel): every error channel c on its own
+// bound, ‖P_c ẽ‖ = s_c‖η̃‖ + l_c, along P_c of the direction that maximises the error's share of
+// V̇; the torque recorded at each frame is ū + K(t)(η̃ + ẽ) with K(t) the FOH of the nodes' fixed
+// gain and that ẽ, rebuilt here.  (The funnel is the LMI one of Small(); the check is of the
+// injected errors, not of containment.)
+TEST(NegativeMonteCarlo, FixedGainWorstCaseErrorsPutEveryChannelOnItsOwnBound) {
+  const Certified& c = Small();
+  const FunnelProblem p(c.s, c.nominal, SyntheticErrorProfile(c.s, c.nominal), NonlinearityChannel::kDirect,
+                        GainSource::kTracking);
+  ASSERT_TRUE(p.fixed_gain());
+  MonteCarloOptions o = Recorded(3);
+  o.worst_case_fraction = 1.0;
+  const MonteCarloResult mc = RunModelMonteCarlo(p, c.syn.solution, c.R_max, o);
+  const Mat6 D = ScaleD(c.s);
+  const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm;
+  const Mat63 B = ScaledInputMatrix(c.s);
+  double worst = 0.0, offsets = 0.0;
+  long checked = 0;
+  for (const auto& smp : mc.trajectories) {
+    if (smp.t >= T) continue;
+    double sg;
+    const int j = p.IntervalAt(smp.t, &sg);
+    const FunnelInterval& iv = p.intervals()[j];
+    const Vec6 eta_s = D * smp.eta;
+    const Mat6 Qinv = Foh(c.syn.solution.Q, smp.t, T).inverse();
+    const MatX K = (1 - sg) * p.nodes()[j].K_fixed + sg * p.nodes()[j + 1].K_fixed;
+    const Vec6 d = (B * K).transpose() * (Qinv * eta_s);
+    Vec6 e_s = Vec6::Zero();
+    for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+      const MatX Pc = iv.basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch));
+      e_s += Pc.transpose() * ((iv.s_c[ch] * eta_s.norm() + iv.l_c[ch]) * VecX(Pc * d).normalized());
+      offsets = std::max(offsets, iv.l_c[ch]);
+    }
+    const Vec3 u = c.p->nominal().Torque(smp.t) + u_max * (K * (eta_s + e_s));
+    worst = std::max(worst, (u - smp.u_B).norm() / (1.0 + u.norm()));
+    ++checked;
+  }
+  EXPECT_GT(checked, 100);
+  EXPECT_GT(offsets, 0.0);
+  EXPECT_LT(worst, 1e-9);
+}
+
 // A funnel shrunk to 30 % after t = 20 s: the boundary runs of the certificate must leave it,
 // and each is reported at the first control step where V, evaluated here from the recorded state
 // and the shrunken Q̃(t), exceeds 1 + 1e-6 — not before, not later.  The shrink is gradual
