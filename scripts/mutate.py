@@ -179,12 +179,17 @@ def main():
                 targets, tests = affected(m, groups)
                 restorer.mutate(path, text)
                 try:
-                    if not build(build_dir, args.jobs, log, targets):
+                    # Each round rebuilds only its own binaries: the kills: test's binary first.
+                    failure, built = None, True
+                    for tests_round in tests:
+                        if failure or not built:
+                            break
+                        built = build(build_dir, args.jobs, log, [Path(b).name for b in tests_round])
+                        if built:
+                            failure = run_tests(tests_round, args.timeout)
+                    if not built:
                         status, detail = "invalid", f"does not build (see {log})"
                     else:
-                        failure = None
-                        for tests_round in tests:
-                            failure = failure or run_tests(tests_round, args.timeout)
                         status, detail = ("killed", failure) if failure else ("survived", "every test passed")
                 finally:
                     restorer.restore()
