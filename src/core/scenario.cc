@@ -258,7 +258,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("verify", verify.vision_baseline, "vision_baseline", "", "beside the certified law, fly the nominal tracking law of [controller] fed by the same CNN + gyro estimate (uncertified baseline, same starts and noise seeds) and report it as campaign vision_baseline"),
         RCVS_FIELD("verify", verify.vision_rate_hz, "vision_rate_hz", "Hz", "camera frame rate of the vision runs (one image per run per frame; docs/verify.md); at least 1/synthesis.control_period_s and a frame at every node").range(0, 1e3).open_lo(),
         // [seeds]
-        RCVS_FIELD("seeds", seeds.base, "base", "", "base random seed; every stage derives its own stream from it").range(0, 9.007199254740992e15),
+        RCVS_FIELD("seeds", seeds.base, "base", "", "base random seed; every stage derives its own stream from it (StageSeed, src/core/seeds.h)").range(0, 9.007199254740992e15),
     };
     std::vector<Field> out;
     out.reserve(b.size());

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/hash.h"
 #include "core/io.h"
 #include "core/log.h"
 
@@ -16,11 +17,7 @@ namespace rcvs {
 namespace fs = std::filesystem;
 
 std::string HashHex(const std::string& data) {
-  std::uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : data) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
+  const std::uint64_t h = Fnv1a64(data);
   char buf[17];
   std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
   return buf;

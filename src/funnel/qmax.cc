@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/io.h"
+#include "core/seeds.h"
 #include "dynamics/mrp.h"
 #include "funnel/mproblem.h"
 #include "guidance/pointing.h"
@@ -181,7 +182,7 @@ std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& prob, const sdp::
   const Scenario& s = prob.scenario();
   const double r = s.scaling.safe_set_radius;
   std::vector<NodeBounds> out;
-  std::mt19937_64 rng(s.seeds.base * 7919ull + 17);
+  std::mt19937_64 rng(StageSeed(s.seeds.base, "synthesize.qmax"));
   const PointingGuidance guidance(s);
   for (int k = 0; k < prob.num_nodes(); ++k) {
     const FunnelNode& node = prob.nodes()[k];

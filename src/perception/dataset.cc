@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "core/seeds.h"
 #include "core/stage_runner.h"
 #include "dynamics/hcw.h"
 #include "dynamics/mrp.h"
@@ -108,8 +109,8 @@ Dataset PlanDataset(const Scenario& s, const NominalTrajectory& nominal, Split s
       per_stamp = dc.s2_per_stamp;
       break;
   }
-  const std::uint64_t base = static_cast<std::uint64_t>(s.seeds.base);
-  const std::uint64_t split_seed = render::HashCounter(base, 0x5EED0000u + static_cast<std::uint64_t>(split), 0);
+  const std::uint64_t base = StageSeed(s.seeds.base, "dataset");
+  const std::uint64_t split_seed = HashCounter(base, 0x5EED0000u + static_cast<std::uint64_t>(split), 0);
   ds.samples.reserve(ds.stamp_times.size() * per_stamp);
   for (size_t k = 0; k < ds.stamp_times.size(); ++k) {
     const double t = ds.stamp_times[k];
@@ -151,7 +152,7 @@ Dataset PlanDataset(const Scenario& s, const NominalTrajectory& nominal, Split s
       } else {
         smp.u_px = smp.v_px = std::nan("");
       }
-      smp.noise_seed = (render::HashCounter(split_seed, static_cast<std::uint64_t>(smp.index), 0xC0FFEE) & kSeedMask) | 1u;
+      smp.noise_seed = (HashCounter(split_seed, static_cast<std::uint64_t>(smp.index), 0xC0FFEE) & kSeedMask) | 1u;
       ds.samples.push_back(smp);
     }
   }

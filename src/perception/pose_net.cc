@@ -18,6 +18,7 @@
 #include <stdexcept>
 
 #include "core/error.h"
+#include "core/hash.h"
 #include "core/io.h"
 
 namespace rcvs::perception {
@@ -110,15 +111,6 @@ torch::Tensor GramSchmidt(const torch::Tensor& a) {
 
 // The identity's 6-D representation [e1; e2], which the network's rotation output is added to.
 torch::Tensor IdentitySixD() { return torch::tensor({1.f, 0.f, 0.f, 0.f, 1.f, 0.f}).view({1, 6}); }
-
-std::uint64_t Fnv1a64(const std::string& bytes) {
-  std::uint64_t h = 1469598103934665603ULL;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 1099511628211ULL;
-  }
-  return h;
-}
 
 // Fixed little-endian binary header fields (x86-64 only, as the rest of the toolchain).
 template <typename T>
@@ -677,7 +669,11 @@ PoseNet PoseNet::Load(const std::filesystem::path& path, int expected_width_px, 
     throw InputError(where + " is truncated or has trailing bytes: the header announces " + std::to_string(payload_size) +
                      " weight bytes, the file holds " + std::to_string(bytes.size() - pos));
   const std::string payload = bytes.substr(pos);
-  if (Fnv1a64(payload) != checksum) throw InputError(where + " is corrupt (weights checksum mismatch)");
+  // Files written before the hash's offset basis was corrected (a digit short: 1469598103934665603)
+  // carry that checksum; they are read as they are.
+  constexpr std::uint64_t kShortBasis = 1469598103934665603ull;
+  if (Fnv1a64(payload) != checksum && Fnv1a64(payload, kShortBasis) != checksum)
+    throw InputError(where + " is corrupt (weights checksum mismatch)");
   ConfigureRuntimeOnce();
   impl->net = Net(impl->opt);
   try {

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
+#include "core/seeds.h"
 #include "errormodel/error_model.h"
 #include "funnel/certificate.h"
 #include "sdp/solver.h"
@@ -36,7 +37,7 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
   GammaIterationOptions opt;
   opt.threads = ctx.threads;
-  opt.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base);
+  opt.seed = StageSeed(ctx.scenario.seeds.base, "synthesize");
   opt.solver = SolverOptionsFor(ctx);
   if (!flags.export_sdpa_dir.empty()) {
     // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format (at γ = 0 the

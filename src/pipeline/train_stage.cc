@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
+#include "core/seeds.h"
 #include "dynamics/mrp.h"
 #include "perception/dataset.h"
 #include "perception/pose_net.h"
@@ -37,7 +38,7 @@ int RunTrainStage(const RunContext& ctx) {
   to.patience = tc.patience;
   to.threads = tc.threads;
   to.max_seconds = 60.0 * tc.max_minutes;
-  to.seed = render::HashCounter(static_cast<std::uint64_t>(ctx.scenario.seeds.base), 0x7A41, 0) >> 11;
+  to.seed = StageSeed(ctx.scenario.seeds.base, "train");
   to.sensor.exposure = ctx.scenario.render.exposure;
   to.sensor.full_well_e = ctx.scenario.render.full_well_e;
   to.sensor.read_noise_e = ctx.scenario.render.read_noise_e;

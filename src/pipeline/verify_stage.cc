@@ -12,6 +12,7 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
+#include "core/seeds.h"
 #include "funnel/certificate.h"
 #include "funnel/qmax.h"
 #include "guidance/pointing.h"
@@ -117,7 +118,7 @@ int RunVerifyStage(const RunContext& ctx) {
   }
   const GammaCheckResult gamma =
       RecheckGamma(problem, sol, vc.gamma_sample_factor * ctx.scenario.synthesis.samples_per_interval, ctx.threads,
-                   static_cast<std::uint64_t>(ctx.scenario.seeds.base), vc.dense_points_per_interval);
+                   StageSeed(ctx.scenario.seeds.base, "verify.gamma"), vc.dense_points_per_interval);
   const std::string gain_note = problem.fixed_gain() ? "(fixed gain: data, not bounded by k_bar)"
                                                      : fmt::format("<= k_bar {:.3f}", gamma.k_bar);
   spdlog::info("verify: gamma sampled with {}x samples: below the rigorous bound by {:.3f} at least (bound/sample median "
@@ -142,7 +143,7 @@ int RunVerifyStage(const RunContext& ctx) {
   mo.worst_case_fraction = vc.worst_case_fraction;
   mo.control_rate_hz = vc.control_rate_hz;
   mo.threads = ctx.threads;
-  mo.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base) + 101;
+  mo.seed = StageSeed(ctx.scenario.seeds.base, "verify.model");
   mo.job = ctx.job;
   MonteCarloResult mc = RunModelMonteCarlo(problem, sol, R_max, mo);
   const int ranks = ctx.job ? ctx.job->size() : 1;
@@ -158,7 +159,7 @@ int RunVerifyStage(const RunContext& ctx) {
     MonteCarloOptions vo = mo;
     vo.runs = vc.vision_runs;
     vo.control_rate_hz = vc.vision_rate_hz;
-    vo.seed = static_cast<std::uint64_t>(ctx.scenario.seeds.base) + 202;
+    vo.seed = StageSeed(ctx.scenario.seeds.base, "verify.vision");
     vo.record_rate_hz = std::min(mo.record_rate_hz, vc.vision_rate_hz);
     CameraMeasurementTimes times;
     MonteCarloResult base;

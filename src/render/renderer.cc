@@ -13,6 +13,7 @@
 
 #include "core/error.h"
 #include "core/io.h"
+#include "core/seeds.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
 #include "dynamics/hcw.h"
@@ -64,7 +65,7 @@ RenderOptions RenderOptions::FromScenario(const Scenario& scenario, int threads)
   RenderOptions o;
   o.sunHat_N = rc.sun_direction_N.normalized();
   o.samples_per_pixel = rc.samples_per_pixel;
-  o.seed = static_cast<std::uint64_t>(scenario.seeds.base);
+  o.seed = StageSeed(scenario.seeds.base, "render");
   o.threads = threads;
   o.draw_earth = rc.earth;
   o.earth_albedo_scale = rc.earth_albedo_scale;

@@ -16,13 +16,6 @@ std::optional<std::string> SensorModel::Validate() const {
 }
 
 namespace {
-std::uint64_t SplitMix(std::uint64_t z) {
-  z += 0x9E3779B97F4A7C15ull;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
 double StandardNormal(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw) {
   // Box–Muller on two hashed uniforms.
   const double u1 = HashUniform(seed, counter, draw);
@@ -46,10 +39,6 @@ double Poisson(double mean, std::uint64_t seed, std::uint64_t counter) {
   }
 }
 }  // namespace
-
-std::uint64_t HashCounter(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw) {
-  return SplitMix(SplitMix(SplitMix(seed) ^ counter) ^ (draw * 0xD1B54A32D192ED03ull));
-}
 
 double HashUniform(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw) {
   return (static_cast<double>(HashCounter(seed, counter, draw) >> 11) + 0.5) * (1.0 / 9007199254740992.0);

@@ -14,6 +14,8 @@
 #include <optional>
 #include <string>
 
+#include "core/hash.h"
+
 namespace rcvs::render {
 
 struct SensorModel {
@@ -25,8 +27,7 @@ struct SensorModel {
   [[nodiscard]] std::optional<std::string> Validate() const;
 };
 
-/// 64-bit counter-based hash (SplitMix64 finaliser over a mix of the three words).
-std::uint64_t HashCounter(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw);
+// HashCounter (the project's counter-based hash) is in core/hash.h.
 /// Uniform in (0, 1) from HashCounter.
 double HashUniform(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw);
 

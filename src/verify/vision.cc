@@ -27,7 +27,7 @@ constexpr std::uint64_t kGyroStream = 0x6E1505ull;
 }  // namespace
 
 std::uint64_t VisionNoiseSeed(std::uint64_t seed, int run, long step) {
-  return (render::HashCounter(seed, static_cast<std::uint64_t>(run), static_cast<std::uint64_t>(step)) & kSeedMask) | 1u;
+  return (HashCounter(seed, static_cast<std::uint64_t>(run), static_cast<std::uint64_t>(step)) & kSeedMask) | 1u;
 }
 
 VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::PerceptionMap& map, int threads,
@@ -66,7 +66,7 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
       const VisionFrame& f = frames[i];
       ptrs[i] = &images[i];
       t[i] = f.t;
-      omega_meas[i] = perception::GyroMeasurement(gyro, f.x.tail<3>(), render::HashCounter(seed, kGyroStream, f.run),
+      omega_meas[i] = perception::GyroMeasurement(gyro, f.x.tail<3>(), HashCounter(seed, kGyroStream, f.run),
                                                   static_cast<std::uint64_t>(f.step));
       sigma_ref[i] = f.sigma_ref;
     }

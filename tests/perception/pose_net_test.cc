@@ -6,7 +6,11 @@
 // 256 images (192 train, 64 validation), so that the validation loss is meaningful.
 #include "perception/pose_net.h"
 
+#include <cstring>
+
 #include <gtest/gtest.h>
+
+#include "core/hash.h"
 
 #include <unistd.h>
 
@@ -262,6 +266,31 @@ TEST(PoseNet, LoadNamesTheProblemOfABadFile) {
   flipped[bytes.size() - 100] ^= 0x5a;
   EXPECT_EQ(message(flipped, kSide, kSide), where + " is corrupt (weights checksum mismatch)");
   EXPECT_EQ(message("not a model", kSide, kSide), where + " is not an RCVS pose-network file (bad magic)");
+  // The weights' checksum (the u64 just before the payload, after its u64 size) is FNV-1a; a file
+  // written before the hash's offset basis was corrected carries the short basis's checksum and
+  // still loads, any other value does not.
+  size_t at = 0;
+  for (size_t off = 0; off + 16 <= bytes.size(); ++off) {
+    std::uint64_t size;
+    std::memcpy(&size, bytes.data() + off, sizeof size);
+    if (off + 16 + size == bytes.size()) {
+      at = off + 8;
+      break;
+    }
+  }
+  ASSERT_GT(at, 0u);
+  const std::string payload = bytes.substr(at + 8);
+  std::uint64_t stored;
+  std::memcpy(&stored, bytes.data() + at, sizeof stored);
+  EXPECT_EQ(stored, Fnv1a64(payload));
+  std::string old_file = bytes;
+  const std::uint64_t short_basis = Fnv1a64(payload, 1469598103934665603ull);
+  std::memcpy(old_file.data() + at, &short_basis, sizeof short_basis);
+  EXPECT_EQ(message(old_file, kSide, kSide), "(no error)");
+  std::string other = bytes;
+  const std::uint64_t wrong = stored ^ 1u;
+  std::memcpy(other.data() + at, &wrong, sizeof wrong);
+  EXPECT_EQ(message(other, kSide, kSide), where + " is corrupt (weights checksum mismatch)");
   EXPECT_THROW((void)PoseNet::Load(TempPath("missing.rcvsnet"), kSide, kSide), InputError);
   fs::remove(good);
   fs::remove(bad);

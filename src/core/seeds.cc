@@ -1,0 +1,20 @@
+#include "core/seeds.h"
+
+#include <stdexcept>
+#include <string>
+
+#include "core/hash.h"
+
+namespace rcvs {
+
+std::uint64_t StageSeed(std::int64_t base, std::string_view stream) {
+  const auto b = static_cast<std::uint64_t>(base);
+  if (stream == "render" || stream == "dataset" || stream == "synthesize" || stream == "verify.gamma") return b;
+  if (stream == "train") return HashCounter(b, 0x7A41, 0) >> 11;
+  if (stream == "synthesize.qmax") return b * 7919ull + 17;
+  if (stream == "verify.model") return b + 101;
+  if (stream == "verify.vision") return b + 202;
+  throw std::invalid_argument("StageSeed: unknown stream '" + std::string(stream) + "'");
+}
+
+}  // namespace rcvs
