@@ -1,7 +1,13 @@
 #include "funnel/certificate.h"
 
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
 #include "core/error.h"
 #include "core/io.h"
+#include "core/json_io.h"
 
 namespace rcvs {
 
@@ -22,30 +28,8 @@ json Vec(const VecX& v) {
   for (int i = 0; i < v.size(); ++i) a.push_back(v[i]);
   return a;
 }
-MatX ReadMat(const json& j, int rows, int cols, const std::string& what) {
-  if (!j.is_array() || static_cast<int>(j.size()) != rows) throw InputError(what + ": expected " + std::to_string(rows) + " rows");
-  MatX m(rows, cols);
-  for (int i = 0; i < rows; ++i) {
-    if (!j[i].is_array() || static_cast<int>(j[i].size()) != cols) throw InputError(what + ": row " + std::to_string(i) + " must have " + std::to_string(cols) + " numbers");
-    for (int c = 0; c < cols; ++c) {
-      if (!j[i][c].is_number()) throw InputError(what + ": row " + std::to_string(i) + " entry " + std::to_string(c) + ": not a number");
-      m(i, c) = j[i][c].get<double>();
-    }
-  }
-  return m;
-}
-
-// The member `key` of object `o` ("<where>.<key>: missing" otherwise).
-const json& Member(const json& o, const std::string& key, const std::string& where) {
-  if (!o.is_object() || !o.contains(key)) throw InputError(where + "." + key + ": missing");
-  return o[key];
-}
-double Number(const json& o, const std::string& key, const std::string& where) { return JsonNumber(o, key, where); }
-MatX MatMember(const json& o, const std::string& key, int rows, int cols, const std::string& where) {
-  return JsonMatrix(o, key, rows, cols, where);
-}
 const json& Nodes(const FunnelProblem& p, const json& j, const std::string& src) {
-  const json& nodes = Member(j, "nodes", src);
+  const json& nodes = JsonMember(j, "nodes", src);
   if (!nodes.is_array() || static_cast<int>(nodes.size()) != p.num_nodes()) {
     throw InputError(src + ": has " + std::to_string(nodes.is_array() ? nodes.size() : 0) + " nodes, the scenario has " +
                      std::to_string(p.num_nodes()));
@@ -53,16 +37,6 @@ const json& Nodes(const FunnelProblem& p, const json& j, const std::string& src)
   return nodes;
 }
 }  // namespace
-
-double JsonNumber(const json& o, const std::string& key, const std::string& where) {
-  const json& v = Member(o, key, where);
-  if (!v.is_number()) throw InputError(where + "." + key + ": not a number");
-  return v.get<double>();
-}
-
-MatX JsonMatrix(const json& o, const std::string& key, int rows, int cols, const std::string& where) {
-  return ReadMat(Member(o, key, where), rows, cols, where + "." + key);
-}
 
 Mat6 QToPhysical(const FunnelProblem& p, const Mat6& Q) {
   const Mat6 Di = p.D().inverse();
@@ -113,6 +87,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
                     {"status", r.status}, {"qproblem_seconds", r.qproblem_seconds},
                     {"mproblem_seconds", r.mproblem_seconds}, {"solver_iterations", r.solver_iterations},
                     {"note", r.note}});
+    if (std::isfinite(r.mu)) hist.back()["mu"] = r.mu;
   }
   j["kappa_history"] = hist;
   json mus = json::array();
@@ -302,70 +277,70 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
   QProblemSolution sol;
   const Mat6 D = p.D();
   const Mat3 Du = p.Du();
-  sol.constants.lambda_V = Number(j, "lambda_V", src);
-  sol.constants.eps_setting = Number(j, "eps_setting", src);
-  sol.constants.mu = Number(j, "mu", src);
-  sol.constants.k_bar = Number(j, "k_bar", src);
-  sol.constants.C_mu = MatMember(j, "C_mu", 6, 6, src);
+  sol.constants.lambda_V = JsonNumber(j, "lambda_V", src);
+  sol.constants.eps_setting = JsonNumber(j, "eps_setting", src);
+  sol.constants.mu = JsonNumber(j, "mu", src);
+  sol.constants.k_bar = JsonNumber(j, "k_bar", src);
+  sol.constants.C_mu = JsonMatrix(j, "C_mu", 6, 6, src);
   for (int k = 0; k < n; ++k) {
     const auto& o = nodes[k];
     const std::string w = src + ": nodes[" + std::to_string(k) + "]";
-    const Mat6 Q = MatMember(o, "Q", 6, 6, w);
-    const MatX Y = MatMember(o, "Y", 3, 6, w);
+    const Mat6 Q = JsonMatrix(o, "Q", 6, 6, w);
+    const MatX Y = JsonMatrix(o, "Y", 3, 6, w);
     sol.Q.push_back(D * Q * D);
     sol.Y.push_back(Du * Y * D);
     sol.K.push_back(sol.Y.back() * sol.Q.back().inverse());
-    sol.constants.q_lo.push_back(Number(o, "q_lo", w));
-    sol.constants.nu.push_back(Number(o, "nu", w));
-    sol.constants.beta.push_back(Number(o, "beta", w));
+    sol.constants.q_lo.push_back(JsonNumber(o, "q_lo", w));
+    sol.constants.nu.push_back(JsonNumber(o, "nu", w));
+    sol.constants.beta.push_back(JsonNumber(o, "beta", w));
     if (k + 1 < n) {
-      sol.gamma.push_back(Number(o, "gamma", w));
-      sol.multipliers.push_back({Number(o, "tau", w), Number(o, "tau_e", w), Number(o, "alpha", w), Number(o, "lambda", w)});
-      sol.constants.s_q.push_back(Number(o, "s_q", w));
-      sol.constants.R.push_back(Number(o, "R", w));
-      sol.constants.eps.push_back(Number(o, "eps", w));
-      sol.constants.beta_interval.push_back(Number(o, "beta_interval", w));
+      sol.gamma.push_back(JsonNumber(o, "gamma", w));
+      sol.multipliers.push_back({JsonNumber(o, "tau", w), JsonNumber(o, "tau_e", w), JsonNumber(o, "alpha", w), JsonNumber(o, "lambda", w)});
+      sol.constants.s_q.push_back(JsonNumber(o, "s_q", w));
+      sol.constants.R.push_back(JsonNumber(o, "R", w));
+      sol.constants.eps.push_back(JsonNumber(o, "eps", w));
+      sol.constants.beta_interval.push_back(JsonNumber(o, "beta_interval", w));
       {
-        const json& ho = Member(o, "hold", w);
+        const json& ho = JsonMember(o, "hold", w);
         const std::string wh = w + ".hold";
         SampledDataBound hb;
-        hb.h = Number(ho, "h", wh);
-        hb.a_sigma = Number(ho, "a_sigma", wh);
-        hb.a_omega = Number(ho, "a_omega", wh);
-        hb.g_sigma = Number(ho, "g_sigma", wh);
-        hb.g_omega = Number(ho, "g_omega", wh);
-        hb.a_cl = Number(ho, "a_cl", wh);
-        hb.p = Number(ho, "p", wh);
-        hb.q = Number(ho, "q", wh);
-        hb.b = Number(ho, "b", wh);
-        hb.c0 = Number(ho, "c0", wh);
-        hb.defect = Number(ho, "defect", wh);
-        hb.phi = Number(ho, "phi", wh);
-        hb.c1 = Number(ho, "c1", wh);
-        hb.p_sigma = Number(ho, "p_sigma", wh);
-        hb.q_sigma = Number(ho, "q_sigma", wh);
-        hb.p_omega = Number(ho, "p_omega", wh);
-        hb.q_omega = Number(ho, "q_omega", wh);
-        hb.s = Number(ho, "s", wh);
-        hb.l = Number(ho, "l", wh);
+        hb.h = JsonNumber(ho, "h", wh);
+        hb.a_sigma = JsonNumber(ho, "a_sigma", wh);
+        hb.a_omega = JsonNumber(ho, "a_omega", wh);
+        hb.g_sigma = JsonNumber(ho, "g_sigma", wh);
+        hb.g_omega = JsonNumber(ho, "g_omega", wh);
+        hb.a_cl = JsonNumber(ho, "a_cl", wh);
+        hb.p = JsonNumber(ho, "p", wh);
+        hb.q = JsonNumber(ho, "q", wh);
+        hb.b = JsonNumber(ho, "b", wh);
+        hb.c0 = JsonNumber(ho, "c0", wh);
+        hb.defect = JsonNumber(ho, "defect", wh);
+        hb.phi = JsonNumber(ho, "phi", wh);
+        hb.c1 = JsonNumber(ho, "c1", wh);
+        hb.p_sigma = JsonNumber(ho, "p_sigma", wh);
+        hb.q_sigma = JsonNumber(ho, "q_sigma", wh);
+        hb.p_omega = JsonNumber(ho, "p_omega", wh);
+        hb.q_omega = JsonNumber(ho, "q_omega", wh);
+        hb.s = JsonNumber(ho, "s", wh);
+        hb.l = JsonNumber(ho, "l", wh);
         sol.constants.held.push_back(hb);
       }
       if (p.fixed_gain()) {
         std::array<double, 3> ec{}, sq{}, rc{};
-        const json& chans = Member(o, "error_channels", w);
+        const json& chans = JsonMember(o, "error_channels", w);
         for (int e = 0; e < kNumErrorChannels; ++e) {
           const std::string wc = w + ".error_channels";
-          const json& ch = Member(chans, ErrorChannelName(e), wc);
+          const json& ch = JsonMember(chans, ErrorChannelName(e), wc);
           const std::string we = wc + "." + ErrorChannelName(e);
-          sol.constants.held.back().s_c[e] = Number(ch, "s_held", we);
-          sol.constants.held.back().l_c[e] = Number(ch, "l_held", we);
-          ec[e] = Number(ch, "eps", we);
-          sq[e] = Number(ch, "s_q", we);
-          rc[e] = Number(ch, "R", we);
-          sol.multipliers.back().lambda_c[e] = Number(ch, "lambda", we);
-          sol.multipliers.back().alpha_c[e] = Number(ch, "alpha", we);
+          sol.constants.held.back().s_c[e] = JsonNumber(ch, "s_held", we);
+          sol.constants.held.back().l_c[e] = JsonNumber(ch, "l_held", we);
+          ec[e] = JsonNumber(ch, "eps", we);
+          sq[e] = JsonNumber(ch, "s_q", we);
+          rc[e] = JsonNumber(ch, "R", we);
+          sol.multipliers.back().lambda_c[e] = JsonNumber(ch, "lambda", we);
+          sol.multipliers.back().alpha_c[e] = JsonNumber(ch, "alpha", we);
         }
-        sol.constants.ctrl_shrink.push_back(Number(o, "ctrl_shrink", w));
+        sol.constants.ctrl_shrink.push_back(JsonNumber(o, "ctrl_shrink", w));
         sol.constants.eps_c.push_back(ec);
         sol.constants.s_qc.push_back(sq);
         sol.constants.R_c.push_back(rc);
@@ -385,11 +360,77 @@ FunnelBounds FunnelBoundsFromJson(const FunnelProblem& p, const json& j, const s
   const Mat3 Du = p.Du();
   for (int k = 0; k < p.num_nodes(); ++k) {
     const std::string w = src + ": nodes[" + std::to_string(k) + "]";
-    b.bound.push_back(D * MatMember(nodes[k], "Q_bound", 6, 6, w) * D);
-    b.Q_max.push_back(D * MatMember(nodes[k], "Q_max", 6, 6, w) * D);
-    b.R_max.push_back(Du * MatMember(nodes[k], "R_max", 3, 3, w) * Du);
+    b.bound.push_back(D * JsonMatrix(nodes[k], "Q_bound", 6, 6, w) * D);
+    b.Q_max.push_back(D * JsonMatrix(nodes[k], "Q_max", 6, 6, w) * D);
+    b.R_max.push_back(Du * JsonMatrix(nodes[k], "R_max", 3, 3, w) * Du);
   }
   return b;
+}
+
+double FunnelRecord::EntryVolume() const { return std::pow(std::max(Q.at(0).determinant(), 0.0), 1.0 / 6.0); }
+
+FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool allow_infeasible) {
+  FunnelRecord f;
+  f.path = src;
+  RequireFormat(j, "rcvs.funnel/1", src);
+  f.converged = JsonBool(j, "converged", src);
+  const json& message = JsonMember(j, "message", src);
+  f.message = message.is_string() ? message.get<std::string>() : "";
+  const json& error_model = JsonMember(j, "error_model", src);
+  f.error_model = error_model.is_string() ? error_model.get<std::string>() : "";
+  if (j.contains("uniform_s")) f.uniform_s = JsonNumber(j, "uniform_s", src);
+  if (j.contains("uniform_l")) f.uniform_l = JsonNumber(j, "uniform_l", src);
+  const json& nodes = JsonArray(j, "nodes", src);
+  if (allow_infeasible && !f.converged && nodes.empty()) return f;
+  f.safe_set_radius = JsonNumber(j, "safe_set_radius", src);
+  f.mu = JsonNumber(j, "mu", src);
+  f.lambda_V = JsonNumber(j, "lambda_V", src);
+  f.k_bar = JsonNumber(j, "k_bar", src);
+  const json& history = JsonArray(j, "kappa_history", src);
+  for (size_t i = 0; i < history.size(); ++i) {
+    const std::string w = src + ": kappa_history[" + std::to_string(i) + "]";
+    const json& h = history[i];
+    IterationRecord r;
+    r.iteration = static_cast<int>(JsonInteger(h, "iteration", w));
+    r.kappa = JsonNumber(h, "kappa", w);
+    r.kappa_original = JsonNumber(h, "kappa_original", w);
+    r.gamma_max = JsonNumber(h, "gamma_max", w);
+    if (h.contains("status")) r.status = JsonString(h, "status", w);
+    if (h.contains("note")) r.note = JsonString(h, "note", w);
+    if (h.contains("mu")) r.mu = JsonNumber(h, "mu", w);  // files before the typed μ: not recorded
+    f.history.push_back(std::move(r));
+  }
+  f.solver = JsonMember(j, "solver", src);
+  if (nodes.size() < 2) throw InputError(JsonFieldName(src, "nodes") + ": expected at least two nodes");
+  for (size_t k = 0; k < nodes.size(); ++k) {
+    const std::string w = src + ": nodes[" + std::to_string(k) + "]";
+    const json& n = nodes[k];
+    f.t.push_back(JsonNumber(n, "t", w));
+    if (k > 0 && !(f.t[k] > f.t[k - 1])) throw InputError(w + ".t: node times must increase");
+    f.Q.push_back(JsonMatrix(n, "Q", 6, 6, w));
+    f.Q_max.push_back(JsonMatrix(n, "Q_max", 6, 6, w));
+    f.Y.push_back(JsonMatrix(n, "Y", 3, 6, w));
+    f.R_max.push_back(JsonMatrix(n, "R_max", 3, 3, w));
+    f.s.push_back(JsonNumber(n, "s", w));
+    f.l.push_back(JsonNumber(n, "l", w));
+    f.gamma.push_back(JsonNumber(n, "gamma", w));
+    if (Eigen::LLT<Mat6>(f.Q.back()).info() != Eigen::Success) throw InputError(w + ".Q: not positive definite");
+  }
+  return f;
+}
+
+FunnelRecord ReadFunnelRecord(const std::filesystem::path& path, bool allow_infeasible) {
+  return FunnelRecordFromJson(ReadJsonFile(path, "synthesize"), path.string(), allow_infeasible);
+}
+
+GainsRecord ReadGainsRecord(const std::filesystem::path& path) {
+  const std::string src = path.string();
+  const json j = ReadJsonFile(path, "synthesize");
+  RequireFormat(j, "rcvs.gains/1", src);
+  GainsRecord g;
+  g.format = JsonString(j, "format", src);
+  g.num_nodes = static_cast<int>(JsonArray(j, "nodes", src).size());
+  return g;
 }
 
 }  // namespace rcvs

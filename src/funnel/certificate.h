@@ -4,9 +4,14 @@
 // coordinates η̃ = D η, ξ̃ = D_u ξ given by `scaling` and `control_scaling` (docs/funnel.md).
 #pragma once
 
+#include <cmath>
+#include <filesystem>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
+
+#include "core/json_io.h"
 
 #include "funnel/gamma_iteration.h"
 
@@ -38,16 +43,52 @@ struct FunnelBounds {
 /// InputError naming the field ("<source>: nodes[5].Q_bound: missing") on a malformed file.
 FunnelBounds FunnelBoundsFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);
 
+/// What the consumers that do not rebuild the FunnelProblem (the report, the run summary) read
+/// from a funnel.json or funnel_uniform.json: the per-node data in physical units and the
+/// synthesis record.  One reader, so that every consumer names a malformed field the same way.
+struct FunnelRecord {
+  std::string path;                  ///< the file it was read from
+  bool converged = false;
+  std::string message;               ///< "" when the file records none
+  std::string error_model;           ///< the profile's source ("learned", "synthetic"); "" when not recorded
+  double safe_set_radius = NAN;      ///< [-] r of the scaled safe set (NaN without nodes)
+  double mu = NAN;                   ///< [1/s] decay rate of the certificate (NaN without nodes)
+  double lambda_V = NAN;             ///< [1/s]
+  double k_bar = NAN;                ///< [-] gain bound in the scaled coordinates
+  double uniform_s = NAN, uniform_l = NAN;  ///< a failed uniform baseline's one s and l (NaN otherwise)
+  std::vector<double> t;             ///< [s] node times, increasing
+  std::vector<double> s, l, gamma;   ///< [-] per node, scaled
+  std::vector<Mat6> Q, Q_max;        ///< physical
+  std::vector<MatX> Y;               ///< 3×6, physical
+  std::vector<Mat3> R_max;           ///< physical
+  std::vector<IterationRecord> history;  ///< kappa_history: every Q-problem of the γ-iteration
+  nlohmann::json solver = nlohmann::json::object();  ///< the backend's record, for display
+
+  bool HasNodes() const { return !t.empty(); }
+  /// (det Q(t0))^(1/6) of the physical entry ellipsoid E_Q(t0).
+  double EntryVolume() const;
+};
+
+/// Reads a funnel.json: InputError naming the field ("<source>: nodes[5].Y: missing", "<source>:
+/// format is ..., expected \"rcvs.funnel/1\""), Q(t) positive definite at every node, the node
+/// times increasing.  allow_infeasible: a record of a failed synthesis (converged = false, no
+/// nodes, as funnel_uniform.json records an infeasible baseline) is accepted and has no nodes.
+FunnelRecord FunnelRecordFromJson(const nlohmann::json& j, const std::string& source, bool allow_infeasible = false);
+/// The same from the file (InputError when it is missing or not JSON).
+FunnelRecord ReadFunnelRecord(const std::filesystem::path& path, bool allow_infeasible = false);
+
+/// What a consumer reads from gains.json (format "rcvs.gains/1", docs/export.md).
+struct GainsRecord {
+  std::string format;
+  int num_nodes = 0;
+};
+GainsRecord ReadGainsRecord(const std::filesystem::path& path);
+
 /// The controller export (docs/export.md): gains.csv — one row per node with t, Q (36, row-major)
 /// and Y (18, row-major), physical — read by include/rcvs/gain_schedule.h together with
 /// nominal.csv; gains.json carries the same plus x̄, ū, K at the nodes and the scaling.
 void WriteGainsCsv(std::ostream& os, const FunnelProblem& problem, const QProblemSolution& solution);
 nlohmann::json GainsToJson(const FunnelProblem& problem, const QProblemSolution& solution);
-
-/// Typed field access for funnel.json readers: InputError "<where>.<key>: missing" (or "not a
-/// number", or the matrix's shape) instead of a JSON library exception.
-double JsonNumber(const nlohmann::json& o, const std::string& key, const std::string& where);
-MatX JsonMatrix(const nlohmann::json& o, const std::string& key, int rows, int cols, const std::string& where);
 
 /// Physical ↔ scaled conversions.
 Mat6 QToPhysical(const FunnelProblem& p, const Mat6& Q_scaled);

@@ -130,6 +130,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
     for (size_t k = 0; k < in.bound.size(); ++k) in.bound[k] = out.original[k].Q_max;
     record(0, sol, nullptr, c == 0 ? q0_seconds : 0.0);
     out.history.back().note = "mu = " + std::to_string(in.mu);
+    out.history.back().mu = in.mu;
     in.bound = sol.Q;
     for (int it = 1; it <= syn.max_iterations; ++it) {
       MProblemOptions mo;

@@ -3,6 +3,7 @@
 // bound by ζ until the fill ratio κ = min_i √(Q_ii / bound_ii) at t0 reaches κ_tol.
 #pragma once
 
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -27,6 +28,9 @@ struct IterationRecord {
   double mproblem_seconds = 0.0;
   int solver_iterations = 0;
   std::string note;
+  /// [1/s] the decay rate of the μ candidate this record opens (iteration 0 of a candidate's
+  /// γ-iteration); NaN on every other record.
+  double mu = NAN;
 };
 
 struct MuCandidate {

@@ -111,7 +111,7 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     for (const auto& r : syn.history) {
       // A μ candidate's history starts with an iteration 0 whose note names the μ (mu search);
       // a failed Q-problem's note is its message.
-      const bool mu_header = r.note.rfind("mu = ", 0) == 0;
+      const bool mu_header = std::isfinite(r.mu);
       if (mu_header) std::printf("  %s:\n", r.note.c_str());
       std::printf("  iteration %d: gamma_max %.3e  kappa %.3f (vs Q_max %.3f)  log det Q0~ %.3f  %s  %.2f s\n", r.iteration,
                   r.gamma_max, r.kappa, r.kappa_original, r.log_det_Q0, r.status.c_str(), r.qproblem_seconds);
