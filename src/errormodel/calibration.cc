@@ -7,6 +7,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/json_io.h"
 #include "core/io.h"
 
 namespace rcvs {
@@ -151,17 +152,17 @@ nlohmann::json ErrorCalibrationToJson(const ErrorCalibration& c) {
           {"per_run_bound", c.per_run_bound}};
 }
 
-ErrorCalibration ErrorCalibrationFromJson(const nlohmann::json& j) {
+ErrorCalibration ErrorCalibrationFromJson(const nlohmann::json& j, const std::string& where) {
   ErrorCalibration c;
-  c.alpha = j.at("alpha").get<double>();
-  c.delta = j.at("delta").get<double>();
-  c.n = j.at("n").get<int>();
-  c.allowed_exceedances = j.at("allowed_exceedances").get<int>();
-  c.factor = j.at("factor").get<double>();
-  c.exceedances_before = j.at("exceedances_before").get<int>();
-  c.measurements_per_run = j.at("measurements_per_run").get<int>();
-  c.vision_rate_hz = j.at("vision_rate_hz").get<double>();
-  c.per_run_bound = j.at("per_run_bound").get<double>();
+  c.alpha = JsonNumber(j, "alpha", where);
+  c.delta = JsonNumber(j, "delta", where);
+  c.n = static_cast<int>(JsonInteger(j, "n", where));
+  c.allowed_exceedances = static_cast<int>(JsonInteger(j, "allowed_exceedances", where));
+  c.factor = JsonNumber(j, "factor", where);
+  c.exceedances_before = static_cast<int>(JsonInteger(j, "exceedances_before", where));
+  c.measurements_per_run = static_cast<int>(JsonInteger(j, "measurements_per_run", where));
+  c.vision_rate_hz = JsonNumber(j, "vision_rate_hz", where);
+  c.per_run_bound = JsonNumber(j, "per_run_bound", where);
   return c;
 }
 

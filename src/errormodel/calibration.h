@@ -58,8 +58,9 @@ ErrorCalibration CalibrateErrorModel(ErrorProfile* profile, const std::vector<Er
 /// min(1, N α): the probability bound on any of a run's N measurements exceeding (union bound).
 double PerRunExceedanceBound(int measurements_per_run, double alpha);
 
-/// error_model.json → "calibration" and back (the reader throws nlohmann::json exceptions).
+/// error_model.json → "calibration" and back; the reader's InputError names the field under
+/// `where` ("runs/x/error_model.json: calibration.factor: missing").
 nlohmann::json ErrorCalibrationToJson(const ErrorCalibration& c);
-ErrorCalibration ErrorCalibrationFromJson(const nlohmann::json& j);
+ErrorCalibration ErrorCalibrationFromJson(const nlohmann::json& j, const std::string& where);
 
 }  // namespace rcvs

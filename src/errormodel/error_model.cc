@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "core/error.h"
+#include "core/json_io.h"
 #include "errormodel/calibration.h"
 
 namespace rcvs {
@@ -206,32 +207,59 @@ nlohmann::json ErrorModelToJson(const ErrorProfile& p, const CoverageReport& c, 
 }
 
 ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& src) {
-  if (j.value("format", "") != "rcvs.error_model/1") throw InputError(src + ": format is not \"rcvs.error_model/1\"");
+  RequireFormat(j, "rcvs.error_model/1", src);
   ErrorProfile p;
   p.source = "learned";
-  try {
-    p.r = j.at("r").get<double>();
-    for (const auto& s : j.at("stamps")) {
-      p.t.push_back(s.at("t").get<double>());
-      p.s.push_back(s.at("s").get<double>());
-      p.gamma.push_back(s.at("gamma").get<double>());
-      p.l.push_back(s.at("l").get<double>());
-    }
-    if (j.contains("channels")) {
-      const auto& cj = j.at("channels");
-      for (const auto& v : cj.at("sigma_nom")) p.sigma_nom.push_back(Vec3(v.at(0).get<double>(), v.at(1).get<double>(), v.at(2).get<double>()));
-      for (int c = 0; c < kNumErrorChannels; ++c) {
-        const auto& b = cj.at("bounds").at(ErrorChannelName(c));
-        p.channels.push_back({b.at("s").get<std::vector<double>>(), b.at("l").get<std::vector<double>>()});
-      }
-    }
-    // Files written before the calibration existed have none: their s, l are the fit as it was.
-    if (j.contains("calibration")) p.calibration = ErrorCalibrationFromJson(j.at("calibration"));
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(src + ": " + e.what());
+  p.r = JsonNumber(j, "r", src);
+  const nlohmann::json& stamps = JsonArray(j, "stamps", src);
+  for (size_t k = 0; k < stamps.size(); ++k) {
+    const std::string w = src + ": stamps[" + std::to_string(k) + "]";
+    p.t.push_back(JsonNumber(stamps[k], "t", w));
+    p.s.push_back(JsonNumber(stamps[k], "s", w));
+    p.gamma.push_back(JsonNumber(stamps[k], "gamma", w));
+    p.l.push_back(JsonNumber(stamps[k], "l", w));
   }
+  if (j.contains("channels")) {
+    const nlohmann::json& cj = JsonObject(j, "channels", src);
+    const std::string wc = src + ": channels";
+    const nlohmann::json& sigma = JsonArray(cj, "sigma_nom", wc);
+    for (size_t k = 0; k < sigma.size(); ++k) {
+      const MatX v = JsonMatrix(nlohmann::json{{"v", nlohmann::json::array({sigma[k]})}}, "v", 1, 3,
+                                wc + ".sigma_nom[" + std::to_string(k) + "]");
+      p.sigma_nom.push_back(Vec3(v(0, 0), v(0, 1), v(0, 2)));
+    }
+    const nlohmann::json& bounds = JsonObject(cj, "bounds", wc);
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      const std::string wb = wc + ".bounds." + ErrorChannelName(c);
+      const nlohmann::json& b = JsonObject(bounds, ErrorChannelName(c), wc + ".bounds");
+      p.channels.push_back({JsonNumbers(b, "s", wb), JsonNumbers(b, "l", wb)});
+    }
+  }
+  // Files written before the calibration existed have none: their s, l are the fit as it was.
+  if (j.contains("calibration")) p.calibration = ErrorCalibrationFromJson(JsonObject(j, "calibration", src), src + ": calibration");
   if (auto err = p.Validate()) throw InputError(src + ": " + *err);
   return p;
+}
+
+ErrorModelRecord ErrorModelRecordFromJson(const nlohmann::json& j, const std::string& src) {
+  ErrorModelRecord r;
+  r.profile = ErrorModelFromJson(j, src);
+  r.method = j.contains("method") ? JsonString(j, "method", src) : "lipschitz";  // absent before the envelope fit
+  r.s2_coverage = JsonNumber(JsonObject(j, "coverage", src), "fraction", src + ": coverage");
+  if (j.contains("perception")) {
+    const nlohmann::json& ad = JsonObject(JsonObject(j, "perception", src), "attitude_error_deg", src + ": perception");
+    r.s2_attitude_error = ErrorModelRecord::AttitudeError{JsonNumber(ad, "median", src + ": perception.attitude_error_deg"),
+                                                          JsonNumber(ad, "p95", src + ": perception.attitude_error_deg")};
+  }
+  if (j.contains("calibration") && j["calibration"].contains("fit_coverage")) {
+    r.s2_coverage_of_fit = JsonNumber(JsonObject(j["calibration"], "fit_coverage", src + ": calibration"), "fraction",
+                                      src + ": calibration.fit_coverage");
+  }
+  return r;
+}
+
+ErrorModelRecord ReadErrorModelRecord(const std::filesystem::path& path) {
+  return ErrorModelRecordFromJson(ReadJsonFile(path, "errmodel"), path.string());
 }
 
 }  // namespace rcvs

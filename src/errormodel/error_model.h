@@ -12,6 +12,8 @@
 // (t, η, e).
 #pragma once
 
+#include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -73,6 +75,26 @@ CoverageReport Coverage(const ErrorProfile& profile, const std::vector<ErrorSamp
 /// error_model.json (format "rcvs.error_model/1") and back.
 nlohmann::json ErrorModelToJson(const ErrorProfile& profile, const CoverageReport& coverage,
                                 const ErrorModelOptions& options);
+/// InputError naming the field ("<source>: stamps[3].l: missing", "<source>: format is ...").
 ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& source);
+
+/// error_model.json as the errmodel stage writes it (the profile and the S2 summary the stage adds),
+/// for the consumers that report it: the report, the run summary.
+struct ErrorModelRecord {
+  ErrorProfile profile;
+  std::string method;                       ///< "envelope" or "lipschitz" (absent in older files: "lipschitz")
+  double s2_coverage = 0.0;                 ///< [-] fraction of S2 within the (calibrated) bound
+  /// The composed map's attitude error on S2 (the stage's "perception" record; absent in a file
+  /// written by ErrorModelToJson alone).
+  struct AttitudeError {
+    double median_deg = 0.0;  ///< [deg]
+    double p95_deg = 0.0;     ///< [deg]
+  };
+  std::optional<AttitudeError> s2_attitude_error;
+  std::optional<double> s2_coverage_of_fit; ///< [-] S2 coverage of the fit before the calibration factor
+};
+ErrorModelRecord ErrorModelRecordFromJson(const nlohmann::json& j, const std::string& source);
+/// The same from the file (InputError when it is missing or not JSON).
+ErrorModelRecord ReadErrorModelRecord(const std::filesystem::path& path);
 
 }  // namespace rcvs
