@@ -14,6 +14,7 @@
 #include "bindings.h"
 #include "core/error.h"
 #include "core/io.h"
+#include "core/json_io.h"
 #include "dynamics/attitude.h"
 #include "dynamics/integrator.h"
 #include "funnel/certificate.h"
@@ -34,12 +35,7 @@ class Funnel {
     RunContext ctx;
     ctx.scenario = scenario;
     ctx.out_dir = fs::path(path).parent_path().empty() ? fs::path(".") : fs::path(path).parent_path();
-    if (!fs::exists(path)) throw InputError(path + ": not found (written by `rcvs synthesize`)");
-    try {
-      json_ = nlohmann::json::parse(ReadFile(path, "funnel.json"));
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(path + ": not valid JSON (" + e.what() + ")");
-    }
+    json_ = ReadJsonFile(path, "synthesize");
     // The run's nominal and error profile, as verification builds the problem.
     const NominalTrajectory nominal = pipeline::LoadNominal(ctx);
     problem_ = std::make_shared<FunnelProblem>(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal),
@@ -51,7 +47,7 @@ class Funnel {
       // would be evaluated on the wrong time grid (the node count alone may agree).
       const auto& nodes = json_.at("nodes");
       for (int k = 0; k < problem_->num_nodes(); ++k) {
-        const double t_file = nodes[k].at("t").get<double>(), t_scenario = problem_->nodes()[k].t;
+        const double t_file = JsonNumber(nodes[k], "t", path + ": nodes[" + std::to_string(k) + "]"), t_scenario = problem_->nodes()[k].t;
         if (std::abs(t_file - t_scenario) > 1e-9 * std::max(1.0, std::abs(t_scenario))) {
           throw InputError(path + ": nodes[" + std::to_string(k) + "].t = " + FormatFull(t_file) +
                            " s, but the scenario puts that node at " + FormatFull(t_scenario) +

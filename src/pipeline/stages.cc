@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/io.h"
+#include "core/json_io.h"
 #include "errormodel/error_model.h"
 #include "pipeline/pipeline.h"
 #include "report/report.h"
@@ -28,16 +29,12 @@ ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& no
     if (!fs::exists(learned)) {
       throw InputError("synthesis.error_model: \"learned\" needs " + learned.string() + " (run `rcvs errmodel`)");
     }
-    try {
-      ErrorProfile p = ErrorModelFromJson(nlohmann::json::parse(ReadFile(learned, "error_model.json")), learned.string());
-      if (std::abs(p.r - ctx.scenario.scaling.safe_set_radius) > 1e-12 * std::max(1.0, p.r)) {
-        throw InputError(learned.string() + ": r = " + FormatFull(p.r) + " differs from scaling.safe_set_radius = " +
-                         FormatFull(ctx.scenario.scaling.safe_set_radius) + " (the error model and the LMIs must use the same safe set)");
-      }
-      return p;
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(learned.string() + ": not valid JSON (" + e.what() + ")");
+    ErrorProfile p = ErrorModelFromJson(ReadJsonFile(learned, "errmodel"), learned.string());
+    if (std::abs(p.r - ctx.scenario.scaling.safe_set_radius) > 1e-12 * std::max(1.0, p.r)) {
+      throw InputError(learned.string() + ": r = " + FormatFull(p.r) + " differs from scaling.safe_set_radius = " +
+                       FormatFull(ctx.scenario.scaling.safe_set_radius) + " (the error model and the LMIs must use the same safe set)");
     }
+    return p;
   }
   return SyntheticErrorProfile(ctx.scenario, nominal);
 }

@@ -4,94 +4,68 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 
 #include <Eigen/Dense>
 
 #include "core/error.h"
 #include "core/io.h"
+#include "errormodel/error_model.h"
+#include "funnel/certificate.h"
 #include "perception/dataset.h"
 #include "pipeline/pipeline.h"
+#include "verify/verify_record.h"
 
 namespace rcvs::pipeline {
 
 namespace fs = std::filesystem;
 
-namespace {
-nlohmann::json ReadJsonOrNull(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) return nullptr;
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception&) {
-    return nullptr;
-  }
-}
-
-// (det Q(t0))^(1/6) of the physical Q at the first node of a funnel.json.
-double EntryVolume(const nlohmann::json& f) {
-  Eigen::Matrix<double, 6, 6> Q;
-  for (int i = 0; i < 6; ++i)
-    for (int j = 0; j < 6; ++j) Q(i, j) = f["nodes"][0]["Q"][i][j].get<double>();
-  return std::pow(Q.determinant(), 1.0 / 6.0);
-}
-}  // namespace
-
 nlohmann::json RunSummary(const fs::path& dir) {
+  // Each artifact through its typed reader: an absent one leaves its part out, a malformed one is
+  // an InputError naming the file and the field.
   nlohmann::json out = nlohmann::json::object();
   out["run_dir"] = dir.string();
-  const auto errmodel = ReadJsonOrNull(dir / "error_model.json");
-  const auto funnel = ReadJsonOrNull(dir / "funnel.json");
-  const auto uniform = ReadJsonOrNull(dir / "funnel_uniform.json");
-  const auto verify = ReadJsonOrNull(dir / "verify.json");
-  if (errmodel.is_object()) {
+  if (fs::exists(dir / "error_model.json")) {
+    const ErrorModelRecord em = ReadErrorModelRecord(dir / "error_model.json");
     double s_max = 0.0, l_max = 0.0;
-    for (const auto& st : errmodel["stamps"]) {
-      s_max = std::max(s_max, st.value("s", 0.0));
-      l_max = std::max(l_max, st.value("l", 0.0));
-    }
-    const auto& pe = errmodel["perception"];
-    out["perception"] = {{"attitude_error_median_deg", pe["attitude_error_deg"].value("median", 0.0)},
-                         {"attitude_error_p95_deg", pe["attitude_error_deg"].value("p95", 0.0)},
+    for (double s : em.profile.s) s_max = std::max(s_max, s);
+    for (double l : em.profile.l) l_max = std::max(l_max, l);
+    if (!em.s2_attitude_error) throw InputError((dir / "error_model.json").string() + ": perception: missing");
+    out["perception"] = {{"attitude_error_median_deg", em.s2_attitude_error->median_deg},
+                         {"attitude_error_p95_deg", em.s2_attitude_error->p95_deg},
                          {"s_max", s_max},
                          {"l_max", l_max},
-                         {"s2_coverage", errmodel["coverage"].value("fraction", 0.0)}};
+                         {"s2_coverage", em.s2_coverage}};
     // The calibrated bound's coverage of S2 is in-sample (S2 chose the factor); the held-out figure
     // is the fit's before the factor (docs/errormodel.md § Calibration).
-    if (errmodel.contains("calibration") && errmodel["calibration"].is_object()) {
-      const auto& cal = errmodel["calibration"];
-      out["perception"]["calibration_factor"] = cal.value("factor", 1.0);
-      out["perception"]["alpha"] = cal.value("alpha", 0.0);
-      out["perception"]["delta"] = cal.value("delta", 0.0);
-      if (cal.contains("fit_coverage")) out["perception"]["s2_coverage_of_fit"] = cal["fit_coverage"].value("fraction", 0.0);
+    if (em.profile.calibration) {
+      out["perception"]["calibration_factor"] = em.profile.calibration->factor;
+      out["perception"]["alpha"] = em.profile.calibration->alpha;
+      out["perception"]["delta"] = em.profile.calibration->delta;
+      if (em.s2_coverage_of_fit) out["perception"]["s2_coverage_of_fit"] = *em.s2_coverage_of_fit;
     }
   }
-  if (funnel.is_object()) {
-    nlohmann::json f = {{"converged", funnel.value("converged", false)},
-                        {"message", funnel.value("message", "")},
-                        {"error_model", funnel.value("error_model", std::string("unknown"))}};
-    if (funnel.contains("nodes") && !funnel["nodes"].empty()) f["entry_volume"] = EntryVolume(funnel);
-    if (funnel.contains("kappa_history") && !funnel["kappa_history"].empty())
-      f["kappa"] = funnel["kappa_history"].back().value("kappa", 0.0);
-    if (funnel.contains("mu")) f["mu"] = funnel["mu"];
+  if (fs::exists(dir / "funnel.json")) {
+    const FunnelRecord funnel = ReadFunnelRecord(dir / "funnel.json");
+    nlohmann::json f = {{"converged", funnel.converged},
+                        {"message", funnel.message},
+                        {"error_model", funnel.error_model.empty() ? std::string("unknown") : funnel.error_model}};
+    if (funnel.HasNodes()) f["entry_volume"] = funnel.EntryVolume();
+    if (!funnel.history.empty()) f["kappa"] = funnel.history.back().kappa;
+    if (std::isfinite(funnel.mu)) f["mu"] = funnel.mu;
     out["funnel"] = f;
   }
-  if (uniform.is_object()) {
-    nlohmann::json u = {{"converged", uniform.value("converged", false)},
-                        {"uniform_s", uniform.value("uniform_s", 0.0)},
-                        {"uniform_l", uniform.value("uniform_l", 0.0)}};
-    if (u["converged"].get<bool>() && uniform.contains("nodes") && !uniform["nodes"].empty())
-      u["entry_volume"] = EntryVolume(uniform);
+  if (fs::exists(dir / "funnel_uniform.json")) {
+    const FunnelRecord uniform = ReadFunnelRecord(dir / "funnel_uniform.json", /*allow_infeasible=*/true);
+    nlohmann::json u = {{"converged", uniform.converged},
+                        {"uniform_s", std::isfinite(uniform.uniform_s) ? uniform.uniform_s : 0.0},
+                        {"uniform_l", std::isfinite(uniform.uniform_l) ? uniform.uniform_l : 0.0}};
+    if (uniform.converged && uniform.HasNodes()) u["entry_volume"] = uniform.EntryVolume();
     out["uniform_baseline"] = u;
   }
-  if (verify.is_object()) {
-    const bool certified = verify.value("certified", false);
-    nlohmann::json v = {{"certified", certified},
-                        {"passed", verify.value("passed", certified)},
-                        {"ranks", verify.value("ranks", 1)}};
-    nlohmann::json campaigns = nlohmann::json::object();
-    for (const auto& [name, mc] : verify["monte_carlo"].items()) campaigns[name] = mc;
-    v["monte_carlo"] = campaigns;
+  if (fs::exists(dir / "verify.json")) {
+    const VerifyRecord verify = ReadVerifyRecord(dir / "verify.json");
+    nlohmann::json v = {{"certified", verify.certified}, {"passed", verify.passed}, {"ranks", verify.ranks}};
+    v["monte_carlo"] = verify.monte_carlo;
     out["verify"] = v;
   }
   out["report"] = fs::exists(dir / "report" / "report.html") ? (dir / "report" / "report.html").string() : "";
@@ -136,7 +110,7 @@ nlohmann::json StageSummary(const std::string& stage, const RunContext& ctx) {
   }
   const nlohmann::json run = RunSummary(dir);
   auto part = [&](const char* key, const char* artifact) -> nlohmann::json {
-    if (!run.contains(key)) throw InputError((dir / artifact).string() + ": missing or not valid JSON");
+    if (!run.contains(key)) throw InputError((dir / artifact).string() + ": missing (run the stage that writes it)");
     return run[key];
   };
   if (stage == "errmodel") return part("perception", "error_model.json");

@@ -11,6 +11,7 @@
 #include "core/cluster.h"
 #include "core/error.h"
 #include "core/io.h"
+#include "core/json_io.h"
 #include "core/log.h"
 #include "funnel/certificate.h"
 #include "funnel/qmax.h"
@@ -82,13 +83,7 @@ int RunVerifyStage(const RunContext& ctx) {
   const NominalTrajectory nominal = LoadNominal(ctx);
   const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
   const fs::path path = ctx.out_dir / "funnel.json";
-  const nlohmann::json fj = [&] {
-    try {
-      return nlohmann::json::parse(ReadFile(path, "funnel.json"));
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(path.string() + ": not valid JSON (" + e.what() + ")");
-    }
-  }();
+  const nlohmann::json fj = ReadJsonFile(path, "synthesize");
   const FunnelProblem problem(ctx.scenario, nominal, errors, FunnelChannelFromJson(fj, path.string()),
                               FunnelGainFromJson(fj, path.string()));
   const QProblemSolution sol = FunnelSolutionFromJson(problem, fj, path.string());

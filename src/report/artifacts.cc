@@ -16,59 +16,6 @@ namespace rcvs::report::internal {
 
 namespace fs = std::filesystem;
 
-// ---- JSON fields (every failure names the file and the field) ----------------------------------
-
-json LoadJson(const fs::path& p, const std::string& writer) {
-  if (!fs::exists(p)) throw InputError(p.string() + ": missing (written by `rcvs " + writer + "`; run it first)");
-  try {
-    return json::parse(ReadFile(p, p.filename().string()));
-  } catch (const json::exception& e) {
-    throw InputError(p.string() + ": not valid JSON (" + std::string(e.what()) + ")");
-  }
-}
-
-const json& Field(const json& j, const std::string& key, const std::string& where) {
-  if (!j.is_object() || !j.contains(key)) throw InputError(where + ": missing field '" + key + "'");
-  return j.at(key);
-}
-
-double Num(const json& j, const std::string& key, const std::string& where) {
-  const json& v = Field(j, key, where);
-  if (!v.is_number() || !std::isfinite(v.get<double>())) throw InputError(where + "." + key + ": not a finite number");
-  return v.get<double>();
-}
-
-bool Bool(const json& j, const std::string& key, const std::string& where) {
-  const json& v = Field(j, key, where);
-  if (!v.is_boolean()) throw InputError(where + "." + key + ": not true/false");
-  return v.get<bool>();
-}
-
-namespace {
-
-MatX Matrix(const json& j, const std::string& key, int rows, int cols, const std::string& where) {
-  const json& v = Field(j, key, where);
-  const std::string name = where + "." + key;
-  if (!v.is_array() || static_cast<int>(v.size()) != rows) {
-    throw InputError(name + ": expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix");
-  }
-  MatX m(rows, cols);
-  for (int i = 0; i < rows; ++i) {
-    if (!v[i].is_array() || static_cast<int>(v[i].size()) != cols) {
-      throw InputError(name + ": expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix");
-    }
-    for (int k = 0; k < cols; ++k) {
-      if (!v[i][k].is_number() || !std::isfinite(v[i][k].get<double>())) {
-        throw InputError(name + "[" + std::to_string(i) + "][" + std::to_string(k) + "]: not a finite number");
-      }
-      m(i, k) = v[i][k].get<double>();
-    }
-  }
-  return m;
-}
-
-}  // namespace
-
 // ---- funnel.json, funnel_uniform.json --------------------------------------------------------------
 
 int Funnel::Interval(double tt, double* w) const {
@@ -103,45 +50,7 @@ Mat3 Funnel::FeedbackRangeAt(double tt) const {
   return Yt * Qt.ldlt().solve(Yt.transpose());
 }
 
-double Funnel::EntryVolume() const { return std::pow(std::max(Q[0].determinant(), 0.0), 1.0 / 6.0); }
-
-Funnel LoadFunnel(const fs::path& p, bool allow_infeasible) {
-  const json j = LoadJson(p, "synthesize");
-  const std::string f = p.filename().string();
-  Funnel fu;
-  fu.path = p.string();
-  if (Field(j, "format", f) != "rcvs.funnel/1") throw InputError(f + ".format: expected \"rcvs.funnel/1\"");
-  fu.converged = Bool(j, "converged", f);
-  fu.message = Field(j, "message", f).is_string() ? j["message"].get<std::string>() : "";
-  fu.error_model = Field(j, "error_model", f).is_string() ? j["error_model"].get<std::string>() : "";
-  if (allow_infeasible && !fu.converged && j.contains("nodes") && j["nodes"].is_array() && j["nodes"].empty()) {
-    return fu;
-  }
-  fu.r = Num(j, "safe_set_radius", f);
-  fu.mu = Num(j, "mu", f);
-  fu.lambda_V = Num(j, "lambda_V", f);
-  fu.k_bar = Num(j, "k_bar", f);
-  fu.kappa_history = Field(j, "kappa_history", f);
-  if (!fu.kappa_history.is_array()) throw InputError(f + ".kappa_history: not an array");
-  fu.solver = Field(j, "solver", f);
-  const json& nodes = Field(j, "nodes", f);
-  if (!nodes.is_array() || nodes.size() < 2) throw InputError(f + ".nodes: expected at least two nodes");
-  for (size_t k = 0; k < nodes.size(); ++k) {
-    const std::string w = f + ".nodes[" + std::to_string(k) + "]";
-    const json& n = nodes[k];
-    fu.t.push_back(Num(n, "t", w));
-    if (k > 0 && !(fu.t[k] > fu.t[k - 1])) throw InputError(w + ".t: node times must increase");
-    fu.Q.push_back(Matrix(n, "Q", 6, 6, w));
-    fu.Q_max.push_back(Matrix(n, "Q_max", 6, 6, w));
-    fu.Y.push_back(Matrix(n, "Y", 3, 6, w));
-    fu.R_max.push_back(Matrix(n, "R_max", 3, 3, w));
-    fu.s.push_back(Num(n, "s", w));
-    fu.l.push_back(Num(n, "l", w));
-    fu.gamma.push_back(Num(n, "gamma", w));
-    if (Eigen::LLT<Mat6>(fu.Q.back()).info() != Eigen::Success) throw InputError(w + ".Q: not positive definite");
-  }
-  return fu;
-}
+Funnel LoadFunnel(const fs::path& p, bool allow_infeasible) { return Funnel(ReadFunnelRecord(p, allow_infeasible)); }
 
 std::string EntryVolumeRatioText(const Funnel& funnel, const Funnel& uniform) {
   // The uniform baseline may be infeasible (funnel_uniform.json converged = false, no nodes): the
@@ -213,12 +122,11 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   if (in.nominal.samples.size() < 2) throw InputError(nominal_csv.string() + ": fewer than two rows");
   in.funnel = LoadFunnel(run_dir / "funnel.json");
   in.uniform = LoadFunnel(run_dir / "funnel_uniform.json", /*allow_infeasible=*/true);
-  in.verify = LoadJson(run_dir / "verify.json", "verify");
-  in.gains = LoadJson(run_dir / "gains.json", "synthesize");
-  in.certified = Bool(in.verify, "certified", "verify.json");
-  if (!Field(in.verify, "monte_carlo", "verify.json").is_object()) throw InputError("verify.json.monte_carlo: not an object");
-  if (in.funnel.kappa_history.empty()) {
-    throw InputError("funnel.json.kappa_history: empty (the gamma-iteration recorded no iteration)");
+  in.verify = ReadVerifyRecord(run_dir / "verify.json");
+  in.gains = ReadGainsRecord(run_dir / "gains.json");
+  in.certified = in.verify.certified;
+  if (in.funnel.history.empty()) {
+    throw InputError(in.funnel.path + ": kappa_history: empty (the gamma-iteration recorded no iteration)");
   }
 
   // Optional.
@@ -235,13 +143,9 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   }
   const fs::path em_path = run_dir / "error_model.json";
   if (fs::exists(em_path)) {
-    try {
-      const json em = json::parse(ReadFile(em_path, "error_model.json"));
-      in.learned = ErrorModelFromJson(em, em_path.string());
-      in.method = em.value("method", std::string("lipschitz"));  // absent in files before the envelope fit
-    } catch (const json::exception& e) {
-      throw InputError(em_path.string() + ": not valid JSON (" + std::string(e.what()) + ")");
-    }
+    ErrorModelRecord em = ReadErrorModelRecord(em_path);
+    in.learned = std::move(em.profile);
+    in.method = em.method;
     if (in.funnel.error_model != "learned") {
       const std::string used = in.funnel.error_model.empty() ? std::string("a profile it does not record")
                                                              : "the " + in.funnel.error_model + " profile";

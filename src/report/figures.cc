@@ -240,7 +240,7 @@ FigureDraw ErrorProfileFigure(const ReportInputs& in, const FigureContext& ctx) 
   for (size_t i = 0; i < fine.t.size(); ++i) pf.push_back({fine.t[i], fine.s[i], fine.gamma[i], fine.l[i]});
   auto stair = [&](const Funnel& fu, std::vector<std::vector<double>>* out) {
     for (size_t k = 0; k + 1 < fu.t.size(); ++k) {
-      const double g = std::max(0.0, fu.l[k] - fu.r * fu.s[k]);
+      const double g = std::max(0.0, fu.l[k] - fu.safe_set_radius * fu.s[k]);
       out->push_back({fu.t[k], fu.s[k], g, fu.l[k]});
       out->push_back({fu.t[k + 1], fu.s[k], g, fu.l[k]});
     }
@@ -297,7 +297,7 @@ FigureDraw ErrorProfileFigure(const ReportInputs& in, const FigureContext& ctx) 
             "]\nset ylabel '|De| [-]'\n";
     body += "plot " + f1 + " using 1:3 with points pt 7 ps 0.25 lc rgb '#9aa5b1' title 'S1', " + f2 +
             " using 1:3 with points pt 7 ps 0.35 lc rgb '#4a6fa5' title 'S2'" + outliers("1:3") + ", " + fpf +
-            " using 1:($2*" + FormatFull(in.funnel.r) + "+$4) with lines lw 2 lc rgb '#1b2f4f' title 's(t) r + l(t)'\n";
+            " using 1:($2*" + FormatFull(in.funnel.safe_set_radius) + "+$4) with lines lw 2 lc rgb '#1b2f4f' title 's(t) r + l(t)'\n";
     body += "set title 'S2 coverage: |De| / (s|Dη| + l) (<= 1 covered)'\nset ylabel 'ratio [-]'\nset yrange [0:*]\n";
     body += "plot " + f2 + " using 1:4 with points pt 7 ps 0.35 lc rgb '#4a6fa5' title 'S2'" + outliers("1:4") +
             ", 1 with lines dt 2 lc rgb '#c03030' title 'bound'\n";
@@ -310,7 +310,7 @@ FigureDraw ErrorProfileFigure(const ReportInputs& in, const FigureContext& ctx) 
             "|e(x) - e(x_d)|/|x - x_d| over the stamp's S1 samples, l(t) = r s(t) + gamma(t)"
           : "the envelope fit (docs/errormodel.md): (s, l) = safety × the tightest affine bound |De| <= s|Dη| + l over "
             "the stamp's S1 samples, tightest at |Dη| = w r";
-  return {"The error bound of paper Sect. II.B in the scaled norm of the synthesis (r = " + Fmt("%g", in.funnel.r) +
+  return {"The error bound of paper Sect. II.B in the scaled norm of the synthesis (r = " + Fmt("%g", in.funnel.safe_set_radius) +
               "), from " + construction + ". Source: " + profile_source +
               ". Dashed: the per-interval maxima the state-dependent funnel's LMIs use (funnel.json nodes[].s, l); "
               "orange: the uniform baseline (one s, one l for the whole horizon)." +
@@ -405,22 +405,17 @@ FigureDraw GammaIteration(const ReportInputs& in, const FigureContext& ctx) {
   std::vector<std::vector<double>> rows, failed;
   std::string labels;
   int attempts = 0;
-  for (size_t i = 0; i < in.funnel.kappa_history.size(); ++i) {
-    const json& h = in.funnel.kappa_history[i];
-    const std::string w = "funnel.json.kappa_history[" + std::to_string(i) + "]";
+  for (size_t i = 0; i < in.funnel.history.size(); ++i) {
+    const IterationRecord& h = in.funnel.history[i];
     const double x = static_cast<double>(i + 1);
-    const int it = static_cast<int>(Num(h, "iteration", w));
-    rows.push_back({x, Num(h, "kappa", w), Num(h, "kappa_original", w), Num(h, "gamma_max", w), static_cast<double>(it)});
-    const std::string status = h.value("status", "");
-    if (status != "kSolved" && status != "kSolvedInaccurate") failed.push_back({x, 0.0});
-    if (it == 0) {
+    rows.push_back({x, h.kappa, h.kappa_original, h.gamma_max, static_cast<double>(h.iteration)});
+    if (h.status != "kSolved" && h.status != "kSolvedInaccurate") failed.push_back({x, 0.0});
+    if (h.iteration == 0) {
       ++attempts;
-      const std::string note = h.value("note", "");
-      const std::string mu = note.rfind("mu = ", 0) == 0 ? note.substr(5) : "";
       labels += "set arrow from " + FormatFull(x - 0.5) + ", graph 0 to " + FormatFull(x - 0.5) +
                 ", graph 1 nohead dt 3 lc rgb '#888888'\n";
-      if (!mu.empty()) {
-        labels += "set label " + GnuplotQuote("μ = " + Fmt("%g", std::atof(mu.c_str()))) + " at " +
+      if (std::isfinite(h.mu)) {  // the record opens a μ candidate
+        labels += "set label " + GnuplotQuote("μ = " + Fmt("%g", h.mu)) + " at " +
                   FormatFull(x - 0.4) + ", graph 0.95 font ',8' tc rgb '#555555'\n";
       }
     }
@@ -527,8 +522,8 @@ FigureDraw PointingError(const ReportInputs& in, const FigureContext& ctx) {
     shown += std::string(shown.empty() ? "" : ", ") + st.campaign;
   }
   std::string bound_text = "verify.json has no certified terminal pointing bound";
-  if (in.verify.contains("terminal_pointing")) {
-    const double b = Num(in.verify["terminal_pointing"], "certified_bound_deg", "verify.json.terminal_pointing");
+  if (in.verify.terminal_pointing) {
+    const double b = in.verify.terminal_pointing->certified_bound_deg;
     plots += ", " + ctx.gp.Data("pointing_bound.dat", {{ctx.T, b}}) +
              " using 1:2 with points pt 9 ps 2 lc rgb '#c03030' title " +
              GnuplotQuote("certified terminal bound over E_Q(t_f): " + Fmt("%.2f deg", b));

@@ -40,12 +40,12 @@ std::string SolverTime(const Funnel& f) {
 void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
   auto& H = *rows;
   const Funnel& funnel = in.funnel;
-  const json& last = funnel.kappa_history.back();
+  const IterationRecord& last = funnel.history.back();
   H.push_back({"funnel converged", funnel.converged ? "yes" : "no", "funnel.json converged"});
   H.push_back({"synthesis message", funnel.message.empty() ? kNotRecorded : funnel.message, "funnel.json message"});
-  H.push_back({"γ-iterations", std::to_string(funnel.kappa_history.size()), "funnel.json kappa_history"});
+  H.push_back({"γ-iterations", std::to_string(funnel.history.size()), "funnel.json kappa_history"});
   H.push_back({"κ (vs contracted bound / vs original Q_max)",
-               Fmt("%.4f", Num(last, "kappa", "kappa_history")) + " / " + Fmt("%.4f", Num(last, "kappa_original", "kappa_history")),
+               Fmt("%.4f", last.kappa) + " / " + Fmt("%.4f", last.kappa_original),
                "funnel.json kappa_history[-1]"});
   H.push_back({"μ, λ_V, k̄", Fmt("%g", funnel.mu) + ", " + Fmt("%g 1/s", funnel.lambda_V) + ", " + Fmt("%g", funnel.k_bar),
                "funnel.json mu, lambda_V, k_bar"});
@@ -53,9 +53,9 @@ void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
                "funnel.json error_model"});
 }
 
-void AddCheckRows(const json& verify, std::vector<HtmlRow>* rows) {
-  if (verify.contains("dense_check") && verify["dense_check"].contains("conditions")) {
-    const json& dc = verify["dense_check"];
+void AddCheckRows(const VerifyRecord& verify, std::vector<HtmlRow>* rows) {
+  if (verify.dense_check.is_object() && verify.dense_check.contains("conditions")) {
+    const json& dc = verify.dense_check;
     double worst = INFINITY;
     std::string worst_name = "no conditions recorded";
     for (const auto& c : dc["conditions"]) {
@@ -72,8 +72,8 @@ void AddCheckRows(const json& verify, std::vector<HtmlRow>* rows) {
                          std::to_string(dc.value("points", 0)) + " points; " + margin,
                      "verify.json dense_check"});
   }
-  if (verify.contains("gamma_check")) {
-    const json& g = verify["gamma_check"];
+  if (verify.gamma_check.is_object()) {
+    const json& g = verify.gamma_check;
     rows->push_back({"γ re-check (dense samples)",
                      std::string(Bool(g, "holds", "verify.json.gamma_check") ? "holds" : "VIOLATED") + ", min relative margin " +
                          Fmt("%.3f", Num(g, "min_relative_margin", "verify.json.gamma_check")) + ", max ‖K̃‖ " +
@@ -131,17 +131,16 @@ double AddCampaignRows(const std::string& name, const json& c, std::vector<HtmlR
 
 std::vector<HtmlRow> HeadlineTable(const Scenario& scenario, const ReportInputs& in, const Stopwatch& stage_clock) {
   std::vector<HtmlRow> H;
-  const json& verify = in.verify;
+  const VerifyRecord& verify = in.verify;
   AddSynthesisRows(in, &H);
   H.push_back({"certified", in.certified ? "yes" : "NO", "verify.json certified"});
   AddCheckRows(verify, &H);
   double mc_peak = 0.0;
   for (const auto& [name, c] : in.monte_carlo().items()) mc_peak = std::max(mc_peak, AddCampaignRows(name, c, &H));
-  if (verify.contains("terminal_pointing")) {
-    const json& tp = verify["terminal_pointing"];
+  if (verify.terminal_pointing) {
+    const TerminalPointingRecord& tp = *verify.terminal_pointing;
     H.push_back({"certified terminal pointing bound over E_Q(tf)",
-                 Fmt("%.4f deg", Num(tp, "certified_bound_deg", "verify.json.terminal_pointing")) + " (first order " +
-                     Fmt("%.4f deg", Num(tp, "first_order_deg", "verify.json.terminal_pointing")) + ")",
+                 Fmt("%.4f deg", tp.certified_bound_deg) + " (first order " + Fmt("%.4f deg", tp.first_order_deg) + ")",
                  "verify.json.terminal_pointing"});
   }
   H.push_back({"entry volume ratio vs uniform baseline", EntryVolumeRatioText(in.funnel, in.uniform),
@@ -154,12 +153,12 @@ std::vector<HtmlRow> HeadlineTable(const Scenario& scenario, const ReportInputs&
                "nominal.csv; max |ū_i| + sqrt((KQKᵀ)_ii); verify.json max_torque_Nm"});
   H.push_back({"synthesis time (state-dependent / uniform)", SolverTime(in.funnel) + " / " + SolverTime(in.uniform),
                "funnel*.json solver.total_seconds"});
-  if (verify.contains("gamma_check") && verify["gamma_check"].contains("seconds")) {
-    H.push_back({"verify: γ re-check time", Fmt("%.2f s", Num(verify["gamma_check"], "seconds", "verify.json.gamma_check")),
+  if (verify.gamma_check.is_object() && verify.gamma_check.contains("seconds")) {
+    H.push_back({"verify: γ re-check time", Fmt("%.2f s", Num(verify.gamma_check, "seconds", "verify.json.gamma_check")),
                  "verify.json gamma_check.seconds"});
   }
-  H.push_back({"controller export", TextOr(in.gains, "format") + ", " +
-                                        std::to_string(in.gains.contains("nodes") ? in.gains["nodes"].size() : 0) + " nodes",
+  H.push_back({"controller export", (in.gains.format.empty() ? std::string("format ") + kNotRecorded : in.gains.format) + ", " +
+                                        std::to_string(in.gains.num_nodes) + " nodes",
                "gains.json"});
   H.push_back({"report: figures and renders", Fmt("%.1f s", stage_clock.Seconds()), "this stage, before writing the page"});
   return H;

@@ -36,13 +36,15 @@ ReportInputs MinimalInputs() {
     for (auto* v : {&in.funnel.s, &in.funnel.l, &in.funnel.gamma}) v->push_back(0.1);
   }
   in.funnel.converged = true;
-  in.funnel.kappa_history = json::array({{{"kappa", 0.9}, {"kappa_original", 0.5}}});
+  rcvs::IterationRecord last;
+  last.kappa = 0.9;
+  last.kappa_original = 0.5;
+  in.funnel.history = {last};
   in.uniform.converged = false;  // no nodes: infeasible
-  in.verify = {{"certified", true},
-               {"monte_carlo", json::object()},
-               {"dense_check", {{"holds", true}, {"points", 4}, {"conditions", json::array({{{"worst", 0.5}}})}}}};
+  in.verify.certified = true;
+  in.verify.dense_check = {{"holds", true}, {"points", 4}, {"conditions", json::array({{{"worst", 0.5}}})}};
   in.certified = true;
-  in.gains = {{"nodes", json::array({1, 2})}};
+  in.gains.num_nodes = 2;
   return in;
 }
 
@@ -77,8 +79,8 @@ TEST(HeadlineTable, PrintsTheRecordedValuesAndADenseCheckWithoutConditions) {
   in.funnel.message = "converged in 1 iterations";
   in.funnel.error_model = "learned";
   in.funnel.solver = {{"total_seconds", 12.34}};
-  in.gains["format"] = "rcvs.gains/1";
-  in.verify["dense_check"]["conditions"] = json::array();
+  in.gains.format = "rcvs.gains/1";
+  in.verify.dense_check["conditions"] = json::array();
   ExpectRows(in, {{"synthesis message", "converged in 1 iterations"},
                   {"error model", "learned (no error_model.json)"},
                   {"dense certificate check", "holds on 4 points; no conditions recorded"},

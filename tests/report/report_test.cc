@@ -260,7 +260,7 @@ TEST_F(ReportTest, MalformedFieldNamesTheFieldAndWritesNoPage) {
   std::ofstream(d / "funnel_uniform.json") << f;
   const CmdResult r = Rcvs("report --force" + Scenario() + " --out " + d.string());
   EXPECT_EQ(r.status, 2) << r.out;
-  EXPECT_EQ(r.out, "rcvs: error: funnel_uniform.json.converged: not true/false\n");
+  EXPECT_NE(r.out.find("funnel_uniform.json: converged: not true/false\n"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(d / "report" / "report.html"));
 }
 

@@ -10,36 +10,27 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/json_io.h"
 #include "core/types.h"
 #include "errormodel/error_profile.h"
+#include "funnel/certificate.h"
 #include "guidance/nominal.h"
+#include "verify/verify_record.h"
 
 namespace rcvs::report::internal {
 
 using nlohmann::json;
 
-/// The JSON file `p`; InputError "<p>: missing (written by `rcvs <writer>`; ...)" or "not valid JSON".
-json LoadJson(const std::filesystem::path& p, const std::string& writer);
-/// j[key]; InputError "<where>: missing field '<key>'".
-const json& Field(const json& j, const std::string& key, const std::string& where);
-/// j[key] as a finite number; InputError "<where>.<key>: not a finite number".
-double Num(const json& j, const std::string& key, const std::string& where);
-/// j[key] as a boolean; InputError "<where>.<key>: not true/false".
-bool Bool(const json& j, const std::string& key, const std::string& where);
+/// Typed field access (core/json_io.h) under the report's short names.
+inline double Num(const json& j, const std::string& key, const std::string& where) { return JsonNumber(j, key, where); }
+inline bool Bool(const json& j, const std::string& key, const std::string& where) { return JsonBool(j, key, where); }
+inline const json& Field(const json& j, const std::string& key, const std::string& where) { return JsonMember(j, key, where); }
 
-/// The parts of funnel.json / funnel_uniform.json the report draws.
-struct Funnel {
-  std::string path;
-  bool converged = false;
-  std::string message;      ///< "" when the file records none
-  std::string error_model;  ///< "" when the file records none (not a string)
-  double r = 0, mu = 0, lambda_V = 0, k_bar = 0;
-  std::vector<double> t, s, l, gamma;
-  std::vector<Mat6> Q, Q_max;
-  std::vector<MatX> Y;  // 3×6
-  std::vector<Mat3> R_max;
-  json kappa_history = json::array();
-  json solver = json::object();
+/// A funnel.json / funnel_uniform.json as the report draws it: the record of funnel/certificate.h
+/// and the first-order hold between its nodes.
+struct Funnel : FunnelRecord {
+  Funnel() = default;
+  explicit Funnel(FunnelRecord record) : FunnelRecord(std::move(record)) {}
 
   /// First-order hold between the nodes (clamped to the horizon).
   Mat6 QAt(double tt) const;
@@ -47,8 +38,6 @@ struct Funnel {
   Mat3 RAt(double tt) const;
   /// The certified feedback range K Q Kᵀ = Y Q⁻¹ Yᵀ at t (first-order-hold Q and Y).
   Mat3 FeedbackRangeAt(double tt) const;
-  bool HasNodes() const { return !t.empty(); }
-  double EntryVolume() const;  ///< (det Q(t0))^(1/6)
 
  private:
   int Interval(double tt, double* w) const;
@@ -86,16 +75,16 @@ struct ReportInputs {
   NominalTrajectory nominal;
   Funnel funnel;
   Funnel uniform;                     ///< no nodes when the uniform baseline is infeasible
-  json verify;                        ///< verify.json
+  VerifyRecord verify;                ///< verify.json
   bool certified = false;             ///< verify.json certified
-  json gains;                         ///< gains.json
+  GainsRecord gains;                  ///< gains.json
   Trajectories trajectories;          ///< empty when mc_trajectories.csv is absent
   std::optional<ErrorProfile> learned;  ///< error_model.json
   std::string method;                 ///< error_model.json method ("" without the file)
   std::vector<ErrorSample> error_samples;
   std::vector<std::string> notes;     ///< absent optional artifacts and similar, for the page
 
-  const json& monte_carlo() const { return verify.at("monte_carlo"); }  ///< checked to be an object
+  const json& monte_carlo() const { return verify.monte_carlo; }  ///< an object of objects
 };
 
 ReportInputs LoadReportInputs(const std::filesystem::path& run_dir);
