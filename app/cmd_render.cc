@@ -59,13 +59,14 @@ int RunRender(const RunContext& ctx, const RenderFlags& flags) {
     opt.sunHat_N = s.normalized();
   }
   if (auto err = opt.Validate()) throw InputError(*err);
+  const fs::path png = flags.out_png.empty() ? ctx.out_dir / "render.png" : fs::path(flags.out_png);
+  RequireWritableLocation("--out-png", png);  // before the render, not after it
   const render::Renderer renderer(ctx.scenario, opt);
   render::RenderPose pose;
   pose.t = flags.t;
   pose.sigma_BN = interp.State(flags.t).head<3>();
   pose.r_BT_H = (1.0 - w) * a.r_BT_H + w * b.r_BT_H;
   const render::Image img = renderer.Render(pose);
-  const fs::path png = flags.out_png.empty() ? ctx.out_dir / "render.png" : fs::path(flags.out_png);
   if (png.has_parent_path()) fs::create_directories(png.parent_path());
   WriteFileAtomic(png, render::EncodePng(img));
   spdlog::info("render: {}x{} image at t = {} s from {} written to {} in {:.3f} s", img.width, img.height, flags.t,

@@ -35,6 +35,7 @@ void RegisterSweepCommand(CLI::App& app, int* exit_code) {
     sweep::SweepSpec spec;
     try {
       spec = sweep::LoadSweep(f->sweep_file);
+      RequireWritableLocation("--out", f->out_dir);
     } catch (const InputError&) {
       if (Cluster::Job().is_root()) throw;
       *exit_code = 2;

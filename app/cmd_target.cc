@@ -22,6 +22,7 @@ int RunTarget(const TargetFlags& flags) {
   if (!flags.export_path.empty()) {
     const std::filesystem::path out(flags.export_path);
     if (out.extension() != ".obj") throw InputError("--export: '" + out.string() + "' must end in .obj (Wavefront OBJ + MTL)");
+    RequireWritableLocation("--export", out);
     if (out.has_parent_path()) std::filesystem::create_directories(out.parent_path());
     // The materials a scenario sets ([render] foil_albedo, cell_specular, ...) go into the MTL.
     render::SatelliteMaterials mat;

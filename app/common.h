@@ -2,6 +2,7 @@
 // themselves are in src/pipeline/).
 #pragma once
 
+#include <filesystem>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -28,6 +29,11 @@ CLI::App* RegisterStageCommand(CLI::App& app, int* exit_code, const std::string&
 
 /// Loads the scenario and applies the flags (InputError on bad input).
 RunContext MakeContext(const CommonOptions& opt);
+
+/// InputError "<flag>: '<path>' is under '<file>', which is not a directory" (or "... is not
+/// writable") when `path` could not be created: checked before a stage runs, so that a bad
+/// output path is exit 2 with nothing written.
+void RequireWritableLocation(const std::string& flag, const std::filesystem::path& path);
 
 /// Subcommand registration (one file each).
 void RegisterScenarioCommand(CLI::App& app, int* exit_code);
