@@ -263,7 +263,7 @@ GainSource FunnelGainFromJson(const json& j, const std::string& src) {
 }
 
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, const std::string& src) {
-  if (j.value("format", "") != "rcvs.funnel/1") throw InputError(src + ": format is not \"rcvs.funnel/1\"");
+  RequireFormat(j, "rcvs.funnel/1", src);
   if (FunnelChannelFromJson(j, src) != p.channel()) {
     throw InputError(src + ": nonlinearity_channel is \"" + j["nonlinearity_channel"].get<std::string>() +
                      "\", the problem reading it uses \"" + std::string(to_string(p.channel())) + "\"");
