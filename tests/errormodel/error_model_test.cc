@@ -141,6 +141,46 @@ TEST(ErrorModel, JsonRoundTrip) {
 // Closed-form optimum: points on the line b = s* a + l* over a ∈ [0, 1] (plus points below it)
 // are covered by (s, l) only if l ≥ l* and s + l ≥ s* + l*, so s·ρ + l with 0 < ρ < 1 is
 // minimised exactly at (s*, l*).
+TEST(ErrorModel, ReaderNamesTheMissingOrMistypedField) {
+  ErrorProfile p;
+  p.r = 1.0;
+  p.t = {0.0, 2.0};
+  p.s = {0.1, 0.2};
+  p.gamma = {0.01, 0.02};
+  p.l = {0.08, 0.16};
+  const nlohmann::json good = ErrorModelToJson(p, {}, ErrorModelOptions{});
+  auto message = [](const nlohmann::json& j) -> std::string {
+    try {
+      ErrorModelFromJson(j, "runs/x/error_model.json");
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "no InputError";
+  };
+  nlohmann::json j = good;
+  j["stamps"][1].erase("l");
+  EXPECT_EQ(message(j), "runs/x/error_model.json: stamps[1].l: missing");
+  j = good;
+  j["r"] = "one";
+  EXPECT_EQ(message(j), "runs/x/error_model.json: r: not a number");
+  j = good;
+  j["format"] = "rcvs.error_model/0";
+  EXPECT_EQ(message(j).rfind("runs/x/error_model.json: format is \"rcvs.error_model/0\"", 0), 0u);
+  // The record the report and the run summary read: method defaults for files before it existed.
+  j = good;
+  j.erase("method");
+  const ErrorModelRecord r = ErrorModelRecordFromJson(j, "e.json");
+  EXPECT_EQ(r.method, "lipschitz");
+  EXPECT_FALSE(r.s2_attitude_error.has_value());
+  j["perception"] = {{"attitude_error_deg", {{"median", 0.1}}}};
+  try {
+    ErrorModelRecordFromJson(j, "e.json");
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), "e.json: perception.attitude_error_deg.p95: missing");
+  }
+}
+
 TEST(ErrorModelEnvelope, RecoversALineExactly) {
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(0, 1);
