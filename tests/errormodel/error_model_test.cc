@@ -105,13 +105,19 @@ TEST(ErrorModel, LipschitzSlopesIgnoreSamplesInsideTheMinimumRadius) {
   EXPECT_NEAR(BuildErrorModel(stamps, s0, s1, opt).s[0], 0.1, 1e-15);
 }
 
-TEST(ErrorModel, CoverageListsEveryViolation) {
+// Stamps at t = 0 and 1 s, r = 1, γ = 0.
+ErrorProfile TwoStampProfile(std::vector<double> s, std::vector<double> l) {
   ErrorProfile p;
   p.r = 1.0;
   p.t = {0.0, 1.0};
-  p.s = {0.1, 0.1};
+  p.s = std::move(s);
   p.gamma = {0.0, 0.0};
-  p.l = {0.1, 0.1};
+  p.l = std::move(l);
+  return p;
+}
+
+TEST(ErrorModel, CoverageListsEveryViolation) {
+  const ErrorProfile p = TwoStampProfile({0.1, 0.1}, {0.1, 0.1});
   std::vector<ErrorSample> held = {{0, Vec6::Zero(), Vec6::Constant(1.0)}, {1, Vec6::Zero(), Vec6::Zero()}};
   const CoverageReport c = Coverage(p, held);
   EXPECT_EQ(c.covered, 1);
@@ -119,36 +125,8 @@ TEST(ErrorModel, CoverageListsEveryViolation) {
   EXPECT_NE(c.violations[0].find("stamp 0"), std::string::npos);
 }
 
-TEST(ErrorModel, JsonRoundTrip) {
-  ErrorProfile p;
-  p.r = 0.7;
-  p.t = {0.0, 2.0, 4.0};
-  p.s = {0.1, 0.2, 0.15};
-  p.gamma = {0.01, 0.02, 0.03};
-  p.l = {0.08, 0.16, 0.135};
-  const auto j = nlohmann::json::parse(ErrorModelToJson(p, {}, ErrorModelOptions{}).dump());
-  const ErrorProfile q = ErrorModelFromJson(j, "test");
-  EXPECT_EQ(q.t, p.t);
-  EXPECT_EQ(q.s, p.s);
-  EXPECT_EQ(q.l, p.l);
-  EXPECT_EQ(q.r, p.r);
-  EXPECT_DOUBLE_EQ(j["uniform"]["s"].get<double>(), 0.2);
-  nlohmann::json bad = j;
-  bad["format"] = "x";
-  EXPECT_THROW(ErrorModelFromJson(bad, "test"), InputError);
-}
-
-// Closed-form optimum: points on the line b = s* a + l* over a ∈ [0, 1] (plus points below it)
-// are covered by (s, l) only if l ≥ l* and s + l ≥ s* + l*, so s·ρ + l with 0 < ρ < 1 is
-// minimised exactly at (s*, l*).
 TEST(ErrorModel, ReaderNamesTheMissingOrMistypedField) {
-  ErrorProfile p;
-  p.r = 1.0;
-  p.t = {0.0, 2.0};
-  p.s = {0.1, 0.2};
-  p.gamma = {0.01, 0.02};
-  p.l = {0.08, 0.16};
-  const nlohmann::json good = ErrorModelToJson(p, {}, ErrorModelOptions{});
+  const nlohmann::json good = ErrorModelToJson(TwoStampProfile({0.1, 0.2}, {0.08, 0.16}), {}, ErrorModelOptions{});
   auto message = [](const nlohmann::json& j) -> std::string {
     try {
       ErrorModelFromJson(j, "runs/x/error_model.json");
@@ -181,6 +159,28 @@ TEST(ErrorModel, ReaderNamesTheMissingOrMistypedField) {
   }
 }
 
+TEST(ErrorModel, JsonRoundTrip) {
+  ErrorProfile p;
+  p.r = 0.7;
+  p.t = {0.0, 2.0, 4.0};
+  p.s = {0.1, 0.2, 0.15};
+  p.gamma = {0.01, 0.02, 0.03};
+  p.l = {0.08, 0.16, 0.135};
+  const auto j = nlohmann::json::parse(ErrorModelToJson(p, {}, ErrorModelOptions{}).dump());
+  const ErrorProfile q = ErrorModelFromJson(j, "test");
+  EXPECT_EQ(q.t, p.t);
+  EXPECT_EQ(q.s, p.s);
+  EXPECT_EQ(q.l, p.l);
+  EXPECT_EQ(q.r, p.r);
+  EXPECT_DOUBLE_EQ(j["uniform"]["s"].get<double>(), 0.2);
+  nlohmann::json bad = j;
+  bad["format"] = "x";
+  EXPECT_THROW(ErrorModelFromJson(bad, "test"), InputError);
+}
+
+// Closed-form optimum: points on the line b = s* a + l* over a ∈ [0, 1] (plus points below it)
+// are covered by (s, l) only if l ≥ l* and s + l ≥ s* + l*, so s·ρ + l with 0 < ρ < 1 is
+// minimised exactly at (s*, l*).
 TEST(ErrorModelEnvelope, RecoversALineExactly) {
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(0, 1);
