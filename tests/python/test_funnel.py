@@ -172,7 +172,7 @@ class FunnelTest(unittest.TestCase):
         self.assertEqual(f.V(1.0, np.vstack([x0, x0])).shape, (2,))
 
     def test_load_errors_name_the_file(self):
-        with self.assertRaisesRegex(rcvs.InputError, r"nowhere/funnel\.json: not found"):
+        with self.assertRaisesRegex(rcvs.InputError, r"nowhere/funnel\.json: missing \(written by `rcvs synthesize`"):
             rcvs.Funnel.load("/nowhere/funnel.json", self.scenario)
         # The default scenario has 26 nodes, the tiny run 11.
         with self.assertRaisesRegex(rcvs.InputError, r"funnel\.json: has 11 nodes, the scenario has 26$"):
