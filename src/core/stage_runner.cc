@@ -78,16 +78,18 @@ std::string StageRunner::InputHash(const StageDef& def, const RunContext& ctx) c
 bool StageRunner::IsCurrent(const StageDef& def, const RunContext& ctx) const {
   std::ifstream in(StampPath(ctx, def.name));
   if (!in) return false;
-  nlohmann::json stamp;
+  // A stamp that does not parse, or whose fields have the wrong type, is not current: the stage
+  // re-runs (it is the runner's cache, not an input).
   try {
+    nlohmann::json stamp;
     in >> stamp;
-  } catch (...) {
+    if (stamp.value("input_hash", "") != InputHash(def, ctx)) return false;
+    if (stamp.value("status", -1) != 0) return false;
+    for (const auto& a : def.artifacts) {
+      if (!stamp.contains("artifacts") || stamp["artifacts"].value(a, "") != HashFile(ctx.out_dir / a)) return false;
+    }
+  } catch (const nlohmann::json::exception&) {
     return false;
-  }
-  if (stamp.value("input_hash", "") != InputHash(def, ctx)) return false;
-  if (stamp.value("status", -1) != 0) return false;
-  for (const auto& a : def.artifacts) {
-    if (!stamp.contains("artifacts") || stamp["artifacts"].value(a, "") != HashFile(ctx.out_dir / a)) return false;
   }
   return true;
 }

@@ -194,6 +194,14 @@ std::vector<Case> Corpus() {
       {"error_model_wrong_version", [](const fs::path& run) { WriteJson(run / "error_model.json", {{"format", "rcvs.error_model/0"}}); },
        "report", "error_model.json: format is \"rcvs.error_model/0\""},
       {"error_model_stamp_l_missing", ErrorModelWithoutL(), "synthesize", "error_model.json: stamps[1].l: missing", "learned.toml"},
+      // A stage stamp of the wrong shape is the runner's cache, not an input: the stage re-runs
+      // (here it then fails on the broken funnel.json, whose error must be the one line).
+      {"stamp_mistyped_and_funnel_missing",
+       [](const fs::path& run) {
+         std::ofstream(run / ".rcvs" / "verify.stamp.json") << "{\"input_hash\": 5, \"status\": \"ok\"}";
+         fs::remove(run / "funnel.json");
+       },
+       "verify", "funnel.json: missing"},
       // Flags out of range and output paths that cannot be written.
       {"threads_zero", Nothing(), "verify --threads 0", "--threads: 0 is not in 1..256"},
       {"vision_runs_negative", Nothing(), "verify --vision-runs -3", "--vision-runs: -3 is not in"},
