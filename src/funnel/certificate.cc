@@ -367,6 +367,27 @@ FunnelBounds FunnelBoundsFromJson(const FunnelProblem& p, const json& j, const s
   return b;
 }
 
+namespace {
+// Files written before kappa_history carried the typed μ: the γ-iteration tries the μ candidates
+// whose first Q-problem has a solution in decreasing order of its log det Q0 (RunGammaIteration),
+// each opening with an iteration-0 record, so the k-th such record belongs to the k-th of them.
+void AssignCandidateMu(const json& mu_search, const std::string& src, std::vector<IterationRecord>* history) {
+  std::vector<std::pair<double, double>> solved;  // (log det Q0, μ)
+  for (size_t i = 0; i < mu_search.size(); ++i) {
+    const std::string w = src + ": mu_search[" + std::to_string(i) + "]";
+    const std::string status = JsonString(mu_search[i], "status", w);
+    if (status == "kSolved" || status == "kSolvedInaccurate") {
+      solved.emplace_back(JsonNumber(mu_search[i], "log_det_Q0_scaled", w), JsonNumber(mu_search[i], "mu", w));
+    }
+  }
+  std::stable_sort(solved.begin(), solved.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  size_t next = 0;
+  for (IterationRecord& r : *history) {
+    if (r.iteration == 0 && next < solved.size()) r.mu = solved[next++].second;
+  }
+}
+}  // namespace
+
 double FunnelRecord::EntryVolume() const { return std::pow(std::max(Q.at(0).determinant(), 0.0), 1.0 / 6.0); }
 
 FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool allow_infeasible) {
@@ -399,6 +420,11 @@ FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool al
     if (h.contains("note")) r.note = JsonString(h, "note", w);
     if (h.contains("mu")) r.mu = JsonNumber(h, "mu", w);  // files before the typed μ: not recorded
     f.history.push_back(std::move(r));
+  }
+  if (j.contains("mu_search") && std::none_of(f.history.begin(), f.history.end(), [](const IterationRecord& r) {
+        return std::isfinite(r.mu);
+      })) {
+    AssignCandidateMu(JsonArray(j, "mu_search", src), src, &f.history);
   }
   f.solver = JsonMember(j, "solver", src);
   if (nodes.size() < 2) throw InputError(JsonFieldName(src, "nodes") + ": expected at least two nodes");

@@ -124,7 +124,6 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   in.uniform = LoadFunnel(run_dir / "funnel_uniform.json", /*allow_infeasible=*/true);
   in.verify = ReadVerifyRecord(run_dir / "verify.json");
   in.gains = ReadGainsRecord(run_dir / "gains.json");
-  in.certified = in.verify.certified;
   if (in.funnel.history.empty()) {
     throw InputError(in.funnel.path + ": kappa_history: empty (the gamma-iteration recorded no iteration)");
   }

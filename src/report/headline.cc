@@ -133,7 +133,7 @@ std::vector<HtmlRow> HeadlineTable(const Scenario& scenario, const ReportInputs&
   std::vector<HtmlRow> H;
   const VerifyRecord& verify = in.verify;
   AddSynthesisRows(in, &H);
-  H.push_back({"certified", in.certified ? "yes" : "NO", "verify.json certified"});
+  H.push_back({"certified", in.verify.certified ? "yes" : "NO", "verify.json certified"});
   AddCheckRows(verify, &H);
   double mc_peak = 0.0;
   for (const auto& [name, c] : in.monte_carlo().items()) mc_peak = std::max(mc_peak, AddCampaignRows(name, c, &H));

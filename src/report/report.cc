@@ -73,7 +73,7 @@ ReportResult WriteReport(const Scenario& scenario, const fs::path& run_dir, cons
   page.subtitle = "Run directory " + run_dir.string() + ". Horizon " + internal::Fmt("%g s", ctx.T - ctx.T0) + ", " +
                   std::to_string(in.funnel.t.size()) + " funnel nodes, camera " +
                   internal::Fmt("%g deg", scenario.camera.fov_deg) + " / " + std::to_string(ctx.cam.width_px) + "x" +
-                  std::to_string(ctx.cam.height_px) + " px. Certificate: " + (in.certified ? "verified." : "NOT verified.");
+                  std::to_string(ctx.cam.height_px) + " px. Certificate: " + (in.verify.certified ? "verified." : "NOT verified.");
   result.notes = page.notes;
   result.html = out_dir / "report.html";
   WriteFileAtomic(result.html, internal::BuildHtml(page));

@@ -1,5 +1,6 @@
 // funnel/certificate.h FunnelRecordFromJson: funnel.json as the report and the run summary read
 // it, every failure named by file and field.
+#include <cmath>
 #include <functional>
 #include <string>
 
@@ -55,6 +56,25 @@ TEST(FunnelRecord, ReadsTheNodesAndATypedMuPerCandidate) {
   EXPECT_EQ(f.history[0].mu, 0.05);  // the record that opens the μ candidate
   EXPECT_TRUE(std::isnan(f.history[1].mu));
   EXPECT_EQ(f.history[1].status, "kSolved");
+}
+
+TEST(FunnelRecord, FilesBeforeTheTypedMuTakeItFromTheMuSearch) {
+  // The γ-iteration tries the solved candidates in decreasing log det Q0: 0.2, then 0.1.
+  json j = GoodFunnelJson();
+  json history = json::array();
+  for (int it : {0, 1, 0, 1}) {
+    history.push_back({{"iteration", it}, {"kappa", 0.9}, {"kappa_original", 0.5}, {"gamma_max", 0.0}, {"status", "kSolved"}});
+  }
+  j["kappa_history"] = history;
+  j["mu_search"] = {{{"mu", 0.05}, {"status", "kSolvedInaccurate"}, {"log_det_Q0_scaled", -9.0}},
+                    {{"mu", 0.1}, {"status", "kSolvedInaccurate"}, {"log_det_Q0_scaled", -5.9}},
+                    {{"mu", 0.2}, {"status", "kSolvedInaccurate"}, {"log_det_Q0_scaled", -4.7}},
+                    {{"mu", 0.4}, {"status", "kInfeasible"}, {"log_det_Q0_scaled", 0.0}}};
+  const FunnelRecord f = FunnelRecordFromJson(j, "old/funnel.json");
+  EXPECT_EQ(f.history[0].mu, 0.2);
+  EXPECT_TRUE(std::isnan(f.history[1].mu));
+  EXPECT_EQ(f.history[2].mu, 0.1);
+  EXPECT_TRUE(std::isnan(f.history[3].mu));
 }
 
 TEST(FunnelRecord, NamesAMissingOrMistypedField) {

@@ -43,7 +43,6 @@ ReportInputs MinimalInputs() {
   in.uniform.converged = false;  // no nodes: infeasible
   in.verify.certified = true;
   in.verify.dense_check = {{"holds", true}, {"points", 4}, {"conditions", json::array({{{"worst", 0.5}}})}};
-  in.certified = true;
   in.gains.num_nodes = 2;
   return in;
 }

@@ -76,7 +76,6 @@ struct ReportInputs {
   Funnel funnel;
   Funnel uniform;                     ///< no nodes when the uniform baseline is infeasible
   VerifyRecord verify;                ///< verify.json
-  bool certified = false;             ///< verify.json certified
   GainsRecord gains;                  ///< gains.json
   Trajectories trajectories;          ///< empty when mc_trajectories.csv is absent
   std::optional<ErrorProfile> learned;  ///< error_model.json
