@@ -124,6 +124,7 @@ TEST_P(BadInput, ExitsTwoWithOneLineNamingTheFieldAndWritesNothing) {
     }
   }
   for (const auto& [name, text] : after) EXPECT_TRUE(before.count(name)) << "new file " << name;
+  EXPECT_FALSE(fs::exists(fs::temp_directory_path() / "rcvs_bad_input_no_such_run")) << "a run directory was created";
   fs::remove_all(dir);
 }
 
@@ -155,6 +156,12 @@ std::vector<Case> Corpus() {
       // funnel.json, read by verify (FunnelSolutionFromJson) and the report (ReadFunnelRecord).
       {"funnel_missing", Remove("funnel.json"), "verify", "funnel.json: missing (written by `rcvs synthesize`"},
       {"funnel_truncated", Cut("funnel.json"), "verify", "funnel.json: not valid JSON"},
+      {"funnel_is_a_directory",
+       [](const fs::path& run) {
+         fs::remove(run / "funnel.json");
+         fs::create_directory(run / "funnel.json");
+       },
+       "verify", "funnel.json: is a directory, not a file"},
       {"funnel_wrong_version", Edit("funnel.json", [](json& j) { j["format"] = "rcvs.funnel/2"; }), "verify",
        "funnel.json: format is \"rcvs.funnel/2\", expected \"rcvs.funnel/1\""},
       {"funnel_node_Y_missing", Edit("funnel.json", [](json& j) { j["nodes"][5].erase("Y"); }), "verify",
@@ -203,6 +210,8 @@ std::vector<Case> Corpus() {
        },
        "verify", "funnel.json: missing"},
       // Flags out of range and output paths that cannot be written.
+      {"empty_run_directory", Nothing(), "report --out " + fs::temp_directory_path().string() + "/rcvs_bad_input_no_such_run",
+       "rcvs_bad_input_no_such_run/nominal.csv: missing (written by `rcvs nominal`"},
       {"threads_zero", Nothing(), "verify --threads 0", "--threads: 0 is not in 1..256"},
       {"vision_runs_negative", Nothing(), "verify --vision-runs -3", "--vision-runs: -3 is not in"},
       {"seed_negative", Nothing(), "nominal --force --seed -5", "--seed: must be >= 0"},
