@@ -105,18 +105,58 @@ TEST(ErrorModel, LipschitzSlopesIgnoreSamplesInsideTheMinimumRadius) {
   EXPECT_NEAR(BuildErrorModel(stamps, s0, s1, opt).s[0], 0.1, 1e-15);
 }
 
-TEST(ErrorModel, CoverageListsEveryViolation) {
+// Stamps at t = 0 and 1 s, r = 1, γ = 0.
+ErrorProfile TwoStampProfile(std::vector<double> s, std::vector<double> l) {
   ErrorProfile p;
   p.r = 1.0;
   p.t = {0.0, 1.0};
-  p.s = {0.1, 0.1};
+  p.s = std::move(s);
   p.gamma = {0.0, 0.0};
-  p.l = {0.1, 0.1};
+  p.l = std::move(l);
+  return p;
+}
+
+TEST(ErrorModel, CoverageListsEveryViolation) {
+  const ErrorProfile p = TwoStampProfile({0.1, 0.1}, {0.1, 0.1});
   std::vector<ErrorSample> held = {{0, Vec6::Zero(), Vec6::Constant(1.0)}, {1, Vec6::Zero(), Vec6::Zero()}};
   const CoverageReport c = Coverage(p, held);
   EXPECT_EQ(c.covered, 1);
   ASSERT_EQ(c.violations.size(), 1u);
   EXPECT_NE(c.violations[0].find("stamp 0"), std::string::npos);
+}
+
+TEST(ErrorModel, ReaderNamesTheMissingOrMistypedField) {
+  const nlohmann::json good = ErrorModelToJson(TwoStampProfile({0.1, 0.2}, {0.08, 0.16}), {}, ErrorModelOptions{});
+  auto message = [](const nlohmann::json& j) -> std::string {
+    try {
+      ErrorModelFromJson(j, "runs/x/error_model.json");
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "no InputError";
+  };
+  nlohmann::json j = good;
+  j["stamps"][1].erase("l");
+  EXPECT_EQ(message(j), "runs/x/error_model.json: stamps[1].l: missing");
+  j = good;
+  j["r"] = "one";
+  EXPECT_EQ(message(j), "runs/x/error_model.json: r: not a number");
+  j = good;
+  j["format"] = "rcvs.error_model/0";
+  EXPECT_EQ(message(j).rfind("runs/x/error_model.json: format is \"rcvs.error_model/0\"", 0), 0u);
+  // The record the report and the run summary read: method defaults for files before it existed.
+  j = good;
+  j.erase("method");
+  const ErrorModelRecord r = ErrorModelRecordFromJson(j, "e.json");
+  EXPECT_EQ(r.method, "lipschitz");
+  EXPECT_FALSE(r.s2_attitude_error.has_value());
+  j["perception"] = {{"attitude_error_deg", {{"median", 0.1}}}};
+  try {
+    ErrorModelRecordFromJson(j, "e.json");
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), "e.json: perception.attitude_error_deg.p95: missing");
+  }
 }
 
 TEST(ErrorModel, JsonRoundTrip) {
