@@ -2,10 +2,9 @@
 
 #include <cmath>
 #include <limits>
-#include <atomic>
-#include <thread>
 
 #include "core/log.h"
+#include "core/parallel.h"
 
 namespace rcvs {
 
@@ -54,15 +53,7 @@ MProblemResult SolveMProblem(const FunnelProblem& prob, const std::vector<Mat6>&
       }
     }
   };
-  const int threads = std::max(1, std::min(opt.threads, m));
-  std::vector<std::thread> pool;
-  std::atomic<int> next{0};
-  for (int w = 0; w < threads; ++w) {
-    pool.emplace_back([&] {
-      for (int j = next++; j < m; j = next++) work(j);
-    });
-  }
-  for (auto& th : pool) th.join();
+  ParallelFor(m, opt.threads, work);  // a worker's exception is rethrown here, after the join
   res.samples = static_cast<long>(m) * opt.samples_per_interval;
   res.seconds = clock.Seconds();
   return res;

@@ -3,7 +3,6 @@
 // the reference for every equation tagged (P·) below.
 #include "perception/pose_net.h"
 
-#include <dlfcn.h>
 #include <malloc.h>
 #include <torch/torch.h>
 
@@ -17,6 +16,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/blas.h"
 #include "core/error.h"
 #include "core/hash.h"
 #include "core/io.h"
@@ -42,8 +42,7 @@ void ConfigureRuntimeOnce() {
   std::call_once(once, [] {
     mallopt(M_MMAP_THRESHOLD, 32 << 20);
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
-    using SetThreads = void (*)(int);
-    if (auto* set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(1);
+    SetOpenBlasThreads(1);
   });
 }
 

@@ -4,15 +4,14 @@
 #include <embree3/rtcore.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
-#include <thread>
 #include <vector>
 
 #include "core/error.h"
 #include "core/io.h"
+#include "core/parallel.h"
 #include "core/seeds.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
@@ -390,29 +389,26 @@ struct Renderer::Impl {
     return L;
   }
 
-  void RenderRows(const Frame& f, Image* img, std::atomic<int>* next_row) const {
-    const int W = camera.width_px, H = camera.height_px, N = n_axis;
+  // Row v of the image (rows are independent: any thread may render any row).
+  void RenderRow(const Frame& f, Image* img, int v) const {
+    const int W = camera.width_px, N = n_axis;
     const double inv = 1.0 / (N * N);
-    for (;;) {
-      const int v = next_row->fetch_add(1);
-      if (v >= H) return;
-      for (int u = 0; u < W; ++u) {
-        Eigen::Vector3d L = Eigen::Vector3d::Zero();
-        // Motion blur: sample k of the pixel is taken at exposure stratum (k + shift) mod N², the
-        // shift varying over the image so that the time pattern is not the same in every pixel.
-        const int shift = (u + 3 * v) % (N * N);
-        for (int sy = 0; sy < N; ++sy) {
-          for (int sx = 0; sx < N; ++sx) {
-            const Vec3 d_C = camera.RayDirection(u + (sx + 0.5) / N, v + (sy + 0.5) / N);
-            const Mat3& dcm_HB = f.dcm_HB_sample.empty() ? f.dcm_HB : f.dcm_HB_sample[(sy * N + sx + shift) % (N * N)];
-            L += Shade(f, dcm_HB * d_C);
-          }
+    for (int u = 0; u < W; ++u) {
+      Eigen::Vector3d L = Eigen::Vector3d::Zero();
+      // Motion blur: sample k of the pixel is taken at exposure stratum (k + shift) mod N², the
+      // shift varying over the image so that the time pattern is not the same in every pixel.
+      const int shift = (u + 3 * v) % (N * N);
+      for (int sy = 0; sy < N; ++sy) {
+        for (int sx = 0; sx < N; ++sx) {
+          const Vec3 d_C = camera.RayDirection(u + (sx + 0.5) / N, v + (sy + 0.5) / N);
+          const Mat3& dcm_HB = f.dcm_HB_sample.empty() ? f.dcm_HB : f.dcm_HB_sample[(sy * N + sx + shift) % (N * N)];
+          L += Shade(f, dcm_HB * d_C);
         }
-        L *= inv;
-        const std::uint64_t pix = static_cast<std::uint64_t>(v) * W + u;
-        if (!f.star_L.empty()) L += Eigen::Vector3d::Constant(f.star_L[pix]);
-        for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = SensorResponse(opt.sensor, L[c], f.seed, 3 * pix + c);
       }
+      L *= inv;
+      const std::uint64_t pix = static_cast<std::uint64_t>(v) * W + u;
+      if (!f.star_L.empty()) L += Eigen::Vector3d::Constant(f.star_L[pix]);
+      for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = SensorResponse(opt.sensor, L[c], f.seed, 3 * pix + c);
     }
   }
 };
@@ -468,15 +464,10 @@ Image Renderer::Render(const RenderPose& pose) const {
   img.width = im.camera.width_px;
   img.height = im.camera.height_px;
   img.data.assign(3u * static_cast<size_t>(img.width) * img.height, 0);
-  std::atomic<int> next_row{0};
-  const int nt = std::min(im.opt.threads, img.height);
-  if (nt <= 1) {
-    im.RenderRows(f, &img, &next_row);
+  if (im.opt.threads <= 1) {
+    for (int v = 0; v < img.height; ++v) im.RenderRow(f, &img, v);
   } else {
-    std::vector<std::thread> pool;
-    pool.reserve(nt);
-    for (int k = 0; k < nt; ++k) pool.emplace_back([&] { im.RenderRows(f, &img, &next_row); });
-    for (auto& th_ : pool) th_.join();
+    ParallelFor(img.height, im.opt.threads, [&](int v) { im.RenderRow(f, &img, v); });
   }
   return img;
 }

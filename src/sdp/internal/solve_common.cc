@@ -1,12 +1,12 @@
 #include "sdp/internal/solve_common.h"
 
-#include <dlfcn.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
 
+#include "core/blas.h"
 #include "core/error.h"
 
 namespace rcvs::sdp::internal {
@@ -165,12 +165,7 @@ void RequireValid(const SolverOptions& options) {
   if (auto why = options.Validate()) throw std::invalid_argument(*why);
 }
 
-void SetBlasThreads(int n) {
-  if (n <= 0) return;
-  using SetThreads = void (*)(int);
-  static const auto fn = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
-  if (fn != nullptr) fn(n);
-}
+void SetBlasThreads(int n) { SetOpenBlasThreads(n); }
 
 SolveResult FinishResult(const Program& program, const SdpaProblemData& data, const Scaling& scaling,
                          const RawOutcome& raw, const SolverOptions& options,
