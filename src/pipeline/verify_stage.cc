@@ -122,8 +122,10 @@ int RunVerifyStage(const RunContext& ctx) {
                gamma.max_gain_scaled, gain_note);
   // The robustness margin (docs/theory.md § Robustness margin): the largest factor on every
   // perception bound for which this funnel still proves the certificate (reported, not a verdict).
+  // Rank 0 alone writes verify.json (the other ranks only share the Monte Carlo campaigns).
+  const bool root = ctx.job == nullptr || ctx.job->is_root();
   RobustnessMargin robust, design;
-  if (dense.holds && provenance.holds) {
+  if (dense.holds && provenance.holds && root) {
     const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
     robust = ComputeRobustnessMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
     spdlog::info("verify: robustness margin of this funnel {:.3f} ({} proofs, {:.1f} s){}", robust.factor,
@@ -144,7 +146,6 @@ int RunVerifyStage(const RunContext& ctx) {
   const int ranks = ctx.job ? ctx.job->size() : 1;
   // Rank 0 has every model run's record; the other ranks measure their share of the vision
   // frames (RunVisionMonteCarlo), then rank 0 alone writes (docs/sweep.md).
-  const bool root = ctx.job == nullptr || ctx.job->is_root();
   const double u_max = ctx.scenario.constraints.u_max_Nm;
   const bool certified = dense.holds && provenance.holds && gamma.holds && Contained(mc, u_max);
   std::vector<MonteCarloResult> campaigns = {mc};
