@@ -10,7 +10,13 @@ bytes of a mutated file are written back in a `finally`, on SIGINT/SIGTERM, and 
 killed hard — from the backup in the build directory at the next start, so the tree is never
 left mutated.  Not part of ctest.
 
-Usage: scripts/mutate.sh [--build-dir build/release] [--only M01,M07] [--jobs 2] [--timeout 300]
+With --workers 2 (the default) a second worker runs in a copy of the tree under
+<build-dir>/mutate-w1/ with its own build directory, so that two mutations compile and run at
+once (a mutation's cost is mostly one single-threaded compile).  The copy's build reuses the
+main build's objects through ccache when it is installed (CCACHE_BASEDIR is set to the
+repository root, and the copy keeps the same relative layout).
+
+Usage: scripts/mutate.sh [--build-dir build/release] [--only M01,M07] [--workers 2] [--jobs 2] [--timeout 300]
 """
 import argparse
 import json
@@ -19,6 +25,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -112,8 +119,46 @@ def run_tests(groups, timeout):
 
 
 def build(build_dir, jobs, log, targets=TARGETS):
+    # Paths below the root are hashed relative to the build directory, so the worker copy (same
+    # layout one level down) hits the main build's ccache entries.
+    env = dict(os.environ, CCACHE_BASEDIR=str(ROOT))
     with open(log, "a") as f:
         return subprocess.run(["cmake", "--build", str(build_dir), "-j", str(jobs), "--target", *targets],
+                              stdout=f, stderr=subprocess.STDOUT, env=env).returncode == 0
+
+
+def tracked_files():
+    """The repository's files as git sees them (tracked and untracked-but-not-ignored)."""
+    out = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                         check=True, capture_output=True).stdout
+    return [f for f in out.decode().split("\0") if f and (ROOT / f).is_file()]
+
+
+def sync_copy(dest):
+    """Makes dest a copy of the working tree; files whose bytes are unchanged keep their mtime, so
+    a second run rebuilds only what changed."""
+    for rel in tracked_files():
+        src, dst = ROOT / rel, dest / rel
+        if dst.exists() and dst.read_bytes() == src.read_bytes():
+            continue
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, dst)
+
+
+def configure_like(main_build, tree, build_dir, log):
+    """Configures build_dir for tree with the main build's generator, build type and RCVS_ options
+    (the library paths are found again)."""
+    args = []
+    for line in (main_build / "CMakeCache.txt").read_text().splitlines():
+        name_type, eq, value = line.partition("=")
+        if not eq:
+            continue
+        if name_type == "CMAKE_GENERATOR:INTERNAL":
+            args += ["-G", value]
+        elif name_type.startswith(("CMAKE_BUILD_TYPE:", "RCVS_")) and name_type.endswith((":BOOL", ":STRING")):
+            args.append(f"-D{name_type}={value}")
+    with open(log, "a") as f:
+        return subprocess.run(["cmake", "-S", str(tree), "-B", str(build_dir), *args],
                               stdout=f, stderr=subprocess.STDOUT).returncode == 0
 
 
@@ -130,13 +175,68 @@ def affected(mutation, groups):
     return targets, [r for r in rounds if r]
 
 
+def apply_edits(m, text):
+    """The mutated text, or (None, why) when a `find:` does not occur exactly once."""
+    for find, repl in m["edits"]:
+        if text.count(find) != 1:
+            return None, f"`{find.strip()}` occurs {text.count(find)} times in {m['file']}"
+        text = text.replace(find, repl)
+    return text, ""
+
+
+class Worker:
+    """One source tree with its build directory; runs one mutation at a time."""
+
+    def __init__(self, tree, build_dir, jobs, timeout):
+        self.tree, self.build_dir, self.jobs, self.timeout = tree, build_dir, jobs, timeout
+        self.build_dir.mkdir(parents=True, exist_ok=True)
+        self.log = build_dir / "mutate.build.log"
+        self.log.write_text("")
+        self.restorer = Restorer(build_dir)
+        self.groups = None
+        self.error = None
+
+    def prepare(self, label, main_build=None):
+        """Builds the unmutated tree and lists the label's tests; a copy is first synced and, on
+        its first use, configured like the main build."""
+        if main_build is not None:
+            sync_copy(self.tree)
+            if not (self.build_dir / "CMakeCache.txt").exists() and \
+                    not configure_like(main_build, self.tree, self.build_dir, self.log):
+                self.error = f"the copy in {self.tree} does not configure (see {self.log})"
+                return
+        if not build(self.build_dir, self.jobs, self.log):
+            self.error = f"the unmutated tree does not build (see {self.log})"
+            return
+        self.groups = label_tests(self.build_dir, label)
+
+    def run(self, m):
+        text, why = apply_edits(m, (self.tree / m["file"]).read_text())
+        if text is None:
+            return "invalid", why
+        _, rounds = affected(m, self.groups)
+        self.restorer.mutate(self.tree / m["file"], text)
+        try:
+            # Each round rebuilds only its own binaries: the kills: test's binary first.
+            for tests_round in rounds:
+                if not build(self.build_dir, self.jobs, self.log, [Path(b).name for b in tests_round]):
+                    return "invalid", f"does not build (see {self.log})"
+                failure = run_tests(tests_round, self.timeout)
+                if failure:
+                    return "killed", failure
+            return "survived", "every test passed"
+        finally:
+            self.restorer.restore()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build-dir", default=str(ROOT / "build" / "release"))
     ap.add_argument("--mutations", default=str(ROOT / "scripts" / "mutations.txt"))
     ap.add_argument("--label", default="certificate")
     ap.add_argument("--only", default="", help="comma-separated mutation ids")
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2, help="source trees run at once (the first is the repository)")
+    ap.add_argument("--jobs", type=int, default=2, help="build jobs in all, shared by the workers")
     ap.add_argument("--timeout", type=int, default=300, help="[s] per test binary")
     args = ap.parse_args()
     build_dir = Path(args.build_dir).resolve()
@@ -144,68 +244,86 @@ def main():
     if args.only:
         keep = set(args.only.split(","))
         muts = [m for m in muts if m["id"] in keep]
-    log = build_dir / "mutate.build.log"
-    log.write_text("")
-    restorer = Restorer(build_dir)
+    n_workers = max(1, min(args.workers, len(muts)))
+    jobs = max(1, args.jobs // n_workers)
+    workers = [Worker(ROOT, build_dir, jobs, args.timeout)]
+    for w in range(1, n_workers):
+        copy = build_dir / f"mutate-w{w}"
+        workers.append(Worker(copy, copy / "build" / "release", jobs, args.timeout))
+
+    def restore_all():
+        for w in workers:
+            w.restorer.restore()
 
     def on_signal(signum, _frame):
-        restorer.restore()
+        restore_all()
         sys.exit(f"interrupted by signal {signum}; source restored")
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
 
     clock = time.monotonic()
-    if not build(build_dir, args.jobs, log):
-        sys.exit(f"the unmutated tree does not build (see {log})")
-    groups = label_tests(build_dir, args.label)
+    # The copies sync and build while the repository's tree runs the unmutated label.
+    preparers = [threading.Thread(target=w.prepare, args=(args.label, build_dir), daemon=True) for w in workers[1:]]
+    for t in preparers:
+        t.start()
+    workers[0].prepare(args.label)
+    if workers[0].error:
+        sys.exit(workers[0].error)
+    groups = workers[0].groups
     print(f"label {args.label}: {sum(len(v) for v in groups.values())} tests in {len(groups)} binaries")
     baseline = run_tests(groups, args.timeout)
     if baseline:
         sys.exit(f"the unmutated tree fails: {baseline}")
-    results = []
-    try:
-        for m in muts:
+    for t in preparers:
+        while t.is_alive():
+            t.join(1.0)
+    for w in workers[1:]:
+        if w.error:
+            print(f"worker in {w.tree} left out: {w.error}")
+    workers = [w for w in workers if w.error is None]
+    print(f"{len(workers)} worker(s), {jobs} build job(s) each; unmutated build and label run "
+          f"{time.monotonic() - clock:.0f} s", flush=True)
+
+    queue, results, lock = list(muts), {}, threading.Lock()
+
+    def work(w):
+        while True:
+            with lock:
+                if not queue:
+                    return
+                m = queue.pop(0)
             start = time.monotonic()
-            path = ROOT / m["file"]
-            text = path.read_text()
-            status, detail = None, ""
-            for find, repl in m["edits"]:
-                if text.count(find) != 1:
-                    status, detail = "invalid", f"`{find.strip()}` occurs {text.count(find)} times in {m['file']}"
-                    break
-                text = text.replace(find, repl)
-            if status is None:
-                targets, tests = affected(m, groups)
-                restorer.mutate(path, text)
-                try:
-                    # Each round rebuilds only its own binaries: the kills: test's binary first.
-                    failure, built = None, True
-                    for tests_round in tests:
-                        if failure or not built:
-                            break
-                        built = build(build_dir, args.jobs, log, [Path(b).name for b in tests_round])
-                        if built:
-                            failure = run_tests(tests_round, args.timeout)
-                    if not built:
-                        status, detail = "invalid", f"does not build (see {log})"
-                    else:
-                        status, detail = ("killed", failure) if failure else ("survived", "every test passed")
-                finally:
-                    restorer.restore()
+            try:
+                status, detail = w.run(m)
+            except Exception as e:  # a harness error is reported, not a kill
+                status, detail = "invalid", f"harness error: {e}"
             seconds = time.monotonic() - start
-            results.append((m, status, detail, seconds))
-            print(f"{m['id']:4} {status:8} {seconds:5.0f} s  {m['file']}: {m['title']}\n      {detail}", flush=True)
+            with lock:
+                results[m["id"]] = (m, status, detail, seconds)
+                print(f"{m['id']:4} {status:8} {seconds:5.0f} s  {m['file']}: {m['title']}\n      {detail}", flush=True)
+
+    threads = [threading.Thread(target=work, args=(w,), daemon=True) for w in workers]
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            while t.is_alive():
+                t.join(1.0)  # a timed join lets SIGINT reach the handler
     finally:
-        restorer.restore()
-        build(build_dir, args.jobs, log)  # leave the binaries of the unmutated tree
-    killed = sum(1 for _, s, _, _ in results if s == "killed")
+        restore_all()
+        build(build_dir, args.jobs, workers[0].log)  # leave the binaries of the unmutated tree
+    ordered = [results[m["id"]] for m in muts if m["id"] in results]
+    killed = sum(1 for _, s, _, _ in ordered if s == "killed")
     total = time.monotonic() - clock
-    print(f"\nmutation score {killed}/{len(results)} killed "
-          f"({100.0 * killed / max(1, len(results)):.0f} %), "
-          f"{sum(1 for _, s, _, _ in results if s == 'survived')} survived, "
-          f"{sum(1 for _, s, _, _ in results if s == 'invalid')} invalid; total {total / 60:.1f} min")
-    return 0 if killed == len(results) else 1
+    print(f"\nmutation score {killed}/{len(ordered)} killed "
+          f"({100.0 * killed / max(1, len(ordered)):.0f} %), "
+          f"{sum(1 for _, s, _, _ in ordered if s == 'survived')} survived, "
+          f"{sum(1 for _, s, _, _ in ordered if s == 'invalid')} invalid; total {total / 60:.1f} min")
+    for m, status, detail, _ in ordered:
+        if status != "killed":
+            print(f"  {m['id']} {status}: {detail}")
+    return 0 if killed == len(ordered) == len(muts) else 1
 
 
 if __name__ == "__main__":
