@@ -24,7 +24,7 @@ endfunction()
 
 # gtest filter of the `certificate` label (suite patterns, ':'-separated).
 set(RCVS_CERTIFICATE_TESTS
-    "Negative*:*Oracle.*:ErrorModel*:ErrorProfileMaxima.*:Lemma.*:VisionMonteCarlo.*:VisionCamera*:NonlinearityChannel.Direct*:Provenance.*:FixedGain*:ChannelFit.*:ErrorChannelBasis.*:RemainderBound.*:NodeBoundsEveryT.*:SampledData.*:Robustness.*:QProblem.ASolutionFailingTheVertexCheck*")
+    "Negative*:*Oracle.*:ErrorModel*:ErrorProfileMaxima.*:Lemma.*:VisionMonteCarlo.*:VisionCamera*:NonlinearityChannel.Direct*:Provenance.*:FixedGain*:ChannelFit.*:ErrorChannelBasis.*:RemainderBound.*:NodeBoundsEveryT.*:SampledData.*:Robustness.*:QProblem.ASolutionFailingTheVertexCheck*:FovCone.*:FovBound.*")
 
 foreach(stage IN LISTS RCVS_STAGES)
   if(TARGET rcvs_${stage})

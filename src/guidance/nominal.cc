@@ -203,6 +203,11 @@ void NominalInterpolator::StateBounds(double t_a, double t_b, Vec6* lo, Vec6* hi
   }
 }
 
+Eigen::Matrix<double, 6, 4> NominalInterpolator::SegmentControlPoints(size_t k) const {
+  if (k + 1 >= t_.size()) throw std::out_of_range("NominalInterpolator::SegmentControlPoints: no segment " + std::to_string(k));
+  return CubicHermiteBernstein(x_[k], xdot_[k], x_[k + 1], xdot_[k + 1], t_[k + 1] - t_[k]);
+}
+
 Vec3 NominalInterpolator::MaxAbsTorque(double t_a, double t_b) const {
   Vec3 m = Torque(t_a).cwiseAbs().cwiseMax(Torque(t_b).cwiseAbs());
   for (size_t k = 0; k < t_.size(); ++k)

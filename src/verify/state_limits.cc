@@ -1,12 +1,17 @@
 // The rate limit and the field of view on the funnel E_Q(t) itself (docs/verify.md § State
 // limits on E_Q(t)): the synthesis keeps Q ⪯ Q_max at the nodes and Q_max inside the limits'
-// half-spaces (docs/theory.md § Feasibility); these conditions check the limits themselves, the
-// rate in closed form and the true (nonlinear) field of view by sampling, on the dense grid.
+// half-spaces (docs/theory.md § Feasibility); these conditions check the limits themselves: the
+// rate and the field of view for every t by the bounds of docs/theory.md § State limits for
+// every t, and the true (nonlinear) field of view by sampling on the dense grid besides.
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Eigenvalues>
+
+#include "dynamics/mrp.h"
 #include "funnel/qmax.h"
 #include "guidance/pointing.h"
+#include "render/camera.h"
 #include "verify/verify.h"
 
 namespace rcvs {
@@ -24,7 +29,137 @@ std::vector<Vec3> SphereDirections(int n) {
   return out;
 }
 
+double MaxEig3(const Mat3& M) {
+  return Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff();
+}
+
+// Q(t) of the first-order hold on interval j (scaled).
+Mat6 HoldAt(const FunnelProblem& p, const std::vector<Mat6>& Q, int j, double t) {
+  const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
+  const double sg = std::clamp((t - t0) / (t1 - t0), 0.0, 1.0);
+  return (1 - sg) * Q[j] + sg * Q[j + 1];
+}
+
+// A closed interval of the reals, for an enclosure of the lens model over a box.
+struct Iv {
+  double lo, hi;
+};
+Iv operator+(Iv a, Iv b) { return {a.lo + b.lo, a.hi + b.hi}; }
+Iv operator*(Iv a, Iv b) {
+  const double p[] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
+  return {*std::min_element(p, p + 4), *std::max_element(p, p + 4)};
+}
+Iv operator*(double c, Iv a) { return c >= 0 ? Iv{c * a.lo, c * a.hi} : Iv{c * a.hi, c * a.lo}; }
+Iv Sq(Iv a) {  // x² is not x·x in interval arithmetic: it is never negative
+  const double l = a.lo * a.lo, h = a.hi * a.hi;
+  if (a.lo <= 0.0 && a.hi >= 0.0) return {0.0, std::max(l, h)};
+  return {std::min(l, h), std::max(l, h)};
+}
+
+// Whether the lens maps every undistorted normalised point of [−T, T]² inside the image
+// (normalised limits [x_lo, x_hi] × [y_lo, y_hi]), by natural interval extension of
+// LensDistortion::Distort on 48² sub-boxes: a rigorous enclosure (the widening by 1e-12 covers
+// the rounding of the extension's own arithmetic).
+bool SquareMapsInside(const render::LensDistortion& d, double T, double x_lo, double x_hi, double y_lo, double y_hi) {
+  constexpr int kBoxes = 48;
+  constexpr double kPad = 1e-12;
+  if (!(T * std::sqrt(2.0) < d.MonotonicRadius())) return false;  // beyond it the model folds back
+  const double w = 2.0 * T / kBoxes;
+  for (int a = 0; a < kBoxes; ++a) {
+    for (int b = 0; b < kBoxes; ++b) {
+      const Iv x{-T + a * w, -T + (a + 1) * w}, y{-T + b * w, -T + (b + 1) * w};
+      const Iv x2 = Sq(x), y2 = Sq(y), r2 = x2 + y2;
+      const Iv radial = Iv{1.0, 1.0} + r2 * (Iv{d.k1, d.k1} + r2 * (Iv{d.k2, d.k2} + d.k3 * r2));
+      const Iv xy = x * y;
+      const Iv xd = x * radial + (2.0 * d.p1) * xy + d.p2 * (r2 + 2.0 * x2);
+      const Iv yd = y * radial + d.p1 * (r2 + 2.0 * y2) + (2.0 * d.p2) * xy;
+      if (xd.lo - kPad < x_lo || xd.hi + kPad > x_hi || yd.lo - kPad < y_lo || yd.hi + kPad > y_hi) return false;
+    }
+  }
+  return true;
+}
+
 }  // namespace
+
+double FovConeHalfAngleDeg(const Scenario& s) {
+  const double m = s.constraints.fov_margin_deg;
+  const render::PinholeCamera cam = render::PinholeCamera::FromConfig(s.camera);
+  // Undistorted: an axis angle |α| ≤ θ (tan α = t_y/t_x, |t_y| ≤ t_x tan θ inside the cone) keeps
+  // the margin box's corners α ± m within the border's axis half-angles.
+  if (cam.distortion.IsZero()) return s.camera.MinHalfFovDeg() - m;
+  // Distorted: the corners' undistorted coordinates (tan(α ± m), tan(β ± m)) lie in [−T, T]²
+  // with T = tan(θ + m); bisect for the largest θ whose square the lens maps into the image.
+  const double x_lo = -cam.Cx() / cam.Fx(), x_hi = (cam.width_px - cam.Cx()) / cam.Fx();
+  const double y_lo = -cam.Cy() / cam.Fy(), y_hi = (cam.height_px - cam.Cy()) / cam.Fy();
+  auto fits = [&](double theta_deg) {
+    return SquareMapsInside(cam.distortion, std::tan((theta_deg + m) * kDegToRad), x_lo, x_hi, y_lo, y_hi);
+  };
+  double lo = -m, hi = 89.0 - m;
+  if (!fits(0.0)) return -m;  // not even the boresight's margin box: no cone (the check fails)
+  lo = 0.0;
+  for (int it = 0; it < 40; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (fits(mid) ? lo : hi) = mid;
+  }
+  return lo;
+}
+
+std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& p, const std::vector<Mat6>& Q) {
+  const Scenario& s = p.scenario();
+  const double ss = s.scaling.sigma_scale;
+  const PointingGuidance guidance(s);
+  const HcwPassiveOrbit& hcw = guidance.orbit();
+  // |r'_H| ≤ n √(4ρx² + ρz²) for every t: ẋ = nρx cos, ẏ = −2nρx sin (ρx²(cos² + 4 sin²) ≤ 4ρx²), ż = nρz cos.
+  const double v_max = hcw.n * std::sqrt(4.0 * hcw.rho_x * hcw.rho_x + hcw.rho_z * hcw.rho_z);
+  const double n_hill = s.orbit.MeanMotion();  // the Hill frame turns about a fixed axis at n
+  Mat3 Pp = Mat3::Zero();
+  Pp(1, 1) = Pp(2, 2) = 1.0;  // off-boresight body axes
+  const std::vector<double>& rows = p.nominal().row_times();
+  std::vector<FovSegmentBound> out;
+  const int m = p.num_nodes() - 1;
+  for (int j = 0; j < m; ++j) {
+    const double tj = p.nodes()[j].t, tj1 = p.nodes()[j + 1].t;
+    for (size_t k = 0; k + 1 < rows.size(); ++k) {
+      if (rows[k + 1] <= tj || rows[k] >= tj1) continue;
+      const double ta = std::max(rows[k], tj), tb = std::min(rows[k + 1], tj1), h = rows[k + 1] - rows[k];
+      const Eigen::Matrix<double, 6, 4> C = p.nominal().SegmentControlPoints(k);
+      const Vec3 P0 = C.col(0).head<3>();
+      double d0 = 0.0, d3 = 0.0, S = 0.0, perp = 0.0;
+      for (int c = 0; c < 4; ++c) {
+        const Vec3 Pc = C.col(c).head<3>();
+        d0 = std::max(d0, (Pc - P0).norm());
+        d3 = std::max(d3, (Pc - C.col(3).head<3>()).norm());
+        S = std::max(S, Pc.norm());
+        perp = std::max(perp, (Pp * Pc).norm());
+      }
+      // The nominal's angle off the boresight, from either end row e: the boresight turns by at
+      // most 4|σ̄(t) − σ̄_e| (geodesic of the straight MRP path), the line of sight by at most
+      // n h (the Hill frame) + asin(v_max h / |r(t_e)|) (the relative position).
+      double nominal = INFINITY;
+      for (int e = 0; e < 2; ++e) {
+        const double te = rows[k + e];
+        const Vec3 sigma_e = C.col(3 * e).head<3>();
+        const double r_e = hcw.Position(te).norm();
+        const double los = n_hill * h + (v_max * h < r_e ? std::asin(v_max * h / r_e) : M_PI);
+        nominal = std::min(nominal, guidance.PointingErrorDeg(sigma_e, te) * kDegToRad + 4.0 * (e == 0 ? d0 : d3) + los);
+      }
+      // The funnel's share (docs/theory.md § Certified terminal pointing bound at every t of the
+      // piece): Q(t) lies between its values at ta and tb, λmax and the support functions are
+      // convex in Q, and B(σ̄(t)) is within (2 + 6S)|σ̄(t) − P0| of B(P0).
+      const Mat3 Qa = ss * ss * HoldAt(p, Q, j, ta).topLeftCorner<3, 3>();
+      const Mat3 Qb = ss * ss * HoldAt(p, Q, j, tb).topLeftCorner<3, 3>();
+      const double rho = std::sqrt(std::max({MaxEig3(Qa), MaxEig3(Qb), 0.0}));
+      const Mat3 W = Pp * MrpBMatrix(P0).transpose();
+      const double c1_ref = std::sqrt(std::max({MaxEig3(W * Qa * W.transpose()), MaxEig3(W * Qb * W.transpose()), 0.0}));
+      const double c1 = c1_ref + (2.0 + 6.0 * S) * d0 * rho;
+      const double mm = std::max(0.0, P0.norm() - d0 - rho);
+      const double g = 4.0 / ((1.0 + mm * mm) * (1.0 + mm * mm));
+      const double deviation = g * (c1 + rho * rho * rho + 2.0 * rho * rho * perp);
+      out.push_back({ta, tb, nominal * kRadToDeg, deviation * kRadToDeg});
+    }
+  }
+  return out;
+}
 
 std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProblemSolution& sol, int ppi) {
   const Scenario& s = p.scenario();
@@ -36,6 +171,41 @@ std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProb
   const PointingGuidance guidance(s);
   const std::vector<Vec3> dirs = SphereDirections(96);
   const int m = p.num_nodes() - 1;
+  // Rate limit for every t: on each row segment's piece [ta, tb] of an interval, |ω̄ᵢ(t)| is at
+  // most the largest |control point| of its cubic (convex hull), and Q̃_ωω,ii(t) at most its
+  // value at ta or tb (affine in t); max over E_Q(t) of |ω̄ᵢ(t) + η_ω,i| is |ω̄ᵢ(t)| + ω_s √Q̃_ωω,ii(t)
+  // (the support function of an ellipsoid).
+  const std::vector<double>& rows = p.nominal().row_times();
+  for (int j = 0; j < m; ++j) {
+    const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
+    for (size_t k = 0; k + 1 < rows.size(); ++k) {
+      if (rows[k + 1] <= t0 || rows[k] >= t1) continue;
+      const double ta = std::max(rows[k], t0), tb = std::min(rows[k + 1], t1);
+      const Eigen::Matrix<double, 6, 4> C = p.nominal().SegmentControlPoints(k);
+      const Mat6 Qa = HoldAt(p, sol.Q, j, ta), Qb = HoldAt(p, sol.Q, j, tb);
+      for (int a = 0; a < 3; ++a) {
+        const double peak = C.row(3 + a).cwiseAbs().maxCoeff() +
+                            ws * std::sqrt(std::max({Qa(3 + a, 3 + a), Qb(3 + a, 3 + a), 0.0}));
+        const double margin = 1.0 - peak / wmax;
+        if (margin < rate.worst) {
+          rate.worst = margin;
+          rate.t_worst = ta;
+        }
+      }
+    }
+  }
+  // Field of view for every t: the cone about the boresight inside the constraint, against the
+  // bound on the angle off the boresight over each piece (FieldOfViewBounds).
+  ConditionCheck fov_proved{kFieldOfViewProvedCondition};
+  fov_proved.worst = INFINITY;
+  fov_proved.tolerance = 0.0;
+  const double cone = FovConeHalfAngleDeg(s);
+  for (const FovSegmentBound& b : FieldOfViewBounds(p, sol.Q)) {
+    if (cone - b.bound_deg() < fov_proved.worst) {
+      fov_proved.worst = cone - b.bound_deg();
+      fov_proved.t_worst = b.t_a;
+    }
+  }
   for (int j = 0; j < m; ++j) {
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
     for (int i = 0; i <= ppi; ++i) {
@@ -43,15 +213,6 @@ std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProb
       const double t = t0 + sg * (t1 - t0);
       const Mat6 Q = (1 - sg) * sol.Q[j] + sg * sol.Q[j + 1];
       const Vec6 xbar = p.nominal().State(t);
-      // max over E_Q(t) of |ω̄ᵢ(t) + η_ω,i| = |ω̄ᵢ(t)| + ω_s √Q̃_ωω,ii(t) (support function of an ellipsoid).
-      for (int a = 0; a < 3; ++a) {
-        const double peak = std::abs(xbar[3 + a]) + ws * std::sqrt(std::max(Q(3 + a, 3 + a), 0.0));
-        const double margin = 1.0 - peak / wmax;
-        if (margin < rate.worst) {
-          rate.worst = margin;
-          rate.t_worst = t;
-        }
-      }
       // Field of view: the constraint depends on σ only, so on the σ-projection E_{Q̃_σσ(t)};
       // boundary points σ̄ + σ_s L v, |v| = 1, L Lᵀ = Q̃_σσ: a spread of directions, the extreme
       // points of the linearised facets, then a few steps of ascent on the sphere from the worst.
@@ -102,7 +263,7 @@ std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProb
       }
     }
   }
-  return {rate, fov};
+  return {rate, fov_proved, fov};
 }
 
 }  // namespace rcvs

@@ -42,16 +42,42 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& problem, const QProb
 
 /// Names of the state-limit conditions in verify.json (docs/verify.md § State limits on E_Q(t)).
 inline constexpr const char* kRateLimitCondition =
-    "rate limit 1 - max_i(|omega_nom_i(t)| + sqrt(Q_ww_ii(t)))/omega_max on E_Q(t)";
+    "rate limit 1 - max_i(sup|omega_nom_i| + sqrt(Q_ww_ii))/omega_max on E_Q(t), every t";
+inline constexpr const char* kFieldOfViewProvedCondition =
+    "field of view cone half-angle - max angle off boresight on E_Q(t) [deg], every t";
 inline constexpr const char* kFieldOfViewCondition =
     "field of view -max(FOV constraint) on boundary points of E_Q(t) (sampled)";
 
-/// The state limits on E_Q(t) at `points_per_interval` + 1 points of every interval, appended to
-/// the dense check's conditions: the rate limit in closed form, max over E_Q(t) of
-/// |ω̄ᵢ(t) + η_ω,i| = |ω̄ᵢ(t)| + √Q_ωω,ii(t) ≤ ω_max (margin relative to ω_max), and the true
-/// nonlinear field of view (FovConstraint, the synthesis's model with constraints.fov_margin_deg)
-/// on sampled boundary points of the attitude projection of E_Q(t) plus a local ascent from the
-/// worst (margin −max, in the constraint's image-plane units).
+/// The half-angle [deg] of a cone about the boresight (+x_B) every direction of which satisfies
+/// the field-of-view constraint (FovConstraintAlong ≤ 0, constraints.fov_margin_deg included),
+/// docs/theory.md § State limits for every t: MinHalfFovDeg − margin for an undistorted camera;
+/// with lens distortion the largest θ (bisection) for which the lens maps the square
+/// [−tan(θ + m), tan(θ + m)]² of undistorted coordinates inside the image (interval arithmetic).
+double FovConeHalfAngleDeg(const Scenario& s);
+
+/// An upper bound on the angle between the boresight and the target over a piece [t_a, t_b] of an
+/// interval within one nominal row segment, for every t there and every state of E_Q(t):
+/// the nominal's own angle (from either end row) plus the funnel's (docs/theory.md § State limits
+/// for every t).
+struct FovSegmentBound {
+  double t_a = 0.0, t_b = 0.0;  ///< [s]
+  double nominal_deg = 0.0;     ///< [deg] bound on the nominal's angle off the boresight on the piece
+  double deviation_deg = 0.0;   ///< [deg] bound on the angle the funnel adds
+  double bound_deg() const { return nominal_deg + deviation_deg; }
+};
+/// Every piece of every interval; `Q` the scaled node matrices of the first-order hold.
+std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& problem, const std::vector<Mat6>& Q);
+
+/// The state limits on E_Q(t), appended to the dense check's conditions, in this order:
+/// - the rate limit for every t: max over E_Q(t) of |ω̄ᵢ(t) + η_ω,i| ≤ ω_max on each row segment's
+///   piece of an interval, with |ω̄ᵢ| bounded by its cubic's Bernstein control points and Q̃_ωω,ii
+///   by its value at the piece's ends (margin relative to ω_max);
+/// - the field of view for every t: FovConeHalfAngleDeg − FieldOfViewBounds (margin in degrees);
+/// - the true nonlinear field of view (FovConstraint, the synthesis's model with
+///   constraints.fov_margin_deg) on sampled boundary points of the attitude projection of E_Q(t)
+///   at `points_per_interval` + 1 points of every interval, plus a local ascent from the worst
+///   (margin −max, in the constraint's image-plane units): a sampled statement, the exact
+///   constraint the cone is inside of.
 std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& problem, const QProblemSolution& sol,
                                              int points_per_interval);
 

@@ -71,7 +71,7 @@ const char* const kVertices = "decrease condition at the interval vertices (ever
 // time in [t_lo, t_hi].  A broken decrease condition also breaks its vertex check (the samples
 // are convex combinations of the vertices), which must fail on the same interval.
 void ExpectOnlyThisConditionFails(const DenseCheckResult& r, const std::string& broken, double t_lo, double t_hi) {
-  ASSERT_EQ(r.conditions.size(), 9u);
+  ASSERT_EQ(r.conditions.size(), 10u);
   EXPECT_FALSE(r.holds) << broken;
   bool seen = false;
   for (const auto& c : r.conditions) {
@@ -99,7 +99,7 @@ TEST(NegativeDenseCheck, TheSynthesisedCertificateHoldsEveryConditionAtItsOwnDec
   const Certified& c = Small();
   ASSERT_TRUE(c.syn.converged) << c.syn.message;
   const DenseCheckResult r = Dense(c.syn.solution, c.syn.bound, c.R_max);
-  ASSERT_EQ(r.conditions.size(), 9u);
+  ASSERT_EQ(r.conditions.size(), 10u);
   EXPECT_EQ(r.points, 5 * 11);
   for (const auto& cd : r.conditions) EXPECT_TRUE(cd.holds) << cd.name << " worst " << cd.worst << " at " << cd.t_worst;
   EXPECT_TRUE(r.holds);
@@ -575,9 +575,14 @@ TEST(NegativeStateLimits, ARateBlockAboveTheRateLimitAtOneNodeIsRejectedThere) {
   const ConditionCheck& rate = Condition(r, kRateLimitCondition);
   EXPECT_FALSE(rate.holds);
   EXPECT_FALSE(r.holds);
-  EXPECT_NEAR(rate.worst, -0.05, 1e-9);
-  EXPECT_NEAR(rate.t_worst, kT3, 1e-9);
+  // For every t: |ω̄ᵢ| is bounded on the node's adjacent row segments by their control points,
+  // at least |ω̄ᵢ(t3)| and at most that plus the nominal's change over a row (0.1 s).
+  const double w_dot = 1e-4;  // [rad/s²] above the default slew's largest |dω̄/dt|
+  EXPECT_LE(rate.worst, -0.05 + 1e-9);
+  EXPECT_GE(rate.worst, -0.05 - w_dot * 0.1 / w_max);
+  EXPECT_NEAR(rate.t_worst, kT3, 0.1 + 1e-9);
   EXPECT_TRUE(Condition(r, kFieldOfViewCondition).holds);
+  EXPECT_TRUE(Condition(r, kFieldOfViewProvedCondition).holds);
 }
 
 // The attitude block widened 3× (by congruence, so Q stays ≻ 0) at every node: 27° of attitude
@@ -593,6 +598,7 @@ TEST(NegativeStateLimits, AnAttitudeBlockTooWideForTheCameraIsRejectedAsAFieldOf
   const ConditionCheck& fov = Condition(r, kFieldOfViewCondition);
   EXPECT_FALSE(fov.holds);
   EXPECT_LT(fov.worst, 0.0);
+  EXPECT_FALSE(Condition(r, kFieldOfViewProvedCondition).holds);  // the proof cannot hold where a sample fails
   EXPECT_TRUE(Condition(r, kRateLimitCondition).holds);
   // The worst sampled point is really outside: some boundary point at t_worst violates the
   // constraint at least as much (a brute-force scan written here).
