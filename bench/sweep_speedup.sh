@@ -5,7 +5,8 @@
 # time(1 rank) / time(2 ranks); the rank occupancy says how much of that time the ranks were busy
 # (on a machine other work also loads, the speed-up is bounded by the share of the cores this
 # job gets, whatever the scheduling).  Each rank count runs `repeats` times (default 3) and the
-# fastest run counts, the usual guard against a moment of other load on the machine.
+# fastest run counts, the usual guard against a moment of other load on the machine.  Two ratios:
+# end to end (mpirun's whole process time) and the sweep's own wall time from summary.json.
 # Usage: bench/sweep_speedup.sh [build dir] [repeats] (default build/release 3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -62,6 +63,15 @@ busy = sum(json.load(open(f))["wall_time_s"] for f in glob.glob(sys.argv[1] + "/
 print("%-18s %s rank(s): cases busy %.1f s, rank occupancy %.2f" % (sys.argv[1].split("/")[-1].split(".")[0], sys.argv[2], busy, busy / (int(sys.argv[2]) * float(sys.argv[3]))))
 PY
   done
-  printf '%-18s speed-up 2 ranks / 1 rank: %.2fx (load now %s)\n' "$sweep" \
+  printf '%-18s speed-up 2 ranks / 1 rank: %.2fx end to end (load now %s)\n' "$sweep" \
     "$(python3 -c "print(${seconds[1]} / ${seconds[2]})")" "$(cut -d' ' -f1 /proc/loadavg)"
+  # The sweep's own wall time (summary.json: from the start of scheduling to the last case's
+  # end) leaves out what mpirun adds whatever the number of ranks: MPI start-up and loading
+  # (~1.5 s here) and, when a case failed (the CI sweep's infeasible one, exit status non-zero),
+  # the job's abort (~2 s).
+  python3 - "$sweep" "$work/$sweep.1/summary.json" "$work/$sweep.2/summary.json" <<'PY'
+import json, sys
+t1, t2 = (json.load(open(f))["wall_time_s"] for f in sys.argv[2:4])
+print("%-18s sweep wall time (summary.json) %.1f s / %.1f s: speed-up %.2fx" % (sys.argv[1], t1, t2, t1 / t2))
+PY
 done
