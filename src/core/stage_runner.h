@@ -92,7 +92,9 @@ inline constexpr const char* kArtifactVersion = "rcvs-0.3";
 /// errmodel 2: the per-channel bounds (docs/theory.md § Per-channel error model); 3: the
 /// calibration factor on every s, l (docs/theory.md § Calibrated error bound).
 /// synthesize 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the
-/// sampled-data hold (§ Sampled-data feedback); 4: A and B in gains.csv (docs/export.md).
-inline constexpr const char* kStageCodeVersions = "errmodel-3 synthesize-4";
+/// sampled-data hold (§ Sampled-data feedback); 4: A and B in gains.csv (docs/export.md); 5: the
+/// error channels' basis change for every t (§ Per-channel error model).  verify 2: the rate limit
+/// and the field of view proved for every t (§ State limits for every t).
+inline constexpr const char* kStageCodeVersions = "errmodel-3 synthesize-5 verify-2";
 
 }  // namespace rcvs

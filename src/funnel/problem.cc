@@ -109,8 +109,8 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
     iv.l = errors.MaxOffset(t0, t1);
     // Per-channel bounds in one basis for the interval: T = T(σ̄(t_mid)).  A stamp's bound is in
     // its own basis T_i; ‖P_c ẽ‖ ≤ ‖P_c,i ẽ‖ + ‖(T − T_i)ẽ‖ ≤ s_c,i‖η̃‖ + l_c,i + δ Σ_c'(s_c'‖η̃‖ + l_c')
-    // with ‖ẽ‖ ≤ Σ_c' ‖P_c',i ẽ‖.  δ is the largest basis change over the interval's stamps and the
-    // nominal rows in it (the nominal rotates slowly: δ ~ 1e-3 per 2 s interval).
+    // with ‖ẽ‖ ≤ Σ_c' ‖P_c',i ẽ‖.  δ bounds the basis change over the interval's stamps and every t
+    // of the interval (the nominal rotates slowly: δ ~ 1e-3 per 2 s interval).
     iv.basis = ErrorChannelBasis(nominal_.State(0.5 * (t0 + t1)).head<3>());
     double delta = 0.0;
     auto widen = [&](double t) {
@@ -128,6 +128,18 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
     }
     for (const auto& row : nominal.samples)
       if (row.t >= t0 && row.t <= t1) widen(row.t);
+    // Every t between the rows (docs/theory.md § Per-channel error model): σ̄(t) lies in its row
+    // segment's Bernstein hull, and σ ↦ B(σ)ᵀ/(1+|σ|²) (the rotation whose Rodrigues parameters are
+    // σ) is 2-Lipschitz in the 2-norm, so ‖T(σ̄(t)) − T‖ ≤ ‖T(σ̄(t_r)) − T‖ + 2 max_c |P_c − σ̄(t_r)|.
+    const std::vector<double>& rows = nominal_.row_times();
+    for (size_t k = 0; k + 1 < rows.size(); ++k) {
+      if (rows[k + 1] <= t0 || rows[k] >= t1) continue;
+      const Eigen::Matrix<double, 6, 4> C = nominal_.SegmentControlPoints(k);
+      double d = 0.0;
+      for (int c = 0; c < 4; ++c) d = std::max(d, (C.col(c) - C.col(0)).head<3>().norm());
+      const Mat6 dT = ErrorChannelBasis(C.col(0).head<3>()) - iv.basis;
+      delta = std::max(delta, Eigen::JacobiSVD<Mat6>(dT).singularValues()(0) + 2.0 * d);
+    }
     iv.basis_rotation = delta;
     double ssum = 0.0, lsum = 0.0;
     for (int c = 0; c < kNumErrorChannels; ++c) {

@@ -60,7 +60,7 @@ struct FunnelInterval {
   /// plus the basis rotation δ_c·(Σ s, Σ l) (docs/theory.md § Per-channel error model).
   std::array<double, 3> s_c{};
   std::array<double, 3> l_c{};
-  double basis_rotation = 0.0;  ///< δ = max ‖T(σ̄(t)) − T‖₂ over the interval's stamps and nominal rows
+  double basis_rotation = 0.0;  ///< δ ≥ ‖T(σ̄(t)) − T‖₂ at the interval's stamps and every t of the interval
   Mat6 basis = Mat6::Identity();
 };
 

@@ -69,17 +69,21 @@ StageRunner MakeStageRunner() {
                       [](const RunContext& ctx) { return RunSynthesizeStage(ctx); }};
   // 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the funnel covers the
   // sampled-data hold (§ Sampled-data feedback); 4: gains.csv carries A and B for the prediction
-  // between frames (docs/export.md).
-  synthesize.code_version = "4";  // kStageCodeVersions
+  // between frames (docs/export.md); 5: the error channels' basis change bounded for every t
+  // (docs/theory.md § Per-channel error model).
+  synthesize.code_version = "5";  // kStageCodeVersions
   r.Add(synthesize);
-  r.Add({"verify",
-         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling", "synthesis",
-          "synthetic_error", "verify", "seeds"},
-         {"nominal", "errmodel", "synthesize"},
-         {"verify.json", "mc_trajectories.csv"},
-         RunVerifyStage,
-         // Vision in the loop renders images and runs the CNN of the train stage.
-         {{[](const Scenario& s) { return s.verify.vision_runs > 0; }, {"target", "render", "gyro"}, {"train"}}}});
+  StageDef verify{"verify",
+                  {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling",
+                   "synthesis", "synthetic_error", "verify", "seeds"},
+                  {"nominal", "errmodel", "synthesize"},
+                  {"verify.json", "mc_trajectories.csv"},
+                  RunVerifyStage,
+                  // Vision in the loop renders images and runs the CNN of the train stage.
+                  {{[](const Scenario& s) { return s.verify.vision_runs > 0; }, {"target", "render", "gyro"}, {"train"}}}};
+  // 2: the rate limit and the field of view proved for every t (docs/theory.md § State limits for every t).
+  verify.code_version = "2";  // kStageCodeVersions
+  r.Add(verify);
   r.Add({"report",
          {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render", "scaling",
           "synthesis", "synthetic_error", "seeds"},

@@ -48,6 +48,28 @@ TEST(ErrorChannelBasis, IsOrthogonalAndRowZeroReadsTheRollAboutTheBoresight) {
   EXPECT_EQ(ErrorChannelFirstRow(2), 3);
 }
 
+// σ ↦ B(σ)ᵀ/(1+|σ|²) — the rotation whose Rodrigues parameters are σ — is 2-Lipschitz in the
+// 2-norm (docs/theory.md § Per-channel error model): never exceeded on random pairs up to
+// |σ| = 1, and reached near σ = 0.
+TEST(ErrorChannelBasis, TheBasisIsTwoLipschitz) {
+  std::mt19937_64 rng(9);
+  std::normal_distribution<double> n01(0, 1);
+  std::uniform_real_distribution<double> u01(0, 1);
+  for (double S : {0.1, 0.5, 1.0}) {
+    double worst = 0.0;
+    for (int trial = 0; trial < 20000; ++trial) {
+      Vec3 a(n01(rng), n01(rng), n01(rng)), v(n01(rng), n01(rng), n01(rng));
+      a *= S * std::cbrt(u01(rng)) / a.norm();
+      const Vec3 b = a + (trial % 2 ? 1e-3 : 0.3) * S * u01(rng) * v.normalized();
+      const double ratio = Eigen::JacobiSVD<Mat6>(ErrorChannelBasis(a) - ErrorChannelBasis(b)).singularValues()(0) /
+                           (a - b).norm();
+      worst = std::max(worst, ratio);
+    }
+    EXPECT_LE(worst, 2.0) << "S " << S;
+    EXPECT_GE(worst, 1.98) << "S " << S;
+  }
+}
+
 // Samples whose channel norms are known: the fit of each channel is the tightest affine bound
 // of its projected norms times the safety factor, at r = 0.8.
 TEST(ChannelFit, IsTheScalarConstructionOnEachChannelsProjection) {
@@ -152,6 +174,16 @@ TEST(FixedGainFunnel, ConvergesWithTheTrackingGainAndTheIntervalBoundsCoverTheSt
     EXPECT_LT((c.syn.solution.Y[k] - K * c.syn.solution.Q[k]).norm(), 1e-9);
     const Eigen::EigenSolver<Mat6> es(p.nodes()[k].A + p.B() * K);
     EXPECT_LT(es.eigenvalues().real().maxCoeff(), 0.0) << "node " << k;
+  }
+  std::mt19937_64 rng(4);
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    // δ_j bounds the basis change at every t of the interval, not only at the rows.
+    const FunnelInterval& iv = p.intervals()[j];
+    std::uniform_real_distribution<double> ut(p.nodes()[j].t, p.nodes()[j + 1].t);
+    for (int i = 0; i < 200; ++i) {
+      const Mat6 dT = ErrorChannelBasis(p.nominal().State(ut(rng)).head<3>()) - iv.basis;
+      EXPECT_LE(Eigen::JacobiSVD<Mat6>(dT).singularValues()(0), iv.basis_rotation) << "interval " << j;
+    }
   }
   for (const auto& iv : p.intervals()) {
     EXPECT_GE(iv.basis_rotation, 0.0);
