@@ -38,8 +38,9 @@ struct StageDef {
   std::vector<std::string> artifacts;  ///< files it writes, relative to the run directory
   /// Runs the stage; returns the exit status (0: acceptance checks passed).
   std::function<int(const RunContext&)> run;
-  /// Inputs read only for some scenarios (verify reads model.rcvsnet, [render] and [gyro] only
-  /// when verify.vision_runs > 0): they enter the input hash when `when(scenario)` holds.
+  /// Inputs read only for some scenarios (verify reads model.rcvsnet, [target], [render], [gyro]
+  /// and [controller] only when verify.vision_runs > 0): they enter the input hash when
+  /// `when(scenario)` holds.
   struct Conditional {
     std::function<bool(const Scenario&)> when;
     std::vector<std::string> sections;

@@ -54,8 +54,11 @@ StageRunner MakeStageRunner() {
          RunDatasetStage});
   r.Add({"train", {"camera", "render", "train", "seeds"}, {"dataset"}, {"model.rcvsnet", "training_curve.csv"},
          RunTrainStage});
+  // [horizon] and [verify]: the calibration counts the in-loop measurements per vision run as
+  // horizon.duration_s × verify.vision_rate_hz (error_model.json's calibration.per_run_bound).
   StageDef errmodel{"errmodel",
-                    {"orbit", "relative_orbit", "target", "ego", "camera", "gyro", "errmodel", "scaling", "seeds"},
+                    {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "gyro", "errmodel", "scaling",
+                     "verify", "seeds"},
                     {"nominal", "dataset", "train"},
                     {"error_model.json", "error_samples.csv"},
                     RunErrmodelStage};
@@ -78,8 +81,9 @@ StageRunner MakeStageRunner() {
          {"nominal", "errmodel", "synthesize"},
          {"verify.json", "mc_trajectories.csv"},
          RunVerifyStage,
-         // Vision in the loop renders images and runs the CNN of the train stage.
-         {{[](const Scenario& s) { return s.verify.vision_runs > 0; }, {"target", "render", "gyro"}, {"train"}}}});
+         // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
+         // uncertified tracking law flown on the same estimates beside the certified one.
+         {{[](const Scenario& s) { return s.verify.vision_runs > 0; }, {"target", "render", "gyro", "controller"}, {"train"}}}});
   r.Add({"report",
          {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render", "scaling",
           "synthesis", "synthetic_error", "seeds"},
