@@ -44,7 +44,7 @@ void BM_NominalClosedLoopRk4(benchmark::State& state) {
   const Scenario s = DefaultScenario();
   const PointingGuidance g(s);
   const RigidBody body(s.ego.inertia_kg_m2);
-  const TrackingLaw law(s.ego.inertia_kg_m2, {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm});
+  const TrackingLaw law(s.ego.inertia_kg_m2, TrackingLawOptions::FromScenario(s));
   auto f = [&](double t, const Vec6& x) {
     return body.AttitudeRhs(x, law.Torque(x.head<3>(), x.tail<3>(), g.Reference(t)));
   };

@@ -4,6 +4,10 @@
 
 namespace rcvs {
 
+TrackingLawOptions TrackingLawOptions::FromScenario(const Scenario& s) {
+  return {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm};
+}
+
 TrackingLaw::TrackingLaw(const Mat3& inertia, const TrackingLawOptions& opt) : J_(inertia), opt_(opt) {}
 
 Vec3 TrackingLaw::UnclippedTorque(const Vec3& sigma_BN, const Vec3& w, const ReferenceState& ref) const {

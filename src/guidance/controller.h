@@ -6,15 +6,21 @@
 // decay; started on the reference, the nominal *is* the reference.
 #pragma once
 
+#include "core/scenario.h"
 #include "core/types.h"
 #include "guidance/pointing.h"
 
 namespace rcvs {
 
+/// No defaults here: the scenario's [controller] and [constraints] hold them (FromScenario).
 struct TrackingLawOptions {
-  double K = 36.0;      ///< [N·m] MRP gain
-  double P = 180.0;     ///< [N·m·s] rate gain
-  double u_max = 2.0;   ///< [N·m] per-axis clip
+  double K;      ///< [N·m] MRP gain
+  double P;      ///< [N·m·s] rate gain
+  double u_max;  ///< [N·m] per-axis clip
+
+  /// The scenario's nominal tracking law: controller.K_Nm, controller.P_Nms, clipped at
+  /// constraints.u_max_Nm.
+  static TrackingLawOptions FromScenario(const Scenario& s);
 };
 
 class TrackingLaw {

@@ -263,7 +263,7 @@ MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& p, const QProblemSolut
   std::vector<ErrorTally> tallies(sets, ErrorTally(p, n));
   const Scenario& sc = p.scenario();
   const PointingGuidance guidance(sc);
-  const TrackingLaw law(sc.ego.inertia_kg_m2, {sc.controller.K_Nm, sc.controller.P_Nms, sc.constraints.u_max_Nm});
+  const TrackingLaw law(sc.ego.inertia_kg_m2, TrackingLawOptions::FromScenario(sc));
   double measure_seconds = 0.0;
   Progress progress("verify: vision in the loop", loop.steps() * static_cast<std::int64_t>(n * sets));
   std::vector<internal::LoopStep> steps(n * sets);

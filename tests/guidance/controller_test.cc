@@ -47,5 +47,17 @@ TEST(TrackingLaw, ClipsEachAxisToTheTorqueLimit) {
   EXPECT_GT(law.UnclippedTorque(Vec3(0.3, -0.2, 0.1), Vec3(0.1, 0.0, -0.1), ref).cwiseAbs().maxCoeff(), 2.0);
 }
 
+// The options hold no defaults of their own: every value comes from the scenario's sections.
+TEST(TrackingLaw, OptionsComeFromTheScenario) {
+  Scenario s = DefaultScenario();
+  s.controller.K_Nm = 12.5;
+  s.controller.P_Nms = 77.0;
+  s.constraints.u_max_Nm = 3.25;
+  const TrackingLawOptions o = TrackingLawOptions::FromScenario(s);
+  EXPECT_EQ(o.K, 12.5);
+  EXPECT_EQ(o.P, 77.0);
+  EXPECT_EQ(o.u_max, 3.25);
+}
+
 }  // namespace
 }  // namespace rcvs
