@@ -147,6 +147,18 @@ std::optional<std::string> PoseNetOptions::Validate() const {
   return std::nullopt;
 }
 
+TrainOptions TrainOptions::FromConfig(const TrainConfig& tc) {
+  return {.epochs = tc.epochs,
+          .batch = tc.batch,
+          .learning_rate = tc.learning_rate,
+          .val_fraction = tc.val_fraction,
+          .patience = tc.patience,
+          .threads = tc.threads,
+          .sensor = {},
+          .max_seconds = 60.0 * tc.max_minutes,
+          .on_epoch = {}};
+}
+
 std::optional<std::string> TrainOptions::Validate() const {
   auto bad = [](const std::string& field, double v, const std::string& rule) {
     std::ostringstream s;

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "core/scenario.h"
 #include "core/types.h"
 #include "render/image.h"
 #include "render/sensor.h"
@@ -52,17 +53,18 @@ struct EpochStats {
   bool best = false;           ///< this epoch's weights are the best so far (kept by early stopping)
 };
 
+/// The settings [train] has take its defaults (TrainConfig): one place for each.
 struct TrainOptions {
-  int epochs = 30;                 ///< [-] maximum number of epochs (≈ 4.5 min on 4000 images, docs/perception.md)
-  int batch = 32;                  ///< [-] images per optimiser step
-  double learning_rate = 2e-3;     ///< [-] Adam step size at the start of the cosine schedule
+  int epochs = TrainConfig{}.epochs;  ///< [-] maximum number of epochs (≈ 4.5 min on 4000 images, docs/perception.md)
+  int batch = TrainConfig{}.batch;    ///< [-] images per optimiser step
+  double learning_rate = TrainConfig{}.learning_rate;  ///< [-] Adam step size at the start of the cosine schedule
   double final_learning_rate_fraction = 0.02;  ///< [-] the cosine decays to this fraction of learning_rate at `epochs`
   double weight_decay = 1e-4;      ///< [-] AdamW decoupled weight decay
   double rotation_weight = 1.0;    ///< [-] weight of the attitude term of the loss relative to the position term
-  double val_fraction = 0.1;       ///< [-] fraction of the images held out for validation / early stopping
-  int patience = 8;                ///< [-] stop after this many epochs without a better validation loss
+  double val_fraction = TrainConfig{}.val_fraction;  ///< [-] fraction of the images held out for validation / early stopping
+  int patience = TrainConfig{}.patience;  ///< [-] stop after this many epochs without a better validation loss
   std::uint64_t seed = 1;          ///< [-] initial weights, split, shuffling and augmentation
-  int threads = 1;                 ///< [-] torch intra-op threads (same seed + same threads → same weights; see
+  int threads = TrainConfig{}.threads;  ///< [-] torch intra-op threads (same seed + same threads → same weights; see
                                    ///<     docs/perception.md: 2 threads were slower on a shared 2-core machine)
   bool augment = true;             ///< sensor-model augmentation (exposure jitter + extra shot/read noise)
   double gain_jitter = 0.15;       ///< [-] exposure gain drawn log-uniformly in [1/(1+j), 1+j]
@@ -70,6 +72,9 @@ struct TrainOptions {
   render::SensorModel sensor;      ///< the sensor the images came from (noise model of the augmentation)
   double max_seconds = 0.0;        ///< [s] stop after the epoch that crosses this wall time (0: no limit)
   std::function<void(const EpochStats&)> on_epoch;  ///< called after every epoch (progress bars)
+
+  /// The settings of [train] (train.max_minutes as max_seconds); the rest keep their defaults.
+  static TrainOptions FromConfig(const TrainConfig& tc);
 
   [[nodiscard]] std::optional<std::string> Validate() const;
 };

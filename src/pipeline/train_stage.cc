@@ -30,19 +30,9 @@ int RunTrainStage(const RunContext& ctx) {
   spdlog::info("train: {} S0 images loaded in {:.2f} s", images.size(), clock.Seconds());
 
   const TrainConfig& tc = ctx.scenario.train;
-  perception::TrainOptions to;
-  to.epochs = tc.epochs;
-  to.batch = tc.batch;
-  to.learning_rate = tc.learning_rate;
-  to.val_fraction = tc.val_fraction;
-  to.patience = tc.patience;
-  to.threads = tc.threads;
-  to.max_seconds = 60.0 * tc.max_minutes;
+  perception::TrainOptions to = perception::TrainOptions::FromConfig(tc);
   to.seed = StageSeed(ctx.scenario.seeds.base, "train");
-  to.sensor.exposure = ctx.scenario.render.exposure;
-  to.sensor.full_well_e = ctx.scenario.render.full_well_e;
-  to.sensor.read_noise_e = ctx.scenario.render.read_noise_e;
-  to.sensor.noise = ctx.scenario.render.noise;
+  to.sensor = render::SensorModel::FromConfig(ctx.scenario.render);
   Progress progress("train", tc.epochs);
   to.on_epoch = [&](const perception::EpochStats& e) {
     if (!ctx.quiet) progress.Update(e.epoch);

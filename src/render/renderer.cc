@@ -68,10 +68,7 @@ RenderOptions RenderOptions::FromScenario(const Scenario& scenario, int threads)
   o.threads = threads;
   o.draw_earth = rc.earth;
   o.earth_albedo_scale = rc.earth_albedo_scale;
-  o.sensor.exposure = rc.exposure;
-  o.sensor.full_well_e = rc.full_well_e;
-  o.sensor.read_noise_e = rc.read_noise_e;
-  o.sensor.noise = rc.noise;
+  o.sensor = SensorModel::FromConfig(rc);
   o.materials.foil_albedo = rc.foil_albedo.cast<float>();
   o.materials.cell_specular = static_cast<float>(rc.cell_specular);
   o.materials.cell_shininess = static_cast<float>(rc.cell_shininess);

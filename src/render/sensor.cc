@@ -5,6 +5,10 @@
 
 namespace rcvs::render {
 
+SensorModel SensorModel::FromConfig(const RenderConfig& rc) {
+  return {.exposure = rc.exposure, .full_well_e = rc.full_well_e, .read_noise_e = rc.read_noise_e, .noise = rc.noise};
+}
+
 std::optional<std::string> SensorModel::Validate() const {
   if (!(exposure >= 0.0 && std::isfinite(exposure)))
     return "SensorModel::exposure = " + std::to_string(exposure) + ". Violated: exposure >= 0";

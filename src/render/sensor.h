@@ -15,14 +15,19 @@
 #include <string>
 
 #include "core/hash.h"
+#include "core/scenario.h"
 
 namespace rcvs::render {
 
+/// The defaults are the scenario's (RenderConfig, [render]): one place for each.
 struct SensorModel {
-  double exposure = 1.0;          ///< [-] scale of (S1); 1: white Lambertian at normal incidence → full scale
-  double full_well_e = 20000.0;   ///< [e⁻] electrons at full scale (DN 255)
-  double read_noise_e = 20.0;     ///< [e⁻] standard deviation of the Gaussian read noise
-  bool noise = true;              ///< false: noiseless (S3) of the mean signal
+  double exposure = RenderConfig{}.exposure;          ///< [-] scale of (S1); 1: white Lambertian at normal incidence → full scale
+  double full_well_e = RenderConfig{}.full_well_e;    ///< [e⁻] electrons at full scale (DN 255)
+  double read_noise_e = RenderConfig{}.read_noise_e;  ///< [e⁻] standard deviation of the Gaussian read noise
+  bool noise = RenderConfig{}.noise;                  ///< false: noiseless (S3) of the mean signal
+
+  /// The sensor of the scenario's [render] section.
+  static SensorModel FromConfig(const RenderConfig& rc);
 
   [[nodiscard]] std::optional<std::string> Validate() const;
 };

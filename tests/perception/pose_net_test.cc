@@ -145,6 +145,20 @@ TEST(PoseNetOptions, DefaultsAreValid) {
   EXPECT_FALSE(TrainOptions{}.Validate().has_value());
 }
 
+// Every [train] setting reaches the options (the time limit in seconds).
+TEST(PoseNetOptions, TrainOptionsFromConfigTakeEveryTrainSetting) {
+  const TrainConfig tc{
+      .epochs = 7, .batch = 5, .learning_rate = 3e-4, .val_fraction = 0.25, .patience = 3, .threads = 2, .max_minutes = 1.5};
+  const TrainOptions o = TrainOptions::FromConfig(tc);
+  EXPECT_EQ(o.epochs, 7);
+  EXPECT_EQ(o.batch, 5);
+  EXPECT_EQ(o.learning_rate, 3e-4);
+  EXPECT_EQ(o.val_fraction, 0.25);
+  EXPECT_EQ(o.patience, 3);
+  EXPECT_EQ(o.threads, 2);
+  EXPECT_EQ(o.max_seconds, 90.0);
+}
+
 TEST(PoseNetOptions, RejectsInputSizeThatIsNotAPowerOfTwo) {
   PoseNetOptions o;
   o.input_px = 48;

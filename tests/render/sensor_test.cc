@@ -9,6 +9,25 @@ namespace {
 
 TEST(SensorModel, DefaultsAreValid) { EXPECT_FALSE(SensorModel{}.Validate().has_value()); }
 
+// The sensor is the [render] section's: every field from the config, and the defaults the same.
+TEST(SensorModel, FromConfigTakesEveryRenderSensorSetting) {
+  RenderConfig rc;
+  rc.exposure = 0.7;
+  rc.full_well_e = 12345.0;
+  rc.read_noise_e = 3.5;
+  rc.noise = false;
+  const SensorModel m = SensorModel::FromConfig(rc);
+  EXPECT_EQ(m.exposure, 0.7);
+  EXPECT_EQ(m.full_well_e, 12345.0);
+  EXPECT_EQ(m.read_noise_e, 3.5);
+  EXPECT_FALSE(m.noise);
+  const SensorModel d = SensorModel::FromConfig(RenderConfig{});
+  EXPECT_EQ(d.exposure, SensorModel{}.exposure);
+  EXPECT_EQ(d.full_well_e, SensorModel{}.full_well_e);
+  EXPECT_EQ(d.read_noise_e, SensorModel{}.read_noise_e);
+  EXPECT_EQ(d.noise, SensorModel{}.noise);
+}
+
 TEST(SensorModel, NoiselessResponseIsLinearAndSaturates) {
   SensorModel s;
   s.noise = false;
