@@ -25,11 +25,7 @@ int RunTarget(const TargetFlags& flags) {
     RequireWritableLocation("--export", out);
     if (out.has_parent_path()) std::filesystem::create_directories(out.parent_path());
     // The materials a scenario sets ([render] foil_albedo, cell_specular, ...) go into the MTL.
-    render::SatelliteMaterials mat;
-    mat.foil_albedo = s.render.foil_albedo.cast<float>();
-    mat.cell_specular = static_cast<float>(s.render.cell_specular);
-    mat.cell_shininess = static_cast<float>(s.render.cell_shininess);
-    const auto parts = render::BuildSatellite(mat);
+    const auto parts = render::BuildSatellite(render::SatelliteMaterials::FromConfig(s.render));
     render::WriteObj(parts, out);
     std::printf("wrote the procedural satellite (%zu parts) to %s and %s\n", parts.size(), out.c_str(),
                 std::filesystem::path(out).replace_extension(".mtl").c_str());

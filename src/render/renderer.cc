@@ -69,9 +69,7 @@ RenderOptions RenderOptions::FromScenario(const Scenario& scenario, int threads)
   o.draw_earth = rc.earth;
   o.earth_albedo_scale = rc.earth_albedo_scale;
   o.sensor = SensorModel::FromConfig(rc);
-  o.materials.foil_albedo = rc.foil_albedo.cast<float>();
-  o.materials.cell_specular = static_cast<float>(rc.cell_specular);
-  o.materials.cell_shininess = static_cast<float>(rc.cell_shininess);
+  o.materials = SatelliteMaterials::FromConfig(rc);
   if (!scenario.target.mesh.empty()) {
     o.target = TargetModel::kMesh;
     o.mesh_path = scenario.target.mesh;

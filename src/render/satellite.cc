@@ -109,6 +109,12 @@ std::vector<TriangleMesh> BuildSatellite(const SatelliteMaterials& materials) {
   return parts;
 }
 
+SatelliteMaterials SatelliteMaterials::FromConfig(const RenderConfig& rc) {
+  return {.foil_albedo = rc.foil_albedo.cast<float>(),
+          .cell_specular = static_cast<float>(rc.cell_specular),
+          .cell_shininess = static_cast<float>(rc.cell_shininess)};
+}
+
 double SatelliteBoundingRadius() {
   double r = 0.0;
   for (const auto& m : BuildSatellite())

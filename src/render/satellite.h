@@ -18,6 +18,7 @@
 
 #include <Eigen/Core>
 
+#include "core/scenario.h"
 #include "render/image.h"
 
 namespace rcvs::render {
@@ -41,10 +42,14 @@ struct TriangleMesh {
 };
 
 /// The materials a scenario may change (paper Sect. II.B: reflections change what the CNN sees).
+/// The defaults are the scenario's (RenderConfig, [render]), in single precision: one place for each.
 struct SatelliteMaterials {
-  Eigen::Vector3f foil_albedo{0.75f, 0.55f, 0.20f};  ///< [-] diffuse RGB reflectance of the gold MLI foil (bus)
-  float cell_specular = 0.6f;                         ///< [-] Blinn–Phong k_s of the solar cells
-  float cell_shininess = 80.0f;                       ///< [-] Blinn–Phong exponent of the solar cells
+  Eigen::Vector3f foil_albedo = RenderConfig{}.foil_albedo.cast<float>();  ///< [-] diffuse RGB reflectance of the gold MLI foil (bus)
+  float cell_specular = static_cast<float>(RenderConfig{}.cell_specular);    ///< [-] Blinn–Phong k_s of the solar cells
+  float cell_shininess = static_cast<float>(RenderConfig{}.cell_shininess);  ///< [-] Blinn–Phong exponent of the solar cells
+
+  /// The materials of the scenario's [render] section.
+  static SatelliteMaterials FromConfig(const RenderConfig& rc);
 };
 
 /// The satellite above: one mesh per material part.

@@ -201,5 +201,25 @@ TEST(RenderDeterminism, SameSeedGivesByteIdenticalPngWithOneAndTwoThreads) {
   EXPECT_GT(back.MeanGray(), 1.0);
 }
 
+// The materials are the [render] section's, rounded to single precision; the defaults the same.
+TEST(SatelliteMaterials, FromConfigTakesEveryRenderMaterialSetting) {
+  RenderConfig rc;
+  rc.foil_albedo = Vec3(0.5, 0.25, 0.125);
+  rc.cell_specular = 0.375;
+  rc.cell_shininess = 12.0;
+  const SatelliteMaterials m = SatelliteMaterials::FromConfig(rc);
+  EXPECT_EQ(m.foil_albedo, Eigen::Vector3f(0.5f, 0.25f, 0.125f));
+  EXPECT_EQ(m.cell_specular, 0.375f);
+  EXPECT_EQ(m.cell_shininess, 12.0f);
+  const SatelliteMaterials d = SatelliteMaterials::FromConfig(RenderConfig{});
+  EXPECT_EQ(d.foil_albedo, SatelliteMaterials{}.foil_albedo);
+  EXPECT_EQ(d.cell_specular, SatelliteMaterials{}.cell_specular);
+  EXPECT_EQ(d.cell_shininess, SatelliteMaterials{}.cell_shininess);
+  // The literals these defaults replaced.
+  EXPECT_EQ(d.foil_albedo, Eigen::Vector3f(0.75f, 0.55f, 0.20f));
+  EXPECT_EQ(d.cell_specular, 0.6f);
+  EXPECT_EQ(d.cell_shininess, 80.0f);
+}
+
 }  // namespace
 }  // namespace rcvs::render
