@@ -94,7 +94,11 @@ int RunVerifyStage(const RunContext& ctx) {
   const DenseCheckResult dense = DenseCertificateCheck(problem, sol, bound, R_max, vc.dense_points_per_interval);
   spdlog::info("verify: dense check on {} points: {}", dense.points, dense.holds ? "holds" : "VIOLATED");
   for (const auto& c : dense.conditions) {
-    if (!c.holds) spdlog::error("verify: {} violated: worst {:.3e} at t = {:.2f} s", c.name, c.worst, c.t_worst);
+    if (!c.holds && c.required) spdlog::error("verify: {} violated: worst {:.3e} at t = {:.2f} s", c.name, c.worst, c.t_worst);
+    if (!c.holds && !c.required) {
+      spdlog::warn("verify: {} not proved (worst {:.3e} at t = {:.2f} s): the field of view is a sampled statement here",
+                   c.name, c.worst, c.t_worst);
+    }
   }
   const ProvenanceCheck provenance = CheckFunnelProvenance(problem, sol, bounds, fj,
                                                            *sdp::MakeBackend(ctx.scenario.synthesis.solver),
@@ -235,7 +239,8 @@ int RunVerifyStage(const RunContext& ctx) {
   if (!ctx.quiet) {
     std::printf("verification of %s\n", path.c_str());
     for (const auto& c : dense.conditions) {
-      std::printf("  %-62s worst %+.3e at t = %6.2f s  %s\n", c.name.c_str(), c.worst, c.t_worst, c.holds ? "ok" : "VIOLATED");
+      std::printf("  %-62s worst %+.3e at t = %6.2f s  %s\n", c.name.c_str(), c.worst, c.t_worst,
+                  c.holds ? "ok" : (c.required ? "VIOLATED" : "not proved (the sampled check below stands)"));
     }
     std::printf("  %-62s %d numbers, max relative deviation %.1e, Q_bound - Q_max <= %.1e  %s\n",
                 "constants recomputed from the scenario and upstream artifacts", provenance.compared,

@@ -199,6 +199,9 @@ std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProb
   ConditionCheck fov_proved{kFieldOfViewProvedCondition};
   fov_proved.worst = INFINITY;
   fov_proved.tolerance = 0.0;
+  // A cone gives away the corners of the image: a funnel can lie inside the field of view and
+  // outside the cone.  Its failure is reported and leaves the field of view to the sampled check.
+  fov_proved.required = false;
   const double cone = FovConeHalfAngleDeg(s);
   for (const FovSegmentBound& b : FieldOfViewBounds(p, sol.Q)) {
     if (cone - b.bound_deg() < fov_proved.worst) {

@@ -105,7 +105,7 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
   for (auto& cd : conds) {
     // LMIs hold to the solver's accuracy: worst ≥ −tol (relative for M, absolute for the rest).
     cd.holds = cd.worst >= -cd.tolerance;
-    out.holds = out.holds && cd.holds;
+    out.holds = out.holds && (cd.holds || !cd.required);
   }
   out.conditions = conds;
   return out;
@@ -249,7 +249,8 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
   j["certified"] = certified;
   json conds = json::array();
   for (const auto& c : dense.conditions) {
-    conds.push_back({{"name", c.name}, {"worst", c.worst}, {"t_worst", c.t_worst}, {"tolerance", c.tolerance}, {"holds", c.holds}});
+    conds.push_back({{"name", c.name}, {"worst", c.worst}, {"t_worst", c.t_worst}, {"tolerance", c.tolerance}, {"holds", c.holds},
+                     {"required", c.required}});
   }
   j["dense_check"] = {{"points", dense.points}, {"holds", dense.holds}, {"conditions", conds}};
   j["gamma_check"] = {{"gamma_used", gamma.gamma_used}, {"gamma_sampled", gamma.gamma_sampled},

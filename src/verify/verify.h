@@ -25,6 +25,10 @@ struct ConditionCheck {
   double t_worst = 0.0;  ///< [s]
   double tolerance = 0.0;
   bool holds = false;
+  /// false: reported, but not part of DenseCheckResult::holds — a proof that can fail where the
+  /// sampled check of the same limit beside it holds (the field of view for every t), so that
+  /// its failure turns that limit into a sampled statement instead of failing the certificate.
+  bool required = true;
 };
 
 struct DenseCheckResult {
@@ -72,7 +76,8 @@ std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& problem, con
 /// - the rate limit for every t: max over E_Q(t) of |ω̄ᵢ(t) + η_ω,i| ≤ ω_max on each row segment's
 ///   piece of an interval, with |ω̄ᵢ| bounded by its cubic's Bernstein control points and Q̃_ωω,ii
 ///   by its value at the piece's ends (margin relative to ω_max);
-/// - the field of view for every t: FovConeHalfAngleDeg − FieldOfViewBounds (margin in degrees);
+/// - the field of view for every t: FovConeHalfAngleDeg − FieldOfViewBounds (margin in degrees;
+///   not `required`: where it fails, the field of view is the sampled statement below);
 /// - the true nonlinear field of view (FovConstraint, the synthesis's model with
 ///   constraints.fov_margin_deg) on sampled boundary points of the attitude projection of E_Q(t)
 ///   at `points_per_interval` + 1 points of every interval, plus a local ascent from the worst

@@ -39,7 +39,11 @@ TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
   const DenseCheckResult dense = DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
-  for (const auto& c : dense.conditions) EXPECT_TRUE(c.holds) << c.name << " worst " << c.worst << " at " << c.t_worst;
+  // Every required condition; the field of view's cone proof may fail where the sampled check
+  // holds (it is then a sampled statement for this funnel, docs/verify.md § State limits on E_Q(t)).
+  for (const auto& c : dense.conditions)
+    EXPECT_TRUE(c.holds || !c.required) << c.name << " worst " << c.worst << " at " << c.t_worst;
+  EXPECT_TRUE(dense.holds);
 }
 
 INSTANTIATE_TEST_SUITE_P(Examples, ScenarioFile,
@@ -68,7 +72,11 @@ TEST_P(FamilyFile, ParsesReachesTheTargetAndCertifiesWithTheDefaultSynthesis) {
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
   const DenseCheckResult dense = DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
-  for (const auto& c : dense.conditions) EXPECT_TRUE(c.holds) << c.name << " worst " << c.worst << " at " << c.t_worst;
+  // Every required condition; the field of view's cone proof may fail where the sampled check
+  // holds (it is then a sampled statement for this funnel, docs/verify.md § State limits on E_Q(t)).
+  for (const auto& c : dense.conditions)
+    EXPECT_TRUE(c.holds || !c.required) << c.name << " worst " << c.worst << " at " << c.t_worst;
+  EXPECT_TRUE(dense.holds);
 }
 
 INSTANTIATE_TEST_SUITE_P(Family, FamilyFile,

@@ -232,6 +232,10 @@ TEST(StateLimitsOracle, TheRateAndFieldOfViewBoundsAreTheFormulasOfTheTheory) {
   const std::vector<ConditionCheck> checks = StateLimitChecks(*c.p, sol, 4);
   ASSERT_EQ(checks.size(), 3u);
   EXPECT_EQ(checks[0].name, kRateLimitCondition);
+  EXPECT_TRUE(checks[0].required);
+  EXPECT_EQ(checks[1].name, kFieldOfViewProvedCondition);
+  EXPECT_FALSE(checks[1].required);  // its failure leaves the field of view to the sampled check
+  EXPECT_TRUE(checks[2].required);
   EXPECT_NEAR(checks[0].worst, rate_worst, 1e-12);
 }
 
