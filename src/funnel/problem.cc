@@ -131,9 +131,7 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
     // Every t between the rows (docs/theory.md § Per-channel error model): σ̄(t) lies in its row
     // segment's Bernstein hull, and σ ↦ B(σ)ᵀ/(1+|σ|²) (the rotation whose Rodrigues parameters are
     // σ) is 2-Lipschitz in the 2-norm, so ‖T(σ̄(t)) − T‖ ≤ ‖T(σ̄(t_r)) − T‖ + 2 max_c |P_c − σ̄(t_r)|.
-    const std::vector<double>& rows = nominal_.row_times();
-    for (size_t k = 0; k + 1 < rows.size(); ++k) {
-      if (rows[k + 1] <= t0 || rows[k] >= t1) continue;
+    for (const size_t k : nominal_.SegmentsOverlapping(t0, t1)) {
       const Eigen::Matrix<double, 6, 4> C = nominal_.SegmentControlPoints(k);
       double d = 0.0;
       for (int c = 0; c < 4; ++c) d = std::max(d, (C.col(c) - C.col(0)).head<3>().norm());

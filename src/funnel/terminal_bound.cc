@@ -9,6 +9,11 @@
 
 namespace rcvs {
 
+double PointingDeviationBound(double c1, double rho, double m, double perp) {
+  const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
+  return g * (c1 + rho * rho * rho + 2.0 * rho * rho * perp);
+}
+
 TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3& sigma_nom, double nominal_error_deg) {
   TerminalPointingBound out;
   const Mat3 Qss = 0.5 * (Q_tf.topLeftCorner<3, 3>() + Q_tf.topLeftCorner<3, 3>().transpose());
@@ -20,13 +25,12 @@ TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3&
   const Mat3 WQW = W * Qss * W.transpose();
   const double c1 = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (WQW + WQW.transpose())).eigenvalues().maxCoeff()));
   const double m = std::max(0.0, sigma_nom.norm() - rho);
-  const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
   const double deg = 180.0 / M_PI;
   const double sn2 = (1.0 + sigma_nom.squaredNorm()) * (1.0 + sigma_nom.squaredNorm());
   out.first_order_deg = 4.0 * c1 / sn2 * deg;
   out.nominal_error_deg = nominal_error_deg;
   out.max_sigma_dev = rho;
-  out.bound_deg = nominal_error_deg + g * (c1 + rho * rho * rho + 2.0 * rho * rho * (P * sigma_nom).norm()) * deg;
+  out.bound_deg = nominal_error_deg + PointingDeviationBound(c1, rho, m, (P * sigma_nom).norm()) * deg;
   out.max_rate_dev_rad_s = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(Qww).eigenvalues().maxCoeff()));
   return out;
 }

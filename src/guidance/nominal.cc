@@ -195,12 +195,18 @@ void NominalInterpolator::StateBounds(double t_a, double t_b, Vec6* lo, Vec6* hi
   const Vec6 xb = State(t_b);
   *lo = lo->cwiseMin(xb);
   *hi = hi->cwiseMax(xb);
-  for (size_t k = 0; k + 1 < t_.size(); ++k) {
-    if (t_[k + 1] <= t_a || t_[k] >= t_b) continue;  // no overlap of positive length
-    const auto c = CubicHermiteBernstein(x_[k], xdot_[k], x_[k + 1], xdot_[k + 1], t_[k + 1] - t_[k]);
+  for (const size_t k : SegmentsOverlapping(t_a, t_b)) {
+    const auto c = SegmentControlPoints(k);
     *lo = lo->cwiseMin(c.rowwise().minCoeff());
     *hi = hi->cwiseMax(c.rowwise().maxCoeff());
   }
+}
+
+std::vector<size_t> NominalInterpolator::SegmentsOverlapping(double t_a, double t_b) const {
+  std::vector<size_t> out;
+  for (size_t k = 0; k + 1 < t_.size(); ++k)
+    if (t_[k + 1] > t_a && t_[k] < t_b) out.push_back(k);  // overlap of positive length
+  return out;
 }
 
 Eigen::Matrix<double, 6, 4> NominalInterpolator::SegmentControlPoints(size_t k) const {

@@ -70,6 +70,8 @@ class NominalInterpolator {
   /// max over t in [t_a, t_b] of |ū_i(t)| per axis, exactly: ū is linear between rows, so its
   /// extremes are at the rows inside and at t_a, t_b.
   Vec3 MaxAbsTorque(double t_a, double t_b) const;
+  /// The row segments k ([row_times()[k], row_times()[k+1]]) that overlap [t_a, t_b] with positive length.
+  std::vector<size_t> SegmentsOverlapping(double t_a, double t_b) const;
   /// The Bernstein control points of row segment k, [row_times()[k], row_times()[k+1]]
   /// (CubicHermiteBernstein): x̄(t) lies in their convex hull there.
   Eigen::Matrix<double, 6, 4> SegmentControlPoints(size_t k) const;

@@ -10,6 +10,7 @@
 
 #include "dynamics/mrp.h"
 #include "funnel/qmax.h"
+#include "funnel/terminal_bound.h"
 #include "guidance/pointing.h"
 #include "render/camera.h"
 #include "verify/verify.h"
@@ -94,9 +95,8 @@ double FovConeHalfAngleDeg(const Scenario& s) {
   auto fits = [&](double theta_deg) {
     return SquareMapsInside(cam.distortion, std::tan((theta_deg + m) * kDegToRad), x_lo, x_hi, y_lo, y_hi);
   };
-  double lo = -m, hi = 89.0 - m;
   if (!fits(0.0)) return -m;  // not even the boresight's margin box: no cone (the check fails)
-  lo = 0.0;
+  double lo = 0.0, hi = 89.0 - m;
   for (int it = 0; it < 40; ++it) {
     const double mid = 0.5 * (lo + hi);
     (fits(mid) ? lo : hi) = mid;
@@ -119,8 +119,7 @@ std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& p, const std
   const int m = p.num_nodes() - 1;
   for (int j = 0; j < m; ++j) {
     const double tj = p.nodes()[j].t, tj1 = p.nodes()[j + 1].t;
-    for (size_t k = 0; k + 1 < rows.size(); ++k) {
-      if (rows[k + 1] <= tj || rows[k] >= tj1) continue;
+    for (const size_t k : p.nominal().SegmentsOverlapping(tj, tj1)) {
       const double ta = std::max(rows[k], tj), tb = std::min(rows[k + 1], tj1), h = rows[k + 1] - rows[k];
       const Eigen::Matrix<double, 6, 4> C = p.nominal().SegmentControlPoints(k);
       const Vec3 P0 = C.col(0).head<3>();
@@ -152,9 +151,7 @@ std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& p, const std
       const Mat3 W = Pp * MrpBMatrix(P0).transpose();
       const double c1_ref = std::sqrt(std::max({MaxEig3(W * Qa * W.transpose()), MaxEig3(W * Qb * W.transpose()), 0.0}));
       const double c1 = c1_ref + (2.0 + 6.0 * S) * d0 * rho;
-      const double mm = std::max(0.0, P0.norm() - d0 - rho);
-      const double g = 4.0 / ((1.0 + mm * mm) * (1.0 + mm * mm));
-      const double deviation = g * (c1 + rho * rho * rho + 2.0 * rho * rho * perp);
+      const double deviation = PointingDeviationBound(c1, rho, std::max(0.0, P0.norm() - d0 - rho), perp);
       out.push_back({ta, tb, nominal * kRadToDeg, deviation * kRadToDeg});
     }
   }
@@ -178,8 +175,7 @@ std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProb
   const std::vector<double>& rows = p.nominal().row_times();
   for (int j = 0; j < m; ++j) {
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
-    for (size_t k = 0; k + 1 < rows.size(); ++k) {
-      if (rows[k + 1] <= t0 || rows[k] >= t1) continue;
+    for (const size_t k : p.nominal().SegmentsOverlapping(t0, t1)) {
       const double ta = std::max(rows[k], t0), tb = std::min(rows[k + 1], t1);
       const Eigen::Matrix<double, 6, 4> C = p.nominal().SegmentControlPoints(k);
       const Mat6 Qa = HoldAt(p, sol.Q, j, ta), Qb = HoldAt(p, sol.Q, j, tb);
