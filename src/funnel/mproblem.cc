@@ -5,6 +5,7 @@
 
 #include "core/log.h"
 #include "core/parallel.h"
+#include "core/interp.h"
 
 namespace rcvs {
 
@@ -41,7 +42,7 @@ MProblemResult SolveMProblem(const FunnelProblem& prob, const std::vector<Mat6>&
     for (int i = 0; i < opt.samples_per_interval; ++i) {
       const double sg = u01(rng);
       const double t = t0 + sg * (t1 - t0);
-      const Mat6 Q = (1 - sg) * bound[j] + sg * bound[j + 1];
+      const Mat6 Q = FirstOrderHold(bound[j], bound[j + 1], sg);
       const Mat6 L = Eigen::LLT<Mat6>(Q).matrixL();
       const Vec6 eta = L * SampleUnitBall6(rng, i < n_boundary);
       const Vec6 g = prob.Remainder(eta, t);

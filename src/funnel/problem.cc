@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "guidance/controller.h"
 #include "guidance/pointing.h"
+#include "core/interp.h"
 
 namespace rcvs {
 
@@ -54,7 +55,7 @@ MatX TrackingGain(const TrackingLaw& law, const PointingGuidance& guidance, cons
 MatX FunnelProblem::FixedGainAt(double t) const {
   double sg;
   const int j = IntervalAt(t, &sg);
-  return (1 - sg) * nodes_[j].K_fixed + sg * nodes_[j + 1].K_fixed;
+  return FirstOrderHold(nodes_[j].K_fixed, nodes_[j + 1].K_fixed, sg);
 }
 
 FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
@@ -184,7 +185,7 @@ int FunnelProblem::IntervalAt(double t, double* sigma) const {
 Mat6 FunnelProblem::A_at(double t) const {
   double sg;
   const int j = IntervalAt(t, &sg);
-  return (1 - sg) * nodes_[j].A + sg * nodes_[j + 1].A;
+  return FirstOrderHold(nodes_[j].A, nodes_[j + 1].A, sg);
 }
 
 Vec6 FunnelProblem::Remainder(const Vec6& eta_scaled, double t) const {

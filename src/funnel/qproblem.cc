@@ -11,6 +11,7 @@
 #include "dynamics/mrp.h"
 #include "funnel/qmax.h"
 #include "guidance/pointing.h"
+#include "core/interp.h"
 
 namespace rcvs {
 
@@ -117,13 +118,13 @@ AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, 
 Mat6 QAt(const FunnelProblem& p, const std::vector<Mat6>& Q, double t) {
   double sg;
   const int j = p.IntervalAt(t, &sg);
-  return (1 - sg) * Q[j] + sg * Q[j + 1];
+  return FirstOrderHold(Q[j], Q[j + 1], sg);
 }
 
 MatX YAt(const FunnelProblem& p, const std::vector<MatX>& Y, double t) {
   double sg;
   const int j = p.IntervalAt(t, &sg);
-  return (1 - sg) * Y[j] + sg * Y[j + 1];
+  return FirstOrderHold(Y[j], Y[j + 1], sg);
 }
 
 ExitConstraint MakeExitConstraint(const FunnelProblem& p, const Mat6& bound_tf, double deg) {
@@ -630,10 +631,10 @@ MatX DecreaseConditionMatrix(const FunnelProblem& p, const QProblemSolution& sol
   double sg;
   const int j = p.IntervalAt(t, &sg);
   const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
-  const Mat6 Q = (1 - sg) * sol.Q[j] + sg * sol.Q[j + 1];
-  const MatX Y = (1 - sg) * sol.Y[j] + sg * sol.Y[j + 1];
+  const Mat6 Q = FirstOrderHold(sol.Q[j], sol.Q[j + 1], sg);
+  const MatX Y = FirstOrderHold(sol.Y[j], sol.Y[j + 1], sg);
   const Mat6 Qdot = (sol.Q[j + 1] - sol.Q[j]) / dt;
-  const Mat6 A = (1 - sg) * p.nodes()[j].A + sg * p.nodes()[j + 1].A;
+  const Mat6 A = FirstOrderHold(p.nodes()[j].A, p.nodes()[j + 1].A, sg);
   if (p.fixed_gain()) {
     return FixedGainDmiNumeric(p, A, p.FixedGainAt(t), Q, Qdot, p.intervals()[j].basis, sol.constants.C_mu,
                                sol.constants.s_qc[j], sol.multipliers[j], sol.gamma[j], sol.constants.lambda_V);

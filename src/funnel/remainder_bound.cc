@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/bernstein.h"
+#include "core/interp.h"
 
 namespace rcvs {
 namespace {
@@ -50,7 +51,7 @@ std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& p, const
     const Mat6& A1 = p.nodes()[j + 1].A;
     auto A_foh = [&](double t) {
       const double sg = std::clamp((t - tj) / (tj1 - tj), 0.0, 1.0);
-      return Mat6((1 - sg) * A0 + sg * A1);
+      return FirstOrderHold(Mat6(A0), Mat6(A1), sg);
     };
     RemainderBound& rb = out[j];
     for (const int k : {j, j + 1}) {

@@ -10,6 +10,7 @@
 #include "dynamics/mrp.h"
 #include "guidance/controller.h"
 #include "guidance/pointing.h"
+#include "core/interp.h"
 
 namespace rcvs {
 
@@ -224,7 +225,7 @@ Vec3 NominalInterpolator::MaxAbsTorque(double t_a, double t_b) const {
 Vec3 NominalInterpolator::Torque(double t) const {
   double s;
   const size_t k = Segment(t, &s);
-  return (1 - s) * u_[k] + s * u_[k + 1];
+  return FirstOrderHold(u_[k], u_[k + 1], s);
 }
 
 CsvTable NominalToCsv(const NominalTrajectory& traj) {

@@ -16,25 +16,13 @@
 #include "errormodel/error_model.h"
 #include "perception/dataset.h"
 #include "perception/perception_map.h"
+#include "core/stats.h"
 
 namespace rcvs::pipeline {
 
 namespace fs = std::filesystem;
 
 namespace {
-struct Percentiles {
-  double median = 0, p95 = 0, max = 0;
-};
-Percentiles Summarize(std::vector<double> v) {
-  Percentiles p;
-  if (v.empty()) return p;
-  std::sort(v.begin(), v.end());
-  auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<size_t>(std::floor(q * (v.size() - 1) + 0.5)))]; };
-  p.median = at(0.5);
-  p.p95 = at(0.95);
-  p.max = v.back();
-  return p;
-}
 nlohmann::json ToJson(const Percentiles& p) { return {{"median", p.median}, {"p95", p.p95}, {"max", p.max}}; }
 
 struct Evaluated {
@@ -155,11 +143,11 @@ int RunErrmodelStage(const RunContext& ctx) {
       {"map", "CNN relative pose (docs/perception.md) + TRIAD on the known line of sight and target attitude; "
               "rate from the modelled gyro"},
       {"s2_samples", e2.samples.size()},
-      {"attitude_error_deg", ToJson(Summarize(e2.attitude_err_deg))},
-      {"cnn_attitude_error_deg", ToJson(Summarize(e2.cnn_attitude_err_deg))},
-      {"direction_error_deg", ToJson(Summarize(e2.direction_err_deg))},
-      {"range_error_m", ToJson(Summarize(e2.range_err_m))},
-      {"range_error_percent", ToJson(Summarize(e2.range_err_pct))}};
+      {"attitude_error_deg", ToJson(SummarizeSample(e2.attitude_err_deg))},
+      {"cnn_attitude_error_deg", ToJson(SummarizeSample(e2.cnn_attitude_err_deg))},
+      {"direction_error_deg", ToJson(SummarizeSample(e2.direction_err_deg))},
+      {"range_error_m", ToJson(SummarizeSample(e2.range_err_m))},
+      {"range_error_percent", ToJson(SummarizeSample(e2.range_err_pct))}};
   j["gyro"] = {{"bias_max_rad_s", ctx.scenario.gyro.bias_max_rad_s},
                {"noise_sigma_rad_s", ctx.scenario.gyro.noise_sigma_rad_s},
                {"noise_truncation_sigma", 3.0}};
@@ -180,8 +168,8 @@ int RunErrmodelStage(const RunContext& ctx) {
   WriteFileAtomic(ctx.out_dir / "error_model.json", j.dump(2) + "\n");
 
   const ErrorProfile u = profile.Uniform();
-  const auto att = Summarize(e2.attitude_err_deg), dir = Summarize(e2.direction_err_deg);
-  const auto rng = Summarize(e2.range_err_m), rngp = Summarize(e2.range_err_pct);
+  const auto att = SummarizeSample(e2.attitude_err_deg), dir = SummarizeSample(e2.direction_err_deg);
+  const auto rng = SummarizeSample(e2.range_err_m), rngp = SummarizeSample(e2.range_err_pct);
   const double smax = *std::max_element(profile.s.begin(), profile.s.end());
   const double gmax = *std::max_element(profile.gamma.begin(), profile.gamma.end());
   spdlog::info("errmodel: s max {:.4g}, gamma max {:.4g}, uniform l {:.4g}; S2 coverage of the fit {}/{} = {:.4f}; "
@@ -195,11 +183,7 @@ int RunErrmodelStage(const RunContext& ctx) {
     std::printf("  S2 line-of-sight error (CNN)      median %.4f deg, p95 %.4f deg\n", dir.median, dir.p95);
     std::printf("  S2 range error (CNN)              median %.3f m (%.2f%%), p95 %.3f m (%.2f%%)\n", rng.median,
                 rngp.median, rng.p95, rngp.p95);
-    const double smed = [&] {
-      std::vector<double> v = profile.s;
-      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-      return v[v.size() / 2];
-    }();
+    const double smed = SummarizeSample(profile.s).median;
     std::printf("  %s fit: s(t) median %.4g, max %.4g, gamma(t) max %.4g (scaled), uniform s %.4g, l %.4g\n",
                 ErrorModelMethodName(opt.method).c_str(), smed, smax, gmax, u.s.empty() ? 0.0 : u.s[0],
                 u.l.empty() ? 0.0 : u.l[0]);

@@ -138,13 +138,7 @@ int RunVerifyStage(const RunContext& ctx) {
     spdlog::info("verify: robustness margin of the design {:.3f} ({} Q-problems, {:.1f} s){}", design.factor,
                  design.evaluations, design.seconds, design.limit.empty() ? "" : "; beyond it: " + design.limit);
   }
-  MonteCarloOptions mo;
-  mo.runs = vc.mc_runs;
-  mo.boundary_fraction = vc.boundary_fraction;
-  mo.worst_case_fraction = vc.worst_case_fraction;
-  mo.control_rate_hz = vc.control_rate_hz;
-  mo.threads = ctx.threads;
-  mo.seed = StageSeed(ctx.scenario.seeds.base, "verify.model");
+  MonteCarloOptions mo = MonteCarloOptions::FromConfig(vc, StageSeed(ctx.scenario.seeds.base, "verify.model"), ctx.threads);
   mo.job = ctx.job;
   MonteCarloResult mc = RunModelMonteCarlo(problem, sol, R_max, mo);
   const int ranks = ctx.job ? ctx.job->size() : 1;

@@ -11,6 +11,7 @@
 #include "core/io.h"
 #include "errormodel/error_model.h"
 #include "report/internal/format.h"
+#include "core/interp.h"
 
 namespace rcvs::report::internal {
 
@@ -29,19 +30,19 @@ int Funnel::Interval(double tt, double* w) const {
 Mat6 Funnel::QAt(double tt) const {
   double w;
   const int j = Interval(tt, &w);
-  return (1 - w) * Q[j] + w * Q[j + 1];
+  return FirstOrderHold(Q[j], Q[j + 1], w);
 }
 
 MatX Funnel::YAt(double tt) const {
   double w;
   const int j = Interval(tt, &w);
-  return (1 - w) * Y[j] + w * Y[j + 1];
+  return FirstOrderHold(Y[j], Y[j + 1], w);
 }
 
 Mat3 Funnel::RAt(double tt) const {
   double w;
   const int j = Interval(tt, &w);
-  return (1 - w) * R_max[j] + w * R_max[j + 1];
+  return FirstOrderHold(R_max[j], R_max[j + 1], w);
 }
 
 Mat3 Funnel::FeedbackRangeAt(double tt) const {

@@ -15,6 +15,7 @@
 #include "errormodel/error_profile.h"
 #include "render/renderer.h"
 #include "report/internal/format.h"
+#include "core/interp.h"
 
 namespace rcvs::report::internal {
 
@@ -130,7 +131,7 @@ FigureDraw SampleImages(const ReportInputs& in, const FigureContext& ctx) {
     render::RenderPose pose;
     pose.t = t;
     pose.sigma_BN = ctx.interp.State(t).head<3>();
-    pose.r_BT_H = (1.0 - w) * a.r_BT_H + w * b.r_BT_H;
+    pose.r_BT_H = FirstOrderHold(a.r_BT_H, b.r_BT_H, w);
     const render::Image img = renderer.Render(pose);
     std::string text;
     text.reserve(static_cast<size_t>(img.width) * img.height * 20);

@@ -6,6 +6,8 @@
 #include "dynamics/integrator.h"
 #include "funnel/mproblem.h"
 #include "funnel/qmax.h"
+#include "core/interp.h"
+#include "core/stats.h"
 
 namespace rcvs::internal {
 
@@ -134,7 +136,7 @@ void ClosedLoop::ApplyTorque(LoopRun* run, const LoopStep& st, const Vec3& u) co
 void ClosedLoop::CheckControl(LoopRun* run, double t, const Vec3& u) const {
   double sg;
   const int j = p_.IntervalAt(t, &sg);
-  const Mat3 R = (1 - sg) * R_max_[j] + sg * R_max_[j + 1];
+  const Mat3 R = FirstOrderHold(R_max_[j], R_max_[j + 1], sg);
   const Vec3 xi_s = p_.Du() * (u - p_.nominal().Torque(t));
   const double cval = xi_s.dot(R.inverse() * xi_s);
   run->max_c = std::max(run->max_c, cval);
@@ -188,8 +190,8 @@ MonteCarloResult ClosedLoop::Summarize(const std::string& campaign, std::vector<
   }
   std::sort(term.begin(), term.end());
   if (!term.empty()) {
-    out.terminal_error_median_deg = term[term.size() / 2];
-    out.terminal_error_p95_deg = term[std::min(term.size() - 1, static_cast<size_t>(0.95 * term.size()))];
+    out.terminal_error_median_deg = QuantileOfSorted(term, 0.5);
+    out.terminal_error_p95_deg = QuantileOfSorted(term, 0.95);
     out.terminal_error_max_deg = term.back();
   }
   out.fraction_in_funnel = out.runs ? static_cast<double>(in_f) / out.runs : 0.0;

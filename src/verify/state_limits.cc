@@ -14,6 +14,7 @@
 #include "guidance/pointing.h"
 #include "render/camera.h"
 #include "verify/verify.h"
+#include "core/interp.h"
 
 namespace rcvs {
 
@@ -38,7 +39,7 @@ double MaxEig3(const Mat3& M) {
 Mat6 HoldAt(const FunnelProblem& p, const std::vector<Mat6>& Q, int j, double t) {
   const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
   const double sg = std::clamp((t - t0) / (t1 - t0), 0.0, 1.0);
-  return (1 - sg) * Q[j] + sg * Q[j + 1];
+  return FirstOrderHold(Q[j], Q[j + 1], sg);
 }
 
 // A closed interval of the reals, for an enclosure of the lens model over a box.
@@ -210,7 +211,7 @@ std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProb
     for (int i = 0; i <= ppi; ++i) {
       const double sg = static_cast<double>(i) / ppi;
       const double t = t0 + sg * (t1 - t0);
-      const Mat6 Q = (1 - sg) * sol.Q[j] + sg * sol.Q[j + 1];
+      const Mat6 Q = FirstOrderHold(sol.Q[j], sol.Q[j + 1], sg);
       const Vec6 xbar = p.nominal().State(t);
       // Field of view: the constraint depends on σ only, so on the σ-projection E_{Q̃_σσ(t)};
       // boundary points σ̄ + σ_s L v, |v| = 1, L Lᵀ = Q̃_σσ: a spread of directions, the extreme

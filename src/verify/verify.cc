@@ -15,6 +15,8 @@
 #include "guidance/pointing.h"
 #include "verify/internal/closed_loop.h"
 #include "verify/internal/run_share.h"
+#include "core/interp.h"
+#include "core/stats.h"
 
 namespace rcvs {
 
@@ -70,10 +72,10 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
       const double t = t0 + sg * (t1 - t0);
       const MatX M = DecreaseConditionMatrix(p, sol, std::min(t, t1 - 1e-12 * (t1 - t0)));
       upd(0, -MaxEig(M) / std::max(1.0, M.norm()), t);
-      const Mat6 Q = (1 - sg) * sol.Q[j] + sg * sol.Q[j + 1];
-      const MatX Y = (1 - sg) * sol.Y[j] + sg * sol.Y[j + 1];
-      const Mat6 Bd = (1 - sg) * bound[j] + sg * bound[j + 1];
-      const Mat3 R = (1 - sg) * R_max[j] + sg * R_max[j + 1];
+      const Mat6 Q = FirstOrderHold(sol.Q[j], sol.Q[j + 1], sg);
+      const MatX Y = FirstOrderHold(sol.Y[j], sol.Y[j + 1], sg);
+      const Mat6 Bd = FirstOrderHold(bound[j], bound[j + 1], sg);
+      const Mat3 R = FirstOrderHold(R_max[j], R_max[j + 1], sg);
       upd(1, MinEig(Bd - Q), t);
       if (p.fixed_gain()) {
         // docs/theory.md § Fixed-gain funnel: the μ-region is E_{μ(C_μᵀC_μ)⁻¹}, the control
@@ -141,7 +143,7 @@ GammaCheckResult RecheckGamma(const FunnelProblem& p, const QProblemSolution& so
   }
   if (!ratio.empty()) {
     std::sort(ratio.begin(), ratio.end());
-    out.conservatism_median = ratio[ratio.size() / 2];
+    out.conservatism_median = QuantileOfSorted(ratio, 0.5);
     out.conservatism_max = ratio.back();
   }
   out.k_bar = sol.constants.k_bar;
@@ -149,8 +151,8 @@ GammaCheckResult RecheckGamma(const FunnelProblem& p, const QProblemSolution& so
   for (int j = 0; j < m; ++j) {
     for (int i = 0; i <= dense_points; ++i) {
       const double sg = static_cast<double>(i) / dense_points;
-      const Mat6 Q = (1 - sg) * sol.Q[j] + sg * sol.Q[j + 1];
-      const MatX Y = (1 - sg) * sol.Y[j] + sg * sol.Y[j + 1];
+      const Mat6 Q = FirstOrderHold(sol.Q[j], sol.Q[j + 1], sg);
+      const MatX Y = FirstOrderHold(sol.Y[j], sol.Y[j + 1], sg);
       const MatX K = p.fixed_gain() ? p.FixedGainAt(p.nodes()[j].t + sg * (p.nodes()[j + 1].t - p.nodes()[j].t)) : MatX(Y * Q.inverse());
       out.max_gain_scaled = std::max(out.max_gain_scaled, Eigen::JacobiSVD<MatX>(K).singularValues()(0));
     }
@@ -159,6 +161,17 @@ GammaCheckResult RecheckGamma(const FunnelProblem& p, const QProblemSolution& so
   out.holds = out.min_margin >= 0.0 && (p.fixed_gain() || out.max_gain_scaled <= out.k_bar * (1 + 1e-6));
   out.seconds = clock.Seconds();
   return out;
+}
+
+MonteCarloOptions MonteCarloOptions::FromConfig(const VerifyConfig& vc, std::uint64_t seed, int threads) {
+  MonteCarloOptions o;
+  o.runs = vc.mc_runs;
+  o.boundary_fraction = vc.boundary_fraction;
+  o.worst_case_fraction = vc.worst_case_fraction;
+  o.control_rate_hz = vc.control_rate_hz;
+  o.threads = threads;
+  o.seed = seed;
+  return o;
 }
 
 MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat3>& R_max,

@@ -101,11 +101,16 @@ struct GammaCheckResult {
 GammaCheckResult RecheckGamma(const FunnelProblem& problem, const QProblemSolution& sol, int samples_per_interval,
                               int threads, std::uint64_t seed, int dense_points);
 
+/// A Monte Carlo campaign.  The scenario's [verify] section holds the defaults (VerifyConfig);
+/// FromConfig takes the model campaign's from it, and the vision campaign overrides its rate and
+/// run count (pipeline/verify_stage.cc).
 struct MonteCarloOptions {
-  int runs = 1000;
-  double boundary_fraction = 0.5;
-  double worst_case_fraction = 0.5;
-  double control_rate_hz = 50.0;
+  static MonteCarloOptions FromConfig(const VerifyConfig& vc, std::uint64_t seed, int threads);
+
+  int runs = VerifyConfig{}.mc_runs;                              ///< [-]
+  double boundary_fraction = VerifyConfig{}.boundary_fraction;    ///< [-] runs started on ∂E_Q(t0)
+  double worst_case_fraction = VerifyConfig{}.worst_case_fraction;  ///< [-] runs with worst-case errors
+  double control_rate_hz = VerifyConfig{}.control_rate_hz;        ///< [Hz] frame rate of the held loop
   int threads = 1;
   std::uint64_t seed = 1;
   int record_runs = 20;          ///< [-] runs whose trajectory is kept (evenly spaced over the run index, so

@@ -18,6 +18,7 @@
 #include "render/renderer.h"
 #include "render/sensor.h"
 #include "verify/internal/closed_loop.h"
+#include "core/stats.h"
 
 namespace rcvs {
 
@@ -224,9 +225,8 @@ class ErrorTally {
       for (int c = 0; c < kNumErrorChannels; ++c)
         pe_.channel_fraction_within_bound[c] = static_cast<double>(channel_within_[c]) / static_cast<double>(pe_.measurements);
       std::sort(attitude_deg_.begin(), attitude_deg_.end());
-      const size_t n = attitude_deg_.size();
-      pe_.attitude_error_median_deg = attitude_deg_[n / 2];
-      pe_.attitude_error_p95_deg = attitude_deg_[std::min(n - 1, static_cast<size_t>(0.95 * n))];
+      pe_.attitude_error_median_deg = QuantileOfSorted(attitude_deg_, 0.5);
+      pe_.attitude_error_p95_deg = QuantileOfSorted(attitude_deg_, 0.95);
       pe_.attitude_error_max_deg = attitude_deg_.back();
     }
     pe_.seconds = measure_seconds;

@@ -59,6 +59,7 @@ TEST(GammaIteration, DefaultScenarioConvergesAndTheCertificateVerifies) {
   EXPECT_TRUE(g.holds) << "margin " << g.min_margin << " gain " << g.max_gain_scaled;
   MonteCarloOptions mo;
   mo.runs = 200;
+  mo.control_rate_hz = 50.0;
   mo.threads = 2;
   const MonteCarloResult mc = RunModelMonteCarlo(F().p, syn.solution, R, mo);
   EXPECT_EQ(mc.fraction_in_funnel, 1.0);

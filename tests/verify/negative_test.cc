@@ -212,6 +212,7 @@ TEST(NegativeGammaCheck, AGammaBelowTheRemainderAndAGainAboveKBarAreRefused) {
 MonteCarloOptions Recorded(int runs) {
   MonteCarloOptions o;
   o.runs = runs;
+  o.control_rate_hz = 50.0;   // frames faster than the camera's (allowed: a frame at every node)
   o.record_runs = runs;       // every run ...
   o.record_rate_hz = o.control_rate_hz;  // ... at every control step
   o.threads = 2;
