@@ -1,90 +1,13 @@
-// rcvs render: one image of the target at time t on the nominal trajectory → PNG
-// (docs/rendering.md).
-#include <cstdio>
-#include <filesystem>
-#include <vector>
-
+// rcvs render: the flags of one camera image (the stage logic: pipeline::RenderImage).
 #include "app/common.h"
-#include "core/error.h"
-#include "core/io.h"
-#include "core/log.h"
-#include "guidance/nominal.h"
-#include "render/renderer.h"
+#include "pipeline/pipeline.h"
 
 namespace rcvs::app {
-
-namespace fs = std::filesystem;
-
-namespace {
-struct RenderFlags {
-  double t = 0.0;
-  std::string out_png;
-  int spp = 0;  // 0: render.samples_per_pixel
-  std::vector<double> sun_N;
-  bool no_noise = false;
-};
-
-int RunRender(const RunContext& ctx, const RenderFlags& flags) {
-  Stopwatch clock;
-  const fs::path csv = ctx.out_dir / "nominal.csv";
-  NominalTrajectory traj;
-  std::string source;
-  if (fs::exists(csv)) {
-    traj = NominalFromCsv(ParseCsv(ReadFile(csv, "nominal.csv"), csv.string()), csv.string());
-    source = csv.string();
-  } else {
-    traj = SimulateNominal(ctx.scenario);
-    source = "a fresh nominal simulation";
-  }
-  if (traj.samples.size() < 2) throw InputError(source + ": fewer than two nominal samples");
-  const double t0 = traj.samples.front().t, tf = traj.samples.back().t;
-  if (!(flags.t >= t0 && flags.t <= tf)) {
-    throw InputError("--t: " + FormatFull(flags.t) + " s is outside the nominal trajectory [" + FormatFull(t0) + ", " +
-                     FormatFull(tf) + "] s");
-  }
-  const NominalInterpolator interp(traj, ctx.scenario.ego.inertia_kg_m2);
-  // r_BT_H: linear between the rows (rows are a fine step apart).
-  size_t k = 0;
-  while (k + 2 < traj.samples.size() && traj.samples[k + 1].t < flags.t) ++k;
-  const auto& a = traj.samples[k];
-  const auto& b = traj.samples[k + 1];
-  const double w = (b.t > a.t) ? std::clamp((flags.t - a.t) / (b.t - a.t), 0.0, 1.0) : 0.0;
-
-  render::RenderOptions opt = render::RenderOptions::FromScenario(ctx.scenario, ctx.threads);
-  if (flags.spp != 0) opt.samples_per_pixel = flags.spp;
-  if (flags.no_noise) opt.sensor.noise = false;
-  if (!flags.sun_N.empty()) {
-    const Vec3 s(flags.sun_N[0], flags.sun_N[1], flags.sun_N[2]);
-    if (!(s.norm() > 0.0)) throw InputError("--sun: the sun direction must not be zero");
-    opt.sunHat_N = s.normalized();
-  }
-  if (auto err = opt.Validate()) throw InputError(*err);
-  const fs::path png = flags.out_png.empty() ? ctx.out_dir / "render.png" : fs::path(flags.out_png);
-  RequireWritableLocation("--out-png", png);  // before the render, not after it
-  const render::Renderer renderer(ctx.scenario, opt);
-  render::RenderPose pose;
-  pose.t = flags.t;
-  pose.sigma_BN = interp.State(flags.t).head<3>();
-  pose.r_BT_H = (1.0 - w) * a.r_BT_H + w * b.r_BT_H;
-  const render::Image img = renderer.Render(pose);
-  if (png.has_parent_path()) fs::create_directories(png.parent_path());
-  WriteFileAtomic(png, render::EncodePng(img));
-  spdlog::info("render: {}x{} image at t = {} s from {} written to {} in {:.3f} s", img.width, img.height, flags.t,
-               source, png.string(), clock.Seconds());
-  if (!ctx.quiet) {
-    std::printf("rendered t = %.3f s (%dx%d, %d samples/pixel, seed %lld) -> %s\n", flags.t, img.width, img.height,
-                opt.samples_per_pixel, static_cast<long long>(ctx.scenario.seeds.base), png.c_str());
-    std::printf("  r_BT_H = (%.3f, %.3f, %.3f) m, range %.3f m, mean gray %.2f DN\n", pose.r_BT_H.x(), pose.r_BT_H.y(),
-                pose.r_BT_H.z(), pose.r_BT_H.norm(), img.MeanGray());
-  }
-  return 0;
-}
-}  // namespace
 
 void RegisterRenderCommand(CLI::App& app, int* exit_code) {
   static CommonOptions opt_storage;  // flag storage: lives as long as the process
   auto* opt = &opt_storage;
-  static RenderFlags flags_storage;
+  static pipeline::RenderImageRequest flags_storage;
   auto* flags = &flags_storage;
   auto* cmd = app.add_subcommand("render", "Render one camera image at time t on the nominal trajectory (PNG)");
   AddCommonFlags(cmd, opt);
@@ -94,7 +17,7 @@ void RegisterRenderCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--sun", flags->sun_N, "Sun direction in N (three numbers; default: render.sun_direction_N)")
       ->expected(3);
   cmd->add_flag("--no-noise", flags->no_noise, "Noiseless sensor (mean signal only)");
-  cmd->callback([opt, flags, exit_code] { *exit_code = RunRender(MakeContext(*opt), *flags); });
+  cmd->callback([opt, flags, exit_code] { *exit_code = pipeline::RenderImage(MakeContext(*opt), *flags); });
 }
 
 }  // namespace rcvs::app

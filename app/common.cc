@@ -3,8 +3,6 @@
 #include <deque>
 #include <filesystem>
 
-#include <unistd.h>
-
 #include "core/error.h"
 #include "core/log.h"
 #include "pipeline/pipeline.h"
@@ -30,22 +28,6 @@ CLI::App* RegisterStageCommand(CLI::App& app, int* exit_code, const std::string&
     *exit_code = pipeline::MakeStageRunner().Run(stage, ctx).status;
   });
   return cmd;
-}
-
-void RequireWritableLocation(const std::string& flag, const std::filesystem::path& path) {
-  // The nearest existing ancestor must be a writable directory: otherwise the first artifact
-  // would fail half-way through the stage with a filesystem error.
-  std::error_code ec;
-  for (std::filesystem::path p = std::filesystem::absolute(path, ec).parent_path(); !p.empty(); p = p.parent_path()) {
-    if (std::filesystem::exists(p, ec)) {
-      if (!std::filesystem::is_directory(p, ec)) {
-        throw InputError(flag + ": '" + path.string() + "' is under '" + p.string() + "', which is not a directory");
-      }
-      if (::access(p.c_str(), W_OK) != 0) throw InputError(flag + ": '" + p.string() + "' is not writable");
-      return;
-    }
-    if (p == p.parent_path()) return;
-  }
 }
 
 RunContext MakeContext(const CommonOptions& opt) {

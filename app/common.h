@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "core/io.h"  // RequireWritableLocation
 #include "core/stage_runner.h"
 
 namespace rcvs::app {
@@ -29,11 +30,6 @@ CLI::App* RegisterStageCommand(CLI::App& app, int* exit_code, const std::string&
 
 /// Loads the scenario and applies the flags (InputError on bad input).
 RunContext MakeContext(const CommonOptions& opt);
-
-/// InputError "<flag>: '<path>' is under '<file>', which is not a directory" (or "... is not
-/// writable") when `path` could not be created: checked before a stage runs, so that a bad
-/// output path is exit 2 with nothing written.
-void RequireWritableLocation(const std::string& flag, const std::filesystem::path& path);
 
 /// Subcommand registration (one file each).
 void RegisterScenarioCommand(CLI::App& app, int* exit_code);

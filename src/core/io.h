@@ -39,4 +39,9 @@ void WriteCsv(std::ostream& os, const CsvTable& table);
 /// Parses a numeric CSV with a header row; InputError with "<source>:<line>: ..." on bad input.
 CsvTable ParseCsv(const std::string& text, const std::string& source);
 
+/// InputError "<flag>: '<path>' is under '<file>', which is not a directory" (or "... is not
+/// writable") when `path` could not be created: checked before a stage runs, so that a bad
+/// output path is exit 2 with nothing written.
+void RequireWritableLocation(const std::string& flag, const std::filesystem::path& path);
+
 }  // namespace rcvs

@@ -11,6 +11,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -44,6 +45,18 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& options);
 inline int RunSynthesizeStage(const RunContext& ctx) { return RunSynthesizeStage(ctx, SynthesizeOptions{}); }
 int RunVerifyStage(const RunContext& ctx);
 int RunReportStage(const RunContext& ctx);
+
+/// `rcvs render`: one image at time t on the nominal trajectory (the run directory's
+/// nominal.csv, else a fresh simulation), written as a PNG.  Not a stage: it writes no artifact
+/// the others read.
+struct RenderImageRequest {
+  double t = 0.0;            ///< [s] time on the nominal trajectory
+  std::string out_png;       ///< PNG path (empty: <out>/render.png)
+  int spp = 0;               ///< [-] samples per pixel (0: render.samples_per_pixel)
+  std::vector<double> sun_N; ///< sun direction in N (empty: render.sun_direction_N)
+  bool no_noise = false;     ///< noiseless sensor (the mean signal)
+};
+int RenderImage(const RunContext& ctx, const RenderImageRequest& request);
 
 /// Runner.Run(name, ctx) on every rank of ctx.job (null or one rank: Run alone).  Rank 0 decides
 /// whether the stage is current and tells the others; if it is not, every rank runs the stage
