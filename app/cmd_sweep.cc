@@ -49,7 +49,7 @@ void RegisterSweepCommand(CLI::App& app, int* exit_code) {
     if (auto err = opt.Validate()) throw InputError(*err);
     const sweep::SweepOutcome out = sweep::RunSweep(spec, opt);
     if (!out.root) {
-      *exit_code = 0;  // rank 0 reports for the job
+      *exit_code = sweep::SweepExitStatus(out);  // rank 0 reports; every rank returns the job's status
       return;
     }
     if (!opt.quiet) {

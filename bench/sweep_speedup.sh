@@ -4,8 +4,9 @@
 # counts run in this one script, one after the other, on the same machine; the ratio is
 # time(1 rank) / time(2 ranks); the rank occupancy says how much of that time the ranks were busy
 # (on a machine other work also loads, the speed-up is bounded by the share of the cores this
-# job gets, whatever the scheduling).  Each rank count runs `repeats` times (default 3) and the
-# fastest run counts, the usual guard against a moment of other load on the machine.  Two ratios:
+# job gets, whatever the scheduling).  Each rank count runs `repeats` times (default 3), the two
+# alternating, and the fastest run counts, the usual guard against a moment of other load on the
+# machine; each run also reports the CPU time the hypervisor stole from this virtual machine.  Two ratios:
 # end to end (mpirun's whole process time) and the sweep's own wall time from summary.json.
 # Usage: bench/sweep_speedup.sh [build dir] [repeats] (default build/release 3).
 set -euo pipefail
@@ -18,28 +19,36 @@ work=$(mktemp -d /tmp/rcvs_sweep_bench.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 cp bench/sweep/*.toml "$work/"
 echo "machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)"
+# CPU time the hypervisor gave to other guests (the "steal" column of /proc/stat), in seconds:
+# on a virtual machine it slows a run by an amount no scheduling controls, so each run reports it.
+steal() { awk '/^cpu /{print $9 / 100}' /proc/stat; }
 for sweep in tiny_sweep tiny_independent; do
-  declare -A seconds=()
-  for ranks in 1 2; do
-    out="$work/$sweep.$ranks"
-    best=""
-    for ((r = 1; r <= repeats; ++r)); do
+  declare -A seconds=() best_steal=()
+  # The rank counts alternate (1, 2, 1, 2, ...), so that a slow spell of the machine falls on both.
+  for ((r = 1; r <= repeats; ++r)); do
+    for ranks in 1 2; do
+      out="$work/$sweep.$ranks"
       rm -rf "$out"
+      s0=$(steal)
       start=$(date +%s.%N)
       status=0
       mpirun -n "$ranks" --oversubscribe --bind-to none "$rcvs" sweep --sweep "$work/$sweep.toml" --out "$out" \
         --threads 2 --quiet >"$work/log.txt" 2>&1 || status=$?
       end=$(date +%s.%N)
       t=$(python3 -c "print($end - $start)")
-      printf '%-18s %d rank(s), run %d: %6.1f s (exit %d)\n' "$sweep" "$ranks" "$r" "$t" "$status"
-      if [[ -z "$best" ]] || python3 -c "import sys; sys.exit(0 if $t < $best else 1)"; then
-        best=$t
+      st=$(python3 -c "print(round($(steal) - $s0, 1))")
+      printf '%-18s %d rank(s), run %d: %6.1f s (exit %d; CPU stolen by the host %s s)\n' "$sweep" "$ranks" "$r" "$t" "$status" "$st"
+      if [[ -z "${seconds[$ranks]:-}" ]] || python3 -c "import sys; sys.exit(0 if $t < ${seconds[$ranks]} else 1)"; then
+        seconds[$ranks]=$t
+        best_steal[$ranks]=$st
         rm -rf "$out.best" && cp -r "$out" "$out.best"
       fi
     done
+  done
+  for ranks in 1 2; do
+    out="$work/$sweep.$ranks"
     rm -rf "$out" && mv "$out.best" "$out"
-    seconds[$ranks]=$best
-    printf '%-18s %d rank(s): fastest of %d %6.1f s\n' "$sweep" "$ranks" "$repeats" "${seconds[$ranks]}"
+    printf '%-18s %d rank(s): fastest of %d %6.1f s (stolen %s s)\n' "$sweep" "$ranks" "$repeats" "${seconds[$ranks]}" "${best_steal[$ranks]}"
   done
   # The two summaries must agree but for wall times and ranks.
   if ! python3 - "$work/$sweep.1/summary.json" "$work/$sweep.2/summary.json" <<'PY'

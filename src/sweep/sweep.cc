@@ -402,6 +402,10 @@ SweepOutcome RunSweep(const SweepSpec& spec, const SweepOptions& opt) {
     }
     out.seconds = clock.Seconds();
   }
+  // Every rank returns the sweep's exit status: when rank 0's is the job's only non-zero one,
+  // mpirun aborts the job it sees as failed, which here takes 1.0-2.1 s longer than when all
+  // ranks agree (measured with a trivial MPI program).
+  if (job.launched() && job.size() > 1) out.failed = std::stoi(job.Broadcast(std::to_string(out.failed)));
   return out;
 }
 
