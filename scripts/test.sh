@@ -1,8 +1,18 @@
 #!/usr/bin/env bash
 # Installs the dependencies, builds (Release) and runs the whole test suite.
+# --sanitize: the same suite built with AddressSanitizer + UndefinedBehaviorSanitizer (the
+# `sanitize` preset, build/sanitize; halts on the first report).  Not part of CI: it takes far
+# longer (README § Building by hand has the measured time).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+preset=release
+for arg in "$@"; do
+  case "$arg" in
+    --sanitize) preset=sanitize ;;
+    *) echo "scripts/test.sh: unknown argument '$arg' (expected --sanitize or nothing)" >&2; exit 2 ;;
+  esac
+done
 bash scripts/install-deps.sh
-cmake --preset release
-cmake --build --preset release -j 2
-ctest --preset release
+cmake --preset "$preset"
+cmake --build --preset "$preset" -j 2
+ctest --preset "$preset"

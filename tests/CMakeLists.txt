@@ -11,7 +11,8 @@ function(rcvs_add_stage_tests stage)
     RCVS_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/${stage}/data"
     RCVS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     RCVS_BINARY_PATH="$<TARGET_FILE:rcvs>"
-    RCVS_MPIEXEC="${RCVS_MPIEXEC}")
+    RCVS_MPIEXEC="${RCVS_MPIEXEC}"
+    RCVS_SANITIZER_BUILD=$<BOOL:${RCVS_SANITIZE}>)
   # The tests of the certificate path (negative tests, independent oracles, the lemmas and the
   # error model; docs/verify.md § How the verifier itself is tested) also carry the label
   # `certificate`: the set scripts/mutate.sh runs against each mutation.  All of them stay in

@@ -13,6 +13,11 @@
 
 namespace rcvs::testing {
 
+/// True in the AddressSanitizer + UBSan build (the `sanitize` preset): the few end-to-end tests
+/// that synthesise and fly the full default scenario use smaller campaigns there, so that the
+/// whole suite fits its per-test timeout (README § Building by hand).
+inline constexpr bool kSanitizerBuild = RCVS_SANITIZER_BUILD;
+
 struct CmdResult {
   int status = -1;   ///< exit status; -1 if the command did not exit normally (or could not start)
   std::string out;   ///< stdout and stderr, interleaved

@@ -11,6 +11,13 @@ set(rcvs_py_env
   "RCVS_GAIN_SCHEDULE_EXAMPLE=$<TARGET_FILE:gain_schedule_example>"
   "RCVS_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
   "MPLBACKEND=Agg")
+if(RCVS_SANITIZE)
+  # The interpreter is not instrumented: the sanitizer runtimes must be loaded before the module,
+  # and CPython's own allocations that live until exit are not the module's leaks.
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE rcvs_asan OUTPUT_STRIP_TRAILING_WHITESPACE)
+  execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libubsan.so OUTPUT_VARIABLE rcvs_ubsan OUTPUT_STRIP_TRAILING_WHITESPACE)
+  list(APPEND rcvs_py_env "LD_PRELOAD=${rcvs_asan}:${rcvs_ubsan}" "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
+endif()
 
 function(rcvs_add_python_test name)
   # FIXTURE_SETUP: this test makes the tiny run; NO_RUN: it does not read it.

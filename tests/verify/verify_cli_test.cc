@@ -35,10 +35,17 @@ nlohmann::json ReadJson(const fs::path& p) {
 
 TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   const fs::path d = TempDir("default");
+  // The sanitizer build flies 200 model-error runs instead of 1000 (the same funnel).
+  const int mc_runs = rcvs::testing::kSanitizerBuild ? 200 : 1000;
+  std::string scenario;
+  if (rcvs::testing::kSanitizerBuild) {
+    std::ofstream(d / "sanitizer_sized.toml") << "[verify]\nmc_runs = " << mc_runs << "\n";
+    scenario = " --scenario " + (d / "sanitizer_sized.toml").string();
+  }
   // No CNN here: the default scenario's vision runs are switched off.
-  const std::string out = "--out " + d.string() + " --threads 2 --vision-runs 0";
+  const std::string out = "--out " + d.string() + " --threads 2 --vision-runs 0" + scenario;
   ASSERT_EQ(Rcvs("nominal " + out).status, 2) << "--vision-runs belongs to verify only";
-  const std::string common = "--out " + d.string() + " --threads 2";
+  const std::string common = "--out " + d.string() + " --threads 2" + scenario;
   ASSERT_EQ(Rcvs("nominal " + common).status, 0);
   const CmdResult syn = Rcvs("synthesize " + common);
   ASSERT_EQ(syn.status, 0) << syn.out;
@@ -53,7 +60,7 @@ TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   const auto v = ReadJson(d / "verify.json");
   EXPECT_TRUE(v["certified"].get<bool>());
   EXPECT_EQ(v["monte_carlo"]["model"]["fraction_in_funnel"].get<double>(), 1.0);
-  EXPECT_GE(v["monte_carlo"]["model"]["runs"].get<int>(), 1000);
+  EXPECT_GE(v["monte_carlo"]["model"]["runs"].get<int>(), mc_runs);
   EXPECT_FALSE(v["monte_carlo"].contains("vision"));
   EXPECT_TRUE(v["passed"].get<bool>());
 
