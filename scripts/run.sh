@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Installs the dependencies, builds (Release: the CLI, the libraries and the Python module in
-# build/release/python, docs/python.md) and runs `rcvs run` on the default scenario.
+# Installs the dependencies, builds what the run needs (Release: the CLI and its libraries; the
+# tests, benchmarks and the Python module are built by scripts/test.sh in the same tree, reusing
+# these objects) and runs `rcvs run` on the default scenario.
 # Extra arguments are passed to `rcvs run` (e.g. --scenario FILE --out DIR).
 # Ends with a table of each phase's wall time (README § First run).
 set -euo pipefail
@@ -14,11 +15,7 @@ phase() {  # phase NAME COMMAND...: runs COMMAND and records its wall time
 }
 phase "install packages" bash scripts/install-deps.sh
 phase "configure" cmake --preset release
-# Only what the run needs (the CLI and the Python module); scripts/test.sh builds the rest into
-# the same tree, reusing these objects.
-targets=(rcvs)
-if grep -q '^RCVS_WITH_PYTHON:BOOL=ON' build/release/CMakeCache.txt 2>/dev/null; then targets+=(rcvs_python); fi
-phase "build (${targets[*]})" cmake --build --preset release -j 2 --target "${targets[@]}"
+phase "build (rcvs)" cmake --build --preset release -j 2 --target rcvs
 phase "rcvs run" ./build/release/rcvs run "$@"
 echo "run.sh: wall time by phase"
 printf '  %s\n' "${phases[@]}"
