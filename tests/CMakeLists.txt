@@ -16,11 +16,12 @@ function(rcvs_add_stage_tests stage)
   # The tests of the certificate path (negative tests, independent oracles, the lemmas and the
   # error model; docs/verify.md § How the verifier itself is tested) also carry the label
   # `certificate`: the set scripts/mutate.sh runs against each mutation.  All of them stay in
-  # the default run.
+  # the default run.  The timeout is a guard, not a budget: on a slow 2-core virtual machine
+  # (2026-12-21) the longest test took 495 s, against 139 s on the machine of the earlier runs.
   gtest_discover_tests(${stage}_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${RCVS_CERTIFICATE_TESTS}"
-                       PROPERTIES TIMEOUT 600 LABELS certificate)
+                       PROPERTIES TIMEOUT 1800 LABELS certificate)
   gtest_discover_tests(${stage}_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${RCVS_CERTIFICATE_TESTS}"
-                       PROPERTIES TIMEOUT 600)
+                       PROPERTIES TIMEOUT 1800)
 endfunction()
 
 # gtest filter of the `certificate` label (suite patterns, ':'-separated).

@@ -13,9 +13,9 @@
 
 namespace rcvs::testing {
 
-/// True in the AddressSanitizer + UBSan build (the `sanitize` preset): the few end-to-end tests
-/// that synthesise and fly the full default scenario use smaller campaigns there, so that the
-/// whole suite fits its per-test timeout (README § Building by hand).
+/// True in the AddressSanitizer + UBSan build (the `sanitize` preset): an end-to-end test that
+/// flies the full default scenario may use a smaller campaign there (the same funnel), so that
+/// the instrumented suite fits its per-test timeout (README § Building by hand).
 inline constexpr bool kSanitizerBuild = RCVS_SANITIZER_BUILD;
 
 struct CmdResult {
