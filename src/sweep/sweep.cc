@@ -403,8 +403,8 @@ SweepOutcome RunSweep(const SweepSpec& spec, const SweepOptions& opt) {
     out.seconds = clock.Seconds();
   }
   // Every rank returns the sweep's exit status: when rank 0's is the job's only non-zero one,
-  // mpirun aborts the job it sees as failed, which here takes 1.0-2.1 s longer than when all
-  // ranks agree (measured with a trivial MPI program).
+  // mpirun aborts the job it sees as failed, which took 1.5-2.6 s here against 1.5 s when all
+  // ranks agree (a trivial MPI program, 5 runs each; docs/sweep.md).
   if (job.launched() && job.size() > 1) out.failed = std::stoi(job.Broadcast(std::to_string(out.failed)));
   return out;
 }
