@@ -169,6 +169,10 @@ TEST(NonlinearityChannel, AutoKeepsTheLargerConvergedFunnelAndRecordsBothAndTheF
 TEST(ExitConstraint, TheCertifiedTerminalBoundOfTheFunnelMeetsTheRequestedAngle) {
   Scenario s = S().s;
   s.synthesis.nonlinearity_channel = "direct";
+  // The coarser grid of the scenario-file tests: the exit constraint does not depend on it, and
+  // the three syntheses below take a tenth of the default grid's time.
+  s.horizon.nodes = 11;
+  s.synthesis.samples_per_interval = 300;
   const auto backend = sdp::MakeSdpaBackend();
   GammaIterationOptions o;
   o.threads = 2;

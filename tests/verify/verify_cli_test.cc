@@ -33,6 +33,17 @@ nlohmann::json ReadJson(const fs::path& p) {
   return nlohmann::json::parse(in);
 }
 
+// The default scenario on the coarser grid of the scenario-file tests (11 nodes, 300 M-problem
+// samples per interval, the direct channel only): for the CLI paths below that do not depend on
+// the grid, about a tenth of the default synthesis's time.
+std::string CoarseScenario(const fs::path& dir, const std::string& extra = "") {
+  const fs::path p = dir / "coarse.toml";
+  std::ofstream(p) << "[horizon]\nnodes = 11\n[synthesis]\nsamples_per_interval = 300\n"
+                      "nonlinearity_channel = \"direct\"\n"
+                   << extra;
+  return " --scenario " + p.string();
+}
+
 TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   const fs::path d = TempDir("default");
   // The sanitizer build flies 200 model-error runs instead of 1000 (the same funnel).
@@ -211,11 +222,7 @@ TEST(VerifyCli, VisionInTheLoopRunsEndToEndAndFillsVerifyJson) {
 
 TEST(VerifyCli, InfeasibleScenarioFailsWithAMessageAndNoFunnel) {
   const fs::path d = TempDir("infeasible");
-  {
-    std::ofstream o(d / "s.toml");
-    o << "[synthesis]\ndecay_rate_per_s = 1.0\n";
-  }
-  const std::string out = "--out " + d.string() + " --scenario " + (d / "s.toml").string();
+  const std::string out = "--out " + d.string() + CoarseScenario(d, "decay_rate_per_s = 1.0\n");
   ASSERT_EQ(Rcvs("nominal " + out).status, 0);
   const CmdResult syn = Rcvs("synthesize " + out);
   EXPECT_EQ(syn.status, 1) << syn.out;
@@ -227,7 +234,7 @@ TEST(VerifyCli, InfeasibleScenarioFailsWithAMessageAndNoFunnel) {
 
 TEST(VerifyCli, SynthesisUsesALearnedErrorModelFile) {
   const fs::path d = TempDir("learned");
-  const std::string out = "--out " + d.string();
+  const std::string out = "--out " + d.string() + CoarseScenario(d);
   ASSERT_EQ(Rcvs("nominal " + out).status, 0);
   // Without the file, "learned" is bad input.
   EXPECT_EQ(Rcvs("synthesize " + out + " --error-model learned").status, 2);
@@ -249,7 +256,7 @@ TEST(VerifyCli, SynthesisUsesALearnedErrorModelFile) {
 
 TEST(VerifyCli, ExportSdpaWritesTheFirstQProblem) {
   const fs::path d = TempDir("export");
-  const std::string out = "--out " + d.string();
+  const std::string out = "--out " + d.string() + CoarseScenario(d);
   ASSERT_EQ(Rcvs("nominal " + out).status, 0);
   ASSERT_EQ(Rcvs("synthesize " + out + " --export-sdpa " + (d / "sdpa").string()).status, 0);
   std::ifstream in(d / "sdpa" / "qproblem_iteration0.dat-s");
