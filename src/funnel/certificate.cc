@@ -84,14 +84,14 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
   for (const auto& r : fs.history) {
     hist.push_back({{"iteration", r.iteration}, {"kappa", r.kappa}, {"kappa_original", r.kappa_original},
                     {"gamma_max", r.gamma_max}, {"gamma", r.gamma}, {"gamma_sampled", r.gamma_sampled}, {"log_det_Q0_scaled", r.log_det_Q0},
-                    {"status", r.status}, {"qproblem_seconds", r.qproblem_seconds},
+                    {"status", to_string(r.status)}, {"qproblem_seconds", r.qproblem_seconds},
                     {"mproblem_seconds", r.mproblem_seconds}, {"solver_iterations", r.solver_iterations},
                     {"note", r.note}});
     if (std::isfinite(r.mu)) hist.back()["mu"] = r.mu;
   }
   j["kappa_history"] = hist;
   json mus = json::array();
-  for (const auto& m : fs.mu_search) mus.push_back({{"mu", m.mu}, {"status", m.status}, {"log_det_Q0_scaled", m.log_det_Q0}});
+  for (const auto& m : fs.mu_search) mus.push_back({{"mu", m.mu}, {"status", to_string(m.status)}, {"log_det_Q0_scaled", m.log_det_Q0}});
   j["mu_search"] = mus;
   json channels = json::array();
   for (const auto& c : fs.channel_search) {
@@ -379,6 +379,15 @@ FunnelBounds FunnelBoundsFromJson(const FunnelProblem& p, const json& j, const s
 }
 
 namespace {
+// o["status"], a solver status as sdp::to_string writes it.
+sdp::SolveStatus SolveStatusField(const json& o, const std::string& where) {
+  const std::string name = JsonString(o, "status", where);
+  if (const auto s = sdp::SolveStatusFromName(name)) return *s;
+  throw InputError(JsonFieldName(where, "status") + ": '" + name +
+                   "' is not a solver status (kSolved, kSolvedInaccurate, kInfeasible, kDualInfeasible, "
+                   "kIterationLimit, kNumericalError, kNotRun)");
+}
+
 // Files written before kappa_history carried the typed μ: the γ-iteration tries the μ candidates
 // whose first Q-problem has a solution in decreasing order of its log det Q0 (RunGammaIteration),
 // each opening with an iteration-0 record, so the k-th such record belongs to the k-th of them.
@@ -386,8 +395,7 @@ void AssignCandidateMu(const json& mu_search, const std::string& src, std::vecto
   std::vector<std::pair<double, double>> solved;  // (log det Q0, μ)
   for (size_t i = 0; i < mu_search.size(); ++i) {
     const std::string w = src + ": mu_search[" + std::to_string(i) + "]";
-    const std::string status = JsonString(mu_search[i], "status", w);
-    if (status == "kSolved" || status == "kSolvedInaccurate") {
+    if (sdp::HasSolution(SolveStatusField(mu_search[i], w))) {
       solved.emplace_back(JsonNumber(mu_search[i], "log_det_Q0_scaled", w), JsonNumber(mu_search[i], "mu", w));
     }
   }
@@ -427,7 +435,7 @@ FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool al
     r.kappa = JsonNumber(h, "kappa", w);
     r.kappa_original = JsonNumber(h, "kappa_original", w);
     r.gamma_max = JsonNumber(h, "gamma_max", w);
-    if (h.contains("status")) r.status = JsonString(h, "status", w);
+    if (h.contains("status")) r.status = SolveStatusField(h, w);
     if (h.contains("note")) r.note = JsonString(h, "note", w);
     if (h.contains("mu")) r.mu = JsonNumber(h, "mu", w);  // files before the typed μ: not recorded
     f.history.push_back(std::move(r));

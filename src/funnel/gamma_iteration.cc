@@ -41,7 +41,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
     r.gamma = in.gamma;
     r.gamma_max = *std::max_element(in.gamma.begin(), in.gamma.end());
     if (mp) r.gamma_sampled = mp->gamma;
-    r.status = std::string(to_string(sol.result.status));
+    r.status = sol.result.status;
     r.qproblem_seconds = qs;
     r.mproblem_seconds = mp ? mp->seconds : 0.0;
     r.solver_iterations = sol.result.iterations;
@@ -55,7 +55,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
     out.history.push_back(r);
     spdlog::info("synthesize: iteration {}: gamma_max {:.3e}, {} , kappa {:.3f} (vs Q_max {:.3f}), log det Q0 {:.3f}, "
                  "Q-problem {:.1f} s ({} it)",
-                 it, r.gamma_max, r.status, r.kappa, r.kappa_original, r.log_det_Q0, qs, r.solver_iterations);
+                 it, r.gamma_max, to_string(r.status), r.kappa, r.kappa_original, r.log_det_Q0, qs, r.solver_iterations);
   };
 
   // Steps 2–4: γ = 0, solve, and take the result as the first bound.  docs/theory.md item 3: μ
@@ -84,7 +84,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   for (double mu : mus) {
     in.mu = mu;
     QProblemSolution cand = SolveQProblem(p, in, backend, opt.solver);
-    out.mu_search.push_back({mu, std::string(to_string(cand.result.status)), cand.ok() ? cand.log_det_Q0 : 0.0});
+    out.mu_search.push_back({mu, cand.result.status, cand.ok() ? cand.log_det_Q0 : 0.0});
     spdlog::info("synthesize: mu = {:.4g}: {}{}", mu, to_string(cand.result.status),
                  cand.ok() ? fmt::format(", log det Q0 {:.3f}", cand.log_det_Q0) : "");
     if (cand.ok()) {

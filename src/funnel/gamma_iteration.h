@@ -23,7 +23,7 @@ struct IterationRecord {
   double kappa = 0.0;              ///< fill ratio at t0 against the bound used (Algorithm 1)
   double kappa_original = 0.0;     ///< fill ratio at t0 against the original Q_max of Eq. 38
   double log_det_Q0 = 0.0;
-  std::string status;              ///< solver status
+  sdp::SolveStatus status = sdp::SolveStatus::kNotRun;  ///< how the Q-problem's solve ended
   double qproblem_seconds = 0.0;
   double mproblem_seconds = 0.0;
   int solver_iterations = 0;
@@ -35,7 +35,7 @@ struct IterationRecord {
 
 struct MuCandidate {
   double mu = 0.0;
-  std::string status;
+  sdp::SolveStatus status = sdp::SolveStatus::kNotRun;  ///< how its first Q-problem's solve ended
   double log_det_Q0 = 0.0;  ///< scaled; meaningful when status is solved
 };
 

@@ -115,7 +115,8 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
       const bool mu_header = std::isfinite(r.mu);
       if (mu_header) std::printf("  %s:\n", r.note.c_str());
       std::printf("  iteration %d: gamma_max %.3e  kappa %.3f (vs Q_max %.3f)  log det Q0~ %.3f  %s  %.2f s\n", r.iteration,
-                  r.gamma_max, r.kappa, r.kappa_original, r.log_det_Q0, r.status.c_str(), r.qproblem_seconds);
+                  r.gamma_max, r.kappa, r.kappa_original, r.log_det_Q0, std::string(sdp::to_string(r.status)).c_str(),
+                  r.qproblem_seconds);
       if (!mu_header && !r.note.empty()) std::printf("      %s\n", r.note.c_str());
     }
     if (std::isfinite(ratio)) {

@@ -410,7 +410,7 @@ FigureDraw GammaIteration(const ReportInputs& in, const FigureContext& ctx) {
     const IterationRecord& h = in.funnel.history[i];
     const double x = static_cast<double>(i + 1);
     rows.push_back({x, h.kappa, h.kappa_original, h.gamma_max, static_cast<double>(h.iteration)});
-    if (h.status != "kSolved" && h.status != "kSolvedInaccurate") failed.push_back({x, 0.0});
+    if (!sdp::HasSolution(h.status)) failed.push_back({x, 0.0});
     if (h.iteration == 0) {
       ++attempts;
       labels += "set arrow from " + FormatFull(x - 0.5) + ", graph 0 to " + FormatFull(x - 0.5) +

@@ -55,9 +55,20 @@ std::optional<std::string> SolverOptions::Validate() const {
   return std::nullopt;
 }
 
-bool SolveResult::HasSolution() const {
+std::optional<SolveStatus> SolveStatusFromName(std::string_view name) {
+  for (SolveStatus s : {SolveStatus::kSolved, SolveStatus::kSolvedInaccurate, SolveStatus::kInfeasible,
+                        SolveStatus::kDualInfeasible, SolveStatus::kIterationLimit, SolveStatus::kNumericalError,
+                        SolveStatus::kNotRun}) {
+    if (to_string(s) == name) return s;
+  }
+  return std::nullopt;
+}
+
+bool HasSolution(SolveStatus status) {
   return status == SolveStatus::kSolved || status == SolveStatus::kSolvedInaccurate;
 }
+
+bool SolveResult::HasSolution() const { return sdp::HasSolution(status); }
 
 namespace {
 void RequireSolution(const SolveResult& r, const char* what) {

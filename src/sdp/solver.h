@@ -33,6 +33,11 @@ enum class SolveStatus {
   kNotRun,            ///< Solve was not called
 };
 std::string_view to_string(SolveStatus status);
+/// The status `to_string` names ("kSolved", …); nullopt for any other text (an artifact's reader
+/// reports it as bad input).
+std::optional<SolveStatus> SolveStatusFromName(std::string_view name);
+/// Whether a solve that ended so has a usable point: kSolved or kSolvedInaccurate.
+bool HasSolution(SolveStatus status);
 
 struct SolverOptions {
   int max_iterations = 100;               ///< [-] SDPA maxIteration / DSDP MaxIts

@@ -55,7 +55,7 @@ TEST(FunnelRecord, ReadsTheNodesAndATypedMuPerCandidate) {
   ASSERT_EQ(f.history.size(), 2u);
   EXPECT_EQ(f.history[0].mu, 0.05);  // the record that opens the μ candidate
   EXPECT_TRUE(std::isnan(f.history[1].mu));
-  EXPECT_EQ(f.history[1].status, "kSolved");
+  EXPECT_EQ(f.history[1].status, sdp::SolveStatus::kSolved);
 }
 
 TEST(FunnelRecord, FilesBeforeTheTypedMuTakeItFromTheMuSearch) {
@@ -96,6 +96,10 @@ TEST(FunnelRecord, NamesAMissingOrMistypedField) {
   j = GoodFunnelJson();
   j["format"] = "rcvs.funnel/2";
   EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: format is \"rcvs.funnel/2\", expected \"rcvs.funnel/1\"", 0), 0u);
+  j = GoodFunnelJson();
+  j["kappa_history"][0]["status"] = "pdOPT";  // SDPA's own phase name, not a solver status
+  EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: kappa_history[0].status: 'pdOPT' is not a solver status (", 0), 0u)
+      << InputErrorOf(j);
 }
 
 TEST(FunnelRecord, AcceptsAnInfeasibleBaselineOnlyWhenAllowed) {

@@ -51,6 +51,20 @@ TEST(SdpSolveStatus, ToStringNamesEveryValue) {
   EXPECT_EQ(to_string(SolveStatus::kNotRun), "kNotRun");
 }
 
+// The artifacts store statuses by name: every value reads back as itself, nothing else reads,
+// and only the two solved ones have a point.
+TEST(SdpSolveStatus, NamesReadBackAndOnlyTheSolvedOnesHaveASolution) {
+  for (SolveStatus s : {SolveStatus::kSolved, SolveStatus::kSolvedInaccurate, SolveStatus::kInfeasible,
+                        SolveStatus::kDualInfeasible, SolveStatus::kIterationLimit, SolveStatus::kNumericalError,
+                        SolveStatus::kNotRun}) {
+    EXPECT_EQ(SolveStatusFromName(to_string(s)), s) << to_string(s);
+    EXPECT_EQ(HasSolution(s), s == SolveStatus::kSolved || s == SolveStatus::kSolvedInaccurate) << to_string(s);
+  }
+  EXPECT_FALSE(SolveStatusFromName("pdOPT").has_value());
+  EXPECT_FALSE(SolveStatusFromName("ksolved").has_value());
+  EXPECT_FALSE(SolveStatusFromName("").has_value());
+}
+
 TEST(SdpSolveResult, DefaultSaysSolveWasNotCalled) {
   const SolveResult r;
   EXPECT_EQ(r.status, SolveStatus::kNotRun);
