@@ -1,93 +1,47 @@
 #include "verify/internal/run_share.h"
 
-#include <cstring>
 #include <stdexcept>
 #include <string>
 
 #include "core/cluster.h"
 #include "core/error.h"
+#include "verify/internal/bytes.h"
 
 namespace rcvs::internal {
 
 namespace {
-// Raw bytes: the gathered doubles are the computed ones, bit for bit.
-template <class T>
-void Put(std::string* s, const T& v) {
-  s->append(reinterpret_cast<const char*>(&v), sizeof v);
-}
-void PutString(std::string* s, const std::string& v) {
-  Put(s, v.size());
-  s->append(v);
-}
-template <class M>
-void PutMatrix(std::string* s, const M& m) {
-  for (int i = 0; i < m.size(); ++i) Put(s, m.data()[i]);
-}
-
-class Reader {
- public:
-  explicit Reader(const std::string& s) : s_(s) {}
-  template <class T>
-  T Get() {
-    T v;
-    Need(sizeof v);
-    std::memcpy(&v, s_.data() + at_, sizeof v);
-    at_ += sizeof v;
-    return v;
-  }
-  std::string GetString() {
-    const size_t n = Get<size_t>();
-    Need(n);
-    std::string v = s_.substr(at_, n);
-    at_ += n;
-    return v;
-  }
-  template <class M>
-  void GetMatrix(M* m) {
-    for (int i = 0; i < m->size(); ++i) m->data()[i] = Get<double>();
-  }
-  bool done() const { return at_ == s_.size(); }
-
- private:
-  void Need(size_t n) const {
-    if (at_ + n > s_.size()) throw RunError("verify: a gathered Monte Carlo record is truncated");
-  }
-  const std::string& s_;
-  size_t at_ = 0;
-};
-
 void PutRun(std::string* s, const LoopRun& r) {
-  Put(s, r.index);
+  PutBytes(s, r.index);
   PutMatrix(s, r.x);
   PutMatrix(s, r.u_held);
-  Put(s, r.keep);
-  Put(s, r.in_funnel);
-  Put(s, r.in_control);
-  Put(s, r.max_V);
-  Put(s, r.max_c);
-  Put(s, r.terminal_deg);
-  Put(s, r.max_torque);
-  Put(s, r.max_rate);
-  Put(s, r.max_off_boresight_deg);
-  Put(s, r.outside_fov_s);
+  PutBytes(s, r.keep);
+  PutBytes(s, r.in_funnel);
+  PutBytes(s, r.in_control);
+  PutBytes(s, r.max_V);
+  PutBytes(s, r.max_c);
+  PutBytes(s, r.terminal_deg);
+  PutBytes(s, r.max_torque);
+  PutBytes(s, r.max_rate);
+  PutBytes(s, r.max_off_boresight_deg);
+  PutBytes(s, r.outside_fov_s);
   PutMatrix(s, r.max_rate_axis);
-  Put(s, r.max_fov);
-  Put(s, r.within_rate_limit);
-  Put(s, r.within_fov);
+  PutBytes(s, r.max_fov);
+  PutBytes(s, r.within_rate_limit);
+  PutBytes(s, r.within_fov);
   PutString(s, r.why);
-  Put(s, r.kept.size());
+  PutBytes(s, r.kept.size());
   for (const auto& k : r.kept) {
-    Put(s, k.run);
-    Put(s, k.t);
+    PutBytes(s, k.run);
+    PutBytes(s, k.t);
     PutMatrix(s, k.eta);
     PutMatrix(s, k.u_B);
-    Put(s, k.V);
+    PutBytes(s, k.V);
     PutMatrix(s, k.omega_BN_B);
-    Put(s, k.off_boresight_deg);
+    PutBytes(s, k.off_boresight_deg);
   }
 }
 
-LoopRun GetRun(Reader* in) {
+LoopRun GetRun(ByteReader* in) {
   LoopRun r;
   r.index = in->Get<int>();
   in->GetMatrix(&r.x);
@@ -138,7 +92,7 @@ void RunShare::Gather(std::vector<LoopRun>* runs) const {
   for (int i = 0; i < count(); ++i) PutRun(&mine, (*runs)[static_cast<size_t>(run(i))]);
   const std::vector<std::string> all = job_->Gather(mine);
   for (size_t q = 1; q < all.size(); ++q) {
-    Reader in(all[q]);
+    ByteReader in(all[q], "verify: a gathered Monte Carlo record");
     while (!in.done()) {
       LoopRun r = GetRun(&in);
       if (r.index < 0 || r.index >= runs_ || r.index % ranks_ != static_cast<int>(q)) {

@@ -1,7 +1,6 @@
 #include "verify/vision.h"
 
 #include <algorithm>
-#include <cstring>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -17,6 +16,7 @@
 #include "perception/perception_map.h"
 #include "render/renderer.h"
 #include "render/sensor.h"
+#include "verify/internal/bytes.h"
 #include "verify/internal/closed_loop.h"
 #include "core/stats.h"
 
@@ -90,13 +90,6 @@ namespace {
 // 50 runs and their baseline (7 groups) balanced over 2 ranks within 8 %.
 constexpr int kVisionGroup = 16;
 
-void PutDouble(std::string* s, double v) { s->append(reinterpret_cast<const char*>(&v), sizeof v); }
-double GetDouble(const std::string& s, size_t at) {
-  double v;
-  std::memcpy(&v, s.data() + at, sizeof v);
-  return v;
-}
-
 // x̂ of every frame on every rank: each rank measures its groups, rank 0 gathers them and
 // broadcasts the whole step (the raw doubles), so all ranks fly the same runs.  A rank whose
 // measurement fails sends its message instead, and every rank throws it: none is left waiting.
@@ -135,7 +128,7 @@ std::vector<Vec6> MeasureGroups(const VisionMeasurement& measure, const std::vec
   if (error.empty()) {
     for (int g = rank; g < groups; g += ranks)
       for (int i = g * kVisionGroup; i < std::min(n, (g + 1) * kVisionGroup); ++i)
-        for (int j = 0; j < 6; ++j) PutDouble(&mine, x_hat[static_cast<size_t>(i)](j));
+        internal::PutMatrix(&mine, x_hat[static_cast<size_t>(i)]);
   }
   std::string step(1, 'V');
   const std::vector<std::string> all = job->Gather(mine);
@@ -163,8 +156,9 @@ std::vector<Vec6> MeasureGroups(const VisionMeasurement& measure, const std::vec
   if (step.empty() || step[0] != 'V') throw RunError("verify: vision: " + (step.empty() ? std::string("empty step") : step.substr(1)));
   if (step.size() != 1 + static_cast<size_t>(n) * 6 * sizeof(double))
     throw RunError("verify: vision: the gathered step has " + std::to_string(step.size()) + " bytes");
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < 6; ++j) x_hat[static_cast<size_t>(i)](j) = GetDouble(step, 1 + (6 * static_cast<size_t>(i) + j) * sizeof(double));
+  internal::ByteReader in(step, "verify: vision: the gathered step");
+  in.Get<char>();  // 'V'
+  for (Vec6& x : x_hat) in.GetMatrix(&x);
   return x_hat;
 }
 
