@@ -245,6 +245,8 @@ TEST(MProblem, SamplingIsDeterministicAndIndependentOfThreads) {
 TEST(GammaIteration, ImpossibleDecayRateIsReportedAsInfeasibleWithAdvice) {
   Scenario s = DefaultScenario();
   s.synthesis.decay_rate_per_s = 1.0;
+  s.horizon.nodes = 11;  // the coarse grid of the scenario-file tests: no decay rate of 1/s on any grid
+  s.synthesis.samples_per_interval = 300;
   const NominalTrajectory nom = SimulateNominal(s);
   const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
   const FunnelSynthesis syn = RunGammaIteration(p, *F().sdpa, {});
