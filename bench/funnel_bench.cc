@@ -10,15 +10,15 @@ namespace {
 
 struct Setup {
   Scenario s;
-  NominalTrajectory nom;
-  std::unique_ptr<FunnelProblem> p;
-  QProblemInput in;
+  guidance::NominalTrajectory nom;
+  std::unique_ptr<funnel::FunnelProblem> p;
+  funnel::QProblemInput in;
   explicit Setup(int nodes) {
     s = DefaultScenario();
     s.horizon.nodes = nodes;
-    nom = SimulateNominal(s);
-    p = std::make_unique<FunnelProblem>(s, nom, SyntheticErrorProfile(s, nom));
-    const auto bounds = ComputeNodeBounds(*p, *sdp::MakeSdpaBackend(), {});
+    nom = guidance::SimulateNominal(s);
+    p = std::make_unique<funnel::FunnelProblem>(s, nom, errormodel::SyntheticErrorProfile(s, nom));
+    const auto bounds = funnel::ComputeNodeBounds(*p, *sdp::MakeSdpaBackend(), {});
     for (const auto& b : bounds) {
       in.bound.push_back(b.Q_max);
       in.R_max.push_back(b.R_max);
@@ -33,7 +33,7 @@ void BM_QProblem(benchmark::State& state, const char* backend_name) {
   sdp::SolverOptions o;
   o.max_iterations = 200;
   for (auto _ : state) {
-    const QProblemSolution sol = SolveQProblem(*setup.p, setup.in, *backend, o);
+    const funnel::QProblemSolution sol = funnel::SolveQProblem(*setup.p, setup.in, *backend, o);
     if (!sol.ok()) state.SkipWithError(sol.message.c_str());
     state.counters["log_det_Q0"] = sol.log_det_Q0;
     state.counters["solver_iterations"] = sol.result.iterations;
@@ -45,10 +45,10 @@ BENCHMARK_CAPTURE(BM_QProblem, dsdp, "dsdp")->Arg(26)->Arg(51)->Arg(101)->Unit(b
 void BM_GammaIterationDefault(benchmark::State& state) {
   const Setup setup(26);
   const auto backend = sdp::MakeSdpaBackend();
-  GammaIterationOptions o;
+  funnel::GammaIterationOptions o;
   o.threads = 2;
   for (auto _ : state) {
-    const FunnelSynthesis syn = RunGammaIteration(*setup.p, *backend, o);
+    const funnel::FunnelSynthesis syn = funnel::RunGammaIteration(*setup.p, *backend, o);
     if (!syn.converged) state.SkipWithError(syn.message.c_str());
     state.counters["iterations"] = static_cast<double>(syn.history.size() - 1);
   }
@@ -57,12 +57,12 @@ BENCHMARK(BM_GammaIterationDefault)->Unit(benchmark::kSecond)->Iterations(1);
 
 void BM_MProblemInnerSolves(benchmark::State& state) {
   const Setup setup(26);
-  MProblemOptions o;
+  funnel::MProblemOptions o;
   o.samples_per_interval = 40000;
   o.threads = static_cast<int>(state.range(0));
   long total = 0;
   for (auto _ : state) {
-    const MProblemResult r = SolveMProblem(*setup.p, setup.in.bound, o);
+    const funnel::MProblemResult r = funnel::SolveMProblem(*setup.p, setup.in.bound, o);
     total += r.samples;
     benchmark::DoNotOptimize(r.gamma);
   }

@@ -46,7 +46,7 @@ Vec3 UniformInBall(std::mt19937_64& rng, double radius) {
 
 Set RenderSet(int n, std::uint64_t seed, int threads) {
   const Scenario s = DefaultScenario();
-  const NominalTrajectory nominal = SimulateNominal(s);
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
   std::mt19937_64 rng(seed);
   std::uniform_int_distribution<size_t> pick(0, nominal.samples.size() - 1);
   std::vector<render::RenderPose> poses(n);
@@ -54,12 +54,12 @@ Set RenderSet(int n, std::uint64_t seed, int threads) {
   set.labels.resize(n);
   set.images.resize(n);
   for (int i = 0; i < n; ++i) {
-    const NominalSample& ns = nominal.samples[pick(rng)];
-    const Mat3 dcm_BN = MrpToDcm(UniformInBall(rng, 0.02)) * MrpToDcm(ns.sigma_BN);
-    poses[i] = {ns.t, DcmToMrp(dcm_BN), ns.r_BT_H};
-    const Mat3 dcm_HN = CircularHillDcm(s.orbit, ns.t);
+    const guidance::NominalSample& ns = nominal.samples[pick(rng)];
+    const Mat3 dcm_BN = dynamics::MrpToDcm(UniformInBall(rng, 0.02)) * dynamics::MrpToDcm(ns.sigma_BN);
+    poses[i] = {ns.t, dynamics::DcmToMrp(dcm_BN), ns.r_BT_H};
+    const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, ns.t);
     const Mat3 dcm_BH = dcm_BN * dcm_HN.transpose();
-    const Mat3 dcm_TN = MrpToDcm(s.target.sigma_TH) * dcm_HN;
+    const Mat3 dcm_TN = dynamics::MrpToDcm(s.target.sigma_TH) * dcm_HN;
     set.labels[i].r_TB_C = -(dcm_BH * ns.r_BT_H);
     set.labels[i].dcm_CT = dcm_BN * dcm_TN.transpose();
   }
@@ -68,7 +68,7 @@ Set RenderSet(int n, std::uint64_t seed, int threads) {
   const Vec3 rHat_BT_H0 = nominal.samples.front().r_BT_H.normalized();
   // (+x_H component: away from the Earth, which would eclipse a sun on the −x_H side.)
   const Vec3 sunHat_H = (rHat_BT_H0 + Vec3(0.6, 0.0, 0.2)).normalized();
-  const Vec3 sunHat_N = CircularHillDcm(s.orbit, 0.0).transpose() * sunHat_H;
+  const Vec3 sunHat_N = dynamics::CircularHillDcm(s.orbit, 0.0).transpose() * sunHat_H;
   // One renderer per image so that every image gets its own sensor-noise realisation.
   std::vector<std::thread> pool;
   for (int w = 0; w < threads; ++w)

@@ -26,14 +26,14 @@ void BM_Render(benchmark::State& state) {
   rcvs::render::RenderOptions o;
   o.samples_per_pixel = static_cast<int>(state.range(1));
   o.threads = static_cast<int>(state.range(2));
-  const Mat3 dcm_HN = rcvs::CircularHillDcm(s.orbit, 0.0);
+  const Mat3 dcm_HN = rcvs::dynamics::CircularHillDcm(s.orbit, 0.0);
   o.sunHat_N = dcm_HN.transpose() * Vec3(0.5, -1.0, 0.3).normalized();
   const rcvs::render::Renderer r(s, o);
   const Vec3 r_BT_H(0.0, -12.0, 1.0);
   const Vec3 x = (-r_BT_H).normalized(), y = Vec3(0, 0, 1).cross(x).normalized(), z = x.cross(y);
   Mat3 dcm_BH;
   dcm_BH << x.transpose(), y.transpose(), z.transpose();
-  const rcvs::render::RenderPose pose{0.0, rcvs::DcmToMrp(dcm_BH * dcm_HN), r_BT_H};
+  const rcvs::render::RenderPose pose{0.0, rcvs::dynamics::DcmToMrp(dcm_BH * dcm_HN), r_BT_H};
   for (auto _ : state) {
     auto img = r.Render(pose);
     benchmark::DoNotOptimize(img.data.data());
@@ -47,12 +47,12 @@ void BM_MeshVsProcedural(benchmark::State& state) {
   mesh.target = rcvs::render::TargetModel::kMesh;
   mesh.mesh_path = std::string(RCVS_SOURCE_DIR) + "/scenarios/meshes/satellite.obj";
   const rcvs::render::Renderer rp(s, procedural), rm(s, mesh);
-  const Mat3 dcm_HN = rcvs::CircularHillDcm(s.orbit, 0.0);
+  const Mat3 dcm_HN = rcvs::dynamics::CircularHillDcm(s.orbit, 0.0);
   const Vec3 r_BT_H(0.0, -12.0, 1.0);
   const Vec3 x = (-r_BT_H).normalized(), y = Vec3(0, 0, 1).cross(x).normalized(), z = x.cross(y);
   Mat3 dcm_BH;
   dcm_BH << x.transpose(), y.transpose(), z.transpose();
-  const rcvs::render::RenderPose pose{0.0, rcvs::DcmToMrp(dcm_BH * dcm_HN), r_BT_H};
+  const rcvs::render::RenderPose pose{0.0, rcvs::dynamics::DcmToMrp(dcm_BH * dcm_HN), r_BT_H};
   using Clock = std::chrono::steady_clock;
   double t_mesh = 0.0, t_proc = 0.0;
   for (auto _ : state) {

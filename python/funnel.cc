@@ -37,12 +37,12 @@ class Funnel {
     ctx.out_dir = fs::path(path).parent_path().empty() ? fs::path(".") : fs::path(path).parent_path();
     json_ = ReadJsonFile(path, "synthesize");
     // The run's nominal and error profile, as verification builds the problem.
-    const NominalTrajectory nominal = pipeline::LoadNominal(ctx);
-    problem_ = std::make_shared<FunnelProblem>(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal),
-                                               FunnelChannelFromJson(json_, path),
-                                               FunnelGainFromJson(json_, path));
+    const guidance::NominalTrajectory nominal = pipeline::LoadNominal(ctx);
+    problem_ = std::make_shared<funnel::FunnelProblem>(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal),
+                                               funnel::FunnelChannelFromJson(json_, path),
+                                               funnel::FunnelGainFromJson(json_, path));
     try {
-      sol_ = FunnelSolutionFromJson(*problem_, json_, path);
+      sol_ = funnel::FunnelSolutionFromJson(*problem_, json_, path);
       // Node times come from the scenario's [horizon]: a funnel loaded with another scenario
       // would be evaluated on the wrong time grid (the node count alone may agree).
       const auto& nodes = json_.at("nodes");
@@ -81,11 +81,11 @@ class Funnel {
   }
 
   /// Q(t) physical: D⁻¹ Q̃(t) D⁻¹ with Q̃ the first-order hold of the nodes.
-  Mat6 Q(double t) const { return QToPhysical(*problem_, QAt(*problem_, sol_.Q, t)); }
+  Mat6 Q(double t) const { return funnel::QToPhysical(*problem_, funnel::QAt(*problem_, sol_.Q, t)); }
   /// K(t) physical = D_u⁻¹ K̃(t) D, K̃ = GainAt (Ỹ(t) Q̃(t)⁻¹, or the fixed gain's FOH) as in
   /// verification's loop.
   MatX K(double t) const {
-    const MatX K_scaled = GainAt(*problem_, sol_, t);
+    const MatX K_scaled = funnel::GainAt(*problem_, sol_, t);
     return problem_->Du().inverse() * K_scaled * problem_->D();
   }
   Vec6 NominalState(double t) const { return problem_->nominal().State(t); }
@@ -95,7 +95,7 @@ class Funnel {
   /// (src/verify/closed_loop.cc), so membership V ≤ 1 agrees with verification's.
   double V(double t, const Vec6& x) const {
     const Vec6 eta_s = problem_->D() * (x - problem_->nominal().State(t));
-    const Mat6 Qinv = QAt(*problem_, sol_.Q, t).inverse();
+    const Mat6 Qinv = funnel::QAt(*problem_, sol_.Q, t).inverse();
     return eta_s.dot(Qinv * eta_s);
   }
 
@@ -103,8 +103,8 @@ class Funnel {
   std::string path_;
   Scenario scenario_;
   nlohmann::json json_;
-  std::shared_ptr<FunnelProblem> problem_;
-  QProblemSolution sol_;
+  std::shared_ptr<funnel::FunnelProblem> problem_;
+  funnel::QProblemSolution sol_;
 };
 
 // f(t) for every time, stacked: (rows, cols) per time, no leading axis for a scalar t.
@@ -383,14 +383,14 @@ u_B in N·m.  Times outside the schedule are clamped to its ends, as the header 
         const Rows x = ToRows(x_obj, 6, "x"), u = ToRows(u_obj, 3, "u");
         if (!x.scalar || !u.scalar) throw InputError("x, u: propagate takes one state (6,) and one torque (3,)");
         if (!(dt > 0.0) || !std::isfinite(dt)) throw InputError("dt: " + FormatFull(dt) + " s must be > 0");
-        const RigidBody body(s.scenario.ego.inertia_kg_m2);
+        const dynamics::RigidBody body(s.scenario.ego.inertia_kg_m2);
         const Vec3 u_B = u.rows[0];
         auto f = [&](double, const Vec6& xx) { return body.AttitudeRhs(xx, u_B); };
         // Equal RK4 steps of at most horizon.integration_step_s and at least two per held command,
         // as verification's closed loop integrates a control period (src/verify/closed_loop.cc).
         const double steps = std::max(2.0, std::ceil(dt / s.scenario.horizon.integration_step_s - 1e-9));
         const double h = dt / steps;
-        const Vec6 x1 = IntegrateRk4(f, 0.0, Vec6(x.rows[0]), dt, h);
+        const Vec6 x1 = dynamics::IntegrateRk4(f, 0.0, Vec6(x.rows[0]), dt, h);
         py::array_t<double> out(6);
         std::copy(x1.data(), x1.data() + 6, out.mutable_data());
         return out;

@@ -78,7 +78,7 @@ py::array_t<std::uint8_t> Render(const py::object& scenario, const py::object& t
       }
     }
     py::gil_scoped_release release;
-    const NominalInterpolator nominal(SimulateNominal(s), s.ego.inertia_kg_m2);
+    const guidance::NominalInterpolator nominal(guidance::SimulateNominal(s), s.ego.inertia_kg_m2);
     for (size_t i = 0; i < t.t.size(); ++i) sigma_BN[i] = nominal.State(t.t[i]).head<3>();
   } else {
     const Rows x = ToRows(state_obj, 6, "state");
@@ -94,7 +94,7 @@ py::array_t<std::uint8_t> Render(const py::object& scenario, const py::object& t
     const render::RenderOptions opt = render::RenderOptions::FromScenario(s, threads);
     if (auto err = opt.Validate()) throw InputError("render: " + *err);
     const render::Renderer renderer(s, opt);
-    const HcwPassiveOrbit orbit = MakeHcwOrbit(s);
+    const dynamics::HcwPassiveOrbit orbit = dynamics::MakeHcwOrbit(s);
     for (size_t i = 0; i < n; ++i) {
       render::RenderPose pose;
       pose.t = t.scalar ? t.t[0] : t.t[i];

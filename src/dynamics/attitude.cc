@@ -4,7 +4,7 @@
 
 #include "dynamics/mrp.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 RigidBody::RigidBody(const Mat3& inertia) : J_(inertia) {
   Eigen::SelfAdjointEigenSolver<Mat3> eig(0.5 * (inertia + inertia.transpose()));
@@ -44,4 +44,4 @@ Mat63 RigidBody::InputJacobian() const {
   return B;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -5,7 +5,7 @@
 
 #include "core/types.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 /// Rigid body with inertia J (body axes, symmetric positive definite).
 class RigidBody {
@@ -37,4 +37,4 @@ class RigidBody {
   Mat3 Jinv_;
 };
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 Vec3 HcwPassiveOrbit::Position(double t) const {
   const double px = n * t + alpha_x, pz = n * t + alpha_z;
@@ -54,4 +54,4 @@ Mat6 HcwStm(double n, double t) {
   return P;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -6,7 +6,7 @@
 #include "core/types.h"
 #include "dynamics/jet.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 /// Passive closed relative orbit in phase–magnitude form (docs/frames.md § Relative orbit; the
 /// paper's Eq. 58 writes accelerations by mistake):
@@ -37,4 +37,4 @@ Vec6 HcwRhs(const Vec6& state, double n, const Vec3& a_H = Vec3::Zero());
 /// State-transition matrix Φ(t) of the HCW ODE: [r; r'](t) = Φ(t)[r; r'](0)   ([2]; Vallado §6.8).
 Mat6 HcwStm(double n, double t);
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

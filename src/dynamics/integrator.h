@@ -12,7 +12,7 @@
 
 #include "core/error.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 struct NoPostStep {
   template <class X>
@@ -128,4 +128,4 @@ X IntegrateDopri(const F& f, double t0, X x, double tf, const DopriOptions& opt 
   return x;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

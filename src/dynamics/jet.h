@@ -6,7 +6,7 @@
 #include <array>
 #include <cmath>
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 struct Jet {
   double v = 0.0;   ///< value
@@ -63,4 +63,4 @@ inline JetMat3 MatMul(const JetMat3& a, const JetMat3& b) {
   return c;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

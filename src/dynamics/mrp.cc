@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 Mat3 MrpToDcm(const Vec3& s) {
   const double s2 = s.squaredNorm();
@@ -80,4 +80,4 @@ Vec3 MrpSubtract(const Vec3& sigma_BN, const Vec3& sigma_RN) {
 
 double MrpAngle(const Vec3& s) { return 4.0 * std::atan(MrpToShortSet(s).norm()); }
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -9,7 +9,7 @@
 
 #include "core/types.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 /// [C] = I + (8[σ̃]² − 4(1 − σ²)[σ̃]) / (1 + σ²)²      ([1] Eq. 3.152)
 Mat3 MrpToDcm(const Vec3& sigma);
@@ -44,4 +44,4 @@ Vec3 MrpSubtract(const Vec3& sigma_BN, const Vec3& sigma_RN);
 /// Principal rotation angle Φ ∈ [0, π] of an MRP: Φ = 4 atan(|σ|) for the short set.
 double MrpAngle(const Vec3& sigma);
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -3,7 +3,7 @@
 #include "core/types.h"
 #include "dynamics/integrator.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 HcwPassiveOrbit MakeHcwOrbit(const Scenario& s) {
   HcwPassiveOrbit o;
@@ -93,4 +93,4 @@ std::vector<Vec6> TwoBodyTruth::RelativeStates(const std::vector<double>& times)
   return out;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -12,7 +12,7 @@
 #include "dynamics/jet.h"
 #include "dynamics/two_body.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 /// The passive HCW orbit of the scenario.
 HcwPassiveOrbit MakeHcwOrbit(const Scenario& s);
@@ -43,4 +43,4 @@ class TwoBodyTruth {
   InertialState target0_, ego0_;
 };
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 Vec3 GravityModel::Acceleration(const Vec3& r) const {
   const double rn = r.norm();
@@ -70,4 +70,4 @@ Vec6 TwoBodyRhs(const Vec6& rv, const GravityModel& g) {
   return f;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

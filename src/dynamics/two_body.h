@@ -4,7 +4,7 @@
 
 #include "core/types.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 
 struct GravityModel {
   double mu = 3.986004418e14;       ///< [m^3/s^2]
@@ -44,4 +44,4 @@ InertialState HillToInertial(const InertialState& target, const Vec6& rel_H,
 /// State derivative of one spacecraft [r; v] under `gravity`.
 Vec6 TwoBodyRhs(const Vec6& rv_N, const GravityModel& gravity);
 
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -10,7 +10,7 @@
 #include "core/json_io.h"
 #include "core/io.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 
 namespace {
 // log C(n, i) + i log p + (n − i) log(1 − p), for 0 < p < 1.
@@ -166,4 +166,4 @@ ErrorCalibration ErrorCalibrationFromJson(const nlohmann::json& j, const std::st
   return c;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

@@ -14,7 +14,7 @@
 #include "errormodel/error_model.h"
 #include "errormodel/error_profile.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 
 /// P(Bin(n, p) ≤ k) = Σ_{i ≤ k} C(n, i) pⁱ (1 − p)ⁿ⁻ⁱ, summed in log space (lgamma and a running
 /// log-sum-exp), so that n in the thousands and tails of 1e-300 neither overflow nor cancel.
@@ -63,4 +63,4 @@ double PerRunExceedanceBound(int measurements_per_run, double alpha);
 nlohmann::json ErrorCalibrationToJson(const ErrorCalibration& c);
 ErrorCalibration ErrorCalibrationFromJson(const nlohmann::json& j, const std::string& where);
 
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

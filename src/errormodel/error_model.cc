@@ -8,7 +8,7 @@
 #include "core/json_io.h"
 #include "errormodel/calibration.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 
 ErrorModelMethod ErrorModelMethodFromName(const std::string& name) {
   if (name == "envelope") return ErrorModelMethod::kEnvelope;
@@ -262,4 +262,4 @@ ErrorModelRecord ReadErrorModelRecord(const std::filesystem::path& path) {
   return ErrorModelRecordFromJson(ReadJsonFile(path, "errmodel"), path.string());
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

@@ -22,7 +22,7 @@
 #include "core/types.h"
 #include "errormodel/error_profile.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 
 struct ErrorSample {
   int stamp = 0;                  ///< index of the time stamp
@@ -97,4 +97,4 @@ ErrorModelRecord ErrorModelRecordFromJson(const nlohmann::json& j, const std::st
 /// The same from the file (InputError when it is missing or not JSON).
 ErrorModelRecord ReadErrorModelRecord(const std::filesystem::path& path);
 
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

@@ -5,7 +5,7 @@
 
 #include "dynamics/mrp.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 
 const char* ErrorChannelName(int c) {
   static const char* names[kNumErrorChannels] = {"roll", "line_of_sight", "rate"};
@@ -16,7 +16,7 @@ int ErrorChannelSize(int c) { return c == 0 ? 1 : (c == 1 ? 2 : 3); }
 
 Mat6 ErrorChannelBasis(const Vec3& sigma_nom) {
   Mat6 T = Mat6::Identity();
-  T.topLeftCorner<3, 3>() = MrpBMatrix(sigma_nom).transpose() / (1.0 + sigma_nom.squaredNorm());
+  T.topLeftCorner<3, 3>() = dynamics::MrpBMatrix(sigma_nom).transpose() / (1.0 + sigma_nom.squaredNorm());
   return T;
 }
 
@@ -94,7 +94,7 @@ std::optional<std::string> ErrorProfile::Validate() const {
   return std::nullopt;
 }
 
-ErrorProfile SyntheticErrorProfile(const Scenario& sc, const NominalTrajectory& nominal) {
+ErrorProfile SyntheticErrorProfile(const Scenario& sc, const guidance::NominalTrajectory& nominal) {
   ErrorProfile p;
   p.source = "synthetic";
   p.r = sc.scaling.safe_set_radius;
@@ -109,4 +109,4 @@ ErrorProfile SyntheticErrorProfile(const Scenario& sc, const NominalTrajectory& 
   return p;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

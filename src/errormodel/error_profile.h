@@ -13,7 +13,7 @@
 #include "core/types.h"
 #include "guidance/nominal.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 
 /// The channels of the direction-aware bound (docs/theory.md § Per-channel error model): the
 /// rows of the orthogonal basis T(σ̄) of ErrorChannelBasis grouped as roll about the boresight
@@ -80,6 +80,6 @@ struct ErrorProfile {
 };
 
 /// s(t) = s0 (ρ(t)/ρ_ref)^p, l(t) = l0 (ρ(t)/ρ_ref)^p at every nominal row, γ = max(0, l − r s).
-ErrorProfile SyntheticErrorProfile(const Scenario& s, const NominalTrajectory& nominal);
+ErrorProfile SyntheticErrorProfile(const Scenario& s, const guidance::NominalTrajectory& nominal);
 
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

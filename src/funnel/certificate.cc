@@ -9,7 +9,7 @@
 #include "core/io.h"
 #include "core/json_io.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 using nlohmann::json;
 
@@ -48,7 +48,7 @@ Mat3 RToPhysical(const FunnelProblem& p, const Mat3& R) {
   return Dui * R * Dui;
 }
 
-json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const NominalTrajectory& nominal) {
+json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guidance::NominalTrajectory& nominal) {
   const auto& sol = fs.solution;
   const auto& c = sol.constants;
   json j;
@@ -171,8 +171,8 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const Nomin
       const auto& iv = p.intervals()[jv];
       const auto& mu = sol.multipliers[jv];
       json ch = json::object();
-      for (int e = 0; e < kNumErrorChannels; ++e) {
-        ch[ErrorChannelName(e)] = {{"s", iv.s_c[e]}, {"l", iv.l_c[e]}, {"s_held", c.held[jv].s_c[e]},
+      for (int e = 0; e < errormodel::kNumErrorChannels; ++e) {
+        ch[errormodel::ErrorChannelName(e)] = {{"s", iv.s_c[e]}, {"l", iv.l_c[e]}, {"s_held", c.held[jv].s_c[e]},
                                    {"l_held", c.held[jv].l_c[e]}, {"eps", c.eps_c[jv][e]}, {"s_q", c.s_qc[jv][e]},
                                    {"R", c.R_c[jv][e]}, {"lambda", mu.lambda_c[e]}, {"alpha", mu.alpha_c[e]}};
       }
@@ -339,10 +339,10 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
       if (p.fixed_gain()) {
         std::array<double, 3> ec{}, sq{}, rc{};
         const json& chans = JsonMember(o, "error_channels", w);
-        for (int e = 0; e < kNumErrorChannels; ++e) {
+        for (int e = 0; e < errormodel::kNumErrorChannels; ++e) {
           const std::string wc = w + ".error_channels";
-          const json& ch = JsonMember(chans, ErrorChannelName(e), wc);
-          const std::string we = wc + "." + ErrorChannelName(e);
+          const json& ch = JsonMember(chans, errormodel::ErrorChannelName(e), wc);
+          const std::string we = wc + "." + errormodel::ErrorChannelName(e);
           sol.constants.held.back().s_c[e] = JsonNumber(ch, "s_held", we);
           sol.constants.held.back().l_c[e] = JsonNumber(ch, "l_held", we);
           ec[e] = JsonNumber(ch, "eps", we);
@@ -478,4 +478,4 @@ GainsRecord ReadGainsRecord(const std::filesystem::path& path) {
   return g;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

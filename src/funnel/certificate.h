@@ -15,12 +15,12 @@
 
 #include "funnel/gamma_iteration.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 /// The certificate as JSON (also carries the fine nominal table so that x̄(t), ū(t) between
 /// nodes are exact, and the iteration history).
 nlohmann::json FunnelToJson(const FunnelProblem& problem, const FunnelSynthesis& synthesis,
-                            const NominalTrajectory& nominal);
+                            const guidance::NominalTrajectory& nominal);
 
 /// The nonlinearity channel a funnel.json was synthesised with (InputError naming the key when
 /// it is missing or unknown): the FunnelProblem that reads it back must use the same E, F.
@@ -96,4 +96,4 @@ Mat6 QToPhysical(const FunnelProblem& p, const Mat6& Q_scaled);
 MatX YToPhysical(const FunnelProblem& p, const MatX& Y_scaled);
 Mat3 RToPhysical(const FunnelProblem& p, const Mat3& R_scaled);
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -11,7 +11,7 @@
 #include "funnel/terminal_bound.h"
 #include "guidance/pointing.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 double FillRatio(const Mat6& Q, const Mat6& bound) {
   double k = INFINITY;
@@ -185,7 +185,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   return out;
 }
 
-FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
+FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::NominalTrajectory& nominal, const errormodel::ErrorProfile& errors,
                                        const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
                                        std::optional<FunnelProblem>* problem) {
   const std::string& name = s.synthesis.nonlinearity_channel;
@@ -203,7 +203,7 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
   } else {
     gains = {GainSourceFromName(s.synthesis.gain_schedule, "synthesis.gain_schedule")};
   }
-  const PointingGuidance guidance(s);
+  const guidance::PointingGuidance guidance(s);
   std::vector<ChannelCandidate> tried;
   std::optional<FunnelSynthesis> best;
   double best_bound = INFINITY;
@@ -275,4 +275,4 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const NominalTrajector
   return *best;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -13,7 +13,7 @@
 #include "funnel/qproblem.h"
 #include "funnel/remainder_bound.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 struct IterationRecord {
   int iteration = 0;
@@ -91,8 +91,8 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& problem, const sdp::Solve
 /// both, so the volumes compare), for each gain schedule synthesis.gain_schedule names ("lmi",
 /// "tracking", or "auto": "tracking", and "lmi" only when "tracking" does not converge).  `problem` receives the problem of the returned
 /// synthesis; every candidate is recorded in FunnelSynthesis::channel_search.
-FunnelSynthesis SynthesizeOverChannels(const Scenario& scenario, const NominalTrajectory& nominal,
-                                       const ErrorProfile& errors, const sdp::SolverBackend& backend,
+FunnelSynthesis SynthesizeOverChannels(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
+                                       const errormodel::ErrorProfile& errors, const sdp::SolverBackend& backend,
                                        const GammaIterationOptions& options, std::optional<FunnelProblem>* problem);
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

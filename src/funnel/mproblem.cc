@@ -7,7 +7,7 @@
 #include "core/parallel.h"
 #include "core/interp.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 double InnerGamma(const MatX& E_pinv, const VecX& g, const VecX& a) {
   const double pn = (E_pinv * g).norm();
@@ -60,4 +60,4 @@ MProblemResult SolveMProblem(const FunnelProblem& prob, const std::vector<Mat6>&
   return res;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -15,7 +15,7 @@
 #include "core/types.h"
 #include "funnel/problem.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 /// Closed-form inner problem: min ‖Δ‖₂ s.t. E Δ a = g.  E_pinv = E⁺ (precomputed).  Returns 0
 /// when g = 0 and +inf when a = 0 but g ≠ 0.
@@ -48,11 +48,11 @@ MProblemResult SolveMProblem(const FunnelProblem& problem, const std::vector<Mat
 template <class Rng>
 Vec6 SampleUnitBall6(Rng& rng, bool on_boundary);
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel
 
 #include <random>
 
-namespace rcvs {
+namespace rcvs::funnel {
 template <class Rng>
 Vec6 SampleUnitBall6(Rng& rng, bool on_boundary) {
   std::normal_distribution<double> n01(0.0, 1.0);
@@ -63,4 +63,4 @@ Vec6 SampleUnitBall6(Rng& rng, bool on_boundary) {
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   return v * std::pow(u01(rng), 1.0 / 6.0);
 }
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -8,7 +8,7 @@
 #include "guidance/pointing.h"
 #include "core/interp.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 std::string_view to_string(NonlinearityChannel c) {
   switch (c) {
@@ -37,8 +37,8 @@ GainSource GainSourceFromName(const std::string& name, const std::string& field)
 namespace {
 // ∂u/∂x of the tracking law at the nominal (central differences; the law is smooth there, and
 // the certificate does not depend on how K was obtained: K is data of the funnel).
-MatX TrackingGain(const TrackingLaw& law, const PointingGuidance& guidance, const Vec6& x, double t) {
-  const ReferenceState ref = guidance.Reference(t);
+MatX TrackingGain(const guidance::TrackingLaw& law, const guidance::PointingGuidance& guidance, const Vec6& x, double t) {
+  const guidance::ReferenceState ref = guidance.Reference(t);
   MatX K(3, 6);
   for (int i = 0; i < 6; ++i) {
     const double h = i < 3 ? 1e-6 : 1e-7;
@@ -58,7 +58,7 @@ MatX FunnelProblem::FixedGainAt(double t) const {
   return FirstOrderHold(nodes_[j].K_fixed, nodes_[j + 1].K_fixed, sg);
 }
 
-FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
+FunnelProblem::FunnelProblem(const Scenario& s, const guidance::NominalTrajectory& nominal, const errormodel::ErrorProfile& errors,
                              NonlinearityChannel channel, GainSource gain)
     : scenario_(s), errors_(errors), nominal_(nominal, s.ego.inertia_kg_m2), body_(s.ego.inertia_kg_m2),
       channel_(channel), gain_(gain) {
@@ -78,11 +78,11 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
   // scales with the spacecraft.
   const double J_mean = s.ego.inertia_kg_m2.trace() / 3.0, zeta = s.synthesis.tracking_damping;
   auto law_at = [&](double wn) {
-    return TrackingLaw(s.ego.inertia_kg_m2, {4.0 * wn * wn * J_mean, 2.0 * zeta * wn * J_mean, s.constraints.u_max_Nm});
+    return guidance::TrackingLaw(s.ego.inertia_kg_m2, {4.0 * wn * wn * J_mean, 2.0 * zeta * wn * J_mean, s.constraints.u_max_Nm});
   };
-  const TrackingLaw law = law_at(s.synthesis.tracking_bandwidth_rad_s);
-  const TrackingLaw roll_law = law_at(s.synthesis.tracking_roll_bandwidth_rad_s);
-  const PointingGuidance guidance(s);
+  const guidance::TrackingLaw law = law_at(s.synthesis.tracking_bandwidth_rad_s);
+  const guidance::TrackingLaw roll_law = law_at(s.synthesis.tracking_roll_bandwidth_rad_s);
+  const guidance::PointingGuidance guidance(s);
   for (int k = 0; k < n; ++k) {
     FunnelNode node;
     node.t = T * k / (n - 1);
@@ -112,10 +112,10 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
     // its own basis T_i; ‖P_c ẽ‖ ≤ ‖P_c,i ẽ‖ + ‖(T − T_i)ẽ‖ ≤ s_c,i‖η̃‖ + l_c,i + δ Σ_c'(s_c'‖η̃‖ + l_c')
     // with ‖ẽ‖ ≤ Σ_c' ‖P_c',i ẽ‖.  δ bounds the basis change over the interval's stamps and every t
     // of the interval (the nominal rotates slowly: δ ~ 1e-3 per 2 s interval).
-    iv.basis = ErrorChannelBasis(nominal_.State(0.5 * (t0 + t1)).head<3>());
+    iv.basis = errormodel::ErrorChannelBasis(nominal_.State(0.5 * (t0 + t1)).head<3>());
     double delta = 0.0;
     auto widen = [&](double t) {
-      const Mat6 dT = ErrorChannelBasis(nominal_.State(std::clamp(t, 0.0, nominal_.tf())).head<3>()) - iv.basis;
+      const Mat6 dT = errormodel::ErrorChannelBasis(nominal_.State(std::clamp(t, 0.0, nominal_.tf())).head<3>()) - iv.basis;
       delta = std::max(delta, Eigen::JacobiSVD<Mat6>(dT).singularValues()(0));
     };
     // The stamps whose bounds MaxChannelSlope/MaxChannelOffset take: inside [t0, t1] and the
@@ -136,18 +136,18 @@ FunnelProblem::FunnelProblem(const Scenario& s, const NominalTrajectory& nominal
       const Eigen::Matrix<double, 6, 4> C = nominal_.SegmentControlPoints(k);
       double d = 0.0;
       for (int c = 0; c < 4; ++c) d = std::max(d, (C.col(c) - C.col(0)).head<3>().norm());
-      const Mat6 dT = ErrorChannelBasis(C.col(0).head<3>()) - iv.basis;
+      const Mat6 dT = errormodel::ErrorChannelBasis(C.col(0).head<3>()) - iv.basis;
       delta = std::max(delta, Eigen::JacobiSVD<Mat6>(dT).singularValues()(0) + 2.0 * d);
     }
     iv.basis_rotation = delta;
     double ssum = 0.0, lsum = 0.0;
-    for (int c = 0; c < kNumErrorChannels; ++c) {
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       iv.s_c[c] = errors.MaxChannelSlope(c, t0, t1);
       iv.l_c[c] = errors.MaxChannelOffset(c, t0, t1);
       ssum += iv.s_c[c];
       lsum += iv.l_c[c];
     }
-    for (int c = 0; c < kNumErrorChannels; ++c) {
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       iv.s_c[c] += delta * ssum;
       iv.l_c[c] += delta * lsum;
     }
@@ -197,4 +197,4 @@ Vec6 FunnelProblem::Remainder(const Vec6& eta_scaled, double t) const {
   return D_ * g;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -25,7 +25,7 @@
 #include "errormodel/error_profile.h"
 #include "guidance/nominal.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 struct FunnelNode {
   double t = 0.0;                   ///< [s]
@@ -68,16 +68,16 @@ class FunnelProblem {
  public:
   /// `channel`: the nonlinearity channel (synthesis.nonlinearity_channel resolved; "auto" is
   /// the caller's choice between the two).
-  FunnelProblem(const Scenario& s, const NominalTrajectory& nominal, const ErrorProfile& errors,
+  FunnelProblem(const Scenario& s, const guidance::NominalTrajectory& nominal, const errormodel::ErrorProfile& errors,
                 NonlinearityChannel channel = NonlinearityChannel::kPaper, GainSource gain = GainSource::kLmi);
 
   const Scenario& scenario() const { return scenario_; }
   const std::vector<FunnelNode>& nodes() const { return nodes_; }
   const std::vector<FunnelInterval>& intervals() const { return intervals_; }
   int num_nodes() const { return static_cast<int>(nodes_.size()); }
-  const ErrorProfile& errors() const { return errors_; }
-  const NominalInterpolator& nominal() const { return nominal_; }
-  const RigidBody& body() const { return body_; }
+  const errormodel::ErrorProfile& errors() const { return errors_; }
+  const guidance::NominalInterpolator& nominal() const { return nominal_; }
+  const dynamics::RigidBody& body() const { return body_; }
 
   const Mat6& D() const { return D_; }          ///< state scaling (diagonal)
   const Mat3& Du() const { return Du_; }        ///< control scaling (diagonal)
@@ -106,9 +106,9 @@ class FunnelProblem {
 
  private:
   Scenario scenario_;
-  ErrorProfile errors_;
-  NominalInterpolator nominal_;
-  RigidBody body_;
+  errormodel::ErrorProfile errors_;
+  guidance::NominalInterpolator nominal_;
+  dynamics::RigidBody body_;
   std::vector<FunnelNode> nodes_;
   std::vector<FunnelInterval> intervals_;
   Mat6 D_, Dinv_;
@@ -119,4 +119,4 @@ class FunnelProblem {
   MatX E_, F_, G_, G_tilde_;
 };
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

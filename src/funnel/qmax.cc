@@ -13,18 +13,18 @@
 #include "guidance/pointing.h"
 #include "render/camera.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 // Image-plane coordinates of the target and their Jacobian with respect to σ.
 Eigen::Vector2d ImagePlane(const Vec3& sigma_BN, const Vec3& l_N) {
-  const Vec3 t = MrpToDcm(sigma_BN) * l_N;
+  const Vec3 t = dynamics::MrpToDcm(sigma_BN) * l_N;
   return Eigen::Vector2d(t.y() / t.x(), t.z() / t.x());
 }
 Eigen::Matrix<double, 2, 3> ImagePlaneJacobian(const Vec3& sigma, const Vec3& l_N) {
   // δt_B = [t_B×] δθ with δθ = 4 B(σ)ᵀ δσ / (1 + σ²)²   (dC = −[δθ×]C, σ̇ = ¼Bω, B⁻¹ = Bᵀ/(1+σ²)²).
-  const Vec3 t = MrpToDcm(sigma) * l_N;
+  const Vec3 t = dynamics::MrpToDcm(sigma) * l_N;
   const double d = 1.0 + sigma.squaredNorm();
-  const Mat3 dt = Skew(t) * 4.0 * MrpBMatrix(sigma).transpose() / (d * d);
+  const Mat3 dt = Skew(t) * 4.0 * dynamics::MrpBMatrix(sigma).transpose() / (d * d);
   Eigen::Matrix<double, 2, 3> J;
   J.row(0) = (dt.row(1) * t.x() - t.y() * dt.row(0)) / (t.x() * t.x());
   J.row(1) = (dt.row(2) * t.x() - t.z() * dt.row(0)) / (t.x() * t.x());
@@ -59,11 +59,11 @@ std::array<std::array<double, 2>, 2> FovGnomonicLimits(const Scenario& s) {
 }  // namespace
 
 double FovConstraint(const Scenario& s, const Vec3& sigma_BN, double t) {
-  return FovConstraintAlong(s, sigma_BN, PointingGuidance(s).LineOfSightN(t));
+  return FovConstraintAlong(s, sigma_BN, guidance::PointingGuidance(s).LineOfSightN(t));
 }
 
 double FovConstraintAlong(const Scenario& s, const Vec3& sigma_BN, const Vec3& l_N) {
-  const Vec3 tb = MrpToDcm(sigma_BN) * l_N;
+  const Vec3 tb = dynamics::MrpToDcm(sigma_BN) * l_N;
   if (tb.x() <= 0.0) return 1e9;  // behind the camera
   if (IsSquarePinhole(s.camera)) {
     const double lim = std::tan((0.5 * s.camera.fov_deg - s.constraints.fov_margin_deg) * kDegToRad);
@@ -132,7 +132,7 @@ std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& prob, int
     times.push_back(node.t);
     std::sort(times.begin(), times.end());
   }
-  const PointingGuidance g(s);
+  const guidance::PointingGuidance g(s);
   const auto lim = FovGnomonicLimits(s);
   const char* names[2] = {"y", "z"};
   for (const double t : times) {
@@ -183,7 +183,7 @@ std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& prob, const sdp::
   const double r = s.scaling.safe_set_radius;
   std::vector<NodeBounds> out;
   std::mt19937_64 rng(StageSeed(s.seeds.base, "synthesize.qmax"));
-  const PointingGuidance guidance(s);
+  const guidance::PointingGuidance guidance(s);
   for (int k = 0; k < prob.num_nodes(); ++k) {
     const FunnelNode& node = prob.nodes()[k];
     const std::string what = "Q_max at node " + std::to_string(k) + " (t = " + FormatFull(node.t) + " s)";
@@ -240,4 +240,4 @@ std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& prob, const sdp::
   return out;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

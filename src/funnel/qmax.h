@@ -30,7 +30,7 @@
 #include "funnel/problem.h"
 #include "sdp/solver.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 struct Halfspace {
   Vec6 a = Vec6::Zero();  ///< scaled normal
@@ -78,4 +78,4 @@ std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& problem, const sd
 Mat6 MaxVolumeEllipsoid(const std::vector<Halfspace>& hs, double r, const sdp::SolverBackend& backend,
                         const sdp::SolverOptions& options, const std::string& what);
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

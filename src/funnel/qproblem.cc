@@ -13,7 +13,7 @@
 #include "guidance/pointing.h"
 #include "core/interp.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 using sdp::AffineExpr;
 using sdp::AffineMatrix;
@@ -95,7 +95,7 @@ AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, 
                           double lambda_V) {
   const bool nonlinear = gamma > 0.0;
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
-  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + 12 * kNumErrorChannels;
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + 12 * errormodel::kNumErrorChannels;
   AffineMatrix M(n, n);
   const Mat6 Acl = A + p.B() * K;
   M.SetBlock(0, 0, Q * Acl.transpose() + Acl * Q - Qdot + lambda_V * Q);
@@ -104,9 +104,9 @@ AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, 
   if (nonlinear) put(m[0] * p.E(), -AffineMatrix::Identity(nw, m[0]));
   if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(nh, m[0]));
   const MatX BK = p.B() * K;
-  for (int ch = 0; ch < kNumErrorChannels; ++ch) {
-    const MatX col = BK * basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch)).transpose();
-    put(m[1 + ch] * col, -AffineMatrix::Identity(ErrorChannelSize(ch), m[1 + ch]));
+  for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+    const MatX col = BK * basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
+    put(m[1 + ch] * col, -AffineMatrix::Identity(errormodel::ErrorChannelSize(ch), m[1 + ch]));
     put(std::sqrt(s_qc[ch]) * Q, -AffineMatrix::Identity(6, m[1 + ch]));
     put(Q * MatX(C_mu.transpose()), -AffineMatrix::Identity(6, m[4 + ch]));
   }
@@ -132,14 +132,14 @@ ExitConstraint MakeExitConstraint(const FunnelProblem& p, const Mat6& bound_tf, 
   const FunnelNode& last = p.nodes().back();
   const Vec3& sb = last.sigma_nom;
   const double sigma_s = p.scenario().scaling.sigma_scale;
-  const Mat3 Bt = MrpBMatrix(sb).transpose();
+  const Mat3 Bt = dynamics::MrpBMatrix(sb).transpose();
   out.W = MatX::Zero(2, 6);
   out.W.leftCols(3) = sigma_s * Bt.bottomRows(2);
   // Higher-order terms of the bound on the largest funnel the bound allows: ρ_b = σ_s √λmax.
   const double rho = sigma_s * std::sqrt(LambdaMax(bound_tf));
   const double m = std::max(0.0, sb.norm() - rho);
   const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
-  const double nominal = PointingGuidance(p.scenario()).PointingErrorDeg(sb, last.t) * M_PI / 180.0;
+  const double nominal = guidance::PointingGuidance(p.scenario()).PointingErrorDeg(sb, last.t) * M_PI / 180.0;
   out.c = (deg * M_PI / 180.0 - nominal) / g - rho * rho * rho - 2.0 * rho * rho * sb.tail<2>().norm();
   return out;
 }
@@ -185,7 +185,7 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
       // ‖ẽ‖² = Σ_c ‖P_c ẽ‖² ≤ Σ_c (s_c √λmax + l_c)² on E_Q; ε_c as above, per channel.
       std::array<double, 3> ec{}, sq{}, rc{};
       double r2 = 0.0;
-      for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
         const double sc = iv.s_c[ch], lc = iv.l_c[ch];
         double e = syn.eps;
         if (!(e > 0.0)) e = std::clamp(lc / std::max(sc * std::sqrt(lam_max), 1e-300), 1e-12, 1e12);
@@ -201,8 +201,8 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
       // ‖K̃ẽ‖ ≤ Σ_c ‖K̃P_cᵀ‖ ‖P_c ẽ‖ with ‖K̃(t)P_cᵀ‖ ≤ max of the nodes' (the norm is convex
       // along the FOH) and λmin(R(t)) ≥ min of the nodes' (λmin is concave).
       double share = 0.0;
-      for (int ch = 0; ch < kNumErrorChannels; ++ch) {
-        const MatX Pt = p.intervals()[j].basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch)).transpose();
+      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+        const MatX Pt = p.intervals()[j].basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
         const double k0 = Eigen::JacobiSVD<MatX>(p.nodes()[j].K_fixed * Pt).singularValues()(0);
         const double k1 = Eigen::JacobiSVD<MatX>(p.nodes()[j + 1].K_fixed * Pt).singularValues()(0);
         share += std::max(k0, k1) * (iv.s_c[ch] * std::sqrt(lam_max) + iv.l_c[ch]);
@@ -364,9 +364,9 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
     const std::string at = " (interval " + std::to_string(j) + ")";
     std::array<sdp::Variable, 7> m;
     m[0] = prog->NewScalarVariable("tau" + std::to_string(j));
-    for (int ch = 0; ch < kNumErrorChannels; ++ch) {
-      m[1 + ch] = prog->NewScalarVariable(std::string("lambda_") + ErrorChannelName(ch) + std::to_string(j));
-      m[4 + ch] = prog->NewScalarVariable(std::string("alpha_") + ErrorChannelName(ch) + std::to_string(j));
+    for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+      m[1 + ch] = prog->NewScalarVariable(std::string("lambda_") + errormodel::ErrorChannelName(ch) + std::to_string(j));
+      m[4 + ch] = prog->NewScalarVariable(std::string("alpha_") + errormodel::ErrorChannelName(ch) + std::to_string(j));
     }
     mult->push_back(m);
     for (const auto& v : m) {
@@ -374,10 +374,10 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
       sink.Linear(QConstraintFamily::kMultiplierMax, syn.multiplier_max - AffineExpr(v),
                   "multiplier <= multiplier_max" + at, syn.multiplier_max, j);
     }
-    for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+    for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
       // λ_c R_c ≤ α_c μ: the channel's offset is absorbed outside the μ-region.
       sink.Linear(QConstraintFamily::kErrorOffset, c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]),
-                  std::string("error offset (") + ErrorChannelName(ch) + " channel) R alpha <= mu lambda" + at, c.mu, j,
+                  std::string("error offset (") + errormodel::ErrorChannelName(ch) + " channel) R alpha <= mu lambda" + at, c.mu, j,
                   m[1 + ch].index);
     }
     const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
@@ -558,7 +558,7 @@ QProblemSolution SolveQProblemOnce(const FunnelProblem& p, const QProblemInput& 
   for (const auto& m : fixed_mv) {
     IntervalMultipliers im;
     im.tau = sol.result.GetSolution(m[0]);
-    for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+    for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
       im.lambda_c[ch] = sol.result.GetSolution(m[1 + ch]);
       im.alpha_c[ch] = sol.result.GetSolution(m[4 + ch]);
     }
@@ -670,7 +670,7 @@ MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, c
                          const IntervalMultipliers& m, double gamma, double lambda_V) {
   const bool nonlinear = gamma > 0.0;
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
-  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + 12 * kNumErrorChannels;
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + 12 * errormodel::kNumErrorChannels;
   MatX M = MatX::Zero(n, n);
   const Mat6 Acl = A + p.B() * K;
   M.topLeftCorner(6, 6) = Q * Acl.transpose() + Acl * Q - Qdot + lambda_V * Q;
@@ -680,8 +680,8 @@ MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, c
     put(m.tau * p.E(), m.tau);
     put(gamma * Q * p.F().transpose(), m.tau);
   }
-  for (int ch = 0; ch < kNumErrorChannels; ++ch) {
-    const MatX Pt = basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch)).transpose();
+  for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+    const MatX Pt = basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
     put(m.lambda_c[ch] * p.B() * K * Pt, m.lambda_c[ch]);
     put(std::sqrt(s_qc[ch]) * Q, m.lambda_c[ch]);
     put(Q * C_mu.transpose(), m.alpha_c[ch]);
@@ -1033,9 +1033,9 @@ QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& p, const QProblemInput& 
   return out;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 // The input of the Q-problem that produced `sol` (its state bound, R_max, γ, μ, λ_V) with the
 // perception bound scaled.
@@ -1092,7 +1092,7 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
       const Mat6& T = p.intervals()[j].basis;
       // Accepted only through the exact vertex check (and the error rows) with the multipliers.
       auto passes = [&](const IntervalMultipliers& im) {
-        for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+        for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
           if (c.mu * im.lambda_c[ch] - c.R_c[j][ch] * im.alpha_c[ch] < -tol * std::max(1.0, c.mu * im.lambda_c[ch])) return false;
         }
         for (const MatX& M : {FixedGainDmiNumeric(p, A0, K0, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
@@ -1112,7 +1112,7 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
         prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
         prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
       }
-      for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
         prog.AddLinearInequality(c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]), "error offset");
       }
       const sdp::Variable t = prog.NewScalarVariable("margin");
@@ -1133,7 +1133,7 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
       if (!r.HasSolution()) return fail("decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")");
       IntervalMultipliers im;
       im.tau = r.GetSolution(m[0]);
-      for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
         im.lambda_c[ch] = r.GetSolution(m[1 + ch]);
         im.alpha_c[ch] = r.GetSolution(m[4 + ch]);
       }
@@ -1261,4 +1261,4 @@ RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& p, const std::vecto
   return Bisect(feasible, c_max, rel_tol);
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

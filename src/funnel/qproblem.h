@@ -25,7 +25,7 @@
 #include "funnel/sampled_data.h"
 #include "sdp/solver.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 struct QProblemInput {
   std::vector<Mat6> bound;     ///< Q_k ⪯ bound_k (scaled), per node
@@ -251,4 +251,4 @@ MatX GainAt(const FunnelProblem& problem, const QProblemSolution& sol, double t)
 Mat6 QAt(const FunnelProblem& problem, const std::vector<Mat6>& Q, double t);
 MatX YAt(const FunnelProblem& problem, const std::vector<MatX>& Y, double t);
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

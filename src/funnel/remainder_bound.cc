@@ -6,7 +6,7 @@
 #include "core/bernstein.h"
 #include "core/interp.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 // Values of a polynomial quantity (rows: s_i = i/n on [a, b]) → the max |coefficient| of each
@@ -31,8 +31,8 @@ std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& p, const
   static const Eigen::MatrixXd kCubic = BernsteinFromValues(3);    // x̄ on a row segment
   static const Eigen::MatrixXd kSextic = BernsteinFromValues(6);   // A(x̄(t)): bilinear in (σ̄, ω̄), quadratic in σ̄
   static const Eigen::MatrixXd kNonic = BernsteinFromValues(9);    // f(x̄(t), ū(t)): cubic in x̄
-  const NominalInterpolator& nom = p.nominal();
-  const RigidBody& body = p.body();
+  const guidance::NominalInterpolator& nom = p.nominal();
+  const dynamics::RigidBody& body = p.body();
   const Mat6& D = p.D();
   const Mat6 Dinv = D.inverse();
   const double sigma_s = 1.0 / D(0, 0), omega_s = 1.0 / D(3, 3);
@@ -130,4 +130,4 @@ std::vector<double> RigorousGamma(const FunnelProblem& p, const std::vector<Mat6
   return g;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

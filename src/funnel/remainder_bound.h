@@ -15,7 +15,7 @@
 #include "core/types.h"
 #include "funnel/problem.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 /// The parts of the bound on one interval (every one a supremum over the interval).
 struct RemainderBound {
@@ -44,4 +44,4 @@ std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& problem,
 /// The γ_j of RigorousRemainderBound only.
 std::vector<double> RigorousGamma(const FunnelProblem& problem, const std::vector<Mat6>& bound, double mu);
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

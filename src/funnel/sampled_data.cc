@@ -6,7 +6,7 @@
 #include <cstdio>
 #include "funnel/remainder_bound.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 double Norm2(const MatX& M) { return Eigen::JacobiSVD<MatX>(M).singularValues()(0); }
 std::string G3(double v) {
@@ -34,7 +34,7 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     FunnelInterval iv = p.intervals()[j];
     iv.s *= error_scale;
     iv.l *= error_scale;
-    for (int c = 0; c < kNumErrorChannels; ++c) {
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       iv.s_c[c] *= error_scale;
       iv.l_c[c] *= error_scale;
     }
@@ -65,8 +65,8 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
         const MatX BK = p.B() * p.nodes()[k].K_fixed;
         kB = std::max(kB, Norm2(BK));
         a_cl = std::max(a_cl, Norm2(A + BK));
-        for (int c = 0; c < kNumErrorChannels; ++c) {
-          const MatX Pt = iv.basis.middleRows(ErrorChannelFirstRow(c), ErrorChannelSize(c)).transpose();
+        for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+          const MatX Pt = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c)).transpose();
           kB_c[c] = std::max(kB_c[c], Norm2(BK * Pt));
         }
       } else {
@@ -91,7 +91,7 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     double S = iv.s, L = iv.l;
     if (p.fixed_gain()) {
       S = L = 0.0;
-      for (int c = 0; c < kNumErrorChannels; ++c) {
+      for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
         S += iv.s_c[c];
         L += iv.l_c[c];
       }
@@ -103,7 +103,7 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     double err_s = kB * S, err_l = kB * L;  // Σ_c ‖B̃K̃P_cᵀ‖(s_c, l_c); the LMI gain: ‖B̃K̃‖(s, l)
     if (p.fixed_gain()) {
       err_s = err_l = 0.0;
-      for (int c = 0; c < kNumErrorChannels; ++c) {
+      for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
         err_s += kB_c[c] * iv.s_c[c];
         err_l += kB_c[c] * iv.l_c[c];
       }
@@ -127,8 +127,8 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     double S_s = S, L_s = L, S_o = S, L_o = L;
     if (p.fixed_gain()) {
       S_s = L_s = S_o = L_o = 0.0;
-      for (int c = 0; c < kNumErrorChannels; ++c) {
-        const bool attitude = ErrorChannelFirstRow(c) < 3;
+      for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+        const bool attitude = errormodel::ErrorChannelFirstRow(c) < 3;
         (attitude ? S_s : S_o) += iv.s_c[c];
         (attitude ? L_s : L_o) += iv.l_c[c];
       }
@@ -140,9 +140,9 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     if (!hb.ok()) continue;
     // ‖η̃_k‖ ≤ (‖η̃(t)‖ + φc₀)/(1 − c₁) turns a bound in ‖η̃_k‖ into one in ‖η̃(t)‖.
     const double inv = 1.0 / (1.0 - hb.c1), shift = hb.phi * hb.c0 * inv;
-    for (int c = 0; c < kNumErrorChannels; ++c) {
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       // Roll and line of sight read rows σ only, the rate rows ω (the basis is block-diagonal).
-      const bool attitude = ErrorChannelFirstRow(c) < 3;
+      const bool attitude = errormodel::ErrorChannelFirstRow(c) < 3;
       const double pc = attitude ? hb.p_sigma : hb.p_omega, qc = attitude ? hb.q_sigma : hb.q_omega;
       hb.s_c[c] = (iv.s_c[c] + pc) * inv;
       hb.l_c[c] = iv.l_c[c] + qc + (iv.s_c[c] + pc) * shift;
@@ -167,4 +167,4 @@ std::string SampledDataFailure(const FunnelProblem& p, const std::vector<Sampled
   return "";
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -16,7 +16,7 @@
 #include "core/types.h"
 #include "funnel/problem.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 /// The hold bound of one interval (scaled coordinates; every constant a supremum over the
 /// interval and the period before it).
@@ -54,4 +54,4 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& proble
 /// One line naming the first interval whose hold bound does not close, or "" when all do.
 std::string SampledDataFailure(const FunnelProblem& problem, const std::vector<SampledDataBound>& held);
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

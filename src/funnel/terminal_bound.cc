@@ -7,7 +7,7 @@
 
 #include "dynamics/mrp.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 double PointingDeviationBound(double c1, double rho, double m, double perp) {
   const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
@@ -21,7 +21,7 @@ TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3&
   const double rho = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(Qss).eigenvalues().maxCoeff()));
   Mat3 P = Mat3::Zero();
   P(1, 1) = P(2, 2) = 1.0;  // off-boresight components (boresight +x_B)
-  const Mat3 W = P * MrpBMatrix(sigma_nom).transpose();
+  const Mat3 W = P * dynamics::MrpBMatrix(sigma_nom).transpose();
   const Mat3 WQW = W * Qss * W.transpose();
   const double c1 = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (WQW + WQW.transpose())).eigenvalues().maxCoeff()));
   const double m = std::max(0.0, sigma_nom.norm() - rho);
@@ -35,4 +35,4 @@ TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3&
   return out;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -4,7 +4,7 @@
 
 #include "core/types.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 
 /// The certified terminal pointing bound (docs/theory.md § Certified terminal pointing bound):
 /// for every state in E_Q(tf), the angle between the boresight and the target is at most
@@ -30,4 +30,4 @@ double PointingDeviationBound(double c1, double rho, double m, double perp);
 /// `Q_tf` physical (6×6) at tf, σ̄(tf) and the nominal's own error at tf.
 TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3& sigma_nom_tf, double nominal_error_deg);
 
-}  // namespace rcvs
+}  // namespace rcvs::funnel

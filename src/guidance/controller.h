@@ -10,7 +10,7 @@
 #include "core/types.h"
 #include "guidance/pointing.h"
 
-namespace rcvs {
+namespace rcvs::guidance {
 
 /// No defaults here: the scenario's [controller] and [constraints] hold them (FromScenario).
 struct TrackingLawOptions {
@@ -37,4 +37,4 @@ class TrackingLaw {
   TrackingLawOptions opt_;
 };
 
-}  // namespace rcvs
+}  // namespace rcvs::guidance

@@ -12,7 +12,7 @@
 #include "guidance/pointing.h"
 #include "core/interp.h"
 
-namespace rcvs {
+namespace rcvs::guidance {
 
 namespace {
 const std::vector<std::string> kRequiredColumns = {
@@ -26,7 +26,7 @@ const std::vector<std::string> kExtraColumns = {
 
 NominalTrajectory SimulateNominal(const Scenario& s) {
   const PointingGuidance guidance(s);
-  const RigidBody body(s.ego.inertia_kg_m2);
+  const dynamics::RigidBody body(s.ego.inertia_kg_m2);
   const TrackingLaw law(s.ego.inertia_kg_m2, {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm});
   const double T = s.horizon.duration_s, h = s.horizon.integration_step_s, dt_out = s.horizon.output_step_s;
 
@@ -54,7 +54,7 @@ NominalTrajectory SimulateNominal(const Scenario& s) {
     const Vec3 u = law.Torque(x.head<3>(), x.tail<3>(), guidance.Reference(t));
     return body.AttitudeRhs(x, u);
   };
-  auto shadow = [](Vec6& x) { x.head<3>() = MrpToShortSet(x.head<3>()); };
+  auto shadow = [](Vec6& x) { x.head<3>() = dynamics::MrpToShortSet(x.head<3>()); };
 
   Vec6 x;
   x << guidance.InitialSigmaBN(), guidance.InitialOmegaBN_B();
@@ -68,7 +68,7 @@ NominalTrajectory SimulateNominal(const Scenario& s) {
       const double t_prev = static_cast<double>(k - 1) * dt_out;
       for (long j = 0; j < sub; ++j) {
         const double tj = t_prev + static_cast<double>(j) * h;
-        x = Rk4Step(f, tj, x, h);
+        x = dynamics::Rk4Step(f, tj, x, h);
         shadow(x);
       }
     }
@@ -135,7 +135,7 @@ NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj
 }
 
 NominalInterpolator::NominalInterpolator(const NominalTrajectory& traj, const Mat3& inertia) {
-  const RigidBody body(inertia);
+  const dynamics::RigidBody body(inertia);
   for (size_t k = 0; k < traj.samples.size(); ++k) {
     const auto& smp = traj.samples[k];
     if (k > 0 && !(smp.t > t_.back())) throw InputError("nominal: time column is not increasing at row " + std::to_string(k + 2));
@@ -282,4 +282,4 @@ NominalTrajectory NominalFromCsv(const CsvTable& table, const std::string& sourc
   return traj;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::guidance

@@ -10,7 +10,7 @@
 #include "core/scenario.h"
 #include "core/types.h"
 
-namespace rcvs {
+namespace rcvs::guidance {
 
 struct NominalSample {
   double t = 0.0;                     ///< [s]
@@ -101,4 +101,4 @@ NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj
 CsvTable NominalToCsv(const NominalTrajectory& traj);
 NominalTrajectory NominalFromCsv(const CsvTable& table, const std::string& source);
 
-}  // namespace rcvs
+}  // namespace rcvs::guidance

@@ -5,22 +5,22 @@
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
 
-namespace rcvs {
+namespace rcvs::guidance {
 
 namespace {
-Mat3 Value(const JetMat3& m) {
+Mat3 Value(const dynamics::JetMat3& m) {
   Mat3 v;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) v(r, c) = m[r][c].v;
   return v;
 }
-Mat3 Deriv1(const JetMat3& m) {
+Mat3 Deriv1(const dynamics::JetMat3& m) {
   Mat3 v;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) v(r, c) = m[r][c].d;
   return v;
 }
-Mat3 Deriv2(const JetMat3& m) {
+Mat3 Deriv2(const dynamics::JetMat3& m) {
   Mat3 v;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) v(r, c) = m[r][c].dd;
@@ -28,47 +28,47 @@ Mat3 Deriv2(const JetMat3& m) {
 }
 
 // Principal-rotation DCM [C] = cosθ I + (1 − cosθ) ââᵀ − sinθ [ã]   ([1] Eq. 3.72).
-JetMat3 PrvDcm(const Vec3& a, Jet theta) {
-  const Jet c = cos(theta), s = sin(theta);
-  const Jet one_c = Jet(1.0) - c;
+dynamics::JetMat3 PrvDcm(const Vec3& a, dynamics::Jet theta) {
+  const dynamics::Jet c = cos(theta), s = sin(theta);
+  const dynamics::Jet one_c = dynamics::Jet(1.0) - c;
   const Mat3 at = Skew(a);
-  JetMat3 m{};
+  dynamics::JetMat3 m{};
   for (int r = 0; r < 3; ++r)
-    for (int k = 0; k < 3; ++k) m[r][k] = (r == k ? c : Jet(0.0)) + one_c * (a[r] * a[k]) - s * at(r, k);
+    for (int k = 0; k < 3; ++k) m[r][k] = (r == k ? c : dynamics::Jet(0.0)) + one_c * (a[r] * a[k]) - s * at(r, k);
   return m;
 }
 }  // namespace
 
-ReferenceState ReferenceFromDcmJet(const JetMat3& dcm) {
+ReferenceState ReferenceFromDcmJet(const dynamics::JetMat3& dcm) {
   ReferenceState ref;
   const Mat3 C = Value(dcm), Cd = Deriv1(dcm), Cdd = Deriv2(dcm);
   ref.dcm_RN = C;
-  ref.sigma_RN = DcmToMrp(C);
+  ref.sigma_RN = dynamics::DcmToMrp(C);
   ref.omega_RN_R = Unskew(-Cd * C.transpose());
   ref.omegaDot_RN_R = Unskew(-Cdd * C.transpose() - Cd * Cd.transpose());
   return ref;
 }
 
 PointingGuidance::PointingGuidance(const Scenario& s)
-    : s_(s), hcw_(MakeHcwOrbit(s)), k_H_(s.guidance.roll_reference_H.normalized()) {
+    : s_(s), hcw_(dynamics::MakeHcwOrbit(s)), k_H_(s.guidance.roll_reference_H.normalized()) {
   const double phi = s.initial.offset_direction_deg * kDegToRad;
   axis_P_ = Vec3(0.0, std::cos(phi), std::sin(phi));
   theta0_ = s.initial.pointing_error_deg * kDegToRad;
 }
 
-JetMat3 PointingGuidance::OnTargetDcmJet(double t) const {
-  const JetVec3 r = hcw_.PositionJet(t);
-  const JetVec3 l = Normalized(JetVec3{-r[0], -r[1], -r[2]});  // target relative to ego, in H
-  const JetVec3 k{Jet(k_H_.x()), Jet(k_H_.y()), Jet(k_H_.z())};
-  const JetVec3 y = Normalized(Cross(k, l));
-  const JetVec3 z = Cross(l, y);
-  const JetMat3 dcm_PH{l, y, z};
-  return MatMul(dcm_PH, CircularHillDcmJet(s_.orbit, t));
+dynamics::JetMat3 PointingGuidance::OnTargetDcmJet(double t) const {
+  const dynamics::JetVec3 r = hcw_.PositionJet(t);
+  const dynamics::JetVec3 l = dynamics::Normalized(dynamics::JetVec3{-r[0], -r[1], -r[2]});  // target relative to ego, in H
+  const dynamics::JetVec3 k{dynamics::Jet(k_H_.x()), dynamics::Jet(k_H_.y()), dynamics::Jet(k_H_.z())};
+  const dynamics::JetVec3 y = dynamics::Normalized(dynamics::Cross(k, l));
+  const dynamics::JetVec3 z = dynamics::Cross(l, y);
+  const dynamics::JetMat3 dcm_PH{l, y, z};
+  return dynamics::MatMul(dcm_PH, dynamics::CircularHillDcmJet(s_.orbit, t));
 }
 
 Vec3 PointingGuidance::LineOfSightN(double t) const {
   const Vec3 l_H = -hcw_.Position(t).normalized();
-  return CircularHillDcm(s_.orbit, t).transpose() * l_H;
+  return dynamics::CircularHillDcm(s_.orbit, t).transpose() * l_H;
 }
 
 ReferenceState PointingGuidance::OnTarget(double t) const { return ReferenceFromDcmJet(OnTargetDcmJet(t)); }
@@ -76,35 +76,35 @@ ReferenceState PointingGuidance::OnTarget(double t) const { return ReferenceFrom
 ReferenceState PointingGuidance::Reference(double t) const {
   const double Ts = s_.guidance.slew_time_s;
   if (!(Ts > 0.0)) return OnTarget(t);
-  Jet tau(t / Ts, 1.0 / Ts, 0.0);
-  Jet shape;
+  dynamics::Jet tau(t / Ts, 1.0 / Ts, 0.0);
+  dynamics::Jet shape;
   if (tau.v <= 0.0) {
-    shape = Jet(0.0);
+    shape = dynamics::Jet(0.0);
   } else if (tau.v >= 1.0) {
-    shape = Jet(1.0);
+    shape = dynamics::Jet(1.0);
   } else {
     // s(τ) = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷: rate, acceleration and jerk vanish at both ends.
-    const Jet t2 = tau * tau, t3 = t2 * tau, t4 = t2 * t2;
-    shape = t4 * (Jet(35.0) - tau * 84.0 + t2 * 70.0 - t3 * 20.0);
+    const dynamics::Jet t2 = tau * tau, t3 = t2 * tau, t4 = t2 * t2;
+    shape = t4 * (dynamics::Jet(35.0) - tau * 84.0 + t2 * 70.0 - t3 * 20.0);
   }
-  const Jet theta = (Jet(1.0) - shape) * theta0_;
-  return ReferenceFromDcmJet(MatMul(PrvDcm(axis_P_, theta), OnTargetDcmJet(t)));
+  const dynamics::Jet theta = (dynamics::Jet(1.0) - shape) * theta0_;
+  return ReferenceFromDcmJet(dynamics::MatMul(PrvDcm(axis_P_, theta), OnTargetDcmJet(t)));
 }
 
 Vec3 PointingGuidance::InitialSigmaBN() const {
   const Mat3 dcm_PN = Value(OnTargetDcmJet(0.0));
-  const Mat3 dcm_BP = Value(PrvDcm(axis_P_, Jet(theta0_)));
-  return DcmToMrp(dcm_BP * dcm_PN);
+  const Mat3 dcm_BP = Value(PrvDcm(axis_P_, dynamics::Jet(theta0_)));
+  return dynamics::DcmToMrp(dcm_BP * dcm_PN);
 }
 
 Vec3 PointingGuidance::InitialOmegaBN_B() const {
   const ReferenceState ref = Reference(0.0);
-  const Mat3 dcm_BR = MrpToDcm(InitialSigmaBN()) * ref.dcm_RN.transpose();
+  const Mat3 dcm_BR = dynamics::MrpToDcm(InitialSigmaBN()) * ref.dcm_RN.transpose();
   return dcm_BR * ref.omega_RN_R + s_.initial.omega_BR_B_rad_s;
 }
 
 double PointingGuidance::PointingErrorDeg(const Vec3& sigma_BN, double t) const {
-  const Vec3 boresight_N = MrpToDcm(sigma_BN).transpose() * Vec3::UnitX();
+  const Vec3 boresight_N = dynamics::MrpToDcm(sigma_BN).transpose() * Vec3::UnitX();
   const double c = std::clamp(boresight_N.dot(LineOfSightN(t)), -1.0, 1.0);
   // atan2 of |cross| and dot keeps precision for small angles.
   return std::atan2(boresight_N.cross(LineOfSightN(t)).norm(), c) * kRadToDeg;
@@ -120,4 +120,4 @@ double PointingGuidance::MinRollReferenceAngleDeg(double duration_s, double step
   return best;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::guidance

@@ -18,7 +18,7 @@
 #include "dynamics/hcw.h"
 #include "dynamics/jet.h"
 
-namespace rcvs {
+namespace rcvs::guidance {
 
 struct ReferenceState {
   Mat3 dcm_RN = Mat3::Identity();
@@ -28,7 +28,7 @@ struct ReferenceState {
 };
 
 /// C, Ċ, C̈ of a DCM given as Jets → the reference state.
-ReferenceState ReferenceFromDcmJet(const JetMat3& dcm_RN);
+ReferenceState ReferenceFromDcmJet(const dynamics::JetMat3& dcm_RN);
 
 class PointingGuidance {
  public:
@@ -53,15 +53,15 @@ class PointingGuidance {
   /// (the P frame is singular where it is zero).
   double MinRollReferenceAngleDeg(double duration_s, double step_s) const;
 
-  const HcwPassiveOrbit& orbit() const { return hcw_; }
+  const dynamics::HcwPassiveOrbit& orbit() const { return hcw_; }
 
  private:
-  JetMat3 OnTargetDcmJet(double t) const;
+  dynamics::JetMat3 OnTargetDcmJet(double t) const;
   Scenario s_;
-  HcwPassiveOrbit hcw_;
+  dynamics::HcwPassiveOrbit hcw_;
   Vec3 k_H_;
   Vec3 axis_P_;
   double theta0_;
 };
 
-}  // namespace rcvs
+}  // namespace rcvs::guidance

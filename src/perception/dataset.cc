@@ -76,17 +76,17 @@ constexpr std::uint64_t kSeedMask = (std::uint64_t{1} << 53) - 1;  // exact in a
 
 }  // namespace
 
-Dataset PlanDataset(const Scenario& s, const NominalTrajectory& nominal, Split split) {
+Dataset PlanDataset(const Scenario& s, const guidance::NominalTrajectory& nominal, Split split) {
   if (nominal.samples.size() < 2) throw InputError("nominal.csv: fewer than two samples, cannot plan the dataset");
   const double T = s.horizon.duration_s;
   if (nominal.samples.front().t > 1e-9 || nominal.samples.back().t < T - 1e-9) {
     throw InputError("nominal.csv: covers [" + FormatFull(nominal.samples.front().t) + ", " +
                      FormatFull(nominal.samples.back().t) + "] s, not the horizon [0, " + FormatFull(T) + "] s");
   }
-  const NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
-  const HcwPassiveOrbit orbit = MakeHcwOrbit(s);
+  const guidance::NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
+  const dynamics::HcwPassiveOrbit orbit = dynamics::MakeHcwOrbit(s);
   const render::PinholeCamera camera = render::PinholeCamera::FromConfig(s.camera);
-  const Mat3 dcm_TH = MrpToDcm(s.target.sigma_TH);
+  const Mat3 dcm_TH = dynamics::MrpToDcm(s.target.sigma_TH);
   const double r = s.scaling.safe_set_radius;
   Vec6 Dinv;
   Dinv << Vec3::Constant(s.scaling.sigma_scale), Vec3::Constant(s.scaling.omega_scale_rad_s);
@@ -116,7 +116,7 @@ Dataset PlanDataset(const Scenario& s, const NominalTrajectory& nominal, Split s
     const double t = ds.stamp_times[k];
     const Vec6 x_nom = interp.State(t);
     const Vec3 r_BT_H = orbit.Position(t);
-    const Mat3 dcm_HN = CircularHillDcm(s.orbit, t);
+    const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, t);
     const Mat3 dcm_TN = dcm_TH * dcm_HN;
     for (int j = 0; j < per_stamp; ++j) {
       DatasetSample smp;
@@ -142,9 +142,9 @@ Dataset PlanDataset(const Scenario& s, const NominalTrajectory& nominal, Split s
       smp.sigma_BN = x.head<3>();
       smp.omega_BN_B = x.tail<3>();
       smp.r_BT_H = r_BT_H;
-      const Mat3 dcm_BN = MrpToDcm(smp.sigma_BN);
+      const Mat3 dcm_BN = dynamics::MrpToDcm(smp.sigma_BN);
       smp.r_TB_C = dcm_BN * dcm_HN.transpose() * (-r_BT_H);
-      smp.sigma_CT = MrpToShortSet(DcmToMrp(dcm_BN * dcm_TN.transpose()));
+      smp.sigma_CT = dynamics::MrpToShortSet(dynamics::DcmToMrp(dcm_BN * dcm_TN.transpose()));
       if (auto uv = camera.Project(smp.r_TB_C)) {
         smp.u_px = uv->x();
         smp.v_px = uv->y();

@@ -54,7 +54,7 @@ struct Dataset {
 
 /// Plans one split from the scenario's [dataset], [scaling] and seeds and the nominal trajectory
 /// (no rendering; identical on every run).  Throws InputError if the nominal does not cover [0, T].
-Dataset PlanDataset(const Scenario& scenario, const NominalTrajectory& nominal, Split split);
+Dataset PlanDataset(const Scenario& scenario, const guidance::NominalTrajectory& nominal, Split split);
 
 /// The image file of a sample, relative to the dataset root: "S0/000042.png".
 std::filesystem::path SampleImagePath(Split split, int index);

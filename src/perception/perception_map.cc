@@ -59,17 +59,17 @@ Vec3 GyroMeasurement(const GyroConfig& g, const Vec3& omega_BN_B, std::uint64_t 
 }
 
 Vec3 MrpNearest(const Mat3& dcm, const Vec3& sigma_ref) {
-  const Vec3 s = DcmToMrp(dcm);
-  const Vec3 sh = MrpShadow(s);
+  const Vec3 s = dynamics::DcmToMrp(dcm);
+  const Vec3 sh = dynamics::MrpShadow(s);
   return (s - sigma_ref).norm() <= (sh - sigma_ref).norm() ? s : sh;
 }
 
 PerceptionMap::PerceptionMap(const Scenario& scenario, PoseNet net) : scenario_(scenario), net_(std::move(net)) {}
 
 Mat3 PerceptionMap::AttitudeFromPose(const RelativePose& est, double t) const {
-  const Mat3 dcm_HN = CircularHillDcm(scenario_.orbit, t);
-  const Mat3 dcm_TN = MrpToDcm(scenario_.target.sigma_TH) * dcm_HN;
-  const Vec3 r_TB_N = -(dcm_HN.transpose() * MakeHcwOrbit(scenario_).Position(t));
+  const Mat3 dcm_HN = dynamics::CircularHillDcm(scenario_.orbit, t);
+  const Mat3 dcm_TN = dynamics::MrpToDcm(scenario_.target.sigma_TH) * dcm_HN;
+  const Vec3 r_TB_N = -(dcm_HN.transpose() * dynamics::MakeHcwOrbit(scenario_).Position(t));
   return TriadAttitude(est, dcm_TN, r_TB_N);
 }
 

@@ -14,7 +14,7 @@ namespace fs = std::filesystem;
 
 int RunDatasetStage(const RunContext& ctx) {
   Stopwatch clock;
-  const NominalTrajectory nominal = LoadNominal(ctx);
+  const guidance::NominalTrajectory nominal = LoadNominal(ctx);
   const fs::path root = ctx.out_dir / "dataset";
   std::vector<perception::Dataset> sets;
   for (auto split : {perception::Split::kS0, perception::Split::kS1, perception::Split::kS2}) {

@@ -26,12 +26,12 @@ namespace {
 nlohmann::json ToJson(const Percentiles& p) { return {{"median", p.median}, {"p95", p.p95}, {"max", p.max}}; }
 
 struct Evaluated {
-  std::vector<ErrorSample> samples;
+  std::vector<errormodel::ErrorSample> samples;
   std::vector<double> attitude_err_deg, cnn_attitude_err_deg, direction_err_deg, range_err_m, range_err_pct;
 };
 
 Evaluated Evaluate(const RunContext& ctx, const perception::PerceptionMap& map, const perception::Dataset& ds,
-                   const NominalInterpolator& nominal) {
+                   const guidance::NominalInterpolator& nominal) {
   const fs::path root = ctx.out_dir / "dataset";
   const auto images = perception::LoadDatasetImages(root, ds, ctx.scenario.camera, ctx.threads);
   std::vector<const render::Image*> ptrs;
@@ -54,14 +54,14 @@ Evaluated Evaluate(const RunContext& ctx, const perception::PerceptionMap& map, 
     Vec6 x_hat, x;
     x_hat << perception::MrpNearest(dcm_BN_hat, sigma_ref[i]), omega_meas[i];
     x << smp.sigma_BN, smp.omega_BN_B;
-    ErrorSample es;
+    errormodel::ErrorSample es;
     es.stamp = smp.stamp;
     es.eta = smp.eta_scaled;
     es.e = D.cwiseProduct(x_hat - x);
     ev.samples.push_back(es);
-    const Mat3 dcm_BN = MrpToDcm(smp.sigma_BN);
+    const Mat3 dcm_BN = dynamics::MrpToDcm(smp.sigma_BN);
     ev.attitude_err_deg.push_back(perception::RotationAngleBetween(dcm_BN_hat, dcm_BN) * 180.0 / M_PI);
-    ev.cnn_attitude_err_deg.push_back(perception::RotationAngleBetween(poses[i].dcm_CT, MrpToDcm(smp.sigma_CT)) * 180.0 /
+    ev.cnn_attitude_err_deg.push_back(perception::RotationAngleBetween(poses[i].dcm_CT, dynamics::MrpToDcm(smp.sigma_CT)) * 180.0 /
                                       M_PI);
     const double cosang = std::clamp(poses[i].r_TB_C.normalized().dot(smp.r_TB_C.normalized()), -1.0, 1.0);
     ev.direction_err_deg.push_back(std::acos(cosang) * 180.0 / M_PI);
@@ -75,8 +75,8 @@ Evaluated Evaluate(const RunContext& ctx, const perception::PerceptionMap& map, 
 
 int RunErrmodelStage(const RunContext& ctx) {
   Stopwatch clock;
-  const NominalTrajectory nominal_traj = LoadNominal(ctx);
-  const NominalInterpolator nominal(nominal_traj, ctx.scenario.ego.inertia_kg_m2);
+  const guidance::NominalTrajectory nominal_traj = LoadNominal(ctx);
+  const guidance::NominalInterpolator nominal(nominal_traj, ctx.scenario.ego.inertia_kg_m2);
   const fs::path model = ctx.out_dir / "model.rcvsnet";
   perception::PoseNet net = perception::PoseNet::Load(model, ctx.scenario.camera.width_px, ctx.scenario.camera.height_px);
   const perception::PerceptionMap map(ctx.scenario, std::move(net));
@@ -87,13 +87,13 @@ int RunErrmodelStage(const RunContext& ctx) {
     throw InputError(root.string() + ": S1 and S2 have different time stamps (re-run `rcvs dataset`)");
   }
   // Before the composed map runs on every image: can S2's size give the requested (α, δ) at all?
-  RequireAttainable(static_cast<int>(s2.samples.size()), ctx.scenario.errmodel.alpha, ctx.scenario.errmodel.delta);
+  errormodel::RequireAttainable(static_cast<int>(s2.samples.size()), ctx.scenario.errmodel.alpha, ctx.scenario.errmodel.delta);
   const Evaluated e1 = Evaluate(ctx, map, s1, nominal);
   const Evaluated e2 = Evaluate(ctx, map, s2, nominal);
   spdlog::info("errmodel: composed map on {} S1 + {} S2 images in {:.2f} s", e1.samples.size(), e2.samples.size(),
                clock.Seconds());
 
-  std::vector<ErrorSample> anchors(s1.stamp_times.size()), slope;
+  std::vector<errormodel::ErrorSample> anchors(s1.stamp_times.size()), slope;
   for (size_t i = 0; i < e1.samples.size(); ++i) {
     if (s1.samples[i].on_nominal) {
       anchors[e1.samples[i].stamp] = e1.samples[i];
@@ -101,39 +101,39 @@ int RunErrmodelStage(const RunContext& ctx) {
       slope.push_back(e1.samples[i]);
     }
   }
-  ErrorModelOptions opt;
-  opt.method = ErrorModelMethodFromName(ctx.scenario.errmodel.method);
+  errormodel::ErrorModelOptions opt;
+  opt.method = errormodel::ErrorModelMethodFromName(ctx.scenario.errmodel.method);
   opt.r = ctx.scenario.scaling.safe_set_radius;
   opt.slope_safety = ctx.scenario.errmodel.slope_safety;
   opt.envelope_weight = ctx.scenario.errmodel.envelope_weight;
   opt.slope_min_radius = 0.5;  // the Lipschitz slopes from the S1 shell [r/2, r] (docs/dataset.md)
   std::vector<Vec3> sigma_stamp;  // the channel basis T(σ̄(t)) of each stamp
   for (double ts : s1.stamp_times) sigma_stamp.push_back(nominal.State(ts).head<3>());
-  ErrorProfile profile = BuildErrorModel(s1.stamp_times, anchors, slope, opt, sigma_stamp);
+  errormodel::ErrorProfile profile = errormodel::BuildErrorModel(s1.stamp_times, anchors, slope, opt, sigma_stamp);
   // The S1 fit's held-out coverage (the acceptance), then the split-conformal factor from the
   // same S2 samples (docs/theory.md § Calibrated error bound): from here on S2 is the
   // calibration set, so the coverage of the published bound is in-sample.
-  const CoverageReport fit_coverage = Coverage(profile, e2.samples);
+  const errormodel::CoverageReport fit_coverage = errormodel::Coverage(profile, e2.samples);
   const auto& ec = ctx.scenario.errmodel;
-  ErrorCalibration cal = CalibrateErrorModel(&profile, e2.samples, ec.alpha, ec.delta);
+  errormodel::ErrorCalibration cal = errormodel::CalibrateErrorModel(&profile, e2.samples, ec.alpha, ec.delta);
   // N as the vision loop counts it: one measurement per control step k = 0 … T·rate − 1.
   cal.vision_rate_hz = ctx.scenario.verify.vision_rate_hz;
   cal.measurements_per_run = static_cast<int>(std::lround(ctx.scenario.horizon.duration_s * cal.vision_rate_hz));
-  cal.per_run_bound = PerRunExceedanceBound(cal.measurements_per_run, cal.alpha);
+  cal.per_run_bound = errormodel::PerRunExceedanceBound(cal.measurements_per_run, cal.alpha);
   profile.calibration = cal;
-  const CoverageReport coverage = Coverage(profile, e2.samples);
+  const errormodel::CoverageReport coverage = errormodel::Coverage(profile, e2.samples);
   // The other construction on the same samples, for comparison in the file and the log only.
-  ErrorModelOptions alt_opt = opt;
-  alt_opt.method = opt.method == ErrorModelMethod::kEnvelope ? ErrorModelMethod::kLipschitz : ErrorModelMethod::kEnvelope;
-  const ErrorProfile alt = BuildErrorModel(s1.stamp_times, anchors, slope, alt_opt);
-  const CoverageReport alt_coverage = Coverage(alt, e2.samples);
+  errormodel::ErrorModelOptions alt_opt = opt;
+  alt_opt.method = opt.method == errormodel::ErrorModelMethod::kEnvelope ? errormodel::ErrorModelMethod::kLipschitz : errormodel::ErrorModelMethod::kEnvelope;
+  const errormodel::ErrorProfile alt = errormodel::BuildErrorModel(s1.stamp_times, anchors, slope, alt_opt);
+  const errormodel::CoverageReport alt_coverage = errormodel::Coverage(alt, e2.samples);
 
-  nlohmann::json j = ErrorModelToJson(profile, coverage, opt);
+  nlohmann::json j = errormodel::ErrorModelToJson(profile, coverage, opt);
   j["calibration"]["fit_coverage"] = {{"covered", fit_coverage.covered}, {"fraction", fit_coverage.fraction},
                                       {"note", "the scalar bound before the factor, on S2 (held out from the fit)"}};
   {
-    const ErrorProfile au = alt.Uniform();
-    j["alternative"] = {{"method", ErrorModelMethodName(alt_opt.method)},
+    const errormodel::ErrorProfile au = alt.Uniform();
+    j["alternative"] = {{"method", errormodel::ErrorModelMethodName(alt_opt.method)},
                         {"s_max", au.s.empty() ? 0.0 : au.s[0]},
                         {"l_max", au.l.empty() ? 0.0 : au.l[0]},
                         {"coverage_fraction", alt_coverage.fraction},
@@ -156,7 +156,7 @@ int RunErrmodelStage(const RunContext& ctx) {
   WriteFileAtomic(ctx.out_dir / "error_samples.csv", [&](std::ostream& os) {
     os << "split,stamp,t,eta_norm,e_norm,bound\n";
     os.precision(9);
-    auto rows = [&](int split, const std::vector<ErrorSample>& v) {
+    auto rows = [&](int split, const std::vector<errormodel::ErrorSample>& v) {
       for (const auto& smp : v) {
         os << split << ',' << smp.stamp << ',' << profile.t[smp.stamp] << ',' << smp.eta.norm() << ',' << smp.e.norm()
            << ',' << profile.s[smp.stamp] * smp.eta.norm() + profile.l[smp.stamp] << '\n';
@@ -167,7 +167,7 @@ int RunErrmodelStage(const RunContext& ctx) {
   });
   WriteFileAtomic(ctx.out_dir / "error_model.json", j.dump(2) + "\n");
 
-  const ErrorProfile u = profile.Uniform();
+  const errormodel::ErrorProfile u = profile.Uniform();
   const auto att = SummarizeSample(e2.attitude_err_deg), dir = SummarizeSample(e2.direction_err_deg);
   const auto rng = SummarizeSample(e2.range_err_m), rngp = SummarizeSample(e2.range_err_pct);
   const double smax = *std::max_element(profile.s.begin(), profile.s.end());
@@ -185,11 +185,11 @@ int RunErrmodelStage(const RunContext& ctx) {
                 rngp.median, rng.p95, rngp.p95);
     const double smed = SummarizeSample(profile.s).median;
     std::printf("  %s fit: s(t) median %.4g, max %.4g, gamma(t) max %.4g (scaled), uniform s %.4g, l %.4g\n",
-                ErrorModelMethodName(opt.method).c_str(), smed, smax, gmax, u.s.empty() ? 0.0 : u.s[0],
+                errormodel::ErrorModelMethodName(opt.method).c_str(), smed, smax, gmax, u.s.empty() ? 0.0 : u.s[0],
                 u.l.empty() ? 0.0 : u.l[0]);
-    const ErrorProfile au = alt.Uniform();
+    const errormodel::ErrorProfile au = alt.Uniform();
     std::printf("  (%s fit on the same samples: s max %.4g, l max %.4g, S2 coverage %.2f%%; not used)\n",
-                ErrorModelMethodName(alt_opt.method).c_str(), au.s.empty() ? 0.0 : au.s[0], au.l.empty() ? 0.0 : au.l[0],
+                errormodel::ErrorModelMethodName(alt_opt.method).c_str(), au.s.empty() ? 0.0 : au.s[0], au.l.empty() ? 0.0 : au.l[0],
                 100.0 * alt_coverage.fraction);
     std::printf("  S2 coverage of the fit %d/%d = %.2f%% (required %.2f%%); %d of %d S2 samples above a bound (scalar or "
                 "channel)\n",
@@ -199,9 +199,9 @@ int RunErrmodelStage(const RunContext& ctx) {
                 "%g per measurement at confidence 1 - delta = %g; a vision run's %d measurements: <= %.3g (union bound)\n",
                 cal.factor, cal.allowed_exceedances, cal.n, cal.alpha, 1.0 - cal.delta, cal.measurements_per_run,
                 cal.per_run_bound);
-    for (int c = 0; c < kNumErrorChannels && !profile.channels.empty(); ++c) {
+    for (int c = 0; c < errormodel::kNumErrorChannels && !profile.channels.empty(); ++c) {
       const auto& ch = profile.channels[c];
-      std::printf("  channel %-13s s max %.4g, l max %.4g, S2 coverage %.2f%% (calibrated)\n", ErrorChannelName(c),
+      std::printf("  channel %-13s s max %.4g, l max %.4g, S2 coverage %.2f%% (calibrated)\n", errormodel::ErrorChannelName(c),
                   *std::max_element(ch.s.begin(), ch.s.end()), *std::max_element(ch.l.begin(), ch.l.end()),
                   100.0 * coverage.channel_covered[c] / std::max(1, coverage.samples));
     }

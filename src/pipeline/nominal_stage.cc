@@ -10,10 +10,10 @@ namespace rcvs::pipeline {
 
 int RunNominalStage(const RunContext& ctx) {
   Stopwatch clock;
-  const NominalTrajectory traj = SimulateNominal(ctx.scenario);
-  const NominalSummary sum = SummarizeNominal(ctx.scenario, traj);
+  const guidance::NominalTrajectory traj = guidance::SimulateNominal(ctx.scenario);
+  const guidance::NominalSummary sum = guidance::SummarizeNominal(ctx.scenario, traj);
   const auto path = ctx.out_dir / "nominal.csv";
-  WriteFileAtomic(path, [&](std::ostream& os) { WriteCsv(os, NominalToCsv(traj)); });
+  WriteFileAtomic(path, [&](std::ostream& os) { WriteCsv(os, guidance::NominalToCsv(traj)); });
   spdlog::info("nominal: {} rows written to {} in {:.3f} s", traj.samples.size(), path.string(), clock.Seconds());
   if (!ctx.quiet) {
     std::printf("nominal trajectory (%zu rows, %s)\n", traj.samples.size(), path.c_str());

@@ -23,12 +23,12 @@
 namespace rcvs::pipeline {
 
 /// nominal.csv of the run directory (InputError if absent or malformed).
-NominalTrajectory LoadNominal(const RunContext& ctx);
+guidance::NominalTrajectory LoadNominal(const RunContext& ctx);
 
 /// The perception error profile the synthesis and verification use: the learned
 /// error_model.json (synthesis.error_model = "learned", or "auto" when the file exists) or the
 /// synthetic profile of [synthetic_error].  InputError naming the file when it is unusable.
-ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& nominal);
+errormodel::ErrorProfile LoadErrorProfile(const RunContext& ctx, const guidance::NominalTrajectory& nominal);
 
 /// The SDP solver options of the synthesis; verification re-solves Q_max with the same.
 sdp::SolverOptions SolverOptionsFor(const RunContext& ctx);

@@ -20,13 +20,13 @@ namespace fs = std::filesystem;
 int RenderImage(const RunContext& ctx, const RenderImageRequest& request) {
   Stopwatch clock;
   const fs::path csv = ctx.out_dir / "nominal.csv";
-  NominalTrajectory traj;
+  guidance::NominalTrajectory traj;
   std::string source;
   if (fs::exists(csv)) {
-    traj = NominalFromCsv(ParseCsv(ReadFile(csv, "nominal.csv"), csv.string()), csv.string());
+    traj = guidance::NominalFromCsv(ParseCsv(ReadFile(csv, "nominal.csv"), csv.string()), csv.string());
     source = csv.string();
   } else {
-    traj = SimulateNominal(ctx.scenario);
+    traj = guidance::SimulateNominal(ctx.scenario);
     source = "a fresh nominal simulation";
   }
   if (traj.samples.size() < 2) throw InputError(source + ": fewer than two nominal samples");
@@ -35,7 +35,7 @@ int RenderImage(const RunContext& ctx, const RenderImageRequest& request) {
     throw InputError("--t: " + FormatFull(request.t) + " s is outside the nominal trajectory [" + FormatFull(t0) + ", " +
                      FormatFull(tf) + "] s");
   }
-  const NominalInterpolator interp(traj, ctx.scenario.ego.inertia_kg_m2);
+  const guidance::NominalInterpolator interp(traj, ctx.scenario.ego.inertia_kg_m2);
   // r_BT_H: linear between the rows (rows are a fine step apart).
   size_t k = 0;
   while (k + 2 < traj.samples.size() && traj.samples[k + 1].t < request.t) ++k;

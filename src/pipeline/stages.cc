@@ -16,27 +16,27 @@ namespace rcvs::pipeline {
 
 namespace fs = std::filesystem;
 
-NominalTrajectory LoadNominal(const RunContext& ctx) {
+guidance::NominalTrajectory LoadNominal(const RunContext& ctx) {
   const fs::path path = ctx.out_dir / "nominal.csv";
   if (!fs::exists(path)) throw InputError("nominal.csv: not found in " + ctx.out_dir.string() + " (run `rcvs nominal` first)");
-  return NominalFromCsv(ParseCsv(ReadFile(path, "nominal.csv"), path.string()), path.string());
+  return guidance::NominalFromCsv(ParseCsv(ReadFile(path, "nominal.csv"), path.string()), path.string());
 }
 
-ErrorProfile LoadErrorProfile(const RunContext& ctx, const NominalTrajectory& nominal) {
+errormodel::ErrorProfile LoadErrorProfile(const RunContext& ctx, const guidance::NominalTrajectory& nominal) {
   const std::string mode = ctx.scenario.synthesis.error_model;
   const fs::path learned = ctx.out_dir / "error_model.json";
   if (mode == "learned" || (mode == "auto" && fs::exists(learned))) {
     if (!fs::exists(learned)) {
       throw InputError("synthesis.error_model: \"learned\" needs " + learned.string() + " (run `rcvs errmodel`)");
     }
-    ErrorProfile p = ErrorModelFromJson(ReadJsonFile(learned, "errmodel"), learned.string());
+    errormodel::ErrorProfile p = errormodel::ErrorModelFromJson(ReadJsonFile(learned, "errmodel"), learned.string());
     if (std::abs(p.r - ctx.scenario.scaling.safe_set_radius) > 1e-12 * std::max(1.0, p.r)) {
       throw InputError(learned.string() + ": r = " + FormatFull(p.r) + " differs from scaling.safe_set_radius = " +
                        FormatFull(ctx.scenario.scaling.safe_set_radius) + " (the error model and the LMIs must use the same safe set)");
     }
     return p;
   }
-  return SyntheticErrorProfile(ctx.scenario, nominal);
+  return errormodel::SyntheticErrorProfile(ctx.scenario, nominal);
 }
 
 StageRunner MakeStageRunner() {

@@ -25,7 +25,7 @@ nlohmann::json RunSummary(const fs::path& dir) {
   nlohmann::json out = nlohmann::json::object();
   out["run_dir"] = dir.string();
   if (fs::exists(dir / "error_model.json")) {
-    const ErrorModelRecord em = ReadErrorModelRecord(dir / "error_model.json");
+    const errormodel::ErrorModelRecord em = errormodel::ReadErrorModelRecord(dir / "error_model.json");
     double s_max = 0.0, l_max = 0.0;
     for (double s : em.profile.s) s_max = std::max(s_max, s);
     for (double l : em.profile.l) l_max = std::max(l_max, l);
@@ -45,7 +45,7 @@ nlohmann::json RunSummary(const fs::path& dir) {
     }
   }
   if (fs::exists(dir / "funnel.json")) {
-    const FunnelRecord funnel = ReadFunnelRecord(dir / "funnel.json");
+    const funnel::FunnelRecord funnel = funnel::ReadFunnelRecord(dir / "funnel.json");
     nlohmann::json f = {{"converged", funnel.converged},
                         {"message", funnel.message},
                         {"error_model", funnel.error_model.empty() ? std::string("unknown") : funnel.error_model}};
@@ -55,7 +55,7 @@ nlohmann::json RunSummary(const fs::path& dir) {
     out["funnel"] = f;
   }
   if (fs::exists(dir / "funnel_uniform.json")) {
-    const FunnelRecord uniform = ReadFunnelRecord(dir / "funnel_uniform.json", /*allow_infeasible=*/true);
+    const funnel::FunnelRecord uniform = funnel::ReadFunnelRecord(dir / "funnel_uniform.json", /*allow_infeasible=*/true);
     nlohmann::json u = {{"converged", uniform.converged},
                         {"uniform_s", std::isfinite(uniform.uniform_s) ? uniform.uniform_s : 0.0},
                         {"uniform_l", std::isfinite(uniform.uniform_l) ? uniform.uniform_l : 0.0}};
@@ -63,7 +63,7 @@ nlohmann::json RunSummary(const fs::path& dir) {
     out["uniform_baseline"] = u;
   }
   if (fs::exists(dir / "verify.json")) {
-    const VerifyRecord verify = ReadVerifyRecord(dir / "verify.json");
+    const verify::VerifyRecord verify = verify::ReadVerifyRecord(dir / "verify.json");
     nlohmann::json v = {{"certified", verify.certified}, {"passed", verify.passed}, {"ranks", verify.ranks}};
     v["monte_carlo"] = verify.monte_carlo;
     out["verify"] = v;
@@ -75,8 +75,8 @@ nlohmann::json RunSummary(const fs::path& dir) {
 nlohmann::json StageSummary(const std::string& stage, const RunContext& ctx) {
   const fs::path& dir = ctx.out_dir;
   if (stage == "nominal") {
-    const NominalTrajectory traj = LoadNominal(ctx);
-    const NominalSummary s = SummarizeNominal(ctx.scenario, traj);
+    const guidance::NominalTrajectory traj = LoadNominal(ctx);
+    const guidance::NominalSummary s = guidance::SummarizeNominal(ctx.scenario, traj);
     return {{"rows", traj.samples.size()},
             {"time_within_0p1deg_s", s.time_within_0p1deg_s},
             {"final_pointing_error_deg", s.final_pointing_error_deg},

@@ -25,26 +25,26 @@ sdp::SolverOptions SolverOptionsFor(const RunContext&) {
 }
 
 namespace {
-double EntryVolume(const FunnelProblem& p, const FunnelSynthesis& s) {
-  return std::pow(QToPhysical(p, s.solution.Q[0]).determinant(), 1.0 / 6.0);
+double EntryVolume(const funnel::FunnelProblem& p, const funnel::FunnelSynthesis& s) {
+  return std::pow(funnel::QToPhysical(p, s.solution.Q[0]).determinant(), 1.0 / 6.0);
 }
 }  // namespace
 
 int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   Stopwatch clock;
-  const NominalTrajectory nominal = LoadNominal(ctx);
-  const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
+  const guidance::NominalTrajectory nominal = LoadNominal(ctx);
+  const errormodel::ErrorProfile errors = LoadErrorProfile(ctx, nominal);
   const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
-  GammaIterationOptions opt;
+  funnel::GammaIterationOptions opt;
   opt.threads = ctx.threads;
   opt.seed = StageSeed(ctx.scenario.seeds.base, "synthesize");
   opt.solver = SolverOptionsFor(ctx);
   if (!flags.export_sdpa_dir.empty()) {
     // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format (at γ = 0 the
     // channel does not enter).
-    const FunnelProblem problem(ctx.scenario, nominal, errors);
-    const auto bounds = ComputeNodeBounds(problem, *backend, opt.solver);
-    QProblemInput in;
+    const funnel::FunnelProblem problem(ctx.scenario, nominal, errors);
+    const auto bounds = funnel::ComputeNodeBounds(problem, *backend, opt.solver);
+    funnel::QProblemInput in;
     for (const auto& b : bounds) {
       in.bound.push_back(b.Q_max);
       in.R_max.push_back(b.R_max);
@@ -54,39 +54,39 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     std::vector<sdp::SymmetricVariable> Q;
     std::vector<sdp::MatrixVariable> Y;
     std::vector<std::array<sdp::Variable, 4>> m;
-    BuildQProblem(problem, in, ComputeQProblemConstants(problem, in), &prog, &Q, &Y, &m);
+    funnel::BuildQProblem(problem, in, funnel::ComputeQProblemConstants(problem, in), &prog, &Q, &Y, &m);
     fs::create_directories(flags.export_sdpa_dir);
     const std::string path = (fs::path(flags.export_sdpa_dir) / "qproblem_iteration0.dat-s").string();
     sdp::WriteSdpaFile(prog, path);
     spdlog::info("synthesize: exported the first Q-problem ({} variables, {} LMIs) to {}", prog.num_variables(),
                  prog.lmis().size(), path);
   }
-  std::optional<FunnelProblem> chosen;
-  const FunnelSynthesis syn = SynthesizeOverChannels(ctx.scenario, nominal, errors, *backend, opt, &chosen);
-  const FunnelProblem& problem = *chosen;
+  std::optional<funnel::FunnelProblem> chosen;
+  const funnel::FunnelSynthesis syn = funnel::SynthesizeOverChannels(ctx.scenario, nominal, errors, *backend, opt, &chosen);
+  const funnel::FunnelProblem& problem = *chosen;
   if (!syn.converged || !syn.solution.ok()) {
     spdlog::error("synthesize: {}", syn.message);
     std::printf("synthesis failed: %s\n", syn.message.c_str());
     return 1;
   }
-  WriteFileAtomic(ctx.out_dir / "funnel.json", FunnelToJson(problem, syn, nominal).dump(1) + "\n");
-  WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { WriteGainsCsv(os, problem, syn.solution); });
-  WriteFileAtomic(ctx.out_dir / "gains.json", GainsToJson(problem, syn.solution).dump(1) + "\n");
+  WriteFileAtomic(ctx.out_dir / "funnel.json", funnel::FunnelToJson(problem, syn, nominal).dump(1) + "\n");
+  WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { funnel::WriteGainsCsv(os, problem, syn.solution); });
+  WriteFileAtomic(ctx.out_dir / "gains.json", funnel::GainsToJson(problem, syn.solution).dump(1) + "\n");
 
   // Uniform baseline: one s and one l for the whole horizon.
-  const FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
-  GammaIterationOptions uni_opt = opt;
+  const funnel::FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
+  funnel::GammaIterationOptions uni_opt = opt;
   uni_opt.diagnose_every_mu = false;  // a comparison, not the user's funnel: a short diagnosis suffices
-  const FunnelSynthesis uni = RunGammaIteration(uniform_problem, *backend, uni_opt);
+  const funnel::FunnelSynthesis uni = funnel::RunGammaIteration(uniform_problem, *backend, uni_opt);
   double ratio = NAN;
   if (uni.converged && uni.solution.ok()) {
-    WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", FunnelToJson(uniform_problem, uni, nominal).dump(1) + "\n");
+    WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", funnel::FunnelToJson(uniform_problem, uni, nominal).dump(1) + "\n");
     ratio = EntryVolume(problem, syn) / EntryVolume(uniform_problem, uni);
   } else {
     // Still written, so that a baseline from an earlier run cannot be mistaken for this one's:
     // converged = false, no nodes (docs/funnel.md § Summary).
     spdlog::warn("synthesize: the uniform baseline did not converge: {}", uni.message);
-    const ErrorProfile u = errors.Uniform();
+    const errormodel::ErrorProfile u = errors.Uniform();
     nlohmann::json fail = {{"format", "rcvs.funnel/1"},
                            {"converged", false},
                            {"message", uni.message},

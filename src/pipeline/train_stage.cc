@@ -25,7 +25,7 @@ int RunTrainStage(const RunContext& ctx) {
   std::vector<perception::RelativePose> labels;
   for (size_t i = 0; i < images.size(); ++i) {
     ptrs.push_back(&images[i]);
-    labels.push_back({s0.samples[i].r_TB_C, MrpToDcm(s0.samples[i].sigma_CT)});
+    labels.push_back({s0.samples[i].r_TB_C, dynamics::MrpToDcm(s0.samples[i].sigma_CT)});
   }
   spdlog::info("train: {} S0 images loaded in {:.2f} s", images.size(), clock.Seconds());
 

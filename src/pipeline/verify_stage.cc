@@ -42,7 +42,7 @@ perception::PoseNet LoadVisionModel(const RunContext& ctx) {
   return perception::PoseNet::Load(model, ctx.scenario.camera.width_px, ctx.scenario.camera.height_px);
 }
 
-void PrintCampaign(const MonteCarloResult& mc) {
+void PrintCampaign(const verify::MonteCarloResult& mc) {
   std::printf("  Monte Carlo '%s' (%d runs, frames at %g Hz): %.1f %% in the funnel, %.1f %% control in E_Rmax, worst max V %.4f, "
               "terminal pointing error median %.4f deg, p95 %.4f deg, max %.4f deg, peak torque %.4f N m, %.1f s\n"
               "    peak |omega_i| %.3e / %.3e / %.3e rad/s (%d runs above the rate limit); target at most %.3f deg off the "
@@ -60,8 +60,8 @@ void PrintCampaign(const MonteCarloResult& mc) {
                 e.max_error_scaled, e.max_error_over_bound, e.run_max_over_bound, e.t_max_over_bound,
                 100 * e.fraction_within_bound);
     std::printf("    per error channel, within its own bound s_c|D eta| + l_c (worst ratio):");
-    for (int c = 0; c < kNumErrorChannels; ++c) {
-      std::printf("%s %s %.2f %% (%.3g)", c ? "," : "", ErrorChannelName(c), 100 * e.channel_fraction_within_bound[c],
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+      std::printf("%s %s %.2f %% (%.3g)", c ? "," : "", errormodel::ErrorChannelName(c), 100 * e.channel_fraction_within_bound[c],
                   e.channel_max_error_over_bound[c]);
     }
     std::printf("\n");
@@ -69,7 +69,7 @@ void PrintCampaign(const MonteCarloResult& mc) {
   for (const auto& f : mc.failures) std::printf("    %s\n", f.c_str());
 }
 
-bool Contained(const MonteCarloResult& mc, double u_max) {
+bool Contained(const verify::MonteCarloResult& mc, double u_max) {
   return mc.fraction_in_funnel == 1.0 && mc.fraction_control_in_Rmax == 1.0 && mc.max_torque_Nm <= u_max &&
          mc.runs_above_rate_limit == 0 && mc.runs_leaving_fov == 0;
 }
@@ -81,17 +81,17 @@ int RunVerifyStage(const RunContext& ctx) {
   // Fail fast (before minutes of checks) when the vision runs cannot be done.
   std::optional<perception::PerceptionMap> map;
   if (vc.vision_runs > 0) map.emplace(ctx.scenario, LoadVisionModel(ctx));
-  const NominalTrajectory nominal = LoadNominal(ctx);
-  const ErrorProfile errors = LoadErrorProfile(ctx, nominal);
+  const guidance::NominalTrajectory nominal = LoadNominal(ctx);
+  const errormodel::ErrorProfile errors = LoadErrorProfile(ctx, nominal);
   const fs::path path = ctx.out_dir / "funnel.json";
   const nlohmann::json fj = ReadJsonFile(path, "synthesize");
-  const FunnelProblem problem(ctx.scenario, nominal, errors, FunnelChannelFromJson(fj, path.string()),
-                              FunnelGainFromJson(fj, path.string()));
-  const QProblemSolution sol = FunnelSolutionFromJson(problem, fj, path.string());
-  const FunnelBounds bounds = FunnelBoundsFromJson(problem, fj, path.string());
+  const funnel::FunnelProblem problem(ctx.scenario, nominal, errors, funnel::FunnelChannelFromJson(fj, path.string()),
+                              funnel::FunnelGainFromJson(fj, path.string()));
+  const funnel::QProblemSolution sol = funnel::FunnelSolutionFromJson(problem, fj, path.string());
+  const funnel::FunnelBounds bounds = funnel::FunnelBoundsFromJson(problem, fj, path.string());
   const std::vector<Mat6>& bound = bounds.bound;
   const std::vector<Mat3>& R_max = bounds.R_max;
-  const DenseCheckResult dense = DenseCertificateCheck(problem, sol, bound, R_max, vc.dense_points_per_interval);
+  const verify::DenseCheckResult dense = verify::DenseCertificateCheck(problem, sol, bound, R_max, vc.dense_points_per_interval);
   spdlog::info("verify: dense check on {} points: {}", dense.points, dense.holds ? "holds" : "VIOLATED");
   for (const auto& c : dense.conditions) {
     if (!c.holds && c.required) spdlog::error("verify: {} violated: worst {:.3e} at t = {:.2f} s", c.name, c.worst, c.t_worst);
@@ -100,7 +100,7 @@ int RunVerifyStage(const RunContext& ctx) {
                    c.name, c.worst, c.t_worst);
     }
   }
-  const ProvenanceCheck provenance = CheckFunnelProvenance(problem, sol, bounds, fj,
+  const verify::ProvenanceCheck provenance = verify::CheckFunnelProvenance(problem, sol, bounds, fj,
                                                            *sdp::MakeBackend(ctx.scenario.synthesis.solver),
                                                            SolverOptionsFor(ctx));
   spdlog::info("verify: {} constants of funnel.json recomputed in {:.2f} s: {}", provenance.compared, provenance.seconds,
@@ -115,8 +115,8 @@ int RunVerifyStage(const RunContext& ctx) {
     spdlog::error("verify: {}: Q_bound is outside Q_max re-solved from the scenario (by {:.2e} relative)", path.string(),
                   provenance.bound_outside_qmax);
   }
-  const GammaCheckResult gamma =
-      RecheckGamma(problem, sol, vc.gamma_sample_factor * ctx.scenario.synthesis.samples_per_interval, ctx.threads,
+  const verify::GammaCheckResult gamma =
+      verify::RecheckGamma(problem, sol, vc.gamma_sample_factor * ctx.scenario.synthesis.samples_per_interval, ctx.threads,
                    StageSeed(ctx.scenario.seeds.base, "verify.gamma"), vc.dense_points_per_interval);
   const std::string gain_note = problem.fixed_gain() ? "(fixed gain: data, not bounded by k_bar)"
                                                      : fmt::format("<= k_bar {:.3f}", gamma.k_bar);
@@ -128,37 +128,37 @@ int RunVerifyStage(const RunContext& ctx) {
   // perception bound for which this funnel still proves the certificate (reported, not a verdict).
   // Rank 0 alone writes verify.json (the other ranks only share the Monte Carlo campaigns).
   const bool root = ctx.job == nullptr || ctx.job->is_root();
-  RobustnessMargin robust, design;
+  funnel::RobustnessMargin robust, design;
   if (dense.holds && provenance.holds && root) {
     const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
-    robust = ComputeRobustnessMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
+    robust = funnel::ComputeRobustnessMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
     spdlog::info("verify: robustness margin of this funnel {:.3f} ({} proofs, {:.1f} s){}", robust.factor,
                  robust.evaluations, robust.seconds, robust.limit.empty() ? "" : "; beyond it: " + robust.limit);
-    design = ComputeSynthesisMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
+    design = funnel::ComputeSynthesisMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
     spdlog::info("verify: robustness margin of the design {:.3f} ({} Q-problems, {:.1f} s){}", design.factor,
                  design.evaluations, design.seconds, design.limit.empty() ? "" : "; beyond it: " + design.limit);
   }
-  MonteCarloOptions mo = MonteCarloOptions::FromConfig(vc, StageSeed(ctx.scenario.seeds.base, "verify.model"), ctx.threads);
+  verify::MonteCarloOptions mo = verify::MonteCarloOptions::FromConfig(vc, StageSeed(ctx.scenario.seeds.base, "verify.model"), ctx.threads);
   mo.job = ctx.job;
-  MonteCarloResult mc = RunModelMonteCarlo(problem, sol, R_max, mo);
+  verify::MonteCarloResult mc = verify::RunModelMonteCarlo(problem, sol, R_max, mo);
   const int ranks = ctx.job ? ctx.job->size() : 1;
   // Rank 0 has every model run's record; the other ranks measure their share of the vision
   // frames (RunVisionMonteCarlo), then rank 0 alone writes (docs/sweep.md).
   const double u_max = ctx.scenario.constraints.u_max_Nm;
   const bool certified = dense.holds && provenance.holds && gamma.holds && Contained(mc, u_max);
-  std::vector<MonteCarloResult> campaigns = {mc};
+  std::vector<verify::MonteCarloResult> campaigns = {mc};
   bool passed = certified;
   bool vision_contained = true;
   if (map) {
-    MonteCarloOptions vo = mo;
+    verify::MonteCarloOptions vo = mo;
     vo.runs = vc.vision_runs;
     vo.control_rate_hz = vc.vision_rate_hz;
     vo.seed = StageSeed(ctx.scenario.seeds.base, "verify.vision");
     vo.record_rate_hz = std::min(mo.record_rate_hz, vc.vision_rate_hz);
-    CameraMeasurementTimes times;
-    MonteCarloResult base;
-    const MonteCarloResult vis =
-        RunVisionMonteCarlo(problem, sol, R_max, vo, MakeCameraMeasurement(ctx.scenario, *map, ctx.threads, vo.seed, &times),
+    verify::CameraMeasurementTimes times;
+    verify::MonteCarloResult base;
+    const verify::MonteCarloResult vis =
+        verify::RunVisionMonteCarlo(problem, sol, R_max, vo, verify::MakeCameraMeasurement(ctx.scenario, *map, ctx.threads, vo.seed, &times),
                             vc.vision_baseline ? &base : nullptr);
     spdlog::info("verify: vision in the loop: {} images, rendering {:.1f} s, CNN + TRIAD {:.1f} s", times.images,
                  times.render_s, times.cnn_s);
@@ -171,34 +171,34 @@ int RunVerifyStage(const RunContext& ctx) {
     if (vc.vision_baseline) campaigns.push_back(base);  // reported beside it, never part of the verdict
   }
   if (!root) return 0;
-  WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", McTrajectoriesToCsv(campaigns));
-  const FunnelNode& last = problem.nodes().back();
-  const TerminalPointingBound terminal = ComputeTerminalPointingBound(
-      QToPhysical(problem, sol.Q.back()), last.sigma_nom,
-      PointingGuidance(ctx.scenario).PointingErrorDeg(last.sigma_nom, last.t));
-  nlohmann::json vj = VerifyToJson(dense, gamma, campaigns, certified);
+  WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", verify::McTrajectoriesToCsv(campaigns));
+  const funnel::FunnelNode& last = problem.nodes().back();
+  const funnel::TerminalPointingBound terminal = funnel::ComputeTerminalPointingBound(
+      funnel::QToPhysical(problem, sol.Q.back()), last.sigma_nom,
+      guidance::PointingGuidance(ctx.scenario).PointingErrorDeg(last.sigma_nom, last.t));
+  nlohmann::json vj = verify::VerifyToJson(dense, gamma, campaigns, certified);
   // The error model's calibrated statement beside what vision in the loop measured (never part
   // of the verdict).
   const bool calibration_compared = map && errors.calibration;
   if (calibration_compared) {
-    vj["monte_carlo"]["vision"]["perception_error"]["calibration"] = CalibrationInLoopToJson(*errors.calibration, campaigns[1]);
+    vj["monte_carlo"]["vision"]["perception_error"]["calibration"] = verify::CalibrationInLoopToJson(*errors.calibration, campaigns[1]);
   }
-  vj["terminal_pointing"] = TerminalPointingToJson(terminal);
-  vj["provenance"] = ProvenanceToJson(provenance);
+  vj["terminal_pointing"] = verify::TerminalPointingToJson(terminal);
+  vj["provenance"] = verify::ProvenanceToJson(provenance);
   vj["nonlinearity_channel"] = std::string(to_string(problem.channel()));
   // The measurement period the proof covers (docs/theory.md § Sampled-data feedback) and the
   // campaigns' measurement periods, which must not exceed it (Scenario::Validate).
   double hold_c1 = 0.0;
   std::array<double, 3> widen_s{}, widen_l{};
   for (size_t j = 0; j < sol.constants.held.size(); ++j) {
-    const SampledDataBound& hb = sol.constants.held[j];
+    const funnel::SampledDataBound& hb = sol.constants.held[j];
     hold_c1 = std::max(hold_c1, hb.c1);
-    for (int c = 0; c < kNumErrorChannels; ++c) {
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       widen_s[c] = std::max(widen_s[c], hb.s_c[c] - problem.intervals()[j].s_c[c]);
       widen_l[c] = std::max(widen_l[c], hb.l_c[c] - problem.intervals()[j].l_c[c]);
     }
   }
-  auto margin_json = [](const RobustnessMargin& m) {
+  auto margin_json = [](const funnel::RobustnessMargin& m) {
     return nlohmann::json{{"factor", m.factor},
                           {"failing_factor", std::isfinite(m.failing) ? nlohmann::json(m.failing) : nlohmann::json("none up to 8")},
                           {"limit", m.limit},
@@ -223,8 +223,8 @@ int RunVerifyStage(const RunContext& ctx) {
                                             "next: u(t) = u_nom(t) + K(t) y_k (docs/theory.md § Sampled-data feedback)"
                                           : "proved for continuous-time feedback; the campaigns' sampled loops are not covered"}};
   if (problem.fixed_gain()) {
-    for (int c = 0; c < kNumErrorChannels; ++c) {
-      vj["sampled_data"]["widening"][ErrorChannelName(c)] = {{"s_max", widen_s[c]}, {"l_max", widen_l[c]}};
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+      vj["sampled_data"]["widening"][errormodel::ErrorChannelName(c)] = {{"s_max", widen_s[c]}, {"l_max", widen_l[c]}};
     }
   }
   vj["passed"] = passed;
@@ -250,8 +250,8 @@ int RunVerifyStage(const RunContext& ctx) {
       std::printf("  sampled-data feedback: proved for frames at every node and at most h = %.3g s apart, each propagated by "
                   "the certified linear closed loop (c1 <= %.3f < 1); the hold widens the error bound by at most",
                   problem.control_period(), hold_c1);
-      for (int c = 0; c < kNumErrorChannels && problem.fixed_gain(); ++c)
-        std::printf("%s %s s +%.3g, l +%.3g", c ? "," : "", ErrorChannelName(c), widen_s[c], widen_l[c]);
+      for (int c = 0; c < errormodel::kNumErrorChannels && problem.fixed_gain(); ++c)
+        std::printf("%s %s s +%.3g, l +%.3g", c ? "," : "", errormodel::ErrorChannelName(c), widen_s[c], widen_l[c]);
       std::printf("\n");
     } else {
       std::printf("  continuous-time feedback (synthesis.control_period_s = 0): the campaigns' sampled loops are not covered by the proof\n");
@@ -267,14 +267,14 @@ int RunVerifyStage(const RunContext& ctx) {
                 "certified terminal rate error %.2e rad/s\n",
                 terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);
     for (const auto& c : campaigns) PrintCampaign(c);
-    if (calibration_compared) std::printf("  %s\n", CalibrationInLoopLine(*errors.calibration, campaigns[1]).c_str());
+    if (calibration_compared) std::printf("  %s\n", verify::CalibrationInLoopLine(*errors.calibration, campaigns[1]).c_str());
     std::printf("  torque limit %.4f N m\n", u_max);
     std::printf("  certificate %s", certified ? "HOLDS" : "DOES NOT HOLD");
     if (map) std::printf("; vision in the loop %s", vision_contained ? "contained" : "NOT contained");
     std::printf(" (%.1f s)\n", clock.Seconds());
   }
   if (certified && !passed) {
-    const MonteCarloResult& vis = campaigns[1];
+    const verify::MonteCarloResult& vis = campaigns[1];
     spdlog::error("verify: vision in the loop: {:.1f} % of {} runs stayed in the funnel, {:.1f} % control in E_Rmax, peak "
                   "torque {:.3f} N m (the certificate itself holds); first failure: {}",
                   100 * vis.fraction_in_funnel, vis.runs, 100 * vis.fraction_control_in_Rmax, vis.max_torque_Nm,

@@ -22,7 +22,7 @@ namespace fs = std::filesystem;
 MeshPlacement MeshPlacement::FromConfig(const TargetConfig& target) {
   MeshPlacement p;
   p.scale_m = target.mesh_scale_m;
-  p.dcm_TM = MrpToDcm(target.mesh_sigma_TM);
+  p.dcm_TM = dynamics::MrpToDcm(target.mesh_sigma_TM);
   p.r_MT_T = target.mesh_r_MT_T_m;
   return p;
 }

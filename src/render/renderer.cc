@@ -145,7 +145,7 @@ struct Renderer::Impl {
     if (!device) throw RunError("Renderer: rtcNewDevice failed");
     scene = rtcNewScene(device);
     if (!scene) Fail("rtcNewScene");
-    const Eigen::Matrix3f dcm_HT = MrpToDcm(scenario.target.sigma_TH).transpose().cast<float>();
+    const Eigen::Matrix3f dcm_HT = dynamics::MrpToDcm(scenario.target.sigma_TH).transpose().cast<float>();
     if (opt.target == TargetModel::kSatellite || opt.target == TargetModel::kMesh) {
       const std::vector<TriangleMesh> parts = opt.target == TargetModel::kSatellite
                                                   ? BuildSatellite(opt.materials)
@@ -212,7 +212,7 @@ struct Renderer::Impl {
   /// A mesh in the wrong units (mm read as m) would put the camera inside the target: the
   /// bounding sphere must stay clear of the closest point of the passive relative orbit.
   void CheckMeshFitsTheRange(const std::vector<TriangleMesh>& parts) const {
-    const HcwPassiveOrbit orbit = MakeHcwOrbit(scenario);
+    const dynamics::HcwPassiveOrbit orbit = dynamics::MakeHcwOrbit(scenario);
     const double period = 2.0 * M_PI / scenario.orbit.MeanMotion();
     double range_min = kInf;
     for (int i = 0; i < 2000; ++i) range_min = std::min(range_min, orbit.Position(period * i / 2000.0).norm());
@@ -431,8 +431,8 @@ const RenderOptions& Renderer::options() const { return impl_->opt; }
 Image Renderer::Render(const RenderPose& pose) const {
   const Impl& im = *impl_;
   Impl::Frame f;
-  const Mat3 dcm_HN = CircularHillDcm(im.scenario.orbit, pose.t);
-  const Mat3 dcm_BN = MrpToDcm(pose.sigma_BN);
+  const Mat3 dcm_HN = dynamics::CircularHillDcm(im.scenario.orbit, pose.t);
+  const Mat3 dcm_BN = dynamics::MrpToDcm(pose.sigma_BN);
   f.dcm_HB = dcm_HN * dcm_BN.transpose();
   f.o_H = pose.r_BT_H;
   f.seed = pose.noise_seed != 0 ? pose.noise_seed : im.opt.seed;

@@ -51,7 +51,7 @@ Mat3 Funnel::FeedbackRangeAt(double tt) const {
   return Yt * Qt.ldlt().solve(Yt.transpose());
 }
 
-Funnel LoadFunnel(const fs::path& p, bool allow_infeasible) { return Funnel(ReadFunnelRecord(p, allow_infeasible)); }
+Funnel LoadFunnel(const fs::path& p, bool allow_infeasible) { return Funnel(funnel::ReadFunnelRecord(p, allow_infeasible)); }
 
 std::string EntryVolumeRatioText(const Funnel& funnel, const Funnel& uniform) {
   // The uniform baseline may be infeasible (funnel_uniform.json converged = false, no nodes): the
@@ -119,12 +119,12 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   // Required.
   const fs::path nominal_csv = run_dir / "nominal.csv";
   if (!fs::exists(nominal_csv)) throw InputError(nominal_csv.string() + ": missing (written by `rcvs nominal`; run it first)");
-  in.nominal = NominalFromCsv(ParseCsv(ReadFile(nominal_csv, "nominal.csv"), nominal_csv.string()), nominal_csv.string());
+  in.nominal = guidance::NominalFromCsv(ParseCsv(ReadFile(nominal_csv, "nominal.csv"), nominal_csv.string()), nominal_csv.string());
   if (in.nominal.samples.size() < 2) throw InputError(nominal_csv.string() + ": fewer than two rows");
   in.funnel = LoadFunnel(run_dir / "funnel.json");
   in.uniform = LoadFunnel(run_dir / "funnel_uniform.json", /*allow_infeasible=*/true);
-  in.verify = ReadVerifyRecord(run_dir / "verify.json");
-  in.gains = ReadGainsRecord(run_dir / "gains.json");
+  in.verify = verify::ReadVerifyRecord(run_dir / "verify.json");
+  in.gains = funnel::ReadGainsRecord(run_dir / "gains.json");
   if (in.funnel.history.empty()) {
     throw InputError(in.funnel.path + ": kappa_history: empty (the gamma-iteration recorded no iteration)");
   }
@@ -143,7 +143,7 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   }
   const fs::path em_path = run_dir / "error_model.json";
   if (fs::exists(em_path)) {
-    ErrorModelRecord em = ReadErrorModelRecord(em_path);
+    errormodel::ErrorModelRecord em = errormodel::ReadErrorModelRecord(em_path);
     in.learned = std::move(em.profile);
     in.method = em.method;
     if (in.funnel.error_model != "learned") {

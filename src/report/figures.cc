@@ -60,7 +60,7 @@ std::string TimeMultiplot(const FigureContext& ctx, const std::string& layout, c
 }
 
 /// The nominal rows' times [s]: where the bands of Figs. 7a, 7b and the funnel comparison are drawn.
-std::vector<double> NominalTimes(const NominalTrajectory& nominal) {
+std::vector<double> NominalTimes(const guidance::NominalTrajectory& nominal) {
   std::vector<double> tf;
   for (const auto& s : nominal.samples) tf.push_back(s.t);
   return tf;
@@ -146,7 +146,7 @@ FigureDraw SampleImages(const ReportInputs& in, const FigureContext& ctx) {
                                        Fmt(", mean %.2f DN", img.MeanGray())) +
            "\n" + axes + "plot " + file + " using 1:2:3:4:5 with rgbimage\n";
     // Zoom on the target (its projected centre), brightness stretched so its brightest pixel is 255.
-    const auto uv = ctx.cam.Project(MrpToDcm(pose.sigma_BN) * ctx.guidance.LineOfSightN(t));
+    const auto uv = ctx.cam.Project(dynamics::MrpToDcm(pose.sigma_BN) * ctx.guidance.LineOfSightN(t));
     const double half = std::max(8.0, std::round(0.125 * ctx.cam.width_px));
     const double cu = uv ? std::clamp((*uv)[0], half, ctx.cam.width_px - half) : 0.5 * ctx.cam.width_px;
     const double cv = uv ? std::clamp((*uv)[1], half, ctx.cam.height_px - half) : 0.5 * ctx.cam.height_px;
@@ -186,7 +186,7 @@ FigureDraw SampleImages(const ReportInputs& in, const FigureContext& ctx) {
 FigureDraw CameraFrame(const ReportInputs& in, const FigureContext& ctx) {
   std::vector<std::vector<double>> track, perr;
   for (const auto& s : in.nominal.samples) {
-    const Vec3 los_B = MrpToDcm(s.sigma_BN) * ctx.guidance.LineOfSightN(s.t);
+    const Vec3 los_B = dynamics::MrpToDcm(s.sigma_BN) * ctx.guidance.LineOfSightN(s.t);
     if (auto uv = ctx.cam.Project(los_B)) track.push_back({(*uv)[0], (*uv)[1], s.t});
     perr.push_back({s.t, s.pointing_error_deg});
   }
@@ -229,12 +229,12 @@ FigureDraw CameraFrame(const ReportInputs& in, const FigureContext& ctx) {
 /// Fig. 6: error profile s(t), γ(t), l(t).
 FigureDraw ErrorProfileFigure(const ReportInputs& in, const FigureContext& ctx) {
   std::string profile_source;
-  ErrorProfile fine;
+  errormodel::ErrorProfile fine;
   if (in.learned) {
     fine = *in.learned;
     profile_source = "learned (error_model.json)";
   } else {
-    fine = SyntheticErrorProfile(ctx.scenario, in.nominal);
+    fine = errormodel::SyntheticErrorProfile(ctx.scenario, in.nominal);
     profile_source = "synthetic ([synthetic_error], as the synthesis used)";
   }
   std::vector<std::vector<double>> pf, steps, ustep;
@@ -249,7 +249,7 @@ FigureDraw ErrorProfileFigure(const ReportInputs& in, const FigureContext& ctx) 
   stair(in.funnel, &steps);
   {
     // The uniform baseline's one s and one l (ErrorProfile::Uniform, as synthesize used them).
-    const ErrorProfile u = fine.Uniform();
+    const errormodel::ErrorProfile u = fine.Uniform();
     ustep.push_back({ctx.T0, u.s[0], u.gamma[0], u.l[0]});
     ustep.push_back({ctx.T, u.s[0], u.gamma[0], u.l[0]});
   }
@@ -407,7 +407,7 @@ FigureDraw GammaIteration(const ReportInputs& in, const FigureContext& ctx) {
   std::string labels;
   int attempts = 0;
   for (size_t i = 0; i < in.funnel.history.size(); ++i) {
-    const IterationRecord& h = in.funnel.history[i];
+    const funnel::IterationRecord& h = in.funnel.history[i];
     const double x = static_cast<double>(i + 1);
     rows.push_back({x, h.kappa, h.kappa_original, h.gamma_max, static_cast<double>(h.iteration)});
     if (!sdp::HasSolution(h.status)) failed.push_back({x, 0.0});

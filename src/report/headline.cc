@@ -19,7 +19,7 @@ std::string TextOr(const json& j, const std::string& key) {
 
 /// max over the nominal rows and axes of |ū_i| + sqrt((K Q Kᵀ)_ii): the largest torque the funnel
 /// certifies [N·m].
-double FunnelTorqueBound(const NominalTrajectory& nominal, const Funnel& funnel) {
+double FunnelTorqueBound(const guidance::NominalTrajectory& nominal, const Funnel& funnel) {
   double peak = 0.0;
   for (const auto& s : nominal.samples) {
     const Mat3 KQK = funnel.FeedbackRangeAt(s.t);
@@ -40,7 +40,7 @@ std::string SolverTime(const Funnel& f) {
 void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
   auto& H = *rows;
   const Funnel& funnel = in.funnel;
-  const IterationRecord& last = funnel.history.back();
+  const funnel::IterationRecord& last = funnel.history.back();
   H.push_back({"funnel converged", funnel.converged ? "yes" : "no", "funnel.json converged"});
   H.push_back({"synthesis message", funnel.message.empty() ? kNotRecorded : funnel.message, "funnel.json message"});
   H.push_back({"γ-iterations", std::to_string(funnel.history.size()), "funnel.json kappa_history"});
@@ -53,7 +53,7 @@ void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
                "funnel.json error_model"});
 }
 
-void AddCheckRows(const VerifyRecord& verify, std::vector<HtmlRow>* rows) {
+void AddCheckRows(const verify::VerifyRecord& verify, std::vector<HtmlRow>* rows) {
   if (verify.dense_check.is_object() && verify.dense_check.contains("conditions")) {
     const json& dc = verify.dense_check;
     double worst = INFINITY;
@@ -131,14 +131,14 @@ double AddCampaignRows(const std::string& name, const json& c, std::vector<HtmlR
 
 std::vector<HtmlRow> HeadlineTable(const Scenario& scenario, const ReportInputs& in, const Stopwatch& stage_clock) {
   std::vector<HtmlRow> H;
-  const VerifyRecord& verify = in.verify;
+  const verify::VerifyRecord& verify = in.verify;
   AddSynthesisRows(in, &H);
   H.push_back({"certified", in.verify.certified ? "yes" : "NO", "verify.json certified"});
   AddCheckRows(verify, &H);
   double mc_peak = 0.0;
   for (const auto& [name, c] : in.monte_carlo().items()) mc_peak = std::max(mc_peak, AddCampaignRows(name, c, &H));
   if (verify.terminal_pointing) {
-    const TerminalPointingRecord& tp = *verify.terminal_pointing;
+    const verify::TerminalPointingRecord& tp = *verify.terminal_pointing;
     H.push_back({"certified terminal pointing bound over E_Q(tf)",
                  Fmt("%.4f deg", tp.certified_bound_deg) + " (first order " + Fmt("%.4f deg", tp.first_order_deg) + ")",
                  "verify.json.terminal_pointing"});

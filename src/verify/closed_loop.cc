@@ -9,9 +9,9 @@
 #include "core/interp.h"
 #include "core/stats.h"
 
-namespace rcvs::internal {
+namespace rcvs::verify::internal {
 
-ClosedLoop::ClosedLoop(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat3>& R_max,
+ClosedLoop::ClosedLoop(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, const std::vector<Mat3>& R_max,
                        const MonteCarloOptions& opt)
     : p_(p), sol_(sol), R_max_(R_max), opt_(opt), guidance_(p.scenario()) {
   T_ = p.nodes().back().t;
@@ -39,7 +39,7 @@ LoopRun ClosedLoop::Start(int r, std::mt19937_64& rng) const {
   LoopRun run;
   run.index = r;
   const bool boundary = r < n_boundary_;
-  const Vec6 eta0_s = L0_ * SampleUnitBall6(rng, boundary) * (boundary ? (1.0 - 1e-9) : 1.0);
+  const Vec6 eta0_s = L0_ * funnel::SampleUnitBall6(rng, boundary) * (boundary ? (1.0 - 1e-9) : 1.0);
   run.x = p_.nominal().State(0.0) + Dinv_ * eta0_s;
   run.u_held = p_.nominal().Torque(0.0);
   run.keep = stride_ > 0 && r % stride_ == 0 && r / stride_ < n_keep_;
@@ -53,9 +53,9 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
   st.last = k >= steps_;
   st.xbar = p_.nominal().State(st.t);
   st.eta_s = D_ * (run->x - st.xbar);
-  const Mat6 Q = QAt(p_, sol_.Q, st.t);
+  const Mat6 Q = funnel::QAt(p_, sol_.Q, st.t);
   st.Qinv = Q.inverse();
-  st.K = GainAt(p_, sol_, st.t);
+  st.K = funnel::GainAt(p_, sol_, st.t);
   st.interval = p_.IntervalAt(st.t, &st.sg);
   st.V = st.eta_s.dot(st.Qinv * st.eta_s);
   run->max_V = std::max(run->max_V, st.V);
@@ -69,7 +69,7 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
   // The limits the certificate claims for every state of E_Q(t) (docs/theory.md § Feasibility):
   // |ω_i| ≤ ω_max and the synthesis's field-of-view model; a run outside either fails, as a
   // torque above u_max does.
-  const double fov = FovConstraintAlong(p_.scenario(), run->x.head<3>(), guidance_.LineOfSightN(st.t));
+  const double fov = funnel::FovConstraintAlong(p_.scenario(), run->x.head<3>(), guidance_.LineOfSightN(st.t));
   run->max_fov = std::max(run->max_fov, std::isfinite(fov) ? fov : INFINITY);
   if (!(rate.maxCoeff() <= omega_max_) && run->within_rate_limit) {  // NaN counts as outside
     run->within_rate_limit = false;
@@ -102,9 +102,9 @@ void ClosedLoop::Apply(LoopRun* run, const LoopStep& st, const Vec6& y_s) const 
   // dŷ/dt = (Ã(t) + B̃K̃(t))ŷ, and u(t) = ū(t) + D_u⁻¹K̃(t)ŷ(t).  The plant and the predictor are
   // integrated together, so the command is the law's at every RK4 stage.
   using X12 = Eigen::Matrix<double, 12, 1>;
-  auto u_of = [&](double t, const Vec6& y) -> Vec3 { return p_.nominal().Torque(t) + Duinv_ * (GainAt(p_, sol_, t) * y); };
+  auto u_of = [&](double t, const Vec6& y) -> Vec3 { return p_.nominal().Torque(t) + Duinv_ * (funnel::GainAt(p_, sol_, t) * y); };
   auto f = [&](double t, const X12& z) -> X12 {
-    const MatX K = GainAt(p_, sol_, t);
+    const MatX K = funnel::GainAt(p_, sol_, t);
     const Vec6 y = z.tail<6>();
     const Vec3 u = p_.nominal().Torque(t) + Duinv_ * (K * y);
     X12 dz;
@@ -120,7 +120,7 @@ void ClosedLoop::Apply(LoopRun* run, const LoopStep& st, const Vec6& y_s) const 
   for (int i = 0; i < substeps_; ++i) {
     const double t = st.t + i * h;
     if (i > 0) CheckControl(run, t, u_of(t, z.tail<6>()));
-    z = Rk4Step(f, t, z, h);
+    z = dynamics::Rk4Step(f, t, z, h);
   }
   run->x = z.head<6>();
 }
@@ -130,7 +130,7 @@ void ClosedLoop::ApplyTorque(LoopRun* run, const LoopStep& st, const Vec3& u) co
   Record(run, st, u);
   auto f = [&](double, const Vec6& xx) { return p_.body().AttitudeRhs(xx, u); };
   const double h = std::min(dt_, T_ - st.t) / substeps_;
-  for (int i = 0; i < substeps_; ++i) run->x = Rk4Step(f, st.t + i * h, run->x, h);
+  for (int i = 0; i < substeps_; ++i) run->x = dynamics::Rk4Step(f, st.t + i * h, run->x, h);
 }
 
 void ClosedLoop::CheckControl(LoopRun* run, double t, const Vec3& u) const {
@@ -199,4 +199,4 @@ MonteCarloResult ClosedLoop::Summarize(const std::string& campaign, std::vector<
   return out;
 }
 
-}  // namespace rcvs::internal
+}  // namespace rcvs::verify::internal

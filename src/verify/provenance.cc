@@ -8,7 +8,7 @@
 #include "funnel/qmax.h"
 #include "funnel/remainder_bound.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 
 namespace {
 
@@ -39,14 +39,14 @@ class Comparer {
 
 }  // namespace
 
-ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolution& sol, const FunnelBounds& bounds,
+ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, const funnel::FunnelBounds& bounds,
                                       const nlohmann::json& funnel, const sdp::SolverBackend& backend,
                                       const sdp::SolverOptions& options) {
   Stopwatch clock;
   ProvenanceCheck out;
   Comparer cmp(&out);
   const auto& syn = p.scenario().synthesis;
-  const QProblemConstants& fc = sol.constants;
+  const funnel::QProblemConstants& fc = sol.constants;
   const int n = p.num_nodes();
 
   // The settings the synthesis read from the scenario.
@@ -63,7 +63,7 @@ ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolu
   cmp.Scalar("mu (a candidate of synthesis.mu)", fc.mu, mu_rec);
 
   // Q_max, R_max of Eq. 38 re-solved; the final bound must lie inside Q_max.
-  const std::vector<NodeBounds> nb = ComputeNodeBounds(p, backend, options);
+  const std::vector<funnel::NodeBounds> nb = funnel::ComputeNodeBounds(p, backend, options);
   for (int k = 0; k < n; ++k) {
     const std::string w = "nodes[" + std::to_string(k) + "].";
     cmp.Matrix(w + "R_max", bounds.R_max[k], nb[k].R_max);
@@ -75,28 +75,28 @@ ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolu
 
   // The Q-problem's constants from the bound the file records, with the error profile and the
   // nominal that verification loaded (ComputeQProblemConstants: the synthesis's own function).
-  QProblemInput in;
+  funnel::QProblemInput in;
   in.bound = bounds.bound;
   in.R_max = bounds.R_max;
   in.gamma = sol.gamma;
   in.mu = fc.mu;
-  const QProblemConstants rc = ComputeQProblemConstants(p, in);
+  const funnel::QProblemConstants rc = funnel::ComputeQProblemConstants(p, in);
   // γ: the rigorous remainder bound on the recorded bound (docs/theory.md § Rigorous γ), recomputed
   // from nominal.csv, the inertia and μ; the γ of the decrease condition must be exactly it.
-  const std::vector<double> gamma_rec = RigorousGamma(p, bounds.bound, fc.mu);
+  const std::vector<double> gamma_rec = funnel::RigorousGamma(p, bounds.bound, fc.mu);
   const auto& nodes = funnel.at("nodes");
   for (int k = 0; k < n; ++k) {
     const std::string w = "nodes[" + std::to_string(k) + "].";
     const std::string src = "funnel.json: nodes[" + std::to_string(k) + "]";
     const auto& o = nodes[k];
-    const FunnelNode& node = p.nodes()[k];
+    const funnel::FunnelNode& node = p.nodes()[k];
     cmp.Scalar(w + "q_lo", fc.q_lo[k], rc.q_lo[k]);
     cmp.Scalar(w + "nu", fc.nu[k], rc.nu[k]);
     cmp.Scalar(w + "beta", fc.beta[k], rc.beta[k]);
     cmp.Matrix(w + "A", JsonMatrix(o, "A", 6, 6, src), node.A_phys);
     if (p.fixed_gain()) cmp.Matrix(w + "K", JsonMatrix(o, "K", 3, 6, src), node.K_fixed_phys);
     if (k + 1 >= n) continue;
-    const FunnelInterval& iv = p.intervals()[k];
+    const funnel::FunnelInterval& iv = p.intervals()[k];
     cmp.Scalar(w + "s (error profile)", JsonNumber(o, "s", src), iv.s);
     cmp.Scalar(w + "l (error profile)", JsonNumber(o, "l", src), iv.l);
     cmp.Scalar(w + "gamma (rigorous remainder bound)", sol.gamma[k], gamma_rec[k]);
@@ -106,7 +106,7 @@ ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolu
     cmp.Scalar(w + "beta_interval", fc.beta_interval[k], rc.beta_interval[k]);
     // The sampled-data hold (docs/theory.md § Sampled-data feedback): its period is the
     // scenario's, and its drift constants and widened bound are recomputed.
-    const SampledDataBound &fh = fc.held[k], &rh = rc.held[k];
+    const funnel::SampledDataBound &fh = fc.held[k], &rh = rc.held[k];
     cmp.Scalar(w + "hold.h (synthesis.control_period_s)", fh.h, rh.h);
     cmp.Scalar(w + "hold.c1", fh.c1, rh.c1);
     cmp.Scalar(w + "hold.phi", fh.phi, rh.phi);
@@ -115,9 +115,9 @@ ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& p, const QProblemSolu
     cmp.Scalar(w + "hold.l", fh.l, rh.l);
     if (!p.fixed_gain()) continue;
     cmp.Scalar(w + "ctrl_shrink", fc.ctrl_shrink[k], rc.ctrl_shrink[k]);
-    for (int c = 0; c < kNumErrorChannels; ++c) {
-      const std::string wc = w + "error_channels." + ErrorChannelName(c) + ".";
-      const auto& ch = o.at("error_channels").at(ErrorChannelName(c));
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+      const std::string wc = w + "error_channels." + errormodel::ErrorChannelName(c) + ".";
+      const auto& ch = o.at("error_channels").at(errormodel::ErrorChannelName(c));
       cmp.Scalar(wc + "s (error profile)", JsonNumber(ch, "s", src), iv.s_c[c]);
       cmp.Scalar(wc + "l (error profile)", JsonNumber(ch, "l", src), iv.l_c[c]);
       cmp.Scalar(wc + "s_held", fh.s_c[c], rh.s_c[c]);
@@ -145,4 +145,4 @@ nlohmann::json ProvenanceToJson(const ProvenanceCheck& c) {
           {"seconds", c.seconds}};
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

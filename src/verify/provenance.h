@@ -12,7 +12,7 @@
 #include "funnel/certificate.h"
 #include "sdp/solver.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 
 struct ProvenanceCheck {
   bool holds = false;
@@ -26,10 +26,10 @@ struct ProvenanceCheck {
 
 /// `funnel` is the parsed funnel.json that `sol` and `bounds` were read from, `problem` the
 /// problem rebuilt from the scenario and the upstream artifacts.
-ProvenanceCheck CheckFunnelProvenance(const FunnelProblem& problem, const QProblemSolution& sol,
-                                      const FunnelBounds& bounds, const nlohmann::json& funnel,
+ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol,
+                                      const funnel::FunnelBounds& bounds, const nlohmann::json& funnel,
                                       const sdp::SolverBackend& backend, const sdp::SolverOptions& options);
 
 nlohmann::json ProvenanceToJson(const ProvenanceCheck& check);
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -7,7 +7,7 @@
 #include "core/error.h"
 #include "verify/internal/bytes.h"
 
-namespace rcvs::internal {
+namespace rcvs::verify::internal {
 
 namespace {
 void PutRun(std::string* s, const LoopRun& r) {
@@ -104,4 +104,4 @@ void RunShare::Gather(std::vector<LoopRun>* runs) const {
   }
 }
 
-}  // namespace rcvs::internal
+}  // namespace rcvs::verify::internal

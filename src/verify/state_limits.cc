@@ -16,7 +16,7 @@
 #include "verify/verify.h"
 #include "core/interp.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 
 namespace {
 
@@ -36,7 +36,7 @@ double MaxEig3(const Mat3& M) {
 }
 
 // Q(t) of the first-order hold on interval j (scaled).
-Mat6 HoldAt(const FunnelProblem& p, const std::vector<Mat6>& Q, int j, double t) {
+Mat6 HoldAt(const funnel::FunnelProblem& p, const std::vector<Mat6>& Q, int j, double t) {
   const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
   const double sg = std::clamp((t - t0) / (t1 - t0), 0.0, 1.0);
   return FirstOrderHold(Q[j], Q[j + 1], sg);
@@ -105,11 +105,11 @@ double FovConeHalfAngleDeg(const Scenario& s) {
   return lo;
 }
 
-std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& p, const std::vector<Mat6>& Q) {
+std::vector<FovSegmentBound> FieldOfViewBounds(const funnel::FunnelProblem& p, const std::vector<Mat6>& Q) {
   const Scenario& s = p.scenario();
   const double ss = s.scaling.sigma_scale;
-  const PointingGuidance guidance(s);
-  const HcwPassiveOrbit& hcw = guidance.orbit();
+  const guidance::PointingGuidance guidance(s);
+  const dynamics::HcwPassiveOrbit& hcw = guidance.orbit();
   // |r'_H| ≤ n √(4ρx² + ρz²) for every t: ẋ = nρx cos, ẏ = −2nρx sin (ρx²(cos² + 4 sin²) ≤ 4ρx²), ż = nρz cos.
   const double v_max = hcw.n * std::sqrt(4.0 * hcw.rho_x * hcw.rho_x + hcw.rho_z * hcw.rho_z);
   const double n_hill = s.orbit.MeanMotion();  // the Hill frame turns about a fixed axis at n
@@ -149,24 +149,24 @@ std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& p, const std
       const Mat3 Qa = ss * ss * HoldAt(p, Q, j, ta).topLeftCorner<3, 3>();
       const Mat3 Qb = ss * ss * HoldAt(p, Q, j, tb).topLeftCorner<3, 3>();
       const double rho = std::sqrt(std::max({MaxEig3(Qa), MaxEig3(Qb), 0.0}));
-      const Mat3 W = Pp * MrpBMatrix(P0).transpose();
+      const Mat3 W = Pp * dynamics::MrpBMatrix(P0).transpose();
       const double c1_ref = std::sqrt(std::max({MaxEig3(W * Qa * W.transpose()), MaxEig3(W * Qb * W.transpose()), 0.0}));
       const double c1 = c1_ref + (2.0 + 6.0 * S) * d0 * rho;
-      const double deviation = PointingDeviationBound(c1, rho, std::max(0.0, P0.norm() - d0 - rho), perp);
+      const double deviation = funnel::PointingDeviationBound(c1, rho, std::max(0.0, P0.norm() - d0 - rho), perp);
       out.push_back({ta, tb, nominal * kRadToDeg, deviation * kRadToDeg});
     }
   }
   return out;
 }
 
-std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProblemSolution& sol, int ppi) {
+std::vector<ConditionCheck> StateLimitChecks(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, int ppi) {
   const Scenario& s = p.scenario();
   const double wmax = s.constraints.omega_max_rad_s, ws = s.scaling.omega_scale_rad_s, ss = s.scaling.sigma_scale;
   ConditionCheck rate{kRateLimitCondition}, fov{kFieldOfViewCondition};
   rate.worst = fov.worst = INFINITY;
   rate.tolerance = 1e-6;  // relative to ω_max; the node half-spaces hold to the solver's accuracy
   fov.tolerance = 0.0;    // a sampled statement: any sampled point outside fails it
-  const PointingGuidance guidance(s);
+  const guidance::PointingGuidance guidance(s);
   const std::vector<Vec3> dirs = SphereDirections(96);
   const int m = p.num_nodes() - 1;
   // Rate limit for every t: on each row segment's piece [ta, tb] of an interval, |ω̄ᵢ(t)| is at
@@ -220,9 +220,9 @@ std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProb
       const Mat3 L = Eigen::LLT<Mat3>(Qs).matrixL();
       const Vec3 l_N = guidance.LineOfSightN(t);
       const Vec3 sigma_nom = xbar.head<3>();
-      auto value = [&](const Vec3& v) { return FovConstraintAlong(s, sigma_nom + ss * (L * v.normalized()), l_N); };
+      auto value = [&](const Vec3& v) { return funnel::FovConstraintAlong(s, sigma_nom + ss * (L * v.normalized()), l_N); };
       std::vector<Vec3> starts = dirs;
-      const Eigen::Matrix<double, 2, 3> J = ImagePlaneJacobian(sigma_nom, l_N);
+      const Eigen::Matrix<double, 2, 3> J = funnel::ImagePlaneJacobian(sigma_nom, l_N);
       for (int r = 0; r < 2; ++r)
         for (const double sign : {1.0, -1.0}) starts.push_back(sign * L.transpose() * J.row(r).transpose());
       Vec3 best_v = starts.front();
@@ -266,4 +266,4 @@ std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& p, const QProb
   return {rate, fov_proved, fov};
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -18,7 +18,7 @@
 #include "core/interp.h"
 #include "core/stats.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 
 namespace {
 double MinEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().minCoeff(); }
@@ -26,7 +26,7 @@ double MaxEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * 
 
 }  // namespace
 
-DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat6>& bound,
+DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, const std::vector<Mat6>& bound,
                                        const std::vector<Mat3>& R_max, int ppi) {
   DenseCheckResult out;
   const auto& c = sol.constants;
@@ -50,7 +50,7 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
   // The vertex check is the proof for every t (docs/theory.md § Temporal decomposition), so its
   // tolerance is strict: 1e-9 of max(1, ‖M‖), a few hundred times double rounding of M's entries
   // (the synthesis checks its solutions against the same constant).
-  conds[6].tolerance = kVertexTolerance;
+  conds[6].tolerance = funnel::kVertexTolerance;
   auto upd = [&](int i, double v, double t) {
     if (v < conds[i].worst) {
       conds[i].worst = v;
@@ -62,15 +62,15 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
     const auto& mu = sol.multipliers[j];
     if (p.fixed_gain()) {
-      for (int ch = 0; ch < kNumErrorChannels; ++ch) upd(5, c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch], t0);
+      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) upd(5, c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch], t0);
     } else {
       upd(5, std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, c.mu * mu.lambda - c.R[j] * mu.alpha), t0);
     }
-    for (const MatX& Mv : DecreaseVertexMatrices(p, sol, j)) upd(6, -MaxEig(Mv) / std::max(1.0, Mv.norm()), t0);
+    for (const MatX& Mv : funnel::DecreaseVertexMatrices(p, sol, j)) upd(6, -MaxEig(Mv) / std::max(1.0, Mv.norm()), t0);
     for (int i = 0; i <= ppi; ++i) {
       const double sg = static_cast<double>(i) / ppi;
       const double t = t0 + sg * (t1 - t0);
-      const MatX M = DecreaseConditionMatrix(p, sol, std::min(t, t1 - 1e-12 * (t1 - t0)));
+      const MatX M = funnel::DecreaseConditionMatrix(p, sol, std::min(t, t1 - 1e-12 * (t1 - t0)));
       upd(0, -MaxEig(M) / std::max(1.0, M.norm()), t);
       const Mat6 Q = FirstOrderHold(sol.Q[j], sol.Q[j + 1], sg);
       const MatX Y = FirstOrderHold(sol.Y[j], sol.Y[j + 1], sg);
@@ -80,7 +80,7 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
       if (p.fixed_gain()) {
         // docs/theory.md § Fixed-gain funnel: the μ-region is E_{μ(C_μᵀC_μ)⁻¹}, the control
         // condition K̃QK̃ᵀ ⪯ (1 − c)²R_max, and the gain is data (no gain bound).
-        upd(2, MinEig(Q - MuRegionShape(c)), t);
+        upd(2, MinEig(Q - funnel::MuRegionShape(c)), t);
         const MatX K = p.FixedGainAt(std::min(t, t1 - 1e-12 * (t1 - t0)));
         MatX ctrl(9, 9);
         ctrl << Q, Q * K.transpose(), K * Q, c.ctrl_shrink[j] * R;
@@ -113,7 +113,7 @@ DenseCheckResult DenseCertificateCheck(const FunnelProblem& p, const QProblemSol
   return out;
 }
 
-nlohmann::json TerminalPointingToJson(const TerminalPointingBound& b) {
+nlohmann::json TerminalPointingToJson(const funnel::TerminalPointingBound& b) {
   return {{"certified_bound_deg", b.bound_deg},
           {"first_order_deg", b.first_order_deg},
           {"nominal_error_deg", b.nominal_error_deg},
@@ -123,15 +123,15 @@ nlohmann::json TerminalPointingToJson(const TerminalPointingBound& b) {
                         "(docs/theory.md, Certified terminal pointing bound)"}};
 }
 
-GammaCheckResult RecheckGamma(const FunnelProblem& p, const QProblemSolution& sol, int samples, int threads,
+GammaCheckResult RecheckGamma(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, int samples, int threads,
                               std::uint64_t seed, int dense_points) {
   Stopwatch clock;
   GammaCheckResult out;
-  MProblemOptions mo;
+  funnel::MProblemOptions mo;
   mo.samples_per_interval = samples;
   mo.threads = threads;
   mo.seed = seed * 31 + 7;
-  const MProblemResult mp = SolveMProblem(p, sol.Q, mo);  // on the funnel E_Q(t) itself
+  const funnel::MProblemResult mp = funnel::SolveMProblem(p, sol.Q, mo);  // on the funnel E_Q(t) itself
   out.gamma_used = sol.gamma;
   out.gamma_sampled = mp.gamma;
   out.min_margin = INFINITY;
@@ -174,7 +174,7 @@ MonteCarloOptions MonteCarloOptions::FromConfig(const VerifyConfig& vc, std::uin
   return o;
 }
 
-MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat3>& R_max,
+MonteCarloResult RunModelMonteCarlo(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, const std::vector<Mat3>& R_max,
                                     const MonteCarloOptions& opt) {
   Stopwatch clock;
   const internal::ClosedLoop loop(p, sol, R_max, opt);
@@ -196,14 +196,14 @@ MonteCarloResult RunModelMonteCarlo(const FunnelProblem& p, const QProblemSoluti
     for (long k = 0;; ++k) {
       const internal::LoopStep st = loop.Observe(&ro, k);
       if (st.last) break;
-      const FunnelInterval& iv = p.intervals()[st.interval];
+      const funnel::FunnelInterval& iv = p.intervals()[st.interval];
       // The direction that maximises 2 η̃ᵀQ⁻¹B̃K̃ẽ, the growth of V.
       const Vec6 worst = (Bs * st.K).transpose() * (st.Qinv * st.eta_s);
       Vec6 e_s = Vec6::Zero();
       if (p.fixed_gain()) {
         // Every channel on its own bound ‖P_c ẽ‖ = s_c‖η̃‖ + l_c (docs/theory.md § Per-channel error model).
-        for (int c = 0; c < kNumErrorChannels; ++c) {
-          const MatX Pc = iv.basis.middleRows(ErrorChannelFirstRow(c), ErrorChannelSize(c));
+        for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+          const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
           VecX d = worst_case ? VecX(Pc * worst) : VecX(Pc.rows());
           if (!worst_case)
             for (int i = 0; i < d.size(); ++i) d[i] = n01(rng);
@@ -313,8 +313,8 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
           {"rate_error_max_rad_s", e.rate_error_max_rad_s},
           {"seconds", e.seconds}};
       nlohmann::json ch;
-      for (int k = 0; k < kNumErrorChannels; ++k) {
-        ch[ErrorChannelName(k)] = {{"fraction_within_bound", e.channel_fraction_within_bound[k]},
+      for (int k = 0; k < errormodel::kNumErrorChannels; ++k) {
+        ch[errormodel::ErrorChannelName(k)] = {{"fraction_within_bound", e.channel_fraction_within_bound[k]},
                                    {"max_error_over_bound", e.channel_max_error_over_bound[k]}};
       }
       mc[c.campaign]["perception_error"]["channels"] = ch;
@@ -331,17 +331,17 @@ struct InLoopExceedance {
   int per_run = 0;       // measurements of one run
   double upper = 1.0;    // Clopper–Pearson (1 − δ) upper bound on k/N
 };
-InLoopExceedance CountInLoop(const ErrorCalibration& cal, const MonteCarloResult& vision) {
+InLoopExceedance CountInLoop(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision) {
   InLoopExceedance x;
   x.N = vision.perception.measurements;
   x.k = x.N - vision.perception.within_every_bound;
   x.per_run = vision.runs > 0 ? static_cast<int>(x.N / vision.runs) : 0;
-  x.upper = x.N > 0 ? ClopperPearsonUpper(x.k, x.N, cal.delta) : 1.0;
+  x.upper = x.N > 0 ? errormodel::ClopperPearsonUpper(x.k, x.N, cal.delta) : 1.0;
   return x;
 }
 }  // namespace
 
-nlohmann::json CalibrationInLoopToJson(const ErrorCalibration& cal, const MonteCarloResult& vision) {
+nlohmann::json CalibrationInLoopToJson(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision) {
   const InLoopExceedance x = CountInLoop(cal, vision);
   return {{"alpha", cal.alpha},
           {"delta", cal.delta},
@@ -349,7 +349,7 @@ nlohmann::json CalibrationInLoopToJson(const ErrorCalibration& cal, const MonteC
           {"allowed_exceedances", cal.allowed_exceedances},
           {"factor", cal.factor},
           {"measurements_per_run", x.per_run},
-          {"per_run_bound", PerRunExceedanceBound(x.per_run, cal.alpha)},
+          {"per_run_bound", errormodel::PerRunExceedanceBound(x.per_run, cal.alpha)},
           {"measured_exceedances", x.k},
           {"measurements", x.N},
           {"measured_fraction", x.N > 0 ? static_cast<double>(x.k) / x.N : 0.0},
@@ -359,13 +359,13 @@ nlohmann::json CalibrationInLoopToJson(const ErrorCalibration& cal, const MonteC
                    "not a certificate condition"}};
 }
 
-std::string CalibrationInLoopLine(const ErrorCalibration& cal, const MonteCarloResult& vision) {
+std::string CalibrationInLoopLine(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision) {
   const InLoopExceedance x = CountInLoop(cal, vision);
   return fmt::format("calibrated bound: P(exceed) <= alpha = {:g} per measurement at confidence 1 - delta = {:g} "
                      "(n = {}); vision in the loop measured {:.3g} ({}/{}, upper {:.3g} at 1 - delta); "
                      "a run's {} measurements: <= {:.3g} (union bound)",
                      cal.alpha, 1.0 - cal.delta, cal.n, x.N > 0 ? static_cast<double>(x.k) / x.N : 0.0, x.k, x.N,
-                     x.upper, x.per_run, PerRunExceedanceBound(x.per_run, cal.alpha));
+                     x.upper, x.per_run, errormodel::PerRunExceedanceBound(x.per_run, cal.alpha));
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -16,8 +16,10 @@
 #include "funnel/terminal_bound.h"
 
 namespace rcvs {
-
 class Cluster;
+}
+
+namespace rcvs::verify {
 
 struct ConditionCheck {
   std::string name;
@@ -40,7 +42,7 @@ struct DenseCheckResult {
 /// Evaluates, at `points_per_interval` points of every interval: −λmax of the decrease matrix
 /// M(t) (relative to its norm), λmin(Q_bound − Q), λmin(Q − max(q_lo, μ)I), λmin of the control
 /// LMI, λmin of the gain LMI, and min of the LP rows.
-DenseCheckResult DenseCertificateCheck(const FunnelProblem& problem, const QProblemSolution& sol,
+DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol,
                                        const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
                                        int points_per_interval);
 
@@ -70,7 +72,7 @@ struct FovSegmentBound {
   double bound_deg() const { return nominal_deg + deviation_deg; }
 };
 /// Every piece of every interval; `Q` the scaled node matrices of the first-order hold.
-std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& problem, const std::vector<Mat6>& Q);
+std::vector<FovSegmentBound> FieldOfViewBounds(const funnel::FunnelProblem& problem, const std::vector<Mat6>& Q);
 
 /// The state limits on E_Q(t), appended to the dense check's conditions, in this order:
 /// - the rate limit for every t: max over E_Q(t) of |ω̄ᵢ(t) + η_ω,i| ≤ ω_max on each row segment's
@@ -83,7 +85,7 @@ std::vector<FovSegmentBound> FieldOfViewBounds(const FunnelProblem& problem, con
 ///   at `points_per_interval` + 1 points of every interval, plus a local ascent from the worst
 ///   (margin −max, in the constraint's image-plane units): a sampled statement, the exact
 ///   constraint the cone is inside of.
-std::vector<ConditionCheck> StateLimitChecks(const FunnelProblem& problem, const QProblemSolution& sol,
+std::vector<ConditionCheck> StateLimitChecks(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol,
                                              int points_per_interval);
 
 struct GammaCheckResult {
@@ -98,7 +100,7 @@ struct GammaCheckResult {
   double seconds = 0.0;
 };
 
-GammaCheckResult RecheckGamma(const FunnelProblem& problem, const QProblemSolution& sol, int samples_per_interval,
+GammaCheckResult RecheckGamma(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol, int samples_per_interval,
                               int threads, std::uint64_t seed, int dense_points);
 
 /// A Monte Carlo campaign.  The scenario's [verify] section holds the defaults (VerifyConfig);
@@ -187,7 +189,7 @@ struct MonteCarloResult {
 
 /// Closed loop u = ū(t) + K(t)(η + e) on Eq. 57, errors ‖D e‖ = s(t)‖D η‖ + l(t) (on the bound)
 /// in random or worst-case (maximising V̇) directions, resampled every control step.
-MonteCarloResult RunModelMonteCarlo(const FunnelProblem& problem, const QProblemSolution& sol,
+MonteCarloResult RunModelMonteCarlo(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol,
                                     const std::vector<Mat3>& R_max, const MonteCarloOptions& opt);
 
 /// mc_trajectories.csv (docs/verify.md): header
@@ -202,11 +204,11 @@ nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResul
 /// statement (α, δ, n, N α) beside the vision campaign's measured exceedance k/N (a measurement
 /// above the scalar bound or any channel's) and its one-sided Clopper–Pearson (1 − δ) upper
 /// bound.  A statement, not a certificate condition (docs/verify.md).
-nlohmann::json CalibrationInLoopToJson(const ErrorCalibration& cal, const MonteCarloResult& vision);
+nlohmann::json CalibrationInLoopToJson(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision);
 /// The one line `rcvs verify` prints for it.
-std::string CalibrationInLoopLine(const ErrorCalibration& cal, const MonteCarloResult& vision);
+std::string CalibrationInLoopLine(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision);
 
 /// The "terminal_pointing" object of verify.json.
-nlohmann::json TerminalPointingToJson(const TerminalPointingBound& b);
+nlohmann::json TerminalPointingToJson(const funnel::TerminalPointingBound& b);
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

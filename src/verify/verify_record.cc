@@ -3,7 +3,7 @@
 #include "core/error.h"
 #include "core/json_io.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 
 using nlohmann::json;
 
@@ -37,4 +37,4 @@ VerifyRecord ReadVerifyRecord(const std::filesystem::path& path) {
   return VerifyRecordFromJson(ReadJsonFile(path, "verify"), path.string());
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace rcvs {
+namespace rcvs::verify {
 
 /// The certified terminal pointing bound over E_Q(tf) (docs/theory.md § Terminal pointing).
 struct TerminalPointingRecord {
@@ -36,4 +36,4 @@ VerifyRecord VerifyRecordFromJson(const nlohmann::json& j, const std::string& so
 /// The same from the file (InputError when it is missing or not JSON).
 VerifyRecord ReadVerifyRecord(const std::filesystem::path& path);
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

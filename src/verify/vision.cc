@@ -20,7 +20,7 @@
 #include "verify/internal/closed_loop.h"
 #include "core/stats.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 
 namespace {
 constexpr std::uint64_t kSeedMask = (std::uint64_t{1} << 53) - 1;  // exact in a double, as the dataset's
@@ -37,7 +37,7 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
   const render::RenderOptions ro = render::RenderOptions::FromScenario(s, 1);
   if (auto err = ro.Validate()) throw InputError("render: " + *err);
   auto renderer = std::make_shared<const render::Renderer>(s, ro);
-  const HcwPassiveOrbit orbit = MakeHcwOrbit(s);
+  const dynamics::HcwPassiveOrbit orbit = dynamics::MakeHcwOrbit(s);
   const GyroConfig gyro = s.gyro;
   return [renderer, orbit, gyro, &map, threads, seed, times](const std::vector<VisionFrame>& frames) {
     Stopwatch render_clock;
@@ -165,7 +165,7 @@ std::vector<Vec6> MeasureGroups(const VisionMeasurement& measure, const std::vec
 // The perception-error bookkeeping of one campaign: ẽ = D (x̂ − x) against s(t)‖η̃‖ + l(t).
 class ErrorTally {
  public:
-  ErrorTally(const FunnelProblem& p, int runs) : p_(p), D_(p.D()), above_(runs, 0), max_ratio_(runs, 0.0) {}
+  ErrorTally(const funnel::FunnelProblem& p, int runs) : p_(p), D_(p.D()), above_(runs, 0), max_ratio_(runs, 0.0) {}
 
   void Add(int r, const internal::LoopStep& st, const Vec6& x, const Vec6& x_hat) {
     const Vec6 e_s = D_ * (x_hat - x);
@@ -185,11 +185,11 @@ class ErrorTally {
       ++above_[r];
     }
     max_ratio_[r] = std::max(max_ratio_[r], ratio);
-    const FunnelInterval& iv = p_.intervals()[st.interval];
+    const funnel::FunnelInterval& iv = p_.intervals()[st.interval];
     const Vec6 e_c = iv.basis * e_s;
     bool within_every = err <= bound;
-    for (int c = 0; c < kNumErrorChannels; ++c) {
-      const double err_c = e_c.segment(ErrorChannelFirstRow(c), ErrorChannelSize(c)).norm();
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+      const double err_c = e_c.segment(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c)).norm();
       const double bound_c = iv.s_c[c] * st.eta_s.norm() + iv.l_c[c];
       if (err_c <= bound_c) ++channel_within_[c];
       within_every = within_every && err_c <= bound_c;
@@ -197,7 +197,7 @@ class ErrorTally {
       pe_.channel_max_error_over_bound[c] = std::max(pe_.channel_max_error_over_bound[c], ratio_c);
     }
     pe_.within_every_bound += within_every;
-    const double att_deg = perception::RotationAngleBetween(MrpToDcm(x_hat.head<3>()), MrpToDcm(x.head<3>())) * 180.0 / M_PI;
+    const double att_deg = perception::RotationAngleBetween(dynamics::MrpToDcm(x_hat.head<3>()), dynamics::MrpToDcm(x.head<3>())) * 180.0 / M_PI;
     attitude_deg_.push_back(std::isfinite(att_deg) ? att_deg : INFINITY);  // a NaN estimate sorts last
     pe_.rate_error_max_rad_s = std::max(pe_.rate_error_max_rad_s, (x_hat.tail<3>() - x.tail<3>()).norm());
   }
@@ -216,7 +216,7 @@ class ErrorTally {
     MonteCarloResult out = loop.Summarize(campaign, runs);
     if (pe_.measurements > 0) {
       pe_.fraction_within_bound = static_cast<double>(within_) / static_cast<double>(pe_.measurements);
-      for (int c = 0; c < kNumErrorChannels; ++c)
+      for (int c = 0; c < errormodel::kNumErrorChannels; ++c)
         pe_.channel_fraction_within_bound[c] = static_cast<double>(channel_within_[c]) / static_cast<double>(pe_.measurements);
       std::sort(attitude_deg_.begin(), attitude_deg_.end());
       pe_.attitude_error_median_deg = QuantileOfSorted(attitude_deg_, 0.5);
@@ -229,7 +229,7 @@ class ErrorTally {
   }
 
  private:
-  const FunnelProblem& p_;
+  const funnel::FunnelProblem& p_;
   Mat6 D_;
   PerceptionErrorStats pe_;
   std::vector<double> attitude_deg_;
@@ -240,7 +240,7 @@ class ErrorTally {
 };
 }  // namespace
 
-MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& p, const QProblemSolution& sol, const std::vector<Mat3>& R_max,
+MonteCarloResult RunVisionMonteCarlo(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, const std::vector<Mat3>& R_max,
                                      const MonteCarloOptions& opt, const VisionMeasurement& measure,
                                      MonteCarloResult* baseline) {
   Stopwatch clock;
@@ -256,8 +256,8 @@ MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& p, const QProblemSolut
   if (baseline) runs[1] = runs[0];  // the same starts
   std::vector<ErrorTally> tallies(sets, ErrorTally(p, n));
   const Scenario& sc = p.scenario();
-  const PointingGuidance guidance(sc);
-  const TrackingLaw law(sc.ego.inertia_kg_m2, TrackingLawOptions::FromScenario(sc));
+  const guidance::PointingGuidance guidance(sc);
+  const guidance::TrackingLaw law(sc.ego.inertia_kg_m2, guidance::TrackingLawOptions::FromScenario(sc));
   double measure_seconds = 0.0;
   Progress progress("verify: vision in the loop", loop.steps() * static_cast<std::int64_t>(n * sets));
   std::vector<internal::LoopStep> steps(n * sets);
@@ -298,4 +298,4 @@ MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& p, const QProblemSolut
   return out;
 }
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -16,11 +16,11 @@
 #include "core/scenario.h"
 #include "verify/verify.h"
 
-namespace rcvs {
-
-namespace perception {
+namespace rcvs::perception {
 class PerceptionMap;
 }
+
+namespace rcvs::verify {
 
 /// What a measurement is taken of: one run at one control step.
 struct VisionFrame {
@@ -68,8 +68,8 @@ std::uint64_t VisionNoiseSeed(std::uint64_t seed, int run, long step);
 /// its frames carry the same run index (so the same sensor-noise and gyro seeds) and are measured
 /// in the same control step, after the certified law's.  *baseline receives campaign "vision_baseline" (certified_law =
 /// false); the funnel and torque bookkeeping are the same, the perception statistics its own.
-MonteCarloResult RunVisionMonteCarlo(const FunnelProblem& problem, const QProblemSolution& sol,
+MonteCarloResult RunVisionMonteCarlo(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol,
                                      const std::vector<Mat3>& R_max, const MonteCarloOptions& opt,
                                      const VisionMeasurement& measure, MonteCarloResult* baseline = nullptr);
 
-}  // namespace rcvs
+}  // namespace rcvs::verify

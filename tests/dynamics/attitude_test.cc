@@ -9,7 +9,7 @@
 #include "dynamics/integrator.h"
 #include "dynamics/mrp.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 namespace {
 
 Mat3 NonIsotropicInertia() {
@@ -106,4 +106,4 @@ TEST(RigidBody, RejectsNonPositiveDefiniteInertia) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

@@ -10,7 +10,7 @@
 #include "dynamics/integrator.h"
 #include "dynamics/truth.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 namespace {
 
 double MeanMotion() { return DefaultScenario().orbit.MeanMotion(); }
@@ -104,4 +104,4 @@ TEST(Hcw, StateTransitionMatrixReproducesThePassiveOrbit) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

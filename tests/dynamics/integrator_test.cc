@@ -5,7 +5,7 @@
 
 #include "core/types.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 namespace {
 
 using V2 = Eigen::Vector2d;
@@ -58,4 +58,4 @@ TEST(Dopri, ThrowsWhenTheStepBudgetIsExhausted) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

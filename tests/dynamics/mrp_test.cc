@@ -8,7 +8,7 @@
 
 #include "dynamics/integrator.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 namespace {
 
 Vec3 RandomUnit(std::mt19937& rng) {
@@ -141,4 +141,4 @@ TEST(Mrp, SubtractGivesTheRelativeAttitude) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

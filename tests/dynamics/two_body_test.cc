@@ -8,7 +8,7 @@
 #include "dynamics/integrator.h"
 #include "dynamics/truth.h"
 
-namespace rcvs {
+namespace rcvs::dynamics {
 namespace {
 
 TEST(Gravity, J2AccelerationIsTheGradientOfThePotential) {
@@ -114,4 +114,4 @@ TEST(TwoBodyTruth, J2PerturbsTheRelativeMotionOnlySlightly) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::dynamics

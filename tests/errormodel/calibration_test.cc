@@ -25,7 +25,7 @@
 #include "core/error.h"
 #include "core/scenario.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 namespace {
 
 using ::testing::HasSubstr;
@@ -374,4 +374,4 @@ TEST(ErrorModelCalibration, BadAlphaOrDeltaIsAnInputErrorNamingTheField) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

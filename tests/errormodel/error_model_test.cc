@@ -8,7 +8,7 @@
 
 #include "core/error.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 namespace {
 
 struct SyntheticMap {
@@ -266,4 +266,4 @@ TEST(ErrorModelEnvelope, CoversHeldOutSamplesAndIsTighterThanLipschitz) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

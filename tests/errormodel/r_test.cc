@@ -9,7 +9,7 @@
 #include "errormodel/error_model.h"
 #include "funnel/problem.h"
 
-namespace rcvs {
+namespace rcvs::errormodel {
 namespace {
 
 constexpr double kR = 0.8;  // scaling.safe_set_radius of the default scenario
@@ -113,7 +113,7 @@ TEST(ErrorProfileMaxima, IncludeTheNeighbourStampsOutsideTheInterval) {
   // The funnel's intervals use them: nodes every 10 s of a 50-s horizon, stamps every 4 s.
   Scenario s = DefaultScenario();
   s.horizon.nodes = 6;
-  const NominalTrajectory nominal = SimulateNominal(s);
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
   ErrorProfile q;
   q.r = kR;
   for (int k = 0; k <= 13; ++k) {
@@ -122,7 +122,7 @@ TEST(ErrorProfileMaxima, IncludeTheNeighbourStampsOutsideTheInterval) {
     q.l.push_back(k == 5 ? 0.2 : 0.02);  // t = 20 s: on node 2
     q.gamma.push_back(0.0);
   }
-  const FunnelProblem fp(s, nominal, q);
+  const funnel::FunnelProblem fp(s, nominal, q);
   EXPECT_EQ(fp.intervals()[0].s, 0.3);  // [0, 10] contains t = 8
   EXPECT_EQ(fp.intervals()[1].s, 0.3);  // [10, 20]: 8 s is its left neighbour
   EXPECT_EQ(fp.intervals()[2].s, 0.1);
@@ -133,4 +133,4 @@ TEST(ErrorProfileMaxima, IncludeTheNeighbourStampsOutsideTheInterval) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::errormodel

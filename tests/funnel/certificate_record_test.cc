@@ -9,7 +9,7 @@
 #include "core/error.h"
 #include "funnel/certificate.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 using nlohmann::json;
@@ -112,4 +112,4 @@ TEST(FunnelRecord, AcceptsAnInfeasibleBaselineOnlyWhenAllowed) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

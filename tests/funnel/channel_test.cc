@@ -13,14 +13,14 @@
 #include "sdp/solver.h"
 #include "verify/verify.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 struct Setup {
   Scenario s = DefaultScenario();
-  NominalTrajectory nom = SimulateNominal(s);
-  FunnelProblem paper{s, nom, SyntheticErrorProfile(s, nom), NonlinearityChannel::kPaper};
-  FunnelProblem direct{s, nom, SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect};
+  guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  FunnelProblem paper{s, nom, errormodel::SyntheticErrorProfile(s, nom), NonlinearityChannel::kPaper};
+  FunnelProblem direct{s, nom, errormodel::SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect};
 };
 const Setup& S() {
   static const Setup setup;
@@ -132,7 +132,7 @@ TEST(NonlinearityChannel, AutoKeepsTheLargerConvergedFunnelAndRecordsBothAndTheF
   GammaIterationOptions o;
   o.threads = 2;
   std::optional<FunnelProblem> chosen;
-  const FunnelSynthesis syn = SynthesizeOverChannels(s, S().nom, SyntheticErrorProfile(s, S().nom), *backend, o, &chosen);
+  const FunnelSynthesis syn = SynthesizeOverChannels(s, S().nom, errormodel::SyntheticErrorProfile(s, S().nom), *backend, o, &chosen);
   ASSERT_TRUE(syn.converged) << syn.message;
   ASSERT_EQ(syn.channel_search.size(), 2u);
   ASSERT_TRUE(chosen.has_value());
@@ -178,11 +178,11 @@ TEST(ExitConstraint, TheCertifiedTerminalBoundOfTheFunnelMeetsTheRequestedAngle)
   o.threads = 2;
   auto certified_bound = [&](const Scenario& sc, FunnelSynthesis* out) -> double {
     std::optional<FunnelProblem> p;
-    *out = SynthesizeOverChannels(sc, S().nom, SyntheticErrorProfile(sc, S().nom), *backend, o, &p);
+    *out = SynthesizeOverChannels(sc, S().nom, errormodel::SyntheticErrorProfile(sc, S().nom), *backend, o, &p);
     if (!out->converged) return INFINITY;
     const FunnelNode& last = p->nodes().back();
     return ComputeTerminalPointingBound(QToPhysical(*p, out->solution.Q.back()), last.sigma_nom,
-                                        PointingGuidance(sc).PointingErrorDeg(last.sigma_nom, last.t))
+                                        guidance::PointingGuidance(sc).PointingErrorDeg(last.sigma_nom, last.t))
         .bound_deg;
   };
   FunnelSynthesis free_syn, exit_syn;
@@ -204,4 +204,4 @@ TEST(ExitConstraint, TheCertifiedTerminalBoundOfTheFunnelMeetsTheRequestedAngle)
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

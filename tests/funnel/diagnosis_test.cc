@@ -15,7 +15,7 @@
 #include "guidance/nominal.h"
 #include "sdp/solver.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 Scenario SmallScenario() {
@@ -33,19 +33,19 @@ struct Attempt {
   QProblemDiagnosis diagnosis;
 };
 // The synthetic scalar profile plus per-channel bounds (roll ≫ line of sight).
-ErrorProfile ChannelErrors(const Scenario& s, const NominalTrajectory& nominal) {
-  ErrorProfile errors = SyntheticErrorProfile(s, nominal);
+errormodel::ErrorProfile ChannelErrors(const Scenario& s, const guidance::NominalTrajectory& nominal) {
+  errormodel::ErrorProfile errors = errormodel::SyntheticErrorProfile(s, nominal);
   const size_t n = errors.t.size();
   const double sc[3] = {0.1, 0.02, 0.005}, lc[3] = {0.02, 0.004, 0.002};
   for (int c = 0; c < 3; ++c) errors.channels.push_back({std::vector<double>(n, sc[c]), std::vector<double>(n, lc[c])});
-  const NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
+  const guidance::NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
   for (double t : errors.t) errors.sigma_nom.push_back(interp.State(t).head<3>());
   return errors;
 }
 
 Attempt Try(const Scenario& s, GainSource gain = GainSource::kTracking, bool diagnose_if_feasible = false) {
-  const NominalTrajectory nominal = SimulateNominal(s);
-  const ErrorProfile errors = ChannelErrors(s, nominal);
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
+  const errormodel::ErrorProfile errors = ChannelErrors(s, nominal);
   const FunnelProblem p(s, nominal, errors, NonlinearityChannel::kDirect, gain);
   const auto backend = sdp::MakeSdpaBackend();
   QProblemInput in;
@@ -138,8 +138,8 @@ TEST(QProblemDiagnosis, AFeasibleProblemNeedsNoSlack) {
 TEST(QProblemDiagnosis, TheGammaIterationMessageLeadsWithTheBindingFamily) {
   Scenario s = SmallScenario();
   s.constraints.u_max_Nm = 1.2;
-  const NominalTrajectory nominal = SimulateNominal(s);
-  const ErrorProfile errors = ChannelErrors(s, nominal);
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
+  const errormodel::ErrorProfile errors = ChannelErrors(s, nominal);
   const FunnelProblem p(s, nominal, errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   GammaIterationOptions o;
   o.threads = 2;
@@ -152,4 +152,4 @@ TEST(QProblemDiagnosis, TheGammaIterationMessageLeadsWithTheBindingFamily) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

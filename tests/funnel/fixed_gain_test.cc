@@ -18,7 +18,7 @@
 #include "sdp/solver.h"
 #include "verify/verify.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 double MaxEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff(); }
@@ -28,7 +28,7 @@ TEST(ErrorChannelBasis, IsOrthogonalAndRowZeroReadsTheRollAboutTheBoresight) {
   std::uniform_real_distribution<double> u(-0.25, 0.25);  // |σ| < 1: DcmToMrp returns the same set
   for (int trial = 0; trial < 20; ++trial) {
     const Vec3 sigma(u(rng), u(rng), u(rng));
-    const Mat6 T = ErrorChannelBasis(sigma);
+    const Mat6 T = errormodel::ErrorChannelBasis(sigma);
     EXPECT_LT((T * T.transpose() - Mat6::Identity()).norm(), 1e-12);
     // A small rotation δθ about body axis i: dcm_BN ← (I − [δθ×]) dcm_BN.  Its MRP change, read
     // by T, is (1 + |σ|²)δθ/4 along row i alone (rows 0, 1, 2 = body x, y, z).
@@ -36,16 +36,16 @@ TEST(ErrorChannelBasis, IsOrthogonalAndRowZeroReadsTheRollAboutTheBoresight) {
       const double h = 1e-6;
       Vec3 dtheta = Vec3::Zero();
       dtheta[i] = h;
-      const Mat3 dcm = (Mat3::Identity() - Skew(dtheta)) * MrpToDcm(sigma);
+      const Mat3 dcm = (Mat3::Identity() - Skew(dtheta)) * dynamics::MrpToDcm(sigma);
       Vec6 d = Vec6::Zero();
-      d.head<3>() = DcmToMrp(dcm) - sigma;
+      d.head<3>() = dynamics::DcmToMrp(dcm) - sigma;
       const Vec6 read = T * d;
       const double expect = (1.0 + sigma.squaredNorm()) * h / 4.0;
       for (int r = 0; r < 3; ++r) EXPECT_NEAR(read[r], r == i ? expect : 0.0, 1e-11) << "axis " << i << " row " << r;
     }
   }
-  EXPECT_EQ(ErrorChannelSize(0) + ErrorChannelSize(1) + ErrorChannelSize(2), 6);
-  EXPECT_EQ(ErrorChannelFirstRow(2), 3);
+  EXPECT_EQ(errormodel::ErrorChannelSize(0) + errormodel::ErrorChannelSize(1) + errormodel::ErrorChannelSize(2), 6);
+  EXPECT_EQ(errormodel::ErrorChannelFirstRow(2), 3);
 }
 
 // σ ↦ B(σ)ᵀ/(1+|σ|²) — the rotation whose Rodrigues parameters are σ — is 2-Lipschitz in the
@@ -61,7 +61,7 @@ TEST(ErrorChannelBasis, TheBasisIsTwoLipschitz) {
       Vec3 a(n01(rng), n01(rng), n01(rng)), v(n01(rng), n01(rng), n01(rng));
       a *= S * std::cbrt(u01(rng)) / a.norm();
       const Vec3 b = a + (trial % 2 ? 1e-3 : 0.3) * S * u01(rng) * v.normalized();
-      const double ratio = Eigen::JacobiSVD<Mat6>(ErrorChannelBasis(a) - ErrorChannelBasis(b)).singularValues()(0) /
+      const double ratio = Eigen::JacobiSVD<Mat6>(errormodel::ErrorChannelBasis(a) - errormodel::ErrorChannelBasis(b)).singularValues()(0) /
                            (a - b).norm();
       worst = std::max(worst, ratio);
     }
@@ -77,38 +77,38 @@ TEST(ChannelFit, IsTheScalarConstructionOnEachChannelsProjection) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const std::vector<double> stamps = {0.0, 1.0, 2.0};
   const std::vector<Vec3> sigma = {Vec3(0.1, -0.2, 0.05), Vec3(0.12, -0.19, 0.06), Vec3(0.14, -0.18, 0.07)};
-  std::vector<ErrorSample> nominal(3), slope;
+  std::vector<errormodel::ErrorSample> nominal(3), slope;
   for (int k = 0; k < 3; ++k) {
     nominal[k].stamp = k;
-    nominal[k].e = ErrorChannelBasis(sigma[k]).transpose() * (Vec6() << 0.05, 0.004, 0.003, 0.001, 0.0, 0.0).finished();
+    nominal[k].e = errormodel::ErrorChannelBasis(sigma[k]).transpose() * (Vec6() << 0.05, 0.004, 0.003, 0.001, 0.0, 0.0).finished();
   }
   for (int i = 0; i < 60; ++i) {
-    ErrorSample smp;
+    errormodel::ErrorSample smp;
     smp.stamp = i % 3;
     for (int j = 0; j < 6; ++j) smp.eta[j] = 0.8 * (u(rng) - 0.5);
     const double a = smp.eta.norm();
     // roll grows with |η̃| (slope 0.5), the line of sight barely (0.05), the rate not at all.
     const Vec6 chan = (Vec6() << 0.05 + 0.5 * a * u(rng), 0.004 + 0.05 * a * u(rng), 0.0, 0.001 * u(rng), 0.0, 0.0).finished();
-    smp.e = ErrorChannelBasis(sigma[smp.stamp]).transpose() * chan;
+    smp.e = errormodel::ErrorChannelBasis(sigma[smp.stamp]).transpose() * chan;
     slope.push_back(smp);
   }
-  ErrorModelOptions opt;
-  opt.method = ErrorModelMethod::kEnvelope;
+  errormodel::ErrorModelOptions opt;
+  opt.method = errormodel::ErrorModelMethod::kEnvelope;
   opt.r = 0.8;
   opt.slope_safety = 1.2;
   opt.envelope_weight = 0.5;
-  const ErrorProfile p = BuildErrorModel(stamps, nominal, slope, opt, sigma);
+  const errormodel::ErrorProfile p = errormodel::BuildErrorModel(stamps, nominal, slope, opt, sigma);
   ASSERT_EQ(p.channels.size(), 3u);
   EXPECT_FALSE(p.Validate().has_value());
   for (int c = 0; c < 3; ++c) {
     for (int k = 0; k < 3; ++k) {
-      std::vector<double> a = {0.0}, b = {(ErrorChannelBasis(sigma[k]) * nominal[k].e).segment(ErrorChannelFirstRow(c), ErrorChannelSize(c)).norm()};
+      std::vector<double> a = {0.0}, b = {(errormodel::ErrorChannelBasis(sigma[k]) * nominal[k].e).segment(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c)).norm()};
       for (const auto& smp : slope) {
         if (smp.stamp != k) continue;
         a.push_back(smp.eta.norm());
-        b.push_back((ErrorChannelBasis(sigma[k]) * smp.e).segment(ErrorChannelFirstRow(c), ErrorChannelSize(c)).norm());
+        b.push_back((errormodel::ErrorChannelBasis(sigma[k]) * smp.e).segment(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c)).norm());
       }
-      const AffineBound fit = TightestAffineBound(a, b, 0.4);
+      const errormodel::AffineBound fit = errormodel::TightestAffineBound(a, b, 0.4);
       EXPECT_NEAR(p.channels[c].s[k], 1.2 * fit.s, 1e-14) << c << " " << k;
       EXPECT_NEAR(p.channels[c].l[k], 1.2 * fit.l, 1e-14) << c << " " << k;
     }
@@ -117,10 +117,10 @@ TEST(ChannelFit, IsTheScalarConstructionOnEachChannelsProjection) {
   EXPECT_LT(p.channels[1].s[0], 0.3 * p.s[0]);
   EXPECT_LT(p.channels[2].l[0], 0.1 * p.l[0]);
   // Every fitted sample is covered, per channel, and the JSON round trip keeps the channels.
-  const CoverageReport cov = Coverage(p, slope);
+  const errormodel::CoverageReport cov = errormodel::Coverage(p, slope);
   ASSERT_EQ(cov.channel_covered.size(), 3u);
   for (int c = 0; c < 3; ++c) EXPECT_EQ(cov.channel_covered[c], cov.samples);
-  const ErrorProfile back = ErrorModelFromJson(ErrorModelToJson(p, cov, opt), "test");
+  const errormodel::ErrorProfile back = errormodel::ErrorModelFromJson(errormodel::ErrorModelToJson(p, cov, opt), "test");
   ASSERT_EQ(back.channels.size(), 3u);
   EXPECT_EQ(back.channels[0].s, p.channels[0].s);
   EXPECT_EQ(back.sigma_nom[2], p.sigma_nom[2]);
@@ -130,8 +130,8 @@ TEST(ChannelFit, IsTheScalarConstructionOnEachChannelsProjection) {
 // (roll ≫ line of sight), the direct channel, SDPA.
 struct FixedGainCertificate {
   Scenario s;
-  NominalTrajectory nominal;
-  ErrorProfile errors;
+  guidance::NominalTrajectory nominal;
+  errormodel::ErrorProfile errors;
   std::unique_ptr<FunnelProblem> p;
   FunnelSynthesis syn;
 };
@@ -145,12 +145,12 @@ const FixedGainCertificate& Small() {
     out->s.synthesis.mu_search = false;
     out->s.synthesis.mu = 0.05;
     out->s.synthetic_error.range_exponent = 0.0;
-    out->nominal = SimulateNominal(out->s);
-    out->errors = SyntheticErrorProfile(out->s, out->nominal);
+    out->nominal = guidance::SimulateNominal(out->s);
+    out->errors = errormodel::SyntheticErrorProfile(out->s, out->nominal);
     const size_t n = out->errors.t.size();
     const double sc[3] = {0.1, 0.02, 0.005}, lc[3] = {0.02, 0.004, 0.002};
     for (int c = 0; c < 3; ++c) out->errors.channels.push_back({std::vector<double>(n, sc[c]), std::vector<double>(n, lc[c])});
-    const NominalInterpolator interp(out->nominal, out->s.ego.inertia_kg_m2);
+    const guidance::NominalInterpolator interp(out->nominal, out->s.ego.inertia_kg_m2);
     for (double t : out->errors.t) out->errors.sigma_nom.push_back(interp.State(t).head<3>());
     out->p = std::make_unique<FunnelProblem>(out->s, out->nominal, out->errors, NonlinearityChannel::kDirect,
                                              GainSource::kTracking);
@@ -181,7 +181,7 @@ TEST(FixedGainFunnel, ConvergesWithTheTrackingGainAndTheIntervalBoundsCoverTheSt
     const FunnelInterval& iv = p.intervals()[j];
     std::uniform_real_distribution<double> ut(p.nodes()[j].t, p.nodes()[j + 1].t);
     for (int i = 0; i < 200; ++i) {
-      const Mat6 dT = ErrorChannelBasis(p.nominal().State(ut(rng)).head<3>()) - iv.basis;
+      const Mat6 dT = errormodel::ErrorChannelBasis(p.nominal().State(ut(rng)).head<3>()) - iv.basis;
       EXPECT_LE(Eigen::JacobiSVD<Mat6>(dT).singularValues()(0), iv.basis_rotation) << "interval " << j;
     }
   }
@@ -244,7 +244,7 @@ TEST(FixedGainFunnel, SampledVdotAndTorqueRespectTheCertificateWithEveryChannelO
     const Vec6 worst = (p.B() * K).transpose() * (Qi * eta);
     Vec6 e = Vec6::Zero();
     for (int ch = 0; ch < 3; ++ch) {
-      const MatX Pc = iv.basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch));
+      const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch));
       VecX d = Pc * worst;
       if (trial % 2) {
         for (int i = 0; i < d.size(); ++i) d[i] = n01(rng);
@@ -269,7 +269,7 @@ TEST(FixedGainFunnel, VerifiesAndTheCertificateFileRoundTrips) {
   const auto& p = *c.p;
   std::vector<Mat3> R_max;
   for (const auto& nb : c.syn.original) R_max.push_back(nb.R_max);
-  const DenseCheckResult dense = DenseCertificateCheck(p, c.syn.solution, c.syn.bound, R_max, 10);
+  const verify::DenseCheckResult dense = verify::DenseCertificateCheck(p, c.syn.solution, c.syn.bound, R_max, 10);
   EXPECT_TRUE(dense.holds);
   const nlohmann::json j = FunnelToJson(p, c.syn, c.nominal);
   EXPECT_EQ(j.at("gain_schedule"), "tracking");
@@ -283,7 +283,7 @@ TEST(FixedGainFunnel, VerifiesAndTheCertificateFileRoundTrips) {
     }
     EXPECT_DOUBLE_EQ(back.constants.ctrl_shrink[k], c.syn.solution.constants.ctrl_shrink[k]);
   }
-  EXPECT_TRUE(DenseCertificateCheck(p, back, c.syn.bound, R_max, 10).holds);
+  EXPECT_TRUE(verify::DenseCertificateCheck(p, back, c.syn.bound, R_max, 10).holds);
   // The law the certificate states is the FOH of K between nodes, also after the round trip.
   const double t = 0.37 * p.nodes()[1].t + 0.63 * p.nodes()[2].t;
   EXPECT_LT((GainAt(p, back, t) - p.FixedGainAt(t)).norm(), 1e-12);
@@ -314,7 +314,7 @@ TEST(FixedGainFunnel, AutoKeepsTheTrackingGainWhenItCertifiesAndFallsBackToTheLm
   EXPECT_EQ(chosen->gain_schedule(), GainSource::kTracking);
   const FunnelNode& last = chosen->nodes().back();
   EXPECT_NEAR(ComputeTerminalPointingBound(QToPhysical(*chosen, syn.solution.Q.back()), last.sigma_nom,
-                                           PointingGuidance(s).PointingErrorDeg(last.sigma_nom, last.t))
+                                           guidance::PointingGuidance(s).PointingErrorDeg(last.sigma_nom, last.t))
                   .bound_deg,
               syn.channel_search[0].terminal_bound_deg, 1e-12);
 
@@ -336,4 +336,4 @@ TEST(FixedGainFunnel, AutoKeepsTheTrackingGainWhenItCertifiesAndFallsBackToTheLm
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -9,7 +9,7 @@
 #include "dynamics/mrp.h"
 #include "guidance/nominal.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 std::mt19937_64& Rng() {
@@ -145,8 +145,8 @@ TEST(Lemma, InnerProblemClosedFormIsFeasibleAndMinimal) {
 // exactly (1−σ)² M₀₀ + 2σ(1−σ) M₀₁ + σ² M₁₁, so M₀₀, M₀₁, M₁₁ ⪯ 0 ⇒ M(σ) ⪯ 0 on [0, 1].
 TEST(Lemma, TemporalDecompositionIsExactAndSufficient) {
   const Scenario s = DefaultScenario();
-  const NominalTrajectory nom = SimulateNominal(s);
-  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom));
   for (int trial = 0; trial < 20; ++trial) {
     const Mat6 A0 = Mat6::Random(), A1 = Mat6::Random(), Q0 = RandomSpd(0.1, 2), Q1 = RandomSpd(0.1, 2);
     const MatX Y0 = MatX::Random(3, 6), Y1 = MatX::Random(3, 6);
@@ -174,11 +174,11 @@ TEST(Lemma, TemporalDecompositionIsExactAndSufficient) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel
 
 #include "funnel/qmax.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 TEST(FieldOfView, ImagePlaneJacobianMatchesCentralDifferences) {
@@ -187,7 +187,7 @@ TEST(FieldOfView, ImagePlaneJacobianMatchesCentralDifferences) {
   for (int trial = 0; trial < 100; ++trial) {
     const Vec3 sigma(0.5 * u(rng), 0.5 * u(rng), 0.5 * u(rng));
     // A line of sight near the boresight of that attitude (inside a 30° cone).
-    const Vec3 l_N = (MrpToDcm(sigma).transpose() * Vec3(1.0, 0.3 * u(rng), 0.3 * u(rng))).normalized();
+    const Vec3 l_N = (dynamics::MrpToDcm(sigma).transpose() * Vec3(1.0, 0.3 * u(rng), 0.3 * u(rng))).normalized();
     const Eigen::Matrix<double, 2, 3> J = ImagePlaneJacobian(sigma, l_N);
     for (int j = 0; j < 3; ++j) {
       Vec3 sp = sigma, sm = sigma;
@@ -200,4 +200,4 @@ TEST(FieldOfView, ImagePlaneJacobianMatchesCentralDifferences) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

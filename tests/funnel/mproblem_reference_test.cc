@@ -9,7 +9,7 @@
 
 #include "funnel/mproblem.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 TEST(MProblem, InnerClosedFormMatchesTheCvxoptReferenceTo1e8) {
@@ -33,4 +33,4 @@ TEST(MProblem, InnerClosedFormMatchesTheCvxoptReferenceTo1e8) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

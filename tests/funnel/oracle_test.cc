@@ -13,7 +13,7 @@
 #include "funnel/qproblem.h"
 #include "sdp/solver.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 Mat6 RandomSpd(std::mt19937_64& rng, double lo, double hi) {
@@ -30,8 +30,8 @@ double LambdaMax(const Mat6& M) { return Eigen::SelfAdjointEigenSolver<Mat6>(M).
 // so every max/min over the two nodes of an interval matters).
 struct Small {
   Scenario s;
-  NominalTrajectory nominal;
-  ErrorProfile errors;
+  guidance::NominalTrajectory nominal;
+  errormodel::ErrorProfile errors;
   std::unique_ptr<FunnelProblem> paper, direct;
   explicit Small(double q_lo_fraction = 0.15) {
     s = DefaultScenario();
@@ -40,7 +40,7 @@ struct Small {
     // of g̃ are zero, and E⁺ could not be told from Eᵀ.
     s.ego.inertia_kg_m2 = Vec3(900.0, 700.0, 1100.0).asDiagonal();
     s.synthesis.q_lo_fraction = q_lo_fraction;
-    nominal = SimulateNominal(s);
+    nominal = guidance::SimulateNominal(s);
     errors.source = "synthetic";
     errors.r = s.scaling.safe_set_radius;
     for (int k = 0; k <= 10; ++k) {
@@ -150,7 +150,7 @@ TEST(QProblemConstantsOracle, FixedGainChannelConstantsAndTheTorqueShareAreTheFo
     const double q_lo = syn.q_lo_fraction * std::min(LambdaMin(in.bound[j]), LambdaMin(in.bound[j + 1]));
     const double r_min = std::min(in.R_max[j].eigenvalues().real().minCoeff(), in.R_max[j + 1].eigenvalues().real().minCoeff());
     double rho2 = 0.0, share = 0.0;
-    for (int ch = 0; ch < kNumErrorChannels; ++ch) {
+    for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
       const double sc = h.s_c[ch], lc = h.l_c[ch];
       ASSERT_GT(lc, 0.0) << "interval " << j << " channel " << ch;
       const double eps = syn.eps > 0.0 ? syn.eps : lc / (sc * std::sqrt(big));
@@ -159,7 +159,7 @@ TEST(QProblemConstantsOracle, FixedGainChannelConstantsAndTheTorqueShareAreTheFo
       EXPECT_NEAR(c.R_c[j][ch], (1 + 1 / eps) * lc * lc, 1e-12 * c.R_c[j][ch]) << "interval " << j << " channel " << ch;
       const double rho_c = sc * std::sqrt(big) + lc;
       rho2 += rho_c * rho_c;
-      const MatX Pt = p.intervals()[j].basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch)).transpose();
+      const MatX Pt = p.intervals()[j].basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
       auto norm2 = [](const MatX& M) { return Eigen::JacobiSVD<MatX>(M).singularValues()(0); };
       share += std::max(norm2(p.nodes()[j].K_fixed * Pt), norm2(p.nodes()[j + 1].K_fixed * Pt)) * rho_c;
     }
@@ -418,8 +418,8 @@ TEST(FillRatioOracle, TheRecordedKappaIsTheDiagonalFillOfTheCertificate) {
   s.horizon.nodes = 6;
   s.synthesis.samples_per_interval = 300;
   s.synthesis.mu_search = false;  // synthesis.mu converges on this horizon
-  const NominalTrajectory nom = SimulateNominal(s);
-  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect);
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect);
   const FunnelSynthesis syn = RunGammaIteration(p, *sdp::MakeSdpaBackend(), {});
   ASSERT_TRUE(syn.converged) << syn.message;
   double kappa = INFINITY;
@@ -430,4 +430,4 @@ TEST(FillRatioOracle, TheRecordedKappaIsTheDiagonalFillOfTheCertificate) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -12,14 +12,14 @@
 #include "guidance/pointing.h"
 #include "render/camera.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 // The attitude at t = 0 that puts the target's line of sight along d_C.
 Vec3 AttitudeSeeing(const Scenario& s, const Vec3& d_C) {
-  const Vec3 l_N = PointingGuidance(s).LineOfSightN(0.0);
+  const Vec3 l_N = guidance::PointingGuidance(s).LineOfSightN(0.0);
   const Mat3 dcm_BN = Eigen::Quaterniond::FromTwoVectors(l_N, d_C.normalized()).toRotationMatrix();
-  return DcmToMrp(dcm_BN);
+  return dynamics::DcmToMrp(dcm_BN);
 }
 
 // The default pinhole written as explicit intrinsics takes the general code path; it must give
@@ -62,4 +62,4 @@ TEST(FovConstraint, IsTheDistortedImageBorderAtZeroMargin) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -14,12 +14,12 @@
 #include "funnel/qmax.h"
 #include "sdp/solver.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 struct Bounds {
   Scenario s;
-  NominalTrajectory nominal;
+  guidance::NominalTrajectory nominal;
   std::unique_ptr<FunnelProblem> p;
   std::vector<NodeBounds> nb;
 };
@@ -33,8 +33,8 @@ const Bounds& Peaks() {
     out->s = DefaultScenario();
     out->s.horizon.nodes = 6;
     out->s.constraints.omega_max_rad_s = 0.012;
-    out->nominal = SimulateNominal(out->s);
-    out->p = std::make_unique<FunnelProblem>(out->s, out->nominal, SyntheticErrorProfile(out->s, out->nominal),
+    out->nominal = guidance::SimulateNominal(out->s);
+    out->p = std::make_unique<FunnelProblem>(out->s, out->nominal, errormodel::SyntheticErrorProfile(out->s, out->nominal),
                                              NonlinearityChannel::kDirect);
     out->nb = ComputeNodeBounds(*out->p, *sdp::MakeSdpaBackend(), sdp::SolverOptions{});
     return out;
@@ -124,4 +124,4 @@ TEST(NodeBoundsEveryT, EachRowsLinearisedFieldOfViewHoldsOnTheHoldAtThatRow) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -10,7 +10,7 @@
 #include "funnel/remainder_bound.h"
 #include "guidance/nominal.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 double Binomial(int n, int k) {
@@ -68,7 +68,7 @@ TEST(RemainderBound, EulerQuadraticBoundHoldsAndIsAttainedForAnAxisymmetricBody)
 TEST(RemainderBound, TaylorTermsObeyTheirNormInequalitiesTightly) {
   std::mt19937_64 rng(7);
   std::normal_distribution<double> g;
-  const RigidBody body(Vec3(900, 700, 1100).asDiagonal());
+  const dynamics::RigidBody body(Vec3(900, 700, 1100).asDiagonal());
   const double c_J = EulerQuadraticBound(body.J());
   double ratio_sigma = 0, ratio_omega = 0;
   for (int i = 0; i < 200000; ++i) {
@@ -92,13 +92,13 @@ TEST(RemainderBound, TaylorTermsObeyTheirNormInequalitiesTightly) {
 // The default geometry on a 6-node horizon, non-isotropic inertia (so Euler's term is not zero).
 struct Small {
   Scenario s;
-  NominalTrajectory nominal;
-  ErrorProfile errors;
+  guidance::NominalTrajectory nominal;
+  errormodel::ErrorProfile errors;
   Small() {
     s = DefaultScenario();
     s.horizon.nodes = 6;
     s.ego.inertia_kg_m2 = Vec3(900.0, 700.0, 1100.0).asDiagonal();
-    nominal = SimulateNominal(s);
+    nominal = guidance::SimulateNominal(s);
     errors.source = "synthetic";
     errors.r = s.scaling.safe_set_radius;
     for (int k = 0; k <= 10; ++k) {
@@ -193,7 +193,7 @@ TEST(RemainderBound, EachTimeTermBoundsItsDenseSamples) {
   const auto bound = FunnelLikeBound(p.num_nodes(), 1.0);
   const std::vector<RemainderBound> rb = RigorousRemainderBound(p, bound, 0.05);
   const std::vector<RemainderBound> tiny = RigorousRemainderBound(p, bound, 1e-12);
-  const NominalInterpolator& nom = p.nominal();
+  const guidance::NominalInterpolator& nom = p.nominal();
   const Mat6 D = p.D(), Dinv = D.inverse();
   for (int j = 0; j + 1 < p.num_nodes(); ++j) {
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
@@ -229,4 +229,4 @@ TEST(RemainderBound, EachTimeTermBoundsItsDenseSamples) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

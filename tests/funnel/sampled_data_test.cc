@@ -12,20 +12,20 @@
 #include "funnel/sampled_data.h"
 #include "guidance/nominal.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 // The default geometry on a 6-node horizon with a non-isotropic inertia and a per-channel error
 // profile (roll larger than the line of sight, as the CNN's).
 struct Small {
   Scenario s;
-  NominalTrajectory nominal;
-  ErrorProfile errors;
+  guidance::NominalTrajectory nominal;
+  errormodel::ErrorProfile errors;
   Small() {
     s = DefaultScenario();
     s.horizon.nodes = 6;
     s.ego.inertia_kg_m2 = Vec3(900.0, 700.0, 1100.0).asDiagonal();
-    nominal = SimulateNominal(s);
+    nominal = guidance::SimulateNominal(s);
     errors.source = "synthetic";
     errors.r = s.scaling.safe_set_radius;
     for (int k = 0; k <= 10; ++k) {
@@ -36,7 +36,7 @@ struct Small {
       errors.sigma_nom.push_back(nominal.samples.front().sigma_BN);
     }
     const std::array<double, 3> sc = {0.3, 0.06, 0.01}, lc = {0.08, 0.015, 0.007};
-    for (int c = 0; c < kNumErrorChannels; ++c) {
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       errors.channels.push_back({std::vector<double>(errors.t.size(), sc[c]), std::vector<double>(errors.t.size(), lc[c])});
     }
   }
@@ -61,7 +61,7 @@ TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
     EXPECT_EQ(held[j].c1, 0.0);
     EXPECT_EQ(held[j].s, p.intervals()[j].s);
     EXPECT_EQ(held[j].l, p.intervals()[j].l);
-    for (int c = 0; c < kNumErrorChannels; ++c) {
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       EXPECT_EQ(held[j].s_c[c], p.intervals()[j].s_c[c]);
       EXPECT_EQ(held[j].l_c[c], p.intervals()[j].l_c[c]);
     }
@@ -115,8 +115,8 @@ TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
     const Vec6 eta_k = L * z.normalized() * std::pow(u01(rng), 1.0 / 6.0) * 0.9;
     const double n_k = eta_k.norm();
     Vec6 e_k = Vec6::Zero();
-    for (int c = 0; c < kNumErrorChannels; ++c) {
-      const MatX Pc = iv.basis.middleRows(ErrorChannelFirstRow(c), ErrorChannelSize(c));
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+      const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
       VecX d(Pc.rows());
       for (int i = 0; i < d.size(); ++i) d[i] = g(rng);
       e_k += Pc.transpose() * ((iv.s_c[c] * n_k + iv.l_c[c]) * d.normalized());
@@ -135,7 +135,7 @@ TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
     const int steps = 20;
     for (int i = 0; i < steps; ++i) {
       const double t = tk + h * i / steps;
-      zz = Rk4Step(f, t, zz, h / steps);
+      zz = dynamics::Rk4Step(f, t, zz, h / steps);
       const double tn = tk + h * (i + 1) / steps;
       const Vec6 eta = D * (zz.head<6>() - p.nominal().State(tn));
       const Vec6 e = zz.segment<6>(6) - eta;
@@ -144,8 +144,8 @@ TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
       worst_block = std::max(worst_block, (e - e_k).head<3>().norm() / (hb.p_sigma * n_k + hb.q_sigma));
       worst_block = std::max(worst_block, (e - e_k).tail<3>().norm() / (hb.p_omega * n_k + hb.q_omega));
       worst_eta = std::max(worst_eta, n_k / ((n + hb.phi * hb.c0) / (1 - hb.c1)));
-      for (int c = 0; c < kNumErrorChannels; ++c) {
-        const MatX Pc = iv.basis.middleRows(ErrorChannelFirstRow(c), ErrorChannelSize(c));
+      for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+        const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
         const double r = (Pc * e).norm() / (hb.s_c[c] * n + hb.l_c[c]);
         worst_channel = std::max(worst_channel, r);
         if (c == 0) tight_channel = std::max(tight_channel, r);
@@ -211,4 +211,4 @@ TEST(SampledData, CampaignsSlowerThanThePeriodOrOffTheNodesAreRejected) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

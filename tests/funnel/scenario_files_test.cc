@@ -14,7 +14,7 @@
 #include "sdp/solver.h"
 #include "verify/verify.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 namespace fs = std::filesystem;
@@ -27,18 +27,18 @@ TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
   s.horizon.nodes = 11;
   s.synthesis.samples_per_interval = 300;
   s.synthesis.nonlinearity_channel = "direct";  // as the family below: one channel per gain schedule
-  const NominalTrajectory nom = SimulateNominal(s);
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
   EXPECT_LT(nom.samples.back().pointing_error_deg, 1e-6) << "the nominal reaches the target";
   const auto sdpa = sdp::MakeSdpaBackend();
   GammaIterationOptions o;
   o.threads = 2;
   // The default synthesis (gain schedule "auto", the camera-rate hold of the scenario).
   std::optional<FunnelProblem> p;
-  const FunnelSynthesis syn = SynthesizeOverChannels(s, nom, SyntheticErrorProfile(s, nom), *sdpa, o, &p);
+  const FunnelSynthesis syn = SynthesizeOverChannels(s, nom, errormodel::SyntheticErrorProfile(s, nom), *sdpa, o, &p);
   ASSERT_TRUE(syn.converged) << syn.message;
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
-  const DenseCheckResult dense = DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
+  const verify::DenseCheckResult dense = verify::DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
   // Every required condition; the field of view's cone proof may fail where the sampled check
   // holds (it is then a sampled statement for this funnel, docs/verify.md § State limits on E_Q(t)).
   for (const auto& c : dense.conditions)
@@ -61,17 +61,17 @@ TEST_P(FamilyFile, ParsesReachesTheTargetAndCertifiesWithTheDefaultSynthesis) {
   s.horizon.nodes = 11;
   s.synthesis.samples_per_interval = 300;
   s.synthesis.nonlinearity_channel = "direct";  // one channel per gain schedule keeps the suite fast
-  const NominalTrajectory nom = SimulateNominal(s);
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
   EXPECT_LT(nom.samples.back().pointing_error_deg, 1e-6) << "the nominal reaches the target";
   const auto sdpa = sdp::MakeSdpaBackend();
   GammaIterationOptions o;
   o.threads = 2;
   std::optional<FunnelProblem> p;
-  const FunnelSynthesis syn = SynthesizeOverChannels(s, nom, SyntheticErrorProfile(s, nom), *sdpa, o, &p);
+  const FunnelSynthesis syn = SynthesizeOverChannels(s, nom, errormodel::SyntheticErrorProfile(s, nom), *sdpa, o, &p);
   ASSERT_TRUE(syn.converged) << syn.message;
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
-  const DenseCheckResult dense = DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
+  const verify::DenseCheckResult dense = verify::DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
   // Every required condition; the field of view's cone proof may fail where the sampled check
   // holds (it is then a sampled statement for this funnel, docs/verify.md § State limits on E_Q(t)).
   for (const auto& c : dense.conditions)
@@ -85,4 +85,4 @@ INSTANTIATE_TEST_SUITE_P(Family, FamilyFile,
                                            "f09_inertia_offset", "f10_orbit_inertia"));
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -16,7 +16,7 @@
 #include "funnel/gamma_iteration.h"
 #include "verify/verify.h"
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 MatX ReadJsonMatrixForTest(const nlohmann::json& j) {
@@ -28,8 +28,8 @@ MatX ReadJsonMatrixForTest(const nlohmann::json& j) {
 
 struct Fixture {
   Scenario s = DefaultScenario();
-  NominalTrajectory nom = SimulateNominal(s);
-  FunnelProblem p{s, nom, SyntheticErrorProfile(s, nom)};
+  guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  FunnelProblem p{s, nom, errormodel::SyntheticErrorProfile(s, nom)};
   std::unique_ptr<sdp::SolverBackend> sdpa = sdp::MakeSdpaBackend();
 };
 
@@ -53,15 +53,15 @@ TEST(GammaIteration, DefaultScenarioConvergesAndTheCertificateVerifies) {
   EXPECT_GE(syn.history.back().kappa, F().s.synthesis.kappa_tol);
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
-  const DenseCheckResult dense = DenseCertificateCheck(F().p, syn.solution, syn.bound, R, 20);
+  const verify::DenseCheckResult dense = verify::DenseCertificateCheck(F().p, syn.solution, syn.bound, R, 20);
   for (const auto& c : dense.conditions) EXPECT_TRUE(c.holds) << c.name << " worst " << c.worst << " at " << c.t_worst;
-  const GammaCheckResult g = RecheckGamma(F().p, syn.solution, 10 * F().s.synthesis.samples_per_interval, 2, 5, 20);
+  const verify::GammaCheckResult g = verify::RecheckGamma(F().p, syn.solution, 10 * F().s.synthesis.samples_per_interval, 2, 5, 20);
   EXPECT_TRUE(g.holds) << "margin " << g.min_margin << " gain " << g.max_gain_scaled;
-  MonteCarloOptions mo;
+  verify::MonteCarloOptions mo;
   mo.runs = 200;
   mo.control_rate_hz = 50.0;
   mo.threads = 2;
-  const MonteCarloResult mc = RunModelMonteCarlo(F().p, syn.solution, R, mo);
+  const verify::MonteCarloResult mc = verify::RunModelMonteCarlo(F().p, syn.solution, R, mo);
   EXPECT_EQ(mc.fraction_in_funnel, 1.0);
   EXPECT_EQ(mc.fraction_control_in_Rmax, 1.0);
   EXPECT_LE(mc.max_torque_Nm, F().s.constraints.u_max_Nm);
@@ -178,8 +178,8 @@ TEST(QMax, EllipsoidSatisfiesTheLinearisedAndTheTrueConstraints) {
 TEST(QMax, TightFieldOfViewBindsAndStillHoldsOnTheTrueGeometry) {
   Scenario s = DefaultScenario();
   s.scaling.safe_set_radius = 5.0;  // let the FOV and rate limits bind (FOV room ~4.3 scaled at t0)
-  const NominalTrajectory nom = SimulateNominal(s);
-  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom));
   const auto bounds = ComputeNodeBounds(p, *F().sdpa, {});
   std::mt19937_64 rng(11);
   const Mat6 L = Eigen::LLT<Mat6>(bounds[0].Q_max).matrixL();
@@ -247,8 +247,8 @@ TEST(GammaIteration, ImpossibleDecayRateIsReportedAsInfeasibleWithAdvice) {
   s.synthesis.decay_rate_per_s = 1.0;
   s.horizon.nodes = 11;  // the coarse grid of the scenario-file tests: no decay rate of 1/s on any grid
   s.synthesis.samples_per_interval = 300;
-  const NominalTrajectory nom = SimulateNominal(s);
-  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom));
   const FunnelSynthesis syn = RunGammaIteration(p, *F().sdpa, {});
   EXPECT_FALSE(syn.converged);
   EXPECT_NE(syn.message.find("infeasible"), std::string::npos) << syn.message;
@@ -258,9 +258,9 @@ TEST(GammaIteration, ImpossibleDecayRateIsReportedAsInfeasibleWithAdvice) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 TEST(QProblem, EpsIsTheMinimiserOfTheQuadraticBoundAtTheFunnelBoundary) {
@@ -287,14 +287,14 @@ TEST(QProblem, EpsIsTheMinimiserOfTheQuadraticBoundAtTheFunnelBoundary) {
 TEST(GammaIteration, MuSearchFindsAWorkingMuWhenTheConfiguredOneFails) {
   Scenario s = DefaultScenario();
   s.synthesis.mu = 0.4;  // alone it does not converge on the default scenario; 0.4/4 = 0.1 does
-  const NominalTrajectory nom = SimulateNominal(s);
-  const FunnelProblem p(s, nom, SyntheticErrorProfile(s, nom));
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom));
   const FunnelSynthesis found = RunGammaIteration(p, *F().sdpa, {});
   EXPECT_TRUE(found.converged) << found.message;
   EXPECT_LT(found.mu, 0.4);
   EXPECT_GE(found.mu_search.size(), 3u);
   s.synthesis.mu_search = false;
-  const FunnelProblem q(s, nom, SyntheticErrorProfile(s, nom));
+  const FunnelProblem q(s, nom, errormodel::SyntheticErrorProfile(s, nom));
   const FunnelSynthesis fixed = RunGammaIteration(q, *F().sdpa, {});
   EXPECT_FALSE(fixed.converged);
   EXPECT_NE(fixed.message.find("not converged"), std::string::npos) << fixed.message;
@@ -302,9 +302,9 @@ TEST(GammaIteration, MuSearchFindsAWorkingMuWhenTheConfiguredOneFails) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 // The dependency-free evaluator reproduces the control law the verification simulates.
@@ -314,7 +314,7 @@ TEST(GainSchedule, HeaderOnlyEvaluatorReproducesTheSimulatorsControl) {
   const auto dir = std::filesystem::temp_directory_path() / ("rcvs_gains_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   WriteFileAtomic(dir / "gains.csv", [&](std::ostream& os) { WriteGainsCsv(os, F().p, syn.solution); });
-  WriteFileAtomic(dir / "nominal.csv", [&](std::ostream& os) { WriteCsv(os, NominalToCsv(F().nom)); });
+  WriteFileAtomic(dir / "nominal.csv", [&](std::ostream& os) { WriteCsv(os, guidance::NominalToCsv(F().nom)); });
   const GainSchedule g = GainSchedule::Load((dir / "gains.csv").string(), (dir / "nominal.csv").string());
   std::mt19937_64 rng(123);
   std::uniform_real_distribution<double> u01(0, 1), u(-1, 1);
@@ -370,9 +370,9 @@ TEST(GainSchedule, HeaderOnlyEvaluatorReproducesTheSimulatorsControl) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel
 
-namespace rcvs {
+namespace rcvs::funnel {
 namespace {
 
 // A solution that fails the exact vertex check (a loose solver tolerance leaves the decrease
@@ -436,4 +436,4 @@ TEST(QProblem, ASolutionFailingTheVertexCheckIsReSolvedWithAMargin) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::funnel

@@ -10,13 +10,13 @@
 #include "dynamics/attitude.h"
 #include "dynamics/mrp.h"
 
-namespace rcvs {
+namespace rcvs::guidance {
 namespace {
 
 TEST(TrackingLaw, ClosedLoopErrorDynamicsAreLinearPd) {
   Mat3 J;
   J << 900, 10, -5, 10, 600, 20, -5, 20, 450;
-  const RigidBody body(J);
+  const dynamics::RigidBody body(J);
   const TrackingLaw law(J, {36.0, 180.0, 1e9});
   const Scenario s = DefaultScenario();
   const PointingGuidance g(s);
@@ -25,15 +25,15 @@ TEST(TrackingLaw, ClosedLoopErrorDynamicsAreLinearPd) {
   for (int trial = 0; trial < 20; ++trial) {
     const double t = 2.0 * trial;
     const ReferenceState ref = g.Reference(t);
-    const Vec3 sigma_BN = MrpToShortSet(ref.sigma_RN + 0.05 * Vec3(u(rng), u(rng), u(rng)));
+    const Vec3 sigma_BN = dynamics::MrpToShortSet(ref.sigma_RN + 0.05 * Vec3(u(rng), u(rng), u(rng)));
     const Vec3 w = 0.01 * Vec3(u(rng), u(rng), u(rng));
     const Vec3 torque = law.Torque(sigma_BN, w, ref);
     const Vec3 wdot = body.OmegaDot(w, torque);
-    const Mat3 dcm_BR = MrpToDcm(sigma_BN) * ref.dcm_RN.transpose();
+    const Mat3 dcm_BR = dynamics::MrpToDcm(sigma_BN) * ref.dcm_RN.transpose();
     const Vec3 w_RN_B = dcm_BR * ref.omega_RN_R;
     // Body-frame derivative of ω_BR = ω_BN − ω_RN:  ω̇_BN − ([BR]ω̇_RN_R − ω_BN × ω_RN_B).
     const Vec3 wdot_BR = wdot - (dcm_BR * ref.omegaDot_RN_R - w.cross(w_RN_B));
-    const Vec3 expected = J.inverse() * (-36.0 * DcmToMrp(dcm_BR) - 180.0 * (w - w_RN_B));
+    const Vec3 expected = J.inverse() * (-36.0 * dynamics::DcmToMrp(dcm_BR) - 180.0 * (w - w_RN_B));
     EXPECT_LT((wdot_BR - expected).norm(), 1e-13) << trial;
   }
 }
@@ -60,4 +60,4 @@ TEST(TrackingLaw, OptionsComeFromTheScenario) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::guidance

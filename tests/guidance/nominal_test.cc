@@ -14,7 +14,7 @@
 #include "core/scenario.h"
 #include "dynamics/attitude.h"
 
-namespace rcvs {
+namespace rcvs::guidance {
 namespace {
 
 NominalTrajectory WriteAndReadBack(const NominalTrajectory& traj) {
@@ -28,7 +28,7 @@ NominalTrajectory WriteAndReadBack(const NominalTrajectory& traj) {
 
 // Central differences of the σ, ω columns against f(x, u) of Eq. 57 evaluated on the row.
 double WorstEq57Residual(const Scenario& s, const NominalTrajectory& traj) {
-  const RigidBody body(s.ego.inertia_kg_m2);
+  const dynamics::RigidBody body(s.ego.inertia_kg_m2);
   double worst = 0.0, scale = 0.0;
   for (size_t k = 1; k + 1 < traj.samples.size(); ++k) {
     const auto& a = traj.samples[k - 1];
@@ -202,4 +202,4 @@ TEST(NominalInterpolator, StateBoundsContainTheInterpolantAndMaxAbsTorqueIsItsMa
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::guidance

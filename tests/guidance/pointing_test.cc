@@ -8,7 +8,7 @@
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
 
-namespace rcvs {
+namespace rcvs::guidance {
 namespace {
 
 TEST(PointingGuidance, RatesMatchFiniteDifferencesOfTheDcm) {
@@ -45,7 +45,7 @@ TEST(PointingGuidance, RollKeepsBodyYPerpendicularToTheReferenceAxis) {
   for (double t : {0.0, 25.0}) {
     const ReferenceState p = g.OnTarget(t);
     // k in N: the Hill z axis.  y_P ⟂ k and z_P·k > 0 (as close as possible).
-    const Vec3 k_N = CircularHillDcm(s.orbit, t).transpose() * s.guidance.roll_reference_H;
+    const Vec3 k_N = dynamics::CircularHillDcm(s.orbit, t).transpose() * s.guidance.roll_reference_H;
     const Vec3 y_N = p.dcm_RN.row(1).transpose(), z_N = p.dcm_RN.row(2).transpose();
     EXPECT_NEAR(y_N.dot(k_N), 0.0, 1e-12);
     EXPECT_GT(z_N.dot(k_N), 0.0);
@@ -59,10 +59,10 @@ TEST(PointingGuidance, InitialAttitudeIsOffByTheScenarioAngleAndSlewEndsOnTarget
     const PointingGuidance g(s);
     EXPECT_NEAR(g.PointingErrorDeg(g.InitialSigmaBN(), 0.0), err, 1e-9);
     // The reference starts at the initial attitude with the initial rate...
-    EXPECT_LT(MrpAngle(MrpSubtract(g.InitialSigmaBN(), g.Reference(0.0).sigma_RN)), 1e-12);
+    EXPECT_LT(dynamics::MrpAngle(dynamics::MrpSubtract(g.InitialSigmaBN(), g.Reference(0.0).sigma_RN)), 1e-12);
     // ...and equals the on-target frame from the end of the slew on.
     for (double t : {s.guidance.slew_time_s, s.guidance.slew_time_s + 10.0}) {
-      EXPECT_LT(MrpAngle(MrpSubtract(g.Reference(t).sigma_RN, g.OnTarget(t).sigma_RN)), 1e-12);
+      EXPECT_LT(dynamics::MrpAngle(dynamics::MrpSubtract(g.Reference(t).sigma_RN, g.OnTarget(t).sigma_RN)), 1e-12);
       EXPECT_LT((g.Reference(t).omega_RN_R - g.OnTarget(t).omega_RN_R).norm(), 1e-14);
     }
   }
@@ -84,4 +84,4 @@ TEST(PointingGuidance, SlewProfileIsSmoothAtBothEnds) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::guidance

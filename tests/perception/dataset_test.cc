@@ -23,8 +23,8 @@ namespace fs = std::filesystem;
 
 struct Fixture {
   Scenario s = DefaultScenario();
-  NominalTrajectory nominal;
-  Fixture() { nominal = SimulateNominal(s); }
+  guidance::NominalTrajectory nominal;
+  Fixture() { nominal = guidance::SimulateNominal(s); }
 };
 
 const Fixture& F() {
@@ -86,10 +86,10 @@ TEST(DatasetPlan, PerturbationsLieWhereTheSpecSays) {
 
 TEST(DatasetPlan, StatesAndLabelsAreConsistent) {
   const auto& f = F();
-  const NominalInterpolator interp(f.nominal, f.s.ego.inertia_kg_m2);
+  const guidance::NominalInterpolator interp(f.nominal, f.s.ego.inertia_kg_m2);
   const Dataset s2 = PlanDataset(f.s, f.nominal, Split::kS2);
   const render::PinholeCamera cam = render::PinholeCamera::FromConfig(f.s.camera);
-  const Mat3 dcm_TH = MrpToDcm(f.s.target.sigma_TH);
+  const Mat3 dcm_TH = dynamics::MrpToDcm(f.s.target.sigma_TH);
   for (size_t i = 0; i < s2.samples.size(); i += 37) {
     const auto& smp = s2.samples[i];
     // x = x̄ + D⁻¹ η̃ (scenario [scaling]).
@@ -98,12 +98,12 @@ TEST(DatasetPlan, StatesAndLabelsAreConsistent) {
     EXPECT_NEAR(smp.omega_BN_B[2], x_nom[5] + f.s.scaling.omega_scale_rad_s * smp.eta_scaled[5], 1e-15);
     // r_TB_C: the target seen from the camera, range preserved.
     EXPECT_NEAR(smp.r_TB_C.norm(), smp.r_BT_H.norm(), 1e-12);
-    const Mat3 dcm_HN = CircularHillDcm(f.s.orbit, smp.t);
-    const Mat3 dcm_BN = MrpToDcm(smp.sigma_BN);
+    const Mat3 dcm_HN = dynamics::CircularHillDcm(f.s.orbit, smp.t);
+    const Mat3 dcm_BN = dynamics::MrpToDcm(smp.sigma_BN);
     const Vec3 r_TB_N = -(dcm_HN.transpose() * smp.r_BT_H);
     EXPECT_LT((dcm_BN.transpose() * smp.r_TB_C - r_TB_N).norm(), 1e-12);
     // σ_CT: C = B composed with the target's known attitude.
-    const Mat3 dcm_CT = MrpToDcm(smp.sigma_CT);
+    const Mat3 dcm_CT = dynamics::MrpToDcm(smp.sigma_CT);
     EXPECT_LT((dcm_CT * dcm_TH * dcm_HN - dcm_BN).norm(), 1e-12);
     EXPECT_LE(smp.sigma_CT.norm(), 1.0);
     // The pixel centre is the pinhole projection; every sample keeps the target in view.
@@ -181,13 +181,13 @@ Scenario Small() {
   return s;
 }
 
-std::vector<Dataset> PlanAll(const Scenario& s, const NominalTrajectory& nominal) {
+std::vector<Dataset> PlanAll(const Scenario& s, const guidance::NominalTrajectory& nominal) {
   return {PlanDataset(s, nominal, Split::kS0), PlanDataset(s, nominal, Split::kS1), PlanDataset(s, nominal, Split::kS2)};
 }
 
 TEST(DatasetRender, IsByteIdenticalWithOneAndTwoThreadsAndResumes) {
   const Scenario s = Small();
-  const NominalTrajectory nominal = SimulateNominal(s);
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
   const auto sets = PlanAll(s, nominal);
   const fs::path base = fs::temp_directory_path() / ("rcvs_dataset_test_" + std::to_string(::getpid()));
   fs::remove_all(base);

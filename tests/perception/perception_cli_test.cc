@@ -92,9 +92,9 @@ TEST(PerceptionCli, DatasetTrainErrmodelWriteTheirArtifactsAndCache) {
   // bound many times).
   {
     const rcvs::Scenario sc = rcvs::LoadScenario((d / "tiny.toml").string());
-    const rcvs::NominalTrajectory nom = rcvs::NominalFromCsv(
+    const rcvs::guidance::NominalTrajectory nom = rcvs::guidance::NominalFromCsv(
         rcvs::ParseCsv(rcvs::ReadFile(d / "run" / "nominal.csv", "nominal"), "nominal"), "nominal");
-    const rcvs::NominalInterpolator interp(nom, sc.ego.inertia_kg_m2);
+    const rcvs::guidance::NominalInterpolator interp(nom, sc.ego.inertia_kg_m2);
     const rcvs::perception::PerceptionMap map(
         sc, rcvs::perception::PoseNet::Load(d / "run" / "model.rcvsnet", sc.camera.width_px, sc.camera.height_px));
     const rcvs::render::Renderer renderer(sc, rcvs::render::RenderOptions::FromScenario(sc, 1));

@@ -103,11 +103,11 @@ TEST(GyroMeasurement, IsBoundedDeterministicWithAConstantBiasPerSensor) {
 
 TEST(MrpNearest, PicksTheSetClosestToTheReference) {
   const Vec3 sigma(0.0, 0.0, 0.98);  // near the switching surface
-  const Mat3 dcm = MrpToDcm(sigma);
+  const Mat3 dcm = dynamics::MrpToDcm(sigma);
   EXPECT_LT((MrpNearest(dcm, sigma) - sigma).norm(), 1e-12);
-  const Vec3 shadow = MrpShadow(sigma);
+  const Vec3 shadow = dynamics::MrpShadow(sigma);
   EXPECT_LT((MrpNearest(dcm, shadow) - shadow).norm(), 1e-12);
-  EXPECT_LT((MrpToDcm(MrpNearest(dcm, shadow)) - dcm).norm(), 1e-12);
+  EXPECT_LT((dynamics::MrpToDcm(MrpNearest(dcm, shadow)) - dcm).norm(), 1e-12);
 }
 
 }  // namespace

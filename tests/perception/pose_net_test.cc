@@ -169,7 +169,7 @@ TEST(PoseNetOptions, RejectsInputSizeThatIsNotAPowerOfTwo) {
 }
 
 TEST(SixDRotation, RoundTripsAKnownDcm) {
-  const Mat3 dcm = MrpToDcm(Vec3(0.1, -0.2, 0.3));
+  const Mat3 dcm = dynamics::MrpToDcm(Vec3(0.1, -0.2, 0.3));
   const Mat3 back = RotationFromSixD(SixDFromRotation(dcm));
   EXPECT_LT((back - dcm).norm(), 1e-14);
   EXPECT_LT(RotationAngleBetween(dcm, back), 1e-7);

@@ -142,7 +142,7 @@ std::vector<bool> Silhouette(const Scenario& s, RenderOptions o, const Vec3& r_B
   o.draw_earth = false;
   o.sensor.noise = false;
   o.samples_per_pixel = 4;
-  const Mat3 dcm_HN = CircularHillDcm(s.orbit, 0.0);
+  const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, 0.0);
   o.sunHat_N = dcm_HN.transpose() * (r_BT_H.normalized() + Vec3(0.0, 0.0, 0.05)).normalized();
   const Renderer r(s, o);
   const RenderPose pose{0.0, testing::LookAt(s, 0.0, -r_BT_H, Vec3(0.1, 0.2, 1.0)), r_BT_H};
@@ -207,7 +207,7 @@ TEST(MeshFile, IcosphereFilesRenderTheAnalyticSphereSilhouette) {
     mesh.target = TargetModel::kMesh;
     mesh.mesh_path = (dir / file).string();
     mesh.mesh_placement.scale_m = 1.5;
-    mesh.mesh_placement.dcm_TM = MrpToDcm(Vec3(0.1, -0.2, 0.3));  // a sphere does not care
+    mesh.mesh_placement.dcm_TM = dynamics::MrpToDcm(Vec3(0.1, -0.2, 0.3));  // a sphere does not care
     const auto parts = LoadMeshFile(mesh.mesh_path, mesh.mesh_placement);
     EXPECT_EQ(Triangles(parts), 5120u) << file;
     EXPECT_NEAR(BoundingRadius(parts), 1.5, 1e-6) << file;
@@ -268,7 +268,7 @@ TEST(MeshFile, DiffuseTextureSetsTheAlbedoAtTheHit) {
   o.mesh_path = (dir / "quad.obj").string();
   o.draw_earth = false;
   o.sensor.noise = false;
-  const Mat3 dcm_HN = CircularHillDcm(s.orbit, 0.0);
+  const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, 0.0);
   o.sunHat_N = dcm_HN.transpose() * Vec3(1.0, 0.0, 0.0);  // target frame T = H (sigma_TH = 0)
   const Renderer r(s, o);
   const Vec3 r_BT_H(8.0, 0.0, 0.0);

@@ -114,7 +114,7 @@ TEST(Stars, TheTargetHidesTheStarsBehindIt) {
   RenderOptions o = RenderOptions::FromScenario(s, 1);
   o.draw_earth = false;
   o.sensor.noise = false;
-  o.sunHat_N = CircularHillDcm(s.orbit, 0.0).transpose() * (-kR_BT_H.normalized());  // the camera sees the night side
+  o.sunHat_N = dynamics::CircularHillDcm(s.orbit, 0.0).transpose() * (-kR_BT_H.normalized());  // the camera sees the night side
   o.target = TargetModel::kSphere;
   o.sphere_radius_m = 4.0;  // covers most of the image from 12 m
   o.stars = true;
@@ -145,7 +145,7 @@ TEST(LimbGlow, LightsTheSkyAboveTheDaySideLimb) {
   o.sensor.noise = false;
   o.target = TargetModel::kMarker;
   o.sphere_radius_m = 1e-3;
-  o.sunHat_N = CircularHillDcm(s.orbit, 0.0).transpose() * Vec3(1.0, 0.3, 0.0).normalized();  // sun above: day side
+  o.sunHat_N = dynamics::CircularHillDcm(s.orbit, 0.0).transpose() * Vec3(1.0, 0.3, 0.0).normalized();  // sun above: day side
   const RenderPose pose{0.0, LookAt(s, 0.0, look_H, Vec3(1, 0, 0)), Vec3(0.0, -20.0, 0.0)};
   const Image plain = Renderer(s, o).Render(pose);
   o.earth_limb_glow = true;
@@ -170,13 +170,13 @@ TEST(RenderGeometry, MarkerCentroidMatchesTheDistortedProjection) {
   RenderOptions o = MarkerOptions(0.08);
   const Renderer r(s, o);
   ASSERT_EQ(r.camera().width_px, 160);
-  const Mat3 dcm_HN = CircularHillDcm(s.orbit, 0.0);
+  const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, 0.0);
   for (const Vec3& aim_H : {Vec3(0, 0, 0), Vec3(3.0, 0, 2.0), Vec3(-4.0, 0, -2.5)}) {
     const RenderPose pose{0.0, LookAt(s, 0.0, aim_H - kR_BT_H, Vec3(0.3, 0.1, 1.0)), kR_BT_H};
     const Image img = r.Render(pose);
     ASSERT_EQ(img.width, 160);
     ASSERT_EQ(img.height, 120);
-    const auto uv = r.camera().Project(MrpToDcm(pose.sigma_BN) * dcm_HN.transpose() * (-kR_BT_H));
+    const auto uv = r.camera().Project(dynamics::MrpToDcm(pose.sigma_BN) * dcm_HN.transpose() * (-kR_BT_H));
     ASSERT_TRUE(uv.has_value());
     double u = 0, v = 0;
     ASSERT_TRUE(Centroid(img, &u, &v));

@@ -13,7 +13,7 @@ namespace rcvs::render::testing {
 
 /// sigma_BN with x_B along lookHat_H and z_B as close to upHat_H as possible (Hill frame at time t).
 inline Vec3 LookAt(const Scenario& s, double t, const Vec3& look_H, const Vec3& up_H) {
-  const Mat3 dcm_HN = CircularHillDcm(s.orbit, t);
+  const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, t);
   const Vec3 x = look_H.normalized();
   const Vec3 y = up_H.cross(x).normalized();
   const Vec3 z = x.cross(y);
@@ -21,7 +21,7 @@ inline Vec3 LookAt(const Scenario& s, double t, const Vec3& look_H, const Vec3& 
   dcm_BH.row(0) = x.transpose();
   dcm_BH.row(1) = y.transpose();
   dcm_BH.row(2) = z.transpose();
-  return DcmToMrp(dcm_BH * dcm_HN);
+  return dynamics::DcmToMrp(dcm_BH * dcm_HN);
 }
 
 /// Intensity-weighted centroid (pixel centres at i + ½) of the gray image; returns false if dark.

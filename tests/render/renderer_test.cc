@@ -26,7 +26,7 @@ RenderOptions Clean(TargetModel model) {
   return o;
 }
 
-Vec3 SunN(const Scenario& s, const Vec3& sun_H) { return CircularHillDcm(s.orbit, 0.0).transpose() * sun_H.normalized(); }
+Vec3 SunN(const Scenario& s, const Vec3& sun_H) { return dynamics::CircularHillDcm(s.orbit, 0.0).transpose() * sun_H.normalized(); }
 
 TEST(RenderOptions, DefaultsAreValid) { EXPECT_FALSE(RenderOptions{}.Validate().has_value()); }
 
@@ -54,10 +54,10 @@ TEST(RenderGeometry, MarkerCentroidMatchesThePinholeProjection) {
   o.samples_per_pixel = 16;
   const Renderer r(s, o);
   const Vec3 r_BT_H(3.0, -20.0, 2.0);
-  const Mat3 dcm_HN = CircularHillDcm(s.orbit, 0.0);
+  const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, 0.0);
   for (const Vec3& aim_H : {Vec3(0, 0, 0), Vec3(2.0, 0, 1.0), Vec3(-3.0, 0, -2.5), Vec3(1.3, 0, -4.1)}) {
     const RenderPose pose{0.0, LookAt(s, 0.0, aim_H - r_BT_H, Vec3(0.3, 0.1, 1.0)), r_BT_H};
-    const Vec3 p_B = MrpToDcm(pose.sigma_BN) * dcm_HN.transpose() * (-r_BT_H);
+    const Vec3 p_B = dynamics::MrpToDcm(pose.sigma_BN) * dcm_HN.transpose() * (-r_BT_H);
     const auto uv = r.camera().Project(p_B);
     ASSERT_TRUE(uv.has_value());
     double u = 0, v = 0;
@@ -77,7 +77,7 @@ TEST(RenderGeometry, RollingTheCamera180DegreesFlipsTheImage) {
   const Vec3 r_BT_H(1.0, -9.0, 1.5);
   const Vec3 sigma = LookAt(s, 0.0, Vec3(0.2, 0.0, 0.3) - r_BT_H, Vec3(0, 0, 1));
   const Mat3 roll = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
-  const Vec3 sigma_rolled = DcmToMrp(roll * MrpToDcm(sigma));
+  const Vec3 sigma_rolled = dynamics::DcmToMrp(roll * dynamics::MrpToDcm(sigma));
   const Image a = r.Render({0.0, sigma, r_BT_H});
   const Image b = r.Render({0.0, sigma_rolled, r_BT_H});
   const int W = a.width, H = a.height;
@@ -135,7 +135,7 @@ TEST(RenderLighting, SphereShadingFollowsLambertsLaw) {
   const Vec3 r_BT_H(0.0, -10.0, 0.0);
   const RenderPose pose{0.0, LookAt(s, 0.0, -r_BT_H, Vec3(0, 0, 1)), r_BT_H};
   const Image img = r.Render(pose);
-  const Mat3 dcm_HB = CircularHillDcm(s.orbit, 0.0) * MrpToDcm(pose.sigma_BN).transpose();
+  const Mat3 dcm_HB = dynamics::CircularHillDcm(s.orbit, 0.0) * dynamics::MrpToDcm(pose.sigma_BN).transpose();
   int checked = 0, lit = 0;
   for (int v = 0; v < img.height; ++v)
     for (int u = 0; u < img.width; ++u) {
@@ -170,7 +170,7 @@ TEST(RenderLighting, EarthIsLitOnTheSunsSide) {
   const Vec3 r_BT_H(0.0, 0.0, 100.0);
   const RenderPose pose{0.0, LookAt(s, 0.0, Vec3(-1, 0, 0), Vec3(0, 0, 1)), r_BT_H};
   const Image img = r.Render(pose);
-  const Mat3 dcm_BH = MrpToDcm(pose.sigma_BN) * CircularHillDcm(s.orbit, 0.0).transpose();
+  const Mat3 dcm_BH = dynamics::MrpToDcm(pose.sigma_BN) * dynamics::CircularHillDcm(s.orbit, 0.0).transpose();
   const auto uv_sun = r.camera().Project(dcm_BH * Vec3(-1.0, 1.0, 0.0));  // below, towards +y_H
   ASSERT_TRUE(uv_sun.has_value());
   const bool sun_right = uv_sun->x() > 0.5 * img.width;

@@ -24,7 +24,7 @@ using rcvs::report::internal::ReportInputs;
 ReportInputs MinimalInputs() {
   ReportInputs in;
   for (double t : {0.0, 1.0}) {
-    rcvs::NominalSample s;
+    rcvs::guidance::NominalSample s;
     s.t = t;
     s.u_B = rcvs::Vec3(0.1, -0.2, 0.05);
     in.nominal.samples.push_back(s);
@@ -36,7 +36,7 @@ ReportInputs MinimalInputs() {
     for (auto* v : {&in.funnel.s, &in.funnel.l, &in.funnel.gamma}) v->push_back(0.1);
   }
   in.funnel.converged = true;
-  rcvs::IterationRecord last;
+  rcvs::funnel::IterationRecord last;
   last.kappa = 0.9;
   last.kappa_original = 0.5;
   in.funnel.history = {last};

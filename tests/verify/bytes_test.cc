@@ -13,7 +13,7 @@
 #include "core/types.h"
 #include "verify/internal/bytes.h"
 
-namespace rcvs::internal {
+namespace rcvs::verify::internal {
 namespace {
 
 uint64_t Bits(double v) {
@@ -67,4 +67,4 @@ TEST(ByteRecord, AShortRecordIsAnErrorNamingIt) {
 }
 
 }  // namespace
-}  // namespace rcvs::internal
+}  // namespace rcvs::verify::internal

@@ -7,11 +7,11 @@
 #include "errormodel/calibration.h"
 #include "verify/verify.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 TEST(CalibrationInLoop, ReportsTheStatementBesideTheMeasuredExceedance) {
-  ErrorCalibration cal;
+  errormodel::ErrorCalibration cal;
   cal.alpha = 0.01;
   cal.delta = 0.01;
   cal.n = 1020;
@@ -32,7 +32,7 @@ TEST(CalibrationInLoop, ReportsTheStatementBesideTheMeasuredExceedance) {
   EXPECT_EQ(j.at("measurements").get<long>(), 12500);
   EXPECT_DOUBLE_EQ(j.at("measured_fraction").get<double>(), 3.0 / 12500);
   const double upper = j.at("clopper_pearson_upper").get<double>();
-  EXPECT_NEAR(BinomialCdf(3, 12500, upper), 0.01, 1e-9);
+  EXPECT_NEAR(errormodel::BinomialCdf(3, 12500, upper), 0.01, 1e-9);
   EXPECT_NEAR(upper, 8.03e-4, 1e-6);
   EXPECT_THAT(CalibrationInLoopLine(cal, vision),
               ::testing::HasSubstr("calibrated bound: P(exceed) <= alpha = 0.01 per measurement at confidence "
@@ -43,4 +43,4 @@ TEST(CalibrationInLoop, ReportsTheStatementBesideTheMeasuredExceedance) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -23,16 +23,16 @@
 #include "sdp/solver.h"
 #include "verify/verify.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 // A real certificate on a 6-node horizon (intervals of 10 s), the direct channel: the γ-iteration
 // with SDPA, as `rcvs synthesize` runs it, on a problem small enough for a unit test (~1 s).
 struct Certified {
   Scenario s;
-  NominalTrajectory nominal;
-  std::unique_ptr<FunnelProblem> p;
-  FunnelSynthesis syn;
+  guidance::NominalTrajectory nominal;
+  std::unique_ptr<funnel::FunnelProblem> p;
+  funnel::FunnelSynthesis syn;
   std::vector<Mat3> R_max;  ///< scaled, per node (E_Rmax of the synthesis)
 };
 
@@ -44,12 +44,12 @@ const Certified& Small() {
     out->s.synthesis.samples_per_interval = 500;
     out->s.synthesis.mu_search = false;  // synthesis.mu converges here: one first Q-problem, not seven
     out->s.synthetic_error.range_exponent = 0.0;  // s = s0, l = l0 exactly on every interval
-    out->nominal = SimulateNominal(out->s);
-    out->p = std::make_unique<FunnelProblem>(out->s, out->nominal, SyntheticErrorProfile(out->s, out->nominal),
-                                             NonlinearityChannel::kDirect);
-    GammaIterationOptions o;
+    out->nominal = guidance::SimulateNominal(out->s);
+    out->p = std::make_unique<funnel::FunnelProblem>(out->s, out->nominal, errormodel::SyntheticErrorProfile(out->s, out->nominal),
+                                             funnel::NonlinearityChannel::kDirect);
+    funnel::GammaIterationOptions o;
     o.threads = 2;
-    out->syn = RunGammaIteration(*out->p, *sdp::MakeSdpaBackend(), o);
+    out->syn = funnel::RunGammaIteration(*out->p, *sdp::MakeSdpaBackend(), o);
     for (const auto& nb : out->syn.original) out->R_max.push_back(nb.R_max);
     return out;
   }();
@@ -88,7 +88,7 @@ void ExpectOnlyThisConditionFails(const DenseCheckResult& r, const std::string& 
   EXPECT_TRUE(seen) << "no condition named " << broken;
 }
 
-DenseCheckResult Dense(const QProblemSolution& sol, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max) {
+DenseCheckResult Dense(const funnel::QProblemSolution& sol, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max) {
   return DenseCertificateCheck(*Small().p, sol, bound, R_max, 10);
 }
 
@@ -105,12 +105,12 @@ TEST(NegativeDenseCheck, TheSynthesisedCertificateHoldsEveryConditionAtItsOwnDec
   EXPECT_TRUE(r.holds);
   // The vertex check's matrices (LMI gain) combine to M(t) evaluated directly: (1−σ)²M₀₀ +
   // 2σ(1−σ)M₀₁ + σ²M₁₁ (docs/theory.md § Temporal decomposition).
-  const FunnelProblem& p = *c.p;
+  const funnel::FunnelProblem& p = *c.p;
   for (int j = 0; j + 1 < p.num_nodes(); ++j) {
-    const auto [M00, M11, M01] = DecreaseVertexMatrices(p, c.syn.solution, j);
+    const auto [M00, M11, M01] = funnel::DecreaseVertexMatrices(p, c.syn.solution, j);
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
     for (double sg : {0.0, 0.4, 0.9}) {
-      const MatX direct = DecreaseConditionMatrix(p, c.syn.solution, t0 + sg * (t1 - t0));
+      const MatX direct = funnel::DecreaseConditionMatrix(p, c.syn.solution, t0 + sg * (t1 - t0));
       const MatX bern = (1 - sg) * (1 - sg) * M00 + 2 * sg * (1 - sg) * M01 + sg * sg * M11;
       EXPECT_LT((direct - bern).norm(), 1e-9 * std::max(1.0, direct.norm())) << "interval " << j << " sigma " << sg;
     }
@@ -121,13 +121,13 @@ TEST(NegativeDenseCheck, TheSynthesisedCertificateHoldsEveryConditionAtItsOwnDec
 const double kT2 = 20.0, kT3 = 30.0;  // interval 2 = [t_2, t_3] of the 6-node horizon
 
 TEST(NegativeDenseCheck, ADecreaseMatrixWithPositiveEigenvalueOnOneIntervalIsRejectedThere) {
-  QProblemSolution sol = Small().syn.solution;
+  funnel::QProblemSolution sol = Small().syn.solution;
   sol.constants.s_q[2] *= 1e4;  // the error slope term √s_q Q of interval 2 only
   ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kDecrease, kT2, kT3);
 }
 
 TEST(NegativeDenseCheck, ADecayRateAboveTheCertifiedOneIsRejectedAsADecreaseFailure) {
-  QProblemSolution sol = Small().syn.solution;
+  funnel::QProblemSolution sol = Small().syn.solution;
   sol.constants.lambda_V *= 20.0;
   ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kDecrease, 0.0, 50.0);
 }
@@ -139,7 +139,7 @@ TEST(NegativeDenseCheck, AFunnelOutsideTheStateBoundAtOneNodeIsRejectedAtThatNod
 }
 
 TEST(NegativeDenseCheck, AFunnelBelowItsLowerBoundIsRejected) {
-  QProblemSolution sol = Small().syn.solution;
+  funnel::QProblemSolution sol = Small().syn.solution;
   // The interval uses min(q_lo_j, q_lo_j+1): both nodes of interval 2 are raised above λmin(Q).
   const double q = 1.5 * std::max(LambdaMin(sol.Q[2]), LambdaMin(sol.Q[3]));
   sol.constants.q_lo[2] = sol.constants.q_lo[3] = q;
@@ -148,7 +148,7 @@ TEST(NegativeDenseCheck, AFunnelBelowItsLowerBoundIsRejected) {
 }
 
 TEST(NegativeDenseCheck, AnInflationFactorBetaTheGainCannotAbsorbIsRejectedAsAControlFailure) {
-  QProblemSolution sol = Small().syn.solution;
+  funnel::QProblemSolution sol = Small().syn.solution;
   sol.constants.beta_interval[2] = 100.0;  // K Q_y Kᵀ ⪯ R_max with Q_y = 101² Q on interval 2
   ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kControl, kT2, kT3);
 }
@@ -160,15 +160,15 @@ TEST(NegativeDenseCheck, AControlEllipsoidSmallerThanTheCommandIsRejectedAsACont
 }
 
 TEST(NegativeDenseCheck, ANuAboveTwiceLambdaMinOfQIsRejectedAsAGainFailure) {
-  QProblemSolution sol = Small().syn.solution;
+  funnel::QProblemSolution sol = Small().syn.solution;
   // 2νQ − ν²I ≺ 0 once ν > 2λmax(Q): the gain LMI cannot hold whatever Y is (the −ν²I term).
   sol.constants.nu[2] = 3.0 * std::max(LambdaMax(sol.Q[2]), LambdaMax(sol.Q[3]));
   ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kGain, kT2, kT3);
 }
 
 TEST(NegativeDenseCheck, AnErrorOffsetTheMuRegionCannotAbsorbIsRejectedAsAMultiplierRowFailure) {
-  QProblemSolution sol = Small().syn.solution;
-  const IntervalMultipliers& m = sol.multipliers[2];
+  funnel::QProblemSolution sol = Small().syn.solution;
+  const funnel::IntervalMultipliers& m = sol.multipliers[2];
   ASSERT_GT(m.alpha, 0.0);
   sol.constants.R[2] = 2.0 * sol.constants.mu * m.lambda / m.alpha + 1.0;  // R α̃ > μ λ̃
   ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kRows, kT2, kT2);
@@ -193,14 +193,14 @@ TEST(NegativeGammaCheck, AGammaBelowTheRemainderAndAGainAboveKBarAreRefused) {
   EXPECT_NEAR(good.max_gain_scaled, max_gain, 1e-12 * max_gain);
   EXPECT_LE(max_gain, c.s.synthesis.gain_bound * (1 + 1e-6));
 
-  QProblemSolution low_gamma = c.syn.solution;
+  funnel::QProblemSolution low_gamma = c.syn.solution;
   for (double& g : low_gamma.gamma) g *= 0.5;
   const GammaCheckResult bad = RecheckGamma(*c.p, low_gamma, 2000, 2, 5, 10);
   EXPECT_FALSE(bad.holds);
   EXPECT_LT(bad.min_margin, 0.0);
   EXPECT_EQ(bad.gamma_sampled, good.gamma_sampled);  // γ is re-estimated on E_Q(t), not taken from the file
 
-  QProblemSolution low_k = c.syn.solution;
+  funnel::QProblemSolution low_k = c.syn.solution;
   low_k.constants.k_bar = 0.9 * max_gain;
   const GammaCheckResult gain = RecheckGamma(*c.p, low_k, 2000, 2, 5, 10);
   EXPECT_FALSE(gain.holds);
@@ -324,8 +324,8 @@ TEST(NegativeMonteCarlo, WorstCaseErrorsHaveTheBoundsMagnitudeInTheDirectionThat
 // injected errors, not of containment.)
 TEST(NegativeMonteCarlo, FixedGainWorstCaseErrorsPutEveryChannelOnItsOwnBound) {
   const Certified& c = Small();
-  const FunnelProblem p(c.s, c.nominal, SyntheticErrorProfile(c.s, c.nominal), NonlinearityChannel::kDirect,
-                        GainSource::kTracking);
+  const funnel::FunnelProblem p(c.s, c.nominal, errormodel::SyntheticErrorProfile(c.s, c.nominal), funnel::NonlinearityChannel::kDirect,
+                        funnel::GainSource::kTracking);
   ASSERT_TRUE(p.fixed_gain());
   MonteCarloOptions o = Recorded(3);
   o.worst_case_fraction = 1.0;
@@ -339,14 +339,14 @@ TEST(NegativeMonteCarlo, FixedGainWorstCaseErrorsPutEveryChannelOnItsOwnBound) {
     if (smp.t >= T) continue;
     double sg;
     const int j = p.IntervalAt(smp.t, &sg);
-    const FunnelInterval& iv = p.intervals()[j];
+    const funnel::FunnelInterval& iv = p.intervals()[j];
     const Vec6 eta_s = D * smp.eta;
     const Mat6 Qinv = Foh(c.syn.solution.Q, smp.t, T).inverse();
     const MatX K = (1 - sg) * p.nodes()[j].K_fixed + sg * p.nodes()[j + 1].K_fixed;
     const Vec6 d = (B * K).transpose() * (Qinv * eta_s);
     Vec6 e_s = Vec6::Zero();
-    for (int ch = 0; ch < kNumErrorChannels; ++ch) {
-      const MatX Pc = iv.basis.middleRows(ErrorChannelFirstRow(ch), ErrorChannelSize(ch));
+    for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+      const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch));
       e_s += Pc.transpose() * ((iv.s_c[ch] * eta_s.norm() + iv.l_c[ch]) * VecX(Pc * d).normalized());
       offsets = std::max(offsets, iv.l_c[ch]);
     }
@@ -365,7 +365,7 @@ TEST(NegativeMonteCarlo, FixedGainWorstCaseErrorsPutEveryChannelOnItsOwnBound) {
 // (V grows by ~10 %/s at the crossing), so a looser threshold would report a later step.
 TEST(NegativeMonteCarlo, ARunLeavingAShrunkenFunnelIsReportedAtTheStepItLeaves) {
   const Certified& c = Small();
-  QProblemSolution shrunk = c.syn.solution;
+  funnel::QProblemSolution shrunk = c.syn.solution;
   for (int k = 3; k < c.p->num_nodes(); ++k) {
     shrunk.Q[k] *= 0.3;
     shrunk.Y[k] *= 0.3;  // the same gain at the nodes
@@ -444,7 +444,7 @@ TEST(NegativeMonteCarlo, AControlLeavingAShrunkenEllipsoidAndATorqueAboveTheLimi
     EXPECT_LT(c_at_exit[r], 1.1) << why;
   }
 
-  QProblemSolution hard = c.syn.solution;
+  funnel::QProblemSolution hard = c.syn.solution;
   for (int k = 2; k < c.p->num_nodes(); ++k) hard.Y[k] *= 30.0;
   const MonteCarloResult big = RunModelMonteCarlo(*c.p, hard, c.R_max, Recorded(4));
   double peak = 0.0;
@@ -539,7 +539,7 @@ TEST(NegativeMonteCarlo, TheSampledDataLawPropagatesTheFrame) {
       };
       X12 z;
       z << c.p->nominal().State(a.t) + a.eta, y_k;
-      for (int k = 0; k < sub; ++k) z = Rk4Step(f, a.t + k * dt / sub, z, dt / sub);
+      for (int k = 0; k < sub; ++k) z = dynamics::Rk4Step(f, a.t + k * dt / sub, z, dt / sub);
       const double dev = (D * (z.head<6>() - c.p->nominal().State(b.t)) - D * b.eta).norm() / (D * b.eta).norm();
       if (predict) worst_predicted = std::max(worst_predicted, dev);
       else least_held = std::min(least_held, dev);
@@ -569,7 +569,7 @@ TEST(NegativeStateLimits, ARateBlockAboveTheRateLimitAtOneNodeIsRejectedThere) {
   const DenseCheckResult good = Dense(c.syn.solution, c.syn.bound, c.R_max);
   EXPECT_TRUE(Condition(good, kRateLimitCondition).holds) << Condition(good, kRateLimitCondition).worst;
   EXPECT_TRUE(Condition(good, kFieldOfViewCondition).holds) << Condition(good, kFieldOfViewCondition).worst;
-  QProblemSolution sol = c.syn.solution;
+  funnel::QProblemSolution sol = c.syn.solution;
   const double w_nom = std::abs(c.p->nominal().State(kT3)[4]);
   sol.Q[3](4, 4) = std::pow((1.05 * w_max - w_nom) / ws, 2);  // a larger diagonal entry keeps Q ≻ 0
   const DenseCheckResult r = Dense(sol, c.syn.bound, c.R_max);
@@ -591,7 +591,7 @@ TEST(NegativeStateLimits, ARateBlockAboveTheRateLimitAtOneNodeIsRejectedThere) {
 // sampled field-of-view check rejects it, by name; the rate limit still holds.
 TEST(NegativeStateLimits, AnAttitudeBlockTooWideForTheCameraIsRejectedAsAFieldOfViewFailure) {
   const Certified& c = Small();
-  QProblemSolution sol = c.syn.solution;
+  funnel::QProblemSolution sol = c.syn.solution;
   Mat6 S = Mat6::Identity();
   S.topLeftCorner<3, 3>() *= 3.0;
   for (auto& Q : sol.Q) Q = S * Q * S;
@@ -612,7 +612,7 @@ TEST(NegativeStateLimits, AnAttitudeBlockTooWideForTheCameraIsRejectedAsAFieldOf
     for (int b = 0; b <= 100; ++b) {
       const double th = M_PI * b / 100, ph = 2 * M_PI * a / 200;
       const Vec3 v(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
-      scan = std::max(scan, FovConstraint(c.s, sigma_nom + c.s.scaling.sigma_scale * (L * v), t));
+      scan = std::max(scan, funnel::FovConstraint(c.s, sigma_nom + c.s.scaling.sigma_scale * (L * v), t));
     }
   EXPECT_GT(scan, 0.0);
   EXPECT_GE(-fov.worst, scan * (1 - 1e-3));  // the local ascent reaches the scan's maximum (to its grid)
@@ -625,7 +625,7 @@ TEST(NegativeStateLimits, AnAttitudeBlockTooWideForTheCameraIsRejectedAsAFieldOf
 TEST(NegativeStateLimits, TheMonteCarloRecordsTheRatePeakAndCountsRunsBeyondTheLimits) {
   const Certified& c = Small();
   const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, Recorded(4));
-  const PointingGuidance guidance(c.s);
+  const guidance::PointingGuidance guidance(c.s);
   Vec3 peak = Vec3::Zero();
   double off = 0.0;
   std::vector<double> run_peak(4, 0.0), run_off(4, 0.0);
@@ -652,7 +652,7 @@ TEST(NegativeStateLimits, TheMonteCarloRecordsTheRatePeakAndCountsRunsBeyondTheL
   std::sort(sorted.begin(), sorted.end());
   Scenario slow = c.s;
   slow.constraints.omega_max_rad_s = 0.5 * (sorted[1] + sorted[2]);
-  const FunnelProblem p_slow(slow, c.nominal, SyntheticErrorProfile(slow, c.nominal), NonlinearityChannel::kDirect);
+  const funnel::FunnelProblem p_slow(slow, c.nominal, errormodel::SyntheticErrorProfile(slow, c.nominal), funnel::NonlinearityChannel::kDirect);
   const MonteCarloResult r = RunModelMonteCarlo(p_slow, c.syn.solution, c.R_max, Recorded(4));
   EXPECT_EQ(r.runs_above_rate_limit, 2);
   int named = 0;
@@ -663,7 +663,7 @@ TEST(NegativeStateLimits, TheMonteCarloRecordsTheRatePeakAndCountsRunsBeyondTheL
   // target's largest offset (its angle off the boresight bounds both image-plane coordinates).
   Scenario narrow = c.s;
   narrow.constraints.fov_margin_deg = 0.5 * narrow.camera.fov_deg - 0.5 * off;
-  const FunnelProblem p_narrow(narrow, c.nominal, SyntheticErrorProfile(narrow, c.nominal), NonlinearityChannel::kDirect);
+  const funnel::FunnelProblem p_narrow(narrow, c.nominal, errormodel::SyntheticErrorProfile(narrow, c.nominal), funnel::NonlinearityChannel::kDirect);
   const MonteCarloResult f = RunModelMonteCarlo(p_narrow, c.syn.solution, c.R_max, Recorded(4));
   EXPECT_GE(f.runs_leaving_fov, 1);
   EXPECT_GT(f.max_fov_constraint, 0.0);
@@ -673,4 +673,4 @@ TEST(NegativeStateLimits, TheMonteCarloRecordsTheRatePeakAndCountsRunsBeyondTheL
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -15,7 +15,7 @@
 #include "sdp/solver.h"
 #include "verify/provenance.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 Scenario SmallScenario() {
@@ -29,19 +29,19 @@ Scenario SmallScenario() {
 }
 
 // The synthetic profile plus per-channel bounds; `los_offset_factor` scales the line of sight's l.
-ErrorProfile Errors(const Scenario& s, const NominalTrajectory& nominal, double los_offset_factor = 1.0) {
-  ErrorProfile errors = SyntheticErrorProfile(s, nominal);
+errormodel::ErrorProfile Errors(const Scenario& s, const guidance::NominalTrajectory& nominal, double los_offset_factor = 1.0) {
+  errormodel::ErrorProfile errors = errormodel::SyntheticErrorProfile(s, nominal);
   const size_t n = errors.t.size();
   const double sc[3] = {0.1, 0.02, 0.005}, lc[3] = {0.02, 0.004 * los_offset_factor, 0.002};
   for (int c = 0; c < 3; ++c) errors.channels.push_back({std::vector<double>(n, sc[c]), std::vector<double>(n, lc[c])});
-  const NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
+  const guidance::NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
   for (double t : errors.t) errors.sigma_nom.push_back(interp.State(t).head<3>());
   return errors;
 }
 
 struct Certificate {
   Scenario s;
-  NominalTrajectory nominal;
+  guidance::NominalTrajectory nominal;
   nlohmann::json funnel;  ///< as written to funnel.json and parsed back
 };
 
@@ -49,24 +49,24 @@ const Certificate& Small() {
   static const Certificate* c = [] {
     auto* out = new Certificate;
     out->s = SmallScenario();
-    out->nominal = SimulateNominal(out->s);
-    const FunnelProblem p(out->s, out->nominal, Errors(out->s, out->nominal), NonlinearityChannel::kDirect,
-                          GainSource::kTracking);
-    GammaIterationOptions o;
+    out->nominal = guidance::SimulateNominal(out->s);
+    const funnel::FunnelProblem p(out->s, out->nominal, Errors(out->s, out->nominal), funnel::NonlinearityChannel::kDirect,
+                          funnel::GainSource::kTracking);
+    funnel::GammaIterationOptions o;
     o.threads = 2;
-    const FunnelSynthesis syn = RunGammaIteration(p, *sdp::MakeSdpaBackend(), o);
+    const funnel::FunnelSynthesis syn = funnel::RunGammaIteration(p, *sdp::MakeSdpaBackend(), o);
     EXPECT_TRUE(syn.converged) << syn.message;
-    out->funnel = nlohmann::json::parse(FunnelToJson(p, syn, out->nominal).dump());
+    out->funnel = nlohmann::json::parse(funnel::FunnelToJson(p, syn, out->nominal).dump());
     return out;
   }();
   return *c;
 }
 
 // Reads `j` back for the problem of `s` and `errors` (what `rcvs verify` does) and checks it.
-ProvenanceCheck Check(const Scenario& s, const ErrorProfile& errors, const nlohmann::json& j) {
-  const FunnelProblem p(s, Small().nominal, errors, NonlinearityChannel::kDirect, GainSource::kTracking);
-  const QProblemSolution sol = FunnelSolutionFromJson(p, j, "funnel.json");
-  const FunnelBounds bounds = FunnelBoundsFromJson(p, j, "funnel.json");
+ProvenanceCheck Check(const Scenario& s, const errormodel::ErrorProfile& errors, const nlohmann::json& j) {
+  const funnel::FunnelProblem p(s, Small().nominal, errors, funnel::NonlinearityChannel::kDirect, funnel::GainSource::kTracking);
+  const funnel::QProblemSolution sol = funnel::FunnelSolutionFromJson(p, j, "funnel.json");
+  const funnel::FunnelBounds bounds = funnel::FunnelBoundsFromJson(p, j, "funnel.json");
   return CheckFunnelProvenance(p, sol, bounds, j, *sdp::MakeSdpaBackend(), {});
 }
 
@@ -176,13 +176,13 @@ TEST(Provenance, ABoundOutsideQmaxFails) {
 
 TEST(Provenance, AMissingKeyIsAnInputErrorNamingIt) {
   const auto& c = Small();
-  const FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), NonlinearityChannel::kDirect, GainSource::kTracking);
+  const funnel::FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), funnel::NonlinearityChannel::kDirect, funnel::GainSource::kTracking);
   auto expect_named = [&](nlohmann::json j, const std::string& what, bool bounds) {
     try {
       if (bounds) {
-        FunnelBoundsFromJson(p, j, "f.json");
+        funnel::FunnelBoundsFromJson(p, j, "f.json");
       } else {
-        FunnelSolutionFromJson(p, j, "f.json");
+        funnel::FunnelSolutionFromJson(p, j, "f.json");
       }
       ADD_FAILURE() << "no error for " << what;
     } catch (const InputError& e) {
@@ -204,9 +204,9 @@ TEST(Provenance, AMissingKeyIsAnInputErrorNamingIt) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 // The robustness margin (docs/theory.md § Robustness margin): at the reported factor the funnel is
@@ -215,30 +215,30 @@ namespace {
 // Q-problem re-solved) is at least the funnel's up to its 5 % grid.
 TEST(Robustness, TheMarginIsAProofAtItsFactorAndNotAboveIt) {
   const auto& c = Small();
-  const FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), NonlinearityChannel::kDirect, GainSource::kTracking);
-  const QProblemSolution sol = FunnelSolutionFromJson(p, c.funnel, "funnel.json");
-  const FunnelBounds b = FunnelBoundsFromJson(p, c.funnel, "funnel.json");
+  const funnel::FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), funnel::NonlinearityChannel::kDirect, funnel::GainSource::kTracking);
+  const funnel::QProblemSolution sol = funnel::FunnelSolutionFromJson(p, c.funnel, "funnel.json");
+  const funnel::FunnelBounds b = funnel::FunnelBoundsFromJson(p, c.funnel, "funnel.json");
   const auto sdpa = sdp::MakeSdpaBackend();
-  const RobustnessMargin m = ComputeRobustnessMargin(p, b.bound, b.R_max, sol, *sdpa, {});
+  const funnel::RobustnessMargin m = funnel::ComputeRobustnessMargin(p, b.bound, b.R_max, sol, *sdpa, {});
   EXPECT_GE(m.factor, 1.0);
-  EXPECT_TRUE(HoldsWithErrorScale(p, b.bound, b.R_max, sol, m.factor, *sdpa, {}));
+  EXPECT_TRUE(funnel::HoldsWithErrorScale(p, b.bound, b.R_max, sol, m.factor, *sdpa, {}));
   ASSERT_TRUE(std::isfinite(m.failing)) << "the margin is below 8 on this funnel";
   std::string why;
-  EXPECT_FALSE(HoldsWithErrorScale(p, b.bound, b.R_max, sol, m.failing, *sdpa, {}, &why));
+  EXPECT_FALSE(funnel::HoldsWithErrorScale(p, b.bound, b.R_max, sol, m.failing, *sdpa, {}, &why));
   EXPECT_EQ(why, m.limit);
   EXPECT_LE(m.failing, m.factor * 1.0101);
   std::printf("funnel margin %.4f (fails at %.4f: %s), %d proofs\n", m.factor, m.failing, m.limit.c_str(), m.evaluations);
 
-  QProblemSolution shrunk = sol;
+  funnel::QProblemSolution shrunk = sol;
   shrunk.Q[2] *= 0.5;  // Q̇ jumps: the decrease condition of intervals 1 and 2 no longer holds
-  const RobustnessMargin none = ComputeRobustnessMargin(p, b.bound, b.R_max, shrunk, *sdpa, {});
+  const funnel::RobustnessMargin none = funnel::ComputeRobustnessMargin(p, b.bound, b.R_max, shrunk, *sdpa, {});
   EXPECT_EQ(none.factor, 0.0);
   EXPECT_EQ(none.failing, 1.0);
 
-  const RobustnessMargin design = ComputeSynthesisMargin(p, b.bound, b.R_max, sol, *sdpa, {});
+  const funnel::RobustnessMargin design = funnel::ComputeSynthesisMargin(p, b.bound, b.R_max, sol, *sdpa, {});
   EXPECT_GE(design.factor, m.factor / 1.06);
   std::printf("design margin %.4f (fails at %.4f: %s)\n", design.factor, design.failing, design.limit.c_str());
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -17,7 +17,7 @@
 #include "guidance/pointing.h"
 #include "verify/verify.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 // Directions at angle θ [deg] off the boresight +x, `n` azimuths.
@@ -34,7 +34,7 @@ std::vector<Vec3> ConeDirections(double theta_deg, int n) {
 // Largest FovConstraintAlong over the cone of half-angle θ (body = N: σ = 0).
 double WorstOnCone(const Scenario& s, double theta_deg) {
   double worst = -INFINITY;
-  for (const Vec3& d : ConeDirections(theta_deg, 3600)) worst = std::max(worst, FovConstraintAlong(s, Vec3::Zero(), d));
+  for (const Vec3& d : ConeDirections(theta_deg, 3600)) worst = std::max(worst, funnel::FovConstraintAlong(s, Vec3::Zero(), d));
   return worst;
 }
 
@@ -70,8 +70,8 @@ TEST(FovCone, TheConeIsInsideTheConstraintAndTouchesItForThreeCameras) {
 // rotation of diag(a², (a/2)², (a/3)²) (physical MRP units a), the rate block small.
 struct Piecewise {
   Scenario s;
-  NominalTrajectory nominal;
-  std::unique_ptr<FunnelProblem> p;
+  guidance::NominalTrajectory nominal;
+  std::unique_ptr<funnel::FunnelProblem> p;
 };
 
 const Piecewise& Problem() {
@@ -79,9 +79,9 @@ const Piecewise& Problem() {
     auto* out = new Piecewise;
     out->s = DefaultScenario();
     out->s.horizon.nodes = 6;
-    out->nominal = SimulateNominal(out->s);
-    out->p = std::make_unique<FunnelProblem>(out->s, out->nominal, SyntheticErrorProfile(out->s, out->nominal),
-                                             NonlinearityChannel::kDirect);
+    out->nominal = guidance::SimulateNominal(out->s);
+    out->p = std::make_unique<funnel::FunnelProblem>(out->s, out->nominal, errormodel::SyntheticErrorProfile(out->s, out->nominal),
+                                             funnel::NonlinearityChannel::kDirect);
     return out;
   }();
   return *c;
@@ -112,7 +112,7 @@ const FovSegmentBound& PieceAt(const std::vector<FovSegmentBound>& pieces, doubl
 
 TEST(FovBound, NeverBelowTheTrueAngleAtRandomTimesAndBoundaryPointsAndTightToAStatedFactor) {
   const Piecewise& c = Problem();
-  const PointingGuidance guidance(c.s);
+  const guidance::PointingGuidance guidance(c.s);
   const double ss = c.s.scaling.sigma_scale, tf = c.p->nodes().back().t;
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> ut(0.0, tf);
@@ -146,7 +146,7 @@ TEST(FovBound, NeverBelowTheTrueAngleAtRandomTimesAndBoundaryPointsAndTightToASt
 
 TEST(FovBound, TheNominalPartIsNeverBelowAOneMillisecondScanOfTheNominalsAngle) {
   const Piecewise& c = Problem();
-  const PointingGuidance guidance(c.s);
+  const guidance::PointingGuidance guidance(c.s);
   std::mt19937_64 rng(3);
   const std::vector<FovSegmentBound> pieces = FieldOfViewBounds(*c.p, Funnel(c, 0.01, rng));
   double max_excess = 0.0;
@@ -172,8 +172,8 @@ TEST(StateLimitsOracle, TheRateAndFieldOfViewBoundsAreTheFormulasOfTheTheory) {
   const Scenario& s = c.s;
   std::mt19937_64 rng(5);
   const std::vector<Mat6> Q = Funnel(c, 0.02, rng);
-  const PointingGuidance guidance(s);
-  const HcwPassiveOrbit& hcw = guidance.orbit();
+  const guidance::PointingGuidance guidance(s);
+  const dynamics::HcwPassiveOrbit& hcw = guidance.orbit();
   const double ss = s.scaling.sigma_scale, ws = s.scaling.omega_scale_rad_s, w_max = s.constraints.omega_max_rad_s;
   const double n = s.orbit.MeanMotion();
   const double v_max = hcw.n * std::sqrt(4 * hcw.rho_x * hcw.rho_x + hcw.rho_z * hcw.rho_z);
@@ -217,7 +217,7 @@ TEST(StateLimitsOracle, TheRateAndFieldOfViewBoundsAreTheFormulasOfTheTheory) {
       EXPECT_NEAR(b.nominal_deg, nominal * kRadToDeg, 1e-12 * std::max(1.0, b.nominal_deg)) << ta;
       const Mat3 Sa = ss * ss * Qa.topLeftCorner<3, 3>(), Sb = ss * ss * Qb.topLeftCorner<3, 3>();
       const double rho = std::sqrt(std::max(lmax(Sa), lmax(Sb)));
-      Mat3 W = MrpBMatrix(P[0].head<3>()).transpose();
+      Mat3 W = dynamics::MrpBMatrix(P[0].head<3>()).transpose();
       W.row(0).setZero();  // P⊥: the boresight's own component does not move it
       const double c1 = std::sqrt(std::max(lmax(W * Sa * W.transpose()), lmax(W * Sb * W.transpose()))) +
                         (2 + 6 * S) * d0 * rho;
@@ -227,7 +227,7 @@ TEST(StateLimitsOracle, TheRateAndFieldOfViewBoundsAreTheFormulasOfTheTheory) {
     }
   }
   EXPECT_EQ(i, pieces.size());
-  QProblemSolution sol;
+  funnel::QProblemSolution sol;
   sol.Q = Q;
   const std::vector<ConditionCheck> checks = StateLimitChecks(*c.p, sol, 4);
   ASSERT_EQ(checks.size(), 3u);
@@ -247,7 +247,7 @@ TEST(FovBound, TheProvedConditionFailsWhereAPieceLeavesTheCone) {
   const double cone = FovConeHalfAngleDeg(c.s);
   for (double a : {0.02, 0.06}) {
     std::vector<Mat6> Q = Funnel(c, a, rng);
-    QProblemSolution sol;
+    funnel::QProblemSolution sol;
     sol.Q = Q;
     const std::vector<FovSegmentBound> pieces = FieldOfViewBounds(*c.p, Q);
     double worst = INFINITY, t_worst = 0.0;
@@ -264,4 +264,4 @@ TEST(FovBound, TheProvedConditionFailsWhereAPieceLeavesTheCone) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -10,14 +10,14 @@
 #include "funnel/mproblem.h"
 #include "verify/verify.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 // Angle between the boresight +x_B of attitude σ and that of σ̄ (the target direction when the
 // nominal points exactly).
 double BoresightAngle(const Vec3& sigma, const Vec3& sigma_bar) {
-  const Vec3 b = MrpToDcm(sigma).transpose() * Vec3::UnitX();
-  const Vec3 b_bar = MrpToDcm(sigma_bar).transpose() * Vec3::UnitX();
+  const Vec3 b = dynamics::MrpToDcm(sigma).transpose() * Vec3::UnitX();
+  const Vec3 b_bar = dynamics::MrpToDcm(sigma_bar).transpose() * Vec3::UnitX();
   return std::atan2(b.cross(b_bar).norm(), b.dot(b_bar));
 }
 
@@ -34,8 +34,8 @@ TEST(TerminalPointingBound, MrpIdentityOfTheStraightPathIsExact) {
   for (int i = 0; i < 1000; ++i) {
     const Vec3 sb(u(rng), u(rng), u(rng)), d(u(rng), u(rng), u(rng));
     const double s = std::abs(u(rng));
-    const Vec3 lhs = MrpBMatrix(sb + s * d).transpose() * d;
-    const Vec3 rhs = MrpBMatrix(sb).transpose() * d + s * s * d.squaredNorm() * d + 2 * s * d.squaredNorm() * sb;
+    const Vec3 lhs = dynamics::MrpBMatrix(sb + s * d).transpose() * d;
+    const Vec3 rhs = dynamics::MrpBMatrix(sb).transpose() * d + s * s * d.squaredNorm() * d + 2 * s * d.squaredNorm() * sb;
     EXPECT_LT((lhs - rhs).norm(), 1e-13);
   }
 }
@@ -47,11 +47,11 @@ TEST(TerminalPointingBound, NeverBelowTheTrueAngleOverTheEllipsoidAndTightToFirs
     const Vec3 sigma_bar(u(rng), u(rng), u(rng));
     const double scale = trial < 30 ? 2e-3 : 3e-2;  // ≈ 0.5° and ≈ 7° funnels
     const Mat6 Q = RandomQ(rng, scale);
-    const TerminalPointingBound b = ComputeTerminalPointingBound(Q, sigma_bar, 0.0);
+    const funnel::TerminalPointingBound b = funnel::ComputeTerminalPointingBound(Q, sigma_bar, 0.0);
     const Mat6 L = Eigen::LLT<Mat6>(Q).matrixL();
     double worst = 0.0;
     for (int i = 0; i < 4000; ++i) {
-      const Vec6 eta = L * SampleUnitBall6(rng, true);
+      const Vec6 eta = L * funnel::SampleUnitBall6(rng, true);
       worst = std::max(worst, BoresightAngle(sigma_bar + eta.head<3>(), sigma_bar) * 180.0 / M_PI);
     }
     EXPECT_LE(worst, b.bound_deg) << "trial " << trial;
@@ -69,7 +69,7 @@ TEST(TerminalPointingBound, RollAboutTheBoresightDoesNotCountAndTheNominalErrorA
   Mat6 Q = 1e-12 * Mat6::Identity();
   Q(0, 0) = 1e-2;
   Q(3, 3) = 4e-6;
-  const TerminalPointingBound b = ComputeTerminalPointingBound(Q, Vec3::Zero(), 0.25);
+  const funnel::TerminalPointingBound b = funnel::ComputeTerminalPointingBound(Q, Vec3::Zero(), 0.25);
   // ρ = 0.1 (a 23° roll): only the cubic remainder 4ρ³ survives, plus the nominal's 0.25°.
   EXPECT_NEAR(b.max_sigma_dev, 0.1, 1e-9);
   EXPECT_LT(b.first_order_deg, 1e-3);
@@ -78,4 +78,4 @@ TEST(TerminalPointingBound, RollAboutTheBoresightDoesNotCountAndTheNominalErrorA
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -8,7 +8,7 @@
 
 #include "core/error.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 using nlohmann::json;
@@ -68,4 +68,4 @@ TEST(VerifyRecord, NamesAMissingOrMistypedField) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify

@@ -11,17 +11,17 @@
 #include "render/renderer.h"
 #include "verify/vision.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 TEST(VisionCamera, TheImageIsRenderedAtTheTrueStateNotAtTheNominal) {
   Scenario s = DefaultScenario();
   s.camera.width_px = s.camera.height_px = 64;
   s.render.samples_per_pixel = 1;
-  const NominalTrajectory nominal = SimulateNominal(s);
-  const NominalInterpolator nom(nominal, s.ego.inertia_kg_m2);
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
+  const guidance::NominalInterpolator nom(nominal, s.ego.inertia_kg_m2);
   const render::Renderer renderer(s, render::RenderOptions::FromScenario(s, 1));
-  const HcwPassiveOrbit orbit = MakeHcwOrbit(s);
+  const dynamics::HcwPassiveOrbit orbit = dynamics::MakeHcwOrbit(s);
   auto render_at = [&](const Vec3& sigma_BN, const Vec3& omega_BN_B, double t, std::uint64_t noise_seed) {
     render::RenderPose pose;
     pose.t = t;
@@ -76,4 +76,4 @@ TEST(VisionCamera, TheImageIsRenderedAtTheTrueStateNotAtTheNominal) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify

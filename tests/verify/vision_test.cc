@@ -23,16 +23,16 @@
 #include "verify/verify.h"
 #include "verify/vision.h"
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 // A small scaled funnel by hand (no SDP): Q̃ = q I at every node and a PD gain K̃ (physical
 // u = −4 J ω_n² δσ − 2 ζ J ω_n δω, σ ≈ θ/4), so the closed loop does something non-trivial.
 struct Fixture {
   Scenario s;
-  NominalTrajectory nominal;
-  std::unique_ptr<FunnelProblem> p;
-  QProblemSolution sol;
+  guidance::NominalTrajectory nominal;
+  std::unique_ptr<funnel::FunnelProblem> p;
+  funnel::QProblemSolution sol;
   std::vector<Mat3> R_max;
 
   explicit Fixture(double s0, double l0) {
@@ -40,8 +40,8 @@ struct Fixture {
     s.horizon.nodes = 6;
     s.synthetic_error.s0 = s0;
     s.synthetic_error.l0 = l0;
-    nominal = SimulateNominal(s);
-    p = std::make_unique<FunnelProblem>(s, nominal, SyntheticErrorProfile(s, nominal));
+    nominal = guidance::SimulateNominal(s);
+    p = std::make_unique<funnel::FunnelProblem>(s, nominal, errormodel::SyntheticErrorProfile(s, nominal));
     const Mat3 J = s.ego.inertia_kg_m2;
     const double wn = 0.3, zeta = 0.8;
     MatX K_phys(3, 6);
@@ -160,8 +160,8 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
   double lc_rate_min = INFINITY;
   for (const auto& iv : f.p->intervals()) lc_rate_min = std::min(lc_rate_min, iv.l_c[2]);
   for (int c = 0; c < 2; ++c) {
-    EXPECT_EQ(r.perception.channel_fraction_within_bound[c], 1.0) << ErrorChannelName(c);
-    EXPECT_EQ(r.perception.channel_max_error_over_bound[c], 0.0) << ErrorChannelName(c);
+    EXPECT_EQ(r.perception.channel_fraction_within_bound[c], 1.0) << errormodel::ErrorChannelName(c);
+    EXPECT_EQ(r.perception.channel_max_error_over_bound[c], 0.0) << errormodel::ErrorChannelName(c);
   }
   EXPECT_EQ(r.perception.channel_fraction_within_bound[2], 1.0);
   EXPECT_GT(r.perception.channel_max_error_over_bound[2], 0.0);
@@ -212,9 +212,9 @@ TEST(VisionNoiseSeed, DiffersPerRunAndStepAndIsExactInADouble) {
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify
 
-namespace rcvs {
+namespace rcvs::verify {
 namespace {
 
 // The uncertified baseline: the same starts, the same frames (one batch, the same run indices),
@@ -248,9 +248,9 @@ TEST(VisionMonteCarlo, BaselineFliesTheTrackingLawFromTheSameStartsInTheSameBatc
 
   // Independent simulation of u = law(σ, ω, reference(t)) held over each camera period.
   const Scenario& s = f.s;
-  const RigidBody body(s.ego.inertia_kg_m2);
-  const PointingGuidance guidance(s);
-  const TrackingLaw law(s.ego.inertia_kg_m2, {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm});
+  const dynamics::RigidBody body(s.ego.inertia_kg_m2);
+  const guidance::PointingGuidance guidance(s);
+  const guidance::TrackingLaw law(s.ego.inertia_kg_m2, {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm});
   const double dt = 1.0 / o.control_rate_hz;
   const int sub = std::max(2, static_cast<int>(std::ceil(dt / s.horizon.integration_step_s - 1e-9)));
   double max_dev = 0.0;
@@ -274,7 +274,7 @@ TEST(VisionMonteCarlo, BaselineFliesTheTrackingLawFromTheSameStartsInTheSameBatc
       const Vec3 u = law.Torque(x.head<3>(), x.tail<3>(), guidance.Reference(t));
       auto rhs = [&](double, const Vec6& xx) { return body.AttitudeRhs(xx, u); };
       const double h = dt / sub;
-      for (int i = 0; i < sub; ++i) x = Rk4Step(rhs, t + i * h, x, h);
+      for (int i = 0; i < sub; ++i) x = dynamics::Rk4Step(rhs, t + i * h, x, h);
     }
   }
   EXPECT_LT(max_dev, 1e-12);
@@ -295,7 +295,7 @@ TEST(VisionMonteCarlo, BaselineFliesTheTrackingLawFromTheSameStartsInTheSameBatc
       const double off = guidance.PointingErrorDeg(x.head<3>(), smp.t);
       max_rate = std::max(max_rate, x.tail<3>().cwiseAbs().maxCoeff());
       rate_axis = rate_axis.cwiseMax(x.tail<3>().cwiseAbs());
-      max_fov = std::max(max_fov, FovConstraint(s, x.head<3>(), smp.t));
+      max_fov = std::max(max_fov, funnel::FovConstraint(s, x.head<3>(), smp.t));
       max_off = std::max(max_off, off);
       if (off > limit && smp.t < s.horizon.duration_s - 1e-9) outside[smp.run] += dt;
     }
@@ -314,4 +314,4 @@ TEST(VisionMonteCarlo, BaselineFliesTheTrackingLawFromTheSameStartsInTheSameBatc
 }
 
 }  // namespace
-}  // namespace rcvs
+}  // namespace rcvs::verify

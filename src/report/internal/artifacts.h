@@ -28,9 +28,9 @@ inline const json& Field(const json& j, const std::string& key, const std::strin
 
 /// A funnel.json / funnel_uniform.json as the report draws it: the record of funnel/certificate.h
 /// and the first-order hold between its nodes.
-struct Funnel : FunnelRecord {
+struct Funnel : funnel::FunnelRecord {
   Funnel() = default;
-  explicit Funnel(FunnelRecord record) : FunnelRecord(std::move(record)) {}
+  explicit Funnel(funnel::FunnelRecord record) : funnel::FunnelRecord(std::move(record)) {}
 
   /// First-order hold between the nodes (clamped to the horizon).
   Mat6 QAt(double tt) const;
@@ -72,13 +72,13 @@ struct ErrorSample {
 /// verify.json, gains.json.  Optional (a note when absent): mc_trajectories.csv, error_model.json;
 /// error_samples.csv is read only with a learned error model.
 struct ReportInputs {
-  NominalTrajectory nominal;
+  guidance::NominalTrajectory nominal;
   Funnel funnel;
   Funnel uniform;                     ///< no nodes when the uniform baseline is infeasible
-  VerifyRecord verify;                ///< verify.json
-  GainsRecord gains;                  ///< gains.json
+  verify::VerifyRecord verify;                ///< verify.json
+  funnel::GainsRecord gains;                  ///< gains.json
   Trajectories trajectories;          ///< empty when mc_trajectories.csv is absent
-  std::optional<ErrorProfile> learned;  ///< error_model.json
+  std::optional<errormodel::ErrorProfile> learned;  ///< error_model.json
   std::string method;                 ///< error_model.json method ("" without the file)
   std::vector<ErrorSample> error_samples;
   std::vector<std::string> notes;     ///< absent optional artifacts and similar, for the page

@@ -25,9 +25,9 @@ struct FigureContext {
   const ReportOptions& options;
   GnuplotSession& gp;
   double T0 = 0, T = 0;              ///< [s] the nominal's first and last row
-  NominalInterpolator interp;        ///< x̄(t), cubic Hermite between the nominal rows
+  guidance::NominalInterpolator interp;        ///< x̄(t), cubic Hermite between the nominal rows
   render::PinholeCamera cam;
-  PointingGuidance guidance;
+  guidance::PointingGuidance guidance;
 };
 
 /// A figure ready for gnuplot: the script body (after `set terminal`/`set output`) and its size.

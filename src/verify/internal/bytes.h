@@ -10,7 +10,7 @@
 
 #include "core/error.h"
 
-namespace rcvs::internal {
+namespace rcvs::verify::internal {
 
 template <class T>
 void PutBytes(std::string* s, const T& v) {
@@ -65,4 +65,4 @@ class ByteReader {
   size_t at_ = 0;
 };
 
-}  // namespace rcvs::internal
+}  // namespace rcvs::verify::internal

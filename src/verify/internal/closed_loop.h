@@ -16,7 +16,7 @@
 #include "guidance/pointing.h"
 #include "verify/verify.h"
 
-namespace rcvs::internal {
+namespace rcvs::verify::internal {
 
 /// What one run of a campaign records.
 struct LoopRun {
@@ -54,12 +54,12 @@ struct LoopStep {
 class ClosedLoop {
  public:
   /// opt.control_rate_hz, runs, boundary_fraction, record_runs and record_rate_hz are used.
-  ClosedLoop(const FunnelProblem& problem, const QProblemSolution& sol, const std::vector<Mat3>& R_max,
+  ClosedLoop(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol, const std::vector<Mat3>& R_max,
              const MonteCarloOptions& opt);
 
   long steps() const { return steps_; }    ///< control periods; steps are k = 0..steps()
   double dt() const { return dt_; }        ///< [s]
-  const FunnelProblem& problem() const { return p_; }
+  const funnel::FunnelProblem& problem() const { return p_; }
 
   /// The per-run stream: seeds the initial deviation (and, for the model campaign, the errors).
   std::mt19937_64 RunRng(int r) const;
@@ -85,11 +85,11 @@ class ClosedLoop {
   MonteCarloResult Summarize(const std::string& campaign, std::vector<LoopRun>* runs) const;
 
  private:
-  const FunnelProblem& p_;
-  const QProblemSolution& sol_;
+  const funnel::FunnelProblem& p_;
+  const funnel::QProblemSolution& sol_;
   const std::vector<Mat3>& R_max_;
   MonteCarloOptions opt_;
-  PointingGuidance guidance_;
+  guidance::PointingGuidance guidance_;
   /// ξ̃ = D_u(u − ū(t)) against E_Rmax(t) and the torque's peak.
   void CheckControl(LoopRun* run, double t, const Vec3& u_B) const;
   /// The period's first command: control check, held-command record, kept sample.
@@ -103,4 +103,4 @@ class ClosedLoop {
   Mat6 L0_;
 };
 
-}  // namespace rcvs::internal
+}  // namespace rcvs::verify::internal

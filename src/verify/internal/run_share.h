@@ -8,7 +8,7 @@
 
 #include "verify/internal/closed_loop.h"
 
-namespace rcvs::internal {
+namespace rcvs::verify::internal {
 
 class RunShare {
  public:
@@ -25,4 +25,4 @@ class RunShare {
   int runs_ = 0, rank_ = 0, ranks_ = 1;
 };
 
-}  // namespace rcvs::internal
+}  // namespace rcvs::verify::internal
