@@ -17,6 +17,7 @@ main build's objects through ccache when it is installed (CCACHE_BASEDIR is set 
 repository root, and the copy keeps the same relative layout).
 
 Usage: scripts/mutate.sh [--build-dir build/release] [--only M01,M07] [--workers 2] [--jobs 2] [--timeout 300]
+       scripts/mutate.py --check [--build-dir build/release]   (the list against the code; in ctest)
 """
 import argparse
 import json
@@ -229,6 +230,42 @@ class Worker:
             self.restorer.restore()
 
 
+def check(muts, build_dir, label, list_name):
+    """The list against the code, without building: every mutation names a file, a `kills:` test
+    of the label and edits whose `find:` occurs exactly once and whose `replace:` changes it.  A
+    mutation that no longer applies would only be reported `invalid` when the harness runs, so
+    ctest runs this check (MutationList.EveryMutationAppliesAndNamesALabelTest)."""
+    names = {t for ts in label_tests(build_dir, label).values() for t in ts}
+    problems = []
+    seen = set()
+    for m in muts:
+        where = f"{m['id']} ({list_name} line {m['line']})"
+        if m["id"] in seen:
+            problems.append(f"{where}: the id is used twice")
+        seen.add(m["id"])
+        if "file" not in m or not (ROOT / m["file"]).is_file():
+            problems.append(f"{where}: file: {m.get('file', 'missing')} is not a file of the repository")
+            continue
+        if not m["edits"] or any(r is None for _, r in m["edits"]):
+            problems.append(f"{where}: needs find:/replace: pairs")
+            continue
+        if any(f == r for f, r in m["edits"]):
+            problems.append(f"{where}: a replace: equals its find:")
+        text, why = apply_edits(m, (ROOT / m["file"]).read_text())
+        if text is None:
+            problems.append(f"{where}: {why}")
+        kills = [k.strip() for k in m.get("kills", "").split(",") if k.strip()]
+        if not kills:
+            problems.append(f"{where}: kills: missing")
+        for k in kills:
+            if k not in names:
+                problems.append(f"{where}: kills: {k} is not a test of the label {label}")
+    for p in problems:
+        print(p)
+    print(f"{len(muts)} mutations, {len(problems)} problems")
+    return 1 if problems else 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build-dir", default=str(ROOT / "build" / "release"))
@@ -238,9 +275,13 @@ def main():
     ap.add_argument("--workers", type=int, default=2, help="source trees run at once (the first is the repository)")
     ap.add_argument("--jobs", type=int, default=2, help="build jobs in all, shared by the workers")
     ap.add_argument("--timeout", type=int, default=300, help="[s] per test binary")
+    ap.add_argument("--check", action="store_true",
+                    help="only check that every mutation applies and names a test of the label (no build)")
     args = ap.parse_args()
     build_dir = Path(args.build_dir).resolve()
     muts = parse_mutations(Path(args.mutations))
+    if args.check:
+        return check(muts, build_dir, args.label, os.path.relpath(Path(args.mutations).resolve(), ROOT))
     if args.only:
         keep = set(args.only.split(","))
         muts = [m for m in muts if m["id"] in keep]

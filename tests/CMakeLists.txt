@@ -36,3 +36,11 @@ endforeach()
 if(RCVS_WITH_PYTHON)
   add_subdirectory(python)
 endif()
+
+# The mutation list (scripts/mutations.txt) against the code: each mutation still applies and
+# names a test of the label, so a refactor that moves the code a mutation targets fails here,
+# not only when the harness next runs.  Standard library only: any python3 will do.
+find_program(RCVS_PYTHON3 python3 REQUIRED)
+add_test(NAME MutationList.EveryMutationAppliesAndNamesALabelTest
+         COMMAND ${RCVS_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/mutate.py --check --build-dir ${PROJECT_BINARY_DIR})
+set_tests_properties(MutationList.EveryMutationAppliesAndNamesALabelTest PROPERTIES TIMEOUT 120)
