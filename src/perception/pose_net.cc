@@ -4,6 +4,7 @@
 #include "perception/pose_net.h"
 
 #include <malloc.h>
+#include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -49,6 +50,16 @@ void ConfigureRuntimeOnce() {
 void SetTorchThreads(int threads) {
   ConfigureRuntimeOnce();
   if (torch::get_num_threads() != threads) torch::set_num_threads(threads);
+}
+
+// LibTorch's default generator is one per process, and `rcvs sweep --jobs N` (or Python threads)
+// trains several CNNs in one process at once: drawn from it, their weights and augmentation noise
+// would interleave and depend on the other trainings' timing.  A training therefore seeds it and
+// draws its initial weights under this lock, and takes a copy of it (the state those draws left)
+// for its augmentation noise: the same numbers one training alone in the process draws.
+std::mutex& DefaultGeneratorMutex() {
+  static std::mutex m;
+  return m;
 }
 
 // Number of stride-2 stages that take input_px down to the 4×4 map of the head.
@@ -407,7 +418,6 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   }
 
   SetTorchThreads(o.threads);
-  torch::manual_seed(o.seed);  // initial weights and augmentation noise
   std::mt19937_64 rng(o.seed);
 
   // Split: one seeded permutation, the first n_val images validate.
@@ -489,7 +499,13 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   const auto x_val = impl->Standardise(dn_all.index_select(0, val_sel));
   const auto t_val = target_t.index_select(0, val_sel), r_val = rrel_t.index_select(0, val_sel);
 
-  impl->net = Net(net_options);
+  at::Generator noise_gen;  // this training's augmentation noise (DefaultGeneratorMutex)
+  {
+    std::lock_guard<std::mutex> lock(DefaultGeneratorMutex());
+    torch::manual_seed(o.seed);
+    impl->net = Net(net_options);  // the initial weights
+    noise_gen = at::detail::getDefaultCPUGenerator().clone();
+  }
   Net& net = impl->net;
   torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(o.learning_rate).weight_decay(o.weight_decay));
 
@@ -513,12 +529,12 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   auto augment = [&](torch::Tensor dn) {
     const auto b = dn.size(0);
     const double lj = std::log1p(o.gain_jitter);
-    const auto gain = torch::exp((torch::rand({b, 1, 1, 1}) * 2.0 - 1.0) * lj);
+    const auto gain = torch::exp((torch::rand({b, 1, 1, 1}, noise_gen) * 2.0 - 1.0) * lj);
     dn = dn * gain;
     if (o.extra_noise_fraction > 0.0) {
       const auto var = (dn.clamp_min(0.0) * dn_per_e + dn_per_e * dn_per_e * o.sensor.read_noise_e * o.sensor.read_noise_e) *
                        (o.extra_noise_fraction / samples);
-      dn = dn + torch::randn_like(dn) * var.sqrt();
+      dn = dn + torch::randn(dn.sizes(), noise_gen, dn.options()) * var.sqrt();
     }
     return dn.clamp(0.0, 255.0);
   };

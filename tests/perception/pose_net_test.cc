@@ -18,7 +18,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <latch>
 #include <random>
+#include <thread>
 #include <string>
 
 #include "core/error.h"
@@ -324,6 +326,37 @@ TEST(PoseNet, SameSeedGivesIdenticalPredictions) {
   o.seed = 8;
   const PoseNet c = PoseNet::Train(Images(d), Labels(d), TinyNet(), o);
   EXPECT_NE(c.Predict(d[0].image).r_TB_C, pa[0].r_TB_C);
+}
+
+// `rcvs sweep --jobs N` trains several CNNs in one process at once.  LibTorch's default random
+// generator is one per process, so each training must draw its weights and augmentation noise as
+// if it were alone: two trainings started together (other seeds, so that interleaved draws would
+// show) give bitwise the predictions of each trained alone.
+TEST(PoseNet, TrainingsRunningAtOnceInOneProcessGiveTheLoneTrainingsPredictions) {
+  TrainOptions a = TinyTraining(), b = TinyTraining();
+  a.epochs = b.epochs = 4;
+  ASSERT_TRUE(a.augment && a.extra_noise_fraction > 0.0);  // the augmentation draws noise at every step
+  b.seed = 8;
+  const auto d = Dataset();
+  const auto lone_a = PoseNet::Train(Images(d), Labels(d), TinyNet(), a).Predict(Images(d));
+  const auto lone_b = PoseNet::Train(Images(d), Labels(d), TinyNet(), b).Predict(Images(d));
+  std::vector<RelativePose> at_once_a, at_once_b;
+  std::latch start(2);
+  auto train = [&](const TrainOptions& o, std::vector<RelativePose>* out) {
+    start.arrive_and_wait();
+    *out = PoseNet::Train(Images(d), Labels(d), TinyNet(), o).Predict(Images(d));
+  };
+  std::thread ta(train, a, &at_once_a), tb(train, b, &at_once_b);
+  ta.join();
+  tb.join();
+  ASSERT_EQ(at_once_a.size(), lone_a.size());
+  ASSERT_EQ(at_once_b.size(), lone_b.size());
+  for (size_t i = 0; i < lone_a.size(); ++i) {
+    ASSERT_EQ(at_once_a[i].r_TB_C, lone_a[i].r_TB_C) << i;
+    ASSERT_EQ(at_once_a[i].dcm_CT, lone_a[i].dcm_CT) << i;
+    ASSERT_EQ(at_once_b[i].r_TB_C, lone_b[i].r_TB_C) << i;
+    ASSERT_EQ(at_once_b[i].dcm_CT, lone_b[i].dcm_CT) << i;
+  }
 }
 
 TEST(PoseNet, RejectsMismatchedLabelsAndImageSizes) {
