@@ -20,25 +20,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// The numbers of a case the summary keeps (nothing that depends on where or when it ran,
-// except wall_time_s): two runs of one sweep have equal summaries up to the wall times.
-nlohmann::json SummaryCase(const SweepCase& c, const nlohmann::json& rec) {
-  nlohmann::json s = {{"name", c.name}};
-  if (!rec.is_object()) {
-    s["status"] = "missing";
-    s["certified"] = false;
-    s["failed_stage"] = "sweep";
-    s["reason"] = "no record: the case did not finish";
-    return s;
-  }
-  for (const char* k : {"values", "status", "certified", "failed_stage", "reason", "entry_volume", "kappa",
-                        "entry_volume_ratio_to_uniform", "error_model", "terminal_pointing_error_max_deg",
-                        "peak_torque_Nm", "monte_carlo", "wall_time_s"}) {
-    if (rec.contains(k)) s[k] = rec[k];
-  }
-  return s;
-}
-
 std::string CsvField(const std::string& v) {
   if (v.find_first_of(",\"\n") == std::string::npos) return v;
   std::string q = "\"";
@@ -138,11 +119,38 @@ std::string DrawFigure(const SweepSpec& spec, const nlohmann::json& cases, const
 
 }  // namespace
 
+// The numbers of a case the summary keeps (nothing that depends on where or when it ran,
+// except wall_time_s): two runs of one sweep have equal summaries up to the wall times.
+nlohmann::json SummaryEntry(const std::string& name, const fs::path& case_dir) {
+  nlohmann::json s = {{"name", name}};
+  std::optional<CaseRecord> rec;
+  std::string unreadable;
+  try {
+    rec = ReadCaseRecord(case_dir);
+  } catch (const InputError& e) {
+    unreadable = e.what();
+  }
+  if (!rec) {
+    s["status"] = "missing";
+    s["certified"] = false;
+    s["failed_stage"] = "sweep";
+    s["reason"] = unreadable.empty() ? "no record: the case did not finish" : "unreadable record: " + unreadable;
+    return s;
+  }
+  const nlohmann::json r = ToJson(*rec);
+  for (const char* k : {"values", "status", "certified", "failed_stage", "reason", "entry_volume", "kappa",
+                        "entry_volume_ratio_to_uniform", "error_model", "terminal_pointing_error_max_deg",
+                        "peak_torque_Nm", "monte_carlo", "wall_time_s"}) {
+    if (r.contains(k)) s[k] = r[k];
+  }
+  return s;
+}
+
 void WriteSummary(const SweepSpec& spec, const SweepOptions& opt, int ranks, double seconds) {
   nlohmann::json cases = nlohmann::json::array();
   int failed = 0, certified = 0;
   for (const auto& c : spec.cases) {
-    const nlohmann::json s = SummaryCase(c, ReadCaseRecord(opt.out_dir / "cases" / c.name));
+    const nlohmann::json s = SummaryEntry(c.name, opt.out_dir / "cases" / c.name);
     failed += s.value("status", "") != "passed";
     certified += s.value("certified", false);
     cases.push_back(s);

@@ -25,8 +25,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr const char* kCaseFormat = "rcvs.sweep-case/1";
-
 // ---- per-case log: every message a case's thread logs goes to DIR/cases/<name>/log.txt, and
 // the last error (else warning) is the case's one-line reason when a stage fails.
 struct CaseLog {
@@ -91,47 +89,45 @@ std::string OneLine(std::string s) {
 
 // The headline numbers of a case from its run directory, taking only the artifacts of stages
 // that completed in this case (a failed stage may leave older artifacts of an edited case).
-nlohmann::json Headline(const fs::path& dir, bool synthesized, bool verified) {
-  nlohmann::json h = nlohmann::json::object();
+void FillHeadline(const fs::path& dir, bool synthesized, bool verified, CaseRecord* rec) {
   const nlohmann::json s = pipeline::RunSummary(dir);
   if (synthesized && s.contains("funnel")) {
     const auto& f = s["funnel"];
-    if (f.contains("entry_volume")) h["entry_volume"] = f["entry_volume"];
-    if (f.contains("kappa")) h["kappa"] = f["kappa"];
-    if (f.contains("mu")) h["mu"] = f["mu"];
-    h["error_model"] = f.value("error_model", "");
-    if (s.contains("uniform_baseline") && s["uniform_baseline"].contains("entry_volume") && f.contains("entry_volume")) {
-      h["entry_volume_ratio_to_uniform"] =
-          f["entry_volume"].get<double>() / s["uniform_baseline"]["entry_volume"].get<double>();
+    if (f.contains("entry_volume")) rec->entry_volume = f["entry_volume"].get<double>();
+    if (f.contains("kappa")) rec->kappa = f["kappa"].get<double>();
+    if (f.contains("mu")) rec->mu = f["mu"].get<double>();
+    rec->error_model = f.value("error_model", "");
+    if (s.contains("uniform_baseline") && s["uniform_baseline"].contains("entry_volume") && rec->entry_volume) {
+      rec->entry_volume_ratio_to_uniform = *rec->entry_volume / s["uniform_baseline"]["entry_volume"].get<double>();
     }
   }
   if (verified && s.contains("verify")) {
     const auto& v = s["verify"];
-    h["certified"] = v.value("certified", false);
+    rec->certified = v.value("certified", false);
     double terminal_max = -1.0, torque = -1.0;
-    nlohmann::json campaigns = nlohmann::json::object();
+    rec->monte_carlo.emplace();
     for (const auto& [name, mc] : v["monte_carlo"].items()) {
-      nlohmann::json c = {{"runs", mc.value("runs", 0)},
-                          {"fraction_in_funnel", mc.value("fraction_in_funnel", 0.0)},
-                          {"fraction_control_in_Rmax", mc.value("fraction_control_in_Rmax", 0.0)},
-                          {"max_torque_Nm", mc.value("max_torque_Nm", 0.0)}};
-      c["certified_law"] = mc.value("certified_law", true);
-      if (mc.contains("terminal_pointing_error_deg")) c["terminal_pointing_error_deg"] = mc["terminal_pointing_error_deg"];
+      CampaignHeadline c;
+      c.runs = mc.value("runs", 0);
+      c.fraction_in_funnel = mc.value("fraction_in_funnel", 0.0);
+      c.fraction_control_in_Rmax = mc.value("fraction_control_in_Rmax", 0.0);
+      c.max_torque_Nm = mc.value("max_torque_Nm", 0.0);
+      c.certified_law = mc.value("certified_law", true);
+      if (mc.contains("terminal_pointing_error_deg")) {
+        const auto& te = mc["terminal_pointing_error_deg"];
+        c.terminal_pointing_error_deg = Percentiles{te.value("median", 0.0), te.value("p95", 0.0), te.value("max", 0.0)};
+      }
       // The case's headline numbers are the certified law's; the uncertified baseline
       // (verify.vision_baseline) is kept in its campaign entry only.
-      if (c["certified_law"].get<bool>()) {
-        if (mc.contains("terminal_pointing_error_deg"))
-          terminal_max = std::max(terminal_max, mc["terminal_pointing_error_deg"].value("max", 0.0));
-        torque = std::max(torque, mc.value("max_torque_Nm", 0.0));
+      if (c.certified_law) {
+        if (c.terminal_pointing_error_deg) terminal_max = std::max(terminal_max, c.terminal_pointing_error_deg->max);
+        torque = std::max(torque, c.max_torque_Nm);
       }
-      campaigns[name] = c;
+      (*rec->monte_carlo)[name] = c;
     }
-    h["monte_carlo"] = campaigns;
-    if (terminal_max >= 0.0) h["terminal_pointing_error_max_deg"] = terminal_max;
-    if (torque >= 0.0) h["peak_torque_Nm"] = torque;
+    if (terminal_max >= 0.0) rec->terminal_pointing_error_max_deg = terminal_max;
+    if (torque >= 0.0) rec->peak_torque_Nm = torque;
   }
-  if (!h.contains("certified")) h["certified"] = false;
-  return h;
 }
 
 fs::path CaseDir(const SweepOptions& o, const SweepCase& c) { return o.out_dir / "cases" / c.name; }
@@ -143,13 +139,12 @@ bool RunCase(const SweepSpec& spec, int index, const SweepOptions& opt, int thre
   const SweepCase& c = spec.cases[static_cast<size_t>(index)];
   const fs::path dir = CaseDir(opt, c);
   Stopwatch clock;
-  nlohmann::json rec = {{"format", kCaseFormat}, {"name", c.name}, {"scenario_hash", ScenarioHash(c.scenario)}};
-  nlohmann::json values = nlohmann::json::object();
-  for (const auto& f : spec.varied) values[f] = CaseValue(spec, c, f);
-  rec["values"] = values;
+  CaseRecord rec;
+  rec.name = c.name;
+  rec.scenario_hash = ScenarioHash(c.scenario);
+  for (const auto& f : spec.varied) rec.values[f] = CaseValue(spec, c, f);
   std::string failed_stage, reason;
   bool synthesized = false, verified = false;
-  nlohmann::json stages = nlohmann::json::array();
   try {
     fs::create_directories(dir);
     fs::remove(dir / "case.json");
@@ -173,10 +168,8 @@ bool RunCase(const SweepSpec& spec, int index, const SweepOptions& opt, int thre
       } catch (const std::exception& e) {
         thrown = e.what();
       }
-      stages.push_back({{"stage", def.name},
-                        {"source", thrown.empty() ? std::string(to_string(so.source)) : "threw"},
-                        {"status", thrown.empty() ? so.status : -1},
-                        {"seconds", so.seconds}});
+      rec.stages.push_back({def.name, thrown.empty() ? std::string(to_string(so.source)) : "threw",
+                            thrown.empty() ? so.status : -1, so.seconds});
       if (!thrown.empty() || so.status != 0) {
         failed_stage = def.name;
         if (!thrown.empty()) {
@@ -201,32 +194,38 @@ bool RunCase(const SweepSpec& spec, int index, const SweepOptions& opt, int thre
     reason = e.what();
   }
   if (failed_stage == "verify" && reason.empty()) reason = "verify failed";
-  rec["status"] = failed_stage.empty() ? "passed" : "failed";
-  rec["failed_stage"] = failed_stage;
-  rec["reason"] = OneLine(reason);
+  rec.passed = failed_stage.empty();
+  rec.failed_stage = failed_stage;
+  rec.reason = OneLine(reason);
   try {
-    nlohmann::json h = Headline(dir, synthesized, verified);
-    for (const auto& [k, v] : h.items()) rec[k] = v;
+    CaseRecord with_headline = rec;
+    FillHeadline(dir, synthesized, verified, &with_headline);
+    rec = with_headline;
   } catch (const std::exception& e) {
-    rec["certified"] = false;
-    rec["headline_error"] = OneLine(e.what());
+    rec.certified = false;
+    rec.headline_error = OneLine(e.what());
   }
-  rec["stages"] = stages;
-  rec["rank"] = rank;
-  rec["threads"] = threads;
-  rec["wall_time_s"] = clock.Seconds();
+  rec.rank = rank;
+  rec.threads = threads;
+  rec.wall_time_s = clock.Seconds();
   try {
-    WriteFileAtomic(dir / "case.json", rec.dump(2) + "\n");
+    WriteCaseRecord(dir, rec);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rcvs sweep: case %s: cannot write its record: %s\n", c.name.c_str(), e.what());
   }
   return failed_stage.empty();
 }
 
-// A case's record is current when it was written for the same resolved scenario.
+// A case's record is current when it was written for the same resolved scenario.  A record this
+// binary cannot read (another format version, a truncated file) is not: the case is redone.
 bool RecordCurrent(const SweepOptions& o, const SweepCase& c) {
-  const nlohmann::json r = ReadCaseRecord(CaseDir(o, c));
-  return r.is_object() && r.value("format", "") == kCaseFormat && r.value("scenario_hash", "") == ScenarioHash(c.scenario);
+  try {
+    const std::optional<CaseRecord> r = ReadCaseRecord(CaseDir(o, c));
+    return r && r->scenario_hash == ScenarioHash(c.scenario);
+  } catch (const InputError& e) {
+    spdlog::warn("sweep: case {}: {}; running the case again", c.name, e.what());
+    return false;
+  }
 }
 
 constexpr const char* kStop = "stop";
@@ -257,16 +256,6 @@ std::string UpstreamKey(const Scenario& s) {
   std::string text;
   for (const auto& sec : sections) text += SectionToToml(s, sec);
   return HashHex(text);
-}
-
-nlohmann::json ReadCaseRecord(const fs::path& case_dir) {
-  std::ifstream in(case_dir / "case.json");
-  if (!in) return nullptr;
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception&) {
-    return nullptr;
-  }
 }
 
 // ---- the queue
@@ -387,8 +376,12 @@ SweepOutcome RunSweep(const SweepSpec& spec, const SweepOptions& opt) {
     out.seconds = clock.Seconds();
     WriteSummary(spec, opt, job.size(), out.seconds);
     for (const auto& c : spec.cases) {
-      const nlohmann::json r = ReadCaseRecord(CaseDir(opt, c));
-      if (!r.is_object() || r.value("status", "") != "passed") ++out.failed;
+      try {
+        const std::optional<CaseRecord> r = ReadCaseRecord(CaseDir(opt, c));
+        if (!r || !r->passed) ++out.failed;
+      } catch (const InputError&) {  // summary.json names it (SummaryEntry)
+        ++out.failed;
+      }
     }
   } else {
     const int threads_per_case = std::max(1, opt.threads / ranks_here);

@@ -14,6 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sweep/case_record.h"
 #include "sweep/sweep_file.h"
 
 namespace rcvs::sweep {
@@ -42,8 +43,10 @@ SweepOutcome RunSweep(const SweepSpec& spec, const SweepOptions& options);
 /// (2 stays "bad input, nothing ran"; 1 an internal error).
 int SweepExitStatus(const SweepOutcome& outcome);
 
-/// What a case's record holds (case.json), read back by the summary.
-nlohmann::json ReadCaseRecord(const std::filesystem::path& case_dir);
+/// A case's entry in summary.json (docs/sweep.md § Summary): its record's name, values, status,
+/// verdict, reason and headline numbers; status "missing" with the reason when case_dir has no
+/// record (the case did not finish) or one that does not read (the reader's one line).
+nlohmann::json SummaryEntry(const std::string& name, const std::filesystem::path& case_dir);
 
 /// Writes summary.json, summary.csv and sweep.html (with its figure) into options.out_dir from
 /// the cases' records.  `ranks` and `seconds` describe the invocation.

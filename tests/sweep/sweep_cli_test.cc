@@ -21,6 +21,7 @@
 
 #include "cli_util.h"
 #include "core/cluster.h"
+#include "sweep/case_record.h"
 
 extern char** environ;
 
@@ -183,6 +184,8 @@ TEST_F(SweepCli, CasesWithEqualUpstreamSectionsTrainTheCnnOnce) {
   int synth_ran = 0;
   for (const auto& e : fs::directory_iterator(Ref() / "cases")) {
     const auto rec = ReadJson(e.path() / "case.json");
+    // The typed reader reads back every field the case runner wrote, and nothing else is there.
+    EXPECT_EQ(rcvs::sweep::ToJson(*rcvs::sweep::ReadCaseRecord(e.path())), rec);
     for (const auto& st : rec["stages"]) {
       if (st["stage"] == "train") ++train[st["source"].get<std::string>()];
       if (st["stage"] == "synthesize" && st["source"] == "ran") ++synth_ran;
