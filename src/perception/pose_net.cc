@@ -499,12 +499,19 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   const auto x_val = impl->Standardise(dn_all.index_select(0, val_sel));
   const auto t_val = target_t.index_select(0, val_sel), r_val = rrel_t.index_select(0, val_sel);
 
-  at::Generator noise_gen;  // this training's augmentation noise (DefaultGeneratorMutex)
+  // This training's augmentation noise (DefaultGeneratorMutex).  A fresh generator given the
+  // default one's state rather than Generator::clone(): LibTorch 1.13's GeneratorImpl::clone
+  // hands back an object whose weak count was never set, so it is never freed (LeakSanitizer
+  // reports it); the state holds all a clone copies (the Mersenne Twister and both cached
+  // normal samples).
+  at::Generator noise_gen = at::make_generator<at::CPUGeneratorImpl>();
   {
     std::lock_guard<std::mutex> lock(DefaultGeneratorMutex());
     torch::manual_seed(o.seed);
     impl->net = Net(net_options);  // the initial weights
-    noise_gen = at::detail::getDefaultCPUGenerator().clone();
+    at::Generator default_gen = at::detail::getDefaultCPUGenerator();
+    std::lock_guard<std::mutex> gen_lock(default_gen.mutex());
+    noise_gen.set_state(default_gen.get_state());
   }
   Net& net = impl->net;
   torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(o.learning_rate).weight_decay(o.weight_decay));
