@@ -39,6 +39,18 @@ inline CmdResult Shell(const std::string& cmd) {
 /// `rcvs ARGS` (the binary of this build).
 inline CmdResult Rcvs(const std::string& args) { return Shell(std::string(RCVS_BINARY_PATH) + " " + args); }
 
+/// The prefix that runs the next command as `ranks` Open MPI processes on this machine (as root
+/// too, more ranks than cores, unbound).  In the sanitizer build the ranks run without leak
+/// detection; their memory errors and undefined behaviour still halt them.  Open MPI 4.1 leaves
+/// allocations at MPI_Finalize, many in components it has unloaded by then, which LeakSanitizer
+/// can neither attribute nor suppress.  The tests that use this run the same stages leak-checked
+/// in one process too (README § Building by hand).
+inline std::string Mpirun(int ranks) {
+  std::string env = "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 ";
+  if (kSanitizerBuild) env += "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 ";
+  return env + RCVS_MPIEXEC + " -n " + std::to_string(ranks) + " --oversubscribe --bind-to none ";
+}
+
 /// ctest runs every TEST in its own process; a run several of them read is made once per build
 /// of the binary: the directory `<tmp>/<prefix><build id>` (the binary's path, size and mtime
 /// name it), where `fill(dir)` runs under a file lock (so it is called by one process at a time

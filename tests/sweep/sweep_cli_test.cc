@@ -29,6 +29,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using rcvs::testing::CmdResult;
+using rcvs::testing::Mpirun;
 using rcvs::testing::Shell;
 
 // A tiny but real scenario: every stage runs (a 20-image dataset, one epoch), the funnel has 6
@@ -87,11 +88,6 @@ nlohmann::json Normalized(nlohmann::json s) {
   s.erase("ranks");
   for (auto& c : s["cases"]) c.erase("wall_time_s");
   return s;
-}
-
-std::string Mpirun(int ranks) {
-  return "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + std::string(RCVS_MPIEXEC) + " -n " +
-         std::to_string(ranks) + " --oversubscribe --bind-to none ";
 }
 
 // ctest runs every TEST in its own process: the one-process reference sweep is made once per

@@ -58,8 +58,7 @@ TEST(VerifyMpi, TwoRanksGiveTheOneProcessResultsBitwise) {
   EXPECT_EQ(v1["ranks"], 1);
 
   const CmdResult two = rcvs::testing::Shell(
-      "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + std::string(RCVS_MPIEXEC) +
-      " -n 2 --oversubscribe --bind-to none " + RCVS_BINARY_PATH + " verify --force" + common);
+      rcvs::testing::Mpirun(2) + RCVS_BINARY_PATH + " verify --force" + common);
   ASSERT_EQ(two.status, 0) << two.out;
   const nlohmann::json v2 = nlohmann::json::parse(Slurp(d / "verify.json"));
   EXPECT_EQ(v2["ranks"], 2);
@@ -71,8 +70,7 @@ TEST(VerifyMpi, TwoRanksGiveTheOneProcessResultsBitwise) {
   EXPECT_EQ(Slurp(d / "mc_trajectories.csv"), csv1) << "the kept trajectories differ";
   // The stage cache: a second split verify finds the stage current on every rank and skips it.
   const CmdResult again = rcvs::testing::Shell(
-      "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + std::string(RCVS_MPIEXEC) +
-      " -n 2 --oversubscribe --bind-to none " + RCVS_BINARY_PATH + " verify" + common);
+      rcvs::testing::Mpirun(2) + RCVS_BINARY_PATH + " verify" + common);
   EXPECT_EQ(again.status, 0) << again.out;
   fs::remove_all(d);
 }
@@ -105,8 +103,7 @@ TEST(VerifyMpi, TwoRanksShareTheVisionFramesWithTheOneProcessResultsBitwise) {
             v1["monte_carlo"]["vision_baseline"]["perception_error"]["measurements"]);
 
   const CmdResult two = rcvs::testing::Shell(
-      "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + std::string(RCVS_MPIEXEC) +
-      " -n 2 --oversubscribe --bind-to none " + RCVS_BINARY_PATH + " verify --force" + common);
+      rcvs::testing::Mpirun(2) + RCVS_BINARY_PATH + " verify --force" + common);
   EXPECT_EQ(two.status, one.status) << two.out;
   const nlohmann::json v2 = nlohmann::json::parse(Slurp(d / "verify.json"));
   EXPECT_EQ(v2["ranks"], 2);
