@@ -17,6 +17,7 @@ if(RCVS_SANITIZE)
   execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so OUTPUT_VARIABLE rcvs_asan OUTPUT_STRIP_TRAILING_WHITESPACE)
   execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libubsan.so OUTPUT_VARIABLE rcvs_ubsan OUTPUT_STRIP_TRAILING_WHITESPACE)
   list(APPEND rcvs_py_env "LD_PRELOAD=${rcvs_asan}:${rcvs_ubsan}" "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
+  set(rcvs_py_preload "LD_PRELOAD='${rcvs_asan}:${rcvs_ubsan}' ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 ")
 endif()
 
 function(rcvs_add_python_test name)
@@ -41,9 +42,10 @@ rcvs_add_python_test(perception)
 rcvs_add_python_test(example)
 
 # `cmake --install` of the component python into a scratch prefix: the package lands in
-# RCVS_PYTHON_INSTALL_DIR and imports from there (the installed module needs only system libraries).
+# RCVS_PYTHON_INSTALL_DIR and imports from there (the installed module needs only system libraries;
+# in the sanitizer build the interpreter preloads the sanitizer runtimes, as above).
 set(rcvs_py_prefix ${CMAKE_CURRENT_BINARY_DIR}/install_prefix)
 add_test(NAME python_install
          COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${rcvs_py_prefix}/${RCVS_PYTHON_INSTALL_DIR}
-                 sh -c "rm -rf '${rcvs_py_prefix}' && '${CMAKE_COMMAND}' --install '${PROJECT_BINARY_DIR}' --component python --prefix '${rcvs_py_prefix}' > /dev/null && cd / && '${Python_EXECUTABLE}' -c 'import rcvs, sys; assert rcvs.__file__.startswith(sys.argv[1]), rcvs.__file__; print(rcvs.Scenario.default())' '${rcvs_py_prefix}'")
+                 sh -c "rm -rf '${rcvs_py_prefix}' && '${CMAKE_COMMAND}' --install '${PROJECT_BINARY_DIR}' --component python --prefix '${rcvs_py_prefix}' > /dev/null && cd / && ${rcvs_py_preload}'${Python_EXECUTABLE}' -c 'import rcvs, sys; assert rcvs.__file__.startswith(sys.argv[1]), rcvs.__file__; print(rcvs.Scenario.default())' '${rcvs_py_prefix}'")
 set_tests_properties(python_install PROPERTIES LABELS python TIMEOUT 120)
