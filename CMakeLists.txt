@@ -24,6 +24,15 @@ if(RCVS_USE_CCACHE AND RCVS_CCACHE)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${RCVS_CCACHE})
 endif()
 
+# Unity build: each target's sources compiled as batches of up to 8 combined files.  The headers
+# (Eigen, nlohmann-json, CLI11, spdlog) are then parsed, and their inline functions optimised and
+# emitted, once per batch instead of once per file: the CLI built from scratch in 215 s instead of
+# 422 s at -j 2 (README § Building by hand).  Files with their own compile flags (the SDPA backend) are
+# compiled alone by CMake; a file-local helper must not share its name with one in another file
+# of the same target (the compiler says "redefinition" if it does).
+option(RCVS_UNITY_BUILD "Compile each target's sources in combined batches (faster from scratch)" ON)
+set(CMAKE_UNITY_BUILD ${RCVS_UNITY_BUILD})
+
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()

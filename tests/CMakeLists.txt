@@ -5,6 +5,12 @@ function(rcvs_add_stage_tests stage)
     return()
   endif()
   add_executable(${stage}_tests ${srcs})
+  foreach(src IN LISTS srcs)
+    file(RELATIVE_PATH rel ${CMAKE_CURRENT_SOURCE_DIR} ${src})
+    if(rel IN_LIST RCVS_TESTS_OUTSIDE_UNITY)
+      set_source_files_properties(${src} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+    endif()
+  endforeach()
   target_link_libraries(${stage}_tests PRIVATE rcvs::rcvs GTest::gtest GTest::gtest_main GTest::gmock)
   target_include_directories(${stage}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${stage}_tests PRIVATE
@@ -23,6 +29,11 @@ function(rcvs_add_stage_tests stage)
   gtest_discover_tests(${stage}_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${RCVS_CERTIFICATE_TESTS}"
                        PROPERTIES TIMEOUT 1800)
 endfunction()
+
+# Test files whose file-local fixtures share their names (Small, ReadText, ...) with those of
+# another file of the same test binary: compiled alone, outside the unity batches.
+set(RCVS_TESTS_OUTSIDE_UNITY core/scenario_test.cc funnel/oracle_test.cc funnel/sampled_data_test.cc
+    verify/provenance_test.cc)
 
 # gtest filter of the `certificate` label (suite patterns, ':'-separated).
 set(RCVS_CERTIFICATE_TESTS

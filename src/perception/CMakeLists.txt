@@ -10,3 +10,6 @@ rcvs_add_stage(perception
     perception_map.cc
   DEPS rcvs_render rcvs_guidance
   PRIVATE_DEPS ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS} Threads::Threads)
+# Alone, outside the unity batch: LibTorch's headers stay in one translation unit, and GCC warns
+# (-Wsubobject-linkage) about the file-local network type when the file is included in a batch.
+set_source_files_properties(pose_net.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)

@@ -30,12 +30,6 @@ std::string OneLine(std::string s) {
   return s;
 }
 
-std::string JoinQuoted(const std::vector<std::string>& names) {
-  std::string s;
-  for (std::size_t i = 0; i < names.size(); ++i) s += (i ? ", " : "") + Quote(names[i]);
-  return s;
-}
-
 // An affine expression in the reduced variables z, plus the size of what was summed into its
 // constant (to judge "zero" for constant constraints relative to rounding).
 struct Reduced {
@@ -67,6 +61,12 @@ Reduced Substitute(const AffineExpr& e, const LinearElimination& elim) {
 }
 
 }  // namespace
+
+std::string JoinQuoted(const std::vector<std::string>& names) {
+  std::string s;
+  for (std::size_t i = 0; i < names.size(); ++i) s += (i ? ", " : "") + Quote(names[i]);
+  return s;
+}
 
 void NormalizeEntries(std::vector<SdpaEntry>& entries) {
   auto key_less = [](const SdpaEntry& a, const SdpaEntry& b) {

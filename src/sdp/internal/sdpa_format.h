@@ -80,6 +80,9 @@ void WriteSdpaStream(const SdpaProblemData& data, std::ostream& os);
 /// Throws InputError naming the file, line and what is wrong.
 SdpaProblemData ReadSdpaFile(const std::string& path);
 
+/// 'a', 'b', 'c': names for a message.
+std::string JoinQuoted(const std::vector<std::string>& names);
+
 }  // namespace rcvs::sdp::internal
 
 // References

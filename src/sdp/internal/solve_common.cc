@@ -23,12 +23,6 @@ std::string Sci(double v) {
   return buf;
 }
 
-std::string JoinQuoted(const std::vector<std::string>& names) {
-  std::string s;
-  for (std::size_t i = 0; i < names.size(); ++i) s += (i ? ", " : "") + ("'" + names[i] + "'");
-  return s;
-}
-
 double MaxAbsData(const AffineExpr& e) {
   double m = std::abs(e.constant());
   for (const Term& t : e.terms()) m = std::max(m, std::abs(t.coefficient));
