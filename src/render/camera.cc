@@ -88,13 +88,23 @@ std::optional<Eigen::Vector2d> PinholeCamera::Project(const Vec3& p_C) const {
   return Eigen::Vector2d(Cx() + Fx() * xy.x(), Cy() + Fy() * xy.y());
 }
 
-Vec3 PinholeCamera::RayDirection(double u, double v) const {
-  const double fx = Fx(), fy = Fy();
-  if (distortion.IsZero()) {
+Vec3 PinholeCamera::RayDirection(double u, double v) const { return PixelRays(*this).Direction(u, v); }
+
+PixelRays::PixelRays(const PinholeCamera& camera)
+    : fx_(camera.Fx()),
+      fy_(camera.Fy()),
+      cx_(camera.Cx()),
+      cy_(camera.Cy()),
+      fx_over_fy_(fx_ / fy_),
+      distortion_(camera.distortion),
+      distorted_(!camera.distortion.IsZero()) {}
+
+Vec3 PixelRays::Direction(double u, double v) const {
+  if (!distorted_) {
     // fx / fy is exactly 1 for square pixels: the square pinhole's ray, bit for bit.
-    return Vec3(fx, -(u - Cx()), -(v - Cy()) * (fx / fy)).normalized();
+    return Vec3(fx_, -(u - cx_), -(v - cy_) * fx_over_fy_).normalized();
   }
-  const Eigen::Vector2d xy = distortion.UndistortNewton(Eigen::Vector2d((u - Cx()) / fx, (v - Cy()) / fy));
+  const Eigen::Vector2d xy = distortion_.UndistortNewton(Eigen::Vector2d((u - cx_) / fx_, (v - cy_) / fy_));
   return Vec3(1.0, -xy.x(), -xy.y()).normalized();
 }
 

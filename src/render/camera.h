@@ -70,7 +70,7 @@ struct PinholeCamera {
   std::optional<Eigen::Vector2d> Project(const Vec3& p_C) const;
 
   /// Unit ray direction in C through the continuous pixel position (u, v) (inverse of (P1)–(P2));
-  /// NaN if (u, v) has no undistorted preimage.
+  /// NaN if (u, v) has no undistorted preimage.  For many pixels use PixelRays.
   Vec3 RayDirection(double u, double v) const;
 
   /// Whether (u, v) lies in the image [0, W] × [0, H].
@@ -79,6 +79,21 @@ struct PinholeCamera {
   }
 
   [[nodiscard]] std::optional<std::string> Validate() const;
+};
+
+/// PinholeCamera::RayDirection for many pixels: the intrinsics evaluated once (the focal length
+/// from the field of view costs a tan per evaluation, which was a third of a render's time), then
+/// the same arithmetic, so the directions are the same bit for bit.
+class PixelRays {
+ public:
+  explicit PixelRays(const PinholeCamera& camera);
+  /// Unit ray direction in C through (u, v); = camera.RayDirection(u, v).
+  Vec3 Direction(double u, double v) const;
+
+ private:
+  double fx_, fy_, cx_, cy_, fx_over_fy_;
+  LensDistortion distortion_;
+  bool distorted_;
 };
 
 }  // namespace rcvs::render

@@ -388,6 +388,7 @@ struct Renderer::Impl {
   void RenderRow(const Frame& f, Image* img, int v) const {
     const int W = camera.width_px, N = n_axis;
     const double inv = 1.0 / (N * N);
+    const PixelRays rays(camera);
     for (int u = 0; u < W; ++u) {
       Eigen::Vector3d L = Eigen::Vector3d::Zero();
       // Motion blur: sample k of the pixel is taken at exposure stratum (k + shift) mod N², the
@@ -395,7 +396,7 @@ struct Renderer::Impl {
       const int shift = (u + 3 * v) % (N * N);
       for (int sy = 0; sy < N; ++sy) {
         for (int sx = 0; sx < N; ++sx) {
-          const Vec3 d_C = camera.RayDirection(u + (sx + 0.5) / N, v + (sy + 0.5) / N);
+          const Vec3 d_C = rays.Direction(u + (sx + 0.5) / N, v + (sy + 0.5) / N);
           const Mat3& dcm_HB = f.dcm_HB_sample.empty() ? f.dcm_HB : f.dcm_HB_sample[(sy * N + sx + shift) % (N * N)];
           L += Shade(f, dcm_HB * d_C);
         }

@@ -60,11 +60,13 @@ TEST(PinholeCamera, DefaultCameraKeepsTheOriginalFormulasBitForBit) {
     EXPECT_EQ(uv->x(), 0.5 * 128 + f * (-p.y() / p.x()));
     EXPECT_EQ(uv->y(), 0.5 * 128 + f * (-p.z() / p.x()));
   }
+  const PixelRays rays(cam);  // the renderer's path: intrinsics evaluated once
   for (const double u : {0.125, 63.5, 127.875})
     for (const double v : {0.375, 64.0, 100.625}) {
       const Vec3 d = cam.RayDirection(u, v);
       const Vec3 d_orig = Vec3(f, -(u - 0.5 * 128), -(v - 0.5 * 128)).normalized();
       EXPECT_EQ(d, d_orig);
+      EXPECT_EQ(rays.Direction(u, v), d_orig);
     }
 }
 
