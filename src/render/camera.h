@@ -81,9 +81,9 @@ struct PinholeCamera {
   [[nodiscard]] std::optional<std::string> Validate() const;
 };
 
-/// PinholeCamera::RayDirection for many pixels: the intrinsics evaluated once (the focal length
-/// from the field of view costs a tan per evaluation, which was a third of a render's time), then
-/// the same arithmetic, so the directions are the same bit for bit.
+/// PinholeCamera::RayDirection for many pixels: the intrinsics evaluated once, then the same
+/// arithmetic, so the directions are the same bit for bit.  (Ray directions were a third of a
+/// render's time, half of that the tan of the focal length from the field of view, twice a ray.)
 class PixelRays {
  public:
   explicit PixelRays(const PinholeCamera& camera);
