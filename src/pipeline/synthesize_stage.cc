@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <optional>
 
 #include "pipeline/pipeline.h"
@@ -39,6 +40,9 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   opt.threads = ctx.threads;
   opt.seed = StageSeed(ctx.scenario.seeds.base, "synthesize");
   opt.solver = SolverOptionsFor(ctx);
+  // One cache for every solve of the stage: the channels' μ searches at γ = 0 are the same
+  // Q-problems (the channel does not enter), as are the node bounds (sdp::SolveCache).
+  opt.solver.cache = std::make_shared<sdp::SolveCache>();
   if (!flags.export_sdpa_dir.empty()) {
     // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format (at γ = 0 the
     // channel does not enter).
@@ -78,6 +82,8 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   funnel::GammaIterationOptions uni_opt = opt;
   uni_opt.diagnose_every_mu = false;  // a comparison, not the user's funnel: a short diagnosis suffices
   const funnel::FunnelSynthesis uni = funnel::RunGammaIteration(uniform_problem, *backend, uni_opt);
+  spdlog::info("synthesize: {} of {} SDP solves answered from an identical earlier one", opt.solver.cache->hits(),
+               opt.solver.cache->hits() + opt.solver.cache->misses());
   double ratio = NAN;
   if (uni.converged && uni.solution.ok()) {
     WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", funnel::FunnelToJson(uniform_problem, uni, nominal).dump(1) + "\n");

@@ -39,6 +39,8 @@ std::optional<SolveStatus> SolveStatusFromName(std::string_view name);
 /// Whether a solve that ended so has a usable point: kSolved or kSolvedInaccurate.
 bool HasSolution(SolveStatus status);
 
+class SolveCache;
+
 struct SolverOptions {
   int max_iterations = 100;               ///< [-] SDPA maxIteration / DSDP MaxIts
   double gap_tolerance = 1e-7;            ///< [-] relative duality gap (SDPA epsilonStar, DSDP GapTolerance)
@@ -60,6 +62,9 @@ struct SolverOptions {
   int threads = 1;       ///< [-] SDPA's own worker threads
   int blas_threads = 1;  ///< [-] OpenBLAS threads set before solving (0: leave unchanged)
   bool verbose = false;  ///< print the backend's iteration log to stdout
+  /// When set, a solve whose backend input is exactly that of an earlier one is answered from
+  /// it (SolveCache).  Not consulted when verbose, or with threads or blas_threads other than 1.
+  std::shared_ptr<SolveCache> cache;
   /// nullopt when valid, else "SolverOptions::<field> = <value>. Violated: <condition>".
   [[nodiscard]] std::optional<std::string> Validate() const;
 };
@@ -73,7 +78,9 @@ struct SolveResult {
   double gap = kNaN;               ///< |p − d| / max(1, (|p| + |d|)/2)
   double max_violation = kNaN;     ///< Program::CheckPoint(x).worst_violation
   int iterations = -1;
-  double solve_time_s = -1.0;      ///< [s] wall time of the backend call
+  double solve_time_s = -1.0;      ///< [s] wall time of the backend call (0 when reused)
+  /// Answered by SolverOptions::cache from an identical earlier solve, without the backend.
+  bool reused = false;
   std::string backend;             ///< "sdpa", "dsdp", or "presolve" when no solver was needed
   std::string backend_phase;       ///< raw backend outcome, e.g. "pdOPT" or "DSDP_CONVERGED/PDFEASIBLE"
   VecX x;                          ///< all program variables (the last iterate if !HasSolution())
@@ -100,6 +107,38 @@ struct SolveResult {
   std::vector<std::string> InfeasibleConstraintNames(const Program& program, double tol = 1e-3) const;
   /// One line: status, objective, gap, iterations, time, backend phase.
   std::string BriefReport() const;
+};
+
+namespace internal {
+class SolveCacheAccess;
+}
+
+/// The outcomes of earlier solves, keyed by exactly what the backend receives: the equilibrated
+/// SDPA data bit for bit (every block size and coefficient), the objective's constant and scale,
+/// the backend's name and every option that reaches it.  The backends are deterministic on one
+/// thread, so an identical input gives the identical raw outcome; that outcome is then finished
+/// for the asking Program (its map back to the variables, its constraint names, the check of the
+/// point), so a reused result equals the one the solve would have returned, except for
+/// solve_time_s (0) and reused (true).  Thread-safe; keys are kept whole (no hash is trusted),
+/// so memory grows with the data of the distinct solves until the cache is destroyed.
+///
+/// Used by the synthesize stage: at γ = 0 the nonlinearity channel does not enter the
+/// Q-problem, so the second channel's μ search repeats the first channel's solves.
+class SolveCache {
+ public:
+  SolveCache();
+  ~SolveCache();
+  SolveCache(const SolveCache&) = delete;
+  SolveCache& operator=(const SolveCache&) = delete;
+
+  int hits() const;    ///< solves answered from the cache
+  int misses() const;  ///< solves that consulted the cache and ran the backend
+  std::size_t size() const;  ///< distinct inputs stored
+
+ private:
+  friend class internal::SolveCacheAccess;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 class SolverBackend {

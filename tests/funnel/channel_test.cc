@@ -1,6 +1,7 @@
 // The nonlinearity channels (docs/theory.md § Nonlinearity channels): the direct channel's
 // data, its γ against an independent evaluation of the remainder, its decrease LMI against the
 // S-procedure quadratic form it stands for, and the channel choice of "auto".
+#include <memory>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -146,6 +147,27 @@ TEST(NonlinearityChannel, AutoKeepsTheLargerConvergedFunnelAndRecordsBothAndTheF
   }
   EXPECT_EQ(chosen->channel(), best_channel);
   EXPECT_DOUBLE_EQ(syn.solution.log_det_Q0, best);
+  // With one sdp::SolveCache, as the synthesize stage runs it: the same funnel bit for bit, and
+  // the second channel's μ search at γ = 0 (where the channel does not enter) is the first's.
+  GammaIterationOptions oc = o;
+  oc.solver.cache = std::make_shared<sdp::SolveCache>();
+  std::optional<FunnelProblem> chosen_cached;
+  const FunnelSynthesis cached =
+      SynthesizeOverChannels(s, S().nom, errormodel::SyntheticErrorProfile(s, S().nom), *backend, oc, &chosen_cached);
+  EXPECT_GE(oc.solver.cache->hits(), static_cast<int>(syn.mu_search.size()));
+  ASSERT_TRUE(cached.converged) << cached.message;
+  EXPECT_EQ(chosen_cached->channel(), best_channel);
+  EXPECT_EQ(cached.solution.log_det_Q0, syn.solution.log_det_Q0);
+  ASSERT_EQ(cached.solution.Q.size(), syn.solution.Q.size());
+  for (std::size_t k = 0; k < syn.solution.Q.size(); ++k) {
+    EXPECT_TRUE(cached.solution.Q[k] == syn.solution.Q[k]) << k;
+    EXPECT_TRUE(cached.solution.Y[k] == syn.solution.Y[k]) << k;
+  }
+  ASSERT_EQ(cached.channel_search.size(), syn.channel_search.size());
+  for (std::size_t c = 0; c < syn.channel_search.size(); ++c) {
+    EXPECT_EQ(cached.channel_search[c].log_det_Q0, syn.channel_search[c].log_det_Q0) << c;
+    EXPECT_EQ(cached.channel_search[c].message, syn.channel_search[c].message) << c;
+  }
   // The certificate names its channel; reading it with the other channel's problem fails.
   const nlohmann::json j = FunnelToJson(*chosen, syn, S().nom);
   EXPECT_EQ(j["nonlinearity_channel"], std::string(to_string(best_channel)));

@@ -1,10 +1,14 @@
 #include "sdp/internal/solve_common.h"
 
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <mutex>
+#include <optional>
 #include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <unordered_map>
 
 #include "core/blas.h"
 #include "core/error.h"
@@ -328,6 +332,116 @@ SolveResult PresolvedResult(const Program& program, const SdpaProblemData& data)
   return r;
 }
 
+}  // namespace rcvs::sdp::internal
+
+namespace rcvs::sdp {
+
+struct SolveCache::Impl {
+  mutable std::mutex mutex;
+  std::unordered_map<std::string, internal::RawOutcome> outcomes;
+  int hits = 0;
+  int misses = 0;
+};
+
+SolveCache::SolveCache() : impl_(std::make_unique<Impl>()) {}
+SolveCache::~SolveCache() = default;
+int SolveCache::hits() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->hits;
+}
+int SolveCache::misses() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->misses;
+}
+std::size_t SolveCache::size() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->outcomes.size();
+}
+
+}  // namespace rcvs::sdp
+
+namespace rcvs::sdp::internal {
+
+class SolveCacheAccess {
+ public:
+  static std::optional<RawOutcome> Find(SolveCache& cache, const std::string& key) {
+    std::lock_guard<std::mutex> lock(cache.impl_->mutex);
+    const auto it = cache.impl_->outcomes.find(key);
+    if (it == cache.impl_->outcomes.end()) {
+      ++cache.impl_->misses;
+      return std::nullopt;
+    }
+    ++cache.impl_->hits;
+    return it->second;
+  }
+  static void Store(SolveCache& cache, std::string key, const RawOutcome& raw) {
+    std::lock_guard<std::mutex> lock(cache.impl_->mutex);
+    cache.impl_->outcomes.emplace(std::move(key), raw);
+  }
+};
+
+namespace {
+
+// The bytes of everything a backend's solve_scaled reads: the scaled data (not the names, the
+// presolve map or the comments, which only FinishResult uses), the objective's constant and
+// scale, and the options (verbose excluded: the cache is bypassed then).
+class KeyWriter {
+ public:
+  template <typename T>
+  void Put(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    const auto* p = reinterpret_cast<const char*>(&v);
+    bytes_.append(p, sizeof(T));
+  }
+  void Put(const std::string& s) {
+    Put(s.size());
+    bytes_.append(s);
+  }
+  std::string Take() { return std::move(bytes_); }
+
+ private:
+  std::string bytes_;
+};
+
+std::string CacheKey(const SdpaProblemData& scaled, const SdpaProblemData& data, const Scaling& scaling,
+                     const SolverOptions& o, const std::string& backend) {
+  KeyWriter k;
+  k.Put(backend);
+  k.Put(o.max_iterations);
+  k.Put(o.gap_tolerance);
+  k.Put(o.feasibility_tolerance);
+  k.Put(o.inaccurate_gap_tolerance);
+  k.Put(o.violation_tolerance);
+  k.Put(o.objective_lower_bound);
+  k.Put(o.objective_upper_bound);
+  k.Put(o.scale_problem);
+  k.Put(o.threads);
+  k.Put(o.blas_threads);
+  k.Put(data.objective_constant);
+  k.Put(scaling.cost);
+  k.Put(scaled.m);
+  k.Put(scaled.blocks.size());
+  for (const SdpaBlock& b : scaled.blocks) {
+    k.Put(b.kind);
+    k.Put(b.size);
+  }
+  k.Put(static_cast<std::size_t>(scaled.c.size()));
+  for (Eigen::Index i = 0; i < scaled.c.size(); ++i) k.Put(scaled.c[i]);
+  k.Put(scaled.F.size());
+  for (const auto& Fi : scaled.F) {
+    k.Put(Fi.size());
+    for (const SdpaEntry& e : Fi) {
+      k.Put(e.block);
+      k.Put(e.row);
+      k.Put(e.col);
+      k.Put(e.value);
+    }
+  }
+  return k.Take();
+}
+
+}  // namespace
+
 SolveResult SolveScaledProgram(
     const Program& program, const SolverOptions& options, const std::string& backend_name,
     const std::function<void(const SdpaProblemData&, const SdpaProblemData&, const Scaling&, RawOutcome&)>& solve_scaled) {
@@ -343,7 +457,22 @@ SolveResult SolveScaledProgram(
     raw.detail = "internal error: the SDP data failed validation (" + *why + ")";
     return FinishResult(program, data, scaling, raw, options, backend_name);
   }
+  // One thread everywhere, so the backend is deterministic and an identical input may be answered
+  // by an earlier outcome (SolveCache).
+  const bool cached = options.cache && !options.verbose && options.threads == 1 && options.blas_threads == 1;
+  if (!cached) {
+    solve_scaled(scaled, data, scaling, raw);
+    return FinishResult(program, data, scaling, raw, options, backend_name);
+  }
+  std::string key = CacheKey(scaled, data, scaling, options, backend_name);
+  if (std::optional<RawOutcome> earlier = SolveCacheAccess::Find(*options.cache, key)) {
+    earlier->solve_time_s = 0.0;
+    SolveResult r = FinishResult(program, data, scaling, *earlier, options, backend_name);
+    r.reused = true;
+    return r;
+  }
   solve_scaled(scaled, data, scaling, raw);
+  SolveCacheAccess::Store(*options.cache, std::move(key), raw);
   return FinishResult(program, data, scaling, raw, options, backend_name);
 }
 

@@ -1,0 +1,161 @@
+// SolveCache: an identical backend input is answered from the earlier outcome (the same result
+// as solving again, finished for the asking program); any other input is solved.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/parallel.h"
+#include "sdp_examples.h"
+
+namespace rcvs::sdp {
+namespace {
+
+// max (det Q)^{1/n} s.t. Q ⪯ Qmax (sdp_examples.h: the optimum is Q = Qmax).
+struct MaxDet {
+  Program prog;
+  SymmetricVariable Q;
+  explicit MaxDet(const MatX& Qmax, const std::string& name = "Q <= Qmax") {
+    Q = prog.NewSymmetricVariable(static_cast<int>(Qmax.rows()), "Q");
+    prog.AddLmi(Qmax - Q, name);
+    prog.AddMaximizeLogDet(Q, "logdet");
+  }
+};
+
+// Everything a solve returns except its wall time and the reuse flag.
+void ExpectSameResult(const SolveResult& a, const SolveResult& b) {
+  EXPECT_EQ(a.status, b.status);
+  EXPECT_EQ(a.message, b.message);
+  EXPECT_EQ(a.backend, b.backend);
+  EXPECT_EQ(a.backend_phase, b.backend_phase);
+  EXPECT_EQ(a.iterations, b.iterations);
+  // Bit for bit (NaN == NaN by representation).
+  const auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+  EXPECT_TRUE(same(a.primal_objective, b.primal_objective)) << a.primal_objective << " vs " << b.primal_objective;
+  EXPECT_TRUE(same(a.dual_objective, b.dual_objective));
+  EXPECT_TRUE(same(a.gap, b.gap));
+  EXPECT_TRUE(same(a.max_violation, b.max_violation));
+  ASSERT_EQ(a.x.size(), b.x.size());
+  EXPECT_TRUE(a.x == b.x);
+  ASSERT_EQ(a.lmi_duals.size(), b.lmi_duals.size());
+  for (std::size_t k = 0; k < a.lmi_duals.size(); ++k) EXPECT_TRUE(a.lmi_duals[k] == b.lmi_duals[k]) << k;
+  ASSERT_EQ(a.linear_duals.size(), b.linear_duals.size());
+  for (Eigen::Index r = 0; r < a.linear_duals.size(); ++r) EXPECT_TRUE(same(a.linear_duals[r], b.linear_duals[r]));
+}
+
+class SolveCacheTest : public ::testing::TestWithParam<std::string> {
+ protected:
+  std::unique_ptr<SolverBackend> backend_ = MakeBackend(GetParam());
+};
+
+TEST_P(SolveCacheTest, AnIdenticalSolveIsAnsweredWithTheResultOfSolvingAgain) {
+  const MaxDet a(testing::RandomSpd(4, 7, 0.5, 2.0));
+  const SolveResult fresh = backend_->Solve(a.prog, SolverOptions{});
+  SolverOptions o;
+  o.cache = std::make_shared<SolveCache>();
+  const SolveResult first = backend_->Solve(a.prog, o);
+  const MaxDet again(testing::RandomSpd(4, 7, 0.5, 2.0));  // a second Program, equal data
+  const SolveResult second = backend_->Solve(again.prog, o);
+  ASSERT_TRUE(first.HasSolution()) << first.message;
+  EXPECT_FALSE(first.reused);
+  EXPECT_TRUE(second.reused);
+  EXPECT_EQ(second.solve_time_s, 0.0);
+  EXPECT_GT(first.solve_time_s, 0.0);
+  EXPECT_EQ(o.cache->hits(), 1);
+  EXPECT_EQ(o.cache->misses(), 1);
+  EXPECT_EQ(o.cache->size(), 1u);
+  ExpectSameResult(second, first);
+  // The backend is deterministic: solving without the cache gives the same bits.
+  ExpectSameResult(first, fresh);
+}
+
+TEST_P(SolveCacheTest, AnyChangeOfTheDataOrOfAnOptionIsSolved) {
+  const MatX Qmax = testing::RandomSpd(3, 11, 0.5, 2.0);
+  SolverOptions o;
+  o.cache = std::make_shared<SolveCache>();
+  const SolveResult base = backend_->Solve(MaxDet(Qmax).prog, o);
+  ASSERT_TRUE(base.HasSolution()) << base.message;
+
+  MatX nudged = Qmax;  // one coefficient, one ulp
+  nudged(1, 0) = nudged(0, 1) = std::nextafter(Qmax(1, 0), 10.0);
+  const SolveResult r1 = backend_->Solve(MaxDet(nudged).prog, o);
+  EXPECT_FALSE(r1.reused);
+  EXPECT_EQ(o.cache->misses(), 2);
+
+  SolverOptions tighter = o;
+  tighter.gap_tolerance = 1e-8;
+  EXPECT_FALSE(backend_->Solve(MaxDet(Qmax).prog, tighter).reused);
+  SolverOptions longer = o;
+  longer.max_iterations = o.max_iterations + 1;
+  EXPECT_FALSE(backend_->Solve(MaxDet(Qmax).prog, longer).reused);
+  SolverOptions lower = o;
+  lower.inaccurate_gap_tolerance = 1e-3;
+  EXPECT_FALSE(backend_->Solve(MaxDet(Qmax).prog, lower).reused);
+  SolverOptions unscaled = o;
+  unscaled.scale_problem = false;
+  EXPECT_FALSE(backend_->Solve(MaxDet(Qmax).prog, unscaled).reused);
+  EXPECT_EQ(o.cache->hits(), 0);
+  EXPECT_EQ(o.cache->misses(), 6);
+
+  // Not consulted at all: more than one thread (not known to be deterministic), verbose.
+  SolverOptions threaded = o;
+  threaded.threads = 2;
+  EXPECT_FALSE(backend_->Solve(MaxDet(Qmax).prog, threaded).reused);
+  SolverOptions blas = o;
+  blas.blas_threads = 0;
+  EXPECT_FALSE(backend_->Solve(MaxDet(Qmax).prog, blas).reused);
+  EXPECT_EQ(o.cache->hits() + o.cache->misses(), 6);
+
+  // The original again: answered.
+  const SolveResult back = backend_->Solve(MaxDet(Qmax).prog, o);
+  EXPECT_TRUE(back.reused);
+  ExpectSameResult(back, base);
+}
+
+// The names are not part of the key: a program with the same numbers and other names reuses the
+// outcome, and its result speaks of its own constraints.
+TEST_P(SolveCacheTest, AReusedResultNamesTheConstraintsOfTheAskingProgram) {
+  const auto contradiction = [](const std::string& lo, const std::string& hi) {
+    auto prog = std::make_unique<Program>();
+    const Variable x = prog->NewScalarVariable("x");
+    AffineMatrix a(1, 1), b(1, 1);
+    a(0, 0) = AffineExpr(x) - 1.0;
+    b(0, 0) = -AffineExpr(x);
+    prog->AddLmi(a, lo);
+    prog->AddLmi(b, hi);
+    prog->AddLinearCost(AffineExpr(x));
+    return prog;
+  };
+  SolverOptions o;
+  o.cache = std::make_shared<SolveCache>();
+  const auto p1 = contradiction("x >= 1", "x <= 0");
+  const auto p2 = contradiction("thrust floor", "thrust ceiling");
+  const SolveResult r1 = backend_->Solve(*p1, o);
+  const SolveResult r2 = backend_->Solve(*p2, o);
+  ASSERT_EQ(r1.status, SolveStatus::kInfeasible) << r1.message;
+  EXPECT_TRUE(r2.reused);
+  EXPECT_EQ(r2.status, SolveStatus::kInfeasible);
+  EXPECT_EQ(r2.InfeasibleConstraintNames(*p2), (std::vector<std::string>{"thrust floor", "thrust ceiling"}));
+  EXPECT_NE(r2.message.find("'thrust floor', 'thrust ceiling'"), std::string::npos) << r2.message;
+  EXPECT_EQ(r2.message.find("x >= 1"), std::string::npos) << r2.message;
+}
+
+TEST_P(SolveCacheTest, ConcurrentSolvesShareOneCache) {
+  const MatX Qmax = testing::RandomSpd(3, 5, 0.5, 2.0);
+  const SolveResult fresh = backend_->Solve(MaxDet(Qmax).prog, SolverOptions{});
+  SolverOptions o;
+  o.cache = std::make_shared<SolveCache>();
+  std::vector<SolveResult> results(6);
+  ParallelFor(static_cast<int>(results.size()), 3, [&](int i) { results[i] = backend_->Solve(MaxDet(Qmax).prog, o); });
+  EXPECT_EQ(o.cache->hits() + o.cache->misses(), 6);
+  EXPECT_GE(o.cache->hits(), 3);  // only a thread's first solve can miss
+  for (const SolveResult& r : results) ExpectSameResult(r, fresh);
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, SolveCacheTest, ::testing::Values("sdpa", "dsdp"),
+                         [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
+
+}  // namespace
+}  // namespace rcvs::sdp
