@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Installs the dependencies, builds what the run needs (Release: the CLI and its libraries; the
-# tests, benchmarks and the Python module are built by scripts/test.sh in the same tree, reusing
-# these objects) and runs `rcvs run` on the default scenario.
+# Installs what the run needs (scripts/install-deps.sh --run: not the test-only packages),
+# builds it (Release: the CLI and its libraries; scripts/test.sh later installs the rest and
+# builds the tests, benchmarks and the Python module in the same tree, reusing these objects)
+# and runs `rcvs run` on the default scenario.
 # Extra arguments are passed to `rcvs run` (e.g. --scenario FILE --out DIR).
 # Ends with a table of each phase's wall time (README § First run).
 set -euo pipefail
@@ -13,7 +14,7 @@ phase() {  # phase NAME COMMAND...: runs COMMAND and records its wall time
   "$@"
   phases+=("$(printf '%-34s %5d s' "$name" $((SECONDS - t0)))")
 }
-phase "install packages" bash scripts/install-deps.sh
+phase "install packages" bash scripts/install-deps.sh --run
 phase "configure" cmake --preset release
 phase "build (rcvs)" cmake --build --preset release -j 2 --target rcvs
 phase "rcvs run" ./build/release/rcvs run "$@"

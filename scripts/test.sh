@@ -13,6 +13,10 @@ for arg in "$@"; do
   esac
 done
 bash scripts/install-deps.sh
-cmake --preset "$preset"
+# ON, not AUTO: a suite without its tests or Python module must fail here, not pass empty.  The
+# tree scripts/run.sh configured (without the test packages) is reconfigured and reused.
+extra=(-DRCVS_BUILD_TESTS=ON -DRCVS_WITH_PYTHON=ON)
+if [ "$preset" = release ]; then extra+=(-DRCVS_BUILD_BENCH=ON); fi
+cmake --preset "$preset" "${extra[@]}"
 cmake --build --preset "$preset" -j 2
 ctest --preset "$preset"

@@ -44,7 +44,7 @@ foreach(stage IN LISTS RCVS_STAGES)
     rcvs_add_stage_tests(${stage})
   endif()
 endforeach()
-if(RCVS_WITH_PYTHON)
+if(rcvs_with_python)
   add_subdirectory(python)
 endif()
 
