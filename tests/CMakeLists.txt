@@ -5,12 +5,6 @@ function(rcvs_add_stage_tests stage)
     return()
   endif()
   add_executable(${stage}_tests ${srcs})
-  foreach(src IN LISTS srcs)
-    file(RELATIVE_PATH rel ${CMAKE_CURRENT_SOURCE_DIR} ${src})
-    if(rel IN_LIST RCVS_TESTS_OUTSIDE_UNITY)
-      set_source_files_properties(${src} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
-    endif()
-  endforeach()
   target_link_libraries(${stage}_tests PRIVATE rcvs::rcvs GTest::gtest GTest::gtest_main GTest::gmock)
   target_include_directories(${stage}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${stage}_tests PRIVATE
@@ -30,10 +24,9 @@ function(rcvs_add_stage_tests stage)
                        PROPERTIES TIMEOUT 1800)
 endfunction()
 
-# Test files whose file-local fixtures share their names (Small, ReadText, ...) with those of
-# another file of the same test binary: compiled alone, outside the unity batches.
-set(RCVS_TESTS_OUTSIDE_UNITY core/scenario_test.cc funnel/oracle_test.cc funnel/sampled_data_test.cc
-    verify/provenance_test.cc)
+# A stage's test files are compiled in unity batches like the library (RCVS_UNITY_BUILD): a
+# helper local to one file must not share its name with one in another file of the same stage
+# (shared helpers go into a header beside the tests, e.g. funnel/funnel_like_bound.h).
 
 # gtest filter of the `certificate` label (suite patterns, ':'-separated).
 set(RCVS_CERTIFICATE_TESTS

@@ -15,6 +15,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/bad_scenarios.h"
 #include "core/scenario.h"
 
 namespace rcvs {
@@ -22,12 +23,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ReadText(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::CorpusDir;
+using testing::ReadText;
 
 std::string Quote(const std::string& s) {
   std::string q = "'";
@@ -35,10 +32,8 @@ std::string Quote(const std::string& s) {
   return q + "'";
 }
 
-fs::path CorpusDir() { return fs::path(RCVS_TEST_DATA_DIR) / "bad_scenarios"; }
-
 // "# expect: <text>" on line 1 of a corpus file.
-std::string Expectation(const fs::path& file) {
+std::string FirstLineExpectation(const fs::path& file) {
   std::ifstream in(file);
   std::string line;
   std::getline(in, line);
@@ -104,7 +99,7 @@ class CliBadScenario : public CliTest, public ::testing::WithParamInterface<std:
 
 TEST_P(CliBadScenario, ScenarioCheckExitsTwoWithOneErrorLine) {
   const fs::path file = CorpusDir() / GetParam();
-  const std::string expect = Expectation(file);
+  const std::string expect = FirstLineExpectation(file);
   ASSERT_FALSE(expect.empty());
   const RunResult r = Run("scenario --check " + Quote(file.string()));
   EXPECT_EQ(r.status, 2);
@@ -120,7 +115,7 @@ TEST_P(CliBadScenario, NominalExitsTwoAndLeavesNoArtifact) {
   const RunResult r = Run("nominal --scenario " + Quote(file.string()) + " --out " + Quote(out_dir.string()));
   EXPECT_EQ(r.status, 2);
   ExpectOneErrorLine(r);
-  EXPECT_NE(r.err.find("rcvs: error: " + file.string() + Expectation(file)), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("rcvs: error: " + file.string() + FirstLineExpectation(file)), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(out_dir / "nominal.csv"));
   ExpectNoArtifacts(out_dir);
 }

@@ -21,6 +21,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/bad_scenarios.h"
 #include "core/error.h"
 
 namespace rcvs {
@@ -28,15 +29,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ReadText(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  EXPECT_TRUE(in) << "cannot read " << path;
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-fs::path CorpusDir() { return fs::path(RCVS_TEST_DATA_DIR) / "bad_scenarios"; }
+using testing::CorpusDir;
+using testing::ReadText;
 
 std::vector<std::string> CorpusFiles() {
   std::vector<std::string> names;

@@ -28,12 +28,12 @@ double LambdaMax(const Mat6& M) { return Eigen::SelfAdjointEigenSolver<Mat6>(M).
 
 // A 6-node horizon whose error profile changes from stamp to stamp (s and l per interval differ,
 // so every max/min over the two nodes of an interval matters).
-struct Small {
+struct VaryingErrorsSmall {
   Scenario s;
   guidance::NominalTrajectory nominal;
   errormodel::ErrorProfile errors;
   std::unique_ptr<FunnelProblem> paper, direct;
-  explicit Small(double q_lo_fraction = 0.15) {
+  explicit VaryingErrorsSmall(double q_lo_fraction = 0.15) {
     s = DefaultScenario();
     s.horizon.nodes = 6;
     // A non-isotropic inertia: with J = 900 I the gyroscopic term ω × Jω vanishes, the rate rows
@@ -115,15 +115,15 @@ void ExpectConstantsMatchTheory(const FunnelProblem& p, const QProblemInput& in)
 
 TEST(QProblemConstantsOracle, BetaEpsQloAndNuAreTheFormulasOfTheTheory) {
   std::mt19937_64 rng(17);
-  const Small a;  // 4 q_lo < λmax: ν = 2 q_lo
+  const VaryingErrorsSmall a;  // 4 q_lo < λmax: ν = 2 q_lo
   ExpectConstantsMatchTheory(*a.paper, RandomInput(*a.paper, rng));
-  const Small b(0.6);  // a nearly round bound with a large fraction: ν = √(q_lo λmax) somewhere
+  const VaryingErrorsSmall b(0.6);  // a nearly round bound with a large fraction: ν = √(q_lo λmax) somewhere
   QProblemInput in = RandomInput(*b.paper, rng);
   for (auto& B : in.bound) B = 0.5 * Mat6::Identity() + 0.02 * B;
   const QProblemConstants c = ComputeQProblemConstants(*b.paper, in);
   EXPECT_LT(c.nu[0], 2.0 * *std::min_element(c.q_lo.begin(), c.q_lo.end()));
   ExpectConstantsMatchTheory(*b.paper, in);
-  Small fixed;
+  VaryingErrorsSmall fixed;
   fixed.s.synthesis.eps = 0.3;  // synthesis.eps > 0 fixes ε
   const FunnelProblem p(fixed.s, fixed.nominal, fixed.errors);
   in.mu = 0.01;
@@ -137,7 +137,7 @@ TEST(QProblemConstantsOracle, BetaEpsQloAndNuAreTheFormulasOfTheTheory) {
 // the control condition's factor is (1 − c)².
 TEST(QProblemConstantsOracle, FixedGainChannelConstantsAndTheTorqueShareAreTheFormulasOfTheTheory) {
   std::mt19937_64 rng(23);
-  const Small a;
+  const VaryingErrorsSmall a;
   const FunnelProblem p(a.s, a.nominal, a.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   QProblemInput in = RandomInput(p, rng);
   for (int k = 0; k < p.num_nodes(); ++k) in.R_max[k] = (0.5 + 0.1 * k) * Mat3::Identity();
@@ -311,17 +311,17 @@ void ExpectDecreaseLmisMatchTheQuadraticForm(const FunnelProblem& p, double gamm
 }
 
 TEST(DecreaseLmiOracle, StartEndAndCrossTermsAreTheSProcedureFormOfThePaperChannel) {
-  const Small f;
+  const VaryingErrorsSmall f;
   ExpectDecreaseLmisMatchTheQuadraticForm(*f.paper, 0.03);
 }
 
 TEST(DecreaseLmiOracle, StartEndAndCrossTermsAreTheSProcedureFormOfTheDirectChannel) {
-  const Small f;
+  const VaryingErrorsSmall f;
   ExpectDecreaseLmisMatchTheQuadraticForm(*f.direct, 0.03);
 }
 
 TEST(DecreaseLmiOracle, WithoutNonlinearityTheChannelColumnsAreDropped) {
-  const Small f;
+  const VaryingErrorsSmall f;
   ExpectDecreaseLmisMatchTheQuadraticForm(*f.paper, 0.0);
 }
 
@@ -343,7 +343,7 @@ Mat6 JacobianByDifferences(const FunnelProblem& p, double t) {
 // g̃(η̃, t) = D[f(x̄+η, ū) − f(x̄, ū) − A_FOH(t) η] (docs/theory.md § Dynamics), at times between
 // the nodes (the FOH of A, not the node's A, and not the exact Jacobian at t).
 TEST(RemainderOracle, IsTheDynamicsMinusTheirFohLinearisation) {
-  const Small f;
+  const VaryingErrorsSmall f;
   const FunnelProblem& p = *f.paper;
   const double sigma_s = f.s.scaling.sigma_scale, omega_s = f.s.scaling.omega_scale_rad_s;
   std::mt19937_64 rng(31);
@@ -376,7 +376,7 @@ TEST(RemainderOracle, IsTheDynamicsMinusTheirFohLinearisation) {
 // written here; γ_j = max over the interval's samples of ‖E⁺g̃‖/‖Fη̃‖ with E⁺ = Eᵀ(EEᵀ)⁻¹ =
 // Eᵀ diag(I, I/3).  The worst sample reproduces γ_j, and no sample exceeds it.
 TEST(PaperChannelGammaOracle, IsTheLargestLeastNormRatioOverTheSamples) {
-  const Small f;
+  const VaryingErrorsSmall f;
   const FunnelProblem& p = *f.paper;
   const Mat3 I = Mat3::Identity();
   MatX E = MatX::Zero(6, 12), F = MatX::Zero(12, 6);

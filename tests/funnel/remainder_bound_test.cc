@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "core/bernstein.h"
+#include "funnel/funnel_like_bound.h"
 #include "funnel/mproblem.h"
 #include "funnel/remainder_bound.h"
 #include "guidance/nominal.h"
@@ -110,15 +111,7 @@ struct Small {
   }
 };
 
-// A funnel-like bound: long in attitude, correlated with the rate, as the synthesis produces.
-std::vector<Mat6> FunnelLikeBound(int n, double scale) {
-  Mat6 B = Mat6::Zero();
-  B.topLeftCorner<3, 3>() = 0.5 * Mat3::Identity();
-  B.bottomRightCorner<3, 3>() = 0.3 * Mat3::Identity();
-  B.topRightCorner<3, 3>() = -0.2 * Mat3::Identity();
-  B.bottomLeftCorner<3, 3>() = -0.2 * Mat3::Identity();
-  return std::vector<Mat6>(n, scale * B);
-}
+using testing::FunnelLikeBound;
 
 // Multi-start local maximisation of ‖g̃(η̃, t)‖/‖η̃‖ over ∂E_bound(t) × interval (the ratio grows
 // outward along rays, so the supremum is on the boundary): η̃ = L z/|z|, random restarts plus

@@ -8,6 +8,7 @@
 
 #include "core/error.h"
 #include "dynamics/integrator.h"
+#include "funnel/funnel_like_bound.h"
 #include "funnel/qproblem.h"
 #include "funnel/sampled_data.h"
 #include "guidance/nominal.h"
@@ -17,11 +18,11 @@ namespace {
 
 // The default geometry on a 6-node horizon with a non-isotropic inertia and a per-channel error
 // profile (roll larger than the line of sight, as the CNN's).
-struct Small {
+struct HeldSmall {
   Scenario s;
   guidance::NominalTrajectory nominal;
   errormodel::ErrorProfile errors;
-  Small() {
+  HeldSmall() {
     s = DefaultScenario();
     s.horizon.nodes = 6;
     s.ego.inertia_kg_m2 = Vec3(900.0, 700.0, 1100.0).asDiagonal();
@@ -42,17 +43,10 @@ struct Small {
   }
 };
 
-std::vector<Mat6> FunnelLikeBound(int n, double scale) {
-  Mat6 B = Mat6::Zero();
-  B.topLeftCorner<3, 3>() = 0.5 * Mat3::Identity();
-  B.bottomRightCorner<3, 3>() = 0.3 * Mat3::Identity();
-  B.topRightCorner<3, 3>() = -0.2 * Mat3::Identity();
-  B.bottomLeftCorner<3, 3>() = -0.2 * Mat3::Identity();
-  return std::vector<Mat6>(n, scale * B);
-}
+using testing::FunnelLikeBound;
 
 TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
-  Small sm;
+  HeldSmall sm;
   sm.s.synthesis.control_period_s = 0.0;
   const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   const auto bound = FunnelLikeBound(p.num_nodes(), 1.0);
@@ -69,7 +63,7 @@ TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
   // A short period is close to it (the constants are continuous in h) and a longer one wider.
   double last_s = 0.0;
   for (const double h : {1e-6, 0.05, 0.2, 0.5}) {
-    Small sh;
+    HeldSmall sh;
     sh.s.synthesis.control_period_s = h;
     const FunnelProblem ph(sh.s, sh.nominal, sh.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
     const SampledDataBound hb = SampledDataErrorBounds(ph, bound, 0.5)[2];
@@ -88,7 +82,7 @@ TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
 // prediction (the measurement held as it is) the error bound is violated: the cancellation of the
 // torque is what the proof relies on.
 TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
-  Small sm;
+  HeldSmall sm;
   const double h = 0.2;
   sm.s.synthesis.control_period_s = h;
   const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
@@ -167,7 +161,7 @@ TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
 }
 
 TEST(SampledData, APeriodTooLongToCertifyIsTheReason) {
-  Small sm;
+  HeldSmall sm;
   sm.s.synthesis.control_period_s = 10.0;  // one whole interval of the 6-node horizon
   sm.s.synthesis.tracking_bandwidth_rad_s = 0.5;
   const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
@@ -184,7 +178,7 @@ TEST(SampledData, APeriodTooLongToCertifyIsTheReason) {
   EXPECT_GT(longest, 0.0);
   EXPECT_LT(longest, 10.0);
   // At the suggested period the bound closes on that interval.
-  Small ok;
+  HeldSmall ok;
   ok.s.synthesis.control_period_s = 0.9 * longest;
   ok.s.synthesis.tracking_bandwidth_rad_s = 0.5;
   const FunnelProblem p2(ok.s, ok.nominal, ok.errors, NonlinearityChannel::kDirect, GainSource::kTracking);

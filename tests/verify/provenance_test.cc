@@ -39,15 +39,15 @@ errormodel::ErrorProfile Errors(const Scenario& s, const guidance::NominalTrajec
   return errors;
 }
 
-struct Certificate {
+struct ProvenanceCertificate {
   Scenario s;
   guidance::NominalTrajectory nominal;
   nlohmann::json funnel;  ///< as written to funnel.json and parsed back
 };
 
-const Certificate& Small() {
-  static const Certificate* c = [] {
-    auto* out = new Certificate;
+const ProvenanceCertificate& ProvenanceSmall() {
+  static const ProvenanceCertificate* c = [] {
+    auto* out = new ProvenanceCertificate;
     out->s = SmallScenario();
     out->nominal = guidance::SimulateNominal(out->s);
     const funnel::FunnelProblem p(out->s, out->nominal, Errors(out->s, out->nominal), funnel::NonlinearityChannel::kDirect,
@@ -64,7 +64,7 @@ const Certificate& Small() {
 
 // Reads `j` back for the problem of `s` and `errors` (what `rcvs verify` does) and checks it.
 ProvenanceCheck Check(const Scenario& s, const errormodel::ErrorProfile& errors, const nlohmann::json& j) {
-  const funnel::FunnelProblem p(s, Small().nominal, errors, funnel::NonlinearityChannel::kDirect, funnel::GainSource::kTracking);
+  const funnel::FunnelProblem p(s, ProvenanceSmall().nominal, errors, funnel::NonlinearityChannel::kDirect, funnel::GainSource::kTracking);
   const funnel::QProblemSolution sol = funnel::FunnelSolutionFromJson(p, j, "funnel.json");
   const funnel::FunnelBounds bounds = funnel::FunnelBoundsFromJson(p, j, "funnel.json");
   return CheckFunnelProvenance(p, sol, bounds, j, *sdp::MakeSdpaBackend(), {});
@@ -83,7 +83,7 @@ std::string All(const ProvenanceCheck& c) {
 }
 
 TEST(Provenance, TheSynthesisedFileAgreesToRounding) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), c.funnel);
   EXPECT_TRUE(r.holds) << All(r);
   EXPECT_GE(r.compared, 157);  // 6 nodes, 5 intervals, 3 channels, 5 settings
@@ -92,7 +92,7 @@ TEST(Provenance, TheSynthesisedFileAgreesToRounding) {
 }
 
 TEST(Provenance, AnEditedConstantIsNamed) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   nlohmann::json j = c.funnel;
   j["nodes"][3]["s_q"] = j["nodes"][3]["s_q"].get<double>() * 1.01;
   j["nodes"][2]["error_channels"]["line_of_sight"]["R"] = j["nodes"][2]["error_channels"]["line_of_sight"]["R"].get<double>() * 1.001;
@@ -105,7 +105,7 @@ TEST(Provenance, AnEditedConstantIsNamed) {
 
 // γ is recomputed (docs/theory.md § Rigorous γ), not read: a lowered γ is named, and alone.
 TEST(Provenance, AnEditedGammaIsNamed) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   nlohmann::json j = c.funnel;
   j["nodes"][1]["gamma"] = j["nodes"][1]["gamma"].get<double>() * 0.9;
   const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), j);
@@ -117,7 +117,7 @@ TEST(Provenance, AnEditedGammaIsNamed) {
 // The sampled-data hold's widened bound (docs/theory.md § Sampled-data feedback) is recomputed,
 // not read: an edited scalar bound and an edited channel bound are each named, and alone.
 TEST(Provenance, AnEditedHoldBoundIsNamed) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   ASSERT_GT(c.funnel["control_period_s"].get<double>(), 0.0);
   nlohmann::json j = c.funnel;
   j["nodes"][2]["hold"]["s"] = j["nodes"][2]["hold"]["s"].get<double>() * 0.9;
@@ -138,7 +138,7 @@ TEST(Provenance, AnEditedHoldBoundIsNamed) {
 // The funnel was synthesised with another error model than the one verification loads: the
 // profile's own numbers and everything derived from them disagree.
 TEST(Provenance, AStaleErrorModelIsNamed) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal, 1.5), c.funnel);
   EXPECT_FALSE(r.holds);
   EXPECT_TRUE(Names(r, "nodes[0].error_channels.line_of_sight.l (error profile)")) << All(r);
@@ -146,7 +146,7 @@ TEST(Provenance, AStaleErrorModelIsNamed) {
 }
 
 TEST(Provenance, AChangedSettingIsNamed) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   Scenario s = c.s;
   s.synthesis.decay_rate_per_s *= 2.0;
   const ProvenanceCheck r = Check(s, Errors(s, c.nominal), c.funnel);
@@ -161,7 +161,7 @@ TEST(Provenance, AChangedSettingIsNamed) {
 // A bound outside the feasible set Q_max of Eq. 38 (re-solved) fails even if every constant is
 // made consistent with it.
 TEST(Provenance, ABoundOutsideQmaxFails) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   nlohmann::json j = c.funnel;
   const auto& q = j["nodes"][2]["Q_max"];
   nlohmann::json grown = q;
@@ -175,7 +175,7 @@ TEST(Provenance, ABoundOutsideQmaxFails) {
 }
 
 TEST(Provenance, AMissingKeyIsAnInputErrorNamingIt) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   const funnel::FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), funnel::NonlinearityChannel::kDirect, funnel::GainSource::kTracking);
   auto expect_named = [&](nlohmann::json j, const std::string& what, bool bounds) {
     try {
@@ -214,7 +214,7 @@ namespace {
 // not, a funnel that is no proof at all has margin 0, and the design's margin (the final
 // Q-problem re-solved) is at least the funnel's up to its 5 % grid.
 TEST(Robustness, TheMarginIsAProofAtItsFactorAndNotAboveIt) {
-  const auto& c = Small();
+  const auto& c = ProvenanceSmall();
   const funnel::FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), funnel::NonlinearityChannel::kDirect, funnel::GainSource::kTracking);
   const funnel::QProblemSolution sol = funnel::FunnelSolutionFromJson(p, c.funnel, "funnel.json");
   const funnel::FunnelBounds b = funnel::FunnelBoundsFromJson(p, c.funnel, "funnel.json");
