@@ -34,7 +34,7 @@ struct RunContext {
 struct StageDef {
   std::string name;
   std::vector<std::string> sections;   ///< scenario sections the stage reads
-  std::vector<std::string> upstream;   ///< stages whose artifacts it reads
+  std::vector<std::string> upstream = {};  ///< stages whose artifacts it reads
   std::vector<std::string> artifacts;  ///< files it writes, relative to the run directory
   /// Runs the stage; returns the exit status (0: acceptance checks passed).
   std::function<int(const RunContext&)> run;
@@ -46,11 +46,11 @@ struct StageDef {
     std::vector<std::string> sections;
     std::vector<std::string> upstream;
   };
-  std::vector<Conditional> conditional;
+  std::vector<Conditional> conditional = {};  // (= {}: may be left out of an initializer)
   /// The stage's own code version ("" for none): enters its input hash, so a change of what the
   /// stage computes from the same inputs re-runs it (and, through the artifacts' bytes, every
   /// stage downstream) without invalidating the stages upstream.
-  std::string code_version;
+  std::string code_version = {};
 };
 
 struct StageOutcome {

@@ -41,60 +41,62 @@ errormodel::ErrorProfile LoadErrorProfile(const RunContext& ctx, const guidance:
 
 StageRunner MakeStageRunner() {
   StageRunner r;
-  r.Add({"nominal",
-         {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "controller"},
-         {},
-         {"nominal.csv"},
-         RunNominalStage});
-  r.Add({"dataset",
-         {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "initial", "guidance",
-          "controller", "render", "dataset", "scaling", "seeds"},
-         {"nominal"},
-         {"dataset/S0/labels.csv", "dataset/S1/labels.csv", "dataset/S2/labels.csv"},
-         RunDatasetStage});
-  r.Add({"train", {"camera", "render", "train", "seeds"}, {"dataset"}, {"model.rcvsnet", "training_curve.csv"},
-         RunTrainStage});
+  r.Add({.name = "nominal",
+         .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
+                      "controller"},
+         .artifacts = {"nominal.csv"},
+         .run = RunNominalStage});
+  r.Add({.name = "dataset",
+         .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "initial",
+                      "guidance", "controller", "render", "dataset", "scaling", "seeds"},
+         .upstream = {"nominal"},
+         .artifacts = {"dataset/S0/labels.csv", "dataset/S1/labels.csv", "dataset/S2/labels.csv"},
+         .run = RunDatasetStage});
+  r.Add({.name = "train",
+         .sections = {"camera", "render", "train", "seeds"},
+         .upstream = {"dataset"},
+         .artifacts = {"model.rcvsnet", "training_curve.csv"},
+         .run = RunTrainStage});
   // [horizon] and [verify]: the calibration counts the in-loop measurements per vision run as
   // horizon.duration_s × verify.vision_rate_hz (error_model.json's calibration.per_run_bound).
-  StageDef errmodel{"errmodel",
-                    {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "gyro", "errmodel", "scaling",
-                     "verify", "seeds"},
-                    {"nominal", "dataset", "train"},
-                    {"error_model.json", "error_samples.csv"},
-                    RunErrmodelStage};
-  errmodel.code_version = "3";  // kStageCodeVersions
-  r.Add(errmodel);
-  StageDef synthesize{"synthesize",
-                      {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
-                       "scaling", "synthesis", "synthetic_error", "seeds"},
-                      {"nominal", "errmodel"},
-                      {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
-                      [](const RunContext& ctx) { return RunSynthesizeStage(ctx); }};
-  // 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the funnel covers the
-  // sampled-data hold (§ Sampled-data feedback); 4: gains.csv carries A and B for the prediction
-  // between frames (docs/export.md); 5: the error channels' basis change bounded for every t
-  // (docs/theory.md § Per-channel error model).
-  synthesize.code_version = "5";  // kStageCodeVersions
-  r.Add(synthesize);
-  StageDef verify{"verify",
-                  {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance", "scaling",
-                   "synthesis", "synthetic_error", "verify", "seeds"},
-                  {"nominal", "errmodel", "synthesize"},
-                  {"verify.json", "mc_trajectories.csv"},
-                  RunVerifyStage,
-                  // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
-                  // uncertified tracking law flown on the same estimates beside the certified one.
-                  {{[](const Scenario& s) { return s.verify.vision_runs > 0; }, {"target", "render", "gyro", "controller"},
-                    {"train"}}}};
-  // 2: the rate limit and the field of view proved for every t (docs/theory.md § State limits for every t).
-  verify.code_version = "2";  // kStageCodeVersions
-  r.Add(verify);
-  r.Add({"report",
-         {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render", "scaling",
-          "synthesis", "synthetic_error", "seeds"},
-         {"nominal", "errmodel", "synthesize", "verify"},
-         report::ReportArtifacts(),
-         RunReportStage});
+  r.Add({.name = "errmodel",
+         .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "gyro", "errmodel", "scaling",
+                      "verify", "seeds"},
+         .upstream = {"nominal", "dataset", "train"},
+         .artifacts = {"error_model.json", "error_samples.csv"},
+         .run = RunErrmodelStage,
+         .code_version = "3"});  // kStageCodeVersions
+  // Code version 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the funnel
+  // covers the sampled-data hold (§ Sampled-data feedback); 4: gains.csv carries A and B for the
+  // prediction between frames (docs/export.md); 5: the error channels' basis change bounded for
+  // every t (docs/theory.md § Per-channel error model).
+  r.Add({.name = "synthesize",
+         .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
+                      "scaling", "synthesis", "synthetic_error", "seeds"},
+         .upstream = {"nominal", "errmodel"},
+         .artifacts = {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
+         .run = [](const RunContext& ctx) { return RunSynthesizeStage(ctx); },
+         .code_version = "5"});  // kStageCodeVersions
+  // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
+  // uncertified tracking law flown on the same estimates beside the certified one.  Code version
+  // 2: the rate limit and the field of view proved for every t (docs/theory.md § State limits for
+  // every t).
+  r.Add({.name = "verify",
+         .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
+                      "scaling", "synthesis", "synthetic_error", "verify", "seeds"},
+         .upstream = {"nominal", "errmodel", "synthesize"},
+         .artifacts = {"verify.json", "mc_trajectories.csv"},
+         .run = RunVerifyStage,
+         .conditional = {{.when = [](const Scenario& s) { return s.verify.vision_runs > 0; },
+                          .sections = {"target", "render", "gyro", "controller"},
+                          .upstream = {"train"}}},
+         .code_version = "2"});  // kStageCodeVersions
+  r.Add({.name = "report",
+         .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render",
+                      "scaling", "synthesis", "synthetic_error", "seeds"},
+         .upstream = {"nominal", "errmodel", "synthesize", "verify"},
+         .artifacts = report::ReportArtifacts(),
+         .run = RunReportStage});
   return r;
 }
 
