@@ -6,4 +6,7 @@ find_package(Threads REQUIRED)
 rcvs_add_stage(render
   SOURCES camera.cc image.cc sensor.cc satellite.cc stars.cc mesh_file.cc renderer.cc
   DEPS rcvs_guidance
-  PRIVATE_DEPS embree assimp::assimp stb Threads::Threads)
+  # stb (Debian's libstb: image.cc's PNG/JPEG codec) before assimp: libdraco, which assimp brings,
+  # exports its own copy of the stbi_* functions, and with LibTorch's -Wl,--as-needed a later
+  # -lstb was dropped and image.cc bound to that copy (tests/render/image_test.cc checks).
+  PRIVATE_DEPS embree stb assimp::assimp Threads::Threads)
