@@ -68,7 +68,9 @@ TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
     const FunnelProblem ph(sh.s, sh.nominal, sh.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
     const SampledDataBound hb = SampledDataErrorBounds(ph, bound, 0.5)[2];
     const double rel = hb.s_c[0] / p.intervals()[2].s_c[0] - 1.0;
-    if (h == 1e-6) EXPECT_LT(rel, 1e-5);
+    if (h == 1e-6) {
+      EXPECT_LT(rel, 1e-5);
+    }
     EXPECT_GT(hb.s_c[0], last_s);
     EXPECT_GT(hb.l_c[1], p.intervals()[2].l_c[1]);
     last_s = hb.s_c[0];

@@ -81,7 +81,9 @@ TEST(PerceptionCli, DatasetTrainErrmodelWriteTheirArtifactsAndCache) {
   ASSERT_EQ(es.rows.size(), 3u * 41u + 12u);
   const int split = es.Column("split"), en = es.Column("e_norm"), bd = es.Column("bound");
   for (const auto& r : es.rows) {
-    if (r[split] == 1) EXPECT_LE(r[en], r[bd] * (1 + 1e-12));
+    if (r[split] == 1) {
+      EXPECT_LE(r[en], r[bd] * (1 + 1e-12));
+    }
   }
 
   // The composed map on images it has never seen: states x = x̄(t) + D⁻¹η̃ at the stamps, η̃ in the

@@ -509,7 +509,7 @@ TEST(NegativeMonteCarlo, TheSampledDataLawPropagatesTheFrame) {
   o.record_rate_hz = 5.0;
   o.worst_case_fraction = 1.0;
   const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o);
-  const Mat6 D = ScaleD(c.s), Dinv = D.inverse();
+  const Mat6 D = ScaleD(c.s);
   const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm, dt = 0.2;
   const Mat63 B = ScaledInputMatrix(c.s);
   const double s0 = c.s.synthetic_error.s0, l0 = c.s.synthetic_error.l0;

@@ -260,8 +260,11 @@ TEST(VisionMonteCarlo, BaselineFliesTheTrackingLawFromTheSameStartsInTheSameBatc
     for (const auto& smp : base.trajectories)
       if (smp.run == r && smp.t == 0.0) first = &smp;
     ASSERT_NE(first, nullptr);
-    for (const auto& smp : vision.trajectories)
-      if (smp.run == r && smp.t == 0.0) EXPECT_EQ((smp.eta - first->eta).norm(), 0.0);
+    for (const auto& smp : vision.trajectories) {
+      if (smp.run == r && smp.t == 0.0) {
+        EXPECT_EQ((smp.eta - first->eta).norm(), 0.0);
+      }
+    }
     Vec6 x = f.p->nominal().State(0.0) + first->eta;
     const long steps = std::lround(s.horizon.duration_s * o.control_rate_hz);
     for (long k = 0; k < steps; ++k) {
