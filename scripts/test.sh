@@ -2,7 +2,7 @@
 # Installs the dependencies, builds (Release) and runs the whole test suite.
 # --sanitize: the same suite built with AddressSanitizer + UndefinedBehaviorSanitizer (the
 # `sanitize` preset, build/sanitize; halts on the first report).  Not part of CI: it takes far
-# longer (README § Building by hand: 17 min to build and 51 min to test on a 2-core machine).
+# longer (README § Building by hand: 17 min to build and 33 min to test on a 2-core machine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 preset=release
