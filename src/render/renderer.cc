@@ -120,6 +120,7 @@ const Eigen::Vector3d kGlowColour(0.35, 0.55, 1.0);
 struct Renderer::Impl {
   Scenario scenario;
   RenderOptions opt;
+  SensorReadout readout{SensorModel{}};  // opt.sensor's
   PinholeCamera camera;
   int n_axis = 2;
   RTCDevice device = nullptr;
@@ -129,6 +130,7 @@ struct Renderer::Impl {
   std::vector<Star> stars;          // opt.stars: the list above star_magnitude_limit
   std::shared_ptr<const EarthTexture> earth;
   double a = 0.0, R = 0.0;  // [m] orbit radius, Earth radius
+  double target_radius_m = 0.0;  // [m] every vertex of the target lies within this of the H origin
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -151,6 +153,7 @@ struct Renderer::Impl {
                                                   ? BuildSatellite(opt.materials)
                                                   : LoadMeshFile(opt.mesh_path, opt.mesh_placement);
       if (opt.target == TargetModel::kMesh) CheckMeshFitsTheRange(parts);
+      target_radius_m = BoundingRadius(parts);
       for (const TriangleMesh& m : parts) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
         auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
@@ -187,6 +190,7 @@ struct Renderer::Impl {
       if (!v) Fail("rtcSetNewGeometryBuffer");
       v[0] = v[1] = v[2] = 0.0f;
       v[3] = static_cast<float>(opt.sphere_radius_m);
+      target_radius_m = opt.sphere_radius_m;
       Material mat;
       if (opt.target == TargetModel::kSphere) {
         mat.albedo = Eigen::Vector3f::Constant(0.8f);
@@ -241,6 +245,7 @@ struct Renderer::Impl {
   /// prim and bary (if given): the triangle and Embree's barycentric (u, v) of the hit.
   double TraceTarget(const Vec3& o, const Vec3& d, Vec3* n, unsigned* geom, unsigned* prim = nullptr,
                      Eigen::Vector2f* bary = nullptr) const {
+    if (opt.cull_by_bounding_ball && MissesTargetBall(o, d)) return kInf;
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     RTCRayHit rh;
@@ -268,6 +273,20 @@ struct Renderer::Impl {
     if (prim) *prim = rh.hit.primID;
     if (bary) *bary = Eigen::Vector2f(rh.hit.u, rh.hit.v);
     return rh.ray.tfar;
+  }
+
+  /// True when the ray o + t d (t > 0, |d| = 1) passes outside the target's bounding ball,
+  /// which then holds every point Embree could report: most camera rays of a small target, and
+  /// the call into Embree is then not made (the image is the same).  The ball is the vertices'
+  /// radius plus 1e-4 (|o| + radius): the ray Embree traces is the float-rounded o and d, which
+  /// pass within ~1e-7 (|o| + radius) of this double ray across the ball (and the float-rotated
+  /// vertices lie within ~1e-7 of the radius).
+  bool MissesTargetBall(const Vec3& o, const Vec3& d) const {
+    const double o2 = o.squaredNorm();
+    const double r = target_radius_m + 1e-4 * (std::sqrt(o2) + target_radius_m);
+    const double b = -o.dot(d);  // the ray's parameter at the point closest to the ball's centre
+    if (o2 <= r * r) return false;  // starts inside the ball
+    return b < 0.0 || o2 - b * b > r * r;  // the ball is behind, or the line passes outside it
   }
 
   bool TargetOccludes(const Vec3& o, const Vec3& d) const {
@@ -404,7 +423,7 @@ struct Renderer::Impl {
       L *= inv;
       const std::uint64_t pix = static_cast<std::uint64_t>(v) * W + u;
       if (!f.star_L.empty()) L += Eigen::Vector3d::Constant(f.star_L[pix]);
-      for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = SensorResponse(opt.sensor, L[c], f.seed, 3 * pix + c);
+      for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = readout(L[c], f.seed, 3 * pix + c);
     }
   }
 };
@@ -415,6 +434,7 @@ Renderer::Renderer(const Scenario& scenario, const RenderOptions& options) : imp
   if (auto err = cam.Validate()) throw std::invalid_argument(*err);
   impl_->scenario = scenario;
   impl_->opt = options;
+  impl_->readout = SensorReadout(options.sensor);
   impl_->camera = cam;
   impl_->n_axis = static_cast<int>(std::lround(std::sqrt(static_cast<double>(options.samples_per_pixel))));
   impl_->a = scenario.orbit.SemiMajorAxis();

@@ -38,6 +38,7 @@ struct RenderOptions {
   int samples_per_pixel = 4;        ///< [-] N² stratified samples (stratum centres of an N×N grid); a square
   std::uint64_t seed = 1;           ///< [-] sensor-noise seed
   int threads = 1;                  ///< [-] worker threads (results do not depend on it)
+  bool cull_by_bounding_ball = true;  ///< rays that pass outside the target's bounding ball skip Embree (the same image; false: every ray is traced)
   TargetModel target = TargetModel::kSatellite;
   double sphere_radius_m = 1.0;     ///< [m] radius for kSphere / kMarker
   bool draw_earth = true;           ///< false: no Earth (neither seen nor casting shadows)

@@ -42,6 +42,16 @@ double Poisson(double mean, std::uint64_t seed, std::uint64_t counter) {
     ++k;
   }
 }
+
+// (S2)–(S3) of the mean signal μ_e [e⁻].
+std::uint8_t Respond(const SensorModel& s, double mean_e, std::uint64_t seed, std::uint64_t counter) {
+  double e = mean_e;
+  if (s.noise) e = Poisson(mean_e, seed, counter) + s.read_noise_e * StandardNormal(seed, counter, 0);
+  const double dn = std::round(255.0 * e / s.full_well_e);
+  return static_cast<std::uint8_t>(std::clamp(dn, 0.0, 255.0));
+}
+
+double MeanSignal(const SensorModel& s, double radiance) { return s.exposure * std::max(0.0, radiance) * s.full_well_e; }
 }  // namespace
 
 double HashUniform(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw) {
@@ -49,11 +59,24 @@ double HashUniform(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw
 }
 
 std::uint8_t SensorResponse(const SensorModel& s, double radiance, std::uint64_t seed, std::uint64_t counter) {
-  const double mean_e = s.exposure * std::max(0.0, radiance) * s.full_well_e;
-  double e = mean_e;
-  if (s.noise) e = Poisson(mean_e, seed, counter) + s.read_noise_e * StandardNormal(seed, counter, 0);
-  const double dn = std::round(255.0 * e / s.full_well_e);
-  return static_cast<std::uint8_t>(std::clamp(dn, 0.0, 255.0));
+  return Respond(s, MeanSignal(s, radiance), seed, counter);
+}
+
+SensorReadout::SensorReadout(const SensorModel& sensor) : sensor_(sensor), dark_u1_min_(2.0) {
+  // T = FW / (510 σ_r): below it σ_r·N rounds to DN 0.  T ≥ 0.01 keeps the additive rounding of
+  // exp and log (~1e-14 in −2 ln u₁) far inside the margin (1 − 0.998) T; a noisier sensor, not
+  // a real one, simply takes the full path.  σ_r = 0: every dark channel reads 0 (exp(−∞) = 0).
+  if (sensor.noise) {
+    const double T = sensor.read_noise_e > 0.0 ? sensor.full_well_e / (510.0 * sensor.read_noise_e) : INFINITY;
+    if (T >= 0.01) dark_u1_min_ = std::exp(-0.5 * (0.998 * T) * (0.998 * T));
+  }
+}
+
+std::uint8_t SensorReadout::operator()(double radiance, std::uint64_t seed, std::uint64_t counter) const {
+  const double mean_e = MeanSignal(sensor_, radiance);
+  // Poisson(0) draws nothing, so u₁ is the read noise's first uniform (StandardNormal draw 0).
+  if (sensor_.noise && mean_e == 0.0 && HashUniform(seed, counter, 0) >= dark_u1_min_) return 0;
+  return Respond(sensor_, mean_e, seed, counter);
 }
 
 }  // namespace rcvs::render

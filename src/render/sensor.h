@@ -39,4 +39,22 @@ double HashUniform(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw
 /// (S1)–(S3) for one pixel channel of linear radiance L; `counter` identifies the pixel channel.
 std::uint8_t SensorResponse(const SensorModel& sensor, double radiance, std::uint64_t seed, std::uint64_t counter);
 
+/// SensorResponse with the sensor's constants worked out once (the renderer's per-pixel path).
+/// It returns the same DN for every input.  A dark channel (μ_e = 0) reads σ_r·N electrons, and
+/// that rounds to DN 0 unless N reaches T = full_well_e / (510 σ_r); the Box–Muller normal
+/// N = √(−2 ln u₁)·cos(2π u₂) is at most √(−2 ln u₁).  So a first uniform u₁ above
+/// exp(−(0.998 T)²/2) gives DN 0, and neither the logarithm, the cosine nor the second uniform
+/// is computed.  The 0.2 % margin covers the rounding of every step (docs/rendering.md
+/// § Sensor model gives the argument).  With the default sensor (T = 1.96), 85 % of the dark
+/// channels stop there.
+class SensorReadout {
+ public:
+  explicit SensorReadout(const SensorModel& sensor);
+  std::uint8_t operator()(double radiance, std::uint64_t seed, std::uint64_t counter) const;
+
+ private:
+  SensorModel sensor_;
+  double dark_u1_min_;  ///< a dark channel whose first uniform is at least this reads DN 0 (2: never decided early)
+};
+
 }  // namespace rcvs::render

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 #include <stdexcept>
 
 #include "render/satellite.h"
@@ -199,6 +200,44 @@ TEST(RenderDeterminism, SameSeedGivesByteIdenticalPngWithOneAndTwoThreads) {
   const Image back = DecodeImage(png1, "png1");
   EXPECT_EQ(back.width, s.camera.width_px);
   EXPECT_GT(back.MeanGray(), 1.0);
+}
+
+// Rays outside the target's bounding ball skip Embree: the bytes must be those of tracing every
+// ray.  The satellite and the sphere, from 4 to 30 m, aimed so that the target is whole, cut by
+// the image border or outside the view, under the scenario's sun (the target lit: a wrongly
+// skipped ray would show), with the Earth, noise, motion blur and stars on (the stars are hidden
+// by the target through the same test).
+TEST(RenderCulling, TheBoundingBallGivesTheImageOfTracingEveryRay) {
+  const Scenario s = DefaultScenario();
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (const TargetModel model : {TargetModel::kSatellite, TargetModel::kSphere}) {
+    RenderOptions o = RenderOptions::FromScenario(s, 1);
+    o.target = model;
+    o.sphere_radius_m = 1.5;
+    o.exposure_time_s = 0.05;
+    o.stars = true;
+    o.star_gain = 1e3;
+    RenderOptions all = o;
+    all.cull_by_bounding_ball = false;
+    const Renderer culled(s, o), traced(s, all);
+    int lit = 0;
+    for (int k = 0; k < 12; ++k) {
+      const Vec3 r_BT_H = (4.0 + 26.0 * (k / 11.0)) * Vec3(U(rng), U(rng), U(rng)).normalized();
+      const Vec3 aim_H = (k % 3) * 2.5 * Vec3(U(rng), U(rng), U(rng));  // off-centre: cut or outside the view
+      RenderPose pose{1.0 * k, LookAt(s, 1.0 * k, aim_H - r_BT_H, Vec3(U(rng), U(rng), 1.0)), r_BT_H};
+      pose.omega_BN_B = Vec3(0.01, -0.02, 0.015);
+      pose.noise_seed = 100 + k;
+      const Image a = culled.Render(pose), b = traced.Render(pose);
+      long differ = 0;
+      for (size_t i = 0; i < a.data.size(); ++i) differ += a.data[i] != b.data[i];
+      EXPECT_EQ(differ, 0) << to_string(model) << " pose " << k;
+      int bright = 0;
+      for (const auto v : a.data) bright += v > 40;
+      lit += bright > 60;
+    }
+    EXPECT_GE(lit, 6) << to_string(model);  // the lit target was in view in most poses
+  }
 }
 
 // The materials are the [render] section's, rounded to single precision; the defaults the same.

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 namespace rcvs::render {
 namespace {
@@ -72,6 +73,38 @@ TEST(SensorModel, LowSignalPoissonHasTheRightMean) {
   const int n = 20000;
   for (int c = 0; c < n; ++c) sum += SensorResponse(s, 3.0 / 255.0, 5, static_cast<std::uint64_t>(c));
   EXPECT_NEAR(sum / n, 3.0, 0.06);  // σ_mean = √3/√n = 0.012
+}
+
+// The renderer's SensorReadout decides most dark channels from the first uniform alone; it must
+// give SensorResponse's DN for every input.  Sensors around the early decision: the default
+// (T = FW / (510 σ_r) = 1.96), T = 0.39, 0.5 and 19.6, no read noise (T = ∞), T just below the
+// 0.01 where the early decision is switched off, and noise off.  Dark (L ≤ 0) and lit channels,
+// 4·10⁵ counters each.
+TEST(SensorReadout, GivesSensorResponseForEveryInput) {
+  std::vector<SensorModel> sensors(7);
+  sensors[1].read_noise_e = 100.0;
+  sensors[2].full_well_e = 255.0;
+  sensors[2].read_noise_e = 1.0;
+  sensors[3].read_noise_e = 2.0;
+  sensors[4].read_noise_e = 0.0;
+  sensors[5].read_noise_e = 20000.0 / (510.0 * 0.0099);
+  sensors[6].noise = false;
+  for (size_t k = 0; k < sensors.size(); ++k) {
+    const SensorReadout readout(sensors[k]);
+    for (const double radiance : {0.0, -0.25, 1e-4, 0.5}) {
+      long mismatches = 0, dark_ones = 0;
+      for (std::uint64_t c = 0; c < 400000; ++c) {
+        const std::uint8_t dn = SensorResponse(sensors[k], radiance, 11 + k, c);
+        mismatches += readout(radiance, 11 + k, c) != dn;
+        dark_ones += dn == 1;
+      }
+      EXPECT_EQ(mismatches, 0) << "sensor " << k << ", L = " << radiance;
+      if (k == 0 && radiance == 0.0) {
+        // P(N ≥ 1.9608) = 0.02496: the dark channels that read 1 DN, σ = 2.5e-4.
+        EXPECT_NEAR(dark_ones / 400000.0, 0.02496, 0.0015);
+      }
+    }
+  }
 }
 
 TEST(SensorModel, RejectsNegativeReadNoise) {
