@@ -116,6 +116,37 @@ TEST_P(SolveCacheTest, AnyChangeOfTheDataOrOfAnOptionIsSolved) {
 
 // The names are not part of the key: a program with the same numbers and other names reuses the
 // outcome, and its result speaks of its own constraints.
+// violation_tolerance only grades the finished point (FinishResult, run for every asker), so it
+// is not in the key: the outcome is reused, and graded by the asker's tolerance as a fresh solve
+// with that tolerance is.  The two equalities (eliminated before the solve) are met only up to
+// rounding (~1e-17 relative), which a tolerance of 1e-300 grades as a violation.
+TEST_P(SolveCacheTest, TheViolationToleranceGradesAReusedOutcomeForTheAsker) {
+  const auto boundary = [] {
+    Program prog;
+    const Variable x = prog.NewScalarVariable("x");
+    const Variable y = prog.NewScalarVariable("y");
+    const Variable z = prog.NewScalarVariable("z");
+    prog.AddLmi(AffineMatrix::Diagonal({AffineExpr(x), AffineExpr(y) + 2.0, AffineExpr(z) + 5.0, 3.0 - AffineExpr(x)}), "diag");
+    prog.AddLinearEquality(0.3 * AffineExpr(x) + 0.7 * AffineExpr(y) + 0.11 * AffineExpr(z), 0.1, "first");
+    prog.AddLinearEquality(0.2 * AffineExpr(x) - 0.9 * AffineExpr(z), 0.37, "second");
+    prog.AddLinearCost(AffineExpr(x) + AffineExpr(y) + AffineExpr(z));
+    return prog;
+  };
+  SolverOptions o;
+  o.cache = std::make_shared<SolveCache>();
+  const SolveResult base = backend_->Solve(boundary(), o);
+  ASSERT_TRUE(base.HasSolution()) << base.message;
+  SolverOptions strict = o;
+  strict.violation_tolerance = 1e-300;
+  const SolveResult reused = backend_->Solve(boundary(), strict);
+  EXPECT_TRUE(reused.reused);
+  strict.cache = nullptr;
+  ExpectSameResult(reused, backend_->Solve(boundary(), strict));
+  EXPECT_GT(reused.max_violation, 1e-300);  // the stricter tolerance is not vacuous here
+  EXPECT_NE(reused.status, base.status);
+  EXPECT_NE(reused.message, base.message);
+}
+
 TEST_P(SolveCacheTest, AReusedResultNamesTheConstraintsOfTheAskingProgram) {
   const auto contradiction = [](const std::string& lo, const std::string& hi) {
     auto prog = std::make_unique<Program>();

@@ -384,7 +384,8 @@ namespace {
 
 // The bytes of everything a backend's solve_scaled reads: the scaled data (not the names, the
 // presolve map or the comments, which only FinishResult uses), the objective's constant and
-// scale, and the options (verbose excluded: the cache is bypassed then).
+// scale, and the options (verbose excluded: the cache is bypassed then; violation_tolerance too:
+// only FinishResult reads it, and that runs for the asking program on every hit).
 class KeyWriter {
  public:
   template <typename T>
@@ -411,7 +412,6 @@ std::string CacheKey(const SdpaProblemData& scaled, const SdpaProblemData& data,
   k.Put(o.gap_tolerance);
   k.Put(o.feasibility_tolerance);
   k.Put(o.inaccurate_gap_tolerance);
-  k.Put(o.violation_tolerance);
   k.Put(o.objective_lower_bound);
   k.Put(o.objective_upper_bound);
   k.Put(o.scale_problem);
