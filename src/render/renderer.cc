@@ -234,6 +234,8 @@ struct Renderer::Impl {
     std::vector<Mat3> dcm_HB_sample;  // motion blur: dcm_HB at the exposure time of sample k (N² strata)
     std::vector<float> star_L;        // stars: radiance per pixel (empty: none)
     Vec3 o_H;        // camera position (= r_BT_H)
+    double o2 = 0.0;       // |o_H|²
+    double ball_r2 = 0.0;  // squared radius of the enlarged target ball (MissesTargetBall)
     Mat3 dcm_HN;     // inertial → Hill (stars)
     Vec3 sHat_H;     // towards the sun
     Vec3 c_H;        // Earth centre
@@ -243,9 +245,10 @@ struct Renderer::Impl {
 
   /// Nearest target hit along o + t d (t > 0), t = +inf if none; n = unit normal facing the ray;
   /// prim and bary (if given): the triangle and Embree's barycentric (u, v) of the hit.
-  double TraceTarget(const Vec3& o, const Vec3& d, Vec3* n, unsigned* geom, unsigned* prim = nullptr,
+  double TraceTarget(const Frame& f, const Vec3& d, Vec3* n, unsigned* geom, unsigned* prim = nullptr,
                      Eigen::Vector2f* bary = nullptr) const {
-    if (opt.cull_by_bounding_ball && MissesTargetBall(o, d)) return kInf;
+    if (opt.cull_by_bounding_ball && MissesTargetBall(f, d)) return kInf;
+    const Vec3& o = f.o_H;
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     RTCRayHit rh;
@@ -275,18 +278,23 @@ struct Renderer::Impl {
     return rh.ray.tfar;
   }
 
-  /// True when the ray o + t d (t > 0, |d| = 1) passes outside the target's bounding ball,
-  /// which then holds every point Embree could report: most camera rays of a small target, and
-  /// the call into Embree is then not made (the image is the same).  The ball is the vertices'
-  /// radius plus 1e-4 (|o| + radius): the ray Embree traces is the float-rounded o and d, which
-  /// pass within ~1e-7 (|o| + radius) of this double ray across the ball (and the float-rotated
-  /// vertices lie within ~1e-7 of the radius).
-  bool MissesTargetBall(const Vec3& o, const Vec3& d) const {
-    const double o2 = o.squaredNorm();
-    const double r = target_radius_m + 1e-4 * (std::sqrt(o2) + target_radius_m);
-    const double b = -o.dot(d);  // the ray's parameter at the point closest to the ball's centre
-    if (o2 <= r * r) return false;  // starts inside the ball
-    return b < 0.0 || o2 - b * b > r * r;  // the ball is behind, or the line passes outside it
+  /// The ball of MissesTargetBall for a camera at o_H: the vertices' radius plus
+  /// 1e-4 (|o| + radius).  The ray Embree traces is the float-rounded o and d, which pass within
+  /// ~1e-7 (|o| + radius) of the double ray across the ball (and the float-rotated vertices lie
+  /// within ~1e-7 of the radius).  Once per image.
+  void SetTargetBall(Frame* f) const {
+    f->o2 = f->o_H.squaredNorm();
+    const double r = target_radius_m + 1e-4 * (std::sqrt(f->o2) + target_radius_m);
+    f->ball_r2 = r * r;
+  }
+
+  /// True when the ray o_H + t d (t > 0, |d| = 1) passes outside the frame's target ball, which
+  /// holds every point Embree could report: most camera rays of a small target, and the call
+  /// into Embree is then not made (the image is the same).
+  bool MissesTargetBall(const Frame& f, const Vec3& d) const {
+    if (f.o2 <= f.ball_r2) return false;  // starts inside the ball
+    const double b = -f.o_H.dot(d);  // the ray's parameter at the point closest to the ball's centre
+    return b < 0.0 || f.o2 - b * b > f.ball_r2;  // the ball is behind, or the line passes outside it
   }
 
   bool TargetOccludes(const Vec3& o, const Vec3& d) const {
@@ -338,7 +346,7 @@ struct Renderer::Impl {
     Vec3 n = Vec3::Zero();
     unsigned geom = 0, prim = 0;
     Eigen::Vector2f bary = Eigen::Vector2f::Zero();
-    const double t_target = TraceTarget(f.o_H, d, &n, &geom, &prim, &bary);
+    const double t_target = TraceTarget(f, d, &n, &geom, &prim, &bary);
     const double t_earth = opt.draw_earth ? IntersectSphere(f.o_H, d, f.c_H, R) : kInf;
     const Vec3& s = f.sHat_H;
     if (t_earth < t_target) {
@@ -382,7 +390,7 @@ struct Renderer::Impl {
       if (opt.draw_earth && std::isfinite(IntersectSphere(f.o_H, d_H, f.c_H, R))) continue;
       Vec3 n;
       unsigned geom;
-      if (std::isfinite(TraceTarget(f.o_H, d_H, &n, &geom))) continue;
+      if (std::isfinite(TraceTarget(f, d_H, &n, &geom))) continue;
       const double flux = opt.star_gain * StarPixelRadiance(star.magnitude, fx, fy) / static_cast<double>(dcms.size());
       for (const Mat3& dcm_HB : dcms) {
         const auto uv = camera.Project(dcm_HB.transpose() * d_H);
@@ -456,6 +464,7 @@ Image Renderer::Render(const RenderPose& pose) const {
   const Mat3 dcm_BN = dynamics::MrpToDcm(pose.sigma_BN);
   f.dcm_HB = dcm_HN * dcm_BN.transpose();
   f.o_H = pose.r_BT_H;
+  im.SetTargetBall(&f);
   f.seed = pose.noise_seed != 0 ? pose.noise_seed : im.opt.seed;
   f.dcm_HN = dcm_HN;
   f.sHat_H = dcm_HN * im.opt.sunHat_N;
