@@ -24,7 +24,7 @@ void RegisterSweepCommand(CLI::App& app, int* exit_code) {
   cmd->add_option("--sweep", f->sweep_file, "Sweep file (TOML: base, [set], [grid] or [[case]])")->required();
   cmd->add_option("--out", f->out_dir, "Sweep directory: cases/<name>/, store/, summary.json, summary.csv, sweep.html")
       ->required();
-  cmd->add_option("--threads", f->threads, "Threads of this machine, shared by the cases (or ranks) running on it")
+  cmd->add_option("--threads", f->threads, "Threads of this host, shared by the cases (or ranks) running on it")
       ->capture_default_str();
   cmd->add_option("--jobs", f->jobs, "Cases at once in one process without MPI (0: as many as --threads)")
       ->capture_default_str();

@@ -16,11 +16,12 @@ void RegisterSynthesizeCommand(CLI::App& app, int* exit_code) {
   auto* cmd = app.add_subcommand("synthesize", "Synthesize the robust funnel (gamma-iteration) and write funnel.json");
   AddCommonFlags(cmd, opt);
   cmd->add_option("--export-sdpa", flags->options.export_sdpa_dir, "Also write the first Q-problem in SDPA sparse format (.dat-s) to DIR");
-  cmd->add_option("--error-model", flags->error_model, "Perception error model: auto, synthetic or learned (overrides synthesis.error_model)")
-      ->check(CLI::IsMember({"auto", "synthetic", "learned"}));
+  cmd->add_option("--error-model", flags->error_model, "Perception error model: auto, synthetic or learned (overrides synthesis.error_model)");
   cmd->callback([opt, flags, exit_code] {
     RunContext ctx = MakeContext(*opt);
-    if (!flags->error_model.empty()) ctx.scenario.synthesis.error_model = flags->error_model;
+    if (!flags->error_model.empty()) {
+      ctx.scenario.synthesis.error_model = ParseChoice<ErrorModelSource>(flags->error_model, "--error-model");
+    }
     if (!flags->options.export_sdpa_dir.empty()) {
       *exit_code = pipeline::RunSynthesizeStage(ctx, flags->options);
       return;

@@ -17,7 +17,7 @@ struct CommonOptions {
   std::string out_dir = "runs/default";
   bool force = false;
   int threads = 2;
-  long long seed = -1;  // -1: the scenario's seeds.base
+  std::string seed;  // "": the scenario's seeds.base (MakeRunContext parses it)
   bool quiet = false;
 };
 

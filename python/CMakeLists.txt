@@ -3,7 +3,7 @@
 # out in the build tree as <build>/python/rcvs/ (PYTHONPATH=<build>/python) and installed into
 # RCVS_PYTHON_INSTALL_DIR, which /usr/bin/python3 searches by default under /usr/local.
 file(GLOB rcvs_python_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-# NO_EXTRAS: no link-time optimisation (minutes of extra link time on the shared 2-core machine).
+# NO_EXTRAS: no link-time optimisation (minutes of extra link time on 2 cores).
 pybind11_add_module(rcvs_python MODULE NO_EXTRAS ${rcvs_python_srcs})
 target_link_libraries(rcvs_python PRIVATE rcvs::rcvs)
 target_include_directories(rcvs_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -17,16 +17,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The checks of the CLI's common flags (app/common.cc MakeContext), with the Python names.
+// The checks of the CLI's common flags (MakeRunContext), with the Python names.
 RunContext MakeContext(const py::object& scenario, const std::string& out, bool force, int threads) {
-  RunContext ctx;
-  ctx.scenario = ScenarioArg(scenario);
-  if (threads < 1 || threads > 256) throw InputError("threads: " + std::to_string(threads) + " is not in 1..256");
-  if (out.empty()) throw InputError("out: the run directory must not be empty");
-  ctx.out_dir = out;
-  ctx.threads = threads;
-  ctx.force = force;
-  return ctx;
+  RunContextRequest r;
+  r.scenario = ScenarioArg(scenario);
+  r.out_dir = out;
+  r.threads = threads;
+  r.force = force;
+  r.option_prefix = "";
+  return MakeRunContext(std::move(r));
 }
 
 // quiet for one call (None: the module's setting), restored afterwards even on an exception.

@@ -39,7 +39,7 @@ inline CmdResult Shell(const std::string& cmd) {
 /// `rcvs ARGS` (the binary of this build).
 inline CmdResult Rcvs(const std::string& args) { return Shell(std::string(RCVS_BINARY_PATH) + " " + args); }
 
-/// The prefix that runs the next command as `ranks` Open MPI processes on this machine (as root
+/// The prefix that runs the next command as `ranks` Open MPI processes on this host (as root
 /// too, more ranks than cores, unbound).  In the sanitizer build the ranks run without leak
 /// detection; their memory errors and undefined behaviour still halt them.  Open MPI 4.1 leaves
 /// allocations at MPI_Finalize, many in components it has unloaded by then, which LeakSanitizer

@@ -24,7 +24,7 @@ class Cluster {
   int rank() const { return rank_; }
   int size() const { return size_; }
   bool is_root() const { return rank_ == 0; }
-  /// Ranks of this job on this machine (this one included): the share of the cores.
+  /// Ranks of this job on this host (this one included): the share of the cores.
   int ranks_on_node() const { return ranks_on_node_; }
   /// Launched by mpirun/srun (MPI initialised), even with one rank.
   bool launched() const { return mpi_; }

@@ -63,6 +63,12 @@ std::string FormatShort(double v, int digits) {
   return buf;
 }
 
+std::string FormatPrintf(const char* format, double v) {
+  char buf[128];
+  std::snprintf(buf, sizeof(buf), format, v);
+  return buf;
+}
+
 int CsvTable::Column(const std::string& name, const std::string& source) const {
   for (size_t i = 0; i < header.size(); ++i)
     if (header[i] == name) return static_cast<int>(i);
@@ -107,6 +113,12 @@ CsvTable ParseCsv(const std::string& text, const std::string& source) {
       if (res.ec != std::errc() || res.ptr != e) {
         throw InputError(source + ":" + std::to_string(lineno) + ": column '" + t.header[i] + "': '" + cells[i] +
                          "' is not a number");
+      }
+      // Every artifact's table holds finite numbers: a NaN or inf is a damaged file, named here
+      // rather than as a NaN margin far downstream.
+      if (!std::isfinite(row[i])) {
+        throw InputError(source + ":" + std::to_string(lineno) + ": column '" + t.header[i] + "': '" + cells[i] +
+                         "' is not a finite number");
       }
     }
     t.rows.push_back(std::move(row));

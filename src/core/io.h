@@ -25,6 +25,8 @@ std::string FormatFull(double v);
 
 /// Short text of a double for messages: `digits` significant digits ("%.3g").
 std::string FormatShort(double v, int digits = 3);
+/// One number in a printf format with text around it, e.g. FormatPrintf("%.2f deg", x).
+std::string FormatPrintf(const char* format, double v);
 
 /// A simple numeric CSV table: header + rows of doubles.
 struct CsvTable {

@@ -49,7 +49,41 @@ using BoolRef = bool& (*)(Scenario&);
 using StringRef = std::string& (*)(Scenario&);
 using Vec3Ref = Vec3& (*)(Scenario&);
 using Mat3Ref = Mat3& (*)(Scenario&);
-using Ref = std::variant<DoubleRef, IntRef, Int64Ref, BoolRef, StringRef, Vec3Ref, Mat3Ref>;
+// A choice (an enum, or an optional enum whose nullopt is "auto"), seen through its names.
+struct EnumRef {
+  std::string (*get)(Scenario&);                  // the value's name
+  void (*set)(Scenario&, const std::string&);     // from one of names()
+  std::vector<std::string> (*names)();            // the allowed names, "auto" first for an optional
+};
+using Ref = std::variant<DoubleRef, IntRef, Int64Ref, BoolRef, StringRef, Vec3Ref, Mat3Ref, EnumRef>;
+
+template <class T>
+struct IsOptionalEnum : std::false_type {};
+template <class E>
+struct IsOptionalEnum<std::optional<E>> : std::is_enum<E> {};
+
+// The Ref of a field given its accessor (a captureless lambda returning the member): a plain
+// pointer for numbers, strings and arrays, an EnumRef for a choice.
+template <class Access>
+Ref MakeRef(Access access) {
+  using T = std::decay_t<decltype(access(std::declval<Scenario&>()))>;
+  if constexpr (std::is_enum_v<T>) {
+    return EnumRef{[](Scenario& s) { return std::string(EnumName(Access{}(s))); },
+                   [](Scenario& s, const std::string& v) { Access{}(s) = *TryParseEnum<T>(v); },
+                   [] { return EnumNameList<T>(); }};
+  } else if constexpr (IsOptionalEnum<T>::value) {
+    using E = typename T::value_type;
+    return EnumRef{[](Scenario& s) { return std::string(ChoiceName(Access{}(s))); },
+                   [](Scenario& s, const std::string& v) { Access{}(s) = ParseChoice<E>(v, "choice"); },
+                   [] {
+                     std::vector<std::string> names = {"auto"};
+                     for (auto& n : EnumNameList<E>()) names.push_back(n);
+                     return names;
+                   }};
+  } else {
+    return static_cast<T& (*)(Scenario&)>(access);
+  }
+}
 
 // One scenario field: where it lives, what it means, and its admissible range.
 struct Field {
@@ -62,7 +96,7 @@ struct Field {
   double hi = kInf;
   bool lo_open = false;  // lo < v instead of lo <= v
   bool hi_open = false;
-  std::vector<std::string> choices;  // for strings
+  std::vector<std::string> choices;  // for a choice (an EnumRef): its names
   bool unit_vector = false;          // Vec3 fields that are directions (normalised on use)
 
   std::string Name() const { return section + "." + key; }
@@ -92,10 +126,6 @@ struct FieldBuilder {
     f.hi_open = true;
     return *this;
   }
-  FieldBuilder& choices(std::vector<std::string> c) {
-    f.choices = std::move(c);
-    return *this;
-  }
   FieldBuilder& direction() {
     f.unit_vector = true;
     return *this;
@@ -107,13 +137,14 @@ FieldBuilder MakeField(std::string section, std::string key, Ref ref, std::strin
   b.f.section = std::move(section);
   b.f.key = std::move(key);
   b.f.ref = ref;
+  if (const auto* e = std::get_if<EnumRef>(&ref)) b.f.choices = e->names();
   b.f.unit = std::move(unit);
   b.f.doc = std::move(doc);
   return b;
 }
 
 #define RCVS_FIELD(sec, member, key, unit, doc) \
-  MakeField(sec, key, Ref{[](Scenario& s) -> auto& { return s.member; }}, unit, doc)
+  MakeField(sec, key, MakeRef([](Scenario& s) -> auto& { return s.member; }), unit, doc)
 
 const std::vector<Field>& Fields() {
   static const std::vector<Field> fields = [] {
@@ -125,7 +156,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("orbit", orbit.inclination_deg, "inclination_deg", "deg", "inclination of the target orbit").range(0, 180),
         RCVS_FIELD("orbit", orbit.raan_deg, "raan_deg", "deg", "right ascension of the ascending node").range(-360, 360),
         RCVS_FIELD("orbit", orbit.arg_latitude_deg, "arg_latitude_deg", "deg", "target's argument of latitude at t = 0").range(-360, 360),
-        RCVS_FIELD("orbit", orbit.truth_model, "truth_model", "", "truth dynamics for verification: \"hcw\" (closed-form HCW) or \"two-body\" (both spacecraft propagated inertially)").choices({"hcw", "two-body"}),
+        RCVS_FIELD("orbit", orbit.truth_model, "truth_model", "", "truth dynamics for verification: \"hcw\" (closed-form HCW) or \"two-body\" (both spacecraft propagated inertially)"),
         RCVS_FIELD("orbit", orbit.j2, "j2", "", "add the J2 perturbation to the two-body truth model"),
         RCVS_FIELD("orbit", orbit.j2_coefficient, "j2_coefficient", "", "Earth's second zonal harmonic J2").range(0, 1e-2),
         // [relative_orbit]
@@ -211,7 +242,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("gyro", gyro.bias_max_rad_s, "bias_max_rad_s", "rad/s", "gyro bias bound per axis (bias uniform in [-b, b])").range(0, 1),
         RCVS_FIELD("gyro", gyro.noise_sigma_rad_s, "noise_sigma_rad_s", "rad/s", "gyro white-noise standard deviation (truncated at 3 sigma)").range(0, 1),
         // [errmodel]
-        RCVS_FIELD("errmodel", errmodel.method, "method", "", "how s(t), l(t) are fitted to the S1 errors: \"envelope\" (the tightest bound |e| <= s|eta| + l over the stamp's S1 samples, docs/errormodel.md) or \"lipschitz\" (paper Sect. II.B: s = largest slope, l = r s + gamma)").choices({"envelope", "lipschitz"}),
+        RCVS_FIELD("errmodel", errmodel.method, "method", "", "how s(t), l(t) are fitted to the S1 errors: \"envelope\" (the tightest bound |e| <= s|eta| + l over the stamp's S1 samples, docs/errormodel.md) or \"lipschitz\" (paper Sect. II.B: s = largest slope, l = r s + gamma)"),
         RCVS_FIELD("errmodel", errmodel.slope_safety, "slope_safety", "", "safety factor: s(t) (lipschitz) or both s(t) and l(t) (envelope) = factor * the fitted value").range(1, 100),
         RCVS_FIELD("errmodel", errmodel.envelope_weight, "envelope_weight", "", "envelope: (s, l) minimise the bound s*w*r + l at |eta| = w*r").range(0, 1),
         RCVS_FIELD("errmodel", errmodel.min_coverage, "min_coverage", "", "acceptance: fraction of held-out S2 samples the fitted bound must cover (before the calibration factor)").range(0, 1),
@@ -233,11 +264,11 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("synthesis", synthesis.samples_per_interval, "samples_per_interval", "", "M-problem samples (time and state) per interval: the sampled lower bound of gamma reported beside the rigorous bound used").range(10, 10000000),
         RCVS_FIELD("synthesis", synthesis.q_lo_fraction, "q_lo_fraction", "", "Q >= q_lo I with q_lo = fraction * lambda_min of the current bound").range(0, 1).open_lo().open_hi(),
         RCVS_FIELD("synthesis", synthesis.multiplier_max, "multiplier_max", "", "upper bound on the inverse multipliers tau~, tau_e~, alpha~, lambda~").range(0, 1e6).open_lo(),
-        RCVS_FIELD("synthesis", synthesis.solver, "solver", "", "SDP backend").choices({"sdpa", "dsdp"}),
-        RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model of the funnel: auto (default: the learned error_model.json of the run directory when it exists, else the synthetic profile), learned (error_model.json, required) or synthetic ([synthetic_error])").choices({"auto", "synthetic", "learned"}),
+        RCVS_FIELD("synthesis", synthesis.solver, "solver", "", "SDP backend"),
+        RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model of the funnel: auto (default: the learned error_model.json of the run directory when it exists, else the synthetic profile), learned (error_model.json, required) or synthetic ([synthetic_error])"),
         RCVS_FIELD("synthesis", synthesis.terminal_pointing_deg, "terminal_pointing_deg", "deg", "exit constraint: every state of the funnel at tf points within this angle of the target (certified bound); 0: none").range(0, 90),
-        RCVS_FIELD("synthesis", synthesis.nonlinearity_channel, "nonlinearity_channel", "", "channel of the model nonlinearity in the S-procedure: paper (structured E, F of the paper), direct (E = F = I: |g| <= gamma |eta|) or auto (both, the larger certified funnel is kept)").choices({"auto", "paper", "direct"}),
-        RCVS_FIELD("synthesis", synthesis.gain_schedule, "gain_schedule", "", "feedback gain: lmi (K = Y Q^-1 synthesised with the funnel, |K| <= k_bar, scalar error bound), tracking (the nominal tracking law of [controller] linearised at the nominal, certified with the per-channel error bound) or auto (tracking, and lmi when tracking does not converge)").choices({"auto", "lmi", "tracking"}),
+        RCVS_FIELD("synthesis", synthesis.nonlinearity_channel, "nonlinearity_channel", "", "channel of the model nonlinearity in the S-procedure: paper (structured E, F of the paper), direct (E = F = I: |g| <= gamma |eta|) or auto (both, the larger certified funnel is kept)"),
+        RCVS_FIELD("synthesis", synthesis.gain_schedule, "gain_schedule", "", "feedback gain: lmi (K = Y Q^-1 synthesised with the funnel, |K| <= k_bar, scalar error bound), tracking (the nominal tracking law of [controller] linearised at the nominal, certified with the per-channel error bound) or auto (tracking, and lmi when tracking does not converge)"),
         RCVS_FIELD("synthesis", synthesis.tracking_bandwidth_rad_s, "tracking_bandwidth_rad_s", "rad/s", "gain_schedule tracking: natural frequency omega_n of the linearised MRP tracking law, K = 4 omega_n^2 J_mean, P = 2 zeta omega_n J_mean (J_mean = trace(J)/3)").range(0, 10).open_lo(),
         RCVS_FIELD("synthesis", synthesis.tracking_roll_bandwidth_rad_s, "tracking_roll_bandwidth_rad_s", "rad/s", "gain_schedule tracking: natural frequency of the roll loop about the boresight (the +x_B torque row)").range(0, 10).open_lo(),
         RCVS_FIELD("synthesis", synthesis.tracking_damping, "tracking_damping", "", "gain_schedule tracking: damping ratio zeta of the linearised MRP tracking law").range(0, 10).open_lo(),
@@ -284,26 +315,30 @@ std::string FormatDouble(double v) {
 std::string FormatValue(const Field& f, Scenario& s) {
   return std::visit(
       [&](auto ref) -> std::string {
-        auto& v = ref(s);
-        using T = std::decay_t<decltype(v)>;
-        if constexpr (std::is_same_v<T, double>) {
-          return FormatDouble(v);
-        } else if constexpr (std::is_same_v<T, int> || std::is_same_v<T, std::int64_t>) {
-          return std::to_string(v);
-        } else if constexpr (std::is_same_v<T, bool>) {
-          return v ? "true" : "false";
-        } else if constexpr (std::is_same_v<T, std::string>) {
-          return "\"" + v + "\"";
-        } else if constexpr (std::is_same_v<T, Vec3>) {
-          return "[" + FormatDouble(v.x()) + ", " + FormatDouble(v.y()) + ", " + FormatDouble(v.z()) + "]";
+        if constexpr (std::is_same_v<decltype(ref), EnumRef>) {
+          return "\"" + ref.get(s) + "\"";
         } else {
-          std::string out = "[";
-          for (int r = 0; r < 3; ++r) {
-            out += r ? ", [" : "[";
-            for (int c = 0; c < 3; ++c) out += (c ? ", " : "") + FormatDouble(v(r, c));
-            out += "]";
+          const auto& v = ref(s);
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (std::is_same_v<T, double>) {
+            return FormatDouble(v);
+          } else if constexpr (std::is_same_v<T, int> || std::is_same_v<T, std::int64_t>) {
+            return std::to_string(v);
+          } else if constexpr (std::is_same_v<T, bool>) {
+            return v ? "true" : "false";
+          } else if constexpr (std::is_same_v<T, std::string>) {
+            return "\"" + v + "\"";
+          } else if constexpr (std::is_same_v<T, Vec3>) {
+            return "[" + FormatDouble(v.x()) + ", " + FormatDouble(v.y()) + ", " + FormatDouble(v.z()) + "]";
+          } else {
+            std::string out = "[";
+            for (int r = 0; r < 3; ++r) {
+              out += r ? ", [" : "[";
+              for (int c = 0; c < 3; ++c) out += (c ? ", " : "") + FormatDouble(v(r, c));
+              out += "]";
+            }
+            return out + "]";
           }
-          return out + "]";
         }
       },
       f.ref);
@@ -312,6 +347,9 @@ std::string FormatValue(const Field& f, Scenario& s) {
 std::string TypeName(const Field& f) {
   return std::visit(
       [](auto ref) -> std::string {
+        if constexpr (std::is_same_v<decltype(ref), EnumRef>) {
+          return "string";
+        } else {
         Scenario dummy;
         using T = std::decay_t<decltype(ref(dummy))>;
         if constexpr (std::is_same_v<T, double>) return "number";
@@ -320,6 +358,7 @@ std::string TypeName(const Field& f) {
         if constexpr (std::is_same_v<T, std::string>) return "string";
         if constexpr (std::is_same_v<T, Vec3>) return "array of 3 numbers";
         return "3x3 array of numbers";
+        }
       },
       f.ref);
 }
@@ -458,6 +497,16 @@ class Parser {
     const std::string name = f.Name();
     std::visit(
         [&](auto ref) {
+          if constexpr (std::is_same_v<decltype(ref), EnumRef>) {
+            auto str = n.as_string();
+            if (!str) Fail(&n, name, "expected a string, got " + NodeKind(n));
+            const std::string val = str->get();
+            if (std::find(f.choices.begin(), f.choices.end(), val) == f.choices.end()) {
+              Fail(&n, name, "'" + val + "' is not " + RangeText(f) + Suggest(val, f.choices));
+            }
+            ref.set(s, val);
+            return;
+          } else {
           auto& v = ref(s);
           using T = std::decay_t<decltype(v)>;
           if constexpr (std::is_same_v<T, double>) {
@@ -474,11 +523,7 @@ class Parser {
           } else if constexpr (std::is_same_v<T, std::string>) {
             auto str = n.as_string();
             if (!str) Fail(&n, name, "expected a string, got " + NodeKind(n));
-            const std::string val = str->get();
-            if (!f.choices.empty() && std::find(f.choices.begin(), f.choices.end(), val) == f.choices.end()) {
-              Fail(&n, name, "'" + val + "' is not " + RangeText(f) + Suggest(val, f.choices));
-            }
-            v = val;
+            v = str->get();
           } else if constexpr (std::is_same_v<T, Vec3>) {
             auto arr = n.as_array();
             if (!arr || arr->size() != 3) Fail(&n, name, "expected an array of 3 numbers, got " + Describe(n));
@@ -495,6 +540,7 @@ class Parser {
               if (!row || row->size() != 3) Fail(arr->get(r), name, "row " + std::to_string(r) + ": expected 3 numbers, got " + Describe(*arr->get(r)));
               for (int c = 0; c < 3; ++c) v(r, c) = Number(*row->get(c), f, name + "[" + std::to_string(r) + "][" + std::to_string(c) + "]");
             }
+          }
           }
         },
         f.ref);
@@ -695,8 +741,9 @@ std::optional<std::string> Scenario::Validate() const {
       }
     }
   }
-  if (orbit.j2 && orbit.truth_model != "two-body") {
-    return "orbit.j2: J2 is only modelled by truth_model = \"two-body\" (truth_model is \"" + orbit.truth_model + "\")";
+  if (orbit.j2 && orbit.truth_model != TruthModel::kTwoBody) {
+    return "orbit.j2: J2 is only modelled by truth_model = \"two-body\" (truth_model is \"" +
+           std::string(EnumName(orbit.truth_model)) + "\")";
   }
   return std::nullopt;
 }
@@ -756,6 +803,11 @@ Scenario LoadScenario(const std::string& path) {
   namespace fs = std::filesystem;
   if (!s.target.mesh.empty() && fs::path(s.target.mesh).is_relative()) {
     s.target.mesh = fs::absolute(fs::path(path).parent_path() / s.target.mesh).lexically_normal().string();
+  }
+  // Checked here, not when the renderer first opens it: `scenario --check` and the stages before
+  // the dataset would otherwise accept a scenario the dataset stage cannot run.
+  if (!s.target.mesh.empty() && !fs::is_regular_file(s.target.mesh, ec)) {
+    throw InputError(OneLine(path + ": target.mesh: '" + s.target.mesh + "' is not a file (the path is relative to the scenario file)"));
   }
   return s;
 }

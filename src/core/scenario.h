@@ -13,9 +13,78 @@
 #include <utility>
 #include <vector>
 
+#include "core/enum_names.h"
 #include "core/types.h"
 
 namespace rcvs {
+
+// The scenario's choices, parsed once into these enums (core/enum_names.h: each spelling is in its
+// table only).  A choice that may be left to the pipeline ("auto") is a std::optional of its enum,
+// nullopt meaning "auto".
+
+/// Truth dynamics of the verification campaigns (orbit.truth_model).
+enum class TruthModel { kHcw, kTwoBody };
+template <>
+struct EnumNames<TruthModel> {
+  static constexpr std::array<std::pair<TruthModel, const char*>, 2> kTable = {
+      {{TruthModel::kHcw, "hcw"}, {TruthModel::kTwoBody, "two-body"}}};
+};
+
+/// How s(t), l(t) are fitted to the S1 errors (errmodel.method; docs/errormodel.md).
+enum class ErrorModelMethod { kLipschitz, kEnvelope };
+template <>
+struct EnumNames<ErrorModelMethod> {
+  static constexpr std::array<std::pair<ErrorModelMethod, const char*>, 2> kTable = {
+      {{ErrorModelMethod::kEnvelope, "envelope"}, {ErrorModelMethod::kLipschitz, "lipschitz"}}};
+};
+
+/// The SDP backend (synthesis.solver; docs/sdp.md).
+enum class SdpBackendKind { kSdpa, kDsdp };
+template <>
+struct EnumNames<SdpBackendKind> {
+  static constexpr std::array<std::pair<SdpBackendKind, const char*>, 2> kTable = {
+      {{SdpBackendKind::kSdpa, "sdpa"}, {SdpBackendKind::kDsdp, "dsdp"}}};
+};
+
+/// Where the funnel's perception error profile comes from (synthesis.error_model; "auto": the
+/// learned error_model.json of the run directory when it exists, else the synthetic profile).
+enum class ErrorModelSource { kLearned, kSynthetic };
+template <>
+struct EnumNames<ErrorModelSource> {
+  static constexpr std::array<std::pair<ErrorModelSource, const char*>, 2> kTable = {
+      {{ErrorModelSource::kSynthetic, "synthetic"}, {ErrorModelSource::kLearned, "learned"}}};
+};
+
+/// Channel of the model nonlinearity g̃ in the S-procedure (synthesis.nonlinearity_channel;
+/// docs/theory.md § Nonlinearity channels).
+enum class NonlinearityChannel { kPaper, kDirect };
+template <>
+struct EnumNames<NonlinearityChannel> {
+  static constexpr std::array<std::pair<NonlinearityChannel, const char*>, 2> kTable = {
+      {{NonlinearityChannel::kPaper, "paper"}, {NonlinearityChannel::kDirect, "direct"}}};
+};
+
+/// Where the feedback gain of the funnel comes from (synthesis.gain_schedule; docs/theory.md
+/// § Fixed-gain funnel).
+enum class GainSource { kLmi, kTracking };
+template <>
+struct EnumNames<GainSource> {
+  static constexpr std::array<std::pair<GainSource, const char*>, 2> kTable = {
+      {{GainSource::kLmi, "lmi"}, {GainSource::kTracking, "tracking"}}};
+};
+
+/// The name of an optional choice: "auto" for nullopt.
+template <class E>
+std::string_view ChoiceName(const std::optional<E>& c) {
+  return c ? EnumName(*c) : std::string_view("auto");
+}
+/// "auto" → nullopt, a name of E → that value; InputError naming `field` and the allowed values otherwise.
+template <class E>
+std::optional<E> ParseChoice(std::string_view text, const std::string& field) {
+  if (text == "auto") return std::nullopt;
+  if (auto v = TryParseEnum<E>(text)) return v;
+  throw InputError(field + ": '" + std::string(text) + "' is not one of \"auto\", " + EnumChoicesText<E>());
+}
 
 struct OrbitConfig {
   double mu_m3_s2 = 3.986004418e14;     ///< [m^3/s^2] Earth's gravitational parameter
@@ -24,7 +93,7 @@ struct OrbitConfig {
   double inclination_deg = 51.6;        ///< [deg] target orbit inclination
   double raan_deg = 0.0;                ///< [deg] right ascension of the ascending node
   double arg_latitude_deg = 0.0;        ///< [deg] target's argument of latitude at t = 0
-  std::string truth_model = "hcw";      ///< "hcw" or "two-body" (verification truth dynamics)
+  TruthModel truth_model = TruthModel::kHcw;  ///< verification truth dynamics
   bool j2 = false;                      ///< add J2 to the two-body truth model
   double j2_coefficient = 1.08262668e-3;  ///< [-] Earth's J2
 
@@ -164,7 +233,8 @@ struct GyroConfig {
 
 /// The learned error model (stage errmodel, docs/errormodel.md).
 struct ErrmodelConfig {
-  std::string method = "envelope";  ///< "envelope" (tightest affine bound on S1) or "lipschitz" (the paper's slopes, Sect. II.B)
+  /// kEnvelope: the tightest affine bound on S1; kLipschitz: the paper's slopes, Sect. II.B.
+  ErrorModelMethod method = ErrorModelMethod::kEnvelope;
   double slope_safety = 1.2;     ///< [-] safety factor on s(t) (and on l(t) for "envelope")
   double envelope_weight = 0.5;  ///< [-] "envelope": minimise s·w·r + l, the bound at ‖η̃‖ = w·r
   double min_coverage = 0.99;    ///< [-] acceptance: fraction of S2 covered by ‖e‖ ≤ s‖η‖ + l (before calibration)
@@ -196,21 +266,21 @@ struct SynthesisConfig {
   int samples_per_interval = 2000;      ///< [-] N_s: M-problem samples per interval (a lower bound of γ, reported)
   double q_lo_fraction = 0.15;          ///< [-] Q ⪰ q_lo I with q_lo = fraction·λmin(bound) (docs/theory.md item 2)
   double multiplier_max = 100.0;        ///< [-] bound on τ̃, τ̃_e, α̃, λ̃ (docs/theory.md § Invariance)
-  std::string solver = "sdpa";          ///< "sdpa" or "dsdp"
-  std::string error_model = "auto";     ///< "auto" (learned if error_model.json exists), "learned", "synthetic"
+  SdpBackendKind solver = SdpBackendKind::kSdpa;  ///< the SDP backend
+  std::optional<ErrorModelSource> error_model;     ///< nullopt ("auto"): learned if error_model.json exists
   /// Channel of the model nonlinearity g̃ in the S-procedure (docs/theory.md § Nonlinearity
-  /// channels): "paper" (the structured E 6×12, F 12×6 of the paper's §IV), "direct"
-  /// (E = F = I₆: ‖g̃‖ ≤ γ‖η̃‖), or "auto" (both; the larger certified funnel is kept).
-  std::string nonlinearity_channel = "auto";
+  /// channels): kPaper (the structured E 6×12, F 12×6 of the paper's §IV), kDirect
+  /// (E = F = I₆: ‖g̃‖ ≤ γ‖η̃‖), or nullopt ("auto": both; the larger certified funnel is kept).
+  std::optional<NonlinearityChannel> nonlinearity_channel;
   /// [deg] exit constraint: every state of E_Q(tf) points within this angle of the target (the
   /// certified bound of docs/theory.md § Certified terminal pointing bound); 0: no constraint.
   double terminal_pointing_deg = 0.0;
-  /// Where the feedback gain comes from (docs/theory.md § Fixed-gain funnel): "lmi" (K = Y Q⁻¹
-  /// synthesised with the funnel, ‖K̃‖ ≤ k̄, scalar error bound), "tracking" (K(t) = the
+  /// Where the feedback gain comes from (docs/theory.md § Fixed-gain funnel): kLmi (K = Y Q⁻¹
+  /// synthesised with the funnel, ‖K̃‖ ≤ k̄, scalar error bound), kTracking (K(t) = the
   /// linearisation of the nominal tracking law of [controller] at the nominal, first-order hold
-  /// between nodes, certified with the per-channel error bound), or "auto" ("tracking", and "lmi"
-  /// when "tracking" does not converge).
-  std::string gain_schedule = "auto";
+  /// between nodes, certified with the per-channel error bound), or nullopt ("auto": kTracking,
+  /// and kLmi when kTracking does not converge).
+  std::optional<GainSource> gain_schedule;
   /// The fixed gain's law: the MRP tracking law of [controller]'s form with K = 4 ω_n² J̄ and
   /// P = 2 ζ ω_n J̄, J̄ = trace(J)/3, so that the bandwidth, not the gains, carries over between
   /// spacecraft (docs/theory.md § Fixed-gain funnel).

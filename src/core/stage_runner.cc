@@ -31,6 +31,52 @@ std::string HashFile(const fs::path& path) {
   return HashHex(ss.str());
 }
 
+std::int64_t ParseSeed(const std::string& text, const std::string& option) {
+  constexpr std::int64_t kMax = std::int64_t{1} << 53;  // seeds.base's range: exact in a double
+  const bool digits = !text.empty() && text.size() <= 16 &&
+                      std::all_of(text.begin(), text.end(), [](char c) { return c >= '0' && c <= '9'; });
+  const std::int64_t v = digits ? std::stoll(text) : -1;
+  if (!digits || v > kMax) {
+    throw InputError(option + ": '" + text + "' is not a whole number in 0.." + std::to_string(kMax) +
+                     " (the range of seeds.base)");
+  }
+  return v;
+}
+
+RunContext MakeRunContext(RunContextRequest r) {
+  const std::string& pre = r.option_prefix;
+  if (r.threads < 1 || r.threads > 256) {
+    throw InputError(pre + "threads: " + std::to_string(r.threads) + " is not in 1..256");
+  }
+  if (!r.seed.empty()) r.scenario.seeds.base = ParseSeed(r.seed, pre + "seed");
+  if (r.out_dir.empty()) throw InputError(pre + "out: the run directory must not be empty");
+  std::error_code ec;
+  if (fs::exists(r.out_dir, ec) && !fs::is_directory(r.out_dir, ec)) {
+    throw InputError(pre + "out: '" + r.out_dir + "' exists and is not a directory");
+  }
+  RequireWritableLocation(pre + "out", r.out_dir);
+  RunContext ctx;
+  ctx.scenario = std::move(r.scenario);
+  ctx.out_dir = r.out_dir;
+  ctx.threads = r.threads;
+  ctx.force = r.force;
+  ctx.quiet = r.quiet;
+  return ctx;
+}
+
+std::string HashDirectory(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return "missing";
+  std::vector<std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) files.push_back(fs::relative(e.path(), dir).generic_string());
+  }
+  std::sort(files.begin(), files.end());
+  std::string data;
+  for (const auto& f : files) data += f + " " + HashFile(dir / f) + "\n";
+  return HashHex(data);
+}
+
 namespace {
 fs::path StampPath(const RunContext& ctx, const std::string& stage) {
   return ctx.out_dir / ".rcvs" / (stage + ".stamp.json");
@@ -68,8 +114,17 @@ std::string StageRunner::InputHash(const StageDef& def, const RunContext& ctx) c
   for (const auto& up : upstream) {
     const StageDef& u = Find(up);
     for (const auto& a : u.artifacts) data += up + "/" + a + " " + HashFile(ctx.out_dir / a) + "\n";
+    for (const auto& d : u.artifact_dirs) data += up + "/" + d + "/ " + HashDirectory(ctx.out_dir / d) + "\n";
   }
   return HashHex(data);
+}
+
+std::string StageRunner::CodeVersions() const {
+  std::string out;
+  for (const auto& s : stages_) {
+    if (!s.code_version.empty()) out += (out.empty() ? "" : " ") + s.name + "-" + s.code_version;
+  }
+  return out;
 }
 
 bool StageRunner::IsCurrent(const StageDef& def, const RunContext& ctx) const {
@@ -84,6 +139,11 @@ bool StageRunner::IsCurrent(const StageDef& def, const RunContext& ctx) const {
     if (stamp.value("status", -1) != 0) return false;
     for (const auto& a : def.artifacts) {
       if (!stamp.contains("artifacts") || stamp["artifacts"].value(a, "") != HashFile(ctx.out_dir / a)) return false;
+    }
+    for (const auto& d : def.artifact_dirs) {
+      if (!stamp.contains("artifacts") || stamp["artifacts"].value(d + "/", "") != HashDirectory(ctx.out_dir / d)) {
+        return false;
+      }
     }
   } catch (const nlohmann::json::exception&) {
     return false;
@@ -119,6 +179,7 @@ void StageRunner::WriteStamp(const StageDef& def, const RunContext& ctx, const s
   stamp["status"] = 0;
   stamp["seconds"] = seconds;
   for (const auto& a : def.artifacts) stamp["artifacts"][a] = HashFile(ctx.out_dir / a);
+  for (const auto& d : def.artifact_dirs) stamp["artifacts"][d + "/"] = HashDirectory(ctx.out_dir / d);
   WriteFileAtomic(StampPath(ctx, def.name), stamp.dump(2) + "\n");
 }
 

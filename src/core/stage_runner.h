@@ -19,6 +19,9 @@ class Cluster;
 /// FNV-1a 64-bit content hash, as 16 hex digits.
 std::string HashHex(const std::string& data);
 std::string HashFile(const std::filesystem::path& path);
+/// The hash of every regular file below `dir`, by relative path (sorted) and bytes; "missing"
+/// when `dir` is not a folder.
+std::string HashDirectory(const std::filesystem::path& dir);
 
 struct RunContext {
   Scenario scenario;
@@ -30,6 +33,29 @@ struct RunContext {
   /// its Monte Carlo runs); rank 0 alone writes the artifacts.  Null: this process does it all.
   const Cluster* job = nullptr;
 };
+
+/// What a front end (the CLI's common flags, the Python module's arguments) gives to make a
+/// RunContext; MakeRunContext checks it once for both.
+struct RunContextRequest {
+  Scenario scenario;
+  std::string out_dir = "runs/default";
+  int threads = 2;
+  bool force = false;
+  bool quiet = false;
+  std::string seed;  ///< "": the scenario's seeds.base; else its replacement, parsed by ParseSeed
+  /// How the front end names its options in messages: "--" for the CLI's flags ("--threads"),
+  /// "" for Python's keyword arguments ("threads").
+  std::string option_prefix = "--";
+};
+
+/// The checked context: threads in 1..256, the seed a whole number in the range of seeds.base,
+/// the run directory non-empty, not a file and writable (InputError naming the option).
+RunContext MakeRunContext(RunContextRequest request);
+
+/// A seed given as text (a flag's value): a whole number in 0..2^53 written in decimal digits
+/// only, so that what is read is exactly what was typed (no sign, exponent, fraction or
+/// rounding); InputError naming `option` otherwise.
+std::int64_t ParseSeed(const std::string& text, const std::string& option);
 
 struct StageDef {
   std::string name;
@@ -51,6 +77,10 @@ struct StageDef {
   /// stage computes from the same inputs re-runs it (and, through the artifacts' bytes, every
   /// stage downstream) without invalidating the stages upstream.
   std::string code_version = {};
+  /// Folders of the run directory whose every file is an artifact too (the dataset's images
+  /// beside its labels.csv): each is hashed by its files' names and bytes, so that a deleted or
+  /// changed image makes the stages that read it stale.
+  std::vector<std::string> artifact_dirs = {};
 };
 
 struct StageOutcome {
@@ -75,6 +105,10 @@ class StageRunner {
   /// The hash of a stage's inputs as they are now.
   std::string InputHash(const StageDef& def, const RunContext& ctx) const;
   bool IsCurrent(const StageDef& def, const RunContext& ctx) const;
+  /// Every stage's code version, "name-version" joined by spaces in stage order (the stages
+  /// without one left out): what a record of the whole pipeline's code keys on (the sweep's case
+  /// records).
+  std::string CodeVersions() const;
   /// Records a successful stage whose artifacts are in place (Run does this after the stage;
   /// `rcvs sweep` after linking the artifacts another case computed from the same inputs).
   void WriteStamp(const StageDef& def, const RunContext& ctx, const std::string& input_hash, double seconds) const;
@@ -85,17 +119,8 @@ class StageRunner {
   std::vector<StageDef> stages_;
 };
 
-/// Code version that enters every stage hash (bump when an artifact's meaning changes).
-/// 0.2: S1/S2 radii uniform on [0, r], the envelope error model, funnel_uniform.json's failure
-/// record, verify's vision campaign.
+/// Code version that enters every stage hash (bump when an artifact's meaning changes; the
+/// versions and what each one changed: docs/sweep.md § Code versions).
 inline constexpr const char* kArtifactVersion = "rcvs-0.3";
-/// Every StageDef::code_version of the pipeline (the sweep's case records include it).
-/// errmodel 2: the per-channel bounds (docs/theory.md § Per-channel error model); 3: the
-/// calibration factor on every s, l (docs/theory.md § Calibrated error bound).
-/// synthesize 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the
-/// sampled-data hold (§ Sampled-data feedback); 4: A and B in gains.csv (docs/export.md); 5: the
-/// error channels' basis change for every t (§ Per-channel error model).  verify 2: the rate limit
-/// and the field of view proved for every t (§ State limits for every t).
-inline constexpr const char* kStageCodeVersions = "errmodel-3 synthesize-5 verify-2";
 
 }  // namespace rcvs

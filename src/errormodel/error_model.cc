@@ -10,15 +10,6 @@
 
 namespace rcvs::errormodel {
 
-ErrorModelMethod ErrorModelMethodFromName(const std::string& name) {
-  if (name == "envelope") return ErrorModelMethod::kEnvelope;
-  if (name == "lipschitz") return ErrorModelMethod::kLipschitz;
-  throw std::invalid_argument("error model method must be \"envelope\" or \"lipschitz\", not \"" + name + "\"");
-}
-
-std::string ErrorModelMethodName(ErrorModelMethod m) {
-  return m == ErrorModelMethod::kEnvelope ? "envelope" : "lipschitz";
-}
 
 AffineBound TightestAffineBound(const std::vector<double>& a, const std::vector<double>& b, double rho_ref) {
   if (a.size() != b.size()) throw std::invalid_argument("TightestAffineBound: a and b differ in length");

@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/scenario.h"  // ErrorModelMethod
 #include "core/types.h"
 #include "errormodel/error_profile.h"
 
@@ -30,7 +31,7 @@ struct ErrorSample {
   Vec6 e = Vec6::Zero();          ///< scaled perception error D(p(z) − Cx)
 };
 
-enum class ErrorModelMethod { kLipschitz, kEnvelope };
+using ::rcvs::ErrorModelMethod;  // errmodel.method (core/scenario.h)
 
 struct ErrorModelOptions {
   ErrorModelMethod method = ErrorModelMethod::kLipschitz;
@@ -40,9 +41,8 @@ struct ErrorModelOptions {
   double slope_min_radius = 0.0; ///< kLipschitz: slopes only from samples with ‖η̃ − η̃_d‖ ≥ this × r
 };
 
-/// "envelope" / "lipschitz" ↔ the enum; throws std::invalid_argument for another name.
-ErrorModelMethod ErrorModelMethodFromName(const std::string& name);
-std::string ErrorModelMethodName(ErrorModelMethod m);
+/// "envelope" or "lipschitz" (the enum's table, core/scenario.h).
+inline std::string ErrorModelMethodName(ErrorModelMethod m) { return std::string(EnumName(m)); }
 
 /// The envelope fit of one stamp: (s, l) ≥ 0 minimising s·rho_ref + l subject to
 /// b_i ≤ s a_i + l for every point (a_i, b_i) = (‖η̃_i‖, ‖ẽ_i‖), no safety factor.

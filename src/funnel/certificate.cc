@@ -63,8 +63,8 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
   j["control_scaling"] = Vec(p.Du().diagonal());
   j["mu"] = c.mu;
   j["C_mu"] = Mat(c.C_mu);
-  j["nonlinearity_channel"] = std::string(to_string(p.channel()));
-  j["gain_schedule"] = std::string(to_string(p.gain_schedule()));
+  j["nonlinearity_channel"] = std::string(EnumName(p.channel()));
+  j["gain_schedule"] = std::string(EnumName(p.gain_schedule()));
   j["terminal_pointing_deg"] = p.scenario().synthesis.terminal_pointing_deg;
   j["E"] = Mat(p.E());
   j["F"] = Mat(p.F());
@@ -95,7 +95,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
   j["mu_search"] = mus;
   json channels = json::array();
   for (const auto& c : fs.channel_search) {
-    channels.push_back({{"channel", std::string(to_string(c.channel))}, {"gain_schedule", std::string(to_string(c.gain))},
+    channels.push_back({{"channel", std::string(EnumName(c.channel))}, {"gain_schedule", std::string(EnumName(c.gain))},
                         {"terminal_pointing_bound_deg", c.terminal_bound_deg}, {"converged", c.converged},
                         {"log_det_Q0_scaled", c.log_det_Q0}, {"message", c.message}, {"seconds", c.seconds}});
   }
@@ -235,7 +235,7 @@ json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
                    "y = [sigma_hat - sigma_nom; omega_hat - omega_nom]"
                  : "u(t, y) = u_nom(t) + K(t) y, K(t) = Y(t) Q(t)^-1 with Q, Y first-order hold between nodes; "
                    "u_nom(t) linear between the rows of nominal.csv; y = [sigma_hat - sigma_nom; omega_hat - omega_nom]";
-  j["gain_schedule"] = std::string(to_string(p.gain_schedule()));
+  j["gain_schedule"] = std::string(EnumName(p.gain_schedule()));
   // Between camera frames y is predicted, not held (docs/theory.md § Sampled-data feedback).
   j["control_period_s"] = p.control_period();
   j["between_frames"] =
@@ -263,25 +263,25 @@ NonlinearityChannel FunnelChannelFromJson(const json& j, const std::string& src)
   if (!j.is_object() || !j.contains("nonlinearity_channel") || !j["nonlinearity_channel"].is_string()) {
     throw InputError(src + ": nonlinearity_channel: missing (a funnel.json of an older version: run `rcvs synthesize`)");
   }
-  return NonlinearityChannelFromName(j["nonlinearity_channel"].get<std::string>(), src + ": nonlinearity_channel");
+  return ParseEnum<NonlinearityChannel>(j["nonlinearity_channel"].get<std::string>(), src + ": nonlinearity_channel");
 }
 
 GainSource FunnelGainFromJson(const json& j, const std::string& src) {
   if (j.is_object() && j.contains("gain_schedule") && !j["gain_schedule"].is_string()) {
     throw InputError(src + ": gain_schedule: must be a string");
   }
-  return GainSourceFromName(j.value("gain_schedule", "lmi"), src + ": gain_schedule");
+  return ParseEnum<GainSource>(j.value("gain_schedule", "lmi"), src + ": gain_schedule");
 }
 
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, const std::string& src) {
   RequireFormat(j, "rcvs.funnel/1", src);
   if (FunnelChannelFromJson(j, src) != p.channel()) {
     throw InputError(src + ": nonlinearity_channel is \"" + j["nonlinearity_channel"].get<std::string>() +
-                     "\", the problem reading it uses \"" + std::string(to_string(p.channel())) + "\"");
+                     "\", the problem reading it uses \"" + std::string(EnumName(p.channel())) + "\"");
   }
   if (FunnelGainFromJson(j, src) != p.gain_schedule()) {
     throw InputError(src + ": gain_schedule is \"" + j.value("gain_schedule", "lmi") + "\", the problem reading it uses \"" +
-                     std::string(to_string(p.gain_schedule())) + "\"");
+                     std::string(EnumName(p.gain_schedule())) + "\"");
   }
   const json& nodes = Nodes(p, j, src);
   const int n = p.num_nodes();

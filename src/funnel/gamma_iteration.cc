@@ -188,21 +188,15 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
 FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::NominalTrajectory& nominal, const errormodel::ErrorProfile& errors,
                                        const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
                                        std::optional<FunnelProblem>* problem) {
-  const std::string& name = s.synthesis.nonlinearity_channel;
-  std::vector<NonlinearityChannel> channels;
-  if (name == "auto") {
-    channels = {NonlinearityChannel::kPaper, NonlinearityChannel::kDirect};
-  } else {
-    channels = {NonlinearityChannelFromName(name, "synthesis.nonlinearity_channel")};
-  }
-  std::vector<GainSource> gains;
-  if (s.synthesis.gain_schedule == "auto") {
-    // The fixed tracking gain first (it points ~10× better, docs/theory.md § Fixed-gain funnel);
-    // the LMI gain only when it does not certify.
-    gains = {GainSource::kTracking, GainSource::kLmi};
-  } else {
-    gains = {GainSourceFromName(s.synthesis.gain_schedule, "synthesis.gain_schedule")};
-  }
+  // "auto" (nullopt): both channels; the larger certified funnel is kept.
+  const std::vector<NonlinearityChannel> channels =
+      s.synthesis.nonlinearity_channel ? std::vector<NonlinearityChannel>{*s.synthesis.nonlinearity_channel}
+                                       : std::vector<NonlinearityChannel>{NonlinearityChannel::kPaper, NonlinearityChannel::kDirect};
+  // "auto": the fixed tracking gain first (it points ~10× better, docs/theory.md § Fixed-gain
+  // funnel); the LMI gain only when it does not certify.
+  const std::vector<GainSource> gains = s.synthesis.gain_schedule
+                                            ? std::vector<GainSource>{*s.synthesis.gain_schedule}
+                                            : std::vector<GainSource>{GainSource::kTracking, GainSource::kLmi};
   const guidance::PointingGuidance guidance(s);
   std::vector<ChannelCandidate> tried;
   std::optional<FunnelSynthesis> best;
@@ -214,7 +208,7 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
     double best_gain_bound = INFINITY;
     for (const NonlinearityChannel ch : channels) {
       FunnelProblem p(s, nominal, errors, ch, gain);
-      spdlog::info("synthesize: gain schedule \"{}\", nonlinearity channel \"{}\"", to_string(gain), to_string(ch));
+      spdlog::info("synthesize: gain schedule \"{}\", nonlinearity channel \"{}\"", EnumName(gain), EnumName(ch));
       FunnelSynthesis syn;
       try {
         GammaIterationOptions o = opt;
@@ -238,8 +232,8 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
         cand.terminal_bound_deg = ComputeTerminalPointingBound(QToPhysical(p, syn.solution.Q.back()), last.sigma_nom,
                                                                guidance.PointingErrorDeg(last.sigma_nom, last.t))
                                       .bound_deg;
-        spdlog::info("synthesize: {} / {}: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg", to_string(gain),
-                     to_string(ch), cand.log_det_Q0, cand.terminal_bound_deg);
+        spdlog::info("synthesize: {} / {}: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg", EnumName(gain),
+                     EnumName(ch), cand.log_det_Q0, cand.terminal_bound_deg);
       }
       tried.push_back(cand);
       if (!best_gain || (ok && (!best_gain->converged || syn.solution.log_det_Q0 > best_gain->solution.log_det_Q0))) {
@@ -262,7 +256,7 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
   if (!best->converged && tried.size() > 1) {
     // The first candidate (the default's) in full, the others by their binding family.
     const auto label = [](const ChannelCandidate& c) {
-      return std::string(to_string(c.gain)) + " gain, " + std::string(to_string(c.channel)) + " channel";
+      return std::string(EnumName(c.gain)) + " gain, " + std::string(EnumName(c.channel)) + " channel";
     };
     std::string msg = label(tried.front()) + ": " + tried.front().message + ". Also tried: ";
     for (size_t i = 1; i < tried.size(); ++i) {

@@ -10,30 +10,6 @@
 
 namespace rcvs::funnel {
 
-std::string_view to_string(NonlinearityChannel c) {
-  switch (c) {
-    case NonlinearityChannel::kPaper:
-      return "paper";
-    case NonlinearityChannel::kDirect:
-      return "direct";
-  }
-  return "?";
-}
-
-NonlinearityChannel NonlinearityChannelFromName(const std::string& name, const std::string& field) {
-  if (name == "paper") return NonlinearityChannel::kPaper;
-  if (name == "direct") return NonlinearityChannel::kDirect;
-  throw InputError(field + ": \"" + name + "\" is not a nonlinearity channel (paper or direct)");
-}
-
-std::string_view to_string(GainSource g) { return g == GainSource::kLmi ? "lmi" : "tracking"; }
-
-GainSource GainSourceFromName(const std::string& name, const std::string& field) {
-  if (name == "lmi") return GainSource::kLmi;
-  if (name == "tracking") return GainSource::kTracking;
-  throw InputError(field + ": \"" + name + "\" is not a gain schedule (lmi or tracking)");
-}
-
 namespace {
 // ∂u/∂x of the tracking law at the nominal (central differences; the law is smooth there, and
 // the certificate does not depend on how K was obtained: K is data of the funnel).

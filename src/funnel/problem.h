@@ -40,16 +40,10 @@ struct FunnelNode {
   MatX K_fixed;
 };
 
-/// Where the feedback gain of the funnel comes from (synthesis.gain_schedule).
-enum class GainSource { kLmi, kTracking };
-std::string_view to_string(GainSource g);
-/// "lmi" or "tracking"; InputError naming `field` otherwise.
-GainSource GainSourceFromName(const std::string& name, const std::string& field);
-
-enum class NonlinearityChannel { kPaper, kDirect };
-std::string_view to_string(NonlinearityChannel c);
-/// "paper" or "direct"; InputError naming `field` otherwise.
-NonlinearityChannel NonlinearityChannelFromName(const std::string& name, const std::string& field);
+// The gain schedule and the nonlinearity channel are the scenario's choices (core/scenario.h),
+// named by their tables there.
+using ::rcvs::GainSource;
+using ::rcvs::NonlinearityChannel;
 
 /// Per-interval constants (interval j spans nodes j and j+1).
 struct FunnelInterval {

@@ -3,17 +3,12 @@
 #include <algorithm>
 #include <cmath>
 
-#include <cstdio>
+#include "core/io.h"
 #include "funnel/remainder_bound.h"
 
 namespace rcvs::funnel {
 namespace {
 double Norm2(const MatX& M) { return Eigen::JacobiSVD<MatX>(M).singularValues()(0); }
-std::string G3(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.3g", v);
-  return buf;
-}
 }  // namespace
 
 double SampledDataBound::longest_period() const {
@@ -158,11 +153,11 @@ std::string SampledDataFailure(const FunnelProblem& p, const std::vector<Sampled
     if (held[j].ok()) continue;
     double longest = INFINITY;
     for (const auto& hb : held) longest = std::min(longest, hb.longest_period());
-    return "synthesis.control_period_s: h = " + G3(p.control_period()) +
-           " s is too long to certify: on interval " + std::to_string(j) + " (t = " + G3(p.nodes()[j].t) +
-           "-" + G3(p.nodes()[j + 1].t) + " s) the state can drift by its own size within one period (c1 = " +
-           G3(held[j].c1) + " >= 1; docs/theory.md § Sampled-data feedback); use at most about " +
-           G3(0.9 * longest) + " s or a stiffer funnel";
+    return "synthesis.control_period_s: h = " + FormatShort(p.control_period()) +
+           " s is too long to certify: on interval " + std::to_string(j) + " (t = " + FormatShort(p.nodes()[j].t) +
+           "-" + FormatShort(p.nodes()[j + 1].t) + " s) the state can drift by its own size within one period (c1 = " +
+           FormatShort(held[j].c1) + " >= 1; docs/theory.md § Sampled-data feedback); use at most about " +
+           FormatShort(0.9 * longest) + " s or a stiffer funnel";
   }
   return "";
 }

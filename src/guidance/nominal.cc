@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <stdexcept>
 
 #include "core/error.h"
+#include "core/io.h"
 #include "dynamics/attitude.h"
 #include "dynamics/integrator.h"
 #include "dynamics/mrp.h"
@@ -279,7 +281,24 @@ NominalTrajectory NominalFromCsv(const CsvTable& table, const std::string& sourc
     traj.samples.push_back(s);
   }
   if (traj.samples.size() < 2) throw InputError(source + ": needs at least 2 rows");
+  for (size_t k = 1; k < traj.samples.size(); ++k) {
+    if (!(traj.samples[k].t > traj.samples[k - 1].t)) {
+      throw InputError(source + ": data row " + std::to_string(k + 1) + ": column 't' = " + FormatFull(traj.samples[k].t) +
+                       " does not increase (previous row " + FormatFull(traj.samples[k - 1].t) + ")");
+    }
+  }
   return traj;
+}
+
+NominalTrajectory ReadNominalCsv(const std::filesystem::path& path) {
+  if (!std::filesystem::exists(path)) {
+    throw InputError(path.string() + ": missing (written by `rcvs nominal`; run it first)");
+  }
+  return NominalFromCsv(ParseCsv(ReadFile(path, "nominal.csv"), path.string()), path.string());
+}
+
+void WriteNominalCsv(const std::filesystem::path& path, const NominalTrajectory& traj) {
+  WriteFileAtomic(path, [&](std::ostream& os) { WriteCsv(os, NominalToCsv(traj)); });
 }
 
 }  // namespace rcvs::guidance

@@ -3,6 +3,8 @@
 // horizon.output_step_s, and its nominal.csv form.
 #pragma once
 
+#include <filesystem>
+
 #include <string>
 #include <vector>
 
@@ -99,6 +101,13 @@ NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj
 /// nominal.csv (docs/nominal.md § Inputs & outputs): the 16 required columns, then
 /// pointing_error_deg, sigma_RN_*, omega_RN_R_*, sigma_PN_*.
 CsvTable NominalToCsv(const NominalTrajectory& traj);
+/// The table's trajectory; InputError naming `source` when a required column is missing, there
+/// are fewer than two rows or t does not increase.
 NominalTrajectory NominalFromCsv(const CsvTable& table, const std::string& source);
+/// nominal.csv at `path`, the one reader of the file (InputError naming it when it is missing,
+/// saying that `rcvs nominal` writes it, or when it is malformed).
+NominalTrajectory ReadNominalCsv(const std::filesystem::path& path);
+/// Writes nominal.csv at `path` atomically (a temporary name, then renamed).
+void WriteNominalCsv(const std::filesystem::path& path, const NominalTrajectory& traj);
 
 }  // namespace rcvs::guidance

@@ -102,7 +102,7 @@ int RunErrmodelStage(const RunContext& ctx) {
     }
   }
   errormodel::ErrorModelOptions opt;
-  opt.method = errormodel::ErrorModelMethodFromName(ctx.scenario.errmodel.method);
+  opt.method = ctx.scenario.errmodel.method;
   opt.r = ctx.scenario.scaling.safe_set_radius;
   opt.slope_safety = ctx.scenario.errmodel.slope_safety;
   opt.envelope_weight = ctx.scenario.errmodel.envelope_weight;

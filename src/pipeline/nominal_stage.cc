@@ -13,7 +13,7 @@ int RunNominalStage(const RunContext& ctx) {
   const guidance::NominalTrajectory traj = guidance::SimulateNominal(ctx.scenario);
   const guidance::NominalSummary sum = guidance::SummarizeNominal(ctx.scenario, traj);
   const auto path = ctx.out_dir / "nominal.csv";
-  WriteFileAtomic(path, [&](std::ostream& os) { WriteCsv(os, guidance::NominalToCsv(traj)); });
+  guidance::WriteNominalCsv(path, traj);
   spdlog::info("nominal: {} rows written to {} in {:.3f} s", traj.samples.size(), path.string(), clock.Seconds());
   if (!ctx.quiet) {
     std::printf("nominal trajectory (%zu rows, %s)\n", traj.samples.size(), path.c_str());

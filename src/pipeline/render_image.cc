@@ -23,7 +23,7 @@ int RenderImage(const RunContext& ctx, const RenderImageRequest& request) {
   guidance::NominalTrajectory traj;
   std::string source;
   if (fs::exists(csv)) {
-    traj = guidance::NominalFromCsv(ParseCsv(ReadFile(csv, "nominal.csv"), csv.string()), csv.string());
+    traj = guidance::ReadNominalCsv(csv);
     source = csv.string();
   } else {
     traj = guidance::SimulateNominal(ctx.scenario);

@@ -16,16 +16,12 @@ namespace rcvs::pipeline {
 
 namespace fs = std::filesystem;
 
-guidance::NominalTrajectory LoadNominal(const RunContext& ctx) {
-  const fs::path path = ctx.out_dir / "nominal.csv";
-  if (!fs::exists(path)) throw InputError("nominal.csv: not found in " + ctx.out_dir.string() + " (run `rcvs nominal` first)");
-  return guidance::NominalFromCsv(ParseCsv(ReadFile(path, "nominal.csv"), path.string()), path.string());
-}
+guidance::NominalTrajectory LoadNominal(const RunContext& ctx) { return guidance::ReadNominalCsv(ctx.out_dir / "nominal.csv"); }
 
 errormodel::ErrorProfile LoadErrorProfile(const RunContext& ctx, const guidance::NominalTrajectory& nominal) {
-  const std::string mode = ctx.scenario.synthesis.error_model;
+  const std::optional<ErrorModelSource> mode = ctx.scenario.synthesis.error_model;
   const fs::path learned = ctx.out_dir / "error_model.json";
-  if (mode == "learned" || (mode == "auto" && fs::exists(learned))) {
+  if (mode == ErrorModelSource::kLearned || (!mode && fs::exists(learned))) {
     if (!fs::exists(learned)) {
       throw InputError("synthesis.error_model: \"learned\" needs " + learned.string() + " (run `rcvs errmodel`)");
     }
@@ -51,7 +47,8 @@ StageRunner MakeStageRunner() {
                       "guidance", "controller", "render", "dataset", "scaling", "seeds"},
          .upstream = {"nominal"},
          .artifacts = {"dataset/S0/labels.csv", "dataset/S1/labels.csv", "dataset/S2/labels.csv"},
-         .run = RunDatasetStage});
+         .run = RunDatasetStage,
+         .artifact_dirs = {"dataset/S0", "dataset/S1", "dataset/S2"}});
   r.Add({.name = "train",
          .sections = {"camera", "render", "train", "seeds"},
          .upstream = {"dataset"},
@@ -65,22 +62,16 @@ StageRunner MakeStageRunner() {
          .upstream = {"nominal", "dataset", "train"},
          .artifacts = {"error_model.json", "error_samples.csv"},
          .run = RunErrmodelStage,
-         .code_version = "3"});  // kStageCodeVersions
-  // Code version 2: γ is the rigorous remainder bound (docs/theory.md § Rigorous γ); 3: the funnel
-  // covers the sampled-data hold (§ Sampled-data feedback); 4: gains.csv carries A and B for the
-  // prediction between frames (docs/export.md); 5: the error channels' basis change bounded for
-  // every t (docs/theory.md § Per-channel error model).
+         .code_version = "3"});  // each code version's meaning: docs/sweep.md § Code versions
   r.Add({.name = "synthesize",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
                       "scaling", "synthesis", "synthetic_error", "seeds"},
          .upstream = {"nominal", "errmodel"},
          .artifacts = {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
          .run = [](const RunContext& ctx) { return RunSynthesizeStage(ctx); },
-         .code_version = "5"});  // kStageCodeVersions
+         .code_version = "5"});
   // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
-  // uncertified tracking law flown on the same estimates beside the certified one.  Code version
-  // 2: the rate limit and the field of view proved for every t (docs/theory.md § State limits for
-  // every t).
+  // uncertified tracking law flown on the same estimates beside the certified one.
   r.Add({.name = "verify",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
                       "scaling", "synthesis", "synthetic_error", "verify", "seeds"},
@@ -90,7 +81,7 @@ StageRunner MakeStageRunner() {
          .conditional = {{.when = [](const Scenario& s) { return s.verify.vision_runs > 0; },
                           .sections = {"target", "render", "gyro", "controller"},
                           .upstream = {"train"}}},
-         .code_version = "2"});  // kStageCodeVersions
+         .code_version = "2"});
   r.Add({.name = "report",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render",
                       "scaling", "synthesis", "synthetic_error", "seeds"},

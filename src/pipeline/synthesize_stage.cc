@@ -104,11 +104,11 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   }
   if (!ctx.quiet) {
     std::printf("funnel synthesis (%s error model, %s, %s gain schedule, %s nonlinearity channel)\n", errors.source.c_str(),
-                backend->name().c_str(), std::string(to_string(problem.gain_schedule())).c_str(),
-                std::string(to_string(problem.channel())).c_str());
+                backend->name().c_str(), std::string(EnumName(problem.gain_schedule())).c_str(),
+                std::string(EnumName(problem.channel())).c_str());
     for (const auto& c : syn.channel_search) {
-      std::printf("  gain %-8s channel %-6s: %s%s, %.1f s\n", std::string(to_string(c.gain)).c_str(),
-                  std::string(to_string(c.channel)).c_str(), c.converged ? "converged" : "not converged",
+      std::printf("  gain %-8s channel %-6s: %s%s, %.1f s\n", std::string(EnumName(c.gain)).c_str(),
+                  std::string(EnumName(c.channel)).c_str(), c.converged ? "converged" : "not converged",
                   c.converged ? fmt::format(", log det Q0~ {:.3f}, terminal pointing bound {:.3f} deg", c.log_det_Q0,
                                             c.terminal_bound_deg).c_str()
                               : "",

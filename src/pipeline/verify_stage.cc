@@ -185,7 +185,7 @@ int RunVerifyStage(const RunContext& ctx) {
   }
   vj["terminal_pointing"] = verify::TerminalPointingToJson(terminal);
   vj["provenance"] = verify::ProvenanceToJson(provenance);
-  vj["nonlinearity_channel"] = std::string(to_string(problem.channel()));
+  vj["nonlinearity_channel"] = std::string(EnumName(problem.channel()));
   // The measurement period the proof covers (docs/theory.md § Sampled-data feedback) and the
   // campaigns' measurement periods, which must not exceed it (Scenario::Validate).
   double hold_c1 = 0.0;

@@ -117,10 +117,7 @@ Trajectories LoadTrajectories(const fs::path& p) {
 ReportInputs LoadReportInputs(const fs::path& run_dir) {
   ReportInputs in;
   // Required.
-  const fs::path nominal_csv = run_dir / "nominal.csv";
-  if (!fs::exists(nominal_csv)) throw InputError(nominal_csv.string() + ": missing (written by `rcvs nominal`; run it first)");
-  in.nominal = guidance::NominalFromCsv(ParseCsv(ReadFile(nominal_csv, "nominal.csv"), nominal_csv.string()), nominal_csv.string());
-  if (in.nominal.samples.size() < 2) throw InputError(nominal_csv.string() + ": fewer than two rows");
+  in.nominal = guidance::ReadNominalCsv(run_dir / "nominal.csv");
   in.funnel = LoadFunnel(run_dir / "funnel.json");
   in.uniform = LoadFunnel(run_dir / "funnel_uniform.json", /*allow_infeasible=*/true);
   in.verify = verify::ReadVerifyRecord(run_dir / "verify.json");

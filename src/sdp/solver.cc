@@ -5,16 +5,13 @@
 #include <cstdio>
 #include <stdexcept>
 
+#include "core/io.h"
 #include "sdp/internal/solve_common.h"
 
 namespace rcvs::sdp {
 namespace {
 
-std::string Num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.6g", v);
-  return buf;
-}
+std::string Num(double v) { return FormatShort(v, 6); }
 
 }  // namespace
 
@@ -159,13 +156,22 @@ std::string SolveResult::BriefReport() const {
          " phase " + backend_phase;
 }
 
-std::unique_ptr<SolverBackend> MakeBackend(std::string_view name) {
-  if (name == "sdpa") return MakeSdpaBackend();
-  if (name == "dsdp") return MakeDsdpBackend();
-  throw std::invalid_argument("MakeBackend: unknown SDP backend '" + std::string(name) +
-                              "'; the backends are 'sdpa' and 'dsdp'.");
+std::unique_ptr<SolverBackend> MakeBackend(SdpBackendKind kind) {
+  switch (kind) {
+    case SdpBackendKind::kSdpa:
+      return MakeSdpaBackend();
+    case SdpBackendKind::kDsdp:
+      return MakeDsdpBackend();
+  }
+  throw std::invalid_argument("MakeBackend: unknown SdpBackendKind");
 }
 
-std::vector<std::string> BackendNames() { return {"sdpa", "dsdp"}; }
+std::unique_ptr<SolverBackend> MakeBackend(std::string_view name) {
+  if (const auto kind = TryParseEnum<SdpBackendKind>(name)) return MakeBackend(*kind);
+  throw std::invalid_argument("MakeBackend: unknown SDP backend '" + std::string(name) + "'; the backends are " +
+                              EnumChoicesText<SdpBackendKind>() + ".");
+}
+
+std::vector<std::string> BackendNames() { return EnumNameList<SdpBackendKind>(); }
 
 }  // namespace rcvs::sdp

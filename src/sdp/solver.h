@@ -17,6 +17,7 @@
 #include <string_view>
 #include <vector>
 
+#include "core/scenario.h"  // SdpBackendKind
 #include "core/types.h"
 #include "sdp/program.h"
 
@@ -153,7 +154,9 @@ class SolverBackend {
 
 std::unique_ptr<SolverBackend> MakeSdpaBackend();
 std::unique_ptr<SolverBackend> MakeDsdpBackend();
-/// "sdpa" or "dsdp"; anything else throws std::invalid_argument.
+/// The backend synthesis.solver names.
+std::unique_ptr<SolverBackend> MakeBackend(SdpBackendKind kind);
+/// "sdpa" or "dsdp" (the names of SdpBackendKind); anything else throws std::invalid_argument.
 std::unique_ptr<SolverBackend> MakeBackend(std::string_view name);
 std::vector<std::string> BackendNames();
 

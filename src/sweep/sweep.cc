@@ -241,10 +241,11 @@ std::optional<std::string> SweepOptions::Validate() const {
 
 int SweepExitStatus(const SweepOutcome& o) { return o.failed == 0 ? 0 : 10 + std::min(o.failed, 99); }
 
-// The code version enters too: a record of an older binary is not kept (its artifacts may mean
-// something else, core/stage_runner.h kArtifactVersion).
+// The code versions enter too: a record of an older binary is not kept (its artifacts may mean
+// something else, core/stage_runner.h kArtifactVersion, StageDef::code_version).
 std::string ScenarioHash(const Scenario& s) {
-  return HashHex(std::string(kArtifactVersion) + "\n" + kStageCodeVersions + "\n" + ScenarioToToml(s, false));
+  static const std::string code_versions = pipeline::MakeStageRunner().CodeVersions();
+  return HashHex(std::string(kArtifactVersion) + "\n" + code_versions + "\n" + ScenarioToToml(s, false));
 }
 
 std::string UpstreamKey(const Scenario& s) {
@@ -312,7 +313,7 @@ SweepOutcome RunSweep(const SweepSpec& spec, const SweepOptions& opt) {
   const StageRunner runner = pipeline::MakeStageRunner();
   const ArtifactStore store(opt.out_dir / "store");
   InstallCaseLogging();
-  // The share of this machine's threads: one case at a time per rank under MPI (one rank
+  // The share of the host's threads: one case at a time per rank under MPI (one rank
   // included: `mpirun -n 1` is the baseline of the speed-up), `jobs` cases at once in one
   // process started without MPI.
   const int ranks_here = std::max(1, job.ranks_on_node());

@@ -21,7 +21,7 @@ namespace rcvs::sweep {
 
 struct SweepOptions {
   std::filesystem::path out_dir;  ///< DIR
-  int threads = 2;                ///< [-] threads of this machine, shared by the ranks (or local jobs) on it
+  int threads = 2;                ///< [-] threads of the host, shared by the ranks (or local jobs) on it
   int jobs = 0;                   ///< [-] cases at once in one process without MPI; 0: min(threads, cases)
   bool quiet = false;             ///< no progress bar and no result table
   [[nodiscard]] std::optional<std::string> Validate() const;

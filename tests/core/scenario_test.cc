@@ -134,9 +134,75 @@ TEST(Scenario, MeshPathIsRelativeToTheScenarioFile) {
     std::ofstream out(dir / "sub" / "s.toml");
     out << "[target]\nmesh = \"meshes/sat.obj\"\n";
   }
+  // A mesh that is not there is an error of the scenario, named with its resolved path.
+  try {
+    (void)LoadScenario((dir / "sub" / "s.toml").string());
+    ADD_FAILURE() << "a missing mesh file was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("s.toml: target.mesh: '" +
+                                         fs::absolute(dir / "sub" / "meshes" / "sat.obj").lexically_normal().string() +
+                                         "' is not a file"),
+              std::string::npos)
+        << e.what();
+  }
+  fs::create_directories(dir / "sub" / "meshes");
+  std::ofstream(dir / "sub" / "meshes" / "sat.obj") << "v 0 0 0\n";
   const Scenario s = LoadScenario((dir / "sub" / "s.toml").string());
   EXPECT_EQ(s.target.mesh, fs::absolute(dir / "sub" / "meshes" / "sat.obj").lexically_normal().string());
   EXPECT_EQ(ParseScenario("[target]\nmesh = \"/abs/sat.obj\"\n").target.mesh, "/abs/sat.obj");
+  fs::remove_all(dir);
+}
+
+// Every choice is an enum read through its one table: each name parses to a value that writes
+// back as the same name, "auto" is nullopt where the pipeline may choose, and an unknown name is
+// one line naming the field and the allowed values.
+template <class E>
+void ExpectTableIsABijection() {
+  std::vector<std::string> names = EnumNameList<E>();
+  for (const auto& n : names) {
+    const auto v = TryParseEnum<E>(n);
+    ASSERT_TRUE(v.has_value()) << n;
+    EXPECT_EQ(EnumName(*v), n);
+  }
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(std::adjacent_find(names.begin(), names.end()), names.end()) << "a name twice";
+  EXPECT_FALSE(TryParseEnum<E>("auto").has_value()) << "\"auto\" is the optional's, not a value's";
+}
+
+TEST(Scenario, ChoicesAreEnumsNamedByOneTable) {
+  ExpectTableIsABijection<TruthModel>();
+  ExpectTableIsABijection<ErrorModelMethod>();
+  ExpectTableIsABijection<SdpBackendKind>();
+  ExpectTableIsABijection<ErrorModelSource>();
+  ExpectTableIsABijection<NonlinearityChannel>();
+  ExpectTableIsABijection<GainSource>();
+  const Scenario s = ParseScenario(
+      "[orbit]\ntruth_model = \"two-body\"\n[errmodel]\nmethod = \"lipschitz\"\n[synthesis]\nsolver = \"dsdp\"\n"
+      "error_model = \"learned\"\nnonlinearity_channel = \"paper\"\ngain_schedule = \"lmi\"\n");
+  EXPECT_EQ(s.orbit.truth_model, TruthModel::kTwoBody);
+  EXPECT_EQ(s.errmodel.method, ErrorModelMethod::kLipschitz);
+  EXPECT_EQ(s.synthesis.solver, SdpBackendKind::kDsdp);
+  EXPECT_EQ(s.synthesis.error_model, ErrorModelSource::kLearned);
+  EXPECT_EQ(s.synthesis.nonlinearity_channel, NonlinearityChannel::kPaper);
+  EXPECT_EQ(s.synthesis.gain_schedule, GainSource::kLmi);
+  EXPECT_EQ(ScenarioToToml(ParseScenario(ScenarioToToml(s, false)), false), ScenarioToToml(s, false));
+  const Scenario d = DefaultScenario();
+  EXPECT_FALSE(d.synthesis.error_model.has_value());
+  EXPECT_FALSE(d.synthesis.nonlinearity_channel.has_value());
+  EXPECT_FALSE(d.synthesis.gain_schedule.has_value());
+  const std::string text = ScenarioToToml(d, false);
+  EXPECT_NE(text.find("gain_schedule = \"auto\""), std::string::npos);
+  EXPECT_NE(text.find("solver = \"sdpa\""), std::string::npos);
+  EXPECT_EQ(ParseScenario("[synthesis]\ngain_schedule = \"auto\"\n").synthesis.gain_schedule, std::nullopt);
+  try {
+    (void)ParseScenario("[synthesis]\ngain_schedule = \"lqr\"\n", "x.toml");
+    ADD_FAILURE() << "an unknown gain schedule was accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "x.toml:2:17: synthesis.gain_schedule: 'lqr' is not one of \"auto\", \"lmi\", \"tracking\"");
+  }
+  EXPECT_THROW((void)ParseChoice<GainSource>("lqr", "--gain"), InputError);
+  EXPECT_EQ(ParseChoice<GainSource>("tracking", "--gain"), GainSource::kTracking);
 }
 
 TEST(CameraConfig, DefaultHalfFieldOfViewIsExactlyHalfTheFov) {
@@ -180,7 +246,7 @@ TEST(Scenario, NonDefaultValuesRoundTripAtFullPrecision) {
   Scenario s = DefaultScenario();
   s.orbit.altitude_m = 512345.678901234567;
   s.orbit.inclination_deg = 0.1 + 0.2;  // 0.30000000000000004
-  s.orbit.truth_model = "two-body";
+  s.orbit.truth_model = TruthModel::kTwoBody;
   s.orbit.j2 = true;
   s.ego.inertia_kg_m2 << 900.0, 1.0 / 3.0, 0.0,  //
       1.0 / 3.0, 800.0, -2.5,                    //
@@ -223,7 +289,7 @@ TEST(Scenario, WithOverridesChangesOnlyTheNamedFieldsOnTopOfTheBase) {
                                           {"camera.fov_deg", "32.5"}});
   Scenario expected = base;
   expected.camera.fov_deg = 32.5;  // applied in order
-  expected.synthesis.solver = "dsdp";
+  expected.synthesis.solver = SdpBackendKind::kDsdp;
   EXPECT_EQ(ScenarioToToml(s, false), ScenarioToToml(expected, false));
 }
 

@@ -103,7 +103,7 @@ TEST(TwoBodyTruth, AgreesWithHcwToFirstOrderAndTheErrorGrowsQuadratically) {
 
 TEST(TwoBodyTruth, J2PerturbsTheRelativeMotionOnlySlightly) {
   Scenario s = DefaultScenario();
-  s.orbit.truth_model = "two-body";
+  s.orbit.truth_model = TruthModel::kTwoBody;
   const std::vector<double> times = {50.0, 500.0};
   const auto plain = TwoBodyTruth(s).RelativeStates(times);
   s.orbit.j2 = true;

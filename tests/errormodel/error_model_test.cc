@@ -261,8 +261,8 @@ TEST(ErrorModelEnvelope, CoversHeldOutSamplesAndIsTighterThanLipschitz) {
   }
   env.slope_safety = 1.2;
   EXPECT_GE(Coverage(BuildErrorModel(stamps, s0, s1, env), s2).fraction, 0.99);
-  EXPECT_EQ(ErrorModelMethodFromName("envelope"), ErrorModelMethod::kEnvelope);
-  EXPECT_THROW(ErrorModelMethodFromName("max"), std::invalid_argument);
+  EXPECT_EQ(ParseEnum<ErrorModelMethod>("envelope", "errmodel.method"), ErrorModelMethod::kEnvelope);
+  EXPECT_THROW(ParseEnum<ErrorModelMethod>("max", "errmodel.method"), InputError);
 }
 
 }  // namespace

@@ -39,8 +39,8 @@ TEST(NonlinearityChannel, DirectChannelIsTheIdentityAndThePaperChannelIsUnchange
   const double nE = Eigen::JacobiSVD<MatX>(S().paper.E()).singularValues()(0);
   const double nF = Eigen::JacobiSVD<MatX>(S().paper.F()).singularValues()(0);
   EXPECT_NEAR(nE * nF, 4.43, 0.01);
-  EXPECT_EQ(to_string(NonlinearityChannel::kDirect), "direct");
-  EXPECT_THROW(NonlinearityChannelFromName("diagonal", "synthesis.nonlinearity_channel"), InputError);
+  EXPECT_EQ(EnumName(NonlinearityChannel::kDirect), "direct");
+  EXPECT_THROW(ParseEnum<NonlinearityChannel>("diagonal", "synthesis.nonlinearity_channel"), InputError);
 }
 
 // γ of the direct channel is sup ‖g̃‖/‖η̃‖, with g̃ evaluated here from the attitude dynamics
@@ -127,8 +127,8 @@ TEST(NonlinearityChannel, DirectChannelLmiIsSatisfiableExactlyWhenTheDecreaseHol
 
 TEST(NonlinearityChannel, AutoKeepsTheLargerConvergedFunnelAndRecordsBothAndTheFileNamesTheChannel) {
   Scenario s = S().s;
-  s.synthesis.nonlinearity_channel = "auto";
-  s.synthesis.gain_schedule = "lmi";  // the channel choice alone (the gain choice: fixed_gain_test.cc)
+  s.synthesis.nonlinearity_channel = std::nullopt;
+  s.synthesis.gain_schedule = GainSource::kLmi;  // the channel choice alone (the gain choice: fixed_gain_test.cc)
   const auto backend = sdp::MakeSdpaBackend();
   GammaIterationOptions o;
   o.threads = 2;
@@ -170,7 +170,7 @@ TEST(NonlinearityChannel, AutoKeepsTheLargerConvergedFunnelAndRecordsBothAndTheF
   }
   // The certificate names its channel; reading it with the other channel's problem fails.
   const nlohmann::json j = FunnelToJson(*chosen, syn, S().nom);
-  EXPECT_EQ(j["nonlinearity_channel"], std::string(to_string(best_channel)));
+  EXPECT_EQ(j["nonlinearity_channel"], std::string(EnumName(best_channel)));
   EXPECT_EQ(j["channel_search"].size(), 2u);
   EXPECT_EQ(FunnelChannelFromJson(j, "f.json"), best_channel);
   const FunnelProblem& other = best_channel == NonlinearityChannel::kPaper ? S().direct : S().paper;
@@ -190,7 +190,7 @@ TEST(NonlinearityChannel, AutoKeepsTheLargerConvergedFunnelAndRecordsBothAndTheF
 // angle below the nominal's own error must be refused with the setting named.
 TEST(ExitConstraint, TheCertifiedTerminalBoundOfTheFunnelMeetsTheRequestedAngle) {
   Scenario s = S().s;
-  s.synthesis.nonlinearity_channel = "direct";
+  s.synthesis.nonlinearity_channel = NonlinearityChannel::kDirect;
   // The coarser grid of the scenario-file tests: the exit constraint does not depend on it, and
   // the three syntheses below take a tenth of the default grid's time.
   s.horizon.nodes = 11;

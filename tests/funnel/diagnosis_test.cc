@@ -127,9 +127,9 @@ TEST(QProblemDiagnosis, NamesTheDecreaseConditionAndAFeasibleDecayRate) {
 TEST(QProblemDiagnosis, AFeasibleProblemNeedsNoSlack) {
   for (const GainSource gain : {GainSource::kTracking, GainSource::kLmi}) {
     const Attempt a = Try(SmallScenario(), gain, true);
-    ASSERT_TRUE(a.sol.ok()) << to_string(gain) << ": " << a.sol.message;
+    ASSERT_TRUE(a.sol.ok()) << EnumName(gain) << ": " << a.sol.message;
     ASSERT_TRUE(a.diagnosis.solved) << a.diagnosis.status;
-    EXPECT_TRUE(a.diagnosis.needed.empty()) << to_string(gain) << ": " << a.diagnosis.Summary();
+    EXPECT_TRUE(a.diagnosis.needed.empty()) << EnumName(gain) << ": " << a.diagnosis.Summary();
   }
 }
 

@@ -302,8 +302,8 @@ TEST(FixedGainFunnel, VerifiesAndTheCertificateFileRoundTrips) {
 TEST(FixedGainFunnel, AutoKeepsTheTrackingGainWhenItCertifiesAndFallsBackToTheLmiGain) {
   const auto& c = Small();
   Scenario s = c.s;
-  s.synthesis.gain_schedule = "auto";
-  s.synthesis.nonlinearity_channel = "direct";
+  s.synthesis.gain_schedule = std::nullopt;
+  s.synthesis.nonlinearity_channel = NonlinearityChannel::kDirect;
   GammaIterationOptions o;
   o.threads = 2;
   const auto backend = sdp::MakeSdpaBackend();

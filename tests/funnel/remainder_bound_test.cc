@@ -163,7 +163,7 @@ TEST(RemainderBound, NeverBelowTheSampledOrLocallyMaximisedRemainderAndWithinASt
       const MProblemResult mp = SolveMProblem(p, bound, mo);
       for (int j = 0; j + 1 < p.num_nodes(); ++j) {
         SCOPED_TRACE("interval " + std::to_string(j) + ", scale " + std::to_string(scale) + ", " +
-                     std::string(to_string(channel)));
+                     std::string(EnumName(channel)));
         EXPECT_GE(rb[j].gamma, mp.gamma[j]);
         if (channel == NonlinearityChannel::kDirect) {
           const double local = LocalMaximum(p, bound, j, rng);

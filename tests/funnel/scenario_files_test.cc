@@ -26,7 +26,7 @@ TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
   Scenario s = LoadScenario(path.string());
   s.horizon.nodes = 11;
   s.synthesis.samples_per_interval = 300;
-  s.synthesis.nonlinearity_channel = "direct";  // as the family below: one channel per gain schedule
+  s.synthesis.nonlinearity_channel = NonlinearityChannel::kDirect;  // as the family below: one channel per gain schedule
   const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
   EXPECT_LT(nom.samples.back().pointing_error_deg, 1e-6) << "the nominal reaches the target";
   const auto sdpa = sdp::MakeSdpaBackend();
@@ -60,7 +60,7 @@ TEST_P(FamilyFile, ParsesReachesTheTargetAndCertifiesWithTheDefaultSynthesis) {
   Scenario s = LoadScenario(path.string());
   s.horizon.nodes = 11;
   s.synthesis.samples_per_interval = 300;
-  s.synthesis.nonlinearity_channel = "direct";  // one channel per gain schedule keeps the suite fast
+  s.synthesis.nonlinearity_channel = NonlinearityChannel::kDirect;  // one channel per gain schedule keeps the suite fast
   const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
   EXPECT_LT(nom.samples.back().pointing_error_deg, 1e-6) << "the nominal reaches the target";
   const auto sdpa = sdp::MakeSdpaBackend();

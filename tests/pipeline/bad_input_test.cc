@@ -56,6 +56,7 @@ const fs::path& PreparedRun() {
     std::ofstream(d / "s.toml") << "[horizon]\nnodes = 6\n[synthesis]\nsamples_per_interval = 100\nmu_search = false\n"
                                    "error_model = \"synthetic\"\n[verify]\nmc_runs = 4\ndense_points_per_interval = 3\n"
                                    "gamma_sample_factor = 2\nvision_runs = 0\n";
+    std::ofstream(d / "mesh.toml") << Slurp(d / "s.toml") << "[target]\nmesh = \"no_such_mesh.obj\"\n";
     std::ofstream(d / "learned.toml") << Slurp(d / "s.toml") << "";
     Replace(d / "learned.toml", "error_model = \"synthetic\"", "error_model = \"learned\"");
     const std::string common = " --scenario " + (d / "s.toml").string() + " --out " + (d / "run").string() + " --threads 2 --quiet";
@@ -70,7 +71,7 @@ const fs::path& PreparedRun() {
 struct Case {
   std::string name;
   std::function<void(const fs::path& run)> corrupt;  ///< applied to a copy of the prepared run
-  std::string command;   ///< rcvs subcommand and its own flags; the common flags are appended
+  std::string command;   ///< rcvs subcommand and its own flags ({base}: the prepared run's folder); the common flags are appended
   std::string expected;  ///< a part of the one stderr line
   std::string scenario = "s.toml";
   bool common_flags = true;  ///< append --out <the copy> --scenario --threads 1 --quiet
@@ -99,6 +100,7 @@ TEST_P(BadInput, ExitsTwoWithOneLineNamingTheFieldAndWritesNothing) {
   c.corrupt(dir / "run");
   const auto before = Snapshot(dir);
   std::string cmd = c.command;
+  for (size_t at; (at = cmd.find("{base}")) != std::string::npos;) cmd.replace(at, 6, base.string());
   if (c.common_flags) {
     if (cmd.find("--out ") == std::string::npos) cmd += " --out " + (dir / "run").string();
     cmd += " --scenario " + (base / c.scenario).string() + " --quiet";
@@ -188,10 +190,16 @@ std::vector<Case> Corpus() {
       {"gains_wrong_version", Edit("gains.json", [](json& j) { j["format"] = "rcvs.gains/7"; }), "report",
        "gains.json: format is \"rcvs.gains/7\""},
       // nominal.csv (LoadNominal).
-      {"nominal_missing", Remove("nominal.csv"), "synthesize", "nominal.csv: not found"},
+      {"nominal_missing", Remove("nominal.csv"), "synthesize", "nominal.csv: missing (written by `rcvs nominal`"},
       {"nominal_truncated", Cut("nominal.csv"), "synthesize", "nominal.csv:"},
       {"nominal_not_a_number", [](const fs::path& run) { Replace(run / "nominal.csv", "\n0,", "\nzero,"); }, "verify",
        "nominal.csv:2: column 't': 'zero' is not a number"},
+      {"nominal_nan", [](const fs::path& run) { Replace(run / "nominal.csv", "\n0,", "\nnan,"); }, "synthesize",
+       "nominal.csv:2: column 't': 'nan' is not a finite number"},
+      {"nominal_inf", [](const fs::path& run) { Replace(run / "nominal.csv", "\n0,", "\n-inf,"); }, "report",
+       "nominal.csv:2: column 't': '-inf' is not a finite number"},
+      {"nominal_t_not_increasing", [](const fs::path& run) { Replace(run / "nominal.csv", "\n0,", "\n1e3,"); },
+       "synthesize", "nominal.csv: data row 2: column 't' = "},
       // mc_trajectories.csv (the report's LoadTrajectories).
       {"mc_trajectories_truncated", [](const fs::path& run) { Replace(run / "mc_trajectories.csv", "campaign,", "kampagne,"); },
        "report", "mc_trajectories.csv:1: expected the header"},
@@ -213,8 +221,14 @@ std::vector<Case> Corpus() {
       {"empty_run_directory", Nothing(), "report --out " + fs::temp_directory_path().string() + "/rcvs_bad_input_no_such_run",
        "rcvs_bad_input_no_such_run/nominal.csv: missing (written by `rcvs nominal`"},
       {"threads_zero", Nothing(), "verify --threads 0", "--threads: 0 is not in 1..256"},
+      {"mesh_missing_check", Nothing(), "scenario --check {base}/mesh.toml", "mesh.toml: target.mesh: '", "s.toml", false},
+      {"mesh_missing_nominal", Nothing(), "nominal --force", "mesh.toml: target.mesh: '", "mesh.toml"},
       {"vision_runs_negative", Nothing(), "verify --vision-runs -3", "--vision-runs: -3 is not in"},
-      {"seed_negative", Nothing(), "nominal --force --seed -5", "--seed: must be >= 0"},
+      {"seed_negative", Nothing(), "nominal --force --seed -5", "--seed: '-5' is not a whole number in 0..9007199254740992"},
+      {"seed_minus_one", Nothing(), "nominal --force --seed -1", "--seed: '-1' is not a whole number"},
+      {"seed_exponent", Nothing(), "nominal --force --seed 1e30", "--seed: '1e30' is not a whole number"},
+      {"seed_above_int64", Nothing(), "nominal --force --seed 9223372036854775808", "--seed: '9223372036854775808' is not"},
+      {"seed_above_2_53", Nothing(), "nominal --force --seed 9007199254740993", "--seed: '9007199254740993' is not"},
       {"render_time_outside", Nothing(), "render --t 1e9", "--t: 1e+09 s is outside the nominal trajectory"},
       {"unknown_command", Nothing(), "frobnicate", "unknown command 'frobnicate'", "s.toml", false},
       {"out_is_a_file", Nothing(), "nominal --out " + readme, "--out: '" + readme + "' exists and is not a directory"},

@@ -123,7 +123,7 @@ TEST(SdpMakeBackend, KnowsSdpaAndDsdpAndRejectsOthers) {
     FAIL() << "expected std::invalid_argument";
   } catch (const std::invalid_argument& e) {
     EXPECT_EQ(std::string(e.what()),
-              "MakeBackend: unknown SDP backend 'csdp'; the backends are 'sdpa' and 'dsdp'.");
+              "MakeBackend: unknown SDP backend 'csdp'; the backends are \"sdpa\" or \"dsdp\".");
   }
   EXPECT_EQ(BackendNames(), (std::vector<std::string>{"sdpa", "dsdp"}));
 }

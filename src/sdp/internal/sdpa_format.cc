@@ -10,6 +10,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "core/error.h"
+#include "core/io.h"
 #include "sdp/internal/linear_elimination.h"
 
 namespace rcvs::sdp::internal {
@@ -17,11 +18,7 @@ namespace {
 
 std::string Quote(const std::string& s) { return "'" + s + "'"; }
 
-std::string Num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  return buf;
-}
+std::string Num(double v) { return FormatShort(v, 17); }
 
 // One line for a file comment: no newlines inside.
 std::string OneLine(std::string s) {
