@@ -18,10 +18,9 @@
 
 namespace rcvs {
 
-double CameraConfig::Fx() const {
-  // The fov_deg pinhole: f = (W/2) / tan(fov/2), docs/rendering.md (P1).
-  return HasIntrinsics() ? fx_px : 0.5 * width_px / std::tan(0.5 * fov_deg * M_PI / 180.0);
-}
+double FovFocalPx(double fov_deg, int width_px) { return 0.5 * width_px / std::tan(0.5 * fov_deg * M_PI / 180.0); }
+
+double CameraConfig::Fx() const { return HasIntrinsics() ? fx_px : FovFocalPx(fov_deg, width_px); }
 double CameraConfig::Fy() const { return HasIntrinsics() ? fy_px : Fx(); }
 double CameraConfig::Cx() const { return HasIntrinsics() ? cx_px : 0.5 * width_px; }
 double CameraConfig::Cy() const { return HasIntrinsics() ? cy_px : 0.5 * height_px; }
@@ -577,11 +576,18 @@ std::vector<std::string> ScenarioSections() {
 
 Scenario DefaultScenario() { return Scenario{}; }
 
-namespace {
-// Intrinsics all or none, the principal point inside the image, and a lens model that maps the
-// whole image one-to-one: the radial factor ρ(r) = r (1 + k1 r² + k2 r⁴ + k3 r⁶) must increase
-// up to the image corners (a folding lens would show one direction at two pixels).
+// A field of view and an image size the pinhole's formulas are defined for (the scenario's field
+// ranges are narrower), the intrinsics all or none, the principal point inside the image, and a
+// lens model that maps the whole image one-to-one: the radial factor
+// ρ(r) = r (1 + k1 r² + k2 r⁴ + k3 r⁶) must increase up to the image corners (a folding lens
+// would show one direction at two pixels).
 std::optional<std::string> ValidateCamera(const CameraConfig& c) {
+  if (!(c.fov_deg > 0.0 && c.fov_deg < 179.0))
+    return "camera.fov_deg: " + FormatDouble(c.fov_deg) + " must satisfy 0 < fov_deg < 179";
+  if (c.width_px < 1 || c.width_px > 8192)
+    return "camera.width_px: " + std::to_string(c.width_px) + " must satisfy 1 <= width_px <= 8192";
+  if (c.height_px < 1 || c.height_px > 8192)
+    return "camera.height_px: " + std::to_string(c.height_px) + " must satisfy 1 <= height_px <= 8192";
   const bool any = c.fx_px > 0 || c.fy_px > 0 || c.cx_px > 0 || c.cy_px > 0;
   if (any && !(c.fx_px > 0 && c.fy_px > 0 && c.cx_px > 0 && c.cy_px > 0)) {
     return "camera.fx_px: set all four intrinsics fx_px, fy_px, cx_px, cy_px (> 0) or none";
@@ -611,7 +617,6 @@ std::optional<std::string> ValidateCamera(const CameraConfig& c) {
   }
   return std::nullopt;
 }
-}  // namespace
 
 std::optional<std::string> Scenario::Validate() const {
   auto fmt = [](double v) { return FormatDouble(v); };

@@ -79,6 +79,17 @@ struct CameraConfig {
   double MinHalfFovDeg() const;
 };
 
+/// [px] focal length of the fov_deg pinhole, f = (W/2) / tan(fov/2) (docs/rendering.md (P1)):
+/// the one formula behind CameraConfig::Fx and camera::PinholeCamera.
+double FovFocalPx(double fov_deg, int width_px);
+
+/// The checks every camera passes before it is used, by the scenario and by the camera model
+/// (camera::PinholeCamera::Validate): a field of view in (0°, 179°) and an image of 1 to 8192
+/// pixels a side, the intrinsics all or none, the principal point inside the image and a lens
+/// model that maps the whole image one-to-one (docs/rendering.md § Camera model).  The message
+/// names the field ("camera.k1: ...").
+[[nodiscard]] std::optional<std::string> ValidateCamera(const CameraConfig& c);
+
 struct HorizonConfig {
   double duration_s = 50.0;          ///< [s] horizon T = tf − t0 (t0 = 0)
   int nodes = 26;                    ///< [-] funnel time nodes (first-order hold between them)
