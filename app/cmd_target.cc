@@ -6,8 +6,7 @@
 #include "app/common.h"
 #include "core/error.h"
 #include "core/scenario.h"
-#include "render/mesh_file.h"
-#include "render/satellite.h"
+#include "render/target.h"
 
 namespace rcvs::app {
 
@@ -23,27 +22,12 @@ int RunTarget(const TargetFlags& flags) {
     const std::filesystem::path out(flags.export_path);
     if (out.extension() != ".obj") throw InputError("--export: '" + out.string() + "' must end in .obj (Wavefront OBJ + MTL)");
     RequireWritableLocation("--export", out);
-    if (out.has_parent_path()) std::filesystem::create_directories(out.parent_path());
-    // The materials a scenario sets ([render] foil_albedo, cell_specular, ...) go into the MTL.
-    const auto parts = render::BuildSatellite(render::SatelliteMaterials::FromConfig(s.render));
-    render::WriteObj(parts, out);
-    std::printf("wrote the procedural satellite (%zu parts) to %s and %s\n", parts.size(), out.c_str(),
+    const std::size_t parts = render::ExportProceduralSatellite(s.render, out);
+    std::printf("wrote the procedural satellite (%zu parts) to %s and %s\n", parts, out.c_str(),
                 std::filesystem::path(out).replace_extension(".mtl").c_str());
     return 0;
   }
-  const auto parts = s.target.mesh.empty()
-                         ? render::BuildSatellite()
-                         : render::LoadMeshFile(s.target.mesh, render::MeshPlacement::FromConfig(s.target));
-  std::printf("target: %s\n", s.target.mesh.empty() ? "the procedural satellite" : s.target.mesh.c_str());
-  size_t triangles = 0;
-  for (const auto& p : parts) {
-    triangles += p.triangles.size();
-    std::printf("  %-16s %6zu triangles  albedo (%.3f, %.3f, %.3f)  k_s %.3f  n %.1f%s\n", p.name.c_str(),
-                p.triangles.size(), p.material.albedo.x(), p.material.albedo.y(), p.material.albedo.z(),
-                p.material.specular, p.material.shininess, p.material.texture ? "  textured" : "");
-  }
-  std::printf("  %zu parts, %zu triangles, bounding radius %.4f m (target frame T)\n", parts.size(), triangles,
-              render::BoundingRadius(parts));
+  std::fputs(render::DescribeTarget(s).c_str(), stdout);
   return 0;
 }
 }  // namespace
