@@ -59,8 +59,10 @@ if(RCVS_WITH_MPI)
   find_program(RCVS_MPIEXEC NAMES mpirun mpiexec REQUIRED)
 endif()
 
-# Stages in data-flow order. A stage may link only to stages listed before it.
-set(RCVS_STAGES core dynamics guidance render perception errormodel sdp funnel verify report pipeline sweep)
+# Stages in data-flow order. A stage may link only to stages listed before it, and the synthesis
+# (errormodel, sdp, funnel) never to the image stages render and perception: the camera model it
+# shares with them is the stage `camera`, right above core (tests/core/layering_test.cc).
+set(RCVS_STAGES core camera dynamics guidance render perception errormodel sdp funnel verify report pipeline sweep)
 
 # The Python module `rcvs` (python/, docs/python.md), built for Debian's /usr/bin/python3: another
 # interpreter earlier on PATH may lack numpy, so the interpreter is pinned unless given.

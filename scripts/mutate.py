@@ -36,6 +36,7 @@ TARGETS = ["funnel_tests", "verify_tests", "errormodel_tests"]
 # linked into every binary, but only these hold certificate tests that exercise it).  Only
 # those are rebuilt and run for a mutation there; the others are rebuilt at the end.
 AFFECTED = {
+    "src/camera/": ["camera_tests", "funnel_tests", "verify_tests"],
     "src/verify/": ["verify_tests"],
     "src/funnel/": ["funnel_tests", "verify_tests"],
     "src/errormodel/": ["errormodel_tests", "funnel_tests"],

@@ -5,13 +5,13 @@
 #include <cmath>
 #include <random>
 
+#include "camera/fov.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/seeds.h"
 #include "dynamics/mrp.h"
 #include "funnel/mproblem.h"
 #include "guidance/pointing.h"
-#include "render/camera.h"
 
 namespace rcvs::funnel {
 
@@ -31,62 +31,12 @@ Eigen::Matrix<double, 2, 3> ImagePlaneJacobian(const Vec3& sigma, const Vec3& l_
   return J;
 }
 
-namespace {
-// The square fov_deg pinhole keeps its original constraint (bit for bit); a camera with
-// intrinsics or distortion has its own image border (docs/rendering.md § Field of view).
-bool IsSquarePinhole(const CameraConfig& c) {
-  return !c.HasIntrinsics() && c.width_px == c.height_px && render::PinholeCamera::FromConfig(c).distortion.IsZero();
-}
-
-// Limits of the gnomonic coordinates (t_y/t_x, t_z/t_x) along the image axes through the
-// principal point, lim[axis][side] with side 0 for "+" and 1 for "−": the border's half-angle
-// there minus the margin.  (t_y/t_x > 0 is left of the principal point, t_z/t_x > 0 above it.)
-std::array<std::array<double, 2>, 2> FovGnomonicLimits(const Scenario& s) {
-  const double margin_deg = s.constraints.fov_margin_deg;
-  if (IsSquarePinhole(s.camera)) {
-    const double lim = std::tan((0.5 * s.camera.fov_deg - margin_deg) * kDegToRad);
-    return {{{lim, lim}, {lim, lim}}};
-  }
-  const render::PinholeCamera cam = render::PinholeCamera::FromConfig(s.camera);
-  auto half_angle = [&](double u, double v) {  // undistorted angle of pixel (u, v) from the boresight axis
-    const Eigen::Vector2d xy = cam.distortion.UndistortNewton({(u - cam.Cx()) / cam.Fx(), (v - cam.Cy()) / cam.Fy()});
-    return std::atan(xy.norm());
-  };
-  auto lim = [&](double angle_rad) { return std::tan(angle_rad - margin_deg * kDegToRad); };
-  return {{{lim(half_angle(0.0, cam.Cy())), lim(half_angle(cam.width_px, cam.Cy()))},
-           {lim(half_angle(cam.Cx(), 0.0)), lim(half_angle(cam.Cx(), cam.height_px))}}};
-}
-}  // namespace
-
 double FovConstraint(const Scenario& s, const Vec3& sigma_BN, double t) {
   return FovConstraintAlong(s, sigma_BN, guidance::PointingGuidance(s).LineOfSightN(t));
 }
 
 double FovConstraintAlong(const Scenario& s, const Vec3& sigma_BN, const Vec3& l_N) {
-  const Vec3 tb = dynamics::MrpToDcm(sigma_BN) * l_N;
-  if (tb.x() <= 0.0) return 1e9;  // behind the camera
-  if (IsSquarePinhole(s.camera)) {
-    const double lim = std::tan((0.5 * s.camera.fov_deg - s.constraints.fov_margin_deg) * kDegToRad);
-    return std::max(std::abs(tb.y() / tb.x()), std::abs(tb.z() / tb.x())) - lim;
-  }
-  // The real border: the four corners of the margin box around the line of sight, in axis
-  // angles (α ± m, β ± m) of the normalised coordinates (x, y) = (−t_y/t_x, −t_z/t_x), must
-  // project (with distortion) into [0, W] × [0, H].  Value: the worst corner's distance outside
-  // the image in normalised distorted units (pixels / f), ≤ 0 inside.
-  const render::PinholeCamera cam = render::PinholeCamera::FromConfig(s.camera);
-  const double m = s.constraints.fov_margin_deg * kDegToRad;
-  const double alpha = std::atan(-tb.y() / tb.x()), beta = std::atan(-tb.z() / tb.x());
-  double worst = -1e9;
-  for (const double da : {-m, m}) {
-    for (const double db : {-m, m}) {
-      if (std::abs(alpha + da) >= 0.5 * M_PI || std::abs(beta + db) >= 0.5 * M_PI) return 1e9;
-      const auto uv = cam.Project(Vec3(1.0, -std::tan(alpha + da), -std::tan(beta + db)));
-      if (!uv) return 1e9;  // beyond the lens model's one-to-one radius
-      worst = std::max({worst, -uv->x() / cam.Fx(), (uv->x() - cam.width_px) / cam.Fx(), -uv->y() / cam.Fy(),
-                        (uv->y() - cam.height_px) / cam.Fy()});
-    }
-  }
-  return worst;
+  return camera::FovConstraint(s.camera, s.constraints.fov_margin_deg, dynamics::MrpToDcm(sigma_BN) * l_N);
 }
 
 std::pair<double, double> NodeWindow(const FunnelProblem& prob, int k) {
@@ -133,7 +83,7 @@ std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& prob, int
     std::sort(times.begin(), times.end());
   }
   const guidance::PointingGuidance g(s);
-  const auto lim = FovGnomonicLimits(s);
+  const auto lim = camera::FovGnomonicLimits(s.camera, s.constraints.fov_margin_deg);
   const char* names[2] = {"y", "z"};
   for (const double t : times) {
     const Vec3 l_N = g.LineOfSightN(t);

@@ -62,6 +62,7 @@ Vec3 PeakNominalTorque(const FunnelProblem& problem, int k);
 std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& problem, int k);
 
 /// True field-of-view constraint value at attitude σ_BN and time t (≤ 0 inside, with margin):
+/// camera::FovConstraint (camera/fov.h) of the line of sight in body axes, t_B = dcm_BN l̂_N:
 /// max(|u_y|, |u_z|) − tan(fov/2 − margin) for the square fov_deg pinhole; otherwise the
 /// distance outside the image (pixels / f) of the worst corner of the margin box around the
 /// line of sight, projected through the camera's intrinsics and distortion.

@@ -15,7 +15,7 @@
 #include "dynamics/hcw.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
-#include "render/camera.h"
+#include "camera/camera.h"
 #include "render/renderer.h"
 #include "render/sensor.h"
 
@@ -85,7 +85,7 @@ Dataset PlanDataset(const Scenario& s, const guidance::NominalTrajectory& nomina
   }
   const guidance::NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
   const dynamics::HcwPassiveOrbit orbit = dynamics::MakeHcwOrbit(s);
-  const render::PinholeCamera camera = render::PinholeCamera::FromConfig(s.camera);
+  const camera::PinholeCamera camera = camera::PinholeCamera::FromConfig(s.camera);
   const Mat3 dcm_TH = dynamics::MrpToDcm(s.target.sigma_TH);
   const double r = s.scaling.safe_set_radius;
   Vec6 Dinv;

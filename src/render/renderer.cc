@@ -121,7 +121,7 @@ struct Renderer::Impl {
   Scenario scenario;
   RenderOptions opt;
   SensorReadout readout{SensorModel{}};  // opt.sensor's
-  PinholeCamera camera;
+  camera::PinholeCamera camera;
   int n_axis = 2;
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
@@ -415,7 +415,7 @@ struct Renderer::Impl {
   void RenderRow(const Frame& f, Image* img, int v) const {
     const int W = camera.width_px, N = n_axis;
     const double inv = 1.0 / (N * N);
-    const PixelRays rays(camera);
+    const camera::PixelRays rays(camera);
     for (int u = 0; u < W; ++u) {
       Eigen::Vector3d L = Eigen::Vector3d::Zero();
       // Motion blur: sample k of the pixel is taken at exposure stratum (k + shift) mod N², the
@@ -438,7 +438,7 @@ struct Renderer::Impl {
 
 Renderer::Renderer(const Scenario& scenario, const RenderOptions& options) : impl_(std::make_unique<Impl>()) {
   if (auto err = options.Validate()) throw std::invalid_argument(*err);
-  const PinholeCamera cam = PinholeCamera::FromConfig(scenario.camera);
+  const camera::PinholeCamera cam = camera::PinholeCamera::FromConfig(scenario.camera);
   if (auto err = cam.Validate()) throw std::invalid_argument(*err);
   impl_->scenario = scenario;
   impl_->opt = options;
@@ -454,7 +454,7 @@ Renderer::Renderer(const Scenario& scenario, const RenderOptions& options) : imp
 
 Renderer::~Renderer() = default;
 
-const PinholeCamera& Renderer::camera() const { return impl_->camera; }
+const camera::PinholeCamera& Renderer::camera() const { return impl_->camera; }
 const RenderOptions& Renderer::options() const { return impl_->opt; }
 
 Image Renderer::Render(const RenderPose& pose) const {

@@ -17,7 +17,7 @@
 
 #include "core/scenario.h"
 #include "core/types.h"
-#include "render/camera.h"
+#include "camera/camera.h"
 #include "render/image.h"
 #include "render/mesh_file.h"
 #include "render/satellite.h"
@@ -86,7 +86,7 @@ class Renderer {
   /// One image; thread-safe (const), deterministic for the options' seed.
   [[nodiscard]] Image Render(const RenderPose& pose) const;
 
-  const PinholeCamera& camera() const;
+  const camera::PinholeCamera& camera() const;
   const RenderOptions& options() const;
 
  private:

@@ -27,7 +27,7 @@ FigureContext::FigureContext(const Scenario& scenario_in, const ReportInputs& in
       T0(inputs.nominal.samples.front().t),
       T(inputs.nominal.samples.back().t),
       interp(inputs.nominal, scenario_in.ego.inertia_kg_m2),
-      cam(render::PinholeCamera::FromConfig(scenario_in.camera)),
+      cam(camera::PinholeCamera::FromConfig(scenario_in.camera)),
       guidance(scenario_in) {}
 
 namespace {

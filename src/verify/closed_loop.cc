@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "camera/fov.h"
 #include "dynamics/integrator.h"
 #include "funnel/mproblem.h"
 #include "funnel/qmax.h"
@@ -27,7 +28,9 @@ ClosedLoop::ClosedLoop(const funnel::FunnelProblem& p, const funnel::QProblemSol
   Dinv_ = D_.inverse();
   Duinv_ = p.Du().inverse();
   L0_ = Eigen::LLT<Mat6>(sol.Q[0]).matrixL();
-  fov_limit_deg_ = 0.5 * p.scenario().camera.fov_deg - p.scenario().constraints.fov_margin_deg;
+  // The field-of-view cone of the camera model: every direction less than this off the
+  // boresight satisfies the field-of-view constraint (fov/2 − margin for the square pinhole).
+  fov_limit_deg_ = camera::FovConeHalfAngleDeg(p.scenario().camera, p.scenario().constraints.fov_margin_deg);
   omega_max_ = p.scenario().constraints.omega_max_rad_s;
 }
 

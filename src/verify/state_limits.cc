@@ -8,11 +8,11 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "camera/fov.h"
 #include "dynamics/mrp.h"
 #include "funnel/qmax.h"
 #include "funnel/terminal_bound.h"
 #include "guidance/pointing.h"
-#include "render/camera.h"
 #include "verify/verify.h"
 #include "core/interp.h"
 
@@ -42,68 +42,7 @@ Mat6 HoldAt(const funnel::FunnelProblem& p, const std::vector<Mat6>& Q, int j, d
   return FirstOrderHold(Q[j], Q[j + 1], sg);
 }
 
-// A closed interval of the reals, for an enclosure of the lens model over a box.
-struct Iv {
-  double lo, hi;
-};
-Iv operator+(Iv a, Iv b) { return {a.lo + b.lo, a.hi + b.hi}; }
-Iv operator*(Iv a, Iv b) {
-  const double p[] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
-  return {*std::min_element(p, p + 4), *std::max_element(p, p + 4)};
-}
-Iv operator*(double c, Iv a) { return c >= 0 ? Iv{c * a.lo, c * a.hi} : Iv{c * a.hi, c * a.lo}; }
-Iv Sq(Iv a) {  // x² is not x·x in interval arithmetic: it is never negative
-  const double l = a.lo * a.lo, h = a.hi * a.hi;
-  if (a.lo <= 0.0 && a.hi >= 0.0) return {0.0, std::max(l, h)};
-  return {std::min(l, h), std::max(l, h)};
-}
-
-// Whether the lens maps every undistorted normalised point of [−T, T]² inside the image
-// (normalised limits [x_lo, x_hi] × [y_lo, y_hi]), by natural interval extension of
-// LensDistortion::Distort on 48² sub-boxes: a rigorous enclosure (the widening by 1e-12 covers
-// the rounding of the extension's own arithmetic).
-bool SquareMapsInside(const render::LensDistortion& d, double T, double x_lo, double x_hi, double y_lo, double y_hi) {
-  constexpr int kBoxes = 48;
-  constexpr double kPad = 1e-12;
-  if (!(T * std::sqrt(2.0) < d.MonotonicRadius())) return false;  // beyond it the model folds back
-  const double w = 2.0 * T / kBoxes;
-  for (int a = 0; a < kBoxes; ++a) {
-    for (int b = 0; b < kBoxes; ++b) {
-      const Iv x{-T + a * w, -T + (a + 1) * w}, y{-T + b * w, -T + (b + 1) * w};
-      const Iv x2 = Sq(x), y2 = Sq(y), r2 = x2 + y2;
-      const Iv radial = Iv{1.0, 1.0} + r2 * (Iv{d.k1, d.k1} + r2 * (Iv{d.k2, d.k2} + d.k3 * r2));
-      const Iv xy = x * y;
-      const Iv xd = x * radial + (2.0 * d.p1) * xy + d.p2 * (r2 + 2.0 * x2);
-      const Iv yd = y * radial + d.p1 * (r2 + 2.0 * y2) + (2.0 * d.p2) * xy;
-      if (xd.lo - kPad < x_lo || xd.hi + kPad > x_hi || yd.lo - kPad < y_lo || yd.hi + kPad > y_hi) return false;
-    }
-  }
-  return true;
-}
-
 }  // namespace
-
-double FovConeHalfAngleDeg(const Scenario& s) {
-  const double m = s.constraints.fov_margin_deg;
-  const render::PinholeCamera cam = render::PinholeCamera::FromConfig(s.camera);
-  // Undistorted: an axis angle |α| ≤ θ (tan α = t_y/t_x, |t_y| ≤ t_x tan θ inside the cone) keeps
-  // the margin box's corners α ± m within the border's axis half-angles.
-  if (cam.distortion.IsZero()) return s.camera.MinHalfFovDeg() - m;
-  // Distorted: the corners' undistorted coordinates (tan(α ± m), tan(β ± m)) lie in [−T, T]²
-  // with T = tan(θ + m); bisect for the largest θ whose square the lens maps into the image.
-  const double x_lo = -cam.Cx() / cam.Fx(), x_hi = (cam.width_px - cam.Cx()) / cam.Fx();
-  const double y_lo = -cam.Cy() / cam.Fy(), y_hi = (cam.height_px - cam.Cy()) / cam.Fy();
-  auto fits = [&](double theta_deg) {
-    return SquareMapsInside(cam.distortion, std::tan((theta_deg + m) * kDegToRad), x_lo, x_hi, y_lo, y_hi);
-  };
-  if (!fits(0.0)) return -m;  // not even the boresight's margin box: no cone (the check fails)
-  double lo = 0.0, hi = 89.0 - m;
-  for (int it = 0; it < 40; ++it) {
-    const double mid = 0.5 * (lo + hi);
-    (fits(mid) ? lo : hi) = mid;
-  }
-  return lo;
-}
 
 std::vector<FovSegmentBound> FieldOfViewBounds(const funnel::FunnelProblem& p, const std::vector<Mat6>& Q) {
   const Scenario& s = p.scenario();
@@ -199,7 +138,7 @@ std::vector<ConditionCheck> StateLimitChecks(const funnel::FunnelProblem& p, con
   // A cone gives away the corners of the image: a funnel can lie inside the field of view and
   // outside the cone.  Its failure is reported and leaves the field of view to the sampled check.
   fov_proved.required = false;
-  const double cone = FovConeHalfAngleDeg(s);
+  const double cone = camera::FovConeHalfAngleDeg(s.camera, s.constraints.fov_margin_deg);
   for (const FovSegmentBound& b : FieldOfViewBounds(p, sol.Q)) {
     if (cone - b.bound_deg() < fov_proved.worst) {
       fov_proved.worst = cone - b.bound_deg();

@@ -54,13 +54,6 @@ inline constexpr const char* kFieldOfViewProvedCondition =
 inline constexpr const char* kFieldOfViewCondition =
     "field of view -max(FOV constraint) on boundary points of E_Q(t) (sampled)";
 
-/// The half-angle [deg] of a cone about the boresight (+x_B) every direction of which satisfies
-/// the field-of-view constraint (FovConstraintAlong ≤ 0, constraints.fov_margin_deg included),
-/// docs/theory.md § State limits for every t: MinHalfFovDeg − margin for an undistorted camera;
-/// with lens distortion the largest θ (bisection) for which the lens maps the square
-/// [−tan(θ + m), tan(θ + m)]² of undistorted coordinates inside the image (interval arithmetic).
-double FovConeHalfAngleDeg(const Scenario& s);
-
 /// An upper bound on the angle between the boresight and the target over a piece [t_a, t_b] of an
 /// interval within one nominal row segment, for every t there and every state of E_Q(t):
 /// the nominal's own angle (from either end row) plus the funnel's (docs/theory.md § State limits
@@ -78,7 +71,7 @@ std::vector<FovSegmentBound> FieldOfViewBounds(const funnel::FunnelProblem& prob
 /// - the rate limit for every t: max over E_Q(t) of |ω̄ᵢ(t) + η_ω,i| ≤ ω_max on each row segment's
 ///   piece of an interval, with |ω̄ᵢ| bounded by its cubic's Bernstein control points and Q̃_ωω,ii
 ///   by its value at the piece's ends (margin relative to ω_max);
-/// - the field of view for every t: FovConeHalfAngleDeg − FieldOfViewBounds (margin in degrees;
+/// - the field of view for every t: camera::FovConeHalfAngleDeg − FieldOfViewBounds (margin in degrees;
 ///   not `required`: where it fails, the field of view is the sampled statement below);
 /// - the true nonlinear field of view (FovConstraint, the synthesis's model with
 ///   constraints.fov_margin_deg) on sampled boundary points of the attitude projection of E_Q(t)
@@ -171,7 +164,7 @@ struct MonteCarloResult {
   double max_torque_Nm = 0.0;        ///< max over runs and axes of |u_i| (the torque limit)
   double max_rate_rad_s = 0.0;       ///< max over runs, steps and axes of |ω_i| (constraints.omega_max_rad_s)
   double max_off_boresight_deg = 0.0;  ///< max over runs and steps of the target's angle off the boresight
-  double max_outside_fov_s = 0.0;    ///< [s] max over runs of the time beyond half FOV − fov_margin_deg
+  double max_outside_fov_s = 0.0;    ///< [s] max over runs of the time outside the field-of-view cone (camera::FovConeHalfAngleDeg)
   int runs_outside_fov = 0;          ///< runs that spent any time there
   Vec3 max_rate_axis_rad_s = Vec3::Zero();  ///< [rad/s] per body axis, max over runs and steps of |ω_i|
   int runs_above_rate_limit = 0;     ///< runs with |ω_i| > constraints.omega_max_rad_s at some step (a failure)

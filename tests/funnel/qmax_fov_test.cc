@@ -6,11 +6,11 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include "camera/camera.h"
 #include "core/scenario.h"
 #include "dynamics/mrp.h"
 #include "funnel/qmax.h"
 #include "guidance/pointing.h"
-#include "render/camera.h"
 
 namespace rcvs::funnel {
 namespace {
@@ -50,7 +50,7 @@ TEST(FovConstraint, IsTheDistortedImageBorderAtZeroMargin) {
   s.camera = LoadScenario(std::string(RCVS_SOURCE_DIR) + "/scenarios/mesh_target.toml").camera;
   ASSERT_NE(s.camera.k1, 0.0);
   s.constraints.fov_margin_deg = 0.0;
-  const render::PinholeCamera cam = render::PinholeCamera::FromConfig(s.camera);
+  const camera::PinholeCamera cam = camera::PinholeCamera::FromConfig(s.camera);
   for (const Eigen::Vector2d& border : {Eigen::Vector2d(0.0, 58.0), Eigen::Vector2d(160.0, 30.0),
                                         Eigen::Vector2d(100.0, 0.0), Eigen::Vector2d(40.0, 120.0)}) {
     const Eigen::Vector2d inward = (Eigen::Vector2d(80.0, 60.0) - border).normalized();

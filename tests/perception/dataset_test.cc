@@ -14,7 +14,7 @@
 #include "core/io.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
-#include "render/camera.h"
+#include "camera/camera.h"
 
 namespace rcvs::perception {
 namespace {
@@ -88,7 +88,7 @@ TEST(DatasetPlan, StatesAndLabelsAreConsistent) {
   const auto& f = F();
   const guidance::NominalInterpolator interp(f.nominal, f.s.ego.inertia_kg_m2);
   const Dataset s2 = PlanDataset(f.s, f.nominal, Split::kS2);
-  const render::PinholeCamera cam = render::PinholeCamera::FromConfig(f.s.camera);
+  const camera::PinholeCamera cam = camera::PinholeCamera::FromConfig(f.s.camera);
   const Mat3 dcm_TH = dynamics::MrpToDcm(f.s.target.sigma_TH);
   for (size_t i = 0; i < s2.samples.size(); i += 37) {
     const auto& smp = s2.samples[i];

@@ -70,7 +70,7 @@ TEST(MotionBlur, YawRateSmearsAMarkerAlongTheColumns) {
   EXPECT_NEAR(ub, us, 0.3);
   EXPECT_NEAR(vb, vs, 0.3);
   // A uniform streak of length ℓ adds ℓ²/12 to the variance.
-  const double f = PinholeCamera::FromConfig(s.camera).FocalPx();
+  const double f = camera::PinholeCamera::FromConfig(s.camera).FocalPx();
   const double streak = f * std::tan(0.5 * 0.1 * 0.5) * 2.0;
   EXPECT_NEAR(ColumnSpread(blurred) - ColumnSpread(sharp), streak * streak / 12.0, 0.15 * streak * streak / 12.0);
 }
@@ -121,7 +121,7 @@ TEST(Stars, TheTargetHidesTheStarsBehindIt) {
   o.star_gain = 1e8;
   const RenderPose pose = LookingAtTheTarget(s);
   const Image img = Renderer(s, o).Render(pose);
-  const PinholeCamera cam = PinholeCamera::FromConfig(s.camera);
+  const camera::PinholeCamera cam = camera::PinholeCamera::FromConfig(s.camera);
   const double f = cam.FocalPx(), rho = kR_BT_H.norm(), r_px = f * std::tan(std::asin(4.0 / rho));
   int inside_lit = 0, outside_lit = 0;
   for (int v = 0; v < img.height; ++v)

@@ -1,15 +1,15 @@
-// The state limits for every t (docs/theory.md § State limits for every t): the cone about the
-// boresight lies inside the field-of-view constraint for the square pinhole, an off-centre
-// undistorted camera and a distorted one; the angle bound of every piece is never below the true
-// angle between the boresight and the target at random times and boundary points of E_Q(t),
-// its nominal part never below a 1-ms scan of the nominal's own angle, and each is tight to a
-// stated factor.
+// The state limits for every t (docs/theory.md § State limits for every t): the angle bound of
+// every piece is never below the true angle between the boresight and the target at random times
+// and boundary points of E_Q(t), its nominal part never below a 1-ms scan of the nominal's own
+// angle, and each is tight to a stated factor.  (The cone about the boresight those bounds are
+// compared with is tested with the camera model, tests/camera/fov_test.cc.)
 #include <algorithm>
 #include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "camera/fov.h"
 #include "core/scenario.h"
 #include "dynamics/mrp.h"
 #include "errormodel/error_profile.h"
@@ -19,52 +19,6 @@
 
 namespace rcvs::verify {
 namespace {
-
-// Directions at angle θ [deg] off the boresight +x, `n` azimuths.
-std::vector<Vec3> ConeDirections(double theta_deg, int n) {
-  std::vector<Vec3> out;
-  const double th = theta_deg * kDegToRad;
-  for (int i = 0; i < n; ++i) {
-    const double az = 2.0 * M_PI * i / n;
-    out.emplace_back(std::cos(th), std::sin(th) * std::cos(az), std::sin(th) * std::sin(az));
-  }
-  return out;
-}
-
-// Largest FovConstraintAlong over the cone of half-angle θ (body = N: σ = 0).
-double WorstOnCone(const Scenario& s, double theta_deg) {
-  double worst = -INFINITY;
-  for (const Vec3& d : ConeDirections(theta_deg, 3600)) worst = std::max(worst, funnel::FovConstraintAlong(s, Vec3::Zero(), d));
-  return worst;
-}
-
-TEST(FovCone, TheConeIsInsideTheConstraintAndTouchesItForThreeCameras) {
-  Scenario square = DefaultScenario();
-  EXPECT_DOUBLE_EQ(FovConeHalfAngleDeg(square), 0.5 * square.camera.fov_deg - square.constraints.fov_margin_deg);
-
-  Scenario offset = DefaultScenario();  // undistorted, principal point off centre, fy ≠ fx
-  offset.camera.width_px = 160;
-  offset.camera.height_px = 120;
-  offset.camera.fx_px = 200.0;
-  offset.camera.fy_px = 190.0;
-  offset.camera.cx_px = 86.0;
-  offset.camera.cy_px = 55.0;
-  // The nearest border: atan(55/190) = 16.15°, minus the 4° margin.
-  EXPECT_NEAR(FovConeHalfAngleDeg(offset), std::atan(55.0 / 190.0) * kRadToDeg - 4.0, 1e-12);
-
-  const Scenario distorted = LoadScenario(std::string(RCVS_SOURCE_DIR) + "/scenarios/mesh_target.toml");
-  ASSERT_NE(distorted.camera.k1, 0.0);
-
-  for (const Scenario* s : std::vector<const Scenario*>{&square, &offset, &distorted}) {
-    const double cone = FovConeHalfAngleDeg(*s);
-    ASSERT_GT(cone, 1.0);
-    for (double f : {0.25, 0.5, 0.75, 0.999}) EXPECT_LE(WorstOnCone(*s, f * cone), 0.0) << f;
-    // Tight: half a degree wider, some direction of the cone leaves the field of view (for the
-    // distorted camera the interval enclosure may give away a little more: 1°).
-    const double wider = s == &distorted ? 1.0 : 0.05;
-    EXPECT_GT(WorstOnCone(*s, cone + wider), 0.0) << "cone " << cone;
-  }
-}
 
 // A problem on the default scenario with six nodes and hand-made funnels: Q_σσ a random
 // rotation of diag(a², (a/2)², (a/3)²) (physical MRP units a), the rate block small.
@@ -244,7 +198,7 @@ TEST(StateLimitsOracle, TheRateAndFieldOfViewBoundsAreTheFormulasOfTheTheory) {
 TEST(FovBound, TheProvedConditionFailsWhereAPieceLeavesTheCone) {
   const Piecewise& c = Problem();
   std::mt19937_64 rng(11);
-  const double cone = FovConeHalfAngleDeg(c.s);
+  const double cone = camera::FovConeHalfAngleDeg(c.s.camera, c.s.constraints.fov_margin_deg);
   for (double a : {0.02, 0.06}) {
     std::vector<Mat6> Q = Funnel(c, a, rng);
     funnel::QProblemSolution sol;

@@ -9,7 +9,7 @@
 #include "core/scenario.h"
 #include "guidance/nominal.h"
 #include "guidance/pointing.h"
-#include "render/camera.h"
+#include "camera/camera.h"
 #include "report/gnuplot.h"
 #include "report/internal/artifacts.h"
 #include "report/report.h"
@@ -26,7 +26,7 @@ struct FigureContext {
   GnuplotSession& gp;
   double T0 = 0, T = 0;              ///< [s] the nominal's first and last row
   guidance::NominalInterpolator interp;        ///< x̄(t), cubic Hermite between the nominal rows
-  render::PinholeCamera cam;
+  camera::PinholeCamera cam;
   guidance::PointingGuidance guidance;
 };
 

@@ -28,7 +28,7 @@ struct LoopRun {
   double max_V = 0.0, max_c = 0.0, terminal_deg = 0.0, max_torque = 0.0;
   double max_rate = 0.0;               ///< [rad/s] max_t max_i |ω_i|
   double max_off_boresight_deg = 0.0;  ///< [deg] max_t angle of the target off the boresight
-  double outside_fov_s = 0.0;          ///< [s] time with the target beyond half FOV − constraints.fov_margin_deg
+  double outside_fov_s = 0.0;          ///< [s] time with the target outside the field-of-view cone (camera::FovConeHalfAngleDeg)
   Vec3 max_rate_axis = Vec3::Zero();   ///< [rad/s] max_t |ω_i| per body axis
   double max_fov = -INFINITY;          ///< [-] max_t FovConstraint (the synthesis's field-of-view model; ≤ 0 inside)
   bool within_rate_limit = true, within_fov = true;

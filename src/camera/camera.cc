@@ -1,4 +1,4 @@
-#include "render/camera.h"
+#include "camera/camera.h"
 
 #include <Eigen/LU>
 
@@ -6,7 +6,7 @@
 #include <limits>
 #include <string>
 
-namespace rcvs::render {
+namespace rcvs::camera {
 
 Eigen::Vector2d LensDistortion::Distort(const Eigen::Vector2d& xy) const {
   const double x = xy.x(), y = xy.y(), r2 = x * x + y * y;
@@ -71,12 +71,15 @@ PinholeCamera PinholeCamera::FromConfig(const CameraConfig& c) {
   return cam;
 }
 
-double PinholeCamera::FocalPx() const {
-  return fx_px > 0.0 ? fx_px : 0.5 * width_px / std::tan(0.5 * fov_deg * M_PI / 180.0);
+CameraConfig PinholeCamera::Config() const {
+  return {fov_deg, width_px, height_px, fx_px, fy_px, cx_px, cy_px,
+          distortion.k1, distortion.k2, distortion.k3, distortion.p1, distortion.p2};
 }
-double PinholeCamera::Fy() const { return fx_px > 0.0 ? fy_px : FocalPx(); }
-double PinholeCamera::Cx() const { return fx_px > 0.0 ? cx_px : 0.5 * width_px; }
-double PinholeCamera::Cy() const { return fx_px > 0.0 ? cy_px : 0.5 * height_px; }
+
+double PinholeCamera::FocalPx() const { return Config().Fx(); }
+double PinholeCamera::Fy() const { return Config().Fy(); }
+double PinholeCamera::Cx() const { return Config().Cx(); }
+double PinholeCamera::Cy() const { return Config().Cy(); }
 
 std::optional<Eigen::Vector2d> PinholeCamera::Project(const Vec3& p_C) const {
   if (p_C.x() <= 0.0) return std::nullopt;
@@ -108,23 +111,6 @@ Vec3 PixelRays::Direction(double u, double v) const {
   return Vec3(1.0, -xy.x(), -xy.y()).normalized();
 }
 
-std::optional<std::string> PinholeCamera::Validate() const {
-  if (!(fov_deg > 0.0 && fov_deg < 179.0))
-    return "PinholeCamera::fov_deg = " + std::to_string(fov_deg) + ". Violated: 0 < fov_deg < 179";
-  if (width_px < 1 || width_px > 8192)
-    return "PinholeCamera::width_px = " + std::to_string(width_px) + ". Violated: 1 <= width_px <= 8192";
-  if (height_px < 1 || height_px > 8192)
-    return "PinholeCamera::height_px = " + std::to_string(height_px) + ". Violated: 1 <= height_px <= 8192";
-  if (fx_px > 0.0 && !(fy_px > 0.0 && cx_px > 0.0 && cy_px > 0.0))
-    return "PinholeCamera::fx_px = " + std::to_string(fx_px) + ". Violated: fy_px, cx_px, cy_px > 0 when fx_px > 0";
-  for (const double u : {0.0, static_cast<double>(width_px)}) {
-    for (const double v : {0.0, static_cast<double>(height_px)}) {
-      if (!distortion.Undistort(Eigen::Vector2d((u - Cx()) / Fx(), (v - Cy()) / Fy())))
-        return "PinholeCamera::distortion: the image corner (" + std::to_string(u) + ", " + std::to_string(v) +
-               ") px has no undistorted direction. Violated: the lens model is one-to-one over the image";
-    }
-  }
-  return std::nullopt;
-}
+std::optional<std::string> PinholeCamera::Validate() const { return ValidateCamera(Config()); }
 
-}  // namespace rcvs::render
+}  // namespace rcvs::camera

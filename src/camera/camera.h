@@ -1,5 +1,9 @@
-// Pinhole camera of the ego with intrinsics and Brown–Conrady lens distortion:
-// boresight +x_C, camera frame C = body frame B.
+// The camera model (docs/rendering.md § Camera model): the pinhole of the ego with intrinsics and
+// Brown–Conrady lens distortion, boresight +x_C, camera frame C = body frame B.  The renderer,
+// the dataset's labels, the synthesis's field of view (camera/fov.h) and the verifier all project
+// through it; the focal length of the fov_deg pinhole and the camera's validation are the
+// functions beside CameraConfig (core/scenario.h), so that the scenario checks a camera as the
+// camera model does.
 //
 // Image axes (docs/rendering.md): column u grows to the right along −y_C, row v grows downward
 // along −z_C, so "image up" is +z_B (the camera-up axis of docs/frames.md) and the image is not
@@ -8,8 +12,9 @@
 //   x = −y_C / x_C,  y = −z_C / x_C                              normalised (undistorted) coordinates
 //   (x_d, y_d) = D(x, y)                                          (P2) Brown–Conrady [1]
 //   u = c_x + f_x x_d,   v = c_y + f_y y_d                        (P1)
-// Without intrinsics f_x = f_y = (W/2) / tan(fov/2), (c_x, c_y) = (W/2, H/2) and D is the identity:
-// the square pinhole of every earlier version, computed by the same floating-point operations.
+// Without intrinsics f_x = f_y = (W/2) / tan(fov/2) (FovFocalPx), (c_x, c_y) = (W/2, H/2) and D is
+// the identity; the projection and the ray of that camera are then evaluated without the lens
+// terms, so that they are the plain pinhole's floating-point operations.
 //
 // [1] D. C. Brown, "Decentering distortion of lenses", Photogrammetric Engineering 32(3), 1966;
 //     the coefficient convention of OpenCV's calib3d (k1, k2, p1, p2, k3).
@@ -23,7 +28,7 @@
 #include "core/scenario.h"
 #include "core/types.h"
 
-namespace rcvs::render {
+namespace rcvs::camera {
 
 /// Brown–Conrady distortion of normalised image coordinates, r² = x² + y²:     (P2)
 ///   x_d = x (1 + k1 r² + k2 r⁴ + k3 r⁶) + 2 p1 x y + p2 (r² + 2 x²)
@@ -58,7 +63,9 @@ struct PinholeCamera {
   LensDistortion distortion{};  ///< (P2); zero: none
 
   static PinholeCamera FromConfig(const CameraConfig& c);
-  double FocalPx() const;  ///< [px] f_x of (P1)
+  /// The same camera as the scenario's configuration (the inverse of FromConfig).
+  CameraConfig Config() const;
+  double FocalPx() const;  ///< [px] f_x of (P1): CameraConfig::Fx
   double Fx() const { return FocalPx(); }
   double Fy() const;  ///< [px]
   double Cx() const;  ///< [px]
@@ -78,12 +85,13 @@ struct PinholeCamera {
     return uv.x() >= 0 && uv.x() <= width_px && uv.y() >= 0 && uv.y() <= height_px;
   }
 
+  /// ValidateCamera (core/scenario.h) of Config().
   [[nodiscard]] std::optional<std::string> Validate() const;
 };
 
-/// PinholeCamera::RayDirection for many pixels: the intrinsics evaluated once, then the same
-/// arithmetic, so the directions are the same bit for bit.  (Ray directions were a third of a
-/// render's time, half of that the tan of the focal length from the field of view, twice a ray.)
+/// PinholeCamera::RayDirection for many pixels: the intrinsics (and the tan of the focal length)
+/// evaluated once, then the same arithmetic, so the directions are the same bit for bit and a
+/// ray costs a normalisation.
 class PixelRays {
  public:
   explicit PixelRays(const PinholeCamera& camera);
@@ -96,4 +104,4 @@ class PixelRays {
   bool distorted_;
 };
 
-}  // namespace rcvs::render
+}  // namespace rcvs::camera

@@ -1,10 +1,13 @@
-#include "render/camera.h"
+// The camera model (camera/camera.h, docs/rendering.md (P1)–(P3)): the projection's axes and
+// image border, the fov_deg pinhole's closed form bit for bit, the intrinsics and the lens
+// model's inverse, and the validation shared with the scenario.
+#include "camera/camera.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-namespace rcvs::render {
+namespace rcvs::camera {
 namespace {
 
 TEST(PinholeCamera, BoresightProjectsToTheImageCentre) {
@@ -45,11 +48,32 @@ TEST(PinholeCamera, PointsBehindTheCameraDoNotProject) {
 
 TEST(PinholeCamera, RejectsZeroFieldOfView) {
   const PinholeCamera cam{0.0, 128, 128};
-  EXPECT_EQ(cam.Validate().value_or(""), "PinholeCamera::fov_deg = 0.000000. Violated: 0 < fov_deg < 179");
+  EXPECT_EQ(cam.Validate().value_or(""), "camera.fov_deg: 0.0 must satisfy 0 < fov_deg < 179");
 }
 
-// The fov_deg camera must keep the projection of every earlier version bit for bit: the dataset
-// labels, images and funnel of the default scenario depend on it.
+// The focal length of the fov_deg pinhole in closed form, (W/2) / tan(fov/2): the image border
+// at the half field of view, for square and non-square images; the camera model and the
+// scenario's configuration give the same number, bit for bit.
+TEST(PinholeCamera, FocalLengthIsTheClosedFormOfTheFieldOfView) {
+  for (const double fov_deg : {20.0, 40.0, 90.0}) {
+    for (const int width_px : {64, 128, 160}) {
+      const PinholeCamera cam{fov_deg, width_px, 96};
+      const double f = 0.5 * width_px / std::tan(0.5 * fov_deg * M_PI / 180.0);
+      EXPECT_EQ(cam.FocalPx(), f);
+      EXPECT_EQ(cam.Fy(), f);
+      EXPECT_EQ(FovFocalPx(fov_deg, width_px), f);
+      EXPECT_EQ(cam.Config().Fx(), f);
+      EXPECT_EQ(cam.Cx(), 0.5 * width_px);
+      EXPECT_EQ(cam.Cy(), 48.0);
+      if (fov_deg == 90.0) {
+        EXPECT_NEAR(f, 0.5 * width_px, 1e-12);  // tan 45° = 1
+      }
+    }
+  }
+}
+
+// The fov_deg camera's projection and rays are the plain pinhole's formulas bit for bit: the
+// dataset labels, images and funnel of the default scenario depend on it.
 TEST(PinholeCamera, DefaultCameraKeepsTheOriginalFormulasBitForBit) {
   const PinholeCamera cam = PinholeCamera::FromConfig(CameraConfig{});
   const double f = 0.5 * 128 / std::tan(0.5 * 40.0 * M_PI / 180.0);
@@ -84,6 +108,20 @@ CameraConfig CalibratedCamera() {
   c.p1 = 1.5e-3;
   c.p2 = -8e-4;
   return c;
+}
+
+// FromConfig and Config are inverse: every field (intrinsics and the five lens coefficients)
+// goes through, so the validation of the scenario sees the camera the model projects with.
+TEST(PinholeCamera, ConfigIsTheInverseOfFromConfig) {
+  CameraConfig c = CalibratedCamera();
+  c.fov_deg = 33.0;
+  const CameraConfig back = PinholeCamera::FromConfig(c).Config();
+  EXPECT_EQ(back.fov_deg, c.fov_deg);
+  EXPECT_EQ(back.width_px, c.width_px);
+  EXPECT_EQ(back.height_px, c.height_px);
+  EXPECT_EQ(Eigen::Vector4d(back.fx_px, back.fy_px, back.cx_px, back.cy_px), Eigen::Vector4d(c.fx_px, c.fy_px, c.cx_px, c.cy_px));
+  EXPECT_EQ((Eigen::Matrix<double, 5, 1>() << back.k1, back.k2, back.k3, back.p1, back.p2).finished(),
+            (Eigen::Matrix<double, 5, 1>() << c.k1, c.k2, c.k3, c.p1, c.p2).finished());
 }
 
 TEST(PinholeCamera, BoresightLandsAtThePrincipalPoint) {
@@ -135,12 +173,12 @@ TEST(LensDistortion, JacobianMatchesFiniteDifferences) {
 
 TEST(PinholeCamera, RejectsALensThatFoldsBackInsideTheImage) {
   CameraConfig c = CalibratedCamera();
-  c.k1 = -0.9;  // ρ(r) = r − 0.9 r³ peaks at r = 0.61, inside the corner radius 0.65
+  c.k1 = -0.9;  // ρ(r) = r − 0.9 r³ peaks at r = 0.61 (ρ = 0.41), short of the corner radius 0.55
   c.k2 = c.k3 = 0.0;
   const PinholeCamera cam = PinholeCamera::FromConfig(c);
   EXPECT_EQ(cam.Validate().value_or(""),
-            "PinholeCamera::distortion: the image corner (0.000000, 0.000000) px has no undistorted direction. "
-            "Violated: the lens model is one-to-one over the image");
+            "camera.k1: the lens distortion (k1, k2, k3) folds back at normalised radius 0.609, inside the image "
+            "(corner radius 0.552); the lens model must be one-to-one");
   EXPECT_NEAR(cam.distortion.MonotonicRadius(), std::sqrt(1.0 / 2.7), 1e-12);
 }
 
@@ -153,4 +191,4 @@ TEST(PinholeCamera, PointsBeyondTheMonotonicRadiusDoNotProject) {
 }
 
 }  // namespace
-}  // namespace rcvs::render
+}  // namespace rcvs::camera
