@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/bernstein.h"
+#include "core/eigenvalues.h"
 #include "core/interp.h"
 
 namespace rcvs::funnel {
@@ -56,8 +57,8 @@ std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& p, const
     RemainderBound& rb = out[j];
     for (const int k : {j, j + 1}) {
       const Mat6& B = bound[k];
-      rb.rho_sigma = std::max(rb.rho_sigma, std::sqrt(Eigen::SelfAdjointEigenSolver<Mat3>(Mat3(B.topLeftCorner<3, 3>())).eigenvalues().maxCoeff()));
-      rb.rho_omega = std::max(rb.rho_omega, std::sqrt(Eigen::SelfAdjointEigenSolver<Mat3>(Mat3(B.bottomRightCorner<3, 3>())).eigenvalues().maxCoeff()));
+      rb.rho_sigma = std::max(rb.rho_sigma, std::sqrt(LambdaMax(Mat3(B.topLeftCorner<3, 3>()))));
+      rb.rho_omega = std::max(rb.rho_omega, std::sqrt(LambdaMax(Mat3(B.bottomRightCorner<3, 3>()))));
     }
     // The box ã ≤ ρ_σ, b̃ ≤ ρ_ω contains the (ã, b̃) = (|η̃_σ|, |η̃_ω|) of every point of E_bound(t)
     // (λmax of a principal block is convex, so the FOH bound's is at most the nodes' larger one).

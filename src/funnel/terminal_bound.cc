@@ -3,8 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include <Eigen/Eigenvalues>
-
+#include "core/eigenvalues.h"
 #include "dynamics/mrp.h"
 
 namespace rcvs::funnel {
@@ -18,12 +17,12 @@ TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3&
   TerminalPointingBound out;
   const Mat3 Qss = 0.5 * (Q_tf.topLeftCorner<3, 3>() + Q_tf.topLeftCorner<3, 3>().transpose());
   const Mat3 Qww = 0.5 * (Q_tf.bottomRightCorner<3, 3>() + Q_tf.bottomRightCorner<3, 3>().transpose());
-  const double rho = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(Qss).eigenvalues().maxCoeff()));
+  const double rho = std::sqrt(std::max(0.0, LambdaMax(Qss)));
   Mat3 P = Mat3::Zero();
   P(1, 1) = P(2, 2) = 1.0;  // off-boresight components (boresight +x_B)
   const Mat3 W = P * dynamics::MrpBMatrix(sigma_nom).transpose();
   const Mat3 WQW = W * Qss * W.transpose();
-  const double c1 = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (WQW + WQW.transpose())).eigenvalues().maxCoeff()));
+  const double c1 = std::sqrt(std::max(0.0, SymmetricLambdaMax(WQW)));
   const double m = std::max(0.0, sigma_nom.norm() - rho);
   const double deg = 180.0 / M_PI;
   const double sn2 = (1.0 + sigma_nom.squaredNorm()) * (1.0 + sigma_nom.squaredNorm());
@@ -31,7 +30,7 @@ TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3&
   out.nominal_error_deg = nominal_error_deg;
   out.max_sigma_dev = rho;
   out.bound_deg = nominal_error_deg + PointingDeviationBound(c1, rho, m, (P * sigma_nom).norm()) * deg;
-  out.max_rate_dev_rad_s = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Mat3>(Qww).eigenvalues().maxCoeff()));
+  out.max_rate_dev_rad_s = std::sqrt(std::max(0.0, LambdaMax(Qww)));
   return out;
 }
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/eigenvalues.h"
 #include "core/io.h"
 #include "core/log.h"
 #include "funnel/qmax.h"
@@ -68,8 +69,8 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
     const std::string w = "nodes[" + std::to_string(k) + "].";
     cmp.Matrix(w + "R_max", bounds.R_max[k], nb[k].R_max);
     cmp.Matrix(w + "Q_max", bounds.Q_max[k], nb[k].Q_max, 1e-6);  // an SDP optimum, to the solver's accuracy
-    const double lmax = Eigen::SelfAdjointEigenSolver<Mat6>(nb[k].Q_max).eigenvalues().maxCoeff();
-    const double out_k = Eigen::SelfAdjointEigenSolver<Mat6>(Mat6(bounds.bound[k] - nb[k].Q_max)).eigenvalues().maxCoeff() / lmax;
+    const double lmax = LambdaMax(nb[k].Q_max);
+    const double out_k = LambdaMax(Mat6(bounds.bound[k] - nb[k].Q_max)) / lmax;
     out.bound_outside_qmax = std::max(out.bound_outside_qmax, out_k);
   }
 

@@ -6,8 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include <Eigen/Eigenvalues>
-
+#include "core/eigenvalues.h"
 #include "dynamics/mrp.h"
 #include "funnel/qmax.h"
 #include "funnel/terminal_bound.h"
@@ -29,10 +28,6 @@ std::vector<Vec3> SphereDirections(int n) {
     out.emplace_back(r * std::cos(golden * i), r * std::sin(golden * i), z);
   }
   return out;
-}
-
-double MaxEig3(const Mat3& M) {
-  return Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff();
 }
 
 // Q(t) of the first-order hold on interval j (scaled).
@@ -148,9 +143,9 @@ std::vector<FovSegmentBound> FieldOfViewBounds(const funnel::FunnelProblem& p, c
       // convex in Q, and B(σ̄(t)) is within (2 + 6S)|σ̄(t) − P0| of B(P0).
       const Mat3 Qa = ss * ss * HoldAt(p, Q, j, ta).topLeftCorner<3, 3>();
       const Mat3 Qb = ss * ss * HoldAt(p, Q, j, tb).topLeftCorner<3, 3>();
-      const double rho = std::sqrt(std::max({MaxEig3(Qa), MaxEig3(Qb), 0.0}));
+      const double rho = std::sqrt(std::max({SymmetricLambdaMax(Qa), SymmetricLambdaMax(Qb), 0.0}));
       const Mat3 W = Pp * dynamics::MrpBMatrix(P0).transpose();
-      const double c1_ref = std::sqrt(std::max({MaxEig3(W * Qa * W.transpose()), MaxEig3(W * Qb * W.transpose()), 0.0}));
+      const double c1_ref = std::sqrt(std::max({SymmetricLambdaMax(W * Qa * W.transpose()), SymmetricLambdaMax(W * Qb * W.transpose()), 0.0}));
       const double c1 = c1_ref + (2.0 + 6.0 * S) * d0 * rho;
       const double deviation = funnel::PointingDeviationBound(c1, rho, std::max(0.0, P0.norm() - d0 - rho), perp);
       out.push_back({ta, tb, nominal * kRadToDeg, deviation * kRadToDeg});

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "core/eigenvalues.h"
 #include "core/io.h"
 #include "core/log.h"
 #include "dynamics/integrator.h"
@@ -21,8 +22,8 @@
 namespace rcvs::verify {
 
 namespace {
-double MinEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().minCoeff(); }
-double MaxEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff(); }
+double MinEig(const MatX& M) { return SymmetricLambdaMin(M); }  // every check's matrix as MatX
+double MaxEig(const MatX& M) { return SymmetricLambdaMax(M); }
 
 }  // namespace
 
