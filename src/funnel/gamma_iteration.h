@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "funnel/diagnosis.h"
 #include "funnel/mproblem.h"
 #include "funnel/qmax.h"
 #include "funnel/qproblem.h"

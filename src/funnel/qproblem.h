@@ -122,98 +122,10 @@ void BuildQProblem(const FunnelProblem& problem, const QProblemInput& input, con
                    sdp::Program* prog, std::vector<sdp::SymmetricVariable>* Q, std::vector<sdp::MatrixVariable>* Y,
                    std::vector<std::array<sdp::Variable, 4>>* mult);
 
-/// The constraint families of the Q-problem a user can relax (docs/theory.md § Infeasibility
-/// diagnosis).  The lower bound Q ⪰ μ-region, the multipliers' signs and the objective are not
-/// relaxed: μ is searched over separately, and the others have no setting.
-enum class QConstraintFamily {
-  kDecrease,       ///< V̇ ≤ −λ_V V on the funnel's boundary (the DMI's three vertex LMIs)
-  kStateBound,     ///< Q ⪯ Q_max (rate and field-of-view constraints)
-  kControl,        ///< the torque of the feedback over E_Q fits R_max
-  kGainBound,      ///< ‖K̃‖ ≤ k̄ (LMI gain)
-  kErrorGain,      ///< τ̃_e ≥ k̄² λ̃ (LMI gain)
-  kErrorOffset,    ///< R α̃ ≤ μ λ̃: the μ-region absorbs the error offset
-  kMultiplierMax,  ///< multipliers ≤ synthesis.multiplier_max
-  kExit,           ///< the exit constraint of synthesis.terminal_pointing_deg
-};
-inline constexpr int kNumQConstraintFamilies = 8;
-const char* to_string(QConstraintFamily family);
-
-/// One family's share of an elastic re-solve: how much it had to be relaxed, where, and which
-/// setting would give it that room.
-struct FamilyRelaxation {
-  QConstraintFamily family = QConstraintFamily::kDecrease;
-  double slack = 0.0;            ///< [-] s_f, relative to the constraints' own scale
-  std::string worst_constraint;  ///< the constraint of the family that needs the slack most
-  std::string advice;            ///< the setting to change, and roughly to what value
-  std::string setting;           ///< the scenario field the advice names first
-  /// The value of `setting` at which this family alone would have the room the elastic
-  /// solution gave it (NaN when no single value does).  Exact for the control bound, the exit
-  /// constraint, the multiplier bound and the decay rate (the elastic optimum then satisfies the
-  /// constraint unrelaxed); a first-order estimate for the others.
-  double suggested = std::nan("");
-  /// Relaxing this family alone restores feasibility (then `slack` and `suggested` are from
-  /// that one-family re-solve); false: only together with the other families listed.
-  bool alone = false;
-};
-
-/// The elastic re-solve of an infeasible Q-problem (docs/theory.md § Infeasibility diagnosis):
-/// every relaxable constraint of family f gets + s_f ρ N (ρ its own scale, N the identity on
-/// the block the family's setting moves) and Σ_f s_f is minimised.  Each family that needs
-/// slack there is then relaxed alone; those that restore feasibility by themselves come first,
-/// least slack first, and the first is the binding one.  When none does, the joint relaxation's
-/// families are listed, largest slack first.
-struct QProblemDiagnosis {
-  bool solved = false;                  ///< the elastic problem was solved
-  std::string status;                   ///< its solver status
-  double mu = 0.0;                      ///< the μ it was diagnosed at
-  double total_slack = 0.0;             ///< Σ_f s_f of the joint relaxation at that μ
-  std::vector<FamilyRelaxation> needed;  ///< the binding family first (see above)
-  /// One line: "binding constraint: <family> (relaxed alone, slack s, worst: <where>): <advice>".
-  std::string Summary() const;
-};
-
-/// `mu_candidates` (optional): the joint relaxation is solved at each, and the μ with the least
-/// Σ_f s_f (the one closest to feasible) is diagnosed; empty: `input.mu`.
-QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& problem, const QProblemInput& input,
-                                   const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
-                                   const std::vector<double>& mu_candidates = {});
-
+/// Builds and solves the Q-problem; a solution that fails the exact vertex check is re-solved
+/// (QProblemInput::polish).  An infeasible one is diagnosed by DiagnoseQProblem (funnel/diagnosis.h).
 QProblemSolution SolveQProblem(const FunnelProblem& problem, const QProblemInput& input,
                                const sdp::SolverBackend& backend, const sdp::SolverOptions& options);
-
-/// Does the funnel of `sol` (its Q, gain and γ fixed) still prove the certificate when every
-/// perception bound is `error_scale` × the recorded one?  Per interval, the multipliers are
-/// re-chosen by a small SDP in them alone (decrease vertex LMIs, error rows, multiplier bounds),
-/// the solution is accepted only when its vertex matrices pass the exact check (λmax ≤ 1e-9 of
-/// ‖M‖), and the control condition, which has no multiplier, is evaluated directly; the hold's
-/// bound must close (docs/theory.md § Robustness margin).  `why`: the first failing part.
-bool HoldsWithErrorScale(const FunnelProblem& problem, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
-                         const QProblemSolution& sol, double error_scale, const sdp::SolverBackend& backend,
-                         const sdp::SolverOptions& options, std::string* why = nullptr);
-
-/// The largest c (to a relative `rel_tol`, at most `c_max`) for which HoldsWithErrorScale holds:
-/// bisection on the proof, never on samples.  0 when it fails at c = 1.
-struct RobustnessMargin {
-  double factor = 0.0;     ///< [-] c
-  double failing = 0.0;    ///< [-] the smallest factor tried that fails (∞ when c_max holds)
-  std::string limit;       ///< what fails there
-  int evaluations = 0;
-  double seconds = 0.0;
-};
-RobustnessMargin ComputeRobustnessMargin(const FunnelProblem& problem, const std::vector<Mat6>& bound,
-                                         const std::vector<Mat3>& R_max, const QProblemSolution& sol,
-                                         const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
-                                         double c_max = 8.0, double rel_tol = 0.01);
-
-/// The design's margin: the largest c (to `rel_tol`, at most `c_max`) for which the final
-/// Q-problem of `sol` — its state bound, R_max, γ (valid on the bound), μ and λ_V — is still
-/// feasible with every perception bound × c and its solution passes the exact vertex check: a
-/// smaller funnel, but a certificate, exists for errors c× the bound (docs/theory.md
-/// § Robustness margin).  One Q-problem per step.
-RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& problem, const std::vector<Mat6>& bound,
-                                        const std::vector<Mat3>& R_max, const QProblemSolution& sol,
-                                        const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
-                                        double c_max = 8.0, double rel_tol = 0.05);
 
 /// max over the intervals of λmax/max(1, ‖M‖) of the three decrease vertex matrices (≤ 1e-9 is
 /// the exact check); `absolute`: the largest λmax itself.
@@ -231,7 +143,22 @@ MatX DecreaseConditionMatrix(const FunnelProblem& problem, const QProblemSolutio
 /// decrease condition at every t of the interval.
 std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& problem, const QProblemSolution& sol, int interval);
 
-/// M(A, Q, Y) of the header evaluated numerically (Q̇ given), for tests and verification.
+/// M(A, Q, Y) of the header as an affine matrix in (Q, Y, the multipliers m = [τ̃, τ̃_e, α̃, λ̃]):
+/// the builder's decrease LMIs are −M ⪰ 0 (and the robustness margin re-chooses m with it).
+sdp::AffineMatrix DmiMatrix(const FunnelProblem& problem, const Mat6& A, const sdp::AffineMatrix& Q,
+                            const sdp::AffineMatrix& Y, const sdp::AffineMatrix& Qdot,
+                            const std::array<sdp::Variable, 4>& m, double gamma, double s_q, double lambda_V);
+
+/// The fixed-gain decrease matrix (FixedGainDmiNumeric below) as an affine matrix in (Q, the
+/// multipliers m = [τ̃, λ̃_roll, λ̃_los, λ̃_rate, α̃_roll, α̃_los, α̃_rate]): `K` is data, so
+/// A_cl = A + BK and the error column B K P_cᵀ are constant.
+sdp::AffineMatrix FixedGainDmi(const FunnelProblem& problem, const Mat6& A, const MatX& K, const sdp::AffineMatrix& Q,
+                               const sdp::AffineMatrix& Qdot, const Mat6& basis, const Mat6& C_mu,
+                               const std::array<double, 3>& s_qc, const std::array<sdp::Variable, 7>& m, double gamma,
+                               double lambda_V);
+
+/// M(A, Q, Y) of the header evaluated numerically (Q̇ given): an implementation independent of
+/// the affine one, for tests and verification.
 MatX DmiMatrixNumeric(const FunnelProblem& problem, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
                       const IntervalMultipliers& m, double gamma, double s_q, double lambda_V);
 

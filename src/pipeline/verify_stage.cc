@@ -20,6 +20,7 @@
 #include "perception/perception_map.h"
 #include "sdp/solver.h"
 #include "verify/provenance.h"
+#include "verify/robustness_margin.h"
 #include "verify/verify.h"
 #include "verify/vision.h"
 
@@ -128,13 +129,13 @@ int RunVerifyStage(const RunContext& ctx) {
   // perception bound for which this funnel still proves the certificate (reported, not a verdict).
   // Rank 0 alone writes verify.json (the other ranks only share the Monte Carlo campaigns).
   const bool root = ctx.job == nullptr || ctx.job->is_root();
-  funnel::RobustnessMargin robust, design;
+  verify::RobustnessMargin robust, design;
   if (dense.holds && provenance.holds && root) {
     const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
-    robust = funnel::ComputeRobustnessMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
+    robust = verify::ComputeRobustnessMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
     spdlog::info("verify: robustness margin of this funnel {:.3f} ({} proofs, {:.1f} s){}", robust.factor,
                  robust.evaluations, robust.seconds, robust.limit.empty() ? "" : "; beyond it: " + robust.limit);
-    design = funnel::ComputeSynthesisMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
+    design = verify::ComputeSynthesisMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
     spdlog::info("verify: robustness margin of the design {:.3f} ({} Q-problems, {:.1f} s){}", design.factor,
                  design.evaluations, design.seconds, design.limit.empty() ? "" : "; beyond it: " + design.limit);
   }
@@ -198,7 +199,7 @@ int RunVerifyStage(const RunContext& ctx) {
       widen_l[c] = std::max(widen_l[c], hb.l_c[c] - problem.intervals()[j].l_c[c]);
     }
   }
-  auto margin_json = [](const funnel::RobustnessMargin& m) {
+  auto margin_json = [](const verify::RobustnessMargin& m) {
     return nlohmann::json{{"factor", m.factor},
                           {"failing_factor", std::isfinite(m.failing) ? nlohmann::json(m.failing) : nlohmann::json("none up to 8")},
                           {"limit", m.limit},

@@ -1,5 +1,5 @@
 # Verification (docs/verify.md): the dense certificate check, the γ re-check, the model-error Monte
 # Carlo and vision in the loop (rendered images through the CNN: render and perception stages).
 rcvs_add_stage(verify
-  SOURCES verify.cc verify_record.cc closed_loop.cc vision.cc run_share.cc provenance.cc state_limits.cc
+  SOURCES verify.cc verify_record.cc closed_loop.cc vision.cc run_share.cc provenance.cc state_limits.cc robustness_margin.cc
   DEPS rcvs_funnel rcvs_perception rcvs_render)

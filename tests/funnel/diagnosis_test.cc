@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "errormodel/error_model.h"
+#include "funnel/diagnosis.h"
 #include "funnel/gamma_iteration.h"
 #include "funnel/qmax.h"
 #include "funnel/qproblem.h"

@@ -1,7 +1,7 @@
 // verify from first principles (docs/verify.md § Provenance): a funnel.json whose recorded
 // constants disagree with the scenario and the upstream artifacts is rejected, naming what
-// disagrees; a missing key is an InputError naming it.  A small fixed-gain certificate (6 nodes,
-// the synthetic profile plus per-channel bounds, the direct channel, SDPA).
+// disagrees; a missing key is an InputError naming it.  On the small fixed-gain certificate of
+// provenance_certificate.h.
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -14,53 +14,15 @@
 #include "guidance/nominal.h"
 #include "sdp/solver.h"
 #include "verify/provenance.h"
+#include "verify/provenance_certificate.h"
 
 namespace rcvs::verify {
 namespace {
 
-Scenario SmallScenario() {
-  Scenario s = DefaultScenario();
-  s.horizon.nodes = 6;
-  s.synthesis.samples_per_interval = 500;
-  s.synthesis.mu_search = false;
-  s.synthesis.mu = 0.05;
-  s.synthetic_error.range_exponent = 0.0;
-  return s;
-}
-
-// The synthetic profile plus per-channel bounds; `los_offset_factor` scales the line of sight's l.
-errormodel::ErrorProfile Errors(const Scenario& s, const guidance::NominalTrajectory& nominal, double los_offset_factor = 1.0) {
-  errormodel::ErrorProfile errors = errormodel::SyntheticErrorProfile(s, nominal);
-  const size_t n = errors.t.size();
-  const double sc[3] = {0.1, 0.02, 0.005}, lc[3] = {0.02, 0.004 * los_offset_factor, 0.002};
-  for (int c = 0; c < 3; ++c) errors.channels.push_back({std::vector<double>(n, sc[c]), std::vector<double>(n, lc[c])});
-  const guidance::NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
-  for (double t : errors.t) errors.sigma_nom.push_back(interp.State(t).head<3>());
-  return errors;
-}
-
-struct ProvenanceCertificate {
-  Scenario s;
-  guidance::NominalTrajectory nominal;
-  nlohmann::json funnel;  ///< as written to funnel.json and parsed back
-};
-
-const ProvenanceCertificate& ProvenanceSmall() {
-  static const ProvenanceCertificate* c = [] {
-    auto* out = new ProvenanceCertificate;
-    out->s = SmallScenario();
-    out->nominal = guidance::SimulateNominal(out->s);
-    const funnel::FunnelProblem p(out->s, out->nominal, Errors(out->s, out->nominal), funnel::NonlinearityChannel::kDirect,
-                          funnel::GainSource::kTracking);
-    funnel::GammaIterationOptions o;
-    o.threads = 2;
-    const funnel::FunnelSynthesis syn = funnel::RunGammaIteration(p, *sdp::MakeSdpaBackend(), o);
-    EXPECT_TRUE(syn.converged) << syn.message;
-    out->funnel = nlohmann::json::parse(funnel::FunnelToJson(p, syn, out->nominal).dump());
-    return out;
-  }();
-  return *c;
-}
+using testing::Errors;
+using testing::ProvenanceCertificate;
+using testing::ProvenanceSmall;
+using testing::SmallScenario;
 
 // Reads `j` back for the problem of `s` and `errors` (what `rcvs verify` does) and checks it.
 ProvenanceCheck Check(const Scenario& s, const errormodel::ErrorProfile& errors, const nlohmann::json& j) {
@@ -201,43 +163,6 @@ TEST(Provenance, AMissingKeyIsAnInputErrorNamingIt) {
   j = c.funnel;
   j["nodes"][1].erase("Q_bound");
   expect_named(j, "f.json: nodes[1].Q_bound: missing", true);
-}
-
-}  // namespace
-}  // namespace rcvs::verify
-
-namespace rcvs::verify {
-namespace {
-
-// The robustness margin (docs/theory.md § Robustness margin): at the reported factor the funnel is
-// still a proof (multipliers re-chosen, exact vertex check), at the first failing factor it is
-// not, a funnel that is no proof at all has margin 0, and the design's margin (the final
-// Q-problem re-solved) is at least the funnel's up to its 5 % grid.
-TEST(Robustness, TheMarginIsAProofAtItsFactorAndNotAboveIt) {
-  const auto& c = ProvenanceSmall();
-  const funnel::FunnelProblem p(c.s, c.nominal, Errors(c.s, c.nominal), funnel::NonlinearityChannel::kDirect, funnel::GainSource::kTracking);
-  const funnel::QProblemSolution sol = funnel::FunnelSolutionFromJson(p, c.funnel, "funnel.json");
-  const funnel::FunnelBounds b = funnel::FunnelBoundsFromJson(p, c.funnel, "funnel.json");
-  const auto sdpa = sdp::MakeSdpaBackend();
-  const funnel::RobustnessMargin m = funnel::ComputeRobustnessMargin(p, b.bound, b.R_max, sol, *sdpa, {});
-  EXPECT_GE(m.factor, 1.0);
-  EXPECT_TRUE(funnel::HoldsWithErrorScale(p, b.bound, b.R_max, sol, m.factor, *sdpa, {}));
-  ASSERT_TRUE(std::isfinite(m.failing)) << "the margin is below 8 on this funnel";
-  std::string why;
-  EXPECT_FALSE(funnel::HoldsWithErrorScale(p, b.bound, b.R_max, sol, m.failing, *sdpa, {}, &why));
-  EXPECT_EQ(why, m.limit);
-  EXPECT_LE(m.failing, m.factor * 1.0101);
-  std::printf("funnel margin %.4f (fails at %.4f: %s), %d proofs\n", m.factor, m.failing, m.limit.c_str(), m.evaluations);
-
-  funnel::QProblemSolution shrunk = sol;
-  shrunk.Q[2] *= 0.5;  // Q̇ jumps: the decrease condition of intervals 1 and 2 no longer holds
-  const funnel::RobustnessMargin none = funnel::ComputeRobustnessMargin(p, b.bound, b.R_max, shrunk, *sdpa, {});
-  EXPECT_EQ(none.factor, 0.0);
-  EXPECT_EQ(none.failing, 1.0);
-
-  const funnel::RobustnessMargin design = funnel::ComputeSynthesisMargin(p, b.bound, b.R_max, sol, *sdpa, {});
-  EXPECT_GE(design.factor, m.factor / 1.06);
-  std::printf("design margin %.4f (fails at %.4f: %s)\n", design.factor, design.failing, design.limit.c_str());
 }
 
 }  // namespace

@@ -1,0 +1,197 @@
+// The decrease condition's matrices (the header of funnel/qproblem.h): M(A, Q, Y) and its
+// fixed-gain form as affine matrices for the builders, the same numerically (an independent
+// implementation used by verification), and the three vertex matrices of the temporal
+// decomposition with the exact check on them.
+#include <algorithm>
+#include <cmath>
+
+#include "core/eigenvalues.h"
+#include "core/interp.h"
+#include "funnel/qproblem.h"
+
+namespace rcvs::funnel {
+
+using sdp::AffineMatrix;
+
+namespace {
+
+// The S-procedure matrices are [X, T₃; T₃ᵀ, T₄] with T₄ block diagonal: each call appends one
+// column block `col` to the right of the 6×6 corner and its diagonal block.
+struct SchurColumns {
+  AffineMatrix* M;
+  int c = 6;
+  void Put(const AffineMatrix& col, const AffineMatrix& diag) {
+    M->SetBlock(0, c, col);
+    M->SetBlock(c, 0, col.transpose());
+    M->SetBlock(c, c, diag);
+    c += col.cols();
+  }
+};
+struct SchurColumnsNumeric {
+  MatX* M;
+  int c = 6;
+  void Put(const MatX& col, double diag) {  // diagonal block −diag·I
+    M->block(0, c, 6, col.cols()) = col;
+    M->block(c, 0, col.cols(), 6) = col.transpose();
+    M->block(c, c, col.cols(), col.cols()) = -diag * MatX::Identity(col.cols(), col.cols());
+    c += static_cast<int>(col.cols());
+  }
+};
+
+}  // namespace
+
+AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix& Q, const AffineMatrix& Y,
+                       const AffineMatrix& Qdot, const std::array<sdp::Variable, 4>& m, double gamma, double s_q,
+                       double lambda_V) {
+  const bool nonlinear = gamma > 0.0;
+  const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 3 + 6 + 6;
+  AffineMatrix M(n, n);
+  const MatX B = p.B();
+  const AffineMatrix BY = B * Y;
+  M.SetBlock(0, 0, Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + lambda_V * Q);
+  SchurColumns cols{&M};
+  auto put = [&](const AffineMatrix& col, const AffineMatrix& diag) { cols.Put(col, diag); };
+  const auto [tau, tau_e, alpha, lambda] = m;
+  if (nonlinear) put(tau * p.E(), -AffineMatrix::Identity(nw, tau));
+  put(tau_e * B, -AffineMatrix::Identity(3, tau_e));
+  if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(nh, tau));
+  put(Q, -AffineMatrix::Identity(6, alpha));  // Q C_μᵀ with C_μ = I
+  put(std::sqrt(s_q) * Q, -AffineMatrix::Identity(6, lambda));
+  return M;
+}
+
+MatX DmiMatrixNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
+                      const IntervalMultipliers& m, double gamma, double s_q, double lambda_V) {
+  const bool nonlinear = gamma > 0.0;
+  const int n = 6 + (nonlinear ? static_cast<int>(p.E().cols() + p.F().rows()) : 0) + 3 + 6 + 6;
+  MatX M = MatX::Zero(n, n);
+  const MatX BY = p.B() * Y;
+  M.topLeftCorner(6, 6) = Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + lambda_V * Q;
+  SchurColumnsNumeric cols{&M};
+  auto put = [&](const MatX& col, double diag) { cols.Put(col, diag); };
+  if (nonlinear) put(m.tau * p.E(), m.tau);
+  put(m.tau_e * MatX(p.B()), m.tau_e);
+  if (nonlinear) put(gamma * Q * p.F().transpose(), m.tau);
+  put(Q, m.alpha);
+  put(std::sqrt(s_q) * Q, m.lambda);
+  return M;
+}
+
+AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, const AffineMatrix& Q,
+                          const AffineMatrix& Qdot, const Mat6& basis, const Mat6& C_mu,
+                          const std::array<double, 3>& s_qc, const std::array<sdp::Variable, 7>& m, double gamma,
+                          double lambda_V) {
+  const bool nonlinear = gamma > 0.0;
+  const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + 12 * errormodel::kNumErrorChannels;
+  AffineMatrix M(n, n);
+  const Mat6 Acl = A + p.B() * K;
+  M.SetBlock(0, 0, Q * Acl.transpose() + Acl * Q - Qdot + lambda_V * Q);
+  SchurColumns cols{&M};
+  auto put = [&](const AffineMatrix& col, const AffineMatrix& diag) { cols.Put(col, diag); };
+  if (nonlinear) put(m[0] * p.E(), -AffineMatrix::Identity(nw, m[0]));
+  if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(nh, m[0]));
+  const MatX BK = p.B() * K;
+  for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+    const MatX col = BK * basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
+    put(m[1 + ch] * col, -AffineMatrix::Identity(errormodel::ErrorChannelSize(ch), m[1 + ch]));
+    put(std::sqrt(s_qc[ch]) * Q, -AffineMatrix::Identity(6, m[1 + ch]));
+    put(Q * MatX(C_mu.transpose()), -AffineMatrix::Identity(6, m[4 + ch]));
+  }
+  return M;
+}
+
+Mat6 QAt(const FunnelProblem& p, const std::vector<Mat6>& Q, double t) {
+  double sg;
+  const int j = p.IntervalAt(t, &sg);
+  return FirstOrderHold(Q[j], Q[j + 1], sg);
+}
+
+MatX YAt(const FunnelProblem& p, const std::vector<MatX>& Y, double t) {
+  double sg;
+  const int j = p.IntervalAt(t, &sg);
+  return FirstOrderHold(Y[j], Y[j + 1], sg);
+}
+
+double WorstVertexViolation(const FunnelProblem& p, const QProblemSolution& sol, double* absolute) {
+  double worst = -INFINITY, worst_abs = 0.0;
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    for (const MatX& M : DecreaseVertexMatrices(p, sol, j)) {
+      const double lmax = SymmetricLambdaMax(M);
+      worst = std::max(worst, lmax / std::max(1.0, M.norm()));
+      worst_abs = std::max(worst_abs, lmax);
+    }
+  }
+  if (absolute) *absolute = worst_abs;
+  return worst;
+}
+
+MatX DecreaseConditionMatrix(const FunnelProblem& p, const QProblemSolution& sol, double t) {
+  double sg;
+  const int j = p.IntervalAt(t, &sg);
+  const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
+  const Mat6 Q = FirstOrderHold(sol.Q[j], sol.Q[j + 1], sg);
+  const MatX Y = FirstOrderHold(sol.Y[j], sol.Y[j + 1], sg);
+  const Mat6 Qdot = (sol.Q[j + 1] - sol.Q[j]) / dt;
+  const Mat6 A = FirstOrderHold(p.nodes()[j].A, p.nodes()[j + 1].A, sg);
+  if (p.fixed_gain()) {
+    return FixedGainDmiNumeric(p, A, p.FixedGainAt(t), Q, Qdot, p.intervals()[j].basis, sol.constants.C_mu,
+                               sol.constants.s_qc[j], sol.multipliers[j], sol.gamma[j], sol.constants.lambda_V);
+  }
+  return DmiMatrixNumeric(p, A, Q, Y, Qdot, sol.multipliers[j], sol.gamma[j], sol.constants.s_q[j], sol.constants.lambda_V);
+}
+
+std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& p, const QProblemSolution& sol, int j) {
+  const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
+  const Mat6& Q0 = sol.Q[j];
+  const Mat6& Q1 = sol.Q[j + 1];
+  const Mat6 Qdot = (Q1 - Q0) / dt;
+  const Mat6& A0 = p.nodes()[j].A;
+  const Mat6& A1 = p.nodes()[j + 1].A;
+  const auto& c = sol.constants;
+  const auto& m = sol.multipliers[j];
+  const double g = sol.gamma[j], lv = c.lambda_V;
+  if (p.fixed_gain()) {
+    const MatX& K0 = p.nodes()[j].K_fixed;
+    const MatX& K1 = p.nodes()[j + 1].K_fixed;
+    const Mat6& T = p.intervals()[j].basis;
+    auto M = [&](const Mat6& A, const MatX& K, const Mat6& Q) {
+      return FixedGainDmiNumeric(p, A, K, Q, Qdot, T, c.C_mu, c.s_qc[j], m, g, lv);
+    };
+    return {M(A0, K0, Q0), M(A1, K1, Q1), MatX(0.5 * (M(A0, K0, Q1) + M(A1, K1, Q0)))};
+  }
+  auto M = [&](const Mat6& A, const Mat6& Q, const MatX& Y) { return DmiMatrixNumeric(p, A, Q, Y, Qdot, m, g, c.s_q[j], lv); };
+  return {M(A0, Q0, sol.Y[j]), M(A1, Q1, sol.Y[j + 1]), MatX(0.5 * (M(A0, Q1, sol.Y[j + 1]) + M(A1, Q0, sol.Y[j])))};
+}
+
+MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, const Mat6& Q, const Mat6& Qdot,
+                         const Mat6& basis, const Mat6& C_mu, const std::array<double, 3>& s_qc,
+                         const IntervalMultipliers& m, double gamma, double lambda_V) {
+  const bool nonlinear = gamma > 0.0;
+  const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + 12 * errormodel::kNumErrorChannels;
+  MatX M = MatX::Zero(n, n);
+  const Mat6 Acl = A + p.B() * K;
+  M.topLeftCorner(6, 6) = Q * Acl.transpose() + Acl * Q - Qdot + lambda_V * Q;
+  SchurColumnsNumeric cols{&M};
+  auto put = [&](const MatX& col, double diag) { cols.Put(col, diag); };
+  if (nonlinear) {
+    put(m.tau * p.E(), m.tau);
+    put(gamma * Q * p.F().transpose(), m.tau);
+  }
+  for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+    const MatX Pt = basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
+    put(m.lambda_c[ch] * p.B() * K * Pt, m.lambda_c[ch]);
+    put(std::sqrt(s_qc[ch]) * Q, m.lambda_c[ch]);
+    put(Q * C_mu.transpose(), m.alpha_c[ch]);
+  }
+  return M;
+}
+
+MatX GainAt(const FunnelProblem& p, const QProblemSolution& sol, double t) {
+  if (p.fixed_gain()) return p.FixedGainAt(t);
+  return YAt(p, sol.Y, t) * QAt(p, sol.Q, t).inverse();
+}
+
+}  // namespace rcvs::funnel

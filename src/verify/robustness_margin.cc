@@ -1,0 +1,286 @@
+#include "verify/robustness_margin.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <functional>
+#include <optional>
+
+#include "core/eigenvalues.h"
+#include "core/io.h"
+#include "core/log.h"
+
+namespace rcvs::verify {
+
+using funnel::FunnelProblem;
+using funnel::IntervalMultipliers;
+using funnel::QProblemConstants;
+using funnel::QProblemInput;
+using funnel::QProblemSolution;
+using sdp::AffineExpr;
+using sdp::AffineMatrix;
+
+namespace {
+
+// The input of the Q-problem that produced `sol` (its state bound, R_max, γ, μ, λ_V) with the
+// perception bound scaled.
+QProblemInput FinalInput(const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                         double error_scale) {
+  QProblemInput in;
+  in.bound = bound;
+  in.R_max = R_max;
+  in.gamma = sol.gamma;
+  in.mu = sol.constants.mu;
+  in.decay_rate = sol.constants.lambda_V;
+  in.error_scale = error_scale;
+  return in;
+}
+
+// −M − t[I₆ 0; 0 0] ⪰ 0: the decrease condition with its 6×6 corner kept the margin variable t
+// below zero.
+AffineMatrix WithCornerMargin(const AffineMatrix& negM, const sdp::Variable& t) {
+  MatX N = MatX::Zero(negM.rows(), negM.rows());
+  N.topLeftCorner(6, 6).setIdentity();
+  return negM - t * N;
+}
+
+// The margin variable t ≤ 1 of the multipliers' SDP, maximised, so that a feasible choice is
+// interior and passes the exact check.
+sdp::Variable AddCornerMargin(sdp::Program& prog) {
+  const sdp::Variable t = prog.NewScalarVariable("margin");
+  prog.AddLinearInequality(1.0 - AffineExpr(t), "margin <= 1");
+  prog.AddLinearCost(-1.0 * AffineExpr(t));
+  return t;
+}
+
+// The check of interval j, for either gain: what both read, computed once.
+struct IntervalCheck {
+  IntervalCheck(const FunnelProblem& p, const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                const QProblemConstants& c, int j, const sdp::SolverBackend& backend,
+                const sdp::SolverOptions& options)
+      : p(p), R_max(R_max), sol(sol), c(c), j(j), backend(backend), options(options),
+        at(" on interval " + std::to_string(j)),
+        g(sol.gamma[j]),
+        mmax(p.scenario().synthesis.multiplier_max),
+        lv(c.lambda_V),
+        Q0(0.5 * (sol.Q[j] + sol.Q[j].transpose())),
+        Q1(0.5 * (sol.Q[j + 1] + sol.Q[j + 1].transpose())),
+        Qdot((Q1 - Q0) / (p.nodes()[j + 1].t - p.nodes()[j].t)),
+        A0(p.nodes()[j].A),
+        A1(p.nodes()[j + 1].A) {}
+
+  /// nullopt when the interval holds, else what fails.
+  std::optional<std::string> FixedGainFailure() const;
+  std::optional<std::string> LmiGainFailure() const;
+
+  const FunnelProblem& p;
+  const std::vector<Mat3>& R_max;
+  const QProblemSolution& sol;
+  const QProblemConstants& c;
+  const int j;
+  const sdp::SolverBackend& backend;
+  const sdp::SolverOptions& options;
+  const std::string at;  // " on interval j", for the failure's words
+  const double g, mmax, lv;
+  static constexpr double tol = funnel::kVertexTolerance;
+  // Symmetric to the last bit (a Q read back from funnel.json is symmetric only to rounding):
+  // the Program takes the LMIs with Q as data.
+  const Mat6 Q0, Q1, Qdot;
+  const Mat6& A0;
+  const Mat6& A1;
+};
+
+std::optional<std::string> IntervalCheck::FixedGainFailure() const {
+  const Mat3 &R0 = R_max[j], &R1 = R_max[j + 1];
+  sdp::Program prog;
+  // The control condition has no multiplier: its three Bernstein coefficients, evaluated.
+  const double shrink = c.ctrl_shrink[j];
+  if (!(shrink > 0.0)) return "control bound" + at + ": the error's torque alone exceeds the room";
+  const MatX &K0 = p.nodes()[j].K_fixed, &K1 = p.nodes()[j + 1].K_fixed;
+  auto ctrl = [&](const Mat6& Q, const MatX& KQ, const Mat3& R) {
+    MatX M(9, 9);
+    M << Q, KQ.transpose(), KQ, shrink * R;
+    return SymmetricLambdaMin(M);
+  };
+  if (std::min({ctrl(Q0, K0 * Q0, R0), ctrl(Q1, K1 * Q1, R1),
+                ctrl(Mat6(0.5 * (Q0 + Q1)), MatX(0.5 * (K0 * Q1 + K1 * Q0)), Mat3(0.5 * (R0 + R1)))}) < -tol) {
+    return "control bound" + at;
+  }
+  const Mat6& T = p.intervals()[j].basis;
+  // Accepted only through the exact vertex check (and the error rows) with the multipliers.
+  auto passes = [&](const IntervalMultipliers& im) {
+    for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+      if (c.mu * im.lambda_c[ch] - c.R_c[j][ch] * im.alpha_c[ch] < -tol * std::max(1.0, c.mu * im.lambda_c[ch])) return false;
+    }
+    for (const MatX& M : {FixedGainDmiNumeric(p, A0, K0, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
+                          FixedGainDmiNumeric(p, A1, K1, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
+                          MatX(0.5 * (FixedGainDmiNumeric(p, A0, K0, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv) +
+                                      FixedGainDmiNumeric(p, A1, K1, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv)))}) {
+      if (SymmetricLambdaMax(M) > tol * std::max(1.0, M.norm())) return false;
+    }
+    return true;
+  };
+  if (passes(sol.multipliers[j])) return std::nullopt;  // the certificate's own multipliers still do
+  // Re-chosen by an SDP that maximises the decrease corner's margin t (−M ⪰ t[I₆ 0; 0 0]), so
+  // that a feasible choice is interior and passes the exact check.
+  std::array<sdp::Variable, 7> m;
+  for (int i = 0; i < 7; ++i) {
+    m[i] = prog.NewScalarVariable("m" + std::to_string(i));
+    prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
+    prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
+  }
+  for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+    prog.AddLinearInequality(c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]), "error offset");
+  }
+  const sdp::Variable t = AddCornerMargin(prog);
+  const AffineMatrix q0(Q0), q1(Q1), qd(Qdot);
+  auto corner = [&](const AffineMatrix& negM) { return WithCornerMargin(negM, t); };
+  prog.AddLmi(corner(-FixedGainDmi(p, A0, K0, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv)), "decrease at the start");
+  prog.AddLmi(corner(-FixedGainDmi(p, A1, K1, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv)), "decrease at the end");
+  prog.AddLmi(corner(-0.5 * (FixedGainDmi(p, A0, K0, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv) +
+                             FixedGainDmi(p, A1, K1, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv))),
+              "decrease cross term");
+  const sdp::SolveResult r = backend.Solve(prog, options);
+  if (!r.HasSolution()) return "decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")";
+  IntervalMultipliers im;
+  im.tau = r.GetSolution(m[0]);
+  for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+    im.lambda_c[ch] = r.GetSolution(m[1 + ch]);
+    im.alpha_c[ch] = r.GetSolution(m[4 + ch]);
+  }
+  if (!passes(im)) return "decrease condition" + at + " (vertex check, margin " + FormatShort(r.GetSolution(t)) + ")";
+  return std::nullopt;
+}
+
+std::optional<std::string> IntervalCheck::LmiGainFailure() const {
+  sdp::Program prog;
+  // The LMI gain: its control LMI at the nodes with the scaled β, evaluated.
+  for (const int k : {j, j + 1}) {
+    const double b = c.beta[k];  // the larger β of the node's intervals, as the builder imposes
+    MatX M(9, 9);
+    M << sol.Q[k] / ((1 + b) * (1 + b)), sol.Y[k].transpose(), sol.Y[k], R_max[k];
+    if (SymmetricLambdaMin(M) < -tol) return "control bound at node " + std::to_string(k);
+  }
+  const MatX &Y0 = sol.Y[j], &Y1 = sol.Y[j + 1];
+  const double sq = c.s_q[j];
+  auto passes = [&](const IntervalMultipliers& im) {
+    if (im.tau_e - c.k_bar * c.k_bar * im.lambda < -tol * std::max(1.0, im.tau_e) ||
+        c.mu * im.lambda - c.R[j] * im.alpha < -tol * std::max(1.0, c.mu * im.lambda)) {
+      return false;
+    }
+    for (const MatX& M : {DmiMatrixNumeric(p, A0, Q0, Y0, Qdot, im, g, sq, lv),
+                          DmiMatrixNumeric(p, A1, Q1, Y1, Qdot, im, g, sq, lv),
+                          MatX(0.5 * (DmiMatrixNumeric(p, A0, Q1, Y1, Qdot, im, g, sq, lv) +
+                                      DmiMatrixNumeric(p, A1, Q0, Y0, Qdot, im, g, sq, lv)))}) {
+      if (SymmetricLambdaMax(M) > tol * std::max(1.0, M.norm())) return false;
+    }
+    return true;
+  };
+  if (passes(sol.multipliers[j])) return std::nullopt;
+  std::array<sdp::Variable, 4> m;
+  for (int i = 0; i < 4; ++i) {
+    m[i] = prog.NewScalarVariable("m" + std::to_string(i));
+    prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
+    prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
+  }
+  prog.AddLinearInequality(AffineExpr(m[1]) - c.k_bar * c.k_bar * AffineExpr(m[3]), "error gain");
+  prog.AddLinearInequality(c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]), "error offset");
+  const sdp::Variable t = AddCornerMargin(prog);
+  auto corner = [&](const AffineMatrix& negM) { return WithCornerMargin(negM, t); };
+  const AffineMatrix q0(Q0), q1(Q1), y0(Y0), y1(Y1), qd(Qdot);
+  prog.AddLmi(corner(-DmiMatrix(p, A0, q0, y0, qd, m, g, sq, lv)), "decrease at the start");
+  prog.AddLmi(corner(-DmiMatrix(p, A1, q1, y1, qd, m, g, sq, lv)), "decrease at the end");
+  prog.AddLmi(corner(-0.5 * (DmiMatrix(p, A0, q1, y1, qd, m, g, sq, lv) + DmiMatrix(p, A1, q0, y0, qd, m, g, sq, lv))),
+              "decrease cross term");
+  const sdp::SolveResult r = backend.Solve(prog, options);
+  if (!r.HasSolution()) return "decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")";
+  const IntervalMultipliers im{r.GetSolution(m[0]), r.GetSolution(m[1]), r.GetSolution(m[2]), r.GetSolution(m[3])};
+  if (!passes(im)) return "decrease condition" + at + " (vertex check, margin " + FormatShort(r.GetSolution(t)) + ")";
+  return std::nullopt;
+}
+
+// Doubling from 1 (at most c_max), then bisection to rel_tol, of a monotone predicate.
+RobustnessMargin Bisect(const std::function<bool(double, std::string*)>& holds_at, double c_max, double rel_tol) {
+  Stopwatch clock;
+  RobustnessMargin out;
+  auto holds = [&](double f) {
+    ++out.evaluations;
+    std::string w;
+    const bool ok = holds_at(f, &w);
+    if (!ok && (out.failing == 0.0 || f < out.failing)) {
+      out.failing = f;
+      out.limit = w;
+    }
+    return ok;
+  };
+  if (!holds(1.0)) {
+    out.seconds = clock.Seconds();
+    return out;
+  }
+  // Bracket by doubling, then bisect the bracket to the relative tolerance.
+  double lo = 1.0, hi = 2.0;
+  while (hi <= c_max && holds(hi)) {
+    lo = hi;
+    hi *= 2.0;
+  }
+  if (hi > c_max) {
+    out.factor = lo;
+    out.failing = INFINITY;
+    out.seconds = clock.Seconds();
+    return out;
+  }
+  while (hi - lo > rel_tol * lo) {
+    const double mid = 0.5 * (lo + hi);
+    (holds(mid) ? lo : hi) = mid;
+  }
+  out.factor = lo;
+  out.seconds = clock.Seconds();
+  return out;
+}
+
+}  // namespace
+
+bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
+                         const QProblemSolution& sol, double error_scale, const sdp::SolverBackend& backend,
+                         const sdp::SolverOptions& options, std::string* why) {
+  const QProblemConstants c = ComputeQProblemConstants(p, FinalInput(bound, R_max, sol, error_scale));
+  std::optional<std::string> failure;
+  if (!c.hold_failure.empty()) failure = c.hold_failure;
+  for (int j = 0; !failure && j + 1 < p.num_nodes(); ++j) {
+    const IntervalCheck check(p, R_max, sol, c, j, backend, options);
+    failure = p.fixed_gain() ? check.FixedGainFailure() : check.LmiGainFailure();
+  }
+  if (failure && why) *why = *failure;
+  return !failure;
+}
+
+RobustnessMargin ComputeRobustnessMargin(const FunnelProblem& p, const std::vector<Mat6>& bound,
+                                         const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                                         const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
+                                         double c_max, double rel_tol) {
+  return Bisect([&](double f, std::string* w) { return HoldsWithErrorScale(p, bound, R_max, sol, f, backend, options, w); },
+                c_max, rel_tol);
+}
+
+RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& p, const std::vector<Mat6>& bound,
+                                        const std::vector<Mat3>& R_max, const QProblemSolution& sol,
+                                        const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
+                                        double c_max, double rel_tol) {
+  auto feasible = [&](double f, std::string* w) {
+    const QProblemSolution r = SolveQProblem(p, FinalInput(bound, R_max, sol, f), backend, options);
+    if (!r.ok()) {
+      *w = r.message;
+      return false;
+    }
+    // SolveQProblem keeps only solutions that pass the exact vertex check; checked again here
+    // because a margin is a claim about the proof.
+    if (WorstVertexViolation(p, r) > funnel::kVertexTolerance) {
+      *w = "decrease condition (vertex check of the re-solved funnel)";
+      return false;
+    }
+    return true;
+  };
+  return Bisect(feasible, c_max, rel_tol);
+}
+
+}  // namespace rcvs::verify
