@@ -117,22 +117,14 @@ void Check(int code, const char* call) {
   if (code != 0) throw DsdpCallFailed{call, code};
 }
 
-class DsdpBackend final : public SolverBackend {
+class DsdpBackend final : public internal::ScaledBackend {
  public:
   std::string name() const override { return "dsdp"; }
 
-  SolveResult Solve(const Program& program, const SolverOptions& options) const override {
-    return internal::SolveScaledProgram(program, options, name(), [&](const internal::SdpaProblemData& scaled,
-                                                                       const internal::SdpaProblemData& data,
-                                                                       const internal::Scaling& scaling,
-                                                                       internal::RawOutcome& raw) {
-      SolveScaled(scaled, data, scaling, options, raw);
-    });
-  }
-
  private:
-  static void SolveScaled(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
-                          const internal::Scaling& scaling, const SolverOptions& options, internal::RawOutcome& raw) {
+  void SolveScaled(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
+                   const internal::Scaling& scaling, const SolverOptions& options,
+                   internal::RawOutcome& raw) const override {
     std::lock_guard<std::mutex> lock(DsdpMutex());
     internal::SetBlasThreads(options.blas_threads);
     DsdpStopReason reason = DsdpStopReason::kContinueIterating;

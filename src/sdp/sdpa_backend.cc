@@ -146,22 +146,14 @@ SdpaRun RunSdpa(SDPA& sdpa, const SolverOptions& o) {
   return run;
 }
 
-class SdpaBackend final : public SolverBackend {
+class SdpaBackend final : public internal::ScaledBackend {
  public:
   std::string name() const override { return "sdpa"; }
 
-  SolveResult Solve(const Program& program, const SolverOptions& options) const override {
-    return internal::SolveScaledProgram(program, options, name(), [&](const internal::SdpaProblemData& scaled,
-                                                                       const internal::SdpaProblemData& data,
-                                                                       const internal::Scaling& scaling,
-                                                                       internal::RawOutcome& raw) {
-      SolveScaled(scaled, data, scaling, options, raw);
-    });
-  }
-
  private:
-  static void SolveScaled(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
-                          const internal::Scaling& scaling, const SolverOptions& options, internal::RawOutcome& raw) {
+  void SolveScaled(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
+                   const internal::Scaling& scaling, const SolverOptions& options,
+                   internal::RawOutcome& raw) const override {
     std::lock_guard<std::mutex> lock(SdpaMutex());
     internal::SetBlasThreads(options.blas_threads);
 

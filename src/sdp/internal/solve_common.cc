@@ -476,4 +476,10 @@ SolveResult SolveScaledProgram(
   return FinishResult(program, data, scaling, raw, options, backend_name);
 }
 
+SolveResult ScaledBackend::Solve(const Program& program, const SolverOptions& options) const {
+  return SolveScaledProgram(program, options, name(),
+                            [&](const SdpaProblemData& scaled, const SdpaProblemData& data, const Scaling& scaling,
+                                RawOutcome& raw) { SolveScaled(scaled, data, scaling, options, raw); });
+}
+
 }  // namespace rcvs::sdp::internal

@@ -66,6 +66,18 @@ SolveResult SolveScaledProgram(
     const std::function<void(const SdpaProblemData& scaled, const SdpaProblemData& data, const Scaling& scaling,
                              RawOutcome& raw)>& solve_scaled);
 
+/// A backend in SolveScaledProgram's frame: Solve is that frame, and a backend writes only
+/// SolveScaled, its solver on the equilibrated data.
+class ScaledBackend : public SolverBackend {
+ public:
+  [[nodiscard]] SolveResult Solve(const Program& program, const SolverOptions& options) const final;
+
+ private:
+  /// Fills `raw` from the solver run on `scaled` (`data` and `scaling` are what it came from).
+  virtual void SolveScaled(const SdpaProblemData& scaled, const SdpaProblemData& data, const Scaling& scaling,
+                           const SolverOptions& options, RawOutcome& raw) const = 0;
+};
+
 /// openblas_set_num_threads(n) when OpenBLAS is the loaded BLAS and n > 0 (found with dlsym,
 /// so a reference BLAS works too).
 void SetBlasThreads(int n);
