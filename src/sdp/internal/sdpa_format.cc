@@ -88,52 +88,40 @@ void NormalizeEntries(std::vector<SdpaEntry>& entries) {
   entries.resize(out);
 }
 
-SdpaProblemData::SdpaProblemData(const Program& program) {
-  const int N = program.num_variables();
-  const auto& lin = program.linear_constraints();
-  const int num_lmis = static_cast<int>(program.lmis().size());
-  const int num_lin = static_cast<int>(lin.size());
+namespace {
 
-  // 1. Equalities.
-  std::vector<int> eq_rows;
-  std::vector<AffineExpr> eq_exprs;
-  for (int r = 0; r < num_lin; ++r) {
-    if (lin[r].kind == LinearConstraintKind::kEqualZero) {
-      eq_rows.push_back(r);
-      eq_exprs.push_back(lin[r].expr);
-    }
+// The presolve outcome when the linear equalities contradict each other (rows `eq_rows`).
+PresolveOutcome ContradictoryEqualities(const std::vector<Program::LinearConstraint>& lin,
+                                        const std::vector<int>& eq_rows, const LinearElimination& elim) {
+  PresolveOutcome out;
+  out.status = SolveStatus::kInfeasible;
+  std::vector<std::string> names;
+  out.linear_duals = VecX::Zero(static_cast<int>(lin.size()));
+  for (std::size_t k = 0; k < elim.conflicting.size(); ++k) {
+    const int r = eq_rows[elim.conflicting[k]];
+    names.push_back(lin[r].description);
+    // Σ w_e e_e(x) is the constant −(combined rhs): its sign makes it a Farkas certificate
+    // once normalised by the caller; the equality multipliers are free, so any sign works.
+    out.linear_duals[r] = elim.conflict_weights[k];
   }
-  const LinearElimination elim = EliminateEqualities(N, eq_exprs);
-  if (!elim.consistent) {
-    PresolveOutcome out;
-    out.status = SolveStatus::kInfeasible;
-    std::vector<std::string> names;
-    out.linear_duals = VecX::Zero(num_lin);
-    for (std::size_t k = 0; k < elim.conflicting.size(); ++k) {
-      const int r = eq_rows[elim.conflicting[k]];
-      names.push_back(lin[r].description);
-      // Σ w_e e_e(x) is the constant −(combined rhs): its sign makes it a Farkas certificate
-      // once normalised by the caller; the equality multipliers are free, so any sign works.
-      out.linear_duals[r] = elim.conflict_weights[k];
-    }
-    out.reason = "the linear equalities " + JoinQuoted(names) + " contradict each other";
-    presolved = std::move(out);
-    return;
-  }
-  if (!eq_rows.empty()) {
-    comments.push_back("equalities eliminated: " + std::to_string(eq_rows.size()) + " (" +
-                       std::to_string(N - static_cast<int>(elim.free.size())) +
-                       " variables expressed through the others)");
-  }
+  out.reason = "the linear equalities " + JoinQuoted(names) + " contradict each other";
+  return out;
+}
 
+// What the LMI and LP blocks collect before the variables are renumbered.
+struct ReducedBlocks {
+  std::vector<std::vector<SdpaEntry>> Fz;     // entries per z (index nz stands for F₀)
+  std::vector<int> uses;                      // entries per z
+  std::vector<std::pair<int, MatX>> bad_lmis;  // constant LMIs that are not PSD
+  std::vector<int> bad_rows;                  // constant LP rows that are negative
+};
+
+// One SDP block per LMI that depends on z; a constant LMI is decided here (a solver would see a
+// zero row in its Schur matrix).
+void AddLmiBlocks(const Program& program, const LinearElimination& elim, std::vector<SdpaBlock>& blocks,
+                  ReducedBlocks& red) {
   const int nz = static_cast<int>(elim.free.size());
-  // Entries per z (index nz stands for F₀) before renumbering.
-  std::vector<std::vector<SdpaEntry>> Fz(nz + 1);
-  std::vector<int> uses(nz, 0);
-  std::vector<std::pair<int, MatX>> bad_lmis;    // constant LMIs that are not PSD
-  std::vector<int> bad_rows;                      // constant LP rows that are negative
-
-  // 2. LMI blocks.
+  const int num_lmis = static_cast<int>(program.lmis().size());
   for (int k = 0; k < num_lmis; ++k) {
     const AffineMatrix& M = program.lmis()[k].matrix;
     const int n = M.rows();
@@ -152,11 +140,10 @@ SdpaProblemData::SdpaProblemData(const Program& program) {
       }
     }
     if (fz.empty()) {
-      // A constant block: decide it here (a solver would see a zero row in its Schur matrix).
       Eigen::SelfAdjointEigenSolver<MatX> es(constant);
       if (es.eigenvalues()[0] < -1e-9 * std::max(magnitude, 1e-300)) {
         const VecX v = es.eigenvectors().col(0);
-        bad_lmis.emplace_back(k, v * v.transpose());
+        red.bad_lmis.emplace_back(k, v * v.transpose());
       }
       continue;
     }
@@ -165,55 +152,138 @@ SdpaProblemData::SdpaProblemData(const Program& program) {
     b.size = n;
     b.lmi = k;
     blocks.push_back(b);
-    for (SdpaEntry& e : f0) Fz[nz].push_back(e);
+    for (SdpaEntry& e : f0) red.Fz[nz].push_back(e);
     for (auto& [z, e] : fz) {
-      Fz[z].push_back(e);
-      ++uses[z];
+      red.Fz[z].push_back(e);
+      ++red.uses[z];
     }
   }
+}
 
-  // 3. LP rows, all in one LP block.
+// The LP rows, all in one LP block (none when no row depends on z).
+void AddLpBlock(const Program& program, const LinearElimination& elim, std::vector<SdpaBlock>& blocks,
+                ReducedBlocks& red) {
+  const int nz = static_cast<int>(elim.free.size());
+  const auto& lin = program.linear_constraints();
+  const int num_lin = static_cast<int>(lin.size());
   SdpaBlock lp;
   lp.kind = SdpaBlockKind::kLp;
   const int lp_block = static_cast<int>(blocks.size());
   for (int r = 0; r < num_lin; ++r) {
     if (lin[r].kind != LinearConstraintKind::kGreaterEqualZero) continue;
-    const Reduced red = Substitute(lin[r].expr, elim);
-    if (red.terms.empty()) {
-      if (red.constant < -1e-9 * std::max(red.magnitude, 1e-300)) bad_rows.push_back(r);
+    const Reduced rd = Substitute(lin[r].expr, elim);
+    if (rd.terms.empty()) {
+      if (rd.constant < -1e-9 * std::max(rd.magnitude, 1e-300)) red.bad_rows.push_back(r);
       continue;
     }
     const int d = lp.size++;
     lp.linear_rows.push_back(r);
-    if (red.constant != 0.0) Fz[nz].push_back(SdpaEntry{lp_block, d, d, -red.constant});
-    for (const auto& [z, c] : red.terms) {
-      Fz[z].push_back(SdpaEntry{lp_block, d, d, c});
-      ++uses[z];
+    if (rd.constant != 0.0) red.Fz[nz].push_back(SdpaEntry{lp_block, d, d, -rd.constant});
+    for (const auto& [z, c] : rd.terms) {
+      red.Fz[z].push_back(SdpaEntry{lp_block, d, d, c});
+      ++red.uses[z];
     }
   }
   if (lp.size > 0) blocks.push_back(lp);
+}
 
-  if (!bad_lmis.empty() || !bad_rows.empty()) {
-    PresolveOutcome out;
-    out.status = SolveStatus::kInfeasible;
-    out.lmi_duals.assign(num_lmis, MatX());
-    out.linear_duals = VecX::Constant(num_lin, std::numeric_limits<double>::quiet_NaN());
-    for (int r = 0; r < num_lin; ++r)
-      if (lin[r].kind == LinearConstraintKind::kGreaterEqualZero) out.linear_duals[r] = 0.0;
-    std::vector<std::string> names;
-    for (const auto& [k, Y] : bad_lmis) {
-      out.lmi_duals[k] = Y;
-      names.push_back(program.lmis()[k].description);
+// The presolve outcome when constant constraints fail (red.bad_lmis, red.bad_rows).
+PresolveOutcome ViolatedConstants(const Program& program, const ReducedBlocks& red, bool had_equalities) {
+  const auto& lin = program.linear_constraints();
+  const int num_lin = static_cast<int>(lin.size());
+  PresolveOutcome out;
+  out.status = SolveStatus::kInfeasible;
+  out.lmi_duals.assign(program.lmis().size(), MatX());
+  out.linear_duals = VecX::Constant(num_lin, std::numeric_limits<double>::quiet_NaN());
+  for (int r = 0; r < num_lin; ++r)
+    if (lin[r].kind == LinearConstraintKind::kGreaterEqualZero) out.linear_duals[r] = 0.0;
+  std::vector<std::string> names;
+  for (const auto& [k, Y] : red.bad_lmis) {
+    out.lmi_duals[k] = Y;
+    names.push_back(program.lmis()[k].description);
+  }
+  for (int r : red.bad_rows) {
+    out.linear_duals[r] = 1.0;
+    names.push_back(lin[r].description);
+  }
+  out.reason = (names.size() == 1 ? "the constraint " : "the constraints ") + JoinQuoted(names) +
+               (names.size() == 1 ? " is" : " are") +
+               " violated whatever the variables" +
+               (had_equalities ? " (after substituting the linear equalities)" : "");
+  return out;
+}
+
+// The presolve outcome when variables that appear in no block carry a cost (`unbounded`, z indices).
+PresolveOutcome UnboundedVariables(const Program& program, const LinearElimination& elim,
+                                   const std::vector<int>& unbounded) {
+  PresolveOutcome out;
+  out.status = SolveStatus::kDualInfeasible;
+  std::vector<std::string> names;
+  for (int z : unbounded) names.push_back(program.variable_name(elim.free[z]));
+  const bool one = names.size() == 1;
+  out.reason = std::string(one ? "variable " : "variables ") + JoinQuoted(names) +
+               (one ? " has a nonzero cost coefficient but appears" :
+                      " have nonzero cost coefficients but appear") +
+               " in no constraint";
+  return out;
+}
+
+// Header comments that make the file readable on its own: the objective, each z and each block.
+void AddHeaderComments(const Program& program, SdpaProblemData& d) {
+  const auto& lin = program.linear_constraints();
+  d.comments.push_back("objective = c'z + " + Num(d.objective_constant) + " (minimised)");
+  for (int i = 0; i < d.m; ++i) {
+    d.comments.push_back("z" + std::to_string(i + 1) + " = " + OneLine(program.variable_name(d.z_source[i])));
+  }
+  for (std::size_t b = 0; b < d.blocks.size(); ++b) {
+    if (d.blocks[b].kind == SdpaBlockKind::kSdp) {
+      d.comments.push_back("block " + std::to_string(b + 1) + ": LMI " +
+                           OneLine(Quote(program.lmis()[d.blocks[b].lmi].description)));
+    } else {
+      for (std::size_t r = 0; r < d.blocks[b].linear_rows.size(); ++r) {
+        d.comments.push_back("block " + std::to_string(b + 1) + " row " + std::to_string(r + 1) + ": " +
+                             OneLine(Quote(lin[d.blocks[b].linear_rows[r]].description)));
+      }
     }
-    for (int r : bad_rows) {
-      out.linear_duals[r] = 1.0;
-      names.push_back(lin[r].description);
+  }
+}
+
+}  // namespace
+
+SdpaProblemData::SdpaProblemData(const Program& program) {
+  const int N = program.num_variables();
+  const auto& lin = program.linear_constraints();
+  const int num_lin = static_cast<int>(lin.size());
+
+  // 1. Equalities.
+  std::vector<int> eq_rows;
+  std::vector<AffineExpr> eq_exprs;
+  for (int r = 0; r < num_lin; ++r) {
+    if (lin[r].kind == LinearConstraintKind::kEqualZero) {
+      eq_rows.push_back(r);
+      eq_exprs.push_back(lin[r].expr);
     }
-    out.reason = (names.size() == 1 ? "the constraint " : "the constraints ") + JoinQuoted(names) +
-                 (names.size() == 1 ? " is" : " are") +
-                 " violated whatever the variables" +
-                 (eq_rows.empty() ? "" : " (after substituting the linear equalities)");
-    presolved = std::move(out);
+  }
+  const LinearElimination elim = EliminateEqualities(N, eq_exprs);
+  if (!elim.consistent) {
+    presolved = ContradictoryEqualities(lin, eq_rows, elim);
+    return;
+  }
+  if (!eq_rows.empty()) {
+    comments.push_back("equalities eliminated: " + std::to_string(eq_rows.size()) + " (" +
+                       std::to_string(N - static_cast<int>(elim.free.size())) +
+                       " variables expressed through the others)");
+  }
+
+  // 2. LMI blocks, 3. LP rows (entries per z before renumbering).
+  const int nz = static_cast<int>(elim.free.size());
+  ReducedBlocks red;
+  red.Fz.resize(nz + 1);
+  red.uses.assign(nz, 0);
+  AddLmiBlocks(program, elim, blocks, red);
+  AddLpBlock(program, elim, blocks, red);
+  if (!red.bad_lmis.empty() || !red.bad_rows.empty()) {
+    presolved = ViolatedConstants(program, red, !eq_rows.empty());
     return;
   }
 
@@ -227,7 +297,7 @@ SdpaProblemData::SdpaProblemData(const Program& program) {
   std::vector<int> unbounded;
   std::vector<int> final_index(nz, -1);
   for (int z = 0; z < nz; ++z) {
-    if (uses[z] > 0) {
+    if (red.uses[z] > 0) {
       final_index[z] = m++;
       z_source.push_back(elim.free[z]);
     } else if (cz[z] != 0.0) {
@@ -235,26 +305,17 @@ SdpaProblemData::SdpaProblemData(const Program& program) {
     }
   }
   if (!unbounded.empty()) {
-    PresolveOutcome out;
-    out.status = SolveStatus::kDualInfeasible;
-    std::vector<std::string> names;
-    for (int z : unbounded) names.push_back(program.variable_name(elim.free[z]));
-    const bool one = names.size() == 1;
-    out.reason = std::string(one ? "variable " : "variables ") + JoinQuoted(names) +
-                 (one ? " has a nonzero cost coefficient but appears" :
-                        " have nonzero cost coefficients but appear") +
-                 " in no constraint";
-    presolved = std::move(out);
+    presolved = UnboundedVariables(program, elim, unbounded);
     return;
   }
 
   c = VecX::Zero(m);
   F.assign(m + 1, {});
-  F[0] = std::move(Fz[nz]);
+  F[0] = std::move(red.Fz[nz]);
   for (int z = 0; z < nz; ++z) {
     if (final_index[z] < 0) continue;
     c[final_index[z]] = cz[z];
-    F[final_index[z] + 1] = std::move(Fz[z]);
+    F[final_index[z] + 1] = std::move(red.Fz[z]);
   }
   for (auto& f : F) NormalizeEntries(f);
 
@@ -272,24 +333,7 @@ SdpaProblemData::SdpaProblemData(const Program& program) {
     out.reason = "no free variable is left after presolve and every constant constraint holds";
     presolved = std::move(out);
   }
-
-  // Header comments that make the file readable on its own.
-  comments.push_back("objective = c'z + " + Num(objective_constant) + " (minimised)");
-  for (int i = 0; i < m; ++i) {
-    comments.push_back("z" + std::to_string(i + 1) + " = " +
-                       OneLine(program.variable_name(z_source[i])));
-  }
-  for (std::size_t b = 0; b < blocks.size(); ++b) {
-    if (blocks[b].kind == SdpaBlockKind::kSdp) {
-      comments.push_back("block " + std::to_string(b + 1) + ": LMI " +
-                         OneLine(Quote(program.lmis()[blocks[b].lmi].description)));
-    } else {
-      for (std::size_t d = 0; d < blocks[b].linear_rows.size(); ++d) {
-        comments.push_back("block " + std::to_string(b + 1) + " row " + std::to_string(d + 1) +
-                           ": " + OneLine(Quote(lin[blocks[b].linear_rows[d]].description)));
-      }
-    }
-  }
+  AddHeaderComments(program, *this);
 }
 
 VecX SdpaProblemData::ProgramPoint(const VecX& z) const {
