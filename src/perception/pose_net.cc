@@ -236,6 +236,98 @@ double RotationAngleBetween(const Mat3& dcm_a, const Mat3& dcm_b) {
   return std::atan2(s, c);
 }
 
+namespace {
+
+// The training data as tensors: the inputs in DN (augmentation acts on DN), the targets (P1) and
+// (P3), the validation split standardised, and the batch schedule.
+struct TrainingSet {
+  torch::Tensor dn_all;                 // [N, 1, S, S] network inputs [DN]
+  torch::Tensor target_t;               // [N, 3] (P1) standardised residuals of the window prior
+  torch::Tensor rrel_t;                 // [N, 3, 3] (P3) R_rel = R_refᵀ dcm_LT
+  torch::Tensor x_val, t_val, r_val;    // the validation split (standardised inputs, targets)
+  std::vector<std::int64_t> train_idx;  // the training split, shuffled every epoch
+  int n_val = 0;
+  int batch = 0;
+  int steps_per_epoch = 0;  // the last partial batch is dropped: every step averages `batch` images
+  std::int64_t total_steps = 0;
+};
+
+// Sensor-model augmentation on the area-averaged gray DN (docs/perception.md "Augmentation"):
+// one exposure gain per image, then extra zero-mean noise whose variance is a fraction of the
+// sensor's own Poisson + read variance at that level, divided by the `samples` = 3·kx·ky
+// independent channel samples averaged into one input pixel.
+struct SensorAugmentation {
+  at::Generator& gen;  // this training's noise (DefaultGeneratorMutex)
+  const TrainOptions& o;
+  double dn_per_e;
+  double samples;
+  torch::Tensor operator()(torch::Tensor dn) const {
+    const auto b = dn.size(0);
+    const double lj = std::log1p(o.gain_jitter);
+    const auto gain = torch::exp((torch::rand({b, 1, 1, 1}, gen) * 2.0 - 1.0) * lj);
+    dn = dn * gain;
+    if (o.extra_noise_fraction > 0.0) {
+      const auto var = (dn.clamp_min(0.0) * dn_per_e + dn_per_e * dn_per_e * o.sensor.read_noise_e * o.sensor.read_noise_e) *
+                       (o.extra_noise_fraction / samples);
+      dn = dn + torch::randn(dn.sizes(), gen, dn.options()) * var.sqrt();
+    }
+    return dn.clamp(0.0, 255.0);
+  }
+};
+
+// The best validation weights so far (and buffers, if any): what early stopping keeps.
+struct BestWeights {
+  std::vector<torch::Tensor> state;
+  void Take(Net& net) {
+    state.clear();
+    for (const auto& p : net->parameters()) state.push_back(p.detach().clone());
+    for (const auto& b : net->buffers()) state.push_back(b.detach().clone());
+  }
+  void RestoreInto(Net& net) const {
+    torch::NoGradGuard no_grad;
+    size_t k = 0;
+    for (auto& p : net->parameters()) p.copy_(state[k++]);
+    for (auto& b : net->buffers()) b.copy_(state[k++]);
+  }
+};
+
+// The checks of Train's arguments that need no network: the options, the counts and the split's
+// sizes.  Returns the number of validation images.
+int CheckTrainingSet(const std::vector<const render::Image*>& images, const std::vector<RelativePose>& labels,
+                     const PoseNetOptions& net_options, const TrainOptions& o) {
+  if (auto e = net_options.Validate()) throw std::invalid_argument(*e);
+  if (auto e = o.Validate()) throw std::invalid_argument(*e);
+  if (images.size() != labels.size())
+    throw InputError("PoseNet::Train: " + std::to_string(images.size()) + " images but " +
+                     std::to_string(labels.size()) + " labels");
+  if (images.empty() || images[0] == nullptr) throw InputError("PoseNet::Train: no images");
+  const int n_all = static_cast<int>(images.size());
+  const int n_val = static_cast<int>(std::lround(o.val_fraction * n_all));
+  const int n_train = n_all - n_val;
+  if (n_val < 2 || n_train < 2)
+    throw InputError("PoseNet::Train: " + std::to_string(n_all) + " images give " + std::to_string(n_train) +
+                     " training and " + std::to_string(n_val) +
+                     " validation images; need at least 2 of each (more images or another val_fraction)");
+  return n_val;
+}
+
+// Every image present, every label a pose in front of the camera with a proper rotation.
+void CheckLabels(const std::vector<const render::Image*>& images, const std::vector<RelativePose>& labels) {
+  for (size_t i = 0; i < images.size(); ++i) {
+    if (images[i] == nullptr) throw InputError("PoseNet::Train: images[" + std::to_string(i) + "] is null");
+    const RelativePose& l = labels[i];
+    if (!(l.r_TB_C.x() > 0.0) || !l.r_TB_C.allFinite())
+      throw InputError("PoseNet::Train: labels[" + std::to_string(i) + "].r_TB_C has x_C = " +
+                       std::to_string(l.r_TB_C.x()) + " m; the target must be in front of the camera (x_C > 0)");
+    const double orth = (l.dcm_CT.transpose() * l.dcm_CT - Mat3::Identity()).norm();
+    if (!(orth < 1e-6) || !(l.dcm_CT.determinant() > 0.0))
+      throw InputError("PoseNet::Train: labels[" + std::to_string(i) + "].dcm_CT is not a proper rotation (|R^T R - I| = " +
+                       std::to_string(orth) + ")");
+  }
+}
+
+}  // namespace
+
 // Everything a trained network is: the module and the normalisation (P1)–(P3) it was trained with.
 struct PoseNet::Impl {
   PoseNetOptions opt;
@@ -349,6 +441,22 @@ struct PoseNet::Impl {
     return GramSchmidt(IdentitySixD() + static_cast<float>(rotation_scale) * out.slice(1, 3, 9));
   }
 
+  // The steps of Train (defined after it): the normalisation (P1)–(P2) fitted on the training
+  // split, the initial weights, the loss (L) and one epoch.
+  std::vector<Vec3> FitPositionTargets(const std::vector<RelativePose>& labels, const torch::Tensor& window_centre,
+                                       const std::vector<std::int64_t>& train_idx);
+  std::vector<Mat3> FitRotationReference(const std::vector<RelativePose>& labels,
+                                         const std::vector<std::int64_t>& train_idx);
+  void FitPixelStandardisation(const torch::Tensor& dn_all, const std::vector<std::int64_t>& train_idx);
+  at::Generator InitialiseNet(std::uint64_t seed);
+  torch::Tensor PositionTerm(const torch::Tensor& out, const torch::Tensor& t) const;
+  torch::Tensor RotationTerm(const torch::Tensor& out, const torch::Tensor& r) const;
+  torch::Tensor LossTerms(const torch::Tensor& out, const torch::Tensor& t, const torch::Tensor& r,
+                          const TrainOptions& o) const;
+  double TrainEpoch(TrainingSet& d, const TrainOptions& o, std::mt19937_64& rng, torch::optim::AdamW& optimizer,
+                    const SensorAugmentation& augment, std::int64_t& step, double* lr_epoch);
+  void Validate(const TrainingSet& d, const TrainOptions& o, EpochStats& st);
+
   std::string Header(std::uint64_t payload_size, std::uint64_t checksum) const {
     std::string h(kMagic, sizeof(kMagic));
     Put(h, PoseNet::kFormatVersion);
@@ -385,19 +493,9 @@ void PoseNet::set_inference_threads(int threads) {
 
 PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const std::vector<RelativePose>& labels,
                        const PoseNetOptions& net_options, const TrainOptions& o, std::vector<EpochStats>* curve) {
-  if (auto e = net_options.Validate()) throw std::invalid_argument(*e);
-  if (auto e = o.Validate()) throw std::invalid_argument(*e);
-  if (images.size() != labels.size())
-    throw InputError("PoseNet::Train: " + std::to_string(images.size()) + " images but " +
-                     std::to_string(labels.size()) + " labels");
-  if (images.empty() || images[0] == nullptr) throw InputError("PoseNet::Train: no images");
+  const int n_val = CheckTrainingSet(images, labels, net_options, o);
   const int n_all = static_cast<int>(images.size());
-  const int n_val = static_cast<int>(std::lround(o.val_fraction * n_all));
   const int n_train = n_all - n_val;
-  if (n_val < 2 || n_train < 2)
-    throw InputError("PoseNet::Train: " + std::to_string(n_all) + " images give " + std::to_string(n_train) +
-                     " training and " + std::to_string(n_val) +
-                     " validation images; need at least 2 of each (more images or another val_fraction)");
 
   auto impl = std::make_unique<Impl>();
   impl->opt = net_options;
@@ -405,17 +503,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   impl->height_px = images[0]->height;
   const int s = net_options.input_px;
   if (auto e = impl->CheckImageSize()) throw InputError("PoseNet::Train: " + *e);
-  for (size_t i = 0; i < images.size(); ++i) {
-    if (images[i] == nullptr) throw InputError("PoseNet::Train: images[" + std::to_string(i) + "] is null");
-    const RelativePose& l = labels[i];
-    if (!(l.r_TB_C.x() > 0.0) || !l.r_TB_C.allFinite())
-      throw InputError("PoseNet::Train: labels[" + std::to_string(i) + "].r_TB_C has x_C = " +
-                       std::to_string(l.r_TB_C.x()) + " m; the target must be in front of the camera (x_C > 0)");
-    const double orth = (l.dcm_CT.transpose() * l.dcm_CT - Mat3::Identity()).norm();
-    if (!(orth < 1e-6) || !(l.dcm_CT.determinant() > 0.0))
-      throw InputError("PoseNet::Train: labels[" + std::to_string(i) + "].dcm_CT is not a proper rotation (|R^T R - I| = " +
-                       std::to_string(orth) + ")");
-  }
+  CheckLabels(images, labels);
 
   SetTorchThreads(o.threads);
   std::mt19937_64 rng(o.seed);
@@ -424,17 +512,90 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   std::vector<std::int64_t> order(n_all);
   for (int i = 0; i < n_all; ++i) order[i] = i;
   ShuffleInPlace(order, rng);
-  std::vector<std::int64_t> train_idx(order.begin() + n_val, order.end());
-  std::vector<std::int64_t> val_idx(order.begin(), order.begin() + n_val);
+  TrainingSet d;
+  d.train_idx.assign(order.begin() + n_val, order.end());
+  const std::vector<std::int64_t> val_idx(order.begin(), order.begin() + n_val);
 
   // Inputs in DN (augmentation acts on DN) and the window centres.
   const auto inputs = impl->Prepare(images, 0, images.size());
-  const auto& dn_all = inputs.pixels;
-  const auto centre = inputs.window_centre.accessor<float, 2>();
+  d.dn_all = inputs.pixels;
+  const std::vector<Vec3> residuals = impl->FitPositionTargets(labels, inputs.window_centre, d.train_idx);
+  const std::vector<Mat3> dcm_LT = impl->FitRotationReference(labels, d.train_idx);
+  impl->FitPixelStandardisation(d.dn_all, d.train_idx);
+  d.target_t = torch::empty({n_all, 3}, torch::kFloat32);
+  d.rrel_t = torch::empty({n_all, 3, 3}, torch::kFloat32);
+  {
+    auto ta = d.target_t.accessor<float, 2>();
+    auto ra = d.rrel_t.accessor<float, 3>();
+    for (int i = 0; i < n_all; ++i) {
+      for (int k = 0; k < 3; ++k) ta[i][k] = static_cast<float>(residuals[i][k] / impl->target_std[k]);
+      const Mat3 rrel = impl->dcm_ref.transpose() * dcm_LT[i];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) ra[i][r][c] = static_cast<float>(rrel(r, c));
+    }
+  }
+  const auto val_sel = torch::tensor(val_idx, torch::kInt64);
+  d.x_val = impl->Standardise(d.dn_all.index_select(0, val_sel));
+  d.t_val = d.target_t.index_select(0, val_sel);
+  d.r_val = d.rrel_t.index_select(0, val_sel);
+  d.n_val = n_val;
 
-  // (P1) targets, the window prior fitted on the training split only, and the residuals'
-  // standardisation.  Least squares with the minimum-norm solution, so that a constant window
-  // centre (crop_px = 0) reduces the prior to the training mean.
+  at::Generator noise_gen = impl->InitialiseNet(o.seed);
+  Net& net = impl->net;
+  torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(o.learning_rate).weight_decay(o.weight_decay));
+  const double dn_per_e = 255.0 / o.sensor.full_well_e;
+  const SensorAugmentation augment{noise_gen, o, dn_per_e,
+                                   3.0 * (impl->WindowWidth() / s) * (impl->WindowHeight() / s)};
+
+  d.batch = std::min(o.batch, n_train);
+  d.steps_per_epoch = n_train / d.batch;
+  d.total_steps = static_cast<std::int64_t>(d.steps_per_epoch) * o.epochs;
+  std::int64_t step = 0;
+  double best_val = std::numeric_limits<double>::infinity();
+  BestWeights best;
+  int since_best = 0;
+  const auto t_start = std::chrono::steady_clock::now();
+
+  for (int epoch = 1; epoch <= o.epochs; ++epoch) {
+    const auto t0 = std::chrono::steady_clock::now();
+    EpochStats st;
+    st.epoch = epoch;
+    st.train_loss = impl->TrainEpoch(d, o, rng, optimizer, augment, step, &st.learning_rate);
+    impl->Validate(d, o, st);
+    st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!std::isfinite(st.train_loss))
+      throw RunError("PoseNet::Train: the training loss became " + std::to_string(st.train_loss) + " in epoch " +
+                     std::to_string(epoch) + " (lower TrainOptions::learning_rate)");
+    if (st.val_loss < best_val) {
+      best_val = st.val_loss;
+      st.best = true;
+      since_best = 0;
+      best.Take(net);
+    } else {
+      ++since_best;
+    }
+    if (curve) curve->push_back(st);
+    if (o.on_epoch) o.on_epoch(st);
+    if (since_best >= o.patience) break;
+    if (o.max_seconds > 0.0 &&
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count() > o.max_seconds)
+      break;
+  }
+  // Early stopping keeps the best validation weights (and buffers, if any).
+  best.RestoreInto(net);
+  net->eval();
+  return PoseNet(std::move(impl));
+}
+
+// (P1) targets, the window prior fitted on the training split only, and the residuals'
+// standardisation.  Least squares with the minimum-norm solution, so that a constant window
+// centre (crop_px = 0) reduces the prior to the training mean.  Returns every image's residual.
+std::vector<Vec3> PoseNet::Impl::FitPositionTargets(const std::vector<RelativePose>& labels,
+                                                    const torch::Tensor& window_centre,
+                                                    const std::vector<std::int64_t>& train_idx) {
+  const int n_all = static_cast<int>(labels.size());
+  const int n_train = static_cast<int>(train_idx.size());
+  const auto centre = window_centre.accessor<float, 2>();
   std::vector<Vec3> targets(n_all);
   for (int i = 0; i < n_all; ++i) {
     const Vec3& r = labels[i].r_TB_C;
@@ -447,20 +608,29 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
       x.row(k) << centre[i][0], centre[i][1], 1.0;
       y.row(k) = targets[i].transpose();
     }
-    impl->window_prior = x.completeOrthogonalDecomposition().solve(y).transpose();
+    window_prior = x.completeOrthogonalDecomposition().solve(y).transpose();
   }
   std::vector<Vec3> residuals(n_all);
-  for (int i = 0; i < n_all; ++i) residuals[i] = targets[i] - impl->WindowPrior(centre[i][0], centre[i][1]);
+  for (int i = 0; i < n_all; ++i) residuals[i] = targets[i] - WindowPrior(centre[i][0], centre[i][1]);
   for (int k = 0; k < 3; ++k) {
     double m2 = 0.0;
     for (auto i : train_idx) m2 += residuals[i][k] * residuals[i][k];
     // The floor is the resolution worth learning (kTargetStdFloor): a target that is (nearly)
     // constant in the data set must not be blown up to unit variance, where its unlearnable
     // jitter (the range varies by centimetres along the nominal) would dominate the loss.
-    impl->target_std[k] = std::max(std::sqrt(m2 / n_train), kTargetStdFloor[k]);
+    target_std[k] = std::max(std::sqrt(m2 / n_train), kTargetStdFloor[k]);
   }
+  return residuals;
+}
+
+// (P2) the attitude is learnt relative to the line of sight (what the target's appearance
+// shows): R_ref is the training split's mean dcm_LT projected on SO(3), s_R the RMS angle to it.
+// Returns every image's dcm_LT.
+std::vector<Mat3> PoseNet::Impl::FitRotationReference(const std::vector<RelativePose>& labels,
+                                                      const std::vector<std::int64_t>& train_idx) {
+  const int n_all = static_cast<int>(labels.size());
+  const int n_train = static_cast<int>(train_idx.size());
   Mat3 dcm_sum = Mat3::Zero();
-  // (P2) the attitude is learnt relative to the line of sight (what the target's appearance shows).
   std::vector<Mat3> dcm_LT(n_all);
   for (int i = 0; i < n_all; ++i) dcm_LT[i] = LineOfSightDcm(labels[i].r_TB_C).transpose() * labels[i].dcm_CT;
   for (auto i : train_idx) dcm_sum += dcm_LT[i];
@@ -468,168 +638,103 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
     Eigen::JacobiSVD<Mat3> svd(dcm_sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
     Mat3 d = Mat3::Identity();
     d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() > 0 ? 1.0 : -1.0;
-    impl->dcm_ref = svd.matrixU() * d * svd.matrixV().transpose();
+    dcm_ref = svd.matrixU() * d * svd.matrixV().transpose();
   }
   double angle2 = 0.0;
   for (auto i : train_idx) {
-    const double a = RotationAngleBetween(impl->dcm_ref, dcm_LT[i]);
+    const double a = RotationAngleBetween(dcm_ref, dcm_LT[i]);
     angle2 += a * a;
   }
-  impl->rotation_scale = std::max(std::sqrt(angle2 / n_train), 1e-3);
-  const double rot_norm = 1.0 / (2.0 * impl->rotation_scale * impl->rotation_scale);
+  rotation_scale = std::max(std::sqrt(angle2 / n_train), 1e-3);
+  return dcm_LT;
+}
 
-  {
-    auto tr = dn_all.index_select(0, torch::tensor(train_idx, torch::kInt64));
-    impl->pixel_mean = tr.mean().item<double>();
-    impl->pixel_std = std::max(tr.std().item<double>(), 1e-3);
-  }
-  auto target_t = torch::empty({n_all, 3}, torch::kFloat32);
-  auto rrel_t = torch::empty({n_all, 3, 3}, torch::kFloat32);
-  {
-    auto ta = target_t.accessor<float, 2>();
-    auto ra = rrel_t.accessor<float, 3>();
-    for (int i = 0; i < n_all; ++i) {
-      for (int k = 0; k < 3; ++k) ta[i][k] = static_cast<float>(residuals[i][k] / impl->target_std[k]);
-      const Mat3 rrel = impl->dcm_ref.transpose() * dcm_LT[i];
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) ra[i][r][c] = static_cast<float>(rrel(r, c));
-    }
-  }
-  const auto val_sel = torch::tensor(val_idx, torch::kInt64);
-  const auto x_val = impl->Standardise(dn_all.index_select(0, val_sel));
-  const auto t_val = target_t.index_select(0, val_sel), r_val = rrel_t.index_select(0, val_sel);
+// (P0) the input standardisation: the training split's pixel mean and standard deviation [DN].
+void PoseNet::Impl::FitPixelStandardisation(const torch::Tensor& dn_all, const std::vector<std::int64_t>& train_idx) {
+  auto tr = dn_all.index_select(0, torch::tensor(train_idx, torch::kInt64));
+  pixel_mean = tr.mean().item<double>();
+  pixel_std = std::max(tr.std().item<double>(), 1e-3);
+}
 
-  // This training's augmentation noise (DefaultGeneratorMutex).  A fresh generator given the
-  // default one's state rather than Generator::clone(): LibTorch 1.13's GeneratorImpl::clone
-  // hands back an object whose weak count was never set, so it is never freed (LeakSanitizer
-  // reports it); the state holds all a clone copies (the Mersenne Twister and both cached
-  // normal samples).
+// The initial weights, and this training's augmentation noise (DefaultGeneratorMutex).  A fresh
+// generator given the default one's state rather than Generator::clone(): LibTorch 1.13's
+// GeneratorImpl::clone hands back an object whose weak count was never set, so it is never freed
+// (LeakSanitizer reports it); the state holds all a clone copies (the Mersenne Twister and both
+// cached normal samples).
+at::Generator PoseNet::Impl::InitialiseNet(std::uint64_t seed) {
   at::Generator noise_gen = at::make_generator<at::CPUGeneratorImpl>();
-  {
-    std::lock_guard<std::mutex> lock(DefaultGeneratorMutex());
-    torch::manual_seed(o.seed);
-    impl->net = Net(net_options);  // the initial weights
-    at::Generator default_gen = at::detail::getDefaultCPUGenerator();
-    std::lock_guard<std::mutex> gen_lock(default_gen.mutex());
-    noise_gen.set_state(default_gen.get_state());
+  std::lock_guard<std::mutex> lock(DefaultGeneratorMutex());
+  torch::manual_seed(seed);
+  net = Net(opt);  // the initial weights
+  at::Generator default_gen = at::detail::getDefaultCPUGenerator();
+  std::lock_guard<std::mutex> gen_lock(default_gen.mutex());
+  noise_gen.set_state(default_gen.get_state());
+  return noise_gen;
+}
+
+// (L) loss per image: |t̂ − t|²/3 + w_R |R̂_rel − R_rel|_F² / (2 s_R²) (LossTerms); the position
+// term ...
+torch::Tensor PoseNet::Impl::PositionTerm(const torch::Tensor& out, const torch::Tensor& t) const {
+  return (out.slice(1, 0, 3) - t).pow(2).sum(1) / 3.0;
+}
+
+// ... and the attitude term before w_R.
+torch::Tensor PoseNet::Impl::RotationTerm(const torch::Tensor& out, const torch::Tensor& r) const {
+  const double rot_norm = 1.0 / (2.0 * rotation_scale * rotation_scale);
+  return (RelativeRotation(out) - r).pow(2).sum({1, 2}) * rot_norm;
+}
+
+torch::Tensor PoseNet::Impl::LossTerms(const torch::Tensor& out, const torch::Tensor& t, const torch::Tensor& r,
+                                       const TrainOptions& o) const {
+  return PositionTerm(out, t) + o.rotation_weight * RotationTerm(out, r);
+}
+
+// One epoch of AdamW steps over the reshuffled training split, the learning rate decaying per
+// step on a cosine from learning_rate to final_learning_rate_fraction·learning_rate.  Returns the
+// mean training loss; *lr_epoch is the epoch's first rate.
+double PoseNet::Impl::TrainEpoch(TrainingSet& d, const TrainOptions& o, std::mt19937_64& rng,
+                                 torch::optim::AdamW& optimizer, const SensorAugmentation& augment, std::int64_t& step,
+                                 double* lr_epoch) {
+  net->train();
+  ShuffleInPlace(d.train_idx, rng);
+  double loss_sum = 0.0;
+  *lr_epoch = 0.0;
+  for (int bi = 0; bi < d.steps_per_epoch; ++bi, ++step) {
+    const double progress = d.total_steps > 1 ? static_cast<double>(step) / (d.total_steps - 1) : 1.0;
+    const double lr = o.learning_rate * (o.final_learning_rate_fraction +
+                                         (1.0 - o.final_learning_rate_fraction) * 0.5 * (1.0 + std::cos(kPi * progress)));
+    if (bi == 0) *lr_epoch = lr;
+    for (auto& g : optimizer.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
+    const std::vector<std::int64_t> ids(d.train_idx.begin() + bi * d.batch, d.train_idx.begin() + (bi + 1) * d.batch);
+    const auto sel = torch::tensor(ids, torch::kInt64);
+    auto dn = d.dn_all.index_select(0, sel);
+    if (o.augment) dn = augment(dn);
+    const auto out = net->forward(Standardise(dn));
+    const auto loss = LossTerms(out, d.target_t.index_select(0, sel), d.rrel_t.index_select(0, sel), o).mean();
+    optimizer.zero_grad();
+    loss.backward();
+    optimizer.step();
+    loss_sum += loss.item<double>();
   }
-  Net& net = impl->net;
-  torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(o.learning_rate).weight_decay(o.weight_decay));
+  return loss_sum / d.steps_per_epoch;
+}
 
-  // (L) loss per image: |t̂ − t|²/3 + w_R |R̂_rel − R_rel|_F² / (2 s_R²)
-  auto position_term = [&](const torch::Tensor& out, const torch::Tensor& t) {
-    return (out.slice(1, 0, 3) - t).pow(2).sum(1) / 3.0;
-  };
-  auto rotation_term = [&](const torch::Tensor& out, const torch::Tensor& r) {
-    return (impl->RelativeRotation(out) - r).pow(2).sum({1, 2}) * rot_norm;
-  };
-  auto loss_terms = [&](const torch::Tensor& out, const torch::Tensor& t, const torch::Tensor& r) {
-    return position_term(out, t) + o.rotation_weight * rotation_term(out, r);
-  };
-
-  // Sensor-model augmentation on the area-averaged gray DN (docs/perception.md "Augmentation"):
-  // one exposure gain per image, then extra zero-mean noise whose variance is a fraction of the
-  // sensor's own Poisson + read variance at that level, divided by the 3·kx·ky independent
-  // channel samples averaged into one input pixel.
-  const double dn_per_e = 255.0 / o.sensor.full_well_e;
-  const double samples = 3.0 * (impl->WindowWidth() / s) * (impl->WindowHeight() / s);
-  auto augment = [&](torch::Tensor dn) {
-    const auto b = dn.size(0);
-    const double lj = std::log1p(o.gain_jitter);
-    const auto gain = torch::exp((torch::rand({b, 1, 1, 1}, noise_gen) * 2.0 - 1.0) * lj);
-    dn = dn * gain;
-    if (o.extra_noise_fraction > 0.0) {
-      const auto var = (dn.clamp_min(0.0) * dn_per_e + dn_per_e * dn_per_e * o.sensor.read_noise_e * o.sensor.read_noise_e) *
-                       (o.extra_noise_fraction / samples);
-      dn = dn + torch::randn(dn.sizes(), noise_gen, dn.options()) * var.sqrt();
-    }
-    return dn.clamp(0.0, 255.0);
-  };
-
-  const int batch = std::min(o.batch, n_train);
-  const int steps_per_epoch = n_train / batch;  // the last partial batch is dropped: every step averages `batch` images
-  const std::int64_t total_steps = static_cast<std::int64_t>(steps_per_epoch) * o.epochs;
-  std::int64_t step = 0;
-  double best_val = std::numeric_limits<double>::infinity();
-  std::vector<torch::Tensor> best_state;
-  auto snapshot = [&] {
-    best_state.clear();
-    for (const auto& p : net->parameters()) best_state.push_back(p.detach().clone());
-    for (const auto& b : net->buffers()) best_state.push_back(b.detach().clone());
-  };
-  int since_best = 0;
-  const auto t_start = std::chrono::steady_clock::now();
-
-  for (int epoch = 1; epoch <= o.epochs; ++epoch) {
-    const auto t0 = std::chrono::steady_clock::now();
-    net->train();
-    ShuffleInPlace(train_idx, rng);
-    double loss_sum = 0.0;
-    double lr_epoch = 0.0;
-    for (int bi = 0; bi < steps_per_epoch; ++bi, ++step) {
-      // Cosine decay per step from learning_rate to final_learning_rate_fraction·learning_rate.
-      const double progress = total_steps > 1 ? static_cast<double>(step) / (total_steps - 1) : 1.0;
-      const double lr = o.learning_rate * (o.final_learning_rate_fraction +
-                                           (1.0 - o.final_learning_rate_fraction) * 0.5 * (1.0 + std::cos(kPi * progress)));
-      if (bi == 0) lr_epoch = lr;
-      for (auto& g : optimizer.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
-      const std::vector<std::int64_t> ids(train_idx.begin() + bi * batch, train_idx.begin() + (bi + 1) * batch);
-      const auto sel = torch::tensor(ids, torch::kInt64);
-      auto dn = dn_all.index_select(0, sel);
-      if (o.augment) dn = augment(dn);
-      const auto out = net->forward(impl->Standardise(dn));
-      const auto loss = loss_terms(out, target_t.index_select(0, sel), rrel_t.index_select(0, sel)).mean();
-      optimizer.zero_grad();
-      loss.backward();
-      optimizer.step();
-      loss_sum += loss.item<double>();
-    }
-    net->eval();
-    double val_pos = 0.0, val_rot = 0.0;
-    {
-      torch::NoGradGuard no_grad;
-      for (int b0 = 0; b0 < n_val; b0 += 256) {
-        const int b1 = std::min(n_val, b0 + 256);
-        const auto out = net->forward(x_val.slice(0, b0, b1));
-        val_pos += position_term(out, t_val.slice(0, b0, b1)).sum().item<double>();
-        val_rot += rotation_term(out, r_val.slice(0, b0, b1)).sum().item<double>();
-      }
-    }
-    EpochStats st;
-    st.epoch = epoch;
-    st.train_loss = loss_sum / steps_per_epoch;
-    st.val_position_loss = val_pos / n_val;
-    st.val_rotation_loss = val_rot / n_val;
-    st.val_loss = st.val_position_loss + o.rotation_weight * st.val_rotation_loss;
-    st.learning_rate = lr_epoch;
-    st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (!std::isfinite(st.train_loss))
-      throw RunError("PoseNet::Train: the training loss became " + std::to_string(st.train_loss) + " in epoch " +
-                     std::to_string(epoch) + " (lower TrainOptions::learning_rate)");
-    if (st.val_loss < best_val) {
-      best_val = st.val_loss;
-      st.best = true;
-      since_best = 0;
-      snapshot();
-    } else {
-      ++since_best;
-    }
-    if (curve) curve->push_back(st);
-    if (o.on_epoch) o.on_epoch(st);
-    if (since_best >= o.patience) break;
-    if (o.max_seconds > 0.0 &&
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count() > o.max_seconds)
-      break;
-  }
-  // Early stopping keeps the best validation weights (and buffers, if any).
+// The loss on the validation split (no augmentation, batches of 256): st's validation fields.
+void PoseNet::Impl::Validate(const TrainingSet& d, const TrainOptions& o, EpochStats& st) {
+  net->eval();
+  double val_pos = 0.0, val_rot = 0.0;
   {
     torch::NoGradGuard no_grad;
-    size_t k = 0;
-    for (auto& p : net->parameters()) p.copy_(best_state[k++]);
-    for (auto& b : net->buffers()) b.copy_(best_state[k++]);
+    for (int b0 = 0; b0 < d.n_val; b0 += 256) {
+      const int b1 = std::min(d.n_val, b0 + 256);
+      const auto out = net->forward(d.x_val.slice(0, b0, b1));
+      val_pos += PositionTerm(out, d.t_val.slice(0, b0, b1)).sum().item<double>();
+      val_rot += RotationTerm(out, d.r_val.slice(0, b0, b1)).sum().item<double>();
+    }
   }
-  net->eval();
-  return PoseNet(std::move(impl));
+  st.val_position_loss = val_pos / d.n_val;
+  st.val_rotation_loss = val_rot / d.n_val;
+  st.val_loss = st.val_position_loss + o.rotation_weight * st.val_rotation_loss;
 }
 
 std::vector<RelativePose> PoseNet::Predict(const std::vector<const render::Image*>& images) const {
