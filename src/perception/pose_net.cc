@@ -35,7 +35,7 @@ constexpr std::array<double, 3> kTargetStdFloor = {1e-3, 1e-3, 1e-2};
 constexpr double kCropThresholdDn = 16.0;  // [DN] gray level that counts for the window centroid
 constexpr char kMagic[8] = {'R', 'C', 'V', 'S', 'P', 'N', 'E', 'T'};
 
-// Process-wide runtime settings measured to matter for LibTorch 1.13 on this machine (brief):
+// Process-wide runtime settings that matter for LibTorch 1.13 (docs/perception.md § Algorithm, Runtime):
 // glibc returns every large tensor buffer to the OS via mmap/munmap, which makes training ~3x
 // slower, and OpenBLAS's own thread pool fights torch's OpenMP threads.  Once per process.
 void ConfigureRuntimeOnce() {

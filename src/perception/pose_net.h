@@ -65,7 +65,7 @@ struct TrainOptions {
   int patience = TrainConfig{}.patience;  ///< [-] stop after this many epochs without a better validation loss
   std::uint64_t seed = 1;          ///< [-] initial weights, split, shuffling and augmentation
   int threads = TrainConfig{}.threads;  ///< [-] torch intra-op threads (same seed + same threads → same weights; see
-                                   ///<     docs/perception.md: 2 threads were slower on a shared 2-core machine)
+                                   ///<     docs/perception.md § Measured: 2 threads were slower on 2 cores)
   bool augment = true;             ///< sensor-model augmentation (exposure jitter + extra shot/read noise)
   double gain_jitter = 0.15;       ///< [-] exposure gain drawn log-uniformly in [1/(1+j), 1+j]
   double extra_noise_fraction = 0.5;  ///< [-] extra noise variance as a fraction of the sensor's own (Poisson + read)

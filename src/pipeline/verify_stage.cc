@@ -37,9 +37,9 @@ perception::PoseNet LoadVisionModel(const RunContext& ctx) {
                      std::to_string(ctx.scenario.verify.vision_runs) +
                      " needs it: run `rcvs train` first or pass --vision-runs 0");
   }
-  // Torch keeps its default of 1 intra-op thread: measured on the shared 2-core machine, 2 threads
-  // made the per-step batches 25x slower (56.6 s against 2.2 s for 2500 images); the renderer
-  // uses the --threads workers instead.
+  // Torch keeps its default of 1 intra-op thread: 2 threads made the per-step batches 25x slower
+  // on 2 cores (docs/verify.md § Vision in the loop, Threads); the renderer uses the --threads
+  // workers instead.
   return perception::PoseNet::Load(model, ctx.scenario.camera.width_px, ctx.scenario.camera.height_px);
 }
 

@@ -199,7 +199,8 @@ TEST(Scenario, ChoicesAreEnumsNamedByOneTable) {
     ADD_FAILURE() << "an unknown gain schedule was accepted";
   } catch (const InputError& e) {
     EXPECT_EQ(std::string(e.what()),
-              "x.toml:2:17: synthesis.gain_schedule: 'lqr' is not one of \"auto\", \"lmi\", \"tracking\"");
+              "x.toml:2:17: synthesis.gain_schedule: 'lqr' is not one of \"auto\", \"lmi\", \"tracking\" (did you mean "
+              "'lmi'?)");
   }
   EXPECT_THROW((void)ParseChoice<GainSource>("lqr", "--gain"), InputError);
   EXPECT_EQ(ParseChoice<GainSource>("tracking", "--gain"), GainSource::kTracking);

@@ -71,7 +71,7 @@ synthesis.solver = "dsdp"
   EXPECT_DOUBLE_EQ(spec.cases[1].scenario.camera.fov_deg, 30.0);
   EXPECT_DOUBLE_EQ(spec.cases[1].scenario.constraints.u_max_Nm, 1.5);
   EXPECT_DOUBLE_EQ(spec.cases[0].scenario.camera.fov_deg, 40.0);
-  EXPECT_EQ(spec.cases[2].scenario.synthesis.solver, SdpBackendKind::kDsdp);
+  EXPECT_EQ(spec.cases[2].scenario.synthesis.solver, rcvs::SdpBackendKind::kDsdp);
   ASSERT_EQ(spec.varied, (std::vector<std::string>{"scenario", "constraints.u_max_Nm", "synthesis.solver"}));
   EXPECT_EQ(rcvs::sweep::CaseValue(spec, spec.cases[1], "scenario"), "narrow");
   EXPECT_EQ(rcvs::sweep::CaseValue(spec, spec.cases[0], "scenario"), "default");
