@@ -1,5 +1,5 @@
 // The certificate and the controller from Python: rcvs.Funnel (funnel.json read by the library's
-// FunnelSolutionFromJson into the FunnelProblem of its run, evaluated with the same QAt/YAt
+// ReadFunnelCertificate into the FunnelProblem of its run, evaluated with the same QAt/YAt
 // first-order hold and nominal interpolation as verification, docs/funnel.md), rcvs.GainSchedule
 // (the dependency-free evaluator include/rcvs/gain_schedule.h itself, docs/export.md) and
 // rcvs.propagate (the attitude dynamics of Eq. 57 over one held command, as verification's
@@ -35,27 +35,22 @@ class Funnel {
     RunContext ctx;
     ctx.scenario = scenario;
     ctx.out_dir = fs::path(path).parent_path().empty() ? fs::path(".") : fs::path(path).parent_path();
-    json_ = ReadJsonFile(path, "synthesize");
     // The run's nominal and error profile, as verification builds the problem.
     const guidance::NominalTrajectory nominal = pipeline::LoadNominal(ctx);
-    problem_ = std::make_shared<funnel::FunnelProblem>(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal),
-                                               funnel::FunnelChannelFromJson(json_, path),
-                                               funnel::FunnelGainFromJson(json_, path));
-    try {
-      sol_ = funnel::FunnelSolutionFromJson(*problem_, json_, path);
-      // Node times come from the scenario's [horizon]: a funnel loaded with another scenario
-      // would be evaluated on the wrong time grid (the node count alone may agree).
-      const auto& nodes = json_.at("nodes");
-      for (int k = 0; k < problem_->num_nodes(); ++k) {
-        const double t_file = JsonNumber(nodes[k], "t", path + ": nodes[" + std::to_string(k) + "]"), t_scenario = problem_->nodes()[k].t;
-        if (std::abs(t_file - t_scenario) > 1e-9 * std::max(1.0, std::abs(t_scenario))) {
-          throw InputError(path + ": nodes[" + std::to_string(k) + "].t = " + FormatFull(t_file) +
-                           " s, but the scenario puts that node at " + FormatFull(t_scenario) +
-                           " s (load the funnel with the scenario of its run)");
-        }
+    funnel::FunnelCertificate cert =
+        funnel::ReadFunnelCertificate(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal), path);
+    json_ = std::move(cert.file);
+    problem_ = std::move(cert.problem);
+    sol_ = std::move(cert.solution);
+    // Node times come from the scenario's [horizon]: a funnel loaded with another scenario would
+    // be evaluated on the wrong time grid (the node count alone may agree).
+    for (int k = 0; k < problem_->num_nodes(); ++k) {
+      const double t_file = json_["nodes"][k]["t"].get<double>(), t_scenario = problem_->nodes()[k].t;
+      if (std::abs(t_file - t_scenario) > 1e-9 * std::max(1.0, std::abs(t_scenario))) {
+        throw InputError(path + ": nodes[" + std::to_string(k) + "].t = " + FormatFull(t_file) +
+                         " s, but the scenario puts that node at " + FormatFull(t_scenario) +
+                         " s (load the funnel with the scenario of its run)");
       }
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(path + ": " + e.what());
     }
     scenario_ = scenario;
   }

@@ -259,6 +259,186 @@ json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
   return j;
 }
 
+namespace {
+// The field checks of CheckFunnelJson: each throws the InputError of core/json_io.h.
+std::string At(const std::string& where, const std::string& key, size_t i) {
+  return JsonFieldName(where, key) + "[" + std::to_string(i) + "]";
+}
+// A number, or null where the writer records a value that is not finite (a failed solve's κ).
+void NumberOrNull(const json& o, const std::string& key, const std::string& where) {
+  const json& v = JsonMember(o, key, where);
+  if (!v.is_null() && !v.is_number()) throw InputError(JsonFieldName(where, key) + ": not a number");
+}
+void Numbers(const json& o, const std::string& key, size_t n, const std::string& where) {
+  const std::vector<double> v = JsonNumbers(o, key, where);
+  if (v.size() != n) throw InputError(JsonFieldName(where, key) + ": expected " + std::to_string(n) + " numbers");
+}
+// A matrix of any shape (E, F, G depend on the channel): rows of equal length.
+void AnyMatrix(const json& o, const std::string& key, const std::string& where) {
+  const json& m = JsonArray(o, key, where);
+  size_t cols = 0;
+  for (const json& row : m) cols = std::max(cols, row.is_array() ? row.size() : 0);
+  JsonMatrix(o, key, static_cast<int>(m.size()), static_cast<int>(cols), where);
+}
+// An array of objects, each checked by `each(object, "<where>.<key>[i]")`; absent allowed if optional.
+template <class F>
+void Records(const json& o, const std::string& key, const std::string& where, bool optional, F each) {
+  if (optional && (!o.is_object() || !o.contains(key))) return;
+  const json& a = JsonArray(o, key, where);
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (!a[i].is_object()) throw InputError(At(where, key, i) + ": not an object");
+    each(a[i], At(where, key, i));
+  }
+}
+void Strings(const json& o, std::initializer_list<const char*> keys, const std::string& w) {
+  for (const char* k : keys) JsonString(o, k, w);
+}
+void FiniteNumbers(const json& o, std::initializer_list<const char*> keys, const std::string& w) {
+  for (const char* k : keys) JsonNumber(o, k, w);
+}
+void NumbersOrNull(const json& o, std::initializer_list<const char*> keys, const std::string& w) {
+  for (const char* k : keys) NumberOrNull(o, k, w);
+}
+
+void CheckHistory(const json& h, const std::string& w) {
+  JsonInteger(h, "iteration", w);
+  NumbersOrNull(h, {"kappa", "kappa_original", "gamma_max", "log_det_Q0_scaled", "qproblem_seconds", "mproblem_seconds"}, w);
+  for (const char* key : {"gamma", "gamma_sampled"}) {  // per interval (gamma_sampled empty before the first M-problem)
+    const json& a = JsonArray(h, key, w);
+    for (size_t i = 0; i < a.size(); ++i) {
+      if (!a[i].is_null() && !a[i].is_number()) throw InputError(At(w, key, i) + ": not a number");
+    }
+  }
+  JsonInteger(h, "solver_iterations", w);
+  if (h.contains("status")) JsonString(h, "status", w);
+  if (h.contains("note")) JsonString(h, "note", w);
+  if (h.contains("mu")) JsonNumber(h, "mu", w);
+}
+
+void CheckNominalTable(const json& j, const std::string& src) {
+  const json& nom = JsonObject(j, "nominal", src);
+  const std::string w = JsonFieldName(src, "nominal");
+  const size_t n = JsonNumbers(nom, "t", w).size();
+  for (const char* key : {"sigma_BN", "omega_BN_B", "u_B"}) {
+    const json& a = JsonArray(nom, key, w);
+    if (a.size() != n) {
+      throw InputError(JsonFieldName(w, "t") + ": " + std::to_string(n) + " entries, nominal." + key + " has " +
+                       std::to_string(a.size()));
+    }
+    for (size_t i = 0; i < a.size(); ++i) {
+      const json& v = a[i];
+      if (!v.is_array() || v.size() != 3 || !std::all_of(v.begin(), v.end(), [](const json& x) {
+            return x.is_number() && std::isfinite(x.get<double>());
+          })) {
+        throw InputError(At(w, key, i) + ": expected 3 numbers");
+      }
+    }
+  }
+}
+
+void CheckNode(const json& o, const std::string& w, bool fixed_gain) {
+  JsonNumber(o, "t", w);
+  for (const char* key : {"sigma_nom", "omega_nom", "u_nom"}) Numbers(o, key, 3, w);
+  JsonMatrix(o, "A", 6, 6, w);
+  JsonMatrix(o, "B", 6, 3, w);
+  JsonMatrix(o, "Q", 6, 6, w);
+  JsonMatrix(o, "Y", 3, 6, w);
+  JsonMatrix(o, "K", 3, 6, w);
+  JsonMatrix(o, "Q_max", 6, 6, w);
+  JsonMatrix(o, "Q_bound", 6, 6, w);
+  JsonMatrix(o, "R_max", 3, 3, w);
+  FiniteNumbers(o, {"gamma", "gamma_e", "s", "l", "tau", "tau_e", "alpha", "lambda", "eps", "beta", "beta_interval", "q_lo",
+                    "nu", "s_q", "R"}, w);
+  if (o.contains("gamma_sampled")) JsonNumber(o, "gamma_sampled", w);
+  if (o.contains("gamma_terms")) {
+    NumbersOrNull(JsonObject(o, "gamma_terms", w), {"linearisation", "higher_order", "defect", "gamma_direct",
+                                                    "sigma_nom_max", "omega_nom_max", "rho_sigma", "rho_omega"},
+                  JsonFieldName(w, "gamma_terms"));
+  }
+  FiniteNumbers(JsonObject(o, "hold", w), {"h", "a_sigma", "a_omega", "g_sigma", "g_omega", "defect", "a_cl", "b", "c0", "phi",
+                                           "c1", "p", "q", "p_sigma", "q_sigma", "p_omega", "q_omega", "s", "l"},
+                JsonFieldName(w, "hold"));
+  if (!fixed_gain) return;
+  const json& chans = JsonObject(o, "error_channels", w);
+  const std::string wc = JsonFieldName(w, "error_channels");
+  for (int e = 0; e < errormodel::kNumErrorChannels; ++e) {
+    FiniteNumbers(JsonObject(chans, errormodel::ErrorChannelName(e), wc),
+                  {"s", "l", "s_held", "l_held", "eps", "s_q", "R", "lambda", "alpha"},
+                  JsonFieldName(wc, errormodel::ErrorChannelName(e)));
+  }
+  JsonMatrix(o, "channel_basis", 6, 6, w);
+  FiniteNumbers(o, {"basis_rotation", "ctrl_shrink"}, w);
+}
+}  // namespace
+
+void CheckFunnelJson(const json& j, const std::string& src, bool allow_infeasible) {
+  if (!j.is_object()) {
+    throw InputError(JsonFieldName(src, "format") + ": missing (the file is " + (j.is_array() ? "an array" : "a " +
+                     std::string(j.type_name())) + ", not an object)");
+  }
+  RequireFormat(j, "rcvs.funnel/1", src);
+  const bool converged = JsonBool(j, "converged", src);
+  Strings(j, {"message", "error_model"}, src);
+  if (j.contains("uniform_s")) JsonNumber(j, "uniform_s", src);
+  if (j.contains("uniform_l")) JsonNumber(j, "uniform_l", src);
+  const json& nodes = JsonArray(j, "nodes", src);
+  if (allow_infeasible && !converged && nodes.empty()) return;
+  FiniteNumbers(j, {"safe_set_radius", "mu", "lambda_V", "k_bar", "eps_setting", "terminal_pointing_deg",
+                    "control_period_s"}, src);
+  Records(j, "kappa_history", src, false, CheckHistory);
+  Records(j, "mu_search", src, true, [](const json& m, const std::string& w) {
+    JsonNumber(m, "mu", w);
+    JsonString(m, "status", w);
+    NumberOrNull(m, "log_det_Q0_scaled", w);
+  });
+  Records(j, "channel_search", src, false, [](const json& c, const std::string& w) {
+    Strings(c, {"channel", "gain_schedule", "message"}, w);
+    JsonBool(c, "converged", w);
+    NumbersOrNull(c, {"terminal_pointing_bound_deg", "log_det_Q0_scaled", "seconds"}, w);
+  });
+  {
+    const json& solver = JsonObject(j, "solver", src);
+    const std::string w = JsonFieldName(src, "solver");
+    Strings(solver, {"name", "status", "phase"}, w);
+    JsonInteger(solver, "iterations", w);
+    NumbersOrNull(solver, {"solve_time_s", "gap", "max_violation", "total_seconds"}, w);
+  }
+  Strings(j, {"coordinates", "nonlinearity_channel"}, src);
+  if (j.contains("gain_schedule")) JsonString(j, "gain_schedule", src);
+  JsonMatrix(j, "inertia", 3, 3, src);
+  Numbers(j, "scaling", 6, src);
+  Numbers(j, "control_scaling", 3, src);
+  JsonMatrix(j, "C_mu", 6, 6, src);
+  for (const char* key : {"E", "F", "G", "G_tilde"}) AnyMatrix(j, key, src);
+  CheckNominalTable(j, src);
+  const bool fixed_gain = j.contains("gain_schedule") && j["gain_schedule"] == std::string(to_string(GainSource::kTracking));
+  for (size_t k = 0; k < nodes.size(); ++k) {
+    const std::string w = At(src, "nodes", k);
+    if (!nodes[k].is_object()) throw InputError(w + ": not an object");
+    CheckNode(nodes[k], w, fixed_gain);
+  }
+}
+
+json FunnelFailureToJson(const std::string& message, const std::string& error_model, double uniform_s, double uniform_l) {
+  return {{"format", "rcvs.funnel/1"}, {"converged", false},     {"message", message},
+          {"error_model", error_model}, {"uniform_s", uniform_s}, {"uniform_l", uniform_l},
+          {"nodes", json::array()}};
+}
+
+FunnelCertificate ReadFunnelCertificate(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
+                                        const errormodel::ErrorProfile& errors, const std::filesystem::path& path) {
+  const std::string src = path.string();
+  FunnelCertificate c;
+  c.file = ReadJsonFile(path, "synthesize");
+  CheckFunnelJson(c.file, src);
+  const NonlinearityChannel channel = FunnelChannelFromJson(c.file, src);
+  const GainSource gain = FunnelGainFromJson(c.file, src);
+  c.problem = std::make_shared<FunnelProblem>(scenario, nominal, errors, channel, gain);
+  c.solution = FunnelSolutionFromJson(*c.problem, c.file, src);
+  c.bounds = FunnelBoundsFromJson(*c.problem, c.file, src);
+  return c;
+}
+
 NonlinearityChannel FunnelChannelFromJson(const json& j, const std::string& src) {
   if (!j.is_object() || !j.contains("nonlinearity_channel") || !j["nonlinearity_channel"].is_string()) {
     throw InputError(src + ": nonlinearity_channel: missing (a funnel.json of an older version: run `rcvs synthesize`)");
@@ -410,9 +590,9 @@ void AssignCandidateMu(const json& mu_search, const std::string& src, std::vecto
 double FunnelRecord::EntryVolume() const { return std::pow(std::max(Q.at(0).determinant(), 0.0), 1.0 / 6.0); }
 
 FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool allow_infeasible) {
+  CheckFunnelJson(j, src, allow_infeasible);
   FunnelRecord f;
   f.path = src;
-  RequireFormat(j, "rcvs.funnel/1", src);
   f.converged = JsonBool(j, "converged", src);
   const json& message = JsonMember(j, "message", src);
   f.message = message.is_string() ? message.get<std::string>() : "";
@@ -471,10 +651,26 @@ FunnelRecord ReadFunnelRecord(const std::filesystem::path& path, bool allow_infe
 GainsRecord ReadGainsRecord(const std::filesystem::path& path) {
   const std::string src = path.string();
   const json j = ReadJsonFile(path, "synthesize");
+  if (!j.is_object()) throw InputError(JsonFieldName(src, "format") + ": missing (the file is not a JSON object)");
   RequireFormat(j, "rcvs.gains/1", src);
   GainsRecord g;
   g.format = JsonString(j, "format", src);
-  g.num_nodes = static_cast<int>(JsonArray(j, "nodes", src).size());
+  Strings(j, {"law", "between_frames"}, src);
+  GainSourceFromName(JsonString(j, "gain_schedule", src), JsonFieldName(src, "gain_schedule"));
+  JsonNumber(j, "control_period_s", src);
+  JsonMatrix(j, "B", 6, 3, src);
+  Numbers(j, "scaling", 6, src);
+  Numbers(j, "control_scaling", 3, src);
+  Records(j, "nodes", src, false, [](const json& n, const std::string& w) {
+    JsonNumber(n, "t", w);
+    Numbers(n, "x_nom", 6, w);
+    Numbers(n, "u_nom", 3, w);
+    JsonMatrix(n, "K", 3, 6, w);
+    JsonMatrix(n, "Q", 6, 6, w);
+    JsonMatrix(n, "Y", 3, 6, w);
+    JsonMatrix(n, "A", 6, 6, w);
+  });
+  g.num_nodes = static_cast<int>(j["nodes"].size());
   return g;
 }
 

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,21 @@ NonlinearityChannel FunnelChannelFromJson(const nlohmann::json& j, const std::st
 /// gains existed); InputError naming the key when it is unknown.
 GainSource FunnelGainFromJson(const nlohmann::json& j, const std::string& source);
 
+/// Type-checks every field of a funnel.json as FunnelToJson writes it (what any consumer may read,
+/// not only what verification rebuilds), before anything reads it: InputError naming the file and
+/// the field ("<source>: nodes[3].t: not a number", "<source>: nominal.t: 97 entries, nominal.u_B
+/// has 100").  Absent is accepted only for what older files lack (gain_schedule, mu_search, per-node
+/// gamma_sampled and gamma_terms, a history record's status, note and mu) and for the fields of a
+/// fixed gain in an LMI-gain file.  allow_infeasible: the record of a failed synthesis
+/// (FunnelFailureToJson) is accepted.
+void CheckFunnelJson(const nlohmann::json& j, const std::string& source, bool allow_infeasible = false);
+
+/// The record of a synthesis that found no funnel (funnel_uniform.json of an infeasible uniform
+/// baseline, docs/funnel.md § Summary): converged = false, the message, the error model's source,
+/// its one s and l, no nodes.
+nlohmann::json FunnelFailureToJson(const std::string& message, const std::string& error_model, double uniform_s,
+                                   double uniform_l);
+
 /// Reads back what verification needs (scaled Q, Y, multipliers, γ, constants) into a
 /// QProblemSolution for `problem`; InputError if the file does not match the problem.
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);
@@ -42,6 +58,19 @@ struct FunnelBounds {
 };
 /// InputError naming the field ("<source>: nodes[5].Q_bound: missing") on a malformed file.
 FunnelBounds FunnelBoundsFromJson(const FunnelProblem& problem, const nlohmann::json& j, const std::string& source);
+
+/// A funnel.json read back into the FunnelProblem of its run (verify, the Python `Funnel`).
+struct FunnelCertificate {
+  nlohmann::json file;                     ///< the file as read
+  std::shared_ptr<FunnelProblem> problem;  ///< rebuilt from the scenario and the run's nominal and error profile
+  QProblemSolution solution;
+  FunnelBounds bounds;
+};
+/// CheckFunnelJson, then the FunnelProblem of `scenario`, `nominal` and `errors` with the file's
+/// nonlinearity channel and gain schedule, its solution and bounds.  InputError naming the file
+/// and the field when the file is missing, malformed or does not match the problem.
+FunnelCertificate ReadFunnelCertificate(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
+                                        const errormodel::ErrorProfile& errors, const std::filesystem::path& path);
 
 /// What the consumers that do not rebuild the FunnelProblem (the report, the run summary) read
 /// from a funnel.json or funnel_uniform.json: the per-node data in physical units and the
@@ -77,7 +106,8 @@ FunnelRecord FunnelRecordFromJson(const nlohmann::json& j, const std::string& so
 /// The same from the file (InputError when it is missing or not JSON).
 FunnelRecord ReadFunnelRecord(const std::filesystem::path& path, bool allow_infeasible = false);
 
-/// What a consumer reads from gains.json (format "rcvs.gains/1", docs/export.md).
+/// What a consumer reads from gains.json (format "rcvs.gains/1", docs/export.md); the reader
+/// type-checks every field GainsToJson writes (InputError "<path>: nodes[2].K: missing").
 struct GainsRecord {
   std::string format;
   int num_nodes = 0;

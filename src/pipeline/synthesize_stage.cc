@@ -93,13 +93,8 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     // converged = false, no nodes (docs/funnel.md § Summary).
     spdlog::warn("synthesize: the uniform baseline did not converge: {}", uni.message);
     const errormodel::ErrorProfile u = errors.Uniform();
-    nlohmann::json fail = {{"format", "rcvs.funnel/1"},
-                           {"converged", false},
-                           {"message", uni.message},
-                           {"error_model", uniform_problem.errors().source},
-                           {"uniform_s", u.s.empty() ? 0.0 : u.s[0]},
-                           {"uniform_l", u.l.empty() ? 0.0 : u.l[0]},
-                           {"nodes", nlohmann::json::array()}};
+    const nlohmann::json fail = funnel::FunnelFailureToJson(uni.message, uniform_problem.errors().source,
+                                                            u.s.empty() ? 0.0 : u.s[0], u.l.empty() ? 0.0 : u.l[0]);
     WriteFileAtomic(ctx.out_dir / "funnel_uniform.json", fail.dump(1) + "\n");
   }
   if (!ctx.quiet) {

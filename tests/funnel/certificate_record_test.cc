@@ -3,6 +3,8 @@
 #include <cmath>
 #include <functional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -24,19 +26,55 @@ json Matrix(int rows, int cols, double diagonal) {
   return m;
 }
 
+json Vector(int n, double v) { return json(std::vector<double>(n, v)); }
+
+// A kappa_history record with every field FunnelToJson writes.
+json HistoryRecord(int iteration, double kappa, double kappa_original, double gamma_max) {
+  return {{"iteration", iteration}, {"kappa", kappa}, {"kappa_original", kappa_original}, {"gamma_max", gamma_max},
+          {"gamma", {gamma_max}}, {"gamma_sampled", json::array()}, {"log_det_Q0_scaled", -3.0}, {"status", "kSolved"},
+          {"qproblem_seconds", 0.5}, {"mproblem_seconds", 0.25}, {"solver_iterations", 20}, {"note", ""}};
+}
+
+// A two-node funnel.json with every field FunnelToJson writes (an LMI gain).
 json GoodFunnelJson() {
   json nodes = json::array();
   for (double t : {0.0, 10.0}) {
-    nodes.push_back({{"t", t}, {"Q", Matrix(6, 6, 1e-4)}, {"Q_max", Matrix(6, 6, 1e-2)}, {"Y", Matrix(3, 6, 0.0)},
-                     {"R_max", Matrix(3, 3, 1.0)}, {"s", 0.1}, {"l", 0.01}, {"gamma", 0.0}});
+    json hold = json::object();
+    for (const char* k : {"h", "a_sigma", "a_omega", "g_sigma", "g_omega", "defect", "a_cl", "b", "c0", "phi", "c1", "p", "q",
+                          "p_sigma", "q_sigma", "p_omega", "q_omega", "s", "l"}) {
+      hold[k] = 0.1;
+    }
+    json node = {{"t", t}, {"sigma_nom", Vector(3, 0.0)}, {"omega_nom", Vector(3, 0.0)}, {"u_nom", Vector(3, 0.0)},
+                 {"A", Matrix(6, 6, 0.0)}, {"B", Matrix(6, 3, 1.0)}, {"Q", Matrix(6, 6, 1e-4)}, {"Y", Matrix(3, 6, 0.0)},
+                 {"K", Matrix(3, 6, 0.0)}, {"Q_max", Matrix(6, 6, 1e-2)}, {"Q_bound", Matrix(6, 6, 1e-2)},
+                 {"R_max", Matrix(3, 3, 1.0)}, {"hold", hold}};
+    for (const char* k : {"gamma", "gamma_e", "s", "l", "tau", "tau_e", "alpha", "lambda", "eps", "beta", "beta_interval",
+                          "q_lo", "nu", "s_q", "R"}) {
+      node[k] = 0.01;
+    }
+    node["gamma"] = 0.0;
+    node["s"] = 0.1;
+    nodes.push_back(node);
   }
   json history = json::array();
-  history.push_back({{"iteration", 0}, {"kappa", 0.9}, {"kappa_original", 0.5}, {"gamma_max", 0.0}, {"status", "kSolved"},
-                     {"note", "mu = 0.050000"}, {"mu", 0.05}});
-  history.push_back({{"iteration", 1}, {"kappa", 0.95}, {"kappa_original", 0.6}, {"gamma_max", 0.01}, {"status", "kSolved"}});
-  return {{"format", "rcvs.funnel/1"}, {"converged", true}, {"message", "converged"}, {"error_model", "synthetic"},
+  history.push_back(HistoryRecord(0, 0.9, 0.5, 0.0));
+  history.back()["note"] = "mu = 0.050000";
+  history.back()["mu"] = 0.05;
+  history.push_back(HistoryRecord(1, 0.95, 0.6, 0.01));
+  json nominal = {{"t", {0.0, 5.0, 10.0}}, {"sigma_BN", json::array()}, {"omega_BN_B", json::array()}, {"u_B", json::array()}};
+  for (int i = 0; i < 3; ++i) {
+    for (const char* k : {"sigma_BN", "omega_BN_B", "u_B"}) nominal[k].push_back(Vector(3, 0.0));
+  }
+  return {{"format", "rcvs.funnel/1"}, {"coordinates", "physical and scaled"}, {"inertia", Matrix(3, 3, 10.0)},
+          {"scaling", Vector(6, 1.0)}, {"control_scaling", Vector(3, 1.0)}, {"C_mu", Matrix(6, 6, 1.0)},
+          {"nonlinearity_channel", "full"}, {"gain_schedule", "lmi"}, {"terminal_pointing_deg", 5.0},
+          {"E", Matrix(6, 3, 1.0)}, {"F", Matrix(3, 6, 1.0)}, {"G", Matrix(6, 6, 1.0)}, {"G_tilde", Matrix(6, 6, 1.0)},
+          {"eps_setting", 0.1}, {"control_period_s", 0.2}, {"channel_search", json::array()},
+          {"converged", true}, {"message", "converged"}, {"error_model", "synthetic"},
           {"safe_set_radius", 1.0}, {"mu", 0.05}, {"lambda_V", 0.1}, {"k_bar", 2.0}, {"kappa_history", history},
-          {"solver", {{"total_seconds", 1.5}}}, {"nodes", nodes}};
+          {"solver", {{"name", "sdpa"}, {"status", "kSolved"}, {"phase", "pdOPT"}, {"iterations", 20}, {"solve_time_s", 0.5},
+                      {"gap", nullptr}, {"max_violation", 1e-9}, {"total_seconds", 1.5}}},
+          {"nominal", nominal}, {"nodes", nodes}};
 }
 
 std::string InputErrorOf(const json& j, bool allow_infeasible = false) {
@@ -63,7 +101,8 @@ TEST(FunnelRecord, FilesBeforeTheTypedMuTakeItFromTheMuSearch) {
   json j = GoodFunnelJson();
   json history = json::array();
   for (int it : {0, 1, 0, 1}) {
-    history.push_back({{"iteration", it}, {"kappa", 0.9}, {"kappa_original", 0.5}, {"gamma_max", 0.0}, {"status", "kSolved"}});
+    history.push_back(HistoryRecord(it, 0.9, 0.5, 0.0));
+    history.back().erase("note");
   }
   j["kappa_history"] = history;
   j["mu_search"] = {{{"mu", 0.05}, {"status", "kSolvedInaccurate"}, {"log_det_Q0_scaled", -9.0}},
@@ -100,6 +139,49 @@ TEST(FunnelRecord, NamesAMissingOrMistypedField) {
   j["kappa_history"][0]["status"] = "pdOPT";  // SDPA's own phase name, not a solver status
   EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: kappa_history[0].status: 'pdOPT' is not a solver status (", 0), 0u)
       << InputErrorOf(j);
+}
+
+// Every field is type-checked, also those no consumer of FunnelRecord reads (verification, the
+// Python Funnel and the report read the same file through CheckFunnelJson).
+TEST(FunnelRecord, NamesAMistypedFieldNoConsumerReads) {
+  const std::vector<std::pair<std::function<void(json&)>, std::string>> cases = {
+      {[](json& j) { j = json::array(); }, "runs/x/funnel.json: format: missing (the file is an array, not an object)"},
+      {[](json& j) { j = "funnel"; }, "runs/x/funnel.json: format: missing (the file is a string, not an object)"},
+      {[](json& j) { j["nodes"][1]["t"] = "6.0"; }, "runs/x/funnel.json: nodes[1].t: not a number"},
+      {[](json& j) { j["converged"] = "yes"; }, "runs/x/funnel.json: converged: not true/false"},
+      {[](json& j) { j["control_period_s"] = "fast"; }, "runs/x/funnel.json: control_period_s: not a number"},
+      {[](json& j) { j["nodes"][1]["u_nom"] = "x"; }, "runs/x/funnel.json: nodes[1].u_nom: not an array"},
+      {[](json& j) { j["nodes"][0]["u_nom"] = {1.0, 2.0}; }, "runs/x/funnel.json: nodes[0].u_nom: expected 3 numbers"},
+      {[](json& j) { j["nodes"][0]["hold"].erase("c1"); }, "runs/x/funnel.json: nodes[0].hold.c1: missing"},
+      {[](json& j) { j["nodes"][1]["K"][2] = {0.0}; }, "runs/x/funnel.json: nodes[1].K: row 2 must have 6 numbers"},
+      {[](json& j) { j["nominal"]["t"].erase(0); }, "runs/x/funnel.json: nominal.t: 2 entries, nominal.sigma_BN has 3"},
+      {[](json& j) { j["nominal"]["u_B"][1] = {0.0, "x", 0.0}; }, "runs/x/funnel.json: nominal.u_B[1]: expected 3 numbers"},
+      {[](json& j) { j["solver"]["iterations"] = 2.5; }, "runs/x/funnel.json: solver.iterations: not an integer"},
+      {[](json& j) { j["kappa_history"][1]["solver_iterations"] = "20"; },
+       "runs/x/funnel.json: kappa_history[1].solver_iterations: not an integer"},
+      {[](json& j) { j["gain_schedule"] = 3; }, "runs/x/funnel.json: gain_schedule: not a string"},
+      {[](json& j) { j["kappa_history"][0]["gamma"] = {"x"}; }, "runs/x/funnel.json: kappa_history[0].gamma[0]: not a number"},
+      {[](json& j) { j["E"][0] = {1.0}; }, "runs/x/funnel.json: E: row 0 must have 3 numbers"},
+  };
+  for (const auto& [edit, expected] : cases) {
+    json j = GoodFunnelJson();
+    edit(j);
+    EXPECT_EQ(InputErrorOf(j), expected);
+  }
+}
+
+TEST(FunnelRecord, TheFailureRecordIsReadAsAnInfeasibleBaseline) {
+  const json fail = FunnelFailureToJson("infeasible", "synthetic", 0.2, 0.03);
+  const FunnelRecord u = FunnelRecordFromJson(json::parse(fail.dump(1)), "funnel_uniform.json", /*allow_infeasible=*/true);
+  EXPECT_FALSE(u.converged);
+  EXPECT_FALSE(u.HasNodes());
+  EXPECT_EQ(u.message, "infeasible");
+  EXPECT_EQ(u.error_model, "synthetic");
+  EXPECT_EQ(u.uniform_s, 0.2);
+  EXPECT_EQ(u.uniform_l, 0.03);
+  EXPECT_EQ(fail.dump(1), json({{"format", "rcvs.funnel/1"}, {"converged", false}, {"message", "infeasible"},
+                                {"error_model", "synthetic"}, {"uniform_s", 0.2}, {"uniform_l", 0.03},
+                                {"nodes", json::array()}}).dump(1));
 }
 
 TEST(FunnelRecord, AcceptsAnInfeasibleBaselineOnlyWhenAllowed) {
