@@ -65,7 +65,7 @@ nlohmann::json RunSummary(const fs::path& dir) {
   if (fs::exists(dir / "verify.json")) {
     const verify::VerifyRecord verify = verify::ReadVerifyRecord(dir / "verify.json");
     nlohmann::json v = {{"certified", verify.certified}, {"passed", verify.passed}, {"ranks", verify.ranks}};
-    v["monte_carlo"] = verify.monte_carlo;
+    v["monte_carlo"] = verify::MonteCarloToJson(verify);
     out["verify"] = v;
   }
   out["report"] = fs::exists(dir / "report" / "report.html") ? (dir / "report" / "report.html").string() : "";

@@ -21,6 +21,7 @@
 #include "sdp/solver.h"
 #include "verify/provenance.h"
 #include "verify/verify.h"
+#include "verify/verify_record.h"
 #include "verify/vision.h"
 
 namespace rcvs::pipeline {
@@ -73,6 +74,153 @@ bool Contained(const verify::MonteCarloResult& mc, double u_max) {
   return mc.fraction_in_funnel == 1.0 && mc.fraction_control_in_Rmax == 1.0 && mc.max_torque_Nm <= u_max &&
          mc.runs_above_rate_limit == 0 && mc.runs_leaving_fov == 0;
 }
+
+/// The certificate's own checks: the dense check, the provenance of every constant and the γ
+/// re-check, each logged.
+struct CertificateChecks {
+  verify::DenseCheckResult dense;
+  verify::ProvenanceCheck provenance;
+  verify::GammaCheckResult gamma;
+  std::string gain_note;  ///< how the gain is bounded, for the γ line
+};
+
+CertificateChecks CheckCertificate(const RunContext& ctx, const funnel::FunnelCertificate& cert) {
+  const auto& vc = ctx.scenario.verify;
+  const funnel::FunnelProblem& problem = *cert.problem;
+  const funnel::QProblemSolution& sol = cert.solution;
+  const std::string path = (ctx.out_dir / "funnel.json").string();
+  CertificateChecks out;
+  out.dense = verify::DenseCertificateCheck(problem, sol, cert.bounds.bound, cert.bounds.R_max, vc.dense_points_per_interval);
+  spdlog::info("verify: dense check on {} points: {}", out.dense.points, out.dense.holds ? "holds" : "VIOLATED");
+  for (const auto& c : out.dense.conditions) {
+    if (!c.holds && c.required) spdlog::error("verify: {} violated: worst {:.3e} at t = {:.2f} s", c.name, c.worst, c.t_worst);
+    if (!c.holds && !c.required) {
+      spdlog::warn("verify: {} not proved (worst {:.3e} at t = {:.2f} s): the field of view is a sampled statement here",
+                   c.name, c.worst, c.t_worst);
+    }
+  }
+  const verify::ProvenanceCheck& provenance = out.provenance =
+      verify::CheckFunnelProvenance(problem, sol, cert.bounds, cert.file, *sdp::MakeBackend(ctx.scenario.synthesis.solver),
+                                    SolverOptionsFor(ctx));
+  spdlog::info("verify: {} constants of funnel.json recomputed in {:.2f} s: {}", provenance.compared, provenance.seconds,
+               provenance.holds ? "all agree" : "MISMATCH");
+  if (!provenance.mismatches.empty()) {
+    spdlog::error("verify: {}: disagrees with the scenario and the upstream artifacts: {}{}", path,
+                  provenance.mismatches.front(),
+                  provenance.mismatches.size() > 1
+                      ? fmt::format(" (and {} more, verify.json provenance)", provenance.mismatches.size() - 1)
+                      : "");
+  } else if (!provenance.holds) {
+    spdlog::error("verify: {}: Q_bound is outside Q_max re-solved from the scenario (by {:.2e} relative)", path,
+                  provenance.bound_outside_qmax);
+  }
+  const verify::GammaCheckResult& gamma = out.gamma =
+      verify::RecheckGamma(problem, sol, vc.gamma_sample_factor * ctx.scenario.synthesis.samples_per_interval, ctx.threads,
+                           StageSeed(ctx.scenario.seeds.base, "verify.gamma"), vc.dense_points_per_interval);
+  out.gain_note = problem.fixed_gain() ? "(fixed gain: data, not bounded by k_bar)" : fmt::format("<= k_bar {:.3f}", gamma.k_bar);
+  spdlog::info("verify: gamma sampled with {}x samples: below the rigorous bound by {:.3f} at least (bound/sample median "
+               "{:.2f}, max {:.2f}), max |K~| {:.3f} {}",
+               vc.gamma_sample_factor, gamma.min_margin, gamma.conservatism_median, gamma.conservatism_max,
+               gamma.max_gain_scaled, out.gain_note);
+  return out;
+}
+
+verify::RobustnessRecord ToRecord(const funnel::RobustnessMargin& m) {
+  return {m.factor, m.failing, m.limit, m.evaluations, m.seconds};
+}
+
+/// The robustness margins (docs/theory.md § Robustness margin): the largest factor on every
+/// perception bound for which this funnel, and the design, still prove the certificate (reported,
+/// not a verdict).
+void ComputeMargins(const RunContext& ctx, const funnel::FunnelCertificate& cert, verify::VerifyRecord* record) {
+  const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
+  const funnel::FunnelBounds& b = cert.bounds;
+  const funnel::RobustnessMargin robust =
+      funnel::ComputeRobustnessMargin(*cert.problem, b.bound, b.R_max, cert.solution, *backend, SolverOptionsFor(ctx));
+  spdlog::info("verify: robustness margin of this funnel {:.3f} ({} proofs, {:.1f} s){}", robust.factor, robust.evaluations,
+               robust.seconds, robust.limit.empty() ? "" : "; beyond it: " + robust.limit);
+  const funnel::RobustnessMargin design =
+      funnel::ComputeSynthesisMargin(*cert.problem, b.bound, b.R_max, cert.solution, *backend, SolverOptionsFor(ctx));
+  spdlog::info("verify: robustness margin of the design {:.3f} ({} Q-problems, {:.1f} s){}", design.factor,
+               design.evaluations, design.seconds, design.limit.empty() ? "" : "; beyond it: " + design.limit);
+  record->robustness_funnel = ToRecord(robust);
+  record->robustness_design = ToRecord(design);
+}
+
+/// The vision campaign (and its uncertified baseline when asked for), after the model campaign.
+/// Every rank measures its share of the frames; the result is the one-process result on every rank.
+void RunVisionCampaigns(const RunContext& ctx, const funnel::FunnelCertificate& cert, const perception::PerceptionMap& map,
+                        const verify::MonteCarloOptions& mo, std::vector<verify::MonteCarloResult>* campaigns) {
+  const auto& vc = ctx.scenario.verify;
+  verify::MonteCarloOptions vo = mo;
+  vo.runs = vc.vision_runs;
+  vo.control_rate_hz = vc.vision_rate_hz;
+  vo.seed = StageSeed(ctx.scenario.seeds.base, "verify.vision");
+  vo.record_rate_hz = std::min(mo.record_rate_hz, vc.vision_rate_hz);
+  verify::CameraMeasurementTimes times;
+  verify::MonteCarloResult base;
+  const verify::MonteCarloResult vis = verify::RunVisionMonteCarlo(
+      *cert.problem, cert.solution, cert.bounds.R_max, vo,
+      verify::MakeCameraMeasurement(ctx.scenario, map, ctx.threads, vo.seed, &times), vc.vision_baseline ? &base : nullptr);
+  spdlog::info("verify: vision in the loop: {} images, rendering {:.1f} s, CNN + TRIAD {:.1f} s", times.images,
+               times.render_s, times.cnn_s);
+  campaigns->push_back(vis);
+  if (vc.vision_baseline) campaigns->push_back(base);  // reported beside it, never part of the verdict
+}
+
+/// What `rcvs verify` prints: every check of the record, the campaigns and the verdict.
+void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, const std::string& gain_note,
+                       const errormodel::ErrorProfile& errors, bool vision, bool vision_contained, double seconds) {
+  const auto& vc = ctx.scenario.verify;
+  const verify::ProvenanceCheck& provenance = r.provenance;
+  const verify::GammaCheckResult& gamma = r.gamma_check;
+  std::printf("verification of %s\n", (ctx.out_dir / "funnel.json").c_str());
+  for (const auto& c : r.dense_check.conditions) {
+    std::printf("  %-62s worst %+.3e at t = %6.2f s  %s\n", c.name.c_str(), c.worst, c.t_worst,
+                c.holds ? "ok" : (c.required ? "VIOLATED" : "not proved (the sampled check below stands)"));
+  }
+  std::printf("  %-62s %d numbers, max relative deviation %.1e, Q_bound - Q_max <= %.1e  %s\n",
+              "constants recomputed from the scenario and upstream artifacts", provenance.compared,
+              provenance.max_relative_deviation, provenance.bound_outside_qmax, provenance.holds ? "ok" : "VIOLATED");
+  for (size_t i = 0; i < std::min<size_t>(provenance.mismatches.size(), 5); ++i)
+    std::printf("    disagrees: %s\n", provenance.mismatches[i].c_str());
+  if (provenance.mismatches.size() > 5) std::printf("    … and %zu more (verify.json provenance)\n", provenance.mismatches.size() - 5);
+  std::printf("  gamma: the rigorous remainder bound (recomputed above); sampled on E_Q(t) (%dx samples) below it by "
+              "%.3f at least, bound/sample median %.2f, max %.2f; max |K~(t)| %.4f %s  %s\n",
+              vc.gamma_sample_factor, gamma.min_margin, gamma.conservatism_median, gamma.conservatism_max,
+              gamma.max_gain_scaled, gain_note.c_str(), gamma.holds ? "ok" : "VIOLATED");
+  const verify::SampledDataRecord& sd = r.sampled_data;
+  if (sd.control_period_s > 0.0) {
+    std::printf("  sampled-data feedback: proved for frames at every node and at most h = %.3g s apart, each propagated by "
+                "the certified linear closed loop (c1 <= %.3f < 1); the hold widens the error bound by at most",
+                sd.control_period_s, sd.c1_max);
+    for (int c = 0; c < errormodel::kNumErrorChannels && sd.widening_s; ++c)
+      std::printf("%s %s s +%.3g, l +%.3g", c ? "," : "", errormodel::ErrorChannelName(c), (*sd.widening_s)[c],
+                  (*sd.widening_l)[c]);
+    std::printf("\n");
+  } else {
+    std::printf("  continuous-time feedback (synthesis.control_period_s = 0): the campaigns' sampled loops are not covered by the proof\n");
+  }
+  const verify::RobustnessRecord& robust = r.robustness_funnel;
+  const verify::RobustnessRecord& design = r.robustness_design;
+  if (robust.evaluations > 0) {
+    std::printf("  robustness margin: this funnel still proves the certificate with every perception bound x %.3f "
+                "(%d proofs, %.1f s; beyond it: %s); the design (the final Q-problem re-solved) certifies a smaller "
+                "funnel up to x %.2f (%d Q-problems, %.1f s)\n",
+                robust.factor, robust.evaluations, robust.seconds, robust.limit.empty() ? "-" : robust.limit.c_str(),
+                design.factor, design.evaluations, design.seconds);
+  }
+  const funnel::TerminalPointingBound& terminal = r.terminal_pointing;
+  std::printf("  certified terminal pointing bound %.4f deg over E_Q(tf) (first order %.4f deg, nominal %.2e deg); "
+              "certified terminal rate error %.2e rad/s\n",
+              terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);
+  for (const auto& c : r.campaigns) PrintCampaign(c);
+  if (r.vision_calibration) std::printf("  %s\n", verify::CalibrationInLoopLine(*errors.calibration, r.campaigns[1]).c_str());
+  std::printf("  torque limit %.4f N m\n", ctx.scenario.constraints.u_max_Nm);
+  std::printf("  certificate %s", r.certified ? "HOLDS" : "DOES NOT HOLD");
+  if (vision) std::printf("; vision in the loop %s", vision_contained ? "contained" : "NOT contained");
+  std::printf(" (%.1f s)\n", seconds);
+}
 }  // namespace
 
 int RunVerifyStage(const RunContext& ctx) {
@@ -83,204 +231,63 @@ int RunVerifyStage(const RunContext& ctx) {
   if (vc.vision_runs > 0) map.emplace(ctx.scenario, LoadVisionModel(ctx));
   const guidance::NominalTrajectory nominal = LoadNominal(ctx);
   const errormodel::ErrorProfile errors = LoadErrorProfile(ctx, nominal);
-  const fs::path path = ctx.out_dir / "funnel.json";
-  const nlohmann::json fj = ReadJsonFile(path, "synthesize");
-  const funnel::FunnelProblem problem(ctx.scenario, nominal, errors, funnel::FunnelChannelFromJson(fj, path.string()),
-                              funnel::FunnelGainFromJson(fj, path.string()));
-  const funnel::QProblemSolution sol = funnel::FunnelSolutionFromJson(problem, fj, path.string());
-  const funnel::FunnelBounds bounds = funnel::FunnelBoundsFromJson(problem, fj, path.string());
-  const std::vector<Mat6>& bound = bounds.bound;
-  const std::vector<Mat3>& R_max = bounds.R_max;
-  const verify::DenseCheckResult dense = verify::DenseCertificateCheck(problem, sol, bound, R_max, vc.dense_points_per_interval);
-  spdlog::info("verify: dense check on {} points: {}", dense.points, dense.holds ? "holds" : "VIOLATED");
-  for (const auto& c : dense.conditions) {
-    if (!c.holds && c.required) spdlog::error("verify: {} violated: worst {:.3e} at t = {:.2f} s", c.name, c.worst, c.t_worst);
-    if (!c.holds && !c.required) {
-      spdlog::warn("verify: {} not proved (worst {:.3e} at t = {:.2f} s): the field of view is a sampled statement here",
-                   c.name, c.worst, c.t_worst);
-    }
-  }
-  const verify::ProvenanceCheck provenance = verify::CheckFunnelProvenance(problem, sol, bounds, fj,
-                                                           *sdp::MakeBackend(ctx.scenario.synthesis.solver),
-                                                           SolverOptionsFor(ctx));
-  spdlog::info("verify: {} constants of funnel.json recomputed in {:.2f} s: {}", provenance.compared, provenance.seconds,
-               provenance.holds ? "all agree" : "MISMATCH");
-  if (!provenance.mismatches.empty()) {
-    spdlog::error("verify: {}: disagrees with the scenario and the upstream artifacts: {}{}", path.string(),
-                  provenance.mismatches.front(),
-                  provenance.mismatches.size() > 1
-                      ? fmt::format(" (and {} more, verify.json provenance)", provenance.mismatches.size() - 1)
-                      : "");
-  } else if (!provenance.holds) {
-    spdlog::error("verify: {}: Q_bound is outside Q_max re-solved from the scenario (by {:.2e} relative)", path.string(),
-                  provenance.bound_outside_qmax);
-  }
-  const verify::GammaCheckResult gamma =
-      verify::RecheckGamma(problem, sol, vc.gamma_sample_factor * ctx.scenario.synthesis.samples_per_interval, ctx.threads,
-                   StageSeed(ctx.scenario.seeds.base, "verify.gamma"), vc.dense_points_per_interval);
-  const std::string gain_note = problem.fixed_gain() ? "(fixed gain: data, not bounded by k_bar)"
-                                                     : fmt::format("<= k_bar {:.3f}", gamma.k_bar);
-  spdlog::info("verify: gamma sampled with {}x samples: below the rigorous bound by {:.3f} at least (bound/sample median "
-               "{:.2f}, max {:.2f}), max |K~| {:.3f} {}",
-               vc.gamma_sample_factor, gamma.min_margin, gamma.conservatism_median, gamma.conservatism_max,
-               gamma.max_gain_scaled, gain_note);
-  // The robustness margin (docs/theory.md § Robustness margin): the largest factor on every
-  // perception bound for which this funnel still proves the certificate (reported, not a verdict).
+  const funnel::FunnelCertificate cert = funnel::ReadFunnelCertificate(ctx.scenario, nominal, errors, ctx.out_dir / "funnel.json");
+  const funnel::FunnelProblem& problem = *cert.problem;
+  const CertificateChecks checks = CheckCertificate(ctx, cert);
   // Rank 0 alone writes verify.json (the other ranks only share the Monte Carlo campaigns).
   const bool root = ctx.job == nullptr || ctx.job->is_root();
-  funnel::RobustnessMargin robust, design;
-  if (dense.holds && provenance.holds && root) {
-    const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
-    robust = funnel::ComputeRobustnessMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
-    spdlog::info("verify: robustness margin of this funnel {:.3f} ({} proofs, {:.1f} s){}", robust.factor,
-                 robust.evaluations, robust.seconds, robust.limit.empty() ? "" : "; beyond it: " + robust.limit);
-    design = funnel::ComputeSynthesisMargin(problem, bound, R_max, sol, *backend, SolverOptionsFor(ctx));
-    spdlog::info("verify: robustness margin of the design {:.3f} ({} Q-problems, {:.1f} s){}", design.factor,
-                 design.evaluations, design.seconds, design.limit.empty() ? "" : "; beyond it: " + design.limit);
-  }
-  verify::MonteCarloOptions mo = verify::MonteCarloOptions::FromConfig(vc, StageSeed(ctx.scenario.seeds.base, "verify.model"), ctx.threads);
+  verify::VerifyRecord record;
+  if (checks.dense.holds && checks.provenance.holds && root) ComputeMargins(ctx, cert, &record);
+  verify::MonteCarloOptions mo =
+      verify::MonteCarloOptions::FromConfig(vc, StageSeed(ctx.scenario.seeds.base, "verify.model"), ctx.threads);
   mo.job = ctx.job;
-  verify::MonteCarloResult mc = verify::RunModelMonteCarlo(problem, sol, R_max, mo);
-  const int ranks = ctx.job ? ctx.job->size() : 1;
+  std::vector<verify::MonteCarloResult> campaigns = {
+      verify::RunModelMonteCarlo(problem, cert.solution, cert.bounds.R_max, mo)};
   // Rank 0 has every model run's record; the other ranks measure their share of the vision
   // frames (RunVisionMonteCarlo), then rank 0 alone writes (docs/sweep.md).
   const double u_max = ctx.scenario.constraints.u_max_Nm;
-  const bool certified = dense.holds && provenance.holds && gamma.holds && Contained(mc, u_max);
-  std::vector<verify::MonteCarloResult> campaigns = {mc};
-  bool passed = certified;
+  const bool certified = checks.dense.holds && checks.provenance.holds && checks.gamma.holds && Contained(campaigns[0], u_max);
   bool vision_contained = true;
   if (map) {
-    verify::MonteCarloOptions vo = mo;
-    vo.runs = vc.vision_runs;
-    vo.control_rate_hz = vc.vision_rate_hz;
-    vo.seed = StageSeed(ctx.scenario.seeds.base, "verify.vision");
-    vo.record_rate_hz = std::min(mo.record_rate_hz, vc.vision_rate_hz);
-    verify::CameraMeasurementTimes times;
-    verify::MonteCarloResult base;
-    const verify::MonteCarloResult vis =
-        verify::RunVisionMonteCarlo(problem, sol, R_max, vo, verify::MakeCameraMeasurement(ctx.scenario, *map, ctx.threads, vo.seed, &times),
-                            vc.vision_baseline ? &base : nullptr);
-    spdlog::info("verify: vision in the loop: {} images, rendering {:.1f} s, CNN + TRIAD {:.1f} s", times.images,
-                 times.render_s, times.cnn_s);
+    RunVisionCampaigns(ctx, cert, *map, mo, &campaigns);
     if (!root) return 0;
-    spdlog::info("verify: vision in the loop: {} runs at {} Hz, {}/{} in the funnel, {:.1f} s", vis.runs,
-                 vc.vision_rate_hz, static_cast<int>(std::lround(vis.fraction_in_funnel * vis.runs)), vis.runs, vis.seconds);
-    passed = passed && Contained(vis, u_max);
-    campaigns.push_back(vis);
+    const verify::MonteCarloResult& vis = campaigns[1];
+    spdlog::info("verify: vision in the loop: {} runs at {} Hz, {}/{} in the funnel, {:.1f} s", vis.runs, vc.vision_rate_hz,
+                 static_cast<int>(std::lround(vis.fraction_in_funnel * vis.runs)), vis.runs, vis.seconds);
     vision_contained = Contained(vis, u_max);
-    if (vc.vision_baseline) campaigns.push_back(base);  // reported beside it, never part of the verdict
   }
   if (!root) return 0;
   WriteFileAtomic(ctx.out_dir / "mc_trajectories.csv", verify::McTrajectoriesToCsv(campaigns));
   const funnel::FunnelNode& last = problem.nodes().back();
-  const funnel::TerminalPointingBound terminal = funnel::ComputeTerminalPointingBound(
-      funnel::QToPhysical(problem, sol.Q.back()), last.sigma_nom,
-      guidance::PointingGuidance(ctx.scenario).PointingErrorDeg(last.sigma_nom, last.t));
-  nlohmann::json vj = verify::VerifyToJson(dense, gamma, campaigns, certified);
+  record.certified = certified;
+  record.passed = certified && vision_contained;
+  record.ranks = ctx.job ? ctx.job->size() : 1;
+  record.dense_check = checks.dense;
+  record.gamma_check = checks.gamma;
+  record.campaigns = campaigns;
+  for (auto& c : record.campaigns) c.trajectories.clear();  // mc_trajectories.csv holds them
   // The error model's calibrated statement beside what vision in the loop measured (never part
   // of the verdict).
-  const bool calibration_compared = map && errors.calibration;
-  if (calibration_compared) {
-    vj["monte_carlo"]["vision"]["perception_error"]["calibration"] = verify::CalibrationInLoopToJson(*errors.calibration, campaigns[1]);
-  }
-  vj["terminal_pointing"] = verify::TerminalPointingToJson(terminal);
-  vj["provenance"] = verify::ProvenanceToJson(provenance);
-  vj["nonlinearity_channel"] = std::string(to_string(problem.channel()));
+  if (map && errors.calibration) record.vision_calibration = verify::CompareCalibrationInLoop(*errors.calibration, campaigns[1]);
+  record.terminal_pointing = funnel::ComputeTerminalPointingBound(
+      funnel::QToPhysical(problem, cert.solution.Q.back()), last.sigma_nom,
+      guidance::PointingGuidance(ctx.scenario).PointingErrorDeg(last.sigma_nom, last.t));
+  record.provenance = checks.provenance;
+  record.nonlinearity_channel = std::string(to_string(problem.channel()));
   // The measurement period the proof covers (docs/theory.md § Sampled-data feedback) and the
   // campaigns' measurement periods, which must not exceed it (Scenario::Validate).
-  double hold_c1 = 0.0;
-  std::array<double, 3> widen_s{}, widen_l{};
-  for (size_t j = 0; j < sol.constants.held.size(); ++j) {
-    const funnel::SampledDataBound& hb = sol.constants.held[j];
-    hold_c1 = std::max(hold_c1, hb.c1);
-    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-      widen_s[c] = std::max(widen_s[c], hb.s_c[c] - problem.intervals()[j].s_c[c]);
-      widen_l[c] = std::max(widen_l[c], hb.l_c[c] - problem.intervals()[j].l_c[c]);
-    }
-  }
-  auto margin_json = [](const funnel::RobustnessMargin& m) {
-    return nlohmann::json{{"factor", m.factor},
-                          {"failing_factor", std::isfinite(m.failing) ? nlohmann::json(m.failing) : nlohmann::json("none up to 8")},
-                          {"limit", m.limit},
-                          {"evaluations", m.evaluations},
-                          {"seconds", m.seconds}};
-  };
-  vj["robustness"] = {
-      {"funnel", margin_json(robust)},
-      {"design", margin_json(design)},
-      {"statement", "funnel: the largest c (1 % bisection, at most 8) for which this funnel, its gain and gamma still prove "
-                    "the certificate with every perception bound (s, l per channel) multiplied by c, multipliers re-chosen "
-                    "per interval and accepted by the exact vertex check; design: the largest c (5 %) for which the final "
-                    "Q-problem (the same state bound, gamma, mu, decay rate) is still feasible and its funnel passes the "
-                    "vertex check (docs/theory.md § Robustness margin); 0: not computed (the certificate failed)"}};
-  vj["control_period_s"] = problem.control_period();
-  vj["sampled_data"] = {{"control_period_s", problem.control_period()},
-                        {"model_period_s", 1.0 / vc.control_rate_hz},
-                        {"vision_period_s", 1.0 / vc.vision_rate_hz},
-                        {"c1_max", hold_c1},
-                        {"statement", problem.control_period() > 0.0
-                                          ? "proved for measurements at most control_period_s apart, each held until the "
-                                            "next: u(t) = u_nom(t) + K(t) y_k (docs/theory.md § Sampled-data feedback)"
-                                          : "proved for continuous-time feedback; the campaigns' sampled loops are not covered"}};
-  if (problem.fixed_gain()) {
-    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-      vj["sampled_data"]["widening"][errormodel::ErrorChannelName(c)] = {{"s_max", widen_s[c]}, {"l_max", widen_l[c]}};
-    }
-  }
-  vj["passed"] = passed;
-  vj["ranks"] = ranks;
-  WriteFileAtomic(ctx.out_dir / "verify.json", vj.dump(2) + "\n");
-  if (!ctx.quiet) {
-    std::printf("verification of %s\n", path.c_str());
-    for (const auto& c : dense.conditions) {
-      std::printf("  %-62s worst %+.3e at t = %6.2f s  %s\n", c.name.c_str(), c.worst, c.t_worst,
-                  c.holds ? "ok" : (c.required ? "VIOLATED" : "not proved (the sampled check below stands)"));
-    }
-    std::printf("  %-62s %d numbers, max relative deviation %.1e, Q_bound - Q_max <= %.1e  %s\n",
-                "constants recomputed from the scenario and upstream artifacts", provenance.compared,
-                provenance.max_relative_deviation, provenance.bound_outside_qmax, provenance.holds ? "ok" : "VIOLATED");
-    for (size_t i = 0; i < std::min<size_t>(provenance.mismatches.size(), 5); ++i)
-      std::printf("    disagrees: %s\n", provenance.mismatches[i].c_str());
-    if (provenance.mismatches.size() > 5) std::printf("    … and %zu more (verify.json provenance)\n", provenance.mismatches.size() - 5);
-    std::printf("  gamma: the rigorous remainder bound (recomputed above); sampled on E_Q(t) (%dx samples) below it by "
-                "%.3f at least, bound/sample median %.2f, max %.2f; max |K~(t)| %.4f %s  %s\n",
-                vc.gamma_sample_factor, gamma.min_margin, gamma.conservatism_median, gamma.conservatism_max,
-                gamma.max_gain_scaled, gain_note.c_str(), gamma.holds ? "ok" : "VIOLATED");
-    if (problem.control_period() > 0.0) {
-      std::printf("  sampled-data feedback: proved for frames at every node and at most h = %.3g s apart, each propagated by "
-                  "the certified linear closed loop (c1 <= %.3f < 1); the hold widens the error bound by at most",
-                  problem.control_period(), hold_c1);
-      for (int c = 0; c < errormodel::kNumErrorChannels && problem.fixed_gain(); ++c)
-        std::printf("%s %s s +%.3g, l +%.3g", c ? "," : "", errormodel::ErrorChannelName(c), widen_s[c], widen_l[c]);
-      std::printf("\n");
-    } else {
-      std::printf("  continuous-time feedback (synthesis.control_period_s = 0): the campaigns' sampled loops are not covered by the proof\n");
-    }
-    if (robust.evaluations > 0) {
-      std::printf("  robustness margin: this funnel still proves the certificate with every perception bound x %.3f "
-                  "(%d proofs, %.1f s; beyond it: %s); the design (the final Q-problem re-solved) certifies a smaller "
-                  "funnel up to x %.2f (%d Q-problems, %.1f s)\n",
-                  robust.factor, robust.evaluations, robust.seconds, robust.limit.empty() ? "-" : robust.limit.c_str(),
-                  design.factor, design.evaluations, design.seconds);
-    }
-    std::printf("  certified terminal pointing bound %.4f deg over E_Q(tf) (first order %.4f deg, nominal %.2e deg); "
-                "certified terminal rate error %.2e rad/s\n",
-                terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);
-    for (const auto& c : campaigns) PrintCampaign(c);
-    if (calibration_compared) std::printf("  %s\n", verify::CalibrationInLoopLine(*errors.calibration, campaigns[1]).c_str());
-    std::printf("  torque limit %.4f N m\n", u_max);
-    std::printf("  certificate %s", certified ? "HOLDS" : "DOES NOT HOLD");
-    if (map) std::printf("; vision in the loop %s", vision_contained ? "contained" : "NOT contained");
-    std::printf(" (%.1f s)\n", clock.Seconds());
-  }
-  if (certified && !passed) {
+  record.control_period_s = problem.control_period();
+  record.sampled_data = verify::SampledDataOf(problem, cert.solution, vc);
+  WriteFileAtomic(ctx.out_dir / "verify.json", verify::VerifyToJson(record).dump(2) + "\n");
+  if (!ctx.quiet) PrintVerification(ctx, record, checks.gain_note, errors, map.has_value(), vision_contained, clock.Seconds());
+  if (certified && !record.passed) {
     const verify::MonteCarloResult& vis = campaigns[1];
     spdlog::error("verify: vision in the loop: {:.1f} % of {} runs stayed in the funnel, {:.1f} % control in E_Rmax, peak "
                   "torque {:.3f} N m (the certificate itself holds); first failure: {}",
                   100 * vis.fraction_in_funnel, vis.runs, 100 * vis.fraction_control_in_Rmax, vis.max_torque_Nm,
                   vis.failures.empty() ? "torque limit" : vis.failures.front());
   }
-  return passed ? 0 : 1;
+  return record.passed ? 0 : 1;
 }
 
 }  // namespace rcvs::pipeline

@@ -63,51 +63,17 @@ std::string EntryVolumeRatioText(const Funnel& funnel, const Funnel& uniform) {
 
 // ---- mc_trajectories.csv ---------------------------------------------------------------------------
 
-/// campaign → runs, in file order.  Throws InputError "<file>:<line>: ..." on a malformed row.
+/// campaign → runs, in file order (verify::McTrajectoriesFromCsv reads and checks the file).
 Trajectories LoadTrajectories(const fs::path& p) {
   Trajectories out;
-  std::istringstream in(ReadFile(p, "mc_trajectories.csv"));
-  std::string line;
-  int lineno = 0;
-  // The 13 columns the figures read; files from verify since the state-limit record carry 4 more
-  // (omega_BN_B_1..3, off_boresight_deg) after them.
-  const std::string header = "campaign,run,t,eta_1,eta_2,eta_3,eta_4,eta_5,eta_6,u_B_1,u_B_2,u_B_3,V";
-  const std::string header_limits = header + ",omega_BN_B_1,omega_BN_B_2,omega_BN_B_3,off_boresight_deg";
-  size_t fields = 13;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (lineno == 1) {
-      if (line != header && line != header_limits) {
-        throw InputError(p.string() + ":1: expected the header '" + header_limits + "' (or its first 13 columns)");
-      }
-      fields = line == header ? 13 : 17;
-      continue;
+  for (const verify::MonteCarloResult& c : verify::McTrajectoriesFromCsv(ReadFile(p, "mc_trajectories.csv"), p.string())) {
+    auto& runs = out[c.campaign];
+    for (const verify::McTrajectorySample& s : c.trajectories) {
+      if (runs.empty() || runs.back().run != s.run) runs.push_back(McRun{s.run, {}, {}, {}});
+      runs.back().t.push_back(s.t);
+      runs.back().eta.push_back(s.eta);
+      runs.back().u.push_back(s.u_B);
     }
-    if (line.empty()) continue;
-    std::vector<std::string> cells;
-    std::stringstream ss(line);
-    std::string c;
-    while (std::getline(ss, c, ',')) cells.push_back(c);
-    if (cells.size() != fields) {
-      throw InputError(p.string() + ":" + std::to_string(lineno) + ": expected " + std::to_string(fields) + " fields, got " +
-                       std::to_string(cells.size()));
-    }
-    double v[12];
-    for (int i = 0; i < 12; ++i) {
-      char* end = nullptr;
-      v[i] = std::strtod(cells[i + 1].c_str(), &end);
-      if (end == cells[i + 1].c_str() || *end != '\0' || !std::isfinite(v[i])) {
-        throw InputError(p.string() + ":" + std::to_string(lineno) + ": field " + std::to_string(i + 2) + " ('" +
-                         cells[i + 1] + "') is not a finite number");
-      }
-    }
-    auto& runs = out[cells[0]];
-    const int id = static_cast<int>(v[0]);
-    if (runs.empty() || runs.back().run != id) runs.push_back(McRun{id, {}, {}, {}});
-    runs.back().t.push_back(v[1]);
-    runs.back().eta.push_back((Vec6() << v[2], v[3], v[4], v[5], v[6], v[7]).finished());
-    runs.back().u.push_back(Vec3(v[8], v[9], v[10]));
   }
   return out;
 }
@@ -137,7 +103,7 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
     in.notes.push_back("mc_trajectories.csv is absent (written by `rcvs verify` since the report stage exists): "
                        "Figs. 7a/7b show the funnel without Monte Carlo trajectories. Re-run `rcvs verify --force`.");
   }
-  if (!in.monte_carlo().contains("vision")) {
+  if (in.verify.Campaign("vision") == nullptr) {
     in.notes.push_back("verify.json has no 'vision' campaign (verify ran with verify.vision_runs = 0): only the "
                        "model-error Monte Carlo is shown.");
   }

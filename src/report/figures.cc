@@ -522,15 +522,11 @@ FigureDraw PointingError(const ReportInputs& in, const FigureContext& ctx) {
              st.color + "' title " + GnuplotQuote(std::string(st.title) + " (" + std::to_string(it->second.size()) + " runs)");
     shown += std::string(shown.empty() ? "" : ", ") + st.campaign;
   }
-  std::string bound_text = "verify.json has no certified terminal pointing bound";
-  if (in.verify.terminal_pointing) {
-    const double b = in.verify.terminal_pointing->certified_bound_deg;
-    plots += ", " + ctx.gp.Data("pointing_bound.dat", {{ctx.T, b}}) +
-             " using 1:2 with points pt 9 ps 2 lc rgb '#c03030' title " +
-             GnuplotQuote("certified terminal bound over E_Q(t_f): " + Fmt("%.2f deg", b));
-    bound_text = "the triangle at t_f is the certified terminal pointing bound (verify.json terminal_pointing), the "
-                 "largest boresight–target angle over E_Q(t_f)";
-  }
+  const double bound = in.verify.terminal_pointing.bound_deg;
+  plots += ", " + ctx.gp.Data("pointing_bound.dat", {{ctx.T, bound}}) + " using 1:2 with points pt 9 ps 2 lc rgb '#c03030' title " +
+           GnuplotQuote("certified terminal bound over E_Q(t_f): " + Fmt("%.2f deg", bound));
+  const std::string bound_text = "the triangle at t_f is the certified terminal pointing bound (verify.json terminal_pointing), "
+                                 "the largest boresight–target angle over E_Q(t_f)";
   const std::string body = Common() + "set title " + GnuplotQuote("Pointing error: angle between the boresight and the target") +
                            "\nset xlabel 't [s]'\nset ylabel 'pointing error [deg]'\nset logscale y\nset yrange [" +
                            FormatFull(floor_deg) + ":*]\nset xrange [" + FormatFull(ctx.T0) + ":" + FormatFull(ctx.T) +

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <string>
 
 #include "report/internal/format.h"
@@ -11,11 +12,6 @@ namespace rcvs::report::internal {
 namespace {
 
 const char* kNotRecorded = "not recorded";
-
-/// j[key] when it is a string, else "<key> not recorded".
-std::string TextOr(const json& j, const std::string& key) {
-  return j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : key + " " + kNotRecorded;
-}
 
 /// max over the nominal rows and axes of |ū_i| + sqrt((K Q Kᵀ)_ii): the largest torque the funnel
 /// certifies [N·m].
@@ -54,76 +50,62 @@ void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
 }
 
 void AddCheckRows(const verify::VerifyRecord& verify, std::vector<HtmlRow>* rows) {
-  if (verify.dense_check.is_object() && verify.dense_check.contains("conditions")) {
-    const json& dc = verify.dense_check;
-    double worst = INFINITY;
-    std::string worst_name = "no conditions recorded";
-    for (const auto& c : dc["conditions"]) {
-      const double w = Num(c, "worst", "verify.json.dense_check.conditions[]");
-      if (w < worst) {
-        worst = w;
-        worst_name = TextOr(c, "name");
-      }
+  const verify::DenseCheckResult& dc = verify.dense_check;
+  double worst = INFINITY;
+  std::string worst_name = "no conditions recorded";
+  for (const auto& c : dc.conditions) {
+    if (c.worst < worst) {
+      worst = c.worst;
+      worst_name = c.name.empty() ? std::string("name ") + kNotRecorded : c.name;
     }
-    const std::string margin = std::isfinite(worst) ? "smallest margin " + Fmt("%.3g", worst) + " (" + worst_name + ")"
-                                                    : worst_name;
-    rows->push_back({"dense certificate check",
-                     std::string(Bool(dc, "holds", "verify.json.dense_check") ? "holds" : "VIOLATED") + " on " +
-                         std::to_string(dc.value("points", 0)) + " points; " + margin,
-                     "verify.json dense_check"});
   }
-  if (verify.gamma_check.is_object()) {
-    const json& g = verify.gamma_check;
-    rows->push_back({"γ re-check (dense samples)",
-                     std::string(Bool(g, "holds", "verify.json.gamma_check") ? "holds" : "VIOLATED") + ", min relative margin " +
-                         Fmt("%.3f", Num(g, "min_relative_margin", "verify.json.gamma_check")) + ", max ‖K̃‖ " +
-                         Fmt("%.3f", Num(g, "max_gain_scaled", "verify.json.gamma_check")) + " ≤ k̄",
-                     "verify.json gamma_check"});
-  }
+  const std::string margin = std::isfinite(worst) ? "smallest margin " + Fmt("%.3g", worst) + " (" + worst_name + ")"
+                                                  : worst_name;
+  rows->push_back({"dense certificate check",
+                   std::string(dc.holds ? "holds" : "VIOLATED") + " on " + std::to_string(dc.points) + " points; " + margin,
+                   "verify.json dense_check"});
+  const verify::GammaCheckResult& g = verify.gamma_check;
+  rows->push_back({"γ re-check (dense samples)",
+                   std::string(g.holds ? "holds" : "VIOLATED") + ", min relative margin " + Fmt("%.3f", g.min_margin) +
+                       ", max ‖K̃‖ " + Fmt("%.3f", g.max_gain_scaled) + " ≤ k̄",
+                   "verify.json gamma_check"});
 }
 
 /// The rows of one Monte Carlo campaign of verify.json; returns its peak torque [N·m] if it ran
 /// the certified law (the uncertified baseline is listed, not counted), else 0.
-double AddCampaignRows(const std::string& name, const json& c, std::vector<HtmlRow>* rows) {
+double AddCampaignRows(const verify::MonteCarloResult& c, std::vector<HtmlRow>* rows) {
   auto& H = *rows;
+  const std::string& name = c.campaign;
   const std::string w = "verify.json.monte_carlo." + name;
   H.push_back({"Monte Carlo '" + name + "': runs in the funnel",
-               Pct(Num(c, "fraction_in_funnel", w)) + " of " + std::to_string(static_cast<int>(Num(c, "runs", w))) +
-                   " (control in E_Rmax: " + Pct(Num(c, "fraction_control_in_Rmax", w)) + ", worst max V " +
-                   Fmt("%.4f", Num(c, "worst_max_V", w)) + ")",
+               Pct(c.fraction_in_funnel) + " of " + std::to_string(c.runs) + " (control in E_Rmax: " +
+                   Pct(c.fraction_control_in_Rmax) + ", worst max V " + Fmt("%.4f", c.worst_max_V) + ")",
                w});
-  if (c.contains("terminal_pointing_error_deg")) {
-    const json& te = c["terminal_pointing_error_deg"];
-    H.push_back({"Monte Carlo '" + name + "': terminal pointing error",
-                 "median " + Fmt("%.4f deg", Num(te, "median", w)) + ", p95 " + Fmt("%.4f deg", Num(te, "p95", w)) +
-                     ", max " + Fmt("%.4f deg", Num(te, "max", w)),
-                 w + ".terminal_pointing_error_deg"});
-  }
-  if (c.contains("perception_error")) {  // the vision campaign: the CNN's errors along the runs
+  H.push_back({"Monte Carlo '" + name + "': terminal pointing error",
+               "median " + Fmt("%.4f deg", c.terminal_error_median_deg) + ", p95 " + Fmt("%.4f deg", c.terminal_error_p95_deg) +
+                   ", max " + Fmt("%.4f deg", c.terminal_error_max_deg),
+               w + ".terminal_pointing_error_deg"});
+  const verify::PerceptionErrorStats& pe = c.perception;
+  if (pe.measurements > 0) {  // the vision campaign: the CNN's errors along the runs
     const std::string wp = w + ".perception_error";
-    const json& pe = c["perception_error"];
-    const json& ad = Field(pe, "attitude_error_deg", wp);
     H.push_back({"Monte Carlo '" + name + "': perception error along the runs",
-                 "attitude median " + Fmt("%.3f deg", Num(ad, "median", wp)) + ", p95 " +
-                     Fmt("%.3f deg", Num(ad, "p95", wp)) + ", max " + Fmt("%.3f deg", Num(ad, "max", wp)) + "; " +
-                     Pct(Num(pe, "fraction_within_bound", wp)) + " of " +
-                     std::to_string(static_cast<int>(Num(pe, "measurements", wp))) +
-                     " measurements within the error model (worst " + Fmt("%.2f", Num(pe, "max_error_over_bound", wp)) +
-                     "× the bound)",
+                 "attitude median " + Fmt("%.3f deg", pe.attitude_error_median_deg) + ", p95 " +
+                     Fmt("%.3f deg", pe.attitude_error_p95_deg) + ", max " + Fmt("%.3f deg", pe.attitude_error_max_deg) +
+                     "; " + Pct(pe.fraction_within_bound) + " of " + std::to_string(pe.measurements) +
+                     " measurements within the error model (worst " + Fmt("%.2f", pe.max_error_over_bound) + "× the bound)",
                  wp});
-    if (pe.contains("channels")) {  // each channel against its own bound s_c|Dη| + l_c
-      std::string text;
-      for (const auto& [ch, v] : pe["channels"].items()) {
-        const std::string wc = wp + ".channels." + ch;
-        text += (text.empty() ? "" : "; ") + ch + " " + Pct(Num(v, "fraction_within_bound", wc)) + " (worst " +
-                Fmt("%.2f", Num(v, "max_error_over_bound", wc)) + "×)";
-      }
-      H.push_back({"Monte Carlo '" + name + "': perception error per channel, within its own bound", text,
-                   wp + ".channels"});
+    // Each channel against its own bound s_c|Dη| + l_c, in the file's (alphabetical) order.
+    std::map<std::string, int> channels;
+    for (int k = 0; k < errormodel::kNumErrorChannels; ++k) channels[errormodel::ErrorChannelName(k)] = k;
+    std::string text;
+    for (const auto& [ch, k] : channels) {
+      text += (text.empty() ? "" : "; ") + ch + " " + Pct(pe.channel_fraction_within_bound[k]) + " (worst " +
+              Fmt("%.2f", pe.channel_max_error_over_bound[k]) + "×)";
     }
+    H.push_back({"Monte Carlo '" + name + "': perception error per channel, within its own bound", text, wp + ".channels"});
   }
-  const double peak = c.value("certified_law", true) ? Num(c, "max_torque_Nm", w) : 0.0;
-  H.push_back({"Monte Carlo '" + name + "': wall time", Fmt("%.2f s", Num(c, "wall_time_s", w)), w + ".wall_time_s"});
+  const double peak = c.certified_law ? c.max_torque_Nm : 0.0;
+  H.push_back({"Monte Carlo '" + name + "': wall time", Fmt("%.2f s", c.seconds), w + ".wall_time_s"});
   return peak;
 }
 
@@ -136,13 +118,11 @@ std::vector<HtmlRow> HeadlineTable(const Scenario& scenario, const ReportInputs&
   H.push_back({"certified", in.verify.certified ? "yes" : "NO", "verify.json certified"});
   AddCheckRows(verify, &H);
   double mc_peak = 0.0;
-  for (const auto& [name, c] : in.monte_carlo().items()) mc_peak = std::max(mc_peak, AddCampaignRows(name, c, &H));
-  if (verify.terminal_pointing) {
-    const verify::TerminalPointingRecord& tp = *verify.terminal_pointing;
-    H.push_back({"certified terminal pointing bound over E_Q(tf)",
-                 Fmt("%.4f deg", tp.certified_bound_deg) + " (first order " + Fmt("%.4f deg", tp.first_order_deg) + ")",
-                 "verify.json.terminal_pointing"});
-  }
+  for (const auto& c : verify.campaigns) mc_peak = std::max(mc_peak, AddCampaignRows(c, &H));
+  const funnel::TerminalPointingBound& tp = verify.terminal_pointing;
+  H.push_back({"certified terminal pointing bound over E_Q(tf)",
+               Fmt("%.4f deg", tp.bound_deg) + " (first order " + Fmt("%.4f deg", tp.first_order_deg) + ")",
+               "verify.json.terminal_pointing"});
   H.push_back({"entry volume ratio vs uniform baseline", EntryVolumeRatioText(in.funnel, in.uniform),
                "(det Q(t0))^(1/6), funnel.json / funnel_uniform.json"});
   double nominal_peak = 0.0;
@@ -153,10 +133,7 @@ std::vector<HtmlRow> HeadlineTable(const Scenario& scenario, const ReportInputs&
                "nominal.csv; max |ū_i| + sqrt((KQKᵀ)_ii); verify.json max_torque_Nm"});
   H.push_back({"synthesis time (state-dependent / uniform)", SolverTime(in.funnel) + " / " + SolverTime(in.uniform),
                "funnel*.json solver.total_seconds"});
-  if (verify.gamma_check.is_object() && verify.gamma_check.contains("seconds")) {
-    H.push_back({"verify: γ re-check time", Fmt("%.2f s", Num(verify.gamma_check, "seconds", "verify.json.gamma_check")),
-                 "verify.json gamma_check.seconds"});
-  }
+  H.push_back({"verify: γ re-check time", Fmt("%.2f s", verify.gamma_check.seconds), "verify.json gamma_check.seconds"});
   H.push_back({"controller export", (in.gains.format.empty() ? std::string("format ") + kNotRecorded : in.gains.format) + ", " +
                                         std::to_string(in.gains.num_nodes) + " nodes",
                "gains.json"});

@@ -132,17 +132,4 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
   return out;
 }
 
-nlohmann::json ProvenanceToJson(const ProvenanceCheck& c) {
-  return {{"holds", c.holds},
-          {"compared", c.compared},
-          {"max_relative_deviation", c.max_relative_deviation},
-          {"mismatches", c.mismatches},
-          {"bound_outside_qmax", c.bound_outside_qmax},
-          {"statement", "every constant funnel.json records (settings, Q_max, R_max, the error profile's s and l per "
-                        "interval and channel, the sampled-data hold's constants and widened bound, the rigorous gamma, eps, s_q, R, beta, q_lo, nu, ctrl_shrink, A, the fixed gain K) equals the "
-                        "value recomputed from the scenario, nominal.csv and the error profile (relative 1e-9; Q_max, an "
-                        "SDP optimum, 1e-6), and Q_bound <= Q_max"},
-          {"seconds", c.seconds}};
-}
-
 }  // namespace rcvs::verify

@@ -30,6 +30,4 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& problem, cons
                                       const funnel::FunnelBounds& bounds, const nlohmann::json& funnel,
                                       const sdp::SolverBackend& backend, const sdp::SolverOptions& options);
 
-nlohmann::json ProvenanceToJson(const ProvenanceCheck& check);
-
 }  // namespace rcvs::verify

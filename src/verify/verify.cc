@@ -1,11 +1,16 @@
 #include "verify/verify.h"
 
+#include "verify/verify_record.h"
+
 #include <algorithm>
+#include <charconv>
+#include <sstream>
 #include <atomic>
 #include <mutex>
 #include <cmath>
 #include <random>
 
+#include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
 #include "dynamics/integrator.h"
@@ -30,18 +35,19 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
                                        const std::vector<Mat3>& R_max, int ppi) {
   DenseCheckResult out;
   const auto& c = sol.constants;
-  std::vector<ConditionCheck> conds = {{"decrease condition -lambda_max(M(t))/|M(t)|"},
-                                       {"state bound lambda_min(Q_bound - Q)"},
-                                       {"lower bound lambda_min(Q - max(q_lo, mu) I)"},
-                                       {"control bound lambda_min([(1+beta)^-2 Q, Y'; Y, R_max])"},
-                                       {"gain bound lambda_min([k^2 I, Y; Y', 2 nu Q - nu^2 I])"},
-                                       {"multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)"},
-                                       {"decrease condition at the interval vertices (every t)"}};
+  std::vector<ConditionCheck> conds(kNumCertificateConditions);
+  conds[kDecrease].name = "decrease condition -lambda_max(M(t))/|M(t)|";
+  conds[kStateBound].name = "state bound lambda_min(Q_bound - Q)";
+  conds[kLowerBound].name = "lower bound lambda_min(Q - max(q_lo, mu) I)";
+  conds[kControlBound].name = "control bound lambda_min([(1+beta)^-2 Q, Y'; Y, R_max])";
+  conds[kGainBound].name = "gain bound lambda_min([k^2 I, Y; Y', 2 nu Q - nu^2 I])";
+  conds[kMultiplierRows].name = "multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)";
+  conds[kVertexDecrease].name = "decrease condition at the interval vertices (every t)";
   if (p.fixed_gain()) {  // docs/theory.md § Fixed-gain funnel
-    conds[2].name = "lower bound lambda_min(Q - mu (C_mu' C_mu)^-1)";
-    conds[3].name = "control bound lambda_min([Q, Q K'; K Q, (1-c)^2 R_max])";
-    conds[4].name = "gain (fixed schedule: data of the certificate, not bounded)";
-    conds[5].name = "multiplier rows min_c(mu lambda_c - R_c alpha_c)";
+    conds[kLowerBound].name = "lower bound lambda_min(Q - mu (C_mu' C_mu)^-1)";
+    conds[kControlBound].name = "control bound lambda_min([Q, Q K'; K Q, (1-c)^2 R_max])";
+    conds[kGainBound].name = "gain (fixed schedule: data of the certificate, not bounded)";
+    conds[kMultiplierRows].name = "multiplier rows min_c(mu lambda_c - R_c alpha_c)";
   }
   for (auto& cd : conds) {
     cd.worst = INFINITY;
@@ -50,8 +56,8 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
   // The vertex check is the proof for every t (docs/theory.md § Temporal decomposition), so its
   // tolerance is strict: 1e-9 of max(1, ‖M‖), a few hundred times double rounding of M's entries
   // (the synthesis checks its solutions against the same constant).
-  conds[6].tolerance = funnel::kVertexTolerance;
-  auto upd = [&](int i, double v, double t) {
+  conds[kVertexDecrease].tolerance = funnel::kVertexTolerance;
+  auto upd = [&](CertificateCondition i, double v, double t) {
     if (v < conds[i].worst) {
       conds[i].worst = v;
       conds[i].t_worst = t;
@@ -62,43 +68,43 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
     const auto& mu = sol.multipliers[j];
     if (p.fixed_gain()) {
-      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) upd(5, c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch], t0);
+      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) upd(kMultiplierRows, c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch], t0);
     } else {
-      upd(5, std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, c.mu * mu.lambda - c.R[j] * mu.alpha), t0);
+      upd(kMultiplierRows, std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, c.mu * mu.lambda - c.R[j] * mu.alpha), t0);
     }
-    for (const MatX& Mv : funnel::DecreaseVertexMatrices(p, sol, j)) upd(6, -MaxEig(Mv) / std::max(1.0, Mv.norm()), t0);
+    for (const MatX& Mv : funnel::DecreaseVertexMatrices(p, sol, j)) upd(kVertexDecrease, -MaxEig(Mv) / std::max(1.0, Mv.norm()), t0);
     for (int i = 0; i <= ppi; ++i) {
       const double sg = static_cast<double>(i) / ppi;
       const double t = t0 + sg * (t1 - t0);
       const MatX M = funnel::DecreaseConditionMatrix(p, sol, std::min(t, t1 - 1e-12 * (t1 - t0)));
-      upd(0, -MaxEig(M) / std::max(1.0, M.norm()), t);
+      upd(kDecrease, -MaxEig(M) / std::max(1.0, M.norm()), t);
       const Mat6 Q = FirstOrderHold(sol.Q[j], sol.Q[j + 1], sg);
       const MatX Y = FirstOrderHold(sol.Y[j], sol.Y[j + 1], sg);
       const Mat6 Bd = FirstOrderHold(bound[j], bound[j + 1], sg);
       const Mat3 R = FirstOrderHold(R_max[j], R_max[j + 1], sg);
-      upd(1, MinEig(Bd - Q), t);
+      upd(kStateBound, MinEig(Bd - Q), t);
       if (p.fixed_gain()) {
         // docs/theory.md § Fixed-gain funnel: the μ-region is E_{μ(C_μᵀC_μ)⁻¹}, the control
         // condition K̃QK̃ᵀ ⪯ (1 − c)²R_max, and the gain is data (no gain bound).
-        upd(2, MinEig(Q - funnel::MuRegionShape(c)), t);
+        upd(kLowerBound, MinEig(Q - funnel::MuRegionShape(c)), t);
         const MatX K = p.FixedGainAt(std::min(t, t1 - 1e-12 * (t1 - t0)));
         MatX ctrl(9, 9);
         ctrl << Q, Q * K.transpose(), K * Q, c.ctrl_shrink[j] * R;
-        upd(3, MinEig(ctrl), t);
-        upd(4, 0.0, t);
+        upd(kControlBound, MinEig(ctrl), t);
+        upd(kGainBound, 0.0, t);
         out.points++;
         continue;
       }
-      upd(2, MinEig(Q - std::max(std::min(c.q_lo[j], c.q_lo[j + 1]), c.mu) * Mat6::Identity()), t);
+      upd(kLowerBound, MinEig(Q - std::max(std::min(c.q_lo[j], c.q_lo[j + 1]), c.mu) * Mat6::Identity()), t);
       // The interval's β: the node LMIs used max(adjacent intervals) ≥ this, which implies it.
       const double beta = c.beta_interval[j];
       MatX ctrl(9, 9);
       ctrl << Q / ((1 + beta) * (1 + beta)), Y.transpose(), Y, R;
-      upd(3, MinEig(ctrl), t);
+      upd(kControlBound, MinEig(ctrl), t);
       const double nu = c.nu[j];  // constant over the horizon
       MatX gain(9, 9);
       gain << c.k_bar * c.k_bar * Mat3::Identity(), Y, Y.transpose(), 2 * nu * Q - nu * nu * Mat6::Identity();
-      upd(4, MinEig(gain), t);
+      upd(kGainBound, MinEig(gain), t);
       out.points++;
     }
   }
@@ -111,16 +117,6 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
   }
   out.conditions = conds;
   return out;
-}
-
-nlohmann::json TerminalPointingToJson(const funnel::TerminalPointingBound& b) {
-  return {{"certified_bound_deg", b.bound_deg},
-          {"first_order_deg", b.first_order_deg},
-          {"nominal_error_deg", b.nominal_error_deg},
-          {"max_sigma_deviation", b.max_sigma_dev},
-          {"certified_rate_error_rad_s", b.max_rate_dev_rad_s},
-          {"statement", "every state in E_Q(tf) points the boresight within certified_bound_deg of the target "
-                        "(docs/theory.md, Certified terminal pointing bound)"}};
 }
 
 GammaCheckResult RecheckGamma(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, int samples, int threads,
@@ -254,74 +250,64 @@ std::string McTrajectoriesToCsv(const std::vector<MonteCarloResult>& campaigns) 
   return out;
 }
 
-nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResult& gamma,
-                            const std::vector<MonteCarloResult>& campaigns, bool certified) {
-  using nlohmann::json;
-  json j;
-  j["format"] = "rcvs.verify/1";
-  j["certified"] = certified;
-  json conds = json::array();
-  for (const auto& c : dense.conditions) {
-    conds.push_back({{"name", c.name}, {"worst", c.worst}, {"t_worst", c.t_worst}, {"tolerance", c.tolerance}, {"holds", c.holds},
-                     {"required", c.required}});
-  }
-  j["dense_check"] = {{"points", dense.points}, {"holds", dense.holds}, {"conditions", conds}};
-  j["gamma_check"] = {{"gamma_used", gamma.gamma_used}, {"gamma_sampled", gamma.gamma_sampled},
-                      {"min_relative_margin", gamma.min_margin},
-                      {"conservatism_median", gamma.conservatism_median}, {"conservatism_max", gamma.conservatism_max},
-                      {"statement", "gamma_used is the rigorous remainder bound (docs/theory.md, Rigorous gamma), recomputed "
-                                    "by the provenance check; gamma_sampled, the maximum over random samples of E_Q(t), is a "
-                                    "lower bound of the same supremum and must not exceed it"},
-                      {"gamma_e_used", gamma.k_bar},
-                      {"max_gain_scaled", gamma.max_gain_scaled}, {"holds", gamma.holds}, {"seconds", gamma.seconds}};
-  json mc = json::object();
-  for (const auto& c : campaigns) {
-    mc[c.campaign] = {{"runs", c.runs},
-                      {"fraction_in_funnel", c.fraction_in_funnel},
-                      {"fraction_control_in_Rmax", c.fraction_control_in_Rmax},
-                      {"worst_max_V", c.worst_max_V},
-                      {"worst_max_control", c.worst_max_control},
-                      {"max_torque_Nm", c.max_torque_Nm},
-                      {"max_rate_rad_s", c.max_rate_rad_s},
-                      {"max_off_boresight_deg", c.max_off_boresight_deg},
-                      {"max_time_outside_fov_margin_s", c.max_outside_fov_s},
-                      {"runs_outside_fov_margin", c.runs_outside_fov},
-                      {"max_rate_axis_rad_s", {c.max_rate_axis_rad_s[0], c.max_rate_axis_rad_s[1], c.max_rate_axis_rad_s[2]}},
-                      {"runs_above_rate_limit", c.runs_above_rate_limit},
-                      {"max_fov_constraint", c.max_fov_constraint},
-                      {"runs_leaving_fov", c.runs_leaving_fov},
-                      {"certified_law", c.certified_law},
-                      {"law", c.certified_law ? "certified u = u_nom + K(t) y" : "uncertified nominal tracking law on the estimate"},
-                      {"terminal_pointing_error_deg", {{"median", c.terminal_error_median_deg},
-                                                       {"p95", c.terminal_error_p95_deg},
-                                                       {"max", c.terminal_error_max_deg}}},
-                      {"control_rate_hz", c.control_rate_hz},
-                      {"wall_time_s", c.seconds},
-                      {"failures", c.failures}};
-    if (c.perception.measurements > 0) {
-      const auto& e = c.perception;
-      mc[c.campaign]["perception_error"] = {
-          {"measurements", e.measurements},
-          {"max_error_scaled", e.max_error_scaled},
-          {"max_error_over_bound", e.max_error_over_bound},
-          {"t_max_over_bound", e.t_max_over_bound},
-          {"run_max_over_bound", e.run_max_over_bound},
-          {"fraction_within_bound", e.fraction_within_bound},
-          {"within_every_bound", e.within_every_bound},
-          {"attitude_error_deg", {{"median", e.attitude_error_median_deg}, {"p95", e.attitude_error_p95_deg},
-                                  {"max", e.attitude_error_max_deg}}},
-          {"rate_error_max_rad_s", e.rate_error_max_rad_s},
-          {"seconds", e.seconds}};
-      nlohmann::json ch;
-      for (int k = 0; k < errormodel::kNumErrorChannels; ++k) {
-        ch[errormodel::ErrorChannelName(k)] = {{"fraction_within_bound", e.channel_fraction_within_bound[k]},
-                                   {"max_error_over_bound", e.channel_max_error_over_bound[k]}};
+std::vector<MonteCarloResult> McTrajectoriesFromCsv(const std::string& text, const std::string& src) {
+  std::vector<MonteCarloResult> out;
+  std::istringstream in(text);
+  std::string line;
+  int lineno = 0;
+  const std::string header = "campaign,run,t,eta_1,eta_2,eta_3,eta_4,eta_5,eta_6,u_B_1,u_B_2,u_B_3,V";
+  const std::string header_limits = header + ",omega_BN_B_1,omega_BN_B_2,omega_BN_B_3,off_boresight_deg";
+  size_t fields = 13;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (lineno == 1) {
+      if (line != header && line != header_limits) {
+        throw InputError(src + ":1: expected the header '" + header_limits + "' (or its first 13 columns)");
       }
-      mc[c.campaign]["perception_error"]["channels"] = ch;
+      fields = line == header ? 13 : 17;
+      continue;
     }
+    if (line.empty()) continue;
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) cells.push_back(c);
+    if (cells.size() != fields) {
+      throw InputError(src + ":" + std::to_string(lineno) + ": expected " + std::to_string(fields) + " fields, got " +
+                       std::to_string(cells.size()));
+    }
+    double v[16] = {};
+    for (size_t i = 1; i < fields; ++i) {
+      const char* b = cells[i].data();
+      const char* e = b + cells[i].size();
+      const auto res = std::from_chars(b, e, v[i - 1]);
+      if (res.ec != std::errc() || res.ptr != e || !std::isfinite(v[i - 1])) {
+        throw InputError(src + ":" + std::to_string(lineno) + ": field " + std::to_string(i + 1) + " ('" + cells[i] +
+                         "') is not a finite number");
+      }
+    }
+    if (v[0] != std::floor(v[0]) || v[0] < 0) {
+      throw InputError(src + ":" + std::to_string(lineno) + ": field 2 ('" + cells[1] + "') is not a run index");
+    }
+    auto it = std::find_if(out.begin(), out.end(), [&](const MonteCarloResult& r) { return r.campaign == cells[0]; });
+    if (it == out.end()) {
+      out.emplace_back();
+      out.back().campaign = cells[0];
+      it = out.end() - 1;
+    }
+    McTrajectorySample s;
+    s.run = static_cast<int>(v[0]);
+    s.t = v[1];
+    for (int i = 0; i < 6; ++i) s.eta[i] = v[2 + i];
+    for (int i = 0; i < 3; ++i) s.u_B[i] = v[8 + i];
+    s.V = v[11];
+    for (int i = 0; i < 3; ++i) s.omega_BN_B[i] = v[12 + i];
+    s.off_boresight_deg = v[15];
+    it->trajectories.push_back(s);
   }
-  j["monte_carlo"] = mc;
-  return j;
+  if (lineno == 0) throw InputError(src + ":1: expected the header '" + header_limits + "' (or its first 13 columns)");
+  return out;
 }
 
 namespace {
@@ -341,22 +327,43 @@ InLoopExceedance CountInLoop(const errormodel::ErrorCalibration& cal, const Mont
 }
 }  // namespace
 
-nlohmann::json CalibrationInLoopToJson(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision) {
+CalibrationInLoopRecord CompareCalibrationInLoop(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision) {
   const InLoopExceedance x = CountInLoop(cal, vision);
-  return {{"alpha", cal.alpha},
-          {"delta", cal.delta},
-          {"n", cal.n},
-          {"allowed_exceedances", cal.allowed_exceedances},
-          {"factor", cal.factor},
-          {"measurements_per_run", x.per_run},
-          {"per_run_bound", errormodel::PerRunExceedanceBound(x.per_run, cal.alpha)},
-          {"measured_exceedances", x.k},
-          {"measurements", x.N},
-          {"measured_fraction", x.N > 0 ? static_cast<double>(x.k) / x.N : 0.0},
-          {"clopper_pearson_upper", x.upper},
-          {"note", "the calibration holds for measurements drawn like S2 (docs/dataset.md), not for the closed loop's "
-                   "states, and the in-loop measurements of one run are not independent: compared, not implied; "
-                   "not a certificate condition"}};
+  CalibrationInLoopRecord r;
+  r.alpha = cal.alpha;
+  r.delta = cal.delta;
+  r.n = cal.n;
+  r.allowed_exceedances = cal.allowed_exceedances;
+  r.factor = cal.factor;
+  r.measurements_per_run = x.per_run;
+  r.per_run_bound = errormodel::PerRunExceedanceBound(x.per_run, cal.alpha);
+  r.measured_exceedances = x.k;
+  r.measurements = x.N;
+  r.measured_fraction = x.N > 0 ? static_cast<double>(x.k) / x.N : 0.0;
+  r.clopper_pearson_upper = x.upper;
+  return r;
+}
+
+SampledDataRecord SampledDataOf(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, const VerifyConfig& vc) {
+  SampledDataRecord r;
+  r.control_period_s = p.control_period();
+  r.model_period_s = 1.0 / vc.control_rate_hz;
+  r.vision_period_s = 1.0 / vc.vision_rate_hz;
+  std::array<double, 3> widen_s{}, widen_l{};
+  for (size_t j = 0; j < sol.constants.held.size(); ++j) {
+    const funnel::SampledDataBound& hb = sol.constants.held[j];
+    r.c1_max = std::max(r.c1_max, hb.c1);
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+      widen_s[c] = std::max(widen_s[c], hb.s_c[c] - p.intervals()[j].s_c[c]);
+      widen_l[c] = std::max(widen_l[c], hb.l_c[c] - p.intervals()[j].l_c[c]);
+    }
+  }
+  // Only a fixed gain has per-channel bounds for the hold to widen.
+  if (p.fixed_gain()) {
+    r.widening_s = widen_s;
+    r.widening_l = widen_l;
+  }
+  return r;
 }
 
 std::string CalibrationInLoopLine(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision) {

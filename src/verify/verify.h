@@ -33,6 +33,19 @@ struct ConditionCheck {
   bool required = true;
 };
 
+/// The certificate's conditions, in the order of DenseCheckResult::conditions (the state limits
+/// follow them, StateLimitChecks).
+enum CertificateCondition : int {
+  kDecrease,          ///< −λmax(M(t))/‖M(t)‖ on the dense grid
+  kStateBound,        ///< λmin(Q_bound − Q)
+  kLowerBound,        ///< λmin(Q − max(q_lo, μ)I), fixed gain λmin(Q − μ(C_μᵀC_μ)⁻¹)
+  kControlBound,      ///< λmin of the control LMI
+  kGainBound,         ///< λmin of the gain LMI (0 for a fixed gain: data, not bounded)
+  kMultiplierRows,    ///< min of the LP rows of the multipliers
+  kVertexDecrease,    ///< the decrease condition at the interval vertices (the proof for every t)
+  kNumCertificateConditions
+};
+
 struct DenseCheckResult {
   std::vector<ConditionCheck> conditions;
   int points = 0;
@@ -196,19 +209,26 @@ MonteCarloResult RunModelMonteCarlo(const funnel::FunnelProblem& problem, const 
 /// `campaign,run,t,eta_1..eta_6,u_B_1..u_B_3,V,omega_BN_B_1..omega_BN_B_3,off_boresight_deg`, then one
 /// row per kept sample of every campaign; numbers full precision.
 std::string McTrajectoriesToCsv(const std::vector<MonteCarloResult>& campaigns);
+/// mc_trajectories.csv read back: one result per campaign in the order of its first row, with its
+/// `campaign` and `trajectories` (every column type-checked); files written before the state-limit
+/// columns (the first 13 columns alone) read with ω and the off-boresight angle 0.  InputError
+/// "<source>:<line>: ..." naming the field of a malformed row.
+std::vector<MonteCarloResult> McTrajectoriesFromCsv(const std::string& text, const std::string& source);
 
-nlohmann::json VerifyToJson(const DenseCheckResult& dense, const GammaCheckResult& gamma,
-                            const std::vector<MonteCarloResult>& campaigns, bool certified);
+struct CalibrationInLoopRecord;
+struct SampledDataRecord;
 
-/// verify.json → monte_carlo.vision.perception_error.calibration: the error model's calibrated
-/// statement (α, δ, n, N α) beside the vision campaign's measured exceedance k/N (a measurement
-/// above the scalar bound or any channel's) and its one-sided Clopper–Pearson (1 − δ) upper
-/// bound.  A statement, not a certificate condition (docs/verify.md).
-nlohmann::json CalibrationInLoopToJson(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision);
+/// verify.json → monte_carlo.vision.perception_error.calibration (verify/verify_record.h): the
+/// error model's calibrated statement (α, δ, n, N α) beside the vision campaign's measured
+/// exceedance k/N (a measurement above the scalar bound or any channel's) and its one-sided
+/// Clopper–Pearson (1 − δ) upper bound.  A statement, not a certificate condition (docs/verify.md).
+CalibrationInLoopRecord CompareCalibrationInLoop(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision);
 /// The one line `rcvs verify` prints for it.
 std::string CalibrationInLoopLine(const errormodel::ErrorCalibration& cal, const MonteCarloResult& vision);
 
-/// The "terminal_pointing" object of verify.json.
-nlohmann::json TerminalPointingToJson(const funnel::TerminalPointingBound& b);
+/// verify.json → sampled_data: the measurement periods of the proof and of the campaigns, the
+/// hold's largest c1 and, for a fixed gain, how far the hold widens each channel's s and l.
+SampledDataRecord SampledDataOf(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol,
+                                const VerifyConfig& vc);
 
 }  // namespace rcvs::verify

@@ -42,7 +42,11 @@ ReportInputs MinimalInputs() {
   in.funnel.history = {last};
   in.uniform.converged = false;  // no nodes: infeasible
   in.verify.certified = true;
-  in.verify.dense_check = {{"holds", true}, {"points", 4}, {"conditions", json::array({{{"worst", 0.5}}})}};
+  in.verify.dense_check.holds = true;
+  in.verify.dense_check.points = 4;
+  rcvs::verify::ConditionCheck unnamed;
+  unnamed.worst = 0.5;
+  in.verify.dense_check.conditions = {unnamed};
   in.gains.num_nodes = 2;
   return in;
 }
@@ -79,7 +83,7 @@ TEST(HeadlineTable, PrintsTheRecordedValuesAndADenseCheckWithoutConditions) {
   in.funnel.error_model = "learned";
   in.funnel.solver = {{"total_seconds", 12.34}};
   in.gains.format = "rcvs.gains/1";
-  in.verify.dense_check["conditions"] = json::array();
+  in.verify.dense_check.conditions.clear();
   ExpectRows(in, {{"synthesis message", "converged in 1 iterations"},
                   {"error model", "learned (no error_model.json)"},
                   {"dense certificate check", "holds on 4 points; no conditions recorded"},

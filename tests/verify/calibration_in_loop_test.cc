@@ -1,4 +1,4 @@
-// verify.json's perception_error.calibration (src/verify/verify.h CalibrationInLoopToJson): the
+// verify.json's perception_error.calibration (src/verify/verify.h CompareCalibrationInLoop): the
 // error model's calibrated statement beside a vision campaign's measured exceedance, on a
 // campaign record with known counts (50 runs × 250 measurements, 3 above a bound).
 #include <gmock/gmock.h>
@@ -6,6 +6,7 @@
 
 #include "errormodel/calibration.h"
 #include "verify/verify.h"
+#include "verify/verify_record.h"
 
 namespace rcvs::verify {
 namespace {
@@ -22,16 +23,16 @@ TEST(CalibrationInLoop, ReportsTheStatementBesideTheMeasuredExceedance) {
   vision.runs = 50;
   vision.perception.measurements = 12500;
   vision.perception.within_every_bound = 12497;
-  const nlohmann::json j = CalibrationInLoopToJson(cal, vision);
-  EXPECT_EQ(j.at("alpha").get<double>(), 0.01);
-  EXPECT_EQ(j.at("delta").get<double>(), 0.01);
-  EXPECT_EQ(j.at("n").get<int>(), 1020);
-  EXPECT_EQ(j.at("measurements_per_run").get<int>(), 250);
-  EXPECT_EQ(j.at("per_run_bound").get<double>(), 1.0);  // 250 × 0.01 = 2.5, capped
-  EXPECT_EQ(j.at("measured_exceedances").get<long>(), 3);
-  EXPECT_EQ(j.at("measurements").get<long>(), 12500);
-  EXPECT_DOUBLE_EQ(j.at("measured_fraction").get<double>(), 3.0 / 12500);
-  const double upper = j.at("clopper_pearson_upper").get<double>();
+  const CalibrationInLoopRecord r = CompareCalibrationInLoop(cal, vision);
+  EXPECT_EQ(r.alpha, 0.01);
+  EXPECT_EQ(r.delta, 0.01);
+  EXPECT_EQ(r.n, 1020);
+  EXPECT_EQ(r.measurements_per_run, 250);
+  EXPECT_EQ(r.per_run_bound, 1.0);  // 250 × 0.01 = 2.5, capped
+  EXPECT_EQ(r.measured_exceedances, 3);
+  EXPECT_EQ(r.measurements, 12500);
+  EXPECT_DOUBLE_EQ(r.measured_fraction, 3.0 / 12500);
+  const double upper = r.clopper_pearson_upper;
   EXPECT_NEAR(errormodel::BinomialCdf(3, 12500, upper), 0.01, 1e-9);
   EXPECT_NEAR(upper, 8.03e-4, 1e-6);
   EXPECT_THAT(CalibrationInLoopLine(cal, vision),
@@ -39,7 +40,7 @@ TEST(CalibrationInLoop, ReportsTheStatementBesideTheMeasuredExceedance) {
                                    "1 - delta = 0.99 (n = 1020); vision in the loop measured 0.00024 (3/12500"));
   // A small alpha: the per-run bound is N alpha.
   cal.alpha = 1e-4;
-  EXPECT_DOUBLE_EQ(CalibrationInLoopToJson(cal, vision).at("per_run_bound").get<double>(), 0.025);
+  EXPECT_DOUBLE_EQ(CompareCalibrationInLoop(cal, vision).per_run_bound, 0.025);
 }
 
 }  // namespace

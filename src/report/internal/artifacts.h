@@ -82,8 +82,6 @@ struct ReportInputs {
   std::string method;                 ///< error_model.json method ("" without the file)
   std::vector<ErrorSample> error_samples;
   std::vector<std::string> notes;     ///< absent optional artifacts and similar, for the page
-
-  const json& monte_carlo() const { return verify.monte_carlo; }  ///< an object of objects
 };
 
 ReportInputs LoadReportInputs(const std::filesystem::path& run_dir);
