@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "core/error.h"
+#include "core/io.h"
 #include "core/json_io.h"
 #include "errormodel/calibration.h"
 
@@ -241,25 +242,167 @@ ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& src)
   return p;
 }
 
+namespace {
+nlohmann::json PercentilesToJson(const Percentiles& p) { return {{"median", p.median}, {"p95", p.p95}, {"max", p.max}}; }
+Percentiles PercentilesFromJson(const nlohmann::json& o, const std::string& key, const std::string& where) {
+  const nlohmann::json& p = JsonObject(o, key, where);
+  const std::string w = JsonFieldName(where, key);
+  return {JsonNumber(p, "median", w), JsonNumber(p, "p95", w), JsonNumber(p, "max", w)};
+}
+ErrorModelMethod MethodField(const nlohmann::json& o, const std::string& key, const std::string& where) {
+  const std::string name = JsonString(o, key, where);
+  if (name != "lipschitz" && name != "envelope") {
+    throw InputError(JsonFieldName(where, key) + ": \"" + name + "\" is not a method (lipschitz or envelope)");
+  }
+  return ErrorModelMethodFromName(name);
+}
+}  // namespace
+
+nlohmann::json ErrorModelRecordToJson(const ErrorModelRecord& r) {
+  CoverageReport coverage = r.coverage;
+  // The per-channel fractions as the file keeps them (ErrorModelToJson divides by the samples).
+  if (!r.profile.channels.empty() && coverage.channel_covered.empty()) coverage.channel_covered.assign(kNumErrorChannels, 0);
+  nlohmann::json j = ErrorModelToJson(r.profile, coverage, r.options);
+  if (!r.profile.channels.empty()) {
+    for (int c = 0; c < kNumErrorChannels; ++c) j["channels"]["bounds"][ErrorChannelName(c)]["coverage_fraction"] = r.channel_coverage[c];
+  }
+  j["calibration"]["fit_coverage"] = {{"covered", r.fit_coverage.covered}, {"fraction", r.fit_coverage.fraction},
+                                      {"note", "the scalar bound before the factor, on S2 (held out from the fit)"}};
+  j["alternative"] = {{"method", ErrorModelMethodName(r.alternative.method)},
+                      {"s_max", r.alternative.s_max},
+                      {"l_max", r.alternative.l_max},
+                      {"coverage_fraction", r.alternative.coverage_fraction},
+                      {"note", "computed on the same samples for comparison; not used by the synthesis"}};
+  const ErrorModelRecord::Perception& p = r.perception;
+  j["perception"] = {
+      {"map", "CNN relative pose (docs/perception.md) + TRIAD on the known line of sight and target attitude; "
+              "rate from the modelled gyro"},
+      {"s2_samples", p.s2_samples},
+      {"attitude_error_deg", PercentilesToJson(p.attitude_error_deg)},
+      {"cnn_attitude_error_deg", PercentilesToJson(p.cnn_attitude_error_deg)},
+      {"direction_error_deg", PercentilesToJson(p.direction_error_deg)},
+      {"range_error_m", PercentilesToJson(p.range_error_m)},
+      {"range_error_percent", PercentilesToJson(p.range_error_percent)}};
+  j["gyro"] = {{"bias_max_rad_s", r.gyro.bias_max_rad_s},
+               {"noise_sigma_rad_s", r.gyro.noise_sigma_rad_s},
+               {"noise_truncation_sigma", r.gyro.noise_truncation_sigma}};
+  j["min_coverage"] = r.min_coverage;
+  return j;
+}
+
 ErrorModelRecord ErrorModelRecordFromJson(const nlohmann::json& j, const std::string& src) {
+  if (!j.is_object()) throw InputError(JsonFieldName(src, "format") + ": missing (the file is not a JSON object)");
   ErrorModelRecord r;
   r.profile = ErrorModelFromJson(j, src);
-  r.method = j.contains("method") ? JsonString(j, "method", src) : "lipschitz";  // absent before the envelope fit
-  r.s2_coverage = JsonNumber(JsonObject(j, "coverage", src), "fraction", src + ": coverage");
-  if (j.contains("perception")) {
-    const nlohmann::json& ad = JsonObject(JsonObject(j, "perception", src), "attitude_error_deg", src + ": perception");
-    r.s2_attitude_error = ErrorModelRecord::AttitudeError{JsonNumber(ad, "median", src + ": perception.attitude_error_deg"),
-                                                          JsonNumber(ad, "p95", src + ": perception.attitude_error_deg")};
+  JsonString(j, "coordinates", src);
+  r.options.method = MethodField(j, "method", src);
+  r.options.r = r.profile.r;
+  r.options.slope_safety = JsonNumber(j, "slope_safety", src);
+  if (r.options.method == ErrorModelMethod::kEnvelope) r.options.envelope_weight = JsonNumber(j, "envelope_weight", src);
+  const nlohmann::json& u = JsonObject(j, "uniform", src);
+  JsonNumber(u, "s", src + ": uniform");
+  JsonNumber(u, "l", src + ": uniform");
+  {
+    const nlohmann::json& c = JsonObject(j, "coverage", src);
+    const std::string w = src + ": coverage";
+    r.coverage.samples = static_cast<int>(JsonInteger(c, "samples", w));
+    r.coverage.covered = static_cast<int>(JsonInteger(c, "covered", w));
+    r.coverage.fraction = JsonNumber(c, "fraction", w);
+    const nlohmann::json& v = JsonArray(c, "violations", w);
+    for (size_t i = 0; i < v.size(); ++i) {
+      if (!v[i].is_string()) throw InputError(w + ".violations[" + std::to_string(i) + "]: not a string");
+      r.coverage.violations.push_back(v[i].get<std::string>());
+    }
   }
-  if (j.contains("calibration") && j["calibration"].contains("fit_coverage")) {
-    r.s2_coverage_of_fit = JsonNumber(JsonObject(j["calibration"], "fit_coverage", src + ": calibration"), "fraction",
-                                      src + ": calibration.fit_coverage");
+  if (!r.profile.channels.empty()) {
+    const nlohmann::json& cj = j["channels"];
+    JsonString(cj, "basis", src + ": channels");
+    for (int c = 0; c < kNumErrorChannels; ++c) {
+      const std::string wb = src + ": channels.bounds." + ErrorChannelName(c);
+      const nlohmann::json& b = cj["bounds"][ErrorChannelName(c)];
+      const std::vector<double> rows = JsonNumbers(b, "rows", wb);
+      if (rows.size() != 2) throw InputError(wb + ".rows: expected 2 numbers");
+      JsonNumber(b, "s_max", wb);
+      JsonNumber(b, "l_max", wb);
+      r.channel_coverage[c] = JsonNumber(b, "coverage_fraction", wb);
+    }
   }
+  {
+    const nlohmann::json& fc = JsonObject(JsonObject(j, "calibration", src), "fit_coverage", src + ": calibration");
+    const std::string w = src + ": calibration.fit_coverage";
+    r.fit_coverage.covered = static_cast<int>(JsonInteger(fc, "covered", w));
+    r.fit_coverage.fraction = JsonNumber(fc, "fraction", w);
+    JsonString(fc, "note", w);
+  }
+  {
+    const nlohmann::json& a = JsonObject(j, "alternative", src);
+    const std::string w = src + ": alternative";
+    r.alternative.method = MethodField(a, "method", w);
+    r.alternative.s_max = JsonNumber(a, "s_max", w);
+    r.alternative.l_max = JsonNumber(a, "l_max", w);
+    r.alternative.coverage_fraction = JsonNumber(a, "coverage_fraction", w);
+    JsonString(a, "note", w);
+  }
+  {
+    const nlohmann::json& p = JsonObject(j, "perception", src);
+    const std::string w = src + ": perception";
+    JsonString(p, "map", w);
+    r.perception.s2_samples = JsonInteger(p, "s2_samples", w);
+    r.perception.attitude_error_deg = PercentilesFromJson(p, "attitude_error_deg", w);
+    r.perception.cnn_attitude_error_deg = PercentilesFromJson(p, "cnn_attitude_error_deg", w);
+    r.perception.direction_error_deg = PercentilesFromJson(p, "direction_error_deg", w);
+    r.perception.range_error_m = PercentilesFromJson(p, "range_error_m", w);
+    r.perception.range_error_percent = PercentilesFromJson(p, "range_error_percent", w);
+  }
+  {
+    const nlohmann::json& g = JsonObject(j, "gyro", src);
+    const std::string w = src + ": gyro";
+    r.gyro.bias_max_rad_s = JsonNumber(g, "bias_max_rad_s", w);
+    r.gyro.noise_sigma_rad_s = JsonNumber(g, "noise_sigma_rad_s", w);
+    r.gyro.noise_truncation_sigma = JsonNumber(g, "noise_truncation_sigma", w);
+  }
+  r.min_coverage = JsonNumber(j, "min_coverage", src);
   return r;
 }
 
 ErrorModelRecord ReadErrorModelRecord(const std::filesystem::path& path) {
   return ErrorModelRecordFromJson(ReadJsonFile(path, "errmodel"), path.string());
+}
+
+std::vector<ErrorSampleRow> ErrorSampleRows(const ErrorProfile& p, int split, const std::vector<ErrorSample>& samples) {
+  std::vector<ErrorSampleRow> rows;
+  for (const auto& smp : samples) {
+    rows.push_back({split, smp.stamp, p.t[smp.stamp], smp.eta.norm(), smp.e.norm(),
+                    p.s[smp.stamp] * smp.eta.norm() + p.l[smp.stamp]});
+  }
+  return rows;
+}
+
+void WriteErrorSamplesCsv(std::ostream& os, const std::vector<ErrorSampleRow>& rows) {
+  os << "split,stamp,t,eta_norm,e_norm,bound\n";
+  os.precision(9);
+  for (const auto& r : rows) {
+    os << r.split << ',' << r.stamp << ',' << r.t << ',' << r.eta_norm << ',' << r.e_norm << ',' << r.bound << '\n';
+  }
+}
+
+std::vector<ErrorSampleRow> ReadErrorSamplesCsv(const std::filesystem::path& path) {
+  const std::string src = path.string();
+  const CsvTable tab = ParseCsv(ReadFile(path, "error_samples.csv"), src);
+  const std::vector<std::string> header = {"split", "stamp", "t", "eta_norm", "e_norm", "bound"};
+  if (tab.header != header) throw InputError(src + ":1: expected the header 'split,stamp,t,eta_norm,e_norm,bound'");
+  std::vector<ErrorSampleRow> rows;
+  for (size_t i = 0; i < tab.rows.size(); ++i) {
+    const std::vector<double>& v = tab.rows[i];
+    const std::string at = src + ": row " + std::to_string(i + 1);
+    if (v[0] != 1.0 && v[0] != 2.0) throw InputError(at + ": column 'split': " + FormatShort(v[0]) + " is not 1 or 2");
+    if (v[1] != std::floor(v[1]) || v[1] < 0) throw InputError(at + ": column 'stamp': " + FormatShort(v[1]) + " is not an index");
+    for (int c = 2; c < 6; ++c) {
+      if (!std::isfinite(v[c])) throw InputError(at + ": column '" + header[c] + "': not a finite number");
+    }
+    rows.push_back({static_cast<int>(v[0]), static_cast<int>(v[1]), v[2], v[3], v[4], v[5]});
+  }
+  return rows;
 }
 
 }  // namespace rcvs::errormodel

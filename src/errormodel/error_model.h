@@ -12,13 +12,16 @@
 // (t, η, e).
 #pragma once
 
+#include <array>
 #include <filesystem>
+#include <ostream>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "core/stats.h"
 #include "core/types.h"
 #include "errormodel/error_profile.h"
 
@@ -78,23 +81,70 @@ nlohmann::json ErrorModelToJson(const ErrorProfile& profile, const CoverageRepor
 /// InputError naming the field ("<source>: stamps[3].l: missing", "<source>: format is ...").
 ErrorProfile ErrorModelFromJson(const nlohmann::json& j, const std::string& source);
 
-/// error_model.json as the errmodel stage writes it (the profile and the S2 summary the stage adds),
-/// for the consumers that report it: the report, the run summary.
+/// error_model.json as the errmodel stage writes it: the profile (ErrorModelToJson) and the S2
+/// summary the stage adds, for every consumer: synthesize and verify (LoadErrorProfile), the
+/// report, the run summary.
 struct ErrorModelRecord {
   ErrorProfile profile;
-  std::string method;                       ///< "envelope" or "lipschitz" (absent in older files: "lipschitz")
-  double s2_coverage = 0.0;                 ///< [-] fraction of S2 within the (calibrated) bound
-  /// The composed map's attitude error on S2 (the stage's "perception" record; absent in a file
-  /// written by ErrorModelToJson alone).
-  struct AttitudeError {
-    double median_deg = 0.0;  ///< [deg]
-    double p95_deg = 0.0;     ///< [deg]
+  ErrorModelOptions options;      ///< method, slope_safety, envelope_weight of the fit (r: the profile's)
+  CoverageReport coverage;        ///< S2 within the calibrated bound (the file keeps the fraction per channel)
+  std::array<double, 3> channel_coverage{};  ///< [-] per channel, when the profile has channels
+  /// The S1 fit's coverage of S2 before the calibration factor (calibration.fit_coverage).
+  struct FitCoverage {
+    int covered = 0;
+    double fraction = 0.0;  ///< [-]
   };
-  std::optional<AttitudeError> s2_attitude_error;
-  std::optional<double> s2_coverage_of_fit; ///< [-] S2 coverage of the fit before the calibration factor
+  FitCoverage fit_coverage;
+  /// The other construction on the same samples, for comparison only (not used by the synthesis).
+  struct Alternative {
+    ErrorModelMethod method = ErrorModelMethod::kEnvelope;
+    double s_max = 0.0, l_max = 0.0;  ///< [-] its uniform s and l
+    double coverage_fraction = 0.0;   ///< [-] on S2
+  };
+  Alternative alternative;
+  /// The composed map's errors on S2.
+  struct Perception {
+    long s2_samples = 0;
+    Percentiles attitude_error_deg, cnn_attitude_error_deg, direction_error_deg;  ///< [deg]
+    Percentiles range_error_m;        ///< [m]
+    Percentiles range_error_percent;  ///< [%]
+  };
+  Perception perception;
+  /// The modelled gyro of the rate estimate.
+  struct Gyro {
+    double bias_max_rad_s = 0.0;         ///< [rad/s]
+    double noise_sigma_rad_s = 0.0;      ///< [rad/s]
+    double noise_truncation_sigma = 3.0; ///< [-]
+  };
+  Gyro gyro;
+  double min_coverage = 0.0;  ///< [-] errmodel.min_coverage, the acceptance on the fit's S2 coverage
+
+  std::string method() const { return ErrorModelMethodName(options.method); }
+  double s2_coverage() const { return coverage.fraction; }  ///< [-] S2 within the calibrated bound
 };
+/// error_model.json (the text is `.dump(2)` of it plus a newline).
+nlohmann::json ErrorModelRecordToJson(const ErrorModelRecord& record);
+/// Every field read and type-checked, the profile's first (ErrorModelFromJson): InputError naming
+/// the file and the field ("<source>: perception.range_error_m.p95: missing").
 ErrorModelRecord ErrorModelRecordFromJson(const nlohmann::json& j, const std::string& source);
 /// The same from the file (InputError when it is missing or not JSON).
 ErrorModelRecord ReadErrorModelRecord(const std::filesystem::path& path);
+
+/// One row of error_samples.csv: a sample of the composed map, its norms and its bound.
+struct ErrorSampleRow {
+  int split = 1;        ///< 1 = S1 (the fit), 2 = S2 (held out)
+  int stamp = 0;        ///< index of the time stamp
+  double t = 0.0;       ///< [s] the stamp's time
+  double eta_norm = 0.0;  ///< [-] ‖D η‖
+  double e_norm = 0.0;    ///< [-] ‖D e‖
+  double bound = 0.0;     ///< [-] s‖D η‖ + l at the stamp
+};
+/// The rows of `samples` (of split 1 or 2) against `profile`'s bound.
+std::vector<ErrorSampleRow> ErrorSampleRows(const ErrorProfile& profile, int split, const std::vector<ErrorSample>& samples);
+/// error_samples.csv (docs/errormodel.md): header `split,stamp,t,eta_norm,e_norm,bound`, numbers
+/// with 9 significant digits.
+void WriteErrorSamplesCsv(std::ostream& os, const std::vector<ErrorSampleRow>& rows);
+/// InputError "<path>:<line>: ..." naming the column of a malformed row.
+std::vector<ErrorSampleRow> ReadErrorSamplesCsv(const std::filesystem::path& path);
 
 }  // namespace rcvs::errormodel

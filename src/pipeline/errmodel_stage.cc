@@ -23,8 +23,6 @@ namespace rcvs::pipeline {
 namespace fs = std::filesystem;
 
 namespace {
-nlohmann::json ToJson(const Percentiles& p) { return {{"median", p.median}, {"p95", p.p95}, {"max", p.max}}; }
-
 struct Evaluated {
   std::vector<errormodel::ErrorSample> samples;
   std::vector<double> attitude_err_deg, cnn_attitude_err_deg, direction_err_deg, range_err_m, range_err_pct;
@@ -128,44 +126,31 @@ int RunErrmodelStage(const RunContext& ctx) {
   const errormodel::ErrorProfile alt = errormodel::BuildErrorModel(s1.stamp_times, anchors, slope, alt_opt);
   const errormodel::CoverageReport alt_coverage = errormodel::Coverage(alt, e2.samples);
 
-  nlohmann::json j = errormodel::ErrorModelToJson(profile, coverage, opt);
-  j["calibration"]["fit_coverage"] = {{"covered", fit_coverage.covered}, {"fraction", fit_coverage.fraction},
-                                      {"note", "the scalar bound before the factor, on S2 (held out from the fit)"}};
+  errormodel::ErrorModelRecord record;
+  record.profile = profile;
+  record.options = opt;
+  record.coverage = coverage;
+  for (size_t c = 0; c < coverage.channel_covered.size(); ++c) {
+    record.channel_coverage[c] = coverage.samples ? static_cast<double>(coverage.channel_covered[c]) / coverage.samples : 0.0;
+  }
+  record.fit_coverage = {fit_coverage.covered, fit_coverage.fraction};
   {
     const errormodel::ErrorProfile au = alt.Uniform();
-    j["alternative"] = {{"method", errormodel::ErrorModelMethodName(alt_opt.method)},
-                        {"s_max", au.s.empty() ? 0.0 : au.s[0]},
-                        {"l_max", au.l.empty() ? 0.0 : au.l[0]},
-                        {"coverage_fraction", alt_coverage.fraction},
-                        {"note", "computed on the same samples for comparison; not used by the synthesis"}};
+    record.alternative = {alt_opt.method, au.s.empty() ? 0.0 : au.s[0], au.l.empty() ? 0.0 : au.l[0], alt_coverage.fraction};
   }
-  j["perception"] = {
-      {"map", "CNN relative pose (docs/perception.md) + TRIAD on the known line of sight and target attitude; "
-              "rate from the modelled gyro"},
-      {"s2_samples", e2.samples.size()},
-      {"attitude_error_deg", ToJson(SummarizeSample(e2.attitude_err_deg))},
-      {"cnn_attitude_error_deg", ToJson(SummarizeSample(e2.cnn_attitude_err_deg))},
-      {"direction_error_deg", ToJson(SummarizeSample(e2.direction_err_deg))},
-      {"range_error_m", ToJson(SummarizeSample(e2.range_err_m))},
-      {"range_error_percent", ToJson(SummarizeSample(e2.range_err_pct))}};
-  j["gyro"] = {{"bias_max_rad_s", ctx.scenario.gyro.bias_max_rad_s},
-               {"noise_sigma_rad_s", ctx.scenario.gyro.noise_sigma_rad_s},
-               {"noise_truncation_sigma", 3.0}};
-  j["min_coverage"] = ctx.scenario.errmodel.min_coverage;
+  record.perception.s2_samples = static_cast<long>(e2.samples.size());
+  record.perception.attitude_error_deg = SummarizeSample(e2.attitude_err_deg);
+  record.perception.cnn_attitude_error_deg = SummarizeSample(e2.cnn_attitude_err_deg);
+  record.perception.direction_error_deg = SummarizeSample(e2.direction_err_deg);
+  record.perception.range_error_m = SummarizeSample(e2.range_err_m);
+  record.perception.range_error_percent = SummarizeSample(e2.range_err_pct);
+  record.gyro = {ctx.scenario.gyro.bias_max_rad_s, ctx.scenario.gyro.noise_sigma_rad_s, 3.0};
+  record.min_coverage = ctx.scenario.errmodel.min_coverage;
   // Every sample's (‖Dη‖, ‖De‖) and its bound, for the report's Fig. 6 scatter (docs/errormodel.md).
-  WriteFileAtomic(ctx.out_dir / "error_samples.csv", [&](std::ostream& os) {
-    os << "split,stamp,t,eta_norm,e_norm,bound\n";
-    os.precision(9);
-    auto rows = [&](int split, const std::vector<errormodel::ErrorSample>& v) {
-      for (const auto& smp : v) {
-        os << split << ',' << smp.stamp << ',' << profile.t[smp.stamp] << ',' << smp.eta.norm() << ',' << smp.e.norm()
-           << ',' << profile.s[smp.stamp] * smp.eta.norm() + profile.l[smp.stamp] << '\n';
-      }
-    };
-    rows(1, e1.samples);  // split: 1 = S1, 2 = S2 (numeric, so the file is a plain numeric CSV)
-    rows(2, e2.samples);
-  });
-  WriteFileAtomic(ctx.out_dir / "error_model.json", j.dump(2) + "\n");
+  std::vector<errormodel::ErrorSampleRow> rows = errormodel::ErrorSampleRows(profile, 1, e1.samples);
+  for (const auto& r : errormodel::ErrorSampleRows(profile, 2, e2.samples)) rows.push_back(r);
+  WriteFileAtomic(ctx.out_dir / "error_samples.csv", [&](std::ostream& os) { errormodel::WriteErrorSamplesCsv(os, rows); });
+  WriteFileAtomic(ctx.out_dir / "error_model.json", errormodel::ErrorModelRecordToJson(record).dump(2) + "\n");
 
   const errormodel::ErrorProfile u = profile.Uniform();
   const auto att = SummarizeSample(e2.attitude_err_deg), dir = SummarizeSample(e2.direction_err_deg);

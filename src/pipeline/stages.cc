@@ -29,7 +29,7 @@ errormodel::ErrorProfile LoadErrorProfile(const RunContext& ctx, const guidance:
     if (!fs::exists(learned)) {
       throw InputError("synthesis.error_model: \"learned\" needs " + learned.string() + " (run `rcvs errmodel`)");
     }
-    errormodel::ErrorProfile p = errormodel::ErrorModelFromJson(ReadJsonFile(learned, "errmodel"), learned.string());
+    errormodel::ErrorProfile p = errormodel::ReadErrorModelRecord(learned).profile;
     if (std::abs(p.r - ctx.scenario.scaling.safe_set_radius) > 1e-12 * std::max(1.0, p.r)) {
       throw InputError(learned.string() + ": r = " + FormatFull(p.r) + " differs from scaling.safe_set_radius = " +
                        FormatFull(ctx.scenario.scaling.safe_set_radius) + " (the error model and the LMIs must use the same safe set)");

@@ -29,19 +29,18 @@ nlohmann::json RunSummary(const fs::path& dir) {
     double s_max = 0.0, l_max = 0.0;
     for (double s : em.profile.s) s_max = std::max(s_max, s);
     for (double l : em.profile.l) l_max = std::max(l_max, l);
-    if (!em.s2_attitude_error) throw InputError((dir / "error_model.json").string() + ": perception: missing");
-    out["perception"] = {{"attitude_error_median_deg", em.s2_attitude_error->median_deg},
-                         {"attitude_error_p95_deg", em.s2_attitude_error->p95_deg},
+    out["perception"] = {{"attitude_error_median_deg", em.perception.attitude_error_deg.median},
+                         {"attitude_error_p95_deg", em.perception.attitude_error_deg.p95},
                          {"s_max", s_max},
                          {"l_max", l_max},
-                         {"s2_coverage", em.s2_coverage}};
+                         {"s2_coverage", em.s2_coverage()}};
     // The calibrated bound's coverage of S2 is in-sample (S2 chose the factor); the held-out figure
     // is the fit's before the factor (docs/errormodel.md § Calibration).
     if (em.profile.calibration) {
       out["perception"]["calibration_factor"] = em.profile.calibration->factor;
       out["perception"]["alpha"] = em.profile.calibration->alpha;
       out["perception"]["delta"] = em.profile.calibration->delta;
-      if (em.s2_coverage_of_fit) out["perception"]["s2_coverage_of_fit"] = *em.s2_coverage_of_fit;
+      out["perception"]["s2_coverage_of_fit"] = em.fit_coverage.fraction;
     }
   }
   if (fs::exists(dir / "funnel.json")) {

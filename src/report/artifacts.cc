@@ -111,7 +111,7 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   if (fs::exists(em_path)) {
     errormodel::ErrorModelRecord em = errormodel::ReadErrorModelRecord(em_path);
     in.learned = std::move(em.profile);
-    in.method = em.method;
+    in.method = em.method();
     if (in.funnel.error_model != "learned") {
       const std::string used = in.funnel.error_model.empty() ? std::string("a profile it does not record")
                                                              : "the " + in.funnel.error_model + " profile";
@@ -128,11 +128,9 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   // Per-sample errors of the learned model (error_samples.csv of rcvs errmodel), when present.
   const fs::path samples_csv = run_dir / "error_samples.csv";
   if (in.learned && fs::exists(samples_csv)) {
-    const CsvTable tab = ParseCsv(ReadFile(samples_csv, "error_samples.csv"), samples_csv.string());
-    const int cs = tab.Column("split", "error_samples.csv"), ct = tab.Column("t", "error_samples.csv"),
-              ce = tab.Column("eta_norm", "error_samples.csv"), cn = tab.Column("e_norm", "error_samples.csv"),
-              cb = tab.Column("bound", "error_samples.csv");
-    for (const auto& r : tab.rows) in.error_samples.push_back({r[cs] == 1, r[ct], r[ce], r[cn], r[cb]});
+    for (const auto& r : errormodel::ReadErrorSamplesCsv(samples_csv)) {
+      in.error_samples.push_back({r.split == 1, r.t, r.eta_norm, r.e_norm, r.bound});
+    }
   }
   return in;
 }

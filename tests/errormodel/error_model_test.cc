@@ -144,19 +144,6 @@ TEST(ErrorModel, ReaderNamesTheMissingOrMistypedField) {
   j = good;
   j["format"] = "rcvs.error_model/0";
   EXPECT_EQ(message(j).rfind("runs/x/error_model.json: format is \"rcvs.error_model/0\"", 0), 0u);
-  // The record the report and the run summary read: method defaults for files before it existed.
-  j = good;
-  j.erase("method");
-  const ErrorModelRecord r = ErrorModelRecordFromJson(j, "e.json");
-  EXPECT_EQ(r.method, "lipschitz");
-  EXPECT_FALSE(r.s2_attitude_error.has_value());
-  j["perception"] = {{"attitude_error_deg", {{"median", 0.1}}}};
-  try {
-    ErrorModelRecordFromJson(j, "e.json");
-    ADD_FAILURE() << "no InputError";
-  } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), "e.json: perception.attitude_error_deg.p95: missing");
-  }
 }
 
 TEST(ErrorModel, JsonRoundTrip) {
