@@ -171,6 +171,25 @@ std::vector<Case> Corpus() {
       {"funnel_Q_not_a_number", Edit("funnel.json", [](json& j) { j["nodes"][1]["Q"][0][0] = "x"; }), "report",
        "funnel.json: nodes[1].Q: row 0 entry 0: not a number"},
       {"funnel_mu_mistyped", Edit("funnel.json", [](json& j) { j["mu"] = "fast"; }), "report", "funnel.json: mu: not a number"},
+      {"funnel_is_an_array", Edit("funnel.json", [](json& j) { j = json::array({j}); }), "verify",
+       "funnel.json: format: missing (the file is an array, not an object)"},
+      {"funnel_is_a_string", Edit("funnel.json", [](json& j) { j = "rcvs.funnel/1"; }), "verify",
+       "funnel.json: format: missing (the file is a string, not an object)"},
+      // Fields verification itself does not read are type-checked all the same (CheckFunnelJson).
+      {"funnel_node_t_mistyped", Edit("funnel.json", [](json& j) { j["nodes"][3]["t"] = "6.0"; }), "verify",
+       "funnel.json: nodes[3].t: not a number"},
+      {"funnel_converged_mistyped", Edit("funnel.json", [](json& j) { j["converged"] = "yes"; }), "verify",
+       "funnel.json: converged: not true/false"},
+      {"funnel_control_period_mistyped", Edit("funnel.json", [](json& j) { j["control_period_s"] = "fast"; }), "verify",
+       "funnel.json: control_period_s: not a number"},
+      {"funnel_node_u_nom_mistyped", Edit("funnel.json", [](json& j) { j["nodes"][5]["u_nom"] = "x"; }), "verify",
+       "funnel.json: nodes[5].u_nom: not an array"},
+      {"funnel_nominal_t_short",
+       Edit("funnel.json",
+            [](json& j) {
+              for (int i = 0; i < 3; ++i) j["nominal"]["t"].erase(j["nominal"]["t"].size() - 1);
+            }),
+       "verify", "funnel.json: nominal.t: "},
       {"funnel_uniform_truncated", Cut("funnel_uniform.json"), "report", "funnel_uniform.json: not valid JSON"},
       {"funnel_uniform_converged_mistyped", Edit("funnel_uniform.json", [](json& j) { j["converged"] = "maybe"; }),
        "report", "funnel_uniform.json: converged: not true/false"},
@@ -181,6 +200,17 @@ std::vector<Case> Corpus() {
        "verify.json: format is \"rcvs.verify/0\", expected \"rcvs.verify/1\""},
       {"verify_certified_mistyped", Edit("verify.json", [](json& j) { j["certified"] = "yes"; }), "report",
        "verify.json: certified: not true/false"},
+      // A field of a campaign only the report reads; the page of an earlier report stays as it was.
+      {"verify_certified_law_mistyped",
+       [](const fs::path& run) {
+         EditJson(run / "verify.json", [](json& j) {
+           j["monte_carlo"]["vision"] = j["monte_carlo"]["model"];
+           j["monte_carlo"]["vision"]["certified_law"] = "yes";
+         });
+         fs::create_directories(run / "report");
+         std::ofstream(run / "report" / "report.html") << "<html>an earlier report</html>\n";
+       },
+       "report", "verify.json: monte_carlo.vision.certified_law: not true/false"},
       {"verify_campaign_runs_missing", Edit("verify.json", [](json& j) { j["monte_carlo"]["model"].erase("runs"); }),
        "report", "verify.json: monte_carlo.model.runs: missing"},
       // gains.json (ReadGainsRecord).
