@@ -35,10 +35,11 @@ class Funnel {
     RunContext ctx;
     ctx.scenario = scenario;
     ctx.out_dir = fs::path(path).parent_path().empty() ? fs::path(".") : fs::path(path).parent_path();
+    nlohmann::json file = ReadJsonFile(path, "synthesize");
     // The run's nominal and error profile, as verification builds the problem.
     const guidance::NominalTrajectory nominal = pipeline::LoadNominal(ctx);
-    funnel::FunnelCertificate cert =
-        funnel::ReadFunnelCertificate(scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal), path);
+    funnel::FunnelCertificate cert = funnel::FunnelCertificateFromJson(
+        scenario, nominal, pipeline::LoadErrorProfile(ctx, nominal), std::move(file), path);
     json_ = std::move(cert.file);
     problem_ = std::move(cert.problem);
     sol_ = std::move(cert.solution);

@@ -427,9 +427,13 @@ json FunnelFailureToJson(const std::string& message, const std::string& error_mo
 
 FunnelCertificate ReadFunnelCertificate(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
                                         const errormodel::ErrorProfile& errors, const std::filesystem::path& path) {
-  const std::string src = path.string();
+  return FunnelCertificateFromJson(scenario, nominal, errors, ReadJsonFile(path, "synthesize"), path.string());
+}
+
+FunnelCertificate FunnelCertificateFromJson(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
+                                            const errormodel::ErrorProfile& errors, json file, const std::string& src) {
   FunnelCertificate c;
-  c.file = ReadJsonFile(path, "synthesize");
+  c.file = std::move(file);
   CheckFunnelJson(c.file, src);
   const NonlinearityChannel channel = FunnelChannelFromJson(c.file, src);
   const GainSource gain = FunnelGainFromJson(c.file, src);

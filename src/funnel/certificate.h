@@ -71,6 +71,10 @@ struct FunnelCertificate {
 /// and the field when the file is missing, malformed or does not match the problem.
 FunnelCertificate ReadFunnelCertificate(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
                                         const errormodel::ErrorProfile& errors, const std::filesystem::path& path);
+/// The same from the parsed file (`source` names it in the errors).
+FunnelCertificate FunnelCertificateFromJson(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
+                                            const errormodel::ErrorProfile& errors, nlohmann::json file,
+                                            const std::string& source);
 
 /// What the consumers that do not rebuild the FunnelProblem (the report, the run summary) read
 /// from a funnel.json or funnel_uniform.json: the per-node data in physical units and the

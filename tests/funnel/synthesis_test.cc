@@ -11,6 +11,7 @@
 #include <fstream>
 #include <unistd.h>
 
+#include "core/error.h"
 #include "core/io.h"
 #include "rcvs/gain_schedule.h"
 #include "funnel/gamma_iteration.h"
@@ -81,6 +82,38 @@ TEST(GammaIteration, CertificateRoundTripsThroughFunnelJson) {
   // Physical K = Y Q⁻¹ in the file equals D_u⁻¹ K̃ D.
   const MatX K0 = ReadJsonMatrixForTest(j["nodes"][0]["K"]);
   EXPECT_LT((K0 - F().p.Du().inverse() * syn.solution.K[0] * F().p.D()).norm(), 1e-9 * K0.norm());
+  // Every field the writer writes passes the reader's type check, and the record the report
+  // reads holds the same physical nodes.
+  EXPECT_NO_THROW(CheckFunnelJson(j, "test"));
+  const FunnelRecord rec = FunnelRecordFromJson(j, "test");
+  ASSERT_EQ(rec.t.size(), 26u);
+  EXPECT_EQ(rec.converged, syn.converged);
+  EXPECT_EQ(rec.message, syn.message);
+  for (size_t k = 0; k < rec.t.size(); ++k) {
+    EXPECT_EQ(rec.t[k], F().p.nodes()[k].t);
+    EXPECT_EQ(rec.Q[k], QToPhysical(F().p, syn.solution.Q[k]));
+  }
+}
+
+TEST(GammaIteration, GainsJsonRoundTripsThroughTheReader) {
+  const auto& syn = DefaultSynthesis(F());
+  ASSERT_TRUE(syn.converged);
+  const auto path = std::filesystem::temp_directory_path() / ("rcvs_gains_json_" + std::to_string(::getpid()) + ".json");
+  const nlohmann::json written = GainsToJson(F().p, syn.solution);
+  WriteFileAtomic(path, written.dump(1) + "\n");
+  const GainsRecord g = ReadGainsRecord(path);
+  EXPECT_EQ(g.format, "rcvs.gains/1");
+  EXPECT_EQ(g.num_nodes, F().p.num_nodes());
+  nlohmann::json bad = written;
+  bad["nodes"][3]["K"][1] = {0.0};
+  WriteFileAtomic(path, bad.dump(1) + "\n");
+  try {
+    ReadGainsRecord(path);
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), path.string() + ": nodes[3].K: row 1 must have 6 numbers");
+  }
+  std::filesystem::remove(path);
 }
 
 TEST(QProblem, DecreaseLmiOfTheBuilderEqualsTheNumericMatrix) {
