@@ -266,8 +266,10 @@ nlohmann::json ErrorModelRecordToJson(const ErrorModelRecord& r) {
   if (!r.profile.channels.empty()) {
     for (int c = 0; c < kNumErrorChannels; ++c) j["channels"]["bounds"][ErrorChannelName(c)]["coverage_fraction"] = r.channel_coverage[c];
   }
-  j["calibration"]["fit_coverage"] = {{"covered", r.fit_coverage.covered}, {"fraction", r.fit_coverage.fraction},
-                                      {"note", "the scalar bound before the factor, on S2 (held out from the fit)"}};
+  if (r.profile.calibration) {
+    j["calibration"]["fit_coverage"] = {{"covered", r.fit_coverage.covered}, {"fraction", r.fit_coverage.fraction},
+                                        {"note", "the scalar bound before the factor, on S2 (held out from the fit)"}};
+  }
   j["alternative"] = {{"method", ErrorModelMethodName(r.alternative.method)},
                       {"s_max", r.alternative.s_max},
                       {"l_max", r.alternative.l_max},
@@ -327,7 +329,7 @@ ErrorModelRecord ErrorModelRecordFromJson(const nlohmann::json& j, const std::st
       r.channel_coverage[c] = JsonNumber(b, "coverage_fraction", wb);
     }
   }
-  {
+  if (r.profile.calibration) {
     const nlohmann::json& fc = JsonObject(JsonObject(j, "calibration", src), "fit_coverage", src + ": calibration");
     const std::string w = src + ": calibration.fit_coverage";
     r.fit_coverage.covered = static_cast<int>(JsonInteger(fc, "covered", w));

@@ -89,7 +89,8 @@ struct ErrorModelRecord {
   ErrorModelOptions options;      ///< method, slope_safety, envelope_weight of the fit (r: the profile's)
   CoverageReport coverage;        ///< S2 within the calibrated bound (the file keeps the fraction per channel)
   std::array<double, 3> channel_coverage{};  ///< [-] per channel, when the profile has channels
-  /// The S1 fit's coverage of S2 before the calibration factor (calibration.fit_coverage).
+  /// The S1 fit's coverage of S2 before the calibration factor (calibration.fit_coverage; with a
+  /// calibration only).
   struct FitCoverage {
     int covered = 0;
     double fraction = 0.0;  ///< [-]

@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include "cli_util.h"
+#include "errormodel/error_model.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/scenario.h"
@@ -215,12 +216,17 @@ TEST_F(ReportTest, MissingOptionalArtifactsGiveNotesAndASecondCampaignIsOverlaid
   EXPECT_NE(fig9.find("nominal (exact state)"), std::string::npos);
 
   // A learned error model: Fig. 6 draws it, and the page says the funnel did not use it.
-  std::ofstream(b / "error_model.json")
-      << R"({"format": "rcvs.error_model/1", "r": 1.0, "slope_safety": 1.2,
-            "stamps": [{"t": 0.0, "s": 0.12, "gamma": 0.01, "l": 0.13}, {"t": 25.0, "s": 0.08, "gamma": 0.005, "l": 0.085},
-                       {"t": 50.0, "s": 0.05, "gamma": 0.004, "l": 0.054}],
-            "uniform": {"s": 0.12, "l": 0.13},
-            "coverage": {"samples": 10, "covered": 10, "fraction": 1.0, "violations": []}})";
+  {
+    rcvs::errormodel::ErrorModelRecord em;
+    em.profile.r = 1.0;
+    em.profile.t = {0.0, 25.0, 50.0};
+    em.profile.s = {0.12, 0.08, 0.05};
+    em.profile.gamma = {0.01, 0.005, 0.004};
+    em.profile.l = {0.13, 0.085, 0.054};
+    em.coverage.samples = em.coverage.covered = 10;
+    em.coverage.fraction = 1.0;
+    std::ofstream(b / "error_model.json") << rcvs::errormodel::ErrorModelRecordToJson(em).dump(2) << "\n";
+  }
   const CmdResult rl = Rcvs("report --force" + Scenario() + " --out " + b.string());
   ASSERT_EQ(rl.status, 0) << rl.out;
   const std::string html = Slurp(b / "report" / "report.html");

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_util.h"
+#include "errormodel/error_model.h"
 
 namespace {
 
@@ -238,14 +239,18 @@ TEST(VerifyCli, SynthesisUsesALearnedErrorModelFile) {
   ASSERT_EQ(Rcvs("nominal " + out).status, 0);
   // Without the file, "learned" is bad input.
   EXPECT_EQ(Rcvs("synthesize " + out + " --error-model learned").status, 2);
-  nlohmann::json em = {{"format", "rcvs.error_model/1"}, {"r", 0.8}, {"stamps", nlohmann::json::array()}};
+  rcvs::errormodel::ErrorModelRecord em;
+  em.profile.r = 0.8;
   for (int k = 0; k <= 25; ++k) {
     const double t = 2.0 * k, s = 0.01, gamma = 0.005 + 0.01 * t / 50.0;  // training error growing with time
-    em["stamps"].push_back({{"t", t}, {"s", s}, {"gamma", gamma}, {"l", 0.8 * s + gamma}});
+    em.profile.t.push_back(t);
+    em.profile.s.push_back(s);
+    em.profile.gamma.push_back(gamma);
+    em.profile.l.push_back(0.8 * s + gamma);
   }
   {
     std::ofstream o(d / "error_model.json");
-    o << em.dump();
+    o << rcvs::errormodel::ErrorModelRecordToJson(em).dump();
   }
   const CmdResult syn = Rcvs("synthesize " + out + " --error-model learned");
   ASSERT_EQ(syn.status, 0) << syn.out;
