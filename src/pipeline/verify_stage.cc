@@ -11,7 +11,6 @@
 #include "core/cluster.h"
 #include "core/error.h"
 #include "core/io.h"
-#include "core/json_io.h"
 #include "core/log.h"
 #include "core/seeds.h"
 #include "funnel/certificate.h"
