@@ -630,6 +630,7 @@ FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool al
     AssignCandidateMu(JsonArray(j, "mu_search", src), src, &f.history);
   }
   f.solver = JsonMember(j, "solver", src);
+  f.gain_schedule = FunnelGainFromJson(j, src);
   if (nodes.size() < 2) throw InputError(JsonFieldName(src, "nodes") + ": expected at least two nodes");
   for (size_t k = 0; k < nodes.size(); ++k) {
     const std::string w = src + ": nodes[" + std::to_string(k) + "]";
@@ -639,6 +640,7 @@ FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool al
     f.Q.push_back(JsonMatrix(n, "Q", 6, 6, w));
     f.Q_max.push_back(JsonMatrix(n, "Q_max", 6, 6, w));
     f.Y.push_back(JsonMatrix(n, "Y", 3, 6, w));
+    f.K.push_back(JsonMatrix(n, "K", 3, 6, w));
     f.R_max.push_back(JsonMatrix(n, "R_max", 3, 3, w));
     f.s.push_back(JsonNumber(n, "s", w));
     f.l.push_back(JsonNumber(n, "l", w));

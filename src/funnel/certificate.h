@@ -93,6 +93,8 @@ struct FunnelRecord {
   std::vector<double> s, l, gamma;   ///< [-] per node, scaled
   std::vector<Mat6> Q, Q_max;        ///< physical
   std::vector<MatX> Y;               ///< 3×6, physical
+  std::vector<MatX> K;               ///< 3×6, physical: the gain at the nodes
+  GainSource gain_schedule = GainSource::kLmi;  ///< how K(t) is held between the nodes (HeldGain)
   std::vector<Mat3> R_max;           ///< physical
   std::vector<IterationRecord> history;  ///< kappa_history: every Q-problem of the γ-iteration
   nlohmann::json solver = nlohmann::json::object();  ///< the backend's record, for display

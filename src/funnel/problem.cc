@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "guidance/controller.h"
@@ -27,6 +28,17 @@ MatX TrackingGain(const guidance::TrackingLaw& law, const guidance::PointingGuid
   return K;
 }
 }  // namespace
+
+MatX HeldGain(GainSource gain, const MatX& K0, const MatX& K1, const MatX& Y0, const MatX& Y1, const Mat6& Q0,
+              const Mat6& Q1, double w) {
+  switch (gain) {
+    case GainSource::kTracking:
+      return FirstOrderHold(K0, K1, w);
+    case GainSource::kLmi:
+      return FirstOrderHold(Y0, Y1, w) * FirstOrderHold(Q0, Q1, w).inverse();
+  }
+  throw std::invalid_argument("HeldGain: unknown gain source");
+}
 
 MatX FunnelProblem::FixedGainAt(double t) const {
   double sg;

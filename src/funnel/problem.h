@@ -45,6 +45,13 @@ struct FunnelNode {
 using ::rcvs::GainSource;
 using ::rcvs::NonlinearityChannel;
 
+/// The gain the certified law applies at weight w ∈ [0, 1] of an interval, in the coordinates
+/// K, Y and Q are given in (docs/theory.md § Fixed-gain funnel): kTracking, the first-order hold
+/// of the nodes' K; kLmi, K = Y(w) Q(w)⁻¹ with Y and Q held.  The one rule the certificate and
+/// its readers (the report) share; K0, K1 are read for kTracking only, Y0, Y1, Q0, Q1 for kLmi only.
+MatX HeldGain(GainSource gain, const MatX& K0, const MatX& K1, const MatX& Y0, const MatX& Y1, const Mat6& Q0,
+              const Mat6& Q1, double w);
+
 /// Per-interval constants (interval j spans nodes j and j+1).
 struct FunnelInterval {
   double s = 0.0;  ///< max slope bound on the interval

@@ -190,8 +190,15 @@ MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, c
 }
 
 MatX GainAt(const FunnelProblem& p, const QProblemSolution& sol, double t) {
-  if (p.fixed_gain()) return p.FixedGainAt(t);
-  return YAt(p, sol.Y, t) * QAt(p, sol.Q, t).inverse();
+  double sg;
+  const int j = p.IntervalAt(t, &sg);
+  static const MatX kUnread;
+  static const Mat6 kUnread6 = Mat6::Zero();
+  if (p.fixed_gain()) {
+    return HeldGain(GainSource::kTracking, p.nodes()[j].K_fixed, p.nodes()[j + 1].K_fixed, kUnread, kUnread, kUnread6,
+                    kUnread6, sg);
+  }
+  return HeldGain(GainSource::kLmi, kUnread, kUnread, sol.Y[j], sol.Y[j + 1], sol.Q[j], sol.Q[j + 1], sg);
 }
 
 }  // namespace rcvs::funnel

@@ -33,10 +33,10 @@ Mat6 Funnel::QAt(double tt) const {
   return FirstOrderHold(Q[j], Q[j + 1], w);
 }
 
-MatX Funnel::YAt(double tt) const {
+MatX Funnel::KAt(double tt) const {
   double w;
   const int j = Interval(tt, &w);
-  return FirstOrderHold(Y[j], Y[j + 1], w);
+  return funnel::HeldGain(gain_schedule, K[j], K[j + 1], Y[j], Y[j + 1], Q[j], Q[j + 1], w);
 }
 
 Mat3 Funnel::RAt(double tt) const {
@@ -46,9 +46,8 @@ Mat3 Funnel::RAt(double tt) const {
 }
 
 Mat3 Funnel::FeedbackRangeAt(double tt) const {
-  const Mat6 Qt = QAt(tt);
-  const MatX Yt = YAt(tt);
-  return Yt * Qt.ldlt().solve(Yt.transpose());
+  const MatX Kt = KAt(tt);
+  return Kt * QAt(tt) * Kt.transpose();
 }
 
 Funnel LoadFunnel(const fs::path& p, bool allow_infeasible) { return Funnel(funnel::ReadFunnelRecord(p, allow_infeasible)); }

@@ -364,7 +364,7 @@ FigureDraw ControlEllipsoids(const ReportInputs& in, const FigureContext& ctx) {
   std::vector<std::vector<double>> rows;
   for (size_t k = 0; k < tf.size(); ++k) {
     const Vec3 u = in.nominal.samples[k].u_B;
-    const Mat3 KQK = in.funnel.FeedbackRangeAt(tf[k]);  // K Q Kᵀ = Y Q⁻¹ Yᵀ
+    const Mat3 KQK = in.funnel.FeedbackRangeAt(tf[k]);  // K(t) Q(t) K(t)ᵀ
     const Mat3 R = in.funnel.RAt(tf[k]);
     std::vector<double> row = {tf[k]};
     for (int i = 0; i < 3; ++i) row.push_back(u[i]);

@@ -34,9 +34,11 @@ struct Funnel : funnel::FunnelRecord {
 
   /// First-order hold between the nodes (clamped to the horizon).
   Mat6 QAt(double tt) const;
-  MatX YAt(double tt) const;
   Mat3 RAt(double tt) const;
-  /// The certified feedback range K Q Kᵀ = Y Q⁻¹ Yᵀ at t (first-order-hold Q and Y).
+  /// The gain the certified law applies at t (funnel::HeldGain of the file's gain schedule:
+  /// the held K of a fixed gain, Y(t) Q(t)⁻¹ of an LMI gain), physical.
+  MatX KAt(double tt) const;
+  /// The certified feedback range K(t) Q(t) K(t)ᵀ.
   Mat3 FeedbackRangeAt(double tt) const;
 
  private:
