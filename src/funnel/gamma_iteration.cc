@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/eigenvalues.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
@@ -18,6 +19,45 @@ double FillRatio(const Mat6& Q, const Mat6& bound) {
   for (int i = 0; i < 6; ++i) k = std::min(k, std::sqrt(Q(i, i) / bound(i, i)));
   return k;
 }
+
+namespace {
+
+// The μ of the γ = 0 start (docs/theory.md item 3: μ has a two-sided window, large enough for
+// Rα̃ ≤ μλ̃, small enough for μI ⪯ Q_max): synthesis.mu alone, or with synthesis.mu_search its
+// multiples μ·2^k, k = −3..3, below λmin(Q_max); empty when none is.
+std::vector<double> MuCandidates(const SynthesisConfig& syn, double lam_min_qmax) {
+  if (!syn.mu_search) return {syn.mu};
+  std::vector<double> mus;
+  for (int k = -3; k <= 3; ++k) {
+    const double mu = syn.mu * std::pow(2.0, k);
+    if (mu < lam_min_qmax) mus.push_back(mu);
+  }
+  return mus;
+}
+
+// No μ gave a γ = 0 funnel: the message says why — the control period when the hold cannot be
+// proved, else the binding constraint family of the elastic diagnosis (docs/theory.md
+// § Infeasibility diagnosis) when the Q-problem was infeasible.
+void ExplainInfeasibleStart(const FunnelProblem& p, QProblemInput in, const sdp::SolverBackend& backend,
+                            const GammaIterationOptions& opt, const std::vector<double>& mus,
+                            const QProblemSolution& last_fail, FunnelSynthesis* out) {
+  const auto& syn = p.scenario().synthesis;
+  if (!last_fail.constants.hold_failure.empty()) {  // the control period, not the LMIs
+    out->message = last_fail.constants.hold_failure;
+    return;
+  }
+  const std::string what =
+      "infeasible even without model nonlinearity (gamma = 0)" + std::string(syn.mu_search ? " for every mu tried" : "");
+  out->message = what + ": " + last_fail.message;
+  if (last_fail.result.status != sdp::SolveStatus::kInfeasible) return;
+  in.mu = syn.mu;
+  out->diagnosis = DiagnoseQProblem(p, in, backend, opt.solver, opt.diagnose_every_mu ? mus : std::vector<double>{});
+  out->message = what + "; at mu = " + FormatShort(out->diagnosis->solved ? out->diagnosis->mu : syn.mu) +
+                 (mus.size() > 1 && opt.diagnose_every_mu ? " (the closest to feasible)" : "") + ", " +
+                 out->diagnosis->Summary();
+}
+
+}  // namespace
 
 FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBackend& backend,
                                   const GammaIterationOptions& opt) {
@@ -58,25 +98,16 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
                  it, r.gamma_max, to_string(r.status), r.kappa, r.kappa_original, r.log_det_Q0, qs, r.solver_iterations);
   };
 
-  // Steps 2–4: γ = 0, solve, and take the result as the first bound.  docs/theory.md item 3: μ
-  // has a two-sided window (large enough for Rα̃ ≤ μλ̃, small enough for μI ⪯ Q_max), so μ is
-  // searched over μ·2^k and the candidate with the largest funnel is kept.
+  // Steps 2–4: γ = 0, solve, and take the result as the first bound; of the μ candidates
+  // (MuCandidates) the one with the largest funnel is kept.
   double lam_min_qmax = INFINITY;
-  for (const auto& nb : out.original)
-    lam_min_qmax = std::min(lam_min_qmax, Eigen::SelfAdjointEigenSolver<Mat6>(nb.Q_max).eigenvalues().minCoeff());
-  std::vector<double> mus = {syn.mu};
-  if (syn.mu_search) {
-    mus.clear();
-    for (int k = -3; k <= 3; ++k) {
-      const double mu = syn.mu * std::pow(2.0, k);
-      if (mu < lam_min_qmax) mus.push_back(mu);
-    }
-    if (mus.empty()) {
-      out.message = "no mu works: every candidate mu * 2^k (k = -3..3, mu = " + std::to_string(syn.mu) +
-                    ") is above lambda_min(Q_max) = " + std::to_string(lam_min_qmax) + "; lower synthesis.mu";
-      out.seconds = clock.Seconds();
-      return out;
-    }
+  for (const auto& nb : out.original) lam_min_qmax = std::min(lam_min_qmax, LambdaMin(nb.Q_max));
+  const std::vector<double> mus = MuCandidates(syn, lam_min_qmax);
+  if (mus.empty()) {
+    out.message = "no mu works: every candidate mu * 2^k (k = -3..3, mu = " + std::to_string(syn.mu) +
+                  ") is above lambda_min(Q_max) = " + std::to_string(lam_min_qmax) + "; lower synthesis.mu";
+    out.seconds = clock.Seconds();
+    return out;
   }
   Stopwatch qc;
   std::vector<QProblemSolution> starts;
@@ -95,23 +126,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   }
   if (starts.empty()) {
     record(0, last_fail, nullptr, qc.Seconds());
-    if (!last_fail.constants.hold_failure.empty()) {  // the control period, not the LMIs
-      out.message = last_fail.constants.hold_failure;
-      out.seconds = clock.Seconds();
-      return out;
-    }
-    out.message = "infeasible even without model nonlinearity (gamma = 0)" +
-                  std::string(syn.mu_search ? " for every mu tried" : "") + ": " + last_fail.message;
-    if (last_fail.result.status == sdp::SolveStatus::kInfeasible) {
-      in.mu = syn.mu;
-      out.diagnosis = DiagnoseQProblem(p, in, backend, opt.solver,
-                                       opt.diagnose_every_mu ? mus : std::vector<double>{});
-      out.message = "infeasible even without model nonlinearity (gamma = 0)" +
-                    std::string(syn.mu_search ? " for every mu tried" : "") + "; at mu = " +
-                    FormatShort(out.diagnosis->solved ? out.diagnosis->mu : syn.mu) +
-                    (mus.size() > 1 && opt.diagnose_every_mu ? " (the closest to feasible)" : "") + ", " +
-                    out.diagnosis->Summary();
-    }
+    ExplainInfeasibleStart(p, in, backend, opt, mus, last_fail, &out);
     out.seconds = clock.Seconds();
     return out;
   }
@@ -158,8 +173,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       // Contract the bound (docs/theory.md item 5: Q_max only; Y_max is not defined anywhere).
       for (auto& B : in.bound) B *= syn.contraction;
       double lam_min_bound = INFINITY;
-      for (const auto& B : in.bound)
-        lam_min_bound = std::min(lam_min_bound, Eigen::SelfAdjointEigenSolver<Mat6>(B).eigenvalues().minCoeff());
+      for (const auto& B : in.bound) lam_min_bound = std::min(lam_min_bound, LambdaMin(B));
       if (lam_min_bound < in.mu) {
         out.message = "with mu = " + std::to_string(in.mu) + " the contracted bound falls below mu I after " +
                       std::to_string(it) + " iterations (last: " + (sol.ok() ? "kappa " + std::to_string(out.history.back().kappa) : sol.message) + ")";

@@ -370,7 +370,9 @@ TEST(TargetCommand, BadMeshExitsTwoWithOneLine) {
   Write(dir / "s.toml", "[target]\nmesh = \"nothing.obj\"\n");
   const auto r = rcvs::testing::Rcvs("target --scenario " + (dir / "s.toml").string());
   EXPECT_EQ(r.status, 2);
-  EXPECT_EQ(r.out, "rcvs: error: " + (dir / "nothing.obj").string() + ": no such mesh file (target.mesh)\n");
+  // The scenario's loader names the missing mesh before the renderer would open it.
+  EXPECT_EQ(r.out, "rcvs: error: " + (dir / "s.toml").string() + ": target.mesh: '" + (dir / "nothing.obj").string() +
+                       "' is not a file (the path is relative to the scenario file)\n");
 }
 
 }  // namespace
