@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "camera/fov.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "dynamics/attitude.h"
@@ -117,7 +118,9 @@ NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj
   if (settles) {
     sum.time_within_0p1deg_s = last_above < 0.0 ? 0.0 : last_above + s.horizon.output_step_s;
   }
-  const double fov_limit = s.camera.MinHalfFovDeg() - s.constraints.fov_margin_deg;
+  // The cone every direction of which the camera sees with the margin, lens distortion included
+  // (the one the certificate proves, camera/fov.h).
+  const double fov_limit = camera::FovConeHalfAngleDeg(s.camera, s.constraints.fov_margin_deg);
   std::string msg;
   if (peak_u > s.constraints.u_max_Nm * (1 + 1e-12)) {
     msg = "peak torque " + FormatFull(peak_u) + " N m exceeds constraints.u_max_Nm";

@@ -9,6 +9,8 @@
 
 #include <gtest/gtest.h>
 
+#include "camera/fov.h"
+
 #include "core/error.h"
 #include "core/io.h"
 #include "core/scenario.h"
@@ -56,6 +58,26 @@ TEST(Nominal, DefaultScenarioCentresTheTargetWellBeforeTheEnd) {
   EXPECT_LE(sum.peak_torque_Nm, s.constraints.u_max_Nm);
   EXPECT_FALSE(sum.saturated);
   EXPECT_LT(sum.peak_rate_rad_s, s.constraints.omega_max_rad_s);
+}
+
+// The nominal's field-of-view acceptance is the cone the certificate proves (lens distortion
+// included), not the undistorted pinhole's half-angle: a pincushion lens that narrows the seen
+// cone below the nominal's 8° rejects a nominal the pinhole's 16° would accept.
+TEST(Nominal, FieldOfViewAcceptanceUsesTheDistortedCone) {
+  Scenario s = DefaultScenario();
+  const NominalTrajectory traj = SimulateNominal(s);
+  ASSERT_TRUE(SummarizeNominal(s, traj).passed);
+  double cone = camera::FovConeHalfAngleDeg(s.camera, s.constraints.fov_margin_deg);
+  for (double k1 = 0.1; cone > 7.0 && k1 < 50.0; k1 *= 1.5) {
+    s.camera.k1 = k1;
+    cone = camera::FovConeHalfAngleDeg(s.camera, s.constraints.fov_margin_deg);
+  }
+  ASSERT_LT(cone, 8.0) << "no pincushion lens narrowed the cone enough";
+  ASSERT_FALSE(ValidateCamera(s.camera).has_value()) << *ValidateCamera(s.camera);
+  ASSERT_GT(s.camera.MinHalfFovDeg() - s.constraints.fov_margin_deg, 8.0) << "the pinhole's cone alone would accept";
+  const NominalSummary sum = SummarizeNominal(s, traj);
+  EXPECT_FALSE(sum.passed);
+  EXPECT_NE(sum.message.find("leaves the usable field of view"), std::string::npos) << sum.message;
 }
 
 TEST(Nominal, CsvSatisfiesEquation57) {
