@@ -125,10 +125,6 @@ CertificateChecks CheckCertificate(const RunContext& ctx, const funnel::FunnelCe
   return out;
 }
 
-verify::RobustnessRecord ToRecord(const verify::RobustnessMargin& m) {
-  return {m.factor, m.failing, m.limit, m.evaluations, m.seconds};
-}
-
 /// The robustness margins (docs/theory.md § Robustness margin): the largest factor on every
 /// perception bound for which this funnel, and the design, still prove the certificate (reported,
 /// not a verdict).
@@ -143,8 +139,8 @@ void ComputeMargins(const RunContext& ctx, const funnel::FunnelCertificate& cert
       verify::ComputeSynthesisMargin(*cert.problem, b.bound, b.R_max, cert.solution, *backend, SolverOptionsFor(ctx));
   spdlog::info("verify: robustness margin of the design {:.3f} ({} Q-problems, {:.1f} s){}", design.factor,
                design.evaluations, design.seconds, design.limit.empty() ? "" : "; beyond it: " + design.limit);
-  record->robustness_funnel = ToRecord(robust);
-  record->robustness_design = ToRecord(design);
+  record->robustness_funnel = robust;
+  record->robustness_design = design;
 }
 
 /// The vision campaign (and its uncertified baseline when asked for), after the model campaign.
@@ -201,8 +197,8 @@ void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, con
   } else {
     std::printf("  continuous-time feedback (synthesis.control_period_s = 0): the campaigns' sampled loops are not covered by the proof\n");
   }
-  const verify::RobustnessRecord& robust = r.robustness_funnel;
-  const verify::RobustnessRecord& design = r.robustness_design;
+  const verify::RobustnessMargin& robust = r.robustness_funnel;
+  const verify::RobustnessMargin& design = r.robustness_design;
   if (robust.evaluations > 0) {
     std::printf("  robustness margin: this funnel still proves the certificate with every perception bound x %.3f "
                 "(%d proofs, %.1f s; beyond it: %s); the design (the final Q-problem re-solved) certifies a smaller "

@@ -108,7 +108,7 @@ json CampaignToJson(const MonteCarloResult& c) {
   return j;
 }
 
-json MarginToJson(const RobustnessRecord& m) {
+json MarginToJson(const RobustnessMargin& m) {
   return {{"factor", m.factor},
           {"failing_factor", std::isfinite(m.failing) ? json(m.failing) : json(kNoFailingFactor)},
           {"limit", m.limit},
@@ -251,8 +251,8 @@ MonteCarloResult CampaignFromJson(const std::string& name, const json& j, const 
   return c;
 }
 
-RobustnessRecord MarginFromJson(const json& j, const std::string& w) {
-  RobustnessRecord m;
+RobustnessMargin MarginFromJson(const json& j, const std::string& w) {
+  RobustnessMargin m;
   m.factor = JsonNumber(j, "factor", w);
   const json& failing = JsonMember(j, "failing_factor", w);
   if (failing.is_string() && failing.get<std::string>() == kNoFailingFactor) {

@@ -14,6 +14,7 @@
 
 #include "funnel/terminal_bound.h"
 #include "verify/provenance.h"
+#include "verify/robustness_margin.h"
 #include "verify/verify.h"
 
 namespace rcvs::verify {
@@ -32,15 +33,6 @@ struct CalibrationInLoopRecord {
   long measurements = 0;              ///< [-] N
   double measured_fraction = 0.0;     ///< [-] k/N
   double clopper_pearson_upper = 1.0; ///< [-] one-sided (1 − δ) upper bound on k/N
-};
-
-/// robustness.funnel / robustness.design (docs/theory.md § Robustness margin).
-struct RobustnessRecord {
-  double factor = 0.0;      ///< [-] the largest factor c that still proves (0: not computed)
-  double failing = 0.0;     ///< [-] the smallest factor tried that fails; ∞ when none up to 8 does
-  std::string limit;        ///< what fails there ("" when nothing failed)
-  int evaluations = 0;
-  double seconds = 0.0;     ///< [s]
 };
 
 /// sampled_data: the measurement periods the proof and the campaigns use (docs/theory.md
@@ -69,7 +61,8 @@ struct VerifyRecord {
   funnel::TerminalPointingBound terminal_pointing;
   ProvenanceCheck provenance;
   std::string nonlinearity_channel;  ///< "linear", "full", ... (funnel/problem.h)
-  RobustnessRecord robustness_funnel, robustness_design;
+  /// robustness.funnel / robustness.design (docs/theory.md § Robustness margin); factor 0: not computed.
+  RobustnessMargin robustness_funnel, robustness_design;
   double control_period_s = 0.0;     ///< [s] the same as sampled_data.control_period_s
   SampledDataRecord sampled_data;
 
