@@ -64,6 +64,17 @@ struct EnumNames<NonlinearityChannel> {
       {{NonlinearityChannel::kPaper, "paper"}, {NonlinearityChannel::kDirect, "direct"}}};
 };
 
+/// The form of the Q-problem's decrease condition (synthesis.formulation; docs/theory.md
+/// § Bounded-disturbance form): kIss (the perception offsets and the interpolation defect are
+/// bounded disturbances paid from an offset budget α on ∂E_Q, no μ-region) or kPaper (the
+/// paper's form: the offsets as a sector bound outside the μ-ball, Q ⪰ μI).
+enum class Formulation { kIss, kPaper };
+template <>
+struct EnumNames<Formulation> {
+  static constexpr std::array<std::pair<Formulation, const char*>, 2> kTable = {
+      {{Formulation::kIss, "iss"}, {Formulation::kPaper, "paper"}}};
+};
+
 /// Where the feedback gain of the funnel comes from (synthesis.gain_schedule; docs/theory.md
 /// § Fixed-gain funnel).
 enum class GainSource { kLmi, kTracking };
@@ -268,8 +279,23 @@ struct ScalingConfig {
 struct SynthesisConfig {
   double decay_rate_per_s = 0.01;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (docs/theory.md item 6)
   double eps = 0.0;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (docs/theory.md item 1); 0: per interval
-  double mu = 0.1;                      ///< [-] μ: ultimate-bound region ‖η̃‖² < μ (docs/theory.md item 3)
+  /// The decrease condition's form (docs/theory.md § Bounded-disturbance form).
+  Formulation formulation = Formulation::kIss;
+  double mu = 0.1;                      ///< [-] μ: ultimate-bound region ‖η̃‖² < μ (formulation "paper"; docs/theory.md item 3)
   bool mu_search = true;                ///< search μ·2^k, k = −3..3, keep the largest funnel
+  /// [1/s] α: the offset budget of formulation "iss" (the perception offsets and the
+  /// interpolation defect are paid from α V on ∂E_Q; docs/theory.md § Bounded-disturbance form).
+  double offset_budget_per_s = 0.01;
+  bool offset_budget_search = true;     ///< search α·2^k, k = −2..2, keep the largest funnel
+  /// [-] c_design ≥ 1: the funnel is synthesised and verified with every perception bound (s, l,
+  /// each channel's s_c, l_c) multiplied by this factor, so the exported funnel's robustness
+  /// margin is at least c_design (docs/theory.md § Robustness margin).
+  double error_margin = 1.0;
+  /// [-] f ∈ (0, 1]: the exported funnel minimises the first-order term of the certified terminal
+  /// pointing bound among the funnels whose entry volume (det Q̃(t0))^(1/6) is at least f times
+  /// the largest (the same bound, γ and constraints; docs/theory.md § Bounded-disturbance form,
+  /// "Funnels that shrink"); 1: the largest-entry funnel itself.
+  double entry_fraction = 0.9;
   double gain_bound = 0.5;              ///< [-] k̄: ‖K̃‖ ≤ k̄ in scaled coordinates, γ_e = k̄ (docs/theory.md item 8)
   double kappa_tol = 0.5;               ///< [-] fill-ratio tolerance of Algorithm 1
   double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (docs/theory.md item 5)

@@ -52,7 +52,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
   const auto& sol = fs.solution;
   const auto& c = sol.constants;
   json j;
-  j["format"] = "rcvs.funnel/1";
+  j["format"] = "rcvs.funnel/2";
   j["coordinates"] =
       "Q, Y, K, Q_max, Q_bound, R_max, A, B, sigma/omega/u_nom and the nominal table are physical (MRP, rad/s, N m). "
       "E, F, G, G_tilde, gamma, gamma_e, s, l, mu, C_mu, q_lo, nu, beta and the multipliers refer to the scaled "
@@ -61,8 +61,16 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
   j["inertia"] = Mat(p.scenario().ego.inertia_kg_m2);
   j["scaling"] = Vec(p.D().diagonal());
   j["control_scaling"] = Vec(p.Du().diagonal());
+  // The decrease condition's form (docs/theory.md § Bounded-disturbance form): "iss" pays the
+  // offsets from offset_budget (α, 1/s) and has mu = 0; "paper" keeps the μ-ball.
+  j["formulation"] = std::string(EnumName(c.formulation));
+  j["offset_budget"] = c.offset_budget;
   j["mu"] = c.mu;
   j["C_mu"] = Mat(c.C_mu);
+  // Every perception bound the constants use is the calibrated one × error_margin.
+  j["error_margin"] = c.error_scale;
+  j["entry_fraction"] = p.scenario().synthesis.entry_fraction;
+  if (std::isfinite(fs.entry_max_log_det_Q0)) j["entry_max_log_det_Q0_scaled"] = fs.entry_max_log_det_Q0;
   j["nonlinearity_channel"] = std::string(EnumName(p.channel()));
   j["gain_schedule"] = std::string(EnumName(p.gain_schedule()));
   j["terminal_pointing_deg"] = p.scenario().synthesis.terminal_pointing_deg;
@@ -151,6 +159,10 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
     o["tau_e"] = sol.multipliers[jv].tau_e;
     o["alpha"] = sol.multipliers[jv].alpha;
     o["lambda"] = sol.multipliers[jv].lambda;
+    // Formulation "iss": β (the LMI gain's offset), β_d and the interval's defect offset d̄.
+    o["offset"] = sol.multipliers[jv].offset;
+    o["defect_multiplier"] = sol.multipliers[jv].defect;
+    o["defect_bound"] = c.defect[jv];
     o["eps"] = c.eps[jv];
     o["beta"] = c.beta[k];
     o["beta_interval"] = c.beta_interval[jv];
@@ -174,7 +186,8 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
       for (int e = 0; e < errormodel::kNumErrorChannels; ++e) {
         ch[errormodel::ErrorChannelName(e)] = {{"s", iv.s_c[e]}, {"l", iv.l_c[e]}, {"s_held", c.held[jv].s_c[e]},
                                    {"l_held", c.held[jv].l_c[e]}, {"eps", c.eps_c[jv][e]}, {"s_q", c.s_qc[jv][e]},
-                                   {"R", c.R_c[jv][e]}, {"lambda", mu.lambda_c[e]}, {"alpha", mu.alpha_c[e]}};
+                                   {"R", c.R_c[jv][e]}, {"lambda", mu.lambda_c[e]}, {"alpha", mu.alpha_c[e]},
+                                   {"offset", mu.offset_c[e]}};
       }
       o["error_channels"] = ch;
       o["channel_basis"] = Mat(iv.basis);
@@ -348,7 +361,7 @@ void CheckNode(const json& o, const std::string& w, bool fixed_gain) {
   JsonMatrix(o, "Q_bound", 6, 6, w);
   JsonMatrix(o, "R_max", 3, 3, w);
   FiniteNumbers(o, {"gamma", "gamma_e", "s", "l", "tau", "tau_e", "alpha", "lambda", "eps", "beta", "beta_interval", "q_lo",
-                    "nu", "s_q", "R"}, w);
+                    "nu", "s_q", "R", "offset", "defect_multiplier", "defect_bound"}, w);
   if (o.contains("gamma_sampled")) JsonNumber(o, "gamma_sampled", w);
   if (o.contains("gamma_terms")) {
     NumbersOrNull(JsonObject(o, "gamma_terms", w), {"linearisation", "higher_order", "defect", "gamma_direct",
@@ -363,7 +376,7 @@ void CheckNode(const json& o, const std::string& w, bool fixed_gain) {
   const std::string wc = JsonFieldName(w, "error_channels");
   for (int e = 0; e < errormodel::kNumErrorChannels; ++e) {
     FiniteNumbers(JsonObject(chans, errormodel::ErrorChannelName(e), wc),
-                  {"s", "l", "s_held", "l_held", "eps", "s_q", "R", "lambda", "alpha"},
+                  {"s", "l", "s_held", "l_held", "eps", "s_q", "R", "lambda", "alpha", "offset"},
                   JsonFieldName(wc, errormodel::ErrorChannelName(e)));
   }
   JsonMatrix(o, "channel_basis", 6, 6, w);
@@ -376,7 +389,7 @@ void CheckFunnelJson(const json& j, const std::string& src, bool allow_infeasibl
     throw InputError(JsonFieldName(src, "format") + ": missing (the file is " + (j.is_array() ? "an array" : "a " +
                      std::string(j.type_name())) + ", not an object)");
   }
-  RequireFormat(j, "rcvs.funnel/1", src);
+  RequireFormat(j, "rcvs.funnel/2", src);
   const bool converged = JsonBool(j, "converged", src);
   Strings(j, {"message", "error_model"}, src);
   if (j.contains("uniform_s")) JsonNumber(j, "uniform_s", src);
@@ -384,7 +397,9 @@ void CheckFunnelJson(const json& j, const std::string& src, bool allow_infeasibl
   const json& nodes = JsonArray(j, "nodes", src);
   if (allow_infeasible && !converged && nodes.empty()) return;
   FiniteNumbers(j, {"safe_set_radius", "mu", "lambda_V", "k_bar", "eps_setting", "terminal_pointing_deg",
-                    "control_period_s"}, src);
+                    "control_period_s", "offset_budget", "error_margin", "entry_fraction"}, src);
+  (void)ParseEnum<Formulation>(JsonString(j, "formulation", src), JsonFieldName(src, "formulation"));
+  if (j.contains("entry_max_log_det_Q0_scaled")) JsonNumber(j, "entry_max_log_det_Q0_scaled", src);
   Records(j, "kappa_history", src, false, CheckHistory);
   Records(j, "mu_search", src, true, [](const json& m, const std::string& w) {
     JsonNumber(m, "mu", w);
@@ -420,7 +435,7 @@ void CheckFunnelJson(const json& j, const std::string& src, bool allow_infeasibl
 }
 
 json FunnelFailureToJson(const std::string& message, const std::string& error_model, double uniform_s, double uniform_l) {
-  return {{"format", "rcvs.funnel/1"}, {"converged", false},     {"message", message},
+  return {{"format", "rcvs.funnel/2"}, {"converged", false},     {"message", message},
           {"error_model", error_model}, {"uniform_s", uniform_s}, {"uniform_l", uniform_l},
           {"nodes", json::array()}};
 }
@@ -458,7 +473,7 @@ GainSource FunnelGainFromJson(const json& j, const std::string& src) {
 }
 
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, const std::string& src) {
-  RequireFormat(j, "rcvs.funnel/1", src);
+  RequireFormat(j, "rcvs.funnel/2", src);
   if (FunnelChannelFromJson(j, src) != p.channel()) {
     throw InputError(src + ": nonlinearity_channel is \"" + j["nonlinearity_channel"].get<std::string>() +
                      "\", the problem reading it uses \"" + std::string(EnumName(p.channel())) + "\"");
@@ -475,6 +490,9 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
   sol.constants.lambda_V = JsonNumber(j, "lambda_V", src);
   sol.constants.eps_setting = JsonNumber(j, "eps_setting", src);
   sol.constants.mu = JsonNumber(j, "mu", src);
+  sol.constants.formulation = ParseEnum<Formulation>(JsonString(j, "formulation", src), JsonFieldName(src, "formulation"));
+  sol.constants.offset_budget = JsonNumber(j, "offset_budget", src);
+  sol.constants.error_scale = JsonNumber(j, "error_margin", src);
   sol.constants.k_bar = JsonNumber(j, "k_bar", src);
   sol.constants.C_mu = JsonMatrix(j, "C_mu", 6, 6, src);
   for (int k = 0; k < n; ++k) {
@@ -491,6 +509,9 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
     if (k + 1 < n) {
       sol.gamma.push_back(JsonNumber(o, "gamma", w));
       sol.multipliers.push_back({JsonNumber(o, "tau", w), JsonNumber(o, "tau_e", w), JsonNumber(o, "alpha", w), JsonNumber(o, "lambda", w)});
+      sol.multipliers.back().offset = JsonNumber(o, "offset", w);
+      sol.multipliers.back().defect = JsonNumber(o, "defect_multiplier", w);
+      sol.constants.defect.push_back(JsonNumber(o, "defect_bound", w));
       sol.constants.s_q.push_back(JsonNumber(o, "s_q", w));
       sol.constants.R.push_back(JsonNumber(o, "R", w));
       sol.constants.eps.push_back(JsonNumber(o, "eps", w));
@@ -534,6 +555,7 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
           rc[e] = JsonNumber(ch, "R", we);
           sol.multipliers.back().lambda_c[e] = JsonNumber(ch, "lambda", we);
           sol.multipliers.back().alpha_c[e] = JsonNumber(ch, "alpha", we);
+          sol.multipliers.back().offset_c[e] = JsonNumber(ch, "offset", we);
         }
         sol.constants.ctrl_shrink.push_back(JsonNumber(o, "ctrl_shrink", w));
         sol.constants.eps_c.push_back(ec);
@@ -608,6 +630,9 @@ FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool al
   if (allow_infeasible && !f.converged && nodes.empty()) return f;
   f.safe_set_radius = JsonNumber(j, "safe_set_radius", src);
   f.mu = JsonNumber(j, "mu", src);
+  f.formulation = ParseEnum<Formulation>(JsonString(j, "formulation", src), JsonFieldName(src, "formulation"));
+  f.offset_budget = JsonNumber(j, "offset_budget", src);
+  f.error_margin = JsonNumber(j, "error_margin", src);
   f.lambda_V = JsonNumber(j, "lambda_V", src);
   f.k_bar = JsonNumber(j, "k_bar", src);
   const json& history = JsonArray(j, "kappa_history", src);

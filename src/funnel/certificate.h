@@ -1,4 +1,4 @@
-// funnel.json (format "rcvs.funnel/1", docs/funnel.md): a self-contained certificate that a program
+// funnel.json (format "rcvs.funnel/2", docs/funnel.md): a self-contained certificate that a program
 // without this code can re-check.  Physical units for Q, Y, K, Q_max, R_max, A, B, the nominal;
 // the structured-nonlinearity data, γ, γ_e, s, l, μ and the multipliers refer to the scaled
 // coordinates η̃ = D η, ξ̃ = D_u ξ given by `scaling` and `control_scaling` (docs/funnel.md).
@@ -85,7 +85,10 @@ struct FunnelRecord {
   std::string message;               ///< "" when the file records none
   std::string error_model;           ///< the profile's source ("learned", "synthetic"); "" when not recorded
   double safe_set_radius = NAN;      ///< [-] r of the scaled safe set (NaN without nodes)
-  double mu = NAN;                   ///< [1/s] decay rate of the certificate (NaN without nodes)
+  double mu = NAN;                   ///< [-] μ of the μ-region (formulation "paper"; 0 for "iss"; NaN without nodes)
+  Formulation formulation = Formulation::kIss;
+  double offset_budget = NAN;        ///< [1/s] α (formulation "iss"; 0 for "paper")
+  double error_margin = NAN;         ///< [-] the perception bound's design factor c_design
   double lambda_V = NAN;             ///< [1/s]
   double k_bar = NAN;                ///< [-] gain bound in the scaled coordinates
   double uniform_s = NAN, uniform_l = NAN;  ///< a failed uniform baseline's one s and l (NaN otherwise)
@@ -105,7 +108,7 @@ struct FunnelRecord {
 };
 
 /// Reads a funnel.json: InputError naming the field ("<source>: nodes[5].Y: missing", "<source>:
-/// format is ..., expected \"rcvs.funnel/1\""), Q(t) positive definite at every node, the node
+/// format is ..., expected \"rcvs.funnel/2\""), Q(t) positive definite at every node, the node
 /// times increasing.  allow_infeasible: a record of a failed synthesis (converged = false, no
 /// nodes, as funnel_uniform.json records an infeasible baseline) is accepted and has no nodes.
 FunnelRecord FunnelRecordFromJson(const nlohmann::json& j, const std::string& source, bool allow_infeasible = false);

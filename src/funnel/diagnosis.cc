@@ -54,6 +54,11 @@ std::string QProblemDiagnosis::Summary() const {
 
 namespace {
 
+// The start value a candidate sets: μ (formulation "paper") or the offset budget α ("iss").
+bool Iss(const FunnelProblem& p) { return p.scenario().synthesis.formulation == Formulation::kIss; }
+double StartOf(const FunnelProblem& p, const QProblemInput& in) { return Iss(p) ? in.offset_budget : in.mu; }
+void SetStart(const FunnelProblem& p, QProblemInput* in, double v) { (Iss(p) ? in->offset_budget : in->mu) = v; }
+
 // One elastic re-solve: the Q-problem with the families of `relax` relaxed, min Σ s_f.
 struct ElasticSolve {
   sdp::Program prog;
@@ -69,8 +74,8 @@ std::unique_ptr<ElasticSolve> SolveElastic(const FunnelProblem& p, const QProble
   auto e = std::make_unique<ElasticSolve>();
   e->sink = std::make_unique<ConstraintSink>(&e->prog, relax);
   std::vector<sdp::MatrixVariable> Yv;
-  std::vector<std::array<sdp::Variable, 4>> mv;
-  std::vector<std::array<sdp::Variable, 7>> fixed_mv;
+  std::vector<std::array<sdp::Variable, 5>> mv;
+  std::vector<std::array<sdp::Variable, 8>> fixed_mv;
   internal::BuildInto(p, in, c, *e->sink, &e->Qv, &Yv, &mv, &fixed_mv);
   e->result = backend.Solve(e->prog, options);
   if (!e->result.HasSolution() && e->result.status != sdp::SolveStatus::kInfeasible) {
@@ -158,15 +163,16 @@ void SuggestDecayRate(const FamilyRows& f, const sdp::SolverBackend& backend, co
   const QProblemInput& in = f.in;
   const double delta = DecayRateDeficit(f);
   const double lv0 = f.c.lambda_V;
-  double mu_found = in.mu;
+  const double mu0 = StartOf(f.p, in);
+  double mu_found = mu0;
   auto feasible_at = [&](double lv) {
-    std::vector<double> mus = {in.mu};
+    std::vector<double> mus = {mu0};
     for (double m : other_mus)
-      if (m != in.mu) mus.push_back(m);
+      if (m != mu0) mus.push_back(m);
     for (double m : mus) {
       QProblemInput q = in;
       q.decay_rate = lv;
-      q.mu = m;
+      SetStart(f.p, &q, m);
       if (SolveQProblem(f.p, q, backend, options).ok()) {
         mu_found = m;
         return true;
@@ -195,7 +201,9 @@ void SuggestDecayRate(const FamilyRows& f, const sdp::SolverBackend& backend, co
     fr->suggested = lv;
     fr->advice = "lower synthesis.decay_rate_per_s to about " + FormatShort(lv) + " 1/s (from " + FormatShort(lv0) +
                  "; re-solved feasible there" +
-                 (mu_found != in.mu ? ", at mu = " + FormatShort(mu_found) : std::string()) + ")";
+                 (mu_found != mu0 ? std::string(Iss(f.p) ? ", at alpha = " : ", at mu = ") + FormatShort(mu_found)
+                                  : std::string()) +
+                 ")";
   } else {
     fr->advice = "no decay rate helps (infeasible at 0 too): the feedback cannot absorb the perception error "
                  "(s, l) with multipliers up to synthesis.multiplier_max; reduce the error (a CNN trained on more "
@@ -300,6 +308,15 @@ FamilyRelaxation Relaxation(const FunnelProblem& p, const QProblemInput& in, con
       fr.advice = "raise synthesis.multiplier_max or lower synthesis.gain_bound";
       break;
     case QConstraintFamily::kErrorOffset: {
+      if (c.iss()) {
+        // α − Σβ + sα ≥ 0: the offsets need a budget (1 + s)α, but α also enters the decrease
+        // condition's corner, so no value follows from the slack alone.
+        fr.setting = "synthesis.offset_budget_per_s";
+        fr.advice = "the error offsets l and the interpolation defect exceed the offset budget alpha = " +
+                    FormatShort(c.offset_budget) + " 1/s: reduce the error offset l (a better CNN) or try another "
+                    "synthesis.offset_budget_per_s";
+        break;
+      }
       // μλ − Rα + sμ ≥ 0: μ'λ ≥ Rα for μ' = μ(1 + s/λ), λ the row's multiplier.
       const double lambda = e.x0(f.worst->tag);
       fr.setting = "synthesis.mu";
@@ -331,14 +348,14 @@ QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& p, const QProblemInput& 
   // families the cheapest relaxation touches.
   const unsigned all = (1u << kNumQConstraintFamilies) - 1u;
   std::vector<double> mus = mu_candidates;
-  if (mus.empty()) mus.push_back(input.mu);
+  if (mus.empty()) mus.push_back(StartOf(p, input));
   QProblemInput in = input;
   QProblemConstants c;
   std::unique_ptr<ElasticSolve> joint;
   double best_total = INFINITY;
   for (const double mu : mus) {
     QProblemInput trial = input;
-    trial.mu = mu;
+    SetStart(p, &trial, mu);
     const QProblemConstants ct = ComputeQProblemConstants(p, trial);
     auto e = SolveElastic(p, trial, ct, all, backend, options);
     out.status = std::string(to_string(e->result.status));
@@ -358,7 +375,7 @@ QProblemDiagnosis DiagnoseQProblem(const FunnelProblem& p, const QProblemInput& 
   if (!joint) return out;
   out.status = std::string(to_string(joint->result.status));
   out.solved = true;
-  out.mu = c.mu;
+  out.mu = c.iss() ? c.offset_budget : c.mu;
   out.total_slack = best_total;
   std::vector<QConstraintFamily> touched;
   for (int f = 0; f < kNumQConstraintFamilies; ++f) {

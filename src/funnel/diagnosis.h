@@ -56,7 +56,7 @@ struct FamilyRelaxation {
 struct QProblemDiagnosis {
   bool solved = false;                  ///< the elastic problem was solved
   std::string status;                   ///< its solver status
-  double mu = 0.0;                      ///< the μ it was diagnosed at
+  double mu = 0.0;                      ///< the μ (formulation "paper") or α ("iss") it was diagnosed at
   double total_slack = 0.0;             ///< Σ_f s_f of the joint relaxation at that μ
   std::vector<FamilyRelaxation> needed;  ///< the binding family first (see above)
   /// One line: "binding constraint: <family> (relaxed alone, slack s, worst: <where>): <advice>".

@@ -26,6 +26,14 @@ namespace {
 // Rα̃ ≤ μλ̃, small enough for μI ⪯ Q_max): synthesis.mu alone, or with synthesis.mu_search its
 // multiples μ·2^k, k = −3..3, below λmin(Q_max); empty when none is.
 std::vector<double> MuCandidates(const SynthesisConfig& syn, double lam_min_qmax) {
+  if (syn.formulation == Formulation::kIss) {
+    // The offset budget α (docs/theory.md § Bounded-disturbance form) has a two-sided window
+    // too: large enough to pay the offsets, small enough for the decay it adds to the corner.
+    if (!syn.offset_budget_search) return {syn.offset_budget_per_s};
+    std::vector<double> alphas;
+    for (int k = -2; k <= 2; ++k) alphas.push_back(syn.offset_budget_per_s * std::pow(2.0, k));
+    return alphas;
+  }
   if (!syn.mu_search) return {syn.mu};
   std::vector<double> mus;
   for (int k = -3; k <= 3; ++k) {
@@ -47,14 +55,69 @@ void ExplainInfeasibleStart(const FunnelProblem& p, QProblemInput in, const sdp:
     return;
   }
   const std::string what =
-      "infeasible even without model nonlinearity (gamma = 0)" + std::string(syn.mu_search ? " for every mu tried" : "");
+      "infeasible even without model nonlinearity (gamma = 0)" +
+      std::string(syn.formulation == Formulation::kIss ? (syn.offset_budget_search ? " for every alpha tried" : "")
+                                                       : (syn.mu_search ? " for every mu tried" : ""));
   out->message = what + ": " + last_fail.message;
   if (last_fail.result.status != sdp::SolveStatus::kInfeasible) return;
-  in.mu = syn.mu;
+  const bool iss = syn.formulation == Formulation::kIss;
+  (iss ? in.offset_budget : in.mu) = iss ? syn.offset_budget_per_s : syn.mu;
   out->diagnosis = DiagnoseQProblem(p, in, backend, opt.solver, opt.diagnose_every_mu ? mus : std::vector<double>{});
-  out->message = what + "; at mu = " + FormatShort(out->diagnosis->solved ? out->diagnosis->mu : syn.mu) +
+  out->message = what + (iss ? "; at alpha = " : "; at mu = ") +
+                 FormatShort(out->diagnosis->solved ? out->diagnosis->mu : (iss ? syn.offset_budget_per_s : syn.mu)) +
                  (mus.size() > 1 && opt.diagnose_every_mu ? " (the closest to feasible)" : "") + ", " +
                  out->diagnosis->Summary();
+}
+
+// "Funnels that shrink" (docs/theory.md § Bounded-disturbance form): the converged funnel has the
+// largest entry; the same Q-problem (its bound, on which γ is proved, its γ and constants) is
+// solved again for the least certified terminal pointing bound with the entry volume kept at
+// synthesis.entry_fraction of that largest one.  The bound θ_nom + g(c₁ + ρ³ + 2ρ²p) is increasing
+// in z = c₁² = λmax(W Q̃(tf) Wᵀ) and in r = λmax(Q̃_σσ(tf)) (ρ = σ_s √r); it is minimised through
+// its first-order model w_z z + w_r r at the current funnel, re-linearised once.  Each funnel
+// passes the same checks as any Q-problem solution (SolveQProblem).
+void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
+                 QProblemInput in, FunnelSynthesis* out) {
+  const auto& syn = p.scenario().synthesis;
+  in.bound = out->bound;
+  in.gamma = out->solution.gamma;
+  in.entry_floor = syn.entry_fraction * std::exp(out->solution.log_det_Q0 / 6.0);
+  const ExitConstraint ex = MakeExitConstraint(p, in.bound.back(), 1.0);
+  const double sigma_s = p.scenario().scaling.sigma_scale;
+  const double p_perp = p.nodes().back().sigma_nom.tail<2>().norm();
+  Stopwatch clock;
+  const double log_det_max = out->solution.log_det_Q0;
+  bool tightened = false;
+  std::string why;
+  for (int pass = 0; pass < 2; ++pass) {
+    const Mat6& Qf = out->solution.Q.back();
+    const double z = std::max(LambdaMax(MatX(ex.W * Qf * ex.W.transpose())), 1e-300);
+    const double r = std::max(LambdaMax(Mat3(Qf.topLeftCorner<3, 3>())), 1e-300);
+    const double c1 = std::sqrt(z), rho = sigma_s * std::sqrt(r);
+    // ∂/∂z of c₁ = √z, ∂/∂r of ρ³ + 2ρ²p; normalised so that the cost is 1 at the current funnel.
+    const double wz = c1 / (2.0 * z), wr = (1.5 * rho * rho * rho + 2.0 * rho * rho * p_perp) / r;
+    const double unit = wz * z + wr * r;
+    in.exit_weight_z = wz * z / unit;
+    in.exit_weight_r = wr * r / unit;
+    in.exit_scale_z = z;
+    in.exit_scale_r = r;
+    QProblemSolution tight = SolveQProblem(p, in, backend, opt.solver);
+    if (!tight.ok()) {
+      why = tight.message;
+      break;
+    }
+    tight.log_det_Q0 = std::log(tight.Q[0].determinant());
+    out->solution = std::move(tight);
+    tightened = true;
+  }
+  if (tightened) {
+    out->entry_max_log_det_Q0 = log_det_max;
+    out->message += "; exit tightened at entry_fraction " + FormatShort(syn.entry_fraction);
+  } else {
+    out->message += "; the exit tightening did not solve (" + why + "): the largest-entry funnel is kept";
+  }
+  spdlog::info("synthesize: exit tightening at entry fraction {}: {} in {:.1f} s", syn.entry_fraction,
+               tightened ? "done" : "not solved", clock.Seconds());
 }
 
 }  // namespace
@@ -74,6 +137,16 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   }
   const int m = p.num_nodes() - 1;
   in.gamma.assign(m, 0.0);
+  in.error_scale = syn.error_margin;
+  const bool iss = syn.formulation == Formulation::kIss;
+  // The start value μ (paper) or α (iss) of a candidate (MuCandidates), and the value of an input.
+  auto set_start = [&](QProblemInput* q, double v) { (iss ? q->offset_budget : q->mu) = v; };
+  auto start_of = [&](const QProblemInput& q) { return iss ? q.offset_budget : q.mu; };
+  const char* start_name = iss ? "alpha" : "mu";
+  if (iss) {
+    // The defect d̄ does not depend on the bound: the γ = 0 start pays it too.
+    for (const RemainderBound& rb : RigorousRemainderBound(p, in.bound, 0.0)) in.defect.push_back(rb.defect);
+  }
 
   auto record = [&](int it, const QProblemSolution& sol, const MProblemResult* mp, double qs) {
     IterationRecord r;
@@ -103,7 +176,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   double lam_min_qmax = INFINITY;
   for (const auto& nb : out.original) lam_min_qmax = std::min(lam_min_qmax, LambdaMin(nb.Q_max));
   const std::vector<double> mus = MuCandidates(syn, lam_min_qmax);
-  if (mus.empty()) {
+  if (mus.empty()) {  // paper only: every α is a candidate
     out.message = "no mu works: every candidate mu * 2^k (k = -3..3, mu = " + std::to_string(syn.mu) +
                   ") is above lambda_min(Q_max) = " + std::to_string(lam_min_qmax) + "; lower synthesis.mu";
     out.seconds = clock.Seconds();
@@ -113,10 +186,10 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   std::vector<QProblemSolution> starts;
   QProblemSolution last_fail;
   for (double mu : mus) {
-    in.mu = mu;
+    set_start(&in, mu);
     QProblemSolution cand = SolveQProblem(p, in, backend, opt.solver);
     out.mu_search.push_back({mu, cand.result.status, cand.ok() ? cand.log_det_Q0 : 0.0});
-    spdlog::info("synthesize: mu = {:.4g}: {}{}", mu, to_string(cand.result.status),
+    spdlog::info("synthesize: {} = {:.4g}: {}{}", start_name, mu, to_string(cand.result.status),
                  cand.ok() ? fmt::format(", log det Q0 {:.3f}", cand.log_det_Q0) : "");
     if (cand.ok()) {
       starts.push_back(std::move(cand));
@@ -139,13 +212,13 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   const std::vector<double> gamma0 = in.gamma;
   for (size_t c = 0; c < starts.size() && !out.converged; ++c) {
     QProblemSolution sol = starts[c];
-    in.mu = sol.constants.mu;
+    set_start(&in, iss ? sol.constants.offset_budget : sol.constants.mu);
     in.gamma = gamma0;
-    out.mu = in.mu;
+    out.mu = start_of(in);
     for (size_t k = 0; k < in.bound.size(); ++k) in.bound[k] = out.original[k].Q_max;
     record(0, sol, nullptr, c == 0 ? q0_seconds : 0.0);
-    out.history.back().note = "mu = " + std::to_string(in.mu);
-    out.history.back().mu = in.mu;
+    out.history.back().note = std::string(start_name) + " = " + std::to_string(out.mu);
+    out.history.back().mu = out.mu;
     in.bound = sol.Q;
     for (int it = 1; it <= syn.max_iterations; ++it) {
       MProblemOptions mo;
@@ -155,7 +228,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       // γ is the rigorous bound of docs/theory.md § Rigorous γ; the M-problem's sampled maximum
       // is a lower bound of the same supremum, kept to report the bound's conservatism.
       out.mproblem = SolveMProblem(p, in.bound, mo);
-      out.remainder = RigorousRemainderBound(p, in.bound, in.mu);
+      out.remainder = RigorousRemainderBound(p, in.bound, iss ? 0.0 : in.mu);
       in.gamma.clear();
       for (const RemainderBound& rb : out.remainder) in.gamma.push_back(rb.gamma);
       Stopwatch qk;
@@ -166,7 +239,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
         out.converged = true;
         out.solution = sol;
         out.bound = in.bound;
-        out.message = "converged in " + std::to_string(it) + " iterations with mu = " + std::to_string(in.mu) +
+        out.message = "converged in " + std::to_string(it) + " iterations with " + start_name + " = " + std::to_string(out.mu) +
                       " (kappa " + std::to_string(out.history.back().kappa) + " >= " + std::to_string(syn.kappa_tol) + ")";
         break;
       }
@@ -174,7 +247,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       for (auto& B : in.bound) B *= syn.contraction;
       double lam_min_bound = INFINITY;
       for (const auto& B : in.bound) lam_min_bound = std::min(lam_min_bound, LambdaMin(B));
-      if (lam_min_bound < in.mu) {
+      if (!iss && lam_min_bound < in.mu) {
         out.message = "with mu = " + std::to_string(in.mu) + " the contracted bound falls below mu I after " +
                       std::to_string(it) + " iterations (last: " + (sol.ok() ? "kappa " + std::to_string(out.history.back().kappa) : sol.message) + ")";
         spdlog::info("synthesize: {}", out.message);
@@ -188,12 +261,14 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
     }
   }
   if (!out.converged) {
-    out.message = "not converged for any mu tried; " + out.message;
+    out.message = std::string("not converged for any ") + start_name + " tried; " + out.message;
     if (last_infeasible) {
       out.diagnosis = DiagnoseQProblem(p, *last_infeasible, backend, opt.solver);
-      out.message += "; the last infeasible Q-problem (mu = " + FormatShort(last_infeasible->mu) +
-                     "): " + out.diagnosis->Summary();
+      out.message += std::string("; the last infeasible Q-problem (") + start_name + " = " +
+                     FormatShort(start_of(*last_infeasible)) + "): " + out.diagnosis->Summary();
     }
+  } else if (syn.entry_fraction < 1.0) {
+    TightenExit(p, backend, opt, in, &out);
   }
   out.seconds = clock.Seconds();
   return out;

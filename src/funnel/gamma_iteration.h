@@ -29,13 +29,13 @@ struct IterationRecord {
   double mproblem_seconds = 0.0;
   int solver_iterations = 0;
   std::string note;
-  /// [1/s] the decay rate of the μ candidate this record opens (iteration 0 of a candidate's
-  /// γ-iteration); NaN on every other record.
+  /// The μ (formulation "paper") or α [1/s] ("iss") of the candidate this record opens
+  /// (iteration 0 of a candidate's γ-iteration); NaN on every other record.
   double mu = NAN;
 };
 
 struct MuCandidate {
-  double mu = 0.0;
+  double mu = 0.0;  ///< μ (formulation "paper") or α ("iss")
   sdp::SolveStatus status = sdp::SolveStatus::kNotRun;  ///< how its first Q-problem's solve ended
   double log_det_Q0 = 0.0;  ///< scaled; meaningful when status is solved
 };
@@ -62,8 +62,12 @@ struct FunnelSynthesis {
   MProblemResult mproblem;            ///< the final sampled γ (a lower bound, for the conservatism)
   std::vector<RemainderBound> remainder;  ///< the final rigorous γ and its parts, per interval
   std::vector<IterationRecord> history;
-  std::vector<MuCandidate> mu_search;  ///< the μ values tried at the first Q-problem
-  double mu = 0.0;                     ///< the μ used
+  /// The μ (formulation "paper") or offset budget α ("iss") values tried at the first Q-problem.
+  std::vector<MuCandidate> mu_search;
+  double mu = 0.0;                     ///< the μ (paper) or α (iss) used
+  /// With synthesis.entry_fraction < 1: log det Q̃(t0) of the largest-entry funnel the exported
+  /// one was tightened from (NaN: not tightened).
+  double entry_max_log_det_Q0 = NAN;
   std::vector<ChannelCandidate> channel_search;  ///< the channels tried (synthesis.nonlinearity_channel)
   /// When not converged because a Q-problem was infeasible: the elastic re-solve of the last
   /// infeasible one (at synthesis.mu when no μ was feasible at γ = 0).

@@ -40,7 +40,11 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
   QProblemConstants c;
   c.lambda_V = in.decay_rate >= 0.0 ? in.decay_rate : syn.decay_rate_per_s;
   c.eps_setting = syn.eps;
-  c.mu = in.mu > 0.0 ? in.mu : syn.mu;
+  c.formulation = syn.formulation;
+  const bool iss = c.iss();
+  c.mu = iss ? 0.0 : (in.mu > 0.0 ? in.mu : syn.mu);
+  c.offset_budget = iss ? (in.offset_budget > 0.0 ? in.offset_budget : syn.offset_budget_per_s) : 0.0;
+  c.error_scale = in.error_scale;
   c.k_bar = syn.gain_bound;
   std::vector<double> lmax(n);
   double nu = INFINITY;
@@ -64,11 +68,15 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
     // Item 1: ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l².  ε = l/(s‖η‖) minimises the right-hand side at
     // ‖η‖ (where it equals (s‖η‖ + l)²); with ‖η‖ = √λmax(bound) it is exact on the funnel's
     // outermost points, where the decrease condition is hardest (1-D search solved in closed form).
+    // Formulation "iss": the Minkowski split e = e^s + e^l (‖e^s‖ ≤ s‖η‖, ‖e^l‖ ≤ l) is exact, so
+    // s_q = s², R = l² and ε is not used (recorded as 0); the defect is the interval's d̄.
+    c.defect.push_back(iss && j < static_cast<int>(in.defect.size()) ? in.defect[j] : 0.0);
     double eps = syn.eps;
     if (!(eps > 0.0)) eps = std::clamp(iv.l / std::max(iv.s * std::sqrt(lam_max), 1e-300), 1e-12, 1e12);
+    if (iss) eps = 0.0;
     c.eps.push_back(eps);
-    c.s_q.push_back((1.0 + eps) * iv.s * iv.s);
-    c.R.push_back((1.0 + 1.0 / eps) * iv.l * iv.l);
+    c.s_q.push_back(iss ? iv.s * iv.s : (1.0 + eps) * iv.s * iv.s);
+    c.R.push_back(iss ? iv.l * iv.l : (1.0 + 1.0 / eps) * iv.l * iv.l);
     const double lam_min = std::min(c.q_lo[j], c.q_lo[j + 1]);
     double rho_e = iv.s * std::sqrt(lam_max) + iv.l;
     if (p.fixed_gain()) {
@@ -79,9 +87,9 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
         const double sc = iv.s_c[ch], lc = iv.l_c[ch];
         double e = syn.eps;
         if (!(e > 0.0)) e = std::clamp(lc / std::max(sc * std::sqrt(lam_max), 1e-300), 1e-12, 1e12);
-        ec[ch] = e;
-        sq[ch] = (1.0 + e) * sc * sc;
-        rc[ch] = (1.0 + 1.0 / e) * lc * lc;
+        ec[ch] = iss ? 0.0 : e;
+        sq[ch] = iss ? sc * sc : (1.0 + e) * sc * sc;
+        rc[ch] = iss ? lc * lc : (1.0 + 1.0 / e) * lc * lc;
         r2 += (sc * std::sqrt(lam_max) + lc) * (sc * std::sqrt(lam_max) + lc);
       }
       c.eps_c.push_back(ec);
@@ -112,6 +120,14 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
   return c;
 }
 
+ErrorSplit SplitError(const VecX& e, double a) {
+  const double n = e.norm();
+  ErrorSplit out;
+  out.slope = n > a ? VecX(e * (a / n)) : e;
+  out.offset = e - out.slope;
+  return out;
+}
+
 Mat6 MuRegionShape(const QProblemConstants& c) {
   const Mat6 CtC = c.C_mu.transpose() * c.C_mu;
   return c.mu * CtC.inverse();
@@ -130,8 +146,8 @@ QProblemSolution SolveQProblemOnce(const FunnelProblem& p, const QProblemInput& 
   sdp::Program prog;
   std::vector<sdp::SymmetricVariable> Qv;
   std::vector<sdp::MatrixVariable> Yv;
-  std::vector<std::array<sdp::Variable, 4>> mv;
-  std::vector<std::array<sdp::Variable, 7>> fixed_mv;
+  std::vector<std::array<sdp::Variable, 5>> mv;
+  std::vector<std::array<sdp::Variable, 8>> fixed_mv;
   internal::ConstraintSink sink(&prog, 0u);
   internal::BuildInto(p, in, sol.constants, sink, &Qv, &Yv, &mv, &fixed_mv);
   sol.result = backend.Solve(prog, options);
@@ -154,18 +170,25 @@ QProblemSolution SolveQProblemOnce(const FunnelProblem& p, const QProblemInput& 
       sol.K.push_back(sol.Y.back() * Q.inverse());
     }
   }
+  const bool iss = sol.constants.iss();
   for (const auto& m : fixed_mv) {
     IntervalMultipliers im;
     im.tau = sol.result.GetSolution(m[0]);
     for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
       im.lambda_c[ch] = sol.result.GetSolution(m[1 + ch]);
-      im.alpha_c[ch] = sol.result.GetSolution(m[4 + ch]);
+      (iss ? im.offset_c : im.alpha_c)[ch] = sol.result.GetSolution(m[4 + ch]);
     }
+    if (iss) im.defect = sol.result.GetSolution(m[7]);
     sol.multipliers.push_back(im);
   }
   for (const auto& m : mv) {
-    sol.multipliers.push_back({sol.result.GetSolution(m[0]), sol.result.GetSolution(m[1]), sol.result.GetSolution(m[2]),
-                               sol.result.GetSolution(m[3])});
+    IntervalMultipliers im;
+    im.tau = sol.result.GetSolution(m[0]);
+    im.tau_e = sol.result.GetSolution(m[1]);
+    (iss ? im.offset : im.alpha) = sol.result.GetSolution(m[2]);
+    im.lambda = sol.result.GetSolution(m[3]);
+    if (iss) im.defect = sol.result.GetSolution(m[4]);
+    sol.multipliers.push_back(im);
   }
   sol.log_det_Q0 = std::log(sol.Q[0].determinant());
   sol.message = "ok";

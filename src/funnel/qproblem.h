@@ -14,6 +14,13 @@
 //   [(1+β)⁻² Q_k, Y_kᵀ; Y_k, R_max,k] ⪰ 0,  β = (s √λmax(bound) + l)/√q_lo             (item 2)
 //   [k̄² I, Y_k; Y_kᵀ, 2ν Q_k − ν² I] ⪰ 0  ⟹  ‖Y_k Q_k⁻¹‖ ≤ k̄                         (item 8)
 //   maximise (det Q_0)^{1/6} (same maximiser as log det Q(t0))                          (item 7)
+// That is formulation "paper".  Formulation "iss" (docs/theory.md § Bounded-disturbance form)
+// drops the μ-region: the offsets l (per channel) and the interpolation defect d̄ are bounded
+// disturbances paid on ∂E_Q from the offset budget α, so the corner is
+// QAᵀ + AQ + BY + YᵀBᵀ − Q̇ + (λ_V + α)Q, the QC_μᵀ column is replaced by an offset column
+// (k̄ l B̃ with −β I; l_c B̃K̃P_cᵀ with −β_c I for a fixed gain), a defect column d̄ I with −β_d I
+// is added, the slope column is s Q (no Young split), Σβ + β_d ≤ α, and Q ⪰ q_lo I (LMI gain)
+// or Q ⪰ 0 (fixed gain) without μ.
 #pragma once
 
 #include <array>
@@ -31,11 +38,24 @@ struct QProblemInput {
   std::vector<Mat6> bound;     ///< Q_k ⪯ bound_k (scaled), per node
   std::vector<Mat3> R_max;     ///< scaled, per node
   std::vector<double> gamma;   ///< per interval (0: no nonlinearity channel)
-  double mu = -1.0;            ///< μ of the μ-region; < 0: synthesis.mu
+  double mu = -1.0;            ///< μ of the μ-region (formulation "paper"); < 0: synthesis.mu
+  double offset_budget = -1.0; ///< α [1/s] (formulation "iss"); < 0: synthesis.offset_budget_per_s
+  /// Per interval, d̄_j = sup‖d̃‖ of the interpolation defect (docs/theory.md § Rigorous γ), the
+  /// defect offset of formulation "iss" (empty: 0, the γ = 0 start before any bound exists).
+  std::vector<double> defect;
+  /// Instead of maximising the entry volume: minimise w_z·z + w_r·r with z ≥ λmax(W Q̃(tf) Wᵀ)
+  /// (the exit's first-order term, W of MakeExitConstraint) and r ≥ λmax of Q̃(tf)'s σ block
+  /// (the roll extent's curvature terms), subject to (det Q̃(t0))^(1/6) ≥ entry_floor
+  /// (synthesis.entry_fraction; docs/theory.md § Bounded-disturbance form).  entry_floor ≤ 0: off.
+  double entry_floor = 0.0;
+  /// The objective in units of the current funnel's values z₀, r₀ (so the SDP's variables are
+  /// O(1)): weight_z·z/z₀ + weight_r·r/r₀.
+  double exit_weight_z = 1.0, exit_weight_r = 0.0;
+  double exit_scale_z = 1.0, exit_scale_r = 1.0;
   double decay_rate = -1.0;    ///< λ_V [1/s]; < 0: synthesis.decay_rate_per_s
   /// The perception bound (every s, l and channel s_c, l_c) scaled by this factor before the
   /// hold and the constants (the robustness margin of docs/theory.md § Robustness margin).
-  double error_scale = 1.0;
+  double error_scale = 1.0;  ///< 1 unless set: SolveQProblem's callers pass synthesis.error_margin
   /// The decrease condition's 6×6 corner kept this far below zero (absolute; SolveQProblem
   /// sets it when it re-solves after a failed vertex check).
   double decrease_margin = 0.0;
@@ -56,7 +76,20 @@ struct IntervalMultipliers {
   /// share of the offset).
   std::array<double, 3> lambda_c{};
   std::array<double, 3> alpha_c{};
+  /// Formulation "iss" (docs/theory.md § Bounded-disturbance form): the offset multipliers β
+  /// (LMI gain) or β_c per channel (fixed gain), and β_d of the defect, with Σβ + β_d ≤ α.
+  double offset = 0.0;
+  std::array<double, 3> offset_c{};
+  double defect = 0.0;
 };
+
+/// The Minkowski split of formulation "iss" (docs/theory.md § Bounded-disturbance form): an error
+/// with ‖e‖ ≤ a + l (a = s‖η̃‖) is e = slope + offset with slope = e·min(1, a/‖e‖), ‖slope‖ ≤ a,
+/// and ‖offset‖ = max(0, ‖e‖ − a) ≤ l; conversely every such sum has ‖e‖ ≤ a + l.
+struct ErrorSplit {
+  VecX slope, offset;
+};
+ErrorSplit SplitError(const VecX& e, double slope_bound);
 
 /// Constants derived from the input and the scenario (recorded in funnel.json).
 struct QProblemConstants {
@@ -83,6 +116,13 @@ struct QProblemConstants {
   Mat6 C_mu = Mat6::Identity();
   double lambda_V = 0.0, mu = 0.0, k_bar = 0.0;
   double eps_setting = 0.0;  ///< synthesis.eps (0: per-interval choice)
+  Formulation formulation = Formulation::kPaper;
+  bool iss() const { return formulation == Formulation::kIss; }
+  /// Formulation "iss": α [1/s] and, per interval, d̄_j (the defect offset).  s_q, s_q,c are then
+  /// s², s_c² and R, R_c are l², l_c² (the Minkowski split needs no Young inequality), eps 0; μ 0.
+  double offset_budget = 0.0;
+  std::vector<double> defect;
+  double error_scale = 1.0;  ///< the factor every perception bound was multiplied by (synthesis.error_margin)
 };
 
 struct QProblemSolution {
@@ -120,7 +160,7 @@ Mat6 MuRegionShape(const QProblemConstants& c);
 /// Builds the Q-problem (also used for --export-sdpa).
 void BuildQProblem(const FunnelProblem& problem, const QProblemInput& input, const QProblemConstants& c,
                    sdp::Program* prog, std::vector<sdp::SymmetricVariable>* Q, std::vector<sdp::MatrixVariable>* Y,
-                   std::vector<std::array<sdp::Variable, 4>>* mult);
+                   std::vector<std::array<sdp::Variable, 5>>* mult);
 
 /// Builds and solves the Q-problem; a solution that fails the exact vertex check is re-solved
 /// (QProblemInput::polish).  An infeasible one is diagnosed by DiagnoseQProblem (funnel/diagnosis.h).
@@ -145,30 +185,33 @@ std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& problem, const Q
 
 /// M(A, Q, Y) of the header as an affine matrix in (Q, Y, the multipliers m = [τ̃, τ̃_e, α̃, λ̃]):
 /// the builder's decrease LMIs are −M ⪰ 0 (and the robustness margin re-chooses m with it).
+/// Formulation "iss" (`c.iss()`): m = [τ̃, τ̃_e, β, λ̃, β_d], the interval's l = √R and d̄ from `c`.
 sdp::AffineMatrix DmiMatrix(const FunnelProblem& problem, const Mat6& A, const sdp::AffineMatrix& Q,
                             const sdp::AffineMatrix& Y, const sdp::AffineMatrix& Qdot,
-                            const std::array<sdp::Variable, 4>& m, double gamma, double s_q, double lambda_V);
+                            const std::array<sdp::Variable, 5>& m, double gamma, const QProblemConstants& c, int interval);
 
 /// The fixed-gain decrease matrix (FixedGainDmiNumeric below) as an affine matrix in (Q, the
 /// multipliers m = [τ̃, λ̃_roll, λ̃_los, λ̃_rate, α̃_roll, α̃_los, α̃_rate]): `K` is data, so
 /// A_cl = A + BK and the error column B K P_cᵀ are constant.
+/// Formulation "iss": m = [τ̃, λ̃_c ×3, β_c ×3, β_d] (the QC_μᵀ columns become the offset
+/// columns √R_c B̃K̃P_cᵀ, and the corner gains αQ).
 sdp::AffineMatrix FixedGainDmi(const FunnelProblem& problem, const Mat6& A, const MatX& K, const sdp::AffineMatrix& Q,
-                               const sdp::AffineMatrix& Qdot, const Mat6& basis, const Mat6& C_mu,
-                               const std::array<double, 3>& s_qc, const std::array<sdp::Variable, 7>& m, double gamma,
-                               double lambda_V);
+                               const sdp::AffineMatrix& Qdot, const Mat6& basis, const std::array<sdp::Variable, 8>& m,
+                               double gamma, const QProblemConstants& c, int interval);
 
 /// M(A, Q, Y) of the header evaluated numerically (Q̇ given): an implementation independent of
 /// the affine one, for tests and verification.
 MatX DmiMatrixNumeric(const FunnelProblem& problem, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
-                      const IntervalMultipliers& m, double gamma, double s_q, double lambda_V);
+                      const IntervalMultipliers& m, double gamma, const QProblemConstants& c, int interval);
 
 /// The fixed-gain decrease matrix (docs/theory.md § Fixed-gain funnel), numerically:
 ///   [QA_clᵀ + A_cl Q − Q̇ + λ_V Q | τ̃E, γQFᵀ | λ̃_c B̃K̃P_cᵀ | √s_q,c Q | QC_μᵀ ]
 ///   [ ...                        | −τ̃I      | −λ̃_c I     | −λ̃_c I   | −α̃_c I],  A_cl = Ã + B̃K̃,
-/// the last three column groups once per channel c.
+/// the last three column groups once per channel c; formulation "iss": the corner + αQ, the
+/// QC_μᵀ group replaced by l_c B̃K̃P_cᵀ with −β_c I, and a last column d̄ I with −β_d I.
 MatX FixedGainDmiNumeric(const FunnelProblem& problem, const Mat6& A, const MatX& K, const Mat6& Q, const Mat6& Qdot,
-                         const Mat6& basis, const Mat6& C_mu, const std::array<double, 3>& s_qc,
-                         const IntervalMultipliers& m, double gamma, double lambda_V);
+                         const Mat6& basis, const IntervalMultipliers& m, double gamma, const QProblemConstants& c,
+                         int interval);
 
 /// The certified feedback gain K̃(t) (scaled): Y(t)Q(t)⁻¹ (FOH Q, Y) for an LMI gain, the FOH
 /// of the fixed gain at the nodes for a fixed-gain funnel.

@@ -37,7 +37,9 @@ double DecreaseScaleRate(const FunnelProblem& p) {
   return std::max(p.scenario().synthesis.decay_rate_per_s, 1.0 / horizon);
 }
 
-// The constraints every funnel shares: the exit constraint and the objective.
+// The constraints every funnel shares: the exit constraint and the objective — max (det Q̃0)^(1/6),
+// or with QProblemInput::entry_floor the exit's first-order term z = λmax(W Q̃(tf) Wᵀ) minimised
+// subject to (det Q̃0)^(1/6) ≥ floor (synthesis.entry_fraction).
 void AddExitAndObjective(const FunnelProblem& p, const QProblemInput& in, ConstraintSink& sink,
                          const std::vector<sdp::SymmetricVariable>& Qv) {
   const auto& syn = p.scenario().synthesis;
@@ -54,7 +56,29 @@ void AddExitAndObjective(const FunnelProblem& p, const QProblemInput& in, Constr
              "exit constraint: pointing over E_Q(tf) <= synthesis.terminal_pointing_deg",
              std::max(ex.c * ex.c, (ex.W * in.bound.back() * ex.W.transpose()).trace() / 2.0), n - 1);
   }
-  if (!sink.elastic()) sink.prog()->AddMaximizeLogDet(AffineMatrix(Qv[0]), "logdet_Q0");
+  if (sink.elastic()) return;  // the diagnosis minimises the slacks only
+  sdp::Program* prog = sink.prog();
+  if (in.entry_floor > 0.0) {
+    const ExitConstraint ex = MakeExitConstraint(p, in.bound.back(), 1.0);  // W does not depend on the angle
+    const AffineMatrix Qf(Qv[n - 1]);
+    const sdp::Variable z = prog->NewScalarVariable("exit_first_order");
+    prog->AddLmi(AffineMatrix::Identity(2, in.exit_scale_z * AffineExpr(z)) - ex.W * Qf * MatX(ex.W.transpose()),
+                 "exit objective: W Q(tf) W^T <= z z0 I");
+    AffineExpr cost = in.exit_weight_z * AffineExpr(z);
+    if (in.exit_weight_r > 0.0) {
+      const sdp::Variable r = prog->NewScalarVariable("exit_attitude_extent");
+      MatX Psig = MatX::Zero(3, 6);
+      Psig.leftCols(3).setIdentity();
+      prog->AddLmi(AffineMatrix::Identity(3, in.exit_scale_r * AffineExpr(r)) - Psig * Qf * MatX(Psig.transpose()),
+                   "exit objective: Q_sigma(tf) <= r r0 I");
+      cost = cost + in.exit_weight_r * AffineExpr(r);
+    }
+    const sdp::Variable g = prog->AddGeometricMeanLowerBound(AffineMatrix(Qv[0]), "entry");
+    prog->AddLinearInequality(AffineExpr(g) - in.entry_floor, "entry volume >= synthesis.entry_fraction of the largest");
+    prog->AddLinearCost(cost);
+    return;
+  }
+  prog->AddMaximizeLogDet(AffineMatrix(Qv[0]), "logdet_Q0");
 }
 
 // The fixed-gain funnel (docs/theory.md § Fixed-gain funnel): Q_k only (Y_k = K_k Q_k), the
@@ -62,7 +86,7 @@ void AddExitAndObjective(const FunnelProblem& p, const QProblemInput& in, Constr
 // coefficients (K(t)Q(t) is quadratic in t), no gain bound.
 void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
                            ConstraintSink& sink, std::vector<sdp::SymmetricVariable>* Qv,
-                           std::vector<std::array<sdp::Variable, 7>>* mult) {
+                           std::vector<std::array<sdp::Variable, 8>>* mult) {
   sdp::Program* prog = sink.prog();
   const auto& syn = p.scenario().synthesis;
   const double lambda_ref = DecreaseScaleRate(p);
@@ -73,7 +97,11 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
     const AffineMatrix Q((*Qv)[k]);
     sink.Lmi(QConstraintFamily::kStateBound, AffineMatrix(in.bound[k]) - Q, "state bound Q <= Q_max" + at,
              LambdaMax(in.bound[k]), k);
-    sink.HardLmi(Q - AffineMatrix(MuRegionShape(c)), "lower bound Q >= mu (C_mu^T C_mu)^-1" + at);
+    if (c.iss()) {
+      sink.HardLmi(Q, "Q >= 0" + at);  // no μ-region (docs/theory.md § Bounded-disturbance form)
+    } else {
+      sink.HardLmi(Q - AffineMatrix(MuRegionShape(c)), "lower bound Q >= mu (C_mu^T C_mu)^-1" + at);
+    }
   }
   // [Q, QKᵀ; KQ, (1 − c)²R] ⪰ 0 ⟺ KQKᵀ ⪯ (1 − c)²R: the torque of K̃η̃ over E_Q(t) leaves the
   // error's share c of the room (ComputeQProblemConstants).
@@ -87,19 +115,28 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
   };
   for (int j = 0; j + 1 < n; ++j) {
     const std::string at = " (interval " + std::to_string(j) + ")";
-    std::array<sdp::Variable, 7> m;
+    std::array<sdp::Variable, 8> m;
     m[0] = prog->NewScalarVariable("tau" + std::to_string(j));
     for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
       m[1 + ch] = prog->NewScalarVariable(std::string("lambda_") + errormodel::ErrorChannelName(ch) + std::to_string(j));
-      m[4 + ch] = prog->NewScalarVariable(std::string("alpha_") + errormodel::ErrorChannelName(ch) + std::to_string(j));
+      m[4 + ch] = prog->NewScalarVariable(std::string(c.iss() ? "beta_" : "alpha_") + errormodel::ErrorChannelName(ch) +
+                                          std::to_string(j));
     }
+    if (c.iss()) m[7] = prog->NewScalarVariable("beta_defect" + std::to_string(j));
     mult->push_back(m);
     for (const auto& v : m) {
+      if (v.index < 0) continue;  // β_d of the paper form
       sink.HardLinear(AffineExpr(v), "multiplier >= 0" + at);
       sink.Linear(QConstraintFamily::kMultiplierMax, syn.multiplier_max - AffineExpr(v),
                   "multiplier <= multiplier_max" + at, syn.multiplier_max, j);
     }
-    for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+    if (c.iss()) {
+      // Σ_c β_c + β_d ≤ α: the offsets' and the defect's share of the budget α V on ∂E_Q.
+      AffineExpr budget(c.offset_budget);
+      for (int ch = 4; ch < 8; ++ch) budget = budget - AffineExpr(m[ch]);
+      sink.Linear(QConstraintFamily::kErrorOffset, budget, "offset budget sum beta <= alpha" + at, c.offset_budget, j);
+    }
+    for (int ch = 0; ch < errormodel::kNumErrorChannels && !c.iss(); ++ch) {
       // λ_c R_c ≤ α_c μ: the channel's offset is absorbed outside the μ-region.
       sink.Linear(QConstraintFamily::kErrorOffset, c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]),
                   std::string("error offset (") + errormodel::ErrorChannelName(ch) + " channel) R alpha <= mu lambda" + at, c.mu, j,
@@ -108,26 +145,24 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
     const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
     const AffineMatrix Q0((*Qv)[j]), Q1((*Qv)[j + 1]);
     const AffineMatrix Qdot = (1.0 / dt) * (Q1 - Q0);
-    const double g = in.gamma[j], lv = c.lambda_V;
+    const double g = in.gamma[j];
     const Mat6& A0 = p.nodes()[j].A;
     const Mat6& A1 = p.nodes()[j + 1].A;
     const MatX& K0 = p.nodes()[j].K_fixed;
     const MatX& K1 = p.nodes()[j + 1].K_fixed;
     const Mat6& T = p.intervals()[j].basis;
-    const Mat6& C = c.C_mu;
-    const auto& sq = c.s_qc[j];
     // Decrease slack on the 6×6 corner, in units of λ_ref λmax(bound): s = 1 is about the
     // decay rate λ_ref withdrawn on the largest admissible funnel.
     const double rho_dec = lambda_ref * MaxEig(in.bound[j], in.bound[j + 1]);
     const auto dec = QConstraintFamily::kDecrease;
     const double dm = in.decrease_margin;
-    sink.Lmi(dec, WithMargin(-FixedGainDmi(p, A0, K0, Q0, Qdot, T, C, sq, m, g, lv), dm),
+    sink.Lmi(dec, WithMargin(-FixedGainDmi(p, A0, K0, Q0, Qdot, T, m, g, c, j), dm),
              "decrease condition at the start" + at, rho_dec, j, 0, 6, 0);
-    sink.Lmi(dec, WithMargin(-FixedGainDmi(p, A1, K1, Q1, Qdot, T, C, sq, m, g, lv), dm),
+    sink.Lmi(dec, WithMargin(-FixedGainDmi(p, A1, K1, Q1, Qdot, T, m, g, c, j), dm),
              "decrease condition at the end" + at, rho_dec, j, 0, 6, 1);
     sink.Lmi(dec,
-             WithMargin(-0.5 * (FixedGainDmi(p, A0, K0, Q1, Qdot, T, C, sq, m, g, lv) +
-                                FixedGainDmi(p, A1, K1, Q0, Qdot, T, C, sq, m, g, lv)),
+             WithMargin(-0.5 * (FixedGainDmi(p, A0, K0, Q1, Qdot, T, m, g, c, j) +
+                                FixedGainDmi(p, A1, K1, Q0, Qdot, T, m, g, c, j)),
                         dm),
              "decrease condition cross term" + at, rho_dec, j, 0, 6, 2);
     const double shrink = c.ctrl_shrink[j];
@@ -150,7 +185,7 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
 
 void BuildLmiGainProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
                          ConstraintSink& sink, std::vector<sdp::SymmetricVariable>* Qv,
-                         std::vector<sdp::MatrixVariable>* Yv, std::vector<std::array<sdp::Variable, 4>>* mult) {
+                         std::vector<sdp::MatrixVariable>* Yv, std::vector<std::array<sdp::Variable, 5>>* mult) {
   sdp::Program* prog = sink.prog();
   const auto& syn = p.scenario().synthesis;
   const double lambda_ref = DecreaseScaleRate(p);
@@ -165,8 +200,8 @@ void BuildLmiGainProblem(const FunnelProblem& p, const QProblemInput& in, const 
     const AffineMatrix Q((*Qv)[k]), Y((*Yv)[k]);
     sink.Lmi(QConstraintFamily::kStateBound, AffineMatrix(in.bound[k]) - Q, "state bound Q <= Q_max" + at,
              LambdaMax(in.bound[k]), k);
-    const double lo = std::max(c.q_lo[k], c.mu);
-    sink.HardLmi(Q - AffineMatrix(Mat6(lo * I6)), "lower bound Q >= max(q_lo, mu) I" + at);
+    const double lo = c.iss() ? c.q_lo[k] : std::max(c.q_lo[k], c.mu);
+    sink.HardLmi(Q - AffineMatrix(Mat6(lo * I6)), std::string(c.iss() ? "lower bound Q >= q_lo I" : "lower bound Q >= max(q_lo, mu) I") + at);
     AffineMatrix ctrl(9, 9);
     ctrl.SetBlock(0, 0, (1.0 / ((1.0 + c.beta[k]) * (1.0 + c.beta[k]))) * Q);
     ctrl.SetBlock(0, 6, Y.transpose());
@@ -183,35 +218,42 @@ void BuildLmiGainProblem(const FunnelProblem& p, const QProblemInput& in, const 
   }
   for (int j = 0; j + 1 < n; ++j) {
     const std::string at = " (interval " + std::to_string(j) + ")";
-    std::array<sdp::Variable, 4> m = {prog->NewScalarVariable("tau" + std::to_string(j)),
+    std::array<sdp::Variable, 5> m = {prog->NewScalarVariable("tau" + std::to_string(j)),
                                       prog->NewScalarVariable("tau_e" + std::to_string(j)),
-                                      prog->NewScalarVariable("alpha" + std::to_string(j)),
-                                      prog->NewScalarVariable("lambda" + std::to_string(j))};
+                                      prog->NewScalarVariable((c.iss() ? "beta" : "alpha") + std::to_string(j)),
+                                      prog->NewScalarVariable("lambda" + std::to_string(j)), sdp::Variable{}};
+    if (c.iss()) m[4] = prog->NewScalarVariable("beta_defect" + std::to_string(j));
     mult->push_back(m);
     for (const auto& v : m) {
+      if (v.index < 0) continue;  // β_d of the paper form
       sink.HardLinear(AffineExpr(v), "multiplier >= 0" + at);
       sink.Linear(QConstraintFamily::kMultiplierMax, syn.multiplier_max - AffineExpr(v),
                   "multiplier <= multiplier_max" + at, syn.multiplier_max, j);
     }
     sink.Linear(QConstraintFamily::kErrorGain, AffineExpr(m[1]) - c.k_bar * c.k_bar * AffineExpr(m[3]),
                 "error gain tau_e >= k_bar^2 lambda" + at, c.k_bar * c.k_bar, j);
-    sink.Linear(QConstraintFamily::kErrorOffset, c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]),
-                "error offset R alpha <= mu lambda" + at, c.mu, j, m[3].index);
+    if (c.iss()) {
+      sink.Linear(QConstraintFamily::kErrorOffset, c.offset_budget - AffineExpr(m[2]) - AffineExpr(m[4]),
+                  "offset budget beta + beta_d <= alpha" + at, c.offset_budget, j);
+    } else {
+      sink.Linear(QConstraintFamily::kErrorOffset, c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]),
+                  "error offset R alpha <= mu lambda" + at, c.mu, j, m[3].index);
+    }
     const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
     const AffineMatrix Q0((*Qv)[j]), Q1((*Qv)[j + 1]), Y0((*Yv)[j]), Y1((*Yv)[j + 1]);
     const AffineMatrix Qdot = (1.0 / dt) * (Q1 - Q0);
-    const double g = in.gamma[j], sq = c.s_q[j], lv = c.lambda_V;
+    const double g = in.gamma[j];
     const Mat6& A0 = p.nodes()[j].A;
     const Mat6& A1 = p.nodes()[j + 1].A;
     const double rho_dec = lambda_ref * MaxEig(in.bound[j], in.bound[j + 1]);
     const auto dec = QConstraintFamily::kDecrease;
     const double dm = in.decrease_margin;
-    sink.Lmi(dec, WithMargin(-DmiMatrix(p, A0, Q0, Y0, Qdot, m, g, sq, lv), dm), "decrease condition at the start" + at,
+    sink.Lmi(dec, WithMargin(-DmiMatrix(p, A0, Q0, Y0, Qdot, m, g, c, j), dm), "decrease condition at the start" + at,
              rho_dec, j, 0, 6, 0);
-    sink.Lmi(dec, WithMargin(-DmiMatrix(p, A1, Q1, Y1, Qdot, m, g, sq, lv), dm), "decrease condition at the end" + at,
+    sink.Lmi(dec, WithMargin(-DmiMatrix(p, A1, Q1, Y1, Qdot, m, g, c, j), dm), "decrease condition at the end" + at,
              rho_dec, j, 0, 6, 1);
     sink.Lmi(dec,
-             WithMargin(-0.5 * (DmiMatrix(p, A0, Q1, Y1, Qdot, m, g, sq, lv) + DmiMatrix(p, A1, Q0, Y0, Qdot, m, g, sq, lv)),
+             WithMargin(-0.5 * (DmiMatrix(p, A0, Q1, Y1, Qdot, m, g, c, j) + DmiMatrix(p, A1, Q0, Y0, Qdot, m, g, c, j)),
                         dm),
              "decrease condition cross term" + at, rho_dec, j, 0, 6, 2);
   }
@@ -224,8 +266,8 @@ namespace internal {
 
 void BuildInto(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c, ConstraintSink& sink,
                std::vector<sdp::SymmetricVariable>* Qv, std::vector<sdp::MatrixVariable>* Yv,
-               std::vector<std::array<sdp::Variable, 4>>* mult,
-               std::vector<std::array<sdp::Variable, 7>>* fixed_mult) {
+               std::vector<std::array<sdp::Variable, 5>>* mult,
+               std::vector<std::array<sdp::Variable, 8>>* fixed_mult) {
   Qv->clear();
   Yv->clear();
   mult->clear();
@@ -241,9 +283,9 @@ void BuildInto(const FunnelProblem& p, const QProblemInput& in, const QProblemCo
 
 void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c, sdp::Program* prog,
                    std::vector<sdp::SymmetricVariable>* Qv, std::vector<sdp::MatrixVariable>* Yv,
-                   std::vector<std::array<sdp::Variable, 4>>* mult) {
+                   std::vector<std::array<sdp::Variable, 5>>* mult) {
   ConstraintSink sink(prog, 0u);
-  std::vector<std::array<sdp::Variable, 7>> fixed;
+  std::vector<std::array<sdp::Variable, 8>> fixed;
   BuildInto(p, in, c, sink, Qv, Yv, mult, &fixed);
 }
 

@@ -118,8 +118,10 @@ std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& p, const
       rb.defect = std::max(rb.defect, pb.defect);
       worst = std::max(worst, pb.linearisation + higher);
     }
-    // Outside the μ-region ‖d̃‖ ≤ (‖d̃‖/√μ)‖η̃‖, so the defect joins the direct channel's ratio.
-    rb.gamma_direct = (worst + rb.defect / std::sqrt(mu)) * (1.0 + kRoundoffInflation);
+    // Outside the μ-region ‖d̃‖ ≤ (‖d̃‖/√μ)‖η̃‖, so the defect joins the direct channel's ratio
+    // (formulation "paper"); μ ≤ 0 (formulation "iss"): the defect is its own offset d̄ of the
+    // Q-problem (docs/theory.md § Bounded-disturbance form) and γ bounds ‖g̃‖/‖η̃‖ alone.
+    rb.gamma_direct = (worst + (mu > 0.0 ? rb.defect / std::sqrt(mu) : 0.0)) * (1.0 + kRoundoffInflation);
     rb.gamma = rb.gamma_direct * (p.channel() == NonlinearityChannel::kDirect ? 1.0 : channel_factor);
   }
   return out;

@@ -23,12 +23,12 @@ struct RemainderBound {
   double higher_order = 0.0;   ///< sup of the quadratic + cubic Taylor terms' ‖·‖/‖η̃‖ on E_bound
   double higher_order_sigma = 0.0;  ///< the same for the σ rows alone (MRP kinematics)
   double higher_order_omega = 0.0;  ///< the same for the ω rows alone (Euler's equation)
-  double defect = 0.0;         ///< sup_t ‖d̃(t)‖ (absolute; enters as defect/√μ)
+  double defect = 0.0;         ///< sup_t ‖d̃(t)‖ (absolute; enters as defect/√μ, or as the offset d̄ when μ ≤ 0)
   double sigma_nom_max = 0.0;  ///< sup_t |σ̄(t)|
   double omega_nom_max = 0.0;  ///< sup_t |ω̄(t)| [rad/s]
   double rho_sigma = 0.0;      ///< √λmax of the bound's σ block (scaled), max of the two nodes
   double rho_omega = 0.0;      ///< √λmax of the bound's ω block (scaled)
-  double gamma_direct = 0.0;   ///< Λ + higher_order + defect/√μ: sup ‖g̃ − d̃‖/‖η̃‖
+  double gamma_direct = 0.0;   ///< Λ + higher_order + defect/√μ: sup ‖g̃ − d̃‖/‖η̃‖ (μ ≤ 0: Λ + higher_order)
   double gamma = 0.0;          ///< in the problem's channel: γ_direct·‖E⁺‖/σmin(F) for "paper"
 };
 
@@ -37,7 +37,9 @@ struct RemainderBound {
 double EulerQuadraticBound(const Mat3& J);
 
 /// The bound on every interval j, for the state bound `bound` (scaled, per node; FOH between
-/// nodes) and the μ-region ‖η̃‖² < μ outside which the decrease condition is imposed.
+/// nodes) and the μ-region ‖η̃‖² < μ outside which the decrease condition is imposed.  μ ≤ 0
+/// (formulation "iss"): γ bounds ‖g̃‖/‖η̃‖ on all of E_bound and the defect is left out of it
+/// (the Q-problem carries it as the offset d̄ = `defect`).
 std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& problem, const std::vector<Mat6>& bound,
                                                    double mu);
 

@@ -40,65 +40,87 @@ struct SchurColumnsNumeric {
 
 }  // namespace
 
+// Formulation "iss" (docs/theory.md § Bounded-disturbance form) and "paper" share the corner and
+// the remainder and slope columns; they differ in the offsets: "paper" absorbs them outside the
+// μ-ball (the QC_μᵀ column with −α̃ I), "iss" pays them from the budget α (the corner's αQ, the
+// offset column with −β I and the defect column d̄ I with −β_d I).
 AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix& Q, const AffineMatrix& Y,
-                       const AffineMatrix& Qdot, const std::array<sdp::Variable, 4>& m, double gamma, double s_q,
-                       double lambda_V) {
-  const bool nonlinear = gamma > 0.0;
+                       const AffineMatrix& Qdot, const std::array<sdp::Variable, 5>& m, double gamma,
+                       const QProblemConstants& c, int j) {
+  const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
-  const int n = 6 + (nonlinear ? nw + nh : 0) + 3 + 6 + 6;
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 3 + (iss ? 3 : 6) + 6 + (iss ? 6 : 0);
   AffineMatrix M(n, n);
   const MatX B = p.B();
   const AffineMatrix BY = B * Y;
-  M.SetBlock(0, 0, Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + lambda_V * Q);
+  const double rate = c.lambda_V + (iss ? c.offset_budget : 0.0);
+  M.SetBlock(0, 0, Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + rate * Q);
   SchurColumns cols{&M};
   auto put = [&](const AffineMatrix& col, const AffineMatrix& diag) { cols.Put(col, diag); };
-  const auto [tau, tau_e, alpha, lambda] = m;
+  const auto [tau, tau_e, alpha, lambda, beta_d] = m;
   if (nonlinear) put(tau * p.E(), -AffineMatrix::Identity(nw, tau));
   put(tau_e * B, -AffineMatrix::Identity(3, tau_e));
   if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(nh, tau));
-  put(Q, -AffineMatrix::Identity(6, alpha));  // Q C_μᵀ with C_μ = I
-  put(std::sqrt(s_q) * Q, -AffineMatrix::Identity(6, lambda));
+  if (iss) {
+    put(AffineMatrix(MatX(c.k_bar * std::sqrt(c.R[j]) * B)), -AffineMatrix::Identity(3, alpha));  // β: the offset
+  } else {
+    put(Q, -AffineMatrix::Identity(6, alpha));  // Q C_μᵀ with C_μ = I
+  }
+  put(std::sqrt(c.s_q[j]) * Q, -AffineMatrix::Identity(6, lambda));
+  if (iss) put(AffineMatrix(MatX(c.defect[j] * MatX::Identity(6, 6))), -AffineMatrix::Identity(6, beta_d));
   return M;
 }
 
 MatX DmiMatrixNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
-                      const IntervalMultipliers& m, double gamma, double s_q, double lambda_V) {
-  const bool nonlinear = gamma > 0.0;
-  const int n = 6 + (nonlinear ? static_cast<int>(p.E().cols() + p.F().rows()) : 0) + 3 + 6 + 6;
+                      const IntervalMultipliers& m, double gamma, const QProblemConstants& c, int j) {
+  const bool nonlinear = gamma > 0.0, iss = c.iss();
+  const int n = 6 + (nonlinear ? static_cast<int>(p.E().cols() + p.F().rows()) : 0) + 3 + (iss ? 3 : 6) + 6 + (iss ? 6 : 0);
   MatX M = MatX::Zero(n, n);
   const MatX BY = p.B() * Y;
-  M.topLeftCorner(6, 6) = Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + lambda_V * Q;
+  const double decay = c.lambda_V + (iss ? c.offset_budget : 0.0);
+  M.topLeftCorner(6, 6) = Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + decay * Q;
   SchurColumnsNumeric cols{&M};
   auto put = [&](const MatX& col, double diag) { cols.Put(col, diag); };
   if (nonlinear) put(m.tau * p.E(), m.tau);
   put(m.tau_e * MatX(p.B()), m.tau_e);
   if (nonlinear) put(gamma * Q * p.F().transpose(), m.tau);
-  put(Q, m.alpha);
-  put(std::sqrt(s_q) * Q, m.lambda);
+  if (iss) {
+    put(c.k_bar * std::sqrt(c.R[j]) * MatX(p.B()), m.offset);
+  } else {
+    put(Q, m.alpha);
+  }
+  put(std::sqrt(c.s_q[j]) * Q, m.lambda);
+  if (iss) put(c.defect[j] * MatX::Identity(6, 6), m.defect);
   return M;
 }
 
 AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, const AffineMatrix& Q,
-                          const AffineMatrix& Qdot, const Mat6& basis, const Mat6& C_mu,
-                          const std::array<double, 3>& s_qc, const std::array<sdp::Variable, 7>& m, double gamma,
-                          double lambda_V) {
-  const bool nonlinear = gamma > 0.0;
+                          const AffineMatrix& Qdot, const Mat6& basis, const std::array<sdp::Variable, 8>& m,
+                          double gamma, const QProblemConstants& c, int j) {
+  const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
-  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + 12 * errormodel::kNumErrorChannels;
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + (iss ? 6 * errormodel::kNumErrorChannels + 6 + 6 : 12 * errormodel::kNumErrorChannels);
   AffineMatrix M(n, n);
   const Mat6 Acl = A + p.B() * K;
-  M.SetBlock(0, 0, Q * Acl.transpose() + Acl * Q - Qdot + lambda_V * Q);
+  const double corner_rate = c.lambda_V + (iss ? c.offset_budget : 0.0);
+  M.SetBlock(0, 0, Q * Acl.transpose() + Acl * Q - Qdot + corner_rate * Q);
   SchurColumns cols{&M};
   auto put = [&](const AffineMatrix& col, const AffineMatrix& diag) { cols.Put(col, diag); };
   if (nonlinear) put(m[0] * p.E(), -AffineMatrix::Identity(nw, m[0]));
   if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(nh, m[0]));
   const MatX BK = p.B() * K;
   for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
-    const MatX col = BK * basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
-    put(m[1 + ch] * col, -AffineMatrix::Identity(errormodel::ErrorChannelSize(ch), m[1 + ch]));
-    put(std::sqrt(s_qc[ch]) * Q, -AffineMatrix::Identity(6, m[1 + ch]));
-    put(Q * MatX(C_mu.transpose()), -AffineMatrix::Identity(6, m[4 + ch]));
+    const int size = errormodel::ErrorChannelSize(ch);
+    const MatX col = BK * basis.middleRows(errormodel::ErrorChannelFirstRow(ch), size).transpose();
+    put(m[1 + ch] * col, -AffineMatrix::Identity(size, m[1 + ch]));
+    put(std::sqrt(c.s_qc[j][ch]) * Q, -AffineMatrix::Identity(6, m[1 + ch]));
+    if (iss) {
+      put(AffineMatrix(MatX(std::sqrt(c.R_c[j][ch]) * col)), -AffineMatrix::Identity(size, m[4 + ch]));
+    } else {
+      put(Q * MatX(c.C_mu.transpose()), -AffineMatrix::Identity(6, m[4 + ch]));
+    }
   }
+  if (iss) put(AffineMatrix(MatX(c.defect[j] * MatX::Identity(6, 6))), -AffineMatrix::Identity(6, m[7]));
   return M;
 }
 
@@ -136,10 +158,10 @@ MatX DecreaseConditionMatrix(const FunnelProblem& p, const QProblemSolution& sol
   const Mat6 Qdot = (sol.Q[j + 1] - sol.Q[j]) / dt;
   const Mat6 A = FirstOrderHold(p.nodes()[j].A, p.nodes()[j + 1].A, sg);
   if (p.fixed_gain()) {
-    return FixedGainDmiNumeric(p, A, p.FixedGainAt(t), Q, Qdot, p.intervals()[j].basis, sol.constants.C_mu,
-                               sol.constants.s_qc[j], sol.multipliers[j], sol.gamma[j], sol.constants.lambda_V);
+    return FixedGainDmiNumeric(p, A, p.FixedGainAt(t), Q, Qdot, p.intervals()[j].basis, sol.multipliers[j], sol.gamma[j],
+                               sol.constants, j);
   }
-  return DmiMatrixNumeric(p, A, Q, Y, Qdot, sol.multipliers[j], sol.gamma[j], sol.constants.s_q[j], sol.constants.lambda_V);
+  return DmiMatrixNumeric(p, A, Q, Y, Qdot, sol.multipliers[j], sol.gamma[j], sol.constants, j);
 }
 
 std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& p, const QProblemSolution& sol, int j) {
@@ -151,29 +173,30 @@ std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& p, const QProble
   const Mat6& A1 = p.nodes()[j + 1].A;
   const auto& c = sol.constants;
   const auto& m = sol.multipliers[j];
-  const double g = sol.gamma[j], lv = c.lambda_V;
+  const double g = sol.gamma[j];
   if (p.fixed_gain()) {
     const MatX& K0 = p.nodes()[j].K_fixed;
     const MatX& K1 = p.nodes()[j + 1].K_fixed;
     const Mat6& T = p.intervals()[j].basis;
     auto M = [&](const Mat6& A, const MatX& K, const Mat6& Q) {
-      return FixedGainDmiNumeric(p, A, K, Q, Qdot, T, c.C_mu, c.s_qc[j], m, g, lv);
+      return FixedGainDmiNumeric(p, A, K, Q, Qdot, T, m, g, c, j);
     };
     return {M(A0, K0, Q0), M(A1, K1, Q1), MatX(0.5 * (M(A0, K0, Q1) + M(A1, K1, Q0)))};
   }
-  auto M = [&](const Mat6& A, const Mat6& Q, const MatX& Y) { return DmiMatrixNumeric(p, A, Q, Y, Qdot, m, g, c.s_q[j], lv); };
+  auto M = [&](const Mat6& A, const Mat6& Q, const MatX& Y) { return DmiMatrixNumeric(p, A, Q, Y, Qdot, m, g, c, j); };
   return {M(A0, Q0, sol.Y[j]), M(A1, Q1, sol.Y[j + 1]), MatX(0.5 * (M(A0, Q1, sol.Y[j + 1]) + M(A1, Q0, sol.Y[j])))};
 }
 
 MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, const Mat6& Q, const Mat6& Qdot,
-                         const Mat6& basis, const Mat6& C_mu, const std::array<double, 3>& s_qc,
-                         const IntervalMultipliers& m, double gamma, double lambda_V) {
-  const bool nonlinear = gamma > 0.0;
+                         const Mat6& basis, const IntervalMultipliers& m, double gamma, const QProblemConstants& c,
+                         int j) {
+  const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
-  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + 12 * errormodel::kNumErrorChannels;
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + (iss ? 6 * errormodel::kNumErrorChannels + 6 + 6 : 12 * errormodel::kNumErrorChannels);
   MatX M = MatX::Zero(n, n);
   const Mat6 Acl = A + p.B() * K;
-  M.topLeftCorner(6, 6) = Q * Acl.transpose() + Acl * Q - Qdot + lambda_V * Q;
+  const double corner_decay = c.lambda_V + (iss ? c.offset_budget : 0.0);
+  M.topLeftCorner(6, 6) = Q * Acl.transpose() + Acl * Q - Qdot + corner_decay * Q;
   SchurColumnsNumeric cols{&M};
   auto put = [&](const MatX& col, double diag) { cols.Put(col, diag); };
   if (nonlinear) {
@@ -183,9 +206,14 @@ MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, c
   for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
     const MatX Pt = basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
     put(m.lambda_c[ch] * p.B() * K * Pt, m.lambda_c[ch]);
-    put(std::sqrt(s_qc[ch]) * Q, m.lambda_c[ch]);
-    put(Q * C_mu.transpose(), m.alpha_c[ch]);
+    put(std::sqrt(c.s_qc[j][ch]) * Q, m.lambda_c[ch]);
+    if (iss) {
+      put(std::sqrt(c.R_c[j][ch]) * p.B() * K * Pt, m.offset_c[ch]);
+    } else {
+      put(Q * c.C_mu.transpose(), m.alpha_c[ch]);
+    }
   }
+  if (iss) put(c.defect[j] * MatX::Identity(6, 6), m.defect);  // d̄ I with −β_d I
   return M;
 }
 

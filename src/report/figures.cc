@@ -415,8 +415,9 @@ FigureDraw GammaIteration(const ReportInputs& in, const FigureContext& ctx) {
       ++attempts;
       labels += "set arrow from " + FormatFull(x - 0.5) + ", graph 0 to " + FormatFull(x - 0.5) +
                 ", graph 1 nohead dt 3 lc rgb '#888888'\n";
-      if (std::isfinite(h.mu)) {  // the record opens a μ candidate
-        labels += "set label " + GnuplotQuote("μ = " + Fmt("%g", h.mu)) + " at " +
+      if (std::isfinite(h.mu)) {  // the record opens a μ (paper) or α (iss) candidate
+        const char* name = in.funnel.formulation == Formulation::kIss ? "α = " : "μ = ";
+        labels += "set label " + GnuplotQuote(name + Fmt("%g", h.mu)) + " at " +
                   FormatFull(x - 0.4) + ", graph 0.95 font ',8' tc rgb '#555555'\n";
       }
     }

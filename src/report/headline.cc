@@ -43,8 +43,17 @@ void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
   H.push_back({"κ (vs contracted bound / vs original Q_max)",
                Fmt("%.4f", last.kappa) + " / " + Fmt("%.4f", last.kappa_original),
                "funnel.json kappa_history[-1]"});
-  H.push_back({"μ, λ_V, k̄", Fmt("%g", funnel.mu) + ", " + Fmt("%g 1/s", funnel.lambda_V) + ", " + Fmt("%g", funnel.k_bar),
-               "funnel.json mu, lambda_V, k_bar"});
+  if (funnel.formulation == Formulation::kIss) {  // docs/theory.md § Bounded-disturbance form
+    H.push_back({"form, α, λ_V, k̄, error margin",
+                 "iss, " + Fmt("%g 1/s", funnel.offset_budget) + ", " + Fmt("%g 1/s", funnel.lambda_V) + ", " +
+                     Fmt("%g", funnel.k_bar) + ", " + Fmt("%g", funnel.error_margin),
+                 "funnel.json formulation, offset_budget, lambda_V, k_bar, error_margin"});
+  } else {
+    H.push_back({"form, μ, λ_V, k̄, error margin",
+                 "paper, " + Fmt("%g", funnel.mu) + ", " + Fmt("%g 1/s", funnel.lambda_V) + ", " + Fmt("%g", funnel.k_bar) +
+                     ", " + Fmt("%g", funnel.error_margin),
+                 "funnel.json formulation, mu, lambda_V, k_bar, error_margin"});
+  }
   H.push_back({"error model", (funnel.error_model.empty() ? kNotRecorded : funnel.error_model) + (in.learned ? " (error_model.json present)" : " (no error_model.json)"),
                "funnel.json error_model"});
 }

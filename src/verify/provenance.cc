@@ -61,7 +61,21 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
     const double k = std::clamp(std::round(std::log2(fc.mu / syn.mu)), -3.0, 3.0);
     mu_rec = syn.mu * std::pow(2.0, k);
   }
-  cmp.Scalar("mu (a candidate of synthesis.mu)", fc.mu, mu_rec);
+  const bool iss = syn.formulation == Formulation::kIss;
+  cmp.Scalar("formulation (synthesis.formulation; 1 = iss)", fc.iss() ? 1.0 : 0.0, iss ? 1.0 : 0.0);
+  cmp.Scalar("error_margin (synthesis.error_margin)", fc.error_scale, syn.error_margin);
+  if (iss) {
+    // α is one of the offset-budget search's candidates α₀·2^k, k = −2…2 (k = 0 without it).
+    double alpha_rec = syn.offset_budget_per_s;
+    if (syn.offset_budget_search && fc.offset_budget > 0.0) {
+      const double k = std::clamp(std::round(std::log2(fc.offset_budget / syn.offset_budget_per_s)), -2.0, 2.0);
+      alpha_rec = syn.offset_budget_per_s * std::pow(2.0, k);
+    }
+    cmp.Scalar("offset_budget (a candidate of synthesis.offset_budget_per_s)", fc.offset_budget, alpha_rec);
+    cmp.Scalar("mu (formulation iss: 0)", fc.mu, 0.0);
+  } else {
+    cmp.Scalar("mu (a candidate of synthesis.mu)", fc.mu, mu_rec);
+  }
 
   // Q_max, R_max of Eq. 38 re-solved; the final bound must lie inside Q_max.
   const std::vector<funnel::NodeBounds> nb = funnel::ComputeNodeBounds(p, backend, options);
@@ -81,10 +95,18 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
   in.R_max = bounds.R_max;
   in.gamma = sol.gamma;
   in.mu = fc.mu;
-  const funnel::QProblemConstants rc = funnel::ComputeQProblemConstants(p, in);
+  in.offset_budget = fc.offset_budget;
+  in.error_scale = fc.error_scale;
   // γ: the rigorous remainder bound on the recorded bound (docs/theory.md § Rigorous γ), recomputed
-  // from nominal.csv, the inertia and μ; the γ of the decrease condition must be exactly it.
-  const std::vector<double> gamma_rec = funnel::RigorousGamma(p, bounds.bound, fc.mu);
+  // from nominal.csv, the inertia and μ; the γ of the decrease condition must be exactly it.  In
+  // formulation "iss" (μ = 0) the defect is the Q-problem's offset d̄, recomputed here too.
+  const std::vector<funnel::RemainderBound> rem = funnel::RigorousRemainderBound(p, bounds.bound, fc.mu);
+  std::vector<double> gamma_rec;
+  for (const funnel::RemainderBound& rb : rem) {
+    gamma_rec.push_back(rb.gamma);
+    in.defect.push_back(rb.defect);
+  }
+  const funnel::QProblemConstants rc = funnel::ComputeQProblemConstants(p, in);
   const auto& nodes = funnel.at("nodes");
   for (int k = 0; k < n; ++k) {
     const std::string w = "nodes[" + std::to_string(k) + "].";
@@ -101,6 +123,7 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
     cmp.Scalar(w + "s (error profile)", JsonNumber(o, "s", src), iv.s);
     cmp.Scalar(w + "l (error profile)", JsonNumber(o, "l", src), iv.l);
     cmp.Scalar(w + "gamma (rigorous remainder bound)", sol.gamma[k], gamma_rec[k]);
+    cmp.Scalar(w + "defect_bound (interpolation defect)", fc.defect[k], rc.defect[k]);
     cmp.Scalar(w + "eps", fc.eps[k], rc.eps[k]);
     cmp.Scalar(w + "s_q", fc.s_q[k], rc.s_q[k]);
     cmp.Scalar(w + "R", fc.R[k], rc.R[k]);

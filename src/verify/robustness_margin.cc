@@ -31,6 +31,8 @@ QProblemInput FinalInput(const std::vector<Mat6>& bound, const std::vector<Mat3>
   in.R_max = R_max;
   in.gamma = sol.gamma;
   in.mu = sol.constants.mu;
+  in.offset_budget = sol.constants.offset_budget;
+  in.defect = sol.constants.defect;
   in.decay_rate = sol.constants.lambda_V;
   in.error_scale = error_scale;
   return in;
@@ -109,13 +111,17 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
   const Mat6& T = p.intervals()[j].basis;
   // Accepted only through the exact vertex check (and the error rows) with the multipliers.
   auto passes = [&](const IntervalMultipliers& im) {
-    for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+    if (c.iss()) {  // Σ_c β_c + β_d ≤ α
+      const double spent = im.offset_c[0] + im.offset_c[1] + im.offset_c[2] + im.defect;
+      if (c.offset_budget - spent < -tol * std::max(1.0, c.offset_budget)) return false;
+    }
+    for (int ch = 0; ch < errormodel::kNumErrorChannels && !c.iss(); ++ch) {
       if (c.mu * im.lambda_c[ch] - c.R_c[j][ch] * im.alpha_c[ch] < -tol * std::max(1.0, c.mu * im.lambda_c[ch])) return false;
     }
-    for (const MatX& M : {FixedGainDmiNumeric(p, A0, K0, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
-                          FixedGainDmiNumeric(p, A1, K1, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv),
-                          MatX(0.5 * (FixedGainDmiNumeric(p, A0, K0, Q1, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv) +
-                                      FixedGainDmiNumeric(p, A1, K1, Q0, Qdot, T, c.C_mu, c.s_qc[j], im, g, lv)))}) {
+    for (const MatX& M : {FixedGainDmiNumeric(p, A0, K0, Q0, Qdot, T, im, g, c, j),
+                          FixedGainDmiNumeric(p, A1, K1, Q1, Qdot, T, im, g, c, j),
+                          MatX(0.5 * (FixedGainDmiNumeric(p, A0, K0, Q1, Qdot, T, im, g, c, j) +
+                                      FixedGainDmiNumeric(p, A1, K1, Q0, Qdot, T, im, g, c, j)))}) {
       if (SymmetricLambdaMax(M) > tol * std::max(1.0, M.norm())) return false;
     }
     return true;
@@ -123,22 +129,27 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
   if (passes(sol.multipliers[j])) return std::nullopt;  // the certificate's own multipliers still do
   // Re-chosen by an SDP that maximises the decrease corner's margin t (−M ⪰ t[I₆ 0; 0 0]), so
   // that a feasible choice is interior and passes the exact check.
-  std::array<sdp::Variable, 7> m;
-  for (int i = 0; i < 7; ++i) {
+  std::array<sdp::Variable, 8> m;
+  for (int i = 0; i < (c.iss() ? 8 : 7); ++i) {
     m[i] = prog.NewScalarVariable("m" + std::to_string(i));
     prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
     prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
   }
-  for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+  if (c.iss()) {
+    AffineExpr budget(c.offset_budget);
+    for (int i = 4; i < 8; ++i) budget = budget - AffineExpr(m[i]);
+    prog.AddLinearInequality(budget, "offset budget");
+  }
+  for (int ch = 0; ch < errormodel::kNumErrorChannels && !c.iss(); ++ch) {
     prog.AddLinearInequality(c.mu * AffineExpr(m[1 + ch]) - c.R_c[j][ch] * AffineExpr(m[4 + ch]), "error offset");
   }
   const sdp::Variable t = AddCornerMargin(prog);
   const AffineMatrix q0(Q0), q1(Q1), qd(Qdot);
   auto corner = [&](const AffineMatrix& negM) { return WithCornerMargin(negM, t); };
-  prog.AddLmi(corner(-FixedGainDmi(p, A0, K0, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv)), "decrease at the start");
-  prog.AddLmi(corner(-FixedGainDmi(p, A1, K1, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv)), "decrease at the end");
-  prog.AddLmi(corner(-0.5 * (FixedGainDmi(p, A0, K0, q1, qd, T, c.C_mu, c.s_qc[j], m, g, lv) +
-                             FixedGainDmi(p, A1, K1, q0, qd, T, c.C_mu, c.s_qc[j], m, g, lv))),
+  prog.AddLmi(corner(-FixedGainDmi(p, A0, K0, q0, qd, T, m, g, c, j)), "decrease at the start");
+  prog.AddLmi(corner(-FixedGainDmi(p, A1, K1, q1, qd, T, m, g, c, j)), "decrease at the end");
+  prog.AddLmi(corner(-0.5 * (FixedGainDmi(p, A0, K0, q1, qd, T, m, g, c, j) +
+                             FixedGainDmi(p, A1, K1, q0, qd, T, m, g, c, j))),
               "decrease cross term");
   const sdp::SolveResult r = backend.Solve(prog, options);
   if (!r.HasSolution()) return "decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")";
@@ -146,8 +157,9 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
   im.tau = r.GetSolution(m[0]);
   for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
     im.lambda_c[ch] = r.GetSolution(m[1 + ch]);
-    im.alpha_c[ch] = r.GetSolution(m[4 + ch]);
+    (c.iss() ? im.offset_c : im.alpha_c)[ch] = r.GetSolution(m[4 + ch]);
   }
+  if (c.iss()) im.defect = r.GetSolution(m[7]);
   if (!passes(im)) return "decrease condition" + at + " (vertex check, margin " + FormatShort(r.GetSolution(t)) + ")";
   return std::nullopt;
 }
@@ -162,39 +174,47 @@ std::optional<std::string> IntervalCheck::LmiGainFailure() const {
     if (SymmetricLambdaMin(M) < -tol) return "control bound at node " + std::to_string(k);
   }
   const MatX &Y0 = sol.Y[j], &Y1 = sol.Y[j + 1];
-  const double sq = c.s_q[j];
   auto passes = [&](const IntervalMultipliers& im) {
-    if (im.tau_e - c.k_bar * c.k_bar * im.lambda < -tol * std::max(1.0, im.tau_e) ||
-        c.mu * im.lambda - c.R[j] * im.alpha < -tol * std::max(1.0, c.mu * im.lambda)) {
+    if (im.tau_e - c.k_bar * c.k_bar * im.lambda < -tol * std::max(1.0, im.tau_e)) return false;
+    if (c.iss() ? c.offset_budget - im.offset - im.defect < -tol * std::max(1.0, c.offset_budget)
+                : c.mu * im.lambda - c.R[j] * im.alpha < -tol * std::max(1.0, c.mu * im.lambda)) {
       return false;
     }
-    for (const MatX& M : {DmiMatrixNumeric(p, A0, Q0, Y0, Qdot, im, g, sq, lv),
-                          DmiMatrixNumeric(p, A1, Q1, Y1, Qdot, im, g, sq, lv),
-                          MatX(0.5 * (DmiMatrixNumeric(p, A0, Q1, Y1, Qdot, im, g, sq, lv) +
-                                      DmiMatrixNumeric(p, A1, Q0, Y0, Qdot, im, g, sq, lv)))}) {
+    for (const MatX& M : {DmiMatrixNumeric(p, A0, Q0, Y0, Qdot, im, g, c, j),
+                          DmiMatrixNumeric(p, A1, Q1, Y1, Qdot, im, g, c, j),
+                          MatX(0.5 * (DmiMatrixNumeric(p, A0, Q1, Y1, Qdot, im, g, c, j) +
+                                      DmiMatrixNumeric(p, A1, Q0, Y0, Qdot, im, g, c, j)))}) {
       if (SymmetricLambdaMax(M) > tol * std::max(1.0, M.norm())) return false;
     }
     return true;
   };
   if (passes(sol.multipliers[j])) return std::nullopt;
-  std::array<sdp::Variable, 4> m;
-  for (int i = 0; i < 4; ++i) {
+  std::array<sdp::Variable, 5> m;
+  for (int i = 0; i < (c.iss() ? 5 : 4); ++i) {
     m[i] = prog.NewScalarVariable("m" + std::to_string(i));
     prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
     prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
   }
   prog.AddLinearInequality(AffineExpr(m[1]) - c.k_bar * c.k_bar * AffineExpr(m[3]), "error gain");
-  prog.AddLinearInequality(c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]), "error offset");
+  if (c.iss()) {
+    prog.AddLinearInequality(c.offset_budget - AffineExpr(m[2]) - AffineExpr(m[4]), "offset budget");
+  } else {
+    prog.AddLinearInequality(c.mu * AffineExpr(m[3]) - c.R[j] * AffineExpr(m[2]), "error offset");
+  }
   const sdp::Variable t = AddCornerMargin(prog);
   auto corner = [&](const AffineMatrix& negM) { return WithCornerMargin(negM, t); };
   const AffineMatrix q0(Q0), q1(Q1), y0(Y0), y1(Y1), qd(Qdot);
-  prog.AddLmi(corner(-DmiMatrix(p, A0, q0, y0, qd, m, g, sq, lv)), "decrease at the start");
-  prog.AddLmi(corner(-DmiMatrix(p, A1, q1, y1, qd, m, g, sq, lv)), "decrease at the end");
-  prog.AddLmi(corner(-0.5 * (DmiMatrix(p, A0, q1, y1, qd, m, g, sq, lv) + DmiMatrix(p, A1, q0, y0, qd, m, g, sq, lv))),
+  prog.AddLmi(corner(-DmiMatrix(p, A0, q0, y0, qd, m, g, c, j)), "decrease at the start");
+  prog.AddLmi(corner(-DmiMatrix(p, A1, q1, y1, qd, m, g, c, j)), "decrease at the end");
+  prog.AddLmi(corner(-0.5 * (DmiMatrix(p, A0, q1, y1, qd, m, g, c, j) + DmiMatrix(p, A1, q0, y0, qd, m, g, c, j))),
               "decrease cross term");
   const sdp::SolveResult r = backend.Solve(prog, options);
   if (!r.HasSolution()) return "decrease condition" + at + " (no multipliers: " + std::string(to_string(r.status)) + ")";
-  const IntervalMultipliers im{r.GetSolution(m[0]), r.GetSolution(m[1]), r.GetSolution(m[2]), r.GetSolution(m[3])};
+  IntervalMultipliers im{r.GetSolution(m[0]), r.GetSolution(m[1]), c.iss() ? 0.0 : r.GetSolution(m[2]), r.GetSolution(m[3])};
+  if (c.iss()) {
+    im.offset = r.GetSolution(m[2]);
+    im.defect = r.GetSolution(m[4]);
+  }
   if (!passes(im)) return "decrease condition" + at + " (vertex check, margin " + FormatShort(r.GetSolution(t)) + ")";
   return std::nullopt;
 }

@@ -50,10 +50,19 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
     conds[kGainBound].name = "gain (fixed schedule: data of the certificate, not bounded)";
     conds[kMultiplierRows].name = "multiplier rows min_c(mu lambda_c - R_c alpha_c)";
   }
+  if (c.iss()) {  // docs/theory.md § Bounded-disturbance form: no μ-region, the offset budget
+    conds[kLowerBound].name = p.fixed_gain() ? "lower bound lambda_min(Q)/lambda_max(Q) (Q positive definite)"
+                                             : "lower bound lambda_min(Q - q_lo I)";
+    conds[kMultiplierRows].name = p.fixed_gain() ? "offset budget alpha - sum_c beta_c - beta_d"
+                                                 : "multiplier rows min(tau_e - k^2 lambda, alpha - beta - beta_d)";
+  }
   for (auto& cd : conds) {
     cd.worst = INFINITY;
     cd.tolerance = 1e-6;
   }
+  // V = η̃ᵀQ⁻¹η̃ needs Q(t) ≻ 0: at least 1e-12 of its largest eigenvalue (the FOH of positive
+  // definite nodes is positive definite).
+  if (c.iss() && p.fixed_gain()) conds[kLowerBound].tolerance = -1e-12;
   // The vertex check is the proof for every t (docs/theory.md § Temporal decomposition), so its
   // tolerance is strict: 1e-9 of max(1, ‖M‖), a few hundred times double rounding of M's entries
   // (the synthesis checks its solutions against the same constant).
@@ -68,7 +77,11 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
   for (int j = 0; j < m; ++j) {
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
     const auto& mu = sol.multipliers[j];
-    if (p.fixed_gain()) {
+    if (c.iss()) {
+      const double spent = p.fixed_gain() ? mu.offset_c[0] + mu.offset_c[1] + mu.offset_c[2] + mu.defect : mu.offset + mu.defect;
+      const double budget = c.offset_budget - spent;
+      upd(kMultiplierRows, p.fixed_gain() ? budget : std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, budget), t0);
+    } else if (p.fixed_gain()) {
       for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) upd(kMultiplierRows, c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch], t0);
     } else {
       upd(kMultiplierRows, std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, c.mu * mu.lambda - c.R[j] * mu.alpha), t0);
@@ -87,7 +100,7 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
       if (p.fixed_gain()) {
         // docs/theory.md § Fixed-gain funnel: the μ-region is E_{μ(C_μᵀC_μ)⁻¹}, the control
         // condition K̃QK̃ᵀ ⪯ (1 − c)²R_max, and the gain is data (no gain bound).
-        upd(kLowerBound, MinEig(Q - funnel::MuRegionShape(c)), t);
+        upd(kLowerBound, c.iss() ? MinEig(Q) / MaxEig(Q) : MinEig(Q - funnel::MuRegionShape(c)), t);
         const MatX K = p.FixedGainAt(std::min(t, t1 - 1e-12 * (t1 - t0)));
         MatX ctrl(9, 9);
         ctrl << Q, Q * K.transpose(), K * Q, c.ctrl_shrink[j] * R;
@@ -96,7 +109,7 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
         out.points++;
         continue;
       }
-      upd(kLowerBound, MinEig(Q - std::max(std::min(c.q_lo[j], c.q_lo[j + 1]), c.mu) * Mat6::Identity()), t);
+      upd(kLowerBound, MinEig(Q - std::max(std::min(c.q_lo[j], c.q_lo[j + 1]), c.iss() ? 0.0 : c.mu) * Mat6::Identity()), t);
       // The interval's β: the node LMIs used max(adjacent intervals) ≥ this, which implies it.
       const double beta = c.beta_interval[j];
       MatX ctrl(9, 9);

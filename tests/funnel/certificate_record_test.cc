@@ -49,7 +49,7 @@ json GoodFunnelJson() {
                  {"K", Matrix(3, 6, 0.0)}, {"Q_max", Matrix(6, 6, 1e-2)}, {"Q_bound", Matrix(6, 6, 1e-2)},
                  {"R_max", Matrix(3, 3, 1.0)}, {"hold", hold}};
     for (const char* k : {"gamma", "gamma_e", "s", "l", "tau", "tau_e", "alpha", "lambda", "eps", "beta", "beta_interval",
-                          "q_lo", "nu", "s_q", "R"}) {
+                          "q_lo", "nu", "s_q", "R", "offset", "defect_multiplier", "defect_bound"}) {
       node[k] = 0.01;
     }
     node["gamma"] = 0.0;
@@ -65,13 +65,14 @@ json GoodFunnelJson() {
   for (int i = 0; i < 3; ++i) {
     for (const char* k : {"sigma_BN", "omega_BN_B", "u_B"}) nominal[k].push_back(Vector(3, 0.0));
   }
-  return {{"format", "rcvs.funnel/1"}, {"coordinates", "physical and scaled"}, {"inertia", Matrix(3, 3, 10.0)},
+  return {{"format", "rcvs.funnel/2"}, {"coordinates", "physical and scaled"}, {"inertia", Matrix(3, 3, 10.0)},
           {"scaling", Vector(6, 1.0)}, {"control_scaling", Vector(3, 1.0)}, {"C_mu", Matrix(6, 6, 1.0)},
           {"nonlinearity_channel", "full"}, {"gain_schedule", "lmi"}, {"terminal_pointing_deg", 5.0},
           {"E", Matrix(6, 3, 1.0)}, {"F", Matrix(3, 6, 1.0)}, {"G", Matrix(6, 6, 1.0)}, {"G_tilde", Matrix(6, 6, 1.0)},
           {"eps_setting", 0.1}, {"control_period_s", 0.2}, {"channel_search", json::array()},
           {"converged", true}, {"message", "converged"}, {"error_model", "synthetic"},
-          {"safe_set_radius", 1.0}, {"mu", 0.05}, {"lambda_V", 0.1}, {"k_bar", 2.0}, {"kappa_history", history},
+          {"safe_set_radius", 1.0}, {"mu", 0.05}, {"formulation", "paper"}, {"offset_budget", 0.0},
+          {"error_margin", 1.0}, {"entry_fraction", 1.0}, {"lambda_V", 0.1}, {"k_bar", 2.0}, {"kappa_history", history},
           {"solver", {{"name", "sdpa"}, {"status", "kSolved"}, {"phase", "pdOPT"}, {"iterations", 20}, {"solve_time_s", 0.5},
                       {"gap", nullptr}, {"max_violation", 1e-9}, {"total_seconds", 1.5}}},
           {"nominal", nominal}, {"nodes", nodes}};
@@ -133,8 +134,8 @@ TEST(FunnelRecord, NamesAMissingOrMistypedField) {
   j["nodes"][1]["t"] = 0.0;
   EXPECT_EQ(InputErrorOf(j), "runs/x/funnel.json: nodes[1].t: node times must increase");
   j = GoodFunnelJson();
-  j["format"] = "rcvs.funnel/2";
-  EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: format is \"rcvs.funnel/2\", expected \"rcvs.funnel/1\"", 0), 0u);
+  j["format"] = "rcvs.funnel/3";
+  EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: format is \"rcvs.funnel/3\", expected \"rcvs.funnel/2\"", 0), 0u);
   j = GoodFunnelJson();
   j["kappa_history"][0]["status"] = "pdOPT";  // SDPA's own phase name, not a solver status
   EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: kappa_history[0].status: 'pdOPT' is not a solver status (", 0), 0u)
@@ -179,13 +180,13 @@ TEST(FunnelRecord, TheFailureRecordIsReadAsAnInfeasibleBaseline) {
   EXPECT_EQ(u.error_model, "synthetic");
   EXPECT_EQ(u.uniform_s, 0.2);
   EXPECT_EQ(u.uniform_l, 0.03);
-  EXPECT_EQ(fail.dump(1), json({{"format", "rcvs.funnel/1"}, {"converged", false}, {"message", "infeasible"},
+  EXPECT_EQ(fail.dump(1), json({{"format", "rcvs.funnel/2"}, {"converged", false}, {"message", "infeasible"},
                                 {"error_model", "synthetic"}, {"uniform_s", 0.2}, {"uniform_l", 0.03},
                                 {"nodes", json::array()}}).dump(1));
 }
 
 TEST(FunnelRecord, AcceptsAnInfeasibleBaselineOnlyWhenAllowed) {
-  const json fail = {{"format", "rcvs.funnel/1"}, {"converged", false}, {"message", "infeasible"}, {"error_model", "synthetic"},
+  const json fail = {{"format", "rcvs.funnel/2"}, {"converged", false}, {"message", "infeasible"}, {"error_model", "synthetic"},
                      {"uniform_s", 0.2}, {"uniform_l", 0.03}, {"nodes", json::array()}};
   const FunnelRecord u = FunnelRecordFromJson(fail, "funnel_uniform.json", /*allow_infeasible=*/true);
   EXPECT_FALSE(u.HasNodes());

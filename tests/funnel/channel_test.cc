@@ -99,7 +99,11 @@ TEST(NonlinearityChannel, DirectChannelLmiIsSatisfiableExactlyWhenTheDecreaseHol
     const Mat6 A = -a * Mat6::Identity() + Skew;
     for (int k = -60; k <= 60; ++k) {
       const IntervalMultipliers m{gamma * std::exp(0.01 * k), tau_e, alpha, 1.0};
-      const MatX M = DmiMatrixNumeric(p, A, Mat6::Identity(), MatX::Zero(3, 6), Mat6::Zero(), m, gamma, 0.0, lambda_V);
+      QProblemConstants c;  // the paper's form: the μ-region column of α̃
+      c.lambda_V = lambda_V;
+      c.s_q = {0.0};
+      c.R = {0.0};
+      const MatX M = DmiMatrixNumeric(p, A, Mat6::Identity(), MatX::Zero(3, 6), Mat6::Zero(), m, gamma, c, 0);
       EXPECT_EQ(M.rows(), 6 + 6 + 6 + 3 + 6 + 6);
       if (Eigen::SelfAdjointEigenSolver<MatX>(M).eigenvalues().maxCoeff() <= 0.0) return true;
     }

@@ -19,10 +19,14 @@
 namespace rcvs::funnel {
 namespace {
 
+// The paper's form: its numbers below were measured on it (the "iss" form, which dominates it,
+// has its own control-bound case at the end).
 Scenario SmallScenario() {
   Scenario s = DefaultScenario();
+  s.synthesis.formulation = Formulation::kPaper;
   s.horizon.nodes = 6;
   s.synthesis.mu_search = false;
+  s.synthesis.offset_budget_search = false;
   s.synthesis.mu = 0.05;
   s.synthetic_error.range_exponent = 0.0;
   return s;
@@ -104,7 +108,7 @@ TEST(QProblemDiagnosis, TheExitAngleItSuggestsIsTheLeastFeasibleOne) {
   ASSERT_NE(b, nullptr);
   EXPECT_EQ(a.diagnosis.needed.size(), 1u) << a.diagnosis.Summary();
   EXPECT_EQ(b->family, QConstraintFamily::kExit);
-  ASSERT_GT(b->suggested, 1.0);
+  ASSERT_GT(b->suggested, 1.1);
   const double above = b->suggested * 1.01, below = b->suggested * 0.97;
   EXPECT_TRUE(Try(With([above](Scenario& s) { s.synthesis.terminal_pointing_deg = above; })).sol.ok());
   EXPECT_FALSE(Try(With([below](Scenario& s) { s.synthesis.terminal_pointing_deg = below; })).sol.ok());
@@ -132,6 +136,24 @@ TEST(QProblemDiagnosis, AFeasibleProblemNeedsNoSlack) {
     ASSERT_TRUE(a.diagnosis.solved) << a.diagnosis.status;
     EXPECT_TRUE(a.diagnosis.needed.empty()) << EnumName(gain) << ": " << a.diagnosis.Summary();
   }
+}
+
+// The "iss" form (docs/theory.md § Bounded-disturbance form) is diagnosed the same way: too fast
+// a decay names the decrease condition, and the decay rate it suggests was re-solved feasible.
+TEST(QProblemDiagnosis, NamesTheDecreaseConditionInTheIssFormToo) {
+  auto iss = [](double lv) {
+    return With([lv](Scenario& s) {
+      s.synthesis.formulation = Formulation::kIss;
+      s.synthesis.decay_rate_per_s = lv;
+    });
+  };
+  const Attempt a = Try(iss(0.2));
+  const FamilyRelaxation* b = Binding(a);
+  ASSERT_NE(b, nullptr);
+  EXPECT_EQ(b->family, QConstraintFamily::kDecrease) << a.diagnosis.Summary();
+  ASSERT_TRUE(std::isfinite(b->suggested)) << b->advice;
+  EXPECT_LT(b->suggested, 0.2);
+  EXPECT_TRUE(Try(iss(b->suggested)).sol.ok());
 }
 
 // The γ-iteration reports the diagnosis: one line that leads with the binding family and the

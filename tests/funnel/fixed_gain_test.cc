@@ -143,6 +143,7 @@ const FixedGainCertificate& Small() {
     out->s.horizon.nodes = 6;
     out->s.synthesis.samples_per_interval = 500;
     out->s.synthesis.mu_search = false;
+    out->s.synthesis.offset_budget_search = false;
     out->s.synthesis.mu = 0.05;
     out->s.synthetic_error.range_exponent = 0.0;
     out->nominal = guidance::SimulateNominal(out->s);

@@ -152,13 +152,27 @@ TEST(Lemma, TemporalDecompositionIsExactAndSufficient) {
     const MatX Y0 = MatX::Random(3, 6), Y1 = MatX::Random(3, 6);
     const Mat6 Qdot = (Q1 - Q0) / 2.0;
     const IntervalMultipliers m{U(0.1, 5), U(0.1, 5), U(0.1, 5), U(0.1, 5)};
-    const double g = U(0, 0.1), sq = U(0, 0.1), lv = 0.02;
-    const MatX M00 = DmiMatrixNumeric(p, A0, Q0, Y0, Qdot, m, g, sq, lv);
-    const MatX M11 = DmiMatrixNumeric(p, A1, Q1, Y1, Qdot, m, g, sq, lv);
-    const MatX M01 = 0.5 * (DmiMatrixNumeric(p, A0, Q1, Y1, Qdot, m, g, sq, lv) + DmiMatrixNumeric(p, A1, Q0, Y0, Qdot, m, g, sq, lv));
+    const double g = U(0, 0.1);
+    QProblemConstants c;  // either form: the "iss" offset and defect columns are constant in σ
+    c.formulation = trial % 2 ? Formulation::kIss : Formulation::kPaper;
+    c.lambda_V = 0.02;
+    c.offset_budget = U(0, 0.05);
+    c.k_bar = U(0.1, 2);
+    c.s_q = {U(0, 0.1)};
+    c.R = {U(0, 0.01)};
+    c.defect = {U(0, 1e-3)};
+    const IntervalMultipliers mi = [&] {
+      IntervalMultipliers x = m;
+      x.offset = U(0.1, 5);
+      x.defect = U(0.1, 5);
+      return x;
+    }();
+    auto Mn = [&](const Mat6& A, const Mat6& Q, const MatX& Y) { return DmiMatrixNumeric(p, A, Q, Y, Qdot, mi, g, c, 0); };
+    const MatX M00 = Mn(A0, Q0, Y0);
+    const MatX M11 = Mn(A1, Q1, Y1);
+    const MatX M01 = 0.5 * (Mn(A0, Q1, Y1) + Mn(A1, Q0, Y0));
     for (double sg = 0.0; sg <= 1.0; sg += 0.05) {
-      const MatX direct = DmiMatrixNumeric(p, (1 - sg) * A0 + sg * A1, (1 - sg) * Q0 + sg * Q1,
-                                           (1 - sg) * Y0 + sg * Y1, Qdot, m, g, sq, lv);
+      const MatX direct = Mn((1 - sg) * A0 + sg * A1, (1 - sg) * Q0 + sg * Q1, (1 - sg) * Y0 + sg * Y1);
       const MatX decomposed = (1 - sg) * (1 - sg) * M00 + 2 * sg * (1 - sg) * M01 + sg * sg * M11;
       EXPECT_LT((direct - decomposed).norm(), 1e-10 * (1 + direct.norm()));
     }

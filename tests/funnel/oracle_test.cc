@@ -40,6 +40,7 @@ struct VaryingErrorsSmall {
     // of g̃ are zero, and E⁺ could not be told from Eᵀ.
     s.ego.inertia_kg_m2 = Vec3(900.0, 700.0, 1100.0).asDiagonal();
     s.synthesis.q_lo_fraction = q_lo_fraction;
+    s.synthesis.formulation = Formulation::kPaper;  // the μ-region's constants (tests/funnel/iss_test.cc: "iss")
     nominal = guidance::SimulateNominal(s);
     errors.source = "synthetic";
     errors.r = s.scaling.safe_set_radius;
@@ -238,7 +239,7 @@ void ExpectDecreaseLmisMatchTheQuadraticForm(const FunnelProblem& p, double gamm
   sdp::Program prog;
   std::vector<sdp::SymmetricVariable> Qv;
   std::vector<sdp::MatrixVariable> Yv;
-  std::vector<std::array<sdp::Variable, 4>> mv;
+  std::vector<std::array<sdp::Variable, 5>> mv;
   BuildQProblem(p, in, c, &prog, &Qv, &Yv, &mv);
   VecX x = VecX::Zero(prog.num_variables());
   std::vector<NodeValues> node;
@@ -287,7 +288,7 @@ void ExpectDecreaseLmisMatchTheQuadraticForm(const FunnelProblem& p, double gamm
       // The multiplier block is negative definite (the Schur complement is the whole condition).
       EXPECT_LT(Eigen::SelfAdjointEigenSolver<MatX>(M.bottomRightCorner(size - 6, size - 6)).eigenvalues().maxCoeff(), 0.0);
       // The verifier's own numeric matrix (DmiMatrixNumeric) is the same condition.
-      const MatX numeric = DmiMatrixNumeric(p, A, Q, Y, Qdot, mult[j], gamma, c.s_q[j], c.lambda_V);
+      const MatX numeric = DmiMatrixNumeric(p, A, Q, Y, Qdot, mult[j], gamma, c, j);
       ASSERT_EQ(numeric.rows(), size);
       EXPECT_LT((SchurOfLmi(numeric) - oracle).norm(), 1e-9 * (1 + oracle.norm())) << "interval " << j << " sigma " << sg;
     }
@@ -417,7 +418,8 @@ TEST(FillRatioOracle, TheRecordedKappaIsTheDiagonalFillOfTheCertificate) {
   Scenario s = DefaultScenario();
   s.horizon.nodes = 6;
   s.synthesis.samples_per_interval = 300;
-  s.synthesis.mu_search = false;  // synthesis.mu converges on this horizon
+  s.synthesis.mu_search = false;
+  s.synthesis.offset_budget_search = false;
   const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
   const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect);
   const FunnelSynthesis syn = RunGammaIteration(p, *sdp::MakeSdpaBackend(), {});

@@ -72,7 +72,7 @@ TEST(GammaIteration, CertificateRoundTripsThroughFunnelJson) {
   const auto& syn = DefaultSynthesis(F());
   ASSERT_TRUE(syn.converged);
   const auto j = nlohmann::json::parse(FunnelToJson(F().p, syn, F().nom).dump());
-  EXPECT_EQ(j["format"], "rcvs.funnel/1");
+  EXPECT_EQ(j["format"], "rcvs.funnel/2");
   EXPECT_EQ(j["nodes"].size(), 26u);
   const QProblemSolution back = FunnelSolutionFromJson(F().p, j, "test");
   for (size_t k = 0; k < back.Q.size(); ++k) {
@@ -129,7 +129,7 @@ TEST(QProblem, DecreaseLmiOfTheBuilderEqualsTheNumericMatrix) {
   sdp::Program prog;
   std::vector<sdp::SymmetricVariable> Q;
   std::vector<sdp::MatrixVariable> Y;
-  std::vector<std::array<sdp::Variable, 4>> m;
+  std::vector<std::array<sdp::Variable, 5>> m;
   BuildQProblem(f.p, in, c, &prog, &Q, &Y, &m);
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -140,10 +140,15 @@ TEST(QProblem, DecreaseLmiOfTheBuilderEqualsTheNumericMatrix) {
   fake.x = x;
   const Mat6 Q0 = fake.GetSolution(Q[0]), Q1 = fake.GetSolution(Q[1]);
   const MatX Y0 = fake.GetSolution(Y[0]);
-  const IntervalMultipliers mult{fake.GetSolution(m[0][0]), fake.GetSolution(m[0][1]), fake.GetSolution(m[0][2]),
-                                 fake.GetSolution(m[0][3])};
+  IntervalMultipliers mult{fake.GetSolution(m[0][0]), fake.GetSolution(m[0][1]), fake.GetSolution(m[0][2]),
+                           fake.GetSolution(m[0][3])};
+  if (c.iss()) {  // m = [τ̃, τ̃_e, β, λ̃, β_d] (docs/theory.md § Bounded-disturbance form)
+    mult.offset = mult.alpha;
+    mult.alpha = 0.0;
+    mult.defect = fake.GetSolution(m[0][4]);
+  }
   const double dt = f.p.nodes()[1].t - f.p.nodes()[0].t;
-  const MatX expected = -DmiMatrixNumeric(f.p, f.p.nodes()[0].A, Q0, Y0, (Q1 - Q0) / dt, mult, 0.01, c.s_q[0], c.lambda_V);
+  const MatX expected = -DmiMatrixNumeric(f.p, f.p.nodes()[0].A, Q0, Y0, (Q1 - Q0) / dt, mult, 0.01, c, 0);
   bool found = false;
   for (int i = 0; i < static_cast<int>(prog.lmis().size()); ++i) {
     if (prog.lmis()[i].description != "decrease condition at the start (interval 0)") continue;
@@ -296,19 +301,23 @@ TEST(GammaIteration, ImpossibleDecayRateIsReportedAsInfeasibleWithAdvice) {
 namespace rcvs::funnel {
 namespace {
 
+// The paper's form (Lemma 1); the "iss" form needs no ε (tests/funnel/iss_test.cc).
 TEST(QProblem, EpsIsTheMinimiserOfTheQuadraticBoundAtTheFunnelBoundary) {
   const auto& f = F();
+  Scenario paper = f.s;
+  paper.synthesis.formulation = Formulation::kPaper;
+  const FunnelProblem p(paper, f.nom, errormodel::SyntheticErrorProfile(paper, f.nom));
   QProblemInput in;
-  for (int k = 0; k < f.p.num_nodes(); ++k) {
+  for (int k = 0; k < p.num_nodes(); ++k) {
     in.bound.push_back(2.0 * Mat6::Identity());
     in.R_max.push_back(Mat3::Identity());
   }
-  in.gamma.assign(f.p.num_nodes() - 1, 0.0);
-  const QProblemConstants c = ComputeQProblemConstants(f.p, in);
+  in.gamma.assign(p.num_nodes() - 1, 0.0);
+  const QProblemConstants c = ComputeQProblemConstants(p, in);
   for (size_t j = 0; j < c.eps.size(); ++j) {
     // The bound after the camera-rate hold (docs/theory.md § Sampled-data feedback).
     const double s = c.held[j].s, l = c.held[j].l, r = std::sqrt(2.0);
-    EXPECT_GE(s, f.p.intervals()[j].s);
+    EXPECT_GE(s, p.intervals()[j].s);
     EXPECT_NEAR(c.eps[j], l / (s * r), 1e-12);
     // At ‖η‖ = r the quadratic bound equals (s r + l)²: no slack where the funnel is widest …
     EXPECT_NEAR(c.s_q[j] * r * r + c.R[j], (s * r + l) * (s * r + l), 1e-12);
@@ -319,6 +328,7 @@ TEST(QProblem, EpsIsTheMinimiserOfTheQuadraticBoundAtTheFunnelBoundary) {
 
 TEST(GammaIteration, MuSearchFindsAWorkingMuWhenTheConfiguredOneFails) {
   Scenario s = DefaultScenario();
+  s.synthesis.formulation = Formulation::kPaper;  // the μ-region's form
   s.synthesis.mu = 0.4;  // alone it does not converge on the default scenario; 0.4/4 = 0.1 does
   const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
   const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom));

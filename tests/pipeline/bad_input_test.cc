@@ -53,7 +53,7 @@ void Replace(const fs::path& p, const std::string& from, const std::string& to) 
 const fs::path& PreparedRun() {
   static const fs::path dir = rcvs::testing::SharedRunDir("rcvs_bad_input_", [](const fs::path& d) {
     if (fs::exists(d / "run" / "verify.json")) return;
-    std::ofstream(d / "s.toml") << "[horizon]\nnodes = 6\n[synthesis]\nsamples_per_interval = 100\nmu_search = false\n"
+    std::ofstream(d / "s.toml") << "[horizon]\nnodes = 6\n[synthesis]\nsamples_per_interval = 100\nmu_search = false\noffset_budget_search = false\n"
                                    "error_model = \"synthetic\"\n[verify]\nmc_runs = 4\ndense_points_per_interval = 3\n"
                                    "gamma_sample_factor = 2\nvision_runs = 0\n";
     std::ofstream(d / "mesh.toml") << Slurp(d / "s.toml") << "[target]\nmesh = \"no_such_mesh.obj\"\n";
@@ -164,8 +164,10 @@ std::vector<Case> Corpus() {
          fs::create_directory(run / "funnel.json");
        },
        "verify", "funnel.json: is a directory, not a file"},
-      {"funnel_wrong_version", Edit("funnel.json", [](json& j) { j["format"] = "rcvs.funnel/2"; }), "verify",
-       "funnel.json: format is \"rcvs.funnel/2\", expected \"rcvs.funnel/1\""},
+      {"funnel_wrong_version", Edit("funnel.json", [](json& j) { j["format"] = "rcvs.funnel/1"; }), "verify",
+       "funnel.json: format is \"rcvs.funnel/1\", expected \"rcvs.funnel/2\""},
+      {"funnel_formulation_unknown", Edit("funnel.json", [](json& j) { j["formulation"] = "quantum"; }), "verify",
+       "funnel.json: formulation: 'quantum' is not one of"},
       {"funnel_node_Y_missing", Edit("funnel.json", [](json& j) { j["nodes"][5].erase("Y"); }), "verify",
        "funnel.json: nodes[5].Y: missing"},
       {"funnel_node_Y_missing_report", Edit("funnel.json", [](json& j) { j["nodes"][5].erase("Y"); }), "report",
@@ -175,7 +177,7 @@ std::vector<Case> Corpus() {
       {"funnel_mu_mistyped", Edit("funnel.json", [](json& j) { j["mu"] = "fast"; }), "report", "funnel.json: mu: not a number"},
       {"funnel_is_an_array", Edit("funnel.json", [](json& j) { j = json::array({j}); }), "verify",
        "funnel.json: format: missing (the file is an array, not an object)"},
-      {"funnel_is_a_string", Edit("funnel.json", [](json& j) { j = "rcvs.funnel/1"; }), "verify",
+      {"funnel_is_a_string", Edit("funnel.json", [](json& j) { j = "rcvs.funnel/2"; }), "verify",
        "funnel.json: format: missing (the file is a string, not an object)"},
       // Fields verification itself does not read are type-checked all the same (CheckFunnelJson).
       {"funnel_node_t_mistyped", Edit("funnel.json", [](json& j) { j["nodes"][3]["t"] = "6.0"; }), "verify",

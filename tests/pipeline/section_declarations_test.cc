@@ -444,7 +444,9 @@ TEST(SectionDeclarations, VerifyWithVisionReadsOnlyTheSectionsItDeclares) {
   const rcvs::StageDef& verify = s.runner.Find("verify");
   const StageRun expected = RunStageIn(verify, vision, s.work.path, s.real.all);
   ASSERT_EQ(expected.error, "");
-  ASSERT_EQ(expected.status, 0);
+  // 0, or 1 when the tiny scenario's CNN (a few epochs) takes its one vision run out of the
+  // funnel: either way the stage ran to its verdict, which the perturbed runs must reproduce.
+  ASSERT_LE(expected.status, 1);
   CheckStage(verify, vision, s.real, expected, s.work.path, "vision on");
 }
 

@@ -1,7 +1,8 @@
 """rcvs.GainSchedule on the tiny run's gains.csv and nominal.csv.
 
 Validation: u(t, y) against an independent numpy evaluation of the law of docs/export.md
-(Q, Y first-order hold between the gains.csv rows, K = Y Q⁻¹ by numpy.linalg.solve, ū linear
+(Q, Y first-order hold between the gains.csv rows, K = Y Q⁻¹ by numpy.linalg.solve — or, for the
+fixed tracking gain, whose gains.csv has K columns, the first-order hold of K itself — ū linear
 between the nominal.csv rows) at 500 random (t, y) and every node, to 1e-12 (absolute, N·m;
 |u| ≲ 2 N·m); the gain against Funnel.K (the Eigen path of funnel.json) to 1e-9 relative; and the
 printed output of the C++ example examples/gain_schedule_example.cc (the header compiled on its
@@ -31,10 +32,11 @@ class ReferenceSchedule:
     """The law of docs/export.md, evaluated with numpy only."""
 
     def __init__(self, gains_csv, nominal_csv):
-        _, g = read_csv(gains_csv)
+        gh, g = read_csv(gains_csv)
         self.t = g[:, 0]
         self.Q = g[:, 1:37].reshape(-1, 6, 6)
         self.Y = g[:, 37:55].reshape(-1, 3, 6)
+        self.K = g[:, gh.index("K_11"):gh.index("K_11") + 18].reshape(-1, 3, 6) if "K_11" in gh else None
         header, n = read_csv(nominal_csv)
         self.tn = n[:, header.index("t")]
         c = header.index("u_B_1")
@@ -51,6 +53,8 @@ class ReferenceSchedule:
         return (1 - s) * values[j] + s * values[j + 1]
 
     def gain(self, t):
+        if self.K is not None:  # the fixed tracking gain: its own first-order hold
+            return self.hold(self.t, self.K, t)
         Q = self.hold(self.t, self.Q, t)
         Y = self.hold(self.t, self.Y, t)
         return np.linalg.solve(Q, Y.T).T  # K Q = Y, Q symmetric

@@ -115,7 +115,7 @@ class StageFunctions(unittest.TestCase):
         path = os.path.join(d, "saturated.toml")
         with open(path, "w") as f:
             f.write("[horizon]\nnodes = 11\n[constraints]\nu_max_Nm = 0.6\n"
-                    "[synthesis]\nerror_model = \"synthetic\"\nmu_search = false\n")
+                    "[synthesis]\nerror_model = \"synthetic\"\nmu_search = false\noffset_budget_search = false\n")
         s = rcvs.Scenario.load(path)
         r = rcvs.nominal(s, os.path.join(d, "py"), quiet=True)
         self.assertEqual((r["status"], r["passed"], r["skipped"]), (1, False, False))

@@ -40,6 +40,7 @@ nodes = 6
 [synthesis]
 samples_per_interval = 100
 mu_search = false
+offset_budget_search = false
 error_model = "synthetic"
 [camera]
 width_px = 64

@@ -36,13 +36,18 @@ struct Certified {
   std::vector<Mat3> R_max;  ///< scaled, per node (E_Rmax of the synthesis)
 };
 
-const Certified& Small() {
-  static const Certified* c = [] {
-    auto* out = new Certified;
+// Formulation: "paper" for Small() (its μ-region's conditions), "iss" for SmallIss() (the offset
+// budget, docs/theory.md § Bounded-disturbance form).
+Certified MakeCertified(Formulation f) {
+  Certified c;
+  Certified* out = &c;
+  {
     out->s = DefaultScenario();
+    out->s.synthesis.formulation = f;
     out->s.horizon.nodes = 6;
     out->s.synthesis.samples_per_interval = 500;
-    out->s.synthesis.mu_search = false;  // synthesis.mu converges here: one first Q-problem, not seven
+    out->s.synthesis.mu_search = false;
+    out->s.synthesis.offset_budget_search = false;
     out->s.synthetic_error.range_exponent = 0.0;  // s = s0, l = l0 exactly on every interval
     out->nominal = guidance::SimulateNominal(out->s);
     out->p = std::make_unique<funnel::FunnelProblem>(out->s, out->nominal, errormodel::SyntheticErrorProfile(out->s, out->nominal),
@@ -51,9 +56,16 @@ const Certified& Small() {
     o.threads = 2;
     out->syn = funnel::RunGammaIteration(*out->p, *sdp::MakeSdpaBackend(), o);
     for (const auto& nb : out->syn.original) out->R_max.push_back(nb.R_max);
-    return out;
-  }();
-  return *c;
+  }
+  return c;
+}
+const Certified& Small() {
+  static const Certified c = MakeCertified(Formulation::kPaper);
+  return c;
+}
+const Certified& SmallIss() {
+  static const Certified c = MakeCertified(Formulation::kIss);
+  return c;
 }
 
 double LambdaMin(const Mat6& M) { return Eigen::SelfAdjointEigenSolver<Mat6>(M).eigenvalues().minCoeff(); }
@@ -172,6 +184,30 @@ TEST(NegativeDenseCheck, AnErrorOffsetTheMuRegionCannotAbsorbIsRejectedAsAMultip
   ASSERT_GT(m.alpha, 0.0);
   sol.constants.R[2] = 2.0 * sol.constants.mu * m.lambda / m.alpha + 1.0;  // R α̃ > μ λ̃
   ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kRows, kT2, kT2);
+}
+
+// The "iss" certificate holds every condition (with its own names), and a budget overspent on one
+// interval — Σ_c β + β_d > α — is rejected there as the multiplier row, the only failure.
+TEST(NegativeDenseCheck, TheIssCertificateHoldsAndAnOverspentOffsetBudgetIsRejected) {
+  const Certified& c = SmallIss();
+  ASSERT_TRUE(c.syn.converged) << c.syn.message;
+  const DenseCheckResult r = DenseCertificateCheck(*c.p, c.syn.solution, c.syn.bound, c.R_max, 10);
+  for (const auto& cd : r.conditions) EXPECT_TRUE(cd.holds) << cd.name << " worst " << cd.worst;
+  const std::string rows = "multiplier rows min(tau_e - k^2 lambda, alpha - beta - beta_d)";
+  funnel::QProblemSolution sol = c.syn.solution;
+  ASSERT_TRUE(sol.constants.iss());
+  sol.multipliers[2].defect += 1.5 * sol.constants.offset_budget;  // β_d alone above α
+  const DenseCheckResult bad = DenseCertificateCheck(*c.p, sol, c.syn.bound, c.R_max, 10);
+  EXPECT_FALSE(bad.holds);
+  for (const auto& cd : bad.conditions) {
+    if (cd.name == rows) {
+      EXPECT_FALSE(cd.holds);
+      EXPECT_NEAR(cd.t_worst, kT2, 1e-9);
+    } else {
+      // A larger β_d only lowers the defect's Schur term d̄²/β_d: the decrease matrices still hold.
+      EXPECT_TRUE(cd.holds) << cd.name;
+    }
+  }
 }
 
 // The γ re-check: γ_used below what E_Q(t) needs, and a gain above k̄, must each be refused.

@@ -22,6 +22,7 @@ inline Scenario SmallScenario() {
   s.horizon.nodes = 6;
   s.synthesis.samples_per_interval = 500;
   s.synthesis.mu_search = false;
+  s.synthesis.offset_budget_search = false;
   s.synthesis.mu = 0.05;
   s.synthetic_error.range_exponent = 0.0;
   return s;

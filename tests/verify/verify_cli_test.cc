@@ -64,7 +64,7 @@ TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   ASSERT_TRUE(fs::exists(d / "funnel.json"));
   ASSERT_TRUE(fs::exists(d / "funnel_uniform.json"));
   const auto f = ReadJson(d / "funnel.json");
-  EXPECT_EQ(f["format"], "rcvs.funnel/1");
+  EXPECT_EQ(f["format"], "rcvs.funnel/2");
   EXPECT_TRUE(f["converged"].get<bool>());
   EXPECT_EQ(f["scaling"].size(), 6u);
   const CmdResult ver = Rcvs("verify " + out);
@@ -156,6 +156,7 @@ control_rate_hz = 2.0
 control_period_s = 0.5
 samples_per_interval = 200
 mu_search = false
+offset_budget_search = false
 error_model = "synthetic"
 )";
 

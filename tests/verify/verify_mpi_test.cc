@@ -44,7 +44,7 @@ TEST(VerifyMpi, TwoRanksGiveTheOneProcessResultsBitwise) {
   fs::remove_all(d);
   fs::create_directories(d);
   // 61 runs: an odd count, so the ranks get different numbers of runs; 20 of them kept.
-  std::ofstream(d / "s.toml") << "[horizon]\nnodes = 6\n[synthesis]\nsamples_per_interval = 100\nmu_search = false\n"
+  std::ofstream(d / "s.toml") << "[horizon]\nnodes = 6\n[synthesis]\nsamples_per_interval = 100\nmu_search = false\noffset_budget_search = false\n"
                                  "error_model = \"synthetic\"\n[verify]\nmc_runs = 61\ndense_points_per_interval = 3\n"
                                  "gamma_sample_factor = 2\nvision_runs = 0\n";
   const std::string common = " --scenario " + (d / "s.toml").string() + " --out " + d.string() + " --threads 1 --quiet";
@@ -84,7 +84,7 @@ TEST(VerifyMpi, TwoRanksShareTheVisionFramesWithTheOneProcessResultsBitwise) {
   fs::remove_all(d);
   fs::create_directories(d);
   std::ofstream(d / "s.toml") << "[horizon]\nnodes = 6\nduration_s = 30\n[guidance]\nslew_time_s = 25\n[synthesis]\n"
-                                 "samples_per_interval = 100\nmu_search = false\nerror_model = \"synthetic\"\n[camera]\nwidth_px = 64\nheight_px = 64\n"
+                                 "samples_per_interval = 100\nmu_search = false\noffset_budget_search = false\nerror_model = \"synthetic\"\n[camera]\nwidth_px = 64\nheight_px = 64\n"
                                  "[render]\nsamples_per_pixel = 1\n[dataset]\ns0_stamps = 5\ns0_per_stamp = 4\n"
                                  "stamps = 2\ns1_per_stamp = 2\ns2_per_stamp = 2\n[train]\nepochs = 1\n"
                                  "[verify]\nmc_runs = 5\ndense_points_per_interval = 3\ngamma_sample_factor = 2\n"

@@ -1,0 +1,260 @@
+// The bounded-disturbance ("iss") form of the Q-problem (docs/theory.md § Bounded-disturbance
+// form): the Minkowski split of each channel's error; the fixed-gain decrease LMI against the
+// homogenised S-procedure quadratic form it stands for (by polarisation, as
+// tests/funnel/oracle_test.cc does for the paper's form); the map of a feasible point of the
+// paper's form to a feasible point of this one (dominance); γ without the defect; and the exit
+// tightening of synthesis.entry_fraction on a real SDPA certificate.
+#include <cmath>
+#include <memory>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "funnel/certificate.h"
+#include "funnel/gamma_iteration.h"
+#include "funnel/qproblem.h"
+#include "funnel/remainder_bound.h"
+#include "funnel/terminal_bound.h"
+#include "guidance/pointing.h"
+#include "sdp/solver.h"
+
+namespace rcvs::funnel {
+namespace {
+
+double IssMaxEig(const MatX& M) { return Eigen::SelfAdjointEigenSolver<MatX>(0.5 * (M + M.transpose())).eigenvalues().maxCoeff(); }
+
+Mat6 IssRandomSpd(std::mt19937_64& rng, double lo, double hi) {
+  std::uniform_real_distribution<double> u(std::log(lo), std::log(hi));
+  const Mat6 R = Eigen::HouseholderQR<Mat6>(Mat6::Random()).householderQ();
+  Vec6 d;
+  for (int i = 0; i < 6; ++i) d[i] = std::exp(u(rng));
+  return R * d.asDiagonal() * R.transpose();
+}
+
+VecX RandomIn(std::mt19937_64& rng, int n, double radius) {
+  std::normal_distribution<double> n01;
+  std::uniform_real_distribution<double> u01;
+  VecX v(n);
+  for (int i = 0; i < n; ++i) v[i] = n01(rng);
+  return v.normalized() * radius * std::pow(u01(rng), 1.0 / n);
+}
+
+// Sampled admissible errors decompose, and every decomposition is admissible.
+TEST(IssForm, MinkowskiSplitOfAnAdmissibleErrorIsExactAndEverySumIsAdmissible) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 20000; ++trial) {
+    const int n = 1 + trial % 3;
+    const double a = u(rng) * (trial % 7 == 0 ? 0.0 : 1.0), l = u(rng);
+    const VecX e = RandomIn(rng, n, a + l);
+    const ErrorSplit sp = SplitError(e, a);
+    EXPECT_LT((sp.slope + sp.offset - e).norm(), 1e-15);
+    EXPECT_LE(sp.slope.norm(), a * (1 + 1e-15) + 1e-300);
+    EXPECT_LE(sp.offset.norm(), l * (1 + 1e-14) + 1e-15);
+    const VecX sum = RandomIn(rng, n, a) + RandomIn(rng, n, l);
+    EXPECT_LE(sum.norm(), (a + l) * (1 + 1e-15));
+  }
+  // On the bound itself (‖e‖ = a + l) the split's parts reach both radii.
+  const VecX e = VecX::Unit(3, 1) * 0.7;
+  const ErrorSplit sp = SplitError(e, 0.5);
+  EXPECT_NEAR(sp.slope.norm(), 0.5, 1e-15);
+  EXPECT_NEAR(sp.offset.norm(), 0.2, 1e-15);
+}
+
+struct SmallProblem {
+  Scenario s;
+  guidance::NominalTrajectory nominal;
+  errormodel::ErrorProfile errors;
+  std::unique_ptr<FunnelProblem> p;
+  explicit SmallProblem(Formulation f) {
+    s = DefaultScenario();
+    s.horizon.nodes = 6;
+    s.synthesis.formulation = f;
+    s.synthesis.samples_per_interval = 300;
+    s.synthesis.mu_search = false;
+    s.synthesis.mu = 0.05;
+    s.synthesis.offset_budget_search = false;
+    s.synthetic_error.range_exponent = 0.0;
+    nominal = guidance::SimulateNominal(s);
+    errors = errormodel::SyntheticErrorProfile(s, nominal);
+    const size_t n = errors.t.size();
+    const double sc[3] = {0.1, 0.02, 0.005}, lc[3] = {0.02, 0.004, 0.002};
+    for (int c = 0; c < 3; ++c) errors.channels.push_back({std::vector<double>(n, sc[c]), std::vector<double>(n, lc[c])});
+    const guidance::NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
+    for (double t : errors.t) errors.sigma_nom.push_back(interp.State(t).head<3>());
+    p = std::make_unique<FunnelProblem>(s, nominal, errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  }
+};
+
+// The fixed-gain "iss" LMI's Schur complement on its multiplier block equals Q S(N) Q, with N
+// the matrix (by polarisation) of the homogenised form in z = (η̃, w, e^s_c, e^l_c, d)
+//   Φ = V̇ + (λ_V + α)V + τ(γ²‖η̃‖² − ‖w‖²) + Σ_c λ_c(s_c²‖η̃‖² − ‖e^s_c‖²) − Σ_c λ^l_c‖e^l_c‖² − λ_d‖d‖²,
+//   V̇ = 2η̃ᵀP(A_cl η̃ + B̃K̃ Σ_c P_cᵀ(e^s_c + e^l_c) + w − d) − η̃ᵀPQ̇Pη̃,
+// τ = 1/τ̃, λ_c = 1/λ̃_c, λ^l_c = β_c/l_c², λ_d = β_d/d̄² (the offsets' constants Σβ_c + β_d ≤ α
+// are the budget row).  A misprinted column, block or the corner's α moves it.
+TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
+  const SmallProblem sp(Formulation::kIss);
+  const FunnelProblem& p = *sp.p;
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> u(0.2, 3.0);
+  QProblemInput in;
+  for (int k = 0; k < p.num_nodes(); ++k) {
+    in.bound.push_back(IssRandomSpd(rng, 0.05, 0.8));
+    in.R_max.push_back(Mat3::Identity());
+  }
+  in.gamma.assign(p.num_nodes() - 1, 0.02);
+  in.defect.assign(p.num_nodes() - 1, 3e-3);
+  in.offset_budget = 0.013;
+  const QProblemConstants c = ComputeQProblemConstants(p, in);
+  ASSERT_TRUE(c.iss());
+  const int j = 2;
+  const Mat6 Q = IssRandomSpd(rng, 0.1, 2.0), Qdot = IssRandomSpd(rng, 0.01, 0.1) - 0.05 * Mat6::Identity();
+  const Mat6& A = p.nodes()[j].A;
+  const MatX& K = p.nodes()[j].K_fixed;
+  const Mat6& T = p.intervals()[j].basis;
+  IntervalMultipliers m;
+  m.tau = u(rng);
+  for (int ch = 0; ch < 3; ++ch) {
+    m.lambda_c[ch] = u(rng);
+    m.offset_c[ch] = 1e-3 * u(rng);
+  }
+  m.defect = 1e-3 * u(rng);
+  const MatX M = FixedGainDmiNumeric(p, A, K, Q, Qdot, T, m, in.gamma[j], c, j);
+  const int k = static_cast<int>(M.rows()) - 6;
+  const MatX schur_lmi = M.topLeftCorner(6, 6) - M.topRightCorner(6, k) * M.bottomRightCorner(k, k).inverse() * M.bottomLeftCorner(k, 6);
+
+  const Mat6 P = Q.inverse();
+  const Mat6 Acl = A + p.B() * K;
+  const double g = in.gamma[j], a = c.offset_budget, lv = c.lambda_V, dbar = c.defect[j];
+  const int nz = 6 + 6 + 6 + 6 + 6;  // η̃, w, e^s (3 channels), e^l (3 channels), d
+  auto phi = [&](const VecX& z) {
+    const Vec6 eta = z.segment<6>(0), w = z.segment<6>(6), es = z.segment<6>(12), el = z.segment<6>(18), d = z.segment<6>(24);
+    const Vec6 etadot = Acl * eta + p.B() * K * (T.transpose() * (es + el)) + w - d;
+    const double V = eta.dot(P * eta);
+    double f = 2 * eta.dot(P * etadot) - eta.dot(P * Qdot * P * eta) + (lv + a) * V +
+               (1 / m.tau) * (g * g * eta.squaredNorm() - w.squaredNorm()) - (m.defect / (dbar * dbar)) * d.squaredNorm();
+    for (int ch = 0; ch < 3; ++ch) {
+      const int r0 = errormodel::ErrorChannelFirstRow(ch), n = errormodel::ErrorChannelSize(ch);
+      const double sc = std::sqrt(c.s_qc[j][ch]), lc = std::sqrt(c.R_c[j][ch]);
+      f += (1 / m.lambda_c[ch]) * (sc * sc * eta.squaredNorm() - es.segment(r0, n).squaredNorm());
+      f -= (m.offset_c[ch] / (lc * lc)) * el.segment(r0, n).squaredNorm();
+    }
+    return f;
+  };
+  MatX N(nz, nz);
+  for (int i = 0; i < nz; ++i) {
+    for (int l = 0; l < nz; ++l) {
+      const VecX ei = VecX::Unit(nz, i), el = VecX::Unit(nz, l);
+      N(i, l) = 0.5 * (phi(ei + el) - phi(ei) - phi(el));
+    }
+  }
+  const MatX Nzz = N.bottomRightCorner(nz - 6, nz - 6);
+  const MatX S = N.topLeftCorner(6, 6) - N.topRightCorner(6, nz - 6) * Nzz.inverse() * N.bottomLeftCorner(nz - 6, 6);
+  const MatX oracle = Q * S * Q;
+  EXPECT_LT((schur_lmi - oracle).norm(), 1e-9 * (1 + oracle.norm()));
+  // The iss constants: no Young split (s_q,c = s_c², R_c = l_c²) and the defect as given.
+  for (int ch = 0; ch < 3; ++ch) {
+    EXPECT_DOUBLE_EQ(c.s_qc[j][ch], c.held[j].s_c[ch] * c.held[j].s_c[ch]);
+    EXPECT_DOUBLE_EQ(c.R_c[j][ch], c.held[j].l_c[ch] * c.held[j].l_c[ch]);
+  }
+  EXPECT_EQ(c.defect[j], 3e-3);
+  EXPECT_EQ(c.mu, 0.0);
+}
+
+// γ of formulation "iss" bounds the remainder alone (μ ≤ 0); the paper's adds d̄/√μ.
+TEST(IssForm, TheRemainderBoundLeavesTheDefectOutWithoutAMuRegion) {
+  const SmallProblem sp(Formulation::kIss);
+  std::vector<Mat6> bound(sp.p->num_nodes(), 0.5 * Mat6::Identity());
+  const auto iss = RigorousRemainderBound(*sp.p, bound, 0.0);
+  const auto paper = RigorousRemainderBound(*sp.p, bound, 0.05);
+  for (size_t j = 0; j < iss.size(); ++j) {
+    EXPECT_GT(iss[j].defect, 0.0);
+    EXPECT_NEAR(paper[j].gamma_direct - iss[j].gamma_direct, iss[j].defect / std::sqrt(0.05) * (1 + 1e-9),
+                1e-12 * paper[j].gamma_direct);
+  }
+}
+
+const FunnelSynthesis& PaperSynthesis(const SmallProblem& sp) {
+  static const FunnelSynthesis syn = RunGammaIteration(*sp.p, *sdp::MakeSdpaBackend(), {});
+  return syn;
+}
+
+// Dominance: a feasible point of the paper's form maps to a feasible point of the "iss" form
+// with the same Q (docs/theory.md § Bounded-disturbance form): per interval λ̃^s_c = λ̃_c/(1+ε_c),
+// β_c = R_c/λ̃_c, δ = d̄/(√μ γ_iss), τ̃' = τ̃/(1+δ), β_d = (1+1/δ)d̄²/τ̃ and α_j = Σ_c β_c + β_d.
+TEST(IssForm, AFeasiblePointOfThePapersFormMapsToAFeasiblePointOfTheIssForm) {
+  static const SmallProblem paper(Formulation::kPaper);
+  const FunnelSynthesis& syn = PaperSynthesis(paper);
+  ASSERT_TRUE(syn.converged) << syn.message;
+  const SmallProblem iss(Formulation::kIss);
+  const FunnelProblem& p = *iss.p;
+  const QProblemSolution& ps = syn.solution;
+  const auto& pc = ps.constants;
+  const auto rem = RigorousRemainderBound(p, syn.bound, 0.0);
+  QProblemInput in;
+  in.bound = syn.bound;
+  for (const auto& nb : syn.original) in.R_max.push_back(nb.R_max);
+  for (const auto& rb : rem) {
+    in.gamma.push_back(rb.gamma);
+    in.defect.push_back(rb.defect);
+  }
+  int checked = 0;
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    const IntervalMultipliers& pm = ps.multipliers[j];
+    IntervalMultipliers im;
+    const double gi = in.gamma[j], dbar = in.defect[j];
+    ASSERT_GE(ps.gamma[j], gi + dbar / std::sqrt(pc.mu)) << "interval " << j;
+    const double delta = dbar / (std::sqrt(pc.mu) * gi);
+    im.tau = pm.tau / (1 + delta);
+    im.defect = dbar > 0.0 ? (1 + 1 / delta) * dbar * dbar / pm.tau : 0.0;
+    double alpha = im.defect;
+    for (int ch = 0; ch < 3; ++ch) {
+      im.lambda_c[ch] = pm.lambda_c[ch] / (1 + pc.eps_c[j][ch]);
+      im.offset_c[ch] = pc.R_c[j][ch] / pm.lambda_c[ch];
+      alpha += im.offset_c[ch];
+    }
+    in.offset_budget = alpha;
+    const QProblemConstants c = ComputeQProblemConstants(p, in);
+    const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
+    const Mat6 Qdot = (ps.Q[j + 1] - ps.Q[j]) / dt;
+    auto M = [&](int kA, int kQ) {
+      return FixedGainDmiNumeric(p, p.nodes()[kA].A, p.nodes()[kA].K_fixed, ps.Q[kQ], Qdot, p.intervals()[j].basis, im,
+                                 gi, c, j);
+    };
+    for (const MatX& V : {M(j, j), M(j + 1, j + 1), MatX(0.5 * (M(j, j + 1) + M(j + 1, j)))}) {
+      EXPECT_LE(IssMaxEig(V), 1e-9 * std::max(1.0, V.norm())) << "interval " << j;
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 3 * (p.num_nodes() - 1));
+}
+
+// synthesis.entry_fraction: the exported funnel keeps at least that fraction of the largest
+// entry volume and has a smaller certified terminal pointing bound, and is a solution that
+// passes the exact vertex check.
+TEST(IssForm, ExitTighteningKeepsTheEntryFractionAndShrinksTheTerminalBound) {
+  SmallProblem wide(Formulation::kIss);
+  wide.s.synthesis.entry_fraction = 1.0;  // the largest-entry funnel itself
+  const FunnelProblem pw(wide.s, wide.nominal, wide.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  const FunnelSynthesis big = RunGammaIteration(pw, *sdp::MakeSdpaBackend(), {});
+  ASSERT_TRUE(big.converged) << big.message;
+  SmallProblem tight(Formulation::kIss);
+  tight.s.synthesis.entry_fraction = 0.8;
+  const FunnelProblem p(tight.s, tight.nominal, tight.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  const FunnelSynthesis small = RunGammaIteration(p, *sdp::MakeSdpaBackend(), {});
+  ASSERT_TRUE(small.converged) << small.message;
+  EXPECT_NEAR(small.entry_max_log_det_Q0, big.solution.log_det_Q0, 1e-9);
+  EXPECT_GE(std::exp(small.solution.log_det_Q0 / 6), 0.8 * std::exp(big.solution.log_det_Q0 / 6) * (1 - 1e-6));
+  const guidance::PointingGuidance g(tight.s);
+  const FunnelNode& last = p.nodes().back();
+  auto bound = [&](const FunnelSynthesis& f) {
+    return ComputeTerminalPointingBound(QToPhysical(p, f.solution.Q.back()), last.sigma_nom,
+                                        g.PointingErrorDeg(last.sigma_nom, last.t))
+        .bound_deg;
+  };
+  EXPECT_LT(bound(small), 0.9 * bound(big));
+  EXPECT_LE(WorstVertexViolation(p, small.solution), kVertexTolerance);
+}
+
+}  // namespace
+}  // namespace rcvs::funnel
