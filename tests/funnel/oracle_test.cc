@@ -420,6 +420,7 @@ TEST(FillRatioOracle, TheRecordedKappaIsTheDiagonalFillOfTheCertificate) {
   s.synthesis.samples_per_interval = 300;
   s.synthesis.mu_search = false;
   s.synthesis.offset_budget_search = false;
+  s.synthesis.entry_fraction = 1.0;  // κ is the γ-iteration's, of its own (largest-entry) funnel
   const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
   const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect);
   const FunnelSynthesis syn = RunGammaIteration(p, *sdp::MakeSdpaBackend(), {});

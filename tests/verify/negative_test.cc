@@ -44,6 +44,7 @@ Certified MakeCertified(Formulation f) {
   {
     out->s = DefaultScenario();
     out->s.synthesis.formulation = f;
+    out->s.synthesis.entry_fraction = 1.0;  // the γ-iteration's own funnel (the premises below are its)
     out->s.horizon.nodes = 6;
     out->s.synthesis.samples_per_interval = 500;
     out->s.synthesis.mu_search = false;
