@@ -81,6 +81,10 @@ struct IntervalMultipliers {
   double offset = 0.0;
   std::array<double, 3> offset_c{};
   double defect = 0.0;
+  /// Σβ + β_d: what the offsets and the defect take of the budget α (the budget row is α − this ≥ 0).
+  double OffsetBudgetSpent(bool fixed_gain) const {
+    return (fixed_gain ? offset_c[0] + offset_c[1] + offset_c[2] : offset) + defect;
+  }
 };
 
 /// The Minkowski split of formulation "iss" (docs/theory.md § Bounded-disturbance form): an error

@@ -112,8 +112,7 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
   // Accepted only through the exact vertex check (and the error rows) with the multipliers.
   auto passes = [&](const IntervalMultipliers& im) {
     if (c.iss()) {  // Σ_c β_c + β_d ≤ α
-      const double spent = im.offset_c[0] + im.offset_c[1] + im.offset_c[2] + im.defect;
-      if (c.offset_budget - spent < -tol * std::max(1.0, c.offset_budget)) return false;
+      if (c.offset_budget - im.OffsetBudgetSpent(true) < -tol * std::max(1.0, c.offset_budget)) return false;
     }
     for (int ch = 0; ch < errormodel::kNumErrorChannels && !c.iss(); ++ch) {
       if (c.mu * im.lambda_c[ch] - c.R_c[j][ch] * im.alpha_c[ch] < -tol * std::max(1.0, c.mu * im.lambda_c[ch])) return false;
@@ -176,7 +175,7 @@ std::optional<std::string> IntervalCheck::LmiGainFailure() const {
   const MatX &Y0 = sol.Y[j], &Y1 = sol.Y[j + 1];
   auto passes = [&](const IntervalMultipliers& im) {
     if (im.tau_e - c.k_bar * c.k_bar * im.lambda < -tol * std::max(1.0, im.tau_e)) return false;
-    if (c.iss() ? c.offset_budget - im.offset - im.defect < -tol * std::max(1.0, c.offset_budget)
+    if (c.iss() ? c.offset_budget - im.OffsetBudgetSpent(false) < -tol * std::max(1.0, c.offset_budget)
                 : c.mu * im.lambda - c.R[j] * im.alpha < -tol * std::max(1.0, c.mu * im.lambda)) {
       return false;
     }

@@ -78,8 +78,7 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
     const auto& mu = sol.multipliers[j];
     if (c.iss()) {
-      const double spent = p.fixed_gain() ? mu.offset_c[0] + mu.offset_c[1] + mu.offset_c[2] + mu.defect : mu.offset + mu.defect;
-      const double budget = c.offset_budget - spent;
+      const double budget = c.offset_budget - mu.OffsetBudgetSpent(p.fixed_gain());
       upd(kMultiplierRows, p.fixed_gain() ? budget : std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, budget), t0);
     } else if (p.fixed_gain()) {
       for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) upd(kMultiplierRows, c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch], t0);
