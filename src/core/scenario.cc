@@ -235,7 +235,9 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("train", train.learning_rate, "learning_rate", "", "initial Adam step size").range(0, 1).open_lo(),
         RCVS_FIELD("train", train.val_fraction, "val_fraction", "", "fraction of S0 held out for validation and early stopping").range(0, 0.9).open_lo(),
         RCVS_FIELD("train", train.patience, "patience", "", "early stopping: epochs without a better validation loss").range(1, 10000),
-        RCVS_FIELD("train", train.threads, "threads", "", "torch threads for training (1 is fastest when the other core is busy)").range(1, 256),
+        RCVS_FIELD("train", train.threads, "threads", "", "workers computing the gradient shards in parallel (the weights do not depend on it)").range(1, 256),
+        RCVS_FIELD("train", train.shards, "shards", "", "gradient shards per batch, each computed on one worker and summed in a fixed order (the weights depend on it; at most train.batch)").range(1, 256),
+        RCVS_FIELD("train", train.portable_kernels, "portable_kernels", "", "pin LibTorch's and OpenBLAS's CPU kernels to AVX2 so that every x86-64 CPU with AVX2 trains the same weights (docs/perception.md, Reproducibility)"),
         RCVS_FIELD("train", train.max_minutes, "max_minutes", "min", "stop training after the epoch that crosses this wall time").range(0, 1e5).open_lo(),
         // [gyro]
         RCVS_FIELD("gyro", gyro.bias_max_rad_s, "bias_max_rad_s", "rad/s", "gyro bias bound per axis (bias uniform in [-b, b])").range(0, 1),
@@ -745,6 +747,10 @@ std::optional<std::string> Scenario::Validate() const {
                " s must be a whole number of periods; the certificate needs a frame at every node time)";
       }
     }
+  }
+  if (train.shards > train.batch) {
+    return "train.shards: " + std::to_string(train.shards) + " exceeds train.batch = " + std::to_string(train.batch) +
+           " (every gradient shard holds at least one image of the batch)";
   }
   if (orbit.j2 && orbit.truth_model != TruthModel::kTwoBody) {
     return "orbit.j2: J2 is only modelled by truth_model = \"two-body\" (truth_model is \"" +

@@ -232,7 +232,9 @@ struct TrainConfig {
   double learning_rate = 2e-3;    ///< [-] initial Adam step size
   double val_fraction = 0.1;      ///< [-] fraction of S0 held out for validation / early stopping
   int patience = 8;               ///< [-] early stopping: epochs without a better validation loss
-  int threads = 1;                ///< [-] torch threads (1 is fastest when the other core is busy)
+  int threads = 2;                ///< [-] workers computing the gradient shards (the weights do not depend on it)
+  int shards = 2;                 ///< [-] gradient shards per batch, summed in a fixed order (the weights depend on it)
+  bool portable_kernels = true;   ///< pin LibTorch's and OpenBLAS's CPU kernels to AVX2 (docs/perception.md § Reproducibility)
   double max_minutes = 9.0;       ///< [min] stop after the epoch that crosses this wall time
 };
 
