@@ -1,5 +1,5 @@
 // Pose-CNN speed: inference latency at batch 1 (goal ≤ 2 ms/image) and per image at
-// batch 16 and 64, for 1 and 2 torch threads, and training throughput (images/s over one epoch) at the
+// batch 16 and 64, for 1 and 2 workers (whole chunks or gradient shards each), and training throughput (images/s over one epoch) at the
 // default network options on 128×128 images.  Latency does not depend on the weights, so the
 // network is trained for one epoch on synthetic images (a bright disc on a noisy background).
 // ms per image = 1000 / images_per_s.  Run: build/release/bench/perception_bench

@@ -11,6 +11,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <mutex>
 #include <random>
@@ -21,6 +22,7 @@
 #include "core/error.h"
 #include "core/hash.h"
 #include "core/io.h"
+#include "core/parallel.h"
 
 namespace rcvs::perception {
 
@@ -30,26 +32,110 @@ using Vec6d = Eigen::Matrix<double, 6, 1>;
 
 constexpr int kOutputs = 9;          // 3 standardised position targets (P1) + 6-D rotation (P3)
 constexpr int kInferenceChunk = 64;  // images per forward pass in Predict (bounded memory)
+constexpr int kValidationChunk = 256;  // validation images per forward pass
 // Floors of the standardisation (P1) of y/x, z/x [-] (0.06°) and ln|r| [-] (1 % of the range).
 constexpr std::array<double, 3> kTargetStdFloor = {1e-3, 1e-3, 1e-2};
 constexpr double kCropThresholdDn = 16.0;  // [DN] gray level that counts for the window centroid
 constexpr char kMagic[8] = {'R', 'C', 'V', 'S', 'P', 'N', 'E', 'T'};
 
+// The CPU kernels (docs/perception.md § Reproducibility): chosen once per process, before the
+// first LibTorch operation, because each library reads its choice once.
+constexpr int kDnnlCpuIsaAvx2 = 0x7;  // dnnl_cpu_isa_avx2 of oneDNN 2.x's dnnl_types.h
+constexpr char kPortableOpenBlasCore[] = "Haswell";  // OpenBLAS's AVX2 + FMA kernels
+
+struct KernelChoice {
+  std::mutex mutex;
+  bool chosen = false;
+  bool portable = false;
+  std::string in_effect = "not chosen yet";
+};
+KernelChoice& Kernels() {
+  static KernelChoice k;
+  return k;
+}
+
+// Pins the three libraries that pick kernels by instruction set to AVX2: ATen's vectorised
+// kernels (ATEN_CPU_CAPABILITY, read at its first dispatch), oneDNN's JIT convolutions
+// (dnnl_set_max_cpu_isa, refused once oneDNN has generated a kernel) and OpenBLAS's GEMM.
+// Returns what is in effect.  Throws RunError when a library has already chosen.
+std::string PinKernelsToAvx2() {
+  if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return "portable unavailable (no AVX2)";
+  using SetIsa = int (*)(int);
+  const auto set_isa = reinterpret_cast<SetIsa>(FindLoadedSymbol("libdnnl.so.2", "dnnl_set_max_cpu_isa"));
+  if (set_isa == nullptr) return "portable unavailable (oneDNN's dnnl_set_max_cpu_isa not found)";
+  if (set_isa(kDnnlCpuIsaAvx2) != 0)
+    throw RunError("train.portable_kernels: oneDNN refused the AVX2 pin (dnnl_set_max_cpu_isa): it has already "
+                   "generated kernels in this process");
+  {
+    // ATen reads the variable at its first dispatch, which a reduction makes happen here; the
+    // environment is then restored (child processes see the user's).
+    const char* user = std::getenv("ATEN_CPU_CAPABILITY");
+    const std::string saved = user != nullptr ? user : "";
+    setenv("ATEN_CPU_CAPABILITY", "avx2", 1);
+    (void)torch::ones({16}).sum().item<float>();
+    if (user != nullptr) {
+      setenv("ATEN_CPU_CAPABILITY", saved.c_str(), 1);
+    } else {
+      unsetenv("ATEN_CPU_CAPABILITY");
+    }
+  }
+  const std::string core = SelectOpenBlasCore(kPortableOpenBlasCore);
+  if (!core.empty() && core != kPortableOpenBlasCore)
+    throw RunError("train.portable_kernels: OpenBLAS runs its " + core + " kernels after selecting " +
+                   kPortableOpenBlasCore);
+  return "portable (AVX2)";
+}
+
 // Process-wide runtime settings that matter for LibTorch 1.13 (docs/perception.md § Algorithm, Runtime):
 // glibc returns every large tensor buffer to the OS via mmap/munmap, which makes training ~3x
-// slower, and OpenBLAS's own thread pool fights torch's OpenMP threads.  Once per process.
+// slower; OpenBLAS's own thread pool fights the workers; and every LibTorch operation runs on
+// one intra-op thread, the parallelism being whole shards and chunks on workers, so that no
+// float sum depends on a thread count.  Once per process, before the first LibTorch operation.
 void ConfigureRuntimeOnce() {
   static std::once_flag once;
   std::call_once(once, [] {
     mallopt(M_MMAP_THRESHOLD, 32 << 20);
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
     SetOpenBlasThreads(1);
+    torch::set_num_threads(1);
   });
 }
 
-void SetTorchThreads(int threads) {
+void ChooseKernels(bool portable, bool explicit_request) {
+  KernelChoice& k = Kernels();
+  std::lock_guard<std::mutex> lock(k.mutex);
+  if (k.chosen) {
+    if (explicit_request && portable != k.portable)
+      throw RunError(std::string("train.portable_kernels = ") + (portable ? "true" : "false") +
+                     ": the process already runs " + k.in_effect +
+                     " kernels, chosen at its first use of LibTorch; one process runs one choice");
+    return;
+  }
+  k.in_effect = portable ? PinKernelsToAvx2() : "native";
+  k.portable = portable;
+  k.chosen = true;
   ConfigureRuntimeOnce();
-  if (torch::get_num_threads() != threads) torch::set_num_threads(threads);
+}
+
+// The default choice (portable) if nothing chose before; every entry point calls it first.
+void EnsureKernels() { ChooseKernels(true, false); }
+
+// A worker's first LibTorch call: its OpenMP thread count follows the process's (1), which a
+// new thread does not inherit (LibTorch sets it lazily per thread; oneDNN reads it directly).
+void OneTorchThreadHere() { (void)torch::get_num_threads(); }
+
+// f(i) for i in [0, n) on `threads` workers (inline when one is enough): each f(i) writes only
+// its own slot, so the results do not depend on the worker count.
+template <class F>
+void OnWorkers(int n, int threads, F&& f) {
+  if (threads <= 1 || n <= 1) {
+    for (int i = 0; i < n; ++i) f(i);
+    return;
+  }
+  ParallelFor(n, threads, [&](int i) {
+    OneTorchThreadHere();
+    f(i);
+  });
 }
 
 // LibTorch's default generator is one per process, and `rcvs sweep --jobs N` (or Python threads)
@@ -146,6 +232,14 @@ void ShuffleInPlace(std::vector<std::int64_t>& v, std::mt19937_64& rng) {
 
 }  // namespace
 
+void SelectKernels(bool portable) { ChooseKernels(portable, true); }
+
+std::string KernelsInEffect() {
+  KernelChoice& k = Kernels();
+  std::lock_guard<std::mutex> lock(k.mutex);
+  return k.in_effect;
+}
+
 std::optional<std::string> PoseNetOptions::Validate() const {
   if (input_px < 8 || input_px > 512 || (input_px & (input_px - 1)) != 0)
     return "PoseNetOptions::input_px = " + std::to_string(input_px) + ". Violated: input_px is a power of 2 in 8..512";
@@ -165,6 +259,8 @@ TrainOptions TrainOptions::FromConfig(const TrainConfig& tc) {
           .val_fraction = tc.val_fraction,
           .patience = tc.patience,
           .threads = tc.threads,
+          .shards = tc.shards,
+          .portable_kernels = tc.portable_kernels,
           .sensor = {},
           .max_seconds = 60.0 * tc.max_minutes,
           .on_epoch = {}};
@@ -187,6 +283,7 @@ std::optional<std::string> TrainOptions::Validate() const {
   if (!(val_fraction > 0.0 && val_fraction < 0.9)) return bad("val_fraction", val_fraction, "0 < val_fraction < 0.9");
   if (patience < 1) return bad("patience", patience, "patience >= 1");
   if (threads < 1 || threads > 256) return bad("threads", threads, "1 <= threads <= 256");
+  if (shards < 1 || shards > batch) return bad("shards", shards, "1 <= shards <= batch");
   if (!(gain_jitter >= 0.0 && gain_jitter < 1.0)) return bad("gain_jitter", gain_jitter, "0 <= gain_jitter < 1");
   if (!(extra_noise_fraction >= 0.0 && extra_noise_fraction <= 10.0))
     return bad("extra_noise_fraction", extra_noise_fraction, "0 <= extra_noise_fraction <= 10");
@@ -505,7 +602,7 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   if (auto e = impl->CheckImageSize()) throw InputError("PoseNet::Train: " + *e);
   CheckLabels(images, labels);
 
-  SetTorchThreads(o.threads);
+  SelectKernels(o.portable_kernels);
   std::mt19937_64 rng(o.seed);
 
   // Split: one seeded permutation, the first n_val images validate.
@@ -697,6 +794,8 @@ double PoseNet::Impl::TrainEpoch(TrainingSet& d, const TrainOptions& o, std::mt1
                                  double* lr_epoch) {
   net->train();
   ShuffleInPlace(d.train_idx, rng);
+  const std::vector<torch::Tensor> params = net->parameters();
+  const int shards = std::min(o.shards, d.batch);
   double loss_sum = 0.0;
   *lr_epoch = 0.0;
   for (int bi = 0; bi < d.steps_per_epoch; ++bi, ++step) {
@@ -708,13 +807,31 @@ double PoseNet::Impl::TrainEpoch(TrainingSet& d, const TrainOptions& o, std::mt1
     const std::vector<std::int64_t> ids(d.train_idx.begin() + bi * d.batch, d.train_idx.begin() + (bi + 1) * d.batch);
     const auto sel = torch::tensor(ids, torch::kInt64);
     auto dn = d.dn_all.index_select(0, sel);
-    if (o.augment) dn = augment(dn);
-    const auto out = net->forward(Standardise(dn));
-    const auto loss = LossTerms(out, d.target_t.index_select(0, sel), d.rrel_t.index_select(0, sel), o).mean();
-    optimizer.zero_grad();
-    loss.backward();
+    if (o.augment) dn = augment(dn);  // the whole batch's draws, in one order
+    const auto x = Standardise(dn);
+    const auto t = d.target_t.index_select(0, sel), r = d.rrel_t.index_select(0, sel);
+    // (L) the batch mean as the sum of the shards' sums / batch: shard k holds the images
+    // [k·B/K, (k+1)·B/K) and computes its gradient on one worker; the gradients are summed in
+    // shard order, whichever worker computed each.
+    std::vector<std::vector<torch::Tensor>> grads(shards);
+    std::vector<double> shard_loss(shards);
+    OnWorkers(shards, o.threads, [&](int k) {
+      const std::int64_t b0 = k * std::int64_t{d.batch} / shards, b1 = (k + 1) * std::int64_t{d.batch} / shards;
+      const auto out = net->forward(x.slice(0, b0, b1));
+      const auto loss = LossTerms(out, t.slice(0, b0, b1), r.slice(0, b0, b1), o).sum() / static_cast<double>(d.batch);
+      grads[k] = torch::autograd::grad({loss}, params);
+      shard_loss[k] = loss.item<double>();
+    });
+    {
+      torch::NoGradGuard no_grad;
+      for (size_t i = 0; i < params.size(); ++i) {
+        torch::Tensor g = grads[0][i];
+        for (int k = 1; k < shards; ++k) g = g + grads[k][i];
+        params[i].mutable_grad() = g;
+      }
+    }
     optimizer.step();
-    loss_sum += loss.item<double>();
+    for (double l : shard_loss) loss_sum += l;
   }
   return loss_sum / d.steps_per_epoch;
 }
@@ -722,15 +839,20 @@ double PoseNet::Impl::TrainEpoch(TrainingSet& d, const TrainOptions& o, std::mt1
 // The loss on the validation split (no augmentation, batches of 256): st's validation fields.
 void PoseNet::Impl::Validate(const TrainingSet& d, const TrainOptions& o, EpochStats& st) {
   net->eval();
-  double val_pos = 0.0, val_rot = 0.0;
-  {
+  // Chunks of kValidationChunk on the workers, their sums added in chunk order.
+  const int chunks = (d.n_val + kValidationChunk - 1) / kValidationChunk;
+  std::vector<double> pos(chunks), rot(chunks);
+  OnWorkers(chunks, o.threads, [&](int c) {
     torch::NoGradGuard no_grad;
-    for (int b0 = 0; b0 < d.n_val; b0 += 256) {
-      const int b1 = std::min(d.n_val, b0 + 256);
-      const auto out = net->forward(d.x_val.slice(0, b0, b1));
-      val_pos += PositionTerm(out, d.t_val.slice(0, b0, b1)).sum().item<double>();
-      val_rot += RotationTerm(out, d.r_val.slice(0, b0, b1)).sum().item<double>();
-    }
+    const int b0 = c * kValidationChunk, b1 = std::min(d.n_val, b0 + kValidationChunk);
+    const auto out = net->forward(d.x_val.slice(0, b0, b1));
+    pos[c] = PositionTerm(out, d.t_val.slice(0, b0, b1)).sum().item<double>();
+    rot[c] = RotationTerm(out, d.r_val.slice(0, b0, b1)).sum().item<double>();
+  });
+  double val_pos = 0.0, val_rot = 0.0;
+  for (int c = 0; c < chunks; ++c) {
+    val_pos += pos[c];
+    val_rot += rot[c];
   }
   st.val_position_loss = val_pos / d.n_val;
   st.val_rotation_loss = val_rot / d.n_val;
@@ -738,20 +860,20 @@ void PoseNet::Impl::Validate(const TrainingSet& d, const TrainOptions& o, EpochS
 }
 
 std::vector<RelativePose> PoseNet::Predict(const std::vector<const render::Image*>& images) const {
-  SetTorchThreads(impl_->inference_threads);
-  c10::InferenceMode guard;
-  std::vector<RelativePose> poses;
-  poses.reserve(images.size());
-  for (size_t b0 = 0; b0 < images.size(); b0 += kInferenceChunk) {
-    const size_t b1 = std::min(images.size(), b0 + kInferenceChunk);
-    for (size_t i = b0; i < b1; ++i)
-      if (images[i] == nullptr) throw InputError("PoseNet::Predict: images[" + std::to_string(i) + "] is null");
+  EnsureKernels();
+  for (size_t i = 0; i < images.size(); ++i)
+    if (images[i] == nullptr) throw InputError("PoseNet::Predict: images[" + std::to_string(i) + "] is null");
+  std::vector<RelativePose> poses(images.size());
+  const int chunks = static_cast<int>((images.size() + kInferenceChunk - 1) / kInferenceChunk);
+  OnWorkers(chunks, impl_->inference_threads, [&](int k) {
+    c10::InferenceMode guard;
+    const size_t b0 = static_cast<size_t>(k) * kInferenceChunk, b1 = std::min(images.size(), b0 + kInferenceChunk);
     const auto in = impl_->Prepare(images, b0, b1);
     const auto out = impl_->net->forward(impl_->Standardise(in.pixels)).contiguous();
     const float* o = out.data_ptr<float>();
     const float* c = in.window_centre.data_ptr<float>();
-    for (size_t i = b0; i < b1; ++i) poses.push_back(impl_->Decode(o + kOutputs * (i - b0), c + 2 * (i - b0)));
-  }
+    for (size_t i = b0; i < b1; ++i) poses[i] = impl_->Decode(o + kOutputs * (i - b0), c + 2 * (i - b0));
+  });
   return poses;
 }
 
@@ -813,7 +935,7 @@ PoseNet PoseNet::Load(const std::filesystem::path& path, int expected_width_px, 
   constexpr std::uint64_t kShortBasis = 1469598103934665603ull;
   if (Fnv1a64(payload) != checksum && Fnv1a64(payload, kShortBasis) != checksum)
     throw InputError(where + " is corrupt (weights checksum mismatch)");
-  ConfigureRuntimeOnce();
+  EnsureKernels();
   impl->net = Net(impl->opt);
   try {
     torch::serialize::InputArchive archive;

@@ -64,8 +64,9 @@ struct TrainOptions {
   double val_fraction = TrainConfig{}.val_fraction;  ///< [-] fraction of the images held out for validation / early stopping
   int patience = TrainConfig{}.patience;  ///< [-] stop after this many epochs without a better validation loss
   std::uint64_t seed = 1;          ///< [-] initial weights, split, shuffling and augmentation
-  int threads = TrainConfig{}.threads;  ///< [-] torch intra-op threads (same seed + same threads → same weights; see
-                                   ///<     docs/perception.md § Measured: 2 threads were slower on 2 cores)
+  int threads = TrainConfig{}.threads;  ///< [-] workers computing the gradient shards; the weights do not depend on it
+  int shards = TrainConfig{}.shards;    ///< [-] gradient shards per batch, summed in a fixed order (1 <= shards <= batch)
+  bool portable_kernels = TrainConfig{}.portable_kernels;  ///< SelectKernels(portable_kernels) before the training
   bool augment = true;             ///< sensor-model augmentation (exposure jitter + extra shot/read noise)
   double gain_jitter = 0.15;       ///< [-] exposure gain drawn log-uniformly in [1/(1+j), 1+j]
   double extra_noise_fraction = 0.5;  ///< [-] extra noise variance as a fraction of the sensor's own (Poisson + read)
@@ -97,6 +98,19 @@ Mat3 LineOfSightDcm(const Vec3& r_TB_C);
 /// Angle [rad] of the rotation dcm_a^T dcm_b (the attitude error between two DCMs).
 double RotationAngleBetween(const Mat3& dcm_a, const Mat3& dcm_b);
 
+/// The CPU kernels LibTorch and OpenBLAS run in this process (docs/perception.md § Reproducibility).
+/// portable = true pins them to AVX2 (oneDNN's maximum ISA, ATen's CPU capability, OpenBLAS's
+/// Haswell core), so that every x86-64 CPU with AVX2 and FMA computes the same floats; false leaves
+/// each library to pick what the CPU offers.  The libraries read the choice once, at their first
+/// use, so it is made once per process: by the first call, or else portable by the first training,
+/// loading or prediction.  Throws RunError if a later call asks for the other choice.  OpenBLAS's
+/// core is process-wide: the SDP solvers run on it too.
+void SelectKernels(bool portable);
+
+/// The choice in effect, for logs and records: "portable (AVX2)", "portable unavailable (no AVX2)",
+/// "native" or "not chosen yet".
+std::string KernelsInEffect();
+
 class PoseNet {
  public:
   /// Trains a network on images (all of one size) and their labels; see docs/perception.md.
@@ -118,7 +132,8 @@ class PoseNet {
   /// truncated or corrupt file.
   static PoseNet Load(const std::filesystem::path& path, int expected_width_px, int expected_height_px);
 
-  /// Torch intra-op threads used by Predict (default 1: best latency at batch 1).
+  /// Workers of Predict (default 1), each taking whole chunks of 64 images on one LibTorch
+  /// thread: the predictions do not depend on it.
   void set_inference_threads(int threads);
 
   const PoseNetOptions& options() const;

@@ -9,6 +9,7 @@
 #include "core/io.h"
 #include "core/json_io.h"
 #include "errormodel/error_model.h"
+#include "perception/pose_net.h"
 #include "pipeline/pipeline.h"
 #include "report/report.h"
 
@@ -35,35 +36,50 @@ errormodel::ErrorProfile LoadErrorProfile(const RunContext& ctx, const guidance:
   return errormodel::SyntheticErrorProfile(ctx.scenario, nominal);
 }
 
+namespace {
+
+// Every stage runs on the CPU kernels train.portable_kernels chooses (docs/perception.md
+// § Reproducibility), chosen before its first LibTorch or BLAS call: the CNN's, and OpenBLAS's
+// for the SDP solvers too, so that a stage run alone computes what it computes in `rcvs run`.
+void AddOnChosenKernels(StageRunner& r, StageDef def) {
+  def.run = [run = std::move(def.run)](const RunContext& ctx) {
+    perception::SelectKernels(ctx.scenario.train.portable_kernels);
+    return run(ctx);
+  };
+  r.Add(std::move(def));
+}
+
+}  // namespace
+
 StageRunner MakeStageRunner() {
   StageRunner r;
-  r.Add({.name = "nominal",
+  AddOnChosenKernels(r, {.name = "nominal",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
                       "controller"},
          .artifacts = {"nominal.csv"},
          .run = RunNominalStage});
-  r.Add({.name = "dataset",
+  AddOnChosenKernels(r, {.name = "dataset",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "initial",
                       "guidance", "controller", "render", "dataset", "scaling", "seeds"},
          .upstream = {"nominal"},
          .artifacts = {"dataset/S0/labels.csv", "dataset/S1/labels.csv", "dataset/S2/labels.csv"},
          .run = RunDatasetStage,
          .artifact_dirs = {"dataset/S0", "dataset/S1", "dataset/S2"}});
-  r.Add({.name = "train",
+  AddOnChosenKernels(r, {.name = "train",
          .sections = {"camera", "render", "train", "seeds"},
          .upstream = {"dataset"},
          .artifacts = {"model.rcvsnet", "training_curve.csv"},
          .run = RunTrainStage});
   // [horizon] and [verify]: the calibration counts the in-loop measurements per vision run as
   // horizon.duration_s × verify.vision_rate_hz (error_model.json's calibration.per_run_bound).
-  r.Add({.name = "errmodel",
+  AddOnChosenKernels(r, {.name = "errmodel",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "gyro", "errmodel", "scaling",
                       "verify", "seeds"},
          .upstream = {"nominal", "dataset", "train"},
          .artifacts = {"error_model.json", "error_samples.csv"},
          .run = RunErrmodelStage,
          .code_version = "3"});  // each code version's meaning: docs/sweep.md § Code versions
-  r.Add({.name = "synthesize",
+  AddOnChosenKernels(r, {.name = "synthesize",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
                       "scaling", "synthesis", "synthetic_error", "seeds"},
          .upstream = {"nominal", "errmodel"},
@@ -72,7 +88,7 @@ StageRunner MakeStageRunner() {
          .code_version = "5"});
   // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
   // uncertified tracking law flown on the same estimates beside the certified one.
-  r.Add({.name = "verify",
+  AddOnChosenKernels(r, {.name = "verify",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
                       "scaling", "synthesis", "synthetic_error", "verify", "seeds"},
          .upstream = {"nominal", "errmodel", "synthesize"},
@@ -82,7 +98,7 @@ StageRunner MakeStageRunner() {
                           .sections = {"target", "render", "gyro", "controller"},
                           .upstream = {"train"}}},
          .code_version = "2"});
-  r.Add({.name = "report",
+  AddOnChosenKernels(r, {.name = "report",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render",
                       "scaling", "synthesis", "synthetic_error", "seeds"},
          .upstream = {"nominal", "errmodel", "synthesize", "verify"},

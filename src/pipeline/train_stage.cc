@@ -55,8 +55,9 @@ int RunTrainStage(const RunContext& ctx) {
   double best = 0.0;
   for (const auto& e : curve)
     if (e.best) best = e.val_loss;
-  spdlog::info("train: {} epochs, best validation loss {:.4f}, model written in {:.1f} s", curve.size(), best,
-               clock.Seconds());
+  spdlog::info("train: {} epochs, best validation loss {:.4f}, model written in {:.1f} s ({} shards on {} workers, {} "
+               "kernels)",
+               curve.size(), best, clock.Seconds(), tc.shards, tc.threads, perception::KernelsInEffect());
   if (!ctx.quiet) {
     std::printf("train: %zu epochs on %zu S0 images, best validation loss %.4f, %.1f s -> %s\n", curve.size(),
                 images.size(), best, clock.Seconds(), (ctx.out_dir / "model.rcvsnet").c_str());

@@ -86,6 +86,25 @@ TEST(PerceptionCli, DatasetTrainErrmodelWriteTheirArtifactsAndCache) {
     }
   }
 
+  // One training worker instead of the default two (train.threads): the same model file, and the
+  // same CNN predictions on S1 and S2 (every sample's error in error_samples.csv), byte for byte
+  // (docs/perception.md § Reproducibility).
+  {
+    std::string one_worker = kTiny;
+    const std::string train_section = "[train]\n";
+    one_worker.insert(one_worker.find(train_section) + train_section.size(), "threads = 1\n");
+    std::ofstream(d / "tiny_1.toml") << one_worker;
+    fs::copy(d / "run", d / "run_1", fs::copy_options::recursive);
+    const std::string args_1 = " --scenario " + (d / "tiny_1.toml").string() + " --out " + (d / "run_1").string();
+    const CmdResult tr_1 = Rcvs("train" + args_1);
+    ASSERT_EQ(tr_1.status, 0) << tr_1.out;
+    EXPECT_NE(tr_1.out.find("train: 4 epochs"), std::string::npos) << "the stage ran again: " << tr_1.out;
+    const CmdResult em_1 = Rcvs("errmodel --force" + args_1);
+    ASSERT_EQ(em_1.status, 0) << em_1.out;
+    for (const char* f : {"model.rcvsnet", "error_samples.csv"})
+      EXPECT_TRUE(rcvs::ReadFile(d / "run" / f, f) == rcvs::ReadFile(d / "run_1" / f, f)) << f << " differs";
+  }
+
   // The composed map on images it has never seen: states x = x̄(t) + D⁻¹η̃ at the stamps, η̃ in the
   // safe set, rendered here (in memory, not through the dataset's PNGs) and measured with
   // PerceptionMap::Measure (single image) and MeasureBatch; the error must be within the bound the

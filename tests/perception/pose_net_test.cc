@@ -150,14 +150,17 @@ TEST(PoseNetOptions, DefaultsAreValid) {
 // Every [train] setting reaches the options (the time limit in seconds).
 TEST(PoseNetOptions, TrainOptionsFromConfigTakeEveryTrainSetting) {
   const TrainConfig tc{
-      .epochs = 7, .batch = 5, .learning_rate = 3e-4, .val_fraction = 0.25, .patience = 3, .threads = 2, .max_minutes = 1.5};
+      .epochs = 7, .batch = 5, .learning_rate = 3e-4, .val_fraction = 0.25, .patience = 3, .threads = 3, .shards = 4,
+      .portable_kernels = false, .max_minutes = 1.5};
   const TrainOptions o = TrainOptions::FromConfig(tc);
   EXPECT_EQ(o.epochs, 7);
   EXPECT_EQ(o.batch, 5);
   EXPECT_EQ(o.learning_rate, 3e-4);
   EXPECT_EQ(o.val_fraction, 0.25);
   EXPECT_EQ(o.patience, 3);
-  EXPECT_EQ(o.threads, 2);
+  EXPECT_EQ(o.threads, 3);
+  EXPECT_EQ(o.shards, 4);
+  EXPECT_FALSE(o.portable_kernels);
   EXPECT_EQ(o.max_seconds, 90.0);
 }
 
@@ -356,6 +359,116 @@ TEST(PoseNet, TrainingsRunningAtOnceInOneProcessGiveTheLoneTrainingsPredictions)
     ASSERT_EQ(at_once_a[i].dcm_CT, lone_a[i].dcm_CT) << i;
     ASSERT_EQ(at_once_b[i].r_TB_C, lone_b[i].r_TB_C) << i;
     ASSERT_EQ(at_once_b[i].dcm_CT, lone_b[i].dcm_CT) << i;
+  }
+}
+
+// The predictions as bytes (r_TB_C and dcm_CT of each), for byte-equality checks.
+std::string PredictionBytes(const std::vector<RelativePose>& poses) {
+  std::string b;
+  for (const auto& p : poses) {
+    b.append(reinterpret_cast<const char*>(p.r_TB_C.data()), 3 * sizeof(double));
+    b.append(reinterpret_cast<const char*>(p.dcm_CT.data()), 9 * sizeof(double));
+  }
+  return b;
+}
+
+// Held-out images (another seed), more than two inference chunks of 64.
+const std::vector<Sample>& HeldOut() {
+  static const std::vector<Sample> d = MakeDataset(150, 43);
+  return d;
+}
+
+TrainOptions ShardedTraining() {
+  TrainOptions o = TinyTraining();
+  o.epochs = 4;
+  o.shards = 4;
+  return o;
+}
+
+// The gradient of a batch is the sum of its shards' in shard order: the model file does not
+// depend on how many workers compute the shards, nor the predictions on how many workers run
+// the chunks (docs/perception.md § Reproducibility).
+TEST(PoseNet, ModelFileAndPredictionsDoNotDependOnTheWorkerCount) {
+  const auto d = Dataset();
+  TrainOptions o = ShardedTraining();
+  const fs::path p1 = TempPath("workers1.rcvsnet"), p2 = TempPath("workers2.rcvsnet");
+  o.threads = 1;
+  PoseNet one = PoseNet::Train(Images(d), Labels(d), TinyNet(), o);
+  o.threads = 2;
+  PoseNet two = PoseNet::Train(Images(d), Labels(d), TinyNet(), o);
+  one.Save(p1);
+  two.Save(p2);
+  const std::string b1 = ReadBytes(p1), b2 = ReadBytes(p2);
+  EXPECT_GT(b1.size(), 1000u);
+  EXPECT_TRUE(b1 == b2) << "the model files of 1 and 2 workers differ";
+  two.set_inference_threads(2);
+  EXPECT_TRUE(PredictionBytes(one.Predict(Images(HeldOut()))) == PredictionBytes(two.Predict(Images(HeldOut()))))
+      << "the predictions of 1 and 2 workers differ";
+  fs::remove(p1);
+  fs::remove(p2);
+}
+
+// The child process of the next test: trains ShardedTraining() on 2 workers with the kernels
+// RCVS_POSE_NET_CHILD_PORTABLE (1 or 0) asks for, writes the model file to
+// RCVS_POSE_NET_CHILD_OUT and the held-out predictions to that path + ".poses".
+TEST(PoseNetKernelsChild, TrainsAndWritesTheModelAndPredictions) {
+  const char* out = std::getenv("RCVS_POSE_NET_CHILD_OUT");
+  const char* portable = std::getenv("RCVS_POSE_NET_CHILD_PORTABLE");
+  if (out == nullptr || portable == nullptr)
+    GTEST_SKIP() << "the child process of PoseNet.ModelFilesAreEqualWithTheIsaPinnedToAvx2AndLeftToTheCpu";
+  SelectKernels(std::string(portable) == "1");
+  const auto d = Dataset();
+  TrainOptions o = ShardedTraining();
+  o.threads = 2;
+  o.portable_kernels = std::string(portable) == "1";
+  const PoseNet net = PoseNet::Train(Images(d), Labels(d), TinyNet(), o);
+  net.Save(out);
+  WriteBytes(std::string(out) + ".poses", PredictionBytes(net.Predict(Images(HeldOut()))));
+}
+
+// An AVX2 machine, emulated on an AVX-512 one (the libraries' own variables cap oneDNN, ATen and
+// OpenBLAS at AVX2 from the start of a process), trains byte for byte the model file of the
+// machine left to itself when the kernels are portable; left native they differ, which is what
+// the pin is for.  Each training runs in a child process (this test binary, filtered to the
+// test above), because the libraries read their choice once per process.
+TEST(PoseNet, ModelFilesAreEqualWithTheIsaPinnedToAvx2AndLeftToTheCpu) {
+  if (!__builtin_cpu_supports("avx512f"))
+    GTEST_SKIP() << "the CPU has no AVX-512, so an AVX2 pin changes nothing to compare";
+  char exe[4096] = {};
+  ASSERT_GT(readlink("/proc/self/exe", exe, sizeof(exe) - 1), 0);
+  auto train = [&](bool portable, bool as_avx2) {
+    const fs::path out = TempPath(std::string("child_") + (portable ? "portable" : "native") + (as_avx2 ? "_avx2" : "_cpu"));
+    std::string cmd = "env -u ATEN_CPU_CAPABILITY -u DNNL_MAX_CPU_ISA -u ONEDNN_MAX_CPU_ISA -u OPENBLAS_CORETYPE ";
+    if (as_avx2) cmd += "DNNL_MAX_CPU_ISA=AVX2 ATEN_CPU_CAPABILITY=avx2 OPENBLAS_CORETYPE=Haswell ";
+    cmd += "RCVS_POSE_NET_CHILD_OUT=" + out.string() + " RCVS_POSE_NET_CHILD_PORTABLE=" + (portable ? "1" : "0") + " " +
+           exe + " --gtest_filter=PoseNetKernelsChild.TrainsAndWritesTheModelAndPredictions > " + out.string() +
+           ".log 2>&1";
+    const int status = std::system(cmd.c_str());
+    EXPECT_EQ(status, 0) << cmd << "\n" << ReadBytes(out.string() + ".log");
+    std::pair<std::string, std::string> r{ReadBytes(out), ReadBytes(out.string() + ".poses")};
+    for (const std::string ext : {"", ".poses", ".log"}) fs::remove(out.string() + ext);
+    return r;
+  };
+  const auto portable_avx2 = train(true, true), portable_cpu = train(true, false);
+  ASSERT_GT(portable_cpu.first.size(), 1000u);
+  EXPECT_TRUE(portable_avx2.first == portable_cpu.first) << "portable kernels: the model files differ";
+  EXPECT_TRUE(portable_avx2.second == portable_cpu.second) << "portable kernels: the predictions differ";
+  const auto native_avx2 = train(false, true), native_cpu = train(false, false);
+  EXPECT_FALSE(native_avx2.first == native_cpu.first) << "native kernels: AVX2 and AVX-512 trained the same file";
+}
+
+// The libraries read their kernel choice once: a later request for the other one is refused
+// with the setting's name, the same one again is not.
+TEST(PoseNetKernels, TheFirstChoiceHoldsForTheProcess) {
+  SelectKernels(true);
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) EXPECT_EQ(KernelsInEffect(), "portable (AVX2)");
+  EXPECT_NO_THROW(SelectKernels(true));
+  try {
+    SelectKernels(false);
+    FAIL();
+  } catch (const RunError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("train.portable_kernels = false: the process already runs portable", 0), 0u)
+        << e.what();
   }
 }
 
