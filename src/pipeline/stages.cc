@@ -1,5 +1,6 @@
 // The stage registry (which scenario sections and upstream stages each stage reads: the
 // runner's input hash is made of exactly these) and the loaders every stage shares.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -38,14 +39,19 @@ errormodel::ErrorProfile LoadErrorProfile(const RunContext& ctx, const guidance:
 
 namespace {
 
-// Every stage runs on the CPU kernels train.portable_kernels chooses (docs/perception.md
-// § Reproducibility), chosen before its first LibTorch or BLAS call: the CNN's, and OpenBLAS's
-// for the SDP solvers too, so that a stage run alone computes what it computes in `rcvs run`.
+// The stages that run LibTorch or the BLAS (train, errmodel, synthesize, verify) run on the CPU
+// kernels train.portable_kernels chooses (docs/perception.md § Reproducibility), chosen before
+// their first LibTorch or BLAS call: the CNN's, and OpenBLAS's for the SDP solvers too, so that
+// a stage run alone computes what it computes in `rcvs run`.  They declare [train] for it; the
+// others (nominal, dataset, report) choose nothing, so a first run's later train stage can
+// still choose either.
 void AddOnChosenKernels(StageRunner& r, StageDef def) {
-  def.run = [run = std::move(def.run)](const RunContext& ctx) {
-    perception::SelectKernels(ctx.scenario.train.portable_kernels);
-    return run(ctx);
-  };
+  if (std::find(def.sections.begin(), def.sections.end(), "train") != def.sections.end()) {
+    def.run = [run = std::move(def.run)](const RunContext& ctx) {
+      perception::SelectKernels(ctx.scenario.train.portable_kernels);
+      return run(ctx);
+    };
+  }
   r.Add(std::move(def));
 }
 
@@ -74,14 +80,14 @@ StageRunner MakeStageRunner() {
   // horizon.duration_s × verify.vision_rate_hz (error_model.json's calibration.per_run_bound).
   AddOnChosenKernels(r, {.name = "errmodel",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "gyro", "errmodel", "scaling",
-                      "verify", "seeds"},
+                      "verify", "seeds", "train"},
          .upstream = {"nominal", "dataset", "train"},
          .artifacts = {"error_model.json", "error_samples.csv"},
          .run = RunErrmodelStage,
          .code_version = "3"});  // each code version's meaning: docs/sweep.md § Code versions
   AddOnChosenKernels(r, {.name = "synthesize",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
-                      "scaling", "synthesis", "synthetic_error", "seeds"},
+                      "scaling", "synthesis", "synthetic_error", "seeds", "train"},
          .upstream = {"nominal", "errmodel"},
          .artifacts = {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
          .run = [](const RunContext& ctx) { return RunSynthesizeStage(ctx); },
@@ -90,7 +96,7 @@ StageRunner MakeStageRunner() {
   // uncertified tracking law flown on the same estimates beside the certified one.
   AddOnChosenKernels(r, {.name = "verify",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
-                      "scaling", "synthesis", "synthetic_error", "verify", "seeds"},
+                      "scaling", "synthesis", "synthetic_error", "verify", "seeds", "train"},
          .upstream = {"nominal", "errmodel", "synthesize"},
          .artifacts = {"verify.json", "mc_trajectories.csv"},
          .run = RunVerifyStage,
