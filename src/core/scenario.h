@@ -279,7 +279,7 @@ struct ScalingConfig {
 /// Funnel synthesis (docs/theory.md): constants of the corrected LMIs, the γ-iteration.
 /// All norms of η and e are taken in the scaled coordinates η̃ = D η, D = diag(1/σ_s·I, 1/ω_s·I).
 struct SynthesisConfig {
-  double decay_rate_per_s = 0.01;       ///< [1/s] λ_V: V̇ ≤ −λ_V V outside the μ-region (docs/theory.md item 6)
+  double decay_rate_per_s = 0.002;      ///< [1/s] λ_V: V̇ ≤ −λ_V V on ∂E_Q (iss) or outside the μ-region (paper) (docs/theory.md item 6)
   double eps = 0.0;                     ///< [-] ε of ‖e‖² ≤ (1+ε)s²‖η‖² + (1+1/ε)l² (docs/theory.md item 1); 0: per interval
   /// The decrease condition's form (docs/theory.md § Bounded-disturbance form).
   Formulation formulation = Formulation::kIss;
@@ -298,6 +298,9 @@ struct SynthesisConfig {
   /// the largest (the same bound, γ and constraints; docs/theory.md § Bounded-disturbance form,
   /// "Funnels that shrink"); 1: the largest-entry funnel itself.
   double entry_fraction = 0.9;
+  /// [-] entry_fraction < 1: rounds that re-prove γ on a bound between the tightened funnel and
+  /// the previous bound and tighten the exit again (docs/theory.md § Bounded-disturbance form).
+  int exit_refinements = 2;
   double gain_bound = 0.5;              ///< [-] k̄: ‖K̃‖ ≤ k̄ in scaled coordinates, γ_e = k̄ (docs/theory.md item 8)
   double kappa_tol = 0.5;               ///< [-] fill-ratio tolerance of Algorithm 1
   double contraction = 0.8;             ///< [-] ζ: Q_max ← ζ Q_max when not converged (docs/theory.md item 5)

@@ -74,50 +74,104 @@ void ExplainInfeasibleStart(const FunnelProblem& p, QProblemInput in, const sdp:
 // solved again for the least certified terminal pointing bound with the entry volume kept at
 // synthesis.entry_fraction of that largest one.  The bound θ_nom + g(c₁ + ρ³ + 2ρ²p) is increasing
 // in z = c₁² = λmax(W Q̃(tf) Wᵀ) and in r = λmax(Q̃_σσ(tf)) (ρ = σ_s √r); it is minimised through
-// its first-order model w_z z + w_r r at the current funnel, re-linearised once.  Each funnel
-// passes the same checks as any Q-problem solution (SolveQProblem).
+// its first-order model w_z z + w_r r at the current funnel, re-linearised once.
+//
+// The tightened funnel is far inside the bound its γ was proved on (near tf by the factor the exit
+// shrank), so each of synthesis.exit_refinements rounds moves the bound to B ← θB + (1 − θ)Q̃
+// (θ = kExitBoundKeep: between the funnel and the old bound, so it stays inside Q_max and the
+// funnel stays strictly inside it), re-proves γ on it (smaller, it is a bound on a smaller set) and
+// tightens again.  The previous funnel is feasible for the new problem (smaller γ, inside the new
+// bound, the same entry), so a round can only lower the objective; a round that does not solve
+// keeps the previous funnel with its own bound and γ.  Each funnel passes the same checks as any
+// Q-problem solution (SolveQProblem), and verify re-proves γ on the bound the file records.
+constexpr double kExitBoundKeep = 0.25;
+
 void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
                  QProblemInput in, FunnelSynthesis* out) {
   const auto& syn = p.scenario().synthesis;
+  const bool iss = syn.formulation == Formulation::kIss;
   in.bound = out->bound;
   in.gamma = out->solution.gamma;
   in.entry_floor = syn.entry_fraction * std::exp(out->solution.log_det_Q0 / 6.0);
-  const ExitConstraint ex = MakeExitConstraint(p, in.bound.back(), 1.0);
   const double sigma_s = p.scenario().scaling.sigma_scale;
   const double p_perp = p.nodes().back().sigma_nom.tail<2>().norm();
   Stopwatch clock;
   const double log_det_max = out->solution.log_det_Q0;
-  bool tightened = false;
-  std::string why;
-  for (int pass = 0; pass < 2; ++pass) {
-    const Mat6& Qf = out->solution.Q.back();
-    const double z = std::max(LambdaMax(MatX(ex.W * Qf * ex.W.transpose())), 1e-300);
-    const double r = std::max(LambdaMax(Mat3(Qf.topLeftCorner<3, 3>())), 1e-300);
+  // The first-order model of the bound at the funnel Qf (its terminal node), into `q`.
+  auto linearise_at = [&](const Mat6& Qf_tf, QProblemInput* q) {
+    const ExitConstraint ex = MakeExitConstraint(p, q->bound.back(), 1.0);
+    const double z = std::max(LambdaMax(MatX(ex.W * Qf_tf * ex.W.transpose())), 1e-300);
+    const double r = std::max(LambdaMax(Mat3(Qf_tf.topLeftCorner<3, 3>())), 1e-300);
     const double c1 = std::sqrt(z), rho = sigma_s * std::sqrt(r);
-    // ∂/∂z of c₁ = √z, ∂/∂r of ρ³ + 2ρ²p; normalised so that the cost is 1 at the current funnel.
-    const double wz = c1 / (2.0 * z), wr = (1.5 * rho * rho * rho + 2.0 * rho * rho * p_perp) / r;
+    // ∂/∂z of c₁ = √z, ∂/∂r of ρ³/3 + ρ²p (times r); normalised so that the cost is 1 at the
+    // current funnel.
+    const double wz = c1 / (2.0 * z), wr = (0.5 * rho * rho * rho + rho * rho * p_perp) / r;
     const double unit = wz * z + wr * r;
-    in.exit_weight_z = wz * z / unit;
-    in.exit_weight_r = wr * r / unit;
-    in.exit_scale_z = z;
-    in.exit_scale_r = r;
-    QProblemSolution tight = SolveQProblem(p, in, backend, opt.solver);
+    q->exit_weight_z = wz * z / unit;
+    q->exit_weight_r = wr * r / unit;
+    q->exit_scale_z = z;
+    q->exit_scale_r = r;
+  };
+  // A solved tightening becomes the funnel, with the bound and γ it was solved on.
+  int solves = 0;
+  std::string why;
+  auto accept = [&](QProblemSolution tight, const QProblemInput& q, std::vector<RemainderBound> remainder) {
+    tight.log_det_Q0 = std::log(tight.Q[0].determinant());
+    out->solution = std::move(tight);
+    out->bound = q.bound;
+    out->remainder = std::move(remainder);
+    in = q;
+    ++solves;
+  };
+  // Round 0: linearised at the largest-entry funnel, then once more at that tightening (a
+  // re-linearisation that does not solve keeps the first).
+  for (int pass = 0; pass < 2; ++pass) {
+    QProblemInput q = in;
+    linearise_at(out->solution.Q.back(), &q);
+    QProblemSolution tight = SolveQProblem(p, q, backend, opt.solver);
     if (!tight.ok()) {
       why = tight.message;
       break;
     }
-    tight.log_det_Q0 = std::log(tight.Q[0].determinant());
-    out->solution = std::move(tight);
-    tightened = true;
+    accept(std::move(tight), q, out->remainder);
   }
-  if (tightened) {
+  // Refinements: γ re-proved on a bound between the funnel and the previous bound; the model's
+  // weights kept (the previous funnel stays feasible, so the objective cannot rise).
+  int rounds = 0;
+  for (int round = 1; round <= syn.exit_refinements && solves > 0; ++round) {
+    QProblemInput q = in;
+    for (size_t k = 1; k < q.bound.size(); ++k)
+      q.bound[k] = kExitBoundKeep * in.bound[k] + (1.0 - kExitBoundKeep) * out->solution.Q[k];
+    std::vector<RemainderBound> remainder = RigorousRemainderBound(p, q.bound, iss ? 0.0 : q.mu);
+    q.gamma.clear();
+    for (const RemainderBound& rb : remainder) q.gamma.push_back(rb.gamma);
+    QProblemSolution tight = SolveQProblem(p, q, backend, opt.solver);
+    if (!tight.ok()) {
+      why = "refinement " + std::to_string(round) + ": " + tight.message;
+      break;
+    }
+    accept(std::move(tight), q, std::move(remainder));
+    rounds = round;
+  }
+  if (rounds > 0) {
+    // The sampled γ (a lower bound of the same supremum, reported beside the rigorous one) on the
+    // bound the funnel now records.
+    MProblemOptions mo;
+    mo.samples_per_interval = syn.samples_per_interval;
+    mo.threads = opt.threads;
+    mo.seed = opt.seed + 1000003u;
+    out->mproblem = SolveMProblem(p, out->bound, mo);
+  }
+  if (solves > 0) {
     out->entry_max_log_det_Q0 = log_det_max;
-    out->message += "; exit tightened at entry_fraction " + FormatShort(syn.entry_fraction);
+    out->message += "; exit tightened at entry_fraction " + FormatShort(syn.entry_fraction) +
+                    (rounds > 0 ? " with gamma re-proved " + std::to_string(rounds) + " times" : "");
   } else {
     out->message += "; the exit tightening did not solve (" + why + "): the largest-entry funnel is kept";
   }
-  spdlog::info("synthesize: exit tightening at entry fraction {}: {} in {:.1f} s", syn.entry_fraction,
-               tightened ? "done" : "not solved", clock.Seconds());
+  spdlog::info("synthesize: exit tightening at entry fraction {}: {} solves, {} of {} refinements{} in {:.1f} s",
+               syn.entry_fraction, solves, rounds, syn.exit_refinements, why.empty() ? "" : " (last: " + why + ")",
+               clock.Seconds());
 }
 
 }  // namespace
@@ -185,17 +239,34 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   Stopwatch qc;
   std::vector<QProblemSolution> starts;
   QProblemSolution last_fail;
-  for (double mu : mus) {
-    set_start(&in, mu);
+  std::vector<double> start_log_det(mus.size(), -INFINITY);  // -∞: not tried or not solved
+  std::vector<bool> tried_mu(mus.size(), false);
+  auto try_start = [&](size_t i) {
+    if (i >= mus.size() || tried_mu[i]) return;
+    tried_mu[i] = true;
+    set_start(&in, mus[i]);
     QProblemSolution cand = SolveQProblem(p, in, backend, opt.solver);
-    out.mu_search.push_back({mu, cand.result.status, cand.ok() ? cand.log_det_Q0 : 0.0});
-    spdlog::info("synthesize: {} = {:.4g}: {}{}", start_name, mu, to_string(cand.result.status),
+    out.mu_search.push_back({mus[i], cand.result.status, cand.ok() ? cand.log_det_Q0 : 0.0});
+    spdlog::info("synthesize: {} = {:.4g}: {}{}", start_name, mus[i], to_string(cand.result.status),
                  cand.ok() ? fmt::format(", log det Q0 {:.3f}", cand.log_det_Q0) : "");
     if (cand.ok()) {
+      start_log_det[i] = cand.log_det_Q0;
       starts.push_back(std::move(cand));
     } else {
       last_fail = std::move(cand);
     }
+  };
+  if (iss && mus.size() == 5) {
+    // The offset budget's window (MuCandidates): α₀ and its neighbours first, then outwards only
+    // where a neighbour beat α₀ (or where none of the three solved); the same candidates, the
+    // one chosen is among them.
+    for (size_t i : {2, 1, 3}) try_start(i);
+    const auto best = std::max_element(start_log_det.begin(), start_log_det.begin() + 4) - start_log_det.begin();
+    const bool none = starts.empty();
+    if (none || best == 1) try_start(0);
+    if (none || best == 3) try_start(4);
+  } else {
+    for (size_t i = 0; i < mus.size(); ++i) try_start(i);
   }
   if (starts.empty()) {
     record(0, last_fail, nullptr, qc.Seconds());
@@ -267,11 +338,22 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       out.message += std::string("; the last infeasible Q-problem (") + start_name + " = " +
                      FormatShort(start_of(*last_infeasible)) + "): " + out.diagnosis->Summary();
     }
-  } else if (syn.entry_fraction < 1.0) {
-    TightenExit(p, backend, opt, in, &out);
+  } else {
+    out.final_input = in;
+    if (opt.tighten_exit) TightenFunnelExit(p, backend, opt, &out);
   }
   out.seconds = clock.Seconds();
   return out;
+}
+
+void TightenFunnelExit(const FunnelProblem& p, const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
+                       FunnelSynthesis* out) {
+  if (!out->converged || !out->final_input || p.scenario().synthesis.entry_fraction >= 1.0 ||
+      !std::isnan(out->entry_max_log_det_Q0))
+    return;
+  Stopwatch clock;
+  TightenExit(p, backend, opt, *out->final_input, out);
+  out->seconds += clock.Seconds();
 }
 
 FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::NominalTrajectory& nominal, const errormodel::ErrorProfile& errors,
@@ -287,6 +369,12 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
                                             ? std::vector<GainSource>{*s.synthesis.gain_schedule}
                                             : std::vector<GainSource>{GainSource::kTracking, GainSource::kLmi};
   const guidance::PointingGuidance guidance(s);
+  auto terminal_bound = [&](const FunnelProblem& p, const FunnelSynthesis& syn) {
+    const FunnelNode& last = p.nodes().back();
+    return ComputeTerminalPointingBound(QToPhysical(p, syn.solution.Q.back()), last.sigma_nom,
+                                        guidance.PointingErrorDeg(last.sigma_nom, last.t))
+        .bound_deg;
+  };
   std::vector<ChannelCandidate> tried;
   std::optional<FunnelSynthesis> best;
   double best_bound = INFINITY;
@@ -295,6 +383,7 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
     std::optional<FunnelSynthesis> best_gain;
     std::optional<FunnelProblem> best_gain_problem;
     double best_gain_bound = INFINITY;
+    size_t best_gain_index = 0;
     for (const NonlinearityChannel ch : channels) {
       FunnelProblem p(s, nominal, errors, ch, gain);
       spdlog::info("synthesize: gain schedule \"{}\", nonlinearity channel \"{}\"", EnumName(gain), EnumName(ch));
@@ -302,6 +391,7 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
       try {
         GammaIterationOptions o = opt;
         o.diagnose_every_mu = tried.empty();  // the others' messages name their binding family only
+        o.tighten_exit = false;               // only the channel kept is tightened (below)
         syn = RunGammaIteration(p, backend, o);
       } catch (const RunError& e) {
         // "auto": a fixed-gain candidate that cannot be posed (e.g. the error's torque alone
@@ -317,21 +407,31 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
         cand.binding = std::string(to_string(fr.family)) + (fr.advice.empty() ? "" : " (" + fr.advice + ")");
       }
       if (ok) {
-        const FunnelNode& last = p.nodes().back();
-        cand.terminal_bound_deg = ComputeTerminalPointingBound(QToPhysical(p, syn.solution.Q.back()), last.sigma_nom,
-                                                               guidance.PointingErrorDeg(last.sigma_nom, last.t))
-                                      .bound_deg;
-        spdlog::info("synthesize: {} / {}: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg", EnumName(gain),
-                     EnumName(ch), cand.log_det_Q0, cand.terminal_bound_deg);
+        cand.terminal_bound_deg = terminal_bound(p, syn);
+        spdlog::info("synthesize: {} / {}: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg (largest entry)",
+                     EnumName(gain), EnumName(ch), cand.log_det_Q0, cand.terminal_bound_deg);
       }
       tried.push_back(cand);
       if (!best_gain || (ok && (!best_gain->converged || syn.solution.log_det_Q0 > best_gain->solution.log_det_Q0))) {
         best_gain = std::move(syn);
         best_gain_problem.emplace(std::move(p));
         best_gain_bound = ok ? cand.terminal_bound_deg : INFINITY;
+        best_gain_index = tried.size() - 1;
       }
     }
     const bool ok = best_gain->converged && best_gain->solution.ok();
+    if (ok) {
+      // The channel kept (the larger entry) is the one tightened; its record gets the exported
+      // funnel's volume and bound.
+      TightenFunnelExit(*best_gain_problem, backend, opt, &*best_gain);
+      ChannelCandidate& kept = tried[best_gain_index];
+      kept.log_det_Q0 = best_gain->solution.log_det_Q0;
+      kept.terminal_bound_deg = best_gain_bound = terminal_bound(*best_gain_problem, *best_gain);
+      kept.message = best_gain->message;
+      kept.seconds = best_gain->seconds;
+      spdlog::info("synthesize: {} / {} kept: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg",
+                   EnumName(gain), EnumName(kept.channel), kept.log_det_Q0, kept.terminal_bound_deg);
+    }
     const double bound = best_gain_bound;
     // The first candidate is kept even when it fails, so that a failure reports its message.
     if (!best || (ok && (!best->converged || bound < best_bound))) {

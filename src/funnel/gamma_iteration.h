@@ -44,7 +44,9 @@ struct MuCandidate {
 struct ChannelCandidate {
   NonlinearityChannel channel = NonlinearityChannel::kPaper;
   GainSource gain = GainSource::kLmi;
-  double terminal_bound_deg = 0.0;  ///< certified terminal pointing bound; meaningful when converged
+  /// Certified terminal pointing bound, meaningful when converged: of the exported (tightened)
+  /// funnel for the candidate kept, of its largest-entry funnel for the others.
+  double terminal_bound_deg = 0.0;
   bool converged = false;
   double log_det_Q0 = 0.0;  ///< scaled; meaningful when converged
   std::string message;
@@ -68,6 +70,9 @@ struct FunnelSynthesis {
   /// With synthesis.entry_fraction < 1: log det Q̃(t0) of the largest-entry funnel the exported
   /// one was tightened from (NaN: not tightened).
   double entry_max_log_det_Q0 = NAN;
+  /// The converged funnel's Q-problem input (its bound, γ, α or μ, constants' inputs): what the
+  /// exit tightening re-solves.
+  std::optional<QProblemInput> final_input;
   std::vector<ChannelCandidate> channel_search;  ///< the channels tried (synthesis.nonlinearity_channel)
   /// When not converged because a Q-problem was infeasible: the elastic re-solve of the last
   /// infeasible one (at synthesis.mu when no μ was feasible at γ = 0).
@@ -80,6 +85,9 @@ struct GammaIterationOptions {
   /// On failure, diagnose at every μ candidate (the closest to feasible is kept) rather than at
   /// synthesis.mu alone; SynthesizeOverChannels keeps it for its first candidate only.
   bool diagnose_every_mu = true;
+  /// Tighten the exit (synthesis.entry_fraction < 1) inside RunGammaIteration; false returns the
+  /// largest-entry funnel, for TightenFunnelExit to tighten once a candidate is chosen.
+  bool tighten_exit = true;
   int threads = 1;
   std::uint64_t seed = 1;
   sdp::SolverOptions solver;
@@ -90,6 +98,14 @@ double FillRatio(const Mat6& Q, const Mat6& bound);
 
 FunnelSynthesis RunGammaIteration(const FunnelProblem& problem, const sdp::SolverBackend& backend,
                                   const GammaIterationOptions& options);
+
+/// "Funnels that shrink" (docs/theory.md § Bounded-disturbance form): with
+/// synthesis.entry_fraction < 1, re-solves a converged synthesis's final Q-problem for the least
+/// certified terminal pointing bound at that fraction of its entry, then synthesis.exit_refinements
+/// rounds that re-prove γ on a bound closer to the funnel.  No-op when not converged, when
+/// entry_fraction is 1, or when it was already tightened.
+void TightenFunnelExit(const FunnelProblem& problem, const sdp::SolverBackend& backend,
+                       const GammaIterationOptions& options, FunnelSynthesis* synthesis);
 
 /// The γ-iteration for the channel(s) synthesis.nonlinearity_channel names: "paper", "direct",
 /// or "auto" (both; the converged one with the larger log det Q̃(t0) is kept — the same D scales

@@ -30,7 +30,7 @@ ExitConstraint MakeExitConstraint(const FunnelProblem& p, const Mat6& bound_tf, 
   const double m = std::max(0.0, sb.norm() - rho);
   const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
   const double nominal = guidance::PointingGuidance(p.scenario()).PointingErrorDeg(sb, last.t) * M_PI / 180.0;
-  out.c = (deg * M_PI / 180.0 - nominal) / g - rho * rho * rho - 2.0 * rho * rho * sb.tail<2>().norm();
+  out.c = (deg * M_PI / 180.0 - nominal) / g - rho * rho * rho / 3.0 - rho * rho * sb.tail<2>().norm();
   return out;
 }
 

@@ -10,7 +10,9 @@ namespace rcvs::funnel {
 
 double PointingDeviationBound(double c1, double rho, double m, double perp) {
   const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
-  return g * (c1 + rho * rho * rho + 2.0 * rho * rho * perp);
+  // ∫₀¹ of the path's second-order terms s²ρ³ and 2sρ²p (docs/theory.md § Certified terminal
+  // pointing bound).
+  return g * (c1 + rho * rho * rho / 3.0 + rho * rho * perp);
 }
 
 TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3& sigma_nom, double nominal_error_deg) {

@@ -77,8 +77,12 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { funnel::WriteGainsCsv(os, problem, syn.solution); });
   WriteFileAtomic(ctx.out_dir / "gains.json", funnel::GainsToJson(problem, syn.solution).dump(1) + "\n");
 
-  // Uniform baseline: one s and one l for the whole horizon.
-  const funnel::FunnelProblem uniform_problem(ctx.scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
+  // Uniform baseline: one s and one l for the whole horizon.  Its entry, tightened at the same
+  // entry_fraction, is what is compared; the exit refinements (they change only the exit) are
+  // not spent on it.
+  Scenario uniform_scenario = ctx.scenario;
+  uniform_scenario.synthesis.exit_refinements = 0;
+  const funnel::FunnelProblem uniform_problem(uniform_scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
   funnel::GammaIterationOptions uni_opt = opt;
   uni_opt.diagnose_every_mu = false;  // a comparison, not the user's funnel: a short diagnosis suffices
   const funnel::FunnelSynthesis uni = funnel::RunGammaIteration(uniform_problem, *backend, uni_opt);

@@ -229,6 +229,15 @@ TEST(IssForm, AFeasiblePointOfThePapersFormMapsToAFeasiblePointOfTheIssForm) {
   EXPECT_EQ(checked, 3 * (p.num_nodes() - 1));
 }
 
+// The certified terminal pointing bound of a synthesis's exported funnel.
+double IssTerminalBound(const FunnelProblem& p, const FunnelSynthesis& f) {
+  const guidance::PointingGuidance g(p.scenario());
+  const FunnelNode& last = p.nodes().back();
+  return ComputeTerminalPointingBound(QToPhysical(p, f.solution.Q.back()), last.sigma_nom,
+                                      g.PointingErrorDeg(last.sigma_nom, last.t))
+      .bound_deg;
+}
+
 // synthesis.entry_fraction: the exported funnel keeps at least that fraction of the largest
 // entry volume and has a smaller certified terminal pointing bound, and is a solution that
 // passes the exact vertex check.
@@ -245,15 +254,82 @@ TEST(IssForm, ExitTighteningKeepsTheEntryFractionAndShrinksTheTerminalBound) {
   ASSERT_TRUE(small.converged) << small.message;
   EXPECT_NEAR(small.entry_max_log_det_Q0, big.solution.log_det_Q0, 1e-9);
   EXPECT_GE(std::exp(small.solution.log_det_Q0 / 6), 0.8 * std::exp(big.solution.log_det_Q0 / 6) * (1 - 1e-6));
-  const guidance::PointingGuidance g(tight.s);
-  const FunnelNode& last = p.nodes().back();
-  auto bound = [&](const FunnelSynthesis& f) {
-    return ComputeTerminalPointingBound(QToPhysical(p, f.solution.Q.back()), last.sigma_nom,
-                                        g.PointingErrorDeg(last.sigma_nom, last.t))
-        .bound_deg;
-  };
+  auto bound = [&](const FunnelSynthesis& f) { return IssTerminalBound(p, f); };
   EXPECT_LT(bound(small), 0.9 * bound(big));
   EXPECT_LE(WorstVertexViolation(p, small.solution), kVertexTolerance);
+}
+
+// synthesis.exit_refinements: each round re-proves γ on a bound between the tightened funnel and
+// the previous bound, and the funnel, its bound and its γ are recorded together: the bound lies
+// inside Q_max and contains the funnel, the recorded γ is the rigorous remainder bound on it (what
+// verify's provenance recomputes), no larger than before, and the exit is no worse.
+TEST(IssForm, ExitRefinementsReproveGammaOnTheBoundTheFunnelRecords) {
+  auto run = [](int refinements, SmallProblem* sp) {
+    sp->s.synthesis.entry_fraction = 0.8;
+    sp->s.synthesis.exit_refinements = refinements;
+    sp->p = std::make_unique<FunnelProblem>(sp->s, sp->nominal, sp->errors, NonlinearityChannel::kDirect,
+                                            GainSource::kTracking);
+    return RunGammaIteration(*sp->p, *sdp::MakeSdpaBackend(), {});
+  };
+  SmallProblem a(Formulation::kIss), b(Formulation::kIss);
+  const FunnelSynthesis plain = run(0, &a), refined = run(2, &b);
+  ASSERT_TRUE(plain.converged && refined.converged) << plain.message << " / " << refined.message;
+  ASSERT_NE(refined.message.find("gamma re-proved"), std::string::npos) << refined.message;
+  const FunnelProblem& p = *b.p;
+  const std::vector<RemainderBound> rem = RigorousRemainderBound(p, refined.bound, 0.0);
+  ASSERT_EQ(rem.size(), refined.solution.gamma.size());
+  bool moved = false;
+  for (size_t j = 0; j < rem.size(); ++j) {
+    EXPECT_EQ(refined.solution.gamma[j], rem[j].gamma) << "interval " << j;
+    EXPECT_LE(refined.solution.gamma[j], plain.solution.gamma[j] * (1 + 1e-12)) << "interval " << j;
+    moved = moved || refined.solution.gamma[j] < 0.99 * plain.solution.gamma[j];
+  }
+  EXPECT_TRUE(moved) << "no interval's gamma fell";
+  for (int k = 0; k < p.num_nodes(); ++k) {
+    const Mat6& B = refined.bound[static_cast<size_t>(k)];
+    EXPECT_LE(IssMaxEig(B - refined.original[static_cast<size_t>(k)].Q_max), 1e-12 * IssMaxEig(B)) << "node " << k;
+    EXPECT_LE(IssMaxEig(refined.solution.Q[static_cast<size_t>(k)] - B), 1e-9 * IssMaxEig(B)) << "node " << k;
+  }
+  // Node 0's bound is kept (the entry floor leaves no room there).
+  EXPECT_EQ((refined.bound[0] - plain.bound[0]).norm(), 0.0);
+  EXPECT_GE(std::exp(refined.solution.log_det_Q0 / 6), 0.8 * std::exp(refined.entry_max_log_det_Q0 / 6) * (1 - 1e-6));
+  auto bound = [&](const FunnelSynthesis& f) { return IssTerminalBound(p, f); };
+  EXPECT_LE(bound(refined), bound(plain) * (1 + 1e-6));
+  EXPECT_LE(WorstVertexViolation(p, refined.solution), kVertexTolerance);
+}
+
+// The offset budget's search tries α₀ and both neighbours first, walks outward only past a
+// neighbour that beat α₀ (or when none of the three solved), and keeps the largest funnel of
+// those it tried.
+TEST(IssForm, OffsetBudgetSearchWalksOutwardOnlyWhereANeighbourBeatTheStart) {
+  SmallProblem sp(Formulation::kIss);
+  sp.s.synthesis.offset_budget_search = true;
+  sp.s.synthesis.entry_fraction = 1.0;
+  const double a0 = sp.s.synthesis.offset_budget_per_s;
+  const FunnelProblem p(sp.s, sp.nominal, sp.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  const FunnelSynthesis f = RunGammaIteration(p, *sdp::MakeSdpaBackend(), {});
+  ASSERT_GE(f.mu_search.size(), 3u);
+  EXPECT_EQ(f.mu_search[0].mu, a0);
+  EXPECT_EQ(f.mu_search[1].mu, 0.5 * a0);
+  EXPECT_EQ(f.mu_search[2].mu, 2.0 * a0);
+  auto solved = [](const MuCandidate& c) { return sdp::HasSolution(c.status); };
+  const int best3 = [&] {
+    int b = -1;
+    for (int i = 0; i < 3; ++i)
+      if (solved(f.mu_search[i]) && (b < 0 || f.mu_search[i].log_det_Q0 > f.mu_search[b].log_det_Q0)) b = i;
+    return b;
+  }();
+  std::vector<double> expected = {a0, 0.5 * a0, 2.0 * a0};
+  if (best3 < 0 || best3 == 1) expected.push_back(0.25 * a0);
+  if (best3 < 0 || best3 == 2) expected.push_back(4.0 * a0);
+  ASSERT_EQ(f.mu_search.size(), expected.size());
+  for (size_t i = 0; i < expected.size(); ++i) EXPECT_EQ(f.mu_search[i].mu, expected[i]);
+  ASSERT_TRUE(f.converged) << f.message;
+  // The γ-iteration started from the largest first funnel among those tried (it converges here).
+  double best_log_det = -INFINITY, best_mu = NAN;
+  for (const MuCandidate& c : f.mu_search)
+    if (solved(c) && c.log_det_Q0 > best_log_det) best_log_det = c.log_det_Q0, best_mu = c.mu;
+  EXPECT_EQ(f.mu, best_mu);
 }
 
 }  // namespace

@@ -426,11 +426,17 @@ TEST(QProblem, ASolutionFailingTheVertexCheckIsReSolvedWithAMargin) {
   const auto& f = F();
   const auto& syn = DefaultSynthesis(f);
   ASSERT_TRUE(syn.converged) << syn.message;
+  // The γ-iteration's final Q-problem (the largest-entry one, before the exit tightening and its
+  // refinements move the bound).
+  ASSERT_TRUE(syn.final_input.has_value());
   QProblemInput in;
-  in.bound = syn.bound;
+  in.bound = syn.final_input->bound;
   for (const auto& b : syn.original) in.R_max.push_back(b.R_max);
-  in.gamma = syn.solution.gamma;
+  in.gamma = syn.final_input->gamma;
   in.mu = syn.solution.constants.mu;
+  // The decay rate of the default before 2026-12-24: with it the loose solve below lands outside
+  // the exact check (at 0.002 it happens to pass it, and the re-solve is not exercised).
+  in.decay_rate = 0.01;
   sdp::SolverOptions loose;
   loose.gap_tolerance = 1e-3;
   loose.feasibility_tolerance = 1e-3;

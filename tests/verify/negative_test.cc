@@ -476,7 +476,12 @@ TEST(NegativeMonteCarlo, AControlLeavingAShrunkenEllipsoidAndATorqueAboveTheLimi
     const int r = FailureRun(why);
     ASSERT_TRUE(first_exit.count(r)) << why;
     EXPECT_NE(why.find("control left E_Rmax"), std::string::npos) << why;
-    EXPECT_NEAR(FailureTime(why), first_exit[r], 1e-6) << why;
+    // The check and this recomputation evaluate the same ξ̃ᵀR̃⁻¹ξ̃ along other rounding paths
+    // (D_u(u − ū) against (u − ū)/u_max, R̃ interpolated per interval against Foh), so a step
+    // whose value sits on the threshold 1 + 1e-6 may be flagged by one and not the other: the
+    // reported time is that step or the previous recorded one.
+    EXPECT_LE(FailureTime(why), first_exit[r] + 1e-6) << why;
+    EXPECT_GE(FailureTime(why), first_exit[r] - 1.0 / o.record_rate_hz - 1e-6) << why;
     EXPECT_GT(first_exit[r], kT2) << why;
     EXPECT_LT(c_at_exit[r], 1.1) << why;
   }

@@ -176,7 +176,7 @@ TEST(StateLimitsOracle, TheRateAndFieldOfViewBoundsAreTheFormulasOfTheTheory) {
       const double c1 = std::sqrt(std::max(lmax(W * Sa * W.transpose()), lmax(W * Sb * W.transpose()))) +
                         (2 + 6 * S) * d0 * rho;
       const double m = std::max(0.0, P[0].head<3>().norm() - d0 - rho);
-      const double dev = 4 / std::pow(1 + m * m, 2) * (c1 + std::pow(rho, 3) + 2 * rho * rho * perp);
+      const double dev = 4 / std::pow(1 + m * m, 2) * (c1 + std::pow(rho, 3) / 3 + rho * rho * perp);
       EXPECT_NEAR(b.deviation_deg, dev * kRadToDeg, 1e-12 * std::max(1.0, b.deviation_deg)) << ta;
     }
   }

@@ -70,10 +70,11 @@ TEST(TerminalPointingBound, RollAboutTheBoresightDoesNotCountAndTheNominalErrorA
   Q(0, 0) = 1e-2;
   Q(3, 3) = 4e-6;
   const funnel::TerminalPointingBound b = funnel::ComputeTerminalPointingBound(Q, Vec3::Zero(), 0.25);
-  // ρ = 0.1 (a 23° roll): only the cubic remainder 4ρ³ survives, plus the nominal's 0.25°.
+  // ρ = 0.1 (a 23° roll): only the cubic remainder 4ρ³/3 (∫₀¹ s²ρ³ ds) survives, plus the
+  // nominal's 0.25°.
   EXPECT_NEAR(b.max_sigma_dev, 0.1, 1e-9);
   EXPECT_LT(b.first_order_deg, 1e-3);
-  EXPECT_NEAR(b.bound_deg, 0.25 + 4 * (1e-6 + 1e-3) * 180 / M_PI, 1e-9);
+  EXPECT_NEAR(b.bound_deg, 0.25 + 4 * (1e-6 + 1e-3 / 3) * 180 / M_PI, 1e-9);
   EXPECT_NEAR(b.max_rate_dev_rad_s, 2e-3, 1e-12);
 }
 
