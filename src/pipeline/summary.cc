@@ -63,7 +63,10 @@ nlohmann::json RunSummary(const fs::path& dir) {
   }
   if (fs::exists(dir / "verify.json")) {
     const verify::VerifyRecord verify = verify::ReadVerifyRecord(dir / "verify.json");
-    nlohmann::json v = {{"certified", verify.certified}, {"passed", verify.passed}, {"ranks", verify.ranks}};
+    // A verdict on another funnel.json (verify.json funnel_json_hash) is none on this one.
+    const bool judged = verify::JudgedFunnel(verify, dir / "funnel.json");
+    nlohmann::json v = {{"certified", judged && verify.certified}, {"passed", judged && verify.passed},
+                        {"ranks", verify.ranks}, {"judged_this_funnel", judged}};
     v["monte_carlo"] = verify::MonteCarloToJson(verify);
     out["verify"] = v;
   }

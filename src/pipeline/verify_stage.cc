@@ -13,6 +13,7 @@
 #include "core/io.h"
 #include "core/log.h"
 #include "core/seeds.h"
+#include "core/stage_runner.h"
 #include "funnel/certificate.h"
 #include "funnel/qmax.h"
 #include "guidance/pointing.h"
@@ -84,7 +85,8 @@ struct CertificateChecks {
   std::string gain_note;  ///< how the gain is bounded, for the γ line
 };
 
-CertificateChecks CheckCertificate(const RunContext& ctx, const funnel::FunnelCertificate& cert) {
+CertificateChecks CheckCertificate(const RunContext& ctx, const funnel::FunnelCertificate& cert,
+                                   const guidance::NominalTrajectory& nominal) {
   const auto& vc = ctx.scenario.verify;
   const funnel::FunnelProblem& problem = *cert.problem;
   const funnel::QProblemSolution& sol = cert.solution;
@@ -102,6 +104,15 @@ CertificateChecks CheckCertificate(const RunContext& ctx, const funnel::FunnelCe
   const verify::ProvenanceCheck& provenance = out.provenance =
       verify::CheckFunnelProvenance(problem, sol, cert.bounds, cert.file, *sdp::MakeBackend(ctx.scenario.synthesis.solver),
                                     SolverOptionsFor(ctx));
+  // What a consumer reads is what was checked: funnel.json's exported fields, gains.csv and
+  // gains.json against the values verified (docs/verify.md § The exported controller).  Part of
+  // provenance, so of the verdict.
+  const verify::ExportCheck exported = verify::CheckExportedController(problem, cert.file, nominal, ctx.out_dir);
+  spdlog::info("verify: exported controller (funnel.json nodes and nominal, gains.csv, gains.json): {} numbers, {}",
+               exported.compared, exported.holds ? "each the value verified" : "MISMATCH");
+  out.provenance.compared += exported.compared;
+  out.provenance.holds = out.provenance.holds && exported.holds;
+  for (const std::string& m : exported.mismatches) out.provenance.mismatches.push_back("exported: " + m);
   spdlog::info("verify: {} constants of funnel.json recomputed in {:.2f} s: {}", provenance.compared, provenance.seconds,
                provenance.holds ? "all agree" : "MISMATCH");
   if (!provenance.mismatches.empty()) {
@@ -227,9 +238,11 @@ int RunVerifyStage(const RunContext& ctx) {
   if (vc.vision_runs > 0) map.emplace(ctx.scenario, LoadVisionModel(ctx));
   const guidance::NominalTrajectory nominal = LoadNominal(ctx);
   const errormodel::ErrorProfile errors = LoadErrorProfile(ctx, nominal);
+  // The verdict names the file it judged (verify.json funnel_json_hash): hashed before it is read.
+  const std::string funnel_hash = HashFile(ctx.out_dir / "funnel.json");
   const funnel::FunnelCertificate cert = funnel::ReadFunnelCertificate(ctx.scenario, nominal, errors, ctx.out_dir / "funnel.json");
   const funnel::FunnelProblem& problem = *cert.problem;
-  const CertificateChecks checks = CheckCertificate(ctx, cert);
+  const CertificateChecks checks = CheckCertificate(ctx, cert, nominal);
   // Rank 0 alone writes verify.json (the other ranks only share the Monte Carlo campaigns).
   const bool root = ctx.job == nullptr || ctx.job->is_root();
   verify::VerifyRecord record;
@@ -274,6 +287,7 @@ int RunVerifyStage(const RunContext& ctx) {
   // campaigns' measurement periods, which must not exceed it (Scenario::Validate).
   record.control_period_s = problem.control_period();
   record.sampled_data = verify::SampledDataOf(problem, cert.solution, vc);
+  record.funnel_hash = funnel_hash;
   WriteFileAtomic(ctx.out_dir / "verify.json", verify::VerifyToJson(record).dump(2) + "\n");
   if (!ctx.quiet) PrintVerification(ctx, record, checks.gain_note, errors, map.has_value(), vision_contained, clock.Seconds());
   if (certified && !record.passed) {

@@ -86,6 +86,13 @@ ReportInputs LoadReportInputs(const fs::path& run_dir) {
   in.funnel = LoadFunnel(run_dir / "funnel.json");
   in.uniform = LoadFunnel(run_dir / "funnel_uniform.json", /*allow_infeasible=*/true);
   in.verify = verify::ReadVerifyRecord(run_dir / "verify.json");
+  if (!verify::JudgedFunnel(in.verify, run_dir / "funnel.json")) {
+    // A verdict on another file (a re-synthesis after verify, or verify interrupted) is no
+    // verdict on this one.
+    in.verify.certified = in.verify.passed = false;
+    in.notes.push_back("verify.json judged another funnel.json than the one here (its funnel_json_hash differs or is "
+                       "absent): the certificate is shown as NOT verified; run `rcvs verify`.");
+  }
   in.gains = funnel::ReadGainsRecord(run_dir / "gains.json");
   if (in.funnel.history.empty()) {
     throw InputError(in.funnel.path + ": kappa_history: empty (the gamma-iteration recorded no iteration)");

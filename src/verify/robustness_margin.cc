@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "core/eigenvalues.h"
+#include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
 
@@ -218,14 +219,23 @@ std::optional<std::string> IntervalCheck::LmiGainFailure() const {
   return std::nullopt;
 }
 
-// Doubling from 1 (at most c_max), then bisection to rel_tol, of a monotone predicate.
-RobustnessMargin Bisect(const std::function<bool(double, std::string*)>& holds_at, double c_max, double rel_tol) {
+
+}  // namespace
+
+RobustnessMargin BisectMargin(const std::function<bool(double, std::string*)>& holds_at, double c_max, double rel_tol) {
   Stopwatch clock;
   RobustnessMargin out;
   auto holds = [&](double f) {
     ++out.evaluations;
     std::string w;
-    const bool ok = holds_at(f, &w);
+    bool ok = false;
+    try {
+      ok = holds_at(f, &w);
+    } catch (const RunError& e) {
+      // The constants at this factor cannot be posed (e.g. the fixed gain's error torque alone
+      // exceeds the room): the proof fails there, and that is the margin's limit.
+      w = e.what();
+    }
     if (!ok && (out.failing == 0.0 || f < out.failing)) {
       out.failing = f;
       out.limit = w;
@@ -257,8 +267,6 @@ RobustnessMargin Bisect(const std::function<bool(double, std::string*)>& holds_a
   return out;
 }
 
-}  // namespace
-
 bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
                          const QProblemSolution& sol, double error_scale, const sdp::SolverBackend& backend,
                          const sdp::SolverOptions& options, std::string* why) {
@@ -277,7 +285,7 @@ RobustnessMargin ComputeRobustnessMargin(const FunnelProblem& p, const std::vect
                                          const std::vector<Mat3>& R_max, const QProblemSolution& sol,
                                          const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
                                          double c_max, double rel_tol) {
-  return Bisect([&](double f, std::string* w) { return HoldsWithErrorScale(p, bound, R_max, sol, f, backend, options, w); },
+  return BisectMargin([&](double f, std::string* w) { return HoldsWithErrorScale(p, bound, R_max, sol, f, backend, options, w); },
                 c_max, rel_tol);
 }
 
@@ -299,7 +307,7 @@ RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& p, const std::vecto
     }
     return true;
   };
-  return Bisect(feasible, c_max, rel_tol);
+  return BisectMargin(feasible, c_max, rel_tol);
 }
 
 }  // namespace rcvs::verify

@@ -4,6 +4,7 @@
 // reports both; neither is part of the verdict.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,11 @@ struct RobustnessMargin {
   int evaluations = 0;
   double seconds = 0.0;
 };
+/// Doubling from 1 (at most c_max), then bisection to `rel_tol`, of a predicate monotone in the
+/// factor; a factor whose predicate throws RunError (its constants cannot be posed, e.g. the fixed
+/// gain's error torque alone exceeds the room) fails, with the error's text as the limit.
+RobustnessMargin BisectMargin(const std::function<bool(double, std::string*)>& holds_at, double c_max, double rel_tol);
+
 RobustnessMargin ComputeRobustnessMargin(const funnel::FunnelProblem& problem, const std::vector<Mat6>& bound,
                                          const std::vector<Mat3>& R_max, const funnel::QProblemSolution& sol,
                                          const sdp::SolverBackend& backend, const sdp::SolverOptions& options,

@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "core/json_io.h"
+#include "core/stage_runner.h"
 #include "errormodel/error_profile.h"
 
 namespace rcvs::verify {
@@ -373,6 +374,7 @@ json VerifyToJson(const VerifyRecord& r) {
                      {"design", MarginToJson(r.robustness_design)},
                      {"statement", kRobustnessStatement}};
   j["control_period_s"] = r.control_period_s;
+  j["funnel_json_hash"] = r.funnel_hash;
   const SampledDataRecord& sd = r.sampled_data;
   j["sampled_data"] = {{"control_period_s", sd.control_period_s},
                        {"model_period_s", sd.model_period_s},
@@ -423,7 +425,12 @@ VerifyRecord VerifyRecordFromJson(const json& j, const std::string& src) {
   JsonString(rob, "statement", wr);
   v.control_period_s = JsonNumber(j, "control_period_s", src);
   v.sampled_data = SampledDataFromJson(JsonObject(j, "sampled_data", src), JsonFieldName(src, "sampled_data"));
+  if (j.contains("funnel_json_hash")) v.funnel_hash = JsonString(j, "funnel_json_hash", src);
   return v;
+}
+
+bool JudgedFunnel(const VerifyRecord& record, const std::filesystem::path& funnel_json) {
+  return !record.funnel_hash.empty() && record.funnel_hash == HashFile(funnel_json);
 }
 
 VerifyRecord ReadVerifyRecord(const std::filesystem::path& path) {

@@ -65,10 +65,18 @@ struct VerifyRecord {
   RobustnessMargin robustness_funnel, robustness_design;
   double control_period_s = 0.0;     ///< [s] the same as sampled_data.control_period_s
   SampledDataRecord sampled_data;
+  /// HashFile (core/stage_runner.h) of the funnel.json this record judged; "" in files that
+  /// predate it.  A verdict speaks for that file only (JudgedFunnel).
+  std::string funnel_hash;
 
   /// The campaign of that name, or nullptr.
   const MonteCarloResult* Campaign(const std::string& name) const;
 };
+
+/// Whether `record` judged the funnel.json at `funnel_json` (its hash is the one recorded): a
+/// verdict read beside another funnel.json (a re-synthesis after verify, or verify interrupted)
+/// says nothing about it.
+bool JudgedFunnel(const VerifyRecord& record, const std::filesystem::path& funnel_json);
 
 /// verify.json (the text is `.dump(2)` of it plus a newline).
 nlohmann::json VerifyToJson(const VerifyRecord& record);

@@ -4,6 +4,8 @@
 #pragma once
 
 #include <memory>
+#include <sstream>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -44,6 +46,8 @@ struct ProvenanceCertificate {
   Scenario s;
   guidance::NominalTrajectory nominal;
   nlohmann::json funnel;  ///< as written to funnel.json and parsed back
+  std::string gains_csv;  ///< gains.csv as synthesize writes it
+  nlohmann::json gains;   ///< gains.json, parsed back
 };
 
 inline const ProvenanceCertificate& ProvenanceSmall() {
@@ -58,6 +62,10 @@ inline const ProvenanceCertificate& ProvenanceSmall() {
     const funnel::FunnelSynthesis syn = funnel::RunGammaIteration(p, *sdp::MakeSdpaBackend(), o);
     EXPECT_TRUE(syn.converged) << syn.message;
     out->funnel = nlohmann::json::parse(funnel::FunnelToJson(p, syn, out->nominal).dump());
+    std::ostringstream csv;
+    funnel::WriteGainsCsv(csv, p, syn.solution);
+    out->gains_csv = csv.str();
+    out->gains = nlohmann::json::parse(funnel::GainsToJson(p, syn.solution).dump());
     return out;
   }();
   return *c;

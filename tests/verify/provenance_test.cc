@@ -2,13 +2,19 @@
 // constants disagree with the scenario and the upstream artifacts is rejected, naming what
 // disagrees; a missing key is an InputError naming it.  On the small fixed-gain certificate of
 // provenance_certificate.h.
+#include <unistd.h>
+
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "core/io.h"
 #include "funnel/certificate.h"
 #include "funnel/gamma_iteration.h"
 #include "guidance/nominal.h"
@@ -163,6 +169,123 @@ TEST(Provenance, AMissingKeyIsAnInputErrorNamingIt) {
   j = c.funnel;
   j["nodes"][1].erase("Q_bound");
   expect_named(j, "f.json: nodes[1].Q_bound: missing", true);
+}
+
+// ---- The exported controller (docs/verify.md § The exported controller) -----------------------
+
+// A run directory holding the fixture's funnel.json, gains.csv and gains.json, each possibly
+// edited; CheckExportedController on it.
+ExportCheck CheckExport(const nlohmann::json& funnel, const std::string& gains_csv, const nlohmann::json& gains) {
+  const ProvenanceCertificate& c = ProvenanceSmall();
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                    ("rcvs_export_" + std::to_string(::getpid()) + "_" +
+                                     ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  std::filesystem::create_directories(dir);
+  WriteFileAtomic(dir / "gains.csv", gains_csv);
+  WriteFileAtomic(dir / "gains.json", gains.dump(1) + "\n");
+  const funnel::FunnelCertificate cert =
+      funnel::FunnelCertificateFromJson(c.s, c.nominal, Errors(c.s, c.nominal), funnel, "funnel.json");
+  ExportCheck out = CheckExportedController(*cert.problem, funnel, c.nominal, dir);
+  std::filesystem::remove_all(dir);
+  return out;
+}
+
+// Row `row` (1-based, after the header), column `name` of a CSV text, multiplied by `factor`.
+std::string ScaleCsvCell(const std::string& text, int row, const std::string& name, double factor) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  auto split = [](const std::string& l) {
+    std::vector<std::string> f;
+    std::string cell;
+    std::istringstream ls(l);
+    while (std::getline(ls, cell, ',')) f.push_back(cell);
+    return f;
+  };
+  const std::vector<std::string> header = split(lines[0]);
+  const size_t col = static_cast<size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  std::vector<std::string> cells = split(lines[static_cast<size_t>(row)]);
+  cells[col] = FormatFull(std::stod(cells[col]) * factor);
+  std::string joined;
+  for (size_t i = 0; i < cells.size(); ++i) joined += (i ? "," : "") + cells[i];
+  lines[static_cast<size_t>(row)] = joined;
+  std::string out;
+  for (const auto& l : lines) out += l + "\n";
+  return out;
+}
+
+bool Names(const ExportCheck& r, const std::string& what) {
+  for (const auto& m : r.mismatches)
+    if (m.find(what) != std::string::npos) return true;
+  return false;
+}
+
+std::string AllOf(const ExportCheck& r) {
+  std::string s;
+  for (const auto& m : r.mismatches) s += m + "; ";
+  return s;
+}
+
+TEST(Provenance, TheExportedControllerIsTheOneVerifiedBitForBit) {
+  const ProvenanceCertificate& c = ProvenanceSmall();
+  const ExportCheck r = CheckExport(c.funnel, c.gains_csv, c.gains);
+  EXPECT_TRUE(r.holds) << AllOf(r);
+  // 6 nodes: t, σ̄, ω̄, ū, A, B, K, Y in funnel.json, the nominal's table, gains.csv and gains.json.
+  EXPECT_GT(r.compared, 6 * (1 + 9 + 36 + 18 + 18) + 3 * 36);
+}
+
+// The tampering corpus: each edit of what a consumer reads is named, the verdict fails.
+TEST(Provenance, EveryEditOfTheExportedControllerIsNamed) {
+  const ProvenanceCertificate& c = ProvenanceSmall();
+  struct Case {
+    std::string what, expect;
+    nlohmann::json funnel, gains;
+    std::string csv;
+  };
+  std::vector<Case> cases;
+  auto add = [&](const std::string& what, const std::string& expect) {
+    cases.push_back({what, expect, c.funnel, c.gains, c.gains_csv});
+    return &cases.back();
+  };
+  add("gains.csv K x 0.5", "gains.csv row 2 K_12")->csv = ScaleCsvCell(c.gains_csv, 2, "K_12", 0.5);
+  add("gains.csv Q x 1.1", "gains.csv row 4 Q_11")->csv = ScaleCsvCell(c.gains_csv, 4, "Q_11", 1.1);
+  {
+    Case* k = add("gains.json K x 0.5", "gains.json nodes[2].K_11");
+    k->gains["nodes"][2]["K"][0][0] = 0.5 * k->gains["nodes"][2]["K"][0][0].get<double>();
+  }
+  add("gains.json control_period_s", "gains.json control_period_s")->gains["control_period_s"] = 0.05;
+  add("funnel.json control_period_s", "funnel.json control_period_s")->funnel["control_period_s"] = 0.5;
+  {
+    Case* k = add("funnel.json u_nom x 1.1", "funnel.json nodes[3].u_nom[1]");
+    k->funnel["nodes"][3]["u_nom"][1] = 1.1 * k->funnel["nodes"][3]["u_nom"][1].get<double>();
+  }
+  {
+    Case* k = add("funnel.json sigma_nom x 1.1", "funnel.json nodes[3].sigma_nom[0]");
+    k->funnel["nodes"][3]["sigma_nom"][0] = 1.1 * k->funnel["nodes"][3]["sigma_nom"][0].get<double>();
+  }
+  {
+    Case* k = add("the fine nominal's u x 1.1", "funnel.json nominal.u_B[7]");
+    for (int i = 0; i < 3; ++i) k->funnel["nominal"]["u_B"][7][i] = 1.1 * k->funnel["nominal"]["u_B"][7][i].get<double>();
+  }
+  add("a node time shifted", "funnel.json nodes[2].t")->funnel["nodes"][2]["t"] = c.funnel["nodes"][2]["t"].get<double>() + 0.01;
+  {
+    Case* k = add("Y x 0.5 (tracking gain)", "funnel.json nodes[1].Y");
+    for (auto& row : k->funnel["nodes"][1]["Y"])
+      for (auto& v : row) v = 0.5 * v.get<double>();
+  }
+  {
+    Case* k = add("funnel.json K x 0.5", "funnel.json nodes[2].K_11");
+    k->funnel["nodes"][2]["K"][0][0] = 0.5 * k->funnel["nodes"][2]["K"][0][0].get<double>();
+  }
+  {
+    Case* k = add("gains.csv a row short", "gains.csv: 5 rows");
+    k->csv = k->csv.substr(0, k->csv.rfind('\n', k->csv.size() - 2) + 1);
+  }
+  for (const Case& k : cases) {
+    const ExportCheck r = CheckExport(k.funnel, k.csv, k.gains);
+    EXPECT_FALSE(r.holds) << k.what;
+    EXPECT_TRUE(Names(r, k.expect)) << k.what << ": " << AllOf(r);
+  }
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/error.h"
 #include "funnel/certificate.h"
 #include "sdp/solver.h"
 #include "verify/provenance_certificate.h"
@@ -45,6 +46,28 @@ TEST(Robustness, TheMarginIsAProofAtItsFactorAndNotAboveIt) {
   const RobustnessMargin design = ComputeSynthesisMargin(p, b.bound, b.R_max, sol, *sdpa, {});
   EXPECT_GE(design.factor, m.factor / 1.06);
   std::printf("design margin %.4f (fails at %.4f: %s)\n", design.factor, design.failing, design.limit.c_str());
+}
+
+// The bisection: the factor is bracketed and bisected to the tolerance, and a factor whose
+// constants cannot be posed (RunError: e.g. the fixed gain's error torque alone exceeding the
+// room) is a failing factor whose message is the limit, not an error of verify.
+TEST(Robustness, TheBisectionTreatsAFactorThatCannotBePosedAsFailing) {
+  auto holds = [](double f, std::string* why) {
+    if (f > 3.0) throw RunError("synthesis: the error torque alone exceeds the room");
+    if (f > 2.5) *why = "decrease";
+    return f <= 2.5;
+  };
+  const RobustnessMargin m = BisectMargin(holds, 8.0, 0.01);
+  EXPECT_LE(m.factor, 2.5);
+  EXPECT_GE(m.factor, 2.5 / 1.0101);
+  auto poser = [](double f, std::string*) -> bool {
+    if (f > 1.7) throw RunError("synthesis: the error torque alone exceeds the room");
+    return true;
+  };
+  const RobustnessMargin t = BisectMargin(poser, 8.0, 0.01);
+  EXPECT_GE(t.factor, 1.7 / 1.0101);
+  EXPECT_LE(t.factor, 1.7);
+  EXPECT_EQ(t.limit, "synthesis: the error torque alone exceeds the room");
 }
 
 }  // namespace

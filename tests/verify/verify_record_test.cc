@@ -2,13 +2,18 @@
 // VerifyRecordFromJson, every field typed and every failure named by file and field.
 #include "verify/verify_record.h"
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
 #include <functional>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "core/io.h"
+#include "core/stage_runner.h"
 
 namespace rcvs::verify {
 namespace {
@@ -129,6 +134,26 @@ TEST(VerifyRecord, WrittenAndReadBackIsTheSameFile) {
   ASSERT_NE(back.Campaign("vision"), nullptr);
   EXPECT_EQ(back.Campaign("vision")->perception.channel_max_error_over_bound[1], 1.01);
   EXPECT_EQ(back.Campaign("nothing"), nullptr);
+}
+
+// A verdict names the funnel.json it judged: the hash round-trips, and JudgedFunnel holds for that
+// file only (an edited file, a record without the hash, and another file do not).
+TEST(VerifyRecord, AVerdictSpeaksForTheFunnelItJudgedOnly) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / ("rcvs_judged_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  WriteFileAtomic(dir / "funnel.json", "{\"a\": 1}\n");
+  VerifyRecord r = GoodRecord();
+  r.funnel_hash = HashFile(dir / "funnel.json");
+  const VerifyRecord back = VerifyRecordFromJson(json::parse(VerifyToJson(r).dump(2)), "verify.json");
+  EXPECT_EQ(back.funnel_hash, r.funnel_hash);
+  EXPECT_TRUE(JudgedFunnel(back, dir / "funnel.json"));
+  WriteFileAtomic(dir / "funnel.json", "{\"a\": 2}\n");
+  EXPECT_FALSE(JudgedFunnel(back, dir / "funnel.json"));
+  EXPECT_FALSE(JudgedFunnel(back, dir / "other.json"));
+  json old = VerifyToJson(r);
+  old.erase("funnel_json_hash");
+  EXPECT_FALSE(JudgedFunnel(VerifyRecordFromJson(old, "verify.json"), dir / "funnel.json"));
+  std::filesystem::remove_all(dir);
 }
 
 TEST(VerifyRecord, AModelOnlyContinuousTimeRecordRoundTrips) {
