@@ -85,7 +85,15 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   const funnel::FunnelProblem uniform_problem(uniform_scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
   funnel::GammaIterationOptions uni_opt = opt;
   uni_opt.diagnose_every_mu = false;  // a comparison, not the user's funnel: a short diagnosis suffices
-  const funnel::FunnelSynthesis uni = funnel::RunGammaIteration(uniform_problem, *backend, uni_opt);
+  funnel::FunnelSynthesis uni;
+  try {
+    uni = funnel::RunGammaIteration(uniform_problem, *backend, uni_opt);
+  } catch (const RunError& e) {
+    // A baseline that cannot be posed (e.g. the uniform error's torque alone exceeds the fixed
+    // gain's room) is an infeasible baseline, recorded as such; the certified funnel stands.
+    uni.converged = false;
+    uni.message = e.what();
+  }
   spdlog::info("synthesize: {} of {} SDP solves answered from an identical earlier one", opt.solver.cache->hits(),
                opt.solver.cache->hits() + opt.solver.cache->misses());
   double ratio = NAN;
