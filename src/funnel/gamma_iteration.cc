@@ -72,7 +72,7 @@ void ExplainInfeasibleStart(const FunnelProblem& p, QProblemInput in, const sdp:
 // "Funnels that shrink" (docs/theory.md § Bounded-disturbance form): the converged funnel has the
 // largest entry; the same Q-problem (its bound, on which γ is proved, its γ and constants) is
 // solved again for the least certified terminal pointing bound with the entry volume kept at
-// synthesis.entry_fraction of that largest one.  The bound θ_nom + g(c₁ + ρ³ + 2ρ²p) is increasing
+// synthesis.entry_fraction of that largest one.  The bound θ_nom + g(c₁ + ρ³/3 + ρ²p) is increasing
 // in z = c₁² = λmax(W Q̃(tf) Wᵀ) and in r = λmax(Q̃_σσ(tf)) (ρ = σ_s √r); it is minimised through
 // its first-order model w_z z + w_r r at the current funnel, re-linearised once.
 //

@@ -8,7 +8,7 @@ namespace rcvs::funnel {
 
 /// The certified terminal pointing bound (docs/theory.md § Certified terminal pointing bound):
 /// for every state in E_Q(tf), the angle between the boresight and the target is at most
-///   θ_nom + 4/(1+m²)² (c₁ + ρ³ + 2ρ²‖P⊥σ̄‖),
+///   θ_nom + 4/(1+m²)² (c₁ + ρ³/3 + ρ²‖P⊥σ̄‖),
 /// with σ̄ = σ̄(tf), ρ = √λmax(Q_σσ(tf)) (the largest MRP deviation in the funnel), m =
 /// max(0, ‖σ̄‖ − ρ), P⊥ = diag(0, 1, 1) (off-boresight body axes), c₁ = √λmax(P⊥B(σ̄)ᵀ Q_σσ B(σ̄) P⊥)
 /// and θ_nom the nominal's own pointing error at tf.  Proof: along the straight MRP path
