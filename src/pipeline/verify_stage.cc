@@ -105,12 +105,12 @@ CertificateChecks CheckCertificate(const RunContext& ctx, const funnel::FunnelCe
       verify::CheckFunnelProvenance(problem, sol, cert.bounds, cert.file, *sdp::MakeBackend(ctx.scenario.synthesis.solver),
                                     SolverOptionsFor(ctx));
   // What a consumer reads is what was checked: funnel.json's exported fields, gains.csv and
-  // gains.json against the values verified (docs/verify.md § The exported controller).  Part of
-  // provenance, so of the verdict.
+  // gains.json against the values verified (docs/verify.md § The exported controller).  Its
+  // mismatches are provenance's, so part of the verdict; its count is logged apart from the
+  // recomputed constants'.
   const verify::ExportCheck exported = verify::CheckExportedController(problem, cert.file, nominal, ctx.out_dir);
   spdlog::info("verify: exported controller (funnel.json nodes and nominal, gains.csv, gains.json): {} numbers, {}",
                exported.compared, exported.holds ? "each the value verified" : "MISMATCH");
-  out.provenance.compared += exported.compared;
   out.provenance.holds = out.provenance.holds && exported.holds;
   for (const std::string& m : exported.mismatches) out.provenance.mismatches.push_back("exported: " + m);
   spdlog::info("verify: {} constants of funnel.json recomputed in {:.2f} s: {}", provenance.compared, provenance.seconds,
