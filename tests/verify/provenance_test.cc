@@ -38,13 +38,16 @@ ProvenanceCheck Check(const Scenario& s, const errormodel::ErrorProfile& errors,
   return CheckFunnelProvenance(p, sol, bounds, j, *sdp::MakeSdpaBackend(), {});
 }
 
-bool Names(const ProvenanceCheck& c, const std::string& what) {
+// A ProvenanceCheck's or an ExportCheck's mismatches: one starts with `what`; all of them.
+template <class Check>
+bool Names(const Check& c, const std::string& what) {
   for (const auto& m : c.mismatches)
     if (m.rfind(what, 0) == 0) return true;
   return false;
 }
 
-std::string All(const ProvenanceCheck& c) {
+template <class Check>
+std::string All(const Check& c) {
   std::string s;
   for (const auto& m : c.mismatches) s += m + "\n";
   return s;
@@ -214,22 +217,10 @@ std::string ScaleCsvCell(const std::string& text, int row, const std::string& na
   return out;
 }
 
-bool Names(const ExportCheck& r, const std::string& what) {
-  for (const auto& m : r.mismatches)
-    if (m.find(what) != std::string::npos) return true;
-  return false;
-}
-
-std::string AllOf(const ExportCheck& r) {
-  std::string s;
-  for (const auto& m : r.mismatches) s += m + "; ";
-  return s;
-}
-
 TEST(Provenance, TheExportedControllerIsTheOneVerifiedBitForBit) {
   const ProvenanceCertificate& c = ProvenanceSmall();
   const ExportCheck r = CheckExport(c.funnel, c.gains_csv, c.gains);
-  EXPECT_TRUE(r.holds) << AllOf(r);
+  EXPECT_TRUE(r.holds) << All(r);
   // 6 nodes: t, σ̄, ω̄, ū, A, B, K, Y in funnel.json, the nominal's table, gains.csv and gains.json.
   EXPECT_GT(r.compared, 6 * (1 + 9 + 36 + 18 + 18) + 3 * 36);
 }
@@ -284,7 +275,7 @@ TEST(Provenance, EveryEditOfTheExportedControllerIsNamed) {
   for (const Case& k : cases) {
     const ExportCheck r = CheckExport(k.funnel, k.csv, k.gains);
     EXPECT_FALSE(r.holds) << k.what;
-    EXPECT_TRUE(Names(r, k.expect)) << k.what << ": " << AllOf(r);
+    EXPECT_TRUE(Names(r, k.expect)) << k.what << ": " << All(r);
   }
 }
 
