@@ -3,7 +3,7 @@ if(RCVS_WITH_MPI)
   set(core_mpi_deps MPI::MPI_CXX)
 endif()
 rcvs_add_stage(core
-  SOURCES scenario.cc io.cc json_io.cc log.cc stage_runner.cc cluster.cc seeds.cc blas.cc
+  SOURCES scenario.cc io.cc json_io.cc log.cc stage_runner.cc cluster.cc seeds.cc blas.cc definiteness.cc
   DEPS Eigen3::Eigen spdlog::spdlog nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE_DEPS PkgConfig::TOMLPP ${core_mpi_deps})
 if(RCVS_WITH_MPI)

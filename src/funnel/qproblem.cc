@@ -199,33 +199,35 @@ QProblemSolution SolveQProblemOnce(const FunnelProblem& p, const QProblemInput& 
 QProblemSolution SolveQProblem(const FunnelProblem& p, const QProblemInput& in, const sdp::SolverBackend& backend,
                                const sdp::SolverOptions& options) {
   // An interior-point solution (often kSolvedInaccurate) is kept only when its decrease vertex
-  // matrices pass the exact check `verify` applies (λmax ≤ 1e-9 of ‖M‖); otherwise it is
+  // matrices pass the proof `verify` applies (ProveDecreaseVertices: negative definite with the
+  // evaluation's rounding bounded, docs/theory.md § Rounding-safe definiteness); otherwise it is
   // re-solved with the solver's gap and feasibility tolerances 100× tighter, and if that is not
-  // enough once more, also with the decrease condition kept below zero by twice the violation
-  // found (docs/theory.md § Verification).
+  // enough once more, also with the decrease condition's corner kept below zero by what the
+  // proof found missing (docs/theory.md § Verification).
   QProblemInput q = in;
   sdp::SolverOptions opt = options;
   QProblemSolution sol = SolveQProblemOnce(p, q, backend, opt);
   if (!in.polish) return sol;
   for (int attempt = 0; sol.ok(); ++attempt) {
-    double abs_violation = 0.0;
-    const double rel = WorstVertexViolation(p, sol, &abs_violation);
-    sol.vertex_violation = rel;
+    const VertexProof proof = ProveDecreaseVertices(p, sol);
+    sol.vertex_violation = WorstVertexViolation(p, sol);
+    sol.vertex_proof_margin = proof.margin;
     sol.decrease_margin = q.decrease_margin;
     sol.resolves = attempt;
-    if (rel <= kVertexTolerance) return sol;
+    if (proof.proved) return sol;
     if (attempt == 2) {
       sol.result.status = sdp::SolveStatus::kNumericalError;
-      sol.message = "Q-problem solution fails the exact vertex check (lambda_max/|M| = " + FormatShort(rel) +
+      sol.message = "Q-problem solution fails the vertex proof (margin " + FormatShort(proof.margin) + " on interval " +
+                    std::to_string(proof.interval) + ", lambda_max/|M| = " + FormatShort(sol.vertex_violation) +
                     ") after two re-solves with a decrease margin up to " + FormatShort(q.decrease_margin);
       return sol;
     }
-    if (attempt > 0) q.decrease_margin += 2.0 * abs_violation;  // the tighter solve alone did not do it
+    if (attempt > 0) q.decrease_margin += std::max(2.0 * proof.abs_violation, proof.corner_margin_needed);
     opt.gap_tolerance = std::max(1e-10, 0.01 * opt.gap_tolerance);
     opt.feasibility_tolerance = std::max(1e-10, 0.01 * opt.feasibility_tolerance);
-    spdlog::info("synthesize: the Q-problem's vertex check fails by {:.2e}: re-solving with a decrease margin {:.2e} and "
-                 "tolerances {:.0e}",
-                 rel, q.decrease_margin, opt.feasibility_tolerance);
+    spdlog::info("synthesize: the Q-problem's vertex proof fails (margin {:.2e}, lambda_max/|M| {:.2e}): re-solving with a "
+                 "decrease margin {:.2e} and tolerances {:.0e}",
+                 proof.margin, sol.vertex_violation, q.decrease_margin, opt.feasibility_tolerance);
     sol = SolveQProblemOnce(p, q, backend, opt);
   }
   return sol;

@@ -63,8 +63,6 @@ struct QProblemInput {
   bool polish = true;
 };
 
-/// The tolerance of the exact vertex check: λmax(M) ≤ 1e-9·max(1, ‖M‖) (docs/theory.md § Verification).
-inline constexpr double kVertexTolerance = 1e-9;
 
 struct IntervalMultipliers {
   double tau = 0.0;     ///< τ̃
@@ -139,6 +137,7 @@ struct QProblemSolution {
   std::vector<double> gamma;
   double log_det_Q0 = 0.0;
   double vertex_violation = -INFINITY;  ///< max over intervals of λmax/max(1, ‖M‖) of the vertex matrices
+  double vertex_proof_margin = -INFINITY;  ///< ProveDecreaseVertices' margin (> 0: proved for every t)
   double decrease_margin = 0.0;         ///< the margin of the solve that was kept (0: none needed)
   int resolves = 0;                     ///< re-solves after a failed vertex check (SolveQProblem)
   std::string message;  ///< on failure: which constraint family to relax
@@ -171,8 +170,8 @@ void BuildQProblem(const FunnelProblem& problem, const QProblemInput& input, con
 QProblemSolution SolveQProblem(const FunnelProblem& problem, const QProblemInput& input,
                                const sdp::SolverBackend& backend, const sdp::SolverOptions& options);
 
-/// max over the intervals of λmax/max(1, ‖M‖) of the three decrease vertex matrices (≤ 1e-9 is
-/// the exact check); `absolute`: the largest λmax itself.
+/// max over the intervals of λmax/max(1, ‖M‖) of the three decrease vertex matrices, as computed
+/// (informative: the proof is ProveDecreaseVertices); `absolute`: the largest λmax itself.
 double WorstVertexViolation(const FunnelProblem& problem, const QProblemSolution& sol, double* absolute = nullptr);
 
 /// The decrease-condition matrix M(t) evaluated numerically (independently of the Program
@@ -180,12 +179,42 @@ double WorstVertexViolation(const FunnelProblem& problem, const QProblemSolution
 /// certificate requires λmax(M(t)) ≤ 0.
 MatX DecreaseConditionMatrix(const FunnelProblem& problem, const QProblemSolution& sol, double t);
 
+/// How a numeric decrease matrix is evaluated: its value, or the same expression of the inputs'
+/// absolute values with every sign a plus (the rounding bound's |M|_abs, docs/theory.md
+/// § Rounding-safe definiteness).
+enum class Evaluation { kValue, kAbsolute };
+
+/// The longest chain of binary64 operations any entry of a numeric decrease matrix passes
+/// through (a 6-term product on the 3-term B̃K̃, the corner's four-term sum, Q̇'s difference
+/// and quotient, the cross vertex's mean: 16), with room: the k of the rounding bound γ_k.
+inline constexpr int kVertexRoundingDepth = 40;
+/// The absolute allowance per entry for underflow in the evaluation (2⁻¹⁰⁷⁴ per operation).
+inline constexpr double kRoundingUnderflowAllowance = 0x1p-1000;
+
+/// 2γ_depth·|M|_abs + the underflow allowance, entrywise and rounded up: a bound on
+/// |fl(M) − M| for an M evaluated in at most `depth` roundings per term.
+MatX RoundingBound(const MatX& absolute_value, int depth);
+
+/// The proof for every t (docs/theory.md § Temporal decomposition, § Rounding-safe
+/// definiteness): every vertex matrix of every interval is proved negative definite with its
+/// evaluation's rounding bounded.
+struct VertexProof {
+  bool proved = true;
+  double margin = INFINITY;   ///< min over the vertex matrices of DefinitenessProof::margin (scaled; > 0 proved)
+  int interval = -1;          ///< where the margin is smallest
+  double abs_violation = -INFINITY;  ///< max λmax of the vertex matrices as computed
+  /// Not proved: a decrease margin on the 6×6 corner that should make the re-solve provable.
+  double corner_margin_needed = 0.0;
+};
+VertexProof ProveDecreaseVertices(const FunnelProblem& problem, const QProblemSolution& sol);
+
 /// The three vertex matrices of interval j's temporal decomposition, evaluated numerically:
 /// M(A_j, Q_j, ·), M(A_{j+1}, Q_{j+1}, ·) and ½[M(A_j, Q_{j+1}, ·) + M(A_{j+1}, Q_j, ·)] (the
 /// builder's three LMIs, with Y or the fixed gain K at the matching node).  M(σ) on the interval
 /// is their combination with weights (1−σ)², 2σ(1−σ), σ² ≥ 0, so all three ⪯ 0 proves the
 /// decrease condition at every t of the interval.
-std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& problem, const QProblemSolution& sol, int interval);
+std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& problem, const QProblemSolution& sol, int interval,
+                                           Evaluation evaluation = Evaluation::kValue);
 
 /// M(A, Q, Y) of the header as an affine matrix in (Q, Y, the multipliers m = [τ̃, τ̃_e, α̃, λ̃]):
 /// the builder's decrease LMIs are −M ⪰ 0 (and the robustness margin re-chooses m with it).
@@ -206,7 +235,8 @@ sdp::AffineMatrix FixedGainDmi(const FunnelProblem& problem, const Mat6& A, cons
 /// M(A, Q, Y) of the header evaluated numerically (Q̇ given): an implementation independent of
 /// the affine one, for tests and verification.
 MatX DmiMatrixNumeric(const FunnelProblem& problem, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
-                      const IntervalMultipliers& m, double gamma, const QProblemConstants& c, int interval);
+                      const IntervalMultipliers& m, double gamma, const QProblemConstants& c, int interval,
+                      Evaluation evaluation = Evaluation::kValue);
 
 /// The fixed-gain decrease matrix (docs/theory.md § Fixed-gain funnel), numerically:
 ///   [QA_clᵀ + A_cl Q − Q̇ + λ_V Q | τ̃E, γQFᵀ | λ̃_c B̃K̃P_cᵀ | √s_q,c Q | QC_μᵀ ]
@@ -215,7 +245,7 @@ MatX DmiMatrixNumeric(const FunnelProblem& problem, const Mat6& A, const Mat6& Q
 /// QC_μᵀ group replaced by l_c B̃K̃P_cᵀ with −β_c I, and a last column d̄ I with −β_d I.
 MatX FixedGainDmiNumeric(const FunnelProblem& problem, const Mat6& A, const MatX& K, const Mat6& Q, const Mat6& Qdot,
                          const Mat6& basis, const IntervalMultipliers& m, double gamma, const QProblemConstants& c,
-                         int interval);
+                         int interval, Evaluation evaluation = Evaluation::kValue);
 
 /// The certified feedback gain K̃(t) (scaled): Y(t)Q(t)⁻¹ (FOH Q, Y) for an LMI gain, the FOH
 /// of the fixed gain at the nodes for a fixed-gain funnel.

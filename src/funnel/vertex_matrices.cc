@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/definiteness.h"
 #include "core/eigenvalues.h"
 #include "core/interp.h"
 #include "funnel/qproblem.h"
@@ -27,13 +28,24 @@ struct SchurColumns {
     c += col.cols();
   }
 };
+// The numeric matrices are evaluated either as they are (Evaluation::kValue) or as the same
+// expression of the absolute values of every input with every minus sign a plus
+// (Evaluation::kAbsolute): the rounding of a sum of products computed in binary64 is at most
+// γ_k times that expression (docs/theory.md § Rounding-safe definiteness).
+struct Operands {
+  bool absolute;
+  MatX operator()(const MatX& x) const { return absolute ? MatX(x.cwiseAbs()) : x; }
+  double operator()(double x) const { return absolute ? std::abs(x) : x; }
+  double minus() const { return absolute ? 1.0 : -1.0; }
+};
 struct SchurColumnsNumeric {
   MatX* M;
+  Operands in;
   int c = 6;
   void Put(const MatX& col, double diag) {  // diagonal block −diag·I
     M->block(0, c, 6, col.cols()) = col;
     M->block(c, 0, col.cols(), 6) = col.transpose();
-    M->block(c, c, col.cols(), col.cols()) = -diag * MatX::Identity(col.cols(), col.cols());
+    M->block(c, c, col.cols(), col.cols()) = in.minus() * in(diag) * MatX::Identity(col.cols(), col.cols());
     c += static_cast<int>(col.cols());
   }
 };
@@ -72,25 +84,27 @@ AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix
 }
 
 MatX DmiMatrixNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, const MatX& Y, const Mat6& Qdot,
-                      const IntervalMultipliers& m, double gamma, const QProblemConstants& c, int j) {
+                      const IntervalMultipliers& m, double gamma, const QProblemConstants& c, int j, Evaluation evaluation) {
+  const Operands in{evaluation == Evaluation::kAbsolute};
   const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int n = 6 + (nonlinear ? static_cast<int>(p.E().cols() + p.F().rows()) : 0) + 3 + (iss ? 3 : 6) + 6 + (iss ? 6 : 0);
   MatX M = MatX::Zero(n, n);
-  const MatX BY = p.B() * Y;
-  const double decay = c.lambda_V + (iss ? c.offset_budget : 0.0);
-  M.topLeftCorner(6, 6) = Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + decay * Q;
-  SchurColumnsNumeric cols{&M};
+  const MatX B = in(MatX(p.B())), Qi = in(MatX(Q)), Ai = in(MatX(A));
+  const MatX BY = B * in(Y);
+  const double decay = in(c.lambda_V) + (iss ? in(c.offset_budget) : 0.0);
+  M.topLeftCorner(6, 6) = Qi * Ai.transpose() + Ai * Qi + BY + BY.transpose() + in.minus() * in(MatX(Qdot)) + decay * Qi;
+  SchurColumnsNumeric cols{&M, in};
   auto put = [&](const MatX& col, double diag) { cols.Put(col, diag); };
-  if (nonlinear) put(m.tau * p.E(), m.tau);
-  put(m.tau_e * MatX(p.B()), m.tau_e);
-  if (nonlinear) put(gamma * Q * p.F().transpose(), m.tau);
+  if (nonlinear) put(in(m.tau) * in(p.E()), m.tau);
+  put(in(m.tau_e) * B, m.tau_e);
+  if (nonlinear) put(in(gamma) * Qi * in(p.F()).transpose(), m.tau);
   if (iss) {
-    put(c.k_bar * std::sqrt(c.R[j]) * MatX(p.B()), m.offset);
+    put(in(c.k_bar) * std::sqrt(c.R[j]) * B, m.offset);
   } else {
-    put(Q, m.alpha);
+    put(Qi, m.alpha);
   }
-  put(std::sqrt(c.s_q[j]) * Q, m.lambda);
-  if (iss) put(c.defect[j] * MatX::Identity(6, 6), m.defect);
+  put(std::sqrt(c.s_q[j]) * Qi, m.lambda);
+  if (iss) put(in(c.defect[j]) * MatX::Identity(6, 6), m.defect);
   return M;
 }
 
@@ -164,11 +178,12 @@ MatX DecreaseConditionMatrix(const FunnelProblem& p, const QProblemSolution& sol
   return DmiMatrixNumeric(p, A, Q, Y, Qdot, sol.multipliers[j], sol.gamma[j], sol.constants, j);
 }
 
-std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& p, const QProblemSolution& sol, int j) {
+std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& p, const QProblemSolution& sol, int j, Evaluation evaluation) {
+  const bool absolute = evaluation == Evaluation::kAbsolute;
   const double dt = p.nodes()[j + 1].t - p.nodes()[j].t;
   const Mat6& Q0 = sol.Q[j];
   const Mat6& Q1 = sol.Q[j + 1];
-  const Mat6 Qdot = (Q1 - Q0) / dt;
+  const Mat6 Qdot = absolute ? Mat6((Q1.cwiseAbs() + Q0.cwiseAbs()) / dt) : Mat6((Q1 - Q0) / dt);
   const Mat6& A0 = p.nodes()[j].A;
   const Mat6& A1 = p.nodes()[j + 1].A;
   const auto& c = sol.constants;
@@ -179,41 +194,80 @@ std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& p, const QProble
     const MatX& K1 = p.nodes()[j + 1].K_fixed;
     const Mat6& T = p.intervals()[j].basis;
     auto M = [&](const Mat6& A, const MatX& K, const Mat6& Q) {
-      return FixedGainDmiNumeric(p, A, K, Q, Qdot, T, m, g, c, j);
+      return FixedGainDmiNumeric(p, A, K, Q, Qdot, T, m, g, c, j, evaluation);
     };
     return {M(A0, K0, Q0), M(A1, K1, Q1), MatX(0.5 * (M(A0, K0, Q1) + M(A1, K1, Q0)))};
   }
-  auto M = [&](const Mat6& A, const Mat6& Q, const MatX& Y) { return DmiMatrixNumeric(p, A, Q, Y, Qdot, m, g, c, j); };
+  auto M = [&](const Mat6& A, const Mat6& Q, const MatX& Y) { return DmiMatrixNumeric(p, A, Q, Y, Qdot, m, g, c, j, evaluation); };
   return {M(A0, Q0, sol.Y[j]), M(A1, Q1, sol.Y[j + 1]), MatX(0.5 * (M(A0, Q1, sol.Y[j + 1]) + M(A1, Q0, sol.Y[j])))};
+}
+
+MatX RoundingBound(const MatX& absolute_value, int depth) {
+  // |fl(M) − M| ≤ γ_k·|M|_abs ≤ γ_k/(1 − γ_k)·fl(|M|_abs) ≤ 2γ_k·fl(|M|_abs) entrywise, plus the
+  // underflow allowance (docs/theory.md § Rounding-safe definiteness).
+  const double factor = MulUp(2.0, GammaRounding(depth));
+  MatX bound(absolute_value.rows(), absolute_value.cols());
+  // An entry whose every term is exactly zero is computed exactly (zero rows stay droppable).
+  for (Eigen::Index i = 0; i < bound.size(); ++i) {
+    bound(i) = absolute_value(i) == 0.0 ? 0.0 : AddUp(MulUp(absolute_value(i), factor), kRoundingUnderflowAllowance);
+  }
+  return bound;
+}
+
+VertexProof ProveDecreaseVertices(const FunnelProblem& p, const QProblemSolution& sol) {
+  VertexProof out;
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    const std::array<MatX, 3> value = DecreaseVertexMatrices(p, sol, j);
+    const std::array<MatX, 3> absolute = DecreaseVertexMatrices(p, sol, j, Evaluation::kAbsolute);
+    for (int v = 0; v < 3; ++v) {
+      const DefinitenessProof proof = ProveNegativeSemidefinite(value[v], RoundingBound(absolute[v], kVertexRoundingDepth));
+      out.abs_violation = std::max(out.abs_violation, SymmetricLambdaMax(value[v]));
+      if (proof.margin < out.margin) {
+        out.margin = proof.margin;
+        out.interval = j;
+      }
+      if (!proof.proved) {
+        out.proved = false;
+        // The corner's diagonal is scaled by d_i² ≥ 1/(2|M_ii|): a corner margin m raises the
+        // scaled spectrum by at least m/(2 max_i |M_ii|); twice the shortfall, for the re-solve.
+        const double corner = value[v].diagonal().head(6).cwiseAbs().maxCoeff();
+        const double shortfall = std::isfinite(proof.margin) ? -proof.margin : 1.0;
+        out.corner_margin_needed = std::max(out.corner_margin_needed, 4.0 * std::max(shortfall, proof.required) * corner);
+      }
+    }
+  }
+  return out;
 }
 
 MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, const Mat6& Q, const Mat6& Qdot,
                          const Mat6& basis, const IntervalMultipliers& m, double gamma, const QProblemConstants& c,
-                         int j) {
+                         int j, Evaluation evaluation) {
+  const Operands in{evaluation == Evaluation::kAbsolute};
   const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
   const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + (iss ? 6 * errormodel::kNumErrorChannels + 6 + 6 : 12 * errormodel::kNumErrorChannels);
   MatX M = MatX::Zero(n, n);
-  const Mat6 Acl = A + p.B() * K;
-  const double corner_decay = c.lambda_V + (iss ? c.offset_budget : 0.0);
-  M.topLeftCorner(6, 6) = Q * Acl.transpose() + Acl * Q - Qdot + corner_decay * Q;
-  SchurColumnsNumeric cols{&M};
+  const MatX B = in(MatX(p.B())), Ki = in(K), Qi = in(MatX(Q));
+  const MatX Acl = in(MatX(A)) + B * Ki;
+  const double corner_decay = in(c.lambda_V) + (iss ? in(c.offset_budget) : 0.0);
+  M.topLeftCorner(6, 6) = Qi * Acl.transpose() + Acl * Qi + in.minus() * in(MatX(Qdot)) + corner_decay * Qi;
+  SchurColumnsNumeric cols{&M, in};
   auto put = [&](const MatX& col, double diag) { cols.Put(col, diag); };
   if (nonlinear) {
-    put(m.tau * p.E(), m.tau);
-    put(gamma * Q * p.F().transpose(), m.tau);
+    put(in(m.tau) * in(p.E()), m.tau);
+    put(in(gamma) * Qi * in(p.F()).transpose(), m.tau);
   }
   for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
-    const MatX Pt = basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
-    put(m.lambda_c[ch] * p.B() * K * Pt, m.lambda_c[ch]);
-    put(std::sqrt(c.s_qc[j][ch]) * Q, m.lambda_c[ch]);
+    const MatX Pt = in(MatX(basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose()));
+    put(in(m.lambda_c[ch]) * B * Ki * Pt, m.lambda_c[ch]);
+    put(std::sqrt(c.s_qc[j][ch]) * Qi, m.lambda_c[ch]);
     if (iss) {
-      put(std::sqrt(c.R_c[j][ch]) * p.B() * K * Pt, m.offset_c[ch]);
+      put(std::sqrt(c.R_c[j][ch]) * B * Ki * Pt, m.offset_c[ch]);
     } else {
-      put(Q * c.C_mu.transpose(), m.alpha_c[ch]);
+      put(Qi * in(c.C_mu).transpose(), m.alpha_c[ch]);
     }
   }
-  if (iss) put(c.defect[j] * MatX::Identity(6, 6), m.defect);  // d̄ I with −β_d I
+  if (iss) put(in(c.defect[j]) * MatX::Identity(6, 6), m.defect);  // d̄ I with −β_d I
   return M;
 }
 

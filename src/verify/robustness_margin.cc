@@ -6,6 +6,7 @@
 #include <functional>
 #include <optional>
 
+#include "core/definiteness.h"
 #include "core/eigenvalues.h"
 #include "core/error.h"
 #include "core/io.h"
@@ -18,6 +19,10 @@ using funnel::IntervalMultipliers;
 using funnel::QProblemConstants;
 using funnel::QProblemInput;
 using funnel::QProblemSolution;
+using funnel::Evaluation;
+using funnel::RoundingBound;
+using funnel::ProveDecreaseVertices;
+using funnel::kVertexRoundingDepth;
 using sdp::AffineExpr;
 using sdp::AffineMatrix;
 
@@ -57,6 +62,19 @@ sdp::Variable AddCornerMargin(sdp::Program& prog) {
 }
 
 // The check of interval j, for either gain: what both read, computed once.
+// The three vertex matrices of an interval proved ⪯ 0 with their rounding bounded (docs/theory.md
+// § Rounding-safe definiteness): `at(v, e)` evaluates vertex v (0 the start, 1 the end, 2 the
+// cross term) as a value or as its absolute evaluation.
+template <typename At>
+bool VerticesProved(const At& at) {
+  for (int v = 0; v < 3; ++v) {
+    if (!ProveNegativeSemidefinite(at(v, Evaluation::kValue), RoundingBound(at(v, Evaluation::kAbsolute), kVertexRoundingDepth)).proved) {
+      return false;
+    }
+  }
+  return true;
+}
+
 struct IntervalCheck {
   IntervalCheck(const FunnelProblem& p, const std::vector<Mat3>& R_max, const QProblemSolution& sol,
                 const QProblemConstants& c, int j, const sdp::SolverBackend& backend,
@@ -69,6 +87,7 @@ struct IntervalCheck {
         Q0(0.5 * (sol.Q[j] + sol.Q[j].transpose())),
         Q1(0.5 * (sol.Q[j + 1] + sol.Q[j + 1].transpose())),
         Qdot((Q1 - Q0) / (p.nodes()[j + 1].t - p.nodes()[j].t)),
+        Qdot_abs((Q1.cwiseAbs() + Q0.cwiseAbs()) / (p.nodes()[j + 1].t - p.nodes()[j].t)),
         A0(p.nodes()[j].A),
         A1(p.nodes()[j + 1].A) {}
 
@@ -85,10 +104,10 @@ struct IntervalCheck {
   const sdp::SolverOptions& options;
   const std::string at;  // " on interval j", for the failure's words
   const double g, mmax, lv;
-  static constexpr double tol = funnel::kVertexTolerance;
   // Symmetric to the last bit (a Q read back from funnel.json is symmetric only to rounding):
   // the Program takes the LMIs with Q as data.
   const Mat6 Q0, Q1, Qdot;
+  const Mat6 Qdot_abs;  // Q̇'s absolute evaluation (|Q₁| + |Q₀|)/Δt, for the rounding bound
   const Mat6& A0;
   const Mat6& A1;
 };
@@ -100,31 +119,38 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
   const double shrink = c.ctrl_shrink[j];
   if (!(shrink > 0.0)) return "control bound" + at + ": the error's torque alone exceeds the room";
   const MatX &K0 = p.nodes()[j].K_fixed, &K1 = p.nodes()[j + 1].K_fixed;
-  auto ctrl = [&](const Mat6& Q, const MatX& KQ, const Mat3& R) {
-    MatX M(9, 9);
+  // Each coefficient proved positive definite with its rounding bounded (§ Rounding-safe definiteness).
+  auto ctrl = [&](const Mat6& Q, const MatX& KQ, const Mat3& R, const Mat6& Qa, const MatX& KQa, const Mat3& Ra) {
+    MatX M(9, 9), Ma(9, 9);
     M << Q, KQ.transpose(), KQ, shrink * R;
-    return SymmetricLambdaMin(M);
+    Ma << Qa, KQa.transpose(), KQa, shrink * Ra;
+    return ProvePositiveDefinite(M, RoundingBound(Ma, 16)).proved;
   };
-  if (std::min({ctrl(Q0, K0 * Q0, R0), ctrl(Q1, K1 * Q1, R1),
-                ctrl(Mat6(0.5 * (Q0 + Q1)), MatX(0.5 * (K0 * Q1 + K1 * Q0)), Mat3(0.5 * (R0 + R1)))}) < -tol) {
+  const Mat6 Q0a = Q0.cwiseAbs(), Q1a = Q1.cwiseAbs();
+  const MatX K0a = K0.cwiseAbs(), K1a = K1.cwiseAbs();
+  if (!ctrl(Q0, K0 * Q0, R0, Q0a, K0a * Q0a, R0.cwiseAbs()) || !ctrl(Q1, K1 * Q1, R1, Q1a, K1a * Q1a, R1.cwiseAbs()) ||
+      !ctrl(Mat6(0.5 * (Q0 + Q1)), MatX(0.5 * (K0 * Q1 + K1 * Q0)), Mat3(0.5 * (R0 + R1)), Mat6(0.5 * (Q0a + Q1a)),
+            MatX(0.5 * (K0a * Q1a + K1a * Q0a)), Mat3(0.5 * (R0.cwiseAbs() + R1.cwiseAbs())))) {
     return "control bound" + at;
   }
   const Mat6& T = p.intervals()[j].basis;
-  // Accepted only through the exact vertex check (and the error rows) with the multipliers.
+  // Accepted only through the vertex proof (and the error rows) with the multipliers.
   auto passes = [&](const IntervalMultipliers& im) {
     if (c.iss()) {  // Σ_c β_c + β_d ≤ α
-      if (c.offset_budget - im.OffsetBudgetSpent(true) < -tol * std::max(1.0, c.offset_budget)) return false;
+      const double spent_abs = std::abs(im.offset_c[0]) + std::abs(im.offset_c[1]) + std::abs(im.offset_c[2]) + std::abs(im.defect);
+      if (RowLowerBound(c.offset_budget - im.OffsetBudgetSpent(true), c.offset_budget + spent_abs, 8) < 0.0) return false;
     }
     for (int ch = 0; ch < errormodel::kNumErrorChannels && !c.iss(); ++ch) {
-      if (c.mu * im.lambda_c[ch] - c.R_c[j][ch] * im.alpha_c[ch] < -tol * std::max(1.0, c.mu * im.lambda_c[ch])) return false;
+      const double a = c.mu * im.lambda_c[ch], b = c.R_c[j][ch] * im.alpha_c[ch];
+      if (RowLowerBound(a - b, std::abs(a) + std::abs(b), 8) < 0.0) return false;
     }
-    for (const MatX& M : {FixedGainDmiNumeric(p, A0, K0, Q0, Qdot, T, im, g, c, j),
-                          FixedGainDmiNumeric(p, A1, K1, Q1, Qdot, T, im, g, c, j),
-                          MatX(0.5 * (FixedGainDmiNumeric(p, A0, K0, Q1, Qdot, T, im, g, c, j) +
-                                      FixedGainDmiNumeric(p, A1, K1, Q0, Qdot, T, im, g, c, j)))}) {
-      if (SymmetricLambdaMax(M) > tol * std::max(1.0, M.norm())) return false;
-    }
-    return true;
+    auto M = [&](const Mat6& A, const MatX& K, const Mat6& Q, Evaluation e) {
+      return FixedGainDmiNumeric(p, A, K, Q, e == Evaluation::kValue ? Qdot : Qdot_abs, T, im, g, c, j, e);
+    };
+    return VerticesProved([&](int v, Evaluation e) {
+      if (v < 2) return v == 0 ? M(A0, K0, Q0, e) : M(A1, K1, Q1, e);
+      return MatX(0.5 * (M(A0, K0, Q1, e) + M(A1, K1, Q0, e)));
+    });
   };
   if (passes(sol.multipliers[j])) return std::nullopt;  // the certificate's own multipliers still do
   // Re-chosen by an SDP that maximises the decrease corner's margin t (−M ⪰ t[I₆ 0; 0 0]), so
@@ -169,24 +195,30 @@ std::optional<std::string> IntervalCheck::LmiGainFailure() const {
   // The LMI gain: its control LMI at the nodes with the scaled β, evaluated.
   for (const int k : {j, j + 1}) {
     const double b = c.beta[k];  // the larger β of the node's intervals, as the builder imposes
-    MatX M(9, 9);
+    MatX M(9, 9), Ma(9, 9);
     M << sol.Q[k] / ((1 + b) * (1 + b)), sol.Y[k].transpose(), sol.Y[k], R_max[k];
-    if (SymmetricLambdaMin(M) < -tol) return "control bound at node " + std::to_string(k);
+    Ma << sol.Q[k].cwiseAbs() / ((1 + b) * (1 + b)), sol.Y[k].cwiseAbs().transpose(), sol.Y[k].cwiseAbs(), R_max[k].cwiseAbs();
+    if (!ProvePositiveDefinite(M, RoundingBound(Ma, 4)).proved) return "control bound at node " + std::to_string(k);
   }
   const MatX &Y0 = sol.Y[j], &Y1 = sol.Y[j + 1];
   auto passes = [&](const IntervalMultipliers& im) {
-    if (im.tau_e - c.k_bar * c.k_bar * im.lambda < -tol * std::max(1.0, im.tau_e)) return false;
-    if (c.iss() ? c.offset_budget - im.OffsetBudgetSpent(false) < -tol * std::max(1.0, c.offset_budget)
-                : c.mu * im.lambda - c.R[j] * im.alpha < -tol * std::max(1.0, c.mu * im.lambda)) {
-      return false;
+    const double k2l = c.k_bar * c.k_bar * im.lambda;
+    if (RowLowerBound(im.tau_e - k2l, std::abs(im.tau_e) + std::abs(k2l), 8) < 0.0) return false;
+    if (c.iss()) {
+      if (RowLowerBound(c.offset_budget - im.OffsetBudgetSpent(false), c.offset_budget + std::abs(im.offset) + std::abs(im.defect), 8) < 0.0) {
+        return false;
+      }
+    } else {
+      const double a = c.mu * im.lambda, b = c.R[j] * im.alpha;
+      if (RowLowerBound(a - b, std::abs(a) + std::abs(b), 8) < 0.0) return false;
     }
-    for (const MatX& M : {DmiMatrixNumeric(p, A0, Q0, Y0, Qdot, im, g, c, j),
-                          DmiMatrixNumeric(p, A1, Q1, Y1, Qdot, im, g, c, j),
-                          MatX(0.5 * (DmiMatrixNumeric(p, A0, Q1, Y1, Qdot, im, g, c, j) +
-                                      DmiMatrixNumeric(p, A1, Q0, Y0, Qdot, im, g, c, j)))}) {
-      if (SymmetricLambdaMax(M) > tol * std::max(1.0, M.norm())) return false;
-    }
-    return true;
+    auto M = [&](const Mat6& A, const Mat6& Q, const MatX& Y, Evaluation e) {
+      return DmiMatrixNumeric(p, A, Q, Y, e == Evaluation::kValue ? Qdot : Qdot_abs, im, g, c, j, e);
+    };
+    return VerticesProved([&](int v, Evaluation e) {
+      if (v < 2) return v == 0 ? M(A0, Q0, Y0, e) : M(A1, Q1, Y1, e);
+      return MatX(0.5 * (M(A0, Q1, Y1, e) + M(A1, Q0, Y0, e)));
+    });
   };
   if (passes(sol.multipliers[j])) return std::nullopt;
   std::array<sdp::Variable, 5> m;
@@ -299,10 +331,10 @@ RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& p, const std::vecto
       *w = r.message;
       return false;
     }
-    // SolveQProblem keeps only solutions that pass the exact vertex check; checked again here
+    // SolveQProblem keeps only solutions that pass the vertex proof; proved again here
     // because a margin is a claim about the proof.
-    if (WorstVertexViolation(p, r) > funnel::kVertexTolerance) {
-      *w = "decrease condition (vertex check of the re-solved funnel)";
+    if (!ProveDecreaseVertices(p, r).proved) {
+      *w = "decrease condition (vertex proof of the re-solved funnel)";
       return false;
     }
     return true;

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <random>
 
+#include "core/definiteness.h"
 #include "core/eigenvalues.h"
 #include "core/error.h"
 #include "core/io.h"
@@ -30,6 +31,9 @@ namespace {
 double MinEig(const MatX& M) { return SymmetricLambdaMin(M); }  // every check's matrix as MatX
 double MaxEig(const MatX& M) { return SymmetricLambdaMax(M); }
 
+// The LP rows are evaluated in at most 8 roundings per term (the offset budget's five-term sum).
+double ProvedRowLowerBound(double value, double absolute) { return RowLowerBound(value, absolute, 8); }
+
 }  // namespace
 
 DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const funnel::QProblemSolution& sol, const std::vector<Mat6>& bound,
@@ -37,90 +41,131 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
   DenseCheckResult out;
   const auto& c = sol.constants;
   std::vector<ConditionCheck> conds(kNumCertificateConditions);
-  conds[kDecrease].name = "decrease condition -lambda_max(M(t))/|M(t)|";
-  conds[kStateBound].name = "state bound lambda_min(Q_bound - Q)";
-  conds[kLowerBound].name = "lower bound lambda_min(Q - max(q_lo, mu) I)";
-  conds[kControlBound].name = "control bound lambda_min([(1+beta)^-2 Q, Y'; Y, R_max])";
-  conds[kGainBound].name = "gain bound lambda_min([k^2 I, Y; Y', 2 nu Q - nu^2 I])";
-  conds[kMultiplierRows].name = "multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)";
-  conds[kVertexDecrease].name = "decrease condition at the interval vertices (every t)";
+  conds[kDecrease].name = "decrease condition -lambda_max(M(t))/|M(t)| (sampled)";
+  conds[kStateBound].name = "state bound Q_bound - Q > 0 (proved at the nodes, every t)";
+  conds[kLowerBound].name = "lower bound Q - max(q_lo, mu) I > 0 (proved at the nodes, every t)";
+  conds[kControlBound].name = "control bound [(1+beta)^-2 Q, Y'; Y, R_max] > 0 (proved at the nodes, every t)";
+  conds[kGainBound].name = "gain bound [k^2 I, Y; Y', 2 nu Q - nu^2 I] > 0 (proved at the nodes, every t)";
+  conds[kMultiplierRows].name = "multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha) (exact lower bound)";
+  conds[kVertexDecrease].name = "decrease condition at the interval vertices, proved with rounding (every t)";
   if (p.fixed_gain()) {  // docs/theory.md § Fixed-gain funnel
-    conds[kLowerBound].name = "lower bound lambda_min(Q - mu (C_mu' C_mu)^-1)";
-    conds[kControlBound].name = "control bound lambda_min([Q, Q K'; K Q, (1-c)^2 R_max])";
+    conds[kLowerBound].name = "lower bound Q - mu (C_mu' C_mu)^-1 > 0 (proved at the nodes, every t)";
+    conds[kControlBound].name = "control bound [Q, Q K'; K Q, (1-c)^2 R_max] > 0 (proved on its Bernstein coefficients, every t)";
     conds[kGainBound].name = "gain (fixed schedule: data of the certificate, not bounded)";
-    conds[kMultiplierRows].name = "multiplier rows min_c(mu lambda_c - R_c alpha_c)";
+    conds[kMultiplierRows].name = "multiplier rows min_c(mu lambda_c - R_c alpha_c) (exact lower bound)";
   }
   if (c.iss()) {  // docs/theory.md § Bounded-disturbance form: no μ-region, the offset budget
-    conds[kLowerBound].name = p.fixed_gain() ? "lower bound lambda_min(Q)/lambda_max(Q) (Q positive definite)"
-                                             : "lower bound lambda_min(Q - q_lo I)";
-    conds[kMultiplierRows].name = p.fixed_gain() ? "offset budget alpha - sum_c beta_c - beta_d"
-                                                 : "multiplier rows min(tau_e - k^2 lambda, alpha - beta - beta_d)";
+    conds[kLowerBound].name = p.fixed_gain() ? "lower bound Q > 0 (proved at the nodes, every t)"
+                                             : "lower bound Q - q_lo I > 0 (proved at the nodes, every t)";
+    conds[kMultiplierRows].name = p.fixed_gain() ? "offset budget alpha - sum_c beta_c - beta_d (exact lower bound)"
+                                                 : "multiplier rows min(tau_e - k^2 lambda, alpha - beta - beta_d) (exact lower bound)";
   }
   for (auto& cd : conds) {
     cd.worst = INFINITY;
-    cd.tolerance = 1e-6;
+    cd.tolerance = 0.0;  // proofs (worst > 0) and exact row bounds (worst ≥ 0)
   }
-  // V = η̃ᵀQ⁻¹η̃ needs Q(t) ≻ 0: at least 1e-12 of its largest eigenvalue (the FOH of positive
-  // definite nodes is positive definite).
-  if (c.iss() && p.fixed_gain()) conds[kLowerBound].tolerance = -1e-12;
-  // The vertex check is the proof for every t (docs/theory.md § Temporal decomposition), so its
-  // tolerance is strict: 1e-9 of max(1, ‖M‖), a few hundred times double rounding of M's entries
-  // (the synthesis checks its solutions against the same constant).
-  conds[kVertexDecrease].tolerance = funnel::kVertexTolerance;
+  conds[kDecrease].tolerance = 1e-6;  // the sampled M(t), relative to ‖M(t)‖
+  // The vertex check is the proof for every t (docs/theory.md § Temporal decomposition): each
+  // vertex matrix proved negative (semi)definite with its evaluation's rounding bounded
+  // (§ Rounding-safe definiteness); worst is the proof's scaled margin, > 0 where proved, so no
+  // tolerance (the synthesis keeps only solutions that pass the same proof).
+  conds[kVertexDecrease].tolerance = 0.0;
   auto upd = [&](CertificateCondition i, double v, double t) {
     if (v < conds[i].worst) {
       conds[i].worst = v;
       conds[i].t_worst = t;
     }
   };
+  // Every condition but the sampled kDecrease is proved for every t with its rounding bounded
+  // (docs/theory.md § Rounding-safe definiteness, § Verification): Q, Y, Q_bound, R_max are
+  // first-order holds, so a condition affine in them holds on an interval iff it holds at both
+  // nodes with the interval's constants; the fixed gain's control condition is quadratic (K(t)
+  // and Q(t) both held): its three Bernstein coefficients.  worst is the proof's scaled margin
+  // (> 0 proved; the row's exact lower bound for the scalar rows), so the tolerance is 0.
+  auto psd = [](const MatX& value, const MatX& absolute, int depth) {
+    return ProvePositiveDefinite(value, funnel::RoundingBound(absolute, depth)).margin;
+  };
   const int m = p.num_nodes() - 1;
   for (int j = 0; j < m; ++j) {
     const double t0 = p.nodes()[j].t, t1 = p.nodes()[j + 1].t;
     const auto& mu = sol.multipliers[j];
+    // The LP rows: exact values ≥ the computed ones less 2γ₈ of their absolute terms.
     if (c.iss()) {
-      const double budget = c.offset_budget - mu.OffsetBudgetSpent(p.fixed_gain());
-      upd(kMultiplierRows, p.fixed_gain() ? budget : std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, budget), t0);
+      const double spent_abs = p.fixed_gain() ? std::abs(mu.offset_c[0]) + std::abs(mu.offset_c[1]) + std::abs(mu.offset_c[2]) + std::abs(mu.defect)
+                                              : std::abs(mu.offset) + std::abs(mu.defect);
+      const double budget = ProvedRowLowerBound(c.offset_budget - mu.OffsetBudgetSpent(p.fixed_gain()), std::abs(c.offset_budget) + spent_abs);
+      upd(kMultiplierRows, budget, t0);
     } else if (p.fixed_gain()) {
-      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) upd(kMultiplierRows, c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch], t0);
+      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+        upd(kMultiplierRows, ProvedRowLowerBound(c.mu * mu.lambda_c[ch] - c.R_c[j][ch] * mu.alpha_c[ch],
+                                                 std::abs(c.mu * mu.lambda_c[ch]) + std::abs(c.R_c[j][ch] * mu.alpha_c[ch])), t0);
+      }
     } else {
-      upd(kMultiplierRows, std::min(mu.tau_e - c.k_bar * c.k_bar * mu.lambda, c.mu * mu.lambda - c.R[j] * mu.alpha), t0);
+      upd(kMultiplierRows, ProvedRowLowerBound(c.mu * mu.lambda - c.R[j] * mu.alpha, std::abs(c.mu * mu.lambda) + std::abs(c.R[j] * mu.alpha)), t0);
     }
-    for (const MatX& Mv : funnel::DecreaseVertexMatrices(p, sol, j)) upd(kVertexDecrease, -MaxEig(Mv) / std::max(1.0, Mv.norm()), t0);
+    if (!p.fixed_gain()) {
+      const double k2 = c.k_bar * c.k_bar;
+      upd(kMultiplierRows, ProvedRowLowerBound(mu.tau_e - k2 * mu.lambda, std::abs(mu.tau_e) + std::abs(k2 * mu.lambda)), t0);
+    }
+    for (const int k : {j, j + 1}) {
+      const double tk = p.nodes()[k].t;
+      const Mat6& Q = sol.Q[k];
+      upd(kStateBound, psd(bound[k] - Q, bound[k].cwiseAbs() + Q.cwiseAbs(), 1), tk);
+      if (p.fixed_gain()) {
+        if (c.iss()) {
+          upd(kLowerBound, ProvePositiveDefinite(Q).margin, tk);
+        } else {
+          const Mat6 shape = funnel::MuRegionShape(c);  // the μ-region's shape as computed (docs/theory.md)
+          upd(kLowerBound, psd(Q - shape, Q.cwiseAbs() + shape.cwiseAbs(), 1), tk);
+        }
+        continue;
+      }
+      // The interval's lower bound and β; the node LMIs used max(adjacent intervals) ≥ these.
+      const double q = std::max(std::min(c.q_lo[j], c.q_lo[j + 1]), c.iss() ? 0.0 : c.mu);
+      upd(kLowerBound, psd(Q - q * Mat6::Identity(), Q.cwiseAbs() + std::abs(q) * Mat6::Identity(), 1), tk);
+      const double beta = c.beta_interval[j];
+      const double shrink = (1 + beta) * (1 + beta);
+      MatX ctrl(9, 9), ctrl_abs(9, 9);
+      ctrl << Q / shrink, sol.Y[k].transpose(), sol.Y[k], R_max[k];
+      ctrl_abs << Q.cwiseAbs() / shrink, sol.Y[k].cwiseAbs().transpose(), sol.Y[k].cwiseAbs(), R_max[k].cwiseAbs();
+      upd(kControlBound, psd(ctrl, ctrl_abs, 4), tk);
+      const double nu = c.nu[j];
+      MatX gain(9, 9), gain_abs(9, 9);
+      gain << c.k_bar * c.k_bar * Mat3::Identity(), sol.Y[k], sol.Y[k].transpose(), 2 * nu * Q - nu * nu * Mat6::Identity();
+      gain_abs << c.k_bar * c.k_bar * Mat3::Identity(), sol.Y[k].cwiseAbs(), sol.Y[k].cwiseAbs().transpose(),
+          2 * std::abs(nu) * Q.cwiseAbs() + nu * nu * Mat6::Identity();
+      upd(kGainBound, psd(gain, gain_abs, 4), tk);
+    }
+    if (p.fixed_gain()) {
+      // [Q(s), Q(s)K(s)ᵀ; K(s)Q(s), (1−c)²R(s)] = Σ Bernstein weights × these three (ctrl_shrink
+      // the interval's (1 − c)²).
+      const double sh = c.ctrl_shrink[j];
+      const MatX &K0 = p.nodes()[j].K_fixed, &K1 = p.nodes()[j + 1].K_fixed;
+      const Mat6 &Q0 = sol.Q[j], &Q1 = sol.Q[j + 1];
+      auto coefficient = [&](const Mat6& Q, const MatX& KQ, const Mat3& R, bool absolute) {
+        MatX M(9, 9);
+        M << Q, KQ.transpose(), KQ, (absolute ? std::abs(sh) : sh) * R;
+        return M;
+      };
+      const Mat6 Qm = 0.5 * (Q0 + Q1), Qm_abs = 0.5 * (Q0.cwiseAbs() + Q1.cwiseAbs());
+      const Mat3 Rm = 0.5 * (R_max[j] + R_max[j + 1]), Rm_abs = 0.5 * (R_max[j].cwiseAbs() + R_max[j + 1].cwiseAbs());
+      const MatX KQm = 0.5 * (K0 * Q1 + K1 * Q0), KQm_abs = 0.5 * (K0.cwiseAbs() * Q1.cwiseAbs() + K1.cwiseAbs() * Q0.cwiseAbs());
+      upd(kControlBound, psd(coefficient(Q0, K0 * Q0, R_max[j], false), coefficient(Q0.cwiseAbs(), K0.cwiseAbs() * Q0.cwiseAbs(), R_max[j].cwiseAbs(), true), 16), t0);
+      upd(kControlBound, psd(coefficient(Q1, K1 * Q1, R_max[j + 1], false), coefficient(Q1.cwiseAbs(), K1.cwiseAbs() * Q1.cwiseAbs(), R_max[j + 1].cwiseAbs(), true), 16), t1);
+      upd(kControlBound, psd(coefficient(Qm, KQm, Rm, false), coefficient(Qm_abs, KQm_abs, Rm_abs, true), 16), 0.5 * (t0 + t1));
+      upd(kGainBound, 0.0, t0);
+    }
+    // The decrease matrix M(t) itself on the dense grid: sampled, beside the vertex proof.
     for (int i = 0; i <= ppi; ++i) {
       const double sg = static_cast<double>(i) / ppi;
       const double t = t0 + sg * (t1 - t0);
       const MatX M = funnel::DecreaseConditionMatrix(p, sol, std::min(t, t1 - 1e-12 * (t1 - t0)));
       upd(kDecrease, -MaxEig(M) / std::max(1.0, M.norm()), t);
-      const Mat6 Q = FirstOrderHold(sol.Q[j], sol.Q[j + 1], sg);
-      const MatX Y = FirstOrderHold(sol.Y[j], sol.Y[j + 1], sg);
-      const Mat6 Bd = FirstOrderHold(bound[j], bound[j + 1], sg);
-      const Mat3 R = FirstOrderHold(R_max[j], R_max[j + 1], sg);
-      upd(kStateBound, MinEig(Bd - Q), t);
-      if (p.fixed_gain()) {
-        // docs/theory.md § Fixed-gain funnel: the μ-region is E_{μ(C_μᵀC_μ)⁻¹}, the control
-        // condition K̃QK̃ᵀ ⪯ (1 − c)²R_max, and the gain is data (no gain bound).
-        upd(kLowerBound, c.iss() ? MinEig(Q) / MaxEig(Q) : MinEig(Q - funnel::MuRegionShape(c)), t);
-        const MatX K = p.FixedGainAt(std::min(t, t1 - 1e-12 * (t1 - t0)));
-        MatX ctrl(9, 9);
-        ctrl << Q, Q * K.transpose(), K * Q, c.ctrl_shrink[j] * R;
-        upd(kControlBound, MinEig(ctrl), t);
-        upd(kGainBound, 0.0, t);
-        out.points++;
-        continue;
-      }
-      upd(kLowerBound, MinEig(Q - std::max(std::min(c.q_lo[j], c.q_lo[j + 1]), c.iss() ? 0.0 : c.mu) * Mat6::Identity()), t);
-      // The interval's β: the node LMIs used max(adjacent intervals) ≥ this, which implies it.
-      const double beta = c.beta_interval[j];
-      MatX ctrl(9, 9);
-      ctrl << Q / ((1 + beta) * (1 + beta)), Y.transpose(), Y, R;
-      upd(kControlBound, MinEig(ctrl), t);
-      const double nu = c.nu[j];  // constant over the horizon
-      MatX gain(9, 9);
-      gain << c.k_bar * c.k_bar * Mat3::Identity(), Y, Y.transpose(), 2 * nu * Q - nu * nu * Mat6::Identity();
-      upd(kGainBound, MinEig(gain), t);
       out.points++;
     }
   }
+  const funnel::VertexProof vertex = funnel::ProveDecreaseVertices(p, sol);
+  if (m > 0) upd(kVertexDecrease, vertex.margin, p.nodes()[std::max(vertex.interval, 0)].t);
   for (const ConditionCheck& cd : StateLimitChecks(p, sol, ppi)) conds.push_back(cd);
   out.holds = true;
   for (auto& cd : conds) {

@@ -35,14 +35,16 @@ struct ConditionCheck {
 
 /// The certificate's conditions, in the order of DenseCheckResult::conditions (the state limits
 /// follow them, StateLimitChecks).
+/// All but kDecrease are proofs for every t (docs/theory.md § Rounding-safe definiteness): worst
+/// is the proof's scaled margin (> 0 proved) or a row's exact lower bound (≥ 0), tolerance 0.
 enum CertificateCondition : int {
-  kDecrease,          ///< −λmax(M(t))/‖M(t)‖ on the dense grid
-  kStateBound,        ///< λmin(Q_bound − Q)
-  kLowerBound,        ///< λmin(Q − max(q_lo, μ)I), fixed gain λmin(Q − μ(C_μᵀC_μ)⁻¹)
-  kControlBound,      ///< λmin of the control LMI
-  kGainBound,         ///< λmin of the gain LMI (0 for a fixed gain: data, not bounded)
-  kMultiplierRows,    ///< min of the LP rows of the multipliers
-  kVertexDecrease,    ///< the decrease condition at the interval vertices (the proof for every t)
+  kDecrease,          ///< −λmax(M(t))/‖M(t)‖ on the dense grid (sampled, tolerance 1e-6)
+  kStateBound,        ///< Q_bound − Q ≻ 0 at the nodes
+  kLowerBound,        ///< Q − max(q_lo, μ)I ≻ 0 at the nodes (fixed gain: Q − μ(C_μᵀC_μ)⁻¹, "iss" Q)
+  kControlBound,      ///< the control LMI at the nodes (LMI gain) or on its Bernstein coefficients
+  kGainBound,         ///< the gain LMI at the nodes (0 for a fixed gain: data, not bounded)
+  kMultiplierRows,    ///< the LP rows of the multipliers (exact lower bound of the smallest)
+  kVertexDecrease,    ///< the decrease condition's vertex matrices (the proof for every t)
   kNumCertificateConditions
 };
 
@@ -52,9 +54,11 @@ struct DenseCheckResult {
   bool holds = false;
 };
 
-/// Evaluates, at `points_per_interval` points of every interval: −λmax of the decrease matrix
-/// M(t) (relative to its norm), λmin(Q_bound − Q), λmin(Q − max(q_lo, μ)I), λmin of the control
-/// LMI, λmin of the gain LMI, and min of the LP rows.
+/// Proves every matrix condition of the certificate for every t with its rounding bounded (the
+/// affine ones at the nodes, the fixed gain's control condition on its Bernstein coefficients,
+/// the decrease condition on its vertex matrices) and the LP rows exactly, and samples −λmax of
+/// the decrease matrix M(t) (relative to its norm) at `points_per_interval` + 1 points of every
+/// interval.
 DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol,
                                        const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
                                        int points_per_interval);

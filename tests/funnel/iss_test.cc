@@ -86,6 +86,37 @@ struct SmallProblem {
   }
 };
 
+// A random point of a fixed-gain "iss" decrease matrix: the constants of random state bounds
+// (γ 0.02, d̄ 3e-3, α 0.013), a random Q and Q̇ (indefinite) and random multipliers.
+struct FixedGainPoint {
+  QProblemInput in;
+  QProblemConstants c;
+  Mat6 Q, Qdot;
+  IntervalMultipliers m;
+};
+FixedGainPoint RandomFixedGainPoint(const FunnelProblem& p, std::uint64_t seed) {
+  FixedGainPoint pt;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.2, 3.0);
+  for (int k = 0; k < p.num_nodes(); ++k) {
+    pt.in.bound.push_back(IssRandomSpd(rng, 0.05, 0.8));
+    pt.in.R_max.push_back(Mat3::Identity());
+  }
+  pt.in.gamma.assign(p.num_nodes() - 1, 0.02);
+  pt.in.defect.assign(p.num_nodes() - 1, 3e-3);
+  pt.in.offset_budget = 0.013;
+  pt.c = ComputeQProblemConstants(p, pt.in);
+  pt.Q = IssRandomSpd(rng, 0.1, 2.0);
+  pt.Qdot = IssRandomSpd(rng, 0.01, 0.1) - 0.05 * Mat6::Identity();
+  pt.m.tau = u(rng);
+  for (int ch = 0; ch < 3; ++ch) {
+    pt.m.lambda_c[ch] = u(rng);
+    pt.m.offset_c[ch] = 1e-3 * u(rng);
+  }
+  pt.m.defect = 1e-3 * u(rng);
+  return pt;
+}
+
 // The fixed-gain "iss" LMI's Schur complement on its multiplier block equals Q S(N) Q, with N
 // the matrix (by polarisation) of the homogenised form in z = (η̃, w, e^s_c, e^l_c, d)
 //   Φ = V̇ + (λ_V + α)V + τ(γ²‖η̃‖² − ‖w‖²) + Σ_c λ_c(s_c²‖η̃‖² − ‖e^s_c‖²) − Σ_c λ^l_c‖e^l_c‖² − λ_d‖d‖²,
@@ -95,30 +126,16 @@ struct SmallProblem {
 TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
   const SmallProblem sp(Formulation::kIss);
   const FunnelProblem& p = *sp.p;
-  std::mt19937_64 rng(31);
-  std::uniform_real_distribution<double> u(0.2, 3.0);
-  QProblemInput in;
-  for (int k = 0; k < p.num_nodes(); ++k) {
-    in.bound.push_back(IssRandomSpd(rng, 0.05, 0.8));
-    in.R_max.push_back(Mat3::Identity());
-  }
-  in.gamma.assign(p.num_nodes() - 1, 0.02);
-  in.defect.assign(p.num_nodes() - 1, 3e-3);
-  in.offset_budget = 0.013;
-  const QProblemConstants c = ComputeQProblemConstants(p, in);
+  const FixedGainPoint pt = RandomFixedGainPoint(p, 31);
+  const QProblemInput& in = pt.in;
+  const QProblemConstants& c = pt.c;
   ASSERT_TRUE(c.iss());
   const int j = 2;
-  const Mat6 Q = IssRandomSpd(rng, 0.1, 2.0), Qdot = IssRandomSpd(rng, 0.01, 0.1) - 0.05 * Mat6::Identity();
+  const Mat6 &Q = pt.Q, &Qdot = pt.Qdot;
   const Mat6& A = p.nodes()[j].A;
   const MatX& K = p.nodes()[j].K_fixed;
   const Mat6& T = p.intervals()[j].basis;
-  IntervalMultipliers m;
-  m.tau = u(rng);
-  for (int ch = 0; ch < 3; ++ch) {
-    m.lambda_c[ch] = u(rng);
-    m.offset_c[ch] = 1e-3 * u(rng);
-  }
-  m.defect = 1e-3 * u(rng);
+  const IntervalMultipliers& m = pt.m;
   const MatX M = FixedGainDmiNumeric(p, A, K, Q, Qdot, T, m, in.gamma[j], c, j);
   const int k = static_cast<int>(M.rows()) - 6;
   const MatX schur_lmi = M.topLeftCorner(6, 6) - M.topRightCorner(6, k) * M.bottomRightCorner(k, k).inverse() * M.bottomLeftCorner(k, 6);
@@ -159,6 +176,63 @@ TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
   }
   EXPECT_EQ(c.defect[j], 3e-3);
   EXPECT_EQ(c.mu, 0.0);
+}
+
+// The rounding bound's |M|_abs (docs/theory.md § Rounding-safe definiteness) is the decrease
+// matrix with every input replaced by its absolute value and every minus sign by a plus,
+// assembled here block by block: a term dropped from (or a sign left in) the absolute
+// evaluation moves it, and the vertex proof would then under-count the rounding.
+TEST(IssForm, TheFixedGainMatrixsAbsoluteEvaluationSumsEveryTermsAbsoluteValue) {
+  const SmallProblem sp(Formulation::kIss);
+  const FunnelProblem& p = *sp.p;
+  const FixedGainPoint pt = RandomFixedGainPoint(p, 37);
+  const QProblemInput& in = pt.in;
+  const QProblemConstants& c = pt.c;
+  const int j = 1;
+  const Mat6 &Q = pt.Q, &Qdot = pt.Qdot;
+  const Mat6& A = p.nodes()[j].A;
+  const MatX& K = p.nodes()[j].K_fixed;
+  const Mat6& T = p.intervals()[j].basis;
+  const IntervalMultipliers& m = pt.m;
+  const double g = in.gamma[j];
+  const MatX Ma = FixedGainDmiNumeric(p, A, K, Q, Qdot, T, m, g, c, j, Evaluation::kAbsolute);
+  const MatX Mv = FixedGainDmiNumeric(p, A, K, Q, Qdot, T, m, g, c, j);
+  ASSERT_EQ(Ma.rows(), Mv.rows());
+  const MatX Qa = Q.cwiseAbs(), Ba = MatX(p.B()).cwiseAbs(), Ka = K.cwiseAbs();
+  const MatX Acla = A.cwiseAbs() + Ba * Ka;
+  MatX oracle = MatX::Zero(Mv.rows(), Mv.cols());
+  oracle.topLeftCorner(6, 6) = Qa * Acla.transpose() + Acla * Qa + Qdot.cwiseAbs() + (c.lambda_V + c.offset_budget) * Qa;
+  int at = 6;
+  auto put = [&](const MatX& col, double diag) {
+    oracle.block(0, at, 6, col.cols()) = col;
+    oracle.block(at, 0, col.cols(), 6) = col.transpose();
+    oracle.block(at, at, col.cols(), col.cols()) = diag * MatX::Identity(col.cols(), col.cols());
+    at += static_cast<int>(col.cols());
+  };
+  put(m.tau * p.E().cwiseAbs(), m.tau);
+  put(g * Qa * p.F().cwiseAbs().transpose(), m.tau);
+  for (int ch = 0; ch < 3; ++ch) {
+    const MatX Pa = T.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose().cwiseAbs();
+    put(m.lambda_c[ch] * Ba * Ka * Pa, m.lambda_c[ch]);
+    put(std::sqrt(c.s_qc[j][ch]) * Qa, m.lambda_c[ch]);
+    put(std::sqrt(c.R_c[j][ch]) * Ba * Ka * Pa, m.offset_c[ch]);
+  }
+  put(c.defect[j] * MatX::Identity(6, 6), m.defect);
+  ASSERT_EQ(at, Mv.rows());
+  EXPECT_LT((Ma - oracle).cwiseAbs().maxCoeff(), 1e-13 * oracle.cwiseAbs().maxCoeff());
+  // Every entry of the value is bounded by its absolute evaluation, and the corner strictly
+  // exceeds it where Q̇ and the rest cancel.
+  EXPECT_TRUE(((Mv.cwiseAbs() - Ma).array() <= 1e-13 * Ma.cwiseAbs().maxCoeff()).all());
+  // The rounding bound is the absolute evaluation times 2γ₄₀ (zero where the entry is exactly zero).
+  const MatX bound = RoundingBound(Ma, kVertexRoundingDepth);
+  for (Eigen::Index i = 0; i < bound.size(); ++i) {
+    if (Ma(i) == 0.0) {
+      EXPECT_EQ(bound(i), 0.0);
+    } else {
+      EXPECT_GE(bound(i), 2.0 * 40.0 * 0x1p-53 * Ma(i));
+      EXPECT_LT(bound(i), 2.01 * 40.0 * 0x1p-53 * Ma(i) + 1e-290);
+    }
+  }
 }
 
 // γ of formulation "iss" bounds the remainder alone (μ ≤ 0); the paper's adds d̄/√μ.
@@ -256,7 +330,7 @@ TEST(IssForm, ExitTighteningKeepsTheEntryFractionAndShrinksTheTerminalBound) {
   EXPECT_GE(std::exp(small.solution.log_det_Q0 / 6), 0.8 * std::exp(big.solution.log_det_Q0 / 6) * (1 - 1e-6));
   auto bound = [&](const FunnelSynthesis& f) { return IssTerminalBound(p, f); };
   EXPECT_LT(bound(small), 0.9 * bound(big));
-  EXPECT_LE(WorstVertexViolation(p, small.solution), kVertexTolerance);
+  EXPECT_TRUE(ProveDecreaseVertices(p, small.solution).proved);
 }
 
 // synthesis.exit_refinements: each round re-proves γ on a bound between the tightened funnel and
@@ -295,7 +369,7 @@ TEST(IssForm, ExitRefinementsReproveGammaOnTheBoundTheFunnelRecords) {
   EXPECT_GE(std::exp(refined.solution.log_det_Q0 / 6), 0.8 * std::exp(refined.entry_max_log_det_Q0 / 6) * (1 - 1e-6));
   auto bound = [&](const FunnelSynthesis& f) { return IssTerminalBound(p, f); };
   EXPECT_LE(bound(refined), bound(plain) * (1 + 1e-6));
-  EXPECT_LE(WorstVertexViolation(p, refined.solution), kVertexTolerance);
+  EXPECT_TRUE(ProveDecreaseVertices(p, refined.solution).proved);
 }
 
 // The offset budget's search tries α₀ and both neighbours first, walks outward only past a

@@ -10,6 +10,7 @@
 #include "dynamics/integrator.h"
 #include "funnel/funnel_like_bound.h"
 #include "funnel/qproblem.h"
+#include "funnel/remainder_bound.h"
 #include "funnel/sampled_data.h"
 #include "guidance/nominal.h"
 
@@ -83,6 +84,83 @@ TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
 // block of rows), ‖η̃_k‖ ≤ (‖η̃(t)‖ + φc₀)/(1 − c₁), ‖P_c e(t)‖ ≤ s'_c‖η̃(t)‖ + l'_c.  Without the
 // prediction (the measurement held as it is) the error bound is violated: the cancellation of the
 // torque is what the proof relies on.
+// Every term of the hold's bound (docs/theory.md § Sampled-data feedback, the claim's constants)
+// written out again here from public values — the nodes' Ã and K̃, B̃, the interval's channel
+// basis and error bound, the remainder's parts on E_bound — so that dropping or misprinting one
+// term of src/funnel/sampled_data.cc fails this test (the state limits' oracle does the same).
+TEST(SampledData, TheHoldsTermsAreTheLemmaWrittenOutAgain) {
+  HeldSmall sm;
+  const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  const auto bound = FunnelLikeBound(p.num_nodes(), 1.0);
+  const std::vector<SampledDataBound> held = SampledDataErrorBounds(p, bound, 0.5);
+  const std::vector<RemainderBound> rem = RigorousRemainderBound(p, bound, 1.0);
+  const double h = p.control_period();
+  ASSERT_GT(h, 0.0);
+  auto n2 = [](const MatX& M) { return Eigen::JacobiSVD<MatX>(M).singularValues()(0); };
+  auto rel = [](double x) { return 1e-12 * std::max(1.0, std::abs(x)); };
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    const SampledDataBound& hb = held[j];
+    const FunnelInterval& iv = p.intervals()[j];
+    double as = 0, ao = 0, ass = 0, aso = 0, aos = 0, aoo = 0, kB = 0, acl = 0;
+    std::array<double, 3> kc{};
+    for (const int k : {j, j + 1}) {
+      const MatX A = p.nodes()[k].A, BK = p.B() * p.nodes()[k].K_fixed;
+      as = std::max(as, n2(A.topRows(3)));
+      ao = std::max(ao, n2(A.bottomRows(3)));
+      ass = std::max(ass, n2(A.topLeftCorner(3, 3)));
+      aso = std::max(aso, n2(A.topRightCorner(3, 3)));
+      aos = std::max(aos, n2(A.bottomLeftCorner(3, 3)));
+      aoo = std::max(aoo, n2(A.bottomRightCorner(3, 3)));
+      kB = std::max(kB, n2(BK));
+      acl = std::max(acl, n2(A + BK));
+      for (int c = 0; c < 3; ++c) {
+        const MatX P = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
+        kc[c] = std::max(kc[c], n2(BK * P.transpose()));
+      }
+    }
+    const double gs = rem[j].linearisation + rem[j].higher_order_sigma, go = rem[j].linearisation + rem[j].higher_order_omega;
+    const double d = rem[j].defect;
+    // Roll and line of sight are the attitude channels (rows σ), the third the rate (rows ω).
+    const double S = iv.s_c[0] + iv.s_c[1] + iv.s_c[2], L = iv.l_c[0] + iv.l_c[1] + iv.l_c[2];
+    const double Ss = iv.s_c[0] + iv.s_c[1], Ls = iv.l_c[0] + iv.l_c[1], So = iv.s_c[2], Lo = iv.l_c[2];
+    const double grow = std::exp(acl * h);
+    const double b = kB * grow + (kc[0] * iv.s_c[0] + kc[1] * iv.s_c[1] + kc[2] * iv.s_c[2]) + kB * (grow - 1) * S;
+    const double c0 = (kc[0] * iv.l_c[0] + kc[1] * iv.l_c[1] + kc[2] * iv.l_c[2]) + kB * (grow - 1) * L + 2 * d;
+    const double a = as + ao + gs + go, phi = (std::exp(a * h) - 1) / a, c1 = phi * (a + b);
+    const double aA = as + ao, phiA = (std::exp(aA * h) - 1) / aA;
+    const double P = phiA * (aA * S + (gs + go) * (1 + c1));
+    const double Qe = phiA * (aA * L + (gs + go) * phi * c0 + 2 * d);
+    const double ps = h * (ass * (Ss + P) + aso * (So + P) + gs * (1 + c1));
+    const double qs = h * (ass * (Ls + Qe) + aso * (Lo + Qe) + gs * phi * c0 + d);
+    const double po = h * (aos * (Ss + P) + aoo * (So + P) + go * (1 + c1));
+    const double qo = h * (aos * (Ls + Qe) + aoo * (Lo + Qe) + go * phi * c0 + d);
+    const std::string at = "interval " + std::to_string(j);
+    EXPECT_NEAR(hb.a_sigma, as, rel(as)) << at;
+    EXPECT_NEAR(hb.a_omega, ao, rel(ao)) << at;
+    EXPECT_NEAR(hb.a_cl, acl, rel(acl)) << at;
+    EXPECT_NEAR(hb.g_sigma, gs, rel(gs)) << at;
+    EXPECT_NEAR(hb.g_omega, go, rel(go)) << at;
+    EXPECT_NEAR(hb.defect, d, rel(d)) << at;
+    EXPECT_NEAR(hb.b, b, rel(b)) << at;
+    EXPECT_NEAR(hb.c0, c0, rel(c0)) << at;
+    EXPECT_NEAR(hb.phi, phi, rel(phi)) << at;
+    EXPECT_NEAR(hb.c1, c1, rel(c1)) << at;
+    ASSERT_LT(c1, 1.0) << at;
+    EXPECT_NEAR(hb.p, P, rel(P)) << at;
+    EXPECT_NEAR(hb.q, Qe, rel(Qe)) << at;
+    EXPECT_NEAR(hb.p_sigma, ps, rel(ps)) << at;
+    EXPECT_NEAR(hb.q_sigma, qs, rel(qs)) << at;
+    EXPECT_NEAR(hb.p_omega, po, rel(po)) << at;
+    EXPECT_NEAR(hb.q_omega, qo, rel(qo)) << at;
+    for (int c = 0; c < 3; ++c) {
+      const double pc = c < 2 ? ps : po, qc = c < 2 ? qs : qo;
+      const double sp = (iv.s_c[c] + pc) / (1 - c1), lp = iv.l_c[c] + qc + (iv.s_c[c] + pc) * phi * c0 / (1 - c1);
+      EXPECT_NEAR(hb.s_c[c], sp, rel(sp)) << at << " channel " << c;
+      EXPECT_NEAR(hb.l_c[c], lp, rel(lp)) << at << " channel " << c;
+    }
+  }
+}
+
 TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
   HeldSmall sm;
   const double h = 0.2;

@@ -447,10 +447,13 @@ TEST(QProblem, ASolutionFailingTheVertexCheckIsReSolvedWithAMargin) {
   const QProblemSolution raw = SolveQProblem(f.p, once, *f.sdpa, loose);
   ASSERT_TRUE(raw.ok()) << raw.message;
   const double raw_violation = WorstVertexViolation(f.p, raw);
-  EXPECT_GT(raw_violation, kVertexTolerance);
+  EXPECT_GT(raw_violation, 1e-9);  // λmax above 1e-9‖M‖: far outside, not a rounding question
+  EXPECT_FALSE(ProveDecreaseVertices(f.p, raw).proved);
   const QProblemSolution polished = SolveQProblem(f.p, in, *f.sdpa, loose);
   ASSERT_TRUE(polished.ok()) << polished.message << " " << to_string(polished.result.status);
-  EXPECT_LE(WorstVertexViolation(f.p, polished), kVertexTolerance);
+  const VertexProof proof = ProveDecreaseVertices(f.p, polished);
+  EXPECT_TRUE(proof.proved);
+  EXPECT_EQ(polished.vertex_proof_margin, proof.margin);
   EXPECT_EQ(polished.vertex_violation, WorstVertexViolation(f.p, polished));
   EXPECT_GE(polished.resolves, 1);
   EXPECT_EQ(raw.resolves, 0);

@@ -15,6 +15,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/eigenvalues.h"
 #include "dynamics/integrator.h"
 
 #include "funnel/gamma_iteration.h"
@@ -72,13 +73,13 @@ const Certified& SmallIss() {
 double LambdaMin(const Mat6& M) { return Eigen::SelfAdjointEigenSolver<Mat6>(M).eigenvalues().minCoeff(); }
 double LambdaMax(const Mat6& M) { return Eigen::SelfAdjointEigenSolver<Mat6>(M).eigenvalues().maxCoeff(); }
 
-const char* const kDecrease = "decrease condition -lambda_max(M(t))/|M(t)|";
-const char* const kStateBound = "state bound lambda_min(Q_bound - Q)";
-const char* const kLowerBound = "lower bound lambda_min(Q - max(q_lo, mu) I)";
-const char* const kControl = "control bound lambda_min([(1+beta)^-2 Q, Y'; Y, R_max])";
-const char* const kGain = "gain bound lambda_min([k^2 I, Y; Y', 2 nu Q - nu^2 I])";
-const char* const kRows = "multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha)";
-const char* const kVertices = "decrease condition at the interval vertices (every t)";
+const char* const kDecrease = "decrease condition -lambda_max(M(t))/|M(t)| (sampled)";
+const char* const kStateBound = "state bound Q_bound - Q > 0 (proved at the nodes, every t)";
+const char* const kLowerBound = "lower bound Q - max(q_lo, mu) I > 0 (proved at the nodes, every t)";
+const char* const kControl = "control bound [(1+beta)^-2 Q, Y'; Y, R_max] > 0 (proved at the nodes, every t)";
+const char* const kGain = "gain bound [k^2 I, Y; Y', 2 nu Q - nu^2 I] > 0 (proved at the nodes, every t)";
+const char* const kRows = "multiplier rows min(tau_e - k^2 lambda, mu lambda - R alpha) (exact lower bound)";
+const char* const kVertices = "decrease condition at the interval vertices, proved with rounding (every t)";
 
 // The dense check of a (perturbed) certificate; only `broken` may fail, and it must fail at a
 // time in [t_lo, t_hi].  A broken decrease condition also breaks its vertex check (the samples
@@ -139,6 +140,36 @@ TEST(NegativeDenseCheck, ADecreaseMatrixWithPositiveEigenvalueOnOneIntervalIsRej
   ExpectOnlyThisConditionFails(Dense(sol, Small().syn.bound, Small().R_max), kDecrease, kT2, kT3);
 }
 
+// The vertex proof is not a tolerance (docs/theory.md § Rounding-safe definiteness): a decrease
+// condition broken by less than 1e-12·‖M‖ — three orders inside the λmax ≤ 1e-9·max(1, ‖M‖) the
+// check accepted before it was a proof — is rejected, and only the proof sees it.
+TEST(NegativeDenseCheck, ADecreaseViolationBelowAnyRelativeToleranceIsRejectedByTheVertexProof) {
+  const Certified& c = Small();
+  const funnel::FunnelProblem& p = *c.p;
+  auto broken = [&](double factor) {  // the slope term of interval 2 scaled
+    funnel::QProblemSolution sol = c.syn.solution;
+    sol.constants.s_q[2] *= factor;
+    return sol;
+  };
+  auto worst = [&](double factor) {  // max of λmax/max(1, ‖M‖) over interval 2's vertex matrices
+    double w = -INFINITY;
+    for (const MatX& M : funnel::DecreaseVertexMatrices(p, broken(factor), 2)) w = std::max(w, SymmetricLambdaMax(M) / std::max(1.0, M.norm()));
+    return w;
+  };
+  ASSERT_LT(worst(1.0), 0.0);
+  double lo = 1.0, hi = 1e4;
+  ASSERT_GT(worst(hi), 0.0);
+  for (int i = 0; i < 200 && !(worst(hi) < 1e-12); ++i) {
+    const double mid = std::sqrt(lo * hi);
+    (worst(mid) > 0.0 ? hi : lo) = mid;
+  }
+  ASSERT_GT(worst(hi), 0.0);
+  ASSERT_LT(worst(hi), 1e-12);
+  EXPECT_FALSE(funnel::ProveDecreaseVertices(p, broken(hi)).proved);
+  EXPECT_TRUE(funnel::ProveDecreaseVertices(p, c.syn.solution).proved);
+  ExpectOnlyThisConditionFails(Dense(broken(hi), Small().syn.bound, Small().R_max), kVertices, kT2, kT2);
+}
+
 TEST(NegativeDenseCheck, ADecayRateAboveTheCertifiedOneIsRejectedAsADecreaseFailure) {
   funnel::QProblemSolution sol = Small().syn.solution;
   sol.constants.lambda_V *= 20.0;
@@ -194,7 +225,7 @@ TEST(NegativeDenseCheck, TheIssCertificateHoldsAndAnOverspentOffsetBudgetIsRejec
   ASSERT_TRUE(c.syn.converged) << c.syn.message;
   const DenseCheckResult r = DenseCertificateCheck(*c.p, c.syn.solution, c.syn.bound, c.R_max, 10);
   for (const auto& cd : r.conditions) EXPECT_TRUE(cd.holds) << cd.name << " worst " << cd.worst;
-  const std::string rows = "multiplier rows min(tau_e - k^2 lambda, alpha - beta - beta_d)";
+  const std::string rows = "multiplier rows min(tau_e - k^2 lambda, alpha - beta - beta_d) (exact lower bound)";
   funnel::QProblemSolution sol = c.syn.solution;
   ASSERT_TRUE(sol.constants.iss());
   sol.multipliers[2].defect += 1.5 * sol.constants.offset_budget;  // β_d alone above α
