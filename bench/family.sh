@@ -2,7 +2,8 @@
 # The family of scenarios/family/ through the whole pipeline with the default synthesis settings
 # (sweeps/family.toml: a dataset, a CNN and the learned error model per scenario, the funnel, 1000
 # model-error Monte Carlo runs and 10 vision-in-the-loop runs each), then one line per case:
-# status, the stage and reason of a failure, gain schedule, entry volume, certified terminal
+# status, the stage and reason of a failure, gain schedule, the design search's chosen values
+# (docs/funnel.md § Design search), entry volume, certified terminal
 # pointing bound and the measured terminal errors.  ~5 min per case on 2 cores (most of it the
 # dataset and the CNN; a re-run reuses them from the sweep's store).
 # Usage: bench/family.sh [out dir] (default runs/family) [build dir] (default build/release).
@@ -27,6 +28,10 @@ for c in cases:
     if fj.exists():
         f = json.loads(fj.read_text())
         line += f" gain {f.get('gain_schedule', 'lmi'):8s} channel {f.get('nonlinearity_channel', '?'):6s}"
+        d = f.get("design")
+        if d:  # docs/funnel.md § Design search
+            ch = ", ".join(f"{k.split('.')[-1]} {v:.4g}" for k, v in d["chosen"].items()) or "as given"
+            line += f" design: {ch} ({len(d['attempts'])} syntheses, {sum(a['seconds'] for a in d['attempts']):.0f} s)"
     if d.get("entry_volume") is not None:
         line += f" entry {d['entry_volume']:.3e}"
     vj = run / "verify.json"

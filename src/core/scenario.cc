@@ -200,6 +200,8 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("initial", initial.omega_BR_B_rad_s, "omega_BR_B_rad_s", "rad/s", "initial body rate relative to the guidance reference (zero: no relative rate)").range(-1, 1),
         // [guidance]
         RCVS_FIELD("guidance", guidance.slew_time_s, "slew_time_s", "s", "duration of the shaped (septic polynomial) slew onto the target (0: track the target directly)").range(0, 1e5),
+        RCVS_FIELD("guidance", guidance.nominal_torque_share, "nominal_torque_share", "", "the nominal's peak torque is kept at or below this fraction of constraints.u_max_Nm by lengthening the slew (1: only the limit itself)").range(0, 1).open_lo(),
+        RCVS_FIELD("guidance", guidance.slew_time_max_fraction, "slew_time_max_fraction", "", "the longest slew the torque budget may choose, as a fraction of horizon.duration_s").range(0, 1).open_lo(),
         RCVS_FIELD("guidance", guidance.roll_reference_H, "roll_reference_H", "", "Hill-frame axis the body y axis is kept perpendicular to (body z as close to it as possible)").direction(),
         RCVS_FIELD("guidance", guidance.settle_tolerance_deg, "settle_tolerance_deg", "deg", "acceptance of the nominal: final pointing error below this").range(0, 10).open_lo(),
         // [controller]
@@ -280,6 +282,9 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("synthesis", synthesis.tracking_roll_bandwidth_rad_s, "tracking_roll_bandwidth_rad_s", "rad/s", "gain_schedule tracking: natural frequency of the roll loop about the boresight (the +x_B torque row)").range(0, 10).open_lo(),
         RCVS_FIELD("synthesis", synthesis.tracking_damping, "tracking_damping", "", "gain_schedule tracking: damping ratio zeta of the linearised MRP tracking law").range(0, 10).open_lo(),
         RCVS_FIELD("synthesis", synthesis.control_period_s, "control_period_s", "s", "h: the longest time between two camera frames the certificate covers (frames at every node time; between frames the measurement is propagated with the certificate's linear closed loop, docs/theory.md Sampled-data feedback); 0: continuous-time feedback").range(0, 10),
+        RCVS_FIELD("synthesis", synthesis.design, "design", "", "auto: when the synthesis fails on the torque budget (control bound, or the error's torque alone above the room), search the design freedoms in their declared ranges and keep the certified design (docs/funnel.md Design search); fixed: the settings as given"),
+        RCVS_FIELD("synthesis", synthesis.design_min_bandwidth_fraction, "design_min_bandwidth_fraction", "", "design auto: the lowest fraction of tracking_bandwidth_rad_s and tracking_roll_bandwidth_rad_s the search may try (both scaled together)").range(0, 1).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.design_max_syntheses, "design_max_syntheses", "", "design auto: syntheses the search may run after the first").range(0, 20),
         // [synthetic_error]
         RCVS_FIELD("synthetic_error", synthetic_error.s0, "s0", "", "synthetic slope bound s at the reference range").range(0, 10),
         RCVS_FIELD("synthetic_error", synthetic_error.l0, "l0", "", "synthetic offset bound l at the reference range (scaled units)").range(0, 10),

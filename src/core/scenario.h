@@ -84,6 +84,15 @@ struct EnumNames<GainSource> {
       {{GainSource::kLmi, "lmi"}, {GainSource::kTracking, "tracking"}}};
 };
 
+/// Whether the synthesis may change its design freedoms when the torque budget binds
+/// (synthesis.design; docs/funnel.md § Design search).
+enum class DesignMode { kAuto, kFixed };
+template <>
+struct EnumNames<DesignMode> {
+  static constexpr std::array<std::pair<DesignMode, const char*>, 2> kTable = {
+      {{DesignMode::kAuto, "auto"}, {DesignMode::kFixed, "fixed"}}};
+};
+
 /// The name of an optional choice: "auto" for nullopt.
 template <class E>
 std::string_view ChoiceName(const std::optional<E>& c) {
@@ -191,6 +200,11 @@ struct InitialConfig {
 
 struct GuidanceConfig {
   double slew_time_s = 30.0;  ///< [s] duration of the shaped (septic) slew onto the target
+  /// [-] the nominal's peak torque is kept at or below this fraction of constraints.u_max_Nm by
+  /// lengthening the slew, so that the feedback keeps the rest (docs/nominal.md § Torque budget).
+  double nominal_torque_share = 0.6;
+  /// [-] the longest slew that re-plan may choose, as a fraction of horizon.duration_s.
+  double slew_time_max_fraction = 0.8;
   Vec3 roll_reference_H = Vec3(0.0, 0.0, 1.0);  ///< [-] body y is kept ⟂ to this Hill axis
   double settle_tolerance_deg = 0.05;  ///< [deg] acceptance: final pointing error below this
 };
@@ -336,6 +350,16 @@ struct SynthesisConfig {
   /// by the certificate's linear closed loop until the next frame (docs/theory.md § Sampled-data
   /// feedback).  0: continuous-time feedback.  Default: the camera's 5 Hz.
   double control_period_s = 0.2;
+  /// kAuto: when the synthesis fails on the torque budget (the control bound binds, or the
+  /// error's torque alone exceeds the room), search the design freedoms below in their declared
+  /// ranges and keep the certified design (docs/funnel.md § Design search); kFixed: the
+  /// settings as given.
+  DesignMode design = DesignMode::kAuto;
+  /// [-] the search may lower tracking_bandwidth_rad_s and tracking_roll_bandwidth_rad_s together
+  /// down to this fraction of their values.
+  double design_min_bandwidth_fraction = 0.4;
+  /// [-] syntheses the search may run after the first.
+  int design_max_syntheses = 4;
 };
 
 /// The synthetic perception-error profile used until a learned error model exists:

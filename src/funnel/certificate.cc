@@ -8,6 +8,7 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/json_io.h"
+#include "funnel/design_search.h"
 
 namespace rcvs::funnel {
 
@@ -420,6 +421,31 @@ void CheckFunnelJson(const json& j, const std::string& src, bool allow_infeasibl
   }
   Strings(j, {"coordinates", "nonlinearity_channel"}, src);
   if (j.contains("gain_schedule")) JsonString(j, "gain_schedule", src);
+  if (j.contains("design")) {  // absent in files written before the design search (docs/funnel.md § Design search)
+    const json& d = JsonObject(j, "design", src);
+    const std::string w = JsonFieldName(src, "design");
+    Strings(d, {"mode", "verdict"}, w);
+    JsonBool(d, "searched", w);
+    JsonInteger(d, "max_syntheses", w);
+    for (const char* key : {"ranges", "chosen"}) {
+      const json& o = JsonObject(d, key, w);
+      for (const auto& [k, v] : o.items()) {
+        if (std::string(key) == "ranges") {
+          Numbers(o, k, 2, JsonFieldName(w, key));
+        } else {
+          JsonNumber(o, k, JsonFieldName(w, key));
+        }
+      }
+    }
+    Records(d, "attempts", w, false, [](const json& a, const std::string& wa) {
+      Strings(a, {"gain_schedule", "binding", "message"}, wa);
+      JsonBool(a, "converged", wa);
+      JsonBool(a, "torque_bound", wa);
+      FiniteNumbers(a, {"bandwidth_fraction", "tracking_bandwidth_rad_s", "tracking_roll_bandwidth_rad_s", "log_det_Q0",
+                        "seconds"}, wa);
+      NumbersOrNull(a, {"torque_needed_Nm", "terminal_bound_deg"}, wa);
+    });
+  }
   JsonMatrix(j, "inertia", 3, 3, src);
   Numbers(j, "scaling", 6, src);
   Numbers(j, "control_scaling", 3, src);
@@ -452,7 +478,8 @@ FunnelCertificate FunnelCertificateFromJson(const Scenario& scenario, const guid
   CheckFunnelJson(c.file, src);
   const NonlinearityChannel channel = FunnelChannelFromJson(c.file, src);
   const GainSource gain = FunnelGainFromJson(c.file, src);
-  c.problem = std::make_shared<FunnelProblem>(scenario, nominal, errors, channel, gain);
+  // The problem of the design the file was synthesised for (docs/funnel.md § Design search).
+  c.problem = std::make_shared<FunnelProblem>(ScenarioOfDesign(scenario, c.file, src), nominal, errors, channel, gain);
   c.solution = FunnelSolutionFromJson(*c.problem, c.file, src);
   c.bounds = FunnelBoundsFromJson(*c.problem, c.file, src);
   return c;
@@ -628,6 +655,12 @@ FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool al
   if (j.contains("uniform_l")) f.uniform_l = JsonNumber(j, "uniform_l", src);
   const json& nodes = JsonArray(j, "nodes", src);
   if (allow_infeasible && !f.converged && nodes.empty()) return f;
+  if (j.contains("design")) {  // type-checked by CheckFunnelJson
+    const json& d = j["design"];
+    for (const auto& [k, v] : d["chosen"].items()) f.design_chosen.emplace_back(k, v.get<double>());
+    f.design_verdict = d["verdict"].get<std::string>();
+    f.design_syntheses = static_cast<int>(d["attempts"].size());
+  }
   f.safe_set_radius = JsonNumber(j, "safe_set_radius", src);
   f.mu = JsonNumber(j, "mu", src);
   f.formulation = ParseEnum<Formulation>(JsonString(j, "formulation", src), JsonFieldName(src, "formulation"));

@@ -101,6 +101,12 @@ struct FunnelRecord {
   std::vector<Mat3> R_max;           ///< physical
   std::vector<IterationRecord> history;  ///< kappa_history: every Q-problem of the γ-iteration
   nlohmann::json solver = nlohmann::json::object();  ///< the backend's record, for display
+  /// The design search's record (docs/funnel.md § Design search): the values it chose (scenario
+  /// field, value; empty: the settings as given), its verdict and the number of syntheses (0 and
+  /// "" for files written before it).
+  std::vector<std::pair<std::string, double>> design_chosen;
+  std::string design_verdict;
+  int design_syntheses = 0;
 
   bool HasNodes() const { return !t.empty(); }
   /// (det Q(t0))^(1/6) of the physical entry ellipsoid E_Q(t0).

@@ -122,7 +122,16 @@ NominalSummary SummarizeNominal(const Scenario& s, const NominalTrajectory& traj
   // (the one the certificate proves, camera/fov.h).
   const double fov_limit = camera::FovConeHalfAngleDeg(s.camera, s.constraints.fov_margin_deg);
   std::string msg;
-  if (peak_u > s.constraints.u_max_Nm * (1 + 1e-12)) {
+  const SlewPlan plan = PlanSlew(s);
+  if (plan.peak_Nm > s.constraints.u_max_Nm && plan.slew_time_s > 0.0) {
+    // The honest "no" of docs/nominal.md § Torque budget: the slew itself, at the slowest the
+    // budget may choose, needs more than the wheel.
+    msg = "the nominal slew alone needs " + FormatShort(plan.peak_Nm) + " N m against constraints.u_max_Nm = " +
+          FormatShort(s.constraints.u_max_Nm) + " (" + FormatShort(100.0 * (plan.peak_Nm / s.constraints.u_max_Nm - 1.0)) +
+          " % over) with the slowest slew in range, T_s = " + FormatShort(plan.slew_time_s) +
+          " s (guidance.slew_time_max_fraction x horizon.duration_s): no room for the feedback; a longer horizon, a "
+          "smaller initial.pointing_error_deg or a stronger wheel";
+  } else if (peak_u > s.constraints.u_max_Nm * (1 + 1e-12)) {
     msg = "peak torque " + FormatFull(peak_u) + " N m exceeds constraints.u_max_Nm";
   } else if (peak_w > s.constraints.omega_max_rad_s) {
     msg = "peak body rate " + FormatFull(peak_w) + " rad/s exceeds constraints.omega_max_rad_s = " +

@@ -1,9 +1,14 @@
 #include "guidance/pointing.h"
 
+#include <algorithm>
 #include <cmath>
+#include <map>
+#include <mutex>
+#include <string>
 
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
+#include "guidance/controller.h"
 
 namespace rcvs::guidance {
 
@@ -49,11 +54,89 @@ ReferenceState ReferenceFromDcmJet(const dynamics::JetMat3& dcm) {
   return ref;
 }
 
-PointingGuidance::PointingGuidance(const Scenario& s)
-    : s_(s), hcw_(dynamics::MakeHcwOrbit(s)), k_H_(s.guidance.roll_reference_H.normalized()) {
+PointingGuidance::PointingGuidance(const Scenario& s) : PointingGuidance(s, PlanSlew(s).slew_time_s) {}
+
+PointingGuidance::PointingGuidance(const Scenario& s, double slew_time_s)
+    : s_(s), hcw_(dynamics::MakeHcwOrbit(s)), k_H_(s.guidance.roll_reference_H.normalized()),
+      slew_time_s_(slew_time_s) {
   const double phi = s.initial.offset_direction_deg * kDegToRad;
   axis_P_ = Vec3(0.0, std::cos(phi), std::sin(phi));
   theta0_ = s.initial.pointing_error_deg * kDegToRad;
+}
+
+double ReferencePeakTorque(const Scenario& s, double slew_time_s) {
+  const PointingGuidance g(s, slew_time_s);
+  // The feed-forward alone: on the reference σ_BR = 0, ω_BR = 0, so the law's feedback is zero.
+  const TrackingLaw law(s.ego.inertia_kg_m2, {s.controller.K_Nm, s.controller.P_Nms, s.constraints.u_max_Nm});
+  const long n = std::lround(s.horizon.duration_s / s.horizon.output_step_s);
+  double peak = 0.0;
+  for (long k = 0; k <= n; ++k) {
+    const ReferenceState ref = g.Reference(static_cast<double>(k) * s.horizon.output_step_s);
+    peak = std::max(peak, law.UnclippedTorque(ref.sigma_RN, ref.omega_RN_R, ref).cwiseAbs().maxCoeff());
+  }
+  return peak;
+}
+
+namespace {
+SlewPlan ComputeSlewPlan(const Scenario& s) {
+  SlewPlan p;
+  const auto& gd = s.guidance;
+  p.requested_s = p.slew_time_s = gd.slew_time_s;
+  p.budget_Nm = gd.nominal_torque_share * s.constraints.u_max_Nm;
+  p.requested_peak_Nm = p.peak_Nm = ReferencePeakTorque(s, gd.slew_time_s);
+  const double t_max = gd.slew_time_max_fraction * s.horizon.duration_s;
+  // T_s = 0 tracks the on-target frame (no slew to lengthen); a slew already at or beyond the
+  // range's end is the user's.
+  if (p.within_budget() || !(gd.slew_time_s > 0.0) || !(t_max > gd.slew_time_s)) return p;
+  const double peak_max = ReferencePeakTorque(s, t_max);
+  if (peak_max > p.budget_Nm) {  // none in range meets the budget: the least peak of the range
+    p.slew_time_s = t_max;
+    p.peak_Nm = peak_max;
+    return p;
+  }
+  // The slew's torque falls with T_s (the septic's acceleration scales as 1/T_s²): bisection to
+  // 0.05 s, the shortest slew on a 0.1 s grid that meets the budget (t_max when none shorter does).
+  double lo = gd.slew_time_s, hi = t_max, peak_hi = peak_max;
+  while (hi - lo > 0.05) {
+    const double mid = 0.5 * (lo + hi), pk = ReferencePeakTorque(s, mid);
+    if (pk <= p.budget_Nm) {
+      hi = mid;
+      peak_hi = pk;
+    } else {
+      lo = mid;
+    }
+  }
+  const double grid = std::ceil(hi * 10.0 - 1e-9) / 10.0;
+  const double peak_grid = grid < t_max ? ReferencePeakTorque(s, grid) : peak_max;
+  if (grid < t_max && peak_grid <= p.budget_Nm) {
+    p.slew_time_s = grid;
+    p.peak_Nm = peak_grid;
+  } else {
+    p.slew_time_s = hi;
+    p.peak_Nm = peak_hi;
+  }
+  return p;
+}
+}  // namespace
+
+SlewPlan PlanSlew(const Scenario& s) {
+  // The plan depends on these sections only (the feed-forward does not depend on [controller]
+  // gains: on the reference the feedback term is zero); a run builds many PointingGuidance of one
+  // scenario.
+  std::string key;
+  for (const char* sec : {"orbit", "relative_orbit", "ego", "horizon", "constraints", "initial", "guidance"})
+    key += SectionToToml(s, sec);
+  static std::mutex m;
+  static std::map<std::string, SlewPlan> memo;
+  {
+    const std::lock_guard<std::mutex> lock(m);
+    if (auto it = memo.find(key); it != memo.end()) return it->second;
+  }
+  const SlewPlan p = ComputeSlewPlan(s);
+  const std::lock_guard<std::mutex> lock(m);
+  if (memo.size() > 64) memo.clear();
+  memo.emplace(key, p);
+  return p;
 }
 
 dynamics::JetMat3 PointingGuidance::OnTargetDcmJet(double t) const {
@@ -74,7 +157,7 @@ Vec3 PointingGuidance::LineOfSightN(double t) const {
 ReferenceState PointingGuidance::OnTarget(double t) const { return ReferenceFromDcmJet(OnTargetDcmJet(t)); }
 
 ReferenceState PointingGuidance::Reference(double t) const {
-  const double Ts = s_.guidance.slew_time_s;
+  const double Ts = slew_time_s_;
   if (!(Ts > 0.0)) return OnTarget(t);
   dynamics::Jet tau(t / Ts, 1.0 / Ts, 0.0);
   dynamics::Jet shape;

@@ -9,6 +9,9 @@
 //                         jerk at both ends, so ū(t) is continuously differentiable),
 //                         θ0 = initial.pointing_error_deg and â = (0, cos φ, sin φ)_P,
 //                         φ = initial.offset_direction_deg.  T_s = 0: R = P.
+//                         T_s is PlanSlew(s).slew_time_s: guidance.slew_time_s, lengthened when
+//                         the slew's own peak torque leaves the feedback less than its share of
+//                         the wheel (docs/nominal.md § Torque budget).
 // ω_RN and ω̇_RN come exactly from the DCM's time derivatives (dynamics/jet.h):
 //   [ω̃_RN_R] = −Ċ Cᵀ,   [(ω̇_RN_R)~] = −C̈ Cᵀ − Ċ Ċᵀ     (C = dcm_RN; Poisson's equation Ċ = −[ω̃]C).
 #pragma once
@@ -30,9 +33,35 @@ struct ReferenceState {
 /// C, Ċ, C̈ of a DCM given as Jets → the reference state.
 ReferenceState ReferenceFromDcmJet(const dynamics::JetMat3& dcm_RN);
 
+/// The slew the nominal flies (docs/nominal.md § Torque budget): guidance.slew_time_s when the
+/// nominal's peak torque max_i,t |ū_i| stays within guidance.nominal_torque_share × u_max;
+/// otherwise the shortest slew up to guidance.slew_time_max_fraction × horizon.duration_s that
+/// does (the longest of that range when none does).
+struct SlewPlan {
+  double requested_s = 0.0;  ///< [s] guidance.slew_time_s
+  double slew_time_s = 0.0;  ///< [s] the slew the nominal flies
+  double requested_peak_Nm = 0.0;  ///< [N·m] the nominal's peak torque with requested_s
+  double peak_Nm = 0.0;      ///< [N·m] the nominal's peak torque with slew_time_s
+  double budget_Nm = 0.0;    ///< [N·m] guidance.nominal_torque_share × constraints.u_max_Nm
+  bool replanned() const { return slew_time_s != requested_s; }
+  bool within_budget() const { return peak_Nm <= budget_Nm; }
+};
+/// Computed on the reference: started on it (initial.omega_BR_B_rad_s = 0) the nominal is the
+/// reference, ū = J ω̇_RN + ω_RN × J ω_RN at the rows of nominal.csv.  Remembered per scenario
+/// (the sections it reads), so that every PointingGuidance of a run agrees at no cost.
+SlewPlan PlanSlew(const Scenario& s);
+/// [N·m] max over the rows t = k · horizon.output_step_s of |ū_i(t)| on the reference with a
+/// slew of `slew_time_s` (the feed-forward of the tracking law, unclipped).
+double ReferencePeakTorque(const Scenario& s, double slew_time_s);
+
 class PointingGuidance {
  public:
+  /// The slew of PlanSlew(s).
   explicit PointingGuidance(const Scenario& s);
+  /// A slew of `slew_time_s` (what PlanSlew tries).
+  PointingGuidance(const Scenario& s, double slew_time_s);
+  /// [s] the slew's duration T_s.
+  double slew_time_s() const { return slew_time_s_; }
 
   /// Line of sight from the ego to the target, unit, in N, at t (HCW design model).
   Vec3 LineOfSightN(double t) const;
@@ -62,6 +91,7 @@ class PointingGuidance {
   Vec3 k_H_;
   Vec3 axis_P_;
   double theta0_;
+  double slew_time_s_;
 };
 
 }  // namespace rcvs::guidance

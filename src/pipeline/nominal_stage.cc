@@ -5,6 +5,7 @@
 #include "core/io.h"
 #include "core/log.h"
 #include "guidance/nominal.h"
+#include "guidance/pointing.h"
 
 namespace rcvs::pipeline {
 
@@ -17,6 +18,14 @@ int RunNominalStage(const RunContext& ctx) {
   spdlog::info("nominal: {} rows written to {} in {:.3f} s", traj.samples.size(), path.string(), clock.Seconds());
   if (!ctx.quiet) {
     std::printf("nominal trajectory (%zu rows, %s)\n", traj.samples.size(), path.c_str());
+    const guidance::SlewPlan plan = guidance::PlanSlew(ctx.scenario);
+    if (plan.replanned()) {
+      // docs/nominal.md § Torque budget.
+      std::printf("  slew time             %.2f s (guidance.slew_time_s = %.2f s peaks at %.4f N m, above the budget "
+                  "%.4f N m = guidance.nominal_torque_share x u_max%s)\n",
+                  plan.slew_time_s, plan.requested_s, plan.requested_peak_Nm, plan.budget_Nm,
+                  plan.within_budget() ? "" : "; the longest slew in range does not meet it either");
+    }
     if (sum.time_within_0p1deg_s >= 0.0) {
       std::printf("  target within 0.1 deg of the boresight from t = %.2f s\n", sum.time_within_0p1deg_s);
     } else {

@@ -91,7 +91,7 @@ StageRunner MakeStageRunner() {
          .upstream = {"nominal", "errmodel"},
          .artifacts = {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
          .run = [](const RunContext& ctx) { return RunSynthesizeStage(ctx); },
-         .code_version = "7"});
+         .code_version = "8"});
   // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
   // uncertified tracking law flown on the same estimates beside the certified one.
   AddOnChosenKernels(r, {.name = "verify",

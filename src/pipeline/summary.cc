@@ -51,6 +51,11 @@ nlohmann::json RunSummary(const fs::path& dir) {
     if (funnel.HasNodes()) f["entry_volume"] = funnel.EntryVolume();
     if (!funnel.history.empty()) f["kappa"] = funnel.history.back().kappa;
     if (std::isfinite(funnel.mu)) f["mu"] = funnel.mu;
+    if (funnel.design_syntheses > 0) {
+      nlohmann::json chosen = nlohmann::json::object();
+      for (const auto& [k, v] : funnel.design_chosen) chosen[k] = v;
+      f["design"] = {{"chosen", chosen}, {"verdict", funnel.design_verdict}, {"syntheses", funnel.design_syntheses}};
+    }
     out["funnel"] = f;
   }
   if (fs::exists(dir / "funnel_uniform.json")) {
@@ -153,6 +158,11 @@ void PrintRunSummary(const fs::path& dir) {
     const auto& f = s["funnel"];
     std::printf("  funnel: %s (%s), error model: %s\n", f["converged"].get<bool>() ? "converged" : "NOT converged",
                 f["message"].get<std::string>().c_str(), f["error_model"].get<std::string>().c_str());
+    if (f.contains("design") && !f["design"]["chosen"].empty()) {
+      std::string chosen;
+      for (const auto& [k, v] : f["design"]["chosen"].items()) chosen += (chosen.empty() ? "" : ", ") + k + " = " + FormatShort(v.get<double>(), 4);
+      std::printf("  design (search, %d syntheses): %s\n", f["design"]["syntheses"].get<int>(), chosen.c_str());
+    }
     if (f.contains("entry_volume") && s.contains("uniform_baseline")) {
       const auto& u = s["uniform_baseline"];
       const double entry = f["entry_volume"].get<double>();

@@ -13,6 +13,7 @@
 #include "core/seeds.h"
 #include "errormodel/error_model.h"
 #include "funnel/certificate.h"
+#include "funnel/design_search.h"
 #include "sdp/solver.h"
 
 namespace rcvs::pipeline {
@@ -66,21 +67,43 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
                  prog.lmis().size(), path);
   }
   std::optional<funnel::FunnelProblem> chosen;
-  const funnel::FunnelSynthesis syn = funnel::SynthesizeOverChannels(ctx.scenario, nominal, errors, *backend, opt, &chosen);
-  const funnel::FunnelProblem& problem = *chosen;
+  // The synthesis, and the design search when it fails on the torque budget (docs/funnel.md
+  // § Design search); `design.scenario` is the kept design's.
+  const funnel::DesignSearchResult design =
+      funnel::SynthesizeWithDesignSearch(ctx.scenario, nominal, errors, *backend, opt, &chosen);
+  const funnel::FunnelSynthesis& syn = design.synthesis;
+  const Scenario& scenario = design.scenario;
+  if (!ctx.quiet && design.attempts.size() > 1) {
+    std::printf("design search (synthesis.design = \"auto\"):\n");
+    for (size_t i = 0; i < design.attempts.size(); ++i) {
+      const auto& a = design.attempts[i];
+      std::printf("  %zu: tracking bandwidth %.4f rad/s, roll %.4f rad/s (fraction %.3f, gain %s): %s%s, %.1f s\n", i,
+                  a.tracking_bandwidth_rad_s, a.tracking_roll_bandwidth_rad_s, a.bandwidth_fraction, a.gain_schedule.c_str(),
+                  a.converged ? "certified" : ("not certified, " + a.binding).c_str(),
+                  std::isfinite(a.torque_needed_Nm) ? fmt::format(" (needs about {:.3g} N m)", a.torque_needed_Nm).c_str() : "",
+                  a.seconds);
+    }
+    std::printf("  %s\n", design.verdict.c_str());
+  }
   if (!syn.converged || !syn.solution.ok()) {
+    // The search's verdict first: a sweep keeps the last error as the case's reason.
     spdlog::error("synthesize: {}", syn.message);
+    if (design.searched) spdlog::error("synthesize: design search: {}", design.verdict);
     std::printf("synthesis failed: %s\n", syn.message.c_str());
+    if (design.searched) std::printf("design search: %s\n", design.verdict.c_str());
     return 1;
   }
-  WriteFileAtomic(ctx.out_dir / "funnel.json", funnel::FunnelToJson(problem, syn, nominal).dump(1) + "\n");
+  const funnel::FunnelProblem& problem = *chosen;
+  nlohmann::json fj = funnel::FunnelToJson(problem, syn, nominal);
+  fj["design"] = funnel::DesignToJson(ctx.scenario, design);
+  WriteFileAtomic(ctx.out_dir / "funnel.json", fj.dump(1) + "\n");
   WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { funnel::WriteGainsCsv(os, problem, syn.solution); });
   WriteFileAtomic(ctx.out_dir / "gains.json", funnel::GainsToJson(problem, syn.solution).dump(1) + "\n");
 
   // Uniform baseline: one s and one l for the whole horizon.  Its entry, tightened at the same
   // entry_fraction, is what is compared; the exit refinements (they change only the exit) are
   // not spent on it.
-  Scenario uniform_scenario = ctx.scenario;
+  Scenario uniform_scenario = scenario;  // the kept design's
   uniform_scenario.synthesis.exit_refinements = 0;
   const funnel::FunnelProblem uniform_problem(uniform_scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
   funnel::GammaIterationOptions uni_opt = opt;

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "core/scenario.h"
+#include "funnel/design_search.h"
 #include "funnel/gamma_iteration.h"
 #include "sdp/solver.h"
 #include "verify/verify.h"
@@ -67,8 +68,12 @@ TEST_P(FamilyFile, ParsesReachesTheTargetAndCertifiesWithTheDefaultSynthesis) {
   GammaIterationOptions o;
   o.threads = 2;
   std::optional<FunnelProblem> p;
-  const FunnelSynthesis syn = SynthesizeOverChannels(s, nom, errormodel::SyntheticErrorProfile(s, nom), *sdpa, o, &p);
-  ASSERT_TRUE(syn.converged) << syn.message;
+  // The default synthesis with its design search (docs/funnel.md § Design search).
+  const DesignSearchResult design =
+      SynthesizeWithDesignSearch(s, nom, errormodel::SyntheticErrorProfile(s, nom), *sdpa, o, &p);
+  const FunnelSynthesis& syn = design.synthesis;
+  ASSERT_TRUE(syn.converged) << syn.message << "\n" << design.verdict;
+  if (design.attempts.size() == 1) EXPECT_TRUE(design.chosen.empty());  // nothing binds: the search does nothing
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
   const verify::DenseCheckResult dense = verify::DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
@@ -82,7 +87,8 @@ TEST_P(FamilyFile, ParsesReachesTheTargetAndCertifiesWithTheDefaultSynthesis) {
 INSTANTIATE_TEST_SUITE_P(Family, FamilyFile,
                          ::testing::Values("f01_inertia_2to1", "f02_inertia_products", "f03_offset_2deg", "f04_offset_10deg",
                                            "f05_orbit_close", "f06_orbit_high", "f07_small_sat", "f08_large_sat",
-                                           "f09_inertia_offset", "f10_orbit_inertia"));
+                                           "f09_inertia_offset", "f10_orbit_inertia", "f11_weak_wheel_long",
+                                           "f12_offset_12deg", "f13_inertia_2x"));
 
 }  // namespace
 }  // namespace rcvs::funnel

@@ -2,6 +2,7 @@
 // (a finite-difference derivative of its σ, ω columns equals f(x, u) from its u columns).
 #include "guidance/nominal.h"
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -15,6 +16,7 @@
 #include "core/io.h"
 #include "core/scenario.h"
 #include "dynamics/attitude.h"
+#include "guidance/pointing.h"
 
 namespace rcvs::guidance {
 namespace {
@@ -220,6 +222,85 @@ TEST(NominalInterpolator, StateBoundsContainTheInterpolantAndMaxAbsTorqueIsItsMa
       if (t >= ta && t <= tb) sampled = sampled.cwiseMax(interp.Torque(t).cwiseAbs());
     sampled = sampled.cwiseMax(interp.Torque(ta).cwiseAbs()).cwiseMax(interp.Torque(tb).cwiseAbs());
     EXPECT_LT((interp.MaxAbsTorque(ta, tb) - sampled).cwiseAbs().maxCoeff(), 1e-15);
+  }
+}
+
+}  // namespace
+}  // namespace rcvs::guidance
+
+// docs/nominal.md § Torque budget.
+namespace rcvs::guidance {
+namespace {
+
+TEST(TorqueBudget, TheDefaultSlewIsKeptAndItsPeakIsTheSimulatedNominals) {
+  const Scenario s = DefaultScenario();
+  const SlewPlan plan = PlanSlew(s);
+  EXPECT_FALSE(plan.replanned());
+  EXPECT_EQ(plan.slew_time_s, s.guidance.slew_time_s);
+  EXPECT_EQ(PointingGuidance(s).slew_time_s(), s.guidance.slew_time_s);
+  // Started on the reference the nominal is the reference: its rows' peak is the feed-forward's.
+  const NominalSummary sum = SummarizeNominal(s, SimulateNominal(s));
+  EXPECT_NEAR(plan.peak_Nm, sum.peak_torque_Nm, 1e-6);
+  EXPECT_LE(plan.peak_Nm, plan.budget_Nm);
+  EXPECT_TRUE(sum.passed) << sum.message;
+}
+
+TEST(TorqueBudget, AHeavierBodyGetsTheShortestSlewOnTheGridThatMeetsTheBudget) {
+  Scenario s = DefaultScenario();
+  s.ego.inertia_kg_m2 = Mat3::Identity() * 1800.0;  // the septic slew of 30 s peaks at ~1.8 N m
+  const SlewPlan plan = PlanSlew(s);
+  ASSERT_TRUE(plan.replanned());
+  EXPECT_DOUBLE_EQ(plan.budget_Nm, s.guidance.nominal_torque_share * s.constraints.u_max_Nm);
+  EXPECT_GT(plan.requested_peak_Nm, plan.budget_Nm);
+  EXPECT_LE(plan.peak_Nm, plan.budget_Nm);
+  EXPECT_GT(plan.slew_time_s, s.guidance.slew_time_s);
+  EXPECT_LE(plan.slew_time_s, s.guidance.slew_time_max_fraction * s.horizon.duration_s);
+  // Shortest: 0.1 s less breaks the budget; on the 0.1 s grid.
+  EXPECT_GT(ReferencePeakTorque(s, plan.slew_time_s - 0.1), plan.budget_Nm);
+  EXPECT_NEAR(plan.slew_time_s * 10.0, std::round(plan.slew_time_s * 10.0), 1e-9);
+  // Every consumer flies the planned slew, and the simulated nominal meets the budget.
+  EXPECT_EQ(PointingGuidance(s).slew_time_s(), plan.slew_time_s);
+  const NominalSummary sum = SummarizeNominal(s, SimulateNominal(s));
+  EXPECT_TRUE(sum.passed) << sum.message;
+  EXPECT_LE(sum.peak_torque_Nm, plan.budget_Nm + 1e-6);
+  EXPECT_NEAR(sum.peak_torque_Nm, plan.peak_Nm, 1e-6);
+}
+
+TEST(TorqueBudget, WhenNoSlewInRangeMeetsItTheLongestIsFlown) {
+  Scenario s = DefaultScenario();
+  s.ego.inertia_kg_m2 = Mat3::Identity() * 1800.0;
+  s.guidance.slew_time_max_fraction = 0.65;  // 32.5 s: the budget needs ~37 s
+  const SlewPlan plan = PlanSlew(s);
+  EXPECT_DOUBLE_EQ(plan.slew_time_s, 0.65 * s.horizon.duration_s);
+  EXPECT_FALSE(plan.within_budget());
+  EXPECT_LT(plan.peak_Nm, plan.requested_peak_Nm);
+}
+
+TEST(TorqueBudget, ANominalAboveTheLimitWithTheSlowestSlewIsAnHonestNo) {
+  Scenario s = DefaultScenario();
+  s.constraints.u_max_Nm = 0.3;  // the slowest slew in range (40 s) still needs ~0.51 N m
+  const SlewPlan plan = PlanSlew(s);
+  EXPECT_DOUBLE_EQ(plan.slew_time_s, s.guidance.slew_time_max_fraction * s.horizon.duration_s);
+  ASSERT_GT(plan.peak_Nm, s.constraints.u_max_Nm);
+  const NominalSummary sum = SummarizeNominal(s, SimulateNominal(s));
+  EXPECT_FALSE(sum.passed);
+  // It names the limit, the need and the slew it was found with.
+  EXPECT_NE(sum.message.find("the nominal slew alone needs " + FormatShort(plan.peak_Nm) +
+                             " N m against constraints.u_max_Nm = 0.3"),
+            std::string::npos)
+      << sum.message;
+  EXPECT_NE(sum.message.find("T_s = 40 s"), std::string::npos) << sum.message;
+}
+
+TEST(TorqueBudget, SettingsAreValidated) {
+  EXPECT_THROW(ParseScenario("[guidance]\nnominal_torque_share = 0\n"), InputError);
+  EXPECT_THROW(ParseScenario("[guidance]\nnominal_torque_share = 1.5\n"), InputError);
+  EXPECT_THROW(ParseScenario("[guidance]\nslew_time_max_fraction = -0.1\n"), InputError);
+  try {
+    ParseScenario("[guidance]\nslew_time_max_fraction = 2\n");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("guidance.slew_time_max_fraction"), std::string::npos) << e.what();
   }
 }
 
