@@ -78,6 +78,7 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
                                               const GammaIterationOptions& opt, std::optional<FunnelProblem>* problem) {
   DesignSearchResult out;
   out.scenario = s;
+  const double u_nom = PeakTorque(nominal);  // [N·m] the nominal's own peak
   const auto& syn_cfg = s.synthesis;
   auto attempt = [&](const Scenario& sc, double f, std::optional<FunnelProblem>* p, FunnelSynthesis* syn) {
     DesignAttempt a;
@@ -90,12 +91,16 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
       *syn = SynthesizeOverChannels(sc, nominal, errors, backend, opt, p);
       Classify(*syn, &a);
     } catch (const RunError& e) {
-      // A tracking-gain synthesis that cannot be posed: the error's torque alone exceeds the room.
+      // A tracking-gain synthesis that cannot be posed because the error's torque alone exceeds
+      // the room is a failure the search can act on; any other (no room at all where the nominal
+      // reaches the limit, a field of view that cannot hold) propagates as without the search.
+      const std::string what = e.what();
+      if (what.find("torque") == std::string::npos || u_nom >= s.constraints.u_max_Nm) throw;
       syn->converged = false;
-      syn->message = e.what();
-      a.message = e.what();
-      a.torque_bound = a.message.find("torque") != std::string::npos;
-      a.binding = a.torque_bound ? "error torque" : a.message.substr(0, 160);
+      syn->message = what;
+      a.message = what;
+      a.torque_bound = true;
+      a.binding = "error torque";
     }
     a.seconds = clock.Seconds();
     spdlog::info("synthesize: design attempt {}: bandwidth fraction {:.3f} ({:.4f}, roll {:.4f} rad/s): {}{}",
@@ -127,7 +132,7 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
     return out;
   }
   out.searched = true;
-  const double u_max = s.constraints.u_max_Nm, u_nom = PeakTorque(nominal);
+  const double u_max = s.constraints.u_max_Nm;
   const double f_min = syn_cfg.design_min_bandwidth_fraction;
   // Bandwidth is the only freedom here, so the attempts fly the tracking gain alone.
   Scenario base = s;

@@ -29,6 +29,9 @@ Scenario SmallScenario() {
   s.synthesis.offset_budget_search = false;
   s.synthesis.mu = 0.05;
   s.synthetic_error.range_exponent = 0.0;
+  // One nominal for every torque limit tried: the torque budget would lengthen the slew below
+  // u_max = 1.52 N m (docs/nominal.md § Torque budget), and the suggestion is for this nominal.
+  s.guidance.nominal_torque_share = 1.0;
   return s;
 }
 

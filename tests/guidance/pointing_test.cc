@@ -60,8 +60,9 @@ TEST(PointingGuidance, InitialAttitudeIsOffByTheScenarioAngleAndSlewEndsOnTarget
     EXPECT_NEAR(g.PointingErrorDeg(g.InitialSigmaBN(), 0.0), err, 1e-9);
     // The reference starts at the initial attitude with the initial rate...
     EXPECT_LT(dynamics::MrpAngle(dynamics::MrpSubtract(g.InitialSigmaBN(), g.Reference(0.0).sigma_RN)), 1e-12);
-    // ...and equals the on-target frame from the end of the slew on.
-    for (double t : {s.guidance.slew_time_s, s.guidance.slew_time_s + 10.0}) {
+    // ...and equals the on-target frame from the end of the slew on (the slew flown: 12 deg
+    // needs a longer one than guidance.slew_time_s for the torque budget, docs/nominal.md).
+    for (double t : {g.slew_time_s(), g.slew_time_s() + 10.0}) {
       EXPECT_LT(dynamics::MrpAngle(dynamics::MrpSubtract(g.Reference(t).sigma_RN, g.OnTarget(t).sigma_RN)), 1e-12);
       EXPECT_LT((g.Reference(t).omega_RN_R - g.OnTarget(t).omega_RN_R).norm(), 1e-14);
     }

@@ -108,18 +108,20 @@ class StageFunctions(unittest.TestCase):
         self.assertTrue(issubclass(rcvs.RunError, RuntimeError))
 
     def test_a_failed_stage_returns_status_1_and_a_failed_run_raises_run_error(self):
-        # A torque limit the default slew needs more than: the nominal saturates and misses its
-        # settle tolerance (status 1, as the CLI's exit status), and the synthesis cannot build
-        # R_max around a nominal torque at the limit (RunError, the CLI's "rcvs: failed: ...").
+        # A torque limit the slowest slew of the torque budget needs more than (docs/nominal.md
+        # § Torque budget): the nominal is refused with the honest "no" (status 1, as the CLI's
+        # exit status), and the synthesis cannot build R_max around a nominal torque at the limit
+        # (RunError, the CLI's "rcvs: failed: ...").
         d = scratch_dir("saturated")
         path = os.path.join(d, "saturated.toml")
         with open(path, "w") as f:
-            f.write("[horizon]\nnodes = 11\n[constraints]\nu_max_Nm = 0.6\n"
+            f.write("[horizon]\nnodes = 11\n[constraints]\nu_max_Nm = 0.3\n"
                     "[synthesis]\nerror_model = \"synthetic\"\nmu_search = false\noffset_budget_search = false\n")
         s = rcvs.Scenario.load(path)
         r = rcvs.nominal(s, os.path.join(d, "py"), quiet=True)
         self.assertEqual((r["status"], r["passed"], r["skipped"]), (1, False, False))
-        self.assertIn("settle_tolerance_deg", r["summary"]["acceptance"])
+        self.assertIn("the nominal slew alone needs 0.511 N m against constraints.u_max_Nm = 0.3",
+                      r["summary"]["acceptance"])
         self.assertTrue(r["summary"]["saturated"])
         with self.assertRaises(rcvs.RunError) as e:
             rcvs.synthesize(s, os.path.join(d, "py"), quiet=True)
