@@ -187,32 +187,39 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
                   std::to_string(out.attempts.size()) + " syntheses)";
     return out;
   }
-  // The honest "no": the hardware limit for the design closest to it (the lowest bandwidth that
-  // still failed on the torque), and what a softer loop ran into.
-  const DesignAttempt* best = &out.attempts.front();
+  // The honest "no": the hardware limit for the design closest to it — the lowest bandwidth whose
+  // diagnosis named the torque it needs (else the lowest that failed on the torque) — and what
+  // the softer loops ran into.
+  const DesignAttempt* best = nullptr;
   for (const auto& a : out.attempts)
-    if (a.torque_bound && a.bandwidth_fraction <= best->bandwidth_fraction) best = &a;
+    if (a.torque_bound && std::isfinite(a.torque_needed_Nm) && (!best || a.bandwidth_fraction <= best->bandwidth_fraction)) best = &a;
+  if (!best) {
+    for (const auto& a : out.attempts)
+      if (a.binding == "error torque" && (!best || a.bandwidth_fraction <= best->bandwidth_fraction)) best = &a;
+  }
+  if (!best) best = &out.attempts.front();
   std::string v = "no design in range certifies (tracking bandwidths down to " + FormatShort(f_min) +
-                  " of the given, " + std::to_string(out.attempts.size()) + " syntheses): with the lowest that fails on the torque (" +
+                  " of the given, " + std::to_string(out.attempts.size()) + " syntheses): at " +
                   FormatShort(best->tracking_bandwidth_rad_s) + " rad/s, roll " +
-                  FormatShort(best->tracking_roll_bandwidth_rad_s) + " rad/s) ";
+                  FormatShort(best->tracking_roll_bandwidth_rad_s) + " rad/s ";
   if (std::isfinite(best->torque_needed_Nm)) {
     v += "the control bound needs about " + FormatShort(best->torque_needed_Nm) + " N m against constraints.u_max_Nm = " +
          FormatShort(u_max) + " (the nominal alone peaks at " + FormatShort(u_nom) + " N m)";
+  } else if (best->binding == "error torque") {
+    v += "the perception error's torque alone exceeds the room the nominal (peak " + FormatShort(u_nom) +
+         " N m) leaves in constraints.u_max_Nm = " + FormatShort(u_max);
   } else {
-    v += best->binding == "error torque"
-             ? "the perception error's torque alone exceeds the room the nominal (peak " + FormatShort(u_nom) +
-                   " N m) leaves in constraints.u_max_Nm = " + FormatShort(u_max)
-             : "the torque budget binds (" + best->binding + ")";
+    v += "the " + best->binding + " binds with the control bound";
   }
-  if (std::isfinite(f_soft)) {
-    for (const auto& a : out.attempts)
-      if (a.bandwidth_fraction == f_soft) {
-        v += "; at " + FormatShort(a.tracking_bandwidth_rad_s) + " rad/s the " + a.binding +
-             " binds instead (the softer loop cannot absorb the perception error)";
-        break;
-      }
-  }
+  // The softer designs tried, and the family that bound first there.
+  double f_lo = INFINITY;
+  std::string soft_binding;
+  for (const auto& a : out.attempts)
+    if (a.bandwidth_fraction < best->bandwidth_fraction && a.binding != "error torque" && a.bandwidth_fraction < f_lo) {
+      f_lo = a.bandwidth_fraction;
+      soft_binding = a.binding + " at " + FormatShort(a.tracking_bandwidth_rad_s) + " rad/s";
+    }
+  if (std::isfinite(f_lo)) v += "; softer loops fail first on the " + soft_binding + " (they absorb less of the perception error)";
   out.verdict = v;
   return out;
 }
