@@ -80,6 +80,11 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
   out.scenario = s;
   const double u_nom = PeakTorque(nominal);  // [N·m] the nominal's own peak
   const auto& syn_cfg = s.synthesis;
+  // Every attempt is synthesised without the exit tightening (it changes the exit only, not
+  // whether the funnel certifies); the design kept is tightened once, at the end.
+  GammaIterationOptions attempt_opt = opt;
+  attempt_opt.tighten_exit = false;
+  size_t kept = 0;  // the attempt whose synthesis is out.synthesis
   auto attempt = [&](const Scenario& sc, double f, std::optional<FunnelProblem>* p, FunnelSynthesis* syn) {
     DesignAttempt a;
     a.bandwidth_fraction = f;
@@ -88,7 +93,7 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
     a.gain_schedule = std::string(ChoiceName(sc.synthesis.gain_schedule));
     Stopwatch clock;
     try {
-      *syn = SynthesizeOverChannels(sc, nominal, errors, backend, opt, p);
+      *syn = SynthesizeOverChannels(sc, nominal, errors, backend, attempt_opt, p);
       Classify(*syn, &a);
     } catch (const RunError& e) {
       // A tracking-gain synthesis that cannot be posed because the error's torque alone exceeds
@@ -111,13 +116,25 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
     return a;
   };
 
+  // The exit tightening of the design kept (TightenKeptCandidate), once; its attempt's record
+  // gets the exported funnel's volume and bound, and the tightening's time.
+  auto finish = [&]() -> DesignSearchResult& {
+    if (opt.tighten_exit && out.synthesis.converged && out.synthesis.solution.ok()) {
+      Stopwatch clock;
+      TightenKeptCandidate(**problem, backend, opt, &out.synthesis);
+      DesignAttempt& a = out.attempts[kept];
+      Classify(out.synthesis, &a);  // the exported funnel's volume, bound and message
+      a.seconds += clock.Seconds();
+    }
+    return out;
+  };
   // The settings as given: today's synthesis (a candidate that cannot be posed is recorded like
   // a failed one, so that the search can take over).
   attempt(s, 1.0, problem, &out.synthesis);
   const DesignAttempt first = out.attempts.front();
   if (first.converged) {
     out.verdict = "certified with the settings as given (no search)";
-    return out;
+    return finish();
   }
   if (syn_cfg.design == DesignMode::kFixed) {
     out.verdict = "synthesis.design = \"fixed\": no search";
@@ -168,6 +185,7 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
     const DesignAttempt a = attempt(sc, f, &p, &syn);
     if (a.converged) {
       f_ok = f;
+      kept = out.attempts.size() - 1;
       out.synthesis = std::move(syn);
       out.scenario = WithFraction(s, f);  // the scenario's own gain schedule; the problem's is the file's
       problem->emplace(std::move(*p));
@@ -185,7 +203,7 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
                   FormatShort(out.scenario.synthesis.tracking_bandwidth_rad_s) + " rad/s, roll " +
                   FormatShort(out.scenario.synthesis.tracking_roll_bandwidth_rad_s) + " rad/s; " +
                   std::to_string(out.attempts.size()) + " syntheses)";
-    return out;
+    return finish();
   }
   // The honest "no": the hardware limit for the design closest to it — the lowest bandwidth whose
   // diagnosis named the torque it needs (else the lowest that failed on the torque) — and what

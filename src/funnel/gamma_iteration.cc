@@ -174,6 +174,15 @@ void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, cons
                clock.Seconds());
 }
 
+// The certified terminal pointing bound of a converged synthesis's funnel (docs/theory.md
+// § Certified terminal pointing bound).
+double CertifiedTerminalBoundDeg(const FunnelProblem& p, const FunnelSynthesis& syn) {
+  const FunnelNode& last = p.nodes().back();
+  return ComputeTerminalPointingBound(QToPhysical(p, syn.solution.Q.back()), last.sigma_nom,
+                                      guidance::PointingGuidance(p.scenario()).PointingErrorDeg(last.sigma_nom, last.t))
+      .bound_deg;
+}
+
 }  // namespace
 
 FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBackend& backend,
@@ -356,6 +365,22 @@ void TightenFunnelExit(const FunnelProblem& p, const sdp::SolverBackend& backend
   out->seconds += clock.Seconds();
 }
 
+void TightenKeptCandidate(const FunnelProblem& p, const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
+                          FunnelSynthesis* syn) {
+  if (!syn->converged || !syn->solution.ok()) return;
+  TightenFunnelExit(p, backend, opt, syn);
+  for (ChannelCandidate& kept : syn->channel_search) {
+    if (kept.channel != p.channel() || kept.gain != p.gain_schedule() || !kept.converged) continue;
+    // Its record gets the exported funnel's volume and bound.
+    kept.log_det_Q0 = syn->solution.log_det_Q0;
+    kept.terminal_bound_deg = CertifiedTerminalBoundDeg(p, *syn);
+    kept.message = syn->message;
+    kept.seconds = syn->seconds;
+    spdlog::info("synthesize: {} / {} kept: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg",
+                 EnumName(kept.gain), EnumName(kept.channel), kept.log_det_Q0, kept.terminal_bound_deg);
+  }
+}
+
 FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::NominalTrajectory& nominal, const errormodel::ErrorProfile& errors,
                                        const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
                                        std::optional<FunnelProblem>* problem) {
@@ -368,13 +393,6 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
   const std::vector<GainSource> gains = s.synthesis.gain_schedule
                                             ? std::vector<GainSource>{*s.synthesis.gain_schedule}
                                             : std::vector<GainSource>{GainSource::kTracking, GainSource::kLmi};
-  const guidance::PointingGuidance guidance(s);
-  auto terminal_bound = [&](const FunnelProblem& p, const FunnelSynthesis& syn) {
-    const FunnelNode& last = p.nodes().back();
-    return ComputeTerminalPointingBound(QToPhysical(p, syn.solution.Q.back()), last.sigma_nom,
-                                        guidance.PointingErrorDeg(last.sigma_nom, last.t))
-        .bound_deg;
-  };
   std::vector<ChannelCandidate> tried;
   std::optional<FunnelSynthesis> best;
   double best_bound = INFINITY;
@@ -383,7 +401,6 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
     std::optional<FunnelSynthesis> best_gain;
     std::optional<FunnelProblem> best_gain_problem;
     double best_gain_bound = INFINITY;
-    size_t best_gain_index = 0;
     for (const NonlinearityChannel ch : channels) {
       FunnelProblem p(s, nominal, errors, ch, gain);
       spdlog::info("synthesize: gain schedule \"{}\", nonlinearity channel \"{}\"", EnumName(gain), EnumName(ch));
@@ -391,7 +408,7 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
       try {
         GammaIterationOptions o = opt;
         o.diagnose_every_mu = tried.empty();  // the others' messages name their binding family only
-        o.tighten_exit = false;               // only the channel kept is tightened (below)
+        o.tighten_exit = false;               // only the candidate kept is tightened (below)
         syn = RunGammaIteration(p, backend, o);
       } catch (const RunError& e) {
         // "auto": a fixed-gain candidate that cannot be posed (e.g. the error's torque alone
@@ -407,7 +424,7 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
         cand.binding = std::string(to_string(fr.family)) + (fr.advice.empty() ? "" : " (" + fr.advice + ")");
       }
       if (ok) {
-        cand.terminal_bound_deg = terminal_bound(p, syn);
+        cand.terminal_bound_deg = CertifiedTerminalBoundDeg(p, syn);
         spdlog::info("synthesize: {} / {}: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg (largest entry)",
                      EnumName(gain), EnumName(ch), cand.log_det_Q0, cand.terminal_bound_deg);
       }
@@ -416,22 +433,9 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
         best_gain = std::move(syn);
         best_gain_problem.emplace(std::move(p));
         best_gain_bound = ok ? cand.terminal_bound_deg : INFINITY;
-        best_gain_index = tried.size() - 1;
       }
     }
     const bool ok = best_gain->converged && best_gain->solution.ok();
-    if (ok) {
-      // The channel kept (the larger entry) is the one tightened; its record gets the exported
-      // funnel's volume and bound.
-      TightenFunnelExit(*best_gain_problem, backend, opt, &*best_gain);
-      ChannelCandidate& kept = tried[best_gain_index];
-      kept.log_det_Q0 = best_gain->solution.log_det_Q0;
-      kept.terminal_bound_deg = best_gain_bound = terminal_bound(*best_gain_problem, *best_gain);
-      kept.message = best_gain->message;
-      kept.seconds = best_gain->seconds;
-      spdlog::info("synthesize: {} / {} kept: log det Q0 {:.3f}, certified terminal pointing bound {:.3f} deg",
-                   EnumName(gain), EnumName(kept.channel), kept.log_det_Q0, kept.terminal_bound_deg);
-    }
     const double bound = best_gain_bound;
     // The first candidate is kept even when it fails, so that a failure reports its message.
     if (!best || (ok && (!best->converged || bound < best_bound))) {
@@ -442,6 +446,9 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
     if (best->converged) break;  // "auto": the first gain schedule that certifies
   }
   best->channel_search = tried;
+  // The candidate kept (the first gain schedule that certifies, its larger-entry channel) is the
+  // one tightened; the others stay largest-entry funnels.
+  if (opt.tighten_exit) TightenKeptCandidate(**problem, backend, opt, &*best);
   if (!best->converged && tried.size() > 1) {
     // The first candidate (the default's) in full, the others by their binding family.
     const auto label = [](const ChannelCandidate& c) {

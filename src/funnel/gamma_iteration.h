@@ -107,11 +107,20 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& problem, const sdp::Solve
 void TightenFunnelExit(const FunnelProblem& problem, const sdp::SolverBackend& backend,
                        const GammaIterationOptions& options, FunnelSynthesis* synthesis);
 
+/// TightenFunnelExit on the synthesis SynthesizeOverChannels returned for `problem` (its
+/// problem), and the kept candidate's record in its channel_search updated to the exported
+/// funnel's volume, certified terminal bound, message and time.  No-op when not converged.
+void TightenKeptCandidate(const FunnelProblem& problem, const sdp::SolverBackend& backend,
+                          const GammaIterationOptions& options, FunnelSynthesis* synthesis);
+
 /// The γ-iteration for the channel(s) synthesis.nonlinearity_channel names: "paper", "direct",
 /// or "auto" (both; the converged one with the larger log det Q̃(t0) is kept — the same D scales
 /// both, so the volumes compare), for each gain schedule synthesis.gain_schedule names ("lmi",
 /// "tracking", or "auto": "tracking", and "lmi" only when "tracking" does not converge).  `problem` receives the problem of the returned
-/// synthesis; every candidate is recorded in FunnelSynthesis::channel_search.
+/// synthesis; every candidate is recorded in FunnelSynthesis::channel_search.  The candidates
+/// are synthesised without the exit tightening; the one kept is then tightened
+/// (TightenKeptCandidate) when options.tighten_exit, and returned as its largest-entry funnel
+/// otherwise, for a caller that chooses among several syntheses to tighten once (the design search).
 FunnelSynthesis SynthesizeOverChannels(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
                                        const errormodel::ErrorProfile& errors, const sdp::SolverBackend& backend,
                                        const GammaIterationOptions& options, std::optional<FunnelProblem>* problem);

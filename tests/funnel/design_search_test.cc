@@ -4,6 +4,8 @@
 // so that verification rebuilds the same problem, and says "no" with the binding limit.
 #include "funnel/design_search.h"
 
+#include <cmath>
+#include <memory>
 #include <optional>
 
 #include <gtest/gtest.h>
@@ -39,20 +41,25 @@ struct SearchRun {
   std::optional<FunnelProblem> p;
 };
 
-SearchRun Search(const Scenario& s) {
+SearchRun Search(const Scenario& s, GammaIterationOptions o = {}) {
   SearchRun run{s, guidance::SimulateNominal(s), {}, {}, {}};
   run.errors = errormodel::SyntheticErrorProfile(s, run.nominal);
   const auto sdpa = sdp::MakeSdpaBackend();
-  GammaIterationOptions o;
   o.threads = 2;
   run.r = SynthesizeWithDesignSearch(s, run.nominal, run.errors, *sdpa, o, &run.p);
   return run;
 }
 
 TEST(DesignSearch, ChangesOnlyItsFreedomsInTheirRangesAndKeepsACertificate) {
+  // 5/3 of the default inertia: the error's torque exceeds the room at the given bandwidths, 0.7
+  // of them certifies (with the bounded-disturbance form; at twice the inertia every softer loop
+  // fails on the decrease condition first).
   Scenario s = HeavyBody();
-  s.synthesis.design_max_syntheses = 2;  // 0.7, then the floor 0.4 (docs/funnel.md § Design search)
-  const SearchRun run = Search(s);
+  s.ego.inertia_kg_m2 = Mat3::Identity() * 1500.0;
+  s.synthesis.design_max_syntheses = 2;  // 0.7, then the step back up (docs/funnel.md § Design search)
+  GammaIterationOptions o;
+  o.solver.cache = std::make_shared<sdp::SolveCache>();
+  const SearchRun run = Search(s, o);
   const DesignSearchResult& r = run.r;
   ASSERT_GE(r.attempts.size(), 2u);
   EXPECT_FALSE(r.attempts.front().converged);
@@ -67,6 +74,46 @@ TEST(DesignSearch, ChangesOnlyItsFreedomsInTheirRangesAndKeepsACertificate) {
     EXPECT_NEAR(a.tracking_roll_bandwidth_rad_s, a.bandwidth_fraction * s.synthesis.tracking_roll_bandwidth_rad_s, 1e-15);
   }
   ASSERT_TRUE(r.synthesis.converged) << r.verdict << "\n" << r.synthesis.message;
+  // The design kept is exit-tightened once, after the search; the attempts are synthesised
+  // without it: the kept attempt's record is the exported funnel's, no other attempt's message
+  // names a tightening.
+  ASSERT_TRUE(std::isfinite(r.synthesis.entry_max_log_det_Q0)) << r.synthesis.message;
+  EXPECT_LT(r.synthesis.solution.log_det_Q0, r.synthesis.entry_max_log_det_Q0);
+  const auto tightenings = [](const std::string& m) {
+    int n = 0;
+    for (size_t at = m.find("exit tightened"); at != std::string::npos; at = m.find("exit tightened", at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(tightenings(r.synthesis.message), 1) << r.synthesis.message;
+  int kept = 0;
+  for (const DesignAttempt& a : r.attempts) {
+    if (a.converged && a.tracking_bandwidth_rad_s == r.scenario.synthesis.tracking_bandwidth_rad_s) {
+      ++kept;
+      EXPECT_EQ(a.log_det_Q0, r.synthesis.solution.log_det_Q0);
+      EXPECT_EQ(a.message, r.synthesis.message);
+      ASSERT_FALSE(r.synthesis.channel_search.empty());
+      EXPECT_EQ(a.terminal_bound_deg, r.synthesis.channel_search.back().terminal_bound_deg);
+    } else {
+      EXPECT_EQ(tightenings(a.message), 0) << "attempt at fraction " << a.bandwidth_fraction << ": " << a.message;
+    }
+  }
+  EXPECT_EQ(kept, 1);
+  // The kept funnel is the chosen design's plain synthesis, tightened (the same solve cache: only
+  // what differs is re-solved).
+  {
+    Scenario chosen = r.scenario;
+    chosen.synthesis.gain_schedule = GainSource::kTracking;
+    const auto sdpa = sdp::MakeSdpaBackend();
+    GammaIterationOptions po = o;
+    po.threads = 2;
+    std::optional<FunnelProblem> pp;
+    const FunnelSynthesis plain = SynthesizeOverChannels(chosen, run.nominal, run.errors, *sdpa, po, &pp);
+    ASSERT_TRUE(plain.converged) << plain.message;
+    EXPECT_EQ(plain.message, r.synthesis.message);
+    EXPECT_EQ(plain.entry_max_log_det_Q0, r.synthesis.entry_max_log_det_Q0);
+    ASSERT_EQ(plain.solution.Q.size(), r.synthesis.solution.Q.size());
+    for (size_t k = 0; k < plain.solution.Q.size(); ++k) EXPECT_TRUE(plain.solution.Q[k] == r.synthesis.solution.Q[k]) << k;
+  }
   // The kept scenario is the given one but for the chosen freedoms, each inside its range.
   const std::vector<DesignFreedom> freedoms = DesignFreedoms(s);
   ASSERT_EQ(r.chosen.size(), freedoms.size());
@@ -97,6 +144,39 @@ TEST(DesignSearch, ChangesOnlyItsFreedomsInTheirRangesAndKeepsACertificate) {
   const FunnelRecord rec = FunnelRecordFromJson(fj, "funnel.json");
   EXPECT_EQ(rec.design_chosen, r.chosen);
   EXPECT_EQ(rec.design_syntheses, static_cast<int>(r.attempts.size()));
+}
+
+// Nothing binds (the default body, the tracking gain): one synthesis, no search, and the funnel
+// is the synthesis entry point's own, bit for bit (one solve cache: the second run re-solves
+// only what differs).
+TEST(DesignSearch, WhenTheFirstSynthesisCertifiesTheFunnelIsThePlainSynthesis) {
+  Scenario s = HeavyBody();
+  s.ego.inertia_kg_m2 = DefaultScenario().ego.inertia_kg_m2;
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
+  const errormodel::ErrorProfile errors = errormodel::SyntheticErrorProfile(s, nominal);
+  const auto sdpa = sdp::MakeSdpaBackend();
+  GammaIterationOptions o;
+  o.threads = 2;
+  o.solver.cache = std::make_shared<sdp::SolveCache>();
+  std::optional<FunnelProblem> p_search, p_plain;
+  const DesignSearchResult r = SynthesizeWithDesignSearch(s, nominal, errors, *sdpa, o, &p_search);
+  const FunnelSynthesis plain = SynthesizeOverChannels(s, nominal, errors, *sdpa, o, &p_plain);
+  ASSERT_TRUE(plain.converged) << plain.message;
+  ASSERT_EQ(r.attempts.size(), 1u);
+  EXPECT_FALSE(r.searched);
+  EXPECT_TRUE(r.chosen.empty());
+  EXPECT_EQ(ScenarioToToml(r.scenario, false), ScenarioToToml(s, false));
+  ASSERT_TRUE(r.synthesis.converged) << r.synthesis.message;
+  EXPECT_TRUE(std::isfinite(r.synthesis.entry_max_log_det_Q0));
+  EXPECT_EQ(r.synthesis.entry_max_log_det_Q0, plain.entry_max_log_det_Q0);
+  EXPECT_EQ(r.synthesis.message, plain.message);
+  ASSERT_EQ(r.synthesis.solution.Q.size(), plain.solution.Q.size());
+  for (size_t k = 0; k < plain.solution.Q.size(); ++k) {
+    EXPECT_TRUE(r.synthesis.solution.Q[k] == plain.solution.Q[k]) << k;
+    EXPECT_TRUE(r.synthesis.bound[k] == plain.bound[k]) << k;
+  }
+  EXPECT_EQ(r.attempts.front().log_det_Q0, plain.solution.log_det_Q0);
+  EXPECT_EQ(r.attempts.front().terminal_bound_deg, plain.channel_search.back().terminal_bound_deg);
 }
 
 TEST(DesignSearch, FixedKeepsTheSettingsAndOneSynthesis) {
