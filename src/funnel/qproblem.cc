@@ -1,5 +1,5 @@
 // The Q-problem's constants (ComputeQProblemConstants, the exit constraint) and its solve loop:
-// one solve, and the re-solves of a solution that fails the exact vertex check.  The builders
+// one solve, and the re-solves of a solution that fails the vertex proof.  The builders
 // are in qproblem_build.cc, the decrease matrices in vertex_matrices.cc and the infeasibility
 // diagnosis in diagnosis.cc.
 #include "funnel/qproblem.h"

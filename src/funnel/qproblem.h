@@ -59,7 +59,7 @@ struct QProblemInput {
   /// The decrease condition's 6×6 corner kept this far below zero (absolute; SolveQProblem
   /// sets it when it re-solves after a failed vertex check).
   double decrease_margin = 0.0;
-  /// SolveQProblem re-solves a solution that fails the exact vertex check (false: one solve).
+  /// SolveQProblem re-solves a solution that fails the vertex proof (false: one solve).
   bool polish = true;
 };
 
@@ -165,7 +165,7 @@ void BuildQProblem(const FunnelProblem& problem, const QProblemInput& input, con
                    sdp::Program* prog, std::vector<sdp::SymmetricVariable>* Q, std::vector<sdp::MatrixVariable>* Y,
                    std::vector<std::array<sdp::Variable, 5>>* mult);
 
-/// Builds and solves the Q-problem; a solution that fails the exact vertex check is re-solved
+/// Builds and solves the Q-problem; a solution that fails the vertex proof is re-solved
 /// (QProblemInput::polish).  An infeasible one is diagnosed by DiagnoseQProblem (funnel/diagnosis.h).
 QProblemSolution SolveQProblem(const FunnelProblem& problem, const QProblemInput& input,
                                const sdp::SolverBackend& backend, const sdp::SolverOptions& options);

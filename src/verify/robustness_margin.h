@@ -46,7 +46,7 @@ RobustnessMargin ComputeRobustnessMargin(const funnel::FunnelProblem& problem, c
 
 /// The design's margin: the largest c (to `rel_tol`, at most `c_max`) for which the final
 /// Q-problem of `sol` — its state bound, R_max, γ (valid on the bound), μ and λ_V — is still
-/// feasible with every perception bound × c and its solution passes the exact vertex check: a
+/// feasible with every perception bound × c and its solution passes the vertex proof: a
 /// smaller funnel, but a certificate, exists for errors c× the bound (docs/theory.md
 /// § Robustness margin).  One Q-problem per step.
 RobustnessMargin ComputeSynthesisMargin(const funnel::FunnelProblem& problem, const std::vector<Mat6>& bound,

@@ -33,7 +33,7 @@ constexpr const char* kCalibrationNote =
 constexpr const char* kRobustnessStatement =
     "funnel: the largest c (1 % bisection, at most 8) for which this funnel, its gain and gamma still prove the "
     "certificate with every perception bound (s, l per channel) multiplied by c, multipliers re-chosen per interval "
-    "and accepted by the exact vertex check; design: the largest c (5 %) for which the final Q-problem (the same state "
+    "and accepted by the vertex proof; design: the largest c (5 %) for which the final Q-problem (the same state "
     "bound, gamma, mu, decay rate) is still feasible and its funnel passes the vertex check (docs/theory.md § "
     "Robustness margin); 0: not computed (the certificate failed)";
 constexpr const char* kSampledStatement =

@@ -314,7 +314,7 @@ double IssTerminalBound(const FunnelProblem& p, const FunnelSynthesis& f) {
 
 // synthesis.entry_fraction: the exported funnel keeps at least that fraction of the largest
 // entry volume and has a smaller certified terminal pointing bound, and is a solution that
-// passes the exact vertex check.
+// passes the vertex proof.
 TEST(IssForm, ExitTighteningKeepsTheEntryFractionAndShrinksTheTerminalBound) {
   SmallProblem wide(Formulation::kIss);
   wide.s.synthesis.entry_fraction = 1.0;  // the largest-entry funnel itself

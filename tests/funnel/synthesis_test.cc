@@ -418,7 +418,7 @@ TEST(GainSchedule, HeaderOnlyEvaluatorReproducesTheSimulatorsControl) {
 namespace rcvs::funnel {
 namespace {
 
-// A solution that fails the exact vertex check (a loose solver tolerance leaves the decrease
+// A solution that fails the vertex proof (a loose solver tolerance leaves the decrease
 // condition violated) is re-solved, with tighter tolerances and then a decrease margin, until it
 // passes; without the re-solve (polish = false) the same solve fails the check, so the re-solve
 // is what makes it pass.

@@ -18,7 +18,7 @@ namespace rcvs::verify {
 namespace {
 
 // The robustness margin (docs/theory.md § Robustness margin): at the reported factor the funnel is
-// still a proof (multipliers re-chosen, exact vertex check), at the first failing factor it is
+// still a proof (multipliers re-chosen, the vertex proof), at the first failing factor it is
 // not, a funnel that is no proof at all has margin 0, and the design's margin (the final
 // Q-problem re-solved) is at least the funnel's up to its 5 % grid.
 TEST(Robustness, TheMarginIsAProofAtItsFactorAndNotAboveIt) {
