@@ -11,6 +11,7 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
+#include "verify/internal/control_proof.h"
 
 namespace rcvs::verify {
 
@@ -119,18 +120,7 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
   const double shrink = c.ctrl_shrink[j];
   if (!(shrink > 0.0)) return "control bound" + at + ": the error's torque alone exceeds the room";
   const MatX &K0 = p.nodes()[j].K_fixed, &K1 = p.nodes()[j + 1].K_fixed;
-  // Each coefficient proved positive definite with its rounding bounded (§ Rounding-safe definiteness).
-  auto ctrl = [&](const Mat6& Q, const MatX& KQ, const Mat3& R, const Mat6& Qa, const MatX& KQa, const Mat3& Ra) {
-    MatX M(9, 9), Ma(9, 9);
-    M << Q, KQ.transpose(), KQ, shrink * R;
-    Ma << Qa, KQa.transpose(), KQa, shrink * Ra;
-    return ProvePositiveDefinite(M, RoundingBound(Ma, 16)).proved;
-  };
-  const Mat6 Q0a = Q0.cwiseAbs(), Q1a = Q1.cwiseAbs();
-  const MatX K0a = K0.cwiseAbs(), K1a = K1.cwiseAbs();
-  if (!ctrl(Q0, K0 * Q0, R0, Q0a, K0a * Q0a, R0.cwiseAbs()) || !ctrl(Q1, K1 * Q1, R1, Q1a, K1a * Q1a, R1.cwiseAbs()) ||
-      !ctrl(Mat6(0.5 * (Q0 + Q1)), MatX(0.5 * (K0 * Q1 + K1 * Q0)), Mat3(0.5 * (R0 + R1)), Mat6(0.5 * (Q0a + Q1a)),
-            MatX(0.5 * (K0a * Q1a + K1a * Q0a)), Mat3(0.5 * (R0.cwiseAbs() + R1.cwiseAbs())))) {
+  if (!(internal::FixedGainControlProofMargin(Q0, Q1, K0, K1, R0, R1, shrink) > 0.0)) {
     return "control bound" + at;
   }
   const Mat6& T = p.intervals()[j].basis;

@@ -21,6 +21,7 @@
 #include "funnel/mproblem.h"
 #include "guidance/pointing.h"
 #include "verify/internal/closed_loop.h"
+#include "verify/internal/control_proof.h"
 #include "verify/internal/run_share.h"
 #include "core/interp.h"
 #include "core/stats.h"
@@ -137,22 +138,12 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
       upd(kGainBound, psd(gain, gain_abs, 4), tk);
     }
     if (p.fixed_gain()) {
-      // [Q(s), Q(s)K(s)ᵀ; K(s)Q(s), (1−c)²R(s)] = Σ Bernstein weights × these three (ctrl_shrink
-      // the interval's (1 − c)²).
-      const double sh = c.ctrl_shrink[j];
-      const MatX &K0 = p.nodes()[j].K_fixed, &K1 = p.nodes()[j + 1].K_fixed;
-      const Mat6 &Q0 = sol.Q[j], &Q1 = sol.Q[j + 1];
-      auto coefficient = [&](const Mat6& Q, const MatX& KQ, const Mat3& R, bool absolute) {
-        MatX M(9, 9);
-        M << Q, KQ.transpose(), KQ, (absolute ? std::abs(sh) : sh) * R;
-        return M;
-      };
-      const Mat6 Qm = 0.5 * (Q0 + Q1), Qm_abs = 0.5 * (Q0.cwiseAbs() + Q1.cwiseAbs());
-      const Mat3 Rm = 0.5 * (R_max[j] + R_max[j + 1]), Rm_abs = 0.5 * (R_max[j].cwiseAbs() + R_max[j + 1].cwiseAbs());
-      const MatX KQm = 0.5 * (K0 * Q1 + K1 * Q0), KQm_abs = 0.5 * (K0.cwiseAbs() * Q1.cwiseAbs() + K1.cwiseAbs() * Q0.cwiseAbs());
-      upd(kControlBound, psd(coefficient(Q0, K0 * Q0, R_max[j], false), coefficient(Q0.cwiseAbs(), K0.cwiseAbs() * Q0.cwiseAbs(), R_max[j].cwiseAbs(), true), 16), t0);
-      upd(kControlBound, psd(coefficient(Q1, K1 * Q1, R_max[j + 1], false), coefficient(Q1.cwiseAbs(), K1.cwiseAbs() * Q1.cwiseAbs(), R_max[j + 1].cwiseAbs(), true), 16), t1);
-      upd(kControlBound, psd(coefficient(Qm, KQm, Rm, false), coefficient(Qm_abs, KQm_abs, Rm_abs, true), 16), 0.5 * (t0 + t1));
+      // [Q(s), Q(s)K(s)ᵀ; K(s)Q(s), (1−c)²R(s)] on its Bernstein coefficients, (1 − c)² the
+      // interval's ctrl_shrink; t_worst the coefficient's end or middle.
+      int where = 0;
+      const double margin = internal::FixedGainControlProofMargin(sol.Q[j], sol.Q[j + 1], p.nodes()[j].K_fixed, p.nodes()[j + 1].K_fixed,
+                                                                  R_max[j], R_max[j + 1], c.ctrl_shrink[j], &where);
+      upd(kControlBound, margin, where == 0 ? t0 : (where == 1 ? t1 : 0.5 * (t0 + t1)));
       upd(kGainBound, 0.0, t0);
     }
     // The decrease matrix M(t) itself on the dense grid: sampled, beside the vertex proof.
