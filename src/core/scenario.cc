@@ -299,6 +299,10 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("verify", verify.worst_case_fraction, "worst_case_fraction", "", "fraction of Monte Carlo runs with worst-case (not random) error directions").range(0, 1),
         RCVS_FIELD("verify", verify.vision_runs, "vision_runs", "", "vision-in-the-loop runs: every control step renders the image at the true state and runs the CNN and the composed map (needs model.rcvsnet); 0: none").range(0, 100000),
         RCVS_FIELD("verify", verify.vision_baseline, "vision_baseline", "", "beside the certified law, fly the nominal tracking law of [controller] fed by the same CNN + gyro estimate (uncertified baseline, same starts and noise seeds) and report it as campaign vision_baseline"),
+        RCVS_FIELD("verify", verify.flight_runs, "flight_runs", "", "per-flight statement: closed-loop flights with the CNN in the loop (needs vision_runs > 0), each scored by its worst frame's error over the bound; needs (1 - flight_alpha)^flight_runs <= flight_delta (459 at 0.01, 0.01); 0: none (docs/verify.md, Per-flight calibration)").range(0, 1000000),
+        RCVS_FIELD("verify", verify.flight_alpha, "flight_alpha", "", "per-flight statement: a new flight leaves the funnel's premise with probability <= flight_alpha").range(0, 1).open_lo().open_hi(),
+        RCVS_FIELD("verify", verify.flight_delta, "flight_delta", "", "per-flight statement: with confidence 1 - flight_delta over the calibration flights").range(0, 1).open_lo().open_hi(),
+        RCVS_FIELD("verify", verify.flight_start, "flight_start", "", "D0, where the calibration flights start: uniform (in the volume of E_Q(t0)) or boundary (on its surface)"),
         RCVS_FIELD("verify", verify.vision_rate_hz, "vision_rate_hz", "Hz", "camera frame rate of the vision runs (one image per run per frame; docs/verify.md); at least 1/synthesis.control_period_s and a frame at every node").range(0, 1e3).open_lo(),
         // [seeds]
         RCVS_FIELD("seeds", seeds.base, "base", "", "base random seed; every stage derives its own stream from it (StageSeed, src/core/seeds.h)").range(0, 9.007199254740992e15),
@@ -758,6 +762,14 @@ std::optional<std::string> Scenario::Validate() const {
                " s must be a whole number of periods; the certificate needs a frame at every node time)";
       }
     }
+  }
+  // (1 − α)^M ≤ δ: with no flight above the order statistic the statement needs at least this
+  // many flights (docs/theory.md § Per-flight statement).
+  if (verify.flight_runs > 0 && verify.flight_runs * std::log1p(-verify.flight_alpha) > std::log(verify.flight_delta)) {
+    const long least = std::lround(std::ceil(std::log(verify.flight_delta) / std::log1p(-verify.flight_alpha)));
+    return "verify.flight_runs: " + std::to_string(verify.flight_runs) + " flights cannot state flight_alpha = " +
+           fmt(verify.flight_alpha) + " at flight_delta = " + fmt(verify.flight_delta) + " (needs at least " + std::to_string(least) +
+           ": (1 - flight_alpha)^flight_runs <= flight_delta)";
   }
   if (train.shards > train.batch) {
     return "train.shards: " + std::to_string(train.shards) + " exceeds train.batch = " + std::to_string(train.batch) +

@@ -93,6 +93,15 @@ struct EnumNames<DesignMode> {
       {{DesignMode::kAuto, "auto"}, {DesignMode::kFixed, "fixed"}}};
 };
 
+/// D0, where the calibration flights start (verify.flight_start; docs/verify.md § Per-flight
+/// calibration): uniform in the volume of E_Q(t0), or on its boundary ∂E_Q(t0).
+enum class FlightStart { kUniform, kBoundary };
+template <>
+struct EnumNames<FlightStart> {
+  static constexpr std::array<std::pair<FlightStart, const char*>, 2> kTable = {
+      {{FlightStart::kUniform, "uniform"}, {FlightStart::kBoundary, "boundary"}}};
+};
+
 /// The name of an optional choice: "auto" for nullopt.
 template <class E>
 std::string_view ChoiceName(const std::optional<E>& c) {
@@ -382,6 +391,14 @@ struct VerifyConfig {
   int vision_runs = 50;                ///< [-] vision-in-the-loop runs (rendered image → CNN → u); 0: none
   double vision_rate_hz = 5.0;         ///< [Hz] camera frame rate of the vision runs (≥ 1/synthesis.control_period_s)
   bool vision_baseline = true;         ///< also fly the uncertified nominal tracking law on the CNN + gyro estimate
+  /// The per-flight calibration (docs/theory.md § Per-flight statement): M closed-loop flights
+  /// with the CNN in the loop, scored by their worst frame; with the vision runs only.
+  /// [-] M; 0 (the default, docs/verify.md § Per-flight calibration says why): no per-flight
+  /// statement; 459 is the least for α = δ = 0.01.
+  int flight_runs = 0;
+  double flight_alpha = 0.01;          ///< [-] α_run: a flight leaves the statement with probability ≤ α_run
+  double flight_delta = 0.01;          ///< [-] 1 − δ: the confidence over the calibration flights
+  FlightStart flight_start = FlightStart::kUniform;  ///< D0 on E_Q(t0)
 };
 
 struct SeedsConfig {

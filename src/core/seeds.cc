@@ -14,6 +14,9 @@ std::uint64_t StageSeed(std::int64_t base, std::string_view stream) {
   if (stream == "synthesize.qmax") return b * 7919ull + 17;
   if (stream == "verify.model") return b + 101;
   if (stream == "verify.vision") return b + 202;
+  // The calibration flights of the per-flight statement: a stream of its own, never the vision
+  // campaign's starts or noise (docs/theory.md § Per-flight statement).
+  if (stream == "verify.flights") return HashCounter(b, 0xF1167, 0) >> 11;
   throw std::invalid_argument("StageSeed: unknown stream '" + std::string(stream) + "'");
 }
 

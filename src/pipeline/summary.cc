@@ -73,6 +73,17 @@ nlohmann::json RunSummary(const fs::path& dir) {
     nlohmann::json v = {{"certified", judged && verify.certified}, {"passed", judged && verify.passed},
                         {"ranks", verify.ranks}, {"judged_this_funnel", judged}};
     v["monte_carlo"] = verify::MonteCarloToJson(verify);
+    if (verify.flight_calibration) {
+      const verify::FlightCalibration& f = *verify.flight_calibration;
+      v["per_flight"] = {{"certified_per_flight", judged && f.certified_per_flight},
+                         {"alpha", f.alpha},
+                         {"delta", f.delta},
+                         {"flights", f.flights},
+                         {"allowed_exceedances", f.allowed_exceedances},
+                         {"c_run", std::isfinite(f.c_run) ? nlohmann::json(f.c_run) : nlohmann::json("inf")},
+                         {"margin", f.margin},
+                         {"statement", verify::FlightStatementLine(f)}};
+    }
     out["verify"] = v;
   }
   out["report"] = fs::exists(dir / "report" / "report.html") ? (dir / "report" / "report.html").string() : "";
@@ -194,6 +205,7 @@ void PrintRunSummary(const fs::path& dir) {
       }
       std::printf("\n");
     }
+    if (v.contains("per_flight")) std::printf("  %s\n", v["per_flight"]["statement"].get<std::string>().c_str());
   }
   if (!s["report"].get<std::string>().empty()) std::printf("  report: %s\n", s["report"].get<std::string>().c_str());
   std::printf("  artifacts in %s\n", dir.c_str());

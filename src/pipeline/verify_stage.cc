@@ -19,6 +19,7 @@
 #include "guidance/pointing.h"
 #include "perception/perception_map.h"
 #include "sdp/solver.h"
+#include "verify/flight_calibration.h"
 #include "verify/provenance.h"
 #include "verify/robustness_margin.h"
 #include "verify/verify.h"
@@ -175,6 +176,29 @@ void RunVisionCampaigns(const RunContext& ctx, const funnel::FunnelCertificate& 
   if (vc.vision_baseline) campaigns->push_back(base);  // reported beside it, never part of the verdict
 }
 
+/// The calibration flights of the per-flight statement (docs/verify.md § Per-flight calibration):
+/// verify.flight_runs flights of the certified law with the camera and the CNN in the loop at
+/// the vision campaign's frame rate, from D0 (verify.flight_start), with their own seed — never
+/// the vision campaign's starts or noise.  Shared over the ranks like the vision campaign.
+verify::MonteCarloResult RunCalibrationFlights(const RunContext& ctx, const funnel::FunnelCertificate& cert,
+                                               const perception::PerceptionMap& map, const verify::MonteCarloOptions& mo,
+                                               std::uint64_t seed) {
+  const auto& vc = ctx.scenario.verify;
+  verify::MonteCarloOptions fo = mo;
+  fo.runs = vc.flight_runs;
+  fo.control_rate_hz = vc.vision_rate_hz;
+  fo.seed = seed;
+  fo.boundary_fraction = vc.flight_start == FlightStart::kBoundary ? 1.0 : 0.0;
+  fo.record_runs = 0;
+  verify::CameraMeasurementTimes times;
+  verify::MonteCarloResult flights = verify::RunVisionMonteCarlo(*cert.problem, cert.solution, cert.bounds.R_max, fo,
+                                                                 verify::MakeCameraMeasurement(ctx.scenario, map, ctx.threads, seed, &times));
+  flights.campaign = "flights";
+  spdlog::info("verify: calibration flights: {} flights, {} images, rendering {:.1f} s, CNN + TRIAD {:.1f} s, {:.1f} s",
+               flights.runs, times.images, times.render_s, times.cnn_s, flights.seconds);
+  return flights;
+}
+
 /// What `rcvs verify` prints: every check of the record, the campaigns and the verdict.
 void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, const std::string& gain_note,
                        const errormodel::ErrorProfile& errors, bool vision, bool vision_contained, double seconds) {
@@ -223,9 +247,13 @@ void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, con
               terminal.bound_deg, terminal.first_order_deg, terminal.nominal_error_deg, terminal.max_rate_dev_rad_s);
   for (const auto& c : r.campaigns) PrintCampaign(c);
   if (r.vision_calibration) std::printf("  %s\n", verify::CalibrationInLoopLine(*errors.calibration, r.campaigns[1]).c_str());
+  if (r.flight_calibration) std::printf("  %s\n", verify::FlightStatementLine(*r.flight_calibration).c_str());
   std::printf("  torque limit %.4f N m\n", ctx.scenario.constraints.u_max_Nm);
   std::printf("  certificate %s", r.certified ? "HOLDS" : "DOES NOT HOLD");
   if (vision) std::printf("; vision in the loop %s", vision_contained ? "contained" : "NOT contained");
+  if (r.flight_calibration) {
+    std::printf("; %s per flight", r.flight_calibration->certified_per_flight ? "certified" : "NOT certified");
+  }
   std::printf(" (%.1f s)\n", seconds);
 }
 }  // namespace
@@ -257,8 +285,11 @@ int RunVerifyStage(const RunContext& ctx) {
   const double u_max = ctx.scenario.constraints.u_max_Nm;
   const bool certified = checks.dense.holds && checks.provenance.holds && checks.gamma.holds && Contained(campaigns[0], u_max);
   bool vision_contained = true;
+  const bool flights = map && vc.flight_runs > 0;
+  const std::uint64_t flight_seed = StageSeed(ctx.scenario.seeds.base, "verify.flights");
   if (map) {
     RunVisionCampaigns(ctx, cert, *map, mo, &campaigns);
+    if (flights) campaigns.push_back(RunCalibrationFlights(ctx, cert, *map, mo, flight_seed));
     if (!root) return 0;
     const verify::MonteCarloResult& vis = campaigns[1];
     spdlog::info("verify: vision in the loop: {} runs at {} Hz, {}/{} in the funnel, {:.1f} s", vis.runs, vc.vision_rate_hz,
@@ -288,9 +319,24 @@ int RunVerifyStage(const RunContext& ctx) {
   record.control_period_s = problem.control_period();
   record.sampled_data = verify::SampledDataOf(problem, cert.solution, vc);
   record.funnel_hash = funnel_hash;
+  if (flights) {
+    // c_run against the scale this funnel is proved at: the recorded error_margin (checked by
+    // provenance), else a re-proof of this funnel with every bound x c_run.
+    const auto backend = sdp::MakeBackend(ctx.scenario.synthesis.solver);
+    const funnel::FunnelBounds& b = cert.bounds;
+    record.flight_calibration = verify::CalibrateFlights(
+        campaigns.back(), vc.flight_alpha, vc.flight_delta, std::string(EnumName(vc.flight_start)), flight_seed,
+        cert.solution.constants.error_scale, certified, [&](double c, std::string* why) {
+          return certified && verify::HoldsWithErrorScale(problem, b.bound, b.R_max, cert.solution, c, *backend,
+                                                          SolverOptionsFor(ctx), why);
+        });
+    record.passed = record.passed && record.flight_calibration->certified_per_flight;
+    spdlog::log(record.flight_calibration->certified_per_flight ? spdlog::level::info : spdlog::level::err, "verify: {}",
+                verify::FlightStatementLine(*record.flight_calibration));
+  }
   WriteFileAtomic(ctx.out_dir / "verify.json", verify::VerifyToJson(record).dump(2) + "\n");
   if (!ctx.quiet) PrintVerification(ctx, record, checks.gain_note, errors, map.has_value(), vision_contained, clock.Seconds());
-  if (certified && !record.passed) {
+  if (certified && !vision_contained) {
     const verify::MonteCarloResult& vis = campaigns[1];
     spdlog::error("verify: vision in the loop: {:.1f} % of {} runs stayed in the funnel, {:.1f} % control in E_Rmax, peak "
                   "torque {:.3f} N m (the certificate itself holds); first failure: {}",

@@ -125,6 +125,14 @@ std::vector<HtmlRow> HeadlineTable(const Scenario& scenario, const ReportInputs&
   const verify::VerifyRecord& verify = in.verify;
   AddSynthesisRows(in, &H);
   H.push_back({"certified", in.verify.certified ? "yes" : "NO", "verify.json certified"});
+  if (verify.flight_calibration) {
+    const verify::FlightCalibration& f = *verify.flight_calibration;
+    H.push_back({"per flight", std::string(f.certified_per_flight ? "certified" : "NOT certified") + ": c_run " +
+                                   Fmt("%.4g", f.c_run) + ", margin " + Fmt("%.4g", f.margin) + " (" +
+                                   std::to_string(f.flights) + " flights, j = " + std::to_string(f.allowed_exceedances) +
+                                   ", alpha " + Fmt("%g", f.alpha) + ", delta " + Fmt("%g", f.delta) + ")",
+                 "verify.json flight_calibration (" + verify::FlightStatementLine(f) + ")"});
+  }
   AddCheckRows(verify, &H);
   double mc_peak = 0.0;
   for (const auto& c : verify.campaigns) mc_peak = std::max(mc_peak, AddCampaignRows(c, &H));

@@ -190,6 +190,8 @@ MonteCarloResult ClosedLoop::Summarize(const std::string& campaign, std::vector<
     out.trajectories.insert(out.trajectories.end(), ro.kept.begin(), ro.kept.end());
     ro.kept.clear();
     if (!ro.why.empty() && out.failures.size() < 10) out.failures.push_back(ro.why);
+    out.run_contained.push_back(ro.in_funnel && ro.in_control && ro.within_rate_limit && ro.within_fov &&
+                                ro.max_torque <= p_.scenario().constraints.u_max_Nm);
   }
   std::sort(term.begin(), term.end());
   if (!term.empty()) {

@@ -195,6 +195,13 @@ struct MonteCarloResult {
   std::vector<std::string> failures;  ///< first few failing runs, described
   std::vector<McTrajectorySample> trajectories;  ///< the kept runs (MonteCarloOptions::record_runs), by run then t
   PerceptionErrorStats perception;   ///< vision campaign only (measurements = 0 otherwise)
+  /// Per run, in run order (not written to verify.json as a campaign's field):
+  /// whether it stayed in the funnel, the control ellipsoid, the torque, rate and field-of-view limits;
+  std::vector<bool> run_contained;
+  /// vision campaigns: its score, the largest over its frames of ‖D e‖/(s‖D η‖ + l) and of every
+  /// channel's ‖P_c T D e‖/(s_c‖D η‖ + l_c) (+∞ for a non-finite estimate; docs/theory.md
+  /// § Per-flight statement).
+  std::vector<double> run_scores;
 };
 
 /// Closed loop u = ū(t) + K(t)(η + e) on Eq. 57, errors ‖D e‖ = s(t)‖D η‖ + l(t) (on the bound)

@@ -387,6 +387,7 @@ json VerifyToJson(const VerifyRecord& r) {
                                                                         {"l_max", (*sd.widening_l)[c]}};
     }
   }
+  if (r.flight_calibration) j["flight_calibration"] = FlightCalibrationToJson(*r.flight_calibration);
   j["passed"] = r.passed;
   j["ranks"] = r.ranks;
   return j;
@@ -426,6 +427,10 @@ VerifyRecord VerifyRecordFromJson(const json& j, const std::string& src) {
   v.control_period_s = JsonNumber(j, "control_period_s", src);
   v.sampled_data = SampledDataFromJson(JsonObject(j, "sampled_data", src), JsonFieldName(src, "sampled_data"));
   if (j.contains("funnel_json_hash")) v.funnel_hash = JsonString(j, "funnel_json_hash", src);
+  if (j.contains("flight_calibration")) {
+    v.flight_calibration =
+        FlightCalibrationFromJson(JsonObject(j, "flight_calibration", src), JsonFieldName(src, "flight_calibration"));
+  }
   return v;
 }
 

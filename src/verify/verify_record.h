@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "funnel/terminal_bound.h"
+#include "verify/flight_calibration.h"
 #include "verify/provenance.h"
 #include "verify/robustness_margin.h"
 #include "verify/verify.h"
@@ -58,6 +59,8 @@ struct VerifyRecord {
   /// trajectories (mc_trajectories.csv holds them).
   std::vector<MonteCarloResult> campaigns;
   std::optional<CalibrationInLoopRecord> vision_calibration;  ///< with a vision campaign and a calibrated error model
+  /// flight_calibration: the per-flight statement (with the calibration flights; campaign "flights").
+  std::optional<FlightCalibration> flight_calibration;
   funnel::TerminalPointingBound terminal_pointing;
   ProvenanceCheck provenance;
   std::string nonlinearity_channel;  ///< "linear", "full", ... (funnel/problem.h)

@@ -165,7 +165,8 @@ std::vector<Vec6> MeasureGroups(const VisionMeasurement& measure, const std::vec
 // The perception-error bookkeeping of one campaign: ẽ = D (x̂ − x) against s(t)‖η̃‖ + l(t).
 class ErrorTally {
  public:
-  ErrorTally(const funnel::FunnelProblem& p, int runs) : p_(p), D_(p.D()), above_(runs, 0), max_ratio_(runs, 0.0) {}
+  ErrorTally(const funnel::FunnelProblem& p, int runs)
+      : p_(p), D_(p.D()), above_(runs, 0), max_ratio_(runs, 0.0), score_(runs, 0.0) {}
 
   void Add(int r, const internal::LoopStep& st, const Vec6& x, const Vec6& x_hat) {
     const Vec6 e_s = D_ * (x_hat - x);
@@ -185,6 +186,7 @@ class ErrorTally {
       ++above_[r];
     }
     max_ratio_[r] = std::max(max_ratio_[r], ratio);
+    RaiseScore(r, ratio);
     const funnel::FunnelInterval& iv = p_.intervals()[st.interval];
     const Vec6 e_c = iv.basis * e_s;
     bool within_every = err <= bound;
@@ -195,6 +197,7 @@ class ErrorTally {
       within_every = within_every && err_c <= bound_c;
       const double ratio_c = bound_c > 0.0 ? err_c / bound_c : (err_c > 0.0 ? INFINITY : 0.0);
       pe_.channel_max_error_over_bound[c] = std::max(pe_.channel_max_error_over_bound[c], ratio_c);
+      RaiseScore(r, ratio_c);
     }
     pe_.within_every_bound += within_every;
     const double att_deg = perception::RotationAngleBetween(dynamics::MrpToDcm(x_hat.head<3>()), dynamics::MrpToDcm(x.head<3>())) * 180.0 / M_PI;
@@ -214,6 +217,7 @@ class ErrorTally {
       }
     }
     MonteCarloResult out = loop.Summarize(campaign, runs);
+    out.run_scores = score_;
     if (pe_.measurements > 0) {
       pe_.fraction_within_bound = static_cast<double>(within_) / static_cast<double>(pe_.measurements);
       for (int c = 0; c < errormodel::kNumErrorChannels; ++c)
@@ -229,12 +233,20 @@ class ErrorTally {
   }
 
  private:
+  // The run's score is the largest ratio of its frames; a NaN ratio (a non-finite estimate) makes
+  // it +∞, so such a flight sorts last and is never inside a finite factor.
+  void RaiseScore(int r, double ratio) {
+    if (std::isnan(ratio)) ratio = INFINITY;
+    score_[r] = std::max(score_[r], ratio);
+  }
+
   const funnel::FunnelProblem& p_;
   Mat6 D_;
   PerceptionErrorStats pe_;
   std::vector<double> attitude_deg_;
   std::vector<long> above_;
   std::vector<double> max_ratio_;
+  std::vector<double> score_;
   long within_ = 0;
   std::array<long, 3> channel_within_{};
 };

@@ -22,9 +22,11 @@ TEST(StageSeed, EveryStreamIsItsFormula) {
     EXPECT_EQ(StageSeed(base, "synthesize.qmax"), b * 7919 + 17);
     EXPECT_EQ(StageSeed(base, "verify.model"), b + 101);
     EXPECT_EQ(StageSeed(base, "verify.vision"), b + 202);
+    EXPECT_EQ(StageSeed(base, "verify.flights"), HashCounter(b, 0xF1167, 0) >> 11);
     const std::set<std::uint64_t> own = {b, StageSeed(base, "train"), StageSeed(base, "synthesize.qmax"),
-                                         StageSeed(base, "verify.model"), StageSeed(base, "verify.vision")};
-    EXPECT_EQ(own.size(), 5u) << "base " << base;
+                                         StageSeed(base, "verify.model"), StageSeed(base, "verify.vision"),
+                                         StageSeed(base, "verify.flights")};
+    EXPECT_EQ(own.size(), 6u) << "base " << base;
   }
   EXPECT_THROW(StageSeed(1, "verify.modle"), std::invalid_argument);
 }

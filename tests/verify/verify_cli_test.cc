@@ -1,6 +1,7 @@
 // The synthesize → verify pipeline through the real binary: a certified default, a tampered
 // certificate that verification must reject, an infeasible scenario with a clear message, and
 // vision in the loop end to end on a tiny scenario (rendered images through a tiny CNN).
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +13,8 @@
 #include <nlohmann/json.hpp>
 
 #include "cli_util.h"
+#include "core/io.h"
+#include "core/seeds.h"
 #include "errormodel/error_model.h"
 
 namespace {
@@ -127,7 +130,7 @@ TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
 }
 
 // A tiny scenario: 64x64 images at 1 spp, a CNN trained for 2 epochs on 80 images, an 11-node
-// funnel; 4 vision runs at 2 Hz (400 images).
+// funnel; 4 vision runs at 2 Hz (400 images) and 6 calibration flights (600 images).
 const char* kTinyVision = R"([camera]
 width_px = 64
 height_px = 64
@@ -151,6 +154,10 @@ gamma_sample_factor = 2
 vision_runs = 4
 vision_rate_hz = 2.0
 control_rate_hz = 2.0
+# 6 calibration flights: (1 - 0.4)^6 = 0.047 <= 0.1, so j = 0 and c_run is the worst flight's score
+flight_runs = 6
+flight_alpha = 0.4
+flight_delta = 0.1
 [synthesis]
 # frames every 0.5 s: the certificate must cover that period (docs/theory.md § Sampled-data feedback)
 control_period_s = 0.5
@@ -190,10 +197,37 @@ TEST(VerifyCli, VisionInTheLoopRunsEndToEndAndFillsVerifyJson) {
   EXPECT_TRUE(pe["fraction_within_bound"].is_number());
   // The gyro is wired to the true rate: |ω̂ − ω| ≤ √3 (bias_max + 3 σ_g) of the default [gyro].
   EXPECT_LE(pe["rate_error_max_rad_s"].get<double>(), std::sqrt(3.0) * (2e-5 + 3e-5) + 1e-12);
-  // Exit status and "passed": the certificate and, as vision runs were asked for, every vision run.
+  // The per-flight statement: 6 flights of their own (campaign "flights", their own seed), j = 0,
+  // c_run the worst flight's score.  The synthetic error bound is far below a 2-epoch CNN's errors,
+  // so c_run exceeds the margin, the re-proof at c_run fails and the run is not certified per
+  // flight, with both numbers printed (exit 1).
+  ASSERT_TRUE(v.contains("flight_calibration")) << v.dump(2);
+  const auto& fc = v["flight_calibration"];
+  EXPECT_EQ(fc["flights"].get<int>(), 6);
+  EXPECT_EQ(fc["allowed_exceedances"].get<int>(), 0);
+  EXPECT_EQ(fc["start_distribution"].get<std::string>(), "uniform");
+  EXPECT_EQ(fc["seed"].get<std::uint64_t>(), rcvs::StageSeed(1, "verify.flights"));
+  EXPECT_NE(fc["seed"].get<std::uint64_t>(), rcvs::StageSeed(1, "verify.vision"));
+  ASSERT_EQ(fc["scores"].size(), 6u);
+  double worst = 0.0;
+  for (const auto& sc : fc["scores"]) worst = std::max(worst, sc.is_number() ? sc.get<double>() : INFINITY);
+  EXPECT_EQ(fc["c_run"].get<double>(), worst);
+  ASSERT_TRUE(v["monte_carlo"].contains("flights"));
+  EXPECT_EQ(v["monte_carlo"]["flights"]["runs"].get<int>(), 6);
+  EXPECT_EQ(v["monte_carlo"]["flights"]["perception_error"]["measurements"].get<long>(), 6 * 100);
+  EXPECT_EQ(fc["measurements"].get<long>(), 6 * 100);
+  EXPECT_GT(fc["c_run"].get<double>(), fc["c_design"].get<double>());
+  EXPECT_TRUE(fc["reproved"].get<bool>());
+  EXPECT_FALSE(fc["certified_per_flight"].get<bool>());
+  EXPECT_NE(ver.out.find("NOT certified per flight: c_run " + rcvs::FormatShort(fc["c_run"].get<double>(), 4) +
+                         " exceeds the margin this funnel is proved at (x 1 = synthesis.error_margin"),
+            std::string::npos)
+      << ver.out;
+  // Exit status and "passed": the certificate, every vision run and the per-flight statement.
   const bool contained = vis["fraction_in_funnel"].get<double>() == 1.0 &&
                          vis["fraction_control_in_Rmax"].get<double>() == 1.0;
-  EXPECT_EQ(v["passed"].get<bool>(), v["certified"].get<bool>() && contained);
+  EXPECT_FALSE(v["passed"].get<bool>());
+  EXPECT_EQ(ver.status, 1);
   EXPECT_EQ(ver.status, v["passed"].get<bool>() ? 0 : 1) << ver.out;
   EXPECT_EQ(vis["failures"].empty(), contained);
   // Kept vision trajectories beside the model ones.

@@ -76,7 +76,7 @@ TEST(VerifyMpi, TwoRanksGiveTheOneProcessResultsBitwise) {
 }
 
 // The vision campaign: 13 runs and their baseline are 26 frames a step, two groups of the CNN
-// (16 and 10), one per rank; a 30-s horizon, a tiny camera, dataset and one-epoch CNN (the
+// (16 and 10), one per rank, then 20 calibration flights (groups of 16 and 4, j = 5); a 30-s horizon, a tiny camera, dataset and one-epoch CNN (the
 // estimates need not be good, only the same).
 TEST(VerifyMpi, TwoRanksShareTheVisionFramesWithTheOneProcessResultsBitwise) {
   if (!rcvs::BuiltWithMpi()) GTEST_SKIP() << "built with RCVS_WITH_MPI=OFF";
@@ -88,7 +88,7 @@ TEST(VerifyMpi, TwoRanksShareTheVisionFramesWithTheOneProcessResultsBitwise) {
                                  "[render]\nsamples_per_pixel = 1\n[dataset]\ns0_stamps = 5\ns0_per_stamp = 4\n"
                                  "stamps = 2\ns1_per_stamp = 2\ns2_per_stamp = 2\n[train]\nepochs = 1\n"
                                  "[verify]\nmc_runs = 5\ndense_points_per_interval = 3\ngamma_sample_factor = 2\n"
-                                 "vision_runs = 13\n";
+                                 "vision_runs = 13\nflight_runs = 20\nflight_alpha = 0.5\nflight_delta = 0.05\n";
   const std::string common = " --scenario " + (d / "s.toml").string() + " --out " + d.string() + " --threads 1 --quiet";
   for (const char* stage : {"nominal", "dataset", "train", "synthesize"}) {
     const CmdResult r = rcvs::testing::Rcvs(stage + common);
@@ -111,6 +111,13 @@ TEST(VerifyMpi, TwoRanksShareTheVisionFramesWithTheOneProcessResultsBitwise) {
   a.erase("ranks");
   b.erase("ranks");
   EXPECT_EQ(a["monte_carlo"]["vision"].dump(1), b["monte_carlo"]["vision"].dump(1));
+  // The calibration flights (two groups of the CNN, one per rank; j = 5) and
+  // the per-flight statement: the one-process record.
+  ASSERT_TRUE(v1.contains("flight_calibration"));
+  EXPECT_EQ(v1["flight_calibration"]["flights"], 20);
+  EXPECT_EQ(v1["flight_calibration"]["allowed_exceedances"], 5);
+  EXPECT_EQ(a["flight_calibration"].dump(1), b["flight_calibration"].dump(1));
+  EXPECT_EQ(a["monte_carlo"]["flights"].dump(1), b["monte_carlo"]["flights"].dump(1));
   EXPECT_EQ(a.dump(1), b.dump(1));
   EXPECT_EQ(Slurp(d / "mc_trajectories.csv"), csv1) << "the kept trajectories differ";
   fs::remove_all(d);

@@ -4,6 +4,7 @@
 // trajectory.  A sign or frame slip in y = x̂ − x̄(t) (or a measurement of the nominal instead of
 // the true state) changes the trajectories and fails here.  A known injected error checks the
 // perception statistics against the error model's bound.
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <utility>
@@ -167,6 +168,14 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
   EXPECT_GT(r.perception.channel_max_error_over_bound[2], 0.0);
   EXPECT_LE(r.perception.channel_max_error_over_bound[2], 0.1 / lc_rate_min + 1e-12);
   EXPECT_EQ(r.perception.within_every_bound, r.perception.measurements);  // the calibration's event
+  // Each run's score (the per-flight statement's, docs/theory.md § Per-flight statement) is its
+  // worst frame over the scalar bound and every channel's: here the rate channel's, whose bound
+  // is the tighter one.
+  ASSERT_EQ(r.run_scores.size(), 3u);
+  ASSERT_EQ(r.run_contained.size(), 3u);
+  ASSERT_GT(r.perception.channel_max_error_over_bound[2], r.perception.max_error_over_bound);
+  EXPECT_EQ(*std::max_element(r.run_scores.begin(), r.run_scores.end()), r.perception.channel_max_error_over_bound[2]);
+  for (double sc : r.run_scores) EXPECT_LE(sc, r.perception.channel_max_error_over_bound[2]);
 
   // 10× that: above the bound wherever l(t) + s(t)‖η̃‖ < 1, and the ratio says by how much.
   const VisionMeasurement big = [&](const std::vector<VisionFrame>& frames) {

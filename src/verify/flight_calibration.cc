@@ -1,0 +1,173 @@
+#include "verify/flight_calibration.h"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <stdexcept>
+
+#include "core/error.h"
+#include "core/io.h"
+#include "core/json_io.h"
+#include "errormodel/calibration.h"
+
+namespace rcvs::verify {
+
+using nlohmann::json;
+
+namespace {
+// A score or factor is +∞ for a flight whose estimate was not finite; JSON has no infinity.
+constexpr const char* kInfinite = "inf";
+
+json ScoreToJson(double v) { return std::isfinite(v) ? json(v) : json(kInfinite); }
+
+double ScoreFromJson(const json& v, const std::string& where) {
+  if (v.is_string() && v.get<std::string>() == kInfinite) return INFINITY;
+  if (v.is_number() && std::isfinite(v.get<double>())) return v.get<double>();
+  throw InputError(where + ": not a number or \"" + std::string(kInfinite) + "\"");
+}
+}  // namespace
+
+int FlightAllowedExceedances(int flights, double alpha, double delta) {
+  int j = -1;
+  // P(Bin(M, α) ≤ j) increases with j: stop at the first j where it exceeds δ.
+  for (int k = 0; k < flights && errormodel::BinomialCdf(k, flights, alpha) <= delta; ++k) j = k;
+  return j;
+}
+
+double FlightFactor(std::vector<double> scores, int j) {
+  const int n = static_cast<int>(scores.size());
+  if (j < 0 || j >= n) {
+    throw std::invalid_argument("FlightFactor: needs 0 <= j < M, got j = " + std::to_string(j) + ", M = " + std::to_string(n));
+  }
+  // R_(M−j) is the element at 0-based index M − j − 1 of the sorted scores.
+  std::nth_element(scores.begin(), scores.begin() + (n - j - 1), scores.end());
+  return scores[static_cast<size_t>(n - j - 1)];
+}
+
+FlightCalibration CalibrateFlights(const MonteCarloResult& flights, double alpha, double delta, const std::string& start,
+                                   std::uint64_t seed, double c_design, bool certificate_holds,
+                                   const std::function<bool(double, std::string*)>& reprove) {
+  FlightCalibration f;
+  f.alpha = alpha;
+  f.delta = delta;
+  f.flights = flights.runs;
+  f.start = start;
+  f.seed = seed;
+  f.rate_hz = flights.control_rate_hz;
+  f.scores = flights.run_scores;
+  f.c_design = c_design;
+  if (static_cast<int>(f.scores.size()) != f.flights || static_cast<int>(flights.run_contained.size()) != f.flights) {
+    throw RunError("verify: the calibration flights' campaign has " + std::to_string(f.scores.size()) + " scores and " +
+                   std::to_string(flights.run_contained.size()) + " outcomes for " + std::to_string(f.flights) + " flights");
+  }
+  f.allowed_exceedances = FlightAllowedExceedances(f.flights, alpha, delta);
+  if (f.allowed_exceedances < 0) {
+    throw InputError("verify.flight_runs: " + std::to_string(f.flights) + " flights cannot state flight_alpha = " +
+                     FormatFull(alpha) + " at flight_delta = " + FormatFull(delta) +
+                     " ((1 - flight_alpha)^flight_runs <= flight_delta is needed)");
+  }
+  f.c_run = FlightFactor(f.scores, f.allowed_exceedances);
+  // The scale that covers c_run: the certificate's own (c_design) when it is enough, else this
+  // funnel re-proved at c_run.
+  if (f.c_run <= c_design) {
+    f.margin = c_design;
+  } else if (std::isfinite(f.c_run)) {
+    f.reproved = true;
+    f.reproof_holds = reprove(f.c_run, &f.reproof_limit);
+    if (f.reproof_holds) f.reproof_limit.clear();
+    f.margin = f.reproof_holds ? f.c_run : 0.0;
+  }
+  for (int i = 0; i < f.flights; ++i) {
+    f.flights_contained += flights.run_contained[static_cast<size_t>(i)];
+    // A flight whose every frame was within margin × the bounds is inside the proof's premise.
+    if (f.margin > 0.0 && f.scores[static_cast<size_t>(i)] <= f.margin && !flights.run_contained[static_cast<size_t>(i)])
+      ++f.contradictions;
+  }
+  f.measurements = flights.perception.measurements;
+  f.measurements_above = flights.perception.measurements - flights.perception.within_every_bound;
+  f.certified_per_flight = certificate_holds && f.margin > 0.0 && f.contradictions == 0;
+  return f;
+}
+
+std::string FlightStatementLine(const FlightCalibration& f) {
+  const std::string head = "per flight (" + std::to_string(f.flights) + " calibration flights from D0 = " + f.start +
+                           " on E_Q(t0), j = " + std::to_string(f.allowed_exceedances) + ", c_run = " +
+                           FormatShort(f.c_run, 4) + "): ";
+  if (f.certified_per_flight) {
+    return head + "with confidence " + FormatShort(1.0 - f.delta, 4) +
+           ", a flight started from D0 stays in E_Q(t), within the torque, rate and field-of-view limits, and ends "
+           "within the certified terminal bound with probability >= " + FormatShort(1.0 - f.alpha, 4) +
+           " (the funnel proved with every perception bound x " + FormatShort(f.margin, 4) + " >= c_run)";
+  }
+  std::string why;
+  if (f.margin <= 0.0) {
+    why = "c_run " + FormatShort(f.c_run, 4) + " exceeds the margin this funnel is proved at (x " + FormatShort(f.c_design, 4) +
+          " = synthesis.error_margin" +
+          (f.reproved ? std::string("; re-proved at c_run: fails, ") + f.reproof_limit : std::string()) +
+          "): raise synthesis.error_margin to at least " + FormatShort(f.c_run, 4);
+  } else if (f.contradictions > 0) {
+    why = std::to_string(f.contradictions) + " flights within the proved margin left the funnel or a limit (a contradiction of the proof)";
+  } else {
+    why = "the certificate itself does not hold";
+  }
+  return head + "NOT certified per flight: " + why;
+}
+
+json FlightCalibrationToJson(const FlightCalibration& f) {
+  json scores = json::array();
+  for (double s : f.scores) scores.push_back(ScoreToJson(s));
+  return json{{"alpha", f.alpha},
+              {"delta", f.delta},
+              {"flights", f.flights},
+              {"allowed_exceedances", f.allowed_exceedances},
+              {"c_run", ScoreToJson(f.c_run)},
+              {"start_distribution", f.start},
+              {"seed", f.seed},
+              {"rate_hz", f.rate_hz},
+              {"flights_contained", f.flights_contained},
+              {"c_design", f.c_design},
+              {"reproved", f.reproved},
+              {"reproof_holds", f.reproof_holds},
+              {"reproof_limit", f.reproof_limit},
+              {"margin", f.margin},
+              {"contradictions", f.contradictions},
+              {"measurements", f.measurements},
+              {"measurements_above_bound", f.measurements_above},
+              {"certified_per_flight", f.certified_per_flight},
+              {"statement", FlightStatementLine(f)},
+              {"scores", scores}};
+}
+
+FlightCalibration FlightCalibrationFromJson(const json& j, const std::string& w) {
+  FlightCalibration f;
+  f.alpha = JsonNumber(j, "alpha", w);
+  f.delta = JsonNumber(j, "delta", w);
+  f.flights = static_cast<int>(JsonInteger(j, "flights", w));
+  f.allowed_exceedances = static_cast<int>(JsonInteger(j, "allowed_exceedances", w));
+  f.c_run = ScoreFromJson(JsonMember(j, "c_run", w), JsonFieldName(w, "c_run"));
+  f.start = JsonString(j, "start_distribution", w);
+  const json& seed = JsonMember(j, "seed", w);
+  if (!seed.is_number_unsigned()) throw InputError(JsonFieldName(w, "seed") + ": not an unsigned integer");
+  f.seed = seed.get<std::uint64_t>();
+  f.rate_hz = JsonNumber(j, "rate_hz", w);
+  f.flights_contained = static_cast<int>(JsonInteger(j, "flights_contained", w));
+  f.c_design = JsonNumber(j, "c_design", w);
+  f.reproved = JsonBool(j, "reproved", w);
+  f.reproof_holds = JsonBool(j, "reproof_holds", w);
+  f.reproof_limit = JsonString(j, "reproof_limit", w);
+  f.margin = JsonNumber(j, "margin", w);
+  f.contradictions = static_cast<int>(JsonInteger(j, "contradictions", w));
+  f.measurements = JsonInteger(j, "measurements", w);
+  f.measurements_above = JsonInteger(j, "measurements_above_bound", w);
+  f.certified_per_flight = JsonBool(j, "certified_per_flight", w);
+  const json& scores = JsonArray(j, "scores", w);
+  for (size_t i = 0; i < scores.size(); ++i)
+    f.scores.push_back(ScoreFromJson(scores[i], JsonFieldName(w, "scores") + "[" + std::to_string(i) + "]"));
+  if (static_cast<int>(f.scores.size()) != f.flights) {
+    throw InputError(JsonFieldName(w, "scores") + ": " + std::to_string(f.scores.size()) + " scores for " +
+                     std::to_string(f.flights) + " flights");
+  }
+  return f;
+}
+
+}  // namespace rcvs::verify
