@@ -16,10 +16,16 @@ inline std::uint64_t SplitMix64(std::uint64_t z) {
   return z ^ (z >> 31);
 }
 
+/// HashCounter with its seed's word SplitMix64(seed) already worked out: many draws of one seed
+/// (an image's sensor noise) then cost two finalisers each instead of three.
+inline std::uint64_t HashCounterMixed(std::uint64_t mixed_seed, std::uint64_t counter, std::uint64_t draw) {
+  return SplitMix64(SplitMix64(mixed_seed ^ counter) ^ (draw * 0xD1B54A32D192ED03ull));
+}
+
 /// 64-bit counter-based hash (SplitMix64 finaliser over a mix of the three words): the same
 /// (seed, counter, draw) gives the same word on any thread, in any order.
 inline std::uint64_t HashCounter(std::uint64_t seed, std::uint64_t counter, std::uint64_t draw) {
-  return SplitMix64(SplitMix64(SplitMix64(seed) ^ counter) ^ (draw * 0xD1B54A32D192ED03ull));
+  return HashCounterMixed(SplitMix64(seed), counter, draw);
 }
 
 /// FNV-1a's 64-bit offset basis.

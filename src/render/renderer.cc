@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/hash.h"
 #include "core/io.h"
 #include "core/parallel.h"
 #include "core/seeds.h"
@@ -86,19 +87,30 @@ RenderOptions RenderOptions::FromScenario(const Scenario& scenario, int threads)
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
+/// What (E1) needs of a ray origin o and a sphere (c, R): the same for every ray from o (the
+/// camera's rays: once per image).
+struct SphereFromOrigin {
+  Vec3 oc;             // o − c
+  double cterm = 0.0;  // |oc|² − R² without cancellation
+  SphereFromOrigin(const Vec3& o, const Vec3& c, double R) : oc(o - c) {
+    const double ocn = oc.norm();
+    cterm = (ocn - R) * (ocn + R);
+  }
+};
+
 /// Nearest t > 0 with |o + t d − c| = R (|d| = 1), or +inf.   (E1)
-double IntersectSphere(const Vec3& o, const Vec3& d, const Vec3& c, double R) {
-  const Vec3 oc = o - c;
-  const double b = oc.dot(d);
-  const double ocn = oc.norm();
-  const double cterm = (ocn - R) * (ocn + R);  // |oc|² − R² without cancellation
-  const double disc = b * b - cterm;
+double IntersectSphere(const SphereFromOrigin& s, const Vec3& d) {
+  const double b = s.oc.dot(d);
+  const double disc = b * b - s.cterm;
   if (disc < 0.0) return kInf;
   const double sq = std::sqrt(disc);
   const double t0 = -b - sq;
   if (t0 > 0.0) return t0;
   const double t1 = -b + sq;
-  return (cterm < 0.0 && t1 > 0.0) ? t1 : kInf;
+  return (s.cterm < 0.0 && t1 > 0.0) ? t1 : kInf;
+}
+double IntersectSphere(const Vec3& o, const Vec3& d, const Vec3& c, double R) {
+  return IntersectSphere(SphereFromOrigin(o, c, R), d);
 }
 
 /// exp([θ×]) for θ = ω τ (Rodrigues); exactly the identity for θ = 0, so that a camera at rest
@@ -131,6 +143,15 @@ struct Renderer::Impl {
   std::shared_ptr<const EarthTexture> earth;
   double a = 0.0, R = 0.0;  // [m] orbit radius, Earth radius
   double target_radius_m = 0.0;  // [m] every vertex of the target lies within this of the H origin
+  // Unit ray direction in C of every sample, pixel after pixel (row-major), the N² strata of a
+  // pixel in RenderRow's order: the same for every image, so worked out once (PixelRays' bits).
+  // Empty above kMaxRayTable samples (then RenderRow works a row out per image).
+  std::vector<Vec3> ray_C;
+  static constexpr std::size_t kMaxRayTable = std::size_t{1} << 20;  // 24 MB
+  // The pixel cones (with ray_C): the unit ray through each pixel's centre in C, and an angle
+  // [rad] that every sample ray of any pixel lies within of its pixel's centre ray.
+  std::vector<Vec3> centre_C;
+  double cone_rad = 0.0;
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -241,6 +262,13 @@ struct Renderer::Impl {
     Vec3 c_H;        // Earth centre
     Mat3 dcm_EH;     // Hill → Earth-fixed (texture lookup)
     std::uint64_t seed;  // sensor-noise seed of this image
+    std::uint64_t mixed_seed;  // SplitMix64(seed): the sensor's hashes of this image (HashCounterMixed)
+    SphereFromOrigin earth_from_camera{Vec3::Zero(), Vec3::Zero(), 0.0};  // (E1) of the camera rays
+    // SetSpaceCones: a pixel whose centre ray d has toTarget·d < cos_target and toEarth·d <
+    // cos_earth sees space in every sample (false: no pixel is decided so).
+    bool space_cones = false;
+    Vec3 toTargetHat_H, toEarthHat_H;  // from the camera towards the target ball's and the Earth's centres
+    double cos_target = 0.0, cos_earth = 0.0;
   };
 
   /// Nearest target hit along o + t d (t > 0), t = +inf if none; n = unit normal facing the ray;
@@ -286,6 +314,39 @@ struct Renderer::Impl {
     f->o2 = f->o_H.squaredNorm();
     const double r = target_radius_m + 1e-4 * (std::sqrt(f->o2) + target_radius_m);
     f->ball_r2 = r * r;
+  }
+
+  /// The pixel cones' test of RenderRow, once per image.  A sample ray lies within cone_rad of
+  /// its pixel's centre ray (the rotation to H keeps angles), so when the centre ray makes an
+  /// angle above θ + cone_rad + margin with the direction to the centre of a ball of angular
+  /// radius θ, every sample ray misses that ball: the target's (MissesTargetBall's ball:
+  /// sin θ = r / |o|) and the Earth's (sin θ = R / |o − c|).  The margin, 1e-6 rad, covers the
+  /// rounding of the cosines and of the per-ray tests (~1e-15 rad) many times over.  Only for a
+  /// ray table, culling on, no motion blur (the samples' rotations differ) and no limb glow
+  /// (space is not black); the camera outside both balls.
+  void SetSpaceCones(Frame* f) const {
+    constexpr double kMargin_rad = 1e-6;
+    f->space_cones = false;
+    if (centre_C.empty() || !opt.cull_by_bounding_ball || !f->dcm_HB_sample.empty() ||
+        (opt.earth_limb_glow && opt.draw_earth) || !(f->o2 > f->ball_r2))
+      return;
+    auto cos_limit = [&](double sin_theta) {
+      const double a = std::asin(std::min(1.0, sin_theta)) + cone_rad + kMargin_rad;
+      return a < M_PI ? std::cos(a) : -2.0;  // -2: every direction is within the limit
+    };
+    const double o = std::sqrt(f->o2);
+    f->toTargetHat_H = -f->o_H / o;
+    f->cos_target = cos_limit(std::sqrt(f->ball_r2) / o);
+    if (opt.draw_earth) {
+      if (!(f->earth_from_camera.cterm > 0.0)) return;  // inside the Earth's ball
+      const double oc = f->earth_from_camera.oc.norm();
+      f->toEarthHat_H = -f->earth_from_camera.oc / oc;
+      f->cos_earth = cos_limit(R / oc);
+    } else {
+      f->toEarthHat_H = Vec3::Zero();
+      f->cos_earth = 1.0;  // 0 < 1: no Earth to meet
+    }
+    f->space_cones = true;
   }
 
   /// True when the ray o_H + t d (t > 0, |d| = 1) passes outside the frame's target ball, which
@@ -341,13 +402,23 @@ struct Renderer::Impl {
     return kGlowRadiance * day * std::exp(-h / kGlowScaleHeight_m) * kGlowColour;
   }
 
-  /// Linear RGB radiance along one camera ray.   (L1)–(L4) of docs/rendering.md
-  Eigen::Vector3d Shade(const Frame& f, const Vec3& d) const {
+  /// The camera ray's Earth distance (E1), +inf without the Earth.
+  double CameraRayEarth(const Frame& f, const Vec3& d) const {
+    return opt.draw_earth ? IntersectSphere(f.earth_from_camera, d) : kInf;
+  }
+
+  /// Radiance of a camera ray that meets neither the target nor the Earth: the limb glow or black.
+  Eigen::Vector3d Space(const Frame& f, const Vec3& d) const {
+    return opt.earth_limb_glow && opt.draw_earth ? LimbGlow(f, d) : Eigen::Vector3d::Zero();
+  }
+
+  /// Linear RGB radiance along one camera ray, t_earth = CameraRayEarth(f, d).   (L1)–(L4) of
+  /// docs/rendering.md
+  Eigen::Vector3d Shade(const Frame& f, const Vec3& d, double t_earth) const {
     Vec3 n = Vec3::Zero();
     unsigned geom = 0, prim = 0;
     Eigen::Vector2f bary = Eigen::Vector2f::Zero();
     const double t_target = TraceTarget(f, d, &n, &geom, &prim, &bary);
-    const double t_earth = opt.draw_earth ? IntersectSphere(f.o_H, d, f.c_H, R) : kInf;
     const Vec3& s = f.sHat_H;
     if (t_earth < t_target) {
       const Vec3 q_H = f.o_H + t_earth * d - f.c_H;
@@ -359,7 +430,7 @@ struct Renderer::Impl {
       earth->Sample(std::atan2(q_E.y(), q_E.x()), std::asin(std::clamp(q_E.z() / q_E.norm(), -1.0, 1.0)), rgb);
       return opt.earth_albedo_scale * cosi * Eigen::Vector3d(rgb[0], rgb[1], rgb[2]);
     }
-    if (!std::isfinite(t_target)) return opt.earth_limb_glow && opt.draw_earth ? LimbGlow(f, d) : Eigen::Vector3d::Zero();
+    if (!std::isfinite(t_target)) return Space(f, d);
     const Material& m = materials[geom];
     Eigen::Vector3d L = Eigen::Vector3d::Constant(m.emission);
     const double cosi = n.dot(s);
@@ -411,28 +482,67 @@ struct Renderer::Impl {
     return L;
   }
 
-  // Row v of the image (rows are independent: any thread may render any row).
-  void RenderRow(const Frame& f, Image* img, int v) const {
+  // The camera-frame ray directions of row v, N² per pixel (RenderRow's order): the table's row,
+  // or worked out into `buffer` when there is no table.
+  const Vec3* RowRays(int v, std::vector<Vec3>* buffer) const {
+    const int W = camera.width_px, N = n_axis;
+    const std::size_t per_row = static_cast<std::size_t>(W) * N * N;
+    if (!ray_C.empty()) return ray_C.data() + per_row * v;
+    buffer->resize(per_row);
+    FillRowRays(v, buffer->data());
+    return buffer->data();
+  }
+  void FillRowRays(int v, Vec3* out) const {
+    const int W = camera.width_px, N = n_axis;
+    const camera::PixelRays rays(camera);
+    for (int u = 0; u < W; ++u)
+      for (int sy = 0; sy < N; ++sy)
+        for (int sx = 0; sx < N; ++sx) *out++ = rays.Direction(u + (sx + 0.5) / N, v + (sy + 0.5) / N);
+  }
+
+  // Row v of the image (rows are independent: any thread may render any row).  A ray that passes
+  // outside the target's ball and misses the Earth sees space: neither Embree nor the shading is
+  // called for it (most rays of the vision loop's images).
+  void RenderRow(const Frame& f, Image* img, int v, std::vector<Vec3>* ray_buffer) const {
     const int W = camera.width_px, N = n_axis;
     const double inv = 1.0 / (N * N);
-    const camera::PixelRays rays(camera);
-    for (int u = 0; u < W; ++u) {
+    const Vec3* ray = RowRays(v, ray_buffer);
+    const bool cull = opt.cull_by_bounding_ball;
+    for (int u = 0; u < W; ++u, ray += N * N) {
       Eigen::Vector3d L = Eigen::Vector3d::Zero();
+      const std::uint64_t pix = static_cast<std::uint64_t>(v) * W + u;
+      if (f.space_cones) {
+        const Vec3 c = f.dcm_HB * centre_C[pix];
+        if (f.toTargetHat_H.dot(c) < f.cos_target && f.toEarthHat_H.dot(c) < f.cos_earth) {
+          ReadPixel(f, img, pix, L);  // every sample sees space: L = 0, as their sum
+          continue;
+        }
+      }
       // Motion blur: sample k of the pixel is taken at exposure stratum (k + shift) mod N², the
       // shift varying over the image so that the time pattern is not the same in every pixel.
       const int shift = (u + 3 * v) % (N * N);
       for (int sy = 0; sy < N; ++sy) {
         for (int sx = 0; sx < N; ++sx) {
-          const Vec3 d_C = rays.Direction(u + (sx + 0.5) / N, v + (sy + 0.5) / N);
+          const Vec3& d_C = ray[sy * N + sx];
           const Mat3& dcm_HB = f.dcm_HB_sample.empty() ? f.dcm_HB : f.dcm_HB_sample[(sy * N + sx + shift) % (N * N)];
-          L += Shade(f, dcm_HB * d_C);
+          const Vec3 d = dcm_HB * d_C;
+          const double t_earth = CameraRayEarth(f, d);
+          if (cull && !std::isfinite(t_earth) && MissesTargetBall(f, d)) {
+            L += Space(f, d);
+          } else {
+            L += Shade(f, d, t_earth);
+          }
         }
       }
       L *= inv;
-      const std::uint64_t pix = static_cast<std::uint64_t>(v) * W + u;
-      if (!f.star_L.empty()) L += Eigen::Vector3d::Constant(f.star_L[pix]);
-      for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = readout(L[c], f.seed, 3 * pix + c);
+      ReadPixel(f, img, pix, L);
     }
+  }
+
+  // The stars and the sensor on the pixel's mean radiance L.
+  void ReadPixel(const Frame& f, Image* img, std::uint64_t pix, Eigen::Vector3d L) const {
+    if (!f.star_L.empty()) L += Eigen::Vector3d::Constant(f.star_L[pix]);
+    for (int c = 0; c < 3; ++c) img->data[3 * pix + c] = readout.Read(L[c], f.mixed_seed, 3 * pix + c);
   }
 };
 
@@ -450,6 +560,31 @@ Renderer::Renderer(const Scenario& scenario, const RenderOptions& options) : imp
   if (options.draw_earth) impl_->earth = EarthTexture::Load(options.earth_texture_path);
   if (options.stars) impl_->stars = BrightStars(options.star_magnitude_limit);
   impl_->Build();
+  const std::size_t samples = static_cast<std::size_t>(cam.width_px) * cam.height_px * options.samples_per_pixel;
+  if (samples <= Impl::kMaxRayTable) {
+    impl_->ray_C.resize(samples);
+    const std::size_t per_row = samples / static_cast<std::size_t>(cam.height_px);
+    for (int v = 0; v < cam.height_px; ++v) impl_->FillRowRays(v, impl_->ray_C.data() + per_row * v);
+    const camera::PixelRays rays(cam);
+    const int NN = options.samples_per_pixel;
+    bool finite = true;
+    impl_->centre_C.resize(static_cast<std::size_t>(cam.width_px) * cam.height_px);
+    for (int v = 0; v < cam.height_px; ++v)
+      for (int u = 0; u < cam.width_px; ++u) {
+        const std::size_t pix = static_cast<std::size_t>(v) * cam.width_px + u;
+        const Vec3 c = rays.Direction(u + 0.5, v + 0.5);
+        impl_->centre_C[pix] = c;
+        for (int k = 0; k < NN; ++k) {
+          const Vec3& d = impl_->ray_C[pix * NN + k];
+          // The angle from the cross product's norm and the dot (accurate at small angles).
+          const double angle = std::atan2(c.cross(d).norm(), c.dot(d));
+          finite = finite && std::isfinite(angle);
+          if (finite) impl_->cone_rad = std::max(impl_->cone_rad, angle);
+        }
+      }
+    // NaN rays (no undistorted preimage) or an implausible cone: no pixel is decided early.
+    if (!finite || impl_->cone_rad > 0.1) impl_->centre_C.clear();
+  }
 }
 
 Renderer::~Renderer() = default;
@@ -466,9 +601,11 @@ Image Renderer::Render(const RenderPose& pose) const {
   f.o_H = pose.r_BT_H;
   im.SetTargetBall(&f);
   f.seed = pose.noise_seed != 0 ? pose.noise_seed : im.opt.seed;
+  f.mixed_seed = SplitMix64(f.seed);
   f.dcm_HN = dcm_HN;
   f.sHat_H = dcm_HN * im.opt.sunHat_N;
   f.c_H = Vec3(-im.a, 0.0, 0.0);
+  f.earth_from_camera = SphereFromOrigin(f.o_H, f.c_H, im.R);
   // Earth-fixed frame E: z_E = z_N, x_E through Greenwich, angle θ(t) = θ0 + ω_E t from x_N.
   const double th = im.opt.greenwich_angle0_rad + im.opt.earth_rotation_rate_rad_s * pose.t;
   Mat3 dcm_EN;
@@ -483,6 +620,7 @@ Image Renderer::Render(const RenderPose& pose) const {
       f.dcm_HB_sample.push_back(f.dcm_HB * RotationExp(pose.omega_BN_B * tau));
     }
   }
+  im.SetSpaceCones(&f);
   if (im.opt.stars) f.star_L = im.StarRadiance(f);
 
   Image img;
@@ -490,9 +628,13 @@ Image Renderer::Render(const RenderPose& pose) const {
   img.height = im.camera.height_px;
   img.data.assign(3u * static_cast<size_t>(img.width) * img.height, 0);
   if (im.opt.threads <= 1) {
-    for (int v = 0; v < img.height; ++v) im.RenderRow(f, &img, v);
+    std::vector<Vec3> ray_buffer;
+    for (int v = 0; v < img.height; ++v) im.RenderRow(f, &img, v, &ray_buffer);
   } else {
-    ParallelFor(img.height, im.opt.threads, [&](int v) { im.RenderRow(f, &img, v); });
+    ParallelFor(img.height, im.opt.threads, [&](int v) {
+      std::vector<Vec3> ray_buffer;
+      im.RenderRow(f, &img, v, &ray_buffer);
+    });
   }
   return img;
 }
