@@ -861,6 +861,9 @@ void PoseNet::Impl::Validate(const TrainingSet& d, const TrainOptions& o, EpochS
 
 std::vector<RelativePose> PoseNet::Predict(const std::vector<const render::Image*>& images) const {
   EnsureKernels();
+  // The caller may be a worker of its own (the vision loop's): one LibTorch thread there too, so
+  // that oneDNN does not start a second OpenMP team per worker on the cores the workers share.
+  OneTorchThreadHere();
   for (size_t i = 0; i < images.size(); ++i)
     if (images[i] == nullptr) throw InputError("PoseNet::Predict: images[" + std::to_string(i) + "] is null");
   std::vector<RelativePose> poses(images.size());

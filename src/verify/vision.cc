@@ -1,13 +1,17 @@
 #include "verify/vision.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <ctime>
 #include <memory>
 #include <string>
 
 #include "core/cluster.h"
 #include "core/error.h"
+#include "core/hash.h"
 #include "core/log.h"
+#include "core/parallel.h"
 #include "dynamics/hcw.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
@@ -31,6 +35,25 @@ std::uint64_t VisionNoiseSeed(std::uint64_t seed, int run, long step) {
   return (HashCounter(seed, static_cast<std::uint64_t>(run), static_cast<std::uint64_t>(step)) & kSeedMask) | 1u;
 }
 
+namespace {
+// The CNN's batches: kVisionGroup consecutive frames of a control step (run order, the certified
+// law's set first), the last one shorter.  A batch's result for one image may depend on the
+// batch it is in (GEMM edge kernels), so the batches are these whatever the number of threads
+// and ranks, and every estimate is the one-process estimate bit for bit.  Under MPI, group g is
+// measured on rank g mod N; 16 keeps 50 runs and their baseline (7 groups) balanced over 2 ranks
+// within 8 %.  Larger batches are no faster per frame on this CNN (docs/verify.md § Throughput of
+// the vision loop), so 16 stays, and the estimates are those of main before the throughput work.
+constexpr int kVisionGroup = 16;
+
+// CPU time of the calling thread [s]: the split of the measurement's work between rendering and
+// the CNN, which overlap on the workers (wall time would count one in the other).
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+}  // namespace
+
 VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::PerceptionMap& map, int threads,
                                         std::uint64_t seed, CameraMeasurementTimes* times) {
   // One image per worker at a time, as the dataset renders (results do not depend on threads).
@@ -40,14 +63,44 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
   const dynamics::HcwPassiveOrbit orbit = dynamics::MakeHcwOrbit(s);
   const GyroConfig gyro = s.gyro;
   return [renderer, orbit, gyro, &map, threads, seed, times](const std::vector<VisionFrame>& frames) {
-    Stopwatch render_clock;
+    Stopwatch wall_clock;
     const int n = static_cast<int>(frames.size());
+    const int batches = (n + kVisionGroup - 1) / kVisionGroup;
     std::vector<render::Image> images(n);
-    std::vector<const render::Image*> ptrs(n);
-    std::vector<double> t(n);
-    std::vector<Vec3> omega_meas(n), sigma_ref(n);
-    std::vector<std::string> errors(n);
+    std::vector<std::string> errors(n);           // rendering, per frame
+    std::vector<std::string> batch_errors(batches);  // the CNN, per batch
+    std::vector<Vec6> x_hat(n, Vec6::Zero());
+    // Frames rendered but not yet measured, per batch: the worker that renders a batch's last
+    // frame runs its CNN at once, so rendering and the CNN overlap on the workers and no worker
+    // waits for a step's last image before the CNN starts.  The batches are the same.
+    std::unique_ptr<std::atomic<int>[]> pending(new std::atomic<int>[static_cast<size_t>(std::max(batches, 1))]);
+    for (int b = 0; b < batches; ++b) pending[b] = std::min(n, (b + 1) * kVisionGroup) - b * kVisionGroup;
+    std::atomic<std::int64_t> render_ns{0}, cnn_ns{0};
+    auto measure_batch = [&](int b) {
+      const int b0 = b * kVisionGroup, b1 = std::min(n, b0 + kVisionGroup);
+      for (int i = b0; i < b1; ++i)
+        if (!errors[i].empty()) return;  // reported below, by frame
+      std::vector<const render::Image*> ptrs;
+      std::vector<double> t;
+      std::vector<Vec3> omega_meas, sigma_ref;
+      for (int i = b0; i < b1; ++i) {
+        const VisionFrame& f = frames[i];
+        ptrs.push_back(&images[i]);
+        t.push_back(f.t);
+        omega_meas.push_back(perception::GyroMeasurement(gyro, f.x.tail<3>(), HashCounter(seed, kGyroStream, f.run),
+                                                         static_cast<std::uint64_t>(f.step)));
+        sigma_ref.push_back(f.sigma_ref);
+      }
+      try {
+        const std::vector<Vec6> est = map.MeasureBatch(ptrs, t, omega_meas, sigma_ref);
+        std::copy(est.begin(), est.end(), x_hat.begin() + b0);
+      } catch (const std::exception& e) {
+        batch_errors[b] = e.what();
+      }
+      for (int i = b0; i < b1; ++i) images[i] = render::Image{};  // a step's memory stays a few batches
+    };
     ParallelFor(n, threads, [&](int i) {
+      const double cpu0 = ThreadCpuSeconds();
       const VisionFrame& f = frames[i];
       try {
         render::RenderPose pose;
@@ -60,36 +113,28 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
       } catch (const std::exception& e) {
         errors[i] = e.what();
       }
+      const double cpu1 = ThreadCpuSeconds();
+      render_ns += static_cast<std::int64_t>(1e9 * (cpu1 - cpu0));
+      if (--pending[i / kVisionGroup] == 0) {  // acq_rel: the batch's other images are visible here
+        measure_batch(i / kVisionGroup);
+        cnn_ns += static_cast<std::int64_t>(1e9 * (ThreadCpuSeconds() - cpu1));
+      }
     });
-    const double render_s = render_clock.Seconds();
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n; ++i)
       if (!errors[i].empty()) throw RunError("verify: vision: rendering failed: " + errors[i]);
-      const VisionFrame& f = frames[i];
-      ptrs[i] = &images[i];
-      t[i] = f.t;
-      omega_meas[i] = perception::GyroMeasurement(gyro, f.x.tail<3>(), HashCounter(seed, kGyroStream, f.run),
-                                                  static_cast<std::uint64_t>(f.step));
-      sigma_ref[i] = f.sigma_ref;
-    }
-    Stopwatch cnn_clock;
-    std::vector<Vec6> x_hat = map.MeasureBatch(ptrs, t, omega_meas, sigma_ref);
+    for (int b = 0; b < batches; ++b)
+      if (!batch_errors[b].empty()) throw RunError("verify: vision: " + batch_errors[b]);
     if (times) {
       times->images += n;
-      times->render_s += render_s;
-      times->cnn_s += cnn_clock.Seconds();
+      times->render_s += 1e-9 * static_cast<double>(render_ns.load());
+      times->cnn_s += 1e-9 * static_cast<double>(cnn_ns.load());
+      times->wall_s += wall_clock.Seconds();
     }
     return x_hat;
   };
 }
 
 namespace {
-// Frames of one control step are measured in fixed groups of kVisionGroup consecutive frames (run
-// order, the certified law's set first), group g on rank g mod N.  The CNN sees a group as one
-// batch whatever the number of ranks, so every estimate is the one-process estimate bit for bit
-// (a batch's result for one image may depend on the batch it is in: GEMM edge kernels); 16 keeps
-// 50 runs and their baseline (7 groups) balanced over 2 ranks within 8 %.
-constexpr int kVisionGroup = 16;
-
 // x̂ of every frame on every rank: each rank measures its groups, rank 0 gathers them and
 // broadcasts the whole step (the raw doubles), so all ranks fly the same runs.  A rank whose
 // measurement fails sends its message instead, and every rank throws it: none is left waiting.
@@ -100,24 +145,31 @@ std::vector<Vec6> MeasureGroups(const VisionMeasurement& measure, const std::vec
   const int ranks = job ? job->size() : 1;
   const int rank = job ? job->rank() : 0;
   std::vector<Vec6> x_hat(static_cast<size_t>(n), Vec6::Zero());
+  // This rank's groups, concatenated in order, go to the measurement in one call so that its
+  // workers render and measure across the groups (MakeCameraMeasurement batches kVisionGroup
+  // consecutive frames).  Every group but the step's last has kVisionGroup frames and the last
+  // one comes last, so the batches of the call are the groups.
+  std::vector<VisionFrame> mine_frames;
+  for (int g = rank; g < groups; g += ranks)
+    mine_frames.insert(mine_frames.end(), frames.begin() + g * kVisionGroup,
+                       frames.begin() + std::min(n, (g + 1) * kVisionGroup));
   std::string error;
-  for (int g = rank; g < groups && error.empty(); g += ranks) {
-    const int b0 = g * kVisionGroup, b1 = std::min(n, b0 + kVisionGroup);
-    const std::vector<VisionFrame> group(frames.begin() + b0, frames.begin() + b1);
-    auto measure_group = [&] {
-      const std::vector<Vec6> est = measure(group);
-      if (est.size() != group.size()) {
-        throw RunError("verify: vision: the measurement returned " + std::to_string(est.size()) + " estimates for " +
-                       std::to_string(group.size()) + " frames");
-      }
-      std::copy(est.begin(), est.end(), x_hat.begin() + b0);
-    };
-    if (ranks == 1) {
-      measure_group();  // one process: the exception itself
-      continue;
+  auto measure_mine = [&] {
+    if (mine_frames.empty()) return;
+    const std::vector<Vec6> est = measure(mine_frames);
+    if (est.size() != mine_frames.size()) {
+      throw RunError("verify: vision: the measurement returned " + std::to_string(est.size()) + " estimates for " +
+                     std::to_string(mine_frames.size()) + " frames");
     }
+    size_t at = 0;
+    for (int g = rank; g < groups; g += ranks)
+      for (int i = g * kVisionGroup; i < std::min(n, (g + 1) * kVisionGroup); ++i) x_hat[static_cast<size_t>(i)] = est[at++];
+  };
+  if (ranks == 1) {
+    measure_mine();  // one process: the exception itself
+  } else {
     try {
-      measure_group();
+      measure_mine();
     } catch (const std::exception& e) {
       error = "rank " + std::to_string(rank) + ": " + e.what();
     }

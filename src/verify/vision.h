@@ -31,22 +31,27 @@ struct VisionFrame {
   Vec3 sigma_ref = Vec3::Zero();  ///< [-] σ̄_BN(t): the estimate is returned in the MRP set nearest it
 };
 
-/// The measurement of the vision loop: x̂ = [σ̂_BN; ω̂_BN_B] for every frame of one group of a
-/// control step (at most 16 frames, all at the same t).  The default is MakeCameraMeasurement; a test can put
+/// The measurement of the vision loop: x̂ = [σ̂_BN; ω̂_BN_B] for every frame of one control step
+/// given (all at the same t; under MPI a rank's groups of 16, concatenated).  The default is
+/// MakeCameraMeasurement, whose CNN batches are 16 consecutive frames of the call; a test can put
 /// the exact state (e = 0) in its place.  Must return frames.size() estimates.
 using VisionMeasurement = std::function<std::vector<Vec6>(const std::vector<VisionFrame>& frames)>;
 
-/// Where the camera measurement's time goes (accumulated over its calls).
+/// Where the camera measurement's time goes (accumulated over its calls).  Rendering and the CNN
+/// overlap on the workers, so their split is in CPU time.
 struct CameraMeasurementTimes {
   long images = 0;
-  double render_s = 0.0;  ///< [s] wall time rendering (parallel over the frames)
-  double cnn_s = 0.0;     ///< [s] wall time in the CNN and TRIAD (one batch per call)
+  double render_s = 0.0;  ///< [s] CPU time of the workers rendering
+  double cnn_s = 0.0;     ///< [s] CPU time of the workers in the CNN and TRIAD (one batch of 16 frames at a time)
+  double wall_s = 0.0;    ///< [s] wall time of the calls
 };
 
 /// The camera: the image rendered at the frame's true state (Embree, the scenario's [render]
 /// and [camera], the HCW relative position at t, a sensor-noise seed per run and step), the
-/// gyro's ω̂ (GyroMeasurement, seed per run, counter = step), and `map` (CNN in one batch per
-/// call, then TRIAD).  `threads` render workers.  `map` (and `times`, if given) must outlive the
+/// gyro's ω̂ (GyroMeasurement, seed per run, counter = step), and `map` (the CNN in batches of
+/// 16 consecutive frames of the call, then TRIAD).  `threads` workers render the frames, one image
+/// each, and the worker that renders a batch's last frame runs its CNN (one LibTorch thread), so
+/// the estimates do not depend on `threads`.  `map` (and `times`, if given) must outlive the
 /// returned function.
 /// Throws InputError for an invalid [render] section or an unreadable Earth texture.
 VisionMeasurement MakeCameraMeasurement(const Scenario& scenario, const perception::PerceptionMap& map, int threads,
