@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <ctime>
+#include <exception>
 #include <memory>
 #include <string>
 
@@ -68,7 +69,7 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
     const int batches = (n + kVisionGroup - 1) / kVisionGroup;
     std::vector<render::Image> images(n);
     std::vector<std::string> errors(n);           // rendering, per frame
-    std::vector<std::string> batch_errors(batches);  // the CNN, per batch
+    std::vector<std::exception_ptr> batch_errors(batches);  // the CNN's, per batch (rethrown as they are)
     std::vector<Vec6> x_hat(n, Vec6::Zero());
     // Frames rendered but not yet measured, per batch: the worker that renders a batch's last
     // frame runs its CNN at once, so rendering and the CNN overlap on the workers and no worker
@@ -94,8 +95,8 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
       try {
         const std::vector<Vec6> est = map.MeasureBatch(ptrs, t, omega_meas, sigma_ref);
         std::copy(est.begin(), est.end(), x_hat.begin() + b0);
-      } catch (const std::exception& e) {
-        batch_errors[b] = e.what();
+      } catch (...) {
+        batch_errors[b] = std::current_exception();
       }
       for (int i = b0; i < b1; ++i) images[i] = render::Image{};  // a step's memory stays a few batches
     };
@@ -123,7 +124,7 @@ VisionMeasurement MakeCameraMeasurement(const Scenario& s, const perception::Per
     for (int i = 0; i < n; ++i)
       if (!errors[i].empty()) throw RunError("verify: vision: rendering failed: " + errors[i]);
     for (int b = 0; b < batches; ++b)
-      if (!batch_errors[b].empty()) throw RunError("verify: vision: " + batch_errors[b]);
+      if (batch_errors[b]) std::rethrow_exception(batch_errors[b]);
     if (times) {
       times->images += n;
       times->render_s += 1e-9 * static_cast<double>(render_ns.load());
