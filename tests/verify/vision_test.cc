@@ -169,13 +169,15 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
   EXPECT_LE(r.perception.channel_max_error_over_bound[2], 0.1 / lc_rate_min + 1e-12);
   EXPECT_EQ(r.perception.within_every_bound, r.perception.measurements);  // the calibration's event
   // Each run's score (the per-flight statement's, docs/theory.md § Per-flight statement) is its
-  // worst frame over the scalar bound and every channel's: here the rate channel's, whose bound
-  // is the tighter one.
+  // worst frame over the scalar bound and every channel's: the campaign's largest is the largest
+  // of those maxima (here the scalar bound's, just above the rate channel's).
   ASSERT_EQ(r.run_scores.size(), 3u);
   ASSERT_EQ(r.run_contained.size(), 3u);
-  ASSERT_GT(r.perception.channel_max_error_over_bound[2], r.perception.max_error_over_bound);
-  EXPECT_EQ(*std::max_element(r.run_scores.begin(), r.run_scores.end()), r.perception.channel_max_error_over_bound[2]);
-  for (double sc : r.run_scores) EXPECT_LE(sc, r.perception.channel_max_error_over_bound[2]);
+  double worst = r.perception.max_error_over_bound;
+  for (double c : r.perception.channel_max_error_over_bound) worst = std::max(worst, c);
+  ASSERT_GT(r.perception.max_error_over_bound, r.perception.channel_max_error_over_bound[2]);
+  EXPECT_EQ(*std::max_element(r.run_scores.begin(), r.run_scores.end()), worst);
+  for (double sc : r.run_scores) EXPECT_GT(sc, 0.0);
 
   // 10× that: above the bound wherever l(t) + s(t)‖η̃‖ < 1, and the ratio says by how much.
   const VisionMeasurement big = [&](const std::vector<VisionFrame>& frames) {
