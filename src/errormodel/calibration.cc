@@ -5,6 +5,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "core/error.h"
 #include "core/json_io.h"
@@ -41,14 +42,17 @@ double BinomialCdf(long k, long n, double p) {
   return std::min(1.0, std::exp(log_cdf));
 }
 
+int AllowedExceedancesUpTo(int n, double alpha, double delta, int j_max) {
+  int j = -1;
+  // P(Bin ≤ j) increases with j: stop at the first j where it exceeds δ.
+  for (int k = 0; k <= std::min(n - 1, j_max) && BinomialCdf(k, n, alpha) <= delta; ++k) j = k;
+  return j;
+}
+
 int AllowedExceedances(int n, double alpha, double delta) {
   // The i.i.d. statement needs P(Bin(n, α) ≤ j) ≤ δ; S2's equal samples per stamp need in
   // addition j ≤ nα − 1 (Hoeffding 1956, Theorem 4; j = 0 always holds), docs/theory.md.
-  const int cap = std::max(0, static_cast<int>(std::floor(n * alpha - 1.0)));
-  int j = -1;
-  // P(Bin ≤ j) increases with j: stop at the first j where it exceeds δ.
-  for (int k = 0; k <= std::min(n - 1, cap) && BinomialCdf(k, n, alpha) <= delta; ++k) j = k;
-  return j;
+  return AllowedExceedancesUpTo(n, alpha, delta, std::max(0, static_cast<int>(std::floor(n * alpha - 1.0))));
 }
 
 double LeastAttainableAlpha(int n, double delta) { return -std::expm1(std::log(delta) / n); }
@@ -84,16 +88,18 @@ std::vector<double> CalibrationScores(const ErrorProfile& p, const std::vector<E
   return scores;
 }
 
-double CalibrationFactor(std::vector<double> scores, int j) {
+double OrderStatistic(std::vector<double> scores, int j) {
   const int n = static_cast<int>(scores.size());
   if (j < 0 || j >= n) {
-    throw std::invalid_argument("CalibrationFactor: needs 0 <= j < n, got j = " + std::to_string(j) +
+    throw std::invalid_argument("OrderStatistic: needs 0 <= j < n, got j = " + std::to_string(j) +
                                 ", n = " + std::to_string(n));
   }
   // r_(n−j) is the element at 0-based index n − j − 1 of the sorted scores.
   std::nth_element(scores.begin(), scores.begin() + (n - j - 1), scores.end());
-  return std::max(1.0, scores[n - j - 1]);
+  return scores[static_cast<size_t>(n - j - 1)];
 }
+
+double CalibrationFactor(std::vector<double> scores, int j) { return std::max(1.0, OrderStatistic(std::move(scores), j)); }
 
 int RequireAttainable(int n, double alpha, double delta) {
   const int j = AllowedExceedances(n, alpha, delta);

@@ -21,6 +21,10 @@ namespace rcvs::errormodel {
 /// 0 for k < 0, 1 for k ≥ n.  Throws std::invalid_argument for n < 0 or p outside [0, 1].
 double BinomialCdf(long k, long n, double p);
 
+/// The largest j in 0..j_max with P(Bin(n, α) ≤ j) ≤ δ; −1 when even j = 0 fails.  The i.i.d.
+/// allowance (AllowedExceedances caps it further for S2; the per-flight statement does not).
+int AllowedExceedancesUpTo(int n, double alpha, double delta, int j_max);
+
 /// j: the largest j ≥ 0 with P(Bin(n, α) ≤ j) ≤ δ, at most max(0, ⌊nα − 1⌋) (the condition under
 /// which the statement also holds for S2's equal samples per stamp, docs/theory.md); −1 when even
 /// j = 0 fails, i.e. (1 − α)ⁿ > δ.
@@ -38,7 +42,11 @@ double ClopperPearsonUpper(long k, long n, double delta);
 /// A zero bound gives 0 for a zero error and +∞ otherwise.
 std::vector<double> CalibrationScores(const ErrorProfile& profile, const std::vector<ErrorSample>& samples);
 
-/// max(1, r_(n−j)): the (n−j)-th smallest of `scores` (1-based), never below 1.
+/// r_(n−j): the (n−j)-th smallest of `scores` (1-based).
+/// Throws std::invalid_argument unless 0 ≤ j < scores.size().
+double OrderStatistic(std::vector<double> scores, int j);
+
+/// max(1, r_(n−j)) (OrderStatistic), never below 1.
 /// Throws std::invalid_argument unless 0 ≤ j < scores.size().
 double CalibrationFactor(std::vector<double> scores, int j);
 

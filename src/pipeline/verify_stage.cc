@@ -286,6 +286,10 @@ int RunVerifyStage(const RunContext& ctx) {
   const bool certified = checks.dense.holds && checks.provenance.holds && checks.gamma.holds && Contained(campaigns[0], u_max);
   bool vision_contained = true;
   const bool flights = map && vc.flight_runs > 0;
+  if (vc.flight_runs > 0 && !map) {
+    spdlog::warn("verify: verify.flight_runs = {} needs the camera in the loop (verify.vision_runs > 0): no calibration "
+                 "flights, no per-flight statement", vc.flight_runs);
+  }
   const std::uint64_t flight_seed = StageSeed(ctx.scenario.seeds.base, "verify.flights");
   if (map) {
     RunVisionCampaigns(ctx, cert, *map, mo, &campaigns);
@@ -327,8 +331,12 @@ int RunVerifyStage(const RunContext& ctx) {
     record.flight_calibration = verify::CalibrateFlights(
         campaigns.back(), vc.flight_alpha, vc.flight_delta, std::string(EnumName(vc.flight_start)), flight_seed,
         cert.solution.constants.error_scale, certified, [&](double c, std::string* why) {
-          return certified && verify::HoldsWithErrorScale(problem, b.bound, b.R_max, cert.solution, c, *backend,
-                                                          SolverOptionsFor(ctx), why);
+          if (!certified) {
+            *why = "the certificate itself does not hold";
+            return false;
+          }
+          return verify::HoldsWithErrorScale(problem, b.bound, b.R_max, cert.solution, c, *backend, SolverOptionsFor(ctx),
+                                             why);
         });
     record.passed = record.passed && record.flight_calibration->certified_per_flight;
     spdlog::log(record.flight_calibration->certified_per_flight ? spdlog::level::info : spdlog::level::err, "verify: {}",

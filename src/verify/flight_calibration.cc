@@ -4,6 +4,7 @@
 #include <cmath>
 #include <functional>
 #include <stdexcept>
+#include <utility>
 
 #include "core/error.h"
 #include "core/io.h"
@@ -28,21 +29,10 @@ double ScoreFromJson(const json& v, const std::string& where) {
 }  // namespace
 
 int FlightAllowedExceedances(int flights, double alpha, double delta) {
-  int j = -1;
-  // P(Bin(M, α) ≤ j) increases with j: stop at the first j where it exceeds δ.
-  for (int k = 0; k < flights && errormodel::BinomialCdf(k, flights, alpha) <= delta; ++k) j = k;
-  return j;
+  return errormodel::AllowedExceedancesUpTo(flights, alpha, delta, flights - 1);
 }
 
-double FlightFactor(std::vector<double> scores, int j) {
-  const int n = static_cast<int>(scores.size());
-  if (j < 0 || j >= n) {
-    throw std::invalid_argument("FlightFactor: needs 0 <= j < M, got j = " + std::to_string(j) + ", M = " + std::to_string(n));
-  }
-  // R_(M−j) is the element at 0-based index M − j − 1 of the sorted scores.
-  std::nth_element(scores.begin(), scores.begin() + (n - j - 1), scores.end());
-  return scores[static_cast<size_t>(n - j - 1)];
-}
+double FlightFactor(std::vector<double> scores, int j) { return errormodel::OrderStatistic(std::move(scores), j); }
 
 FlightCalibration CalibrateFlights(const MonteCarloResult& flights, double alpha, double delta, const std::string& start,
                                    std::uint64_t seed, double c_design, bool certificate_holds,
