@@ -6,6 +6,7 @@
 // inertia or an inconsistent combination raises InputError with one line naming the field.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -316,6 +317,27 @@ struct SynthesisConfig {
   /// each channel's s_c, l_c) multiplied by this factor, so the exported funnel's robustness
   /// margin is at least c_design (docs/theory.md § Robustness margin).
   double error_margin = 1.0;
+  /// [-] m_b ≥ 1: each bound's own design factor on top of error_margin — the scalar bound
+  /// (s, l) and each channel's (s_c, l_c) — so that one channel the flights exceed can carry a
+  /// margin without the others paying for it (docs/theory.md § Per-flight statement, "Margins by
+  /// bound").  The funnel proves every bound b × error_margin × m_b; a flight's score divides
+  /// each bound's ratio by m_b.  design_flights > 0 raises them from pilot flights.
+  double margin_scalar = 1.0;
+  double margin_roll = 1.0;
+  double margin_line_of_sight = 1.0;
+  double margin_rate = 1.0;
+  /// [-] design flights: pilot closed-loop flights with the camera and the CNN in the loop
+  /// (verify's vision loop and rate, their own seed) flown on each synthesised funnel; a bound
+  /// whose worst pilot ratio × design_flight_headroom exceeds its margin gets that margin and the
+  /// funnel is re-synthesised (at most design_flight_rounds times; docs/funnel.md § Margins from
+  /// design flights).  0: none.
+  int design_flights = 0;
+  double design_flight_headroom = 1.1;  ///< [-] the pilot's worst ratio × this is the margin asked for
+  int design_flight_rounds = 2;         ///< [-] re-syntheses the design flights may ask for
+  double design_max_margin = 2.0;       ///< [-] the largest m_b the design flights may choose
+  /// The margins in the order of verify's scores: the scalar bound, then the channels
+  /// (errormodel::ErrorChannel: roll, line of sight, rate).
+  std::array<double, 4> BoundMargins() const { return {margin_scalar, margin_roll, margin_line_of_sight, margin_rate}; }
   /// [-] f ∈ (0, 1]: the exported funnel minimises the first-order term of the certified terminal
   /// pointing bound among the funnels whose entry volume (det Q̃(t0))^(1/6) is at least f times
   /// the largest (the same bound, γ and constraints; docs/theory.md § Bounded-disturbance form,

@@ -20,4 +20,8 @@ std::uint64_t StageSeed(std::int64_t base, std::string_view stream) {
   throw std::invalid_argument("StageSeed: unknown stream '" + std::string(stream) + "'");
 }
 
+std::uint64_t DesignFlightSeed(std::int64_t base, int round) {
+  return HashCounter(static_cast<std::uint64_t>(base), 0xDE516F, static_cast<std::uint64_t>(round)) >> 11;
+}
+
 }  // namespace rcvs

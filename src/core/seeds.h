@@ -22,4 +22,10 @@ namespace rcvs {
 /// Throws std::invalid_argument naming an unknown stream.
 std::uint64_t StageSeed(std::int64_t base, std::string_view stream);
 
+/// The design flights' stream of round `round` (docs/funnel.md § Margins from design flights):
+/// each round's pilots are fresh draws, never another round's, the vision campaign's or the
+/// calibration flights' (so the flights that calibrate a funnel are independent of the flights
+/// that chose its margins).
+std::uint64_t DesignFlightSeed(std::int64_t base, int round);
+
 }  // namespace rcvs

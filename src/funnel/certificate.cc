@@ -12,6 +12,25 @@
 
 namespace rcvs::funnel {
 
+nlohmann::json BoundMarginsToJson(const std::array<double, 4>& m) {
+  nlohmann::json j = nlohmann::json::object();
+  j["scalar"] = m[0];
+  for (int c = 0; c < errormodel::kNumErrorChannels; ++c) j[errormodel::ErrorChannelName(c)] = m[static_cast<size_t>(c) + 1];
+  return j;
+}
+
+std::array<double, 4> BoundMarginsFromJson(const nlohmann::json& j, const std::string& src) {
+  std::array<double, 4> m{};
+  if (!j.is_object()) throw InputError(src + ": not an object");
+  for (int b = 0; b < 4; ++b) {
+    const char* key = b == 0 ? "scalar" : errormodel::ErrorChannelName(b - 1);
+    const double v = JsonNumber(j, key, src);
+    if (!(v >= 1.0) || !std::isfinite(v)) throw InputError(src + "." + key + ": " + FormatFull(v) + " is not a finite margin >= 1");
+    m[static_cast<size_t>(b)] = v;
+  }
+  return m;
+}
+
 using nlohmann::json;
 
 namespace {
@@ -70,6 +89,8 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
   j["C_mu"] = Mat(c.C_mu);
   // Every perception bound the constants use is the calibrated one × error_margin.
   j["error_margin"] = c.error_scale;
+  // Each bound's own margin on top of it (synthesis.margin_*, or the design flights' choice).
+  j["bound_margins"] = BoundMarginsToJson(p.bound_margins());
   j["entry_fraction"] = p.scenario().synthesis.entry_fraction;
   if (std::isfinite(fs.entry_max_log_det_Q0)) j["entry_max_log_det_Q0_scaled"] = fs.entry_max_log_det_Q0;
   j["nonlinearity_channel"] = std::string(EnumName(p.channel()));
@@ -666,6 +687,7 @@ FunnelRecord FunnelRecordFromJson(const json& j, const std::string& src, bool al
   f.formulation = ParseEnum<Formulation>(JsonString(j, "formulation", src), JsonFieldName(src, "formulation"));
   f.offset_budget = JsonNumber(j, "offset_budget", src);
   f.error_margin = JsonNumber(j, "error_margin", src);
+  if (j.contains("bound_margins")) f.bound_margins = BoundMarginsFromJson(j["bound_margins"], src + ": bound_margins");
   f.lambda_V = JsonNumber(j, "lambda_V", src);
   f.k_bar = JsonNumber(j, "k_bar", src);
   const json& history = JsonArray(j, "kappa_history", src);

@@ -4,6 +4,7 @@
 // coordinates η̃ = D η, ξ̃ = D_u ξ given by `scaling` and `control_scaling` (docs/funnel.md).
 #pragma once
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -20,6 +21,12 @@ namespace rcvs::funnel {
 
 /// The certificate as JSON (also carries the fine nominal table so that x̄(t), ū(t) between
 /// nodes are exact, and the iteration history).
+/// funnel.json's "bound_margins": {"scalar", "roll", "line_of_sight", "rate"} (the order of
+/// SynthesisConfig::BoundMargins), and its reader (InputError naming `source` and the key when a
+/// value is missing, not a number or below 1).
+nlohmann::json BoundMarginsToJson(const std::array<double, 4>& margins);
+std::array<double, 4> BoundMarginsFromJson(const nlohmann::json& j, const std::string& source);
+
 nlohmann::json FunnelToJson(const FunnelProblem& problem, const FunnelSynthesis& synthesis,
                             const guidance::NominalTrajectory& nominal);
 
@@ -89,6 +96,8 @@ struct FunnelRecord {
   Formulation formulation = Formulation::kIss;
   double offset_budget = NAN;        ///< [1/s] α (formulation "iss"; 0 for "paper")
   double error_margin = NAN;         ///< [-] the perception bound's design factor c_design
+  /// [-] each bound's own margin on top of it (scalar, roll, line of sight, rate); 1 when not recorded
+  std::array<double, 4> bound_margins{1.0, 1.0, 1.0, 1.0};
   double lambda_V = NAN;             ///< [1/s]
   double k_bar = NAN;                ///< [-] gain bound in the scaled coordinates
   double uniform_s = NAN, uniform_l = NAN;  ///< a failed uniform baseline's one s and l (NaN otherwise)

@@ -69,8 +69,22 @@ Scenario WithFraction(const Scenario& s, double f) {
 
 std::vector<DesignFreedom> DesignFreedoms(const Scenario& s) {
   const double fmin = s.synthesis.design_min_bandwidth_fraction;
-  return {{kBandwidth, fmin * s.synthesis.tracking_bandwidth_rad_s, s.synthesis.tracking_bandwidth_rad_s},
-          {kRollBandwidth, fmin * s.synthesis.tracking_roll_bandwidth_rad_s, s.synthesis.tracking_roll_bandwidth_rad_s}};
+  std::vector<DesignFreedom> out = {
+      {kBandwidth, fmin * s.synthesis.tracking_bandwidth_rad_s, s.synthesis.tracking_bandwidth_rad_s},
+      {kRollBandwidth, fmin * s.synthesis.tracking_roll_bandwidth_rad_s, s.synthesis.tracking_roll_bandwidth_rad_s}};
+  // The design flights' freedoms (docs/funnel.md § Margins from design flights): each bound's
+  // margin from its setting up to design_max_margin.
+  if (s.synthesis.design_flights > 0) {
+    const std::array<double, 4> m = s.synthesis.BoundMargins();
+    for (size_t b = 0; b < 4; ++b) out.push_back({BoundMarginField(static_cast<int>(b)), m[b], std::max(m[b], s.synthesis.design_max_margin)});
+  }
+  return out;
+}
+
+std::string BoundMarginField(int b) {
+  static const char* kFields[4] = {"synthesis.margin_scalar", "synthesis.margin_roll", "synthesis.margin_line_of_sight",
+                                   "synthesis.margin_rate"};
+  return kFields[b];
 }
 
 DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance::NominalTrajectory& nominal,

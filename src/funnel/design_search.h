@@ -60,6 +60,10 @@ struct DesignFreedom {
 };
 std::vector<DesignFreedom> DesignFreedoms(const Scenario& s);
 
+/// The scenario field of bound b's margin, in the order of SynthesisConfig::BoundMargins
+/// ("synthesis.margin_scalar", "synthesis.margin_roll", …).
+std::string BoundMarginField(int b);
+
 /// funnel.json's "design" record: the mode, the declared ranges, the chosen values, every attempt, the verdict.
 nlohmann::json DesignToJson(const Scenario& requested, const DesignSearchResult& r);
 

@@ -132,6 +132,8 @@ FunnelProblem::FunnelProblem(const Scenario& s, const guidance::NominalTrajector
     for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       iv.s_c[c] = errors.MaxChannelSlope(c, t0, t1);
       iv.l_c[c] = errors.MaxChannelOffset(c, t0, t1);
+      iv.s_c_own[c] = iv.s_c[c];
+      iv.l_c_own[c] = iv.l_c[c];
       ssum += iv.s_c[c];
       lsum += iv.l_c[c];
     }

@@ -61,6 +61,10 @@ struct FunnelInterval {
   /// plus the basis rotation δ_c·(Σ s, Σ l) (docs/theory.md § Per-channel error model).
   std::array<double, 3> s_c{};
   std::array<double, 3> l_c{};
+  /// The stamps' own per-channel bounds before the basis rotation's widening (s_c = s_c_own +
+  /// δ Σ s_c_own): a margin per channel scales these first (SampledDataErrorBounds).
+  std::array<double, 3> s_c_own{};
+  std::array<double, 3> l_c_own{};
   double basis_rotation = 0.0;  ///< δ ≥ ‖T(σ̄(t)) − T‖₂ at the interval's stamps and every t of the interval
   Mat6 basis = Mat6::Identity();
 };
@@ -79,6 +83,9 @@ class FunnelProblem {
   const errormodel::ErrorProfile& errors() const { return errors_; }
   const guidance::NominalInterpolator& nominal() const { return nominal_; }
   const dynamics::RigidBody& body() const { return body_; }
+
+  /// synthesis.margin_* in the order of SynthesisConfig::BoundMargins (scalar, then the channels).
+  std::array<double, 4> bound_margins() const { return scenario_.synthesis.BoundMargins(); }
 
   const Mat6& D() const { return D_; }          ///< state scaling (diagonal)
   const Mat3& Du() const { return Du_; }        ///< control scaling (diagonal)

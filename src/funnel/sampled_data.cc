@@ -27,11 +27,21 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
   const std::vector<RemainderBound> rem = h > 0.0 ? RigorousRemainderBound(p, bound, 1.0) : std::vector<RemainderBound>{};
   for (int j = 0; j < m; ++j) {
     FunnelInterval iv = p.intervals()[j];
-    iv.s *= error_scale;
-    iv.l *= error_scale;
+    // Each bound × its own margin m_b, then all × error_scale.  A channel's margin scales the
+    // stamps' own bound before the basis rotation mixes the channels (docs/theory.md § Per-channel
+    // error model): s_c = m_c s_c,own + δ Σ_c' m_c' s_c',own — with every m = 1 the same bits as
+    // the problem's s_c.
+    const std::array<double, 4> m = p.bound_margins();
+    iv.s *= m[0] * error_scale;
+    iv.l *= m[0] * error_scale;
+    double ssum = 0.0, lsum = 0.0;
     for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-      iv.s_c[c] *= error_scale;
-      iv.l_c[c] *= error_scale;
+      ssum += m[c + 1] * iv.s_c_own[c];
+      lsum += m[c + 1] * iv.l_c_own[c];
+    }
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+      iv.s_c[c] = (m[c + 1] * iv.s_c_own[c] + iv.basis_rotation * ssum) * error_scale;
+      iv.l_c[c] = (m[c + 1] * iv.l_c_own[c] + iv.basis_rotation * lsum) * error_scale;
     }
     SampledDataBound& hb = out[j];
     hb.h = h;

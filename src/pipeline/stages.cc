@@ -91,7 +91,12 @@ StageRunner MakeStageRunner() {
          .upstream = {"nominal", "errmodel"},
          .artifacts = {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
          .run = [](const RunContext& ctx) { return RunSynthesizeStage(ctx); },
-         .code_version = "9"});
+         // The design flights fly the CNN with verify's vision loop (docs/funnel.md § Margins
+         // from design flights).
+         .conditional = {{.when = [](const Scenario& s) { return s.synthesis.design_flights > 0; },
+                          .sections = {"target", "render", "gyro", "verify"},
+                          .upstream = {"train"}}},
+         .code_version = "10"});
   // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
   // uncertified tracking law flown on the same estimates beside the certified one.
   AddOnChosenKernels(r, {.name = "verify",
@@ -103,7 +108,7 @@ StageRunner MakeStageRunner() {
          .conditional = {{.when = [](const Scenario& s) { return s.verify.vision_runs > 0; },
                           .sections = {"target", "render", "gyro", "controller"},
                           .upstream = {"train"}}},
-         .code_version = "5"});
+         .code_version = "6"});
   AddOnChosenKernels(r, {.name = "report",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render",
                       "scaling", "synthesis", "synthetic_error", "seeds"},

@@ -1,5 +1,7 @@
 // rcvs synthesize: Q_max/R_max, the γ-iteration (Q- and M-problems) → funnel.json, and the
 // uniform-error baseline → funnel_uniform.json (docs/funnel.md, docs/theory.md).
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,7 +16,11 @@
 #include "errormodel/error_model.h"
 #include "funnel/certificate.h"
 #include "funnel/design_search.h"
+#include "perception/perception_map.h"
+#include "perception/pose_net.h"
 #include "sdp/solver.h"
+#include "verify/verify.h"
+#include "verify/vision.h"
 
 namespace rcvs::pipeline {
 
@@ -27,6 +33,90 @@ sdp::SolverOptions SolverOptionsFor(const RunContext&) {
 }
 
 namespace {
+
+/// One round of the design flights (docs/funnel.md § Margins from design flights).
+struct DesignFlightRound {
+  int flights = 0;
+  std::uint64_t seed = 0;
+  std::array<double, 4> margins{};  ///< the bounds' margins the round's funnel was synthesised with
+  std::array<double, 4> worst{};    ///< per bound: the pilots' worst ratio / margin
+  int contained = 0;                ///< flights in the funnel and every limit
+  std::array<double, 4> asked{};    ///< the margins asked for (= margins when none is raised)
+  bool exceeded = false;            ///< some bound's worst ratio × headroom is above its margin
+  std::string outcome;              ///< "kept", "re-synthesised", or why the new design was not taken
+  double seconds = 0.0;
+};
+
+/// The design flights: `flights` pilot flights with the camera and the CNN in the loop on the
+/// funnel `fj` (read back as verify reads it), their own seed per round.
+DesignFlightRound FlyDesignRound(const RunContext& ctx, const guidance::NominalTrajectory& nominal,
+                                 const errormodel::ErrorProfile& errors, const perception::PerceptionMap& map,
+                                 const nlohmann::json& fj, int round) {
+  Stopwatch clock;
+  const auto& syn = ctx.scenario.synthesis;
+  const funnel::FunnelCertificate cert =
+      funnel::FunnelCertificateFromJson(ctx.scenario, nominal, errors, fj, "funnel.json (design flights)");
+  DesignFlightRound r;
+  r.flights = syn.design_flights;
+  r.seed = DesignFlightSeed(ctx.scenario.seeds.base, round);
+  r.margins = cert.problem->bound_margins();
+  verify::MonteCarloOptions fo = verify::MonteCarloOptions::FromConfig(ctx.scenario.verify, r.seed, ctx.threads);
+  fo.runs = syn.design_flights;
+  fo.control_rate_hz = ctx.scenario.verify.vision_rate_hz;
+  fo.boundary_fraction = ctx.scenario.verify.flight_start == FlightStart::kBoundary ? 1.0 : 0.0;
+  fo.record_runs = 0;
+  fo.job = ctx.job;
+  const verify::MonteCarloResult mc = verify::RunVisionMonteCarlo(
+      *cert.problem, cert.solution, cert.bounds.R_max, fo, verify::MakeCameraMeasurement(ctx.scenario, map, ctx.threads, r.seed));
+  for (size_t i = 0; i < mc.run_bound_scores.size(); ++i) {
+    for (size_t b = 0; b < 4; ++b) r.worst[b] = std::max(r.worst[b], mc.run_bound_scores[i][b]);
+    r.contained += mc.run_contained[i];
+  }
+  // A bound whose worst pilot ratio × headroom exceeds 1 (relative to its margin) asks for that
+  // margin, within its declared range [setting, design_max_margin].
+  const std::array<double, 4> floor = syn.BoundMargins();
+  for (size_t b = 0; b < 4; ++b) {
+    const double want = r.margins[b] * r.worst[b] * syn.design_flight_headroom;
+    r.exceeded = r.exceeded || !(want <= r.margins[b]);
+    r.asked[b] = want > r.margins[b] ? std::clamp(want, floor[b], std::max(floor[b], syn.design_max_margin)) : r.margins[b];
+    if (!std::isfinite(want)) r.asked[b] = std::max(floor[b], syn.design_max_margin);
+  }
+  r.seconds = clock.Seconds();
+  return r;
+}
+
+nlohmann::json DesignFlightsToJson(const Scenario& s, const std::vector<DesignFlightRound>& rounds) {
+  nlohmann::json j;
+  j["flights_per_round"] = s.synthesis.design_flights;
+  j["headroom"] = s.synthesis.design_flight_headroom;
+  j["max_rounds"] = s.synthesis.design_flight_rounds;
+  j["max_margin"] = s.synthesis.design_max_margin;
+  j["start"] = std::string(EnumName(s.verify.flight_start));
+  nlohmann::json arr = nlohmann::json::array();
+  for (const auto& r : rounds) {
+    nlohmann::json o;
+    o["flights"] = r.flights;
+    o["seed"] = r.seed;
+    o["margins"] = funnel::BoundMarginsToJson(r.margins);
+    nlohmann::json w = nlohmann::json::object();
+    for (int b = 0; b < 4; ++b)
+      w[b == 0 ? "scalar" : errormodel::ErrorChannelName(b - 1)] =
+          std::isfinite(r.worst[static_cast<size_t>(b)]) ? nlohmann::json(r.worst[static_cast<size_t>(b)]) : nlohmann::json("inf");
+    o["worst_over_margin"] = w;
+    o["contained"] = r.contained;
+    o["asked"] = funnel::BoundMarginsToJson(r.asked);
+    o["outcome"] = r.outcome;
+    o["seconds"] = r.seconds;
+    arr.push_back(o);
+  }
+  j["rounds"] = arr;
+  return j;
+}
+
+std::string MarginsText(const std::array<double, 4>& m) {
+  return fmt::format("scalar {:.3f}, roll {:.3f}, line of sight {:.3f}, rate {:.3f}", m[0], m[1], m[2], m[3]);
+}
+
 double EntryVolume(const funnel::FunnelProblem& p, const funnel::FunnelSynthesis& s) {
   return std::pow(funnel::QToPhysical(p, s.solution.Q[0]).determinant(), 1.0 / 6.0);
 }
@@ -69,12 +159,75 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   std::optional<funnel::FunnelProblem> chosen;
   // The synthesis, and the design search when it fails on the torque budget (docs/funnel.md
   // § Design search); `design.scenario` is the kept design's.
-  const funnel::DesignSearchResult design =
-      funnel::SynthesizeWithDesignSearch(ctx.scenario, nominal, errors, *backend, opt, &chosen);
+  funnel::DesignSearchResult design = funnel::SynthesizeWithDesignSearch(ctx.scenario, nominal, errors, *backend, opt, &chosen);
+  nlohmann::json fj;
+  if (design.synthesis.converged && design.synthesis.solution.ok()) {
+    fj = funnel::FunnelToJson(*chosen, design.synthesis, nominal);
+    fj["design"] = funnel::DesignToJson(ctx.scenario, design);
+  }
+  // The design flights (docs/funnel.md § Margins from design flights): pilot flights on the
+  // funnel; the bounds they exceed get a margin and the funnel is re-synthesised, a bounded number
+  // of times.  A re-synthesis that fails keeps the last certified funnel.
+  std::vector<DesignFlightRound> rounds;
+  if (ctx.scenario.synthesis.design_flights > 0 && !fj.is_null()) {
+    const fs::path model = ctx.out_dir / "model.rcvsnet";
+    if (!fs::exists(model)) {
+      throw InputError("synthesis.design_flights = " + std::to_string(ctx.scenario.synthesis.design_flights) + " needs " +
+                       model.string() + " (written by `rcvs train`): the pilot flights fly the CNN");
+    }
+    const perception::PerceptionMap map(ctx.scenario,
+                                        perception::PoseNet::Load(model, ctx.scenario.camera.width_px, ctx.scenario.camera.height_px));
+    for (int round = 0;; ++round) {
+      DesignFlightRound r = FlyDesignRound(ctx, nominal, errors, map, fj, round);
+      spdlog::info("synthesize: design flights, round {}: {} flights ({} contained) on margins {}: worst ratio / margin {}",
+                   round, r.flights, r.contained, MarginsText(r.margins), MarginsText(r.worst));
+      if (!r.exceeded || r.asked == r.margins) {
+        r.outcome = !r.exceeded ? "kept: every bound's worst pilot ratio x headroom is within its margin"
+                                : "kept: the pilots ask for more than synthesis.design_max_margin = " +
+                                      FormatShort(ctx.scenario.synthesis.design_max_margin, 4);
+        rounds.push_back(r);
+        break;
+      }
+      if (round >= ctx.scenario.synthesis.design_flight_rounds) {
+        r.outcome = "kept: the pilots ask for margins " + MarginsText(r.asked) + ", but the re-syntheses (synthesis.design_flight_rounds = " +
+                    std::to_string(ctx.scenario.synthesis.design_flight_rounds) + ") are spent";
+        rounds.push_back(r);
+        break;
+      }
+      std::vector<std::pair<std::string, std::string>> overrides;
+      for (int b = 0; b < 4; ++b) overrides.emplace_back(funnel::BoundMarginField(b), FormatFull(r.asked[static_cast<size_t>(b)]));
+      const Scenario raised = WithOverrides(ctx.scenario, overrides, "design flights");
+      std::optional<funnel::FunnelProblem> next_problem;
+      funnel::DesignSearchResult next = funnel::SynthesizeWithDesignSearch(raised, nominal, errors, *backend, opt, &next_problem);
+      if (!next.synthesis.converged || !next.synthesis.solution.ok()) {
+        r.outcome = "kept the last funnel: the synthesis at margins " + MarginsText(r.asked) + " failed: " + next.synthesis.message;
+        spdlog::warn("synthesize: design flights: {}", r.outcome);
+        rounds.push_back(r);
+        break;
+      }
+      r.outcome = "re-synthesised at margins " + MarginsText(r.asked);
+      spdlog::info("synthesize: design flights: {}", r.outcome);
+      rounds.push_back(r);
+      // The new design: the margins recorded as chosen freedoms (verify rebuilds the problem
+      // from the scenario and design.chosen), beside the bandwidth search's.
+      next.scenario = raised;
+      for (int b = 0; b < 4; ++b) {
+        if (r.asked[static_cast<size_t>(b)] != ctx.scenario.synthesis.BoundMargins()[static_cast<size_t>(b)])
+          next.chosen.emplace_back(funnel::BoundMarginField(b), r.asked[static_cast<size_t>(b)]);
+      }
+      next.attempts.insert(next.attempts.begin(), design.attempts.begin(), design.attempts.end());
+      design = std::move(next);
+      chosen = std::move(next_problem);
+      fj = funnel::FunnelToJson(*chosen, design.synthesis, nominal);
+      fj["design"] = funnel::DesignToJson(ctx.scenario, design);
+    }
+    fj["design"]["flights"] = DesignFlightsToJson(ctx.scenario, rounds);
+  }
   const funnel::FunnelSynthesis& syn = design.synthesis;
   const Scenario& scenario = design.scenario;
   if (!ctx.quiet && design.attempts.size() > 1) {
-    std::printf("design search (synthesis.design = \"auto\"):\n");
+    std::printf("design attempts (synthesis.design = \"%s\"%s):\n", std::string(EnumName(ctx.scenario.synthesis.design)).c_str(),
+                rounds.empty() ? "" : ", and the design flights' re-syntheses");
     for (size_t i = 0; i < design.attempts.size(); ++i) {
       const auto& a = design.attempts[i];
       std::printf("  %zu: tracking bandwidth %.4f rad/s, roll %.4f rad/s (fraction %.3f, gain %s): %s%s, %.1f s\n", i,
@@ -85,6 +238,14 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     }
     std::printf("  %s\n", design.verdict.c_str());
   }
+  if (!ctx.quiet) {
+    for (size_t i = 0; i < rounds.size(); ++i) {
+      const DesignFlightRound& r = rounds[i];
+      std::printf("design flights, round %zu: %d flights (%d contained), margins %s; worst ratio / margin %s; %s (%.1f s)\n", i,
+                  r.flights, r.contained, MarginsText(r.margins).c_str(), MarginsText(r.worst).c_str(), r.outcome.c_str(),
+                  r.seconds);
+    }
+  }
   if (!syn.converged || !syn.solution.ok()) {
     // The search's verdict first: a sweep keeps the last error as the case's reason.
     spdlog::error("synthesize: {}", syn.message);
@@ -94,8 +255,6 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     return 1;
   }
   const funnel::FunnelProblem& problem = *chosen;
-  nlohmann::json fj = funnel::FunnelToJson(problem, syn, nominal);
-  fj["design"] = funnel::DesignToJson(ctx.scenario, design);
   WriteFileAtomic(ctx.out_dir / "funnel.json", fj.dump(1) + "\n");
   WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { funnel::WriteGainsCsv(os, problem, syn.solution); });
   WriteFileAtomic(ctx.out_dir / "gains.json", funnel::GainsToJson(problem, syn.solution).dump(1) + "\n");

@@ -20,6 +20,7 @@
 #include "perception/perception_map.h"
 #include "sdp/solver.h"
 #include "verify/flight_calibration.h"
+#include "verify/premises.h"
 #include "verify/provenance.h"
 #include "verify/robustness_margin.h"
 #include "verify/verify.h"
@@ -201,7 +202,8 @@ verify::MonteCarloResult RunCalibrationFlights(const RunContext& ctx, const funn
 
 /// What `rcvs verify` prints: every check of the record, the campaigns and the verdict.
 void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, const std::string& gain_note,
-                       const errormodel::ErrorProfile& errors, bool vision, bool vision_contained, double seconds) {
+                       const errormodel::ErrorProfile& errors, const std::vector<verify::Premise>& premises, bool vision,
+                       bool vision_contained, double seconds) {
   const auto& vc = ctx.scenario.verify;
   const verify::ProvenanceCheck& provenance = r.provenance;
   const verify::GammaCheckResult& gamma = r.gamma_check;
@@ -249,6 +251,17 @@ void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, con
   if (r.vision_calibration) std::printf("  %s\n", verify::CalibrationInLoopLine(*errors.calibration, r.campaigns[1]).c_str());
   if (r.flight_calibration) std::printf("  %s\n", verify::FlightStatementLine(*r.flight_calibration).c_str());
   std::printf("  torque limit %.4f N m\n", ctx.scenario.constraints.u_max_Nm);
+  {
+    // What the verdict rests on (docs/verify.md § Premises): names by status.
+    std::string line;
+    for (const char* status : {"assumed", "calibrated", "sampled", "proved"}) {
+      std::string names;
+      for (const auto& p : premises)
+        if (p.status == status) names += (names.empty() ? "" : ", ") + p.name;
+      if (!names.empty()) line += (line.empty() ? "" : "; ") + names + " " + status;
+    }
+    std::printf("  premises (verify.json premises, each with its settings): %s\n", line.c_str());
+  }
   std::printf("  certificate %s", r.certified ? "HOLDS" : "DOES NOT HOLD");
   if (vision) std::printf("; vision in the loop %s", vision_contained ? "contained" : "NOT contained");
   if (r.flight_calibration) {
@@ -337,13 +350,19 @@ int RunVerifyStage(const RunContext& ctx) {
           }
           return verify::HoldsWithErrorScale(problem, b.bound, b.R_max, cert.solution, c, *backend, SolverOptionsFor(ctx),
                                              why);
-        });
+        },
+        problem.bound_margins());
     record.passed = record.passed && record.flight_calibration->certified_per_flight;
     spdlog::log(record.flight_calibration->certified_per_flight ? spdlog::level::info : spdlog::level::err, "verify: {}",
                 verify::FlightStatementLine(*record.flight_calibration));
   }
-  WriteFileAtomic(ctx.out_dir / "verify.json", verify::VerifyToJson(record).dump(2) + "\n");
-  if (!ctx.quiet) PrintVerification(ctx, record, checks.gain_note, errors, map.has_value(), vision_contained, clock.Seconds());
+  // What the verdict assumes rather than proves, each with its settings (docs/verify.md § Premises),
+  // for the scenario of the design verified (design.chosen applied).
+  const std::vector<verify::Premise> premises = verify::CertificatePremises(problem.scenario(), record);
+  nlohmann::json vj = verify::VerifyToJson(record);
+  vj["premises"] = verify::PremisesToJson(premises);
+  WriteFileAtomic(ctx.out_dir / "verify.json", vj.dump(2) + "\n");
+  if (!ctx.quiet) PrintVerification(ctx, record, checks.gain_note, errors, premises, map.has_value(), vision_contained, clock.Seconds());
   if (certified && !vision_contained) {
     const verify::MonteCarloResult& vis = campaigns[1];
     spdlog::error("verify: vision in the loop: {:.1f} % of {} runs stayed in the funnel, {:.1f} % control in E_Rmax, peak "

@@ -54,6 +54,13 @@ void AddSynthesisRows(const ReportInputs& in, std::vector<HtmlRow>* rows) {
                      ", " + Fmt("%g", funnel.error_margin),
                  "funnel.json formulation, mu, lambda_V, k_bar, error_margin"});
   }
+  {
+    // docs/funnel.md § Margins from design flights: each bound's own margin on top of error_margin.
+    const auto& m = funnel.bound_margins;
+    H.push_back({"bound margins (scalar, roll, line of sight, rate)",
+                 Fmt("%.4g", m[0]) + ", " + Fmt("%.4g", m[1]) + ", " + Fmt("%.4g", m[2]) + ", " + Fmt("%.4g", m[3]),
+                 "funnel.json bound_margins"});
+  }
   H.push_back({"error model", (funnel.error_model.empty() ? kNotRecorded : funnel.error_model) + (in.learned ? " (error_model.json present)" : " (no error_model.json)"),
                "funnel.json error_model"});
 }

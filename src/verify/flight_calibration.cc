@@ -26,6 +26,26 @@ double ScoreFromJson(const json& v, const std::string& where) {
   if (v.is_number() && std::isfinite(v.get<double>())) return v.get<double>();
   throw InputError(where + ": not a number or \"" + std::string(kInfinite) + "\"");
 }
+// Which setting covers c_run: the bounds whose own order statistic exceeds c_design, each with
+// the margin it needs (m_b × c_run_b / c_design), else the global error_margin.
+std::string RaiseAdvice(const FlightCalibration& f) {
+  static const char* kField[4] = {"margin_scalar", "margin_roll", "margin_line_of_sight", "margin_rate"};
+  std::string out;
+  for (size_t b = 0; b < 4; ++b) {
+    if (!(f.bound_c_run[b] > f.c_design)) continue;
+    out += std::string(out.empty() ? "" : ", ") + "synthesis." + kField[b] + " to at least " +
+           (std::isfinite(f.bound_c_run[b]) ? FormatShort(f.bound_margins[b] * f.bound_c_run[b] / f.c_design, 4) : std::string("inf"));
+  }
+  if (out.empty()) return "raise synthesis.error_margin to at least " + FormatShort(f.c_run, 4);
+  return "raise " + out + " (or synthesis.error_margin to " + FormatShort(f.c_run, 4) +
+         "), or let synthesis.design_flights choose the margins";
+}
+
+json MarginArrayToJson(const std::array<double, 4>& m) {
+  json a = json::array();
+  for (double v : m) a.push_back(std::isnan(v) ? json() : ScoreToJson(v));
+  return a;
+}
 }  // namespace
 
 int FlightAllowedExceedances(int flights, double alpha, double delta) {
@@ -36,7 +56,8 @@ double FlightFactor(std::vector<double> scores, int j) { return errormodel::Orde
 
 FlightCalibration CalibrateFlights(const MonteCarloResult& flights, double alpha, double delta, const std::string& start,
                                    std::uint64_t seed, double c_design, bool certificate_holds,
-                                   const std::function<bool(double, std::string*)>& reprove) {
+                                   const std::function<bool(double, std::string*)>& reprove,
+                                   const std::array<double, 4>& bound_margins) {
   FlightCalibration f;
   f.alpha = alpha;
   f.delta = delta;
@@ -57,6 +78,14 @@ FlightCalibration CalibrateFlights(const MonteCarloResult& flights, double alpha
                      " ((1 - flight_alpha)^flight_runs <= flight_delta is needed)");
   }
   f.c_run = FlightFactor(f.scores, f.allowed_exceedances);
+  f.bound_margins = bound_margins;
+  if (flights.run_bound_scores.size() == f.scores.size()) {
+    for (size_t b = 0; b < 4; ++b) {
+      std::vector<double> part;
+      for (const auto& r : flights.run_bound_scores) part.push_back(r[b]);
+      f.bound_c_run[b] = FlightFactor(std::move(part), f.allowed_exceedances);
+    }
+  }
   // The scale that covers c_run: the certificate's own (c_design) when it is enough, else this
   // funnel re-proved at c_run.
   if (f.c_run <= c_design) {
@@ -94,7 +123,7 @@ std::string FlightStatementLine(const FlightCalibration& f) {
     why = "c_run " + FormatShort(f.c_run, 4) + " exceeds the margin this funnel is proved at (x " + FormatShort(f.c_design, 4) +
           " = synthesis.error_margin" +
           (f.reproved ? std::string("; re-proved at c_run: fails, ") + f.reproof_limit : std::string()) +
-          "): raise synthesis.error_margin to at least " + FormatShort(f.c_run, 4);
+          "): " + RaiseAdvice(f);
   } else if (f.contradictions > 0) {
     why = std::to_string(f.contradictions) + " flights within the proved margin left the funnel or a limit (a contradiction of the proof)";
   } else {
@@ -125,6 +154,9 @@ json FlightCalibrationToJson(const FlightCalibration& f) {
               {"measurements_above_bound", f.measurements_above},
               {"certified_per_flight", f.certified_per_flight},
               {"statement", FlightStatementLine(f)},
+              {"bound_order", {"scalar", "roll", "line_of_sight", "rate"}},
+              {"bound_margins", MarginArrayToJson(f.bound_margins)},
+              {"bound_c_run", MarginArrayToJson(f.bound_c_run)},
               {"scores", scores}};
 }
 
@@ -150,6 +182,15 @@ FlightCalibration FlightCalibrationFromJson(const json& j, const std::string& w)
   f.measurements = JsonInteger(j, "measurements", w);
   f.measurements_above = JsonInteger(j, "measurements_above_bound", w);
   f.certified_per_flight = JsonBool(j, "certified_per_flight", w);
+  // Additive fields: a file written before the bounds' margins reads as every margin 1.
+  for (const auto& [key, arr] : {std::pair<const char*, std::array<double, 4>*>{"bound_margins", &f.bound_margins},
+                                 {"bound_c_run", &f.bound_c_run}}) {
+    if (!j.contains(key)) continue;
+    const json& a = JsonArray(j, key, w);
+    if (a.size() != 4) throw InputError(JsonFieldName(w, key) + ": " + std::to_string(a.size()) + " entries, not 4");
+    for (size_t b = 0; b < 4; ++b)
+      (*arr)[b] = a[b].is_null() ? NAN : ScoreFromJson(a[b], JsonFieldName(w, key) + "[" + std::to_string(b) + "]");
+  }
   const json& scores = JsonArray(j, "scores", w);
   for (size_t i = 0; i < scores.size(); ++i)
     f.scores.push_back(ScoreFromJson(scores[i], JsonFieldName(w, "scores") + "[" + std::to_string(i) + "]"));

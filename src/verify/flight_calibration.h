@@ -7,6 +7,8 @@
 // calibration flights a new flight from D0 stays in the funnel with probability ≥ 1 − α.
 #pragma once
 
+#include <array>
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -54,6 +56,12 @@ struct FlightCalibration {
   long measurements = 0;          ///< [-] frames of the flights
   long measurements_above = 0;    ///< [-] frames with an error above a bound (score > 1), per measurement
   bool certified_per_flight = false;
+  /// [-] m_b: each bound's own margin the scores were divided by (synthesis.margin_* or the
+  /// design flights'), in the order of SynthesisConfig::BoundMargins.
+  std::array<double, 4> bound_margins{1.0, 1.0, 1.0, 1.0};
+  /// [-] per bound, the same order statistic of the flights' parts of the score (which bound
+  /// sets c_run; NaN when the campaign has no per-bound scores).
+  std::array<double, 4> bound_c_run{NAN, NAN, NAN, NAN};
 };
 
 /// The statement from the flights' campaign (run_scores, run_contained): j, c_run and the flights'
@@ -63,7 +71,8 @@ struct FlightCalibration {
 /// Throws InputError naming verify.flight_runs when (M, α, δ) allows no statement.
 FlightCalibration CalibrateFlights(const MonteCarloResult& flights, double alpha, double delta, const std::string& start,
                                    std::uint64_t seed, double c_design, bool certificate_holds,
-                                   const std::function<bool(double c, std::string* why)>& reprove);
+                                   const std::function<bool(double c, std::string* why)>& reprove,
+                                   const std::array<double, 4>& bound_margins = {1.0, 1.0, 1.0, 1.0});
 
 /// The sentence `rcvs verify` prints and the report shows: the statement, or "not certified per
 /// flight" with c_run and the margin.

@@ -6,6 +6,7 @@
 #include "core/eigenvalues.h"
 #include "core/io.h"
 #include "core/log.h"
+#include "funnel/certificate.h"
 #include "funnel/qmax.h"
 #include "funnel/remainder_bound.h"
 
@@ -64,6 +65,18 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
   const bool iss = syn.formulation == Formulation::kIss;
   cmp.Scalar("formulation (synthesis.formulation; 1 = iss)", fc.iss() ? 1.0 : 0.0, iss ? 1.0 : 0.0);
   cmp.Scalar("error_margin (synthesis.error_margin)", fc.error_scale, syn.error_margin);
+  {
+    // Each bound's margin (synthesis.margin_*, or design.chosen's): a file without the record
+    // was synthesised with every margin 1.
+    const std::array<double, 4> rec = funnel.contains("bound_margins")
+                                          ? funnel::BoundMarginsFromJson(funnel["bound_margins"], "funnel.json: bound_margins")
+                                          : std::array<double, 4>{1.0, 1.0, 1.0, 1.0};
+    const std::array<double, 4> want = p.bound_margins();
+    const char* names[4] = {"bound_margins.scalar (synthesis.margin_scalar)", "bound_margins.roll (synthesis.margin_roll)",
+                            "bound_margins.line_of_sight (synthesis.margin_line_of_sight)",
+                            "bound_margins.rate (synthesis.margin_rate)"};
+    for (size_t b = 0; b < 4; ++b) cmp.Scalar(names[b], rec[b], want[b]);
+  }
   if (iss) {
     // α is one of the offset-budget search's candidates α₀·2^k, k = −2…2 (k = 0 without it).
     double alpha_rec = syn.offset_budget_per_s;

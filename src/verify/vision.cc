@@ -219,7 +219,8 @@ std::vector<Vec6> MeasureGroups(const VisionMeasurement& measure, const std::vec
 class ErrorTally {
  public:
   ErrorTally(const funnel::FunnelProblem& p, int runs)
-      : p_(p), D_(p.D()), above_(runs, 0), max_ratio_(runs, 0.0), score_(runs, 0.0) {}
+      : p_(p), D_(p.D()), margins_(p.bound_margins()), above_(runs, 0), max_ratio_(runs, 0.0), score_(runs, 0.0),
+        bound_score_(runs, std::array<double, 4>{}) {}
 
   void Add(int r, const internal::LoopStep& st, const Vec6& x, const Vec6& x_hat) {
     const Vec6 e_s = D_ * (x_hat - x);
@@ -239,7 +240,7 @@ class ErrorTally {
       ++above_[r];
     }
     max_ratio_[r] = std::max(max_ratio_[r], ratio);
-    RaiseScore(r, ratio);
+    RaiseScore(r, 0, ratio);
     const funnel::FunnelInterval& iv = p_.intervals()[st.interval];
     const Vec6 e_c = iv.basis * e_s;
     bool within_every = err <= bound;
@@ -250,7 +251,7 @@ class ErrorTally {
       within_every = within_every && err_c <= bound_c;
       const double ratio_c = bound_c > 0.0 ? err_c / bound_c : (err_c > 0.0 ? INFINITY : 0.0);
       pe_.channel_max_error_over_bound[c] = std::max(pe_.channel_max_error_over_bound[c], ratio_c);
-      RaiseScore(r, ratio_c);
+      RaiseScore(r, c + 1, ratio_c);
     }
     pe_.within_every_bound += within_every;
     const double att_deg = perception::RotationAngleBetween(dynamics::MrpToDcm(x_hat.head<3>()), dynamics::MrpToDcm(x.head<3>())) * 180.0 / M_PI;
@@ -271,6 +272,7 @@ class ErrorTally {
     }
     MonteCarloResult out = loop.Summarize(campaign, runs);
     out.run_scores = score_;
+    out.run_bound_scores = bound_score_;
     if (pe_.measurements > 0) {
       pe_.fraction_within_bound = static_cast<double>(within_) / static_cast<double>(pe_.measurements);
       for (int c = 0; c < errormodel::kNumErrorChannels; ++c)
@@ -286,20 +288,25 @@ class ErrorTally {
   }
 
  private:
-  // The run's score is the largest ratio of its frames; a NaN ratio (a non-finite estimate) makes
-  // it +∞, so such a flight sorts last and is never inside a finite factor.
-  void RaiseScore(int r, double ratio) {
-    if (std::isnan(ratio)) ratio = INFINITY;
-    score_[r] = std::max(score_[r], ratio);
+  // The run's score is the largest ratio of its frames, each bound's divided by its margin m_b
+  // (the funnel proves bound b × m_b); a NaN ratio (a non-finite estimate) makes it +∞, so such
+  // a flight sorts last and is never inside a finite factor.
+  void RaiseScore(int r, int b, double ratio) {
+    double v = ratio / margins_[static_cast<size_t>(b)];
+    if (std::isnan(v)) v = INFINITY;
+    bound_score_[r][static_cast<size_t>(b)] = std::max(bound_score_[r][static_cast<size_t>(b)], v);
+    score_[r] = std::max(score_[r], v);
   }
 
   const funnel::FunnelProblem& p_;
   Mat6 D_;
+  std::array<double, 4> margins_;
   PerceptionErrorStats pe_;
   std::vector<double> attitude_deg_;
   std::vector<long> above_;
   std::vector<double> max_ratio_;
   std::vector<double> score_;
+  std::vector<std::array<double, 4>> bound_score_;
   long within_ = 0;
   std::array<long, 3> channel_within_{};
 };

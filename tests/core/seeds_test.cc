@@ -25,8 +25,10 @@ TEST(StageSeed, EveryStreamIsItsFormula) {
     EXPECT_EQ(StageSeed(base, "verify.flights"), HashCounter(b, 0xF1167, 0) >> 11);
     const std::set<std::uint64_t> own = {b, StageSeed(base, "train"), StageSeed(base, "synthesize.qmax"),
                                          StageSeed(base, "verify.model"), StageSeed(base, "verify.vision"),
-                                         StageSeed(base, "verify.flights")};
-    EXPECT_EQ(own.size(), 6u) << "base " << base;
+                                         StageSeed(base, "verify.flights"), DesignFlightSeed(base, 0),
+                                         DesignFlightSeed(base, 1), DesignFlightSeed(base, 2)};
+    EXPECT_EQ(own.size(), 9u) << "base " << base;
+    EXPECT_EQ(DesignFlightSeed(base, 1), HashCounter(b, 0xDE516F, 1) >> 11);
   }
   EXPECT_THROW(StageSeed(1, "verify.modle"), std::invalid_argument);
 }

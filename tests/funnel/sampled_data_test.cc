@@ -46,6 +46,54 @@ struct HeldSmall {
 
 using testing::FunnelLikeBound;
 
+// Each bound's own margin (synthesis.margin_*): at h = 0 the bound the feedback sees is the
+// margin's, written out here from the interval's public parts: the scalar bound × m_scalar, and a
+// channel's own stamp bound × m_c before the basis rotation δ mixes the channels,
+// s_c = c_design (m_c s_c,own + δ Σ_c' m_c' s_c',own).  A margin applied after the mixing, or
+// one channel's margin given to another, fails.
+TEST(SampledData, EachBoundsMarginScalesItsOwnBoundBeforeTheBasisRotationMixes) {
+  HeldSmall sm;
+  sm.s.synthesis.control_period_s = 0.0;
+  const FunnelProblem p1(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  sm.s.synthesis.margin_scalar = 1.1;
+  sm.s.synthesis.margin_roll = 1.7;
+  sm.s.synthesis.margin_line_of_sight = 1.3;
+  sm.s.synthesis.margin_rate = 1.05;
+  const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  const std::array<double, 4> m = {1.1, 1.7, 1.3, 1.05};
+  EXPECT_EQ(p.bound_margins(), m);
+  const auto bound = FunnelLikeBound(p.num_nodes(), 1.0);
+  const double c_design = 1.25;
+  const std::vector<SampledDataBound> held = SampledDataErrorBounds(p, bound, 0.5, c_design);
+  const std::vector<SampledDataBound> held1 = SampledDataErrorBounds(p1, bound, 0.5);
+  bool mixed = false;
+  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+    const FunnelInterval& iv = p.intervals()[j];
+    EXPECT_NEAR(held[j].s, c_design * 1.1 * iv.s, 1e-15);
+    EXPECT_NEAR(held[j].l, c_design * 1.1 * iv.l, 1e-15);
+    const double d = iv.basis_rotation;
+    mixed = mixed || d > 0.0;
+    double ssum = 0.0, lsum = 0.0;
+    for (int c = 0; c < 3; ++c) {
+      ssum += m[c + 1] * iv.s_c_own[c];
+      lsum += m[c + 1] * iv.l_c_own[c];
+      // The problem's own per-channel bound is the unscaled one; every margin 1 gives it bit for bit.
+      EXPECT_EQ(iv.s_c[c], p1.intervals()[j].s_c[c]);
+      EXPECT_EQ(held1[j].s_c[c], p1.intervals()[j].s_c[c]);
+      EXPECT_EQ(held1[j].l_c[c], p1.intervals()[j].l_c[c]);
+    }
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(held[j].s_c[c], c_design * (m[c + 1] * iv.s_c_own[c] + d * ssum), 1e-14) << j << " " << c;
+      EXPECT_NEAR(held[j].l_c[c], c_design * (m[c + 1] * iv.l_c_own[c] + d * lsum), 1e-14) << j << " " << c;
+      // Scaling after the mixing would understate the channels with the smaller margins.
+      if (d > 0.0 && m[c + 1] < 1.7) {
+        EXPECT_GT(held[j].s_c[c], c_design * m[c + 1] * iv.s_c[c]);
+      }
+    }
+  }
+  EXPECT_TRUE(mixed);  // the test exercises the mixing
+}
+
 TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
   HeldSmall sm;
   sm.s.synthesis.control_period_s = 0.0;

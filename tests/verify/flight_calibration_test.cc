@@ -4,6 +4,7 @@
 #include "verify/flight_calibration.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -120,6 +121,47 @@ TEST(FlightCalibration, AFactorAboveTheMarginIsReprovedOrReportedWithBothNumbers
                                                  true, [](double, std::string*) { return true; });
   EXPECT_FALSE(inf.reproved);
   EXPECT_FALSE(inf.certified_per_flight);
+}
+
+TEST(FlightCalibration, EachBoundsOrderStatisticNamesTheMarginToRaise) {
+  // Per flight, the parts of its score (scalar, roll, line of sight, rate, each over its margin):
+  // the score is their maximum; each bound's c_run is the same order statistic of its parts.
+  const std::vector<std::array<double, 4>> parts = {{0.9, 1.3, 0.4, 0.2}, {1.15, 0.7, 0.5, 0.1}, {0.6, 0.9, 0.95, 0.3},
+                                                    {1.0, 1.2, 0.2, 0.2}, {0.5, 0.5, 0.5, 0.5}, {0.7, 1.25, 0.3, 0.1}};
+  std::vector<double> scores;
+  for (const auto& p : parts) scores.push_back(*std::max_element(p.begin(), p.end()));
+  MonteCarloResult mc = Flights(scores, std::vector<bool>(6, true));
+  mc.run_bound_scores = parts;
+  const std::array<double, 4> margins = {1.0, 1.5, 1.0, 1.0};
+  // alpha 0.3, delta 0.45 over 6 flights: j = 1 (P(Bin(6, 0.3) <= 1) = 0.42), the second largest.
+  const FlightCalibration f = CalibrateFlights(mc, 0.3, 0.45, "uniform", 77, 1.0, true,
+                                               [](double, std::string* why) {
+                                                 *why = "x";
+                                                 return false;
+                                               },
+                                               margins);
+  ASSERT_EQ(f.allowed_exceedances, 1);
+  EXPECT_EQ(f.c_run, 1.25);
+  EXPECT_EQ(f.bound_margins, margins);
+  EXPECT_EQ(f.bound_c_run[0], 1.0);
+  EXPECT_EQ(f.bound_c_run[1], 1.25);
+  EXPECT_EQ(f.bound_c_run[2], 0.5);
+  EXPECT_EQ(f.bound_c_run[3], 0.3);
+  // Only roll's exceeds c_design: its margin needs m_roll × 1.25 = 1.875.
+  const std::string line = rcvs::verify::FlightStatementLine(f);
+  EXPECT_NE(line.find("raise synthesis.margin_roll to at least 1.875 (or synthesis.error_margin to 1.25)"), std::string::npos)
+      << line;
+  EXPECT_EQ(line.find("margin_scalar"), std::string::npos) << line;
+  // The record round trip keeps both arrays; a file without them reads as margins 1.
+  const FlightCalibration back = rcvs::verify::FlightCalibrationFromJson(rcvs::verify::FlightCalibrationToJson(f), "f");
+  EXPECT_EQ(back.bound_margins, margins);
+  EXPECT_EQ(back.bound_c_run, f.bound_c_run);
+  nlohmann::json old = rcvs::verify::FlightCalibrationToJson(f);
+  old.erase("bound_margins");
+  old.erase("bound_c_run");
+  const FlightCalibration o = rcvs::verify::FlightCalibrationFromJson(old, "f");
+  EXPECT_EQ(o.bound_margins, (std::array<double, 4>{1.0, 1.0, 1.0, 1.0}));
+  EXPECT_TRUE(std::isnan(o.bound_c_run[1]));
 }
 
 TEST(FlightCalibration, AFlightInsideTheProvedMarginThatLeftTheFunnelWithdrawsTheStatement) {

@@ -129,6 +129,32 @@ TEST(Provenance, AChangedSettingIsNamed) {
   EXPECT_TRUE(Names(ru, "nodes[0].R_max")) << All(ru);
 }
 
+// A bound's own margin (synthesis.margin_*): the file records them; a file whose record differs
+// from the scenario's, or that was synthesised without the margin verification is asked to use,
+// is named — the margin record and the constants it scales.
+TEST(Provenance, AnEditedOrMissingBoundMarginIsNamed) {
+  const auto& c = ProvenanceSmall();
+  ASSERT_TRUE(c.funnel.contains("bound_margins"));
+  EXPECT_EQ(c.funnel["bound_margins"]["roll"].get<double>(), 1.0);
+  nlohmann::json j = c.funnel;
+  j["bound_margins"]["roll"] = 1.3;
+  const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), j);
+  EXPECT_FALSE(r.holds);
+  EXPECT_TRUE(Names(r, "bound_margins.roll (synthesis.margin_roll)")) << All(r);
+  EXPECT_EQ(r.mismatches.size(), 1u) << All(r);
+  // Verified with a roll margin the file was not synthesised with: the record and the held
+  // roll bounds disagree.
+  Scenario s = c.s;
+  s.synthesis.margin_roll = 1.3;
+  const ProvenanceCheck rs = Check(s, Errors(s, c.nominal), c.funnel);
+  EXPECT_FALSE(rs.holds);
+  EXPECT_TRUE(Names(rs, "bound_margins.roll (synthesis.margin_roll)")) << All(rs);
+  EXPECT_TRUE(Names(rs, "nodes[0].error_channels.roll.s_held")) << All(rs);
+  nlohmann::json bad = c.funnel;
+  bad["bound_margins"]["rate"] = 0.5;
+  EXPECT_THROW(Check(c.s, Errors(c.s, c.nominal), bad), InputError);
+}
+
 // A bound outside the feasible set Q_max of Eq. 38 (re-solved) fails even if every constant is
 // made consistent with it.
 TEST(Provenance, ABoundOutsideQmaxFails) {

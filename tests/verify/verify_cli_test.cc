@@ -241,6 +241,66 @@ TEST(VerifyCli, VisionInTheLoopRunsEndToEndAndFillsVerifyJson) {
   EXPECT_EQ(vision_rows, 4 * 101);  // every run kept, at 2 Hz plus t = T
   EXPECT_GT(model_rows, 0);
 
+  // The design flights (docs/funnel.md § Margins from design flights): 3 pilot flights on the
+  // funnel; the tiny CNN's errors are far above the synthetic bound, so the bounds they exceed ask
+  // for their worst ratio x 1.1, within [1, design_max_margin = 1.5], and the funnel is
+  // re-synthesised once — or, if that synthesis fails, the first funnel is kept, saying so.
+  {
+    std::ofstream(d / "pilots.toml") << kTinyVision << "design_flights = 3\ndesign_flight_rounds = 1\ndesign_max_margin = 1.5\n";
+    const std::string pargs = " --scenario " + (d / "pilots.toml").string() + " --out " + (d / "run").string() + " --threads 2";
+    const CmdResult syn = Rcvs("synthesize" + pargs);
+    ASSERT_EQ(syn.status, 0) << syn.out;
+    const auto f = ReadJson(d / "run" / "funnel.json");
+    const auto& fl = f["design"]["flights"];
+    ASSERT_GE(fl["rounds"].size(), 1u) << fl.dump(1);
+    const auto& r0 = fl["rounds"][0];
+    EXPECT_EQ(r0["flights"].get<int>(), 3);
+    EXPECT_EQ(r0["seed"].get<std::uint64_t>(), rcvs::DesignFlightSeed(1, 0));
+    EXPECT_NE(r0["seed"].get<std::uint64_t>(), rcvs::StageSeed(1, "verify.flights"));
+    bool raised = false;
+    for (const char* b : {"scalar", "roll", "line_of_sight", "rate"}) {
+      EXPECT_EQ(r0["margins"][b].get<double>(), 1.0) << b;
+      const double w = r0["worst_over_margin"][b].is_number() ? r0["worst_over_margin"][b].get<double>() : INFINITY;
+      const double want = w * 1.1 > 1.0 ? std::min(1.5, w * 1.1) : 1.0;
+      EXPECT_DOUBLE_EQ(r0["asked"][b].get<double>(), want) << b;
+      raised = raised || want > 1.0;
+    }
+    ASSERT_TRUE(raised) << r0.dump(1);
+    const std::string outcome = r0["outcome"].get<std::string>();
+    if (outcome.rfind("re-synthesised at margins", 0) == 0) {
+      // The new funnel carries the asked margins, as chosen design freedoms verify rebuilds from.
+      for (const char* b : {"scalar", "roll", "line_of_sight", "rate"}) {
+        EXPECT_DOUBLE_EQ(f["bound_margins"][b].get<double>(), r0["asked"][b].get<double>()) << b;
+      }
+      EXPECT_DOUBLE_EQ(f["design"]["chosen"]["synthesis.margin_roll"].get<double>(), r0["asked"]["roll"].get<double>());
+      ASSERT_EQ(fl["rounds"].size(), 2u);
+      EXPECT_EQ(fl["rounds"][1]["seed"].get<std::uint64_t>(), rcvs::DesignFlightSeed(1, 1));
+      EXPECT_EQ(fl["rounds"][1]["outcome"].get<std::string>().rfind("kept", 0), 0u);
+    } else {
+      EXPECT_EQ(outcome.rfind("kept the last funnel: the synthesis at margins", 0), 0u) << outcome;
+      EXPECT_EQ(f["bound_margins"]["roll"].get<double>(), 1.0);
+    }
+    const CmdResult pv = Rcvs("verify" + pargs);
+    ASSERT_TRUE(pv.status == 0 || pv.status == 1) << pv.out;
+    const auto v2 = ReadJson(d / "run" / "verify.json");
+    EXPECT_TRUE(v2["provenance"]["holds"].get<bool>()) << v2["provenance"].dump(1);
+    const auto& bm = v2["flight_calibration"]["bound_margins"];
+    ASSERT_EQ(bm.size(), 4u);
+    EXPECT_DOUBLE_EQ(bm[1].get<double>(), f["bound_margins"]["roll"].get<double>());
+    // A chosen margin outside its declared range is bad input naming it.
+    if (f["design"]["chosen"].contains("synthesis.margin_roll")) {
+      auto t = f;
+      t["design"]["chosen"]["synthesis.margin_roll"] = 1.7;
+      std::ofstream(d / "run" / "funnel.json") << t.dump(1);
+      const CmdResult bad = Rcvs("verify" + pargs);
+      EXPECT_EQ(bad.status, 2) << bad.out;
+      EXPECT_NE(bad.out.find("design.chosen.synthesis.margin_roll: 1.7 is outside the declared range"), std::string::npos)
+          << bad.out;
+    }
+    // Back to the funnel of the scenario without pilots for the rest of the test.
+    ASSERT_EQ(Rcvs("synthesize --force" + args).status, 0);
+  }
+
   // Without vision runs there is no vision campaign, and the CNN is not needed.
   fs::rename(d / "run" / "model.rcvsnet", d / "model.rcvsnet");
   const CmdResult none = Rcvs("verify --vision-runs 0" + args);

@@ -178,6 +178,30 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
   ASSERT_GT(r.perception.max_error_over_bound, r.perception.channel_max_error_over_bound[2]);
   EXPECT_EQ(*std::max_element(r.run_scores.begin(), r.run_scores.end()), worst);
   for (double sc : r.run_scores) EXPECT_GT(sc, 0.0);
+  // Each run's per-bound parts: their maximum is the score, the scalar bound's is the largest.
+  ASSERT_EQ(r.run_bound_scores.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(*std::max_element(r.run_bound_scores[i].begin(), r.run_bound_scores[i].end()), r.run_scores[i]);
+    EXPECT_EQ(r.run_bound_scores[i][0], r.run_scores[i]);
+    EXPECT_EQ(r.run_bound_scores[i][1], 0.0);  // no roll error
+    EXPECT_GT(r.run_bound_scores[i][3], 0.0);  // the rate channel's
+  }
+  {
+    // With the bounds' own margins (synthesis.margin_*) each part is divided by its margin, and
+    // the per-measurement statistics stay against the error model's bound.
+    Scenario sm = f.s;
+    sm.synthesis.margin_scalar = 2.0;
+    sm.synthesis.margin_rate = 4.0;
+    const funnel::FunnelProblem pm(sm, f.nominal, errormodel::SyntheticErrorProfile(sm, f.nominal));
+    const MonteCarloResult rm = RunVisionMonteCarlo(pm, f.sol, f.R_max, o, biased);
+    ASSERT_EQ(rm.run_bound_scores.size(), 3u);
+    for (size_t i = 0; i < 3; ++i) {
+      EXPECT_DOUBLE_EQ(rm.run_bound_scores[i][0], r.run_bound_scores[i][0] / 2.0);
+      EXPECT_DOUBLE_EQ(rm.run_bound_scores[i][3], r.run_bound_scores[i][3] / 4.0);
+      EXPECT_EQ(rm.run_scores[i], std::max(rm.run_bound_scores[i][0], rm.run_bound_scores[i][3]));
+    }
+    EXPECT_EQ(rm.perception.max_error_over_bound, r.perception.max_error_over_bound);
+  }
 
   // 10× that: above the bound wherever l(t) + s(t)‖η̃‖ < 1, and the ratio says by how much.
   const VisionMeasurement big = [&](const std::vector<VisionFrame>& frames) {

@@ -1,0 +1,98 @@
+#include "verify/premises.h"
+
+#include "core/io.h"
+#include "verify/verify.h"
+
+namespace rcvs::verify {
+
+namespace {
+std::string Num(double v) { return FormatShort(v, 6); }
+
+std::string Vec3Text(const Vec3& v) { return "[" + Num(v.x()) + ", " + Num(v.y()) + ", " + Num(v.z()) + "]"; }
+
+std::string DiagOrFull(const Mat3& J) {
+  const bool diag = J(0, 1) == 0.0 && J(0, 2) == 0.0 && J(1, 2) == 0.0 && J(1, 0) == 0.0 && J(2, 0) == 0.0 && J(2, 1) == 0.0;
+  if (diag) return "diag" + Vec3Text(J.diagonal());
+  return "[" + Vec3Text(J.row(0).transpose()) + ", " + Vec3Text(J.row(1).transpose()) + ", " + Vec3Text(J.row(2).transpose()) + "]";
+}
+}  // namespace
+
+std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& r) {
+  std::vector<Premise> out;
+  const auto& syn = s.synthesis;
+  out.push_back({"dynamics",
+                 "the attitude follows Eq. 57 with the inertia exactly as given, no environmental torque (gravity "
+                 "gradient, drag, solar pressure), and the torque applied exactly as commanded (no scale factor, bias "
+                 "or saturation within u_max)",
+                 "assumed",
+                 {{"ego.inertia_kg_m2", DiagOrFull(s.ego.inertia_kg_m2)}, {"constraints.u_max_Nm", Num(s.constraints.u_max_Nm)}}});
+  out.push_back({"line_of_sight",
+                 "the target's direction is the one the nominal was computed with (the HCW relative orbit of "
+                 "[relative_orbit] about the circular orbit of [orbit]; the funnel is about the attitude only; the "
+                 "campaigns fly orbit.truth_model)",
+                 "assumed",
+                 {{"orbit.altitude_m", Num(s.orbit.altitude_m)}, {"orbit.truth_model", std::string(EnumName(s.orbit.truth_model))}}});
+  out.push_back({"timing",
+                 "a camera frame at every node time and at most h apart, its measurement applied at its exposure "
+                 "time (no latency), no frame dropped, the measurement propagated between frames by the "
+                 "certificate's linear closed loop",
+                 "assumed",
+                 {{"synthesis.control_period_s", Num(r.control_period_s)}, {"verify.vision_rate_hz", Num(s.verify.vision_rate_hz)}}});
+  out.push_back({"start", "the initial state lies in E_Q(t0)", "assumed",
+                 {{"initial.pointing_error_deg", Num(s.initial.pointing_error_deg)}}});
+  const std::array<double, 4> m = syn.BoundMargins();
+  out.push_back({"perception",
+                 "at every frame the estimate's error is within the bound: the scalar bound and each channel's "
+                 "(roll, line of sight, rate) s(t)|D eta| + l(t), times error_margin x its margin — calibrated per "
+                 "measurement on the held-out S2 samples (probability <= alpha of exceeding it for a measurement "
+                 "drawn like S2, with confidence 1 - delta), not for a flight's frames",
+                 "calibrated",
+                 {{"errmodel.alpha", Num(s.errmodel.alpha)},
+                  {"errmodel.delta", Num(s.errmodel.delta)},
+                  {"synthesis.error_margin", Num(syn.error_margin)},
+                  {"synthesis.margin_scalar", Num(m[0])},
+                  {"synthesis.margin_roll", Num(m[1])},
+                  {"synthesis.margin_line_of_sight", Num(m[2])},
+                  {"synthesis.margin_rate", Num(m[3])}}});
+  out.push_back({"gyro",
+                 "the rate measurement's error is the gyro model's: a bias within bias_max and white noise of sigma "
+                 "(part of the perception bound's calibration)",
+                 "assumed",
+                 {{"gyro.bias_max_rad_s", Num(s.gyro.bias_max_rad_s)}, {"gyro.noise_sigma_rad_s", Num(s.gyro.noise_sigma_rad_s)}}});
+  // The field of view: proved when the cone condition holds on this funnel, else only sampled;
+  // the CNN's bound presupposes the target in the image, so it carries the same status.
+  bool fov_proved = false;
+  for (const auto& c : r.dense_check.conditions)
+    if (c.name == kFieldOfViewProvedCondition) fov_proved = c.holds;
+  const std::string fov = fov_proved ? "proved" : "sampled";
+  out.push_back({"field_of_view",
+                 "the target within constraints.fov_margin_deg inside the image border for every t and every state "
+                 "of E_Q(t) (proved by the cone of docs/theory.md § State limits for every t, or only sampled when "
+                 "that proof fails on this funnel), hence in the image the CNN's bound was calibrated on",
+                 fov,
+                 {{"constraints.fov_margin_deg", Num(s.constraints.fov_margin_deg)}, {"camera.fov_deg", Num(s.camera.fov_deg)}}});
+  if (r.flight_calibration) {
+    const FlightCalibration& f = *r.flight_calibration;
+    out.push_back({"flights",
+                   "per flight only: a real flight is a draw of the calibration flights' simulated world (Eq. 57, the "
+                   "renderer and its noise, the gyro model) from D0, and the flights are independent",
+                   "assumed",
+                   {{"verify.flight_start", f.start},
+                    {"verify.flight_runs", std::to_string(f.flights)},
+                    {"verify.flight_alpha", Num(f.alpha)},
+                    {"verify.flight_delta", Num(f.delta)}}});
+  }
+  return out;
+}
+
+nlohmann::json PremisesToJson(const std::vector<Premise>& premises) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const Premise& p : premises) {
+    nlohmann::json settings = nlohmann::json::object();
+    for (const auto& [k, v] : p.settings) settings[k] = v;
+    a.push_back({{"name", p.name}, {"statement", p.statement}, {"status", p.status}, {"settings", settings}});
+  }
+  return a;
+}
+
+}  // namespace rcvs::verify
