@@ -320,8 +320,10 @@ struct SynthesisConfig {
   /// [-] m_b ≥ 1: each bound's own design factor on top of error_margin — the scalar bound
   /// (s, l) and each channel's (s_c, l_c) — so that one channel the flights exceed can carry a
   /// margin without the others paying for it (docs/theory.md § Per-flight statement, "Margins by
-  /// bound").  The funnel proves every bound b × error_margin × m_b; a flight's score divides
-  /// each bound's ratio by m_b.  design_flights > 0 raises them from pilot flights.
+  /// bound").  The funnel proves the scalar bound × error_margin × m_scalar and each channel's
+  /// stamp bound × error_margin × m_c (before the basis rotation mixes the channels:
+  /// funnel::MarginedChannelBounds); a flight's score is against those bounds.  design_flights > 0
+  /// raises them from pilot flights.
   double margin_scalar = 1.0;
   double margin_roll = 1.0;
   double margin_line_of_sight = 1.0;

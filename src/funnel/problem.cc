@@ -46,6 +46,19 @@ MatX FunnelProblem::FixedGainAt(double t) const {
   return FirstOrderHold(nodes_[j].K_fixed, nodes_[j + 1].K_fixed, sg);
 }
 
+void MarginedChannelBounds(const FunnelInterval& iv, const std::array<double, 4>& m, std::array<double, 3>* s_c,
+                           std::array<double, 3>* l_c) {
+  double ssum = 0.0, lsum = 0.0;
+  for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+    ssum += m[static_cast<size_t>(c) + 1] * iv.s_c_own[c];
+    lsum += m[static_cast<size_t>(c) + 1] * iv.l_c_own[c];
+  }
+  for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+    (*s_c)[c] = m[static_cast<size_t>(c) + 1] * iv.s_c_own[c] + iv.basis_rotation * ssum;
+    (*l_c)[c] = m[static_cast<size_t>(c) + 1] * iv.l_c_own[c] + iv.basis_rotation * lsum;
+  }
+}
+
 FunnelProblem::FunnelProblem(const Scenario& s, const guidance::NominalTrajectory& nominal, const errormodel::ErrorProfile& errors,
                              NonlinearityChannel channel, GainSource gain)
     : scenario_(s), errors_(errors), nominal_(nominal, s.ego.inertia_kg_m2), body_(s.ego.inertia_kg_m2),

@@ -69,6 +69,14 @@ struct FunnelInterval {
   Mat6 basis = Mat6::Identity();
 };
 
+/// The interval's per-channel bound with each bound's own margin m (in the order of
+/// SynthesisConfig::BoundMargins: the scalar bound, then the channels): a channel's margin scales
+/// the stamps' own bound before the basis rotation δ mixes the channels,
+/// s_c = m_c s_c,own + δ Σ_c' m_c' s_c',own and likewise l_c (docs/theory.md § Per-flight statement,
+/// "Margins by bound"); every m = 1 gives the interval's s_c, l_c bit for bit.
+void MarginedChannelBounds(const FunnelInterval& iv, const std::array<double, 4>& m, std::array<double, 3>* s_c,
+                           std::array<double, 3>* l_c);
+
 class FunnelProblem {
  public:
   /// `channel`: the nonlinearity channel (synthesis.nonlinearity_channel resolved; "auto" is

@@ -34,14 +34,10 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     const std::array<double, 4> m = p.bound_margins();
     iv.s *= m[0] * error_scale;
     iv.l *= m[0] * error_scale;
-    double ssum = 0.0, lsum = 0.0;
+    MarginedChannelBounds(iv, m, &iv.s_c, &iv.l_c);
     for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-      ssum += m[c + 1] * iv.s_c_own[c];
-      lsum += m[c + 1] * iv.l_c_own[c];
-    }
-    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-      iv.s_c[c] = (m[c + 1] * iv.s_c_own[c] + iv.basis_rotation * ssum) * error_scale;
-      iv.l_c[c] = (m[c + 1] * iv.l_c_own[c] + iv.basis_rotation * lsum) * error_scale;
+      iv.s_c[c] *= error_scale;
+      iv.l_c[c] *= error_scale;
     }
     SampledDataBound& hb = out[j];
     hb.h = h;

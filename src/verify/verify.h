@@ -198,10 +198,10 @@ struct MonteCarloResult {
   /// Per run, in run order (not written to verify.json as a campaign's field):
   /// whether it stayed in the funnel, the control ellipsoid, the torque, rate and field-of-view limits;
   std::vector<bool> run_contained;
-  /// vision campaigns: its score, the largest over its frames and the bounds b of ratio_b / m_b,
-  /// ratio_b = ‖D e‖/(s‖D η‖ + l) for the scalar bound and ‖P_c T D e‖/(s_c‖D η‖ + l_c) for each
-  /// channel, m_b the bound's margin (synthesis.margin_*) (+∞ for a non-finite estimate;
-  /// docs/theory.md § Per-flight statement).
+  /// vision campaigns: its score, the largest over its frames of ‖D e‖/(s‖D η‖ + l)/m_scalar and,
+  /// per channel, ‖P_c T D e‖ over the channel's margined bound (funnel::MarginedChannelBounds;
+  /// s_c‖D η‖ + l_c with every margin 1) (+∞ for a non-finite estimate; docs/theory.md
+  /// § Per-flight statement, "Margins by bound").
   std::vector<double> run_scores;
   /// vision campaigns: per run, each bound's part of the score (max over frames of ratio_b / m_b),
   /// in the order of SynthesisConfig::BoundMargins; run_scores is their maximum.

@@ -243,6 +243,8 @@ class ErrorTally {
     RaiseScore(r, 0, ratio);
     const funnel::FunnelInterval& iv = p_.intervals()[st.interval];
     const Vec6 e_c = iv.basis * e_s;
+    std::array<double, 3> margined_s{}, margined_l{};
+    funnel::MarginedChannelBounds(iv, margins_, &margined_s, &margined_l);
     bool within_every = err <= bound;
     for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       const double err_c = e_c.segment(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c)).norm();
@@ -251,7 +253,11 @@ class ErrorTally {
       within_every = within_every && err_c <= bound_c;
       const double ratio_c = bound_c > 0.0 ? err_c / bound_c : (err_c > 0.0 ? INFINITY : 0.0);
       pe_.channel_max_error_over_bound[c] = std::max(pe_.channel_max_error_over_bound[c], ratio_c);
-      RaiseScore(r, c + 1, ratio_c);
+      // The score's part: against the bound the funnel is proved with, each channel's margin
+      // applied before the basis rotation mixes the channels (with unequal margins that is not
+      // the unscaled bound × m_c).
+      const double bound_cm = margined_s[c] * st.eta_s.norm() + margined_l[c];
+      RaiseScore(r, c + 1, bound_cm > 0.0 ? err_c / bound_cm : (err_c > 0.0 ? INFINITY : 0.0));
     }
     pe_.within_every_bound += within_every;
     const double att_deg = perception::RotationAngleBetween(dynamics::MrpToDcm(x_hat.head<3>()), dynamics::MrpToDcm(x.head<3>())) * 180.0 / M_PI;
@@ -288,11 +294,12 @@ class ErrorTally {
   }
 
  private:
-  // The run's score is the largest ratio of its frames, each bound's divided by its margin m_b
-  // (the funnel proves bound b × m_b); a NaN ratio (a non-finite estimate) makes it +∞, so such
-  // a flight sorts last and is never inside a finite factor.
+  // The run's score is the largest ratio of its frames to the bounds the funnel is proved with
+  // (the scalar bound's ratio divided by its margin here, the channels' computed against their
+  // margined bounds by the caller); a NaN ratio (a non-finite estimate) makes it +∞, so such a
+  // flight sorts last and is never inside a finite factor.
   void RaiseScore(int r, int b, double ratio) {
-    double v = ratio / margins_[static_cast<size_t>(b)];
+    double v = b == 0 ? ratio / margins_[0] : ratio;
     if (std::isnan(v)) v = INFINITY;
     bound_score_[r][static_cast<size_t>(b)] = std::max(bound_score_[r][static_cast<size_t>(b)], v);
     score_[r] = std::max(score_[r], v);

@@ -195,9 +195,16 @@ TEST(VisionMonteCarlo, InjectedErrorIsMeasuredAgainstTheErrorModelBound) {
     const funnel::FunnelProblem pm(sm, f.nominal, errormodel::SyntheticErrorProfile(sm, f.nominal));
     const MonteCarloResult rm = RunVisionMonteCarlo(pm, f.sol, f.R_max, o, biased);
     ASSERT_EQ(rm.run_bound_scores.size(), 3u);
+    // The scalar bound's part is divided by its margin; a channel's is against the bound the
+    // funnel is proved with, m_c s_c,own + δ Σ m s_own: with the other channels' margins 1 that is
+    // below 4 × the unscaled (mixed) bound, so the rate's part is a little above a quarter.
+    bool mixed = false;
+    for (const auto& iv : pm.intervals()) mixed = mixed || iv.basis_rotation > 0.0;
+    ASSERT_TRUE(mixed);
     for (size_t i = 0; i < 3; ++i) {
       EXPECT_DOUBLE_EQ(rm.run_bound_scores[i][0], r.run_bound_scores[i][0] / 2.0);
-      EXPECT_DOUBLE_EQ(rm.run_bound_scores[i][3], r.run_bound_scores[i][3] / 4.0);
+      EXPECT_GT(rm.run_bound_scores[i][3], r.run_bound_scores[i][3] / 4.0);
+      EXPECT_LT(rm.run_bound_scores[i][3], r.run_bound_scores[i][3] / 4.0 * 1.05);
       EXPECT_EQ(rm.run_scores[i], std::max(rm.run_bound_scores[i][0], rm.run_bound_scores[i][3]));
     }
     EXPECT_EQ(rm.perception.max_error_over_bound, r.perception.max_error_over_bound);
