@@ -358,7 +358,7 @@ int RunVerifyStage(const RunContext& ctx) {
   }
   // What the verdict assumes rather than proves, each with its settings (docs/verify.md § Premises),
   // for the scenario of the design verified (design.chosen applied).
-  const std::vector<verify::Premise> premises = verify::CertificatePremises(problem.scenario(), record);
+  const std::vector<verify::Premise> premises = verify::CertificatePremises(problem.scenario(), record, errors);
   nlohmann::json vj = verify::VerifyToJson(record);
   vj["premises"] = verify::PremisesToJson(premises);
   WriteFileAtomic(ctx.out_dir / "verify.json", vj.dump(2) + "\n");

@@ -1,6 +1,7 @@
 #include "verify/premises.h"
 
 #include "core/io.h"
+#include "errormodel/error_profile.h"
 #include "verify/verify.h"
 
 namespace rcvs::verify {
@@ -17,7 +18,7 @@ std::string DiagOrFull(const Mat3& J) {
 }
 }  // namespace
 
-std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& r) {
+std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& r, const errormodel::ErrorProfile& errors) {
   std::vector<Premise> out;
   const auto& syn = s.synthesis;
   out.push_back({"dynamics",
@@ -41,24 +42,30 @@ std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& 
   out.push_back({"start", "the initial state lies in E_Q(t0)", "assumed",
                  {{"initial.pointing_error_deg", Num(s.initial.pointing_error_deg)}}});
   const std::array<double, 4> m = syn.BoundMargins();
-  out.push_back({"perception",
-                 "at every frame the estimate's error is within the bound: the scalar bound and each channel's "
-                 "(roll, line of sight, rate) s(t)|D eta| + l(t), times error_margin x its margin — calibrated per "
-                 "measurement on the held-out S2 samples (probability <= alpha of exceeding it for a measurement "
-                 "drawn like S2, with confidence 1 - delta), not for a flight's frames",
-                 "calibrated",
-                 {{"errmodel.alpha", Num(s.errmodel.alpha)},
-                  {"errmodel.delta", Num(s.errmodel.delta)},
-                  {"synthesis.error_margin", Num(syn.error_margin)},
-                  {"synthesis.margin_scalar", Num(m[0])},
-                  {"synthesis.margin_roll", Num(m[1])},
-                  {"synthesis.margin_line_of_sight", Num(m[2])},
-                  {"synthesis.margin_rate", Num(m[3])}}});
-  out.push_back({"gyro",
-                 "the rate measurement's error is the gyro model's: a bias within bias_max and white noise of sigma "
-                 "(part of the perception bound's calibration)",
-                 "assumed",
-                 {{"gyro.bias_max_rad_s", Num(s.gyro.bias_max_rad_s)}, {"gyro.noise_sigma_rad_s", Num(s.gyro.noise_sigma_rad_s)}}});
+  const std::vector<std::pair<std::string, std::string>> margins = {{"synthesis.error_margin", Num(syn.error_margin)},
+                                                                    {"synthesis.margin_scalar", Num(m[0])},
+                                                                    {"synthesis.margin_roll", Num(m[1])},
+                                                                    {"synthesis.margin_line_of_sight", Num(m[2])},
+                                                                    {"synthesis.margin_rate", Num(m[3])}};
+  const std::string bound =
+      "at every frame the estimate's error (the gyro's rate included) is within the bound: the scalar bound and each "
+      "channel's (roll, line of sight, rate) s(t)|D eta| + l(t), times error_margin and its margin";
+  if (errors.calibration) {
+    // The calibration error_model.json records (the stage that wrote it read [errmodel]).
+    std::vector<std::pair<std::string, std::string>> set = {{"errmodel.alpha", Num(errors.calibration->alpha)},
+                                                            {"errmodel.delta", Num(errors.calibration->delta)}};
+    set.insert(set.end(), margins.begin(), margins.end());
+    out.push_back({"perception",
+                   bound + " — calibrated per measurement on the held-out S2 samples (probability <= alpha of "
+                           "exceeding it for a measurement drawn like S2, with confidence 1 - delta), not for a "
+                           "flight's frames",
+                   "calibrated", set});
+  } else {
+    std::vector<std::pair<std::string, std::string>> set = {{"synthetic_error.s0", Num(s.synthetic_error.s0)},
+                                                            {"synthetic_error.l0", Num(s.synthetic_error.l0)}};
+    set.insert(set.end(), margins.begin(), margins.end());
+    out.push_back({"perception", bound + " — a synthetic profile, not calibrated on images", "assumed", set});
+  }
   // The field of view: proved when the cone condition holds on this funnel, else only sampled;
   // the CNN's bound presupposes the target in the image, so it carries the same status.
   bool fov_proved = false;

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/scenario.h"
+#include "errormodel/error_profile.h"
 #include "verify/verify_record.h"
 
 namespace rcvs::verify {
@@ -27,7 +28,8 @@ struct Premise {
 /// The premises of the certificate `record` states for scenario `s` (the scenario verify read,
 /// with the design's chosen values applied): the field of view's status is the record's own
 /// (proved when its cone condition holds), the per-flight premise only with calibration flights.
-std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& record);
+/// `errors`: the profile verify loaded (its calibration's α, δ; a synthetic profile is assumed).
+std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& record, const errormodel::ErrorProfile& errors);
 
 nlohmann::json PremisesToJson(const std::vector<Premise>& premises);
 

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "core/scenario.h"
+#include "errormodel/error_profile.h"
 #include "verify/verify.h"
 
 namespace rcvs::verify {
@@ -18,6 +19,16 @@ const Premise* Find(const std::vector<Premise>& ps, const std::string& name) {
   for (const auto& p : ps)
     if (p.name == name) return &p;
   return nullptr;
+}
+
+errormodel::ErrorProfile Calibrated(double alpha, double delta) {
+  errormodel::ErrorProfile e;
+  e.source = "learned";
+  errormodel::ErrorCalibration c;
+  c.alpha = alpha;
+  c.delta = delta;
+  e.calibration = c;
+  return e;
 }
 
 VerifyRecord RecordWithFov(bool proved) {
@@ -38,7 +49,7 @@ TEST(Premises, EachNamesRealFieldsWithTheValuesVerifyUsed) {
   s.constraints.u_max_Nm = 3.0;
   VerifyRecord r = RecordWithFov(true);
   r.control_period_s = 0.25;
-  const std::vector<Premise> ps = CertificatePremises(s, r);
+  const std::vector<Premise> ps = CertificatePremises(s, r, Calibrated(0.02, 0.05));
   const std::string table = ScenarioFieldsMarkdown();
   std::set<std::string> names;
   for (const auto& p : ps) {
@@ -52,7 +63,7 @@ TEST(Premises, EachNamesRealFieldsWithTheValuesVerifyUsed) {
     }
   }
   // The exact-world premises the certificate does not yet absorb are all listed.
-  for (const char* n : {"dynamics", "line_of_sight", "timing", "start", "perception", "gyro", "field_of_view"})
+  for (const char* n : {"dynamics", "line_of_sight", "timing", "start", "perception", "field_of_view"})
     EXPECT_NE(Find(ps, n), nullptr) << n;
   auto value = [&](const char* premise, const char* field) {
     for (const auto& [f, v] : Find(ps, premise)->settings)
@@ -65,12 +76,19 @@ TEST(Premises, EachNamesRealFieldsWithTheValuesVerifyUsed) {
   EXPECT_EQ(value("perception", "synthesis.margin_roll"), "1.5");
   EXPECT_EQ(value("perception", "synthesis.error_margin"), "1.25");
   EXPECT_EQ(Find(ps, "perception")->status, "calibrated");
+  // The calibration's α, δ are the error model's own (the file verify loaded), not re-read.
+  EXPECT_EQ(value("perception", "errmodel.alpha"), "0.02");
+  EXPECT_EQ(value("perception", "errmodel.delta"), "0.05");
+  // A synthetic profile is assumed, bounded by its own settings.
+  const std::vector<Premise> syn = CertificatePremises(s, r, errormodel::ErrorProfile{});
+  EXPECT_EQ(Find(syn, "perception")->status, "assumed");
+  EXPECT_EQ(Find(syn, "perception")->settings.front().first, "synthetic_error.s0");
   EXPECT_EQ(Find(ps, "dynamics")->status, "assumed");
   EXPECT_EQ(Find(ps, "field_of_view")->status, "proved");
   EXPECT_EQ(Find(ps, "flights"), nullptr);
   // The field of view is only sampled where the cone proof fails on this funnel.
-  EXPECT_EQ(Find(CertificatePremises(s, RecordWithFov(false)), "field_of_view")->status, "sampled");
-  EXPECT_EQ(Find(CertificatePremises(s, VerifyRecord{}), "field_of_view")->status, "sampled");
+  EXPECT_EQ(Find(CertificatePremises(s, RecordWithFov(false), Calibrated(0.01, 0.01)), "field_of_view")->status, "sampled");
+  EXPECT_EQ(Find(CertificatePremises(s, VerifyRecord{}, Calibrated(0.01, 0.01)), "field_of_view")->status, "sampled");
 }
 
 TEST(Premises, CalibrationFlightsAddTheirOwnPremise) {
@@ -82,7 +100,7 @@ TEST(Premises, CalibrationFlightsAddTheirOwnPremise) {
   f.alpha = 0.01;
   f.delta = 0.01;
   r.flight_calibration = f;
-  const std::vector<Premise> ps = CertificatePremises(s, r);
+  const std::vector<Premise> ps = CertificatePremises(s, r, Calibrated(0.01, 0.01));
   const Premise* fl = Find(ps, "flights");
   ASSERT_NE(fl, nullptr);
   EXPECT_EQ(fl->status, "assumed");
