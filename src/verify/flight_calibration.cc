@@ -10,6 +10,7 @@
 #include "core/io.h"
 #include "core/json_io.h"
 #include "errormodel/calibration.h"
+#include "funnel/design_search.h"
 
 namespace rcvs::verify {
 
@@ -29,11 +30,10 @@ double ScoreFromJson(const json& v, const std::string& where) {
 // Which setting covers c_run: the bounds whose own order statistic exceeds c_design, each with
 // the margin it needs (m_b × c_run_b / c_design), else the global error_margin.
 std::string RaiseAdvice(const FlightCalibration& f) {
-  static const char* kField[4] = {"margin_scalar", "margin_roll", "margin_line_of_sight", "margin_rate"};
   std::string out;
   for (size_t b = 0; b < 4; ++b) {
     if (!(f.bound_c_run[b] > f.c_design)) continue;
-    out += std::string(out.empty() ? "" : ", ") + "synthesis." + kField[b] + " to at least " +
+    out += std::string(out.empty() ? "" : ", ") + funnel::BoundMarginField(static_cast<int>(b)) + " to at least " +
            (std::isfinite(f.bound_c_run[b]) ? FormatShort(f.bound_margins[b] * f.bound_c_run[b] / f.c_design, 4) : std::string("inf"));
   }
   if (out.empty()) return "raise synthesis.error_margin to at least " + FormatShort(f.c_run, 4);
