@@ -313,6 +313,14 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("verify", verify.flight_start, "flight_start", "", "D0, where the calibration flights start: uniform (in the volume of E_Q(t0)) or boundary (on its surface)"),
         RCVS_FIELD("verify", verify.vision_rate_hz, "vision_rate_hz", "Hz", "camera frame rate of the vision runs (one image per run per frame; docs/verify.md); at least 1/synthesis.control_period_s and a frame at every node").range(0, 1e3).open_lo(),
         // [seeds]
+        // [uncertainty]
+        RCVS_FIELD("uncertainty", uncertainty.inertia_fraction, "inertia_fraction", "", "the true inertia J is any symmetric matrix with ||J - ego.inertia_kg_m2||_2 <= this x its largest principal moment (docs/theory.md The real world in the proof)").range(0, 1),
+        RCVS_FIELD("uncertainty", uncertainty.gravity_gradient, "gravity_gradient", "", "bound the gravity-gradient torque of the orbit on the inertia set in the proof (and fly it in the Monte Carlo)"),
+        RCVS_FIELD("uncertainty", uncertainty.torque_residual_Nm, "torque_residual_Nm", "N m", "bound on the norm of every other environmental torque (drag, solar pressure, magnetic)").range(0, 1e4),
+        RCVS_FIELD("uncertainty", uncertainty.actuator_scale, "actuator_scale", "", "scale-factor error of each wheel: the applied torque is (1 + s_i) u_i + b_i with |s_i| <= this").range(0, 0.5),
+        RCVS_FIELD("uncertainty", uncertainty.actuator_bias_Nm, "actuator_bias_Nm", "N m", "bias of each wheel's torque, |b_i| <= this").range(0, 1e4),
+        RCVS_FIELD("uncertainty", uncertainty.latency_s, "latency_s", "s", "longest time from a frame's exposure to the torque it commands").range(0, 10),
+        RCVS_FIELD("uncertainty", uncertainty.dropped_frames, "dropped_frames", "", "up to this many consecutive frames may be lost (the longest gap is (k + 1) synthesis.control_period_s)").range(0, 100),
         RCVS_FIELD("seeds", seeds.base, "base", "", "base random seed; every stage derives its own stream from it (StageSeed, src/core/seeds.h)").range(0, 9.007199254740992e15),
     };
     std::vector<Field> out;
@@ -706,6 +714,11 @@ std::optional<std::string> Scenario::Validate() const {
     return "ego.inertia_kg_m2: principal moments " + fmt(lam[0]) + ", " + fmt(lam[1]) + ", " + fmt(lam[2]) +
            " violate the triangle inequality J1 + J2 >= J3 of a rigid body";
   }
+  // The inertia set must hold only positive-definite inertias: ‖J − J̄‖₂ ≤ f λmax < λmin.
+  if (uncertainty.inertia_fraction * lam[2] >= lam[0]) {
+    return "uncertainty.inertia_fraction: " + fmt(uncertainty.inertia_fraction) + " of the largest principal moment (" +
+           fmt(lam[2]) + " kg m^2) reaches the smallest (" + fmt(lam[0]) + "); the inertia set must stay positive definite";
+  }
   if (target.sigma_TH.norm() > 1.0) return "target.sigma_TH: |sigma| must be <= 1 (use the shadow set)";
   if (auto err = ValidateCamera(camera)) return err;
   const double half_fov = camera.MinHalfFovDeg();
@@ -753,6 +766,14 @@ std::optional<std::string> Scenario::Validate() const {
   // The campaigns fly the loop the certificate covers (docs/theory.md § Sampled-data feedback):
   // frames at every node time and at most h apart, so h is at most an interval and each
   // campaign's period divides the interval and is at most h.
+  // The campaigns apply a frame's measurement latency_s after its exposure, before the next frame.
+  for (const auto& [name, rate] : {std::pair<const char*, double>{"verify.control_rate_hz", verify.control_rate_hz},
+                                   {"verify.vision_rate_hz", verify.vision_rate_hz}}) {
+    if (uncertainty.latency_s * rate >= 1.0) {
+      return "uncertainty.latency_s: " + fmt(uncertainty.latency_s) + " s is not shorter than the frame period of " + name +
+             " (" + fmt(1.0 / rate) + " s); the Monte Carlo flies one frame in flight at a time";
+    }
+  }
   if (synthesis.control_period_s > 0.0) {
     const double h = synthesis.control_period_s, dt_node = horizon.duration_s / (horizon.nodes - 1);
     if (h > dt_node * (1 + 1e-12)) {

@@ -425,6 +425,29 @@ struct VerifyConfig {
   FlightStart flight_start = FlightStart::kUniform;  ///< D0 on E_Q(t0)
 };
 
+/// What the flying spacecraft may differ by from the model the funnel is proved for, each a
+/// bounded term of the proof (docs/theory.md § The real world in the proof; the defaults and why:
+/// docs/funnel.md § The real world).
+struct UncertaintyConfig {
+  /// [-] the true inertia J is any symmetric matrix with ‖J − J̄‖₂ ≤ f λmax(J̄), J̄ =
+  /// ego.inertia_kg_m2 (±f on each principal moment; a product of inertia up to p of λmax moves
+  /// ‖J − J̄‖₂ by at most 2p λmax, so f covers moments to f − 2p and products to p together).
+  double inertia_fraction = 0.0;
+  bool gravity_gradient = true;      ///< bound the gravity-gradient torque of the orbit on the inertia set
+  double torque_residual_Nm = 1e-4;  ///< [N·m] ‖τ_res‖ ≤ this: every other environmental torque
+  double actuator_scale = 0.0;       ///< [-] |s_i| ≤ this: the wheels apply (1 + s_i)u_i + b_i
+  double actuator_bias_Nm = 1e-4;    ///< [N·m] |b_i| ≤ this
+  double latency_s = 0.02;           ///< [s] τ̄: from a frame's exposure to the torque it commands
+  int dropped_frames = 0;            ///< [-] k: up to k consecutive frames may be lost
+
+  /// [s] the oldest measurement the law may still be applying: (k + 1) h + τ̄ (h the frame period).
+  double MeasurementAge(double h) const { return (dropped_frames + 1) * h + latency_s; }
+  /// Whether a frame is no longer guaranteed at every node time, on time.
+  bool LateOrLostFrames() const { return latency_s > 0.0 || dropped_frames > 0; }
+  /// The exact model: every bound 0, no gravity gradient (a funnel proved before [uncertainty]).
+  static UncertaintyConfig None() { return {0.0, false, 0.0, 0.0, 0.0, 0.0, 0}; }
+};
+
 struct SeedsConfig {
   std::int64_t base = 1;  ///< [-] base seed; every stage derives its own stream from it
 };
@@ -449,6 +472,7 @@ struct Scenario {
   SynthesisConfig synthesis;
   SyntheticErrorConfig synthetic_error;
   VerifyConfig verify;
+  UncertaintyConfig uncertainty;
   SeedsConfig seeds;
 
   /// Cross-field checks (the per-field ranges are checked while parsing).  Returns the one-line

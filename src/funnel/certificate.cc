@@ -31,6 +31,32 @@ std::array<double, 4> BoundMarginsFromJson(const nlohmann::json& j, const std::s
   return m;
 }
 
+nlohmann::json UncertaintyToJson(const UncertaintyConfig& u) {
+  return {{"inertia_fraction", u.inertia_fraction}, {"gravity_gradient", u.gravity_gradient},
+          {"torque_residual_Nm", u.torque_residual_Nm}, {"actuator_scale", u.actuator_scale},
+          {"actuator_bias_Nm", u.actuator_bias_Nm}, {"latency_s", u.latency_s}, {"dropped_frames", u.dropped_frames}};
+}
+
+UncertaintyConfig UncertaintyFromJson(const nlohmann::json& j, const std::string& src) {
+  if (!j.is_object()) throw InputError(src + ": not an object");
+  UncertaintyConfig u;
+  u.inertia_fraction = JsonNumber(j, "inertia_fraction", src);
+  u.gravity_gradient = JsonBool(j, "gravity_gradient", src);
+  u.torque_residual_Nm = JsonNumber(j, "torque_residual_Nm", src);
+  u.actuator_scale = JsonNumber(j, "actuator_scale", src);
+  u.actuator_bias_Nm = JsonNumber(j, "actuator_bias_Nm", src);
+  u.latency_s = JsonNumber(j, "latency_s", src);
+  const double k = JsonNumber(j, "dropped_frames", src);
+  if (!(k >= 0.0 && k <= 100.0 && k == std::floor(k))) throw InputError(src + ".dropped_frames: " + FormatFull(k) + " is not a whole number 0-100");
+  u.dropped_frames = static_cast<int>(k);
+  for (const auto& [key, v] : {std::pair<const char*, double>{"inertia_fraction", u.inertia_fraction},
+                               {"torque_residual_Nm", u.torque_residual_Nm}, {"actuator_scale", u.actuator_scale},
+                               {"actuator_bias_Nm", u.actuator_bias_Nm}, {"latency_s", u.latency_s}}) {
+    if (!(v >= 0.0) || !std::isfinite(v)) throw InputError(src + "." + key + ": " + FormatFull(v) + " is not a finite value >= 0");
+  }
+  return u;
+}
+
 using nlohmann::json;
 
 namespace {
@@ -91,6 +117,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
   j["error_margin"] = c.error_scale;
   // Each bound's own margin on top of it (synthesis.margin_*, or the design flights' choice).
   j["bound_margins"] = BoundMarginsToJson(p.bound_margins());
+  j["uncertainty"] = UncertaintyToJson(p.scenario().uncertainty);
   j["entry_fraction"] = p.scenario().synthesis.entry_fraction;
   if (std::isfinite(fs.entry_max_log_det_Q0)) j["entry_max_log_det_Q0_scaled"] = fs.entry_max_log_det_Q0;
   j["nonlinearity_channel"] = std::string(EnumName(p.channel()));
@@ -101,6 +128,8 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
   j["G"] = Mat(p.G());
   j["G_tilde"] = Mat(p.G_tilde());
   j["lambda_V"] = c.lambda_V;
+  // The real world's input channel ε (docs/theory.md § The real world in the proof).
+  j["input_gain"] = c.input_gain;
   j["eps_setting"] = c.eps_setting;
   j["k_bar"] = c.k_bar;
   j["converged"] = fs.converged;
@@ -170,7 +199,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
     if (jv < static_cast<int>(fs.remainder.size())) {
       const RemainderBound& rb = fs.remainder[jv];
       o["gamma_terms"] = {{"linearisation", rb.linearisation}, {"higher_order", rb.higher_order},
-                          {"defect", rb.defect}, {"gamma_direct", rb.gamma_direct},
+                          {"defect", rb.defect}, {"disturbance", rb.disturbance}, {"gamma_direct", rb.gamma_direct},
                           {"sigma_nom_max", rb.sigma_nom_max}, {"omega_nom_max", rb.omega_nom_max},
                           {"rho_sigma", rb.rho_sigma}, {"rho_omega", rb.rho_omega}};
     }
@@ -185,6 +214,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
     o["offset"] = sol.multipliers[jv].offset;
     o["defect_multiplier"] = sol.multipliers[jv].defect;
     o["defect_bound"] = c.defect[jv];
+    o["input_error_slope"] = jv < static_cast<int>(c.input_error_slope.size()) ? c.input_error_slope[jv] : 0.0;
     o["eps"] = c.eps[jv];
     o["beta"] = c.beta[k];
     o["beta_interval"] = c.beta_interval[jv];
@@ -275,7 +305,8 @@ json GainsToJson(const FunnelProblem& p, const QProblemSolution& sol) {
   j["control_period_s"] = p.control_period();
   j["between_frames"] =
       "y(t_k) = the frame's measurement; for t_k <= t < t_k+1: dy/dt = (A(t) + B K(t)) y, A(t) first-order hold of the "
-      "nodes' A, B below; frames at every node time and at most control_period_s apart (0: continuous-time feedback)";
+      "nodes' A, B below; frames at every node time and at most control_period_s apart (0: continuous-time feedback); "
+      "with a latency or lost frames (funnel.json uncertainty) y is the last frame received, propagated from its exposure time t_k";
   j["B"] = Mat(p.B_phys());
   j["scaling"] = Vec(p.D().diagonal());
   j["control_scaling"] = Vec(p.Du().diagonal());
@@ -543,6 +574,8 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
   sol.constants.error_scale = JsonNumber(j, "error_margin", src);
   sol.constants.k_bar = JsonNumber(j, "k_bar", src);
   sol.constants.C_mu = JsonMatrix(j, "C_mu", 6, 6, src);
+  // A file without the input channel was proved without [uncertainty].
+  sol.constants.input_gain = j.contains("input_gain") ? JsonNumber(j, "input_gain", src) : 0.0;
   for (int k = 0; k < n; ++k) {
     const auto& o = nodes[k];
     const std::string w = src + ": nodes[" + std::to_string(k) + "]";
@@ -560,6 +593,7 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
       sol.multipliers.back().offset = JsonNumber(o, "offset", w);
       sol.multipliers.back().defect = JsonNumber(o, "defect_multiplier", w);
       sol.constants.defect.push_back(JsonNumber(o, "defect_bound", w));
+      sol.constants.input_error_slope.push_back(o.contains("input_error_slope") ? JsonNumber(o, "input_error_slope", w) : 0.0);
       sol.constants.s_q.push_back(JsonNumber(o, "s_q", w));
       sol.constants.R.push_back(JsonNumber(o, "R", w));
       sol.constants.eps.push_back(JsonNumber(o, "eps", w));

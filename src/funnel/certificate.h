@@ -27,6 +27,11 @@ namespace rcvs::funnel {
 nlohmann::json BoundMarginsToJson(const std::array<double, 4>& margins);
 std::array<double, 4> BoundMarginsFromJson(const nlohmann::json& j, const std::string& source);
 
+/// funnel.json `uncertainty`: the [uncertainty] settings the funnel is proved with (docs/theory.md
+/// § The real world in the proof); a file without it was proved with none (every field 0, false).
+nlohmann::json UncertaintyToJson(const UncertaintyConfig& u);
+UncertaintyConfig UncertaintyFromJson(const nlohmann::json& j, const std::string& source);
+
 nlohmann::json FunnelToJson(const FunnelProblem& problem, const FunnelSynthesis& synthesis,
                             const guidance::NominalTrajectory& nominal);
 

@@ -86,12 +86,20 @@ void ExplainInfeasibleStart(const FunnelProblem& p, QProblemInput in, const sdp:
 // Q-problem solution (SolveQProblem), and verify re-proves γ on the bound the file records.
 constexpr double kExitBoundKeep = 0.25;
 
+// The offset d̄_j = defect + [uncertainty] disturbance of each interval (formulation "iss").
+std::vector<double> Offsets(const std::vector<RemainderBound>& remainder) {
+  std::vector<double> d;
+  for (const RemainderBound& rb : remainder) d.push_back(rb.offset());
+  return d;
+}
+
 void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
                  QProblemInput in, FunnelSynthesis* out) {
   const auto& syn = p.scenario().synthesis;
   const bool iss = syn.formulation == Formulation::kIss;
   in.bound = out->bound;
   in.gamma = out->solution.gamma;
+  if (iss) in.defect = out->solution.constants.defect;
   in.entry_floor = syn.entry_fraction * std::exp(out->solution.log_det_Q0 / 6.0);
   const double sigma_s = p.scenario().scaling.sigma_scale;
   const double p_perp = p.nodes().back().sigma_nom.tail<2>().norm();
@@ -145,6 +153,8 @@ void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, cons
     std::vector<RemainderBound> remainder = RigorousRemainderBound(p, q.bound, iss ? 0.0 : q.mu);
     q.gamma.clear();
     for (const RemainderBound& rb : remainder) q.gamma.push_back(rb.gamma);
+    // The offset d̄ on the new bound (the disturbance's rate bound shrinks with it).
+    if (iss) q.defect = Offsets(remainder);
     QProblemSolution tight = SolveQProblem(p, q, backend, opt.solver);
     if (!tight.ok()) {
       why = "refinement " + std::to_string(round) + ": " + tight.message;
@@ -207,8 +217,9 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   auto start_of = [&](const QProblemInput& q) { return iss ? q.offset_budget : q.mu; };
   const char* start_name = iss ? "alpha" : "mu";
   if (iss) {
-    // The defect d̄ does not depend on the bound: the γ = 0 start pays it too.
-    for (const RemainderBound& rb : RigorousRemainderBound(p, in.bound, 0.0)) in.defect.push_back(rb.defect);
+    // The offset d̄ on Q_max: the defect does not depend on the bound, the [uncertainty]
+    // disturbance only through its rate bound, so the γ = 0 start pays both on the largest bound.
+    in.defect = Offsets(RigorousRemainderBound(p, in.bound, 0.0));
   }
 
   auto record = [&](int it, const QProblemSolution& sol, const MProblemResult* mp, double qs) {
@@ -289,11 +300,12 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
             [](const QProblemSolution& a, const QProblemSolution& b) { return a.log_det_Q0 > b.log_det_Q0; });
   const double q0_seconds = qc.Seconds();
   std::optional<QProblemInput> last_infeasible;  // of the γ > 0 iterations, for the diagnosis
-  const std::vector<double> gamma0 = in.gamma;
+  const std::vector<double> gamma0 = in.gamma, defect0 = in.defect;
   for (size_t c = 0; c < starts.size() && !out.converged; ++c) {
     QProblemSolution sol = starts[c];
     set_start(&in, iss ? sol.constants.offset_budget : sol.constants.mu);
     in.gamma = gamma0;
+    in.defect = defect0;
     out.mu = start_of(in);
     for (size_t k = 0; k < in.bound.size(); ++k) in.bound[k] = out.original[k].Q_max;
     record(0, sol, nullptr, c == 0 ? q0_seconds : 0.0);
@@ -311,6 +323,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       out.remainder = RigorousRemainderBound(p, in.bound, iss ? 0.0 : in.mu);
       in.gamma.clear();
       for (const RemainderBound& rb : out.remainder) in.gamma.push_back(rb.gamma);
+      if (iss) in.defect = Offsets(out.remainder);  // d̄ on the bound γ is proved on
       Stopwatch qk;
       sol = SolveQProblem(p, in, backend, opt.solver);
       record(it, sol, &out.mproblem, qk.Seconds());

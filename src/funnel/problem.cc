@@ -72,6 +72,11 @@ FunnelProblem::FunnelProblem(const Scenario& s, const guidance::NominalTrajector
   B_phys_ = body_.InputJacobian();
   B_ = D_ * B_phys_ * Du_.inverse();
 
+  // The HCW relative orbit (docs/frames.md) has |x| ≤ ρx, |y| ≤ |ρy| + 2ρx, |z| ≤ ρz at every t;
+  // the rows' own ranges too, for a nominal that left the ellipse.
+  const RelativeOrbitConfig& ro = s.relative_orbit;
+  max_range_m_ = std::hypot(std::hypot(ro.rho_x_m, std::abs(ro.rho_y_m) + 2.0 * std::abs(ro.rho_x_m)), ro.rho_z_m);
+  for (const auto& row : nominal.samples) max_range_m_ = std::max(max_range_m_, row.r_BT_H.norm());
   const int n = s.horizon.nodes;
   const double T = s.horizon.duration_s;
   if (nominal_.tf() < T - 1e-9) throw InputError("nominal.csv: ends at t = " + std::to_string(nominal_.tf()) + " s before the horizon");
@@ -105,15 +110,17 @@ FunnelProblem::FunnelProblem(const Scenario& s, const guidance::NominalTrajector
   for (int j = 0; j + 1 < n; ++j) {
     FunnelInterval iv;
     // The frames include every node time (docs/theory.md § Sampled-data feedback), so the frame fed
-    // back at t ∈ [t_j, t_j+1) was taken in the same interval.
-    const double t0 = nodes_[j].t, t1 = nodes_[j + 1].t;
+    // back at t ∈ [t_j, t_j+1) was taken in the same interval — unless frames may be late or lost
+    // (§ The real world in the proof): then it was exposed at most the reach back r before t_j,
+    // and the interval's bound covers the errors of [t_j − r, t_j+1].
+    const double t0 = std::max(nodes_.front().t, nodes_[j].t - frame_reach_back()), t1 = nodes_[j + 1].t;
     iv.s = errors.MaxSlope(t0, t1);
     iv.l = errors.MaxOffset(t0, t1);
     // Per-channel bounds in one basis for the interval: T = T(σ̄(t_mid)).  A stamp's bound is in
     // its own basis T_i; ‖P_c ẽ‖ ≤ ‖P_c,i ẽ‖ + ‖(T − T_i)ẽ‖ ≤ s_c,i‖η̃‖ + l_c,i + δ Σ_c'(s_c'‖η̃‖ + l_c')
     // with ‖ẽ‖ ≤ Σ_c' ‖P_c',i ẽ‖.  δ bounds the basis change over the interval's stamps and every t
     // of the interval (the nominal rotates slowly: δ ~ 1e-3 per 2 s interval).
-    iv.basis = errormodel::ErrorChannelBasis(nominal_.State(0.5 * (t0 + t1)).head<3>());
+    iv.basis = errormodel::ErrorChannelBasis(nominal_.State(0.5 * (nodes_[j].t + t1)).head<3>());
     double delta = 0.0;
     auto widen = [&](double t) {
       const Mat6 dT = errormodel::ErrorChannelBasis(nominal_.State(std::clamp(t, 0.0, nominal_.tf())).head<3>()) - iv.basis;

@@ -91,6 +91,8 @@ class FunnelProblem {
   const errormodel::ErrorProfile& errors() const { return errors_; }
   const guidance::NominalInterpolator& nominal() const { return nominal_; }
   const dynamics::RigidBody& body() const { return body_; }
+  /// [m] the largest ego–target range of the nominal's rows (the gravity gradient's R_min).
+  double max_range_m() const { return max_range_m_; }
 
   /// synthesis.margin_* in the order of SynthesisConfig::BoundMargins (scalar, then the channels).
   std::array<double, 4> bound_margins() const { return scenario_.synthesis.BoundMargins(); }
@@ -105,6 +107,14 @@ class FunnelProblem {
   /// [s] h = synthesis.control_period_s: the longest time between two frames the funnel covers
   /// (the frames include every node time).
   double control_period() const { return scenario_.synthesis.control_period_s; }
+  /// [s] the oldest measurement the law may be applying at any t: (k + 1)h + τ̄ with k =
+  /// uncertainty.dropped_frames and τ̄ = uncertainty.latency_s (docs/theory.md § The real world in
+  /// the proof); the sampled-data hold covers a prediction over this long.
+  double measurement_age() const { return scenario_.uncertainty.MeasurementAge(control_period()); }
+  /// [s] how long before an interval's start the frame fed back in it may have been exposed: 0
+  /// when every node's frame arrives on time, else the measurement age.  Each interval's error
+  /// bound and hold constants cover [t_j − reach back, t_j+1].
+  double frame_reach_back() const { return scenario_.uncertainty.LateOrLostFrames() ? measurement_age() : 0.0; }
   /// Fixed gain K̃(t) (scaled, first-order hold between the nodes); only when fixed_gain().
   MatX FixedGainAt(double t) const;
   const MatX& E() const { return E_; }
@@ -132,6 +142,7 @@ class FunnelProblem {
   Mat63 B_, B_phys_;
   NonlinearityChannel channel_;
   GainSource gain_;
+  double max_range_m_ = 0.0;
   MatX E_, F_, G_, G_tilde_;
 };
 

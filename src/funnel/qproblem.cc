@@ -13,6 +13,7 @@
 #include "core/log.h"
 #include "dynamics/mrp.h"
 #include "funnel/internal/qproblem_build.h"
+#include "funnel/remainder_bound.h"
 #include "guidance/pointing.h"
 
 namespace rcvs::funnel {
@@ -57,6 +58,7 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
   // One ν for all nodes: with ν constant the gain LMI is linear along each interval, so
   // 2νQ(t) − ν²I ⪯ Q(t)² gives ‖Y(t)Q(t)⁻¹‖ ≤ k̄ on the whole interval, not only at nodes.
   c.nu.assign(n, nu);
+  c.input_gain = InputGainFraction(p.scenario());
   c.held = SampledDataErrorBounds(p, in.bound, c.k_bar, in.error_scale);
   c.hold_failure = SampledDataFailure(p, c.held);
   for (int j = 0; j + 1 < n; ++j) {
@@ -71,6 +73,36 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
     // Formulation "iss": the Minkowski split e = e^s + e^l (‖e^s‖ ≤ s‖η‖, ‖e^l‖ ≤ l) is exact, so
     // s_q = s², R = l² and ε is not used (recorded as 0); the defect is the interval's d̄.
     c.defect.push_back(iss && j < static_cast<int>(in.defect.size()) ? in.defect[j] : 0.0);
+    {
+      // The error's share of the real world's input channel: ‖E_ω B̃_ω K̃ ẽ‖ ≤ ε Σ_c k_c ‖P_c ẽ‖ ≤
+      // ε Σ_c k_c (s'_c‖η̃‖ + l'_c), k_c = max of the nodes' ‖B̃K̃P_cᵀ‖ (‖B̃‖k̄(s'‖η̃‖ + l') for an
+      // LMI gain): its slope a column, its offset joins d̄ ("iss") or the slope over √μ ("paper").
+      double slope = 0.0, offset = 0.0;
+      if (c.input_gain > 0.0) {
+        if (p.fixed_gain()) {
+          for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+            const MatX Pt = p.intervals()[j].basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
+            double kc = 0.0;
+            for (const int k : {j, j + 1})
+              kc = std::max(kc, Eigen::JacobiSVD<MatX>(p.B() * p.nodes()[k].K_fixed * Pt).singularValues()(0));
+            slope += kc * iv.s_c[ch];
+            offset += kc * iv.l_c[ch];
+          }
+        } else {
+          const double kb = Eigen::JacobiSVD<MatX>(MatX(p.B())).singularValues()(0) * c.k_bar;
+          slope = kb * iv.s;
+          offset = kb * iv.l;
+        }
+        slope *= c.input_gain;
+        offset *= c.input_gain;
+        if (iss) {
+          c.defect.back() += offset;
+        } else {
+          slope += offset / std::sqrt(c.mu);
+        }
+      }
+      c.input_error_slope.push_back(slope);
+    }
     double eps = syn.eps;
     if (!(eps > 0.0)) eps = std::clamp(iv.l / std::max(iv.s * std::sqrt(lam_max), 1e-300), 1e-12, 1e12);
     if (iss) eps = 0.0;

@@ -124,6 +124,13 @@ struct QProblemConstants {
   /// s², s_c² and R, R_c are l², l_c² (the Minkowski split needs no Young inequality), eps 0; μ 0.
   double offset_budget = 0.0;
   std::vector<double> defect;
+  /// The real world's input channel (docs/theory.md § The real world in the proof): the feedback
+  /// torque is applied as (I + E_ω)B̃ξ̃, ‖E_ω‖ ≤ ε = input_gain (InputGainFraction), so the rate
+  /// rows carry w₁ with ‖w₁‖ ≤ ε‖B̃K̃η̃‖ and w₂ with ‖w₂‖ ≤ input_error_slope_j ‖η̃‖ (+ the
+  /// offset ε Σ_c k_c l'_c, in `defect` for "iss", over √μ in the slope for "paper"), each a
+  /// column with the remainder's multiplier τ.  0: no columns.
+  double input_gain = 0.0;
+  std::vector<double> input_error_slope;
   double error_scale = 1.0;  ///< the factor every perception bound was multiplied by (synthesis.error_margin)
 };
 

@@ -28,6 +28,46 @@ double EulerQuadraticBound(const Mat3& J) {
   return (lam.maxCoeff() - lam.minCoeff()) / (2.0 * lam.minCoeff());
 }
 
+namespace {
+struct InertiaSet {
+  double lmin, lmax, delta, ell;
+};
+InertiaSet InertiaSetOf(const Scenario& s) {
+  const Eigen::Vector3d lam = Eigen::SelfAdjointEigenSolver<Mat3>(s.ego.inertia_kg_m2).eigenvalues();
+  InertiaSet i{lam.minCoeff(), lam.maxCoeff(), 0.0, 0.0};
+  i.delta = s.uncertainty.inertia_fraction * i.lmax;  // ‖ΔJ‖₂ ≤ δ
+  i.ell = i.lmin - i.delta;                            // λmin(J) ≥ ℓ (Weyl), so ‖J⁻¹‖ ≤ 1/ℓ
+  return i;
+}
+}  // namespace
+
+double InputGainFraction(const Scenario& s) {
+  const InertiaSet i = InertiaSetOf(s);
+  // E_ω = J⁻¹(S J̄ − ΔJ): ‖S J̄‖ ≤ s̄ λmax(J̄), ‖ΔJ‖ ≤ δ, ‖J⁻¹‖ ≤ 1/ℓ.
+  return (i.delta + s.uncertainty.actuator_scale * i.lmax) / i.ell;
+}
+
+DisturbanceBound BoundedDisturbance(const Scenario& s, double omega_bound_rad_s, double u_nom_Nm, double range_max_m) {
+  const UncertaintyConfig& u = s.uncertainty;
+  const InertiaSet i = InertiaSetOf(s);
+  DisturbanceBound d;
+  // J⁻¹ − J̄⁻¹ = −J⁻¹ ΔJ J̄⁻¹, on the nominal torque.
+  const double inv_diff = i.delta / (i.ell * i.lmin);
+  d.inertia_torque = inv_diff * u_nom_Nm;
+  // J⁻¹(ω × Jω) − J̄⁻¹(ω × J̄ω) = J⁻¹(ω × ΔJω) + (J⁻¹ − J̄⁻¹)(ω × J̄ω), and
+  // ‖ω × J̄ω‖ = ‖ω × (J̄ − cI)ω‖ ≤ (λmax − λmin)/2 ‖ω‖² (c the mid-moment).
+  const double w2 = omega_bound_rad_s * omega_bound_rad_s;
+  d.inertia_gyro = w2 * (i.delta / i.ell + inv_diff * 0.5 * (i.lmax - i.lmin));
+  d.actuator = (u.actuator_scale * u_nom_Nm + std::sqrt(3.0) * u.actuator_bias_Nm) / i.ell;
+  if (u.gravity_gradient) {
+    // τ_gg = 3μ/R³ r̂ × Jr̂, ‖r̂ × Jr̂‖ ≤ (λmax(J) − λmin(J))/2 ≤ (λmax − λmin)(J̄)/2 + δ.
+    const double R = s.orbit.SemiMajorAxis() - range_max_m;
+    d.gravity_gradient = 3.0 * s.orbit.mu_m3_s2 / (R * R * R) * (0.5 * (i.lmax - i.lmin) + i.delta) / i.ell;
+  }
+  d.residual = u.torque_residual_Nm / i.ell;
+  return d;
+}
+
 std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& p, const std::vector<Mat6>& bound, double mu) {
   static const Eigen::MatrixXd kCubic = BernsteinFromValues(3);    // x̄ on a row segment
   static const Eigen::MatrixXd kSextic = BernsteinFromValues(6);   // A(x̄(t)): bilinear in (σ̄, ω̄), quadratic in σ̄
@@ -118,10 +158,14 @@ std::vector<RemainderBound> RigorousRemainderBound(const FunnelProblem& p, const
       rb.defect = std::max(rb.defect, pb.defect);
       worst = std::max(worst, pb.linearisation + higher);
     }
+    // The real world's offset (docs/theory.md § The real world in the proof) on E_bound: body rates
+    // up to sup|ω̄| + ω_s ρ_ω, the interval's nominal torque; only the ω rows, scaled by 1/ω_s.
+    rb.disturbance = BoundedDisturbance(p.scenario(), rb.omega_nom_max + omega_s * ro, nom.MaxAbsTorque(tj, tj1).norm(),
+                                        p.max_range_m()).total() / omega_s * (1.0 + kRoundoffInflation);
     // Outside the μ-region ‖d̃‖ ≤ (‖d̃‖/√μ)‖η̃‖, so the defect joins the direct channel's ratio
     // (formulation "paper"); μ ≤ 0 (formulation "iss"): the defect is its own offset d̄ of the
     // Q-problem (docs/theory.md § Bounded-disturbance form) and γ bounds ‖g̃‖/‖η̃‖ alone.
-    rb.gamma_direct = (worst + (mu > 0.0 ? rb.defect / std::sqrt(mu) : 0.0)) * (1.0 + kRoundoffInflation);
+    rb.gamma_direct = (worst + (mu > 0.0 ? rb.offset() / std::sqrt(mu) : 0.0)) * (1.0 + kRoundoffInflation);
     rb.gamma = rb.gamma_direct * (p.channel() == NonlinearityChannel::kDirect ? 1.0 : channel_factor);
   }
   return out;

@@ -28,9 +28,40 @@ struct RemainderBound {
   double omega_nom_max = 0.0;  ///< sup_t |ω̄(t)| [rad/s]
   double rho_sigma = 0.0;      ///< √λmax of the bound's σ block (scaled), max of the two nodes
   double rho_omega = 0.0;      ///< √λmax of the bound's ω block (scaled)
-  double gamma_direct = 0.0;   ///< Λ + higher_order + defect/√μ: sup ‖g̃ − d̃‖/‖η̃‖ (μ ≤ 0: Λ + higher_order)
+  double gamma_direct = 0.0;   ///< Λ + higher_order + offset()/√μ: sup ‖g̃ − d̃ − d̃_u‖/‖η̃‖ (μ ≤ 0: Λ + higher_order)
   double gamma = 0.0;          ///< in the problem's channel: γ_direct·‖E⁺‖/σmin(F) for "paper"
+  /// sup ‖D Δ₀‖ (scaled) of the real world's difference from the model on E_bound that is not
+  /// proportional to the feedback torque ([uncertainty]: BoundedDisturbance / ω_s)
+  double disturbance = 0.0;
+  /// The bounded disturbance the proof carries: the defect and the real world's difference
+  /// together (the offset d̄ of formulation "iss"; d̄/√μ in γ for "paper"; 2d in the hold).
+  double offset() const { return defect + disturbance; }
 };
+
+/// The real world's difference from Eq. 57 in ω̇ [rad/s²] (docs/theory.md § The real world in the
+/// proof): with the true inertia J (‖J − J̄‖₂ ≤ δ = f λmax(J̄)), the wheels' torque (I + S)u + b
+/// (|s_i| ≤ s̄, |b_i| ≤ b̄), the gravity gradient τ_gg and a residual torque (‖τ_res‖ ≤ τ̄),
+///   Δ = J⁻¹((I + S)u + b + τ_gg + τ_res − ω × Jω) − J̄⁻¹(u − ω × J̄ω),   u = ū + ξ,
+/// and with ℓ = λmin(J̄) − δ ≤ λmin(J):
+///   Δ = E_ω J̄⁻¹ξ + Δ₀,  E_ω = J⁻¹(S J̄ − ΔJ),  ‖E_ω‖ ≤ ε = (δ + s̄ λmax(J̄))/ℓ  (InputGainFraction),
+/// the feedback's part proportional to its own torque (a channel of the Q-problem), and the rest
+/// ‖Δ₀‖ ≤ the sum of these terms for ‖ū‖ ≤ u_nom and ‖ω‖ ≤ ω_b (an offset).
+struct DisturbanceBound {
+  double inertia_torque = 0.0;    ///< ‖(J⁻¹ − J̄⁻¹)ū‖ ≤ δ/(ℓ λmin(J̄)) u_nom
+  double inertia_gyro = 0.0;      ///< ω_b² δ/ℓ (1 + (λmax − λmin)(J̄)/(2 λmin(J̄)))
+  double actuator = 0.0;          ///< (s̄ u_nom + √3 b̄)/ℓ
+  double gravity_gradient = 0.0;  ///< 3 μ/R_min³ ((λmax − λmin)(J̄)/2 + δ)/ℓ
+  double residual = 0.0;          ///< τ̄/ℓ
+  double total() const { return inertia_torque + inertia_gyro + actuator + gravity_gradient + residual; }
+};
+
+/// The offset part for body rates up to omega_bound [rad/s], the nominal torque ‖ū‖ ≤ u_nom [N·m]
+/// and the ego at least R_min = a − range_max from the Earth's centre (a the target's orbit
+/// radius, range_max [m] the largest ego–target range).
+DisturbanceBound BoundedDisturbance(const Scenario& s, double omega_bound_rad_s, double u_nom_Nm, double range_max_m);
+
+/// ε = (δ + s̄ λmax(J̄))/(λmin(J̄) − δ): ‖E_ω‖ of the feedback torque's own error (above).
+double InputGainFraction(const Scenario& s);
 
 /// sup over unit w of ‖J⁻¹((Jw) × w)‖ is at most ‖J⁻¹‖₂ (λmax(J) − λmin(J))/2, because
 /// (Jw) × w = ((J − cI)w) × w for every c.

@@ -20,7 +20,10 @@ double SampledDataBound::longest_period() const {
 
 std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, const std::vector<Mat6>& bound,
                                                      double k_bar, double error_scale) {
-  const double h = p.control_period();
+  // The longest prediction the law may run: a period, the frames lost in a row and the latency
+  // (docs/theory.md § The real world in the proof); h alone when every frame arrives on time.
+  const double h = p.measurement_age(), reach = p.frame_reach_back();
+  const double eps_u = InputGainFraction(p.scenario());
   const int m = p.num_nodes() - 1;
   std::vector<SampledDataBound> out(m);
   // The remainder's parts on E_bound; μ only enters its γ, which is not used here.
@@ -48,8 +51,11 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     if (!(h > 0.0)) continue;
     // A state at t ∈ [t_j, t_j+1) was measured at t_k ∈ [max(t_j, t − h), t]: the frames include
     // every node time.  The period lies in interval j, whose FOH data are convex combinations of
-    // nodes j and j+1 (a norm is convex along the FOH).
-    const int k0 = j, k1 = j + 1;
+    // nodes j and j+1 (a norm is convex along the FOH).  With late or lost frames t_k ≥ t_j − r:
+    // the nodes back to the one at or before t_j − r.
+    int k0 = j;
+    while (k0 > 0 && p.nodes()[k0].t > p.nodes()[j].t - reach) --k0;
+    const int k1 = j + 1;
     const double norm_B = Norm2(p.B());
     double a_s = 0.0, a_o = 0.0, kB = 0.0, a_cl = 0.0;
     double a_ss = 0.0, a_so = 0.0, a_os = 0.0, a_oo = 0.0;  // ‖blocks of Ã‖ (rows, columns σ/ω)
@@ -80,7 +86,7 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
       // Rows of the remainder: ‖[D(A(x̄) − A_FOH)D⁻¹]_rows‖ ≤ Λ, plus each block's Taylor terms.
       gs = std::max(gs, rem[i].linearisation + rem[i].higher_order_sigma);
       go = std::max(go, rem[i].linearisation + rem[i].higher_order_omega);
-      d = std::max(d, rem[i].defect);
+      d = std::max(d, rem[i].offset());  // the defect and the real world's difference
     }
     hb.a_sigma = a_s;
     hb.a_omega = a_o;
@@ -110,8 +116,12 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
       }
     }
     const double a = a_s + a_o + gs + go;
-    hb.b = kB * grow + err_s + kB * (grow - 1.0) * S;
-    hb.c0 = err_l + kB * (grow - 1.0) * L + 2.0 * d;
+    // The real world applies the feedback torque as (I + E_ω)B̃K̃ŷ, ‖E_ω‖ ≤ ε (docs/theory.md § The
+    // real world in the proof): the state's drift grows by the factor 1 + ε and the prediction
+    // error, whose dynamics the torque no longer leaves, gains ε‖B̃K̃ŷ‖ ≤ ε(b_K‖η̃_k‖ + c_K).
+    const double b_K = kB * grow + err_s + kB * (grow - 1.0) * S, c_K = err_l + kB * (grow - 1.0) * L;
+    hb.b = (1.0 + eps_u) * b_K;
+    hb.c0 = (1.0 + eps_u) * c_K + 2.0 * d;
     hb.phi = a > 1e-12 ? std::expm1(a * h) / a : h;
     hb.c1 = hb.phi * (a + hb.b);
     // sup over the period of ‖η̃(s)‖ ≤ (1 + c₁)‖η̃_k‖ + φc₀.
@@ -119,8 +129,8 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     // The prediction error: ė = Ãe − g̃ + d̃, e(t_k) = e_k, so E = ‖e − e_k‖ obeys
     // Ė ≤ a_A(‖e_k‖ + E) + (g_σ + g_ω) sup‖η̃‖ + 2‖d̃‖ (Grönwall with a_A = a_σ + a_ω).
     const double a_A = a_s + a_o, phi_A = a_A > 1e-12 ? std::expm1(a_A * h) / a_A : h;
-    hb.p = phi_A * (a_A * S + (gs + go) * eta_p);
-    hb.q = phi_A * (a_A * L + (gs + go) * eta_q + 2.0 * d);
+    hb.p = phi_A * (a_A * S + (gs + go) * eta_p + eps_u * b_K);
+    hb.q = phi_A * (a_A * L + (gs + go) * eta_q + 2.0 * d + eps_u * c_K);
     // Each block of rows integrated over at most h, with ‖e(s)‖ ≤ ‖e_k‖ + p‖η̃_k‖ + q.
     // Each block of rows integrated over at most h: ė_σ = Ã_σσe_σ + Ã_σωe_ω − g̃_σ + d̃_σ (and the
     // ω rows likewise), with ‖e_σ(s)‖ ≤ ‖e_k,σ‖ + E, ‖e_ω(s)‖ ≤ ‖e_k,ω‖ + E, and the error's
@@ -136,8 +146,8 @@ std::vector<SampledDataBound> SampledDataErrorBounds(const FunnelProblem& p, con
     }
     hb.p_sigma = h * (a_ss * (S_s + hb.p) + a_so * (S_o + hb.p) + gs * eta_p);
     hb.q_sigma = h * (a_ss * (L_s + hb.q) + a_so * (L_o + hb.q) + gs * eta_q + d);
-    hb.p_omega = h * (a_os * (S_s + hb.p) + a_oo * (S_o + hb.p) + go * eta_p);
-    hb.q_omega = h * (a_os * (L_s + hb.q) + a_oo * (L_o + hb.q) + go * eta_q + d);
+    hb.p_omega = h * (a_os * (S_s + hb.p) + a_oo * (S_o + hb.p) + go * eta_p + eps_u * b_K);
+    hb.q_omega = h * (a_os * (L_s + hb.q) + a_oo * (L_o + hb.q) + go * eta_q + d + eps_u * c_K);
     if (!hb.ok()) continue;
     // ‖η̃_k‖ ≤ (‖η̃(t)‖ + φc₀)/(1 − c₁) turns a bound in ‖η̃_k‖ into one in ‖η̃(t)‖.
     const double inv = 1.0 / (1.0 - hb.c1), shift = hb.phi * hb.c0 * inv;
@@ -159,11 +169,19 @@ std::string SampledDataFailure(const FunnelProblem& p, const std::vector<Sampled
     if (held[j].ok()) continue;
     double longest = INFINITY;
     for (const auto& hb : held) longest = std::min(longest, hb.longest_period());
-    return "synthesis.control_period_s: h = " + FormatShort(p.control_period()) +
-           " s is too long to certify: on interval " + std::to_string(j) + " (t = " + FormatShort(p.nodes()[j].t) +
+    // The age is (k + 1)h + τ̄: the h at which it reaches the longest age this funnel closes with.
+    const UncertaintyConfig& u = p.scenario().uncertainty;
+    const double h_max = (0.9 * longest - u.latency_s) / (u.dropped_frames + 1);
+    const std::string age = u.LateOrLostFrames() ? " (measurement age " + FormatShort(p.measurement_age()) +
+                                                       " s with uncertainty.latency_s and uncertainty.dropped_frames)"
+                                                 : "";
+    return "synthesis.control_period_s: h = " + FormatShort(p.control_period()) + " s is too long to certify" + age +
+           ": on interval " + std::to_string(j) + " (t = " + FormatShort(p.nodes()[j].t) +
            "-" + FormatShort(p.nodes()[j + 1].t) + " s) the state can drift by its own size within one period (c1 = " +
-           FormatShort(held[j].c1) + " >= 1; docs/theory.md § Sampled-data feedback); use at most about " +
-           FormatShort(0.9 * longest) + " s or a stiffer funnel";
+           FormatShort(held[j].c1) + " >= 1; docs/theory.md § Sampled-data feedback); " +
+           (h_max > 0.0 ? "use at most about " + FormatShort(h_max) + " s or a stiffer funnel"
+                        : "the latency alone exceeds the longest measurement age this funnel closes with (" +
+                              FormatShort(longest) + " s): lower uncertainty.latency_s or use a stiffer funnel");
   }
   return "";
 }

@@ -28,10 +28,12 @@ struct SampledDataBound {
   double g_omega = 0.0;  ///< [1/s] ‖g̃_ω‖ ≤ g_ω ‖η̃‖
   double defect = 0.0;   ///< [1/s] sup ‖d̃‖ of the interpolated nominal
   double a_cl = 0.0;     ///< [1/s] max ‖Ã + B̃K̃‖ (the predictor's growth)
-  /// [1/s] the held feedback's drift per ‖η̃(t_k)‖: ‖B̃K̃‖e^{a_cl h} + Σ_c ‖B̃K̃P_cᵀ‖s_c +
-  /// ‖B̃K̃‖(e^{a_cl h} − 1) S, S = Σ_c s_c
+  /// [1/s] the held feedback's drift per ‖η̃(t_k)‖: (1 + ε) b_K, b_K = ‖B̃K̃‖e^{a_cl h} +
+  /// Σ_c ‖B̃K̃P_cᵀ‖s_c + ‖B̃K̃‖(e^{a_cl h} − 1) S, S = Σ_c s_c, ε the real world's input gain
   double b = 0.0;
-  double c0 = 0.0;       ///< [1/s] Σ_c ‖B̃K̃P_cᵀ‖l_c + ‖B̃K̃‖(e^{a_cl h} − 1) L + 2 sup‖d̃‖
+  /// [1/s] (1 + ε) c_K + 2 sup‖d̃‖, c_K = Σ_c ‖B̃K̃P_cᵀ‖l_c + ‖B̃K̃‖(e^{a_cl h} − 1) L (d̃ the defect
+  /// and the real world's offset)
+  double c0 = 0.0;
   double phi = 0.0;      ///< [s] (e^{ah} − 1)/a, a = a_σ + a_ω + g_σ + g_ω
   double c1 = 0.0;       ///< [-] φ(a + b): ‖η̃(t_k)‖ ≤ (‖η̃(t)‖ + φ c₀)/(1 − c₁); must be < 1
   double p = 0.0, q = 0.0;              ///< ‖e(t) − e_k‖ ≤ p ‖η̃(t_k)‖ + q (all rows)

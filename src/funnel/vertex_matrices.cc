@@ -50,6 +50,18 @@ struct SchurColumnsNumeric {
   }
 };
 
+// G = [0; I₃]: the real world's input channel enters the rate rows.
+MatX RateRows() {
+  MatX G = MatX::Zero(6, 3);
+  G.bottomRows(3).setIdentity();
+  return G;
+}
+// The width of the input channel's columns on interval j (0 without [uncertainty]).
+int InputColumns(const QProblemConstants& c, int j) {
+  if (!(c.input_gain > 0.0)) return 0;
+  return 2 * 3 + (c.input_error_slope[j] > 0.0 ? 3 + 6 : 0);
+}
+
 }  // namespace
 
 // Formulation "iss" (docs/theory.md § Bounded-disturbance form) and "paper" share the corner and
@@ -61,7 +73,7 @@ AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix
                        const QProblemConstants& c, int j) {
   const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
-  const int n = 6 + (nonlinear ? nw + nh : 0) + 3 + (iss ? 3 : 6) + 6 + (iss ? 6 : 0);
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 3 + (iss ? 3 : 6) + 6 + (iss ? 6 : 0) + InputColumns(c, j);
   AffineMatrix M(n, n);
   const MatX B = p.B();
   const AffineMatrix BY = B * Y;
@@ -80,6 +92,16 @@ AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix
   }
   put(std::sqrt(c.s_q[j]) * Q, -AffineMatrix::Identity(6, lambda));
   if (iss) put(AffineMatrix(MatX(c.defect[j] * MatX::Identity(6, 6))), -AffineMatrix::Identity(6, beta_d));
+  if (c.input_gain > 0.0) {
+    // The real world's input channel with the remainder's τ: w₁ (‖w₁‖ ≤ ε‖B̃_ωK̃η̃‖, QK̃ᵀB̃_ωᵀ = YᵀB̃_ωᵀ)
+    // and w₂ (‖w₂‖ ≤ slope‖η̃‖), both in the rate rows G = [0; I₃].
+    put(tau * RateRows(), -AffineMatrix::Identity(3, tau));
+    put(c.input_gain * (Y.transpose() * MatX(B.bottomRows(3).transpose())), -AffineMatrix::Identity(3, tau));
+    if (c.input_error_slope[j] > 0.0) {
+      put(tau * RateRows(), -AffineMatrix::Identity(3, tau));
+      put(c.input_error_slope[j] * Q, -AffineMatrix::Identity(6, tau));
+    }
+  }
   return M;
 }
 
@@ -87,7 +109,8 @@ MatX DmiMatrixNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, cons
                       const IntervalMultipliers& m, double gamma, const QProblemConstants& c, int j, Evaluation evaluation) {
   const Operands in{evaluation == Evaluation::kAbsolute};
   const bool nonlinear = gamma > 0.0, iss = c.iss();
-  const int n = 6 + (nonlinear ? static_cast<int>(p.E().cols() + p.F().rows()) : 0) + 3 + (iss ? 3 : 6) + 6 + (iss ? 6 : 0);
+  const int n = 6 + (nonlinear ? static_cast<int>(p.E().cols() + p.F().rows()) : 0) + 3 + (iss ? 3 : 6) + 6 + (iss ? 6 : 0) +
+                InputColumns(c, j);
   MatX M = MatX::Zero(n, n);
   const MatX B = in(MatX(p.B())), Qi = in(MatX(Q)), Ai = in(MatX(A));
   const MatX BY = B * in(Y);
@@ -105,6 +128,14 @@ MatX DmiMatrixNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, cons
   }
   put(std::sqrt(c.s_q[j]) * Qi, m.lambda);
   if (iss) put(in(c.defect[j]) * MatX::Identity(6, 6), m.defect);
+  if (c.input_gain > 0.0) {
+    put(in(m.tau) * RateRows(), m.tau);
+    put(in(c.input_gain) * in(Y).transpose() * B.bottomRows(3).transpose(), m.tau);
+    if (c.input_error_slope[j] > 0.0) {
+      put(in(m.tau) * RateRows(), m.tau);
+      put(in(c.input_error_slope[j]) * Qi, m.tau);
+    }
+  }
   return M;
 }
 
@@ -113,7 +144,8 @@ AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, 
                           double gamma, const QProblemConstants& c, int j) {
   const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
-  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + (iss ? 6 * errormodel::kNumErrorChannels + 6 + 6 : 12 * errormodel::kNumErrorChannels);
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + (iss ? 6 * errormodel::kNumErrorChannels + 6 + 6 : 12 * errormodel::kNumErrorChannels) +
+                InputColumns(c, j);
   AffineMatrix M(n, n);
   const Mat6 Acl = A + p.B() * K;
   const double corner_rate = c.lambda_V + (iss ? c.offset_budget : 0.0);
@@ -135,6 +167,15 @@ AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, 
     }
   }
   if (iss) put(AffineMatrix(MatX(c.defect[j] * MatX::Identity(6, 6))), -AffineMatrix::Identity(6, m[7]));
+  if (c.input_gain > 0.0) {
+    // The real world's input channel with the remainder's τ (DmiMatrix): QK̃ᵀB̃_ωᵀ.
+    put(m[0] * RateRows(), -AffineMatrix::Identity(3, m[0]));
+    put(c.input_gain * (Q * MatX(K.transpose() * p.B().bottomRows<3>().transpose())), -AffineMatrix::Identity(3, m[0]));
+    if (c.input_error_slope[j] > 0.0) {
+      put(m[0] * RateRows(), -AffineMatrix::Identity(3, m[0]));
+      put(c.input_error_slope[j] * Q, -AffineMatrix::Identity(6, m[0]));
+    }
+  }
   return M;
 }
 
@@ -245,7 +286,8 @@ MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, c
   const Operands in{evaluation == Evaluation::kAbsolute};
   const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
-  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + (iss ? 6 * errormodel::kNumErrorChannels + 6 + 6 : 12 * errormodel::kNumErrorChannels);
+  const int n = 6 + (nonlinear ? nw + nh : 0) + 6 + (iss ? 6 * errormodel::kNumErrorChannels + 6 + 6 : 12 * errormodel::kNumErrorChannels) +
+                InputColumns(c, j);
   MatX M = MatX::Zero(n, n);
   const MatX B = in(MatX(p.B())), Ki = in(K), Qi = in(MatX(Q));
   const MatX Acl = in(MatX(A)) + B * Ki;
@@ -268,6 +310,14 @@ MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, c
     }
   }
   if (iss) put(in(c.defect[j]) * MatX::Identity(6, 6), m.defect);  // d̄ I with −β_d I
+  if (c.input_gain > 0.0) {
+    put(in(m.tau) * RateRows(), m.tau);
+    put(in(c.input_gain) * Qi * Ki.transpose() * B.bottomRows(3).transpose(), m.tau);
+    if (c.input_error_slope[j] > 0.0) {
+      put(in(m.tau) * RateRows(), m.tau);
+      put(in(c.input_error_slope[j]) * Qi, m.tau);
+    }
+  }
   return M;
 }
 

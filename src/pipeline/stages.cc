@@ -87,7 +87,7 @@ StageRunner MakeStageRunner() {
          .code_version = "3"});  // each code version's meaning: docs/sweep.md § Code versions
   AddOnChosenKernels(r, {.name = "synthesize",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
-                      "scaling", "synthesis", "synthetic_error", "seeds", "train"},
+                      "scaling", "synthesis", "synthetic_error", "uncertainty", "seeds", "train"},
          .upstream = {"nominal", "errmodel"},
          .artifacts = {"funnel.json", "funnel_uniform.json", "gains.csv", "gains.json"},
          .run = [](const RunContext& ctx) { return RunSynthesizeStage(ctx); },
@@ -96,19 +96,19 @@ StageRunner MakeStageRunner() {
          .conditional = {{.when = [](const Scenario& s) { return s.synthesis.design_flights > 0; },
                           .sections = {"target", "render", "gyro", "verify"},
                           .upstream = {"train"}}},
-         .code_version = "10"});
+         .code_version = "11"});
   // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
   // uncertified tracking law flown on the same estimates beside the certified one.
   AddOnChosenKernels(r, {.name = "verify",
          .sections = {"orbit", "relative_orbit", "ego", "camera", "horizon", "constraints", "initial", "guidance",
-                      "scaling", "synthesis", "synthetic_error", "verify", "seeds", "train"},
+                      "scaling", "synthesis", "synthetic_error", "verify", "uncertainty", "seeds", "train"},
          .upstream = {"nominal", "errmodel", "synthesize"},
          .artifacts = {"verify.json", "mc_trajectories.csv"},
          .run = RunVerifyStage,
          .conditional = {{.when = [](const Scenario& s) { return s.verify.vision_runs > 0; },
                           .sections = {"target", "render", "gyro", "controller"},
                           .upstream = {"train"}}},
-         .code_version = "6"});
+         .code_version = "7"});
   AddOnChosenKernels(r, {.name = "report",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render",
                       "scaling", "synthesis", "synthetic_error", "seeds"},

@@ -5,6 +5,8 @@
 
 #include "camera/fov.h"
 #include "dynamics/integrator.h"
+#include "dynamics/mrp.h"
+#include "dynamics/truth.h"
 #include "funnel/mproblem.h"
 #include "funnel/qmax.h"
 #include "core/interp.h"
@@ -46,7 +48,56 @@ LoopRun ClosedLoop::Start(int r, std::mt19937_64& rng) const {
   run.x = p_.nominal().State(0.0) + Dinv_ * eta0_s;
   run.u_held = p_.nominal().Torque(0.0);
   run.keep = stride_ > 0 && r % stride_ == 0 && r / stride_ < n_keep_;
+  // The run's world, from its own stream (the start and the errors keep theirs): every other run
+  // at its set's corners (‖J − J̄‖₂ = δ with eigenvalues ±δ, |s_i| = s̄, |b_i| = b̄, ‖τ_res‖ = τ̄,
+  // the latency τ̄, k of every k + 1 frames lost), the others inside it.
+  const UncertaintyConfig& u = p_.scenario().uncertainty;
+  std::mt19937_64 w(opt_.seed * 0x9E3779B97F4A7C15ull + 0x7275C1D0ull + static_cast<std::uint64_t>(r));
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  auto sign = [&]() { return U(w) < 0.5 ? -1.0 : 1.0; };
+  run.corner = r % 2 == 0;
+  auto amount = [&]() { return run.corner ? sign() : 2.0 * U(w) - 1.0; };
+  const Mat3& J0 = p_.body().J();
+  const double delta = u.inertia_fraction * Eigen::SelfAdjointEigenSolver<Mat3>(J0).eigenvalues().maxCoeff();
+  // A random rotation from the stream: the QR of a Gaussian matrix.
+  std::normal_distribution<double> N(0.0, 1.0);
+  Mat3 G;
+  for (int i = 0; i < 9; ++i) G(i % 3, i / 3) = N(w);
+  const Mat3 Rot = Eigen::HouseholderQR<Mat3>(G).householderQ();
+  const Vec3 eig(amount(), amount(), amount());
+  run.J = J0 + delta * Rot * eig.asDiagonal() * Rot.transpose();
+  run.J = 0.5 * (run.J + run.J.transpose());
+  run.J_inv = run.J.inverse();
+  for (int i = 0; i < 3; ++i) {
+    run.wheel_scale[i] = u.actuator_scale * amount();
+    run.wheel_bias[i] = u.actuator_bias_Nm * amount();
+  }
+  Vec3 dir;
+  for (int i = 0; i < 3; ++i) dir[i] = N(w);
+  const double tn = dir.norm();
+  run.tau_residual = tn > 0.0 ? Vec3(u.torque_residual_Nm * (run.corner ? 1.0 : U(w)) * dir / tn) : Vec3::Zero();
+  run.latency_s = u.latency_s * (run.corner ? 1.0 : U(w));
+  run.loss_probability = u.dropped_frames > 0 ? (run.corner ? 1.0 : 0.25) : 0.0;
+  run.loss_state = w();
   return run;
+}
+
+Vec6 ClosedLoop::TruthRhs(const LoopRun& run, double t, const Vec6& x, const Vec3& u_B) const {
+  Vec3 tau = u_B + run.wheel_scale.cwiseProduct(u_B) + run.wheel_bias + run.tau_residual;
+  if (p_.scenario().uncertainty.gravity_gradient) {
+    // τ_gg = 3μ/R³ r̂ × J r̂, r̂ the ego's direction from the Earth's centre in B (the target on its
+    // circular orbit, the ego at the nominal's HCW offset from it).
+    const OrbitConfig& o = p_.scenario().orbit;
+    const Vec3 r_H = Vec3(o.SemiMajorAxis(), 0.0, 0.0) + guidance_.orbit().Position(t);
+    const double R = r_H.norm();
+    const Vec3 r_B = dynamics::MrpToDcm(x.head<3>()) * (dynamics::CircularHillDcm(o, t).transpose() * (r_H / R));
+    tau += 3.0 * o.mu_m3_s2 / (R * R * R) * r_B.cross(run.J * r_B);
+  }
+  Vec6 f;
+  f.head<3>() = dynamics::MrpRate(x.head<3>(), x.tail<3>());
+  const Vec3 w = x.tail<3>();
+  f.tail<3>() = run.J_inv * ((run.J * w).cross(w) + tau);
+  return f;
 }
 
 LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
@@ -100,38 +151,71 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
 }
 
 void ClosedLoop::Apply(LoopRun* run, const LoopStep& st, const Vec6& y_s) const {
-  // The certified sampled-data law (docs/theory.md § Sampled-data feedback): the frame's
-  // measurement ỹ_k is propagated to t with the certificate's linear closed loop,
-  // dŷ/dt = (Ã(t) + B̃K̃(t))ŷ, and u(t) = ū(t) + D_u⁻¹K̃(t)ŷ(t).  The plant and the predictor are
-  // integrated together, so the command is the law's at every RK4 stage.
-  using X12 = Eigen::Matrix<double, 12, 1>;
+  // The certified sampled-data law (docs/theory.md § Sampled-data feedback): the last frame
+  // received, ỹ_k, propagated from its exposure with the certificate's linear closed loop,
+  // dŷ/dt = (Ã(t) + B̃K̃(t))ŷ, and u(t) = ū(t) + D_u⁻¹K̃(t)ŷ(t).  With [uncertainty] (§ The real
+  // world in the proof) a frame after the first may be lost (the run's probability, at most
+  // dropped_frames in a row) and takes effect latency_s after its exposure: until then the
+  // previous prediction is applied, while the new one is propagated from the exposure.  The
+  // plant and both predictions are integrated together, so the command is the law's at every
+  // RK4 stage.
+  using X18 = Eigen::Matrix<double, 18, 1>;
+  const int k_max = p_.scenario().uncertainty.dropped_frames;
+  bool received = true;
+  if (st.k > 0 && run->lost_in_row < k_max && run->loss_probability > 0.0) {
+    std::uint64_t& z = run->loss_state;  // xorshift64*: the run's own frame-loss stream
+    z ^= z >> 12;
+    z ^= z << 25;
+    z ^= z >> 27;
+    received = !(static_cast<double>((z * 0x2545F4914F6CDD1Dull) >> 11) * 0x1.0p-53 < run->loss_probability);
+  }
+  run->lost_in_row = received ? 0 : run->lost_in_row + 1;
+  const double dt = std::min(dt_, T_ - st.t);
+  const double tau = received && st.k > 0 ? std::min(run->latency_s, dt) : 0.0;
+  if (st.k == 0 || (received && !(tau > 0.0))) run->y_active = y_s;
   auto u_of = [&](double t, const Vec6& y) -> Vec3 { return p_.nominal().Torque(t) + Duinv_ * (funnel::GainAt(p_, sol_, t) * y); };
-  auto f = [&](double t, const X12& z) -> X12 {
+  auto f = [&](double t, const X18& z) -> X18 {
     const MatX K = funnel::GainAt(p_, sol_, t);
-    const Vec6 y = z.tail<6>();
-    const Vec3 u = p_.nominal().Torque(t) + Duinv_ * (K * y);
-    X12 dz;
-    dz.head<6>() = p_.body().AttitudeRhs(z.head<6>(), u);
-    dz.tail<6>() = p_.A_at(t) * y + p_.B() * (K * y);
+    const Vec6 ya = z.segment<6>(6), yn = z.tail<6>();
+    const Vec3 u = p_.nominal().Torque(t) + Duinv_ * (K * ya);
+    const Mat6 A = p_.A_at(t);
+    X18 dz;
+    dz.head<6>() = TruthRhs(*run, t, z.head<6>(), u);
+    dz.segment<6>(6) = A * ya + p_.B() * (K * ya);
+    dz.tail<6>() = A * yn + p_.B() * (K * yn);
     return dz;
   };
-  const Vec3 u0 = u_of(st.t, y_s);
-  Record(run, st, u0);
-  X12 z;
-  z << run->x, y_s;
-  const double h = std::min(dt_, T_ - st.t) / substeps_;
-  for (int i = 0; i < substeps_; ++i) {
-    const double t = st.t + i * h;
-    if (i > 0) CheckControl(run, t, u_of(t, z.tail<6>()));
-    z = dynamics::Rk4Step(f, t, z, h);
+  Record(run, st, u_of(st.t, run->y_active));
+  X18 z;
+  z << run->x, run->y_active, y_s;
+  const double step = p_.scenario().horizon.integration_step_s;
+  bool first = true;
+  auto integrate = [&](double a, double b, int n) {
+    const double h = (b - a) / n;
+    for (int i = 0; i < n; ++i) {
+      const double t = a + i * h;
+      if (!first) CheckControl(run, t, u_of(t, z.segment<6>(6)));
+      first = false;
+      z = dynamics::Rk4Step(f, t, z, h);
+    }
+  };
+  if (tau > 0.0) {
+    // Until the frame's result arrives, the previous prediction; then the frame's own.
+    integrate(st.t, st.t + tau, std::max(1, static_cast<int>(std::ceil(tau / step - 1e-9))));
+    z.segment<6>(6) = z.tail<6>();
+    if (dt - tau > 0.0) integrate(st.t + tau, st.t + dt, std::max(2, static_cast<int>(std::ceil((dt - tau) / step - 1e-9))));
+  } else {
+    integrate(st.t, st.t + dt, substeps_);
   }
   run->x = z.head<6>();
+  run->y_active = z.segment<6>(6);
 }
 
 void ClosedLoop::ApplyTorque(LoopRun* run, const LoopStep& st, const Vec3& u) const {
-  // The uncertified baseline: its command is held over the period (zero-order hold).
+  // The uncertified baseline: its command is held over the period (zero-order hold), on the
+  // run's true spacecraft.
   Record(run, st, u);
-  auto f = [&](double, const Vec6& xx) { return p_.body().AttitudeRhs(xx, u); };
+  auto f = [&](double t, const Vec6& xx) { return TruthRhs(*run, t, xx, u); };
   const double h = std::min(dt_, T_ - st.t) / substeps_;
   for (int i = 0; i < substeps_; ++i) run->x = dynamics::Rk4Step(f, st.t + i * h, run->x, h);
 }

@@ -21,12 +21,25 @@ std::string DiagOrFull(const Mat3& J) {
 std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& r, const errormodel::ErrorProfile& errors) {
   std::vector<Premise> out;
   const auto& syn = s.synthesis;
+  const UncertaintyConfig& u = s.uncertainty;
+  // The real world within [uncertainty] is a bounded term of the proof (docs/theory.md § The real
+  // world in the proof); beyond it, assumed.
   out.push_back({"dynamics",
-                 "the attitude follows Eq. 57 with the inertia exactly as given, no environmental torque (gravity "
-                 "gradient, drag, solar pressure), and the torque applied exactly as commanded (no scale factor, bias "
-                 "or saturation within u_max)",
-                 "assumed",
-                 {{"ego.inertia_kg_m2", DiagOrFull(s.ego.inertia_kg_m2)}, {"constraints.u_max_Nm", Num(s.constraints.u_max_Nm)}}});
+                 "the attitude follows Eq. 57 with the true inertia within uncertainty.inertia_fraction of ego.inertia_kg_m2 "
+                 "(2-norm, of its largest moment), the gravity-gradient torque of the orbit" +
+                     std::string(u.gravity_gradient ? "" : " left out (uncertainty.gravity_gradient = false)") +
+                     " and every other environmental torque at most uncertainty.torque_residual_Nm, and each wheel "
+                     "applying (1 + s_i) u_i + b_i with |s_i| <= uncertainty.actuator_scale and |b_i| <= "
+                     "uncertainty.actuator_bias_Nm: each is a bounded disturbance of the proof; no saturation within "
+                     "u_max",
+                 "proved",
+                 {{"ego.inertia_kg_m2", DiagOrFull(s.ego.inertia_kg_m2)},
+                  {"uncertainty.inertia_fraction", Num(u.inertia_fraction)},
+                  {"uncertainty.gravity_gradient", u.gravity_gradient ? "true" : "false"},
+                  {"uncertainty.torque_residual_Nm", Num(u.torque_residual_Nm)},
+                  {"uncertainty.actuator_scale", Num(u.actuator_scale)},
+                  {"uncertainty.actuator_bias_Nm", Num(u.actuator_bias_Nm)},
+                  {"constraints.u_max_Nm", Num(s.constraints.u_max_Nm)}}});
   out.push_back({"line_of_sight",
                  "the target's direction is the one the nominal was computed with (the HCW relative orbit of "
                  "[relative_orbit] about the circular orbit of [orbit]; the funnel is about the attitude only; the "
@@ -34,11 +47,16 @@ std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& 
                  "assumed",
                  {{"orbit.altitude_m", Num(s.orbit.altitude_m)}, {"orbit.truth_model", std::string(EnumName(s.orbit.truth_model))}}});
   out.push_back({"timing",
-                 "a camera frame at every node time and at most h apart, its measurement applied at its exposure "
-                 "time (no latency), no frame dropped, the measurement propagated between frames by the "
-                 "certificate's linear closed loop",
-                 "assumed",
-                 {{"synthesis.control_period_s", Num(r.control_period_s)}, {"verify.vision_rate_hz", Num(s.verify.vision_rate_hz)}}});
+                 "the first frame exposed at t0 and applied at once; after it camera frames at most h apart and at "
+                 "every node time, each applied at most uncertainty.latency_s after its exposure, at most "
+                 "uncertainty.dropped_frames lost in a row (the law applies the last frame received, propagated "
+                 "from its exposure by the certificate's linear closed loop): the oldest measurement applied is (k + 1) h "
+                 "+ latency, proved in the sampled-data hold",
+                 "proved",
+                 {{"synthesis.control_period_s", Num(r.control_period_s)},
+                  {"uncertainty.latency_s", Num(u.latency_s)},
+                  {"uncertainty.dropped_frames", std::to_string(u.dropped_frames)},
+                  {"verify.vision_rate_hz", Num(s.verify.vision_rate_hz)}}});
   out.push_back({"start", "the initial state lies in E_Q(t0)", "assumed",
                  {{"initial.pointing_error_deg", Num(s.initial.pointing_error_deg)}}});
   const std::array<double, 4> m = syn.BoundMargins();

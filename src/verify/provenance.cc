@@ -77,6 +77,21 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
                             "bound_margins.rate (synthesis.margin_rate)"};
     for (size_t b = 0; b < 4; ++b) cmp.Scalar(names[b], rec[b], want[b]);
   }
+  {
+    // The real world the funnel is proved for (docs/theory.md § The real world in the proof): a
+    // file without the record was proved with none.
+    const UncertaintyConfig rec = funnel.contains("uncertainty")
+                                      ? funnel::UncertaintyFromJson(funnel["uncertainty"], "funnel.json: uncertainty")
+                                      : UncertaintyConfig::None();
+    const UncertaintyConfig& want = p.scenario().uncertainty;
+    cmp.Scalar("uncertainty.inertia_fraction", rec.inertia_fraction, want.inertia_fraction);
+    cmp.Scalar("uncertainty.gravity_gradient (1 = true)", rec.gravity_gradient ? 1.0 : 0.0, want.gravity_gradient ? 1.0 : 0.0);
+    cmp.Scalar("uncertainty.torque_residual_Nm", rec.torque_residual_Nm, want.torque_residual_Nm);
+    cmp.Scalar("uncertainty.actuator_scale", rec.actuator_scale, want.actuator_scale);
+    cmp.Scalar("uncertainty.actuator_bias_Nm", rec.actuator_bias_Nm, want.actuator_bias_Nm);
+    cmp.Scalar("uncertainty.latency_s", rec.latency_s, want.latency_s);
+    cmp.Scalar("uncertainty.dropped_frames", rec.dropped_frames, want.dropped_frames);
+  }
   if (iss) {
     // α is one of the offset-budget search's candidates α₀·2^k, k = −2…2 (k = 0 without it).
     double alpha_rec = syn.offset_budget_per_s;
@@ -117,9 +132,10 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
   std::vector<double> gamma_rec;
   for (const funnel::RemainderBound& rb : rem) {
     gamma_rec.push_back(rb.gamma);
-    in.defect.push_back(rb.defect);
+    in.defect.push_back(rb.offset());
   }
   const funnel::QProblemConstants rc = funnel::ComputeQProblemConstants(p, in);
+  cmp.Scalar("input_gain ([uncertainty]: inertia_fraction, actuator_scale)", fc.input_gain, rc.input_gain);
   const auto& nodes = funnel.at("nodes");
   for (int k = 0; k < n; ++k) {
     const std::string w = "nodes[" + std::to_string(k) + "].";
@@ -136,15 +152,16 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
     cmp.Scalar(w + "s (error profile)", JsonNumber(o, "s", src), iv.s);
     cmp.Scalar(w + "l (error profile)", JsonNumber(o, "l", src), iv.l);
     cmp.Scalar(w + "gamma (rigorous remainder bound)", sol.gamma[k], gamma_rec[k]);
-    cmp.Scalar(w + "defect_bound (interpolation defect)", fc.defect[k], rc.defect[k]);
+    cmp.Scalar(w + "defect_bound (interpolation defect + [uncertainty] disturbance)", fc.defect[k], rc.defect[k]);
     cmp.Scalar(w + "eps", fc.eps[k], rc.eps[k]);
+    cmp.Scalar(w + "input_error_slope ([uncertainty] input channel)", fc.input_error_slope[k], rc.input_error_slope[k]);
     cmp.Scalar(w + "s_q", fc.s_q[k], rc.s_q[k]);
     cmp.Scalar(w + "R", fc.R[k], rc.R[k]);
     cmp.Scalar(w + "beta_interval", fc.beta_interval[k], rc.beta_interval[k]);
     // The sampled-data hold (docs/theory.md § Sampled-data feedback): its period is the
     // scenario's, and its drift constants and widened bound are recomputed.
     const funnel::SampledDataBound &fh = fc.held[k], &rh = rc.held[k];
-    cmp.Scalar(w + "hold.h (synthesis.control_period_s)", fh.h, rh.h);
+    cmp.Scalar(w + "hold.h (the measurement age: synthesis.control_period_s, uncertainty.dropped_frames, uncertainty.latency_s)", fh.h, rh.h);
     cmp.Scalar(w + "hold.c1", fh.c1, rh.c1);
     cmp.Scalar(w + "hold.phi", fh.phi, rh.phi);
     cmp.Scalar(w + "hold.c0", fh.c0, rh.c0);

@@ -323,6 +323,7 @@ TEST(FixedGainFunnel, AutoKeepsTheTrackingGainWhenItCertifiesAndFallsBackToTheLm
   // period and the hold's bound cannot close (docs/theory.md § Sampled-data feedback); in
   // continuous time the error's torque share exceeds the room.  Either way "auto" falls back.
   s.synthesis.tracking_bandwidth_rad_s = 3.0;
+  s.uncertainty = UncertaintyConfig::None();  // h = 0: continuous-time feedback, no latency
   for (const double h : {0.2, 0.0}) {
     s.synthesis.control_period_s = h;
     const FunnelSynthesis fallback = SynthesizeOverChannels(s, c.nominal, c.errors, *backend, o, &chosen);

@@ -66,8 +66,16 @@ struct SmallProblem {
   guidance::NominalTrajectory nominal;
   errormodel::ErrorProfile errors;
   std::unique_ptr<FunnelProblem> p;
-  explicit SmallProblem(Formulation f) {
+  // real_world: the default [uncertainty] with inertia and wheel-scale errors (the input channel's
+  // columns, the offsets and the late frames in the hold); off: the exact model the other lemmas
+  // are stated for.
+  explicit SmallProblem(Formulation f, bool real_world = false) {
     s = DefaultScenario();
+    if (!real_world) s.uncertainty = UncertaintyConfig::None();
+    if (real_world) {  // the input channel too (off by default)
+      s.uncertainty.inertia_fraction = 0.02;
+      s.uncertainty.actuator_scale = 0.005;
+    }
     s.horizon.nodes = 6;
     s.synthesis.formulation = f;
     s.synthesis.samples_per_interval = 300;
@@ -124,7 +132,7 @@ FixedGainPoint RandomFixedGainPoint(const FunnelProblem& p, std::uint64_t seed) 
 // τ = 1/τ̃, λ_c = 1/λ̃_c, λ^l_c = β_c/l_c², λ_d = β_d/d̄² (the offsets' constants Σβ_c + β_d ≤ α
 // are the budget row).  A misprinted column, block or the corner's α moves it.
 TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
-  const SmallProblem sp(Formulation::kIss);
+  const SmallProblem sp(Formulation::kIss, true);
   const FunnelProblem& p = *sp.p;
   const FixedGainPoint pt = RandomFixedGainPoint(p, 31);
   const QProblemInput& in = pt.in;
@@ -143,13 +151,23 @@ TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
   const Mat6 P = Q.inverse();
   const Mat6 Acl = A + p.B() * K;
   const double g = in.gamma[j], a = c.offset_budget, lv = c.lambda_V, dbar = c.defect[j];
-  const int nz = 6 + 6 + 6 + 6 + 6;  // η̃, w, e^s (3 channels), e^l (3 channels), d
+  // The real world's input channel: w₁ (‖w₁‖ ≤ ε‖B̃_ωK̃η̃‖) and w₂ (‖w₂‖ ≤ slope‖η̃‖) in the rate
+  // rows, with the remainder's τ; their offset ε Σ_c k_c l_c is part of d̄.
+  const double eps_u = c.input_gain, slope_u = c.input_error_slope[j];
+  ASSERT_GT(eps_u, 0.0);
+  ASSERT_GT(slope_u, 0.0);
+  const MatX BwK = p.B().bottomRows<3>() * K;
+  const int nz = 6 + 6 + 6 + 6 + 6 + 3 + 3;  // η̃, w, e^s (3 channels), e^l (3 channels), d, w₁, w₂
   auto phi = [&](const VecX& z) {
     const Vec6 eta = z.segment<6>(0), w = z.segment<6>(6), es = z.segment<6>(12), el = z.segment<6>(18), d = z.segment<6>(24);
-    const Vec6 etadot = Acl * eta + p.B() * K * (T.transpose() * (es + el)) + w - d;
+    const Vec3 w1 = z.segment<3>(30), w2 = z.segment<3>(33);
+    Vec6 etadot = Acl * eta + p.B() * K * (T.transpose() * (es + el)) + w - d;
+    etadot.tail<3>() += w1 + w2;
     const double V = eta.dot(P * eta);
     double f = 2 * eta.dot(P * etadot) - eta.dot(P * Qdot * P * eta) + (lv + a) * V +
-               (1 / m.tau) * (g * g * eta.squaredNorm() - w.squaredNorm()) - (m.defect / (dbar * dbar)) * d.squaredNorm();
+               (1 / m.tau) * (g * g * eta.squaredNorm() - w.squaredNorm()) - (m.defect / (dbar * dbar)) * d.squaredNorm() +
+               (1 / m.tau) * (eps_u * eps_u * (BwK * eta).squaredNorm() - w1.squaredNorm() +
+                              slope_u * slope_u * eta.squaredNorm() - w2.squaredNorm());
     for (int ch = 0; ch < 3; ++ch) {
       const int r0 = errormodel::ErrorChannelFirstRow(ch), n = errormodel::ErrorChannelSize(ch);
       const double sc = std::sqrt(c.s_qc[j][ch]), lc = std::sqrt(c.R_c[j][ch]);
@@ -174,7 +192,19 @@ TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
     EXPECT_DOUBLE_EQ(c.s_qc[j][ch], c.held[j].s_c[ch] * c.held[j].s_c[ch]);
     EXPECT_DOUBLE_EQ(c.R_c[j][ch], c.held[j].l_c[ch] * c.held[j].l_c[ch]);
   }
-  EXPECT_EQ(c.defect[j], 3e-3);
+  // d̄ = the given offset + the input channel's offset ε Σ_c k_c l'_c; the slope ε Σ_c k_c s'_c
+  // (k_c the nodes' larger ‖B̃K̃P_cᵀ‖), written out again here.
+  double ks = 0.0, kl = 0.0;
+  for (int ch = 0; ch < 3; ++ch) {
+    const MatX Pt = T.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
+    double kc = 0.0;
+    for (const int nk : {j, j + 1}) kc = std::max(kc, Eigen::JacobiSVD<MatX>(p.B() * p.nodes()[nk].K_fixed * Pt).singularValues()(0));
+    ks += kc * c.held[j].s_c[ch];
+    kl += kc * c.held[j].l_c[ch];
+  }
+  EXPECT_NEAR(c.defect[j], 3e-3 + eps_u * kl, 1e-15);
+  EXPECT_NEAR(slope_u, eps_u * ks, 1e-15);
+  EXPECT_NEAR(eps_u, InputGainFraction(p.scenario()), 0.0);
   EXPECT_EQ(c.mu, 0.0);
 }
 
@@ -183,7 +213,7 @@ TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
 // assembled here block by block: a term dropped from (or a sign left in) the absolute
 // evaluation moves it, and the vertex proof would then under-count the rounding.
 TEST(IssForm, TheFixedGainMatrixsAbsoluteEvaluationSumsEveryTermsAbsoluteValue) {
-  const SmallProblem sp(Formulation::kIss);
+  const SmallProblem sp(Formulation::kIss, true);
   const FunnelProblem& p = *sp.p;
   const FixedGainPoint pt = RandomFixedGainPoint(p, 37);
   const QProblemInput& in = pt.in;
@@ -218,6 +248,14 @@ TEST(IssForm, TheFixedGainMatrixsAbsoluteEvaluationSumsEveryTermsAbsoluteValue) 
     put(std::sqrt(c.R_c[j][ch]) * Ba * Ka * Pa, m.offset_c[ch]);
   }
   put(c.defect[j] * MatX::Identity(6, 6), m.defect);
+  // The real world's input channel (both with τ).
+  MatX G = MatX::Zero(6, 3);
+  G.bottomRows(3).setIdentity();
+  ASSERT_GT(c.input_error_slope[j], 0.0);
+  put(m.tau * G, m.tau);
+  put(c.input_gain * Qa * Ka.transpose() * Ba.bottomRows(3).transpose(), m.tau);
+  put(m.tau * G, m.tau);
+  put(c.input_error_slope[j] * Qa, m.tau);
   ASSERT_EQ(at, Mv.rows());
   EXPECT_LT((Ma - oracle).cwiseAbs().maxCoeff(), 1e-13 * oracle.cwiseAbs().maxCoeff());
   // Every entry of the value is bounded by its absolute evaluation, and the corner strictly

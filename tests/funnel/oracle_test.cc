@@ -35,6 +35,7 @@ struct VaryingErrorsSmall {
   std::unique_ptr<FunnelProblem> paper, direct;
   explicit VaryingErrorsSmall(double q_lo_fraction = 0.15) {
     s = DefaultScenario();
+    s.uncertainty = UncertaintyConfig::None();  // the exact model (the input channel: iss_test.cc, uncertainty_test.cc)
     s.horizon.nodes = 6;
     // A non-isotropic inertia: with J = 900 I the gyroscopic term ω × Jω vanishes, the rate rows
     // of g̃ are zero, and E⁺ could not be told from Eᵀ.
@@ -416,6 +417,7 @@ TEST(FillRatioOracle, TheRecordedKappaIsTheDiagonalFillOfTheCertificate) {
   bound.diagonal() << 1.0, 1.0, 0.9, 1.0, 1.0, 0.8;
   EXPECT_NEAR(FillRatio(Q, bound), 0.5, 1e-15);
   Scenario s = DefaultScenario();
+  s.uncertainty = UncertaintyConfig::None();
   s.horizon.nodes = 6;
   s.synthesis.samples_per_interval = 300;
   s.synthesis.mu_search = false;

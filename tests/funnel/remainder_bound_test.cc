@@ -97,6 +97,7 @@ struct Small {
   errormodel::ErrorProfile errors;
   Small() {
     s = DefaultScenario();
+    s.uncertainty = UncertaintyConfig::None();  // the remainder alone (the real world: uncertainty_test.cc)
     s.horizon.nodes = 6;
     s.ego.inertia_kg_m2 = Vec3(900.0, 700.0, 1100.0).asDiagonal();
     nominal = guidance::SimulateNominal(s);

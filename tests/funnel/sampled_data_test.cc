@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "core/io.h"
 #include "dynamics/integrator.h"
+#include "dynamics/mrp.h"
 #include "funnel/funnel_like_bound.h"
 #include "funnel/qproblem.h"
 #include "funnel/remainder_bound.h"
@@ -53,6 +55,7 @@ using testing::FunnelLikeBound;
 // one channel's margin given to another, fails.
 TEST(SampledData, EachBoundsMarginScalesItsOwnBoundBeforeTheBasisRotationMixes) {
   HeldSmall sm;
+  sm.s.uncertainty = UncertaintyConfig::None();
   sm.s.synthesis.control_period_s = 0.0;
   const FunnelProblem p1(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   sm.s.synthesis.margin_scalar = 1.1;
@@ -96,6 +99,7 @@ TEST(SampledData, EachBoundsMarginScalesItsOwnBoundBeforeTheBasisRotationMixes) 
 
 TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
   HeldSmall sm;
+  sm.s.uncertainty = UncertaintyConfig::None();
   sm.s.synthesis.control_period_s = 0.0;
   const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   const auto bound = FunnelLikeBound(p.num_nodes(), 1.0);
@@ -113,6 +117,7 @@ TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
   double last_s = 0.0;
   for (const double h : {1e-6, 0.05, 0.2, 0.5}) {
     HeldSmall sh;
+    sh.s.uncertainty = UncertaintyConfig::None();
     sh.s.synthesis.control_period_s = h;
     const FunnelProblem ph(sh.s, sh.nominal, sh.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
     const SampledDataBound hb = SampledDataErrorBounds(ph, bound, 0.5)[2];
@@ -136,13 +141,21 @@ TEST(SampledData, ZeroPeriodIsTheContinuousTimeBound) {
 // written out again here from public values — the nodes' Ã and K̃, B̃, the interval's channel
 // basis and error bound, the remainder's parts on E_bound — so that dropping or misprinting one
 // term of src/funnel/sampled_data.cc fails this test (the state limits' oracle does the same).
-TEST(SampledData, TheHoldsTermsAreTheLemmaWrittenOutAgain) {
-  HeldSmall sm;
-  const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+// With [uncertainty] (docs/theory.md § The real world in the proof) the period is the measurement
+// age (k + 1)h + τ̄, the constants reach back to the node at or before t_j − age, the defect is the
+// remainder's offset (defect + the real world's), and the feedback torque's own error ε enters
+// the drift (factor 1 + ε) and the prediction error (ε‖B̃K̃ŷ‖); without it every one of these is
+// the exact model's.
+void ExpectTheHoldsTermsWrittenOutAgain(const Scenario& scenario, const guidance::NominalTrajectory& nominal,
+                                        const errormodel::ErrorProfile& errors) {
+  const FunnelProblem p(scenario, nominal, errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   const auto bound = FunnelLikeBound(p.num_nodes(), 1.0);
   const std::vector<SampledDataBound> held = SampledDataErrorBounds(p, bound, 0.5);
   const std::vector<RemainderBound> rem = RigorousRemainderBound(p, bound, 1.0);
-  const double h = p.control_period();
+  const UncertaintyConfig& u = scenario.uncertainty;
+  const double h = (u.dropped_frames + 1) * scenario.synthesis.control_period_s + u.latency_s;
+  const double reach = u.latency_s > 0.0 || u.dropped_frames > 0 ? h : 0.0;
+  const double eps = InputGainFraction(scenario);
   ASSERT_GT(h, 0.0);
   auto n2 = [](const MatX& M) { return Eigen::JacobiSVD<MatX>(M).singularValues()(0); };
   auto rel = [](double x) { return 1e-12 * std::max(1.0, std::abs(x)); };
@@ -151,7 +164,9 @@ TEST(SampledData, TheHoldsTermsAreTheLemmaWrittenOutAgain) {
     const FunnelInterval& iv = p.intervals()[j];
     double as = 0, ao = 0, ass = 0, aso = 0, aos = 0, aoo = 0, kB = 0, acl = 0;
     std::array<double, 3> kc{};
-    for (const int k : {j, j + 1}) {
+    int k0 = j;
+    while (k0 > 0 && p.nodes()[k0].t > p.nodes()[j].t - reach) --k0;
+    for (int k = k0; k <= j + 1; ++k) {
       const MatX A = p.nodes()[k].A, BK = p.B() * p.nodes()[k].K_fixed;
       as = std::max(as, n2(A.topRows(3)));
       ao = std::max(ao, n2(A.bottomRows(3)));
@@ -166,22 +181,28 @@ TEST(SampledData, TheHoldsTermsAreTheLemmaWrittenOutAgain) {
         kc[c] = std::max(kc[c], n2(BK * P.transpose()));
       }
     }
-    const double gs = rem[j].linearisation + rem[j].higher_order_sigma, go = rem[j].linearisation + rem[j].higher_order_omega;
-    const double d = rem[j].defect;
+    double gs = 0, go = 0, d = 0;
+    for (int i = k0; i <= j; ++i) {
+      gs = std::max(gs, rem[i].linearisation + rem[i].higher_order_sigma);
+      go = std::max(go, rem[i].linearisation + rem[i].higher_order_omega);
+      d = std::max(d, rem[i].defect + rem[i].disturbance);
+    }
     // Roll and line of sight are the attitude channels (rows σ), the third the rate (rows ω).
     const double S = iv.s_c[0] + iv.s_c[1] + iv.s_c[2], L = iv.l_c[0] + iv.l_c[1] + iv.l_c[2];
     const double Ss = iv.s_c[0] + iv.s_c[1], Ls = iv.l_c[0] + iv.l_c[1], So = iv.s_c[2], Lo = iv.l_c[2];
     const double grow = std::exp(acl * h);
-    const double b = kB * grow + (kc[0] * iv.s_c[0] + kc[1] * iv.s_c[1] + kc[2] * iv.s_c[2]) + kB * (grow - 1) * S;
-    const double c0 = (kc[0] * iv.l_c[0] + kc[1] * iv.l_c[1] + kc[2] * iv.l_c[2]) + kB * (grow - 1) * L + 2 * d;
+    const double bK = kB * grow + (kc[0] * iv.s_c[0] + kc[1] * iv.s_c[1] + kc[2] * iv.s_c[2]) + kB * (grow - 1) * S;
+    const double cK = (kc[0] * iv.l_c[0] + kc[1] * iv.l_c[1] + kc[2] * iv.l_c[2]) + kB * (grow - 1) * L;
+    const double b = (1 + eps) * bK, c0 = (1 + eps) * cK + 2 * d;
     const double a = as + ao + gs + go, phi = (std::exp(a * h) - 1) / a, c1 = phi * (a + b);
     const double aA = as + ao, phiA = (std::exp(aA * h) - 1) / aA;
-    const double P = phiA * (aA * S + (gs + go) * (1 + c1));
-    const double Qe = phiA * (aA * L + (gs + go) * phi * c0 + 2 * d);
+    const double P = phiA * (aA * S + (gs + go) * (1 + c1) + eps * bK);
+    const double Qe = phiA * (aA * L + (gs + go) * phi * c0 + 2 * d + eps * cK);
     const double ps = h * (ass * (Ss + P) + aso * (So + P) + gs * (1 + c1));
     const double qs = h * (ass * (Ls + Qe) + aso * (Lo + Qe) + gs * phi * c0 + d);
-    const double po = h * (aos * (Ss + P) + aoo * (So + P) + go * (1 + c1));
-    const double qo = h * (aos * (Ls + Qe) + aoo * (Lo + Qe) + go * phi * c0 + d);
+    const double po = h * (aos * (Ss + P) + aoo * (So + P) + go * (1 + c1) + eps * bK);
+    const double qo = h * (aos * (Ls + Qe) + aoo * (Lo + Qe) + go * phi * c0 + d + eps * cK);
+    EXPECT_NEAR(hb.h, h, 1e-15);
     const std::string at = "interval " + std::to_string(j);
     EXPECT_NEAR(hb.a_sigma, as, rel(as)) << at;
     EXPECT_NEAR(hb.a_omega, ao, rel(ao)) << at;
@@ -209,8 +230,31 @@ TEST(SampledData, TheHoldsTermsAreTheLemmaWrittenOutAgain) {
   }
 }
 
+TEST(SampledData, TheHoldsTermsAreTheLemmaWrittenOutAgain) {
+  HeldSmall sm;
+  sm.s.uncertainty = UncertaintyConfig::None();
+  ExpectTheHoldsTermsWrittenOutAgain(sm.s, sm.nominal, sm.errors);
+}
+
+TEST(SampledData, TheHoldsTermsWithTheRealWorldAreTheLemmaWrittenOutAgain) {
+  HeldSmall sm;  // the default [uncertainty] (a latency, torques) with inertia and wheel errors, then a lost frame
+  sm.s.uncertainty.inertia_fraction = 0.02;
+  sm.s.uncertainty.actuator_scale = 0.005;
+  ASSERT_GT(InputGainFraction(sm.s), 0.0);
+  ASSERT_TRUE(sm.s.uncertainty.LateOrLostFrames());
+  ExpectTheHoldsTermsWrittenOutAgain(sm.s, sm.nominal, sm.errors);
+  sm.s.uncertainty.dropped_frames = 1;
+  ExpectTheHoldsTermsWrittenOutAgain(sm.s, sm.nominal, sm.errors);
+  // Frames lost for longer than an interval: the constants reach back over two nodes (0.5-s
+  // intervals, the measurement age 0.85 s).
+  sm.s.horizon.nodes = 101;
+  sm.s.uncertainty.dropped_frames = 3;
+  ExpectTheHoldsTermsWrittenOutAgain(sm.s, sm.nominal, sm.errors);
+}
+
 TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
   HeldSmall sm;
+  sm.s.uncertainty = UncertaintyConfig::None();
   const double h = 0.2;
   sm.s.synthesis.control_period_s = h;
   const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
@@ -288,8 +332,113 @@ TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
   EXPECT_GT(hold_violation, 1.0);
 }
 
+// The law with late and lost frames on a spacecraft that is not the model (docs/theory.md § The
+// real world in the proof): the frame exposed at t_k ∈ [t_j − age, t_j+1 − age], its error on
+// interval j's bound, predicted for the whole measurement age (no newer frame arrives) on a true
+// inertia at a corner of the set, wheels with scale and bias at their bounds and a constant
+// environmental torque at the offset's bound.  At every t of interval j the widened per-channel
+// bound holds; the exact model's bound (period h, no real world) is exceeded, so the terms the
+// real world adds are needed.
+TEST(SampledData, LateLostFramesOnTheRealSpacecraftStayWithinTheWidenedBound) {
+  HeldSmall sm;
+  sm.s.uncertainty.latency_s = 0.05;
+  sm.s.uncertainty.dropped_frames = 1;
+  sm.s.uncertainty.inertia_fraction = 0.05;
+  sm.s.uncertainty.actuator_scale = 0.01;
+  const UncertaintyConfig& u = sm.s.uncertainty;
+  ASSERT_TRUE(u.LateOrLostFrames());
+  const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  HeldSmall exact;
+  exact.s.uncertainty = UncertaintyConfig::None();
+  const FunnelProblem pe(exact.s, exact.nominal, exact.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  const auto bound = FunnelLikeBound(p.num_nodes(), 0.5);
+  const std::vector<SampledDataBound> held = SampledDataErrorBounds(p, bound, 0.5);
+  const std::vector<SampledDataBound> held_exact = SampledDataErrorBounds(pe, bound, 0.5);
+  const std::vector<RemainderBound> rem = RigorousRemainderBound(p, bound, 1.0);
+  const double age = p.measurement_age();
+  ASSERT_NEAR(age, 2 * 0.2 + 0.05, 1e-15);
+  const Mat6 D = p.D(), Dinv = D.inverse();
+  const Mat3 Duinv = p.Du().inverse();
+  const Mat3& J0 = p.body().J();
+  const double delta = u.inertia_fraction * 1100.0;
+  std::mt19937_64 rng(23);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u01(0, 1);
+  auto sign = [&]() { return u01(rng) < 0.5 ? -1.0 : 1.0; };
+  using X12 = Eigen::Matrix<double, 12, 1>;  // physical x, scaled ŷ
+  double worst = 0, worst_exact = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const int j = 1 + trial % (p.num_nodes() - 2);
+    const double tj = p.nodes()[j].t, tj1 = p.nodes()[j + 1].t;
+    const double tk = tj - age + u01(rng) * (tj1 - tj);
+    const FunnelInterval& iv = p.intervals()[j];
+    // The true spacecraft: J = J̄ + δ R diag(±1) Rᵀ, wheels (1 + s_i)u_i + b_i, a constant torque.
+    Mat3 G3;
+    for (int i = 0; i < 9; ++i) G3(i % 3, i / 3) = g(rng);
+    const Mat3 R = Eigen::HouseholderQR<Mat3>(G3).householderQ();
+    const Mat3 J = J0 + delta * R * Vec3(sign(), sign(), sign()).asDiagonal() * R.transpose();
+    const Mat3 Jinv = J.inverse();
+    const Vec3 ws = u.actuator_scale * Vec3(sign(), sign(), sign());
+    const Vec3 wb = u.actuator_bias_Nm * Vec3(sign(), sign(), sign());
+    Vec3 tau_env(g(rng), g(rng), g(rng));
+    const double w_b = rem[j].omega_nom_max + p.scenario().scaling.omega_scale_rad_s * rem[j].rho_omega;
+    const DisturbanceBound db = BoundedDisturbance(p.scenario(), w_b, 0.0, p.max_range_m());
+    tau_env *= (db.gravity_gradient + db.residual) * (J0.diagonal().minCoeff() - delta) / tau_env.norm();
+    double sg;
+    p.IntervalAt(std::max(tk, 0.0), &sg);
+    const int jk = p.IntervalAt(std::max(tk, 0.0), &sg);
+    const Mat6 L = Eigen::LLT<Mat6>(Mat6((1 - sg) * bound[jk] + sg * bound[jk + 1])).matrixL();
+    Vec6 z;
+    for (int i = 0; i < 6; ++i) z[i] = g(rng);
+    const Vec6 eta_k = L * z.normalized() * std::pow(u01(rng), 1.0 / 6.0) * 0.8;
+    const double n_k = eta_k.norm();
+    Vec6 e_k = Vec6::Zero();
+    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+      const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
+      VecX d(Pc.rows());
+      for (int i = 0; i < d.size(); ++i) d[i] = g(rng);
+      e_k += Pc.transpose() * ((p.intervals()[j].s_c[c] * n_k + p.intervals()[j].l_c[c]) * d.normalized());
+    }
+    auto f = [&](double t, const X12& zz) -> X12 {
+      const MatX K = p.FixedGainAt(t);
+      const Vec6 yhat = zz.tail<6>();
+      const Vec3 cmd = p.nominal().Torque(t) + Duinv * (K * yhat);
+      const Vec3 tau = cmd + ws.cwiseProduct(cmd) + wb + tau_env;
+      const Vec3 w = zz.segment<3>(3);
+      X12 dz;
+      dz.head<3>() = dynamics::MrpRate(zz.head<3>(), w);
+      dz.segment<3>(3) = Jinv * ((J * w).cross(w) + tau);
+      dz.tail<6>() = p.A_at(t) * yhat + p.B() * (K * yhat);
+      return dz;
+    };
+    X12 zz;
+    zz << p.nominal().State(tk) + Dinv * eta_k, eta_k + e_k;
+    const int steps = 45;
+    for (int i = 0; i < steps; ++i) {
+      const double t = tk + age * i / steps;
+      zz = dynamics::Rk4Step(f, t, zz, age / steps);
+      const double tn = tk + age * (i + 1) / steps;
+      if (tn < tj || tn > tj1) continue;  // the claim is about t in interval j
+      const Vec6 eta = D * (zz.head<6>() - p.nominal().State(tn));
+      const Vec6 e = zz.tail<6>() - eta;
+      const double n = eta.norm();
+      for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+        const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
+        worst = std::max(worst, (Pc * e).norm() / (held[j].s_c[c] * n + held[j].l_c[c]));
+        worst_exact = std::max(worst_exact, (Pc * e).norm() / (held_exact[j].s_c[c] * n + held_exact[j].l_c[c]));
+      }
+    }
+  }
+  std::printf("late/lost frames on the real spacecraft: channel / widened bound %.3f, / the exact model's %.3f\n", worst,
+              worst_exact);
+  EXPECT_LE(worst, 1.0);
+  EXPECT_GT(worst, 0.5);  // the frames' errors are on their bounds: the widened bound is not vacuous
+  EXPECT_GT(worst_exact, 1.0);
+}
+
 TEST(SampledData, APeriodTooLongToCertifyIsTheReason) {
   HeldSmall sm;
+  sm.s.uncertainty = UncertaintyConfig::None();
   sm.s.synthesis.control_period_s = 10.0;  // one whole interval of the 6-node horizon
   sm.s.synthesis.tracking_bandwidth_rad_s = 0.5;
   const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
@@ -307,10 +456,33 @@ TEST(SampledData, APeriodTooLongToCertifyIsTheReason) {
   EXPECT_LT(longest, 10.0);
   // At the suggested period the bound closes on that interval.
   HeldSmall ok;
+  ok.s.uncertainty = UncertaintyConfig::None();
   ok.s.synthesis.control_period_s = 0.9 * longest;
   ok.s.synthesis.tracking_bandwidth_rad_s = 0.5;
   const FunnelProblem p2(ok.s, ok.nominal, ok.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   EXPECT_LT(SampledDataErrorBounds(p2, in.bound, 0.5)[0].c1, 1.0);
+  // With late and lost frames the message names them, and the period it suggests, (k + 1)h + τ̄ at
+  // 0.9 of the longest age, closes too.
+  HeldSmall late;
+  late.s.uncertainty.latency_s = 0.0;
+  late.s.uncertainty.dropped_frames = 1;
+  late.s.synthesis.control_period_s = 10.0;
+  late.s.synthesis.tracking_bandwidth_rad_s = 0.5;
+  const FunnelProblem p3(late.s, late.nominal, late.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  const QProblemConstants c3 = ComputeQProblemConstants(p3, in);
+  EXPECT_NE(c3.hold_failure.find("h = 10 s is too long to certify (measurement age 20 s with uncertainty.latency_s and "
+                                 "uncertainty.dropped_frames): on interval"),
+            std::string::npos)
+      << c3.hold_failure;
+  double longest3 = INFINITY;
+  for (const auto& hb : c3.held) longest3 = std::min(longest3, hb.longest_period());
+  late.s.synthesis.control_period_s = (0.9 * longest3 - late.s.uncertainty.latency_s) / (late.s.uncertainty.dropped_frames + 1);
+  ASSERT_GT(late.s.synthesis.control_period_s, 0.0);
+  EXPECT_NE(c3.hold_failure.find("use at most about " + FormatShort(late.s.synthesis.control_period_s) + " s"),
+            std::string::npos)
+      << c3.hold_failure;
+  const FunnelProblem p4(late.s, late.nominal, late.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  for (const auto& hb : SampledDataErrorBounds(p4, in.bound, 0.5)) EXPECT_LT(hb.c1, 1.0);
 }
 
 TEST(SampledData, CampaignsSlowerThanThePeriodOrOffTheNodesAreRejected) {

@@ -44,6 +44,7 @@ Certified MakeCertified(Formulation f) {
   Certified* out = &c;
   {
     out->s = DefaultScenario();
+    out->s.uncertainty = UncertaintyConfig::None();  // the campaigns against the exact model (the world: vision_test.cc)
     out->s.synthesis.formulation = f;
     out->s.synthesis.entry_fraction = 1.0;  // the γ-iteration's own funnel (the premises below are its)
     out->s.horizon.nodes = 6;

@@ -73,6 +73,13 @@ TEST(Premises, EachNamesRealFieldsWithTheValuesVerifyUsed) {
   EXPECT_EQ(value("dynamics", "constraints.u_max_Nm"), "3");
   EXPECT_EQ(value("dynamics", "ego.inertia_kg_m2"), "diag[900, 900, 900]");
   EXPECT_EQ(value("timing", "synthesis.control_period_s"), "0.25");  // the funnel's own h, from the record
+  // The real world inside the proof: the [uncertainty] set each premise is proved within.
+  EXPECT_EQ(Find(ps, "dynamics")->status, "proved");
+  EXPECT_EQ(Find(ps, "timing")->status, "proved");
+  EXPECT_EQ(value("dynamics", "uncertainty.inertia_fraction"), "0");
+  EXPECT_EQ(value("dynamics", "uncertainty.actuator_bias_Nm"), "0.0001");
+  EXPECT_EQ(value("timing", "uncertainty.latency_s"), "0.02");
+  EXPECT_EQ(value("timing", "uncertainty.dropped_frames"), "0");
   EXPECT_EQ(value("perception", "synthesis.margin_roll"), "1.5");
   EXPECT_EQ(value("perception", "synthesis.error_margin"), "1.25");
   EXPECT_EQ(Find(ps, "perception")->status, "calibrated");
@@ -83,7 +90,6 @@ TEST(Premises, EachNamesRealFieldsWithTheValuesVerifyUsed) {
   const std::vector<Premise> syn = CertificatePremises(s, r, errormodel::ErrorProfile{});
   EXPECT_EQ(Find(syn, "perception")->status, "assumed");
   EXPECT_EQ(Find(syn, "perception")->settings.front().first, "synthetic_error.s0");
-  EXPECT_EQ(Find(ps, "dynamics")->status, "assumed");
   EXPECT_EQ(Find(ps, "field_of_view")->status, "proved");
   EXPECT_EQ(Find(ps, "flights"), nullptr);
   // The field of view is only sampled where the cone proof fails on this funnel.
@@ -111,7 +117,9 @@ TEST(Premises, CalibrationFlightsAddTheirOwnPremise) {
   ASSERT_EQ(j.size(), ps.size());
   EXPECT_EQ(j.back()["name"], "flights");
   EXPECT_EQ(j.back()["settings"]["verify.flight_runs"], "459");
-  EXPECT_EQ(j[0]["status"], "assumed");
+  EXPECT_EQ(j[0]["name"], "dynamics");
+  EXPECT_EQ(j[0]["status"], "proved");  // within the [uncertainty] set
+  EXPECT_FALSE(j[0]["settings"].contains("uncertainty.latency_s"));  // the timing premise carries it
 }
 
 }  // namespace

@@ -103,7 +103,7 @@ TEST(Provenance, AnEditedHoldBoundIsNamed) {
   longer.synthesis.control_period_s = 0.4;
   const ProvenanceCheck p = Check(longer, Errors(c.s, c.nominal), c.funnel);
   EXPECT_FALSE(p.holds);
-  EXPECT_TRUE(Names(p, "nodes[0].hold.h (synthesis.control_period_s)")) << All(p);
+  EXPECT_TRUE(Names(p, "nodes[0].hold.h (the measurement age: synthesis.control_period_s")) << All(p);
 }
 
 // The funnel was synthesised with another error model than the one verification loads: the
@@ -152,6 +152,35 @@ TEST(Provenance, AnEditedOrMissingBoundMarginIsNamed) {
   EXPECT_TRUE(Names(rs, "nodes[0].error_channels.roll.s_held")) << All(rs);
   nlohmann::json bad = c.funnel;
   bad["bound_margins"]["rate"] = 0.5;
+  EXPECT_THROW(Check(c.s, Errors(c.s, c.nominal), bad), InputError);
+}
+
+// The real world the funnel was proved for ([uncertainty], docs/theory.md § The real world in the
+// proof): an edited setting in the file, a file without the record (proved for none), and a
+// scenario verifying with a longer latency are each named; the latency also moves the hold.
+TEST(Provenance, AnEditedOrMissingUncertaintyIsNamed) {
+  const auto& c = ProvenanceSmall();
+  ASSERT_TRUE(c.funnel.contains("uncertainty"));
+  EXPECT_EQ(c.funnel["uncertainty"]["latency_s"].get<double>(), c.s.uncertainty.latency_s);
+  nlohmann::json j = c.funnel;
+  j["uncertainty"]["latency_s"] = 0.03;
+  const ProvenanceCheck r = Check(c.s, Errors(c.s, c.nominal), j);
+  EXPECT_FALSE(r.holds);
+  EXPECT_TRUE(Names(r, "uncertainty.latency_s")) << All(r);
+  nlohmann::json none = c.funnel;
+  none.erase("uncertainty");
+  const ProvenanceCheck rn = Check(c.s, Errors(c.s, c.nominal), none);
+  EXPECT_FALSE(rn.holds);
+  EXPECT_TRUE(Names(rn, "uncertainty.torque_residual_Nm")) << All(rn);
+  Scenario s = c.s;
+  s.uncertainty.latency_s = 0.03;
+  const ProvenanceCheck rs = Check(s, Errors(s, c.nominal), c.funnel);
+  EXPECT_FALSE(rs.holds);
+  EXPECT_TRUE(Names(rs, "uncertainty.latency_s")) << All(rs);
+  EXPECT_TRUE(Names(rs, "nodes[0].hold.h (the measurement age: synthesis.control_period_s, uncertainty.dropped_frames, uncertainty.latency_s)"))
+      << All(rs);
+  nlohmann::json bad = c.funnel;
+  bad["uncertainty"]["dropped_frames"] = 1.5;
   EXPECT_THROW(Check(c.s, Errors(c.s, c.nominal), bad), InputError);
 }
 

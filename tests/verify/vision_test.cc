@@ -21,6 +21,8 @@
 #include "funnel/problem.h"
 #include "funnel/qmax.h"
 #include "funnel/qproblem.h"
+#include "dynamics/truth.h"
+#include "verify/internal/closed_loop.h"
 #include "verify/verify.h"
 #include "verify/vision.h"
 
@@ -38,6 +40,7 @@ struct Fixture {
 
   explicit Fixture(double s0, double l0) {
     s = DefaultScenario();
+    s.uncertainty = UncertaintyConfig::None();  // the exact model (each run's world: EachRunFliesItsOwnWorld…)
     s.horizon.nodes = 6;
     s.synthetic_error.s0 = s0;
     s.synthetic_error.l0 = l0;
@@ -68,6 +71,74 @@ MonteCarloOptions SmallCampaign() {
   o.seed = 7;
   o.threads = 1;
   return o;
+}
+
+// Each run flies its own world of [uncertainty] (docs/theory.md § The real world in the proof):
+// every other run at the set's corners (the inertia error's eigenvalues ±δ, the wheels' scale and
+// bias and the residual torque at their bounds, the latency, k of every k + 1 frames lost), the
+// others inside; without a set the truth is Eq. 57 bit for bit, and with one the campaign's
+// trajectories differ from the exact model's.
+TEST(VisionMonteCarlo, EachRunFliesItsOwnWorldOfTheUncertaintySet) {
+  const Fixture f(0.0, 0.0);
+  Scenario s = f.s;
+  s.uncertainty.inertia_fraction = 0.05;
+  s.uncertainty.actuator_scale = 0.01;
+  s.uncertainty.actuator_bias_Nm = 2e-3;
+  s.uncertainty.torque_residual_Nm = 1e-3;
+  s.uncertainty.latency_s = 0.05;
+  s.uncertainty.dropped_frames = 1;
+  s.uncertainty.gravity_gradient = true;
+  const funnel::FunnelProblem pw(s, f.nominal, errormodel::SyntheticErrorProfile(s, f.nominal));
+  Scenario s0 = f.s;
+  s0.uncertainty = UncertaintyConfig::None();
+  const funnel::FunnelProblem p0(s0, f.nominal, errormodel::SyntheticErrorProfile(s0, f.nominal));
+  const MonteCarloOptions o = SmallCampaign();
+  const internal::ClosedLoop world(pw, f.sol, f.R_max, o), exact(p0, f.sol, f.R_max, o);
+  const double delta = 0.05 * 900.0;
+  for (int r = 0; r < 6; ++r) {
+    std::mt19937_64 rng = world.RunRng(r);
+    const internal::LoopRun run = world.Start(r, rng);
+    EXPECT_EQ(run.corner, r % 2 == 0);
+    const Vec3 lam = Eigen::SelfAdjointEigenSolver<Mat3>(Mat3(run.J - s.ego.inertia_kg_m2)).eigenvalues();
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LE(std::abs(lam[i]), delta * (1 + 1e-12));
+      if (run.corner) EXPECT_NEAR(std::abs(lam[i]), delta, 1e-9 * delta);
+      EXPECT_LE(std::abs(run.wheel_scale[i]), 0.01);
+      EXPECT_LE(std::abs(run.wheel_bias[i]), 2e-3);
+      if (run.corner) EXPECT_EQ(std::abs(run.wheel_scale[i]), 0.01);
+    }
+    EXPECT_LE(run.tau_residual.norm(), 1e-3 * (1 + 1e-12));
+    EXPECT_LE(run.latency_s, 0.05);
+    if (run.corner) {
+      EXPECT_NEAR(run.tau_residual.norm(), 1e-3, 1e-15);
+      EXPECT_EQ(run.latency_s, 0.05);
+      EXPECT_EQ(run.loss_probability, 1.0);
+    }
+    // Euler's equation of the run's own spacecraft, with the gravity gradient of its attitude.
+    const Vec6 x = f.nominal.samples[10].AttitudeState();
+    const Vec3 u(0.3, -0.2, 0.1);
+    const double t = 2.0;
+    const Vec6 fx = world.TruthRhs(run, t, x, u);
+    const OrbitConfig& orb = s.orbit;
+    const Vec3 r_H = Vec3(orb.SemiMajorAxis(), 0, 0) + guidance::PointingGuidance(s).orbit().Position(t);
+    const Vec3 r_B = dynamics::MrpToDcm(x.head<3>()) * (dynamics::CircularHillDcm(orb, t).transpose() * r_H.normalized());
+    const double R = r_H.norm();
+    const Vec3 tau = u + run.wheel_scale.cwiseProduct(u) + run.wheel_bias + run.tau_residual +
+                     3.0 * orb.mu_m3_s2 / (R * R * R) * r_B.cross(run.J * r_B);
+    const Vec3 w = x.tail<3>();
+    EXPECT_LT((fx.tail<3>() - run.J.inverse() * ((run.J * w).cross(w) + tau)).norm(), 1e-15);
+    EXPECT_EQ(fx.head<3>(), dynamics::MrpRate(x.head<3>(), w));
+    // Without a set: Eq. 57 bit for bit.
+    std::mt19937_64 rng0 = exact.RunRng(r);
+    const internal::LoopRun run0 = exact.Start(r, rng0);
+    EXPECT_EQ(exact.TruthRhs(run0, t, x, u), p0.body().AttitudeRhs(x, u));
+    EXPECT_EQ(run0.x, run.x);  // the start keeps its stream
+  }
+  const MonteCarloResult a = RunModelMonteCarlo(pw, f.sol, f.R_max, o), b = RunModelMonteCarlo(p0, f.sol, f.R_max, o);
+  ASSERT_EQ(a.trajectories.size(), b.trajectories.size());
+  double diff = 0.0;
+  for (size_t i = 0; i < a.trajectories.size(); ++i) diff = std::max(diff, (a.trajectories[i].eta - b.trajectories[i].eta).norm());
+  EXPECT_GT(diff, 1e-6) << "the campaign flies the world, not the model";
 }
 
 TEST(VisionMonteCarlo, ExactMeasurementReproducesTheErrorFreeModelClosedLoop) {

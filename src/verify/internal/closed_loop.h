@@ -34,6 +34,19 @@ struct LoopRun {
   bool within_rate_limit = true, within_fov = true;
   std::string why;                     ///< the first failure, described
   std::vector<McTrajectorySample> kept;
+  // The run's real world, drawn in its set of [uncertainty] (docs/theory.md § The real world in
+  // the proof): inertia, each wheel's scale and bias, a residual torque, the frames' latency and
+  // how often they are lost.
+  Mat3 J = Mat3::Identity(), J_inv = Mat3::Identity();  ///< [kg·m²] the true inertia and its inverse
+  Vec3 wheel_scale = Vec3::Zero();     ///< [-] s_i: applied (1 + s_i)u_i + b_i
+  Vec3 wheel_bias = Vec3::Zero();      ///< [N·m] b_i
+  Vec3 tau_residual = Vec3::Zero();    ///< [N·m] constant residual torque (body axes)
+  double latency_s = 0.0;              ///< [s] exposure to torque of every frame after the first
+  bool corner = false;                 ///< the run's world at its set's corners (lose every frame it may)
+  double loss_probability = 0.0;       ///< [-] a frame is lost with this probability (at most k in a row)
+  int lost_in_row = 0;                 ///< frames lost since the last one received
+  Vec6 y_active = Vec6::Zero();        ///< the prediction the law applies (the last frame received)
+  std::uint64_t loss_state = 0;        ///< the frame-loss stream's state
 };
 
 /// One control step of a run, as Observe() found it.
@@ -78,6 +91,10 @@ class ClosedLoop {
   /// Holds the torque u_B over [t, t + dt) and integrates (the uncertified baseline's law), with
   /// the same bookkeeping as Apply: ξ̃ = D_u (u − ū(t)) against E_Rmax, the torque, the funnel.
   void ApplyTorque(LoopRun* run, const LoopStep& step, const Vec3& u_B) const;
+  /// ω̇ and σ̇ of the run's true spacecraft under the commanded torque u_B at t: its inertia, its
+  /// wheels, the gravity gradient of the orbit and the residual torque (Eq. 57 when [uncertainty]
+  /// is all zero).
+  Vec6 TruthRhs(const LoopRun& run, double t, const Vec6& x, const Vec3& u_B) const;
   /// Terminal pointing error.
   void Finish(LoopRun* run) const;
 
