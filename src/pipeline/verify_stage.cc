@@ -224,9 +224,12 @@ void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, con
               gamma.max_gain_scaled, gain_note.c_str(), gamma.holds ? "ok" : "VIOLATED");
   const verify::SampledDataRecord& sd = r.sampled_data;
   if (sd.control_period_s > 0.0) {
-    std::printf("  sampled-data feedback: proved for frames at every node and at most h = %.3g s apart, each propagated by "
-                "the certified linear closed loop (c1 <= %.3f < 1); the hold widens the error bound by at most",
-                sd.control_period_s, sd.c1_max);
+    // Late and lost frames (docs/theory.md § The real world in the proof): the hold's measurement age.
+    const UncertaintyConfig& u = ctx.scenario.uncertainty;
+    std::printf("  sampled-data feedback: proved for frames at every node and at most h = %.3g s apart, each applied up to "
+                "%.3g s after its exposure with up to %d lost in a row (measurement age %.3g s), the last one received "
+                "propagated by the certified linear closed loop (c1 <= %.3f < 1); the hold widens the error bound by at most",
+                sd.control_period_s, u.latency_s, u.dropped_frames, u.MeasurementAge(sd.control_period_s), sd.c1_max);
     for (int c = 0; c < errormodel::kNumErrorChannels && sd.widening_s; ++c)
       std::printf("%s %s s +%.3g, l +%.3g", c ? "," : "", errormodel::ErrorChannelName(c), (*sd.widening_s)[c],
                   (*sd.widening_l)[c]);
