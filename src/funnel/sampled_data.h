@@ -21,7 +21,7 @@ namespace rcvs::funnel {
 /// The hold bound of one interval (scaled coordinates; every constant a supremum over the
 /// interval and the period before it).
 struct SampledDataBound {
-  double h = 0.0;        ///< [s] longest measurement period covered
+  double h = 0.0;        ///< [s] the measurement age covered: (k + 1) h + τ̄ (h alone when frames arrive on time)
   double a_sigma = 0.0;  ///< [1/s] max ‖rows σ of Ã‖ (σ̇ has no input)
   double a_omega = 0.0;  ///< [1/s] max ‖rows ω of Ã‖
   double g_sigma = 0.0;  ///< [1/s] ‖g̃_σ‖ ≤ g_σ ‖η̃‖ on E_bound (rows σ of the remainder)
