@@ -6,6 +6,8 @@
 #include <Eigen/Core>
 
 #include "camera/camera.h"
+#include "core/error.h"
+#include "core/io.h"
 
 namespace rcvs::camera {
 
@@ -27,18 +29,21 @@ Iv Sq(Iv a) {  // x² is not x·x in interval arithmetic: it is never negative
   return {std::min(l, h), std::max(l, h)};
 }
 
-// Whether the lens maps every undistorted normalised point of [−T, T]² inside the image
+// Whether the lens maps every undistorted normalised point of [x0, x1] × [y0, y1] inside the image
 // (normalised limits [x_lo, x_hi] × [y_lo, y_hi]), by natural interval extension of
 // LensDistortion::Distort on 48² sub-boxes: a rigorous enclosure (the widening by 1e-12 covers
 // the rounding of the extension's own arithmetic).
-bool SquareMapsInside(const LensDistortion& d, double T, double x_lo, double x_hi, double y_lo, double y_hi) {
+bool BoxMapsInside(const LensDistortion& d, double x0, double x1, double y0, double y1, double x_lo, double x_hi,
+                   double y_lo, double y_hi) {
   constexpr int kBoxes = 48;
   constexpr double kPad = 1e-12;
-  if (!(T * std::sqrt(2.0) < d.MonotonicRadius())) return false;  // beyond it the model folds back
-  const double w = 2.0 * T / kBoxes;
+  const double corner = std::hypot(std::max(-x0, x1), std::max(-y0, y1));
+  if (!(corner < d.MonotonicRadius())) return false;  // beyond it the model folds back
+  const double wx = (x1 - x0) / kBoxes, wy = (y1 - y0) / kBoxes;
   for (int a = 0; a < kBoxes; ++a) {
     for (int b = 0; b < kBoxes; ++b) {
-      const Iv x{-T + a * w, -T + (a + 1) * w}, y{-T + b * w, -T + (b + 1) * w};
+      const Iv x{x0 + a * wx, a + 1 == kBoxes ? x1 : x0 + (a + 1) * wx};
+      const Iv y{y0 + b * wy, b + 1 == kBoxes ? y1 : y0 + (b + 1) * wy};
       const Iv x2 = Sq(x), y2 = Sq(y), r2 = x2 + y2;
       const Iv radial = Iv{1.0, 1.0} + r2 * (Iv{d.k1, d.k1} + r2 * (Iv{d.k2, d.k2} + d.k3 * r2));
       const Iv xy = x * y;
@@ -110,7 +115,8 @@ double FovConeHalfAngleDeg(const CameraConfig& c, double margin_deg) {
   const double x_lo = -cam.Cx() / cam.Fx(), x_hi = (cam.width_px - cam.Cx()) / cam.Fx();
   const double y_lo = -cam.Cy() / cam.Fy(), y_hi = (cam.height_px - cam.Cy()) / cam.Fy();
   auto fits = [&](double theta_deg) {
-    return SquareMapsInside(cam.distortion, std::tan((theta_deg + m) * kDegToRad), x_lo, x_hi, y_lo, y_hi);
+    const double T = std::tan((theta_deg + m) * kDegToRad);
+    return BoxMapsInside(cam.distortion, -T, T, -T, T, x_lo, x_hi, y_lo, y_hi);
   };
   if (!fits(0.0)) return -m;  // not even the boresight's margin box: no cone (the check fails)
   double lo = 0.0, hi = 89.0 - m;
@@ -119,6 +125,65 @@ double FovConeHalfAngleDeg(const CameraConfig& c, double margin_deg) {
     (fits(mid) ? lo : hi) = mid;
   }
   return lo;
+}
+
+const char* FovBorder::PlaneName(int p) {
+  static const char* kNames[4] = {"+y", "-y", "+z", "-z"};
+  return kNames[p];
+}
+
+FovBorder FovBorderPlanes(const CameraConfig& c, double margin_deg) {
+  FovBorder out;
+  const double m = margin_deg * kDegToRad;
+  const PinholeCamera cam = PinholeCamera::FromConfig(c);
+  if (cam.distortion.IsZero()) {
+    const auto lim = FovGnomonicLimits(c, margin_deg);  // tan(half-angle − margin), exact (F1), (F2)
+    for (int a = 0; a < 2; ++a)
+      for (int side = 0; side < 2; ++side) out.half_angle_rad[a][side] = std::atan(lim[a][side]);
+  } else {
+    out.exact = false;
+    // The border's midpoints on the axes through the principal point, undistorted, X[a][side] > 0,
+    // in the normalised coordinates x = −t_y/t_x, y = −t_z/t_x of PinholeCamera::Project: side 0
+    // (t_y/t_x > 0) is x < 0, the border at u = 0; the box is −X[0][0] ≤ x ≤ X[0][1] and likewise y.
+    auto undistorted = [&](double u, double v) {
+      return cam.distortion.UndistortNewton({(u - cam.Cx()) / cam.Fx(), (v - cam.Cy()) / cam.Fy()}).norm();
+    };
+    const double X[2][2] = {{undistorted(0.0, cam.Cy()), undistorted(cam.width_px, cam.Cy())},
+                            {undistorted(cam.Cx(), 0.0), undistorted(cam.Cx(), cam.height_px)}};
+    const double x_lo = -cam.Cx() / cam.Fx(), x_hi = (cam.width_px - cam.Cx()) / cam.Fx();
+    const double y_lo = -cam.Cy() / cam.Fy(), y_hi = (cam.height_px - cam.Cy()) / cam.Fy();
+    // The margin box of a direction inside the plane box: its corners' undistorted coordinates
+    // tan(α ± m) lie in [−λX[·][0], λX[·][1]] when A = atan(λX) − m.
+    auto fits = [&](double lam) {
+      return BoxMapsInside(cam.distortion, -lam * X[0][0], lam * X[0][1], -lam * X[1][0], lam * X[1][1], x_lo, x_hi,
+                           y_lo, y_hi);
+    };
+    double lo = 0.0, hi = 1.0;
+    if (fits(hi)) {
+      lo = hi;
+    } else {
+      for (int it = 0; it < 40; ++it) {  // the boxes nest, so the predicate is monotone in λ
+        const double mid = 0.5 * (lo + hi);
+        (fits(mid) ? lo : hi) = mid;
+      }
+    }
+    for (int a = 0; a < 2; ++a)
+      for (int side = 0; side < 2; ++side) out.half_angle_rad[a][side] = std::atan(lo * X[a][side]) - m;
+  }
+  for (int a = 0; a < 2; ++a) {
+    for (int side = 0; side < 2; ++side) {
+      const double A = out.half_angle_rad[a][side];
+      if (!(A > 0.0)) {
+        throw RunError("constraints.fov_margin_deg: " + FormatShort(margin_deg) +
+                       " deg leaves no field of view on the " + FovBorder::PlaneName(2 * a + side) +
+                       " side of the image (its border box, docs/theory.md § State limits for every t)");
+      }
+      Vec3 n(std::sin(A), 0.0, 0.0);
+      n[1 + a] = (side == 0 ? -1.0 : 1.0) * std::cos(A);
+      out.normal[2 * a + side] = n;
+    }
+  }
+  return out;
 }
 
 }  // namespace rcvs::camera

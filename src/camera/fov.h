@@ -45,4 +45,26 @@ double FovConstraint(const CameraConfig& c, double margin_deg, const Vec3& t_C);
 /// arithmetic); −margin if not even the boresight's margin box fits.
 double FovConeHalfAngleDeg(const CameraConfig& c, double margin_deg);
 
+/// The field of view as four planes through the camera's centre (docs/theory.md § State limits
+/// for every t, "The border planes"): the box of axis angles −A[a][1] ≤ α_a ≤ A[a][0] (a = 0: tan α_0 =
+/// t_y/t_x, a = 1: tan α_1 = t_z/t_x) every direction of which satisfies FovConstraint ≤ 0.  Plane
+/// p = 2a + side has the unit normal `normal[p]` with n·t_C ≥ 0 on its inner side:
+/// (sin A, −cos A) on side 0 (t_·/t_x ≤ tan A), (sin A, +cos A) on side 1 (t_·/t_x ≥ −tan A).
+struct FovBorder {
+  std::array<std::array<double, 2>, 2> half_angle_rad{};  ///< A[axis][side] [rad], the margin taken off
+  std::array<Vec3, 4> normal{};                          ///< unit, in C
+  /// Whether the box is the constraint itself (undistorted cameras: (F1), or (F2) whose margin
+  /// box's corners lie inside the image exactly when both axis angles are within the border's
+  /// axis half-angles minus the margin); with distortion it is inside the constraint.
+  bool exact = true;
+  static const char* PlaneName(int p);  ///< "+y", "-y", "+z", "-z"
+};
+
+/// The border box of the camera: undistorted, A = FovGnomonicLimits' half-angles (exact); with lens
+/// distortion the undistorted axis limits X (the border's midpoints undistorted) scaled by the
+/// largest λ ≤ 1 (bisection) for which the lens maps the box λX of undistorted coordinates into
+/// the image (interval arithmetic), A = atan(λX) − margin.  Throws RunError (naming
+/// constraints.fov_margin_deg) when a half-angle is not positive.
+FovBorder FovBorderPlanes(const CameraConfig& c, double margin_deg);
+
 }  // namespace rcvs::camera

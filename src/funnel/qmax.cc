@@ -3,13 +3,12 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <random>
 
 #include "camera/fov.h"
 #include "core/error.h"
 #include "core/io.h"
-#include "core/seeds.h"
 #include "dynamics/mrp.h"
+#include "funnel/fov_border.h"
 #include "funnel/mproblem.h"
 #include "guidance/pointing.h"
 
@@ -49,9 +48,46 @@ Vec3 PeakNominalTorque(const FunnelProblem& prob, int k) {
   return prob.nominal().MaxAbsTorque(t_a, t_b);
 }
 
-std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& prob, int k) {
+double FovDesignRadius(const FunnelProblem& prob) {
   const Scenario& s = prob.scenario();
-  const FunnelNode& node = prob.nodes()[k];
+  const camera::FovBorder border = camera::FovBorderPlanes(s.camera, s.constraints.fov_margin_deg);
+  const guidance::PointingGuidance guidance(s);
+  std::vector<FovSegment> segs;
+  for (const size_t k : prob.nominal().SegmentsOverlapping(prob.nodes().front().t, prob.nodes().back().t))
+    segs.push_back(FovSegmentAt(prob, guidance, k));
+  // The nominal's own part n·t̄(t_r) − T must be positive on every segment: the funnel's share
+  // comes out of it.
+  for (const FovSegment& seg : segs) {
+    for (int plane = 0; plane < 4; ++plane) {
+      const double inside = seg.t_nom_C.dot(border.normal[plane]);
+      if (!(inside - seg.turn > 0.0)) {
+        throw RunError("field of view: at t = " + FormatShort(seg.t_r) + " s the nominal keeps the target " +
+                       FormatShort(std::asin(std::clamp(inside, -1.0, 1.0)) * kRadToDeg) + " deg inside the image's " +
+                       camera::FovBorder::PlaneName(plane) + " border (constraints.fov_margin_deg " +
+                       FormatShort(s.constraints.fov_margin_deg) + " deg taken off), not more than its turn over the row (" +
+                       FormatShort(seg.turn * kRadToDeg) + " deg) that the proof for every t needs: lower "
+                       "constraints.fov_margin_deg, widen the camera or aim the nominal nearer the boresight");
+      }
+    }
+  }
+  double rho = s.scaling.sigma_scale * s.scaling.safe_set_radius;
+  for (int halving = 0; halving < 30; ++halving, rho *= 0.5) {
+    bool room = true;
+    for (const FovSegment& seg : segs) {
+      const double rest = FovBorderRemainder(seg, rho) + kFovBorderRoundingPad;
+      for (int plane = 0; plane < 4 && room; ++plane) {
+        const double nominal = seg.t_nom_C.dot(border.normal[plane]) - seg.turn;
+        room = nominal - rest >= 0.5 * nominal;
+      }
+      if (!room) break;
+    }
+    if (room) return rho;
+  }
+  return rho;
+}
+
+std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& prob, int k, double fov_rho) {
+  const Scenario& s = prob.scenario();
   const auto [t_a, t_b] = NodeWindow(prob, k);
   std::vector<Halfspace> hs;
   // Rate limits for every t of the window: ω̄ᵢ(t) ≤ hi_i and ≥ lo_i there (Bernstein bound of the
@@ -62,54 +98,51 @@ std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& prob, int
   for (int i = 0; i < 3; ++i) {
     Halfspace up, lo;
     up.a[3 + i] = ws;  // ω̄ᵢ(t) + ω_s δω̃ᵢ ≤ ω_max
-    up.b = wmax - x_hi[3 + i];
+    up.b = (1.0 - kHalfspaceDesignShrink) * (wmax - x_hi[3 + i]);
     up.name = "rate limit +omega_" + std::to_string(i + 1);
     lo.a[3 + i] = -ws;
-    lo.b = wmax + x_lo[3 + i];
+    lo.b = (1.0 - kHalfspaceDesignShrink) * (wmax + x_lo[3 + i]);
     lo.name = "rate limit -omega_" + std::to_string(i + 1);
     hs.push_back(up);
     hs.push_back(lo);
   }
-  // Field of view: the facets linearised at every nominal row of the window (and at the node),
-  // so that a Q(t) on the FOH between two nodes that both satisfy them satisfies the facets of
-  // each row between them (aᵀQa is affine in the FOH weight).
-  std::vector<double> times;
-  for (const double t : prob.nominal().row_times())
-    if (t >= t_a - 1e-9 && t <= t_b + 1e-9) times.push_back(t);
-  bool node_is_row = false;
-  for (const double t : times) node_is_row = node_is_row || std::abs(t - node.t) <= 1e-9;
-  if (!node_is_row) {
-    times.push_back(node.t);
-    std::sort(times.begin(), times.end());
-  }
-  const guidance::PointingGuidance g(s);
-  const auto lim = camera::FovGnomonicLimits(s.camera, s.constraints.fov_margin_deg);
-  const char* names[2] = {"y", "z"};
-  for (const double t : times) {
-    const Vec3 l_N = g.LineOfSightN(t);
-    const Vec3 sigma = prob.nominal().State(t).head<3>();
-    const Eigen::Vector2d u = ImagePlane(sigma, l_N);
-    const Eigen::Matrix<double, 2, 3> J = ImagePlaneJacobian(sigma, l_N) * s.scaling.sigma_scale;
-    for (int i = 0; i < 2; ++i) {
-      for (double sign : {1.0, -1.0}) {
-        Halfspace h;
-        h.a.head<3>() = sign * J.row(i).transpose();
-        h.b = lim[i][sign > 0 ? 0 : 1] - sign * u[i];
-        h.name = std::string("field of view ") + (sign > 0 ? "+" : "-") + names[i] + " at t = " + FormatShort(t) + " s";
-        h.t = t;
-        hs.push_back(h);
-      }
+  // Field of view: per border plane n (camera::FovBorderPlanes) and nominal row segment
+  // overlapping the window, the facet f(ρ_d) σ_s gᵀδσ̃ ≤ b of Lemma B1 (funnel/fov_border.h) with
+  // the remainder taken at the design radius ρ_d ≥ every funnel's σ-radius: on E_Qmax the facet is
+  // f c ≤ b, which is the lemma's margin ≥ 0 on the whole segment.  Both nodes of an interval
+  // carry the facets of every segment overlapping it, and aᵀQa is affine in the FOH weight.
+  const camera::FovBorder border = camera::FovBorderPlanes(s.camera, s.constraints.fov_margin_deg);
+  const guidance::PointingGuidance guidance(s);
+  for (const size_t seg_k : prob.nominal().SegmentsOverlapping(t_a, t_b)) {
+    const FovSegment seg = FovSegmentAt(prob, guidance, seg_k);
+    const double f = FovBorderFactor(seg, fov_rho);
+    const double rest = FovBorderRemainder(seg, fov_rho) + kFovBorderRoundingPad;
+    for (int plane = 0; plane < 4; ++plane) {
+      const Vec3& n = border.normal[plane];
+      Halfspace h;
+      h.a.head<3>() = f * s.scaling.sigma_scale * FovBorderGradient(seg, n);
+      h.b = (1.0 - kHalfspaceDesignShrink) * (n.dot(seg.t_nom_C) - seg.turn - rest);
+      h.name = std::string("field of view ") + camera::FovBorder::PlaneName(plane) + " border over the row at t = " +
+               FormatShort(seg.t_r) + " s";
+      h.t = seg.t_r;
+      hs.push_back(h);
     }
   }
   return hs;
 }
 
 Mat6 MaxVolumeEllipsoid(const std::vector<Halfspace>& hs, double r, const sdp::SolverBackend& backend,
-                        const sdp::SolverOptions& options, const std::string& what) {
+                        const sdp::SolverOptions& options, const std::string& what, double sigma_radius) {
   sdp::Program prog;
   const auto Q = prog.NewSymmetricVariable(6, "Q");
   const sdp::AffineMatrix Qm(Q);
   prog.AddLmi(sdp::AffineMatrix(Mat6(r * r * Mat6::Identity())) - Qm, what + ": inside the safe-set ball");
+  if (sigma_radius < r * (1.0 - 1e-12)) {  // below the ball's own bound on the block
+    sdp::AffineMatrix block(3, 3);
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) block(i, j) = (i == j ? sdp::AffineExpr(sigma_radius * sigma_radius) : sdp::AffineExpr(0.0)) - Qm(i, j);
+    prog.AddLmi(block, what + ": attitude block within the field of view's design radius");
+  }
   for (const auto& h : hs) {
     if (!(h.b > 0.0)) {
       throw RunError(what + ": the nominal violates the " + h.name + " constraint (margin " + FormatFull(h.b) + ")");
@@ -132,47 +165,13 @@ std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& prob, const sdp::
   const Scenario& s = prob.scenario();
   const double r = s.scaling.safe_set_radius;
   std::vector<NodeBounds> out;
-  std::mt19937_64 rng(StageSeed(s.seeds.base, "synthesize.qmax"));
-  const guidance::PointingGuidance guidance(s);
+  const double fov_rho = FovDesignRadius(prob);
   for (int k = 0; k < prob.num_nodes(); ++k) {
     const FunnelNode& node = prob.nodes()[k];
     const std::string what = "Q_max at node " + std::to_string(k) + " (t = " + FormatFull(node.t) + " s)";
     NodeBounds nb;
-    nb.halfspaces = LinearizedStateConstraints(prob, k);
-    // Project-and-linearise correction: pull each row's FOV facets in until the sampled boundary
-    // of the ellipsoid satisfies the nonlinear constraint at that row's time.
-    std::vector<double> times;  // the rows' times, in the order of their facets
-    for (const auto& h : nb.halfspaces)
-      if (std::isfinite(h.t) && (times.empty() || times.back() != h.t)) times.push_back(h.t);
-    std::vector<Vec3> los(times.size()), sigma_nom(times.size());
-    for (size_t j = 0; j < times.size(); ++j) {
-      los[j] = guidance.LineOfSightN(times[j]);
-      sigma_nom[j] = prob.nominal().State(times[j]).head<3>();
-    }
-    for (int round = 0; round < 8; ++round) {
-      nb.Q_max = MaxVolumeEllipsoid(nb.halfspaces, r, backend, options, what);
-      const Mat6 L = Eigen::LLT<Mat6>(nb.Q_max).matrixL();
-      std::vector<Vec3> dsigma;  // attitude deviations of the samples
-      for (int i = 0; i < 400; ++i) dsigma.push_back(s.scaling.sigma_scale * (L * SampleUnitBall6(rng, true)).head<3>());
-      std::vector<double> worst(times.size(), -1e9);
-      for (size_t j = 0; j < times.size(); ++j)
-        for (const Vec3& d : dsigma) worst[j] = std::max(worst[j], FovConstraintAlong(s, sigma_nom[j] + d, los[j]));
-      // Also the linear extreme point of each FOV facet, at its own row.
-      for (const auto& h : nb.halfspaces) {
-        if (!std::isfinite(h.t)) continue;
-        const size_t j = std::lower_bound(times.begin(), times.end(), h.t) - times.begin();
-        const Vec6 eta = nb.Q_max * h.a / std::sqrt(h.a.dot(nb.Q_max * h.a));
-        worst[j] = std::max(worst[j], FovConstraintAlong(s, sigma_nom[j] + s.scaling.sigma_scale * eta.head<3>(), los[j]));
-      }
-      nb.fov_worst = *std::max_element(worst.begin(), worst.end());
-      if (nb.fov_worst <= 0.0) break;
-      for (auto& h : nb.halfspaces) {
-        if (!std::isfinite(h.t)) continue;
-        const size_t j = std::lower_bound(times.begin(), times.end(), h.t) - times.begin();
-        if (worst[j] > 0.0) h.b -= 1.5 * worst[j];  // both in image-plane units
-      }
-    }
-    if (nb.fov_worst > 0.0) throw RunError(what + ": could not make the field-of-view constraint hold on E_Qmax");
+    nb.halfspaces = LinearizedStateConstraints(prob, k, fov_rho);
+    nb.Q_max = MaxVolumeEllipsoid(nb.halfspaces, r, backend, options, what, fov_rho / s.scaling.sigma_scale);
     // R_max: closed form, with the largest |ū_i| of the window, so that the FOH between two nodes
     // stays inside the room the torque box leaves at every t of the interval.
     const Vec3 u_peak = PeakNominalTorque(prob, k);

@@ -8,14 +8,12 @@
 // State polytope {η̃ : aᵢᵀη̃ ≤ bᵢ}:
 //   * rate limits |ω̄ᵢ(t) + δωᵢ| ≤ ω_max for every t of the window (6 half-spaces), with
 //     ω̄ᵢ(t) bounded between nominal rows by the Bernstein control points of its cubic Hermite;
-//   * field of view: the target's image-plane (gnomonic) coordinates u = (t_y/t_x, t_z/t_x),
-//     t_B = dcm_BN(σ̄ + δσ) l̂_N, must stay in the square |u_y|, |u_z| ≤ tan(fov/2 − margin)
-//     (square fov_deg pinhole; with intrinsics or lens distortion: per-side limits and the
-//     true, distorted image border).
-//     The set of admissible σ is not convex, so u is linearised at the nominal of every nominal
-//     row in the window (4 facets per row) and each row's facets are then pulled in until sampled
-//     points of ∂E_Qmax satisfy the true nonlinear constraint at that row's time
-//     (a project-and-linearise with a correction step, see docs/theory.md).
+//   * field of view: for each of the image's four border planes n (camera::FovBorderPlanes: the
+//     axis-angle box with the margin, exact for undistorted cameras, inside the distorted border
+//     otherwise) and each nominal row segment in the window, the facet f σ_s gᵀδσ̃ ≤ b of Lemma B1
+//     (funnel/fov_border.h, docs/theory.md § State limits for every t): on E_Qmax it is the
+//     lemma's margin ≥ 0 for every t of the segment, with the remainder taken at the design
+//     radius ρ_d (FovDesignRadius) that Q_max's attitude block is kept within.
 // E_Q ⊂ {aᵀη̃ ≤ b} ⟺ aᵀQa ≤ b² (b > 0), and E_Q ⊂ {‖η̃‖ ≤ r} ⟺ Q ⪯ r²I, so
 //   Q_max = argmax log det Q  s.t.  aᵢᵀQaᵢ ≤ bᵢ², Q ⪯ r²I.
 // R_max has a closed form: the box is axis-aligned, so the optimum is diagonal (Hadamard):
@@ -43,8 +41,12 @@ struct NodeBounds {
   Mat6 Q_max = Mat6::Zero();  ///< scaled
   Mat3 R_max = Mat3::Zero();  ///< scaled
   std::vector<Halfspace> halfspaces;
-  double fov_worst = 0.0;     ///< max over samples of the true FOV constraint (≤ 0 holds)
 };
+
+/// [-] Every half-space's b is shrunk by this fraction: the SDP meets aᵀQa ≤ b² to its accuracy
+/// only (and provenance accepts Q_bound − Q_max up to 10⁻⁶ λmax), while verify proves the limits on
+/// the funnel with b itself and no tolerance.
+inline constexpr double kHalfspaceDesignShrink = 1e-5;
 
 /// Gnomonic image-plane coordinates (t_y/t_x, t_z/t_x) of the unit line of sight l_N seen from
 /// attitude σ_BN, and their exact Jacobian with respect to σ_BN.
@@ -56,10 +58,16 @@ std::pair<double, double> NodeWindow(const FunnelProblem& problem, int k);
 /// Uᵢ = max over node k's window of |ūᵢ(t)| [N·m], per axis (exact: ū is linear between rows).
 Vec3 PeakNominalTorque(const FunnelProblem& problem, int k);
 
-/// The linearised half-spaces at node k (before any tightening): the rate limits with the
-/// window's bounds on ω̄, and the field-of-view facets of every nominal row in the window (and
-/// of the node itself when it is not a row).
-std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& problem, int k);
+/// [MRP] The design radius ρ_d of the field-of-view facets: σ_s r (the safe-set ball's bound on
+/// the attitude block), halved until on every row segment and border plane the lemma's remainder
+/// at ρ_d leaves at least half of the nominal's own part n·t̄ − T to the funnel.  Throws RunError
+/// (naming constraints.fov_margin_deg) when the nominal's own part is not positive somewhere.
+double FovDesignRadius(const FunnelProblem& problem);
+
+/// The half-spaces at node k: the rate limits with the window's bounds on ω̄, and the
+/// field-of-view facets of every nominal row segment overlapping the window at design radius
+/// `fov_rho` (h.t the segment's first row).
+std::vector<Halfspace> LinearizedStateConstraints(const FunnelProblem& problem, int k, double fov_rho);
 
 /// True field-of-view constraint value at attitude σ_BN and time t (≤ 0 inside, with margin):
 /// camera::FovConstraint (camera/fov.h) of the line of sight in body axes, t_B = dcm_BN l̂_N:
@@ -75,8 +83,9 @@ double FovConstraintAlong(const Scenario& s, const Vec3& sigma_BN, const Vec3& l
 std::vector<NodeBounds> ComputeNodeBounds(const FunnelProblem& problem, const sdp::SolverBackend& backend,
                                           const sdp::SolverOptions& options);
 
-/// max det Q s.t. aᵢᵀQaᵢ ≤ bᵢ², Q ⪯ r²I (exposed for tests).
+/// max det Q s.t. aᵢᵀQaᵢ ≤ bᵢ², Q ⪯ r²I and Q_σσ ⪯ sigma_radius² I (scaled; exposed for tests).
 Mat6 MaxVolumeEllipsoid(const std::vector<Halfspace>& hs, double r, const sdp::SolverBackend& backend,
-                        const sdp::SolverOptions& options, const std::string& what);
+                        const sdp::SolverOptions& options, const std::string& what,
+                        double sigma_radius = INFINITY);
 
 }  // namespace rcvs::funnel

@@ -99,8 +99,8 @@ CertificateChecks CheckCertificate(const RunContext& ctx, const funnel::FunnelCe
   for (const auto& c : out.dense.conditions) {
     if (!c.holds && c.required) spdlog::error("verify: {} violated: worst {:.3e} at t = {:.2f} s", c.name, c.worst, c.t_worst);
     if (!c.holds && !c.required) {
-      spdlog::warn("verify: {} not proved (worst {:.3e} at t = {:.2f} s): the field of view is a sampled statement here",
-                   c.name, c.worst, c.t_worst);
+      spdlog::warn("verify: {} does not hold (worst {:.3e} at t = {:.2f} s); it is not required", c.name, c.worst,
+                   c.t_worst);
     }
   }
   const verify::ProvenanceCheck& provenance = out.provenance =
@@ -210,7 +210,7 @@ void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, con
   std::printf("verification of %s\n", (ctx.out_dir / "funnel.json").c_str());
   for (const auto& c : r.dense_check.conditions) {
     std::printf("  %-62s worst %+.3e at t = %6.2f s  %s\n", c.name.c_str(), c.worst, c.t_worst,
-                c.holds ? "ok" : (c.required ? "VIOLATED" : "not proved (the sampled check below stands)"));
+                c.holds ? "ok" : (c.required ? "VIOLATED" : "does not hold (not required)"));
   }
   std::printf("  %-62s %d numbers, max relative deviation %.1e, Q_bound - Q_max <= %.1e  %s\n",
               "constants recomputed from the scenario and upstream artifacts", provenance.compared,
@@ -257,7 +257,7 @@ void PrintVerification(const RunContext& ctx, const verify::VerifyRecord& r, con
   {
     // What the verdict rests on (docs/verify.md § Premises): names by status.
     std::string line;
-    for (const char* status : {"assumed", "calibrated", "sampled", "proved"}) {
+    for (const char* status : {"not proved", "assumed", "calibrated", "proved"}) {
       std::string names;
       for (const auto& p : premises)
         if (p.status == status) names += (names.empty() ? "" : ", ") + p.name;

@@ -30,9 +30,9 @@ ClosedLoop::ClosedLoop(const funnel::FunnelProblem& p, const funnel::QProblemSol
   Dinv_ = D_.inverse();
   Duinv_ = p.Du().inverse();
   L0_ = Eigen::LLT<Mat6>(sol.Q[0]).matrixL();
-  // The field-of-view cone of the camera model: every direction less than this off the
-  // boresight satisfies the field-of-view constraint (fov/2 − margin for the square pinhole).
-  fov_limit_deg_ = camera::FovConeHalfAngleDeg(p.scenario().camera, p.scenario().constraints.fov_margin_deg);
+  // The image's border planes the certificate proves the field of view against: a direction on
+  // the inner side of all four satisfies the field-of-view constraint.
+  fov_border_ = camera::FovBorderPlanes(p.scenario().camera, p.scenario().constraints.fov_margin_deg);
   omega_max_ = p.scenario().constraints.omega_max_rad_s;
 }
 
@@ -119,7 +119,12 @@ LoopStep ClosedLoop::Observe(LoopRun* run, long k) const {
   const double off = guidance_.PointingErrorDeg(run->x.head<3>(), st.t);
   st.off_boresight_deg = off;
   run->max_off_boresight_deg = std::max(run->max_off_boresight_deg, std::isfinite(off) ? off : INFINITY);
-  if (!st.last && !(off <= fov_limit_deg_)) run->outside_fov_s += std::min(dt_, T_ - st.t);
+  if (!st.last) {
+    const Vec3 t_C = dynamics::MrpToDcm(run->x.head<3>()) * guidance_.LineOfSightN(st.t);
+    bool inside = true;
+    for (const Vec3& n : fov_border_.normal) inside = inside && n.dot(t_C) >= 0.0;
+    if (!inside) run->outside_fov_s += std::min(dt_, T_ - st.t);
+  }
   // The limits the certificate claims for every state of E_Q(t) (docs/theory.md § Feasibility):
   // |ω_i| ≤ ω_max and the synthesis's field-of-view model; a run outside either fails, as a
   // torque above u_max does.

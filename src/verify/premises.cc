@@ -84,16 +84,17 @@ std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& 
     set.insert(set.end(), margins.begin(), margins.end());
     out.push_back({"perception", bound + " — a synthetic profile, not calibrated on images", "assumed", set});
   }
-  // The field of view: proved when the cone condition holds on this funnel, else only sampled;
-  // the CNN's bound presupposes the target in the image, so it carries the same status.
+  // The field of view: the border-plane proof is required, so a verdict that holds has it; the
+  // CNN's bound presupposes the target in the image, so the perception premise rests on it too.
   bool fov_proved = false;
   for (const auto& c : r.dense_check.conditions)
     if (c.name == kFieldOfViewProvedCondition) fov_proved = c.holds;
-  const std::string fov = fov_proved ? "proved" : "sampled";
+  const std::string fov = fov_proved ? "proved" : "not proved";
   out.push_back({"field_of_view",
                  "the target within constraints.fov_margin_deg inside the image border for every t and every state "
-                 "of E_Q(t) (proved by the cone of docs/theory.md § State limits for every t, or only sampled when "
-                 "that proof fails on this funnel), hence in the image the CNN's bound was calibrated on",
+                 "of E_Q(t) (proved against the image's four border planes, docs/theory.md § State limits for every "
+                 "t; with lens distortion the planes bound a box inside the distorted border), hence in the image "
+                 "the CNN's bound was calibrated on",
                  fov,
                  {{"constraints.fov_margin_deg", Num(s.constraints.fov_margin_deg)}, {"camera.fov_deg", Num(s.camera.fov_deg)}}});
   if (r.flight_calibration) {

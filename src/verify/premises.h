@@ -20,7 +20,7 @@ namespace rcvs::verify {
 struct Premise {
   std::string name;       ///< short key ("dynamics", "timing", …)
   std::string statement;  ///< what the certificate takes as given
-  std::string status;     ///< "assumed", "calibrated", "proved", "sampled"
+  std::string status;     ///< "assumed", "calibrated", "proved", "not proved" (a verdict that holds has none)
   /// The settings that bound it, as (scenario field, the value this verify used).
   std::vector<std::pair<std::string, std::string>> settings;
 };

@@ -8,9 +8,8 @@
 
 #include "camera/fov.h"
 #include "core/eigenvalues.h"
-#include "dynamics/mrp.h"
+#include "funnel/fov_border.h"
 #include "funnel/qmax.h"
-#include "funnel/terminal_bound.h"
 #include "guidance/pointing.h"
 #include "verify/verify.h"
 #include "core/interp.h"
@@ -18,6 +17,8 @@
 namespace rcvs::verify {
 
 namespace {
+
+constexpr double kRateRoundingPad = 1e-12;
 
 // Unit vectors spread over S² (Fibonacci lattice): deterministic, so the check is reproducible.
 std::vector<Vec3> SphereDirections(int n) {
@@ -39,55 +40,38 @@ Mat6 HoldAt(const funnel::FunnelProblem& p, const std::vector<Mat6>& Q, int j, d
 
 }  // namespace
 
-std::vector<FovSegmentBound> FieldOfViewBounds(const funnel::FunnelProblem& p, const std::vector<Mat6>& Q) {
+double FovBorderBound::margin_deg() const { return std::asin(std::clamp(margin(), -1.0, 1.0)) * kRadToDeg; }
+
+std::vector<FovBorderBound> FieldOfViewBorderBounds(const funnel::FunnelProblem& p, const std::vector<Mat6>& Q) {
   const Scenario& s = p.scenario();
   const double ss = s.scaling.sigma_scale;
+  const camera::FovBorder border = camera::FovBorderPlanes(s.camera, s.constraints.fov_margin_deg);
   const guidance::PointingGuidance guidance(s);
-  const dynamics::HcwPassiveOrbit& hcw = guidance.orbit();
-  // |r'_H| ≤ n √(4ρx² + ρz²) for every t: ẋ = nρx cos, ẏ = −2nρx sin (ρx²(cos² + 4 sin²) ≤ 4ρx²), ż = nρz cos.
-  const double v_max = hcw.n * std::sqrt(4.0 * hcw.rho_x * hcw.rho_x + hcw.rho_z * hcw.rho_z);
-  const double n_hill = s.orbit.MeanMotion();  // the Hill frame turns about a fixed axis at n
-  Mat3 Pp = Mat3::Zero();
-  Pp(1, 1) = Pp(2, 2) = 1.0;  // off-boresight body axes
   const std::vector<double>& rows = p.nominal().row_times();
-  std::vector<FovSegmentBound> out;
+  std::vector<FovBorderBound> out;
   const int m = p.num_nodes() - 1;
   for (int j = 0; j < m; ++j) {
     const double tj = p.nodes()[j].t, tj1 = p.nodes()[j + 1].t;
     for (const size_t k : p.nominal().SegmentsOverlapping(tj, tj1)) {
-      const double ta = std::max(rows[k], tj), tb = std::min(rows[k + 1], tj1), h = rows[k + 1] - rows[k];
-      const Eigen::Matrix<double, 6, 4> C = p.nominal().SegmentControlPoints(k);
-      const Vec3 P0 = C.col(0).head<3>();
-      double d0 = 0.0, d3 = 0.0, S = 0.0, perp = 0.0;
-      for (int c = 0; c < 4; ++c) {
-        const Vec3 Pc = C.col(c).head<3>();
-        d0 = std::max(d0, (Pc - P0).norm());
-        d3 = std::max(d3, (Pc - C.col(3).head<3>()).norm());
-        S = std::max(S, Pc.norm());
-        perp = std::max(perp, (Pp * Pc).norm());
-      }
-      // The nominal's angle off the boresight, from either end row e: the boresight turns by at
-      // most 4|σ̄(t) − σ̄_e| (geodesic of the straight MRP path), the line of sight by at most
-      // n h (the Hill frame) + asin(v_max h / |r(t_e)|) (the relative position).
-      double nominal = INFINITY;
-      for (int e = 0; e < 2; ++e) {
-        const double te = rows[k + e];
-        const Vec3 sigma_e = C.col(3 * e).head<3>();
-        const double r_e = hcw.Position(te).norm();
-        const double los = n_hill * h + (v_max * h < r_e ? std::asin(v_max * h / r_e) : M_PI);
-        nominal = std::min(nominal, guidance.PointingErrorDeg(sigma_e, te) * kDegToRad + 4.0 * (e == 0 ? d0 : d3) + los);
-      }
-      // The funnel's share (docs/theory.md § Certified terminal pointing bound at every t of the
-      // piece): Q(t) lies between its values at ta and tb, λmax and the support functions are
-      // convex in Q, and B(σ̄(t)) is within (2 + 6S)|σ̄(t) − P0| of B(P0).
+      const double ta = std::max(rows[k], tj), tb = std::min(rows[k + 1], tj1);
+      const funnel::FovSegment seg = funnel::FovSegmentAt(p, guidance, k);
+      // Q(t) lies between its values at ta and tb: λmax and the support functions, convex in Q,
+      // are at most their larger value there (docs/theory.md § State limits for every t, (ii)).
       const Mat3 Qa = ss * ss * HoldAt(p, Q, j, ta).topLeftCorner<3, 3>();
       const Mat3 Qb = ss * ss * HoldAt(p, Q, j, tb).topLeftCorner<3, 3>();
       const double rho = std::sqrt(std::max({SymmetricLambdaMax(Qa), SymmetricLambdaMax(Qb), 0.0}));
-      const Mat3 W = Pp * dynamics::MrpBMatrix(P0).transpose();
-      const double c1_ref = std::sqrt(std::max({SymmetricLambdaMax(W * Qa * W.transpose()), SymmetricLambdaMax(W * Qb * W.transpose()), 0.0}));
-      const double c1 = c1_ref + (2.0 + 6.0 * S) * d0 * rho;
-      const double deviation = funnel::PointingDeviationBound(c1, rho, std::max(0.0, P0.norm() - d0 - rho), perp);
-      out.push_back({ta, tb, nominal * kRadToDeg, deviation * kRadToDeg});
+      for (int plane = 0; plane < 4; ++plane) {
+        const Vec3& n = border.normal[plane];
+        const Vec3 g = funnel::FovBorderGradient(seg, n);
+        const double c = std::sqrt(std::max({g.dot(Qa * g), g.dot(Qb * g), 0.0}));
+        FovBorderBound b;
+        b.t_a = ta;
+        b.t_b = tb;
+        b.plane = plane;
+        b.nominal = n.dot(seg.t_nom_C) - seg.turn;
+        b.deviation = b.nominal - funnel::FovBorderMargin(seg, n, c, rho);
+        out.push_back(b);
+      }
     }
   }
   return out;
@@ -98,7 +82,7 @@ std::vector<ConditionCheck> StateLimitChecks(const funnel::FunnelProblem& p, con
   const double wmax = s.constraints.omega_max_rad_s, ws = s.scaling.omega_scale_rad_s, ss = s.scaling.sigma_scale;
   ConditionCheck rate{kRateLimitCondition}, fov{kFieldOfViewCondition};
   rate.worst = fov.worst = INFINITY;
-  rate.tolerance = 1e-6;  // relative to ω_max; the node half-spaces hold to the solver's accuracy
+  rate.tolerance = 0.0;  // the rounding is inside the margin; Q_max's half-spaces are shrunk by 1e-5
   fov.tolerance = 0.0;    // a sampled statement: any sampled point outside fails it
   const guidance::PointingGuidance guidance(s);
   const std::vector<Vec3> dirs = SphereDirections(96);
@@ -117,7 +101,8 @@ std::vector<ConditionCheck> StateLimitChecks(const funnel::FunnelProblem& p, con
       for (int a = 0; a < 3; ++a) {
         const double peak = C.row(3 + a).cwiseAbs().maxCoeff() +
                             ws * std::sqrt(std::max({Qa(3 + a, 3 + a), Qb(3 + a, 3 + a), 0.0}));
-        const double margin = 1.0 - peak / wmax;
+        // Its fewer than 10 operations on terms below 2 round by less than 1e-15: 1e-12 covers it.
+        const double margin = 1.0 - peak / wmax - kRateRoundingPad;
         if (margin < rate.worst) {
           rate.worst = margin;
           rate.t_worst = ta;
@@ -125,18 +110,14 @@ std::vector<ConditionCheck> StateLimitChecks(const funnel::FunnelProblem& p, con
       }
     }
   }
-  // Field of view for every t: the cone about the boresight inside the constraint, against the
-  // bound on the angle off the boresight over each piece (FieldOfViewBounds).
+  // Field of view for every t: each border plane against Lemma B1's bound over each piece
+  // (FieldOfViewBorderBounds); required.
   ConditionCheck fov_proved{kFieldOfViewProvedCondition};
   fov_proved.worst = INFINITY;
-  fov_proved.tolerance = 0.0;
-  // A cone gives away the corners of the image: a funnel can lie inside the field of view and
-  // outside the cone.  Its failure is reported and leaves the field of view to the sampled check.
-  fov_proved.required = false;
-  const double cone = camera::FovConeHalfAngleDeg(s.camera, s.constraints.fov_margin_deg);
-  for (const FovSegmentBound& b : FieldOfViewBounds(p, sol.Q)) {
-    if (cone - b.bound_deg() < fov_proved.worst) {
-      fov_proved.worst = cone - b.bound_deg();
+  fov_proved.tolerance = 0.0;  // the rounding is inside the margin (kFovBorderRoundingPad)
+  for (const FovBorderBound& b : FieldOfViewBorderBounds(p, sol.Q)) {
+    if (b.margin_deg() < fov_proved.worst) {
+      fov_proved.worst = b.margin_deg();
       fov_proved.t_worst = b.t_a;
     }
   }

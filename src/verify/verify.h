@@ -67,34 +67,35 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& problem, con
 inline constexpr const char* kRateLimitCondition =
     "rate limit 1 - max_i(sup|omega_nom_i| + sqrt(Q_ww_ii))/omega_max on E_Q(t), every t";
 inline constexpr const char* kFieldOfViewProvedCondition =
-    "field of view cone half-angle - max angle off boresight on E_Q(t) [deg], every t";
+    "field of view: min over the image's border planes of the angle inside on E_Q(t) [deg], every t";
 inline constexpr const char* kFieldOfViewCondition =
     "field of view -max(FOV constraint) on boundary points of E_Q(t) (sampled)";
 
-/// An upper bound on the angle between the boresight and the target over a piece [t_a, t_b] of an
-/// interval within one nominal row segment, for every t there and every state of E_Q(t):
-/// the nominal's own angle (from either end row) plus the funnel's (docs/theory.md § State limits
-/// for every t).
-struct FovSegmentBound {
+/// A lower bound (Lemma B1, funnel/fov_border.h) on n·t_C, the sine of the angle by which the
+/// target is inside border plane `plane` (camera::FovBorderPlanes), over a piece [t_a, t_b] of an
+/// interval within one nominal row segment, for every t there and every state of E_Q(t)
+/// (docs/theory.md § State limits for every t).
+struct FovBorderBound {
   double t_a = 0.0, t_b = 0.0;  ///< [s]
-  double nominal_deg = 0.0;     ///< [deg] bound on the nominal's angle off the boresight on the piece
-  double deviation_deg = 0.0;   ///< [deg] bound on the angle the funnel adds
-  double bound_deg() const { return nominal_deg + deviation_deg; }
+  int plane = 0;                ///< camera::FovBorder::PlaneName
+  double nominal = 0.0;         ///< n·t̄(t_r) − T: the nominal's own part
+  double deviation = 0.0;       ///< f c + the remainder + the rounding pad: the funnel's part
+  double margin() const { return nominal - deviation; }
+  double margin_deg() const;    ///< asin(margin) in degrees (clamped to [−1, 1])
 };
-/// Every piece of every interval; `Q` the scaled node matrices of the first-order hold.
-std::vector<FovSegmentBound> FieldOfViewBounds(const funnel::FunnelProblem& problem, const std::vector<Mat6>& Q);
+/// Every piece of every interval and every plane; `Q` the scaled node matrices of the first-order hold.
+std::vector<FovBorderBound> FieldOfViewBorderBounds(const funnel::FunnelProblem& problem, const std::vector<Mat6>& Q);
 
 /// The state limits on E_Q(t), appended to the dense check's conditions, in this order:
 /// - the rate limit for every t: max over E_Q(t) of |ω̄ᵢ(t) + η_ω,i| ≤ ω_max on each row segment's
 ///   piece of an interval, with |ω̄ᵢ| bounded by its cubic's Bernstein control points and Q̃_ωω,ii
 ///   by its value at the piece's ends (margin relative to ω_max);
-/// - the field of view for every t: camera::FovConeHalfAngleDeg − FieldOfViewBounds (margin in degrees;
-///   not `required`: where it fails, the field of view is the sampled statement below);
+/// - the field of view for every t: the smallest FieldOfViewBorderBounds margin (degrees), required;
 /// - the true nonlinear field of view (FovConstraint, the synthesis's model with
 ///   constraints.fov_margin_deg) on sampled boundary points of the attitude projection of E_Q(t)
 ///   at `points_per_interval` + 1 points of every interval, plus a local ascent from the worst
-///   (margin −max, in the constraint's image-plane units): a sampled statement, the exact
-///   constraint the cone is inside of.
+///   (margin −max, in the constraint's image-plane units): a sampled statement of the exact
+///   constraint beside the proof (with a distorted lens the border box is inside it).
 std::vector<ConditionCheck> StateLimitChecks(const funnel::FunnelProblem& problem, const funnel::QProblemSolution& sol,
                                              int points_per_interval);
 
@@ -181,7 +182,7 @@ struct MonteCarloResult {
   double max_torque_Nm = 0.0;        ///< max over runs and axes of |u_i| (the torque limit)
   double max_rate_rad_s = 0.0;       ///< max over runs, steps and axes of |ω_i| (constraints.omega_max_rad_s)
   double max_off_boresight_deg = 0.0;  ///< max over runs and steps of the target's angle off the boresight
-  double max_outside_fov_s = 0.0;    ///< [s] max over runs of the time outside the field-of-view cone (camera::FovConeHalfAngleDeg)
+  double max_outside_fov_s = 0.0;    ///< [s] max over runs of the time outside the image's border planes (camera::FovBorderPlanes)
   int runs_outside_fov = 0;          ///< runs that spent any time there
   Vec3 max_rate_axis_rad_s = Vec3::Zero();  ///< [rad/s] per body axis, max over runs and steps of |ω_i|
   int runs_above_rate_limit = 0;     ///< runs with |ω_i| > constraints.omega_max_rad_s at some step (a failure)

@@ -7,12 +7,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
 #include "camera/camera.h"
+#include "camera/test_cameras.h"
+#include "core/error.h"
 #include "core/scenario.h"
 #include "dynamics/mrp.h"
 #include "funnel/qmax.h"
@@ -76,6 +79,80 @@ TEST(FovCone, TheConeIsInsideTheConstraintAndTouchesItForThreeCameras) {
     // distorted camera the interval enclosure may give away a little more: 1°).
     const double wider = s == &distorted ? 1.0 : 0.05;
     EXPECT_GT(WorstOnCone(*s, cone + wider), 0.0) << "cone " << cone;
+  }
+}
+
+// The border planes (docs/theory.md § State limits for every t, "The border planes") are the
+// constraint itself for undistorted cameras: a direction 1e-6 rad inside one plane (and well
+// inside the others) satisfies FovConstraint, 1e-6 rad outside it does not, along each plane.
+TEST(FovBorderPlanes, AreTheConstraintForUndistortedCameras) {
+  for (const Scenario& s : {DefaultScenario(), OffCentreCamera()}) {
+    const FovBorder border = FovBorderPlanes(s.camera, s.constraints.fov_margin_deg);
+    EXPECT_TRUE(border.exact);
+    const auto& A = border.half_angle_rad;
+    for (int a = 0; a < 2; ++a) {
+      for (int side = 0; side < 2; ++side) {
+        const Vec3& n = border.normal[2 * a + side];
+        EXPECT_NEAR(n.norm(), 1.0, 1e-15);
+        for (const double f : {-0.9, 0.0, 0.9}) {  // the other axis angle, a fraction of its box
+          for (const double eps : {-1e-6, 1e-6}) {
+            const double sign = side == 0 ? 1.0 : -1.0;
+            Vec3 d(1.0, 0.0, 0.0);
+            d[1 + a] = sign * std::tan(A[a][side] - eps);
+            d[2 - a] = std::tan(f > 0 ? f * A[1 - a][0] : -f * -A[1 - a][1]);
+            EXPECT_EQ(n.dot(d.normalized()) >= 0.0, eps > 0.0);
+            EXPECT_EQ(FovConstraint(s.camera, s.constraints.fov_margin_deg, d) <= 0.0, eps > 0.0)
+                << FovBorder::PlaneName(2 * a + side) << " f " << f << " eps " << eps;
+          }
+        }
+      }
+    }
+  }
+  // The square pinhole's four planes are at fov/2 − margin.
+  const Scenario sq = DefaultScenario();
+  for (const auto& axis : FovBorderPlanes(sq.camera, sq.constraints.fov_margin_deg).half_angle_rad)
+    for (const double A : axis) EXPECT_NEAR(A, (0.5 * sq.camera.fov_deg - sq.constraints.fov_margin_deg) * kDegToRad, 1e-15);
+}
+
+// With lens distortion the box is inside the border: directions drawn in the box satisfy the
+// constraint, and it gives away little (each half-angle within 1° of the border's own axis
+// half-angle minus the margin).  For the example camera and a wide one with stronger barrel
+// distortion, narrower vertically.
+TEST(FovBorderPlanes, AreInsideTheDistortedBorderAndClose) {
+  Scenario wide = DefaultScenario();
+  wide.camera = testing::WideBarrelCamera();
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u01(0, 1);
+  for (const Scenario& s : {DistortedCamera(), wide}) {
+    const FovBorder border = FovBorderPlanes(s.camera, s.constraints.fov_margin_deg);
+    EXPECT_FALSE(border.exact);
+    const auto& A = border.half_angle_rad;
+    const auto lim = FovGnomonicLimits(s.camera, s.constraints.fov_margin_deg);
+    for (int a = 0; a < 2; ++a)
+      for (int side = 0; side < 2; ++side) {
+        EXPECT_LE(A[a][side], std::atan(lim[a][side]) + 1e-12);
+        EXPECT_GT(A[a][side], std::atan(lim[a][side]) - 1.0 * kDegToRad) << a << side;
+      }
+    double worst = -INFINITY;
+    for (int i = 0; i < 20000; ++i) {
+      // Axis angles in the box, a quarter of them on its corners.
+      double ay = -A[0][1] + u01(rng) * (A[0][0] + A[0][1]), az = -A[1][1] + u01(rng) * (A[1][0] + A[1][1]);
+      if (i % 4 == 0) ay = (i % 8 ? A[0][0] : -A[0][1]), az = (i % 16 < 8 ? A[1][0] : -A[1][1]);
+      const Vec3 d(1.0, std::tan(ay), std::tan(az));
+      for (const Vec3& n : border.normal) EXPECT_GE(n.dot(d), -1e-12);
+      worst = std::max(worst, FovConstraint(s.camera, s.constraints.fov_margin_deg, d));
+    }
+    EXPECT_LE(worst, 0.0);
+  }
+}
+
+// A margin that leaves no field of view on a side is named.
+TEST(FovBorderPlanes, AMarginThatLeavesNoFieldOfViewIsNamed) {
+  try {
+    FovBorderPlanes(CameraConfig{}, 25.0);
+    FAIL() << "no error";
+  } catch (const RunError& e) {
+    EXPECT_NE(std::string(e.what()).find("constraints.fov_margin_deg"), std::string::npos) << e.what();
   }
 }
 

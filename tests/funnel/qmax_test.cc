@@ -1,8 +1,9 @@
 // Q_max and R_max for every t (funnel/qmax.cc, docs/theory.md § Feasibility): on a nominal whose
 // torque and rate peak between nodes, the first-order hold of the node values stays inside the
 // true room of the torque box and of the rate limit at 1000 random t, and the node-only rule
-// (the nominal at the node alone) does not.  The field-of-view facets of every row hold on the
-// hold at that row's time.
+// (the nominal at the node alone) does not.  The field-of-view facets of every row segment hold on
+// the hold at its first row, and where they bind the hold meets verify's border-plane proof.
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -13,6 +14,7 @@
 #include "funnel/problem.h"
 #include "funnel/qmax.h"
 #include "sdp/solver.h"
+#include "verify/verify.h"
 
 namespace rcvs::funnel {
 namespace {
@@ -88,7 +90,7 @@ TEST(NodeBoundsEveryT, TheHoldOfRmaxAndQmaxStaysInTheTrueRoomWhereTheNodeOnlyRul
     }
   }
   EXPECT_LE(worst_new_u, 1e-12);
-  EXPECT_LE(worst_new_w, 1e-6);  // Q_max is an SDP optimum: its half-spaces hold to the solver's accuracy
+  EXPECT_LE(worst_new_w, 1e-6);  // Q_max is an SDP optimum: its half-spaces (shrunk by 1e-5) hold to the solver's accuracy
   EXPECT_GT(worst_old_u, 1e-3) << "the construction must put the torque peak between nodes";
   EXPECT_GT(worst_old_w, 1e-3) << "the construction must put the rate peak between nodes";
   // The rate limit binds at a node next to the peak (else the test shows nothing about Q_max).
@@ -101,19 +103,20 @@ TEST(NodeBoundsEveryT, TheHoldOfRmaxAndQmaxStaysInTheTrueRoomWhereTheNodeOnlyRul
       const double room = w_max - std::max(hi[3 + i], -lo[3 + i]);
       tightest = std::min(tightest, room - ws * std::sqrt(b.nb[k].Q_max(3 + i, 3 + i)));
     }
-  EXPECT_LT(std::abs(tightest), 1e-6 * w_max);
+  EXPECT_LT(std::abs(tightest), 1.2e-5 * w_max);  // within the half-spaces' design shrink 1e-5
 }
 
-// The field-of-view facets linearised at each nominal row (untightened) hold on the FOH of Q_max
-// at that row's time: both nodes of the row's interval carry them, and aᵀQa is affine in σ.
+// The field-of-view facets of each nominal row segment hold on the FOH of Q_max at the segment's
+// first row: both nodes of the row's interval carry them, and aᵀQa is affine in σ.
 TEST(NodeBoundsEveryT, EachRowsLinearisedFieldOfViewHoldsOnTheHoldAtThatRow) {
   const Bounds& b = Peaks();
   const FunnelProblem& p = *b.p;
   std::vector<Mat6> Q;
   for (const auto& nb : b.nb) Q.push_back(nb.Q_max);
   int checked = 0;
+  const double rho = FovDesignRadius(p);
   for (int k = 0; k < p.num_nodes(); ++k) {
-    for (const Halfspace& h : LinearizedStateConstraints(p, k)) {
+    for (const Halfspace& h : LinearizedStateConstraints(p, k, rho)) {
       if (!std::isfinite(h.t)) continue;
       const Mat6 Qt = Foh(p, Q, h.t);
       EXPECT_LE(h.a.dot(Qt * h.a), h.b * h.b * (1 + 1e-6)) << h.name << " (node " << k << ")";
@@ -121,6 +124,31 @@ TEST(NodeBoundsEveryT, EachRowsLinearisedFieldOfViewHoldsOnTheHoldAtThatRow) {
     }
   }
   EXPECT_GT(checked, 4 * 100);
+}
+
+// With the safe-set ball widened (r = 5) the field of view binds at the start (the default's 8°
+// initial offset against the 16° half-angle): the hold of Q_max meets the border-plane proof of
+// verify (Lemma B1 on every piece and plane) by construction, and only just — the facets are
+// that bound at the design radius, not a looser one.
+TEST(NodeBoundsEveryT, TheFieldOfViewFacetsMakeTheBorderProofHoldOnTheHoldOfQmaxWhereTheyBind) {
+  Scenario s = DefaultScenario();
+  s.horizon.nodes = 6;
+  s.scaling.safe_set_radius = 5.0;
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect);
+  const double rho_d = FovDesignRadius(p);
+  EXPECT_LT(rho_d, s.scaling.sigma_scale * s.scaling.safe_set_radius);  // halved: the ball is too wide for the lemma
+  std::vector<Mat6> Q;
+  for (const NodeBounds& nb : ComputeNodeBounds(p, *sdp::MakeSdpaBackend(), sdp::SolverOptions{})) {
+    Q.push_back(nb.Q_max);
+    const double ss = s.scaling.sigma_scale;
+    EXPECT_LE(Eigen::SelfAdjointEigenSolver<Mat3>(Mat3(ss * ss * nb.Q_max.topLeftCorner<3, 3>())).eigenvalues().maxCoeff(),
+              rho_d * rho_d * (1 + 1e-6));
+  }
+  double worst = INFINITY;
+  for (const verify::FovBorderBound& b : verify::FieldOfViewBorderBounds(p, Q)) worst = std::min(worst, b.margin());
+  EXPECT_GE(worst, 0.0);
+  EXPECT_LT(worst, 2e-3) << "the facets bind";  // sine units
 }
 
 }  // namespace

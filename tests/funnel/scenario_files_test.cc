@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include "camera/test_cameras.h"
 #include "core/scenario.h"
 #include "funnel/design_search.h"
 #include "funnel/gamma_iteration.h"
@@ -20,11 +21,26 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// Every required condition holds, the field of view's border-plane proof for every t among them
+// (docs/theory.md § State limits for every t).
+void ExpectEveryConditionWithTheFieldOfViewProved(const verify::DenseCheckResult& dense) {
+  bool fov = false;
+  for (const auto& c : dense.conditions) {
+    EXPECT_TRUE(c.holds || !c.required) << c.name << " worst " << c.worst << " at " << c.t_worst;
+    if (c.name == verify::kFieldOfViewProvedCondition) {
+      fov = true;
+      EXPECT_TRUE(c.required && c.holds) << c.name << " worst " << c.worst << " deg at " << c.t_worst;
+    }
+  }
+  EXPECT_TRUE(fov);
+  EXPECT_TRUE(dense.holds);
+}
+
 class ScenarioFile : public ::testing::TestWithParam<std::string> {};
 
-TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
-  const fs::path path = fs::path(RCVS_SOURCE_DIR) / "scenarios" / (GetParam() + ".toml");
-  Scenario s = LoadScenario(path.string());
+// The default synthesis (gain schedule "auto", the camera-rate hold of the scenario) on the
+// synthetic profile and a coarser grid, then the dense check with the field of view proved.
+void ExpectItCertifiesWithTheSyntheticProfile(Scenario s) {
   s.horizon.nodes = 11;
   s.synthesis.samples_per_interval = 300;
   s.synthesis.nonlinearity_channel = NonlinearityChannel::kDirect;  // as the family below: one channel per gain schedule
@@ -33,22 +49,30 @@ TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
   const auto sdpa = sdp::MakeSdpaBackend();
   GammaIterationOptions o;
   o.threads = 2;
-  // The default synthesis (gain schedule "auto", the camera-rate hold of the scenario).
   std::optional<FunnelProblem> p;
   const FunnelSynthesis syn = SynthesizeOverChannels(s, nom, errormodel::SyntheticErrorProfile(s, nom), *sdpa, o, &p);
   ASSERT_TRUE(syn.converged) << syn.message;
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
-  const verify::DenseCheckResult dense = verify::DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
-  // Every required condition; the field of view's cone proof may fail where the sampled check
-  // holds (it is then a sampled statement for this funnel, docs/verify.md § State limits on E_Q(t)).
-  for (const auto& c : dense.conditions)
-    EXPECT_TRUE(c.holds || !c.required) << c.name << " worst " << c.worst << " at " << c.t_worst;
-  EXPECT_TRUE(dense.holds);
+  ExpectEveryConditionWithTheFieldOfViewProved(verify::DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8));
+}
+
+TEST_P(ScenarioFile, ParsesAndCertifiesWithTheSyntheticProfile) {
+  ExpectItCertifiesWithTheSyntheticProfile(LoadScenario((fs::path(RCVS_SOURCE_DIR) / "scenarios" / (GetParam() + ".toml")).string()));
 }
 
 INSTANTIATE_TEST_SUITE_P(Examples, ScenarioFile,
                          ::testing::Values("nonisotropic_inertia", "other_orbit", "narrow_fov", "mesh_target"));
+
+// A camera a user would try (rcvs::testing::WideBarrelCamera: wider than high, barrel distortion).  The
+// field-of-view facets come from the border planes, so Q_max is built without a sampling loop that
+// could fail, and the proof holds.
+TEST(ScenarioCamera, ANarrowVerticalFieldWithBarrelDistortionCertifiesWithTheFieldOfViewProved) {
+  Scenario s = DefaultScenario();
+  s.camera = rcvs::testing::WideBarrelCamera();
+  ASSERT_FALSE(s.Validate().has_value());
+  ExpectItCertifiesWithTheSyntheticProfile(s);
+}
 
 // The family of scenarios/family/ (docs/scenarios.md § The family) with the default synthesis
 // settings — synthesis.gain_schedule "auto", as `rcvs synthesize` runs it; only the direct
@@ -77,11 +101,7 @@ TEST_P(FamilyFile, ParsesReachesTheTargetAndCertifiesWithTheDefaultSynthesis) {
   std::vector<Mat3> R;
   for (const auto& b : syn.original) R.push_back(b.R_max);
   const verify::DenseCheckResult dense = verify::DenseCertificateCheck(*p, syn.solution, syn.bound, R, 8);
-  // Every required condition; the field of view's cone proof may fail where the sampled check
-  // holds (it is then a sampled statement for this funnel, docs/verify.md § State limits on E_Q(t)).
-  for (const auto& c : dense.conditions)
-    EXPECT_TRUE(c.holds || !c.required) << c.name << " worst " << c.worst << " at " << c.t_worst;
-  EXPECT_TRUE(dense.holds);
+  ExpectEveryConditionWithTheFieldOfViewProved(dense);
 }
 
 INSTANTIATE_TEST_SUITE_P(Family, FamilyFile,

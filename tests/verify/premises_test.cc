@@ -55,7 +55,7 @@ TEST(Premises, EachNamesRealFieldsWithTheValuesVerifyUsed) {
   for (const auto& p : ps) {
     EXPECT_TRUE(names.insert(p.name).second) << "duplicate " << p.name;
     EXPECT_FALSE(p.statement.empty()) << p.name;
-    EXPECT_TRUE(p.status == "assumed" || p.status == "calibrated" || p.status == "proved" || p.status == "sampled") << p.name;
+    EXPECT_TRUE(p.status == "assumed" || p.status == "calibrated" || p.status == "proved" || p.status == "not proved") << p.name;
     ASSERT_FALSE(p.settings.empty()) << p.name;
     for (const auto& [field, value] : p.settings) {
       EXPECT_NE(table.find("| `" + field + "` |"), std::string::npos) << p.name << ": " << field << " is not a scenario field";
@@ -92,9 +92,9 @@ TEST(Premises, EachNamesRealFieldsWithTheValuesVerifyUsed) {
   EXPECT_EQ(Find(syn, "perception")->settings.front().first, "synthetic_error.s0");
   EXPECT_EQ(Find(ps, "field_of_view")->status, "proved");
   EXPECT_EQ(Find(ps, "flights"), nullptr);
-  // The field of view is only sampled where the cone proof fails on this funnel.
-  EXPECT_EQ(Find(CertificatePremises(s, RecordWithFov(false), Calibrated(0.01, 0.01)), "field_of_view")->status, "sampled");
-  EXPECT_EQ(Find(CertificatePremises(s, VerifyRecord{}, Calibrated(0.01, 0.01)), "field_of_view")->status, "sampled");
+  // Where the border-plane proof fails (and with it the certificate), the premise says so.
+  EXPECT_EQ(Find(CertificatePremises(s, RecordWithFov(false), Calibrated(0.01, 0.01)), "field_of_view")->status, "not proved");
+  EXPECT_EQ(Find(CertificatePremises(s, VerifyRecord{}, Calibrated(0.01, 0.01)), "field_of_view")->status, "not proved");
 }
 
 TEST(Premises, CalibrationFlightsAddTheirOwnPremise) {

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "camera/fov.h"
 #include "core/parallel.h"
 #include "funnel/qproblem.h"
 #include "guidance/pointing.h"
@@ -28,7 +29,7 @@ struct LoopRun {
   double max_V = 0.0, max_c = 0.0, terminal_deg = 0.0, max_torque = 0.0;
   double max_rate = 0.0;               ///< [rad/s] max_t max_i |ω_i|
   double max_off_boresight_deg = 0.0;  ///< [deg] max_t angle of the target off the boresight
-  double outside_fov_s = 0.0;          ///< [s] time with the target outside the field-of-view cone (camera::FovConeHalfAngleDeg)
+  double outside_fov_s = 0.0;          ///< [s] time with the target outside the image's border planes (camera::FovBorderPlanes)
   Vec3 max_rate_axis = Vec3::Zero();   ///< [rad/s] max_t |ω_i| per body axis
   double max_fov = -INFINITY;          ///< [-] max_t FovConstraint (the synthesis's field-of-view model; ≤ 0 inside)
   bool within_rate_limit = true, within_fov = true;
@@ -112,7 +113,8 @@ class ClosedLoop {
   /// The period's first command: control check, held-command record, kept sample.
   void Record(LoopRun* run, const LoopStep& step, const Vec3& u0_B) const;
 
-  double T_ = 0.0, dt_ = 0.0, fov_limit_deg_ = 0.0, omega_max_ = 0.0;
+  double T_ = 0.0, dt_ = 0.0, omega_max_ = 0.0;
+  camera::FovBorder fov_border_;
   long steps_ = 0, every_ = 1;
   int substeps_ = 2, n_keep_ = 0, stride_ = 0, n_boundary_ = 0;
   Mat6 D_, Dinv_;
