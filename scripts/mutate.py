@@ -31,7 +31,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-TARGETS = ["funnel_tests", "verify_tests", "errormodel_tests"]
+# Every binary that holds label tests: the unmutated build, the label's baseline run and the
+# final rebuild cover all of them (a binary left out keeps the last mutation's object and fails
+# the next baseline).
+TARGETS = ["funnel_tests", "verify_tests", "errormodel_tests", "camera_tests", "core_tests"]
 # The test binaries whose label tests can see a change in a source folder (a stage library is
 # linked into every binary, but only these hold certificate tests that exercise it).  Only
 # those are rebuilt and run for a mutation there; the others are rebuilt at the end.

@@ -8,12 +8,18 @@
 
 namespace rcvs::funnel {
 
+namespace {
+
+// The funnel's part of the bound, 4/(1+m²)² (c₁ + ρ³/3 + ρ²p), from its ingredients (p ≥ ‖P⊥σ̄‖,
+// m ≤ the smallest |σ| on the paths).  [rad]
 double PointingDeviationBound(double c1, double rho, double m, double perp) {
   const double g = 4.0 / ((1.0 + m * m) * (1.0 + m * m));
   // ∫₀¹ of the path's second-order terms s²ρ³ and 2sρ²p (docs/theory.md § Certified terminal
   // pointing bound).
   return g * (c1 + rho * rho * rho / 3.0 + rho * rho * perp);
 }
+
+}  // namespace
 
 TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3& sigma_nom, double nominal_error_deg) {
   TerminalPointingBound out;

@@ -22,11 +22,6 @@ struct TerminalPointingBound {
   double max_rate_dev_rad_s = 0.0;  ///< [rad/s] √λmax(Q_ωω(tf)): the certified terminal rate error
 };
 
-/// The funnel's part of that bound, 4/(1+m²)² (c₁ + ρ³/3 + ρ²p), from its ingredients (p ≥ ‖P⊥σ̄‖,
-/// m ≤ the smallest |σ| on the paths): shared with the field-of-view bound for every t
-/// (docs/theory.md § State limits for every t).  [rad]
-double PointingDeviationBound(double c1, double rho, double m, double perp);
-
 /// `Q_tf` physical (6×6) at tf, σ̄(tf) and the nominal's own error at tf.
 TerminalPointingBound ComputeTerminalPointingBound(const Mat6& Q_tf, const Vec3& sigma_nom_tf, double nominal_error_deg);
 
