@@ -252,6 +252,29 @@ TEST(SampledData, TheHoldsTermsWithTheRealWorldAreTheLemmaWrittenOutAgain) {
   ExpectTheHoldsTermsWrittenOutAgain(sm.s, sm.nominal, sm.errors);
 }
 
+// A state drawn in E_{scale² Q} (a Gaussian direction, radius ∝ u^(1/6): uniform in volume).
+Vec6 DrawInEllipsoid(const Mat6& Q, double scale, std::normal_distribution<double>& g,
+                     std::uniform_real_distribution<double>& u01, std::mt19937_64& rng) {
+  const Mat6 L = Eigen::LLT<Mat6>(Q).matrixL();
+  Vec6 z;
+  for (int i = 0; i < 6; ++i) z[i] = g(rng);
+  return L * z.normalized() * std::pow(u01(rng), 1.0 / 6.0) * scale;
+}
+
+// A frame error with every channel of interval iv on its own bound s_c‖η̃‖ + l_c, in a random
+// direction of the channel.
+Vec6 DrawOnEachChannelsBound(const FunnelInterval& iv, double n_k, std::normal_distribution<double>& g,
+                             std::mt19937_64& rng) {
+  Vec6 e_k = Vec6::Zero();
+  for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+    const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
+    VecX d(Pc.rows());
+    for (int i = 0; i < d.size(); ++i) d[i] = g(rng);
+    e_k += Pc.transpose() * ((iv.s_c[c] * n_k + iv.l_c[c]) * d.normalized());
+  }
+  return e_k;
+}
+
 TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
   HeldSmall sm;
   sm.s.uncertainty = UncertaintyConfig::None();
@@ -275,18 +298,9 @@ TEST(SampledData, TheSimulatedLawStaysWithinTheGronwallBounds) {
     const FunnelInterval& iv = p.intervals()[j];
     double sg;
     p.IntervalAt(tk, &sg);
-    const Mat6 L = Eigen::LLT<Mat6>(Mat6((1 - sg) * bound[j] + sg * bound[j + 1])).matrixL();
-    Vec6 z;
-    for (int i = 0; i < 6; ++i) z[i] = g(rng);
-    const Vec6 eta_k = L * z.normalized() * std::pow(u01(rng), 1.0 / 6.0) * 0.9;
+    const Vec6 eta_k = DrawInEllipsoid((1 - sg) * bound[j] + sg * bound[j + 1], 0.9, g, u01, rng);
     const double n_k = eta_k.norm();
-    Vec6 e_k = Vec6::Zero();
-    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-      const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
-      VecX d(Pc.rows());
-      for (int i = 0; i < d.size(); ++i) d[i] = g(rng);
-      e_k += Pc.transpose() * ((iv.s_c[c] * n_k + iv.l_c[c]) * d.normalized());
-    }
+    const Vec6 e_k = DrawOnEachChannelsBound(iv, n_k, g, rng);
     const Vec6 y_k = eta_k + e_k;
     auto f = [&](double t, const X18& zz) -> X18 {
       const MatX K = p.FixedGainAt(t);
@@ -387,18 +401,9 @@ TEST(SampledData, LateLostFramesOnTheRealSpacecraftStayWithinTheWidenedBound) {
     double sg;
     p.IntervalAt(std::max(tk, 0.0), &sg);
     const int jk = p.IntervalAt(std::max(tk, 0.0), &sg);
-    const Mat6 L = Eigen::LLT<Mat6>(Mat6((1 - sg) * bound[jk] + sg * bound[jk + 1])).matrixL();
-    Vec6 z;
-    for (int i = 0; i < 6; ++i) z[i] = g(rng);
-    const Vec6 eta_k = L * z.normalized() * std::pow(u01(rng), 1.0 / 6.0) * 0.8;
+    const Vec6 eta_k = DrawInEllipsoid((1 - sg) * bound[jk] + sg * bound[jk + 1], 0.8, g, u01, rng);
     const double n_k = eta_k.norm();
-    Vec6 e_k = Vec6::Zero();
-    for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-      const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(c), errormodel::ErrorChannelSize(c));
-      VecX d(Pc.rows());
-      for (int i = 0; i < d.size(); ++i) d[i] = g(rng);
-      e_k += Pc.transpose() * ((p.intervals()[j].s_c[c] * n_k + p.intervals()[j].l_c[c]) * d.normalized());
-    }
+    const Vec6 e_k = DrawOnEachChannelsBound(iv, n_k, g, rng);
     auto f = [&](double t, const X12& zz) -> X12 {
       const MatX K = p.FixedGainAt(t);
       const Vec6 yhat = zz.tail<6>();
