@@ -64,7 +64,7 @@ double FovDesignRadius(const FunnelProblem& prob) {
         throw RunError("field of view: at t = " + FormatShort(seg.t_r) + " s the nominal keeps the target " +
                        FormatShort(std::asin(std::clamp(inside, -1.0, 1.0)) * kRadToDeg) + " deg inside the image's " +
                        camera::FovBorder::PlaneName(plane) + " border (constraints.fov_margin_deg " +
-                       FormatShort(s.constraints.fov_margin_deg) + " deg taken off), not more than its turn over the row (" +
+                       FormatFull(s.constraints.fov_margin_deg) + " deg taken off), not more than its turn over the row (" +
                        FormatShort(seg.turn * kRadToDeg) + " deg) that the proof for every t needs: lower "
                        "constraints.fov_margin_deg, widen the camera or aim the nominal nearer the boresight");
       }

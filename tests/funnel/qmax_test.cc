@@ -6,9 +6,11 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
 
 #include <gtest/gtest.h>
 
+#include "core/error.h"
 #include "core/scenario.h"
 #include "errormodel/error_profile.h"
 #include "funnel/problem.h"
@@ -149,6 +151,27 @@ TEST(NodeBoundsEveryT, TheFieldOfViewFacetsMakeTheBorderProofHoldOnTheHoldOfQmax
   for (const verify::FovBorderBound& b : verify::FieldOfViewBorderBounds(p, Q)) worst = std::min(worst, b.margin());
   EXPECT_GE(worst, 0.0);
   EXPECT_LT(worst, 2e-3) << "the facets bind";  // sine units
+}
+
+// A nominal that starts 0.005° inside the border box (the margin raised to leave 8.005° of the
+// 20° half-angle for the default's 8° initial offset, turned onto an image axis) has less room than its own turn over the
+// first row: the synthesis stops with an error that names the time, the side and the margin.
+TEST(FovDesign, ANominalTooNearABorderIsAnErrorNamingTheMargin) {
+  Scenario s = DefaultScenario();
+  s.horizon.nodes = 6;
+  s.initial.offset_direction_deg = 0.0;  // the offset along one image axis
+  s.constraints.fov_margin_deg = 0.5 * s.camera.fov_deg - s.initial.pointing_error_deg - 0.005;
+  ASSERT_FALSE(s.Validate().has_value()) << *s.Validate();
+  const guidance::NominalTrajectory nom = guidance::SimulateNominal(s);
+  const FunnelProblem p(s, nom, errormodel::SyntheticErrorProfile(s, nom), NonlinearityChannel::kDirect);
+  try {
+    FovDesignRadius(p);
+    FAIL() << "no error";
+  } catch (const RunError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("field of view: at t = 0 s"), std::string::npos) << what;
+    EXPECT_NE(what.find("constraints.fov_margin_deg"), std::string::npos) << what;
+  }
 }
 
 }  // namespace
