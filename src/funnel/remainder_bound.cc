@@ -28,10 +28,6 @@ double EulerQuadraticBound(const Mat3& J) {
   return (lam.maxCoeff() - lam.minCoeff()) / (2.0 * lam.minCoeff());
 }
 
-namespace {
-struct InertiaSet {
-  double lmin, lmax, delta, ell;
-};
 InertiaSet InertiaSetOf(const Scenario& s) {
   const Eigen::Vector3d lam = Eigen::SelfAdjointEigenSolver<Mat3>(s.ego.inertia_kg_m2).eigenvalues();
   InertiaSet i{lam.minCoeff(), lam.maxCoeff(), 0.0, 0.0};
@@ -39,7 +35,6 @@ InertiaSet InertiaSetOf(const Scenario& s) {
   i.ell = i.lmin - i.delta;                            // λmin(J) ≥ ℓ (Weyl), so ‖J⁻¹‖ ≤ 1/ℓ
   return i;
 }
-}  // namespace
 
 double InputGainFraction(const Scenario& s) {
   const InertiaSet i = InertiaSetOf(s);

@@ -60,6 +60,13 @@ struct DisturbanceBound {
 /// radius, range_max [m] the largest ego–target range).
 DisturbanceBound BoundedDisturbance(const Scenario& s, double omega_bound_rad_s, double u_nom_Nm, double range_max_m);
 
+/// The inertia set of [uncertainty]: J̄'s smallest and largest principal moments [kg·m²], the radius
+/// δ = inertia_fraction · λmax(J̄) of ‖J − J̄‖₂ and ℓ = λmin(J̄) − δ ≤ λmin(J) (Weyl).
+struct InertiaSet {
+  double lmin, lmax, delta, ell;
+};
+InertiaSet InertiaSetOf(const Scenario& s);
+
 /// ε = (δ + s̄ λmax(J̄))/(λmin(J̄) − δ): ‖E_ω‖ of the feedback torque's own error (above).
 double InputGainFraction(const Scenario& s);
 

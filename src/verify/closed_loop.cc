@@ -9,6 +9,7 @@
 #include "dynamics/truth.h"
 #include "funnel/mproblem.h"
 #include "funnel/qmax.h"
+#include "funnel/remainder_bound.h"
 #include "core/interp.h"
 #include "core/stats.h"
 
@@ -34,6 +35,7 @@ ClosedLoop::ClosedLoop(const funnel::FunnelProblem& p, const funnel::QProblemSol
   // the inner side of all four satisfies the field-of-view constraint.
   fov_border_ = camera::FovBorderPlanes(p.scenario().camera, p.scenario().constraints.fov_margin_deg);
   omega_max_ = p.scenario().constraints.omega_max_rad_s;
+  inertia_delta_ = funnel::InertiaSetOf(p.scenario()).delta;  // the runs' ‖J − J̄‖₂ at the corners
 }
 
 std::mt19937_64 ClosedLoop::RunRng(int r) const {
@@ -58,14 +60,13 @@ LoopRun ClosedLoop::Start(int r, std::mt19937_64& rng) const {
   run.corner = r % 2 == 0;
   auto amount = [&]() { return run.corner ? sign() : 2.0 * U(w) - 1.0; };
   const Mat3& J0 = p_.body().J();
-  const double delta = u.inertia_fraction * Eigen::SelfAdjointEigenSolver<Mat3>(J0).eigenvalues().maxCoeff();
   // A random rotation from the stream: the QR of a Gaussian matrix.
   std::normal_distribution<double> N(0.0, 1.0);
   Mat3 G;
   for (int i = 0; i < 9; ++i) G(i % 3, i / 3) = N(w);
   const Mat3 Rot = Eigen::HouseholderQR<Mat3>(G).householderQ();
   const Vec3 eig(amount(), amount(), amount());
-  run.J = J0 + delta * Rot * eig.asDiagonal() * Rot.transpose();
+  run.J = J0 + inertia_delta_ * Rot * eig.asDiagonal() * Rot.transpose();
   run.J = 0.5 * (run.J + run.J.transpose());
   run.J_inv = run.J.inverse();
   for (int i = 0; i < 3; ++i) {

@@ -114,6 +114,7 @@ class ClosedLoop {
   void Record(LoopRun* run, const LoopStep& step, const Vec3& u0_B) const;
 
   double T_ = 0.0, dt_ = 0.0, omega_max_ = 0.0;
+  double inertia_delta_ = 0.0;  ///< [kg·m²] δ of the inertia set (funnel::InertiaSetOf)
   camera::FovBorder fov_border_;
   long steps_ = 0, every_ = 1;
   int substeps_ = 2, n_keep_ = 0, stride_ = 0, n_boundary_ = 0;
