@@ -40,7 +40,7 @@ TARGETS = ["funnel_tests", "verify_tests", "errormodel_tests", "camera_tests", "
 # those are rebuilt and run for a mutation there; the others are rebuilt at the end.
 AFFECTED = {
     "src/camera/": ["camera_tests", "funnel_tests", "verify_tests"],
-    "src/core/": ["core_tests", "funnel_tests", "verify_tests"],
+    "src/core/": ["core_tests", "errormodel_tests", "funnel_tests", "verify_tests"],
     "src/verify/": ["verify_tests"],
     "src/funnel/": ["funnel_tests", "verify_tests"],
     "src/errormodel/": ["errormodel_tests", "funnel_tests"],

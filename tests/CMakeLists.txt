@@ -30,7 +30,7 @@ endfunction()
 
 # gtest filter of the `certificate` label (suite patterns, ':'-separated).
 set(RCVS_CERTIFICATE_TESTS
-    "Negative*:*Oracle.*:ErrorModel*:ErrorProfileMaxima.*:Lemma.*:VisionMonteCarlo.*:VisionCamera*:NonlinearityChannel.Direct*:Provenance.*:FixedGain*:ChannelFit.*:ErrorChannelBasis.*:RemainderBound.*:NodeBoundsEveryT.*:SampledData.*:Robustness.*:QProblem.ASolutionFailingTheVertexCheck*:FovCone.*:FovBorder*.*:IssForm.*:TerminalPointingBound.*:Definiteness.*:FlightCalibration.*:Uncertainty.*")
+    "Negative*:*Oracle.*:ErrorModel*:ErrorProfileMaxima.*:Lemma.*:VisionMonteCarlo.*:VisionCamera*:NonlinearityChannel.Direct*:Provenance.*:FixedGain*:ChannelFit.*:ErrorChannelBasis.*:RemainderBound.*:NodeBoundsEveryT.*:SampledData.*:Robustness.*:QProblem.ASolutionFailingTheVertexCheck*:FovCone.*:FovBorder*.*:IssForm.*:TerminalPointingBound.*:Definiteness.*:FlightCalibration.*:Uncertainty.*:StampCells.*")
 
 foreach(stage IN LISTS RCVS_STAGES)
   if(TARGET rcvs_${stage})

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/stamp_cells.h"
 #include "dynamics/mrp.h"
 
 namespace rcvs::errormodel {
@@ -23,13 +24,8 @@ Mat6 ErrorChannelBasis(const Vec3& sigma_nom) {
 namespace {
 double MaxOver(const std::vector<double>& t, const std::vector<double>& v, double t0, double t1) {
   double m = 0.0;
-  const size_t n = t.size();
-  for (size_t i = 0; i < n; ++i) {
-    const bool inside = t[i] >= t0 && t[i] <= t1;
-    const bool left_neighbour = i + 1 < n && t[i] < t0 && t[i + 1] > t0;
-    const bool right_neighbour = i > 0 && t[i] > t1 && t[i - 1] < t1;
-    if (inside || left_neighbour || right_neighbour) m = std::max(m, v[i]);
-  }
+  for (size_t i = 0; i < t.size(); ++i)
+    if (StampCellMeets(t, i, t0, t1)) m = std::max(m, v[i]);
   return m;
 }
 }  // namespace

@@ -67,8 +67,8 @@ struct ErrorProfile {
   /// The channels, filled with the scalar bound when the profile has none.
   std::vector<ChannelProfile> ChannelsOrScalar() const;
 
-  /// Conservative bounds on [t0, t1]: the maximum over every stamp in the closed interval and
-  /// the stamps just outside it (the bound is only known at the stamps).
+  /// Bounds on [t0, t1]: the maximum over the stamps whose time cells meet [t0, t1] (core/stamp_cells.h:
+  /// a stamp's bound is calibrated on S2 samples drawn over its whole cell).
   double MaxSlope(double t0, double t1) const;
   double MaxOffset(double t0, double t1) const;
   double MaxChannelSlope(int c, double t0, double t1) const;

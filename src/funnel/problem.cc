@@ -8,6 +8,7 @@
 #include "guidance/controller.h"
 #include "guidance/pointing.h"
 #include "core/interp.h"
+#include "core/stamp_cells.h"
 
 namespace rcvs::funnel {
 
@@ -126,15 +127,11 @@ FunnelProblem::FunnelProblem(const Scenario& s, const guidance::NominalTrajector
       const Mat6 dT = errormodel::ErrorChannelBasis(nominal_.State(std::clamp(t, 0.0, nominal_.tf())).head<3>()) - iv.basis;
       delta = std::max(delta, Eigen::JacobiSVD<Mat6>(dT).singularValues()(0));
     };
-    // The stamps whose bounds MaxChannelSlope/MaxChannelOffset take: inside [t0, t1] and the
-    // neighbours just outside it.
+    // The stamps whose bounds MaxChannelSlope/MaxChannelOffset take: those whose time cells meet
+    // [t0, t1] (each bound is in its stamp's basis T_i).
     const auto& ts = errors.t;
-    for (size_t i = 0; i < ts.size(); ++i) {
-      const bool inside = ts[i] >= t0 && ts[i] <= t1;
-      const bool left = i + 1 < ts.size() && ts[i] < t0 && ts[i + 1] > t0;
-      const bool right = i > 0 && ts[i] > t1 && ts[i - 1] < t1;
-      if (inside || left || right) widen(ts[i]);
-    }
+    for (size_t i = 0; i < ts.size(); ++i)
+      if (StampCellMeets(ts, i, t0, t1)) widen(ts[i]);
     for (const auto& row : nominal.samples)
       if (row.t >= t0 && row.t <= t1) widen(row.t);
     // Every t between the rows (docs/theory.md § Per-channel error model): σ̄(t) lies in its row

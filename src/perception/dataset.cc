@@ -12,6 +12,7 @@
 #include "core/parallel.h"
 #include "core/seeds.h"
 #include "core/stage_runner.h"
+#include "core/stamp_cells.h"
 #include "dynamics/hcw.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
@@ -113,16 +114,12 @@ Dataset PlanDataset(const Scenario& s, const guidance::NominalTrajectory& nomina
   const std::uint64_t split_seed = HashCounter(base, 0x5EED0000u + static_cast<std::uint64_t>(split), 0);
   ds.samples.reserve(ds.stamp_times.size() * per_stamp);
   for (size_t k = 0; k < ds.stamp_times.size(); ++k) {
-    const double t = ds.stamp_times[k];
-    const Vec6 x_nom = interp.State(t);
-    const Vec3 r_BT_H = orbit.Position(t);
-    const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, t);
-    const Mat3 dcm_TN = dcm_TH * dcm_HN;
+    const TimeCell cell = StampCell(ds.stamp_times, k);
     for (int j = 0; j < per_stamp; ++j) {
       DatasetSample smp;
       smp.index = static_cast<int>(ds.samples.size());
       smp.stamp = static_cast<int>(k);
-      smp.t = t;
+      smp.stamp_t = ds.stamp_times[k];
       Stream rng{split_seed, static_cast<std::uint64_t>(smp.index)};
       Vec6 eta = Vec6::Zero();
       if (split == Split::kS2) {
@@ -136,6 +133,15 @@ Dataset PlanDataset(const Scenario& s, const guidance::NominalTrajectory& nomina
         // radius; the Lipschitz construction uses only the shell [r/2, r] (docs/dataset.md).
         eta.head<3>() = UniformInBall<3>(&rng, 1.0).normalized() * (r * rng.Uniform());
       }
+      // S2's time uniform in its stamp's cell (core/stamp_cells.h), drawn after η so that η is
+      // the draw it was when S2 sat on the stamps: the calibration then covers every time of the
+      // horizon (docs/theory.md § Calibrated error bound).  S0 and S1 stay on their stamps.
+      const double t = split == Split::kS2 ? cell.lo + (cell.hi - cell.lo) * rng.Uniform() : smp.stamp_t;
+      smp.t = t;
+      const Vec6 x_nom = interp.State(t);
+      const Vec3 r_BT_H = orbit.Position(t);
+      const Mat3 dcm_HN = dynamics::CircularHillDcm(s.orbit, t);
+      const Mat3 dcm_TN = dcm_TH * dcm_HN;
       smp.on_nominal = eta.isZero(0.0);
       smp.eta_scaled = eta;
       const Vec6 x = x_nom + Dinv.cwiseProduct(eta);
@@ -162,7 +168,7 @@ Dataset PlanDataset(const Scenario& s, const guidance::NominalTrajectory& nomina
 namespace {
 const std::vector<std::string>& Columns() {
   static const std::vector<std::string> cols = {
-      "index",      "stamp",      "t_s",        "on_nominal", "eta_0",      "eta_1",      "eta_2",      "eta_3",
+      "index",      "stamp",      "stamp_t_s",  "t_s",        "on_nominal", "eta_0",      "eta_1",      "eta_2",      "eta_3",
       "eta_4",      "eta_5",      "sigma_BN_1", "sigma_BN_2", "sigma_BN_3", "omega_BN_B_1", "omega_BN_B_2",
       "omega_BN_B_3", "r_BT_H_x", "r_BT_H_y",   "r_BT_H_z",   "r_TB_C_x",   "r_TB_C_y",   "r_TB_C_z",   "sigma_CT_1",
       "sigma_CT_2", "sigma_CT_3", "u_px",       "v_px",       "in_view",    "noise_seed"};
@@ -175,7 +181,7 @@ CsvTable DatasetToCsv(const Dataset& ds) {
   table.header = Columns();
   table.rows.reserve(ds.samples.size());
   for (const auto& smp : ds.samples) {
-    std::vector<double> row = {static_cast<double>(smp.index), static_cast<double>(smp.stamp), smp.t,
+    std::vector<double> row = {static_cast<double>(smp.index), static_cast<double>(smp.stamp), smp.stamp_t, smp.t,
                                smp.on_nominal ? 1.0 : 0.0};
     for (int i = 0; i < 6; ++i) row.push_back(smp.eta_scaled[i]);
     for (const Vec3* v : {&smp.sigma_BN, &smp.omega_BN_B, &smp.r_BT_H, &smp.r_TB_C, &smp.sigma_CT})
@@ -204,25 +210,44 @@ Dataset DatasetFromCsv(const CsvTable& table, Split split, const std::string& so
                        " (indices must be 0, 1, 2, ... in order)");
     }
     smp.stamp = static_cast<int>(get(1));
-    smp.t = get(2);
-    smp.on_nominal = get(3) != 0.0;
-    for (int k = 0; k < 6; ++k) smp.eta_scaled[k] = get(4 + k);
+    smp.stamp_t = get(2);
+    smp.t = get(3);
+    smp.on_nominal = get(4) != 0.0;
+    for (int k = 0; k < 6; ++k) smp.eta_scaled[k] = get(5 + k);
     Vec3* vs[] = {&smp.sigma_BN, &smp.omega_BN_B, &smp.r_BT_H, &smp.r_TB_C, &smp.sigma_CT};
     for (int v = 0; v < 5; ++v)
-      for (int k = 0; k < 3; ++k) (*vs[v])[k] = get(10 + 3 * v + k);
-    smp.u_px = get(25);
-    smp.v_px = get(26);
-    smp.in_view = get(27) != 0.0;
-    smp.noise_seed = static_cast<std::uint64_t>(get(28));
-    if (smp.stamp < 0 || !std::isfinite(smp.t)) {
-      throw InputError(source + ": row " + std::to_string(i + 1) + ": stamp must be >= 0 and t_s finite");
+      for (int k = 0; k < 3; ++k) (*vs[v])[k] = get(11 + 3 * v + k);
+    smp.u_px = get(26);
+    smp.v_px = get(27);
+    smp.in_view = get(28) != 0.0;
+    smp.noise_seed = static_cast<std::uint64_t>(get(29));
+    if (smp.stamp < 0 || !std::isfinite(smp.t) || !std::isfinite(smp.stamp_t)) {
+      throw InputError(source + ": row " + std::to_string(i + 1) + ": stamp must be >= 0, stamp_t_s and t_s finite");
     }
     if (ds.stamp_times.size() <= static_cast<size_t>(smp.stamp)) ds.stamp_times.resize(smp.stamp + 1, std::nan(""));
-    ds.stamp_times[smp.stamp] = smp.t;
+    double& stamp_t = ds.stamp_times[smp.stamp];
+    if (!std::isnan(stamp_t) && stamp_t != smp.stamp_t) {
+      throw InputError(source + ": row " + std::to_string(i + 1) + ": stamp_t_s " + FormatFull(smp.stamp_t) + " of stamp " +
+                       std::to_string(smp.stamp) + " differs from its earlier rows' " + FormatFull(stamp_t));
+    }
+    stamp_t = smp.stamp_t;
     ds.samples.push_back(smp);
   }
   for (size_t k = 0; k < ds.stamp_times.size(); ++k) {
     if (std::isnan(ds.stamp_times[k])) throw InputError(source + ": stamp " + std::to_string(k) + " has no sample");
+    if (k > 0 && !(ds.stamp_times[k] > ds.stamp_times[k - 1]))
+      throw InputError(source + ": stamp_t_s of stamp " + std::to_string(k) + " is not after stamp " + std::to_string(k - 1) + "'s");
+  }
+  // Each sample's time in its stamp's cell (core/stamp_cells.h), on the stamp itself in S0 and S1.
+  for (size_t i = 0; i < ds.samples.size(); ++i) {
+    const DatasetSample& smp = ds.samples[i];
+    const TimeCell cell = StampCell(ds.stamp_times, static_cast<size_t>(smp.stamp));
+    const bool ok = split == Split::kS2 ? smp.t >= cell.lo && smp.t <= cell.hi : smp.t == smp.stamp_t;
+    if (!ok) {
+      throw InputError(source + ": row " + std::to_string(i + 1) + ": t_s " + FormatFull(smp.t) + " is " +
+                       (split == Split::kS2 ? "outside its stamp's cell [" + FormatFull(cell.lo) + ", " + FormatFull(cell.hi) + "] s"
+                                            : "not its stamp_t_s " + FormatFull(smp.stamp_t)));
+    }
   }
   return ds;
 }

@@ -32,7 +32,8 @@ std::string_view SplitName(Split split);  ///< "S0", "S1", "S2"
 struct DatasetSample {
   int index = 0;                 ///< [-] position in the split (image file NNNNNN.png)
   int stamp = 0;                 ///< [-] index of the time stamp in the split's grid
-  double t = 0.0;                ///< [s]
+  double stamp_t = 0.0;          ///< [s] the stamp's time (the split's grid)
+  double t = 0.0;                ///< [s] the sample's time: the stamp's in S0 and S1, uniform in its cell in S2 (core/stamp_cells.h)
   bool on_nominal = false;       ///< η̃ = 0
   Vec6 eta_scaled = Vec6::Zero();  ///< [-] η̃ = D (x − x̄(t))
   Vec3 sigma_BN = Vec3::Zero();  ///< [-] true ego attitude

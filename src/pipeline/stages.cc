@@ -70,6 +70,7 @@ StageRunner MakeStageRunner() {
          .upstream = {"nominal"},
          .artifacts = {"dataset/S0/labels.csv", "dataset/S1/labels.csv", "dataset/S2/labels.csv"},
          .run = RunDatasetStage,
+         .code_version = "2",  // S2's times in their stamps' cells
          .artifact_dirs = {"dataset/S0", "dataset/S1", "dataset/S2"}});
   AddOnChosenKernels(r, {.name = "train",
          .sections = {"camera", "render", "train", "seeds"},
@@ -96,7 +97,7 @@ StageRunner MakeStageRunner() {
          .conditional = {{.when = [](const Scenario& s) { return s.synthesis.design_flights > 0; },
                           .sections = {"target", "render", "gyro", "verify"},
                           .upstream = {"train"}}},
-         .code_version = "12"});
+         .code_version = "13"});
   // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
   // uncertified tracking law flown on the same estimates beside the certified one.
   AddOnChosenKernels(r, {.name = "verify",
@@ -108,7 +109,7 @@ StageRunner MakeStageRunner() {
          .conditional = {{.when = [](const Scenario& s) { return s.verify.vision_runs > 0; },
                           .sections = {"target", "render", "gyro", "controller"},
                           .upstream = {"train"}}},
-         .code_version = "8"});
+         .code_version = "9"});
   AddOnChosenKernels(r, {.name = "report",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render",
                       "scaling", "synthesis", "synthetic_error", "seeds"},

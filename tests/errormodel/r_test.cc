@@ -1,11 +1,12 @@
 // The error model at the default safe-set radius r = 0.8 (not 1, where a dropped factor r is
 // invisible), each fit compared with its exact value computed here from the samples, and the
-// interval maxima of a profile whose stamps do not fall on the funnel nodes (the neighbour
-// stamps of docs/theory.md § Perception error).
+// interval maxima of a profile whose stamps do not fall on the funnel nodes (the stamps' time cells
+// of docs/theory.md § Perception error).
 #include <random>
 
 #include <gtest/gtest.h>
 
+#include "core/stamp_cells.h"
 #include "errormodel/error_model.h"
 #include "funnel/problem.h"
 
@@ -91,26 +92,32 @@ TEST(ErrorModelAtRadius, EnvelopeIsTightestAtTheWeightTimesTheRadius) {
   EXPECT_NEAR(q.l[0], 1.2 * 0.2, 1e-14);
 }
 
-// MaxSlope/MaxOffset on [t0, t1]: every stamp inside, plus the last stamp before t0 and the
-// first after t1 when no stamp falls on t0 (t1) itself.
-TEST(ErrorProfileMaxima, IncludeTheNeighbourStampsOutsideTheInterval) {
+// MaxSlope/MaxOffset on [t0, t1]: the stamps whose time cells (core/stamp_cells.h: closed, between
+// the midpoints to the neighbours, the end cells open outwards) meet [t0, t1].
+TEST(ErrorProfileMaxima, TakeTheStampsWhoseCellsMeetTheInterval) {
   ErrorProfile p;
   p.r = kR;
-  p.t = {0.0, 3.0, 7.0, 12.0, 20.0};
+  p.t = {0.0, 3.0, 7.0, 12.0, 20.0};  // cells [-inf, 1.5], [1.5, 5], [5, 9.5], [9.5, 16], [16, inf]
   p.s = {0.9, 0.1, 0.2, 0.0, 0.0};
   p.l = {0.0, 0.01, 0.02, 0.5, 0.7};
   p.gamma.assign(5, 0.0);
   ASSERT_FALSE(p.Validate().has_value());
-  EXPECT_EQ(p.MaxSlope(2.0, 8.0), 0.9);   // stamp 0 (left neighbour of 2 s) counts
-  EXPECT_EQ(p.MaxOffset(2.0, 8.0), 0.5);  // stamp 12 (right neighbour of 8 s) counts, 20 does not
-  EXPECT_EQ(p.MaxSlope(3.0, 7.0), 0.2);   // stamps on both ends: no neighbour is needed
-  EXPECT_EQ(p.MaxOffset(3.0, 7.0), 0.02);
-  EXPECT_EQ(p.MaxSlope(4.0, 5.0), 0.2);   // no stamp inside: the two around it
+  EXPECT_EQ(p.MaxSlope(2.0, 8.0), 0.2);   // cells of 3 and 7 s; stamp 0's ends at 1.5 s
+  EXPECT_EQ(p.MaxOffset(2.0, 8.0), 0.02);  // stamp 12's cell starts at 9.5 s
+  EXPECT_EQ(p.MaxSlope(3.0, 7.0), 0.2);
+  EXPECT_EQ(p.MaxSlope(4.0, 5.0), 0.2);    // no stamp inside: the cells of 3 s and (closed at 5 s) 7 s
   EXPECT_EQ(p.MaxOffset(4.0, 5.0), 0.02);
+  EXPECT_EQ(p.MaxOffset(4.0, 4.9), 0.01);  // stamp 3 s alone
   EXPECT_EQ(p.MaxOffset(13.0, 20.0), 0.7);
-  EXPECT_EQ(p.MaxOffset(12.0, 13.0), 0.7);
+  EXPECT_EQ(p.MaxOffset(12.0, 13.0), 0.5);  // 20 s's cell starts at 16 s
+  EXPECT_EQ(p.MaxSlope(1.0, 1.4), 0.9);
+  EXPECT_EQ(p.MaxOffset(1.5, 1.5), 0.01);  // a cell boundary belongs to both cells
+  EXPECT_EQ(p.MaxSlope(1.5, 1.5), 0.9);
+  EXPECT_EQ(p.MaxSlope(-5.0, -1.0), 0.9);  // beyond the grid: its end stamp
+  EXPECT_EQ(p.MaxOffset(25.0, 30.0), 0.7);
 
-  // The funnel's intervals use them: nodes every 10 s of a 50-s horizon, stamps every 4 s.
+  // The funnel's intervals use them: nodes every 10 s of a 50-s horizon, stamps every 4 s (cells
+  // [4k − 2, 4k + 2]).
   Scenario s = DefaultScenario();
   s.horizon.nodes = 6;
   const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
@@ -118,18 +125,59 @@ TEST(ErrorProfileMaxima, IncludeTheNeighbourStampsOutsideTheInterval) {
   q.r = kR;
   for (int k = 0; k <= 13; ++k) {
     q.t.push_back(4.0 * k);
-    q.s.push_back(k == 2 ? 0.3 : 0.1);  // t = 8 s: just before node 1 (10 s)
+    q.s.push_back(k == 2 ? 0.3 : 0.1);  // t = 8 s: cell [6, 10], up to node 1
     q.l.push_back(k == 5 ? 0.2 : 0.02);  // t = 20 s: on node 2
     q.gamma.push_back(0.0);
   }
   const funnel::FunnelProblem fp(s, nominal, q);
   EXPECT_EQ(fp.intervals()[0].s, 0.3);  // [0, 10] contains t = 8
-  EXPECT_EQ(fp.intervals()[1].s, 0.3);  // [10, 20]: 8 s is its left neighbour
+  EXPECT_EQ(fp.intervals()[1].s, 0.3);  // [10, 20]: 8 s's cell reaches node 1
   EXPECT_EQ(fp.intervals()[2].s, 0.1);
   EXPECT_EQ(fp.intervals()[1].l, 0.2);  // the stamp on node 2 belongs to both intervals
   EXPECT_EQ(fp.intervals()[2].l, 0.2);
-  EXPECT_EQ(fp.intervals()[0].l, 0.02);  // [0, 10]: right neighbour 12 s, not 20 s
-  EXPECT_EQ(fp.intervals()[3].l, 0.02);  // [30, 40]: stamps 28 (left), 32, 36, 40
+  EXPECT_EQ(fp.intervals()[0].l, 0.02);  // [0, 10]: 12 s's cell [10, 14] meets it; 20 s's does not
+  EXPECT_EQ(fp.intervals()[3].l, 0.02);
+  // The basis rotation δ_j covers the basis of every stamp whose bound the interval takes, those
+  // outside [t_j, t_j+1] too (12 s for [0, 10]).
+  for (int j = 0; j + 1 < fp.num_nodes(); ++j) {
+    const funnel::FunnelInterval& iv = fp.intervals()[j];
+    for (size_t i = 0; i < q.t.size(); ++i) {
+      if (!StampCellMeets(q.t, i, fp.nodes()[j].t, fp.nodes()[j + 1].t)) continue;
+      const Mat6 dT = ErrorChannelBasis(fp.nominal().State(std::min(q.t[i], fp.nominal().tf())).head<3>()) - iv.basis;
+      EXPECT_LE(Eigen::JacobiSVD<Mat6>(dT).singularValues()(0), iv.basis_rotation) << "interval " << j << ", stamp " << q.t[i];
+    }
+  }
+}
+
+// The default grid (stamps every 1 s, nodes every 2 s) with a 20-ms latency: each interval's bound
+// covers the frames exposed from t_j − (h + τ̄) = t_j − 0.22 s on (docs/theory.md § The real world in
+// the proof), which lies in the cell of the stamp on node j, so the stamp before the node does not
+// enter (under the neighbour rule before the cells, it did).
+TEST(ErrorProfileMaxima, TheLatencysReachBackStaysInTheCellOfTheStampOnTheNode) {
+  Scenario s = DefaultScenario();
+  s.uncertainty.latency_s = 0.02;
+  ASSERT_TRUE(s.uncertainty.LateOrLostFrames());
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
+  ErrorProfile q;
+  q.r = kR;
+  for (int k = 0; k <= 50; ++k) {
+    q.t.push_back(1.0 * k);
+    q.s.push_back(k == 9 ? 0.5 : 0.1);
+    q.l.push_back(k == 9 ? 0.3 : 0.02);
+    q.gamma.push_back(0.0);
+  }
+  const funnel::FunnelProblem fp(s, nominal, q);
+  ASSERT_EQ(fp.nodes()[5].t, 10.0);
+  EXPECT_NEAR(fp.frame_reach_back(), 0.22, 1e-15);
+  EXPECT_EQ(fp.intervals()[4].s, 0.5);  // [8, 10] ∋ 9 s
+  EXPECT_EQ(fp.intervals()[4].l, 0.3);
+  EXPECT_EQ(fp.intervals()[5].s, 0.1);  // [9.78, 12]: in the cells of 10, 11, 12 s only
+  EXPECT_EQ(fp.intervals()[5].l, 0.02);
+  for (int c = 0; c < kNumErrorChannels; ++c) EXPECT_EQ(fp.intervals()[5].s_c_own[c], 0.1) << c;
+  // Without the cells' rule the reach-back's 0.22 s would have taken the stamp at 9 s.
+  EXPECT_EQ(q.MaxSlope(9.4, 12.0), 0.5);
+  EXPECT_EQ(q.MaxSlope(9.5, 12.0), 0.5);  // the boundary of 9 s's cell
+  EXPECT_EQ(q.MaxSlope(9.51, 12.0), 0.1);
 }
 
 }  // namespace

@@ -443,41 +443,47 @@ TEST(SampledData, LateLostFramesOnTheRealSpacecraftStayWithinTheWidenedBound) {
 
 // With a latency the frame fed back in interval j may have been exposed before t_j: each
 // interval's error bound (and the basis rotation's span) covers [t_j − age, t_j+1], the stamps
-// there and their neighbours (docs/theory.md § The real world in the proof).  On a profile whose
-// stamps fall in time, the interval's bound is written out here from the stamps; without the
-// reach-back it would miss the stamp before t_j.
+// whose time cells meet it (docs/theory.md § The real world in the proof, § Perception error).  On
+// a profile whose stamps fall in time, the interval's bound is written out here from the stamps;
+// without the reach-back the long one would miss the stamp before t_j.
 TEST(SampledData, LateFramesWidenEachIntervalsErrorBoundToTheFramesBeforeIt) {
-  HeldSmall sm;
-  sm.s.uncertainty = UncertaintyConfig::None();
-  sm.s.uncertainty.latency_s = 0.02;
-  const size_t n = sm.errors.t.size();
-  for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-    for (size_t k = 0; k < n; ++k) {
-      sm.errors.channels[c].s[k] = (0.3 - 0.02 * k) / (c + 1);
-      sm.errors.channels[c].l[k] = (0.08 - 0.005 * k) / (c + 1);
-    }
-  }
-  const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
-  const double r = p.frame_reach_back();
-  ASSERT_NEAR(r, 0.22, 1e-15);
-  const std::vector<double>& ts = sm.errors.t;
-  for (int j = 0; j + 1 < p.num_nodes(); ++j) {
-    const double a = std::max(0.0, p.nodes()[j].t - r), b = p.nodes()[j + 1].t;
+  // Stamps every 5 s (cells [5k − 2.5, 5k + 2.5]), nodes every 10 s, a profile falling with k: an
+  // interval's bound is the largest over the stamps whose cells meet [t_j − r, t_j+1], written out
+  // here.  A 20-ms latency reaches 0.22 s back, inside the cell of the stamp on the node; twelve
+  // lost frames besides it reach 2.62 s back, into the cell of the stamp before the node.
+  for (const int lost : {0, 12}) {
+    HeldSmall sm;
+    sm.s.uncertainty = UncertaintyConfig::None();
+    sm.s.uncertainty.latency_s = 0.02;
+    sm.s.uncertainty.dropped_frames = lost;
+    const size_t n = sm.errors.t.size();
     for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
-      double s_max = 0.0, l_max = 0.0;
       for (size_t k = 0; k < n; ++k) {
-        const bool inside = ts[k] >= a && ts[k] <= b;
-        const bool left = k + 1 < n && ts[k] < a && ts[k + 1] > a;
-        const bool right = k > 0 && ts[k] > b && ts[k - 1] < b;
-        if (inside || left || right) {
-          s_max = std::max(s_max, sm.errors.channels[c].s[k]);
-          l_max = std::max(l_max, sm.errors.channels[c].l[k]);
-        }
+        sm.errors.channels[c].s[k] = (0.3 - 0.02 * k) / (c + 1);
+        sm.errors.channels[c].l[k] = (0.08 - 0.005 * k) / (c + 1);
       }
-      EXPECT_EQ(p.intervals()[j].s_c_own[c], s_max) << "interval " << j << " channel " << c;
-      EXPECT_EQ(p.intervals()[j].l_c_own[c], l_max) << "interval " << j << " channel " << c;
-      // From the second interval on, that is the stamp before t_j (stamps every 5 s, nodes every 10 s).
-      if (j > 0) EXPECT_EQ(s_max, sm.errors.channels[c].s[2 * j - 1]) << "interval " << j;
+    }
+    const FunnelProblem p(sm.s, sm.nominal, sm.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+    const double r = p.frame_reach_back();
+    ASSERT_NEAR(r, (lost + 1) * 0.2 + 0.02, 1e-15);
+    const std::vector<double>& ts = sm.errors.t;
+    for (int j = 0; j + 1 < p.num_nodes(); ++j) {
+      const double a = std::max(0.0, p.nodes()[j].t - r), b = p.nodes()[j + 1].t;
+      for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
+        double s_max = 0.0, l_max = 0.0;
+        for (size_t k = 0; k < n; ++k) {
+          const double lo = k == 0 ? -INFINITY : 0.5 * (ts[k - 1] + ts[k]);
+          const double hi = k + 1 == n ? INFINITY : 0.5 * (ts[k] + ts[k + 1]);
+          if (lo <= b && hi >= a) {
+            s_max = std::max(s_max, sm.errors.channels[c].s[k]);
+            l_max = std::max(l_max, sm.errors.channels[c].l[k]);
+          }
+        }
+        EXPECT_EQ(p.intervals()[j].s_c_own[c], s_max) << "interval " << j << " channel " << c << ", lost " << lost;
+        EXPECT_EQ(p.intervals()[j].l_c_own[c], l_max) << "interval " << j << " channel " << c << ", lost " << lost;
+        // From the second interval on: the stamp on t_j, or with the long reach the one before it.
+        if (j > 0) EXPECT_EQ(s_max, sm.errors.channels[c].s[lost > 0 ? 2 * j - 1 : 2 * j]) << "interval " << j;
+      }
     }
   }
 }

@@ -12,6 +12,7 @@
 
 #include "core/error.h"
 #include "core/io.h"
+#include "core/stamp_cells.h"
 #include "dynamics/mrp.h"
 #include "dynamics/truth.h"
 #include "camera/camera.h"
@@ -143,12 +144,93 @@ TEST(DatasetPlan, IsDeterministicAndSplitsAreIndependent) {
   EXPECT_NE(PlanDataset(other, f.nominal, Split::kS2).samples[0].eta_scaled, a.samples[0].eta_scaled);
 }
 
+// labels.csv written and read back.
+Dataset ThroughCsv(const Dataset& d) {
+  std::ostringstream os;
+  WriteCsv(os, DatasetToCsv(d));
+  return DatasetFromCsv(ParseCsv(os.str(), "labels.csv"), d.split, "labels.csv");
+}
+
+// S2 draws each sample's time uniformly in its stamp's cell (core/stamp_cells.h), so that the
+// calibration covers every time of the horizon (docs/theory.md § Calibrated error bound); S0 and
+// S1 stay on their stamps.  Its η̃ is drawn before the time: the same η̃ as on the stamps.
+TEST(DatasetPlan, S2TimesFillTheirStampsCellsAndS0S1SitOnTheStamps) {
+  const auto& f = F();
+  for (const Split split : {Split::kS0, Split::kS1}) {
+    const Dataset d = PlanDataset(f.s, f.nominal, split);
+    for (const auto& smp : d.samples) {
+      ASSERT_EQ(smp.t, d.stamp_times[smp.stamp]) << SplitName(split) << " " << smp.index;
+      ASSERT_EQ(smp.stamp_t, smp.t);
+    }
+  }
+  const Dataset s2 = PlanDataset(f.s, f.nominal, Split::kS2);
+  const double dt = s2.stamp_times[1] - s2.stamp_times[0];
+  int interior = 0, lower_half = 0;
+  double mean_offset = 0.0, max_offset = 0.0;
+  for (const auto& smp : s2.samples) {
+    const size_t k = static_cast<size_t>(smp.stamp);
+    const TimeCell c = StampCell(s2.stamp_times, k);
+    ASSERT_EQ(smp.stamp_t, s2.stamp_times[k]);
+    ASSERT_GE(smp.t, c.lo) << smp.index;
+    ASSERT_LE(smp.t, c.hi) << smp.index;
+    ASSERT_GE(smp.t, 0.0);
+    ASSERT_LE(smp.t, f.s.horizon.duration_s);
+    if (k == 0 || k + 1 == s2.stamp_times.size()) continue;
+    ++interior;
+    const double u = (smp.t - smp.stamp_t) / dt;  // uniform on [−½, ½]
+    lower_half += u < 0.0;
+    mean_offset += u;
+    max_offset = std::max(max_offset, std::abs(u));
+  }
+  mean_offset /= interior;
+  // 980 interior samples: the mean of U(−½, ½) has standard deviation 0.0092, a half's count 15.7.
+  EXPECT_NEAR(mean_offset, 0.0, 0.04);
+  EXPECT_NEAR(lower_half, interior / 2, 4 * 15.7);
+  EXPECT_GT(max_offset, 0.49);  // the cells are filled, not the stamps
+  // The state is the nominal's at the sample's own time (StatesAndLabelsAreConsistent checks the
+  // rest): x̄(t) differs from x̄(t_stamp) during the slew.
+  const guidance::NominalInterpolator interp(f.nominal, f.s.ego.inertia_kg_m2);
+  for (const auto& smp : s2.samples) {
+    const Vec6 x_nom = interp.State(smp.t);
+    ASSERT_NEAR(smp.sigma_BN[1], x_nom[1] + f.s.scaling.sigma_scale * smp.eta_scaled[1], 1e-15) << smp.index;
+  }
+}
+
+// The labels carry the stamp's time beside the sample's: a stamp whose rows disagree on it, or a
+// sample outside its stamp's cell (on its stamp in S0 and S1), is bad input naming the row.
+TEST(DatasetCsv, ATimeOutsideItsStampsCellIsNamed) {
+  const auto& f = F();
+  const Dataset s2 = PlanDataset(f.s, f.nominal, Split::kS2);
+  const Dataset back = ThroughCsv(s2);
+  EXPECT_EQ(back.stamp_times, s2.stamp_times);
+  for (size_t i = 0; i < s2.samples.size(); ++i) ASSERT_EQ(back.samples[i].t, s2.samples[i].t);
+  auto expect_named = [](const CsvTable& t, Split split, const std::string& what) {
+    try {
+      DatasetFromCsv(t, split, "labels.csv");
+      ADD_FAILURE() << "expected InputError: " << what;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  const int t_col = 3, stamp_t_col = 2;
+  CsvTable t = DatasetToCsv(s2);
+  ASSERT_EQ(t.header[t_col], "t_s");
+  ASSERT_EQ(t.header[stamp_t_col], "stamp_t_s");
+  t.rows[45][t_col] = s2.stamp_times[2] + 0.6 * (s2.stamp_times[1] - s2.stamp_times[0]);  // row 46: stamp 2
+  expect_named(t, Split::kS2, "row 46: t_s");
+  t = DatasetToCsv(s2);
+  t.rows[41][stamp_t_col] += 1e-9;
+  expect_named(t, Split::kS2, "row 42: stamp_t_s");
+  const Dataset s1 = PlanDataset(f.s, f.nominal, Split::kS1);
+  t = DatasetToCsv(s1);
+  t.rows[5][t_col] += 1e-3;
+  expect_named(t, Split::kS1, "row 6: t_s");
+}
+
 TEST(DatasetCsv, RoundTripsExactlyAndRejectsAMissingColumn) {
   const auto& f = F();
   const Dataset a = PlanDataset(f.s, f.nominal, Split::kS1);
-  std::ostringstream os;
-  WriteCsv(os, DatasetToCsv(a));
-  const Dataset b = DatasetFromCsv(ParseCsv(os.str(), "labels.csv"), Split::kS1, "labels.csv");
+  const Dataset b = ThroughCsv(a);
   ASSERT_EQ(a.samples.size(), b.samples.size());
   EXPECT_EQ(a.stamp_times, b.stamp_times);
   for (size_t i = 0; i < a.samples.size(); ++i) {
@@ -159,7 +241,7 @@ TEST(DatasetCsv, RoundTripsExactlyAndRejectsAMissingColumn) {
     EXPECT_EQ(a.samples[i].on_nominal, b.samples[i].on_nominal);
   }
   CsvTable t = DatasetToCsv(a);
-  t.header[25] = "u";
+  t.header[26] = "u";
   try {
     DatasetFromCsv(t, Split::kS1, "labels.csv");
     FAIL() << "expected InputError";
