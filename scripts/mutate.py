@@ -42,7 +42,7 @@ AFFECTED = {
     "src/camera/": ["camera_tests", "funnel_tests", "verify_tests"],
     "src/core/": ["core_tests", "errormodel_tests", "funnel_tests", "verify_tests"],
     "src/verify/": ["verify_tests"],
-    "src/funnel/": ["funnel_tests", "verify_tests"],
+    "src/funnel/": ["funnel_tests", "verify_tests", "errormodel_tests"],
     "src/errormodel/": ["errormodel_tests", "funnel_tests"],
 }
 
@@ -240,7 +240,8 @@ def check(muts, build_dir, label, list_name):
     of the label and edits whose `find:` occurs exactly once and whose `replace:` changes it.  A
     mutation that no longer applies would only be reported `invalid` when the harness runs, so
     ctest runs this check (MutationList.EveryMutationAppliesAndNamesALabelTest)."""
-    names = {t for ts in label_tests(build_dir, label).values() for t in ts}
+    groups = label_tests(build_dir, label)
+    names = {t for ts in groups.values() for t in ts}
     problems = []
     seen = set()
     for m in muts:
@@ -262,9 +263,16 @@ def check(muts, build_dir, label, list_name):
         kills = [k.strip() for k in m.get("kills", "").split(",") if k.strip()]
         if not kills:
             problems.append(f"{where}: kills: missing")
+        # The harness rebuilds and runs only the binaries AFFECTED lists for the mutated folder: a
+        # `kills:` test in another binary would run unmutated, and the mutation would "survive".
+        targets = next((t for d, t in AFFECTED.items() if m["file"].startswith(d)), TARGETS)
+        reachable = {t for b, ts in groups.items() if Path(b).name in targets for t in ts}
         for k in kills:
             if k not in names:
                 problems.append(f"{where}: kills: {k} is not a test of the label {label}")
+            elif k not in reachable:
+                problems.append(f"{where}: kills: {k} is in none of the binaries rebuilt for {m['file']} "
+                                f"({', '.join(targets)}; AFFECTED in scripts/mutate.py)")
     for p in problems:
         print(p)
     print(f"{len(muts)} mutations, {len(problems)} problems")

@@ -138,13 +138,23 @@ TEST(ErrorProfileMaxima, TakeTheStampsWhoseCellsMeetTheInterval) {
   EXPECT_EQ(fp.intervals()[0].l, 0.02);  // [0, 10]: 12 s's cell [10, 14] meets it; 20 s's does not
   EXPECT_EQ(fp.intervals()[3].l, 0.02);
   // The basis rotation δ_j covers the basis of every stamp whose bound the interval takes, those
-  // outside [t_j, t_j+1] too (12 s for [0, 10]).
-  for (int j = 0; j + 1 < fp.num_nodes(); ++j) {
-    const funnel::FunnelInterval& iv = fp.intervals()[j];
-    for (size_t i = 0; i < q.t.size(); ++i) {
-      if (!StampCellMeets(q.t, i, fp.nodes()[j].t, fp.nodes()[j + 1].t)) continue;
-      const Mat6 dT = ErrorChannelBasis(fp.nominal().State(std::min(q.t[i], fp.nominal().tf())).head<3>()) - iv.basis;
-      EXPECT_LE(Eigen::JacobiSVD<Mat6>(dT).singularValues()(0), iv.basis_rotation) << "interval " << j << ", stamp " << q.t[i];
+  // outside [t_j, t_j+1] too (12 s for [0, 10]; on a sparse grid 0 s for [10, 20], taken during
+  // the slew, far from the interval's own nominal).
+  ErrorProfile sparse = q;
+  sparse.t = {0.0, 30.0, 50.0};
+  sparse.s = {0.1, 0.1, 0.1};
+  sparse.l = {0.02, 0.02, 0.02};
+  sparse.gamma = {0.0, 0.0, 0.0};
+  for (const ErrorProfile* prof : {&q, &sparse}) {
+    const funnel::FunnelProblem pp(s, nominal, *prof);
+    for (int j = 0; j + 1 < pp.num_nodes(); ++j) {
+      const funnel::FunnelInterval& iv = pp.intervals()[j];
+      for (size_t i = 0; i < prof->t.size(); ++i) {
+        if (!StampCellMeets(prof->t, i, pp.nodes()[j].t, pp.nodes()[j + 1].t)) continue;
+        const Mat6 dT = ErrorChannelBasis(pp.nominal().State(std::min(prof->t[i], pp.nominal().tf())).head<3>()) - iv.basis;
+        EXPECT_LE(Eigen::JacobiSVD<Mat6>(dT).singularValues()(0), iv.basis_rotation)
+            << "interval " << j << ", stamp " << prof->t[i];
+      }
     }
   }
 }
