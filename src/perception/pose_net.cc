@@ -9,14 +9,19 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdlib>
 #include <cstring>
+#include <exception>
+#include <functional>
 #include <mutex>
 #include <random>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "core/blas.h"
 #include "core/error.h"
@@ -137,6 +142,96 @@ void OnWorkers(int n, int threads, F&& f) {
     f(i);
   });
 }
+
+// The training's workers, started once per training instead of once per step (ParallelFor starts
+// and joins its threads at every call, ~7000 times in the default training): the calling thread
+// and threads − 1 helpers, which block on a condition variable between rounds.  Run(n, f) runs
+// f(i) for every i in [0, n), each on whichever member takes it next (an atomic index), and
+// returns when all have finished; the first exception is rethrown on the caller.  Each f(i)
+// writes only its own slot and runs on one LibTorch thread, so the results do not depend on the
+// number of members nor on which member ran which i.
+class Team {
+ public:
+  explicit Team(int threads) {
+    OneTorchThreadHere();  // the caller computes shards too
+    for (int w = 1; w < threads; ++w) helpers_.emplace_back([this] { Serve(); });
+  }
+  Team(const Team&) = delete;
+  Team& operator=(const Team&) = delete;
+  ~Team() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      quit_ = true;
+    }
+    wake_.notify_all();
+    for (auto& t : helpers_) t.join();
+  }
+
+  template <class F>
+  void Run(int n, F&& f) {
+    if (helpers_.empty() || n <= 1) {
+      for (int i = 0; i < n; ++i) f(i);
+      return;
+    }
+    std::function<void(int)> job = std::forward<F>(f);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      job_ = &job;
+      n_ = n;
+      next_ = 0;
+      stop_ = false;
+      first_ = nullptr;
+      busy_ = static_cast<int>(helpers_.size());
+      ++round_;
+    }
+    wake_.notify_all();
+    Work();
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [&] { return busy_ == 0; });
+    job_ = nullptr;
+    if (first_) std::rethrow_exception(first_);
+  }
+
+ private:
+  void Work() {
+    for (int i = next_++; i < n_ && !stop_.load(); i = next_++) {
+      try {
+        (*job_)(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(error_mutex_);
+        if (!first_) first_ = std::current_exception();
+        stop_.store(true);
+      }
+    }
+  }
+  void Serve() {
+    OneTorchThreadHere();
+    std::uint64_t seen = 0;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [&] { return quit_ || round_ != seen; });
+        if (quit_) return;
+        seen = round_;
+      }
+      Work();
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (--busy_ == 0) done_.notify_one();
+    }
+  }
+
+  std::vector<std::thread> helpers_;
+  std::mutex mutex_, error_mutex_;
+  std::condition_variable wake_, done_;
+  std::function<void(int)>* job_ = nullptr;
+  int n_ = 0;
+  std::atomic<int> next_{0};
+  std::atomic<bool> stop_{false};
+  std::exception_ptr first_;
+  int busy_ = 0;
+  std::uint64_t round_ = 0;
+  bool quit_ = false;
+};
 
 // LibTorch's default generator is one per process, and `rcvs sweep --jobs N` (or Python threads)
 // trains several CNNs in one process at once: drawn from it, their weights and augmentation noise
@@ -551,8 +646,8 @@ struct PoseNet::Impl {
   torch::Tensor LossTerms(const torch::Tensor& out, const torch::Tensor& t, const torch::Tensor& r,
                           const TrainOptions& o) const;
   double TrainEpoch(TrainingSet& d, const TrainOptions& o, std::mt19937_64& rng, torch::optim::AdamW& optimizer,
-                    const SensorAugmentation& augment, std::int64_t& step, double* lr_epoch);
-  void Validate(const TrainingSet& d, const TrainOptions& o, EpochStats& st);
+                    const SensorAugmentation& augment, Team& team, std::int64_t& step, double* lr_epoch);
+  void Validate(const TrainingSet& d, const TrainOptions& o, Team& team, EpochStats& st);
 
   std::string Header(std::uint64_t payload_size, std::uint64_t checksum) const {
     std::string h(kMagic, sizeof(kMagic));
@@ -652,13 +747,14 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   BestWeights best;
   int since_best = 0;
   const auto t_start = std::chrono::steady_clock::now();
+  Team team(o.threads);
 
   for (int epoch = 1; epoch <= o.epochs; ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
     EpochStats st;
     st.epoch = epoch;
-    st.train_loss = impl->TrainEpoch(d, o, rng, optimizer, augment, step, &st.learning_rate);
-    impl->Validate(d, o, st);
+    st.train_loss = impl->TrainEpoch(d, o, rng, optimizer, augment, team, step, &st.learning_rate);
+    impl->Validate(d, o, team, st);
     st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!std::isfinite(st.train_loss))
       throw RunError("PoseNet::Train: the training loss became " + std::to_string(st.train_loss) + " in epoch " +
@@ -789,60 +885,80 @@ torch::Tensor PoseNet::Impl::LossTerms(const torch::Tensor& out, const torch::Te
 // One epoch of AdamW steps over the reshuffled training split, the learning rate decaying per
 // step on a cosine from learning_rate to final_learning_rate_fraction·learning_rate.  Returns the
 // mean training loss; *lr_epoch is the epoch's first rate.
+//
+// Per step two rounds on the team: the batch's shards, then the gradient sum and AdamW step on
+// one member beside the next batch's selection and augmentation on another (the next batch does
+// not depend on the weights, and its augmentation draws follow the previous batch's in the same
+// single sequence as when each batch was drawn just before its step).  The numbers are those of
+// the one-thread loop: every operation is the same, on one LibTorch thread, in the same order
+// per tensor.
 double PoseNet::Impl::TrainEpoch(TrainingSet& d, const TrainOptions& o, std::mt19937_64& rng,
-                                 torch::optim::AdamW& optimizer, const SensorAugmentation& augment, std::int64_t& step,
-                                 double* lr_epoch) {
+                                 torch::optim::AdamW& optimizer, const SensorAugmentation& augment, Team& team,
+                                 std::int64_t& step, double* lr_epoch) {
   net->train();
   ShuffleInPlace(d.train_idx, rng);
   const std::vector<torch::Tensor> params = net->parameters();
   const int shards = std::min(o.shards, d.batch);
+  struct Batch {
+    torch::Tensor x, t, r;  // standardised (augmented) inputs, position and rotation targets
+  };
+  auto draw = [&](int bi) {
+    const std::vector<std::int64_t> ids(d.train_idx.begin() + bi * d.batch, d.train_idx.begin() + (bi + 1) * d.batch);
+    const auto sel = torch::tensor(ids, torch::kInt64);
+    auto dn = d.dn_all.index_select(0, sel);
+    if (o.augment) dn = augment(dn);  // the whole batch's draws, in one order
+    return Batch{Standardise(dn), d.target_t.index_select(0, sel), d.rrel_t.index_select(0, sel)};
+  };
   double loss_sum = 0.0;
   *lr_epoch = 0.0;
+  Batch batch = draw(0);
   for (int bi = 0; bi < d.steps_per_epoch; ++bi, ++step) {
     const double progress = d.total_steps > 1 ? static_cast<double>(step) / (d.total_steps - 1) : 1.0;
     const double lr = o.learning_rate * (o.final_learning_rate_fraction +
                                          (1.0 - o.final_learning_rate_fraction) * 0.5 * (1.0 + std::cos(kPi * progress)));
     if (bi == 0) *lr_epoch = lr;
     for (auto& g : optimizer.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
-    const std::vector<std::int64_t> ids(d.train_idx.begin() + bi * d.batch, d.train_idx.begin() + (bi + 1) * d.batch);
-    const auto sel = torch::tensor(ids, torch::kInt64);
-    auto dn = d.dn_all.index_select(0, sel);
-    if (o.augment) dn = augment(dn);  // the whole batch's draws, in one order
-    const auto x = Standardise(dn);
-    const auto t = d.target_t.index_select(0, sel), r = d.rrel_t.index_select(0, sel);
     // (L) the batch mean as the sum of the shards' sums / batch: shard k holds the images
     // [k·B/K, (k+1)·B/K) and computes its gradient on one worker; the gradients are summed in
     // shard order, whichever worker computed each.
     std::vector<std::vector<torch::Tensor>> grads(shards);
     std::vector<double> shard_loss(shards);
-    OnWorkers(shards, o.threads, [&](int k) {
+    team.Run(shards, [&](int k) {
       const std::int64_t b0 = k * std::int64_t{d.batch} / shards, b1 = (k + 1) * std::int64_t{d.batch} / shards;
-      const auto out = net->forward(x.slice(0, b0, b1));
-      const auto loss = LossTerms(out, t.slice(0, b0, b1), r.slice(0, b0, b1), o).sum() / static_cast<double>(d.batch);
+      const auto out = net->forward(batch.x.slice(0, b0, b1));
+      const auto loss =
+          LossTerms(out, batch.t.slice(0, b0, b1), batch.r.slice(0, b0, b1), o).sum() / static_cast<double>(d.batch);
       grads[k] = torch::autograd::grad({loss}, params);
       shard_loss[k] = loss.item<double>();
     });
-    {
+    const bool more = bi + 1 < d.steps_per_epoch;
+    Batch next;
+    team.Run(more ? 2 : 1, [&](int task) {
+      if (task == 1) {
+        next = draw(bi + 1);
+        return;
+      }
       torch::NoGradGuard no_grad;
       for (size_t i = 0; i < params.size(); ++i) {
         torch::Tensor g = grads[0][i];
         for (int k = 1; k < shards; ++k) g = g + grads[k][i];
         params[i].mutable_grad() = g;
       }
-    }
-    optimizer.step();
+      optimizer.step();
+    });
+    batch = std::move(next);
     for (double l : shard_loss) loss_sum += l;
   }
   return loss_sum / d.steps_per_epoch;
 }
 
 // The loss on the validation split (no augmentation, batches of 256): st's validation fields.
-void PoseNet::Impl::Validate(const TrainingSet& d, const TrainOptions& o, EpochStats& st) {
+void PoseNet::Impl::Validate(const TrainingSet& d, const TrainOptions& o, Team& team, EpochStats& st) {
   net->eval();
   // Chunks of kValidationChunk on the workers, their sums added in chunk order.
   const int chunks = (d.n_val + kValidationChunk - 1) / kValidationChunk;
   std::vector<double> pos(chunks), rot(chunks);
-  OnWorkers(chunks, o.threads, [&](int c) {
+  team.Run(chunks, [&](int c) {
     torch::NoGradGuard no_grad;
     const int b0 = c * kValidationChunk, b1 = std::min(d.n_val, b0 + kValidationChunk);
     const auto out = net->forward(d.x_val.slice(0, b0, b1));
