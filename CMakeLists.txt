@@ -27,7 +27,8 @@ if(RCVS_USE_CCACHE AND RCVS_CCACHE)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${RCVS_CCACHE})
 endif()
 
-# Unity build: each target's sources compiled as batches of up to 8 combined files.  The headers
+# Unity build: each target's sources compiled as combined batches (of up to 8 files for the tests,
+# one batch per stage library and for the CLI: RCVS_LIBRARY_UNITY_BATCH_SIZE below).  The headers
 # (Eigen, nlohmann-json, CLI11, spdlog) are then parsed, and their inline functions optimised and
 # emitted, once per batch instead of once per file: the CLI built from scratch in 215 s instead of
 # 422 s at -j 2 (README § Building by hand).  Files with their own compile flags (the SDPA backend) are
@@ -35,6 +36,17 @@ endif()
 # of the same target (the compiler says "redefinition" if it does).
 option(RCVS_UNITY_BUILD "Compile each target's sources in combined batches (faster from scratch)" ON)
 set(CMAKE_UNITY_BUILD ${RCVS_UNITY_BUILD})
+# The stage libraries and the CLI are compiled as one batch each (0 = no limit): their files share
+# most of their Eigen instantiations, which a second batch of the same target instantiates and
+# optimises again (funnel's 14 files: 71 CPU-s as one batch against 70 + 35 as two, README
+# § Building by hand).  Editing one file then recompiles its whole library; the tests keep batches
+# of 8.
+set(RCVS_LIBRARY_UNITY_BATCH_SIZE 0 CACHE STRING "Unity batch size of the stage libraries and the CLI (0: one batch each)")
+# Cold code: the CLI's flag parsing, the stage orchestration, the report and the sweep driver run
+# for seconds of a run, so they are optimised at -O1, which compiles them in 71 % of -O3's CPU time
+# (README § Building by hand).  Only in Release (the sanitizer preset is -O1 already); the same
+# floats, since neither level contracts or reorders floating-point operations.
+set(RCVS_COLD_STAGES pipeline report sweep CACHE STRING "Stage libraries compiled at -O1 in Release (with the CLI)")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
