@@ -747,7 +747,10 @@ PoseNet PoseNet::Train(const std::vector<const render::Image*>& images, const st
   BestWeights best;
   int since_best = 0;
   const auto t_start = std::chrono::steady_clock::now();
-  Team team(o.threads);
+  // No more members than the largest round has tasks: the shards, the step beside the next
+  // batch (2), the validation chunks.
+  const int validation_chunks = (d.n_val + kValidationChunk - 1) / kValidationChunk;
+  Team team(std::min(o.threads, std::max({std::min(o.shards, d.batch), 2, validation_chunks})));
 
   for (int epoch = 1; epoch <= o.epochs; ++epoch) {
     const auto t0 = std::chrono::steady_clock::now();
