@@ -184,7 +184,8 @@ TEST(ErrorProfileMaxima, TheLatencysReachBackStaysInTheCellOfTheStampOnTheNode) 
   EXPECT_EQ(fp.intervals()[5].s, 0.1);  // [9.78, 12]: in the cells of 10, 11, 12 s only
   EXPECT_EQ(fp.intervals()[5].l, 0.02);
   for (int c = 0; c < kNumErrorChannels; ++c) EXPECT_EQ(fp.intervals()[5].s_c_own[c], 0.1) << c;
-  // Without the cells' rule the reach-back's 0.22 s would have taken the stamp at 9 s.
+  // The stamp at 9 s enters only a window that reaches its cell, [8.5, 9.5] (the neighbour rule
+  // before the cells took it for any window starting after 9 s, the 0.22-s reach-back's too).
   EXPECT_EQ(q.MaxSlope(9.4, 12.0), 0.5);
   EXPECT_EQ(q.MaxSlope(9.5, 12.0), 0.5);  // the boundary of 9 s's cell
   EXPECT_EQ(q.MaxSlope(9.51, 12.0), 0.1);
