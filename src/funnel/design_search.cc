@@ -134,6 +134,7 @@ DesignSearchResult SynthesizeWithDesignSearch(const Scenario& s, const guidance:
   // gets the exported funnel's volume and bound, and the tightening's time.
   auto finish = [&]() -> DesignSearchResult& {
     if (opt.tighten_exit && out.synthesis.converged && out.synthesis.solution.ok()) {
+      if (opt.on_design_kept) opt.on_design_kept(out.scenario, **problem);
       Stopwatch clock;
       TightenKeptCandidate(**problem, backend, opt, &out.synthesis);
       DesignAttempt& a = out.attempts[kept];

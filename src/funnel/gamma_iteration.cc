@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 
 #include "core/eigenvalues.h"
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
+#include "core/parallel.h"
 #include "funnel/certificate.h"
 #include "funnel/remainder_bound.h"
 #include "funnel/terminal_bound.h"
@@ -133,7 +135,7 @@ void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, cons
   };
   // Round 0: linearised at the largest-entry funnel, then once more at that tightening (a
   // re-linearisation that does not solve keeps the first).
-  for (int pass = 0; pass < 2; ++pass) {
+  for (int pass = 0; pass < (opt.relinearise_exit ? 2 : 1); ++pass) {
     QProblemInput q = in;
     linearise_at(out->solution.Q.back(), &q);
     QProblemSolution tight = SolveQProblem(p, q, backend, opt.solver);
@@ -201,7 +203,10 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   const auto& syn = p.scenario().synthesis;
   FunnelSynthesis out;
   out.backend = backend.name();
-  out.original = ComputeNodeBounds(p, backend, opt.solver);
+  // The node bounds' small solves stay in this process (a fork would cost more than they do).
+  sdp::SolverOptions node_solver = opt.solver;
+  node_solver.own_process = false;
+  out.original = ComputeNodeBounds(p, backend, node_solver);
   spdlog::info("synthesize: Q_max/R_max at {} nodes in {:.2f} s", p.num_nodes(), clock.Seconds());
   QProblemInput in;
   for (const auto& nb : out.original) {
@@ -261,32 +266,56 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   QProblemSolution last_fail;
   std::vector<double> start_log_det(mus.size(), -INFINITY);  // -∞: not tried or not solved
   std::vector<bool> tried_mu(mus.size(), false);
-  auto try_start = [&](size_t i) {
-    if (i >= mus.size() || tried_mu[i]) return;
-    tried_mu[i] = true;
-    set_start(&in, mus[i]);
-    QProblemSolution cand = SolveQProblem(p, in, backend, opt.solver);
-    out.mu_search.push_back({mus[i], cand.result.status, cand.ok() ? cand.log_det_Q0 : 0.0});
-    spdlog::info("synthesize: {} = {:.4g}: {}{}", start_name, mus[i], to_string(cand.result.status),
-                 cand.ok() ? fmt::format(", log det Q0 {:.3f}", cand.log_det_Q0) : "");
-    if (cand.ok()) {
-      start_log_det[i] = cand.log_det_Q0;
-      starts.push_back(std::move(cand));
-    } else {
-      last_fail = std::move(cand);
+  // The candidates of one round are independent Q-problems: they are solved at once on
+  // opt.threads workers (each SDPA solve in its own process, SolverOptions::own_process: SDPA is
+  // not reentrant), then recorded in the order given, so that what is kept never depends on
+  // which solve finished first.
+  auto try_starts = [&](const std::vector<size_t>& order) {
+    std::vector<size_t> todo;
+    for (size_t i : order)
+      if (i < mus.size() && !tried_mu[i]) {
+        tried_mu[i] = true;
+        todo.push_back(i);
+      }
+    if (todo.empty()) return;
+    std::vector<QProblemSolution> cands(todo.size());
+    sdp::SolverOptions so = opt.solver;
+    so.own_process = so.own_process || (todo.size() > 1 && opt.threads > 1);
+    ParallelFor(static_cast<int>(todo.size()), opt.threads, [&](int k) {
+      QProblemInput q = in;
+      set_start(&q, mus[todo[static_cast<size_t>(k)]]);
+      cands[static_cast<size_t>(k)] = SolveQProblem(p, q, backend, so);
+    });
+    set_start(&in, mus[todo.back()]);
+    for (size_t k = 0; k < todo.size(); ++k) {
+      const size_t i = todo[k];
+      QProblemSolution& cand = cands[k];
+      out.mu_search.push_back({mus[i], cand.result.status, cand.ok() ? cand.log_det_Q0 : 0.0});
+      spdlog::info("synthesize: {} = {:.4g}: {}{}", start_name, mus[i], to_string(cand.result.status),
+                   cand.ok() ? fmt::format(", log det Q0 {:.3f}", cand.log_det_Q0) : "");
+      if (cand.ok()) {
+        start_log_det[i] = cand.log_det_Q0;
+        starts.push_back(std::move(cand));
+      } else {
+        last_fail = std::move(cand);
+      }
     }
   };
   if (iss && mus.size() == 5) {
     // The offset budget's window (MuCandidates): α₀ and its neighbours first, then outwards only
     // where a neighbour beat α₀ (or where none of the three solved); the same candidates, the
     // one chosen is among them.
-    for (size_t i : {2, 1, 3}) try_start(i);
+    try_starts({2, 1, 3});
     const auto best = std::max_element(start_log_det.begin(), start_log_det.begin() + 4) - start_log_det.begin();
     const bool none = starts.empty();
-    if (none || best == 1) try_start(0);
-    if (none || best == 3) try_start(4);
+    std::vector<size_t> outwards;
+    if (none || best == 1) outwards.push_back(0);
+    if (none || best == 3) outwards.push_back(4);
+    try_starts(outwards);
   } else {
-    for (size_t i = 0; i < mus.size(); ++i) try_start(i);
+    std::vector<size_t> all(mus.size());
+    for (size_t i = 0; i < mus.size(); ++i) all[i] = i;
+    try_starts(all);
   }
   if (starts.empty()) {
     record(0, last_fail, nullptr, qc.Seconds());
@@ -414,20 +443,43 @@ FunnelSynthesis SynthesizeOverChannels(const Scenario& s, const guidance::Nomina
     std::optional<FunnelSynthesis> best_gain;
     std::optional<FunnelProblem> best_gain_problem;
     double best_gain_bound = INFINITY;
-    for (const NonlinearityChannel ch : channels) {
-      FunnelProblem p(s, nominal, errors, ch, gain);
+    // The channels' γ-iterations are independent: when the Q-problems are solved in child
+    // processes they run at once (their offset-budget candidates at γ = 0 are the same
+    // Q-problems, which the solve cache solves once for both); what is kept is decided below,
+    // in channel order, so it does not depend on which finished first.
+    const size_t nc = channels.size();
+    std::vector<std::optional<FunnelProblem>> problems(nc);
+    std::vector<FunnelSynthesis> syntheses(nc);
+    std::vector<std::exception_ptr> errors_of(nc);
+    const bool first_gain = tried.empty();
+    auto run_channel = [&](int c) {
+      const NonlinearityChannel ch = channels[static_cast<size_t>(c)];
+      problems[static_cast<size_t>(c)].emplace(s, nominal, errors, ch, gain);
       spdlog::info("synthesize: gain schedule \"{}\", nonlinearity channel \"{}\"", EnumName(gain), EnumName(ch));
-      FunnelSynthesis syn;
       try {
         GammaIterationOptions o = opt;
-        o.diagnose_every_mu = tried.empty();  // the others' messages name their binding family only
-        o.tighten_exit = false;               // only the candidate kept is tightened (below)
-        syn = RunGammaIteration(p, backend, o);
-      } catch (const RunError& e) {
-        // "auto": a fixed-gain candidate that cannot be posed (e.g. the error's torque alone
-        // exceeds the room) hands over to the LMI gain, which reports a setting's error itself.
-        if (gain != GainSource::kTracking || gains.size() == 1) throw;
-        syn.message = e.what();
+        o.diagnose_every_mu = first_gain && c == 0;  // the others' messages name their binding family only
+        o.tighten_exit = false;                      // only the candidate kept is tightened (below)
+        syntheses[static_cast<size_t>(c)] = RunGammaIteration(*problems[static_cast<size_t>(c)], backend, o);
+      } catch (const RunError&) {
+        errors_of[static_cast<size_t>(c)] = std::current_exception();
+      }
+    };
+    const bool together = nc > 1 && opt.threads > 1 && opt.solver.own_process;
+    ParallelFor(static_cast<int>(nc), together ? static_cast<int>(nc) : 1, run_channel);
+    for (size_t c = 0; c < nc; ++c) {
+      const NonlinearityChannel ch = channels[c];
+      FunnelProblem p = std::move(*problems[c]);
+      FunnelSynthesis syn = std::move(syntheses[c]);
+      if (errors_of[c]) {
+        try {
+          std::rethrow_exception(errors_of[c]);
+        } catch (const RunError& e) {
+          // "auto": a fixed-gain candidate that cannot be posed (e.g. the error's torque alone
+          // exceeds the room) hands over to the LMI gain, which reports a setting's error itself.
+          if (gain != GainSource::kTracking || gains.size() == 1) throw;
+          syn.message = e.what();
+        }
       }
       const bool ok = syn.converged && syn.solution.ok();
       ChannelCandidate cand{ch, gain, 0.0, ok, ok ? syn.solution.log_det_Q0 : 0.0, syn.message, "", syn.seconds};

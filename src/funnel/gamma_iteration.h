@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cmath>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -88,9 +89,17 @@ struct GammaIterationOptions {
   /// Tighten the exit (synthesis.entry_fraction < 1) inside RunGammaIteration; false returns the
   /// largest-entry funnel, for TightenFunnelExit to tighten once a candidate is chosen.
   bool tighten_exit = true;
+  /// The exit tightening's second pass, its objective re-linearised at the first tightening; it
+  /// changes the exit only (the entry floor binds in both), so a funnel whose entry alone is
+  /// compared (the uniform baseline) goes without it.
+  bool relinearise_exit = true;
   int threads = 1;
   std::uint64_t seed = 1;
   sdp::SolverOptions solver;
+  /// SynthesizeWithDesignSearch: called with the kept design's scenario and problem just before
+  /// its exit is tightened, so that work depending only on the design (the synthesize stage's
+  /// uniform baseline) can run beside the tightening.
+  std::function<void(const Scenario& design, const FunnelProblem& kept)> on_design_kept;
 };
 
 /// Fill ratio κ = min_i √(Q_ii / bound_ii).

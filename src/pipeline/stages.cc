@@ -97,7 +97,7 @@ StageRunner MakeStageRunner() {
          .conditional = {{.when = [](const Scenario& s) { return s.synthesis.design_flights > 0; },
                           .sections = {"target", "render", "gyro", "verify"},
                           .upstream = {"train"}}},
-         .code_version = "13"});
+         .code_version = "14"});
   // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
   // uncertified tracking law flown on the same estimates beside the certified one.
   AddOnChosenKernels(r, {.name = "verify",

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <future>
 #include <memory>
 #include <optional>
 
@@ -16,6 +17,7 @@
 #include "errormodel/error_model.h"
 #include "funnel/certificate.h"
 #include "funnel/design_search.h"
+#include "funnel/remainder_bound.h"
 #include "perception/perception_map.h"
 #include "perception/pose_net.h"
 #include "sdp/solver.h"
@@ -131,13 +133,20 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   opt.threads = ctx.threads;
   opt.seed = StageSeed(ctx.scenario.seeds.base, "synthesize");
   opt.solver = SolverOptionsFor(ctx);
+  // With two or more threads the Q-problems are solved in child processes, so that the
+  // independent ones (the offset budget's candidates, the uniform baseline beside the exit
+  // tightening) run at once; the outcome is the same either way (SolverOptions::own_process).
+  opt.solver.own_process = ctx.threads > 1;
   // One cache for every solve of the stage: the channels' μ searches at γ = 0 are the same
   // Q-problems (the channel does not enter), as are the node bounds (sdp::SolveCache).
   opt.solver.cache = std::make_shared<sdp::SolveCache>();
   if (!flags.export_sdpa_dir.empty()) {
-    // The first Q-problem (γ = 0 on the original Q_max) in SDPA sparse format (at γ = 0 the
+    // The first Q-problem the synthesis solves (γ = 0 on the original Q_max, the first gain
+    // schedule tried, the starting μ or α, the designed-in margin and, for "iss", the defect
+    // offsets on Q_max, as RunGammaIteration poses it) in SDPA sparse format (at γ = 0 the
     // channel does not enter).
-    const funnel::FunnelProblem problem(ctx.scenario, nominal, errors);
+    const funnel::GainSource first_gain = ctx.scenario.synthesis.gain_schedule.value_or(funnel::GainSource::kTracking);
+    const funnel::FunnelProblem problem(ctx.scenario, nominal, errors, funnel::NonlinearityChannel::kPaper, first_gain);
     const auto bounds = funnel::ComputeNodeBounds(problem, *backend, opt.solver);
     funnel::QProblemInput in;
     for (const auto& b : bounds) {
@@ -145,6 +154,9 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
       in.R_max.push_back(b.R_max);
     }
     in.gamma.assign(problem.num_nodes() - 1, 0.0);
+    in.error_scale = ctx.scenario.synthesis.error_margin;
+    if (ctx.scenario.synthesis.formulation == Formulation::kIss)
+      for (const funnel::RemainderBound& rb : funnel::RigorousRemainderBound(problem, in.bound, 0.0)) in.defect.push_back(rb.offset());
     sdp::Program prog;
     std::vector<sdp::SymmetricVariable> Q;
     std::vector<sdp::MatrixVariable> Y;
@@ -156,6 +168,39 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     spdlog::info("synthesize: exported the first Q-problem ({} variables, {} LMIs) to {}", prog.num_variables(),
                  prog.lmis().size(), path);
   }
+  // The uniform baseline (one s and one l for the whole horizon) of a kept design, started when
+  // the design is kept and run beside its exit tightening; a later design (the design flights'
+  // re-synthesis) starts another, and the last one started is the final design's.
+  struct Baseline {
+    std::optional<funnel::FunnelProblem> problem;
+    funnel::FunnelSynthesis synthesis;
+  };
+  std::vector<std::future<Baseline>> baselines;
+  auto run_baseline = [&nominal, &errors, &backend, opt](const Scenario& design, funnel::NonlinearityChannel channel,
+                                                               funnel::GainSource gain) {
+    // Its entry, tightened at the same entry_fraction, is what is compared; the tightening's
+    // re-linearisation and the exit refinements (they change only the exit) are not spent on it.
+    Scenario uniform_scenario = design;
+    uniform_scenario.synthesis.exit_refinements = 0;
+    Baseline b;
+    b.problem.emplace(uniform_scenario, nominal, errors.Uniform(), channel, gain);
+    funnel::GammaIterationOptions uni_opt = opt;
+    uni_opt.diagnose_every_mu = false;  // a comparison, not the user's funnel: a short diagnosis suffices
+    uni_opt.on_design_kept = nullptr;
+    uni_opt.relinearise_exit = false;
+    try {
+      b.synthesis = funnel::RunGammaIteration(*b.problem, *backend, uni_opt);
+    } catch (const RunError& e) {
+      // A baseline that cannot be posed (e.g. the uniform error's torque alone exceeds the fixed
+      // gain's room) is an infeasible baseline, recorded as such; the certified funnel stands.
+      b.synthesis.converged = false;
+      b.synthesis.message = e.what();
+    }
+    return b;
+  };
+  opt.on_design_kept = [&](const Scenario& design, const funnel::FunnelProblem& kept) {
+    baselines.push_back(std::async(std::launch::async, run_baseline, design, kept.channel(), kept.gain_schedule()));
+  };
   std::optional<funnel::FunnelProblem> chosen;
   // The synthesis, and the design search when it fails on the torque budget (docs/funnel.md
   // § Design search); `design.scenario` is the kept design's.
@@ -259,23 +304,13 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   WriteFileAtomic(ctx.out_dir / "gains.csv", [&](std::ostream& os) { funnel::WriteGainsCsv(os, problem, syn.solution); });
   WriteFileAtomic(ctx.out_dir / "gains.json", funnel::GainsToJson(problem, syn.solution).dump(1) + "\n");
 
-  // Uniform baseline: one s and one l for the whole horizon.  Its entry, tightened at the same
-  // entry_fraction, is what is compared; the exit refinements (they change only the exit) are
-  // not spent on it.
-  Scenario uniform_scenario = scenario;  // the kept design's
-  uniform_scenario.synthesis.exit_refinements = 0;
-  const funnel::FunnelProblem uniform_problem(uniform_scenario, nominal, errors.Uniform(), problem.channel(), problem.gain_schedule());
-  funnel::GammaIterationOptions uni_opt = opt;
-  uni_opt.diagnose_every_mu = false;  // a comparison, not the user's funnel: a short diagnosis suffices
-  funnel::FunnelSynthesis uni;
-  try {
-    uni = funnel::RunGammaIteration(uniform_problem, *backend, uni_opt);
-  } catch (const RunError& e) {
-    // A baseline that cannot be posed (e.g. the uniform error's torque alone exceeds the fixed
-    // gain's room) is an infeasible baseline, recorded as such; the certified funnel stands.
-    uni.converged = false;
-    uni.message = e.what();
-  }
+  // The final design's baseline: the last one started (every started one is waited for; should
+  // none have been, it runs now).
+  std::optional<Baseline> last;
+  for (auto& f : baselines) last = f.get();
+  if (!last) last = run_baseline(scenario, problem.channel(), problem.gain_schedule());
+  const funnel::FunnelProblem& uniform_problem = *last->problem;
+  const funnel::FunnelSynthesis& uni = last->synthesis;
   spdlog::info("synthesize: {} of {} SDP solves answered from an identical earlier one", opt.solver.cache->hits(),
                opt.solver.cache->hits() + opt.solver.cache->misses());
   double ratio = NAN;

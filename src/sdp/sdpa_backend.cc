@@ -6,7 +6,12 @@
 // call (Drake had to do the same for CSDP).
 #include <sdpa_call.h>
 
+#include <fcntl.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 
 #include <atomic>
 #include <chrono>
@@ -115,8 +120,14 @@ struct SdpaRun {
 // status 0 and no artifact.  While a solve runs, an atexit handler turns such an exit into a clear
 // message and status 1.
 std::atomic<bool> g_in_sdpa_solve{false};
+// Set in a child process of SolveInChild: there an exit inside SDPA ends only the child, with
+// this status, and the parent reports it.
+std::atomic<bool> g_in_child_solve{false};
+constexpr int kChildSdpaExited = 3;
+constexpr int kChildFailed = 4;
 
 void ExitDuringSdpaSolve() {
+  if (g_in_child_solve.load()) ::_exit(kChildSdpaExited);
   if (!g_in_sdpa_solve.load()) return;
   static const char msg[] =
       "rcvs: failed: the SDPA library ended the process inside a solve (SDPA exits on internal numerical errors); "
@@ -125,17 +136,23 @@ void ExitDuringSdpaSolve() {
   ::_exit(1);
 }
 
+void RegisterExitHandlerOnce() {
+  static std::once_flag once;
+  std::call_once(once, [] { std::atexit(ExitDuringSdpaSolve); });
+}
+
 struct SdpaExitGuard {
   SdpaExitGuard() {
-    static std::once_flag once;
-    std::call_once(once, [] { std::atexit(ExitDuringSdpaSolve); });
+    RegisterExitHandlerOnce();
     g_in_sdpa_solve.store(true);
   }
   ~SdpaExitGuard() { g_in_sdpa_solve.store(false); }
 };
 
-SdpaRun RunSdpa(SDPA& sdpa, const SolverOptions& o) {
-  ScopedCoutSilencer silence(!o.verbose);
+// `in_child`: SolveInChild's process, which has one thread and its own stdout (no lock taken:
+// another thread of the parent may have held it when the process was forked).
+SdpaRun RunSdpa(SDPA& sdpa, const SolverOptions& o, bool in_child = false) {
+  ScopedCoutSilencer silence(!o.verbose && !in_child);
   const SdpaExitGuard guard;
   const auto t0 = std::chrono::steady_clock::now();
   sdpa.initializeSolve();
@@ -154,7 +171,15 @@ class SdpaBackend final : public internal::ScaledBackend {
   void SolveScaled(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
                    const internal::Scaling& scaling, const SolverOptions& options,
                    internal::RawOutcome& raw) const override {
+    if (options.own_process && SolveInChild(scaled, data, scaling, options, raw)) return;
     std::lock_guard<std::mutex> lock(SdpaMutex());
+    Run(scaled, data, scaling, options, raw, /*in_child=*/false);
+  }
+
+  // One SDPA solve in this process; the caller holds SdpaMutex or is SolveInChild's child.
+  static void Run(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
+                  const internal::Scaling& scaling, const SolverOptions& options, internal::RawOutcome& raw,
+                  bool in_child) {
     internal::SetBlasThreads(options.blas_threads);
 
     auto sdpa = std::make_unique<SDPA>();
@@ -176,7 +201,7 @@ class SdpaBackend final : public internal::ScaledBackend {
       }
     }
     sdpa->initializeUpperTriangle();
-    const SdpaRun run = RunSdpa(*sdpa, options);
+    const SdpaRun run = RunSdpa(*sdpa, options, in_child);
 
     raw.phase = std::string(internal::to_string(run.phase));
     raw.iterations = sdpa->getIteration();
@@ -201,6 +226,178 @@ class SdpaBackend final : public internal::ScaledBackend {
                                         raw.iteration_limit_reached, options.inaccurate_gap_tolerance);
     sdpa->terminate();
     sdpa.reset();
+  }
+
+  // SolverOptions::own_process: the solve in a forked child, its outcome sent back through a
+  // pipe.  False when no child could be started (the caller then solves in this process).
+  static bool SolveInChild(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
+                           const internal::Scaling& scaling, const SolverOptions& options, internal::RawOutcome& raw) {
+    RegisterExitHandlerOnce();  // before the fork: the child must not take call_once's lock
+    int fds[2];
+    if (::pipe(fds) != 0) return false;
+    // Under the lock, so that no SDPA solve of this process is half-way through SDPA's global
+    // state when the child copies it.
+    pid_t pid = -1;
+    {
+      std::lock_guard<std::mutex> lock(SdpaMutex());
+      pid = ::fork();
+    }
+    if (pid < 0) {
+      ::close(fds[0]);
+      ::close(fds[1]);
+      return false;
+    }
+    if (pid == 0) {
+      // The child: one thread, a copy of the parent's memory.  It never returns: _exit skips the
+      // parent's atexit handlers and stdio buffers (which would be flushed twice otherwise).
+      ::close(fds[0]);
+      g_in_child_solve.store(true);
+      if (!options.verbose) {
+        const int devnull = ::open("/dev/null", O_WRONLY);
+        if (devnull >= 0) ::dup2(devnull, STDOUT_FILENO);
+      }
+      try {
+        internal::RawOutcome out;
+        Run(scaled, data, scaling, options, out, /*in_child=*/true);
+        const std::string bytes = EncodeOutcome(out);
+        ::_exit(WriteAll(fds[1], bytes) ? 0 : kChildFailed);
+      } catch (...) {
+        ::_exit(kChildFailed);
+      }
+    }
+    ::close(fds[1]);
+    std::string bytes;
+    char buf[1 << 16];
+    for (;;) {
+      const ssize_t n = ::read(fds[0], buf, sizeof buf);
+      if (n > 0) {
+        bytes.append(buf, static_cast<size_t>(n));
+      } else if (n == 0 || errno != EINTR) {
+        break;
+      }
+    }
+    ::close(fds[0]);
+    int status = 0;
+    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    const bool exited_ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+    if (exited_ok && DecodeOutcome(bytes, &raw)) return true;
+    raw = internal::RawOutcome{};
+    raw.status = SolveStatus::kNumericalError;
+    raw.phase = "child process";
+    if (WIFEXITED(status) && WEXITSTATUS(status) == kChildSdpaExited) {
+      raw.detail = "the SDPA library ended its process inside the solve (SDPA exits on internal numerical errors)";
+    } else if (WIFSIGNALED(status)) {
+      raw.detail = std::string("the solve's process was killed by signal ") + std::to_string(WTERMSIG(status)) + " (" +
+                   ::strsignal(WTERMSIG(status)) + ")";
+    } else {
+      raw.detail = "the solve's process ended with status " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) +
+                   " and no outcome";
+    }
+    return true;
+  }
+
+  static bool WriteAll(int fd, const std::string& bytes) {
+    size_t off = 0;
+    while (off < bytes.size()) {
+      const ssize_t n = ::write(fd, bytes.data() + off, bytes.size() - off);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return false;
+      off += static_cast<size_t>(n);
+    }
+    return true;
+  }
+
+  // The outcome as bytes (the same machine reads them: native layout, doubles bit for bit).
+  static std::string EncodeOutcome(const internal::RawOutcome& r) {
+    std::string b;
+    auto put = [&b](const void* p, size_t n) { b.append(static_cast<const char*>(p), n); };
+    auto put_i = [&](long long v) { put(&v, sizeof v); };
+    auto put_d = [&](double v) { put(&v, sizeof v); };
+    auto put_s = [&](const std::string& s) {
+      put_i(static_cast<long long>(s.size()));
+      put(s.data(), s.size());
+    };
+    auto put_m = [&](const auto& m) {
+      put_i(m.rows());
+      put_i(m.cols());
+      put(m.data(), sizeof(double) * static_cast<size_t>(m.size()));
+    };
+    put_i(static_cast<long long>(r.status));
+    put_s(r.phase);
+    put_s(r.detail);
+    put_m(r.z);
+    put_i(static_cast<long long>(r.block_duals.size()));
+    for (const MatX& m : r.block_duals) put_m(m);
+    put_d(r.primal_objective);
+    put_d(r.dual_objective);
+    put_i(r.iterations);
+    put_d(r.solve_time_s);
+    put_i(r.iteration_limit_reached ? 1 : 0);
+    return b;
+  }
+
+  static bool DecodeOutcome(const std::string& b, internal::RawOutcome* out) {
+    size_t off = 0;
+    bool ok = true;
+    auto get = [&](void* p, size_t n) {
+      if (!ok || b.size() - off < n) {
+        ok = false;
+        return;
+      }
+      std::memcpy(p, b.data() + off, n);
+      off += n;
+    };
+    auto get_i = [&] {
+      long long v = 0;
+      get(&v, sizeof v);
+      return v;
+    };
+    auto get_d = [&] {
+      double v = 0;
+      get(&v, sizeof v);
+      return v;
+    };
+    auto get_s = [&] {
+      const long long n = get_i();
+      std::string s;
+      if (!ok || n < 0 || static_cast<size_t>(n) > b.size() - off) {
+        ok = false;
+        return s;
+      }
+      s.assign(b.data() + off, static_cast<size_t>(n));
+      off += static_cast<size_t>(n);
+      return s;
+    };
+    auto get_m = [&] {
+      const long long rows = get_i(), cols = get_i();
+      MatX m;
+      if (!ok || rows < 0 || cols < 0 || (rows > 0 && static_cast<size_t>(cols) > (b.size() - off) / 8 / static_cast<size_t>(rows))) {
+        ok = false;
+        return m;
+      }
+      m.resize(rows, cols);
+      get(m.data(), sizeof(double) * static_cast<size_t>(m.size()));
+      return m;
+    };
+    internal::RawOutcome r;
+    r.status = static_cast<SolveStatus>(get_i());
+    r.phase = get_s();
+    r.detail = get_s();
+    const MatX z = get_m();
+    if (ok && z.cols() != 1 && z.size() != 0) return false;
+    if (ok) r.z = Eigen::Map<const VecX>(z.data(), z.size());
+    const long long nb = get_i();
+    if (!ok || nb < 0 || static_cast<size_t>(nb) > b.size()) return false;
+    for (long long i = 0; i < nb && ok; ++i) r.block_duals.push_back(get_m());
+    r.primal_objective = get_d();
+    r.dual_objective = get_d();
+    r.iterations = static_cast<int>(get_i());
+    r.solve_time_s = get_d();
+    r.iteration_limit_reached = get_i() != 0;
+    if (!ok || off != b.size()) return false;
+    *out = std::move(r);
+    return true;
   }
 };
 

@@ -63,6 +63,11 @@ struct SolverOptions {
   int threads = 1;       ///< [-] SDPA's own worker threads
   int blas_threads = 1;  ///< [-] OpenBLAS threads set before solving (0: leave unchanged)
   bool verbose = false;  ///< print the backend's iteration log to stdout
+  /// SDPA only: solve in a forked child process instead of in this one under the process-wide
+  /// lock (SDPA is not reentrant), so that solves asked for from several threads run at once.
+  /// The child runs the same code on the same data, so the outcome is the in-process one; a child
+  /// that dies is reported as kNumericalError.  The DSDP backend ignores it.
+  bool own_process = false;
   /// When set, a solve whose backend input is exactly that of an earlier one is answered from
   /// it (SolveCache).  Not consulted when verbose, or with threads or blas_threads other than 1.
   std::shared_ptr<SolveCache> cache;
@@ -120,7 +125,9 @@ class SolveCacheAccess;
 /// thread, so an identical input gives the identical raw outcome; that outcome is then finished
 /// for the asking Program (its map back to the variables, its constraint names, the check of the
 /// point), so a reused result equals the one the solve would have returned, except for
-/// solve_time_s (0) and reused (true).  Thread-safe; keys are kept whole (no hash is trusted),
+/// solve_time_s (0) and reused (true).  Thread-safe: a thread asking for an input another
+/// thread is solving waits for that outcome (counted as a hit) rather than solving it again.
+/// Keys are kept whole (no hash is trusted),
 /// so memory grows with the data of the distinct solves until the cache is destroyed.
 ///
 /// Used by the synthesize stage: at γ = 0 the nonlinearity channel does not enter the

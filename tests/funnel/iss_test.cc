@@ -6,6 +6,7 @@
 // tightening of synthesis.entry_fraction on a real SDPA certificate.
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -442,6 +443,78 @@ TEST(IssForm, OffsetBudgetSearchWalksOutwardOnlyWhereANeighbourBeatTheStart) {
   for (const MuCandidate& c : f.mu_search)
     if (solved(c) && c.log_det_Q0 > best_log_det) best_log_det = c.log_det_Q0, best_mu = c.mu;
   EXPECT_EQ(f.mu, best_mu);
+}
+
+// With two threads the independent Q-problems (the offset budget's candidates, the two channels'
+// γ-iterations) are solved at once in child processes (SolverOptions::own_process), sharing one
+// solve cache; the synthesis is the sequential one bit for bit, the same candidates in the same
+// order, and the cache solves each distinct Q-problem once either way.
+TEST(ConcurrentSynthesis, TwoThreadsInChildProcessesGiveTheSequentialSynthesisBitForBit) {
+  SmallProblem sp(Formulation::kIss);
+  sp.s.synthesis.offset_budget_search = true;
+  sp.s.synthesis.entry_fraction = 0.8;
+  sp.s.synthesis.exit_refinements = 1;
+  sp.s.synthesis.nonlinearity_channel = std::nullopt;  // "auto": both channels
+  sp.s.synthesis.gain_schedule = GainSource::kTracking;
+  const auto sdpa = sdp::MakeSdpaBackend();
+  auto run = [&](int threads, bool own_process, std::optional<FunnelProblem>* kept) {
+    GammaIterationOptions o;
+    o.threads = threads;
+    o.solver.own_process = own_process;
+    o.solver.cache = std::make_shared<sdp::SolveCache>();
+    FunnelSynthesis f = SynthesizeOverChannels(sp.s, sp.nominal, sp.errors, *sdpa, o, kept);
+    return std::make_pair(std::move(f), o.solver.cache);
+  };
+  std::optional<FunnelProblem> kept1, kept2;
+  const auto [one, cache1] = run(1, false, &kept1);
+  const auto [two, cache2] = run(2, true, &kept2);
+  ASSERT_TRUE(one.converged) << one.message;
+  ASSERT_EQ(one.channel_search.size(), 2u);
+  EXPECT_EQ(kept1->channel(), kept2->channel());
+  EXPECT_EQ(two.message, one.message);
+  ASSERT_EQ(two.solution.Q.size(), one.solution.Q.size());
+  for (size_t k = 0; k < one.solution.Q.size(); ++k) EXPECT_TRUE(two.solution.Q[k] == one.solution.Q[k]) << "node " << k;
+  EXPECT_EQ(two.solution.gamma, one.solution.gamma);
+  ASSERT_EQ(two.mu_search.size(), one.mu_search.size());
+  for (size_t i = 0; i < one.mu_search.size(); ++i) {
+    EXPECT_EQ(two.mu_search[i].mu, one.mu_search[i].mu) << i;
+    EXPECT_EQ(two.mu_search[i].status, one.mu_search[i].status) << i;
+    EXPECT_EQ(two.mu_search[i].log_det_Q0, one.mu_search[i].log_det_Q0) << i;
+  }
+  for (size_t c = 0; c < 2; ++c) {
+    EXPECT_EQ(two.channel_search[c].channel, one.channel_search[c].channel);
+    EXPECT_EQ(two.channel_search[c].log_det_Q0, one.channel_search[c].log_det_Q0);
+    EXPECT_EQ(two.channel_search[c].terminal_bound_deg, one.channel_search[c].terminal_bound_deg);
+  }
+  ASSERT_EQ(two.history.size(), one.history.size());
+  for (size_t i = 0; i < one.history.size(); ++i) EXPECT_EQ(two.history[i].log_det_Q0, one.history[i].log_det_Q0) << i;
+  EXPECT_EQ(cache2->misses(), cache1->misses());
+  EXPECT_EQ(cache2->hits(), cache1->hits());
+  EXPECT_GT(cache1->hits(), 0);  // the second channel's candidates at γ = 0 are the first's
+}
+
+// The uniform baseline's tightening skips the re-linearised second pass: the entry floor binds in
+// both passes, so the entry (what the baseline is compared by) is the same.
+TEST(ConcurrentSynthesis, TheBaselinesOnePassTighteningKeepsTheEntry) {
+  SmallProblem sp(Formulation::kIss);
+  sp.s.synthesis.entry_fraction = 0.8;
+  sp.s.synthesis.exit_refinements = 0;
+  const FunnelProblem p(sp.s, sp.nominal, sp.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  GammaIterationOptions two_passes, one_pass;
+  two_passes.solver.cache = std::make_shared<sdp::SolveCache>();
+  one_pass.solver.cache = std::make_shared<sdp::SolveCache>();
+  one_pass.relinearise_exit = false;
+  const FunnelSynthesis a = RunGammaIteration(p, *sdp::MakeSdpaBackend(), two_passes);
+  const FunnelSynthesis b = RunGammaIteration(p, *sdp::MakeSdpaBackend(), one_pass);
+  ASSERT_TRUE(a.converged && b.converged) << a.message << " / " << b.message;
+  // The runs differ only by the second pass and its solves (here SDPA does not solve it, even
+  // re-solved, so the first pass is kept by both; on the default scenario it solves, with the
+  // same entry to 4 digits).
+  EXPECT_GT(two_passes.solver.cache->misses(), one_pass.solver.cache->misses());
+  EXPECT_EQ(b.entry_max_log_det_Q0, a.entry_max_log_det_Q0);
+  EXPECT_NEAR(b.solution.log_det_Q0, a.solution.log_det_Q0, 1e-6);
+  EXPECT_NEAR(std::exp(b.solution.log_det_Q0 / 6), 0.8 * std::exp(b.entry_max_log_det_Q0 / 6), 1e-6 * std::exp(b.entry_max_log_det_Q0 / 6));
+  EXPECT_TRUE(ProveDecreaseVertices(p, b.solution).proved);
 }
 
 }  // namespace

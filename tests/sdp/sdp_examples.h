@@ -27,6 +27,27 @@ inline const bool kSingleThreadedBlas = [] {
 
 inline SolverOptions DefaultOptions() { return SolverOptions{}; }
 
+// Everything a solve returns except its wall time and the reuse flag.
+inline void ExpectSameResult(const SolveResult& a, const SolveResult& b) {
+  EXPECT_EQ(a.status, b.status);
+  EXPECT_EQ(a.message, b.message);
+  EXPECT_EQ(a.backend, b.backend);
+  EXPECT_EQ(a.backend_phase, b.backend_phase);
+  EXPECT_EQ(a.iterations, b.iterations);
+  // Bit for bit (NaN == NaN by representation).
+  const auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
+  EXPECT_TRUE(same(a.primal_objective, b.primal_objective)) << a.primal_objective << " vs " << b.primal_objective;
+  EXPECT_TRUE(same(a.dual_objective, b.dual_objective));
+  EXPECT_TRUE(same(a.gap, b.gap));
+  EXPECT_TRUE(same(a.max_violation, b.max_violation));
+  ASSERT_EQ(a.x.size(), b.x.size());
+  EXPECT_TRUE(a.x == b.x);
+  ASSERT_EQ(a.lmi_duals.size(), b.lmi_duals.size());
+  for (std::size_t k = 0; k < a.lmi_duals.size(); ++k) EXPECT_TRUE(a.lmi_duals[k] == b.lmi_duals[k]) << k;
+  ASSERT_EQ(a.linear_duals.size(), b.linear_duals.size());
+  for (Eigen::Index r = 0; r < a.linear_duals.size(); ++r) EXPECT_TRUE(same(a.linear_duals[r], b.linear_duals[r]));
+}
+
 /// Seeded random symmetric positive definite matrix with eigenvalues in [lo, hi].
 inline MatX RandomSpd(int n, unsigned seed, double lo, double hi) {
   std::mt19937 gen(seed);
@@ -184,6 +205,19 @@ inline void TestSignConvention(const SolverBackend& backend, double tol) {
     EXPECT_NEAR(r.GetSolution(x), 3.0, tol);
     EXPECT_NEAR(r.GetDual(row), 1.0, tol);  // ∂(cost)/∂(rhs)
   }
+}
+
+/// min x s.t. x ≥ 1 ("x >= 1") and x ≤ 0 ("x <= 0"): plainly infeasible.
+inline Program ContradictoryProgram() {
+  Program prog;
+  const Variable x = prog.NewScalarVariable("x");
+  AffineMatrix a(1, 1), b(1, 1);
+  a(0, 0) = AffineExpr(x) - 1.0;
+  b(0, 0) = -AffineExpr(x);
+  prog.AddLmi(a, "x >= 1");
+  prog.AddLmi(b, "x <= 0");
+  prog.AddLinearCost(AffineExpr(x));
+  return prog;
 }
 
 /// x ≥ 1 and x ≤ 0 contradict; "y >= -5" is innocent and must not be blamed.

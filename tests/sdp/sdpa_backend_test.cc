@@ -51,14 +51,7 @@ TEST(SdpaBackend, ReportsInfeasibleForContradictoryLmi) {
 // (it says pFEAS_dINF here); the backend reports the manual's name, in which our program is
 // the primal: a plainly infeasible x-problem is "pINF_dFEAS".
 TEST(SdpaBackend, NamesTheInfeasibleXProblemPinfDfeas) {
-  Program prog;
-  const Variable x = prog.NewScalarVariable("x");
-  AffineMatrix a(1, 1), b(1, 1);
-  a(0, 0) = AffineExpr(x) - 1.0;
-  b(0, 0) = -AffineExpr(x);
-  prog.AddLmi(a, "x >= 1");
-  prog.AddLmi(b, "x <= 0");
-  prog.AddLinearCost(x);
+  const Program prog = testing::ContradictoryProgram();
   const SolveResult r = Sdpa()->Solve(prog, SolverOptions{});
   EXPECT_EQ(r.backend_phase, "pINF_dFEAS");
   EXPECT_EQ(r.status, SolveStatus::kInfeasible);
@@ -75,14 +68,7 @@ TEST(SdpaBackend, NamesAnLmiAndAnLpRowThatContradict) { testing::TestInfeasibleL
 // With a small upperBound SDPA stops on the growing dual objective instead: dUNBD, which is
 // still our problem being infeasible.
 TEST(SdpaBackend, ReportsInfeasibleWhenTheDualObjectivePassesUpperBound) {
-  Program prog;
-  const Variable x = prog.NewScalarVariable("x");
-  AffineMatrix a(1, 1), b(1, 1);
-  a(0, 0) = AffineExpr(x) - 1.0;
-  b(0, 0) = -AffineExpr(x);
-  prog.AddLmi(a, "x >= 1");
-  prog.AddLmi(b, "x <= 0");
-  prog.AddLinearCost(x);
+  const Program prog = testing::ContradictoryProgram();
   SolverOptions o;
   o.objective_upper_bound = 1e2;
   const SolveResult r = Sdpa()->Solve(prog, o);

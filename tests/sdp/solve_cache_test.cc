@@ -13,6 +13,8 @@
 namespace rcvs::sdp {
 namespace {
 
+using testing::ExpectSameResult;
+
 // max (det Q)^{1/n} s.t. Q ⪯ Qmax (sdp_examples.h: the optimum is Q = Qmax).
 struct MaxDet {
   Program prog;
@@ -23,27 +25,6 @@ struct MaxDet {
     prog.AddMaximizeLogDet(Q, "logdet");
   }
 };
-
-// Everything a solve returns except its wall time and the reuse flag.
-void ExpectSameResult(const SolveResult& a, const SolveResult& b) {
-  EXPECT_EQ(a.status, b.status);
-  EXPECT_EQ(a.message, b.message);
-  EXPECT_EQ(a.backend, b.backend);
-  EXPECT_EQ(a.backend_phase, b.backend_phase);
-  EXPECT_EQ(a.iterations, b.iterations);
-  // Bit for bit (NaN == NaN by representation).
-  const auto same = [](double x, double y) { return x == y || (std::isnan(x) && std::isnan(y)); };
-  EXPECT_TRUE(same(a.primal_objective, b.primal_objective)) << a.primal_objective << " vs " << b.primal_objective;
-  EXPECT_TRUE(same(a.dual_objective, b.dual_objective));
-  EXPECT_TRUE(same(a.gap, b.gap));
-  EXPECT_TRUE(same(a.max_violation, b.max_violation));
-  ASSERT_EQ(a.x.size(), b.x.size());
-  EXPECT_TRUE(a.x == b.x);
-  ASSERT_EQ(a.lmi_duals.size(), b.lmi_duals.size());
-  for (std::size_t k = 0; k < a.lmi_duals.size(); ++k) EXPECT_TRUE(a.lmi_duals[k] == b.lmi_duals[k]) << k;
-  ASSERT_EQ(a.linear_duals.size(), b.linear_duals.size());
-  for (Eigen::Index r = 0; r < a.linear_duals.size(); ++r) EXPECT_TRUE(same(a.linear_duals[r], b.linear_duals[r]));
-}
 
 class SolveCacheTest : public ::testing::TestWithParam<std::string> {
  protected:
@@ -180,8 +161,9 @@ TEST_P(SolveCacheTest, ConcurrentSolvesShareOneCache) {
   o.cache = std::make_shared<SolveCache>();
   std::vector<SolveResult> results(6);
   ParallelFor(static_cast<int>(results.size()), 3, [&](int i) { results[i] = backend_->Solve(MaxDet(Qmax).prog, o); });
-  EXPECT_EQ(o.cache->hits() + o.cache->misses(), 6);
-  EXPECT_GE(o.cache->hits(), 3);  // only a thread's first solve can miss
+  // One solve: a thread asking while another solves the same input waits for its outcome.
+  EXPECT_EQ(o.cache->misses(), 1);
+  EXPECT_EQ(o.cache->hits(), 5);
   for (const SolveResult& r : results) ExpectSameResult(r, fresh);
 }
 

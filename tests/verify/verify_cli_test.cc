@@ -16,6 +16,7 @@
 #include "core/io.h"
 #include "core/seeds.h"
 #include "errormodel/error_model.h"
+#include "sdp/solver.h"
 
 namespace {
 
@@ -364,6 +365,15 @@ TEST(VerifyCli, ExportSdpaWritesTheFirstQProblem) {
   std::stringstream ss;
   ss << in.rdbuf();
   EXPECT_GT(ss.str().size(), 10000u);
+  // It is the synthesis's first Q-problem: solved from the file, its optimum -(det Q~(t0))^(1/6)
+  // is the first offset-budget candidate's (the export is the unscaled program, the synthesis
+  // solves it equilibrated, so the two agree to the solver's accuracy, not bit for bit).
+  const rcvs::sdp::SolveResult r =
+      rcvs::sdp::SolveSdpaFile((d / "sdpa" / "qproblem_iteration0.dat-s").string(), rcvs::sdp::SolverOptions{});
+  ASSERT_TRUE(r.HasSolution()) << r.message;
+  const nlohmann::json f = ReadJson(d / "funnel.json");
+  const double log_det = f["mu_search"][0]["log_det_Q0_scaled"].get<double>();
+  EXPECT_NEAR(r.primal_objective, -std::exp(log_det / 6.0), 1e-4 * std::exp(log_det / 6.0)) << f["mu_search"].dump();
   fs::remove_all(d);
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <mutex>
 #include <optional>
@@ -9,6 +10,7 @@
 #include <string>
 #include <type_traits>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "core/blas.h"
 #include "core/error.h"
@@ -338,7 +340,9 @@ namespace rcvs::sdp {
 
 struct SolveCache::Impl {
   mutable std::mutex mutex;
+  std::condition_variable stored;  ///< notified when a pending key is stored or given up
   std::unordered_map<std::string, internal::RawOutcome> outcomes;
+  std::unordered_set<std::string> pending;  ///< keys being solved by some thread
   int hits = 0;
   int misses = 0;
 };
@@ -364,19 +368,42 @@ namespace rcvs::sdp::internal {
 
 class SolveCacheAccess {
  public:
+  // The stored outcome of `key`; while another thread solves the same key, waits for its
+  // outcome instead of solving it a second time.  nullopt: a miss, and the key is now pending
+  // for the caller, who must Store or Abandon it.
   static std::optional<RawOutcome> Find(SolveCache& cache, const std::string& key) {
-    std::lock_guard<std::mutex> lock(cache.impl_->mutex);
-    const auto it = cache.impl_->outcomes.find(key);
-    if (it == cache.impl_->outcomes.end()) {
-      ++cache.impl_->misses;
-      return std::nullopt;
+    SolveCache::Impl& c = *cache.impl_;
+    std::unique_lock<std::mutex> lock(c.mutex);
+    for (;;) {
+      const auto it = c.outcomes.find(key);
+      if (it != c.outcomes.end()) {
+        ++c.hits;
+        return it->second;
+      }
+      if (c.pending.count(key) == 0) break;
+      c.stored.wait(lock);
     }
-    ++cache.impl_->hits;
-    return it->second;
+    ++c.misses;
+    c.pending.insert(key);
+    return std::nullopt;
   }
   static void Store(SolveCache& cache, std::string key, const RawOutcome& raw) {
-    std::lock_guard<std::mutex> lock(cache.impl_->mutex);
-    cache.impl_->outcomes.emplace(std::move(key), raw);
+    SolveCache::Impl& c = *cache.impl_;
+    {
+      std::lock_guard<std::mutex> lock(c.mutex);
+      c.pending.erase(key);
+      c.outcomes.emplace(std::move(key), raw);
+    }
+    c.stored.notify_all();
+  }
+  // A pending key whose solve threw: a waiting thread solves it itself.
+  static void Abandon(SolveCache& cache, const std::string& key) {
+    SolveCache::Impl& c = *cache.impl_;
+    {
+      std::lock_guard<std::mutex> lock(c.mutex);
+      c.pending.erase(key);
+    }
+    c.stored.notify_all();
   }
 };
 
@@ -471,7 +498,12 @@ SolveResult SolveScaledProgram(
     r.reused = true;
     return r;
   }
-  solve_scaled(scaled, data, scaling, raw);
+  try {
+    solve_scaled(scaled, data, scaling, raw);
+  } catch (...) {
+    SolveCacheAccess::Abandon(*options.cache, key);
+    throw;
+  }
   SolveCacheAccess::Store(*options.cache, std::move(key), raw);
   return FinishResult(program, data, scaling, raw, options, backend_name);
 }
