@@ -1,5 +1,7 @@
 // rcvs synthesize: Q_max/R_max, the γ-iteration (Q- and M-problems) → funnel.json, and the
 // uniform-error baseline → funnel_uniform.json (docs/funnel.md, docs/theory.md).
+#include <malloc.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -137,6 +139,10 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   // independent ones (the offset budget's candidates, the uniform baseline beside the exit
   // tightening) run at once; the outcome is the same either way (SolverOptions::own_process).
   opt.solver.own_process = ctx.threads > 1;
+  // A fork copies the page tables of all the memory the process holds.  An earlier stage of
+  // this process (the training, under src/perception/pose_net.cc's M_TRIM_THRESHOLD) may keep
+  // its freed memory mapped; it is returned first, so that each solve's fork copies what is in use.
+  if (opt.solver.own_process) malloc_trim(0);
   // One cache for every solve of the stage: the channels' μ searches at γ = 0 are the same
   // Q-problems (the channel does not enter), as are the node bounds (sdp::SolveCache).
   opt.solver.cache = std::make_shared<sdp::SolveCache>();
