@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
 
 #include <atomic>
@@ -266,9 +267,16 @@ class SdpaBackend final : public internal::ScaledBackend {
       }
     }
     ::close(fds[1]);
+    // Read until the message is whole (its length comes first), not until end of file: a child
+    // forked meanwhile by another thread holds a copy of this pipe's write end until it ends.
     std::string bytes;
     char buf[1 << 16];
     for (;;) {
+      if (bytes.size() >= sizeof(std::uint64_t)) {
+        std::uint64_t length = 0;
+        std::memcpy(&length, bytes.data(), sizeof length);
+        if (bytes.size() >= length) break;
+      }
       const ssize_t n = ::read(fds[0], buf, sizeof buf);
       if (n > 0) {
         bytes.append(buf, static_cast<size_t>(n));
@@ -308,9 +316,10 @@ class SdpaBackend final : public internal::ScaledBackend {
     return true;
   }
 
-  // The outcome as bytes (the same machine reads them: native layout, doubles bit for bit).
+  // The outcome as bytes, its total length first (the same machine reads them: native layout,
+  // doubles bit for bit).
   static std::string EncodeOutcome(const internal::RawOutcome& r) {
-    std::string b;
+    std::string b(sizeof(std::uint64_t), '\0');
     auto put = [&b](const void* p, size_t n) { b.append(static_cast<const char*>(p), n); };
     auto put_i = [&](long long v) { put(&v, sizeof v); };
     auto put_d = [&](double v) { put(&v, sizeof v); };
@@ -334,11 +343,17 @@ class SdpaBackend final : public internal::ScaledBackend {
     put_i(r.iterations);
     put_d(r.solve_time_s);
     put_i(r.iteration_limit_reached ? 1 : 0);
+    const std::uint64_t length = b.size();
+    std::memcpy(b.data(), &length, sizeof length);
     return b;
   }
 
   static bool DecodeOutcome(const std::string& b, internal::RawOutcome* out) {
-    size_t off = 0;
+    size_t off = sizeof(std::uint64_t);
+    std::uint64_t length = 0;
+    if (b.size() < off) return false;
+    std::memcpy(&length, b.data(), sizeof length);
+    if (length != b.size()) return false;
     bool ok = true;
     auto get = [&](void* p, size_t n) {
       if (!ok || b.size() - off < n) {
