@@ -234,20 +234,22 @@ class SdpaBackend final : public internal::ScaledBackend {
   static bool SolveInChild(const internal::SdpaProblemData& scaled, const internal::SdpaProblemData& data,
                            const internal::Scaling& scaling, const SolverOptions& options, internal::RawOutcome& raw) {
     RegisterExitHandlerOnce();  // before the fork: the child must not take call_once's lock
-    int fds[2];
-    if (::pipe(fds) != 0) return false;
     // Under the lock, so that no SDPA solve of this process is half-way through SDPA's global
-    // state when the child copies it.
+    // state when the child copies it, and so that no other solve's child inherits this pipe's
+    // write end (the parent's copy is closed before the lock is released).
+    int fds[2];
     pid_t pid = -1;
     {
       std::lock_guard<std::mutex> lock(SdpaMutex());
+      if (::pipe(fds) != 0) return false;
       pid = ::fork();
+      if (pid > 0) ::close(fds[1]);
+      if (pid < 0) {
+        ::close(fds[0]);
+        ::close(fds[1]);
+      }
     }
-    if (pid < 0) {
-      ::close(fds[0]);
-      ::close(fds[1]);
-      return false;
-    }
+    if (pid < 0) return false;
     if (pid == 0) {
       // The child: one thread, a copy of the parent's memory.  It never returns: _exit skips the
       // parent's atexit handlers and stdio buffers (which would be flushed twice otherwise).
@@ -266,9 +268,8 @@ class SdpaBackend final : public internal::ScaledBackend {
         ::_exit(kChildFailed);
       }
     }
-    ::close(fds[1]);
-    // Read until the message is whole (its length comes first), not until end of file: a child
-    // forked meanwhile by another thread holds a copy of this pipe's write end until it ends.
+    // Read until the message is whole (its length comes first), so that the end of file is
+    // needed only when the child fails.
     std::string bytes;
     char buf[1 << 16];
     for (;;) {
