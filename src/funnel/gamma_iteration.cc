@@ -197,6 +197,22 @@ double CertifiedTerminalBoundDeg(const FunnelProblem& p, const FunnelSynthesis& 
 
 }  // namespace
 
+QProblemInput StartingQProblemInput(const FunnelProblem& p, const std::vector<NodeBounds>& original) {
+  QProblemInput in;
+  for (const auto& nb : original) {
+    in.bound.push_back(nb.Q_max);
+    in.R_max.push_back(nb.R_max);
+  }
+  in.gamma.assign(p.num_nodes() - 1, 0.0);
+  in.error_scale = p.scenario().synthesis.error_margin;
+  if (p.scenario().synthesis.formulation == Formulation::kIss) {
+    // The offset d̄ on Q_max: the defect does not depend on the bound, the [uncertainty]
+    // disturbance only through its rate bound, so the γ = 0 start pays both on the largest bound.
+    in.defect = Offsets(RigorousRemainderBound(p, in.bound, 0.0));
+  }
+  return in;
+}
+
 FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBackend& backend,
                                   const GammaIterationOptions& opt) {
   Stopwatch clock;
@@ -208,24 +224,12 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   node_solver.own_process = false;
   out.original = ComputeNodeBounds(p, backend, node_solver);
   spdlog::info("synthesize: Q_max/R_max at {} nodes in {:.2f} s", p.num_nodes(), clock.Seconds());
-  QProblemInput in;
-  for (const auto& nb : out.original) {
-    in.bound.push_back(nb.Q_max);
-    in.R_max.push_back(nb.R_max);
-  }
-  const int m = p.num_nodes() - 1;
-  in.gamma.assign(m, 0.0);
-  in.error_scale = syn.error_margin;
+  QProblemInput in = StartingQProblemInput(p, out.original);
   const bool iss = syn.formulation == Formulation::kIss;
   // The start value μ (paper) or α (iss) of a candidate (MuCandidates), and the value of an input.
   auto set_start = [&](QProblemInput* q, double v) { (iss ? q->offset_budget : q->mu) = v; };
   auto start_of = [&](const QProblemInput& q) { return iss ? q.offset_budget : q.mu; };
   const char* start_name = iss ? "alpha" : "mu";
-  if (iss) {
-    // The offset d̄ on Q_max: the defect does not depend on the bound, the [uncertainty]
-    // disturbance only through its rate bound, so the γ = 0 start pays both on the largest bound.
-    in.defect = Offsets(RigorousRemainderBound(p, in.bound, 0.0));
-  }
 
   auto record = [&](int it, const QProblemSolution& sol, const MProblemResult* mp, double qs) {
     IterationRecord r;
@@ -266,9 +270,9 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
   QProblemSolution last_fail;
   std::vector<double> start_log_det(mus.size(), -INFINITY);  // -∞: not tried or not solved
   std::vector<bool> tried_mu(mus.size(), false);
-  // The candidates of one round are independent Q-problems: they are solved at once on
-  // opt.threads workers (each SDPA solve in its own process, SolverOptions::own_process: SDPA is
-  // not reentrant), then recorded in the order given, so that what is kept never depends on
+  // The candidates of one round are independent Q-problems: when they are solved in child
+  // processes (SolverOptions::own_process: SDPA is not reentrant) they run at once on opt.threads
+  // workers; either way they are recorded in the order given, so that what is kept never depends on
   // which solve finished first.
   auto try_starts = [&](const std::vector<size_t>& order) {
     std::vector<size_t> todo;
@@ -279,12 +283,10 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       }
     if (todo.empty()) return;
     std::vector<QProblemSolution> cands(todo.size());
-    sdp::SolverOptions so = opt.solver;
-    so.own_process = so.own_process || (todo.size() > 1 && opt.threads > 1);
-    ParallelFor(static_cast<int>(todo.size()), opt.threads, [&](int k) {
+    ParallelFor(static_cast<int>(todo.size()), opt.solver.own_process ? opt.threads : 1, [&](int k) {
       QProblemInput q = in;
       set_start(&q, mus[todo[static_cast<size_t>(k)]]);
-      cands[static_cast<size_t>(k)] = SolveQProblem(p, q, backend, so);
+      cands[static_cast<size_t>(k)] = SolveQProblem(p, q, backend, opt.solver);
     });
     set_start(&in, mus[todo.back()]);
     for (size_t k = 0; k < todo.size(); ++k) {

@@ -105,6 +105,11 @@ struct GammaIterationOptions {
 /// Fill ratio κ = min_i √(Q_ii / bound_ii).
 double FillRatio(const Mat6& Q, const Mat6& bound);
 
+/// The γ = 0 Q-problem input the γ-iteration starts from, μ or α left at the scenario's value:
+/// the bounds Q_max, R_max, γ = 0, the designed-in margin and, for "iss", the offsets d̄ on
+/// Q_max.  Also what `rcvs synthesize --export-sdpa` writes.
+QProblemInput StartingQProblemInput(const FunnelProblem& problem, const std::vector<NodeBounds>& original);
+
 FunnelSynthesis RunGammaIteration(const FunnelProblem& problem, const sdp::SolverBackend& backend,
                                   const GammaIterationOptions& options);
 

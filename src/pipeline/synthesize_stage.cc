@@ -19,7 +19,6 @@
 #include "errormodel/error_model.h"
 #include "funnel/certificate.h"
 #include "funnel/design_search.h"
-#include "funnel/remainder_bound.h"
 #include "perception/perception_map.h"
 #include "perception/pose_net.h"
 #include "sdp/solver.h"
@@ -147,22 +146,11 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
   // Q-problems (the channel does not enter), as are the node bounds (sdp::SolveCache).
   opt.solver.cache = std::make_shared<sdp::SolveCache>();
   if (!flags.export_sdpa_dir.empty()) {
-    // The first Q-problem the synthesis solves (γ = 0 on the original Q_max, the first gain
-    // schedule tried, the starting μ or α, the designed-in margin and, for "iss", the defect
-    // offsets on Q_max, as RunGammaIteration poses it) in SDPA sparse format (at γ = 0 the
-    // channel does not enter).
+    // The first Q-problem the synthesis solves (funnel::StartingQProblemInput for the first gain
+    // schedule tried) in SDPA sparse format (at γ = 0 the channel does not enter).
     const funnel::GainSource first_gain = ctx.scenario.synthesis.gain_schedule.value_or(funnel::GainSource::kTracking);
     const funnel::FunnelProblem problem(ctx.scenario, nominal, errors, funnel::NonlinearityChannel::kPaper, first_gain);
-    const auto bounds = funnel::ComputeNodeBounds(problem, *backend, opt.solver);
-    funnel::QProblemInput in;
-    for (const auto& b : bounds) {
-      in.bound.push_back(b.Q_max);
-      in.R_max.push_back(b.R_max);
-    }
-    in.gamma.assign(problem.num_nodes() - 1, 0.0);
-    in.error_scale = ctx.scenario.synthesis.error_margin;
-    if (ctx.scenario.synthesis.formulation == Formulation::kIss)
-      for (const funnel::RemainderBound& rb : funnel::RigorousRemainderBound(problem, in.bound, 0.0)) in.defect.push_back(rb.offset());
+    const funnel::QProblemInput in = funnel::StartingQProblemInput(problem, funnel::ComputeNodeBounds(problem, *backend, opt.solver));
     sdp::Program prog;
     std::vector<sdp::SymmetricVariable> Q;
     std::vector<sdp::MatrixVariable> Y;

@@ -3,7 +3,8 @@
 // homogenised S-procedure quadratic form it stands for (by polarisation, as
 // tests/funnel/oracle_test.cc does for the paper's form); the map of a feasible point of the
 // paper's form to a feasible point of this one (dominance); γ without the defect; and the exit
-// tightening of synthesis.entry_fraction on a real SDPA certificate.
+// tightening of synthesis.entry_fraction on a real SDPA certificate; and (ConcurrentSynthesis)
+// the synthesis with its independent solves at once against the sequential one.
 #include <cmath>
 #include <memory>
 #include <optional>
