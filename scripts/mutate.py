@@ -41,7 +41,7 @@ TARGETS = ["funnel_tests", "verify_tests", "errormodel_tests", "camera_tests", "
 AFFECTED = {
     "src/camera/": ["camera_tests", "funnel_tests", "verify_tests"],
     "src/core/": ["core_tests", "errormodel_tests", "funnel_tests", "verify_tests"],
-    "src/verify/": ["verify_tests"],
+    "src/verify/": ["verify_tests", "funnel_tests"],  # funnel_tests proves funnels with verify's checks too
     "src/funnel/": ["funnel_tests", "verify_tests", "errormodel_tests"],
     "src/errormodel/": ["errormodel_tests", "funnel_tests"],
 }

@@ -280,7 +280,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("synthesis", synthesis.max_iterations, "max_iterations", "", "gamma-iteration limit").range(1, 100),
         RCVS_FIELD("synthesis", synthesis.samples_per_interval, "samples_per_interval", "", "M-problem samples (time and state) per interval: the sampled lower bound of gamma reported beside the rigorous bound used").range(10, 10000000),
         RCVS_FIELD("synthesis", synthesis.q_lo_fraction, "q_lo_fraction", "", "Q >= q_lo I with q_lo = fraction * lambda_min of the current bound").range(0, 1).open_lo().open_hi(),
-        RCVS_FIELD("synthesis", synthesis.multiplier_max, "multiplier_max", "", "upper bound on the inverse multipliers tau~, tau_e~, alpha~, lambda~").range(0, 1e6).open_lo(),
+        RCVS_FIELD("synthesis", synthesis.multiplier_max, "multiplier_max", "", "upper bound on the inverse multipliers tau~, tau_e~, alpha~, lambda~ (and the others of the Q-problem: beta, the input channel's)").range(0, 1e6).open_lo(),
         RCVS_FIELD("synthesis", synthesis.solver, "solver", "", "SDP backend"),
         RCVS_FIELD("synthesis", synthesis.error_model, "error_model", "", "perception error model of the funnel: auto (default: the learned error_model.json of the run directory when it exists, else the synthetic profile), learned (error_model.json, required) or synthetic ([synthetic_error])"),
         RCVS_FIELD("synthesis", synthesis.terminal_pointing_deg, "terminal_pointing_deg", "deg", "exit constraint: every state of the funnel at tf points within this angle of the target (certified bound); 0: none").range(0, 90),

@@ -215,6 +215,11 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
     o["defect_multiplier"] = sol.multipliers[jv].defect;
     o["defect_bound"] = c.defect[jv];
     o["input_error_slope"] = jv < static_cast<int>(c.input_error_slope.size()) ? c.input_error_slope[jv] : 0.0;
+    if (c.input_gain > 0.0) {
+      // The input channel's own multipliers τ̃_u, τ̃_w (docs/theory.md § The real world in the proof).
+      o["tau_input"] = sol.multipliers[jv].tau_input;
+      o["tau_input_error"] = sol.multipliers[jv].tau_input_error;
+    }
     o["eps"] = c.eps[jv];
     o["beta"] = c.beta[k];
     o["beta_interval"] = c.beta_interval[jv];
@@ -592,6 +597,11 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
       sol.multipliers.push_back({JsonNumber(o, "tau", w), JsonNumber(o, "tau_e", w), JsonNumber(o, "alpha", w), JsonNumber(o, "lambda", w)});
       sol.multipliers.back().offset = JsonNumber(o, "offset", w);
       sol.multipliers.back().defect = JsonNumber(o, "defect_multiplier", w);
+      // A file without them was proved with the input channel's parts on the remainder's τ̃
+      // (the same matrices with τ̃_u = τ̃_w = τ̃).
+      sol.multipliers.back().tau_input = o.contains("tau_input") ? JsonNumber(o, "tau_input", w) : sol.multipliers.back().tau;
+      sol.multipliers.back().tau_input_error =
+          o.contains("tau_input_error") ? JsonNumber(o, "tau_input_error", w) : sol.multipliers.back().tau;
       sol.constants.defect.push_back(JsonNumber(o, "defect_bound", w));
       sol.constants.input_error_slope.push_back(o.contains("input_error_slope") ? JsonNumber(o, "input_error_slope", w) : 0.0);
       sol.constants.s_q.push_back(JsonNumber(o, "s_q", w));

@@ -74,8 +74,8 @@ std::unique_ptr<ElasticSolve> SolveElastic(const FunnelProblem& p, const QProble
   auto e = std::make_unique<ElasticSolve>();
   e->sink = std::make_unique<ConstraintSink>(&e->prog, relax);
   std::vector<sdp::MatrixVariable> Yv;
-  std::vector<std::array<sdp::Variable, 5>> mv;
-  std::vector<std::array<sdp::Variable, 8>> fixed_mv;
+  std::vector<LmiGainMultiplierVariables> mv;
+  std::vector<FixedGainMultiplierVariables> fixed_mv;
   internal::BuildInto(p, in, c, *e->sink, &e->Qv, &Yv, &mv, &fixed_mv);
   e->result = backend.Solve(e->prog, options);
   if (!e->result.HasSolution() && e->result.status != sdp::SolveStatus::kInfeasible) {

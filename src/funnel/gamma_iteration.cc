@@ -101,7 +101,9 @@ void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, cons
   const bool iss = syn.formulation == Formulation::kIss;
   in.bound = out->bound;
   in.gamma = out->solution.gamma;
-  if (iss) in.defect = out->solution.constants.defect;
+  // d̄'s input: the remainder's offsets on this bound. The solution's `defect` also holds the
+  // input channel's share of the error offset, which ComputeQProblemConstants adds again.
+  if (iss) in.defect = Offsets(out->remainder);
   in.entry_floor = syn.entry_fraction * std::exp(out->solution.log_det_Q0 / 6.0);
   const double sigma_s = p.scenario().scaling.sigma_scale;
   const double p_perp = p.nodes().back().sigma_nom.tail<2>().norm();

@@ -178,8 +178,8 @@ QProblemSolution SolveQProblemOnce(const FunnelProblem& p, const QProblemInput& 
   sdp::Program prog;
   std::vector<sdp::SymmetricVariable> Qv;
   std::vector<sdp::MatrixVariable> Yv;
-  std::vector<std::array<sdp::Variable, 5>> mv;
-  std::vector<std::array<sdp::Variable, 8>> fixed_mv;
+  std::vector<LmiGainMultiplierVariables> mv;
+  std::vector<FixedGainMultiplierVariables> fixed_mv;
   internal::ConstraintSink sink(&prog, 0u);
   internal::BuildInto(p, in, sol.constants, sink, &Qv, &Yv, &mv, &fixed_mv);
   sol.result = backend.Solve(prog, options);
@@ -211,6 +211,8 @@ QProblemSolution SolveQProblemOnce(const FunnelProblem& p, const QProblemInput& 
       (iss ? im.offset_c : im.alpha_c)[ch] = sol.result.GetSolution(m[4 + ch]);
     }
     if (iss) im.defect = sol.result.GetSolution(m[7]);
+    if (m[8].index >= 0) im.tau_input = sol.result.GetSolution(m[8]);
+    if (m[9].index >= 0) im.tau_input_error = sol.result.GetSolution(m[9]);
     sol.multipliers.push_back(im);
   }
   for (const auto& m : mv) {
@@ -220,6 +222,8 @@ QProblemSolution SolveQProblemOnce(const FunnelProblem& p, const QProblemInput& 
     (iss ? im.offset : im.alpha) = sol.result.GetSolution(m[2]);
     im.lambda = sol.result.GetSolution(m[3]);
     if (iss) im.defect = sol.result.GetSolution(m[4]);
+    if (m[5].index >= 0) im.tau_input = sol.result.GetSolution(m[5]);
+    if (m[6].index >= 0) im.tau_input_error = sol.result.GetSolution(m[6]);
     sol.multipliers.push_back(im);
   }
   sol.log_det_Q0 = std::log(sol.Q[0].determinant());

@@ -69,6 +69,11 @@ struct IntervalMultipliers {
   double tau_e = 0.0;   ///< τ̃_e
   double alpha = 0.0;   ///< α̃
   double lambda = 0.0;  ///< λ̃
+  /// [uncertainty]'s input channel (docs/theory.md § The real world in the proof), each part
+  /// with a multiplier of its own: τ̃_u of the feedback's part w₁ (‖w₁‖ ≤ ε‖B̃_ωK̃η̃‖) and τ̃_w of
+  /// the error part's slope w₂ (‖w₂‖ ≤ σ_j‖η̃‖). 0 where the part is absent.
+  double tau_input = 0.0;
+  double tau_input_error = 0.0;
   /// Fixed-gain funnels (docs/theory.md § Fixed-gain funnel): per error channel c, λ̃_c (the
   /// error's inverse multiplier) and α̃_c (the μ-region's inverse multiplier of the channel's
   /// share of the offset).
@@ -167,10 +172,21 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& problem, const Q
 /// μ (C_μᵀC_μ)⁻¹: the μ-region is E of this matrix, and the funnel must contain it.
 Mat6 MuRegionShape(const QProblemConstants& c);
 
+/// One interval's multiplier variables of the LMI gain's Q-problem:
+/// [τ̃, τ̃_e, α̃ (β in "iss"), λ̃, β_d, τ̃_u, τ̃_w]; a variable whose index is < 0 is not in the
+/// problem (β_d of the paper form; τ̃_u and τ̃_w without the input channel).
+using LmiGainMultiplierVariables = std::array<sdp::Variable, 7>;
+/// The fixed gain's: [τ̃, λ̃_c ×3, α̃_c ×3 (β_c in "iss"), β_d, τ̃_u, τ̃_w].
+using FixedGainMultiplierVariables = std::array<sdp::Variable, 10>;
+/// Whether multiplier `index` of that layout is a variable of interval j's problem: β_d in "iss"
+/// only, τ̃_u with the input channel (ε > 0), τ̃_w with the error part's slope σ_j > 0 too.
+bool LmiGainMultiplierUsed(const QProblemConstants& c, int interval, int index);
+bool FixedGainMultiplierUsed(const QProblemConstants& c, int interval, int index);
+
 /// Builds the Q-problem (also used for --export-sdpa).
 void BuildQProblem(const FunnelProblem& problem, const QProblemInput& input, const QProblemConstants& c,
                    sdp::Program* prog, std::vector<sdp::SymmetricVariable>* Q, std::vector<sdp::MatrixVariable>* Y,
-                   std::vector<std::array<sdp::Variable, 5>>* mult);
+                   std::vector<LmiGainMultiplierVariables>* mult);
 
 /// Builds and solves the Q-problem; a solution that fails the vertex proof is re-solved
 /// (QProblemInput::polish).  An infeasible one is diagnosed by DiagnoseQProblem (funnel/diagnosis.h).
@@ -225,18 +241,20 @@ std::array<MatX, 3> DecreaseVertexMatrices(const FunnelProblem& problem, const Q
 
 /// M(A, Q, Y) of the header as an affine matrix in (Q, Y, the multipliers m = [τ̃, τ̃_e, α̃, λ̃]):
 /// the builder's decrease LMIs are −M ⪰ 0 (and the robustness margin re-chooses m with it).
-/// Formulation "iss" (`c.iss()`): m = [τ̃, τ̃_e, β, λ̃, β_d], the interval's l = √R and d̄ from `c`.
+/// Formulation "iss" (`c.iss()`): m = [τ̃, τ̃_e, β, λ̃, β_d], the interval's l = √R and d̄ from `c`;
+/// with the input channel τ̃_u, τ̃_w follow (LmiGainMultiplierVariables).
 sdp::AffineMatrix DmiMatrix(const FunnelProblem& problem, const Mat6& A, const sdp::AffineMatrix& Q,
                             const sdp::AffineMatrix& Y, const sdp::AffineMatrix& Qdot,
-                            const std::array<sdp::Variable, 5>& m, double gamma, const QProblemConstants& c, int interval);
+                            const LmiGainMultiplierVariables& m, double gamma, const QProblemConstants& c, int interval);
 
 /// The fixed-gain decrease matrix (FixedGainDmiNumeric below) as an affine matrix in (Q, the
 /// multipliers m = [τ̃, λ̃_roll, λ̃_los, λ̃_rate, α̃_roll, α̃_los, α̃_rate]): `K` is data, so
 /// A_cl = A + BK and the error column B K P_cᵀ are constant.
 /// Formulation "iss": m = [τ̃, λ̃_c ×3, β_c ×3, β_d] (the QC_μᵀ columns become the offset
-/// columns √R_c B̃K̃P_cᵀ, and the corner gains αQ).
+/// columns √R_c B̃K̃P_cᵀ, and the corner gains αQ); with the input channel τ̃_u, τ̃_w follow
+/// (FixedGainMultiplierVariables).
 sdp::AffineMatrix FixedGainDmi(const FunnelProblem& problem, const Mat6& A, const MatX& K, const sdp::AffineMatrix& Q,
-                               const sdp::AffineMatrix& Qdot, const Mat6& basis, const std::array<sdp::Variable, 8>& m,
+                               const sdp::AffineMatrix& Qdot, const Mat6& basis, const FixedGainMultiplierVariables& m,
                                double gamma, const QProblemConstants& c, int interval);
 
 /// M(A, Q, Y) of the header evaluated numerically (Q̇ given): an implementation independent of

@@ -86,7 +86,7 @@ void AddExitAndObjective(const FunnelProblem& p, const QProblemInput& in, Constr
 // coefficients (K(t)Q(t) is quadratic in t), no gain bound.
 void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
                            ConstraintSink& sink, std::vector<sdp::SymmetricVariable>* Qv,
-                           std::vector<std::array<sdp::Variable, 8>>* mult) {
+                           std::vector<FixedGainMultiplierVariables>* mult) {
   sdp::Program* prog = sink.prog();
   const auto& syn = p.scenario().synthesis;
   const double lambda_ref = DecreaseScaleRate(p);
@@ -115,7 +115,7 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
   };
   for (int j = 0; j + 1 < n; ++j) {
     const std::string at = " (interval " + std::to_string(j) + ")";
-    std::array<sdp::Variable, 8> m;
+    FixedGainMultiplierVariables m;
     m[0] = prog->NewScalarVariable("tau" + std::to_string(j));
     for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
       m[1 + ch] = prog->NewScalarVariable(std::string("lambda_") + errormodel::ErrorChannelName(ch) + std::to_string(j));
@@ -123,9 +123,11 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
                                           std::to_string(j));
     }
     if (c.iss()) m[7] = prog->NewScalarVariable("beta_defect" + std::to_string(j));
+    if (FixedGainMultiplierUsed(c, j, 8)) m[8] = prog->NewScalarVariable("tau_input" + std::to_string(j));
+    if (FixedGainMultiplierUsed(c, j, 9)) m[9] = prog->NewScalarVariable("tau_input_error" + std::to_string(j));
     mult->push_back(m);
     for (const auto& v : m) {
-      if (v.index < 0) continue;  // β_d of the paper form
+      if (v.index < 0) continue;  // not in this problem (β_d of the paper form, the input channel's)
       sink.HardLinear(AffineExpr(v), "multiplier >= 0" + at);
       sink.Linear(QConstraintFamily::kMultiplierMax, syn.multiplier_max - AffineExpr(v),
                   "multiplier <= multiplier_max" + at, syn.multiplier_max, j);
@@ -185,7 +187,7 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
 
 void BuildLmiGainProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c,
                          ConstraintSink& sink, std::vector<sdp::SymmetricVariable>* Qv,
-                         std::vector<sdp::MatrixVariable>* Yv, std::vector<std::array<sdp::Variable, 5>>* mult) {
+                         std::vector<sdp::MatrixVariable>* Yv, std::vector<LmiGainMultiplierVariables>* mult) {
   sdp::Program* prog = sink.prog();
   const auto& syn = p.scenario().synthesis;
   const double lambda_ref = DecreaseScaleRate(p);
@@ -218,14 +220,16 @@ void BuildLmiGainProblem(const FunnelProblem& p, const QProblemInput& in, const 
   }
   for (int j = 0; j + 1 < n; ++j) {
     const std::string at = " (interval " + std::to_string(j) + ")";
-    std::array<sdp::Variable, 5> m = {prog->NewScalarVariable("tau" + std::to_string(j)),
-                                      prog->NewScalarVariable("tau_e" + std::to_string(j)),
-                                      prog->NewScalarVariable((c.iss() ? "beta" : "alpha") + std::to_string(j)),
-                                      prog->NewScalarVariable("lambda" + std::to_string(j)), sdp::Variable{}};
+    LmiGainMultiplierVariables m = {prog->NewScalarVariable("tau" + std::to_string(j)),
+                                    prog->NewScalarVariable("tau_e" + std::to_string(j)),
+                                    prog->NewScalarVariable((c.iss() ? "beta" : "alpha") + std::to_string(j)),
+                                    prog->NewScalarVariable("lambda" + std::to_string(j))};
     if (c.iss()) m[4] = prog->NewScalarVariable("beta_defect" + std::to_string(j));
+    if (LmiGainMultiplierUsed(c, j, 5)) m[5] = prog->NewScalarVariable("tau_input" + std::to_string(j));
+    if (LmiGainMultiplierUsed(c, j, 6)) m[6] = prog->NewScalarVariable("tau_input_error" + std::to_string(j));
     mult->push_back(m);
     for (const auto& v : m) {
-      if (v.index < 0) continue;  // β_d of the paper form
+      if (v.index < 0) continue;  // not in this problem (β_d of the paper form, the input channel's)
       sink.HardLinear(AffineExpr(v), "multiplier >= 0" + at);
       sink.Linear(QConstraintFamily::kMultiplierMax, syn.multiplier_max - AffineExpr(v),
                   "multiplier <= multiplier_max" + at, syn.multiplier_max, j);
@@ -266,8 +270,8 @@ namespace internal {
 
 void BuildInto(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c, ConstraintSink& sink,
                std::vector<sdp::SymmetricVariable>* Qv, std::vector<sdp::MatrixVariable>* Yv,
-               std::vector<std::array<sdp::Variable, 5>>* mult,
-               std::vector<std::array<sdp::Variable, 8>>* fixed_mult) {
+               std::vector<LmiGainMultiplierVariables>* mult,
+               std::vector<FixedGainMultiplierVariables>* fixed_mult) {
   Qv->clear();
   Yv->clear();
   mult->clear();
@@ -283,9 +287,9 @@ void BuildInto(const FunnelProblem& p, const QProblemInput& in, const QProblemCo
 
 void BuildQProblem(const FunnelProblem& p, const QProblemInput& in, const QProblemConstants& c, sdp::Program* prog,
                    std::vector<sdp::SymmetricVariable>* Qv, std::vector<sdp::MatrixVariable>* Yv,
-                   std::vector<std::array<sdp::Variable, 5>>* mult) {
+                   std::vector<LmiGainMultiplierVariables>* mult) {
   ConstraintSink sink(prog, 0u);
-  std::vector<std::array<sdp::Variable, 8>> fixed;
+  std::vector<FixedGainMultiplierVariables> fixed;
   BuildInto(p, in, c, sink, Qv, Yv, mult, &fixed);
 }
 

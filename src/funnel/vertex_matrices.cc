@@ -61,15 +61,35 @@ int InputColumns(const QProblemConstants& c, int j) {
   if (!(c.input_gain > 0.0)) return 0;
   return 2 * 3 + (c.input_error_slope[j] > 0.0 ? 3 + 6 : 0);
 }
+bool InputChannel(const QProblemConstants& c) { return c.input_gain > 0.0; }
+bool InputErrorSlope(const QProblemConstants& c, int j) { return InputChannel(c) && c.input_error_slope[j] > 0.0; }
 
 }  // namespace
+
+bool LmiGainMultiplierUsed(const QProblemConstants& c, int j, int index) {
+  switch (index) {
+    case 4: return c.iss();
+    case 5: return InputChannel(c);
+    case 6: return InputErrorSlope(c, j);
+    default: return index >= 0 && index < 4;
+  }
+}
+
+bool FixedGainMultiplierUsed(const QProblemConstants& c, int j, int index) {
+  switch (index) {
+    case 7: return c.iss();
+    case 8: return InputChannel(c);
+    case 9: return InputErrorSlope(c, j);
+    default: return index >= 0 && index < 7;
+  }
+}
 
 // Formulation "iss" (docs/theory.md § Bounded-disturbance form) and "paper" share the corner and
 // the remainder and slope columns; they differ in the offsets: "paper" absorbs them outside the
 // μ-ball (the QC_μᵀ column with −α̃ I), "iss" pays them from the budget α (the corner's αQ, the
 // offset column with −β I and the defect column d̄ I with −β_d I).
 AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix& Q, const AffineMatrix& Y,
-                       const AffineMatrix& Qdot, const std::array<sdp::Variable, 5>& m, double gamma,
+                       const AffineMatrix& Qdot, const LmiGainMultiplierVariables& m, double gamma,
                        const QProblemConstants& c, int j) {
   const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
@@ -81,7 +101,7 @@ AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix
   M.SetBlock(0, 0, Q * A.transpose() + A * Q + BY + BY.transpose() - Qdot + rate * Q);
   SchurColumns cols{&M};
   auto put = [&](const AffineMatrix& col, const AffineMatrix& diag) { cols.Put(col, diag); };
-  const auto [tau, tau_e, alpha, lambda, beta_d] = m;
+  const auto [tau, tau_e, alpha, lambda, beta_d, tau_u, tau_w] = m;
   if (nonlinear) put(tau * p.E(), -AffineMatrix::Identity(nw, tau));
   put(tau_e * B, -AffineMatrix::Identity(3, tau_e));
   if (nonlinear) put(gamma * (Q * MatX(p.F().transpose())), -AffineMatrix::Identity(nh, tau));
@@ -92,14 +112,14 @@ AffineMatrix DmiMatrix(const FunnelProblem& p, const Mat6& A, const AffineMatrix
   }
   put(std::sqrt(c.s_q[j]) * Q, -AffineMatrix::Identity(6, lambda));
   if (iss) put(AffineMatrix(MatX(c.defect[j] * MatX::Identity(6, 6))), -AffineMatrix::Identity(6, beta_d));
-  if (c.input_gain > 0.0) {
-    // The real world's input channel with the remainder's τ: w₁ (‖w₁‖ ≤ ε‖B̃_ωK̃η̃‖, QK̃ᵀB̃_ωᵀ = YᵀB̃_ωᵀ)
-    // and w₂ (‖w₂‖ ≤ slope‖η̃‖), both in the rate rows G = [0; I₃].
-    put(tau * RateRows(), -AffineMatrix::Identity(3, tau));
-    put(c.input_gain * (Y.transpose() * MatX(B.bottomRows(3).transpose())), -AffineMatrix::Identity(3, tau));
-    if (c.input_error_slope[j] > 0.0) {
-      put(tau * RateRows(), -AffineMatrix::Identity(3, tau));
-      put(c.input_error_slope[j] * Q, -AffineMatrix::Identity(6, tau));
+  if (InputChannel(c)) {
+    // The real world's input channel, each part with its own multiplier: w₁ (‖w₁‖ ≤ ε‖B̃_ωK̃η̃‖,
+    // QK̃ᵀB̃_ωᵀ = YᵀB̃_ωᵀ) with τ̃_u and w₂ (‖w₂‖ ≤ slope‖η̃‖) with τ̃_w, both in the rate rows G = [0; I₃].
+    put(tau_u * RateRows(), -AffineMatrix::Identity(3, tau_u));
+    put(c.input_gain * (Y.transpose() * MatX(B.bottomRows(3).transpose())), -AffineMatrix::Identity(3, tau_u));
+    if (InputErrorSlope(c, j)) {
+      put(tau_w * RateRows(), -AffineMatrix::Identity(3, tau_w));
+      put(c.input_error_slope[j] * Q, -AffineMatrix::Identity(6, tau_w));
     }
   }
   return M;
@@ -128,19 +148,19 @@ MatX DmiMatrixNumeric(const FunnelProblem& p, const Mat6& A, const Mat6& Q, cons
   }
   put(std::sqrt(c.s_q[j]) * Qi, m.lambda);
   if (iss) put(in(c.defect[j]) * MatX::Identity(6, 6), m.defect);
-  if (c.input_gain > 0.0) {
-    put(in(m.tau) * RateRows(), m.tau);
-    put(in(c.input_gain) * in(Y).transpose() * B.bottomRows(3).transpose(), m.tau);
-    if (c.input_error_slope[j] > 0.0) {
-      put(in(m.tau) * RateRows(), m.tau);
-      put(in(c.input_error_slope[j]) * Qi, m.tau);
+  if (InputChannel(c)) {
+    put(in(m.tau_input) * RateRows(), m.tau_input);
+    put(in(c.input_gain) * in(Y).transpose() * B.bottomRows(3).transpose(), m.tau_input);
+    if (InputErrorSlope(c, j)) {
+      put(in(m.tau_input_error) * RateRows(), m.tau_input_error);
+      put(in(c.input_error_slope[j]) * Qi, m.tau_input_error);
     }
   }
   return M;
 }
 
 AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, const AffineMatrix& Q,
-                          const AffineMatrix& Qdot, const Mat6& basis, const std::array<sdp::Variable, 8>& m,
+                          const AffineMatrix& Qdot, const Mat6& basis, const FixedGainMultiplierVariables& m,
                           double gamma, const QProblemConstants& c, int j) {
   const bool nonlinear = gamma > 0.0, iss = c.iss();
   const int nw = static_cast<int>(p.E().cols()), nh = static_cast<int>(p.F().rows());
@@ -167,13 +187,13 @@ AffineMatrix FixedGainDmi(const FunnelProblem& p, const Mat6& A, const MatX& K, 
     }
   }
   if (iss) put(AffineMatrix(MatX(c.defect[j] * MatX::Identity(6, 6))), -AffineMatrix::Identity(6, m[7]));
-  if (c.input_gain > 0.0) {
-    // The real world's input channel with the remainder's τ (DmiMatrix): QK̃ᵀB̃_ωᵀ.
-    put(m[0] * RateRows(), -AffineMatrix::Identity(3, m[0]));
-    put(c.input_gain * (Q * MatX(K.transpose() * p.B().bottomRows<3>().transpose())), -AffineMatrix::Identity(3, m[0]));
-    if (c.input_error_slope[j] > 0.0) {
-      put(m[0] * RateRows(), -AffineMatrix::Identity(3, m[0]));
-      put(c.input_error_slope[j] * Q, -AffineMatrix::Identity(6, m[0]));
+  if (InputChannel(c)) {
+    // The real world's input channel as in DmiMatrix (τ̃_u = m[8], τ̃_w = m[9]): QK̃ᵀB̃_ωᵀ.
+    put(m[8] * RateRows(), -AffineMatrix::Identity(3, m[8]));
+    put(c.input_gain * (Q * MatX(K.transpose() * p.B().bottomRows<3>().transpose())), -AffineMatrix::Identity(3, m[8]));
+    if (InputErrorSlope(c, j)) {
+      put(m[9] * RateRows(), -AffineMatrix::Identity(3, m[9]));
+      put(c.input_error_slope[j] * Q, -AffineMatrix::Identity(6, m[9]));
     }
   }
   return M;
@@ -310,12 +330,12 @@ MatX FixedGainDmiNumeric(const FunnelProblem& p, const Mat6& A, const MatX& K, c
     }
   }
   if (iss) put(in(c.defect[j]) * MatX::Identity(6, 6), m.defect);  // d̄ I with −β_d I
-  if (c.input_gain > 0.0) {
-    put(in(m.tau) * RateRows(), m.tau);
-    put(in(c.input_gain) * Qi * Ki.transpose() * B.bottomRows(3).transpose(), m.tau);
-    if (c.input_error_slope[j] > 0.0) {
-      put(in(m.tau) * RateRows(), m.tau);
-      put(in(c.input_error_slope[j]) * Qi, m.tau);
+  if (InputChannel(c)) {
+    put(in(m.tau_input) * RateRows(), m.tau_input);
+    put(in(c.input_gain) * Qi * Ki.transpose() * B.bottomRows(3).transpose(), m.tau_input);
+    if (InputErrorSlope(c, j)) {
+      put(in(m.tau_input_error) * RateRows(), m.tau_input_error);
+      put(in(c.input_error_slope[j]) * Qi, m.tau_input_error);
     }
   }
   return M;

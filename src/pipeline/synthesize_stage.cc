@@ -154,7 +154,7 @@ int RunSynthesizeStage(const RunContext& ctx, const SynthesizeOptions& flags) {
     sdp::Program prog;
     std::vector<sdp::SymmetricVariable> Q;
     std::vector<sdp::MatrixVariable> Y;
-    std::vector<std::array<sdp::Variable, 5>> m;
+    std::vector<funnel::LmiGainMultiplierVariables> m;
     funnel::BuildQProblem(problem, in, funnel::ComputeQProblemConstants(problem, in), &prog, &Q, &Y, &m);
     fs::create_directories(flags.export_sdpa_dir);
     const std::string path = (fs::path(flags.export_sdpa_dir) / "qproblem_iteration0.dat-s").string();

@@ -11,12 +11,17 @@
 #include "core/error.h"
 #include "core/io.h"
 #include "core/log.h"
+#include "funnel/remainder_bound.h"
 #include "verify/internal/control_proof.h"
 
 namespace rcvs::verify {
 
 using funnel::FunnelProblem;
 using funnel::IntervalMultipliers;
+using funnel::FixedGainMultiplierUsed;
+using funnel::FixedGainMultiplierVariables;
+using funnel::LmiGainMultiplierUsed;
+using funnel::LmiGainMultiplierVariables;
 using funnel::QProblemConstants;
 using funnel::QProblemInput;
 using funnel::QProblemSolution;
@@ -29,17 +34,29 @@ using sdp::AffineMatrix;
 
 namespace {
 
-// The input of the Q-problem that produced `sol` (its state bound, R_max, γ, μ, λ_V) with the
-// perception bound scaled.
+// The remainder's offsets on the recorded bound (the interpolation defect and [uncertainty]'s
+// disturbance, RemainderBound::offset, as provenance recomputes them): the Q-problem's own input
+// d̄, to which ComputeQProblemConstants adds the input channel's share of the (scaled) error
+// offset. The recorded `defect_bound` already holds that share at the calibrated bound, so it is
+// not the input: fed back, the share would count twice (and not scale with the error).
+std::vector<double> RemainderOffsets(const FunnelProblem& p, const std::vector<Mat6>& bound, const QProblemSolution& sol) {
+  std::vector<double> d;
+  if (!sol.constants.iss()) return d;  // "paper" carries them in γ, as recorded
+  for (const funnel::RemainderBound& rb : funnel::RigorousRemainderBound(p, bound, 0.0)) d.push_back(rb.offset());
+  return d;
+}
+
+// The input of the Q-problem that produced `sol` (its state bound, R_max, γ, μ, λ_V, the
+// remainder's offsets) with the perception bound scaled.
 QProblemInput FinalInput(const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max, const QProblemSolution& sol,
-                         double error_scale) {
+                         const std::vector<double>& remainder_offsets, double error_scale) {
   QProblemInput in;
   in.bound = bound;
   in.R_max = R_max;
   in.gamma = sol.gamma;
   in.mu = sol.constants.mu;
   in.offset_budget = sol.constants.offset_budget;
-  in.defect = sol.constants.defect;
+  in.defect = remainder_offsets;
   in.decay_rate = sol.constants.lambda_V;
   in.error_scale = error_scale;
   return in;
@@ -145,8 +162,9 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
   if (passes(sol.multipliers[j])) return std::nullopt;  // the certificate's own multipliers still do
   // Re-chosen by an SDP that maximises the decrease corner's margin t (−M ⪰ t[I₆ 0; 0 0]), so
   // that a feasible choice is interior and passes the exact check.
-  std::array<sdp::Variable, 8> m;
-  for (int i = 0; i < (c.iss() ? 8 : 7); ++i) {
+  FixedGainMultiplierVariables m;
+  for (int i = 0; i < static_cast<int>(m.size()); ++i) {
+    if (!FixedGainMultiplierUsed(c, j, i)) continue;
     m[i] = prog.NewScalarVariable("m" + std::to_string(i));
     prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
     prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
@@ -176,6 +194,8 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
     (c.iss() ? im.offset_c : im.alpha_c)[ch] = r.GetSolution(m[4 + ch]);
   }
   if (c.iss()) im.defect = r.GetSolution(m[7]);
+  if (m[8].index >= 0) im.tau_input = r.GetSolution(m[8]);
+  if (m[9].index >= 0) im.tau_input_error = r.GetSolution(m[9]);
   if (!passes(im)) return "decrease condition" + at + " (vertex check, margin " + FormatShort(r.GetSolution(t)) + ")";
   return std::nullopt;
 }
@@ -211,8 +231,9 @@ std::optional<std::string> IntervalCheck::LmiGainFailure() const {
     });
   };
   if (passes(sol.multipliers[j])) return std::nullopt;
-  std::array<sdp::Variable, 5> m;
-  for (int i = 0; i < (c.iss() ? 5 : 4); ++i) {
+  LmiGainMultiplierVariables m;
+  for (int i = 0; i < static_cast<int>(m.size()); ++i) {
+    if (!LmiGainMultiplierUsed(c, j, i)) continue;
     m[i] = prog.NewScalarVariable("m" + std::to_string(i));
     prog.AddLinearInequality(AffineExpr(m[i]), "multiplier >= 0");
     prog.AddLinearInequality(mmax - AffineExpr(m[i]), "multiplier <= multiplier_max");
@@ -237,6 +258,8 @@ std::optional<std::string> IntervalCheck::LmiGainFailure() const {
     im.offset = r.GetSolution(m[2]);
     im.defect = r.GetSolution(m[4]);
   }
+  if (m[5].index >= 0) im.tau_input = r.GetSolution(m[5]);
+  if (m[6].index >= 0) im.tau_input_error = r.GetSolution(m[6]);
   if (!passes(im)) return "decrease condition" + at + " (vertex check, margin " + FormatShort(r.GetSolution(t)) + ")";
   return std::nullopt;
 }
@@ -289,10 +312,13 @@ RobustnessMargin BisectMargin(const std::function<bool(double, std::string*)>& h
   return out;
 }
 
-bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
-                         const QProblemSolution& sol, double error_scale, const sdp::SolverBackend& backend,
-                         const sdp::SolverOptions& options, std::string* why) {
-  const QProblemConstants c = ComputeQProblemConstants(p, FinalInput(bound, R_max, sol, error_scale));
+namespace {
+
+bool HoldsWithErrorScaleAndOffsets(const FunnelProblem& p, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
+                                   const QProblemSolution& sol, const std::vector<double>& remainder_offsets,
+                                   double error_scale, const sdp::SolverBackend& backend,
+                                   const sdp::SolverOptions& options, std::string* why) {
+  const QProblemConstants c = ComputeQProblemConstants(p, FinalInput(bound, R_max, sol, remainder_offsets, error_scale));
   std::optional<std::string> failure;
   if (!c.hold_failure.empty()) failure = c.hold_failure;
   for (int j = 0; !failure && j + 1 < p.num_nodes(); ++j) {
@@ -303,20 +329,34 @@ bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound,
   return !failure;
 }
 
+}  // namespace
+
+bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
+                         const QProblemSolution& sol, double error_scale, const sdp::SolverBackend& backend,
+                         const sdp::SolverOptions& options, std::string* why) {
+  return HoldsWithErrorScaleAndOffsets(p, bound, R_max, sol, RemainderOffsets(p, bound, sol), error_scale, backend,
+                                       options, why);
+}
+
 RobustnessMargin ComputeRobustnessMargin(const FunnelProblem& p, const std::vector<Mat6>& bound,
                                          const std::vector<Mat3>& R_max, const QProblemSolution& sol,
                                          const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
                                          double c_max, double rel_tol) {
-  return BisectMargin([&](double f, std::string* w) { return HoldsWithErrorScale(p, bound, R_max, sol, f, backend, options, w); },
-                c_max, rel_tol);
+  const std::vector<double> offsets = RemainderOffsets(p, bound, sol);
+  return BisectMargin(
+      [&](double f, std::string* w) {
+        return HoldsWithErrorScaleAndOffsets(p, bound, R_max, sol, offsets, f, backend, options, w);
+      },
+      c_max, rel_tol);
 }
 
 RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& p, const std::vector<Mat6>& bound,
                                         const std::vector<Mat3>& R_max, const QProblemSolution& sol,
                                         const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
                                         double c_max, double rel_tol) {
+  const std::vector<double> offsets = RemainderOffsets(p, bound, sol);
   auto feasible = [&](double f, std::string* w) {
-    const QProblemSolution r = SolveQProblem(p, FinalInput(bound, R_max, sol, f), backend, options);
+    const QProblemSolution r = SolveQProblem(p, FinalInput(bound, R_max, sol, offsets, f), backend, options);
     if (!r.ok()) {
       *w = r.message;
       return false;

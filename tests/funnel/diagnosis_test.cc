@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "errormodel/error_model.h"
+#include "funnel/channel_errors.h"
 #include "funnel/diagnosis.h"
 #include "funnel/gamma_iteration.h"
 #include "funnel/qmax.h"
@@ -40,16 +41,7 @@ struct Attempt {
   QProblemSolution sol;
   QProblemDiagnosis diagnosis;
 };
-// The synthetic scalar profile plus per-channel bounds (roll ≫ line of sight).
-errormodel::ErrorProfile ChannelErrors(const Scenario& s, const guidance::NominalTrajectory& nominal) {
-  errormodel::ErrorProfile errors = errormodel::SyntheticErrorProfile(s, nominal);
-  const size_t n = errors.t.size();
-  const double sc[3] = {0.1, 0.02, 0.005}, lc[3] = {0.02, 0.004, 0.002};
-  for (int c = 0; c < 3; ++c) errors.channels.push_back({std::vector<double>(n, sc[c]), std::vector<double>(n, lc[c])});
-  const guidance::NominalInterpolator interp(nominal, s.ego.inertia_kg_m2);
-  for (double t : errors.t) errors.sigma_nom.push_back(interp.State(t).head<3>());
-  return errors;
-}
+using testing::ChannelErrors;  // the synthetic scalar profile plus per-channel bounds (roll ≫ line of sight)
 
 Attempt Try(const Scenario& s, GainSource gain = GainSource::kTracking, bool diagnose_if_feasible = false) {
   const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);

@@ -14,6 +14,7 @@
 
 #include "funnel/certificate.h"
 #include "funnel/gamma_iteration.h"
+#include "funnel/internal/qproblem_build.h"
 #include "funnel/qproblem.h"
 #include "funnel/remainder_bound.h"
 #include "funnel/terminal_bound.h"
@@ -124,6 +125,8 @@ FixedGainPoint RandomFixedGainPoint(const FunnelProblem& p, std::uint64_t seed) 
     pt.m.offset_c[ch] = 1e-3 * u(rng);
   }
   pt.m.defect = 1e-3 * u(rng);
+  pt.m.tau_input = u(rng);
+  pt.m.tau_input_error = u(rng);
   return pt;
 }
 
@@ -153,10 +156,12 @@ TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
   const Mat6 P = Q.inverse();
   const Mat6 Acl = A + p.B() * K;
   const double g = in.gamma[j], a = c.offset_budget, lv = c.lambda_V, dbar = c.defect[j];
-  // The real world's input channel: w₁ (‖w₁‖ ≤ ε‖B̃_ωK̃η̃‖) and w₂ (‖w₂‖ ≤ slope‖η̃‖) in the rate
-  // rows, with the remainder's τ; their offset ε Σ_c k_c l_c is part of d̄.
+  // The real world's input channel: w₁ (‖w₁‖ ≤ ε‖B̃_ωK̃η̃‖) with τ_u = 1/τ̃_u and w₂ (‖w₂‖ ≤
+  // slope‖η̃‖) with τ_w = 1/τ̃_w, in the rate rows; their offset ε Σ_c k_c l_c is part of d̄.
   const double eps_u = c.input_gain, slope_u = c.input_error_slope[j];
   ASSERT_GT(eps_u, 0.0);
+  ASSERT_NE(m.tau_input, m.tau);  // each part's multiplier is its own
+  ASSERT_NE(m.tau_input_error, m.tau_input);
   ASSERT_GT(slope_u, 0.0);
   const MatX BwK = p.B().bottomRows<3>() * K;
   const int nz = 6 + 6 + 6 + 6 + 6 + 3 + 3;  // η̃, w, e^s (3 channels), e^l (3 channels), d, w₁, w₂
@@ -168,8 +173,8 @@ TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
     const double V = eta.dot(P * eta);
     double f = 2 * eta.dot(P * etadot) - eta.dot(P * Qdot * P * eta) + (lv + a) * V +
                (1 / m.tau) * (g * g * eta.squaredNorm() - w.squaredNorm()) - (m.defect / (dbar * dbar)) * d.squaredNorm() +
-               (1 / m.tau) * (eps_u * eps_u * (BwK * eta).squaredNorm() - w1.squaredNorm() +
-                              slope_u * slope_u * eta.squaredNorm() - w2.squaredNorm());
+               (1 / m.tau_input) * (eps_u * eps_u * (BwK * eta).squaredNorm() - w1.squaredNorm()) +
+               (1 / m.tau_input_error) * (slope_u * slope_u * eta.squaredNorm() - w2.squaredNorm());
     for (int ch = 0; ch < 3; ++ch) {
       const int r0 = errormodel::ErrorChannelFirstRow(ch), n = errormodel::ErrorChannelSize(ch);
       const double sc = std::sqrt(c.s_qc[j][ch]), lc = std::sqrt(c.R_c[j][ch]);
@@ -208,6 +213,90 @@ TEST(IssForm, FixedGainDecreaseLmiIsTheHomogenisedSProcedureForm) {
   EXPECT_NEAR(slope_u, eps_u * ks, 1e-15);
   EXPECT_NEAR(eps_u, InputGainFraction(p.scenario()), 0.0);
   EXPECT_EQ(c.mu, 0.0);
+}
+
+// The builders' decrease LMIs (the affine matrices SDPA solves) are the numeric matrices the
+// vertex proof checks, with [uncertainty]'s input channel on its own multipliers τ̃_u, τ̃_w: every
+// multiplier set to a different random value, so one put on another's variable (the remainder's
+// τ̃, say) moves the difference; for the fixed gain and for the LMI gain.
+TEST(IssForm, TheBuildersDecreaseLmisAreTheNumericMatricesWithTheInputChannelsOwnMultipliers) {
+  for (const GainSource gain : {GainSource::kTracking, GainSource::kLmi}) {
+    const SmallProblem sp(Formulation::kIss, true);
+    const FunnelProblem p(sp.s, sp.nominal, sp.errors, NonlinearityChannel::kDirect, gain);
+    FixedGainPoint pt = RandomFixedGainPoint(p, 41);
+    const QProblemConstants& c = pt.c;
+    ASSERT_GT(c.input_gain, 0.0);
+    sdp::Program prog;
+    internal::ConstraintSink sink(&prog, 0);
+    std::vector<sdp::SymmetricVariable> Qv;
+    std::vector<sdp::MatrixVariable> Yv;
+    std::vector<LmiGainMultiplierVariables> mv;
+    std::vector<FixedGainMultiplierVariables> fmv;
+    internal::BuildInto(p, pt.in, c, sink, &Qv, &Yv, &mv, &fmv);
+    std::mt19937_64 rng(43);
+    std::uniform_real_distribution<double> u(0.2, 3.0);
+    VecX x = VecX::Zero(prog.num_variables());
+    std::vector<Mat6> Q;
+    std::vector<MatX> Y;
+    for (int k = 0; k < p.num_nodes(); ++k) {
+      Q.push_back(IssRandomSpd(rng, 0.1, 2.0));
+      Y.push_back(MatX::Random(3, 6));
+      for (int b = 0; b < 6; ++b)
+        for (int a = b; a < 6; ++a) x[Qv[k](a, b).index] = Q[k](a, b);
+      if (gain == GainSource::kLmi) {
+        for (int b = 0; b < 6; ++b)
+          for (int a = 0; a < 3; ++a) x[Yv[k](a, b).index] = Y[k](a, b);
+      }
+    }
+    const int j = 2;
+    ASSERT_GT(c.input_error_slope[j], 0.0);
+    IntervalMultipliers m;
+    auto draw = [&](const sdp::Variable& v, double* value) {
+      ASSERT_GE(v.index, 0);
+      *value = u(rng);
+      x[v.index] = *value;
+    };
+    if (gain == GainSource::kTracking) {
+      ASSERT_EQ(fmv.size(), static_cast<size_t>(p.num_nodes() - 1));
+      const FixedGainMultiplierVariables& v = fmv[j];
+      draw(v[0], &m.tau);
+      for (int ch = 0; ch < 3; ++ch) {
+        draw(v[1 + ch], &m.lambda_c[ch]);
+        draw(v[4 + ch], &m.offset_c[ch]);
+      }
+      draw(v[7], &m.defect);
+      draw(v[8], &m.tau_input);
+      draw(v[9], &m.tau_input_error);
+    } else {
+      ASSERT_EQ(mv.size(), static_cast<size_t>(p.num_nodes() - 1));
+      const LmiGainMultiplierVariables& v = mv[j];
+      draw(v[0], &m.tau);
+      draw(v[1], &m.tau_e);
+      draw(v[2], &m.offset);
+      draw(v[3], &m.lambda);
+      draw(v[4], &m.defect);
+      draw(v[5], &m.tau_input);
+      draw(v[6], &m.tau_input_error);
+    }
+    const std::string at = " (interval " + std::to_string(j) + ")";
+    MatX lmi;
+    for (int i = 0; i < static_cast<int>(prog.lmis().size()); ++i) {
+      if (prog.lmis()[i].description == "decrease condition at the start" + at) lmi = -prog.EvaluateLmi(sdp::LmiId{i}, x);
+    }
+    ASSERT_GT(lmi.rows(), 0);
+    const Mat6 Qdot = (Q[j + 1] - Q[j]) / (p.nodes()[j + 1].t - p.nodes()[j].t);
+    const MatX numeric =
+        gain == GainSource::kTracking
+            ? FixedGainDmiNumeric(p, p.nodes()[j].A, p.nodes()[j].K_fixed, Q[j], Qdot, p.intervals()[j].basis, m, pt.in.gamma[j], c, j)
+            : DmiMatrixNumeric(p, p.nodes()[j].A, Q[j], Y[j], Qdot, m, pt.in.gamma[j], c, j);
+    ASSERT_EQ(lmi.rows(), numeric.rows());
+    EXPECT_LT((lmi - numeric).norm(), 1e-12 * numeric.norm()) << (gain == GainSource::kLmi ? "lmi gain" : "fixed gain");
+    // The layout's variables exist exactly where the problem has the term.
+    EXPECT_TRUE(FixedGainMultiplierUsed(c, j, 8) && FixedGainMultiplierUsed(c, j, 9));
+    QProblemConstants exact = c;
+    exact.input_gain = 0.0;
+    EXPECT_FALSE(FixedGainMultiplierUsed(exact, j, 8) || LmiGainMultiplierUsed(exact, j, 5) || LmiGainMultiplierUsed(exact, j, 6));
+  }
 }
 
 // The rounding bound's |M|_abs (docs/theory.md § Rounding-safe definiteness) is the decrease
@@ -250,14 +339,14 @@ TEST(IssForm, TheFixedGainMatrixsAbsoluteEvaluationSumsEveryTermsAbsoluteValue) 
     put(std::sqrt(c.R_c[j][ch]) * Ba * Ka * Pa, m.offset_c[ch]);
   }
   put(c.defect[j] * MatX::Identity(6, 6), m.defect);
-  // The real world's input channel (both with τ).
+  // The real world's input channel (w₁ with τ̃_u, w₂ with τ̃_w).
   MatX G = MatX::Zero(6, 3);
   G.bottomRows(3).setIdentity();
   ASSERT_GT(c.input_error_slope[j], 0.0);
-  put(m.tau * G, m.tau);
-  put(c.input_gain * Qa * Ka.transpose() * Ba.bottomRows(3).transpose(), m.tau);
-  put(m.tau * G, m.tau);
-  put(c.input_error_slope[j] * Qa, m.tau);
+  put(m.tau_input * G, m.tau_input);
+  put(c.input_gain * Qa * Ka.transpose() * Ba.bottomRows(3).transpose(), m.tau_input);
+  put(m.tau_input_error * G, m.tau_input_error);
+  put(c.input_error_slope[j] * Qa, m.tau_input_error);
   ASSERT_EQ(at, Mv.rows());
   EXPECT_LT((Ma - oracle).cwiseAbs().maxCoeff(), 1e-13 * oracle.cwiseAbs().maxCoeff());
   // Every entry of the value is bounded by its absolute evaluation, and the corner strictly

@@ -240,7 +240,7 @@ void ExpectDecreaseLmisMatchTheQuadraticForm(const FunnelProblem& p, double gamm
   sdp::Program prog;
   std::vector<sdp::SymmetricVariable> Qv;
   std::vector<sdp::MatrixVariable> Yv;
-  std::vector<std::array<sdp::Variable, 5>> mv;
+  std::vector<LmiGainMultiplierVariables> mv;
   BuildQProblem(p, in, c, &prog, &Qv, &Yv, &mv);
   VecX x = VecX::Zero(prog.num_variables());
   std::vector<NodeValues> node;

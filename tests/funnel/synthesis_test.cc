@@ -129,7 +129,7 @@ TEST(QProblem, DecreaseLmiOfTheBuilderEqualsTheNumericMatrix) {
   sdp::Program prog;
   std::vector<sdp::SymmetricVariable> Q;
   std::vector<sdp::MatrixVariable> Y;
-  std::vector<std::array<sdp::Variable, 5>> m;
+  std::vector<LmiGainMultiplierVariables> m;
   BuildQProblem(f.p, in, c, &prog, &Q, &Y, &m);
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-1, 1);

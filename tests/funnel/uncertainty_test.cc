@@ -9,10 +9,15 @@
 
 #include "core/scenario.h"
 #include "errormodel/error_profile.h"
+#include "funnel/certificate.h"
+#include "funnel/channel_errors.h"
 #include "funnel/funnel_like_bound.h"
+#include "funnel/gamma_iteration.h"
 #include "funnel/qproblem.h"
 #include "funnel/remainder_bound.h"
 #include "guidance/nominal.h"
+#include "sdp/solver.h"
+#include "verify/robustness_margin.h"
 
 namespace rcvs::funnel {
 namespace {
@@ -112,9 +117,10 @@ TEST(Uncertainty, SampledWorldsStayWithinTheBound) {
 }
 
 // The input channel's columns of the LMI gain's decrease matrix (docs/theory.md § The real world
-// in the proof): with Q-congruence the S-procedure terms τ(ε²‖B̃_ωK̃η̃‖² − ‖w₁‖²) and
-// τ(slope²‖η̃‖² − ‖w₂‖²), w₁, w₂ entering the rate rows G = [0; I₃], add exactly
-// 2τ̃GGᵀ + (ε²YᵀB̃_ωᵀB̃_ωY + slope²Q²)/τ̃ to the Schur complement (K̃Q = Y, τ̃ = 1/τ).
+// in the proof): with Q-congruence the S-procedure terms τ_u(ε²‖B̃_ωK̃η̃‖² − ‖w₁‖²) and
+// τ_w(slope²‖η̃‖² − ‖w₂‖²), w₁, w₂ entering the rate rows G = [0; I₃], add exactly
+// (τ̃_u + τ̃_w)GGᵀ + ε²YᵀB̃_ωᵀB̃_ωY/τ̃_u + slope²Q²/τ̃_w to the Schur complement (K̃Q = Y,
+// τ̃_u = 1/τ_u, τ̃_w = 1/τ_w; each its own, not the remainder's τ̃).
 TEST(Uncertainty, TheLmiGainsInputChannelAddsItsSProcedureTerms) {
   Scenario s = DefaultScenario();
   s.horizon.nodes = 6;
@@ -148,6 +154,8 @@ TEST(Uncertainty, TheLmiGainsInputChannelAddsItsSProcedureTerms) {
   IntervalMultipliers m{1.7, 0.6, 0.0, 0.9};
   m.offset = 2e-3;
   m.defect = 1e-3;
+  m.tau_input = 0.8;
+  m.tau_input_error = 2.3;
   const Mat6& A = p.nodes()[j].A;
   auto schur = [](const MatX& M) {
     const int k = static_cast<int>(M.rows()) - 6;
@@ -159,8 +167,74 @@ TEST(Uncertainty, TheLmiGainsInputChannelAddsItsSProcedureTerms) {
   G.bottomRows(3).setIdentity();
   const MatX BwY = p.B().bottomRows<3>() * Y;
   const double eps = c.input_gain, sl = c.input_error_slope[j];
-  const MatX oracle = 2.0 * m.tau * G * G.transpose() + (eps * eps * BwY.transpose() * BwY + sl * sl * Q * Q) / m.tau;
+  const MatX oracle = (m.tau_input + m.tau_input_error) * G * G.transpose() + eps * eps * BwY.transpose() * BwY / m.tau_input +
+                      sl * sl * Q * Q / m.tau_input_error;
   EXPECT_LT((with - without - oracle).norm(), 1e-10 * (1.0 + oracle.norm()));
+}
+
+// A synthesis with the input channel (2 % inertia, 0.5 % wheel scale; 6 nodes, the fixed gain,
+// the exit tightened without refinements): the solver gives the input channel's parts
+// multipliers of their own (τ̃_u, τ̃_w unequal to the remainder's τ̃ on some interval), the vertex
+// proof holds with them, and funnel.json carries them through a round trip; a file without them
+// (written before they existed) reads them as the remainder's τ̃, the shared multiplier it was
+// proved with. The tightened funnel's d̄ is the remainder's offsets plus the input channel's share
+// once (as provenance recomputes it), and the robustness margin's proof at ×1 holds.
+TEST(Uncertainty, TheInputChannelsOwnMultipliersAreSolvedProvedAndRecorded) {
+  Scenario s = DefaultScenario();
+  s.horizon.nodes = 6;
+  s.uncertainty.inertia_fraction = 0.02;
+  s.uncertainty.actuator_scale = 0.005;
+  s.synthesis.samples_per_interval = 300;
+  s.synthesis.offset_budget_search = false;
+  s.synthesis.entry_fraction = 0.9;
+  s.synthesis.exit_refinements = 0;
+  s.synthetic_error.range_exponent = 0.0;
+  const guidance::NominalTrajectory nominal = guidance::SimulateNominal(s);
+  const errormodel::ErrorProfile errors = testing::ChannelErrors(s, nominal);
+  const FunnelProblem p(s, nominal, errors, NonlinearityChannel::kDirect, GainSource::kTracking);
+  GammaIterationOptions o;
+  o.threads = 1;
+  const FunnelSynthesis syn = RunGammaIteration(p, *sdp::MakeSdpaBackend(), o);
+  ASSERT_TRUE(syn.converged) << syn.message;
+  const QProblemSolution& sol = syn.solution;
+  ASSERT_GT(sol.constants.input_gain, 0.0);
+  EXPECT_TRUE(ProveDecreaseVertices(p, sol).proved);
+  double apart = 0.0;
+  for (const IntervalMultipliers& m : sol.multipliers) {
+    EXPECT_GT(m.tau_input, 0.0);
+    EXPECT_GT(m.tau_input_error, 0.0);
+    apart = std::max({apart, std::abs(std::log(m.tau_input / m.tau)), std::abs(std::log(m.tau_input_error / m.tau))});
+  }
+  EXPECT_GT(apart, 0.1) << "the input channel's multipliers equal the remainder's everywhere";
+  QProblemInput in;
+  in.bound = syn.bound;
+  for (const auto& b : syn.original) in.R_max.push_back(b.R_max);
+  in.gamma = sol.gamma;
+  in.offset_budget = sol.constants.offset_budget;
+  for (const RemainderBound& rb : RigorousRemainderBound(p, syn.bound, 0.0)) in.defect.push_back(rb.offset());
+  const QProblemConstants rc = ComputeQProblemConstants(p, in);
+  for (size_t j = 0; j < sol.gamma.size(); ++j) {
+    EXPECT_GT(rc.defect[j], in.defect[j]);  // the input channel's share
+    EXPECT_EQ(sol.constants.defect[j], rc.defect[j]) << "interval " << j;
+  }
+  std::string why;
+  EXPECT_TRUE(verify::HoldsWithErrorScale(p, syn.bound, in.R_max, sol, 1.0, *sdp::MakeSdpaBackend(), {}, &why)) << why;
+  nlohmann::json j = FunnelToJson(p, syn, nominal);
+  const QProblemSolution back = FunnelSolutionFromJson(p, j, "f.json");
+  for (size_t k = 0; k < back.multipliers.size(); ++k) {
+    EXPECT_EQ(back.multipliers[k].tau_input, sol.multipliers[k].tau_input);
+    EXPECT_EQ(back.multipliers[k].tau_input_error, sol.multipliers[k].tau_input_error);
+  }
+  EXPECT_TRUE(ProveDecreaseVertices(p, back).proved);
+  for (auto& node : j.at("nodes")) {
+    node.erase("tau_input");
+    node.erase("tau_input_error");
+  }
+  const QProblemSolution older = FunnelSolutionFromJson(p, j, "f.json");
+  for (const IntervalMultipliers& m : older.multipliers) {
+    EXPECT_EQ(m.tau_input, m.tau);
+    EXPECT_EQ(m.tau_input_error, m.tau);
+  }
 }
 
 }  // namespace

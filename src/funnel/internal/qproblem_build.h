@@ -83,6 +83,6 @@ class ConstraintSink {
 /// vectors are cleared first, and only those of the builder that ran are filled.
 void BuildInto(const FunnelProblem& problem, const QProblemInput& input, const QProblemConstants& c, ConstraintSink& sink,
                std::vector<sdp::SymmetricVariable>* Q, std::vector<sdp::MatrixVariable>* Y,
-               std::vector<std::array<sdp::Variable, 5>>* mult, std::vector<std::array<sdp::Variable, 8>>* fixed_mult);
+               std::vector<LmiGainMultiplierVariables>* mult, std::vector<FixedGainMultiplierVariables>* fixed_mult);
 
 }  // namespace rcvs::funnel::internal
