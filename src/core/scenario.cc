@@ -314,7 +314,7 @@ const std::vector<Field>& Fields() {
         RCVS_FIELD("verify", verify.vision_rate_hz, "vision_rate_hz", "Hz", "camera frame rate of the vision runs (one image per run per frame; docs/verify.md); at least 1/synthesis.control_period_s and a frame at every node").range(0, 1e3).open_lo(),
         // [seeds]
         // [uncertainty]
-        RCVS_FIELD("uncertainty", uncertainty.inertia_fraction, "inertia_fraction", "", "the true inertia J is any symmetric matrix with ||J - ego.inertia_kg_m2||_2 <= this x its largest principal moment (docs/theory.md The real world in the proof)").range(0, 1),
+        RCVS_FIELD("uncertainty", uncertainty.inertia_fraction, "inertia_fraction", "", "f: the true inertia J is any symmetric matrix with (1 - f) J0 <= J <= (1 + f) J0, J0 = ego.inertia_kg_m2 (each principal moment within +-f of its own, products of inertia up to f sqrt(J_ii J_jj); docs/theory.md The real world in the proof)").range(0, 1).open_hi(),
         RCVS_FIELD("uncertainty", uncertainty.gravity_gradient, "gravity_gradient", "", "bound the gravity-gradient torque of the orbit on the inertia set in the proof (and fly it in the Monte Carlo)"),
         RCVS_FIELD("uncertainty", uncertainty.torque_residual_Nm, "torque_residual_Nm", "N m", "bound on the norm of every other environmental torque (drag, solar pressure, magnetic)").range(0, 1e4),
         RCVS_FIELD("uncertainty", uncertainty.actuator_scale, "actuator_scale", "", "scale-factor error of each wheel: the applied torque is (1 + s_i) u_i + b_i with |s_i| <= this").range(0, 0.5),
@@ -713,11 +713,6 @@ std::optional<std::string> Scenario::Validate() const {
   if (lam[0] + lam[1] < lam[2] * (1.0 - 1e-12)) {
     return "ego.inertia_kg_m2: principal moments " + fmt(lam[0]) + ", " + fmt(lam[1]) + ", " + fmt(lam[2]) +
            " violate the triangle inequality J1 + J2 >= J3 of a rigid body";
-  }
-  // The inertia set must hold only positive-definite inertias: ‖J − J̄‖₂ ≤ f λmax < λmin.
-  if (uncertainty.inertia_fraction * lam[2] >= lam[0]) {
-    return "uncertainty.inertia_fraction: " + fmt(uncertainty.inertia_fraction) + " of the largest principal moment (" +
-           fmt(lam[2]) + " kg m^2) reaches the smallest (" + fmt(lam[0]) + "); the inertia set must stay positive definite";
   }
   if (target.sigma_TH.norm() > 1.0) return "target.sigma_TH: |sigma| must be <= 1 (use the shadow set)";
   if (auto err = ValidateCamera(camera)) return err;

@@ -429,9 +429,9 @@ struct VerifyConfig {
 /// bounded term of the proof (docs/theory.md § The real world in the proof; the defaults and why:
 /// docs/funnel.md § The real world).
 struct UncertaintyConfig {
-  /// [-] the true inertia J is any symmetric matrix with ‖J − J̄‖₂ ≤ f λmax(J̄), J̄ =
-  /// ego.inertia_kg_m2 (±f on each principal moment; a product of inertia up to p of λmax moves
-  /// ‖J − J̄‖₂ by at most 2p λmax, so f covers moments to f − 2p and products to p together).
+  /// [-] f < 1: the true inertia J is any symmetric matrix with (1 − f)J̄ ⪯ J ⪯ (1 + f)J̄, J̄ =
+  /// ego.inertia_kg_m2, i.e. J = J̄^½(I + Δ̂)J̄^½ with ‖Δ̂‖₂ ≤ f (each principal moment within ±f
+  /// of its own value; products of inertia up to f√(J_ii J_jj); docs/theory.md § The real world).
   double inertia_fraction = 0.0;
   bool gravity_gradient = true;      ///< bound the gravity-gradient torque of the orbit on the inertia set
   double torque_residual_Nm = 1e-4;  ///< [N·m] ‖τ_res‖ ≤ this: every other environmental torque

@@ -29,35 +29,43 @@ double EulerQuadraticBound(const Mat3& J) {
 }
 
 InertiaSet InertiaSetOf(const Scenario& s) {
-  const Eigen::Vector3d lam = Eigen::SelfAdjointEigenSolver<Mat3>(s.ego.inertia_kg_m2).eigenvalues();
-  InertiaSet i{lam.minCoeff(), lam.maxCoeff(), 0.0, 0.0};
-  i.delta = s.uncertainty.inertia_fraction * i.lmax;  // ‖ΔJ‖₂ ≤ δ
-  i.ell = i.lmin - i.delta;                            // λmin(J) ≥ ℓ (Weyl), so ‖J⁻¹‖ ≤ 1/ℓ
+  const Mat3& J0 = s.ego.inertia_kg_m2;
+  const Eigen::SelfAdjointEigenSolver<Mat3> es(J0);
+  const double f = s.uncertainty.inertia_fraction;
+  InertiaSet i;
+  i.lmin = es.eigenvalues().minCoeff();
+  i.lmax = es.eigenvalues().maxCoeff();
+  i.fraction = f;
+  i.sqrt_J = es.operatorSqrt();
+  i.delta = f * i.lmax;                          // ΔJ = J̄^½ Δ̂ J̄^½, ‖Δ̂‖ ≤ f: ‖ΔJ‖₂ ≤ f λmax
+  i.ell = (1.0 - f) * i.lmin;                    // J ⪰ (1 − f)J̄: λmin(J) ≥ ℓ, ‖J⁻¹‖ ≤ 1/ℓ
+  i.inv_diff = f / ((1.0 - f) * i.lmin);         // ‖J⁻¹ − J̄⁻¹‖ = ‖J̄^-½ (I + Δ̂)⁻¹Δ̂ J̄^-½‖
+  i.relative_gain = std::sqrt(i.lmax / i.lmin) * f / (1.0 - f);  // ‖J⁻¹ΔJ‖ = ‖J̄^-½ (I + Δ̂)⁻¹Δ̂ J̄^½‖
   return i;
 }
 
 double InputGainFraction(const Scenario& s) {
   const InertiaSet i = InertiaSetOf(s);
-  // E_ω = J⁻¹(S J̄ − ΔJ): ‖S J̄‖ ≤ s̄ λmax(J̄), ‖ΔJ‖ ≤ δ, ‖J⁻¹‖ ≤ 1/ℓ.
-  return (i.delta + s.uncertainty.actuator_scale * i.lmax) / i.ell;
+  // E_ω = J⁻¹(S J̄ − ΔJ): ‖J⁻¹ΔJ‖ ≤ √(λmax/λmin) f/(1 − f), ‖J⁻¹ S J̄‖ ≤ s̄ λmax/ℓ.
+  return i.relative_gain + s.uncertainty.actuator_scale * i.lmax / i.ell;
 }
 
 DisturbanceBound BoundedDisturbance(const Scenario& s, double omega_bound_rad_s, double u_nom_Nm, double range_max_m) {
   const UncertaintyConfig& u = s.uncertainty;
   const InertiaSet i = InertiaSetOf(s);
   DisturbanceBound d;
-  // J⁻¹ − J̄⁻¹ = −J⁻¹ ΔJ J̄⁻¹, on the nominal torque.
-  const double inv_diff = i.delta / (i.ell * i.lmin);
-  d.inertia_torque = inv_diff * u_nom_Nm;
+  // (J⁻¹ − J̄⁻¹)ū, on the nominal torque.
+  d.inertia_torque = i.inv_diff * u_nom_Nm;
   // J⁻¹(ω × Jω) − J̄⁻¹(ω × J̄ω) = J⁻¹(ω × ΔJω) + (J⁻¹ − J̄⁻¹)(ω × J̄ω), and
   // ‖ω × J̄ω‖ = ‖ω × (J̄ − cI)ω‖ ≤ (λmax − λmin)/2 ‖ω‖² (c the mid-moment).
   const double w2 = omega_bound_rad_s * omega_bound_rad_s;
-  d.inertia_gyro = w2 * (i.delta / i.ell + inv_diff * 0.5 * (i.lmax - i.lmin));
+  d.inertia_gyro = w2 * (i.delta / i.ell + i.inv_diff * 0.5 * (i.lmax - i.lmin));
   d.actuator = (u.actuator_scale * u_nom_Nm + std::sqrt(3.0) * u.actuator_bias_Nm) / i.ell;
   if (u.gravity_gradient) {
-    // τ_gg = 3μ/R³ r̂ × Jr̂, ‖r̂ × Jr̂‖ ≤ (λmax(J) − λmin(J))/2 ≤ (λmax − λmin)(J̄)/2 + δ.
+    // τ_gg = 3μ/R³ r̂ × Jr̂, ‖r̂ × Jr̂‖ ≤ (λmax(J) − λmin(J))/2 ≤ ((1 + f)λmax − (1 − f)λmin)/2.
     const double R = s.orbit.SemiMajorAxis() - range_max_m;
-    d.gravity_gradient = 3.0 * s.orbit.mu_m3_s2 / (R * R * R) * (0.5 * (i.lmax - i.lmin) + i.delta) / i.ell;
+    const double spread = 0.5 * (i.lmax - i.lmin) + 0.5 * i.fraction * (i.lmax + i.lmin);
+    d.gravity_gradient = 3.0 * s.orbit.mu_m3_s2 / (R * R * R) * spread / i.ell;
   }
   d.residual = u.torque_residual_Nm / i.ell;
   return d;

@@ -39,18 +39,18 @@ struct RemainderBound {
 };
 
 /// The real world's difference from Eq. 57 in ω̇ [rad/s²] (docs/theory.md § The real world in the
-/// proof): with the true inertia J (‖J − J̄‖₂ ≤ δ = f λmax(J̄)), the wheels' torque (I + S)u + b
-/// (|s_i| ≤ s̄, |b_i| ≤ b̄), the gravity gradient τ_gg and a residual torque (‖τ_res‖ ≤ τ̄),
+/// proof): with the true inertia J in the relative set (1 − f)J̄ ⪯ J ⪯ (1 + f)J̄ (InertiaSet), the
+/// wheels' torque (I + S)u + b (|s_i| ≤ s̄, |b_i| ≤ b̄), the gravity gradient τ_gg and a residual
+/// torque (‖τ_res‖ ≤ τ̄),
 ///   Δ = J⁻¹((I + S)u + b + τ_gg + τ_res − ω × Jω) − J̄⁻¹(u − ω × J̄ω),   u = ū + ξ,
-/// and with ℓ = λmin(J̄) − δ ≤ λmin(J):
-///   Δ = E_ω J̄⁻¹ξ + Δ₀,  E_ω = J⁻¹(S J̄ − ΔJ),  ‖E_ω‖ ≤ ε = (δ + s̄ λmax(J̄))/ℓ  (InputGainFraction),
+///   Δ = E_ω J̄⁻¹ξ + Δ₀,  E_ω = J⁻¹(S J̄ − ΔJ),  ‖E_ω‖ ≤ ε (InputGainFraction),
 /// the feedback's part proportional to its own torque (a channel of the Q-problem), and the rest
 /// ‖Δ₀‖ ≤ the sum of these terms for ‖ū‖ ≤ u_nom and ‖ω‖ ≤ ω_b (an offset).
 struct DisturbanceBound {
-  double inertia_torque = 0.0;    ///< ‖(J⁻¹ − J̄⁻¹)ū‖ ≤ δ/(ℓ λmin(J̄)) u_nom
-  double inertia_gyro = 0.0;      ///< ω_b² δ/ℓ (1 + (λmax − λmin)(J̄)/(2 λmin(J̄)))
+  double inertia_torque = 0.0;    ///< ‖(J⁻¹ − J̄⁻¹)ū‖ ≤ f/((1 − f)λmin(J̄)) u_nom
+  double inertia_gyro = 0.0;      ///< ω_b² (δ/ℓ + f/((1 − f)λmin) (λmax − λmin)(J̄)/2)
   double actuator = 0.0;          ///< (s̄ u_nom + √3 b̄)/ℓ
-  double gravity_gradient = 0.0;  ///< 3 μ/R_min³ ((λmax − λmin)(J̄)/2 + δ)/ℓ
+  double gravity_gradient = 0.0;  ///< 3 μ/R_min³ ((λmax − λmin)(J̄)/2 + f (λmax + λmin)(J̄)/2)/ℓ
   double residual = 0.0;          ///< τ̄/ℓ
   double total() const { return inertia_torque + inertia_gyro + actuator + gravity_gradient + residual; }
 };
@@ -60,14 +60,21 @@ struct DisturbanceBound {
 /// radius, range_max [m] the largest ego–target range).
 DisturbanceBound BoundedDisturbance(const Scenario& s, double omega_bound_rad_s, double u_nom_Nm, double range_max_m);
 
-/// The inertia set of [uncertainty]: J̄'s smallest and largest principal moments [kg·m²], the radius
-/// δ = inertia_fraction · λmax(J̄) of ‖J − J̄‖₂ and ℓ = λmin(J̄) − δ ≤ λmin(J) (Weyl).
+/// The inertia set of [uncertainty]: J = J̄^½(I + Δ̂)J̄^½ with Δ̂ symmetric, ‖Δ̂‖₂ ≤ f =
+/// inertia_fraction < 1 (each principal moment within ±f of its own value, the relative form a
+/// mass-properties budget states), and what the proof uses of it.
 struct InertiaSet {
-  double lmin, lmax, delta, ell;
+  double lmin = 0.0, lmax = 0.0;  ///< J̄'s smallest and largest principal moments [kg·m²]
+  double fraction = 0.0;          ///< f
+  Mat3 sqrt_J = Mat3::Zero();     ///< J̄^½
+  double delta = 0.0;             ///< ‖J − J̄‖₂ ≤ δ = f λmax
+  double ell = 0.0;               ///< λmin(J) ≥ ℓ = (1 − f)λmin
+  double inv_diff = 0.0;          ///< ‖J⁻¹ − J̄⁻¹‖₂ ≤ f/((1 − f)λmin)
+  double relative_gain = 0.0;     ///< ‖J⁻¹(J − J̄)‖₂ ≤ √(λmax/λmin) f/(1 − f)
 };
 InertiaSet InertiaSetOf(const Scenario& s);
 
-/// ε = (δ + s̄ λmax(J̄))/(λmin(J̄) − δ): ‖E_ω‖ of the feedback torque's own error (above).
+/// ε = √(λmax/λmin) f/(1 − f) + s̄ λmax/ℓ: ‖E_ω‖ of the feedback torque's own error (above).
 double InputGainFraction(const Scenario& s);
 
 /// sup over unit w of ‖J⁻¹((Jw) × w)‖ is at most ‖J⁻¹‖₂ (λmax(J) − λmin(J))/2, because

@@ -35,7 +35,9 @@ ClosedLoop::ClosedLoop(const funnel::FunnelProblem& p, const funnel::QProblemSol
   // the inner side of all four satisfies the field-of-view constraint.
   fov_border_ = camera::FovBorderPlanes(p.scenario().camera, p.scenario().constraints.fov_margin_deg);
   omega_max_ = p.scenario().constraints.omega_max_rad_s;
-  inertia_delta_ = funnel::InertiaSetOf(p.scenario()).delta;  // the runs' ‖J − J̄‖₂ at the corners
+  const funnel::InertiaSet inertia = funnel::InertiaSetOf(p.scenario());
+  inertia_fraction_ = inertia.fraction;  // the runs' ‖Δ̂‖₂ at the corners
+  inertia_sqrt_ = inertia.sqrt_J;
 }
 
 std::mt19937_64 ClosedLoop::RunRng(int r) const {
@@ -51,7 +53,7 @@ LoopRun ClosedLoop::Start(int r, std::mt19937_64& rng) const {
   run.u_held = p_.nominal().Torque(0.0);
   run.keep = stride_ > 0 && r % stride_ == 0 && r / stride_ < n_keep_;
   // The run's world, from its own stream (the start and the errors keep theirs): every other run
-  // at its set's corners (‖J − J̄‖₂ = δ with eigenvalues ±δ, |s_i| = s̄, |b_i| = b̄, ‖τ_res‖ = τ̄,
+  // at its set's corners (J = J̄^½(I + Δ̂)J̄^½ with Δ̂'s eigenvalues ±f, |s_i| = s̄, |b_i| = b̄, ‖τ_res‖ = τ̄,
   // the latency τ̄, k of every k + 1 frames lost), the others inside it.
   const UncertaintyConfig& u = p_.scenario().uncertainty;
   std::mt19937_64 w(opt_.seed * 0x9E3779B97F4A7C15ull + 0x7275C1D0ull + static_cast<std::uint64_t>(r));
@@ -66,7 +68,8 @@ LoopRun ClosedLoop::Start(int r, std::mt19937_64& rng) const {
   for (int i = 0; i < 9; ++i) G(i % 3, i / 3) = N(w);
   const Mat3 Rot = Eigen::HouseholderQR<Mat3>(G).householderQ();
   const Vec3 eig(amount(), amount(), amount());
-  run.J = J0 + inertia_delta_ * Rot * eig.asDiagonal() * Rot.transpose();
+  run.J = inertia_sqrt_ * (Mat3::Identity() + inertia_fraction_ * Rot * eig.asDiagonal() * Rot.transpose()) * inertia_sqrt_;
+  if (inertia_fraction_ == 0.0) run.J = J0;  // Eq. 57's inertia bit for bit
   run.J = 0.5 * (run.J + run.J.transpose());
   run.J_inv = run.J.inverse();
   for (int i = 0; i < 3; ++i) {

@@ -26,7 +26,7 @@ std::vector<Premise> CertificatePremises(const Scenario& s, const VerifyRecord& 
   // world in the proof); beyond it, assumed.
   out.push_back({"dynamics",
                  "the attitude follows Eq. 57 with the true inertia within uncertainty.inertia_fraction of ego.inertia_kg_m2 "
-                 "(2-norm, of its largest moment), the gravity-gradient torque of the orbit" +
+                 "(relatively: (1 - f) J0 <= J <= (1 + f) J0), the gravity-gradient torque of the orbit" +
                      std::string(u.gravity_gradient ? "" : " left out (uncertainty.gravity_gradient = false)") +
                      " and every other environmental torque at most uncertainty.torque_residual_Nm, and each wheel "
                      "applying (1 + s_i) u_i + b_i with |s_i| <= uncertainty.actuator_scale and |b_i| <= "

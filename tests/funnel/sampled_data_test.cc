@@ -374,7 +374,7 @@ TEST(SampledData, LateLostFramesOnTheRealSpacecraftStayWithinTheWidenedBound) {
   const Mat6 D = p.D(), Dinv = D.inverse();
   const Mat3 Duinv = p.Du().inverse();
   const Mat3& J0 = p.body().J();
-  const double delta = u.inertia_fraction * 1100.0;
+  const InertiaSet inertia = InertiaSetOf(p.scenario());  // J = J̄^½(I + Δ̂)J̄^½, ‖Δ̂‖ ≤ f
   std::mt19937_64 rng(23);
   std::normal_distribution<double> g;
   std::uniform_real_distribution<double> u01(0, 1);
@@ -386,18 +386,20 @@ TEST(SampledData, LateLostFramesOnTheRealSpacecraftStayWithinTheWidenedBound) {
     const double tj = p.nodes()[j].t, tj1 = p.nodes()[j + 1].t;
     const double tk = tj - age + u01(rng) * (tj1 - tj);
     const FunnelInterval& iv = p.intervals()[j];
-    // The true spacecraft: J = J̄ + δ R diag(±1) Rᵀ, wheels (1 + s_i)u_i + b_i, a constant torque.
+    // The true spacecraft: J = J̄^½(I + f R diag(±1) Rᵀ)J̄^½, wheels (1 + s_i)u_i + b_i, a constant torque.
     Mat3 G3;
     for (int i = 0; i < 9; ++i) G3(i % 3, i / 3) = g(rng);
     const Mat3 R = Eigen::HouseholderQR<Mat3>(G3).householderQ();
-    const Mat3 J = J0 + delta * R * Vec3(sign(), sign(), sign()).asDiagonal() * R.transpose();
+    const Mat3 J = inertia.sqrt_J *
+                   (Mat3::Identity() + u.inertia_fraction * R * Vec3(sign(), sign(), sign()).asDiagonal() * R.transpose()) *
+                   inertia.sqrt_J;
     const Mat3 Jinv = J.inverse();
     const Vec3 ws = u.actuator_scale * Vec3(sign(), sign(), sign());
     const Vec3 wb = u.actuator_bias_Nm * Vec3(sign(), sign(), sign());
     Vec3 tau_env(g(rng), g(rng), g(rng));
     const double w_b = rem[j].omega_nom_max + p.scenario().scaling.omega_scale_rad_s * rem[j].rho_omega;
     const DisturbanceBound db = BoundedDisturbance(p.scenario(), w_b, 0.0, p.max_range_m());
-    tau_env *= (db.gravity_gradient + db.residual) * (J0.diagonal().minCoeff() - delta) / tau_env.norm();
+    tau_env *= (db.gravity_gradient + db.residual) * inertia.ell / tau_env.norm();
     double sg;
     p.IntervalAt(std::max(tk, 0.0), &sg);
     const int jk = p.IntervalAt(std::max(tk, 0.0), &sg);

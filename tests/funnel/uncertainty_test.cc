@@ -37,17 +37,18 @@ TEST(Uncertainty, TheBoundIsTheLemmaWrittenOutAgain) {
   const Scenario s = WorldScenario();
   const double w_b = 0.03, u_nom = 1.2, range = 40.0;
   const DisturbanceBound d = BoundedDisturbance(s, w_b, u_nom, range);
-  // λmin 700, λmax 1100, δ = 0.05·1100 = 55, ℓ = 645.
-  const double delta = 55.0, ell = 645.0, lmin = 700.0, lmax = 1100.0;
+  // λmin 700, λmax 1100, f = 0.05: ‖ΔJ‖ ≤ δ = 55, ℓ = 0.95·700 = 665, ‖J⁻¹ − J̄⁻¹‖ ≤ 0.05/665.
+  const double f = 0.05, delta = 55.0, ell = 665.0, lmin = 700.0, lmax = 1100.0;
+  const double inv_diff = f / ell;
   const double R = s.orbit.earth_radius_m + s.orbit.altitude_m - range;
   auto near = [](double a, double b) { EXPECT_NEAR(a, b, 1e-14 * std::abs(b)) << a << " vs " << b; };
-  near(d.inertia_torque, delta / (ell * lmin) * u_nom);
-  near(d.inertia_gyro, w_b * w_b * (delta / ell + delta / (ell * lmin) * 0.5 * (lmax - lmin)));
+  near(d.inertia_torque, inv_diff * u_nom);
+  near(d.inertia_gyro, w_b * w_b * (delta / ell + inv_diff * 0.5 * (lmax - lmin)));
   near(d.actuator, (0.02 * u_nom + std::sqrt(3.0) * 3e-3) / ell);
-  near(d.gravity_gradient, 3.0 * s.orbit.mu_m3_s2 / (R * R * R) * (0.5 * (lmax - lmin) + delta) / ell);
+  near(d.gravity_gradient, 3.0 * s.orbit.mu_m3_s2 / (R * R * R) * (0.5 * (lmax - lmin) + 0.5 * f * (lmax + lmin)) / ell);
   near(d.residual, 2e-3 / ell);
   near(d.total(), d.inertia_torque + d.inertia_gyro + d.actuator + d.gravity_gradient + d.residual);
-  near(InputGainFraction(s), (delta + 0.02 * lmax) / ell);
+  near(InputGainFraction(s), std::sqrt(lmax / lmin) * f / (1 - f) + 0.02 * lmax / ell);
   // Without a set every term is 0.
   Scenario none = s;
   none.uncertainty = UncertaintyConfig::None();
@@ -62,7 +63,8 @@ TEST(Uncertainty, SampledWorldsStayWithinTheBound) {
   const Scenario s = WorldScenario();
   const UncertaintyConfig& u = s.uncertainty;
   const Mat3 J0 = s.ego.inertia_kg_m2, J0inv = J0.inverse();
-  const double delta = u.inertia_fraction * 1100.0;
+  const Mat3 S = Eigen::SelfAdjointEigenSolver<Mat3>(J0).operatorSqrt();  // J = S(I + Δ̂)S
+  const double f = u.inertia_fraction;
   const double w_b = 0.03, u_nom = 1.2, range = 40.0, a = s.orbit.earth_radius_m + s.orbit.altitude_m;
   const DisturbanceBound db = BoundedDisturbance(s, w_b, u_nom, range);
   const double eps = InputGainFraction(s);
@@ -80,12 +82,12 @@ TEST(Uncertainty, SampledWorldsStayWithinTheBound) {
     for (int i = 0; i < 9; ++i) G3(i % 3, i / 3) = g(rng);
     const Mat3 Rot = Eigen::HouseholderQR<Mat3>(G3).householderQ();
     Vec3 lam;
-    for (int i = 0; i < 3; ++i) lam[i] = corner ? (U(rng) < 0.5 ? -delta : delta) : delta * (2 * U(rng) - 1);
-    // The worst inertia error of the torque term: ΔJ = −δI, ū on the smallest axis.
+    for (int i = 0; i < 3; ++i) lam[i] = corner ? (U(rng) < 0.5 ? -f : f) : f * (2 * U(rng) - 1);
+    // The worst inertia error of the torque term: Δ̂ = −fI (J = (1 − f)J̄), ū on the smallest axis.
     if (trial % 10 == 0) {
-      lam = Vec3::Constant(-delta);
+      lam = Vec3::Constant(-f);
     }
-    const Mat3 dJ = Rot * lam.asDiagonal() * Rot.transpose();
+    const Mat3 dJ = S * Rot * lam.asDiagonal() * Rot.transpose() * S;
     const Mat3 J = J0 + dJ, Jinv = J.inverse();
     Vec3 S_diag, b;
     for (int i = 0; i < 3; ++i) {

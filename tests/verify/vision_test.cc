@@ -94,15 +94,17 @@ TEST(VisionMonteCarlo, EachRunFliesItsOwnWorldOfTheUncertaintySet) {
   const funnel::FunnelProblem p0(s0, f.nominal, errormodel::SyntheticErrorProfile(s0, f.nominal));
   const MonteCarloOptions o = SmallCampaign();
   const internal::ClosedLoop world(pw, f.sol, f.R_max, o), exact(p0, f.sol, f.R_max, o);
-  const double delta = 0.05 * 900.0;
+  // J = J̄^½(I + Δ̂)J̄^½: Δ̂ = J̄^-½ J J̄^-½ − I has eigenvalues within ±f (0.05), at ±f on the corners.
+  const double frac = 0.05;
+  const Mat3 S_inv = Eigen::SelfAdjointEigenSolver<Mat3>(s.ego.inertia_kg_m2).operatorInverseSqrt();
   for (int r = 0; r < 6; ++r) {
     std::mt19937_64 rng = world.RunRng(r);
     const internal::LoopRun run = world.Start(r, rng);
     EXPECT_EQ(run.corner, r % 2 == 0);
-    const Vec3 lam = Eigen::SelfAdjointEigenSolver<Mat3>(Mat3(run.J - s.ego.inertia_kg_m2)).eigenvalues();
+    const Vec3 lam = Eigen::SelfAdjointEigenSolver<Mat3>(Mat3(S_inv * run.J * S_inv - Mat3::Identity())).eigenvalues();
     for (int i = 0; i < 3; ++i) {
-      EXPECT_LE(std::abs(lam[i]), delta * (1 + 1e-12));
-      if (run.corner) EXPECT_NEAR(std::abs(lam[i]), delta, 1e-9 * delta);
+      EXPECT_LE(std::abs(lam[i]), frac * (1 + 1e-12));
+      if (run.corner) EXPECT_NEAR(std::abs(lam[i]), frac, 1e-9 * frac);
       EXPECT_LE(std::abs(run.wheel_scale[i]), 0.01);
       EXPECT_LE(std::abs(run.wheel_bias[i]), 2e-3);
       if (run.corner) EXPECT_EQ(std::abs(run.wheel_scale[i]), 0.01);

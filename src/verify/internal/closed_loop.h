@@ -114,7 +114,8 @@ class ClosedLoop {
   void Record(LoopRun* run, const LoopStep& step, const Vec3& u0_B) const;
 
   double T_ = 0.0, dt_ = 0.0, omega_max_ = 0.0;
-  double inertia_delta_ = 0.0;  ///< [kg·m²] δ of the inertia set (funnel::InertiaSetOf)
+  double inertia_fraction_ = 0.0;   ///< f of the inertia set (funnel::InertiaSetOf)
+  Mat3 inertia_sqrt_ = Mat3::Zero();  ///< J̄^½
   camera::FovBorder fov_border_;
   long steps_ = 0, every_ = 1;
   int substeps_ = 2, n_keep_ = 0, stride_ = 0, n_boundary_ = 0;
