@@ -88,13 +88,6 @@ void ExplainInfeasibleStart(const FunnelProblem& p, QProblemInput in, const sdp:
 // Q-problem solution (SolveQProblem), and verify re-proves γ on the bound the file records.
 constexpr double kExitBoundKeep = 0.25;
 
-// The offset d̄_j = defect + [uncertainty] disturbance of each interval (formulation "iss").
-std::vector<double> Offsets(const std::vector<RemainderBound>& remainder) {
-  std::vector<double> d;
-  for (const RemainderBound& rb : remainder) d.push_back(rb.offset());
-  return d;
-}
-
 void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, const GammaIterationOptions& opt,
                  QProblemInput in, FunnelSynthesis* out) {
   const auto& syn = p.scenario().synthesis;
@@ -103,7 +96,7 @@ void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, cons
   in.gamma = out->solution.gamma;
   // d̄'s input: the remainder's offsets on this bound. The solution's `defect` also holds the
   // input channel's share of the error offset, which ComputeQProblemConstants adds again.
-  if (iss) in.defect = Offsets(out->remainder);
+  if (iss) in.defect = RemainderOffsets(out->remainder);
   in.entry_floor = syn.entry_fraction * std::exp(out->solution.log_det_Q0 / 6.0);
   const double sigma_s = p.scenario().scaling.sigma_scale;
   const double p_perp = p.nodes().back().sigma_nom.tail<2>().norm();
@@ -158,7 +151,7 @@ void TightenExit(const FunnelProblem& p, const sdp::SolverBackend& backend, cons
     q.gamma.clear();
     for (const RemainderBound& rb : remainder) q.gamma.push_back(rb.gamma);
     // The offset d̄ on the new bound (the disturbance's rate bound shrinks with it).
-    if (iss) q.defect = Offsets(remainder);
+    if (iss) q.defect = RemainderOffsets(remainder);
     QProblemSolution tight = SolveQProblem(p, q, backend, opt.solver);
     if (!tight.ok()) {
       why = "refinement " + std::to_string(round) + ": " + tight.message;
@@ -210,7 +203,7 @@ QProblemInput StartingQProblemInput(const FunnelProblem& p, const std::vector<No
   if (p.scenario().synthesis.formulation == Formulation::kIss) {
     // The offset d̄ on Q_max: the defect does not depend on the bound, the [uncertainty]
     // disturbance only through its rate bound, so the γ = 0 start pays both on the largest bound.
-    in.defect = Offsets(RigorousRemainderBound(p, in.bound, 0.0));
+    in.defect = RemainderOffsets(RigorousRemainderBound(p, in.bound, 0.0));
   }
   return in;
 }
@@ -356,7 +349,7 @@ FunnelSynthesis RunGammaIteration(const FunnelProblem& p, const sdp::SolverBacke
       out.remainder = RigorousRemainderBound(p, in.bound, iss ? 0.0 : in.mu);
       in.gamma.clear();
       for (const RemainderBound& rb : out.remainder) in.gamma.push_back(rb.gamma);
-      if (iss) in.defect = Offsets(out.remainder);  // d̄ on the bound γ is proved on
+      if (iss) in.defect = RemainderOffsets(out.remainder);  // d̄ on the bound γ is proved on
       Stopwatch qk;
       sol = SolveQProblem(p, in, backend, opt.solver);
       record(it, sol, &out.mproblem, qk.Seconds());

@@ -23,6 +23,12 @@ struct PieceBound {
 
 }  // namespace
 
+std::vector<double> RemainderOffsets(const std::vector<RemainderBound>& remainder) {
+  std::vector<double> d;
+  for (const RemainderBound& rb : remainder) d.push_back(rb.offset());
+  return d;
+}
+
 double EulerQuadraticBound(const Mat3& J) {
   const Eigen::Vector3d lam = Eigen::SelfAdjointEigenSolver<Mat3>(J).eigenvalues();
   return (lam.maxCoeff() - lam.minCoeff()) / (2.0 * lam.minCoeff());

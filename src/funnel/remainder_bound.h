@@ -38,6 +38,10 @@ struct RemainderBound {
   double offset() const { return defect + disturbance; }
 };
 
+/// The offset d̄_j = RemainderBound::offset() of each interval: the Q-problem's d̄ input in
+/// formulation "iss" (ComputeQProblemConstants adds the input channel's share to it).
+std::vector<double> RemainderOffsets(const std::vector<RemainderBound>& remainder);
+
 /// The real world's difference from Eq. 57 in ω̇ [rad/s²] (docs/theory.md § The real world in the
 /// proof): with the true inertia J in the relative set (1 − f)J̄ ⪯ J ⪯ (1 + f)J̄ (InertiaSet), the
 /// wheels' torque (I + S)u + b (|s_i| ≤ s̄, |b_i| ≤ b̄), the gravity gradient τ_gg and a residual

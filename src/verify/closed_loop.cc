@@ -68,8 +68,8 @@ LoopRun ClosedLoop::Start(int r, std::mt19937_64& rng) const {
   for (int i = 0; i < 9; ++i) G(i % 3, i / 3) = N(w);
   const Mat3 Rot = Eigen::HouseholderQR<Mat3>(G).householderQ();
   const Vec3 eig(amount(), amount(), amount());
-  run.J = inertia_sqrt_ * (Mat3::Identity() + inertia_fraction_ * Rot * eig.asDiagonal() * Rot.transpose()) * inertia_sqrt_;
-  if (inertia_fraction_ == 0.0) run.J = J0;  // Eq. 57's inertia bit for bit
+  // J = J̄ + J̄^½ Δ̂ J̄^½ (= J̄^½(I + Δ̂)J̄^½), written so that f = 0 is J̄ bit for bit.
+  run.J = J0 + inertia_sqrt_ * (inertia_fraction_ * Rot * eig.asDiagonal() * Rot.transpose()) * inertia_sqrt_;
   run.J = 0.5 * (run.J + run.J.transpose());
   run.J_inv = run.J.inverse();
   for (int i = 0; i < 3; ++i) {

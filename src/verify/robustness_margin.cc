@@ -39,11 +39,9 @@ namespace {
 // d̄, to which ComputeQProblemConstants adds the input channel's share of the (scaled) error
 // offset. The recorded `defect_bound` already holds that share at the calibrated bound, so it is
 // not the input: fed back, the share would count twice (and not scale with the error).
-std::vector<double> RemainderOffsets(const FunnelProblem& p, const std::vector<Mat6>& bound, const QProblemSolution& sol) {
-  std::vector<double> d;
-  if (!sol.constants.iss()) return d;  // "paper" carries them in γ, as recorded
-  for (const funnel::RemainderBound& rb : funnel::RigorousRemainderBound(p, bound, 0.0)) d.push_back(rb.offset());
-  return d;
+std::vector<double> RemainderOffsetsOn(const FunnelProblem& p, const std::vector<Mat6>& bound, const QProblemSolution& sol) {
+  if (!sol.constants.iss()) return {};  // "paper" carries them in γ, as recorded
+  return funnel::RemainderOffsets(funnel::RigorousRemainderBound(p, bound, 0.0));
 }
 
 // The input of the Q-problem that produced `sol` (its state bound, R_max, γ, μ, λ_V, the
@@ -334,7 +332,7 @@ bool HoldsWithErrorScaleAndOffsets(const FunnelProblem& p, const std::vector<Mat
 bool HoldsWithErrorScale(const FunnelProblem& p, const std::vector<Mat6>& bound, const std::vector<Mat3>& R_max,
                          const QProblemSolution& sol, double error_scale, const sdp::SolverBackend& backend,
                          const sdp::SolverOptions& options, std::string* why) {
-  return HoldsWithErrorScaleAndOffsets(p, bound, R_max, sol, RemainderOffsets(p, bound, sol), error_scale, backend,
+  return HoldsWithErrorScaleAndOffsets(p, bound, R_max, sol, RemainderOffsetsOn(p, bound, sol), error_scale, backend,
                                        options, why);
 }
 
@@ -342,7 +340,7 @@ RobustnessMargin ComputeRobustnessMargin(const FunnelProblem& p, const std::vect
                                          const std::vector<Mat3>& R_max, const QProblemSolution& sol,
                                          const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
                                          double c_max, double rel_tol) {
-  const std::vector<double> offsets = RemainderOffsets(p, bound, sol);
+  const std::vector<double> offsets = RemainderOffsetsOn(p, bound, sol);
   return BisectMargin(
       [&](double f, std::string* w) {
         return HoldsWithErrorScaleAndOffsets(p, bound, R_max, sol, offsets, f, backend, options, w);
@@ -354,7 +352,7 @@ RobustnessMargin ComputeSynthesisMargin(const FunnelProblem& p, const std::vecto
                                         const std::vector<Mat3>& R_max, const QProblemSolution& sol,
                                         const sdp::SolverBackend& backend, const sdp::SolverOptions& options,
                                         double c_max, double rel_tol) {
-  const std::vector<double> offsets = RemainderOffsets(p, bound, sol);
+  const std::vector<double> offsets = RemainderOffsetsOn(p, bound, sol);
   auto feasible = [&](double f, std::string* w) {
     const QProblemSolution r = SolveQProblem(p, FinalInput(bound, R_max, sol, offsets, f), backend, options);
     if (!r.ok()) {
