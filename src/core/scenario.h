@@ -315,8 +315,9 @@ struct SynthesisConfig {
   bool offset_budget_search = true;     ///< search α·2^k, k = −2..2, keep the largest funnel
   /// [-] c_design ≥ 1: the funnel is synthesised and verified with every perception bound (s, l,
   /// each channel's s_c, l_c) multiplied by this factor, so the exported funnel's robustness
-  /// margin is at least c_design (docs/theory.md § Robustness margin).
-  double error_margin = 1.0;
+  /// margin is at least c_design (docs/theory.md § Robustness margin).  1.11: a margin designed in
+  /// (the exported funnel's robustness margin > 1.1), docs/theory.md § Bounded-disturbance form.
+  double error_margin = 1.11;
   /// [-] m_b ≥ 1: each bound's own design factor on top of error_margin — the scalar bound
   /// (s, l) and each channel's (s_c, l_c) — so that one channel the flights exceed can carry a
   /// margin without the others paying for it (docs/theory.md § Per-flight statement, "Margins by
@@ -344,7 +345,7 @@ struct SynthesisConfig {
   /// pointing bound among the funnels whose entry volume (det Q̃(t0))^(1/6) is at least f times
   /// the largest (the same bound, γ and constraints; docs/theory.md § Bounded-disturbance form,
   /// "Funnels that shrink"); 1: the largest-entry funnel itself.
-  double entry_fraction = 0.9;
+  double entry_fraction = 0.8;
   /// [-] entry_fraction < 1: rounds that re-prove γ on a bound between the tightened funnel and
   /// the previous bound and tighten the exit again (docs/theory.md § Bounded-disturbance form).
   int exit_refinements = 2;

@@ -98,7 +98,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
   const auto& sol = fs.solution;
   const auto& c = sol.constants;
   json j;
-  j["format"] = "rcvs.funnel/2";
+  j["format"] = "rcvs.funnel/3";
   j["coordinates"] =
       "Q, Y, K, Q_max, Q_bound, R_max, A, B, sigma/omega/u_nom and the nominal table are physical (MRP, rad/s, N m). "
       "E, F, G, G_tilde, gamma, gamma_e, s, l, mu, C_mu, q_lo, nu, beta and the multipliers refer to the scaled "
@@ -249,7 +249,7 @@ json FunnelToJson(const FunnelProblem& p, const FunnelSynthesis& fs, const guida
       o["error_channels"] = ch;
       o["channel_basis"] = Mat(iv.basis);
       o["basis_rotation"] = iv.basis_rotation;
-      o["ctrl_shrink"] = c.ctrl_shrink[jv];
+      o["ctrl_shrink"] = Vec(c.ctrl_shrink[jv]);  // per torque axis x, y, z
     }
     nodes.push_back(o);
   }
@@ -438,7 +438,8 @@ void CheckNode(const json& o, const std::string& w, bool fixed_gain) {
                   JsonFieldName(wc, errormodel::ErrorChannelName(e)));
   }
   JsonMatrix(o, "channel_basis", 6, 6, w);
-  FiniteNumbers(o, {"basis_rotation", "ctrl_shrink"}, w);
+  FiniteNumbers(o, {"basis_rotation"}, w);
+  Numbers(o, "ctrl_shrink", 3, w);
 }
 }  // namespace
 
@@ -447,7 +448,7 @@ void CheckFunnelJson(const json& j, const std::string& src, bool allow_infeasibl
     throw InputError(JsonFieldName(src, "format") + ": missing (the file is " + (j.is_array() ? "an array" : "a " +
                      std::string(j.type_name())) + ", not an object)");
   }
-  RequireFormat(j, "rcvs.funnel/2", src);
+  RequireFormat(j, "rcvs.funnel/3", src);
   const bool converged = JsonBool(j, "converged", src);
   Strings(j, {"message", "error_model"}, src);
   if (j.contains("uniform_s")) JsonNumber(j, "uniform_s", src);
@@ -518,7 +519,7 @@ void CheckFunnelJson(const json& j, const std::string& src, bool allow_infeasibl
 }
 
 json FunnelFailureToJson(const std::string& message, const std::string& error_model, double uniform_s, double uniform_l) {
-  return {{"format", "rcvs.funnel/2"}, {"converged", false},     {"message", message},
+  return {{"format", "rcvs.funnel/3"}, {"converged", false},     {"message", message},
           {"error_model", error_model}, {"uniform_s", uniform_s}, {"uniform_l", uniform_l},
           {"nodes", json::array()}};
 }
@@ -557,7 +558,7 @@ GainSource FunnelGainFromJson(const json& j, const std::string& src) {
 }
 
 QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, const std::string& src) {
-  RequireFormat(j, "rcvs.funnel/2", src);
+  RequireFormat(j, "rcvs.funnel/3", src);
   if (FunnelChannelFromJson(j, src) != p.channel()) {
     throw InputError(src + ": nonlinearity_channel is \"" + j["nonlinearity_channel"].get<std::string>() +
                      "\", the problem reading it uses \"" + std::string(EnumName(p.channel())) + "\"");
@@ -649,7 +650,9 @@ QProblemSolution FunnelSolutionFromJson(const FunnelProblem& p, const json& j, c
           sol.multipliers.back().alpha_c[e] = JsonNumber(ch, "alpha", we);
           sol.multipliers.back().offset_c[e] = JsonNumber(ch, "offset", we);
         }
-        sol.constants.ctrl_shrink.push_back(JsonNumber(o, "ctrl_shrink", w));
+        const std::vector<double> shrink = JsonNumbers(o, "ctrl_shrink", w);
+        if (shrink.size() != 3) throw InputError(JsonFieldName(w, "ctrl_shrink") + ": expected 3 numbers (one per torque axis)");
+        sol.constants.ctrl_shrink.push_back(Vec3(shrink[0], shrink[1], shrink[2]));
         sol.constants.eps_c.push_back(ec);
         sol.constants.s_qc.push_back(sq);
         sol.constants.R_c.push_back(rc);

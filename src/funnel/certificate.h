@@ -1,4 +1,4 @@
-// funnel.json (format "rcvs.funnel/2", docs/funnel.md): a self-contained certificate that a program
+// funnel.json (format "rcvs.funnel/3", docs/funnel.md): a self-contained certificate that a program
 // without this code can re-check.  Physical units for Q, Y, K, Q_max, R_max, A, B, the nominal;
 // the structured-nonlinearity data, γ, γ_e, s, l, μ and the multipliers refer to the scaled
 // coordinates η̃ = D η, ξ̃ = D_u ξ given by `scaling` and `control_scaling` (docs/funnel.md).
@@ -128,7 +128,7 @@ struct FunnelRecord {
 };
 
 /// Reads a funnel.json: InputError naming the field ("<source>: nodes[5].Y: missing", "<source>:
-/// format is ..., expected \"rcvs.funnel/2\""), Q(t) positive definite at every node, the node
+/// format is ..., expected \"rcvs.funnel/3\""), Q(t) positive definite at every node, the node
 /// times increasing.  allow_infeasible: a record of a failed synthesis (converged = false, no
 /// nodes, as funnel_uniform.json records an infeasible baseline) is accepted and has no nodes.
 FunnelRecord FunnelRecordFromJson(const nlohmann::json& j, const std::string& source, bool allow_infeasible = false);

@@ -235,21 +235,22 @@ void SuggestStateRoom(const FamilyRows& f, FamilyRelaxation* fr) {
   }
 }
 
-// The control bound.  The slack adds sρ I to the torque block (1 − c)²R (c = 0 for the LMI
-// gain): axis i needs (u_max' − |ū_i|)² ≥ u_max² (R_ii + sρ/(1 − c)²) at each node of the row;
-// the physical feedback K = K̃ u_max does not change with u_max, and c only falls as the room
-// grows.
+// The control bound.  The slack adds sρ to the torque entry (1 − c_i)²R_ii of the fixed gain's
+// axis-i row (tag i), or sρ I to the LMI gain's torque block R: axis i needs (u_max' − |ū_i|)² ≥
+// u_max² (R_ii + sρ/(1 − c_i)²) (c_i = 0 for the LMI gain) at each node of the row; the physical
+// feedback K = K̃ u_max does not change with u_max, and c_i only falls as the room grows.
 void SuggestTorque(const FamilyRows& f, FamilyRelaxation* fr) {
   const FunnelProblem& p = f.p;
   const Scenario& s = p.scenario();
   const int nn = p.num_nodes();
   double u_needed = 0.0;
   for (const auto* row : f.rows) {
-    const double shrink = p.fixed_gain() ? f.c.ctrl_shrink[row->where] : 1.0;
     const int last = p.fixed_gain() ? std::min(row->where + 1, nn - 1) : row->where;
     for (int k = row->where; k <= last; ++k) {
       const Vec3 u_peak = PeakNominalTorque(p, k);  // R_max's room is from the window's peak |ū_i|
       for (int i = 0; i < 3; ++i) {
+        if (p.fixed_gain() && row->tag != i) continue;
+        const double shrink = p.fixed_gain() ? f.c.ctrl_shrink[row->where](i) : 1.0;
         const double room = std::sqrt(f.in.R_max[k](i, i) + f.slack * row->rho / shrink);
         u_needed = std::max(u_needed, u_peak[i] + room * s.constraints.u_max_Nm);
       }

@@ -128,18 +128,23 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
       c.s_qc.push_back(sq);
       c.R_c.push_back(rc);
       rho_e = std::sqrt(r2);
-      // ‖K̃ẽ‖ ≤ Σ_c ‖K̃P_cᵀ‖ ‖P_c ẽ‖ with ‖K̃(t)P_cᵀ‖ ≤ max of the nodes' (the norm is convex
-      // along the FOH) and λmin(R(t)) ≥ min of the nodes' (λmin is concave).
-      double share = 0.0;
-      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
-        const MatX Pt = p.intervals()[j].basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
-        const double k0 = Eigen::JacobiSVD<MatX>(p.nodes()[j].K_fixed * Pt).singularValues()(0);
-        const double k1 = Eigen::JacobiSVD<MatX>(p.nodes()[j + 1].K_fixed * Pt).singularValues()(0);
-        share += std::max(k0, k1) * (iv.s_c[ch] * std::sqrt(lam_max) + iv.l_c[ch]);
+      // Per torque axis i (the box |ũ_i + ξ̃_i| ≤ 1 is per axis): |k̃_iᵀẽ| ≤ Σ_c ‖P_c k̃_i‖ ‖P_c ẽ‖
+      // with ‖P_c k̃_i(t)‖ ≤ max of the nodes' (a norm is convex along the FOH) and R̃_ii(t) ≥
+      // min of the nodes' (the FOH of two numbers).
+      Vec3 shrink;
+      for (int i = 0; i < 3; ++i) {
+        double share = 0.0;
+        for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+          const MatX Pt = p.intervals()[j].basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
+          const double k0 = (p.nodes()[j].K_fixed.row(i) * Pt).norm();
+          const double k1 = (p.nodes()[j + 1].K_fixed.row(i) * Pt).norm();
+          share += std::max(k0, k1) * (iv.s_c[ch] * std::sqrt(lam_max) + iv.l_c[ch]);
+        }
+        const double rmin = std::min(in.R_max[j](i, i), in.R_max[j + 1](i, i));
+        const double cfrac = share / std::sqrt(std::max(rmin, 1e-300));
+        shrink(i) = cfrac < 1.0 ? (1.0 - cfrac) * (1.0 - cfrac) : 0.0;
       }
-      const double rmin = std::min(LambdaMin(in.R_max[j]), LambdaMin(in.R_max[j + 1]));
-      const double cfrac = share / std::sqrt(std::max(rmin, 1e-300));
-      c.ctrl_shrink.push_back(cfrac < 1.0 ? (1.0 - cfrac) * (1.0 - cfrac) : 0.0);
+      c.ctrl_shrink.push_back(shrink);
     }
     c.beta_interval.push_back(rho_e / std::sqrt(lam_min));
   }

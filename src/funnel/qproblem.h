@@ -109,10 +109,11 @@ struct QProblemConstants {
   std::vector<double> R;      ///< per interval, (1+1/ε)l²
   /// Fixed gain, per interval and channel: ε_c, s_q,c = (1+ε_c)s_c², R_c = (1+1/ε_c)l_c².
   std::vector<std::array<double, 3>> eps_c, s_qc, R_c;
-  /// Fixed gain, per interval: the torque room left for K̃η̃ once the error's share is paid,
-  /// (1 − c)² with c = Σ_c ‖K̃P_cᵀ‖(s_c√λmax(bound) + l_c)/√λmin(R_max) (docs/theory.md
-  /// § Fixed-gain funnel); the control LMI is K̃(t)Q(t)K̃(t)ᵀ ⪯ (1 − c)² R_max(t).
-  std::vector<double> ctrl_shrink;
+  /// Fixed gain, per interval and torque axis i: the room left for k̃_iᵀη̃ once the error's share
+  /// is paid, (1 − c_i)² with c_i = Σ_c max_nodes ‖P_c k̃_i‖ (s_c√λmax(bound) + l_c) / √min_nodes R̃_ii
+  /// (k̃_iᵀ row i of K̃; docs/theory.md § Fixed-gain funnel, "Control condition"); the control
+  /// LMIs are k̃_i(t)ᵀQ(t)k̃_i(t) ≤ (1 − c_i)² R̃_ii(t), one per axis.
+  std::vector<Vec3> ctrl_shrink;
   /// Per interval, the error bound of the sampled-data law (docs/theory.md § Sampled-data
   /// feedback): every constant above uses its s, l, s_c, l_c, which equal the interval's
   /// perception bound when synthesis.control_period_s = 0.

@@ -103,14 +103,15 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
       sink.HardLmi(Q - AffineMatrix(MuRegionShape(c)), "lower bound Q >= mu (C_mu^T C_mu)^-1" + at);
     }
   }
-  // [Q, QKᵀ; KQ, (1 − c)²R] ⪰ 0 ⟺ KQKᵀ ⪯ (1 − c)²R: the torque of K̃η̃ over E_Q(t) leaves the
-  // error's share c of the room (ComputeQProblemConstants).
-  auto ctrl = [&](const AffineMatrix& Qa, const AffineMatrix& KQ, const Mat3& R, double shrink) {
-    AffineMatrix m(9, 9);
+  // [Q, Qk̃_i; k̃_iᵀQ, (1 − c_i)²R̃_ii] ⪰ 0 ⟺ k̃_iᵀQk̃_i ≤ (1 − c_i)²R̃_ii: the torque of k̃_iᵀη̃ over
+  // E_Q(t) leaves axis i's error share c_i of its room (ComputeQProblemConstants).
+  auto ctrl = [&](const AffineMatrix& Qa, const AffineMatrix& KQ, double R_ii, double shrink, int i) {
+    AffineMatrix m(7, 7);
+    const AffineMatrix kQ = KQ.Block(i, 0, 1, 6);
     m.SetBlock(0, 0, Qa);
-    m.SetBlock(0, 6, KQ.transpose());
-    m.SetBlock(6, 0, KQ);
-    m.SetBlock(6, 6, AffineMatrix(Mat3(shrink * R)));
+    m.SetBlock(0, 6, kQ.transpose());
+    m.SetBlock(6, 0, kQ);
+    m.SetBlock(6, 6, AffineMatrix(MatX::Constant(1, 1, shrink * R_ii)));
     return m;
   };
   for (int j = 0; j + 1 < n; ++j) {
@@ -167,20 +168,29 @@ void BuildFixedGainProblem(const FunnelProblem& p, const QProblemInput& in, cons
                                 FixedGainDmi(p, A1, K1, Q0, Qdot, T, m, g, c, j)),
                         dm),
              "decrease condition cross term" + at, rho_dec, j, 0, 6, 2);
-    const double shrink = c.ctrl_shrink[j];
-    if (!(shrink > 0.0)) {
-      throw RunError("synthesis: interval " + std::to_string(j) + ": the perception error's torque K e alone exceeds the "
-                     "torque room R_max (fixed gain): raise constraints.u_max_Nm or lower synthesis.tracking_bandwidth_rad_s");
-    }
     const Mat3& R0 = in.R_max[j];
     const Mat3& R1 = in.R_max[j + 1];
-    // Control slack on the torque block, in units of the room (1 − c)² λmax(R_max).
-    const double rho_u = shrink * std::max(R0.maxCoeff(), R1.maxCoeff());
     const auto ctl = QConstraintFamily::kControl;
-    sink.Lmi(ctl, ctrl(Q0, K0 * Q0, R0, shrink), "control bound K Q_y K^T <= R_max at the start" + at, rho_u, j, 6, 3);
-    sink.Lmi(ctl, ctrl(Q1, K1 * Q1, R1, shrink), "control bound K Q_y K^T <= R_max at the end" + at, rho_u, j, 6, 3);
-    sink.Lmi(ctl, ctrl(0.5 * (Q0 + Q1), 0.5 * (K0 * Q1 + K1 * Q0), Mat3(0.5 * (R0 + R1)), shrink),
-             "control bound K Q_y K^T <= R_max cross term" + at, rho_u, j, 6, 3);
+    const AffineMatrix KQ0 = K0 * Q0, KQ1 = K1 * Q1, KQx = 0.5 * (K0 * Q1 + K1 * Q0);
+    for (int i = 0; i < 3; ++i) {
+      const double shrink = c.ctrl_shrink[j](i);
+      if (!(shrink > 0.0)) {
+        throw RunError("synthesis: interval " + std::to_string(j) + ": the perception error's torque K e alone exceeds the "
+                       "torque room R_max on axis " + std::string(1, "xyz"[i]) +
+                       " (fixed gain): raise constraints.u_max_Nm or lower synthesis.tracking_bandwidth_rad_s");
+      }
+      // Control slack on the axis's entry, in units of (1 − c_i)² λmax(R̃_max), so that one slack
+      // s is the same room s λmax(R̃_max) added to every axis's R̃_ii (diagnosis.cc
+      // SuggestTorque); the tag is the axis.
+      const double rho_u = shrink * std::max(R0.maxCoeff(), R1.maxCoeff());
+      const std::string axis = std::string(" (axis ") + "xyz"[i] + ")";
+      sink.Lmi(ctl, ctrl(Q0, KQ0, R0(i, i), shrink, i), "control bound k_i^T Q k_i <= (1-c_i)^2 R_ii at the start" + axis + at,
+               rho_u, j, 6, 1, i);
+      sink.Lmi(ctl, ctrl(Q1, KQ1, R1(i, i), shrink, i), "control bound k_i^T Q k_i <= (1-c_i)^2 R_ii at the end" + axis + at,
+               rho_u, j, 6, 1, i);
+      sink.Lmi(ctl, ctrl(0.5 * (Q0 + Q1), KQx, 0.5 * (R0(i, i) + R1(i, i)), shrink, i),
+               "control bound k_i^T Q k_i <= (1-c_i)^2 R_ii cross term" + axis + at, rho_u, j, 6, 1, i);
+    }
   }
   AddExitAndObjective(p, in, sink, *Qv);
 }

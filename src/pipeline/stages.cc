@@ -97,7 +97,7 @@ StageRunner MakeStageRunner() {
          .conditional = {{.when = [](const Scenario& s) { return s.synthesis.design_flights > 0; },
                           .sections = {"target", "render", "gyro", "verify"},
                           .upstream = {"train"}}},
-         .code_version = "16"});
+         .code_version = "17"});
   // Vision in the loop renders images and runs the CNN of the train stage; [controller]: the
   // uncertified tracking law flown on the same estimates beside the certified one.
   AddOnChosenKernels(r, {.name = "verify",
@@ -109,7 +109,7 @@ StageRunner MakeStageRunner() {
          .conditional = {{.when = [](const Scenario& s) { return s.verify.vision_runs > 0; },
                           .sections = {"target", "render", "gyro", "controller"},
                           .upstream = {"train"}}},
-         .code_version = "11"});
+         .code_version = "12"});
   AddOnChosenKernels(r, {.name = "report",
          .sections = {"orbit", "relative_orbit", "target", "ego", "camera", "horizon", "constraints", "render",
                       "scaling", "synthesis", "synthetic_error", "seeds"},

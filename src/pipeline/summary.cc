@@ -193,7 +193,7 @@ void PrintRunSummary(const fs::path& dir) {
     std::printf("  certificate: %s; verify %s\n", v["certified"].get<bool>() ? "HOLDS" : "DOES NOT HOLD",
                 v["passed"].get<bool>() ? "passed (exit 0)" : "FAILED (exit 1)");
     for (const auto& [name, mc] : v["monte_carlo"].items()) {
-      std::printf("  Monte Carlo (%s%s): %d runs, %.1f %% stayed in the funnel, %.1f %% control in E_Rmax", name.c_str(),
+      std::printf("  Monte Carlo (%s%s): %d runs, %.1f %% stayed in the funnel, %.1f %% control in R_max", name.c_str(),
                   mc.value("certified_law", true) ? "" : ", uncertified law",
                   mc.value("runs", 0), 100.0 * mc.value("fraction_in_funnel", 0.0),
                   100.0 * mc.value("fraction_control_in_Rmax", 0.0));

@@ -47,7 +47,7 @@ perception::PoseNet LoadVisionModel(const RunContext& ctx) {
 }
 
 void PrintCampaign(const verify::MonteCarloResult& mc) {
-  std::printf("  Monte Carlo '%s' (%d runs, frames at %g Hz): %.1f %% in the funnel, %.1f %% control in E_Rmax, worst max V %.4f, "
+  std::printf("  Monte Carlo '%s' (%d runs, frames at %g Hz): %.1f %% in the funnel, %.1f %% control in R_max, worst max V %.4f, "
               "terminal pointing error median %.4f deg, p95 %.4f deg, max %.4f deg, peak torque %.4f N m, %.1f s\n"
               "    peak |omega_i| %.3e / %.3e / %.3e rad/s (%d runs above the rate limit); target at most %.3f deg off the "
               "boresight, field-of-view constraint max %+.3e (%d runs left the field of view)\n",
@@ -368,7 +368,7 @@ int RunVerifyStage(const RunContext& ctx) {
   if (!ctx.quiet) PrintVerification(ctx, record, checks.gain_note, errors, premises, map.has_value(), vision_contained, clock.Seconds());
   if (certified && !vision_contained) {
     const verify::MonteCarloResult& vis = campaigns[1];
-    spdlog::error("verify: vision in the loop: {:.1f} % of {} runs stayed in the funnel, {:.1f} % control in E_Rmax, peak "
+    spdlog::error("verify: vision in the loop: {:.1f} % of {} runs stayed in the funnel, {:.1f} % control in R_max, peak "
                   "torque {:.3f} N m (the certificate itself holds); first failure: {}",
                   100 * vis.fraction_in_funnel, vis.runs, 100 * vis.fraction_control_in_Rmax, vis.max_torque_Nm,
                   vis.failures.empty() ? "torque limit" : vis.failures.front());

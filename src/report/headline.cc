@@ -94,7 +94,7 @@ double AddCampaignRows(const verify::MonteCarloResult& c, std::vector<HtmlRow>* 
   const std::string& name = c.campaign;
   const std::string w = "verify.json.monte_carlo." + name;
   H.push_back({"Monte Carlo '" + name + "': runs in the funnel",
-               Pct(c.fraction_in_funnel) + " of " + std::to_string(c.runs) + " (control in E_Rmax: " +
+               Pct(c.fraction_in_funnel) + " of " + std::to_string(c.runs) + " (control in R_max: " +
                    Pct(c.fraction_control_in_Rmax) + ", worst max V " + Fmt("%.4f", c.worst_max_V) + ")",
                w});
   H.push_back({"Monte Carlo '" + name + "': terminal pointing error",

@@ -234,12 +234,14 @@ void ClosedLoop::CheckControl(LoopRun* run, double t, const Vec3& u) const {
   const int j = p_.IntervalAt(t, &sg);
   const Mat3 R = FirstOrderHold(R_max_[j], R_max_[j + 1], sg);
   const Vec3 xi_s = p_.Du() * (u - p_.nominal().Torque(t));
-  const double cval = xi_s.dot(R.inverse() * xi_s);
+  // Each axis within its room, ξ̃_i² ≤ R̃_ii(t) (the box the fixed gain's control condition proves,
+  // and that E_Rmax ⊂ box of the LMI gain implies; docs/theory.md § Fixed-gain funnel).
+  const double cval = xi_s.cwiseAbs2().cwiseQuotient(R.diagonal()).maxCoeff();
   run->max_c = std::max(run->max_c, cval);
   if (!(cval <= 1.0 + 1e-6) && run->in_control) {
     run->in_control = false;
     if (run->why.empty()) {
-      run->why = "run " + std::to_string(run->index) + ": control left E_Rmax at t = " + std::to_string(t) + " s";
+      run->why = "run " + std::to_string(run->index) + ": control left R_max at t = " + std::to_string(t) + " s";
     }
   }
   run->max_torque = std::max(run->max_torque, u.cwiseAbs().maxCoeff());

@@ -168,7 +168,7 @@ ProvenanceCheck CheckFunnelProvenance(const funnel::FunnelProblem& p, const funn
     cmp.Scalar(w + "hold.s", fh.s, rh.s);
     cmp.Scalar(w + "hold.l", fh.l, rh.l);
     if (!p.fixed_gain()) continue;
-    cmp.Scalar(w + "ctrl_shrink", fc.ctrl_shrink[k], rc.ctrl_shrink[k]);
+    for (int i = 0; i < 3; ++i) cmp.Scalar(w + "ctrl_shrink[" + std::to_string(i) + "]", fc.ctrl_shrink[k](i), rc.ctrl_shrink[k](i));
     for (int c = 0; c < errormodel::kNumErrorChannels; ++c) {
       const std::string wc = w + "error_channels." + errormodel::ErrorChannelName(c) + ".";
       const auto& ch = o.at("error_channels").at(errormodel::ErrorChannelName(c));

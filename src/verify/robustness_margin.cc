@@ -132,8 +132,8 @@ std::optional<std::string> IntervalCheck::FixedGainFailure() const {
   const Mat3 &R0 = R_max[j], &R1 = R_max[j + 1];
   sdp::Program prog;
   // The control condition has no multiplier: its three Bernstein coefficients, evaluated.
-  const double shrink = c.ctrl_shrink[j];
-  if (!(shrink > 0.0)) return "control bound" + at + ": the error's torque alone exceeds the room";
+  const Vec3& shrink = c.ctrl_shrink[j];
+  if (!(shrink.minCoeff() > 0.0)) return "control bound" + at + ": the error's torque alone exceeds the room";
   const MatX &K0 = p.nodes()[j].K_fixed, &K1 = p.nodes()[j + 1].K_fixed;
   if (!(internal::FixedGainControlProofMargin(Q0, Q1, K0, K1, R0, R1, shrink) > 0.0)) {
     return "control bound" + at;

@@ -51,7 +51,7 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
   conds[kVertexDecrease].name = "decrease condition at the interval vertices, proved with rounding (every t)";
   if (p.fixed_gain()) {  // docs/theory.md § Fixed-gain funnel
     conds[kLowerBound].name = "lower bound Q - mu (C_mu' C_mu)^-1 > 0 (proved at the nodes, every t)";
-    conds[kControlBound].name = "control bound [Q, Q K'; K Q, (1-c)^2 R_max] > 0 (proved on its Bernstein coefficients, every t)";
+    conds[kControlBound].name = "control bound [Q, Q k_i; k_i' Q, (1-c_i)^2 R_max,ii] > 0 per axis (proved on its Bernstein coefficients, every t)";
     conds[kGainBound].name = "gain (fixed schedule: data of the certificate, not bounded)";
     conds[kMultiplierRows].name = "multiplier rows min_c(mu lambda_c - R_c alpha_c) (exact lower bound)";
   }
@@ -138,8 +138,8 @@ DenseCheckResult DenseCertificateCheck(const funnel::FunnelProblem& p, const fun
       upd(kGainBound, psd(gain, gain_abs, 4), tk);
     }
     if (p.fixed_gain()) {
-      // [Q(s), Q(s)K(s)ᵀ; K(s)Q(s), (1−c)²R(s)] on its Bernstein coefficients, (1 − c)² the
-      // interval's ctrl_shrink; t_worst the coefficient's end or middle.
+      // [Q(s), Q(s)k_i(s); k_i(s)ᵀQ(s), (1−c_i)²R_ii(s)] per axis on its Bernstein coefficients,
+      // (1 − c_i)² the interval's ctrl_shrink; t_worst the coefficient's end or middle.
       int where = 0;
       const double margin = internal::FixedGainControlProofMargin(sol.Q[j], sol.Q[j + 1], p.nodes()[j].K_fixed, p.nodes()[j + 1].K_fixed,
                                                                   R_max[j], R_max[j + 1], c.ctrl_shrink[j], &where);
@@ -229,6 +229,9 @@ MonteCarloResult RunModelMonteCarlo(const funnel::FunnelProblem& p, const funnel
   Progress progress("verify: Monte Carlo", share.count());
   std::mutex progress_mutex;  // Progress is not thread-safe
   std::atomic<int> done{0};
+  // Errors on the bound the funnel is proved for: the calibrated one × synthesis.error_margin
+  // (the bounds' own margins are already in p's error profile).
+  const double scale = sol.constants.error_scale;
   ParallelFor(share.count(), opt.threads, [&](int i) {
     const int r = share.run(i);
     std::mt19937_64 rng = loop.RunRng(r);
@@ -253,7 +256,7 @@ MonteCarloResult RunModelMonteCarlo(const funnel::FunnelProblem& p, const funnel
           if (!worst_case)
             for (int i = 0; i < d.size(); ++i) d[i] = n01(rng);
           if (d.norm() < 1e-300) d = VecX::Unit(Pc.rows(), 0);
-          e_s += Pc.transpose() * ((iv.s_c[c] * st.eta_s.norm() + iv.l_c[c]) * d.normalized());
+          e_s += Pc.transpose() * (scale * (iv.s_c[c] * st.eta_s.norm() + iv.l_c[c]) * d.normalized());
         }
       } else {
         // Perception error on the bound ‖ẽ‖ = s‖η̃‖ + l.
@@ -263,7 +266,7 @@ MonteCarloResult RunModelMonteCarlo(const funnel::FunnelProblem& p, const funnel
         } else {
           for (int i = 0; i < 6; ++i) dir[i] = n01(rng);
         }
-        e_s = (iv.s * st.eta_s.norm() + iv.l) * dir.normalized();
+        e_s = scale * (iv.s * st.eta_s.norm() + iv.l) * dir.normalized();
       }
       loop.Apply(&ro, st, st.eta_s + e_s);
     }

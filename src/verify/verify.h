@@ -178,7 +178,7 @@ struct MonteCarloResult {
   double fraction_in_funnel = 0.0;
   double fraction_control_in_Rmax = 0.0;
   double worst_max_V = 0.0;          ///< max over runs of max_t V(η(t)) (≤ 1 inside)
-  double worst_max_control = 0.0;    ///< max over runs of max_t ξᵀ R_max⁻¹ ξ
+  double worst_max_control = 0.0;    ///< max over runs, times and axes of ξ̃_i² / R̃_max,ii(t)
   double max_torque_Nm = 0.0;        ///< max over runs and axes of |u_i| (the torque limit)
   double max_rate_rad_s = 0.0;       ///< max over runs, steps and axes of |ω_i| (constraints.omega_max_rad_s)
   double max_off_boresight_deg = 0.0;  ///< max over runs and steps of the target's angle off the boresight

@@ -65,7 +65,7 @@ json GoodFunnelJson() {
   for (int i = 0; i < 3; ++i) {
     for (const char* k : {"sigma_BN", "omega_BN_B", "u_B"}) nominal[k].push_back(Vector(3, 0.0));
   }
-  return {{"format", "rcvs.funnel/2"}, {"coordinates", "physical and scaled"}, {"inertia", Matrix(3, 3, 10.0)},
+  return {{"format", "rcvs.funnel/3"}, {"coordinates", "physical and scaled"}, {"inertia", Matrix(3, 3, 10.0)},
           {"scaling", Vector(6, 1.0)}, {"control_scaling", Vector(3, 1.0)}, {"C_mu", Matrix(6, 6, 1.0)},
           {"nonlinearity_channel", "full"}, {"gain_schedule", "lmi"}, {"terminal_pointing_deg", 5.0},
           {"E", Matrix(6, 3, 1.0)}, {"F", Matrix(3, 6, 1.0)}, {"G", Matrix(6, 6, 1.0)}, {"G_tilde", Matrix(6, 6, 1.0)},
@@ -134,8 +134,8 @@ TEST(FunnelRecord, NamesAMissingOrMistypedField) {
   j["nodes"][1]["t"] = 0.0;
   EXPECT_EQ(InputErrorOf(j), "runs/x/funnel.json: nodes[1].t: node times must increase");
   j = GoodFunnelJson();
-  j["format"] = "rcvs.funnel/3";
-  EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: format is \"rcvs.funnel/3\", expected \"rcvs.funnel/2\"", 0), 0u);
+  j["format"] = "rcvs.funnel/2";  // the format before the control condition was per axis
+  EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: format is \"rcvs.funnel/2\", expected \"rcvs.funnel/3\"", 0), 0u);
   j = GoodFunnelJson();
   j["kappa_history"][0]["status"] = "pdOPT";  // SDPA's own phase name, not a solver status
   EXPECT_EQ(InputErrorOf(j).rfind("runs/x/funnel.json: kappa_history[0].status: 'pdOPT' is not a solver status (", 0), 0u)
@@ -180,13 +180,13 @@ TEST(FunnelRecord, TheFailureRecordIsReadAsAnInfeasibleBaseline) {
   EXPECT_EQ(u.error_model, "synthetic");
   EXPECT_EQ(u.uniform_s, 0.2);
   EXPECT_EQ(u.uniform_l, 0.03);
-  EXPECT_EQ(fail.dump(1), json({{"format", "rcvs.funnel/2"}, {"converged", false}, {"message", "infeasible"},
+  EXPECT_EQ(fail.dump(1), json({{"format", "rcvs.funnel/3"}, {"converged", false}, {"message", "infeasible"},
                                 {"error_model", "synthetic"}, {"uniform_s", 0.2}, {"uniform_l", 0.03},
                                 {"nodes", json::array()}}).dump(1));
 }
 
 TEST(FunnelRecord, AcceptsAnInfeasibleBaselineOnlyWhenAllowed) {
-  const json fail = {{"format", "rcvs.funnel/2"}, {"converged", false}, {"message", "infeasible"}, {"error_model", "synthetic"},
+  const json fail = {{"format", "rcvs.funnel/3"}, {"converged", false}, {"message", "infeasible"}, {"error_model", "synthetic"},
                      {"uniform_s", 0.2}, {"uniform_l", 0.03}, {"nodes", json::array()}};
   const FunnelRecord u = FunnelRecordFromJson(fail, "funnel_uniform.json", /*allow_infeasible=*/true);
   EXPECT_FALSE(u.HasNodes());

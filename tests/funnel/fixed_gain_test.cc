@@ -219,7 +219,7 @@ TEST(FixedGainFunnel, DecreaseMatrixIsTheBernsteinCombinationOfTheThreeVertices)
 
 // The S-procedure, sampled: on ∂E_Q(t) outside the μ-region, with every channel's error on its
 // own bound (random directions and the direction that maximises V̇) and the true remainder, V̇ ≤ −λ_V V;
-// and the torque K̃(η̃ + ẽ) stays in E_Rmax.
+// and the torque K̃(η̃ + ẽ) stays in R_max's box on each axis, also in each axis's worst case.
 TEST(FixedGainFunnel, SampledVdotAndTorqueRespectTheCertificateWithEveryChannelOnItsBound) {
   const auto& c = Small();
   ASSERT_TRUE(c.syn.converged);
@@ -256,9 +256,24 @@ TEST(FixedGainFunnel, SampledVdotAndTorqueRespectTheCertificateWithEveryChannelO
     const double V = eta.dot(Qi * eta);
     const double Vdot = 2.0 * eta.dot(Qi * etadot) - eta.dot(Qi * Qdot * Qi * eta);
     EXPECT_LE(Vdot, -sol.constants.lambda_V * V + 1e-7) << "t = " << t;
-    const Vec3 xi = K * (eta + e);
+    // The torque, axis by axis (the box the control condition proves): on this η̃ with this
+    // error, and on the axis's own worst case, η̃ = Qk_i/√(k_iᵀQk_i) on ∂E_Q(t) and each channel's
+    // error on its bound along P_c k_i.
     const Mat3 R = (1 - sg) * c.syn.original[j].R_max + sg * c.syn.original[j + 1].R_max;
-    EXPECT_LE(xi.dot(R.inverse() * xi), 1.0 + 1e-7) << "t = " << t;
+    const Vec3 xi = K * (eta + e);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LE(xi(i) * xi(i), R(i, i) * (1.0 + 1e-7)) << "t = " << t << " axis " << i;
+      const Vec6 k_i = K.row(i).transpose();
+      const Vec6 eta_i = Q * k_i / std::sqrt(k_i.dot(Q * k_i));
+      Vec6 e_i = Vec6::Zero();
+      for (int ch = 0; ch < 3; ++ch) {
+        const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch));
+        const VecX d = Pc * k_i;
+        if (d.norm() > 0.0) e_i += Pc.transpose() * ((iv.s_c[ch] * eta_i.norm() + iv.l_c[ch]) * d.normalized());
+      }
+      const double torque_i = k_i.dot(eta_i + e_i);
+      EXPECT_LE(torque_i * torque_i, R(i, i) * (1.0 + 1e-7)) << "t = " << t << " axis " << i << " (its worst case)";
+    }
     ++checked;
   }
   EXPECT_GT(checked, 1000);
@@ -282,7 +297,7 @@ TEST(FixedGainFunnel, VerifiesAndTheCertificateFileRoundTrips) {
       EXPECT_DOUBLE_EQ(back.multipliers[k].alpha_c[ch], c.syn.solution.multipliers[k].alpha_c[ch]);
       EXPECT_DOUBLE_EQ(back.constants.s_qc[k][ch], c.syn.solution.constants.s_qc[k][ch]);
     }
-    EXPECT_DOUBLE_EQ(back.constants.ctrl_shrink[k], c.syn.solution.constants.ctrl_shrink[k]);
+    for (int i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(back.constants.ctrl_shrink[k](i), c.syn.solution.constants.ctrl_shrink[k](i));
   }
   EXPECT_TRUE(verify::DenseCertificateCheck(p, back, c.syn.bound, R_max, 10).holds);
   // The law the certificate states is the FOH of K between nodes, also after the round trip.

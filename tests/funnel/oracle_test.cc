@@ -142,7 +142,8 @@ TEST(QProblemConstantsOracle, FixedGainChannelConstantsAndTheTorqueShareAreTheFo
   const VaryingErrorsSmall a;
   const FunnelProblem p(a.s, a.nominal, a.errors, NonlinearityChannel::kDirect, GainSource::kTracking);
   QProblemInput in = RandomInput(p, rng);
-  for (int k = 0; k < p.num_nodes(); ++k) in.R_max[k] = (0.5 + 0.1 * k) * Mat3::Identity();
+  // A room of its own per axis and node, so that each axis's share uses its own R_ii.
+  for (int k = 0; k < p.num_nodes(); ++k) in.R_max[k] = Vec3(0.5 + 0.1 * k, 0.9 - 0.05 * k, 0.7 + 0.02 * k).asDiagonal();
   const QProblemConstants c = ComputeQProblemConstants(p, in);
   const auto& syn = p.scenario().synthesis;
   ASSERT_TRUE(p.fixed_gain());
@@ -152,6 +153,7 @@ TEST(QProblemConstantsOracle, FixedGainChannelConstantsAndTheTorqueShareAreTheFo
     const double q_lo = syn.q_lo_fraction * std::min(LambdaMin(in.bound[j]), LambdaMin(in.bound[j + 1]));
     const double r_min = std::min(in.R_max[j].eigenvalues().real().minCoeff(), in.R_max[j + 1].eigenvalues().real().minCoeff());
     double rho2 = 0.0, share = 0.0;
+    Vec3 share_axis = Vec3::Zero();
     for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
       const double sc = h.s_c[ch], lc = h.l_c[ch];
       ASSERT_GT(lc, 0.0) << "interval " << j << " channel " << ch;
@@ -164,10 +166,24 @@ TEST(QProblemConstantsOracle, FixedGainChannelConstantsAndTheTorqueShareAreTheFo
       const MatX Pt = p.intervals()[j].basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
       auto norm2 = [](const MatX& M) { return Eigen::JacobiSVD<MatX>(M).singularValues()(0); };
       share += std::max(norm2(p.nodes()[j].K_fixed * Pt), norm2(p.nodes()[j + 1].K_fixed * Pt)) * rho_c;
+      for (int i = 0; i < 3; ++i) {
+        const double k0 = std::sqrt((Pt.transpose() * p.nodes()[j].K_fixed.row(i).transpose()).squaredNorm());
+        const double k1 = std::sqrt((Pt.transpose() * p.nodes()[j + 1].K_fixed.row(i).transpose()).squaredNorm());
+        share_axis(i) += std::max(k0, k1) * rho_c;
+      }
     }
+    for (int i = 0; i < 3; ++i) {
+      // Axis i: c_i = Σ_c max_nodes ‖P_c k_i‖ ρ_c / √min_nodes R_ii.
+      const double frac_i = share_axis(i) / std::sqrt(std::min(in.R_max[j](i, i), in.R_max[j + 1](i, i)));
+      ASSERT_LT(frac_i, 1.0) << "interval " << j << " axis " << i << ": the torque share must leave room";
+      EXPECT_NEAR(c.ctrl_shrink[j](i), (1 - frac_i) * (1 - frac_i), 1e-12) << "interval " << j << " axis " << i;
+    }
+    // Dominance over the one matrix condition K̃QK̃ᵀ ⪯ (1 − c)²R̃ (c with the operator norms and
+    // λmin(R̃)): c_i ≤ c, and its diagonal is each axis's condition with (1 − c)² ≤ (1 − c_i)².
     const double frac = share / std::sqrt(r_min);
-    ASSERT_LT(frac, 1.0) << "interval " << j << ": the torque share must leave room";
-    EXPECT_NEAR(c.ctrl_shrink[j], (1 - frac) * (1 - frac), 1e-12) << "interval " << j;
+    ASSERT_LT(frac, 1.0) << "interval " << j;
+    for (int i = 0; i < 3; ++i) EXPECT_GE(c.ctrl_shrink[j](i), (1 - frac) * (1 - frac) - 1e-15) << "interval " << j;
+    EXPECT_GT(c.ctrl_shrink[j].maxCoeff(), (1 - frac) * (1 - frac) + 1e-3) << "interval " << j << ": the axes' rooms differ";
     EXPECT_NEAR(c.beta_interval[j], std::sqrt(rho2) / std::sqrt(q_lo), 1e-12 * c.beta_interval[j]) << "interval " << j;
   }
 }

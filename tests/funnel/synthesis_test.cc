@@ -72,7 +72,7 @@ TEST(GammaIteration, CertificateRoundTripsThroughFunnelJson) {
   const auto& syn = DefaultSynthesis(F());
   ASSERT_TRUE(syn.converged);
   const auto j = nlohmann::json::parse(FunnelToJson(F().p, syn, F().nom).dump());
-  EXPECT_EQ(j["format"], "rcvs.funnel/2");
+  EXPECT_EQ(j["format"], "rcvs.funnel/3");
   EXPECT_EQ(j["nodes"].size(), 26u);
   const QProblemSolution back = FunnelSolutionFromJson(F().p, j, "test");
   for (size_t k = 0; k < back.Q.size(); ++k) {

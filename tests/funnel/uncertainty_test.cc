@@ -213,6 +213,7 @@ TEST(Uncertainty, TheInputChannelsOwnMultipliersAreSolvedProvedAndRecorded) {
   for (const auto& b : syn.original) in.R_max.push_back(b.R_max);
   in.gamma = sol.gamma;
   in.offset_budget = sol.constants.offset_budget;
+  in.error_scale = sol.constants.error_scale;  // synthesis.error_margin
   for (const RemainderBound& rb : RigorousRemainderBound(p, syn.bound, 0.0)) in.defect.push_back(rb.offset());
   const QProblemConstants rc = ComputeQProblemConstants(p, in);
   for (size_t j = 0; j < sol.gamma.size(); ++j) {

@@ -165,7 +165,7 @@ std::vector<Case> Corpus() {
        },
        "verify", "funnel.json: is a directory, not a file"},
       {"funnel_wrong_version", Edit("funnel.json", [](json& j) { j["format"] = "rcvs.funnel/1"; }), "verify",
-       "funnel.json: format is \"rcvs.funnel/1\", expected \"rcvs.funnel/2\""},
+       "funnel.json: format is \"rcvs.funnel/1\", expected \"rcvs.funnel/3\""},
       {"funnel_formulation_unknown", Edit("funnel.json", [](json& j) { j["formulation"] = "quantum"; }), "verify",
        "funnel.json: formulation: 'quantum' is not one of"},
       {"funnel_node_Y_missing", Edit("funnel.json", [](json& j) { j["nodes"][5].erase("Y"); }), "verify",
@@ -177,7 +177,7 @@ std::vector<Case> Corpus() {
       {"funnel_mu_mistyped", Edit("funnel.json", [](json& j) { j["mu"] = "fast"; }), "report", "funnel.json: mu: not a number"},
       {"funnel_is_an_array", Edit("funnel.json", [](json& j) { j = json::array({j}); }), "verify",
        "funnel.json: format: missing (the file is an array, not an object)"},
-      {"funnel_is_a_string", Edit("funnel.json", [](json& j) { j = "rcvs.funnel/2"; }), "verify",
+      {"funnel_is_a_string", Edit("funnel.json", [](json& j) { j = "rcvs.funnel/3"; }), "verify",
        "funnel.json: format: missing (the file is a string, not an object)"},
       // Fields verification itself does not read are type-checked all the same (CheckFunnelJson).
       {"funnel_node_t_mistyped", Edit("funnel.json", [](json& j) { j["nodes"][3]["t"] = "6.0"; }), "verify",

@@ -46,7 +46,7 @@ class FunnelTest(unittest.TestCase):
         self.assertEqual(f.t0, 0.0)
         self.assertEqual(f.tf, self.scenario.horizon.duration_s)
         self.assertTrue(f.converged)
-        self.assertEqual(f.data["format"], "rcvs.funnel/2")
+        self.assertEqual(f.data["format"], "rcvs.funnel/3")
         Q = f.Q(f.times)
         self.assertEqual(Q.shape, (11, 6, 6))
         np.testing.assert_allclose(Q, self.node_Q, rtol=1e-13, atol=0)

@@ -277,7 +277,7 @@ TEST_F(ReportTest, InfeasibleUniformBaselineIsReportedAndThePageBuilt) {
   ASSERT_EQ(run_.status, 0) << run_.out;
   const fs::path d = CopyRun("uniform_infeasible");
   std::ofstream(d / "funnel_uniform.json")
-      << R"({"format": "rcvs.funnel/2", "converged": false, "message": "infeasible even without model nonlinearity",
+      << R"({"format": "rcvs.funnel/3", "converged": false, "message": "infeasible even without model nonlinearity",
              "error_model": "synthetic+uniform", "uniform_s": 0.7, "uniform_l": 0.05, "nodes": []})";
   const CmdResult r = Rcvs("report --force" + Scenario() + " --out " + d.string());
   ASSERT_EQ(r.status, 0) << r.out;
@@ -287,7 +287,7 @@ TEST_F(ReportTest, InfeasibleUniformBaselineIsReportedAndThePageBuilt) {
   EXPECT_TRUE(fs::exists(d / "report" / "fig_funnel_vs_uniform.png"));
   // A uniform file that claims convergence but has no nodes is still malformed.
   std::ofstream(d / "funnel_uniform.json")
-      << R"({"format": "rcvs.funnel/2", "converged": true, "message": "", "error_model": "x", "nodes": []})";
+      << R"({"format": "rcvs.funnel/3", "converged": true, "message": "", "error_model": "x", "nodes": []})";
   const CmdResult bad = Rcvs("report --force" + Scenario() + " --out " + d.string());
   EXPECT_EQ(bad.status, 2) << bad.out;
 }

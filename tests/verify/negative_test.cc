@@ -3,7 +3,7 @@
 // (a small horizon synthesised by SDPA) and must be the one condition rejected, at the interval
 // or node that was broken; the γ re-check must refuse a γ below the remainder and a gain above
 // k̄; the Monte Carlo must see a run leave a shrunken funnel and a control leave a shrunken
-// E_Rmax at the step an independent evaluation of V and ξ̃ᵀR̃⁻¹ξ̃ on the recorded trajectory
+// R_max at the step an independent evaluation of V and max_i ξ̃_i²/R̃_ii on the recorded trajectory
 // says, start half its runs on ∂E_Q(t0) (V(0) ≈ 1), and draw worst-case errors of magnitude
 // s‖η̃‖ + l in the direction that maximises V̇ — the applied torque is recomputed from the
 // recorded state.  Along the certified runs V̇ + λ_V V ≤ 0 is evaluated on the true dynamics.
@@ -319,7 +319,7 @@ Mat63 ScaledInputMatrix(const Scenario& s) {
   return B;
 }
 
-// "run r left the funnel at t = X s (V = ...)" / "run r: control left E_Rmax at t = X s" → X.
+// "run r left the funnel at t = X s (V = ...)" / "run r: control left R_max at t = X s" → X.
 double FailureTime(const std::string& why) {
   const size_t at = why.find("at t = ");
   return at == std::string::npos ? NAN : std::stod(why.substr(at + 7));
@@ -375,7 +375,8 @@ TEST(NegativeMonteCarlo, WorstCaseErrorsHaveTheBoundsMagnitudeInTheDirectionThat
     const Mat6 Qinv = Foh(c.syn.solution.Q, smp.t, T).inverse();
     const MatX K = Foh(c.syn.solution.Y, smp.t, T) * Qinv;
     const Vec6 d = (B * K).transpose() * (Qinv * eta_s);
-    const Vec6 e_s = (s0 * eta_s.norm() + l0) * d.normalized();
+    // On the bound the funnel is proved for: the calibrated one × error_margin.
+    const Vec6 e_s = c.syn.solution.constants.error_scale * (s0 * eta_s.norm() + l0) * d.normalized();
     const Vec3 u = c.p->nominal().Torque(smp.t) + u_max * (K * (eta_s + e_s));
     worst = std::max(worst, (u - smp.u_B).norm() / (1.0 + u.norm()));
     max_harm = std::max(max_harm, (Qinv * eta_s).dot(B * (K * e_s)));  // the error's share of V̇/2
@@ -398,7 +399,10 @@ TEST(NegativeMonteCarlo, FixedGainWorstCaseErrorsPutEveryChannelOnItsOwnBound) {
   ASSERT_TRUE(p.fixed_gain());
   MonteCarloOptions o = Recorded(3);
   o.worst_case_fraction = 1.0;
-  const MonteCarloResult mc = RunModelMonteCarlo(p, c.syn.solution, c.R_max, o);
+  // The errors are on the bound the funnel is proved for: the calibrated one × error_margin.
+  funnel::QProblemSolution sol = c.syn.solution;
+  sol.constants.error_scale = 1.25;
+  const MonteCarloResult mc = RunModelMonteCarlo(p, sol, c.R_max, o);
   const Mat6 D = ScaleD(c.s);
   const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm;
   const Mat63 B = ScaledInputMatrix(c.s);
@@ -416,7 +420,7 @@ TEST(NegativeMonteCarlo, FixedGainWorstCaseErrorsPutEveryChannelOnItsOwnBound) {
     Vec6 e_s = Vec6::Zero();
     for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
       const MatX Pc = iv.basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch));
-      e_s += Pc.transpose() * ((iv.s_c[ch] * eta_s.norm() + iv.l_c[ch]) * VecX(Pc * d).normalized());
+      e_s += Pc.transpose() * (1.25 * (iv.s_c[ch] * eta_s.norm() + iv.l_c[ch]) * VecX(Pc * d).normalized());
       offsets = std::max(offsets, iv.l_c[ch]);
     }
     const Vec3 u = c.p->nominal().Torque(smp.t) + u_max * (K * (eta_s + e_s));
@@ -466,18 +470,18 @@ TEST(NegativeMonteCarlo, ARunLeavingAShrunkenFunnelIsReportedAtTheStepItLeaves) 
   }
 }
 
-// E_Rmax shrunk after t = 20 s (to half the certified runs' largest ξ̃ᵀR̃⁻¹ξ̃ there): the
-// control check reports each run at the first step where ξ̃ᵀR̃(t)⁻¹ξ̃ > 1 + 1e-6 with
+// R_max shrunk after t = 20 s (to half the certified runs' largest max_i ξ̃_i²/R̃_ii there): the
+// control check reports each run at the first step where max_i ξ̃_i²/R̃_ii(t) > 1 + 1e-6 with
 // ξ̃ = D_u(u − ū(t)) from the recorded torque.  A command with |uᵢ| > u_max (a gain ×30 from
-// t = 20 s) is outside E_Rmax and its peak is the one recorded.
-TEST(NegativeMonteCarlo, AControlLeavingAShrunkenEllipsoidAndATorqueAboveTheLimitAreReported) {
+// t = 20 s) is outside R_max and its peak is the one recorded.
+TEST(NegativeMonteCarlo, AControlLeavingAShrunkenRoomAndATorqueAboveTheLimitAreReported) {
   const Certified& c = Small();
   const double T = c.s.horizon.duration_s, u_max = c.s.constraints.u_max_Nm;
   MonteCarloOptions o = Recorded(8);
   o.worst_case_fraction = 1.0;  // smooth commands: the crossing is resolved step by step
   auto control_value = [&](const McTrajectorySample& smp, const std::vector<Mat3>& R) {
     const Vec3 xi_s = (smp.u_B - c.p->nominal().Torque(smp.t)) / u_max;
-    return xi_s.dot(Foh(R, smp.t, T).inverse() * xi_s);
+    return xi_s.cwiseAbs2().cwiseQuotient(Foh(R, smp.t, T).diagonal()).maxCoeff();
   };
   double all_max = 0.0, late_max = 0.0;
   for (const auto& smp : RunModelMonteCarlo(*c.p, c.syn.solution, c.R_max, o).trajectories) {
@@ -487,7 +491,7 @@ TEST(NegativeMonteCarlo, AControlLeavingAShrunkenEllipsoidAndATorqueAboveTheLimi
   }
   ASSERT_GT(late_max, 0.0);
   // Room 2× the largest command up to t_2, then down to half the late commands at t_3: the
-  // ellipsoid closes on the commands over a whole interval, not within one step.
+  // room closes on the commands over a whole interval, not within one step.
   std::vector<Mat3> R = c.R_max;
   for (int k = 0; k < c.p->num_nodes(); ++k) R[k] *= k <= 2 ? 2.0 * all_max : 0.5 * late_max;
   const MonteCarloResult mc = RunModelMonteCarlo(*c.p, c.syn.solution, R, o);
@@ -500,15 +504,15 @@ TEST(NegativeMonteCarlo, AControlLeavingAShrunkenEllipsoidAndATorqueAboveTheLimi
       c_at_exit[smp.run] = cval;
     }
   }
-  ASSERT_FALSE(first_exit.empty()) << "no control left the shrunken ellipsoid";
+  ASSERT_FALSE(first_exit.empty()) << "no control left the shrunken room";
   EXPECT_NEAR(mc.fraction_control_in_Rmax, 1.0 - first_exit.size() / 8.0, 1e-12);
   EXPECT_EQ(mc.fraction_in_funnel, 1.0);
   EXPECT_EQ(mc.failures.size(), first_exit.size());
   for (const auto& why : mc.failures) {
     const int r = FailureRun(why);
     ASSERT_TRUE(first_exit.count(r)) << why;
-    EXPECT_NE(why.find("control left E_Rmax"), std::string::npos) << why;
-    // The check and this recomputation evaluate the same ξ̃ᵀR̃⁻¹ξ̃ along other rounding paths
+    EXPECT_NE(why.find("control left R_max"), std::string::npos) << why;
+    // The check and this recomputation evaluate the same max_i ξ̃_i²/R̃_ii along other rounding paths
     // (D_u(u − ū) against (u − ū)/u_max, R̃ interpolated per interval against Foh), so a step
     // whose value sits on the threshold 1 + 1e-6 may be flagged by one and not the other: the
     // reported time is that step or the previous recorded one.
@@ -523,9 +527,9 @@ TEST(NegativeMonteCarlo, AControlLeavingAShrunkenEllipsoidAndATorqueAboveTheLimi
   const MonteCarloResult big = RunModelMonteCarlo(*c.p, hard, c.R_max, Recorded(4));
   double peak = 0.0;
   for (const auto& smp : big.trajectories) peak = std::max(peak, smp.u_B.cwiseAbs().maxCoeff());
-  // The torque limit itself is checked on max_torque_Nm (`verify` requires ≤ u_max): E_Rmax is
+  // The torque limit itself is checked on max_torque_Nm (`verify` requires ≤ u_max): R_max is
   // the FOH of its nodes and does not follow ū(t) between them (docs/theory.md § Feasibility),
-  // so a command can leave the box while its ξ̃ is still inside the interpolated ellipsoid.
+  // so a command can leave the box while its ξ̃ is still inside the interpolated room.
   EXPECT_GT(peak, u_max);
   EXPECT_EQ(big.max_torque_Nm, peak);
 }
@@ -547,7 +551,7 @@ TEST(NegativeMonteCarlo, TheCertifiedRunsDecreaseVAtLeastAtTheDecayRate) {
     const int j = std::min(static_cast<int>(t / dt_node), c.p->num_nodes() - 2);
     const Mat6 Qdot = (c.syn.solution.Q[j + 1] - c.syn.solution.Q[j]) / dt_node;
     const MatX K = Foh(c.syn.solution.Y, t, T) * Qinv;
-    const Vec6 e_s = (s0 * eta_s.norm() + l0) * ((B * K).transpose() * (Qinv * eta_s)).normalized();
+    const Vec6 e_s = c.syn.solution.constants.error_scale * (s0 * eta_s.norm() + l0) * ((B * K).transpose() * (Qinv * eta_s)).normalized();
     const Vec6 xbar = c.p->nominal().State(t);
     const Vec3 ubar = c.p->nominal().Torque(t);
     const Vec6 x = xbar + D.inverse() * eta_s;
@@ -600,7 +604,8 @@ TEST(NegativeMonteCarlo, TheSampledDataLawPropagatesTheFrame) {
     if (a.run != b.run || std::abs(b.t - a.t - dt) > 1e-9 || b.t >= T) continue;
     const Vec6 eta_s = D * a.eta;
     const Mat6 Qinv = Foh(c.syn.solution.Q, a.t, T).inverse();
-    const Vec6 e_s = (s0 * eta_s.norm() + l0) * ((B * K_at(a.t)).transpose() * (Qinv * eta_s)).normalized();
+    const Vec6 e_s = c.syn.solution.constants.error_scale * (s0 * eta_s.norm() + l0) *
+                     ((B * K_at(a.t)).transpose() * (Qinv * eta_s)).normalized();
     const Vec6 y_k = eta_s + e_s;
     for (const bool predict : {true, false}) {
       auto f = [&](double t, const X12& z) -> X12 {

@@ -68,7 +68,7 @@ TEST(VerifyCli, DefaultScenarioIsCertifiedAndATamperedFunnelIsRejected) {
   ASSERT_TRUE(fs::exists(d / "funnel.json"));
   ASSERT_TRUE(fs::exists(d / "funnel_uniform.json"));
   const auto f = ReadJson(d / "funnel.json");
-  EXPECT_EQ(f["format"], "rcvs.funnel/2");
+  EXPECT_EQ(f["format"], "rcvs.funnel/3");
   EXPECT_TRUE(f["converged"].get<bool>());
   EXPECT_EQ(f["scaling"].size(), 6u);
   const CmdResult ver = Rcvs("verify " + out);
@@ -221,7 +221,8 @@ TEST(VerifyCli, VisionInTheLoopRunsEndToEndAndFillsVerifyJson) {
   EXPECT_TRUE(fc["reproved"].get<bool>());
   EXPECT_FALSE(fc["certified_per_flight"].get<bool>());
   EXPECT_NE(ver.out.find("NOT certified per flight: c_run " + rcvs::FormatShort(fc["c_run"].get<double>(), 4) +
-                         " exceeds the margin this funnel is proved at (x 1 = synthesis.error_margin"),
+                         " exceeds the margin this funnel is proved at (x " +
+                         rcvs::FormatShort(fc["c_design"].get<double>(), 4) + " = synthesis.error_margin"),
             std::string::npos)
       << ver.out;
   // Exit status and "passed": the certificate, every vision run and the per-flight statement.

@@ -28,7 +28,8 @@ class ConstraintSink {
     double rho = 1.0;
     std::string description;
     int where = 0;    // node k (node constraints) or interval j (interval constraints)
-    int tag = -1;     // decrease rows: 0 start, 1 end, 2 cross term; error offset rows: λ̃'s index
+    int tag = -1;     // decrease rows: 0 start, 1 end, 2 cross term; error offset rows: λ̃'s index;
+                      // control rows of the fixed gain: the torque axis
   };
   /// `relax`: bit f set ⟺ family f gets a slack (0: the Q-problem as posed).
   ConstraintSink(sdp::Program* prog, unsigned relax) : prog_(prog), relax_(relax) {}

@@ -86,11 +86,11 @@ class ClosedLoop {
   /// The certified sampled-data law (docs/theory.md § Sampled-data feedback): the measurement
   /// ỹ of this step propagated over [t, t + dt) by dŷ/ds = (Ã(s) + B̃K̃(s))ŷ, the command
   /// u(s) = ū(s) + D_u⁻¹ K̃(s) ŷ(s); Eq. 57 and the predictor integrated together with RK4 at
-  /// ≤ horizon.integration_step_s (at least 2 sub-steps); the control ellipsoid and the torque
+  /// ≤ horizon.integration_step_s (at least 2 sub-steps); the torque room and the torque
   /// are checked at every sub-step.
   void Apply(LoopRun* run, const LoopStep& step, const Vec6& y_s) const;
   /// Holds the torque u_B over [t, t + dt) and integrates (the uncertified baseline's law), with
-  /// the same bookkeeping as Apply: ξ̃ = D_u (u − ū(t)) against E_Rmax, the torque, the funnel.
+  /// the same bookkeeping as Apply: ξ̃ = D_u (u − ū(t)) against R_max, the torque, the funnel.
   void ApplyTorque(LoopRun* run, const LoopStep& step, const Vec3& u_B) const;
   /// ω̇ and σ̇ of the run's true spacecraft under the commanded torque u_B at t: its inertia, its
   /// wheels, the gravity gradient of the orbit and the residual torque (Eq. 57 when [uncertainty]
@@ -108,7 +108,7 @@ class ClosedLoop {
   const std::vector<Mat3>& R_max_;
   MonteCarloOptions opt_;
   guidance::PointingGuidance guidance_;
-  /// ξ̃ = D_u(u − ū(t)) against E_Rmax(t) and the torque's peak.
+  /// ξ̃ = D_u(u − ū(t)) against R_max(t) (each axis, ξ̃_i² ≤ R̃_ii(t)) and the torque's peak.
   void CheckControl(LoopRun* run, double t, const Vec3& u_B) const;
   /// The period's first command: control check, held-command record, kept sample.
   void Record(LoopRun* run, const LoopStep& step, const Vec3& u0_B) const;
