@@ -131,17 +131,16 @@ QProblemConstants ComputeQProblemConstants(const FunnelProblem& p, const QProble
       // Per torque axis i (the box |ũ_i + ξ̃_i| ≤ 1 is per axis): |k̃_iᵀẽ| ≤ Σ_c ‖P_c k̃_i‖ ‖P_c ẽ‖
       // with ‖P_c k̃_i(t)‖ ≤ max of the nodes' (a norm is convex along the FOH) and R̃_ii(t) ≥
       // min of the nodes' (the FOH of two numbers).
-      Vec3 shrink;
+      Vec3 share = Vec3::Zero(), shrink;
+      for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
+        const MatX Pt = p.intervals()[j].basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
+        // Row i of K̃P_cᵀ is (P_c k̃_i)ᵀ: its norm per axis, the larger of the two nodes'.
+        const Vec3 k = (p.nodes()[j].K_fixed * Pt).rowwise().norm().cwiseMax((p.nodes()[j + 1].K_fixed * Pt).rowwise().norm());
+        share += k * (iv.s_c[ch] * std::sqrt(lam_max) + iv.l_c[ch]);
+      }
       for (int i = 0; i < 3; ++i) {
-        double share = 0.0;
-        for (int ch = 0; ch < errormodel::kNumErrorChannels; ++ch) {
-          const MatX Pt = p.intervals()[j].basis.middleRows(errormodel::ErrorChannelFirstRow(ch), errormodel::ErrorChannelSize(ch)).transpose();
-          const double k0 = (p.nodes()[j].K_fixed.row(i) * Pt).norm();
-          const double k1 = (p.nodes()[j + 1].K_fixed.row(i) * Pt).norm();
-          share += std::max(k0, k1) * (iv.s_c[ch] * std::sqrt(lam_max) + iv.l_c[ch]);
-        }
         const double rmin = std::min(in.R_max[j](i, i), in.R_max[j + 1](i, i));
-        const double cfrac = share / std::sqrt(std::max(rmin, 1e-300));
+        const double cfrac = share(i) / std::sqrt(std::max(rmin, 1e-300));
         shrink(i) = cfrac < 1.0 ? (1.0 - cfrac) * (1.0 - cfrac) : 0.0;
       }
       c.ctrl_shrink.push_back(shrink);

@@ -334,7 +334,7 @@ json MonteCarloToJson(const VerifyRecord& r) {
 
 json VerifyToJson(const VerifyRecord& r) {
   json j;
-  j["format"] = "rcvs.verify/1";
+  j["format"] = "rcvs.verify/2";
   j["certified"] = r.certified;
   json conds = json::array();
   for (const auto& c : r.dense_check.conditions) {
@@ -397,7 +397,7 @@ VerifyRecord VerifyRecordFromJson(const json& j, const std::string& src) {
   if (!j.is_object()) throw InputError(JsonFieldName(src, "format") + ": missing (the file is not a JSON object)");
   VerifyRecord v;
   v.path = src;
-  RequireFormat(j, "rcvs.verify/1", src);
+  RequireFormat(j, "rcvs.verify/2", src);
   v.certified = JsonBool(j, "certified", src);
   v.passed = j.contains("passed") ? JsonBool(j, "passed", src) : v.certified;
   v.ranks = j.contains("ranks") ? Int(j, "ranks", src) : 1;

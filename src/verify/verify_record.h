@@ -1,4 +1,4 @@
-// verify.json (format "rcvs.verify/1", docs/verify.md): the one record `rcvs verify` writes and
+// verify.json (format "rcvs.verify/2", docs/verify.md): the one record `rcvs verify` writes and
 // its consumers read back (the report, the run summary, `rcvs sweep`).  VerifyToJson writes every
 // field, VerifyRecordFromJson reads and type-checks every field before anything uses the file, so
 // that a malformed file is one InputError line naming the file and the field.
@@ -87,7 +87,7 @@ nlohmann::json VerifyToJson(const VerifyRecord& record);
 nlohmann::json MonteCarloToJson(const VerifyRecord& record);
 
 /// InputError naming the field ("<source>: monte_carlo.model.runs: missing", "<source>: format
-/// is ..., expected \"rcvs.verify/1\"", "<source>: monte_carlo.vision.certified_law: not
+/// is ..., expected \"rcvs.verify/2\"", "<source>: monte_carlo.vision.certified_law: not
 /// true/false").
 VerifyRecord VerifyRecordFromJson(const nlohmann::json& j, const std::string& source);
 /// The same from the file (InputError when it is missing or not JSON).

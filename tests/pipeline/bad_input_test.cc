@@ -201,7 +201,7 @@ std::vector<Case> Corpus() {
       {"verify_missing", Remove("verify.json"), "report", "verify.json: missing (written by `rcvs verify`"},
       {"verify_truncated", Cut("verify.json"), "report", "verify.json: not valid JSON"},
       {"verify_wrong_version", Edit("verify.json", [](json& j) { j["format"] = "rcvs.verify/0"; }), "report",
-       "verify.json: format is \"rcvs.verify/0\", expected \"rcvs.verify/1\""},
+       "verify.json: format is \"rcvs.verify/0\", expected \"rcvs.verify/2\""},
       {"verify_certified_mistyped", Edit("verify.json", [](json& j) { j["certified"] = "yes"; }), "report",
        "verify.json: certified: not true/false"},
       // A field of a campaign only the report reads; the page of an earlier report stays as it was.

@@ -210,7 +210,7 @@ TEST(VerifyRecord, NamesAMissingOrMistypedField) {
   }
   json j = GoodVerifyJson();
   j["format"] = "rcvs.verify/0";
-  EXPECT_EQ(InputErrorOf(j).rfind("runs/x/verify.json: format is \"rcvs.verify/0\", expected \"rcvs.verify/1\"", 0), 0u);
+  EXPECT_EQ(InputErrorOf(j).rfind("runs/x/verify.json: format is \"rcvs.verify/0\", expected \"rcvs.verify/2\"", 0), 0u);
 }
 
 }  // namespace
